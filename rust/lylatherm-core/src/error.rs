@@ -1,0 +1,115 @@
+//! The one error type of the engine.
+//!
+//! Every variant names the offending field so that a caller (or the Python binding, which maps
+//! each variant to an exception class) can say exactly what was wrong and what is allowed.
+
+use thiserror::Error;
+
+/// Everything the engine can refuse. No variant is ever produced after state has changed: each
+/// check runs before the call it guards touches the simulation.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum EngineError {
+    /// A scalar is outside its allowed range (this includes NaN and infinities).
+    #[error("{field} = {value} is out of range: allowed {allowed}")]
+    OutOfRange {
+        /// Name of the configuration field or action component.
+        field: &'static str,
+        /// The value that was given.
+        value: f64,
+        /// Human-readable allowed range, for example `(0, inf)`.
+        allowed: String,
+    },
+    /// An integer (a size, a count, a stride) is outside its allowed range.
+    #[error("{field} = {value} is out of range: allowed {allowed}")]
+    CountOutOfRange {
+        /// Name of the field.
+        field: &'static str,
+        /// The value that was given.
+        value: usize,
+        /// Human-readable allowed range.
+        allowed: String,
+    },
+    /// An array has the wrong number of elements.
+    #[error("{field} has length {got}, expected {expected}")]
+    WrongLength {
+        /// Name of the array.
+        field: &'static str,
+        /// Required number of elements.
+        expected: usize,
+        /// Number of elements given.
+        got: usize,
+    },
+    /// An array holds a NaN or an infinity.
+    #[error("{field}[{index}] = {value} is not finite")]
+    NotFinite {
+        /// Name of the array.
+        field: &'static str,
+        /// Flat index of the first offending element.
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// Initial weights outside the ball the projection keeps them in (Lemma 1 needs
+    /// `theta(0)` in `Pi_eps`).
+    #[error("initial_weights has norm {norm}, outside the projection ball: allowed at most {limit}")]
+    WeightsOutsideBall {
+        /// Euclidean norm of the given weights.
+        norm: f64,
+        /// `sqrt(theta_bar^2 + eps)`.
+        limit: f64,
+    },
+    /// A name (preset, activation, projection, feed-forward, ...) that the engine does not know.
+    #[error("unknown {field} {value:?}: allowed {allowed}")]
+    UnknownName {
+        /// What kind of name it was.
+        field: &'static str,
+        /// The name given.
+        value: String,
+        /// The accepted names.
+        allowed: &'static str,
+    },
+    /// The simulation has diverged or reached its final time and cannot advance further.
+    #[error("the run cannot advance: {reason}; reset it first")]
+    RunFinished {
+        /// Why: `diverged at step ...` or `reached t_f`.
+        reason: String,
+    },
+}
+
+/// Result alias of the engine.
+pub type Result<T> = std::result::Result<T, EngineError>;
+
+/// Checks that `value` is finite and inside `[lo, hi]` (either side may be infinite).
+pub(crate) fn check_range(field: &'static str, value: f64, lo: f64, hi: f64) -> Result<()> {
+    if value.is_finite() && value >= lo && value <= hi {
+        Ok(())
+    } else {
+        Err(EngineError::OutOfRange { field, value, allowed: format!("[{lo}, {hi}]") })
+    }
+}
+
+/// Checks that `value` is finite and strictly positive, and at most `hi`.
+pub(crate) fn check_positive(field: &'static str, value: f64, hi: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 && value <= hi {
+        Ok(())
+    } else {
+        Err(EngineError::OutOfRange { field, value, allowed: format!("(0, {hi}]") })
+    }
+}
+
+/// Checks that every element of `values` is finite.
+pub(crate) fn check_finite(field: &'static str, values: &[f64]) -> Result<()> {
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(index) => Err(EngineError::NotFinite { field, index, value: values[index] }),
+    }
+}
+
+/// Checks that `values` has exactly `expected` elements.
+pub(crate) fn check_length(field: &'static str, values: &[f64], expected: usize) -> Result<()> {
+    if values.len() == expected {
+        Ok(())
+    } else {
+        Err(EngineError::WrongLength { field, expected, got: values.len() })
+    }
+}

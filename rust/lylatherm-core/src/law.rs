@@ -1,0 +1,152 @@
+//! The temperature-law family of eq. (Temperature law) and the actions that select it.
+//!
+//! `mu = e c`, `c = c0 + cx |x|^2 + ctheta |theta|^2 + ce |e|^2`, so `T = e^T mu = |e|^2 c >= 0`
+//! and `(dmu/dtheta)^T e = 2 ctheta |e|^2 theta`.
+
+use crate::error::{check_range, EngineError, Result};
+
+/// Largest law coefficient or `kT` the engine accepts (far beyond any stable loop; it exists so
+/// that products stay finite).
+pub const MAX_COEFFICIENT: f64 = 1e12;
+
+/// Non-negative coefficients of the temperature law `mu = e (c0 + cx|x|^2 + ctheta|theta|^2 + ce|e|^2)`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TemperatureLaw {
+    /// Constant part `c0` (S2: `mu2 = 9 e`).
+    pub c0: f64,
+    /// State part `cx` (S3: `mu3 = e (0.01 |x|^2 + 9)`).
+    pub cx: f64,
+    /// Weight part `ctheta` (S4: `mu4 = e (0.01 |theta|^2 + 9)`).
+    pub ctheta: f64,
+    /// Error part `ce`.
+    pub ce: f64,
+}
+
+impl TemperatureLaw {
+    /// The scalar `c` with `mu = c e`, from squared norms.
+    #[inline(always)]
+    pub fn coefficient(&self, x_sq: f64, theta_sq: f64, e_sq: f64) -> f64 {
+        self.c0 + self.cx * x_sq + self.ctheta * theta_sq + self.ce * e_sq
+    }
+
+    /// `T = e^T mu = |e|^2 c`.
+    #[inline(always)]
+    pub fn temperature(&self, x_sq: f64, theta_sq: f64, e_sq: f64) -> f64 {
+        e_sq * self.coefficient(x_sq, theta_sq, e_sq)
+    }
+
+    /// `(dmu/dtheta)^T e = 2 ctheta |e|^2 theta` into `out`.
+    pub fn theta_gradient(&self, e_sq: f64, theta: &[f64], out: &mut [f64]) {
+        let scale = 2.0 * self.ctheta * e_sq;
+        for (o, t) in out.iter_mut().zip(theta) {
+            *o = scale * t;
+        }
+    }
+
+    /// Checks that every coefficient is finite and in `[0, MAX_COEFFICIENT]`.
+    pub fn validate(&self) -> Result<()> {
+        check_range("law.c0", self.c0, 0.0, MAX_COEFFICIENT)?;
+        check_range("law.cx", self.cx, 0.0, MAX_COEFFICIENT)?;
+        check_range("law.ctheta", self.ctheta, 0.0, MAX_COEFFICIENT)?;
+        check_range("law.ce", self.ce, 0.0, MAX_COEFFICIENT)
+    }
+}
+
+/// What the temperature controller chooses for a stretch of the run: the gain `kT` of
+/// eq. (general form of varsigma) and the law coefficients.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Action {
+    /// The temperature gain `kT >= 0`; `0` switches noise and the Ito compensation off.
+    pub k_t: f64,
+    /// The temperature law.
+    pub law: TemperatureLaw,
+}
+
+impl Action {
+    /// Checks `kT` and the law.
+    pub fn validate(&self) -> Result<()> {
+        check_range("k_t", self.k_t, 0.0, MAX_COEFFICIENT)?;
+        self.law.validate()
+    }
+}
+
+/// The four runs of the paper's Simulation section.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Case {
+    /// Baseline Lb-DNN: `kT = 0`, deterministic.
+    S1,
+    /// `mu2 = 9 e`.
+    S2,
+    /// `mu3 = e (0.01 |x|^2 + 9)`.
+    S3,
+    /// `mu4 = e (0.01 |theta|^2 + 9)`.
+    S4,
+}
+
+impl Case {
+    /// All four cases in order.
+    pub const ALL: [Case; 4] = [Case::S1, Case::S2, Case::S3, Case::S4];
+
+    /// Parses `"S1"`..`"S4"` (case-insensitive).
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name.to_ascii_uppercase().as_str() {
+            "S1" => Ok(Self::S1),
+            "S2" => Ok(Self::S2),
+            "S3" => Ok(Self::S3),
+            "S4" => Ok(Self::S4),
+            _ => Err(EngineError::UnknownName {
+                field: "case",
+                value: name.to_owned(),
+                allowed: "\"S1\", \"S2\", \"S3\", \"S4\"",
+            }),
+        }
+    }
+
+    /// The case's action with the paper's `kT` (`0.03` for S2..S4).
+    pub fn action(self, k_t: f64) -> Action {
+        let law = match self {
+            Case::S1 => TemperatureLaw::default(),
+            Case::S2 => TemperatureLaw { c0: 9.0, ..Default::default() },
+            Case::S3 => TemperatureLaw { c0: 9.0, cx: 0.01, ..Default::default() },
+            Case::S4 => TemperatureLaw { c0: 9.0, ctheta: 0.01, ..Default::default() },
+        };
+        Action { k_t: if self == Case::S1 { 0.0 } else { k_t }, law }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Finite differences of `T(theta) = |e|^2 c(theta)` at fixed `e` against the analytic
+    /// `(dmu/dtheta)^T e`.
+    #[test]
+    fn theta_gradient_matches_finite_differences() {
+        let law = TemperatureLaw { c0: 9.0, cx: 0.3, ctheta: 0.01, ce: 0.2 };
+        let theta: Vec<f64> = (0..17).map(|i| (i as f64 * 0.77).sin() * 3.0).collect();
+        let (x_sq, e_sq) = (2.5, 0.7);
+        let mut grad = vec![0.0; theta.len()];
+        law.theta_gradient(e_sq, &theta, &mut grad);
+        let sq = |t: &[f64]| t.iter().map(|v| v * v).sum::<f64>();
+        let h = 1e-6;
+        let mut worst: f64 = 0.0;
+        for i in 0..theta.len() {
+            let (mut up, mut down) = (theta.clone(), theta.clone());
+            up[i] += h;
+            down[i] -= h;
+            let fd = (law.temperature(x_sq, sq(&up), e_sq) - law.temperature(x_sq, sq(&down), e_sq)) / (2.0 * h);
+            worst = worst.max((fd - grad[i]).abs());
+        }
+        let scale = grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+        assert!(worst / scale < 1e-6, "relative error {}", worst / scale);
+    }
+
+    #[test]
+    fn negative_or_nan_coefficients_are_rejected_by_name() {
+        let bad = TemperatureLaw { cx: -1.0, ..Default::default() };
+        let err = bad.validate().unwrap_err().to_string();
+        assert!(err.contains("law.cx") && err.contains("-1"), "{err}");
+        let nan = Action { k_t: f64::NAN, law: TemperatureLaw::default() };
+        assert!(nan.validate().unwrap_err().to_string().contains("k_t"));
+    }
+}

@@ -1,0 +1,472 @@
+//! The Lb-DNN `Phi(x, theta)` of eq. (DNN), its vector-Jacobian product `Phi'^T e` and its
+//! Jacobian `Phi'` (eq. DNN Gradient).
+//!
+//! Canonical weight layout (SPEC section 1): `theta = [vec(V1); ...; vec(V(k+1))]` with `vec`
+//! stacking columns. `V(j+1)` is `(Lj + 1) x L(j+1)`, so column `c` of layer `j` is the
+//! contiguous slice `[w_c0, ..., w_c(Lj-1), b_c]`: the incoming weights of neuron `c` followed
+//! by its bias. Every weight vector the engine reads or writes uses this layout.
+
+use crate::error::{check_length, EngineError, Result};
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Hidden-layer activation `act` of eq. (DNN).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Activation {
+    /// `y * sigmoid(y)` (the paper).
+    Swish,
+    /// `tanh(y)` (the published code).
+    Tanh,
+}
+
+impl Activation {
+    /// Parses `"swish"` or `"tanh"`.
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "swish" => Ok(Self::Swish),
+            "tanh" => Ok(Self::Tanh),
+            _ => Err(EngineError::UnknownName {
+                field: "activation",
+                value: name.to_owned(),
+                allowed: "\"swish\", \"tanh\"",
+            }),
+        }
+    }
+
+    /// The name accepted by [`Activation::from_name`].
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Swish => "swish",
+            Self::Tanh => "tanh",
+        }
+    }
+
+    /// Value and derivative at `y`.
+    #[inline(always)]
+    pub fn eval(self, y: f64) -> (f64, f64) {
+        match self {
+            Self::Swish => {
+                let s = 1.0 / (1.0 + (-y).exp());
+                let a = y * s;
+                (a, s + a * (1.0 - s))
+            }
+            Self::Tanh => {
+                let a = y.tanh();
+                (a, 1.0 - a * a)
+            }
+        }
+    }
+}
+
+/// Layer sizes and activation of an Lb-DNN: `L0 = input`, `L1..Lk = width`, `L(k+1) = output`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NetworkShape {
+    /// Input size `L0` (the plant's `n` for the controller).
+    pub input: usize,
+    /// Number of hidden layers `k`.
+    pub hidden_layers: usize,
+    /// Neurons per hidden layer `L1 = ... = Lk`.
+    pub width: usize,
+    /// Output size `L(k+1)` (the plant's `n` for the controller).
+    pub output: usize,
+    /// Hidden-layer activation.
+    pub activation: Activation,
+}
+
+impl NetworkShape {
+    /// The paper's network: 5 inputs, `k = 9` hidden layers of 10, 5 outputs, the given activation.
+    pub fn paper(activation: Activation) -> Self {
+        Self { input: 5, hidden_layers: 9, width: 10, output: 5, activation }
+    }
+
+    /// Layer sizes `[L0, L1, ..., L(k+1)]`.
+    pub fn layer_sizes(&self) -> Vec<usize> {
+        let mut sizes = vec![self.input];
+        sizes.extend(std::iter::repeat_n(self.width, self.hidden_layers));
+        sizes.push(self.output);
+        sizes
+    }
+
+    /// Number of parameters `p = sum (Lj + 1) L(j+1)`.
+    pub fn parameter_count(&self) -> usize {
+        self.layer_sizes().windows(2).map(|w| (w[0] + 1) * w[1]).sum()
+    }
+
+    /// Checks the sizes: at least one input and output, `0 <= k <= 64`, `1 <= width <= 4096`.
+    pub fn validate(&self) -> Result<()> {
+        let check = |field: &'static str, value: usize, lo: usize, hi: usize| {
+            if (lo..=hi).contains(&value) {
+                Ok(())
+            } else {
+                Err(EngineError::CountOutOfRange { field, value, allowed: format!("[{lo}, {hi}]") })
+            }
+        };
+        check("network.input", self.input, 1, 4096)?;
+        check("network.hidden_layers", self.hidden_layers, 0, 64)?;
+        check("network.width", self.width, 1, 4096)?;
+        check("network.output", self.output, 1, 4096)
+    }
+}
+
+/// One affine layer `y = V^T [a; 1]` inside the flat parameter vector.
+#[derive(Debug, Clone, Copy)]
+struct Layer {
+    /// Size of the layer's input `Lj`.
+    inputs: usize,
+    /// Size of the layer's output `L(j+1)`.
+    outputs: usize,
+    /// Offset of `vec(V(j+1))` in theta.
+    weight_offset: usize,
+    /// Offset of this layer's input in the activation buffer.
+    input_offset: usize,
+    /// Offset of this layer's output in the pre-activation buffer.
+    output_offset: usize,
+}
+
+/// An Lb-DNN evaluator: the shape plus the scratch buffers of one forward and reverse pass.
+///
+/// Construction allocates everything; [`Network::forward`], [`Network::vjp`] and
+/// [`Network::jacobian`] never allocate. The weights are passed in, not owned, so one evaluator
+/// serves any weight vector of the right length.
+#[derive(Debug, Clone)]
+pub struct Network {
+    shape: NetworkShape,
+    layers: Vec<Layer>,
+    parameter_count: usize,
+    /// Layer inputs: `x`, then `act(phi_0)`, ..., `act(phi_(k-1))`, concatenated.
+    activations: Vec<f64>,
+    /// `act'(phi_j)` for the hidden layers, aligned with `activations` (entries of `x` unused).
+    slopes: Vec<f64>,
+    /// Pre-activations `phi_j`, concatenated; the last `output` entries are `Phi`.
+    pre_activations: Vec<f64>,
+    /// Back-propagated `d(e . Phi)/d phi_j`, aligned with `pre_activations`.
+    deltas: Vec<f64>,
+}
+
+impl Network {
+    /// Builds the evaluator for a validated shape.
+    pub fn new(shape: NetworkShape) -> Result<Self> {
+        shape.validate()?;
+        let sizes = shape.layer_sizes();
+        let mut layers = Vec::with_capacity(sizes.len() - 1);
+        let (mut weight_offset, mut input_offset, mut output_offset) = (0, 0, 0);
+        for w in sizes.windows(2) {
+            layers.push(Layer { inputs: w[0], outputs: w[1], weight_offset, input_offset, output_offset });
+            weight_offset += (w[0] + 1) * w[1];
+            input_offset += w[0];
+            output_offset += w[1];
+        }
+        Ok(Self {
+            shape,
+            layers,
+            parameter_count: weight_offset,
+            activations: vec![0.0; input_offset],
+            slopes: vec![0.0; input_offset],
+            pre_activations: vec![0.0; output_offset],
+            deltas: vec![0.0; output_offset],
+        })
+    }
+
+    /// The shape this evaluator was built for.
+    pub fn shape(&self) -> &NetworkShape {
+        &self.shape
+    }
+
+    /// Number of parameters `p`.
+    pub fn parameter_count(&self) -> usize {
+        self.parameter_count
+    }
+
+    /// Forward pass of eq. (DNN): returns `Phi(x, theta)` (length `output`) and keeps what the
+    /// reverse pass needs. `x` and `theta` must have the shape's lengths (checked in debug builds;
+    /// the public entry points check them before calling).
+    pub fn forward(&mut self, x: &[f64], theta: &[f64]) -> &[f64] {
+        debug_assert_eq!(x.len(), self.shape.input);
+        debug_assert_eq!(theta.len(), self.parameter_count);
+        let activation = self.shape.activation;
+        let last = self.layers.len() - 1;
+        self.activations[..x.len()].copy_from_slice(x);
+        for (l, layer) in self.layers.iter().enumerate() {
+            let input = &self.activations[layer.input_offset..layer.input_offset + layer.inputs];
+            let block = &theta[layer.weight_offset..layer.weight_offset + (layer.inputs + 1) * layer.outputs];
+            let out = &mut self.pre_activations[layer.output_offset..layer.output_offset + layer.outputs];
+            with_input_size!(layer.inputs, affine_kernel(block, input, out));
+            if l < last {
+                let next = layer.input_offset + layer.inputs;
+                for c in 0..layer.outputs {
+                    let (a, slope) = activation.eval(out[c]);
+                    self.activations[next + c] = a;
+                    self.slopes[next + c] = slope;
+                }
+            }
+        }
+        let out = &self.layers[last];
+        &self.pre_activations[out.output_offset..out.output_offset + out.outputs]
+    }
+
+    /// The output of the most recent [`Network::forward`].
+    pub fn output(&self) -> &[f64] {
+        let out = &self.layers[self.layers.len() - 1];
+        &self.pre_activations[out.output_offset..out.output_offset + out.outputs]
+    }
+
+    /// The reverse pass of eq. (DNN Gradient) without forming the gradient: back-propagates
+    /// `e` through the most recent forward pass, keeping `delta_j = d(e . Phi)/d phi_j` for every
+    /// layer. The gradient block of layer `j` is then the outer product `[a_j; 1] delta_j^T`.
+    pub fn backpropagate(&mut self, theta: &[f64], e: &[f64]) {
+        debug_assert_eq!(e.len(), self.shape.output);
+        let last = self.layers[self.layers.len() - 1];
+        self.deltas[last.output_offset..last.output_offset + last.outputs].copy_from_slice(e);
+        for l in (1..self.layers.len()).rev() {
+            let layer = self.layers[l];
+            let block = &theta[layer.weight_offset..layer.weight_offset + (layer.inputs + 1) * layer.outputs];
+            // The input of layer l is the output of layer l-1, so its deltas sit just below.
+            let (below, here) = self.deltas.split_at_mut(layer.output_offset);
+            let delta = &here[..layer.outputs];
+            let back = &mut below[layer.output_offset - layer.inputs..];
+            let slopes = &self.slopes[layer.input_offset..layer.input_offset + layer.inputs];
+            with_input_size!(layer.inputs, backprop_kernel(block, delta, slopes, back));
+        }
+    }
+
+    /// `theta . (Phi'^T e)` after [`Network::backpropagate`], from the identity
+    /// `V[:, c] . [a; 1] = phi_c`: `sum_j delta_j . phi_j`. Costs one pass over the neurons,
+    /// not over the weights.
+    pub fn theta_dot_gradient(&self) -> f64 {
+        dot(&self.deltas, &self.pre_activations)
+    }
+
+    /// `Phi'(x, theta)^T e` by one reverse pass through the most recent forward pass
+    /// (eq. DNN Gradient applied to `e`). Writes `p` values into `grad`.
+    pub fn vjp(&mut self, theta: &[f64], e: &[f64], grad: &mut [f64]) {
+        debug_assert_eq!(grad.len(), self.parameter_count);
+        self.backpropagate(theta, e);
+        for layer in &self.layers {
+            let stride = layer.inputs + 1;
+            let input = &self.activations[layer.input_offset..layer.input_offset + layer.inputs];
+            let delta = &self.deltas[layer.output_offset..layer.output_offset + layer.outputs];
+            let grad_block = &mut grad[layer.weight_offset..layer.weight_offset + stride * layer.outputs];
+            for (g, &d) in grad_block.chunks_exact_mut(stride).zip(delta) {
+                for (gi, ai) in g[..layer.inputs].iter_mut().zip(input) {
+                    *gi = d * ai;
+                }
+                g[layer.inputs] = d;
+            }
+        }
+    }
+
+    /// The weight update of eq. (Developed Lb-ThNN) in one pass, after
+    /// [`Network::backpropagate`]:
+    /// `out = alpha theta + cg (Phi'^T e) + cn w` (the gradient formed on the fly, never
+    /// stored; `w` skipped when `None`). Returns `|out|^2`.
+    pub fn update_weights(&self, theta: &[f64], out: &mut [f64], alpha: f64, cg: f64, noise: Option<(&[f64], f64)>) -> f64 {
+        debug_assert_eq!(theta.len(), self.parameter_count);
+        debug_assert_eq!(out.len(), self.parameter_count);
+        for layer in &self.layers {
+            let (i, o) = (layer.inputs, layer.outputs);
+            let stride = i + 1;
+            let range = layer.weight_offset..layer.weight_offset + stride * o;
+            let input = &self.activations[layer.input_offset..layer.input_offset + i];
+            let delta = &self.deltas[layer.output_offset..layer.output_offset + o];
+            let theta_block = &theta[range.clone()];
+            let out_block = &mut out[range.clone()];
+            match noise {
+                None => with_input_size!(i, update_kernel(theta_block, out_block, input, delta, alpha, cg)),
+                Some((w, cn)) => {
+                    let w_block = &w[range];
+                    with_input_size!(i, noisy_update_kernel(theta_block, out_block, input, delta, alpha, cg, w_block, cn))
+                }
+            }
+        }
+        dot(out, out)
+    }
+
+    /// The full `output x p` Jacobian `Phi'(x, theta)`, row-major, into `jacobian`
+    /// (`output * p` values): one reverse pass per output.
+    pub fn jacobian(&mut self, x: &[f64], theta: &[f64], jacobian: &mut [f64]) {
+        let (n, p) = (self.shape.output, self.parameter_count);
+        debug_assert_eq!(jacobian.len(), n * p);
+        self.forward(x, theta);
+        let mut unit = vec![0.0; n];
+        for (i, row) in jacobian.chunks_exact_mut(p).enumerate() {
+            unit.fill(0.0);
+            unit[i] = 1.0;
+            self.vjp(theta, &unit, row);
+        }
+    }
+
+    /// Kaiming-normal initial weights into `theta`: each weight entry of `V(j+1)` from
+    /// `N(0, 2 / Lj)`, bias rows 0. Draws one standard normal per weight entry in canonical order
+    /// (layer by layer, column by column, row by row).
+    pub fn kaiming_normal<R: Rng + ?Sized>(&self, rng: &mut R, theta: &mut [f64]) {
+        debug_assert_eq!(theta.len(), self.parameter_count);
+        for layer in &self.layers {
+            let scale = (2.0 / layer.inputs as f64).sqrt();
+            let stride = layer.inputs + 1;
+            let block = &mut theta[layer.weight_offset..layer.weight_offset + stride * layer.outputs];
+            for column in block.chunks_exact_mut(stride) {
+                for w in &mut column[..layer.inputs] {
+                    let z: f64 = StandardNormal.sample(rng);
+                    *w = scale * z;
+                }
+                column[layer.inputs] = 0.0;
+            }
+        }
+    }
+
+    /// Converts a PyTorch-ordered parameter vector (per layer the weight matrix `out x in`
+    /// row-major, then the bias vector) to the canonical layout: column `c` of `V` is
+    /// `[W[c, :], b[c]]`.
+    pub fn from_torch_layout(&self, torch: &[f64]) -> Result<Vec<f64>> {
+        check_length("torch_weights", torch, self.parameter_count)?;
+        let mut theta = vec![0.0; self.parameter_count];
+        for layer in &self.layers {
+            let (i, o) = (layer.inputs, layer.outputs);
+            let weights = &torch[layer.weight_offset..layer.weight_offset + i * o];
+            let biases = &torch[layer.weight_offset + i * o..layer.weight_offset + (i + 1) * o];
+            for c in 0..o {
+                let column = &mut theta[layer.weight_offset + c * (i + 1)..layer.weight_offset + (c + 1) * (i + 1)];
+                column[..i].copy_from_slice(&weights[c * i..(c + 1) * i]);
+                column[i] = biases[c];
+            }
+        }
+        Ok(theta)
+    }
+
+    /// The inverse of [`Network::from_torch_layout`].
+    pub fn to_torch_layout(&self, theta: &[f64]) -> Result<Vec<f64>> {
+        check_length("weights", theta, self.parameter_count)?;
+        let mut torch = vec![0.0; self.parameter_count];
+        for layer in &self.layers {
+            let (i, o) = (layer.inputs, layer.outputs);
+            for c in 0..o {
+                let column = &theta[layer.weight_offset + c * (i + 1)..layer.weight_offset + (c + 1) * (i + 1)];
+                torch[layer.weight_offset + c * i..layer.weight_offset + (c + 1) * i].copy_from_slice(&column[..i]);
+                torch[layer.weight_offset + i * o + c] = column[i];
+            }
+        }
+        Ok(torch)
+    }
+}
+
+/// Calls an `#[inline(always)]` layer kernel with the layer's input size as a literal for the
+/// sizes of the paper's network (5 and 10), so that the inlined body is fully unrolled for them,
+/// and as a runtime value otherwise. Same arithmetic, same bits, either way.
+macro_rules! with_input_size {
+    ($i:expr, $kernel:ident ( $($arg:expr),* )) => {
+        match $i {
+            5 => $kernel(5, $($arg),*),
+            10 => $kernel(10, $($arg),*),
+            i => $kernel(i, $($arg),*),
+        }
+    };
+}
+use with_input_size;
+
+/// `out_c = V[:, c] . [a; 1]` for every column `c` of one layer block (`(i + 1) x outputs`).
+#[inline(always)]
+fn affine_kernel(i: usize, block: &[f64], input: &[f64], out: &mut [f64]) {
+    let input = &input[..i];
+    for (o, column) in out.iter_mut().zip(block.chunks_exact(i + 1)) {
+        *o = dot(&column[..i], input) + column[i];
+    }
+}
+
+/// `back_j = act'(phi_j) sum_c V[j, c] delta_c` for one layer.
+#[inline(always)]
+fn backprop_kernel(i: usize, block: &[f64], delta: &[f64], slopes: &[f64], back: &mut [f64]) {
+    let back = &mut back[..i];
+    back.fill(0.0);
+    for (column, &d) in block.chunks_exact(i + 1).zip(delta) {
+        for (bj, wj) in back.iter_mut().zip(&column[..i]) {
+            *bj += wj * d;
+        }
+    }
+    for (bj, sj) in back.iter_mut().zip(&slopes[..i]) {
+        *bj *= sj;
+    }
+}
+
+/// `out = alpha theta + cg g` for one layer block, `g[:, c] = delta_c [a; 1]`.
+#[inline(always)]
+fn update_kernel(i: usize, theta: &[f64], out: &mut [f64], input: &[f64], delta: &[f64], alpha: f64, cg: f64) {
+    let input = &input[..i];
+    for ((t, u), &d) in theta.chunks_exact(i + 1).zip(out.chunks_exact_mut(i + 1)).zip(delta) {
+        for ((uj, tj), aj) in u[..i].iter_mut().zip(&t[..i]).zip(input) {
+            *uj = alpha * tj + cg * (d * aj);
+        }
+        u[i] = alpha * t[i] + cg * d;
+    }
+}
+
+/// `out = alpha theta + cg g + cn w` for one layer block.
+#[inline(always)]
+fn noisy_update_kernel(
+    i: usize,
+    theta: &[f64],
+    out: &mut [f64],
+    input: &[f64],
+    delta: &[f64],
+    alpha: f64,
+    cg: f64,
+    w: &[f64],
+    cn: f64,
+) {
+    let input = &input[..i];
+    for (((t, u), wc), &d) in
+        theta.chunks_exact(i + 1).zip(out.chunks_exact_mut(i + 1)).zip(w.chunks_exact(i + 1)).zip(delta)
+    {
+        for (((uj, tj), aj), wj) in u[..i].iter_mut().zip(&t[..i]).zip(input).zip(&wc[..i]) {
+            *uj = alpha * tj + cg * (d * aj) + cn * wj;
+        }
+        u[i] = alpha * t[i] + cg * d + cn * wc[i];
+    }
+}
+
+/// Dot product with four independent accumulators, summed in a fixed order, so that the
+/// compiler can vectorise it while the result stays the same bits on every platform.
+#[inline(always)]
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let mut acc = [0.0f64; 4];
+    let (a4, a_rest) = a.split_at(a.len() / 4 * 4);
+    let (b4, b_rest) = b.split_at(a4.len());
+    for (ca, cb) in a4.chunks_exact(4).zip(b4.chunks_exact(4)) {
+        for j in 0..4 {
+            acc[j] += ca[j] * cb[j];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in a_rest.iter().zip(b_rest) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_network_has_995_parameters() {
+        assert_eq!(NetworkShape::paper(Activation::Swish).parameter_count(), 995);
+    }
+
+    #[test]
+    fn torch_layout_round_trips() {
+        let net = Network::new(NetworkShape::paper(Activation::Tanh)).unwrap();
+        let torch: Vec<f64> = (0..995).map(|i| i as f64).collect();
+        let theta = net.from_torch_layout(&torch).unwrap();
+        // First column of V1: W[0, 0..5] = torch[0..5], b[0] = torch[50].
+        assert_eq!(&theta[..6], &[0.0, 1.0, 2.0, 3.0, 4.0, 50.0]);
+        assert_eq!(net.to_torch_layout(&theta).unwrap(), torch);
+    }
+
+    #[test]
+    fn dot_matches_naive_sum_closely() {
+        let a: Vec<f64> = (0..37).map(|i| (i as f64 * 0.3).sin()).collect();
+        let b: Vec<f64> = (0..37).map(|i| (i as f64 * 0.7).cos()).collect();
+        let naive: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+        assert!((dot(&a, &b) - naive).abs() < 1e-13);
+    }
+}

@@ -1,0 +1,249 @@
+//! Whole runs: the SPEC metrics of one run, optional recorded trajectories, and batches of
+//! independent runs across threads.
+
+use crate::config::Config;
+use crate::error::{check_finite, EngineError, Result};
+use crate::law::Action;
+use crate::plant::N;
+use crate::randomness::{numpy_legacy_uniform, OFF_TRAJECTORY_POINTS, OFF_TRAJECTORY_SEED};
+use crate::simulation::{Divergence, InitialWeights, Simulation, StepObserver, StepRecord, Totals};
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// Everything that defines one whole run.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    /// The loop; `config.action` is the action held over the whole run.
+    pub config: Config,
+    /// Seed of the weight and noise streams.
+    pub seed: u64,
+    /// Initial weights.
+    pub initial_weights: InitialWeights,
+    /// Explicit Wiener increments `dW`, `steps x p` row-major (row `k` in step `k`).
+    pub increments: Option<Arc<[f64]>>,
+    /// Off-trajectory points, `m x 5` row-major; `None` uses the configured fixed points.
+    pub off_trajectory_points: Option<Arc<[f64]>>,
+    /// Record every `stride`-th step (`None`: no recording).
+    pub record_stride: Option<usize>,
+}
+
+impl RunSpec {
+    /// A run of `config` from `seed` with Kaiming initial weights and nothing recorded.
+    pub fn new(config: Config, seed: u64) -> Self {
+        Self { config, seed, initial_weights: InitialWeights::Kaiming, increments: None, off_trajectory_points: None, record_stride: None }
+    }
+}
+
+/// The metrics of a run (SPEC section 1, "Metrics of a run").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunMetrics {
+    /// `sqrt(mean_k |e_k|^2)` over the committed steps.
+    pub rms_e: f64,
+    /// `sqrt(mean_k |f(x_k) - Phi(x_k, theta_k)|^2)`.
+    pub rms_f: f64,
+    /// `|e|` at the last committed step.
+    pub final_e: f64,
+    /// `|f - Phi|` at the last committed step.
+    pub final_f: f64,
+    /// Off-trajectory RMS approximation error.
+    pub off_rms: f64,
+    /// Post-step clamps.
+    pub clamps: usize,
+    /// Steps in which a projection acted.
+    pub projected_steps: usize,
+    /// `max |theta|` over the run.
+    pub max_theta_norm: f64,
+    /// `max T` over the run.
+    pub max_temperature: f64,
+    /// Steps committed.
+    pub steps: usize,
+    /// Set when the run diverged.
+    pub divergence: Option<Divergence>,
+}
+
+impl RunMetrics {
+    /// Metrics from a run's totals and its off-trajectory RMS.
+    pub fn from_totals(totals: &Totals, off_rms: f64, divergence: Option<Divergence>) -> Self {
+        let n = totals.steps.max(1) as f64;
+        Self {
+            rms_e: (totals.sum_e_sq / n).sqrt(),
+            rms_f: (totals.sum_f_sq / n).sqrt(),
+            final_e: totals.last_e_norm,
+            final_f: totals.last_f_norm,
+            off_rms,
+            clamps: totals.clamps,
+            projected_steps: totals.projected_steps,
+            max_theta_norm: totals.max_theta_norm,
+            max_temperature: totals.max_temperature,
+            steps: totals.steps,
+            divergence,
+        }
+    }
+}
+
+/// Trajectories recorded every `stride` steps (values at the start of each recorded step).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Recording {
+    /// Recording stride.
+    pub stride: usize,
+    /// `t_k` (s).
+    pub time: Vec<f64>,
+    /// `x_k`, `m x 5` row-major.
+    pub x: Vec<f64>,
+    /// `x_d(t_k)`, `m x 5`.
+    pub x_desired: Vec<f64>,
+    /// `e_k`, `m x 5`.
+    pub e: Vec<f64>,
+    /// `u_k`, `m x 5`.
+    pub u: Vec<f64>,
+    /// `T_k`.
+    pub temperature: Vec<f64>,
+    /// `|theta_k|`.
+    pub theta_norm: Vec<f64>,
+    /// `|f(x_k) - Phi(x_k, theta_k)|`.
+    pub approximation_error: Vec<f64>,
+}
+
+impl Recording {
+    /// An empty recording with room for `steps` steps at `stride`.
+    pub fn with_capacity(stride: usize, steps: usize) -> Self {
+        let m = steps / stride + 1;
+        Self {
+            stride,
+            time: Vec::with_capacity(m),
+            x: Vec::with_capacity(m * N),
+            x_desired: Vec::with_capacity(m * N),
+            e: Vec::with_capacity(m * N),
+            u: Vec::with_capacity(m * N),
+            temperature: Vec::with_capacity(m),
+            theta_norm: Vec::with_capacity(m),
+            approximation_error: Vec::with_capacity(m),
+        }
+    }
+
+    /// Number of recorded steps.
+    pub fn len(&self) -> usize {
+        self.time.len()
+    }
+
+    /// Whether nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.time.is_empty()
+    }
+}
+
+impl StepObserver for Recording {
+    #[inline]
+    fn observe(&mut self, r: &StepRecord) {
+        if r.step % self.stride == 0 {
+            self.time.push(r.time);
+            self.x.extend_from_slice(r.x.as_slice());
+            self.x_desired.extend_from_slice(r.x_desired.as_slice());
+            self.e.extend_from_slice(r.e.as_slice());
+            self.u.extend_from_slice(r.u.as_slice());
+            self.temperature.push(r.temperature);
+            self.theta_norm.push(r.theta_norm);
+            self.approximation_error.push(r.approximation_error);
+        }
+    }
+}
+
+/// What [`run`] returns.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// The SPEC metrics.
+    pub metrics: RunMetrics,
+    /// Recorded trajectories, when a stride was given.
+    pub recording: Option<Recording>,
+    /// Weights after the last committed step (canonical layout).
+    pub final_weights: Vec<f64>,
+    /// Initial weights (canonical layout).
+    pub initial_weights: Vec<f64>,
+}
+
+/// The configured off-trajectory points of `config`, `90 x 5` row-major
+/// (see [`Config::off_trajectory_box`]).
+pub fn default_off_trajectory_points(config: &Config) -> Vec<f64> {
+    let (low, high) = config.off_trajectory_box;
+    let raw = numpy_legacy_uniform(OFF_TRAJECTORY_SEED, N * OFF_TRAJECTORY_POINTS);
+    let mut points = vec![0.0; N * OFF_TRAJECTORY_POINTS];
+    for i in 0..OFF_TRAJECTORY_POINTS {
+        for j in 0..N {
+            points[i * N + j] = low + (high - low) * raw[j * OFF_TRAJECTORY_POINTS + i];
+        }
+    }
+    points
+}
+
+/// Checks everything about a run specification that [`Simulation::new`] does not.
+fn validate_spec(spec: &RunSpec, p: usize) -> Result<()> {
+    if let Some(dw) = &spec.increments {
+        let steps = spec.config.steps();
+        if dw.len() != steps * p {
+            return Err(EngineError::WrongLength { field: "increments", expected: steps * p, got: dw.len() });
+        }
+        check_finite("increments", dw)?;
+    }
+    if let Some(points) = &spec.off_trajectory_points {
+        if points.is_empty() || points.len() % N != 0 {
+            return Err(EngineError::WrongLength {
+                field: "off_trajectory_points",
+                expected: N * (points.len() / N).max(1),
+                got: points.len(),
+            });
+        }
+        check_finite("off_trajectory_points", points)?;
+    }
+    if spec.record_stride == Some(0) {
+        return Err(EngineError::CountOutOfRange { field: "record_stride", value: 0, allowed: "[1, inf)".into() });
+    }
+    Ok(())
+}
+
+/// Checks a run specification without running it.
+pub fn validate(spec: &RunSpec) -> Result<()> {
+    spec.config.validate()?;
+    validate_spec(spec, spec.config.parameter_count())
+}
+
+/// Runs one whole run and returns its metrics. Divergence is an outcome
+/// (`metrics.divergence`), not an error; errors are only for invalid input.
+pub fn run(spec: &RunSpec) -> Result<RunResult> {
+    let mut simulation = Simulation::new(spec.config.clone(), spec.seed, spec.initial_weights.clone())?;
+    validate_spec(spec, simulation.parameter_count())?;
+    let initial_weights = simulation.weights().to_vec();
+    let steps = simulation.total_steps();
+    let action: Action = spec.config.action;
+    let increments = spec.increments.as_deref();
+    let (interval, recording) = match spec.record_stride {
+        Some(stride) => {
+            let mut recording = Recording::with_capacity(stride, steps);
+            let interval = simulation.advance(steps, &action, increments, &mut recording)?;
+            (interval, Some(recording))
+        }
+        None => (simulation.advance(steps, &action, increments, &mut ())?, None),
+    };
+    let points = match &spec.off_trajectory_points {
+        Some(points) => points.to_vec(),
+        None => default_off_trajectory_points(&spec.config),
+    };
+    let off_rms = simulation.off_trajectory_rms(&points)?;
+    Ok(RunResult {
+        metrics: RunMetrics::from_totals(simulation.totals(), off_rms, interval.divergence),
+        recording,
+        final_weights: simulation.weights().to_vec(),
+        initial_weights,
+    })
+}
+
+/// Runs many independent runs on `threads` worker threads (`0`: one per core). Results come
+/// back in the order of `specs` and are bit-identical to running them one by one.
+pub fn run_batch(specs: &[RunSpec], threads: usize) -> Vec<Result<RunResult>> {
+    if threads == 1 || specs.len() <= 1 {
+        return specs.iter().map(run).collect();
+    }
+    match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+        Ok(pool) => pool.install(|| specs.par_iter().map(run).collect()),
+        Err(_) => specs.iter().map(run).collect(),
+    }
+}
