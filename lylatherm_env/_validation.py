@@ -1,0 +1,56 @@
+"""Input checks shared by the Python entry points.
+
+Every check raises one of the engine's exception classes (all subclasses of ``ValueError``) with
+the name of the field, the value and the allowed range, before anything has changed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from lylatherm_env._core import OutOfRangeError, ShapeError
+
+
+def as_float_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
+    """Returns ``value`` as a C-contiguous float64 array of ``shape`` (None: any length).
+
+    Raises:
+        ShapeError: wrong number of dimensions or wrong length.
+        OutOfRangeError: a non-real dtype, or a NaN or infinite entry.
+    """
+    array = np.asarray(value)
+    if array.dtype.kind not in "fiub":
+        raise OutOfRangeError(f"{name} must hold real numbers, got dtype {array.dtype}")
+    if array.ndim != len(shape) or any(
+        want is not None and got != want for got, want in zip(array.shape, shape)
+    ):
+        expected = "(" + ", ".join("m" if s is None else str(s) for s in shape) + ")"
+        raise ShapeError(f"{name} has shape {array.shape}, expected {expected}")
+    array = np.ascontiguousarray(array, dtype=np.float64)
+    if not np.all(np.isfinite(array)):
+        index = int(np.flatnonzero(~np.isfinite(array.ravel()))[0])
+        raise OutOfRangeError(f"{name}[{index}] = {array.ravel()[index]} is not finite")
+    return array
+
+
+def as_real(name: str, value: Any, low: float, high: float) -> float:
+    """Returns ``value`` as a float in ``[low, high]``, or raises ``OutOfRangeError``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise OutOfRangeError(f"{name} must be a real number, got {value!r}")
+    number = float(value)
+    if not (math.isfinite(number) and low <= number <= high):
+        raise OutOfRangeError(f"{name} = {number} is out of range: allowed [{low}, {high}]")
+    return number
+
+
+def as_seed(name: str, value: Any) -> int:
+    """Returns ``value`` as a seed in ``[0, 2**64)``, or raises ``OutOfRangeError``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise OutOfRangeError(f"{name} must be an integer, got {value!r}")
+    seed = int(value)
+    if not 0 <= seed < 2**64:
+        raise OutOfRangeError(f"{name} = {seed} is out of range: allowed [0, 2**64)")
+    return seed

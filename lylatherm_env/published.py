@@ -1,0 +1,68 @@
+"""The authors' published data: the initial weights the project ships, and the Wiener
+increments of the published script, regenerated with PyTorch where it is importable.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+
+import numpy as np
+
+from lylatherm_env import _core
+
+#: Loop steps of the published script (``s = 1 .. 5999``; SPEC section 2 item 2).
+PUBLISHED_STEPS = 5999
+
+#: Parameter count of the paper's network.
+PUBLISHED_PARAMETERS = 995
+
+#: Step of the published script (s).
+PUBLISHED_DT = 0.005
+
+
+def published_initial_weights(layout: str = "canonical") -> np.ndarray:
+    """The published initial weights (PyTorch Kaiming-normal, seed 0; SPEC section 2 item 9).
+
+    Args:
+        layout: ``"canonical"`` (the engine's ``[vec(V1); ...]``) or ``"torch"`` (per layer the
+            weight matrix row-major, then the bias vector, as the file stores it).
+    """
+    path = resources.files("lylatherm_env") / "data" / "published_initial_weights_torch_layout.npy"
+    with resources.as_file(path) as file:
+        torch_order = np.load(file)
+    if layout == "torch":
+        return torch_order
+    if layout == "canonical":
+        return _core.torch_to_canonical(torch_order)
+    raise _core.UnknownNameError(f"unknown layout {layout!r}: allowed 'canonical', 'torch'")
+
+
+def torch_available() -> bool:
+    """Whether PyTorch can be imported (needed only for :func:`published_increments`)."""
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def published_increments(
+    steps: int = PUBLISHED_STEPS, parameters: int = PUBLISHED_PARAMETERS, dt: float = PUBLISHED_DT
+) -> np.ndarray:
+    """The published script's Wiener increments, ``steps x parameters`` (SPEC section 2 item 10).
+
+    After ``torch.manual_seed(0)``, one ``torch.randn(p) * sqrt(dt)`` (float32) per loop step,
+    returned as float64. Requires PyTorch (``pip install lylatherm_env[torch]``).
+
+    Raises:
+        ImportError: PyTorch is not importable.
+    """
+    import torch
+
+    generator = torch.Generator().manual_seed(0)
+    scale = float(np.sqrt(dt))
+    rows = [
+        (torch.randn(parameters, generator=generator, dtype=torch.float32) * scale).numpy()
+        for _ in range(steps)
+    ]
+    return np.asarray(rows, dtype=np.float64)
