@@ -235,7 +235,6 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         if terminated:
             reward -= self.divergence_penalty
         truncated = bool(raw["finished"]) and not terminated
-        certificate = _core.certify(self.preset, self._overrides, k_t, law)
         info = {
             "time": self._loop.time,
             "k_t": k_t,
@@ -247,8 +246,8 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
             "clamps": raw["clamps"],
             "projected_steps": raw["projected_steps"],
             "theta_norm": self._loop.weight_norm,
-            "gain_margin": certificate["gain_margin"],
-            "step_margin": certificate["step_margin"],
+            "gain_margin": raw["gain_margin"],
+            "step_margin": raw["step_margin"],
             "step_margin_measured": raw["step_margin_measured"],
             "divergence": divergence,
         }
@@ -266,6 +265,19 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     # -- helpers --------------------------------------------------------------------------
 
     def _decode(self, action: Any) -> tuple[float, tuple[float, float, float, float]]:
+        if (
+            self.action_mode == "k_t"
+            and type(action) is np.ndarray
+            and action.shape == (1,)
+            and action.dtype.kind == "f"
+        ):
+            # Fast path for the common case: one float, checked without array machinery.
+            value = float(action[0])
+            if not -1.0 <= value <= 1.0:  # also rejects NaN
+                raise _core.OutOfRangeError(
+                    f"action[0] = {value} is out of range: allowed [-1, 1]"
+                )
+            return (value + 1.0) * 0.5 * self.k_t_max, self._law
         shape = self.action_space.shape
         array = as_float_array("action", action, shape)
         if np.any(array < -1.0) or np.any(array > 1.0):
@@ -289,5 +301,5 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
             self._loop.weight_norm / self.config["theta_bar"],
             min(self._loop.time / self.config["t_f"], 1.0),
         )
-        obs = np.concatenate([x - x_d, x, x_d, extras]).astype(np.float32)
-        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+        # |x| <= state_bound is guaranteed by the divergence check, so no clipping is needed.
+        return np.concatenate([x - x_d, x, x_d, extras]).astype(np.float32)

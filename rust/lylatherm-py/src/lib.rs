@@ -215,8 +215,20 @@ fn result_dict<'py>(py: Python<'py>, r: RunResult) -> PyResult<Bound<'py, PyDict
     Ok(d)
 }
 
-/// One whole run, fully described, ready to leave the GIL.
+/// One whole run, fully described: the Python tuple
+/// `(preset, overrides, seed, initial_weights, increments, off_trajectory_points, record_stride)`.
 #[derive(FromPyObject)]
+struct RunRequestTuple<'py>(
+    String,
+    Option<Bound<'py, PyDict>>,
+    u64,
+    Option<PyReadonlyArray1<'py, f64>>,
+    Option<PyReadonlyArray2<'py, f64>>,
+    Option<PyReadonlyArray2<'py, f64>>,
+    Option<usize>,
+);
+
+/// The named form of [`RunRequestTuple`].
 struct RunRequest<'py> {
     preset: String,
     overrides: Option<Bound<'py, PyDict>>,
@@ -225,6 +237,12 @@ struct RunRequest<'py> {
     increments: Option<PyReadonlyArray2<'py, f64>>,
     off_trajectory_points: Option<PyReadonlyArray2<'py, f64>>,
     record_stride: Option<usize>,
+}
+
+impl<'py> From<RunRequestTuple<'py>> for RunRequest<'py> {
+    fn from(t: RunRequestTuple<'py>) -> Self {
+        Self { preset: t.0, overrides: t.1, seed: t.2, initial_weights: t.3, increments: t.4, off_trajectory_points: t.5, record_stride: t.6 }
+    }
 }
 
 fn spec_from(request: &RunRequest<'_>) -> PyResult<RunSpec> {
@@ -281,8 +299,8 @@ fn run<'py>(
 /// request is validated before any run starts.
 #[pyfunction]
 #[pyo3(signature = (requests, threads=0))]
-fn run_many<'py>(py: Python<'py>, requests: Vec<RunRequest<'py>>, threads: usize) -> PyResult<Vec<Bound<'py, PyDict>>> {
-    let specs = requests.iter().map(spec_from).collect::<PyResult<Vec<_>>>()?;
+fn run_many<'py>(py: Python<'py>, requests: Vec<RunRequestTuple<'py>>, threads: usize) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let specs = requests.into_iter().map(|r| spec_from(&r.into())).collect::<PyResult<Vec<_>>>()?;
     let results = py.detach(|| lylatherm_core::run_batch(&specs, threads));
     results.into_iter().map(|r| result_dict(py, r.map_err(Error)?)).collect()
 }
@@ -348,6 +366,9 @@ fn interval_dict<'py>(py: Python<'py>, simulation: &Simulation, action: &Action,
     let d = totals_dict(py, &interval.totals)?;
     d.set_item("divergence", divergence_dict(py, &interval.divergence)?)?;
     d.set_item("finished", interval.finished)?;
+    let certificate = lylatherm_core::certify(simulation.config(), action);
+    d.set_item("gain_margin", certificate.gain_margin)?;
+    d.set_item("step_margin", certificate.step_margin)?;
     d.set_item(
         "step_margin_measured",
         step_margin_at(simulation.config(), action, interval.totals.max_law_coefficient),

@@ -1,0 +1,99 @@
+"""Type stubs of the compiled core (kept honest by ``python -m mypy.stubtest lylatherm_env._core``)."""
+
+from typing import Any, final
+
+from typing_extensions import TypeAlias
+
+import numpy as np
+import numpy.typing as npt
+
+CONFIG_FIELDS: list[str]
+
+class LyLAThermError(ValueError): ...
+class OutOfRangeError(LyLAThermError): ...
+class ShapeError(LyLAThermError): ...
+class UnknownNameError(LyLAThermError): ...
+class RunFinishedError(LyLAThermError): ...
+
+_Law: TypeAlias = tuple[float, float, float, float]
+
+__all__ = [
+    "CONFIG_FIELDS",
+    "Loop",
+    "LyLAThermError",
+    "OutOfRangeError",
+    "RunFinishedError",
+    "ShapeError",
+    "UnknownNameError",
+    "canonical_to_torch",
+    "certify",
+    "off_trajectory_points",
+    "resolve_config",
+    "run",
+    "run_many",
+    "torch_to_canonical",
+]
+
+def run(
+    preset: str,
+    overrides: dict[str, Any] | None,
+    seed: int,
+    initial_weights: npt.NDArray[np.float64] | None = None,
+    increments: npt.NDArray[np.float64] | None = None,
+    off_trajectory_points: npt.NDArray[np.float64] | None = None,
+    record_stride: int | None = None,
+) -> dict[str, Any]: ...
+def run_many(requests: list[tuple[Any, ...]], threads: int = 0) -> list[dict[str, Any]]: ...
+def resolve_config(preset: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]: ...
+def off_trajectory_points(
+    preset: str, overrides: dict[str, Any] | None = None
+) -> npt.NDArray[np.float64]: ...
+def torch_to_canonical(
+    weights: npt.NDArray[np.float64], preset: str = "published-code", overrides: dict[str, Any] | None = None
+) -> npt.NDArray[np.float64]: ...
+def canonical_to_torch(
+    weights: npt.NDArray[np.float64], preset: str = "published-code", overrides: dict[str, Any] | None = None
+) -> npt.NDArray[np.float64]: ...
+def certify(
+    preset: str, overrides: dict[str, Any] | None, k_t: float, law: _Law, x_bound: float | None = None
+) -> dict[str, Any]: ...
+
+@final
+class Loop:
+    def __new__(
+        cls,
+        preset: str,
+        overrides: dict[str, Any] | None,
+        seed: int,
+        initial_weights: npt.NDArray[np.float64] | None = None,
+    ) -> Loop: ...
+    def advance(
+        self, steps: int, k_t: float, law: _Law, increments: npt.NDArray[np.float64] | None = None
+    ) -> dict[str, Any]: ...
+    @property
+    def time(self) -> float: ...
+    @property
+    def step_index(self) -> int: ...
+    @property
+    def total_steps(self) -> int: ...
+    @property
+    def parameter_count(self) -> int: ...
+    @property
+    def state(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def desired_state(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def weights(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def weight_norm(self) -> float: ...
+    @property
+    def divergence(self) -> dict[str, Any] | None: ...
+    @property
+    def finished(self) -> bool: ...
+    @property
+    def config(self) -> dict[str, Any]: ...
+    def totals(self) -> dict[str, Any]: ...
+    def off_trajectory_rms(self, points: npt.NDArray[np.float64]) -> float: ...
+    def copy(self) -> Loop: ...
+    def __copy__(self) -> Loop: ...
+    def __deepcopy__(self, _memo: Any) -> Loop: ...

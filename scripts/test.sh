@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Every test of the project: the Rust core (cargo test), then the package built and installed
+# with its test extras, its type stubs checked against the compiled module, and pytest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+echo "== cargo test (lylatherm-core)"
+cargo test --release
+
+echo "== pip install .[test]"
+python3 -m pip install --quiet --disable-pip-version-check ".[test]"
+
+# Run the Python tools from outside the repository so that the installed package (with its
+# compiled _core) is imported, not the source folder.
+root="$PWD"
+cd /tmp
+echo "== mypy.stubtest lylatherm_env._core"
+python3 -m mypy.stubtest lylatherm_env._core
+
+echo "== pytest"
+pytest "$root/tests" --rootdir "$root" -c "$root/pyproject.toml" -p no:cacheprovider

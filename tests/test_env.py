@@ -1,0 +1,117 @@
+import copy
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env, data_equivalence
+
+import lylatherm_env as L
+
+FAST = dict(t_f=0.5, control_interval=0.05)
+
+
+def test_registered_and_reachable_by_module_prefix():
+    env = gym.make("LyLATherm-v0", **FAST)
+    assert isinstance(env.unwrapped, L.LyLAThermEnv)
+    env2 = gym.make("lylatherm_env:LyLATherm-v0", **FAST)
+    assert isinstance(env2.unwrapped, L.LyLAThermEnv)
+
+
+@pytest.mark.parametrize("action_mode", ["k_t", "k_t+law"])
+def test_gymnasium_check_env_passes_without_warnings(action_mode):
+    env = gym.make("LyLATherm-v0", action_mode=action_mode, **FAST)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_stable_baselines3_check_env_and_short_ppo():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("LyLATherm-v0", **FAST)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(env)
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=16, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=64)
+    action, _ = model.predict(env.reset(seed=1)[0], deterministic=True)
+    assert env.action_space.contains(action)
+
+
+def rollout(env, seed, actions):
+    obs, info = env.reset(seed=seed)
+    out = [obs]
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out.append((obs, r, term, trunc, info["rms_e"]))
+        if term or trunc:
+            break
+    return out
+
+
+def test_same_seed_same_bits_and_matches_simulate():
+    env = L.LyLAThermEnv(**FAST)
+    actions = [np.array([0.2], np.float32)] * 10
+    assert data_equivalence(rollout(env, 5, actions), rollout(env, 5, actions), exact=True)
+    assert not data_equivalence(rollout(env, 5, actions), rollout(env, 6, actions))
+    # A constant action equals the scripted rollout with the same weights and seed.
+    obs, info = env.reset(seed=9)
+    run_seed = info["run_seed"]
+    total, steps, done = 0.0, 0, False
+    while not done:
+        _, _, term, trunc, info = env.step(np.array([0.2], np.float32))
+        total += info["rms_e"] ** 2 * env.inner_steps
+        steps += env.inner_steps
+        done = term or trunc
+    assert info["k_t"] == (float(np.float32(0.2)) + 1.0) * 0.5 * env.k_t_max
+    r = L.simulate("paper", "S2", k_t=info["k_t"], seed=run_seed, t_f=0.5)
+    assert r.rms_e == pytest.approx(np.sqrt(total / steps), rel=1e-12)
+
+
+def test_episode_truncates_at_t_f():
+    env = L.LyLAThermEnv(**FAST)
+    env.reset(seed=0)
+    n = 0
+    while True:
+        _, _, term, trunc, info = env.step(env.action_space.sample())
+        n += 1
+        if term or trunc:
+            break
+    assert trunc and not term and n == 10 and info["time"] == pytest.approx(0.5)
+
+
+def test_divergence_terminates_with_reason():
+    env = L.LyLAThermEnv(k_t_max=1e6, **FAST)
+    env.reset(seed=1)
+    _, reward, term, trunc, info = env.step(np.array([1.0], np.float32))
+    assert term and not trunc and info["divergence"]["reason"]
+    assert np.isfinite(reward)
+
+
+@pytest.mark.parametrize("bad", [np.array([np.nan], np.float32), np.array([1.5], np.float32),
+                                 np.array([0.0, 0.0], np.float32), np.array(["x"]), [[0.1]]])
+def test_rejected_action_leaves_state_unchanged(bad):
+    env = L.LyLAThermEnv(**FAST)
+    env.reset(seed=2)
+    env.step(np.array([0.0], np.float32))
+    before = copy.deepcopy(env._loop)
+    with pytest.raises(ValueError, match="action"):
+        env.step(bad)
+    np.testing.assert_array_equal(env._loop.weights, before.weights)
+    assert env._loop.step_index == before.step_index
+
+
+def test_reset_options_and_render():
+    env = L.LyLAThermEnv(render_mode="rgb_array", **FAST)
+    w = L.published_initial_weights()
+    obs, info = env.reset(seed=0, options={"initial_weights": w, "case": "S4"})
+    assert info["theta_norm"] == pytest.approx(np.linalg.norm(w))
+    for _ in range(3):
+        env.step(env.action_space.sample())
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    with pytest.raises(ValueError, match="bogus"):
+        env.reset(options={"bogus": 1})

@@ -1,0 +1,123 @@
+"""A small pure-NumPy reference of the paper-preset loop (SPEC section 1), written from the
+equations independently of the engine, compared step by step with the Rust engine."""
+
+import numpy as np
+import pytest
+
+import lylatherm_env as L
+
+SIZES = [5] + [10] * 9 + [5]
+
+
+def unpack(theta):
+    """Canonical layout -> list of V matrices, V_j of shape (L_j + 1, L_(j+1)), columns stacked."""
+    layers, offset = [], 0
+    for n_in, n_out in zip(SIZES[:-1], SIZES[1:]):
+        size = (n_in + 1) * n_out
+        layers.append(theta[offset:offset + size].reshape(n_out, n_in + 1).T)
+        offset += size
+    return layers
+
+
+def swish(y):
+    s = 1.0 / (1.0 + np.exp(-y))
+    return y * s, s + y * s * (1.0 - s)
+
+
+def network_and_gradient(x, theta, e):
+    """Phi(x, theta) and Phi'^T e (eq. DNN and eq. DNN Gradient)."""
+    layers = unpack(theta)
+    inputs, slopes, a = [], [], x
+    for j, V in enumerate(layers):
+        aug = np.append(a, 1.0)
+        inputs.append(aug)
+        z = V.T @ aug
+        if j < len(layers) - 1:
+            a, slope = swish(z)
+            slopes.append(slope)
+        else:
+            a = z
+    grads, delta = [None] * len(layers), e.copy()
+    for j in reversed(range(len(layers))):
+        grads[j] = np.outer(inputs[j], delta)  # d(e.Phi)/dV_j
+        if j > 0:
+            delta = (layers[j][:-1] @ delta) * slopes[j - 1]
+    gradient = np.concatenate([g.T.ravel() for g in grads])  # vec stacks columns
+    return a, gradient
+
+
+def f(x):
+    x1, x2, x3, x4, x5 = x
+    return np.array([
+        5 * np.tanh(50 * x1) * x5**2 + np.cos(x4),
+        np.cos(20 * x3) + 2 * np.sin(x1 * x2) * np.sin(x4 * x5),
+        10 * np.exp(-25 * x4**2) * x3 - 0.1 * x3**3,
+        2 * np.sin(15 * (x1 * x5 - x2 * x3)),
+        -x1 * x5 + 5 * np.tanh(20 * (x2 - x4)),
+    ])
+
+
+def x_desired(t):
+    return np.array([np.sin(2 * t), -np.cos(t), np.sin(3 * t) + np.cos(-2 * t),
+                     np.sin(t) - np.cos(-0.5 * t), np.sin(-t)])
+
+
+def x_desired_rate(t):
+    return np.array([2 * np.cos(2 * t), np.sin(t), 3 * np.cos(3 * t) - 2 * np.sin(2 * t),
+                     np.cos(t) + 0.5 * np.sin(0.5 * t), -np.cos(t)])
+
+
+def krstic(theta, m, theta_bar, eps):
+    """eq. (projection definition) with P = |theta|^2 - theta_bar^2."""
+    P = theta @ theta - theta_bar**2
+    grad = 2 * theta
+    if P < 0 or grad @ m <= 0:
+        return m
+    h = min(1.0, P / eps)
+    return m - h * (grad @ m) * grad / (grad @ grad)
+
+
+def reference_run(theta, increments, k_t, law, dt=1e-4, k_e=100.0, gamma=1.0, sigma=0.001,
+                  theta_bar=100.0, eps_rel=0.1):
+    c0, cx, ctheta, ce = law
+    p = theta.size
+    eps = eps_rel * theta_bar**2
+    x = np.array([0.0, -1.0, 3.0, -3.0, 3.0])
+    xs = []
+    for k, dW in enumerate(increments):
+        t = k * dt
+        e = x - x_desired(t)
+        phi, g = network_and_gradient(x, theta, e)
+        c = c0 + cx * (x @ x) + ctheta * (theta @ theta) + ce * (e @ e)
+        mu = c * e
+        T = e @ mu
+        u = x_desired_rate(t) - k_e * e - phi - 0.5 * (p + 1) * gamma * k_t * mu
+        rho = g + 0.5 * (p + 1) * gamma * k_t * (2 * ctheta * (e @ e) * theta) - sigma * theta
+        new = (theta + gamma * krstic(theta, rho * dt, theta_bar, eps)
+               + gamma * krstic(theta, np.sqrt(k_t * T) * dW, theta_bar, eps))
+        if new @ new > theta_bar**2 + eps:
+            new = new * np.sqrt((theta_bar**2 + eps) / (new @ new))
+        xs.append(x)
+        x = x + (f(x) + u) * dt
+        theta = new
+    return np.array(xs), theta
+
+
+@pytest.mark.parametrize("case", ["S1", "S2", "S3", "S4"])
+@pytest.mark.parametrize("theta_bar", [100.0, 14.3])
+def test_engine_matches_numpy_reference_step_by_step(case, theta_bar):
+    steps, dt = 2000, 1e-4
+    theta0 = L.published_initial_weights()  # |theta0| = 14.15: theta_bar = 14.3 exercises projection
+    rng = np.random.default_rng(7)
+    increments = rng.standard_normal((steps, theta0.size)) * np.sqrt(dt)
+    k_t, law = L.case_action(case)
+    if case != "S1":
+        k_t = 0.3  # ten times the paper's, so that noise and projection matter over 0.2 s
+    result = L.simulate("paper", case, k_t=k_t, seed=0, initial_weights=theta0, increments=increments,
+                        record_stride=1, t_f=steps * dt, theta_bar=theta_bar)
+    xs, theta = reference_run(theta0, increments, k_t, L.law_tuple(law), theta_bar=theta_bar)
+    assert result.trajectories.x.shape == xs.shape
+    np.testing.assert_allclose(result.trajectories.x, xs, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(result.final_weights, theta, rtol=1e-10, atol=1e-12)
+    if theta_bar < 20:
+        assert result.projected_steps > 0 or case == "S1"
