@@ -111,8 +111,8 @@ mod tests {
     #[test]
     fn krstic_removes_the_outward_component_on_the_outer_edge() {
         // |theta|^2 = theta_bar^2 + eps: h = 1, so the outward component is removed entirely.
-        let (theta_bar, eps) = (100.0, 1000.0);
-        let theta = radial((theta_bar * theta_bar + eps as f64).sqrt(), 20);
+        let (theta_bar, eps): (f64, f64) = (100.0, 1000.0);
+        let theta = radial((theta_bar * theta_bar + eps).sqrt(), 20);
         let m: Vec<f64> = (0..20).map(|i| (i as f64).cos() + 0.5).collect();
         assert!(dot(&theta, &m) > 0.0);
         let mut out = vec![0.0; 20];
