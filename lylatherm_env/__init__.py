@@ -1,7 +1,9 @@
 """lylatherm_env: the LyLA-Therm adaptive controller, a Rust engine with a Python face.
 
 - :func:`simulate` / :func:`simulate_many`: scripted whole runs (GIL released, parallel).
-- :class:`LyLAThermEnv`, registered as ``LyLATherm-v0``: choose the temperature online.
+- :class:`LyLAThermEnv`, registered as ``LyLATherm-v0``: choose the temperature online;
+  :class:`LyLAThermVectorEnv`, its native batch (``gymnasium.make_vec``);
+  ``lylatherm_env.sb3.LyLAThermVecEnv``, the batch as a stable-baselines3 ``VecEnv``.
 - :func:`published_initial_weights` / :func:`published_increments`: the authors' data.
 - :func:`certify`: the Lyapunov certificate's margins and admissible ``kT`` (SPEC section 3).
 """
@@ -20,6 +22,7 @@ from lylatherm_env._core import (
     UnknownNameError,
 )
 from lylatherm_env.envs.lylatherm import LyLAThermEnv
+from lylatherm_env.envs.vector import LyLAThermVectorEnv
 from lylatherm_env.presets import CASES, PAPER_K_T, PRESETS, case_action, law_tuple
 from lylatherm_env.published import (
     published_increments,
@@ -57,7 +60,7 @@ def certify(
 register_envs()
 
 __all__ = [
-    "CASES", "CONFIG_FIELDS", "ENV_ID", "PAPER_K_T", "PRESETS", "LyLAThermEnv", "LyLAThermError",
+    "CASES", "CONFIG_FIELDS", "ENV_ID", "PAPER_K_T", "PRESETS", "LyLAThermEnv", "LyLAThermError", "LyLAThermVectorEnv",
     "OutOfRangeError", "RunFinishedError", "ShapeError", "SimulationResult", "Trajectories",
     "UnknownNameError", "certify", "published_increments", "published_initial_weights",
     "resolve_config", "simulate", "simulate_many", "torch_available",

@@ -31,8 +31,9 @@ def as_float_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.n
         raise ShapeError(f"{name} has shape {array.shape}, expected {expected}")
     array = np.ascontiguousarray(array, dtype=np.float64)
     if not np.all(np.isfinite(array)):
-        index = int(np.flatnonzero(~np.isfinite(array.ravel()))[0])
-        raise OutOfRangeError(f"{name}[{index}] = {array.ravel()[index]} is not finite")
+        flat = int(np.flatnonzero(~np.isfinite(array.ravel()))[0])
+        index = ", ".join(str(int(i)) for i in np.unravel_index(flat, array.shape))
+        raise OutOfRangeError(f"{name}[{index}] = {array.ravel()[flat]} is not finite")
     return array
 
 

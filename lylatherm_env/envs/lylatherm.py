@@ -14,20 +14,9 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from lylatherm_env import _core
-from lylatherm_env._validation import as_float_array, as_real
-from lylatherm_env.presets import LAW_FIELDS, case_action, check_preset, law_tuple
-
-#: Upper ends of the law coefficients in ``action_mode="k_t+law"`` (lower ends are 0).
-LAW_MAXIMA = {"c0": 20.0, "cx": 0.1, "ctheta": 0.01, "ce": 1.0}
-
-#: Bound of ``|x_d|`` (``sqrt(1 + 1 + 4 + 4 + 1)``).
-DESIRED_BOUND = 3.3167
-
-#: Upper end of the ``log1p(T)`` observation.
-LOG_TEMPERATURE_MAX = 100.0
+from lylatherm_env.envs.settings import EnvSettings, interval_info
 
 #: Samples of recent history kept for ``render``.
 RENDER_HISTORY = 300
@@ -107,12 +96,17 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     ``info`` holds, per step: ``time``, ``k_t``, ``law``, ``rms_e``, ``rms_f``,
     ``mean_temperature``, ``max_temperature``, ``clamps``, ``projected_steps``,
     ``theta_norm``, ``gain_margin``, ``step_margin`` (a priori), ``step_margin_measured``,
-    ``divergence`` (None or a dict).
+    and, only on the step the loop diverged, ``divergence`` (a dict: ``step``, ``time``,
+    ``reason``); keys are the same on every other step, so Gymnasium's vector envs can
+    aggregate them.
 
     ## Vectorized environment
 
-    ``gymnasium.make_vec("LyLATherm-v0", num_envs=N)`` uses Gymnasium's generic vectorisation
-    for now; a native batched implementation in Rust is planned.
+    ``gymnasium.make_vec("LyLATherm-v0", num_envs=N)`` returns the native batched
+    :class:`~lylatherm_env.envs.vector.LyLAThermVectorEnv`, which steps all sub-environments in
+    Rust on worker threads; sub-environment ``i`` is bit-identical to this env reset with
+    ``seed + i``. ``lylatherm_env.sb3.LyLAThermVecEnv`` is the same batch as a
+    stable-baselines3 ``VecEnv``.
 
     ## Version History
 
@@ -134,51 +128,26 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         **overrides: Any,
     ) -> None:
-        self.preset = check_preset(preset)
-        if action_mode not in ("k_t", "k_t+law"):
-            raise _core.UnknownNameError(
-                f"unknown action_mode {action_mode!r}: allowed 'k_t', 'k_t+law'"
-            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise _core.UnknownNameError(
                 f"unknown render_mode {render_mode!r}: allowed None, 'rgb_array'"
             )
-        self.action_mode = action_mode
+        self.settings = EnvSettings(
+            preset, control_interval, action_mode, k_t_max, law, case, reward_weights,
+            divergence_penalty, overrides,
+        )
         self.render_mode = render_mode
-        self.k_t_max = as_real("k_t_max", k_t_max, 1e-12, 1e6)
-        self.reward_weights = (
-            as_real("reward_weights[0]", reward_weights[0], 0.0, 1e9),
-            as_real("reward_weights[1]", reward_weights[1], 0.0, 1e9),
-        )
-        self.divergence_penalty = as_real("divergence_penalty", divergence_penalty, 0.0, 1e12)
-        if case is not None and law is not None:
-            raise _core.OutOfRangeError("give either case or law, not both")
-        self._default_law = law_tuple(law if law is not None else case_action(case or "S2")[1])
-        self._overrides = dict(overrides)
-        self.config = _core.resolve_config(preset, self._overrides)
-        dt = self.config["dt"]
-        interval = as_real("control_interval", control_interval, dt, self.config["t_f"])
-        self.inner_steps = max(1, round(interval / dt))
-        self.control_interval = self.inner_steps * dt
-
-        n = 1 if action_mode == "k_t" else 5
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
-        self._action_high = np.array(
-            [self.k_t_max] + [LAW_MAXIMA[k] for k in LAW_FIELDS][: n - 1], dtype=np.float64
-        )
-        bound = self.config["state_bound"]
-        radius = math.sqrt(1.0 + self.config["eps_rel"])
-        high = np.array(
-            [bound + DESIRED_BOUND] * 5 + [bound] * 5 + [DESIRED_BOUND] * 5
-            + [1.0, LOG_TEMPERATURE_MAX, radius, 1.0],
-            dtype=np.float32,
-        )
-        low = -high
-        low[15:] = 0.0
-        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.preset = self.settings.preset
+        self.action_mode = self.settings.action_mode
+        self.k_t_max = self.settings.k_t_max
+        self.config = self.settings.config
+        self.inner_steps = self.settings.inner_steps
+        self.control_interval = self.settings.control_interval
+        self.action_space = self.settings.action_space
+        self.observation_space = self.settings.observation_space
 
         self._loop: _core.Loop | None = None
-        self._law = self._default_law
+        self._law = self.settings.default_law
         self._k_t = 0.0
         self._temperature = 0.0
         self._history: deque[tuple[float, float, float, float]] = deque(maxlen=RENDER_HISTORY)
@@ -190,24 +159,9 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Starts a new episode; see the class docstring for ``options``."""
         super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = set(options) - {"initial_weights", "law", "case"}
-        if unknown:
-            raise _core.UnknownNameError(
-                f"unknown reset option {sorted(unknown)[0]!r}: allowed 'initial_weights', 'law', 'case'"
-            )
-        law = self._default_law
-        if "law" in options and "case" in options:
-            raise _core.OutOfRangeError("give either options['law'] or options['case'], not both")
-        if "law" in options:
-            law = law_tuple(options["law"])
-        if "case" in options:
-            law = law_tuple(case_action(options["case"])[1])
-        weights = options.get("initial_weights")
-        if weights is not None:
-            weights = as_float_array("initial_weights", weights, (self.config["parameter_count"],))
+        law, weights = self.settings.reset_options(options)
         run_seed = int(self.np_random.integers(0, 2**63))
-        self._loop = _core.Loop(self.preset, self._overrides, run_seed, weights)
+        self._loop = _core.Loop(self.preset, self.settings.overrides, run_seed, weights)
         self._law = law
         self._k_t = 0.0
         self._temperature = 0.0
@@ -220,7 +174,7 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         """Advances the loop by one control interval holding the chosen temperature."""
         if self._loop is None:
             raise _core.RunFinishedError("call reset() before step()")
-        k_t, law = self._decode(action)
+        k_t, law = self.settings.decode_one(action, self._law)
         raw = self._loop.advance(self.inner_steps, k_t, law)
         steps = max(raw["steps"], 1)
         rms_e = math.sqrt(raw["sum_e_sq"] / steps)
@@ -229,28 +183,13 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         divergence = raw["divergence"]
         self._k_t, self._law = k_t, law
         self._temperature = raw["max_temperature"] if raw["steps"] else 0.0
-        w_e, w_f = self.reward_weights
-        reward = -(w_e * rms_e + w_f * rms_f)
         terminated = divergence is not None
-        if terminated:
-            reward -= self.divergence_penalty
+        reward = self.settings.reward(rms_e, rms_f, terminated)
         truncated = bool(raw["finished"]) and not terminated
-        info = {
-            "time": self._loop.time,
-            "k_t": k_t,
-            "law": dict(zip(LAW_FIELDS, law)),
-            "rms_e": rms_e,
-            "rms_f": rms_f,
-            "mean_temperature": mean_temperature,
-            "max_temperature": raw["max_temperature"],
-            "clamps": raw["clamps"],
-            "projected_steps": raw["projected_steps"],
-            "theta_norm": self._loop.weight_norm,
-            "gain_margin": raw["gain_margin"],
-            "step_margin": raw["step_margin"],
-            "step_margin_measured": raw["step_margin_measured"],
-            "divergence": divergence,
-        }
+        info = interval_info(
+            self._loop.time, k_t, law, rms_e, rms_f, raw, mean_temperature,
+            self._loop.weight_norm, divergence,
+        )
         self._history.append((self._loop.time, rms_e, k_t, mean_temperature))
         return self._observation(), float(reward), terminated, truncated, info
 
@@ -264,42 +203,9 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # -- helpers --------------------------------------------------------------------------
 
-    def _decode(self, action: Any) -> tuple[float, tuple[float, float, float, float]]:
-        if (
-            self.action_mode == "k_t"
-            and type(action) is np.ndarray
-            and action.shape == (1,)
-            and action.dtype.kind == "f"
-        ):
-            # Fast path for the common case: one float, checked without array machinery.
-            value = float(action[0])
-            if not -1.0 <= value <= 1.0:  # also rejects NaN
-                raise _core.OutOfRangeError(
-                    f"action[0] = {value} is out of range: allowed [-1, 1]"
-                )
-            return (value + 1.0) * 0.5 * self.k_t_max, self._law
-        shape = self.action_space.shape
-        array = as_float_array("action", action, shape)
-        if np.any(array < -1.0) or np.any(array > 1.0):
-            bad = int(np.flatnonzero((array < -1.0) | (array > 1.0))[0])
-            raise _core.OutOfRangeError(
-                f"action[{bad}] = {array[bad]} is out of range: allowed [-1, 1]"
-            )
-        mapped = (array.astype(np.float64) + 1.0) * 0.5 * self._action_high
-        k_t = float(mapped[0])
-        if self.action_mode == "k_t":
-            return k_t, self._law if self._loop is not None else self._default_law
-        return k_t, (float(mapped[1]), float(mapped[2]), float(mapped[3]), float(mapped[4]))
-
     def _observation(self) -> np.ndarray:
         assert self._loop is not None
-        x = self._loop.state
-        x_d = self._loop.desired_state
-        extras = (
-            self._k_t / self.k_t_max,
-            min(math.log1p(max(self._temperature, 0.0)), LOG_TEMPERATURE_MAX),
-            self._loop.weight_norm / self.config["theta_bar"],
-            min(self._loop.time / self.config["t_f"], 1.0),
+        return self.settings.observation(
+            self._loop.state, self._loop.desired_state, self._k_t, self._temperature,
+            self._loop.weight_norm, self._loop.time,
         )
-        # |x| <= state_bound is guaranteed by the divergence check, so no clipping is needed.
-        return np.concatenate([x - x_d, x, x_d, extras]).astype(np.float32)

@@ -10,10 +10,12 @@
 //! - [`projection`]: Krstic projection with boundary layer, the published radial shrink.
 //! - [`config`]: every gain and convention, the "paper" and "published-code" presets.
 //! - [`simulation`]: the stepper ([`Simulation::advance`]).
+//! - [`batch`]: many steppable runs advanced together across threads.
 //! - [`run`]: whole runs with metrics and recordings, batches across threads.
 //! - [`certificate`]: the gain-condition and discrete-step margins, admissible `kT`.
 //! - [`randomness`]: the fixed, documented generators.
 
+pub mod batch;
 pub mod certificate;
 pub mod config;
 pub mod error;
@@ -25,6 +27,7 @@ pub mod randomness;
 pub mod run;
 pub mod simulation;
 
+pub use batch::SimulationBatch;
 pub use certificate::{certify, Certificate};
 pub use config::{Config, Feedforward, Preset};
 pub use error::{EngineError, Result};

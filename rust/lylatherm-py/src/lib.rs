@@ -7,7 +7,7 @@ use lylatherm_core::run::{default_off_trajectory_points, RunResult};
 use lylatherm_core::simulation::{Divergence, Interval, Totals};
 use lylatherm_core::{
     Action, Activation, Config, EngineError, Feedforward, InitialWeights, Network, Preset, ProjectionKind, RunSpec,
-    Simulation, TemperatureLaw,
+    Simulation, SimulationBatch, TemperatureLaw,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -494,6 +494,190 @@ impl Loop {
     }
 }
 
+
+/// Many steppable runs of one configuration, advanced together on worker threads (the
+/// batched environments' engine). Slot `i` is bit-identical to a lone `Loop` driven the same way.
+#[pyclass(module = "lylatherm_env._core")]
+struct LoopBatch {
+    config: Config,
+    inner: SimulationBatch,
+}
+
+/// Per-slot numbers of one `LoopBatch.advance`, gathered while the GIL is released.
+#[derive(Default)]
+struct BatchColumns {
+    stepped: Vec<bool>,
+    steps: Vec<u64>,
+    sum_e_sq: Vec<f64>,
+    sum_f_sq: Vec<f64>,
+    sum_temperature: Vec<f64>,
+    max_temperature: Vec<f64>,
+    max_law_coefficient: Vec<f64>,
+    projected_steps: Vec<u64>,
+    clamps: Vec<u64>,
+    finished: Vec<bool>,
+    gain_margin: Vec<f64>,
+    step_margin: Vec<f64>,
+    step_margin_measured: Vec<f64>,
+}
+
+impl LoopBatch {
+    /// The current x, x_d, |theta| and t of every slot (zeros for empty slots).
+    fn state_arrays<'py>(&self, py: Python<'py>, d: &Bound<'py, PyDict>) -> PyResult<()> {
+        let n = self.inner.len();
+        let (mut x, mut x_d) = (vec![0.0; 5 * n], vec![0.0; 5 * n]);
+        let (mut norm, mut time) = (vec![0.0; n], vec![0.0; n]);
+        let mut divergences = Vec::with_capacity(n);
+        for i in 0..n {
+            let slot = self.inner.get(i).map_err(Error)?;
+            if let Some(s) = slot {
+                x[5 * i..5 * i + 5].copy_from_slice(s.state().as_slice());
+                x_d[5 * i..5 * i + 5].copy_from_slice(s.desired_state().as_slice());
+                norm[i] = s.weight_norm();
+                time[i] = s.time();
+                divergences.push(divergence_dict(py, &s.divergence())?);
+            } else {
+                divergences.push(None);
+            }
+        }
+        d.set_item("x", rows(py, x, 5)?)?;
+        d.set_item("x_d", rows(py, x_d, 5)?)?;
+        d.set_item("theta_norm", norm.into_pyarray(py))?;
+        d.set_item("time", time.into_pyarray(py))?;
+        d.set_item("divergence", divergences)?;
+        Ok(())
+    }
+}
+
+#[pymethods]
+impl LoopBatch {
+    /// `num_envs` empty slots of `preset` plus `overrides`, stepped on `threads` threads
+    /// (0: one per core; never more than `num_envs`).
+    #[new]
+    #[pyo3(signature = (preset, overrides, num_envs, threads=0))]
+    fn new(preset: &str, overrides: Option<Bound<'_, PyDict>>, num_envs: usize, threads: usize) -> PyResult<Self> {
+        let config = config_from(preset, overrides.as_ref())?;
+        Ok(Self { config, inner: SimulationBatch::new(num_envs, threads).map_err(Error)? })
+    }
+
+    /// Number of slots.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// Worker threads used.
+    #[getter]
+    fn threads(&self) -> usize {
+        self.inner.threads()
+    }
+
+    /// Starts slot `index` afresh from `seed` (Kaiming or explicit initial weights).
+    #[pyo3(signature = (index, seed, initial_weights=None))]
+    fn reset(&mut self, index: usize, seed: u64, initial_weights: Option<PyReadonlyArray1<'_, f64>>) -> PyResult<()> {
+        self.inner.get(index).map_err(Error)?;
+        let weights = match initial_weights {
+            Some(w) => InitialWeights::Explicit(w.as_slice()?.to_vec()),
+            None => InitialWeights::Kaiming,
+        };
+        let simulation = Simulation::new(self.config.clone(), seed, weights).map_err(Error)?;
+        Ok(self.inner.set(index, simulation).map_err(Error)?)
+    }
+
+    /// A copy of slot `index` as a `Loop` (None when empty).
+    fn get(&self, index: usize) -> PyResult<Option<Loop>> {
+        Ok(self.inner.get(index).map_err(Error)?.map(|s| Loop { inner: s.clone() }))
+    }
+
+    /// Puts a copy of `run` into slot `index`.
+    fn set(&mut self, index: usize, run: PyRef<'_, Loop>) -> PyResult<()> {
+        if run.inner.config() != &self.config {
+            return Err(OutOfRangeError::new_err("run has a different configuration from this batch"));
+        }
+        Ok(self.inner.set(index, run.inner.clone()).map_err(Error)?)
+    }
+
+    /// The current state of every slot: `x` (N, 5), `x_d` (N, 5), `theta_norm`, `time`,
+    /// `divergence` (list).
+    fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        self.state_arrays(py, &d)?;
+        Ok(d)
+    }
+
+    /// Advances every slot with `mask[i]` by up to `steps` inner steps holding `k_t[i]` and
+    /// `law[i]` (GIL released, slots in parallel). Everything is checked before any slot moves.
+    /// Returns per-slot arrays of the interval sums and margins, and the slots' new state.
+    fn advance<'py>(
+        &mut self,
+        py: Python<'py>,
+        steps: usize,
+        k_t: PyReadonlyArray1<'py, f64>,
+        law: PyReadonlyArray2<'py, f64>,
+        mask: PyReadonlyArray1<'py, bool>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let n = self.inner.len();
+        if k_t.len() != n {
+            return Err(ShapeError::new_err(format!("k_t has shape {:?}, expected [{n}]", k_t.shape())));
+        }
+        if law.shape() != [n, 4] {
+            return Err(ShapeError::new_err(format!("law has shape {:?}, expected [{n}, 4]", law.shape())));
+        }
+        if mask.len() != n {
+            return Err(ShapeError::new_err(format!("mask has shape {:?}, expected [{n}]", mask.shape())));
+        }
+        let (k_t, law, mask) = (k_t.as_array(), law.as_array(), mask.as_array());
+        let actions: Vec<Option<Action>> = (0..n)
+            .map(|i| mask[i].then(|| action_from(k_t[i], (law[[i, 0]], law[[i, 1]], law[[i, 2]], law[[i, 3]]))))
+            .collect();
+        let batch = &mut self.inner;
+        let config = &self.config;
+        let columns = py.detach(|| -> Result<BatchColumns, EngineError> {
+            let intervals = batch.advance(steps, &actions)?;
+            let mut c = BatchColumns::default();
+            for (interval, action) in intervals.iter().zip(&actions) {
+                let (t, finished, margins) = match (interval, action) {
+                    (Some(iv), Some(a)) => {
+                        let cert = lylatherm_core::certify(config, a);
+                        (iv.totals, iv.finished, (cert.gain_margin, cert.step_margin, step_margin_at(config, a, iv.totals.max_law_coefficient)))
+                    }
+                    _ => (Totals::default(), false, (f64::NAN, f64::NAN, f64::NAN)),
+                };
+                c.stepped.push(interval.is_some());
+                c.steps.push(t.steps as u64);
+                c.sum_e_sq.push(t.sum_e_sq);
+                c.sum_f_sq.push(t.sum_f_sq);
+                c.sum_temperature.push(t.sum_temperature);
+                c.max_temperature.push(t.max_temperature);
+                c.max_law_coefficient.push(t.max_law_coefficient);
+                c.projected_steps.push(t.projected_steps as u64);
+                c.clamps.push(t.clamps as u64);
+                c.finished.push(finished);
+                c.gain_margin.push(margins.0);
+                c.step_margin.push(margins.1);
+                c.step_margin_measured.push(margins.2);
+            }
+            Ok(c)
+        }).map_err(Error)?;
+        let d = PyDict::new(py);
+        d.set_item("stepped", columns.stepped.into_pyarray(py))?;
+        d.set_item("steps", columns.steps.into_pyarray(py))?;
+        d.set_item("sum_e_sq", columns.sum_e_sq.into_pyarray(py))?;
+        d.set_item("sum_f_sq", columns.sum_f_sq.into_pyarray(py))?;
+        d.set_item("sum_temperature", columns.sum_temperature.into_pyarray(py))?;
+        d.set_item("max_temperature", columns.max_temperature.into_pyarray(py))?;
+        d.set_item("max_law_coefficient", columns.max_law_coefficient.into_pyarray(py))?;
+        d.set_item("projected_steps", columns.projected_steps.into_pyarray(py))?;
+        d.set_item("clamps", columns.clamps.into_pyarray(py))?;
+        d.set_item("finished", columns.finished.into_pyarray(py))?;
+        d.set_item("gain_margin", columns.gain_margin.into_pyarray(py))?;
+        d.set_item("step_margin", columns.step_margin.into_pyarray(py))?;
+        d.set_item("step_margin_measured", columns.step_margin_measured.into_pyarray(py))?;
+        self.state_arrays(py, &d)?;
+        Ok(d)
+    }
+}
+
 /// The compiled core of lylatherm_env.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -505,6 +689,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("RunFinishedError", py.get_type::<RunFinishedError>())?;
     m.add("CONFIG_FIELDS", CONFIG_FIELDS.to_vec())?;
     m.add_class::<Loop>()?;
+    m.add_class::<LoopBatch>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(run_many, m)?)?;
     m.add_function(wrap_pyfunction!(resolve_config, m)?)?;

@@ -1,0 +1,133 @@
+"""The native LyLATherm-v0 batch as a stable-baselines3 ``VecEnv``.
+
+stable-baselines3 cannot take a Gymnasium ``VectorEnv``; :class:`LyLAThermVecEnv` puts the same
+Rust batch behind SB3's interface, with SB3's conventions: ``reset()`` returns only
+observations (reset infos in ``reset_infos``), seeds are set with ``seed()`` for the next reset,
+a finished sub-environment is reset in the same step with its last observation in
+``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]`` set when the episode hit
+``t_f`` rather than diverging.
+
+    from stable_baselines3 import PPO
+    from lylatherm_env.sb3 import LyLAThermVecEnv
+
+    env = LyLAThermVecEnv(num_envs=8, t_f=5.0)
+    PPO("MlpPolicy", env).learn(10_000)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnv,
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+)
+
+from lylatherm_env import _core
+from lylatherm_env.envs.vector import LyLAThermVectorEnv
+
+
+class LyLAThermVecEnv(VecEnv):
+    """``num_envs`` LyLATherm-v0 environments stepped together in Rust, for stable-baselines3.
+
+    ``LyLAThermVecEnv(num_envs=1, threads=None, **env_kwargs)``: ``env_kwargs`` are those of
+    :class:`~lylatherm_env.LyLAThermEnv`. Sub-environment ``i`` after ``seed(s)`` and ``reset()``
+    is bit-identical to ``LyLAThermEnv`` reset with ``seed=s + i``.
+    """
+
+    def __init__(self, num_envs: int = 1, threads: int | None = None, **env_kwargs: Any) -> None:
+        if "autoreset_mode" in env_kwargs:
+            raise _core.UnknownNameError(
+                "autoreset_mode is fixed to SAME_STEP in the stable-baselines3 adapter"
+            )
+        self.vector_env = LyLAThermVectorEnv(
+            num_envs, threads=threads, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs
+        )
+        super().__init__(
+            num_envs,
+            self.vector_env.single_observation_space,
+            self.vector_env.single_action_space,
+        )
+        self._actions: np.ndarray | None = None
+
+    # -- VecEnv API ------------------------------------------------------------------------
+
+    def reset(self) -> VecEnvObs:
+        """Resets every sub-environment with the seeds and options set for this reset."""
+        seeds: list[int | None] = list(self._seeds)
+        groups: dict[str, list[int]] = {}
+        for i, options in enumerate(self._options):
+            groups.setdefault(repr(sorted(options.items(), key=lambda kv: kv[0])), []).append(i)
+        # Check every group's options before any sub-environment is reset.
+        for members in groups.values():
+            self.vector_env.settings.reset_options(self._options[members[0]])
+        for members in groups.values():
+            mask = np.zeros(self.num_envs, dtype=bool)
+            mask[members] = True
+            options = {**self._options[members[0]], "reset_mask": mask}
+            for i, info in self.vector_env._reset_batch(seeds, options):
+                self.reset_infos[i] = info
+        self._reset_seeds()
+        self._reset_options()
+        return self.vector_env._observations.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Stores the actions of the next ``step_wait``."""
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Steps the batch; ended sub-environments are reset in the same step."""
+        if self._actions is None:
+            raise _core.RunFinishedError("step_async() must come before step_wait()")
+        actions, self._actions = self._actions, None
+        result = self.vector_env._step_batch(actions)
+        dones = result.terminations | result.truncations
+        infos: list[dict[str, Any]] = []
+        for i in range(self.num_envs):
+            info = dict(result.step_infos[i] or {})
+            if dones[i]:
+                info["terminal_observation"] = result.final_observations[i]
+                info["TimeLimit.truncated"] = bool(result.truncations[i] and not result.terminations[i])
+                self.reset_infos[i] = result.reset_infos[i]
+            infos.append(info)
+        return result.observations, result.rewards.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        """Nothing to release: the runs live in this process."""
+        self.vector_env.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """``attr_name`` of the selected sub-environments."""
+        return [getattr(self.vector_env.sub_envs[i], attr_name) for i in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Sets ``attr_name`` on the selected sub-environments (only the per-run ``law``)."""
+        for i in self._get_indices(indices):
+            setattr(self.vector_env.sub_envs[i], attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        """Calls ``method_name`` of the selected sub-environments."""
+        return [
+            getattr(self.vector_env.sub_envs[i], method_name)(*method_args, **method_kwargs)
+            for i in self._get_indices(indices)
+        ]
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        """Always False: the sub-environments are runs in one Rust batch, not wrapped envs."""
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        """One frame per sub-environment (``render_mode="rgb_array"``)."""
+        if self.render_mode != "rgb_array":
+            return [None] * self.num_envs
+        return [self.vector_env._render_one(i) for i in range(self.num_envs)]
