@@ -47,16 +47,25 @@ def torch_available() -> bool:
 
 
 def published_increments(
-    steps: int = PUBLISHED_STEPS, parameters: int = PUBLISHED_PARAMETERS, dt: float = PUBLISHED_DT
+    steps: int = PUBLISHED_STEPS,
+    parameters: int = PUBLISHED_PARAMETERS,
+    dt: float = PUBLISHED_DT,
+    layout: str = "canonical",
 ) -> np.ndarray:
     """The published script's Wiener increments, ``steps x parameters`` (SPEC section 2 item 10).
 
     After ``torch.manual_seed(0)``, one ``torch.randn(p) * sqrt(dt)`` (float32) per loop step,
-    returned as float64. Requires PyTorch (``pip install lylatherm_env[torch]``).
+    returned as float64. The script adds each draw to its flat PyTorch-ordered parameter
+    vector, so by default every row is permuted into the engine's canonical layout (the order
+    ``simulate(..., increments=...)`` takes); ``layout="torch"`` returns the draws as drawn.
+    Requires PyTorch (``pip install lylatherm_env[torch]``).
 
     Raises:
         ImportError: PyTorch is not importable.
+        UnknownNameError: ``layout`` is not ``"canonical"`` or ``"torch"``.
     """
+    if layout not in ("canonical", "torch"):
+        raise _core.UnknownNameError(f"unknown layout {layout!r}: allowed 'canonical', 'torch'")
     import torch
 
     generator = torch.Generator().manual_seed(0)
@@ -65,4 +74,9 @@ def published_increments(
         (torch.randn(parameters, generator=generator, dtype=torch.float32) * scale).numpy()
         for _ in range(steps)
     ]
-    return np.asarray(rows, dtype=np.float64)
+    draws = np.asarray(rows, dtype=np.float64)
+    if layout == "torch":
+        return draws
+    # canonical[i] = torch[order[i]]: the layout map applied to the indices themselves.
+    order = _core.torch_to_canonical(np.arange(parameters, dtype=np.float64)).astype(np.intp)
+    return np.ascontiguousarray(draws[:, order])

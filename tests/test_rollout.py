@@ -93,6 +93,28 @@ def test_published_increments_are_the_torch_stream():
 
     torch.manual_seed(0)
     first = (torch.randn(995) * np.sqrt(0.005)).numpy()
-    dw = L.published_increments(steps=2)
+    dw = L.published_increments(steps=2, layout="torch")
     assert dw.shape == (2, 995) and dw.dtype == np.float64
     np.testing.assert_array_equal(dw[0], first.astype(np.float64))
+    canonical = L.published_increments(steps=2)
+    np.testing.assert_array_equal(canonical[1], L._core.torch_to_canonical(dw[1]))
+
+
+TABLE_1 = {
+    "S1": (0.0734, 7.2575, 5.7432),
+    "S2": (0.0586, 5.7656, 5.0960),
+    "S3": (0.0587, 5.7743, 5.0937),
+    "S4": (0.0582, 5.7412, 5.3619),
+}
+
+
+@pytest.mark.skipif(not L.torch_available(), reason="torch is not importable")
+def test_published_code_with_published_increments_reproduces_all_of_table_1():
+    """All twelve values within one unit of the last printed digit (SPEC section 2)."""
+    weights = L.published_initial_weights()
+    increments = L.published_increments()
+    for case, printed in TABLE_1.items():
+        r = L.simulate("published-code", case, initial_weights=weights, increments=increments)
+        got = (r.final_e, r.final_f, r.off_rms)
+        for value, want in zip(got, printed):
+            assert abs(round(value, 4) - want) <= 1.0001e-4, (case, got, printed)
