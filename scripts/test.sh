@@ -7,8 +7,8 @@ cd "$(dirname "$0")/.."
 echo "== cargo test (lylatherm-core)"
 cargo test --release
 
-echo "== pip install .[test]"
-python3 -m pip install --quiet --disable-pip-version-check ".[test]"
+echo "== pip install .[test,ray]"
+python3 -m pip install --quiet --disable-pip-version-check ".[test,ray]"
 
 # Run the Python tools from outside the repository so that the installed package (with its
 # compiled _core) is imported, not the source folder.

@@ -1,0 +1,42 @@
+"""The ``lylatherm`` command (also ``python -m lylatherm_env``).
+
+    lylatherm reproduce [--seeds N] [--quick] [--out DIR] [--backend local|ray]
+    lylatherm train ...       (see lylatherm train --help)
+    lylatherm evaluate ...    (see lylatherm evaluate --help)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def parser() -> argparse.ArgumentParser:
+    """The command line with its subcommands."""
+    from lylatherm_env.reproduce import command as reproduce_command
+
+    top = argparse.ArgumentParser(prog="lylatherm", description="LyLA-Therm: reproduce the paper, "
+                                  "train and evaluate temperature policies.")
+    sub = top.add_subparsers(dest="command", required=True, metavar="{reproduce,train,evaluate}")
+    reproduce = sub.add_parser("reproduce", help="Table 1, the road to the paper, Monte Carlo",
+                               description=reproduce_command.__doc__,
+                               formatter_class=argparse.RawDescriptionHelpFormatter)
+    reproduce_command.add_arguments(reproduce)
+    reproduce.set_defaults(run=reproduce_command.main)
+    try:
+        from lylatherm_env.learning import command as learning_command
+    except ImportError:  # the learning tools are added with their issue
+        learning_command = None
+    if learning_command is not None:
+        learning_command.add_subcommands(sub)
+    return top
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parses ``argv`` and runs the chosen subcommand; returns its exit status."""
+    args = parser().parse_args(argv)
+    return int(args.run(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

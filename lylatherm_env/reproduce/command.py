@@ -1,0 +1,98 @@
+"""``lylatherm reproduce``: runs the plan, prints the tables, writes the report and figures.
+
+    lylatherm reproduce [--seeds N] [--quick] [--out DIR] [--backend local|ray]
+
+The report directory holds ``report.md`` (the printed tables), ``report.json`` (every number,
+with intervals), ``runs.csv`` (one line per run) and the PNG figures. The exit status is 0 when
+the published-code rows match Table 1 (S1 always; S2..S4 when torch is importable), else 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+from lylatherm_env.published import published_increments, published_initial_weights, torch_available
+from lylatherm_env.reproduce import figures, plan, report
+from lylatherm_env.reproduce.backends import BACKENDS, run_all
+from lylatherm_env.rollout import simulate_many
+
+#: Seeds of the default run and of ``--quick``.
+DEFAULT_SEEDS, QUICK_SEEDS = 16, 4
+
+#: Recording stride of the trajectory figure (inner steps).
+FIGURE_STRIDE = 100
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``reproduce`` options."""
+    parser.add_argument("--seeds", type=int, default=None,
+                        help=f"noise / initial-weight seeds (default {DEFAULT_SEEDS}; --quick {QUICK_SEEDS})")
+    parser.add_argument("--quick", action="store_true", help=f"{QUICK_SEEDS} seeds: under a minute")
+    parser.add_argument("--out", type=Path, default=Path("lylatherm-report"),
+                        help="report directory (default ./lylatherm-report)")
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="local threads, or Ray tasks (pip install 'lylatherm_env[ray]')")
+    parser.add_argument("--ray-address", default=None,
+                        help="Ray cluster to join (default: start a local instance)")
+    parser.add_argument("--no-torch", action="store_true",
+                        help="do not use the published increments even if torch is importable")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", backend: str = "local",
+              ray_address: str | None = None, use_torch: bool | None = None, make_figures: bool = True,
+              progress: bool = True, quick: bool = False) -> dict[str, Any]:
+    """Runs the whole reproduction and writes the report; returns the report dict."""
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        from lylatherm_env import OutOfRangeError
+
+        raise OutOfRangeError(f"seeds = {seeds!r} is out of range: allowed [1, inf)")
+    out = Path(out)
+    start = time.perf_counter()
+    torch = torch_available() if use_torch is None else (use_torch and torch_available())
+    weights = published_initial_weights()
+    increments = published_increments() if torch else None
+    runs = (plan.published_runs(weights, increments, seeds) + plan.road_runs(weights, seeds)
+            + plan.paper_runs(seeds))
+    results = run_all([r.kwargs for r in runs], backend=backend, desc="reproduce",
+                      progress=progress, address=ray_address)
+    meta: dict[str, Any] = {"seeds": seeds, "backend": backend, "torch": torch, "quick": quick,
+                            "runs": len(runs)}
+    figure_paths: list[str] = []
+    if make_figures:
+        out.mkdir(parents=True, exist_ok=True)
+        recorded = simulate_many([{"preset": "paper", "case": c, "seed": 0,
+                                   "record_stride": FIGURE_STRIDE} for c in plan.CASE_NAMES])
+        figure_paths.append(str(figures.trajectories(
+            dict(zip(plan.CASE_NAMES, recorded)), out / "trajectories.png",
+            "Paper preset, seed 0: S1..S4")))
+    meta["elapsed_s"] = time.perf_counter() - start
+    built = report.build(runs, results, meta)
+    if make_figures:
+        per_seed = built["paper"]["per_seed"]
+        values = {m: {c: per_seed[c][m] for c in plan.CASE_NAMES} for m in report.METRICS}
+        figure_paths.append(str(figures.distributions(
+            values, out / "distributions.png", f"Paper preset across {seeds} seeds")))
+    meta["figures"] = figure_paths
+    meta["elapsed_s"] = time.perf_counter() - start
+    report.write(built, runs, results, out)
+    return built
+
+
+def main(args: argparse.Namespace) -> int:
+    """Runs ``reproduce`` from parsed arguments, prints the tables; 0 when Table 1 matches."""
+    seeds = args.seeds if args.seeds is not None else (QUICK_SEEDS if args.quick else DEFAULT_SEEDS)
+    if seeds < 1:
+        raise SystemExit(f"error: --seeds = {seeds} is out of range: allowed [1, inf)")
+    built = reproduce(seeds=seeds, out=args.out, backend=args.backend, ray_address=args.ray_address,
+                      use_torch=not args.no_torch, make_figures=not args.no_figures,
+                      progress=not args.no_progress, quick=args.quick)
+    print(report.markdown(built))
+    print(f"report written to {args.out}/ (report.md, report.json, runs.csv"
+          + (", figures" if not args.no_figures else "") + ")")
+    checked = [e["matches"] for e in built["published"].values() if e["matches"] is not None]
+    return 0 if all(checked) else 1

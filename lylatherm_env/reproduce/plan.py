@@ -1,0 +1,109 @@
+"""The runs a reproduction needs, each tagged with where its numbers go.
+
+A :class:`Run` is one :func:`~lylatherm_env.simulate` call (its keyword arguments) plus a key
+``(section, row, case, seed)``. Three sections:
+
+- ``"published"``: the published-code preset with the shipped initial weights; S1 once, S2..S4
+  with the published Wiener increments where torch is importable (seed ``None``), otherwise
+  once per noise seed.
+- ``"road"``: the walk from the published code to the paper, one SPEC section 2 switch per rung
+  (:data:`ROAD`), every rung with the shipped initial weights; S1 once, S2..S4 per noise seed.
+- ``"paper"``: the paper preset, every case per seed (Kaiming initial weights from the seed).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from lylatherm_env.presets import CASES
+
+#: The paper's four runs.
+CASE_NAMES = tuple(CASES)
+
+
+@dataclass(frozen=True)
+class Rung:
+    """One step of the road: its name, what it changes, and the overrides that do it."""
+
+    name: str
+    change: str
+    overrides: dict[str, Any]
+
+
+#: From the published code to the paper, one convention of SPEC section 2 at a time. Each
+#: rung's overrides are applied on top of all earlier rungs; the last rung is the paper preset.
+ROAD: tuple[Rung, ...] = (
+    Rung("published code", "the authors' script (SPEC section 2)", {}),
+    Rung("gradient term", "Phi'^T e acts, exact mu4 gradient (items 5, 6)",
+         {"adaptation_gradient": True, "mu_gradient_scale": 1.0}),
+    Rung("Ito compensation", "u gains -1/2 (p+1) gamma kT mu (item 4)", {"ito_compensation": True}),
+    Rung("analytic feed-forward", "x_d and x_d' from the formulas (item 3)",
+         {"feedforward": "analytic"}),
+    Rung("swish", "swish hidden layers (item 1)", {"activation": "swish"}),
+    Rung("Krstic projection", "projection with boundary layer and post-step clamp (item 7)",
+         {"projection": "krstic", "post_step_clamp": True}),
+    Rung("paper loop and metrics", "step k uses state k; off-trajectory points in [-0.5, 0.5] "
+         "at the end (items 2, 11, 12)",
+         {"published_step_count": False, "off_trajectory_after_update": None,
+          "off_trajectory_box": (-0.5, 0.5)}),
+    Rung("dt = 1e-4", "the paper's step (item 1): this is the paper preset", {"dt": 1e-4}),
+)
+
+
+def rung_overrides(index: int) -> dict[str, Any]:
+    """The overrides of rung ``index`` on top of the published-code preset (cumulative)."""
+    out: dict[str, Any] = {}
+    for rung in ROAD[: index + 1]:
+        out.update(rung.overrides)
+    return out
+
+
+@dataclass(frozen=True)
+class Run:
+    """One simulate call and where its numbers go."""
+
+    section: str
+    row: str
+    case: str
+    seed: int | None
+    kwargs: dict[str, Any]
+
+
+def published_runs(weights: np.ndarray, increments: np.ndarray | None, seeds: int) -> list[Run]:
+    """The published-code rows: S1, and S2..S4 with the published increments or over seeds."""
+    runs = [Run("published", "published code", "S1", None,
+                {"preset": "published-code", "case": "S1", "initial_weights": weights})]
+    for case in CASE_NAMES[1:]:
+        if increments is not None:
+            runs.append(Run("published", "published code", case, None,
+                            {"preset": "published-code", "case": case, "initial_weights": weights,
+                             "increments": increments}))
+        else:
+            runs.extend(
+                Run("published", "published code", case, seed,
+                    {"preset": "published-code", "case": case, "initial_weights": weights,
+                     "seed": seed})
+                for seed in range(seeds)
+            )
+    return runs
+
+
+def road_runs(weights: np.ndarray, seeds: int) -> list[Run]:
+    """Every rung of :data:`ROAD`: S1 once, S2..S4 per noise seed, shipped initial weights."""
+    runs = []
+    for index, rung in enumerate(ROAD):
+        base = {"preset": "published-code", "initial_weights": weights, **rung_overrides(index)}
+        runs.append(Run("road", rung.name, "S1", None, {**base, "case": "S1"}))
+        for case in CASE_NAMES[1:]:
+            runs.extend(Run("road", rung.name, case, seed, {**base, "case": case, "seed": seed})
+                        for seed in range(seeds))
+    return runs
+
+
+def paper_runs(seeds: int) -> list[Run]:
+    """The paper preset: every case under every seed."""
+    return [Run("paper", "paper preset", case, seed, {"preset": "paper", "case": case, "seed": seed})
+            for seed in range(seeds) for case in CASE_NAMES]
