@@ -5,7 +5,9 @@
   :class:`LyLAThermVectorEnv`, its native batch (``gymnasium.make_vec``);
   ``lylatherm_env.sb3.LyLAThermVecEnv``, the batch as a stable-baselines3 ``VecEnv``.
 - :func:`published_initial_weights` / :func:`published_increments`: the authors' data.
-- :func:`certify`: the Lyapunov certificate's margins and admissible ``kT`` (SPEC section 3).
+- :func:`certify`, :func:`admissible_k_t`: the Lyapunov certificate's margins and the
+  admissible ``kT`` (SPEC section 3; :mod:`lylatherm_env.certificate`).
+- ``lylatherm reproduce`` (:mod:`lylatherm_env.reproduce`): Table 1 and a Monte Carlo study.
 """
 
 from __future__ import annotations
@@ -21,9 +23,10 @@ from lylatherm_env._core import (
     ShapeError,
     UnknownNameError,
 )
+from lylatherm_env.certificate import admissible_k_t, certify
 from lylatherm_env.envs.lylatherm import LyLAThermEnv
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
-from lylatherm_env.presets import CASES, PAPER_K_T, PRESETS, case_action, law_tuple
+from lylatherm_env.presets import CASES, PAPER_K_T, PRESETS
 from lylatherm_env.published import (
     published_increments,
     published_initial_weights,
@@ -38,30 +41,11 @@ def resolve_config(preset: str = "paper", **overrides: Any) -> dict[str, Any]:
     return _core.resolve_config(preset, overrides)
 
 
-def certify(
-    preset: str = "paper",
-    *,
-    k_t: float = PAPER_K_T,
-    law: dict[str, float] | None = None,
-    case: str | None = None,
-    x_bound: float | None = None,
-    **overrides: Any,
-) -> dict[str, Any]:
-    """Margins of the gain condition and the discrete-step condition (SPEC section 3).
-
-    Returns ``b0``, ``gain_margin``, ``law_coefficient_bound``, ``step_margin``,
-    ``k_t_max_gain``, ``k_t_max_step``, ``k_t_max`` and ``admissible``.
-    """
-    if case is not None:
-        k_t, law = case_action(case, k_t)
-    return _core.certify(preset, overrides, float(k_t), law_tuple(law or {}), x_bound)
-
-
 register_envs()
 
 __all__ = [
     "CASES", "CONFIG_FIELDS", "ENV_ID", "PAPER_K_T", "PRESETS", "LyLAThermEnv", "LyLAThermError", "LyLAThermVectorEnv",
     "OutOfRangeError", "RunFinishedError", "ShapeError", "SimulationResult", "Trajectories",
-    "UnknownNameError", "certify", "published_increments", "published_initial_weights",
+    "UnknownNameError", "admissible_k_t", "certify", "published_increments", "published_initial_weights",
     "resolve_config", "simulate", "simulate_many", "torch_available",
 ]

@@ -84,7 +84,7 @@ def test_episode_truncates_at_t_f():
 
 
 def test_divergence_terminates_with_reason():
-    env = L.LyLAThermEnv(k_t_max=1e6, **FAST)
+    env = L.LyLAThermEnv(k_t_max=1e6, shield="off", **FAST)
     env.reset(seed=1)
     _, reward, term, trunc, info = env.step(np.array([1.0], np.float32))
     assert term and not trunc and info["divergence"]["reason"]

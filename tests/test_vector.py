@@ -81,7 +81,7 @@ def test_sub_env_i_equals_a_single_env_seeded_seed_plus_i_over_whole_episodes(th
 
 def test_divergence_terminates_sub_envs_and_they_autoreset():
     n, seed = 3, 5
-    kwargs = dict(k_t_max=1e4, **FAST)  # shield-free huge gains: some runs blow up
+    kwargs = dict(k_t_max=1e4, shield="off", **FAST)  # unshielded huge gains: some runs blow up
     actions = random_actions(n, 12, low=0.5)
     envs = LyLAThermVectorEnv(n, **kwargs)
     obs, _ = envs.reset(seed=seed)
@@ -166,7 +166,8 @@ def test_bad_actions_raise_before_any_sub_env_moves():
 def test_attributes_and_calls_per_sub_env():
     envs = LyLAThermVectorEnv(2, render_mode="rgb_array", **FAST)
     envs.reset(seed=0)
-    assert envs.get_attr("k_t_max") == (0.1, 0.1)
+    k = L.certify("paper", case="S2")["k_t_max"]
+    assert envs.get_attr("k_t_max") == (k, k)
     envs.set_attr("law", [{"c0": 1.0}, {"c0": 2.0}])
     assert [law["c0"] for law in envs.get_attr("law")] == [1.0, 2.0]
     _, _, _, _, info = envs.step(np.zeros((2, 1), np.float32))
@@ -204,7 +205,7 @@ def test_sb3_adapter_same_step_semantics_match_single_envs():
             if dones[i]:
                 assert np.array_equal(infos[i]["terminal_observation"], w[4])
                 assert infos[i]["TimeLimit.truncated"] == (w[3] and not w[2])
-    assert venv.get_attr("k_t_max") == [0.1] * n
+    assert venv.get_attr("k_t_max") == [L.certify("paper", case="S2")["k_t_max"]] * n
     assert venv.env_is_wrapped(gym.Wrapper) == [False] * n
     venv.set_attr("law", {"c0": 3.0}, indices=[1])
     assert [law["c0"] for law in venv.env_method("__getattribute__", "law")] == [9.0, 3.0, 9.0]

@@ -39,7 +39,7 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
 
     | index | `action_mode="k_t"` | `action_mode="k_t+law"` | range after mapping |
     |-------|---------------------|--------------------------|---------------------|
-    | 0     | ``kT``              | ``kT``                   | ``[0, k_t_max]``    |
+    | 0     | ``kT``              | ``kT``                   | ``[0, k_t_max]``, then shielded |
     | 1     |                     | ``c0``                   | ``[0, 20]``         |
     | 2     |                     | ``cx``                   | ``[0, 0.1]``        |
     | 3     |                     | ``ctheta``               | ``[0, 0.01]``       |
@@ -86,16 +86,31 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Arguments
 
     ``gymnasium.make("LyLATherm-v0", preset="paper", control_interval=0.1, action_mode="k_t",
-    k_t_max=0.1, law=None, case=None, reward_weights=(1.0, 0.01), divergence_penalty=100.0,
-    render_mode=None, **overrides)``; ``overrides`` are engine configuration fields (``dt``,
-    ``t_f``, ``k_e``, ...; see ``lylatherm_env.CONFIG_FIELDS``).
+    k_t_max=None, law=None, case=None, reward_weights=(1.0, 0.01), divergence_penalty=100.0,
+    render_mode=None, shield="clip", **overrides)``; ``overrides`` are engine configuration
+    fields (``dt``, ``t_f``, ``k_e``, ...; see ``lylatherm_env.CONFIG_FIELDS``).
+
+    ``k_t_max`` (the top of the ``kT`` range) defaults to the largest admissible ``kT`` of the
+    default law (SPEC section 3; 2.2088 for the paper preset's S2 law), or 10 when no condition
+    bounds ``kT`` (the zero law).
+
+    ``shield`` guards the Lyapunov certificate. ``"clip"`` (default): each action's ``kT`` is
+    lowered, when needed, to just inside the admissible set of its law before it acts
+    (``info["shielded"]`` says it was, ``info["k_t_requested"]`` holds what the agent asked).
+    ``"report"``: actions act unchanged, ``info["admissible"]`` says whether the certificate
+    covers them. ``"off"``: the same as ``"report"``, named for runs that mean to leave the
+    admissible set (divergence studies). The a-priori bound behind the set takes
+    ``|x| <= state_bound`` and ``|theta| <= sqrt(theta_bar^2 + eps)``, so it is conservative for
+    laws with ``cx`` or ``ce`` (the paper's S3 at ``kT = 0.03`` lies outside it) and the paper's
+    S4 violates the gain condition at any ``kT > 2.4e-4``.
 
     ``reset(options=...)`` accepts ``"initial_weights"`` (canonical layout, shape (995,)),
     ``"law"`` (a dict of coefficients) or ``"case"`` (``"S1"``..``"S4"``: its law).
 
-    ``info`` holds, per step: ``time``, ``k_t``, ``law``, ``rms_e``, ``rms_f``,
-    ``mean_temperature``, ``max_temperature``, ``clamps``, ``projected_steps``,
-    ``theta_norm``, ``gain_margin``, ``step_margin`` (a priori), ``step_margin_measured``,
+    ``info`` holds, per step: ``time``, ``k_t`` (applied), ``k_t_requested``, ``shielded``,
+    ``admissible``, ``law``, ``rms_e``, ``rms_f``, ``mean_temperature``, ``max_temperature``,
+    ``clamps``, ``projected_steps``, ``theta_norm``, ``gain_margin``, ``step_margin`` (a priori),
+    ``step_margin_measured`` (with the law coefficient measured over the interval),
     and, only on the step the loop diverged, ``divergence`` (a dict: ``step``, ``time``,
     ``reason``); keys are the same on every other step, so Gymnasium's vector envs can
     aggregate them.
@@ -120,12 +135,13 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         preset: str = "paper",
         control_interval: float = 0.1,
         action_mode: str = "k_t",
-        k_t_max: float = 0.1,
+        k_t_max: float | None = None,
         law: dict[str, float] | None = None,
         case: str | None = None,
         reward_weights: tuple[float, float] = (1.0, 0.01),
         divergence_penalty: float = 100.0,
         render_mode: str | None = None,
+        shield: str = "clip",
         **overrides: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -134,9 +150,10 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self.settings = EnvSettings(
             preset, control_interval, action_mode, k_t_max, law, case, reward_weights,
-            divergence_penalty, overrides,
+            divergence_penalty, overrides, shield,
         )
         self.render_mode = render_mode
+        self.shield = self.settings.shield
         self.preset = self.settings.preset
         self.action_mode = self.settings.action_mode
         self.k_t_max = self.settings.k_t_max
@@ -174,7 +191,12 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         """Advances the loop by one control interval holding the chosen temperature."""
         if self._loop is None:
             raise _core.RunFinishedError("call reset() before step()")
-        k_t, law = self.settings.decode_one(action, self._law)
+        k_t_requested, law = self.settings.decode_one(action, self._law)
+        if self.action_mode == "k_t":
+            admissible = self.settings.admissible_k_t(law)
+        else:
+            admissible = self._loop.admissible_k_t(law)
+        k_t, shielded = self.settings.shield_one(k_t_requested, admissible)
         raw = self._loop.advance(self.inner_steps, k_t, law)
         steps = max(raw["steps"], 1)
         rms_e = math.sqrt(raw["sum_e_sq"] / steps)
@@ -188,7 +210,7 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         truncated = bool(raw["finished"]) and not terminated
         info = interval_info(
             self._loop.time, k_t, law, rms_e, rms_f, raw, mean_temperature,
-            self._loop.weight_norm, divergence,
+            self._loop.weight_norm, divergence, k_t_requested, shielded,
         )
         self._history.append((self._loop.time, rms_e, k_t, mean_temperature))
         return self._observation(), float(reward), terminated, truncated, info

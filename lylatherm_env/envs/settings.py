@@ -31,6 +31,15 @@ LOG_TEMPERATURE_MAX = 100.0
 #: Length of the observation vector.
 OBSERVATION_SIZE = 19
 
+#: The ``shield`` modes: clip actions into the admissible set, only report, or neither.
+SHIELDS = ("clip", "report", "off")
+
+#: The shield clips ``kT`` to this fraction of the admissible maximum, strictly inside the set.
+SHIELD_INSIDE = 1.0 - 1e-9
+
+#: ``k_t_max`` when no condition bounds ``kT`` (a law that is identically zero).
+K_T_CAP = 10.0
+
 #: The keys ``reset(options=...)`` accepts.
 RESET_OPTIONS = ("initial_weights", "law", "case")
 
@@ -45,12 +54,13 @@ class EnvSettings:
         preset: str = "paper",
         control_interval: float = 0.1,
         action_mode: str = "k_t",
-        k_t_max: float = 0.1,
+        k_t_max: float | None = None,
         law: dict[str, float] | None = None,
         case: str | None = None,
         reward_weights: tuple[float, float] = (1.0, 0.01),
         divergence_penalty: float = 100.0,
         overrides: dict[str, Any] | None = None,
+        shield: str = "clip",
     ) -> None:
         self.preset = check_preset(preset)
         if action_mode not in ("k_t", "k_t+law"):
@@ -58,7 +68,11 @@ class EnvSettings:
                 f"unknown action_mode {action_mode!r}: allowed 'k_t', 'k_t+law'"
             )
         self.action_mode = action_mode
-        self.k_t_max = as_real("k_t_max", k_t_max, 1e-12, 1e6)
+        if shield not in SHIELDS:
+            raise _core.UnknownNameError(
+                f"unknown shield {shield!r}: allowed {', '.join(repr(m) for m in SHIELDS)}"
+            )
+        self.shield = shield
         if len(reward_weights) != 2:
             raise _core.ShapeError(
                 f"reward_weights has length {len(reward_weights)}, expected 2 (w_e, w_f)"
@@ -73,6 +87,19 @@ class EnvSettings:
         self.default_law: Law = law_tuple(law if law is not None else case_action(case or "S2")[1])
         self.overrides = dict(overrides or {})
         self.config = _core.resolve_config(preset, self.overrides)
+        self._admissible_cache: dict[Law, float] = {}
+        #: The largest admissible ``kT`` of the default law (SPEC section 3).
+        self.admissible_k_t_max = self.admissible_k_t(self.default_law)
+        if shield == "clip" and self.admissible_k_t_max < 0:
+            raise _core.OutOfRangeError(
+                f"no kT is admissible for the law {dict(zip(LAW_FIELDS, self.default_law))} under "
+                "this configuration (dt * k_e >= 1, or sigma/2 or k_e/2 <= certificate_rate): "
+                "fix the configuration or use shield='report' or 'off'"
+            )
+        if k_t_max is None:
+            admissible = self.admissible_k_t_max
+            k_t_max = admissible if 0.0 < admissible < math.inf else K_T_CAP
+        self.k_t_max = as_real("k_t_max", k_t_max, 1e-12, 1e6)
         dt = self.config["dt"]
         interval = as_real("control_interval", control_interval, dt, self.config["t_f"])
         self.inner_steps = max(1, round(interval / dt))
@@ -144,6 +171,34 @@ class EnvSettings:
         if self.action_mode == "k_t":
             return k_t, np.array(laws, dtype=np.float64).reshape(n, 4)
         return k_t, np.ascontiguousarray(mapped[:, 1:])
+
+    # -- the admissible set (SPEC section 3) ----------------------------------------------
+
+    def admissible_k_t(self, law: Law) -> float:
+        """The largest admissible ``kT`` for ``law`` (cached: laws repeat in ``"k_t"`` mode)."""
+        value = self._admissible_cache.get(law)
+        if value is None:
+            value = _core.admissible_k_t_for(self.preset, self.overrides, law)
+            if len(self._admissible_cache) < 1024:
+                self._admissible_cache[law] = value
+        return value
+
+    def shield_batch(
+        self, k_t: np.ndarray, admissible: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``kT`` after the shield, and where it acted, given each row's admissible maximum."""
+        if self.shield != "clip":
+            return k_t, np.zeros(len(k_t), dtype=bool)
+        limit = np.maximum(admissible, 0.0) * SHIELD_INSIDE
+        shielded = k_t > limit
+        return np.where(shielded, limit, k_t), shielded
+
+    def shield_one(self, k_t: float, admissible: float) -> tuple[float, bool]:
+        """:meth:`shield_batch` for one action."""
+        if self.shield != "clip":
+            return k_t, False
+        limit = max(admissible, 0.0) * SHIELD_INSIDE
+        return (limit, True) if k_t > limit else (k_t, False)
 
     # -- reset -----------------------------------------------------------------------------
 
@@ -219,11 +274,15 @@ class EnvSettings:
 def interval_info(
     time: float, k_t: float, law: Law, rms_e: float, rms_f: float, raw: dict[str, Any],
     mean_temperature: float, theta_norm: float, divergence: dict[str, Any] | None,
+    k_t_requested: float, shielded: bool,
 ) -> dict[str, Any]:
     """The ``info`` of one env step (plain Python values); ``divergence`` only when set."""
     info = {
         "time": time,
         "k_t": k_t,
+        "k_t_requested": k_t_requested,
+        "shielded": shielded,
+        "admissible": raw["gain_margin"] > 0.0 and raw["step_margin"] > 0.0,
         "law": dict(zip(LAW_FIELDS, law)),
         "rms_e": rms_e,
         "rms_f": rms_f,

@@ -166,13 +166,14 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         preset: str = "paper",
         control_interval: float = 0.1,
         action_mode: str = "k_t",
-        k_t_max: float = 0.1,
+        k_t_max: float | None = None,
         law: dict[str, float] | None = None,
         case: str | None = None,
         reward_weights: tuple[float, float] = (1.0, 0.01),
         divergence_penalty: float = 100.0,
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
+        shield: str = "clip",
         **overrides: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -198,8 +199,9 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             )
         self.settings = EnvSettings(
             preset, control_interval, action_mode, k_t_max, law, case, reward_weights,
-            divergence_penalty, overrides,
+            divergence_penalty, overrides, shield,
         )
+        self.shield = self.settings.shield
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
         self.autoreset_mode = mode
@@ -209,6 +211,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.config = self.settings.config
+        self.action_mode = self.settings.action_mode
         self.k_t_max = self.settings.k_t_max
         self.inner_steps = self.settings.inner_steps
         self.control_interval = self.settings.control_interval
@@ -341,7 +344,12 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if not self._started.all():
             missing = np.flatnonzero(~self._started).tolist()
             raise _core.RunFinishedError(f"call reset() before step(): sub-environments {missing}")
-        k_t, laws = self.settings.decode_batch(actions, self._laws)
+        k_t_requested, laws = self.settings.decode_batch(actions, self._laws)
+        if self.action_mode == "k_t":
+            admissible = np.array([self.settings.admissible_k_t(law) for law in self._laws])
+        else:
+            admissible = self._batch.admissible_k_t(laws)
+        k_t, shielded = self.settings.shield_batch(k_t_requested, admissible)
         if self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
             ended = np.flatnonzero(self._autoreset).tolist()
             raise _core.RunFinishedError(
@@ -355,7 +363,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         result = BatchStep(n, stepped)
         if stepped.any():
             raw = self._batch.advance(self.inner_steps, k_t, laws, stepped)
-            self._apply_interval(raw, stepped, k_t, laws, result)
+            self._apply_interval(raw, stepped, k_t, laws, result, k_t_requested, shielded)
         ended = result.terminations | result.truncations
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             to_reset = np.flatnonzero(self._autoreset)
@@ -400,7 +408,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
     def _apply_interval(
         self, raw: dict[str, Any], stepped: np.ndarray, k_t: np.ndarray, laws: np.ndarray,
-        result: BatchStep,
+        result: BatchStep, k_t_requested: np.ndarray, shielded: np.ndarray,
     ) -> None:
         """Folds the batch's interval sums into rewards, flags, observations and infos."""
         steps = raw["steps"]
@@ -431,6 +439,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             result.step_infos[i] = interval_info(
                 time, k_t[i].item(), law, rms_e[i].item(), rms_f[i].item(), per_run,
                 mean_temperature[i].item(), raw["theta_norm"][i].item(), divergence[i],
+                k_t_requested[i].item(), bool(shielded[i]),
             )
             self._histories[i].append((time, rms_e[i].item(), k_t[i].item(), mean_temperature[i].item()))
         self._refresh_observations(indices, raw)

@@ -89,6 +89,13 @@ pub fn certify_with_bound(config: &Config, action: &Action, x_bound: f64) -> Cer
     }
 }
 
+/// The largest admissible `kT` for `law` under `config` (SPEC section 3): the certificate's
+/// `k_t_max`, which does not depend on the action's own `kT`. Negative when no `kT` is
+/// admissible; infinite when neither condition bounds `kT` (for example the zero law).
+pub fn admissible_k_t(config: &Config, law: &crate::law::TemperatureLaw) -> f64 {
+    certify(config, &Action { k_t: 0.0, law: *law }).k_t_max
+}
+
 /// The certificate with the a-priori bound at the configured divergence bound `|x| <= state_bound`.
 pub fn certify(config: &Config, action: &Action) -> Certificate {
     certify_with_bound(config, action, config.state_bound)
@@ -113,6 +120,19 @@ mod tests {
         // At kT_max_step the a-priori step margin is exactly zero.
         let edge = certify(&config, &Action { k_t: s2.k_t_max_step, ..Case::S2.action(0.03) });
         assert!(edge.step_margin.abs() < 1e-12);
+    }
+
+    #[test]
+    fn admissible_k_t_is_the_edge_of_the_admissible_set() {
+        let config = Config::paper();
+        for case in [Case::S2, Case::S3, Case::S4] {
+            let law = case.action(0.03).law;
+            let k = admissible_k_t(&config, &law);
+            assert!(k > 0.0 && k.is_finite());
+            assert!(certify(&config, &Action { k_t: k * (1.0 - 1e-9), law }).admissible, "{case:?}");
+            assert!(!certify(&config, &Action { k_t: k * (1.0 + 1e-9), law }).admissible, "{case:?}");
+        }
+        assert!(admissible_k_t(&config, &Case::S1.action(0.0).law).is_infinite());
     }
 
     #[test]

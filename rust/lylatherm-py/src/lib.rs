@@ -2,7 +2,7 @@
 //! types, the mapping of `EngineError` to Python exceptions, and GIL release around every call
 //! that steps the loop. No simulation logic lives here.
 
-use lylatherm_core::certificate::{certify_with_bound, step_margin_at};
+use lylatherm_core::certificate::{admissible_k_t, certify_with_bound, step_margin_at};
 use lylatherm_core::run::{default_off_trajectory_points, RunResult};
 use lylatherm_core::simulation::{Divergence, Interval, Totals};
 use lylatherm_core::{
@@ -180,7 +180,7 @@ fn totals_dict<'py>(py: Python<'py>, t: &Totals) -> PyResult<Bound<'py, PyDict>>
 
 fn rows<'py>(py: Python<'py>, flat: Vec<f64>, cols: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let m = flat.len() / cols;
-    Ok(flat.into_pyarray(py).reshape([m, cols])?)
+    flat.into_pyarray(py).reshape([m, cols])
 }
 
 fn result_dict<'py>(py: Python<'py>, r: RunResult) -> PyResult<Bound<'py, PyDict>> {
@@ -355,6 +355,16 @@ fn certify<'py>(py: Python<'py>, preset: &str, overrides: Option<Bound<'py, PyDi
     Ok(d)
 }
 
+/// The largest admissible `kT` for `law` under a configuration (SPEC section 3).
+#[pyfunction]
+#[pyo3(signature = (preset, overrides, law))]
+fn admissible_k_t_for(preset: &str, overrides: Option<Bound<'_, PyDict>>, law: (f64, f64, f64, f64)) -> PyResult<f64> {
+    let config = config_from(preset, overrides.as_ref())?;
+    let law = action_from(0.0, law).law;
+    law.validate().map_err(Error)?;
+    Ok(admissible_k_t(&config, &law))
+}
+
 /// A steppable closed-loop run (the environment's engine).
 #[pyclass(module = "lylatherm_env._core")]
 #[derive(Clone)]
@@ -480,6 +490,13 @@ impl Loop {
         Ok(self.inner.off_trajectory_rms(points.as_slice()?).map_err(Error)?)
     }
 
+    /// The largest admissible `kT` for `law` under this run's configuration (SPEC section 3).
+    fn admissible_k_t(&self, law: (f64, f64, f64, f64)) -> PyResult<f64> {
+        let law = action_from(0.0, law).law;
+        law.validate().map_err(Error)?;
+        Ok(admissible_k_t(self.inner.config(), &law))
+    }
+
     /// An independent copy that continues bit-identically (generator state included).
     fn copy(&self) -> Self {
         self.clone()
@@ -597,6 +614,22 @@ impl LoopBatch {
         Ok(self.inner.set(index, run.inner.clone()).map_err(Error)?)
     }
 
+    /// The largest admissible `kT` of each law (rows of `laws`, (M, 4)) under this batch's
+    /// configuration (SPEC section 3).
+    fn admissible_k_t<'py>(&self, py: Python<'py>, laws: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        if laws.shape().len() != 2 || laws.shape()[1] != 4 {
+            return Err(ShapeError::new_err(format!("laws has shape {:?}, expected [m, 4]", laws.shape())));
+        }
+        let laws = laws.as_array();
+        let mut out = Vec::with_capacity(laws.nrows());
+        for row in laws.rows() {
+            let law = action_from(0.0, (row[0], row[1], row[2], row[3])).law;
+            law.validate().map_err(Error)?;
+            out.push(admissible_k_t(&self.config, &law));
+        }
+        Ok(out.into_pyarray(py))
+    }
+
     /// The current state of every slot: `x` (N, 5), `x_d` (N, 5), `theta_norm`, `time`,
     /// `divergence` (list).
     fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -697,5 +730,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(torch_to_canonical, m)?)?;
     m.add_function(wrap_pyfunction!(canonical_to_torch, m)?)?;
     m.add_function(wrap_pyfunction!(certify, m)?)?;
+    m.add_function(wrap_pyfunction!(admissible_k_t_for, m)?)?;
     Ok(())
 }

@@ -1,0 +1,79 @@
+"""The admissible set (SPEC section 3) in the environments: kT_max, and the three shields."""
+
+import math
+
+import numpy as np
+import pytest
+
+import lylatherm_env as L
+from lylatherm_env.envs.vector import LyLAThermVectorEnv
+
+FAST = dict(t_f=0.3, control_interval=0.05)
+# A law whose admissible kT is far below the action range: S3's coefficients.
+S3_ACTION = np.array([1.0, -0.1, -0.8, -1.0, -1.0], np.float32)  # kT max, c0 = 9, cx = 0.01
+
+
+def test_k_t_max_defaults_to_the_largest_admissible_value():
+    env = L.LyLAThermEnv(**FAST)
+    assert env.k_t_max == L.admissible_k_t("paper", case="S2", t_f=0.3)
+    assert env.k_t_max == L.certify("paper", case="S2")["k_t_max"]
+    # The zero law bounds nothing: the range falls back to a finite cap.
+    assert math.isinf(L.admissible_k_t("paper", case="S1"))
+    assert L.LyLAThermEnv(case="S1", **FAST).k_t_max == 10.0
+    # S4's gain condition bounds kT * ctheta.
+    assert L.LyLAThermEnv(case="S4", **FAST).k_t_max == pytest.approx(2.393e-4, rel=1e-3)
+
+
+def test_clip_maps_actions_into_the_admissible_set_and_says_so():
+    env = L.LyLAThermEnv(action_mode="k_t+law", **FAST)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(S3_ACTION)
+    law = info["law"]
+    limit = L.admissible_k_t("paper", law=law)
+    assert info["shielded"] and info["k_t_requested"] == env.k_t_max
+    assert info["k_t"] <= limit and info["k_t"] == pytest.approx(limit, rel=1e-8)
+    assert info["admissible"] and info["gain_margin"] > 0 and info["step_margin"] > 0
+    cert = L.certify("paper", k_t=info["k_t"], law=law)
+    assert cert["admissible"] and cert["step_margin"] == info["step_margin"]
+
+
+@pytest.mark.parametrize("shield", ["report", "off"])
+def test_report_and_off_let_the_action_through(shield):
+    env = L.LyLAThermEnv(action_mode="k_t+law", shield=shield, **FAST)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(S3_ACTION)
+    assert not info["shielded"] and info["k_t"] == info["k_t_requested"] == env.k_t_max
+    assert not info["admissible"] and info["step_margin"] < 0
+
+
+def test_random_actions_under_clip_are_always_admissible():
+    env = L.LyLAThermEnv(action_mode="k_t+law", **FAST)
+    env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        _, _, term, trunc, info = env.step(rng.uniform(-1, 1, 5).astype(np.float32))
+        assert info["admissible"], info
+        if term or trunc:
+            env.reset()
+
+
+def test_vector_env_shields_like_the_single_env():
+    actions = [np.tile(S3_ACTION, (2, 1)) * np.float32(s) for s in (1.0, 0.5, -0.2)]
+    envs = LyLAThermVectorEnv(2, action_mode="k_t+law", **FAST)
+    envs.reset(seed=4)
+    single = L.LyLAThermEnv(action_mode="k_t+law", **FAST)
+    single.reset(seed=5)
+    for a in actions:
+        obs, r, _, _, info = envs.step(a)
+        o, r1, _, _, i1 = single.step(a[1])
+        assert np.array_equal(obs[1], o) and r[1] == r1
+        assert info["k_t"][1] == i1["k_t"] and info["shielded"][1] == i1["shielded"]
+
+
+def test_bad_shield_settings_are_refused():
+    with pytest.raises(L.UnknownNameError, match="shield"):
+        L.LyLAThermEnv(shield="maybe")
+    # dt * ke = 2: nothing is admissible, so clipping cannot work.
+    with pytest.raises(L.OutOfRangeError, match="no kT is admissible"):
+        L.LyLAThermEnv(dt=0.02, t_f=1.0)
+    L.LyLAThermEnv(dt=0.02, t_f=1.0, shield="report", k_t_max=0.1)
