@@ -23,12 +23,9 @@ def parser() -> argparse.ArgumentParser:
                                formatter_class=argparse.RawDescriptionHelpFormatter)
     reproduce_command.add_arguments(reproduce)
     reproduce.set_defaults(run=reproduce_command.main)
-    try:
-        from lylatherm_env.learning import command as learning_command
-    except ImportError:  # the learning tools are added with their issue
-        learning_command = None
-    if learning_command is not None:
-        learning_command.add_subcommands(sub)
+    from lylatherm_env.learning import command as learning_command
+
+    learning_command.add_subcommands(sub)
     return top
 
 
