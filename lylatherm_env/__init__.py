@@ -26,7 +26,7 @@ from lylatherm_env._core import (
 from lylatherm_env.certificate import admissible_k_t, certify
 from lylatherm_env.envs.lylatherm import LyLAThermEnv
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
-from lylatherm_env.presets import CASES, PAPER_K_T, PRESETS
+from lylatherm_env.presets import CASES, PAPER_K_T, PRESETS, case_action, law_tuple
 from lylatherm_env.published import (
     published_increments,
     published_initial_weights,
@@ -44,8 +44,9 @@ def resolve_config(preset: str = "paper", **overrides: Any) -> dict[str, Any]:
 register_envs()
 
 __all__ = [
-    "CASES", "CONFIG_FIELDS", "ENV_ID", "PAPER_K_T", "PRESETS", "LyLAThermEnv", "LyLAThermError", "LyLAThermVectorEnv",
-    "OutOfRangeError", "RunFinishedError", "ShapeError", "SimulationResult", "Trajectories",
-    "UnknownNameError", "admissible_k_t", "certify", "published_increments", "published_initial_weights",
-    "resolve_config", "simulate", "simulate_many", "torch_available",
+    "CASES", "CONFIG_FIELDS", "ENV_ID", "PAPER_K_T", "PRESETS", "LyLAThermEnv", "LyLAThermError",
+    "LyLAThermVectorEnv", "OutOfRangeError", "RunFinishedError", "ShapeError", "SimulationResult",
+    "Trajectories", "UnknownNameError", "admissible_k_t", "case_action", "certify", "law_tuple",
+    "published_increments", "published_initial_weights", "resolve_config", "simulate",
+    "simulate_many", "torch_available",
 ]

@@ -1,8 +1,6 @@
 """Type stubs of the compiled core (kept honest by ``python -m mypy.stubtest lylatherm_env._core``)."""
 
-from typing import Any, final
-
-from typing_extensions import TypeAlias
+from typing import Any, TypeAlias, final
 
 import numpy as np
 import numpy.typing as npt
@@ -27,6 +25,8 @@ __all__ = [
     "ShapeError",
     "UnknownNameError",
     "admissible_k_t_for",
+    "batch_from_snapshot",
+    "loop_from_snapshot",
     "canonical_to_torch",
     "certify",
     "off_trajectory_points",
@@ -60,6 +60,10 @@ def certify(
     preset: str, overrides: dict[str, Any] | None, k_t: float, law: _Law, x_bound: float | None = None
 ) -> dict[str, Any]: ...
 def admissible_k_t_for(preset: str, overrides: dict[str, Any] | None, law: _Law) -> float: ...
+def loop_from_snapshot(snapshot: bytes) -> Loop: ...
+def batch_from_snapshot(
+    config: bytes, num_envs: int, threads: int, slots: list[bytes | None]
+) -> LoopBatch: ...
 
 @final
 class Loop:
@@ -101,6 +105,8 @@ class Loop:
     def copy(self) -> Loop: ...
     def __copy__(self) -> Loop: ...
     def __deepcopy__(self, _memo: Any) -> Loop: ...
+    def to_snapshot(self) -> bytes: ...
+    def __reduce__(self) -> tuple[Any, tuple[bytes]]: ...
 
 @final
 class LoopBatch:
@@ -117,6 +123,7 @@ class LoopBatch:
     def get(self, index: int) -> Loop | None: ...
     def set(self, index: int, run: Loop) -> None: ...
     def states(self) -> dict[str, Any]: ...
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]: ...
     def admissible_k_t(self, laws: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
     def advance(
         self,

@@ -1,8 +1,8 @@
 """The ``lylatherm`` command (also ``python -m lylatherm_env``).
 
-    lylatherm reproduce [--seeds N] [--quick] [--out DIR] [--backend local|ray]
-    lylatherm train ...       (see lylatherm train --help)
-    lylatherm evaluate ...    (see lylatherm evaluate --help)
+lylatherm reproduce [--seeds N] [--quick] [--out DIR] [--backend local|ray]
+lylatherm train ...       (see lylatherm train --help)
+lylatherm evaluate ...    (see lylatherm evaluate --help)
 """
 
 from __future__ import annotations

@@ -7,9 +7,10 @@ Lb-DNN), S2 ``mu2 = 9 e``, S3 ``mu3 = e (0.01 |x|^2 + 9)`` and S4 ``mu4 = e (0.0
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
-from lylatherm_env._core import UnknownNameError
+from lylatherm_env._core import OutOfRangeError, UnknownNameError
 from lylatherm_env._validation import as_real
 
 #: The two presets: "paper" (SPEC section 1) and "published-code" (SPEC section 2).
@@ -32,7 +33,9 @@ CASES: dict[str, dict[str, float]] = {
 
 def case_action(case: str, k_t: float = PAPER_K_T) -> tuple[float, dict[str, float]]:
     """The ``(kT, law)`` of a paper case; S1 has ``kT = 0``."""
-    key = str(case).upper()
+    if not isinstance(case, str):
+        raise UnknownNameError(f"unknown case {case!r}: allowed {', '.join(CASES)}")
+    key = case.upper()
     if key not in CASES:
         raise UnknownNameError(f"unknown case {case!r}: allowed {', '.join(CASES)}")
     return (0.0 if key == "S1" else k_t), dict(CASES[key])
@@ -40,6 +43,10 @@ def case_action(case: str, k_t: float = PAPER_K_T) -> tuple[float, dict[str, flo
 
 def law_tuple(law: dict[str, Any]) -> tuple[float, float, float, float]:
     """A law dict as the ``(c0, cx, ctheta, ce)`` tuple the engine takes (missing keys are 0)."""
+    if not isinstance(law, Mapping):
+        raise OutOfRangeError(
+            f"law must be a dict of coefficients ({', '.join(LAW_FIELDS)}), got {law!r}"
+        )
     unknown = set(law) - set(LAW_FIELDS)
     if unknown:
         raise UnknownNameError(

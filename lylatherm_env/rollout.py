@@ -123,8 +123,10 @@ def _request(
         raise _core.ShapeError("off_trajectory_points is empty: expected at least one point")
     stride = None
     if record_stride is not None:
-        if isinstance(record_stride, bool) or not isinstance(record_stride, (int, np.integer)) or record_stride < 1:
-            raise _core.OutOfRangeError(f"record_stride = {record_stride!r} is out of range: allowed [1, inf)")
+        integer = isinstance(record_stride, (int, np.integer)) and not isinstance(record_stride, bool)
+        if not integer or record_stride < 1:
+            raise _core.OutOfRangeError(
+                f"record_stride = {record_stride!r} is out of range: allowed [1, inf)")
         stride = int(record_stride)
     return (preset, overrides, as_seed("seed", seed), weights, dw, points, stride)
 
@@ -197,7 +199,7 @@ def simulate_many(runs: list[dict[str, Any]], threads: int | None = None) -> lis
     requests, configs = [], []
     allowed = {"preset", "case", "k_t", "law", "seed", "initial_weights", "increments",
                "off_trajectory_points", "record_stride"}
-    for i, spec in enumerate(runs):
+    for spec in runs:
         spec = dict(spec)
         options = {k: spec.pop(k) for k in list(spec) if k in allowed}
         request = _request(

@@ -48,7 +48,7 @@ def main():
     print(f"Python overhead of env.step beyond the inner step: {(per_step - per_inner) * 1e6:.2f} us")
 
     for case in ("S1", "S2"):
-        fastest, median = best(lambda: L.simulate("paper", case, seed=1), 3)
+        fastest, median = best(lambda case=case: L.simulate("paper", case, seed=1), 3)
         print(f"simulate(paper, {case}), 300,000 steps: best {fastest:.3f} s, median {median:.3f} s")
 
 

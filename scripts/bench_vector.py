@@ -43,7 +43,8 @@ def main() -> None:
     parser.add_argument("--no-async", action="store_true", help="skip AsyncVectorEnv/SubprocVecEnv")
     args = parser.parse_args()
     print(f"cores: {os.cpu_count()}; env steps per second (higher is better)")
-    header = f"{'N':>4} {'native 1 thr':>13} {'native':>10} {'x 1 thr':>8} {'Sync':>9} {'x Sync':>7} {'Async':>9}"
+    header = (f"{'N':>4} {'native 1 thr':>13} {'native':>10} {'x 1 thr':>8} {'Sync':>9} "
+              f"{'x Sync':>7} {'Async':>9}")
     try:
         from stable_baselines3.common.vec_env import DummyVecEnv
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Every test of the project: the Rust core (cargo test), then the package built and installed
-# with its test extras, its type stubs checked against the compiled module, and pytest.
+# with its test extras, lint and type checks, its type stubs checked against the compiled
+# module, and pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -9,6 +10,10 @@ cargo test --release
 
 echo "== pip install .[test,ray]"
 python3 -m pip install --quiet --disable-pip-version-check ".[test,ray]"
+
+echo "== ruff, mypy (the package's own code)"
+python3 -m ruff check lylatherm_env scripts tests
+python3 -m mypy lylatherm_env
 
 # Run the Python tools from outside the repository so that the installed package (with its
 # compiled _core) is imported, not the source folder.

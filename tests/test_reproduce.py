@@ -65,7 +65,8 @@ def test_report_numbers_equal_independent_simulate_calls(small_report):
     paper = built["paper"]
     s2 = [L.simulate("paper", "S2", seed=s) for s in range(2)]
     assert paper["per_seed"]["S2"]["rms_e"] == [r.rms_e for r in s2]
-    assert paper["cases"]["S2"]["off_rms"]["mean"] == pytest.approx(np.mean([r.off_rms for r in s2]), rel=1e-15)
+    want_off = np.mean([r.off_rms for r in s2])
+    assert paper["cases"]["S2"]["off_rms"]["mean"] == pytest.approx(want_off, rel=1e-15)
     s1 = [L.simulate("paper", "S1", seed=s) for s in range(2)]
     want = np.mean([(a.rms_e - b.rms_e) / a.rms_e for a, b in zip(s1, s2)])
     assert paper["improvement_over_S1"]["S2"]["rms_e"]["mean"] == pytest.approx(want, rel=1e-12)

@@ -1,8 +1,8 @@
 """The native batched env and the stable-baselines3 adapter against single LyLAThermEnv's."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
-import gymnasium as gym
 from gymnasium.vector import AutoresetMode
 
 import lylatherm_env as L
@@ -98,7 +98,7 @@ def test_divergence_terminates_sub_envs_and_they_autoreset():
     assert terminated > 0
     want = single_rollouts(n, seed, actions, **kwargs)
     for i in range(n):
-        for k, (obs, r, te) in enumerate(rows):
+        for k, (obs, r, _) in enumerate(rows):
             assert np.array_equal(obs[i], want[i][k + 1][0]) and r[i] == want[i][k + 1][1]
 
 

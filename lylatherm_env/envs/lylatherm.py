@@ -16,7 +16,8 @@ import gymnasium as gym
 import numpy as np
 
 from lylatherm_env import _core
-from lylatherm_env.envs.settings import EnvSettings, interval_info
+from lylatherm_env.envs import snapshots
+from lylatherm_env.envs.settings import EnvSettings, check_seed, interval_info
 
 #: Samples of recent history kept for ``render``.
 RENDER_HISTORY = 300
@@ -175,8 +176,9 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Starts a new episode; see the class docstring for ``options``."""
-        super().reset(seed=seed)
+        # Everything is checked before the generator is touched.
         law, weights = self.settings.reset_options(options)
+        super().reset(seed=check_seed(seed))
         run_seed = int(self.np_random.integers(0, 2**63))
         self._loop = _core.Loop(self.preset, self.settings.overrides, run_seed, weights)
         self._law = law
@@ -222,6 +224,27 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         from lylatherm_env.plotting import render_history
 
         return render_history(list(self._history))
+
+    # -- snapshots -------------------------------------------------------------------------
+
+    def get_state(self) -> dict[str, Any]:
+        """The env's evolving state (run, generator, law, history) as a plain dict;
+        :meth:`set_state` continues from it bit-identically. See ``envs.snapshots``.
+        """
+        return snapshots.pack(self._loop, self._np_random, self._law, self._k_t,
+                              self._temperature, list(self._history))
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restores a :meth:`get_state` dict (taken from an env with the same arguments).
+
+        Everything is checked first; on error the env is unchanged.
+        """
+        run, generator, law, k_t, temperature, history = snapshots.unpack(state, self.config)
+        self._loop = run
+        self._np_random = generator
+        self._law, self._k_t, self._temperature = law, k_t, temperature
+        self._history.clear()
+        self._history.extend(history)
 
     # -- helpers --------------------------------------------------------------------------
 

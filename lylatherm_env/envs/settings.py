@@ -46,6 +46,17 @@ RESET_OPTIONS = ("initial_weights", "law", "case")
 Law = tuple[float, float, float, float]
 
 
+def check_seed(seed: Any, name: str = "seed") -> int | None:
+    """``seed`` if it is None or an integer in ``[0, 2**64)`` (what ``reset`` accepts)."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise _core.OutOfRangeError(f"{name} must be None or an integer, got {seed!r}")
+    if not 0 <= int(seed) < 2**64:
+        raise _core.OutOfRangeError(f"{name} = {seed} is out of range: allowed None or [0, 2**64)")
+    return int(seed)
+
+
 class EnvSettings:
     """The validated arguments of a LyLATherm-v0 environment and the formulas they fix."""
 

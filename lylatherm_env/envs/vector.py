@@ -17,17 +17,19 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from lylatherm_env import _core
+from lylatherm_env.envs import snapshots
 from lylatherm_env.envs.lylatherm import RENDER_HISTORY
-from lylatherm_env.envs.settings import EnvSettings, Law, interval_info
+from lylatherm_env.envs.settings import OBSERVATION_SIZE, EnvSettings, Law, check_seed, interval_info
 
 
 class BatchStep:
     """What one step of the batch produced, per sub-environment (before Gymnasium's info
-    aggregation, so the stable-baselines3 adapter can use the per-env dicts directly)."""
+    aggregation, so the stable-baselines3 adapter can use the per-env dicts directly).
+    """
 
     def __init__(self, n: int, stepped: np.ndarray) -> None:
         self.stepped = stepped
-        self.observations = np.zeros((0,), np.float32)
+        self.observations: np.ndarray = np.zeros((0, OBSERVATION_SIZE), np.float32)
         self.rewards = np.zeros(n)
         self.terminations = np.zeros(n, dtype=bool)
         self.truncations = np.zeros(n, dtype=bool)
@@ -115,6 +117,8 @@ class SubEnvironment:
         return self._vector_env._render_one(self._index)
 
     def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):  # never reached for our own fields; keeps pickle/copy safe
+            raise AttributeError(name)
         settings = self._vector_env.settings
         if hasattr(settings, name):
             return getattr(settings, name)
@@ -259,7 +263,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         result = self._step_batch(actions)
         infos: dict[str, Any] = {}
         for i in np.flatnonzero(result.stepped).tolist():
-            infos = self._add_info(infos, result.step_infos[i], i)
+            infos = self._add_info(infos, result.step_infos[i] or {}, i)
         for i, final_obs in result.final_observations.items():
             final = {"final_obs": final_obs, "final_info": result.step_infos[i]}
             infos = self._add_info(infos, final, i)
@@ -298,6 +302,53 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             out.append(attribute(*args, **kwargs) if callable(attribute) else attribute)
         return tuple(out)
 
+    # -- snapshots -------------------------------------------------------------------------
+
+    def get_state(self) -> dict[str, Any]:
+        """Every sub-environment's state (see ``envs.snapshots``) plus the batch's autoreset
+        flags and last observations; :meth:`set_state` continues from it bit-identically.
+        """
+        return {
+            "version": snapshots.STATE_VERSION,
+            "sub_envs": [
+                snapshots.pack(self._batch.get(i), self._rngs[i], self._laws[i], self._k_t[i],
+                               self._temperature[i], list(self._histories[i]))
+                for i in range(self.num_envs)
+            ],
+            "started": self._started.tolist(),
+            "autoreset": self._autoreset.tolist(),
+            "observations": self._observations.copy(),
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restores a :meth:`get_state` dict; everything is checked before anything changes."""
+        n = self.num_envs
+        keys = {"version", "sub_envs", "started", "autoreset", "observations"}
+        if not isinstance(state, dict) or set(state) != keys:
+            raise _core.UnknownNameError("state must be a dict from LyLAThermVectorEnv.get_state()")
+        if len(state["sub_envs"]) != n or len(state["started"]) != n or len(state["autoreset"]) != n:
+            raise _core.ShapeError(f"state holds {len(state['sub_envs'])} sub-environments, expected {n}")
+        parts = [snapshots.unpack(sub, self.config) for sub in state["sub_envs"]]
+        observations = np.asarray(state["observations"], dtype=np.float32)
+        if observations.shape != self._observations.shape:
+            raise _core.ShapeError(f"state['observations'] has shape {observations.shape}, "
+                                   f"expected {self._observations.shape}")
+        batch = _core.LoopBatch(self.settings.preset, self.settings.overrides, n, self.threads)
+        for i, (run, *_rest) in enumerate(parts):
+            if run is not None:
+                batch.set(i, run)
+        self._batch = batch
+        for i, (_run, generator, law, k_t, temperature, history) in enumerate(parts):
+            self._rngs[i] = generator
+            self._laws[i] = law
+            self._k_t[i] = k_t
+            self._temperature[i] = temperature
+            self._histories[i].clear()
+            self._histories[i].extend(history)
+        self._started = np.array(state["started"], dtype=bool)
+        self._autoreset = np.array(state["autoreset"], dtype=bool)
+        self._observations = observations.copy()
+
     # -- internals -------------------------------------------------------------------------
 
     def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
@@ -305,17 +356,22 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if seed is None:
             return [None] * n
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            check_seed(seed)
+            check_seed(int(seed) + n - 1, f"seed + {n - 1}")
             return [int(seed) + i for i in range(n)]
-        seeds = list(seed)  # type: ignore[arg-type]
+        if not isinstance(seed, (list, tuple, np.ndarray)):
+            raise _core.OutOfRangeError(f"seed must be None, an integer or a list of them, got {seed!r}")
+        seeds = list(seed)
         if len(seeds) != n:
             raise _core.ShapeError(f"seed has length {len(seeds)}, expected num_envs = {n}")
-        return seeds
+        return [check_seed(s, f"seed[{i}]") for i, s in enumerate(seeds)]
 
     def _reset_batch(
         self, seeds: list[int | None], options: dict[str, Any] | None
     ) -> list[tuple[int, dict[str, Any]]]:
         """Resets the sub-environments selected by ``options["reset_mask"]`` (default all);
-        returns their ``(index, info)``. Every option is checked before any run is touched."""
+        returns their ``(index, info)``. Every option is checked before any run is touched.
+        """
         n = self.num_envs
         options = dict(options or {})
         mask = np.ones(n, dtype=bool)
@@ -351,9 +407,9 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             admissible = self._batch.admissible_k_t(laws)
         k_t, shielded = self.settings.shield_batch(k_t_requested, admissible)
         if self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
-            ended = np.flatnonzero(self._autoreset).tolist()
+            over = np.flatnonzero(self._autoreset).tolist()
             raise _core.RunFinishedError(
-                f"sub-environments {ended} have ended; reset them with "
+                f"sub-environments {over} have ended; reset them with "
                 "reset(options={'reset_mask': mask}) (autoreset_mode=DISABLED)"
             )
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
@@ -365,6 +421,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             raw = self._batch.advance(self.inner_steps, k_t, laws, stepped)
             self._apply_interval(raw, stepped, k_t, laws, result, k_t_requested, shielded)
         ended = result.terminations | result.truncations
+        to_reset: np.ndarray
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             to_reset = np.flatnonzero(self._autoreset)
         elif self.autoreset_mode == AutoresetMode.SAME_STEP:
@@ -396,6 +453,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._autoreset[i] = False
         self._histories[i].clear()
         run = self._batch.get(i)
+        assert run is not None
         return {"time": 0.0, "run_seed": run_seed, "theta_norm": run.weight_norm}
 
     def _refresh_observations(self, indices: np.ndarray, states: dict[str, Any]) -> None:

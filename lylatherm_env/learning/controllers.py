@@ -1,5 +1,6 @@
 """What chooses the actions in an evaluation: a controller maps a batch of observations to a
-batch of normalised actions."""
+batch of normalised actions.
+"""
 
 from __future__ import annotations
 
@@ -13,7 +14,9 @@ class Controller(Protocol):
 
     name: str
 
-    def __call__(self, observations: np.ndarray) -> np.ndarray: ...
+    def __call__(self, observations: np.ndarray) -> np.ndarray:
+        """Actions for ``observations``."""
+        ...
 
 
 class ConstantKT:
@@ -30,6 +33,7 @@ class ConstantKT:
         self._action = np.clip(action, -1.0, 1.0)
 
     def __call__(self, observations: np.ndarray) -> np.ndarray:
+        """The constant action, once per observation."""
         return np.tile(self._action, (len(observations), 1))
 
 
@@ -42,5 +46,6 @@ class Policy:
         self._normalize = normalize
 
     def __call__(self, observations: np.ndarray) -> np.ndarray:
+        """The policy's deterministic actions for the normalised observations."""
         actions, _ = self._model.predict(self._normalize.normalize_obs(observations), deterministic=True)
         return np.clip(np.asarray(actions, np.float32), -1.0, 1.0)

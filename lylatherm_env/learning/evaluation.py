@@ -21,11 +21,11 @@ from tqdm import tqdm
 
 from lylatherm_env import _core
 from lylatherm_env.envs.lylatherm import LyLAThermEnv
+from lylatherm_env.envs.settings import LAW_MAXIMA
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
 from lylatherm_env.learning.controllers import ConstantKT, Controller, Policy
 from lylatherm_env.learning.training import load
 from lylatherm_env.presets import LAW_FIELDS, PAPER_K_T
-from lylatherm_env.envs.settings import LAW_MAXIMA
 from lylatherm_env.reproduce.statistics import summarize
 
 #: Per-episode metrics of the evaluation.
@@ -64,6 +64,7 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
             result.trace_k_t.append(float(info["k_t"][0]))
         for i in np.flatnonzero((terminated | truncated) & ~done).tolist():
             run = envs.sub_envs[i].run
+            assert run is not None
             totals = run.totals()
             steps = max(totals["steps"], 1)
             result.metrics["rms_e"][i] = math.sqrt(totals["sum_e_sq"] / steps)
@@ -97,7 +98,7 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
     model, normalize, meta = load(run_dir)
     env_kwargs = dict(meta["env_kwargs"])
     probe = LyLAThermEnv(**env_kwargs)
-    k_t_max, dim = probe.k_t_max, probe.action_space.shape[0]
+    k_t_max, dim = probe.k_t_max, int(np.prod(probe.action_space.shape or (1,)))
     law_action = _law_action(dict(zip(LAW_FIELDS, probe.settings.default_law))) if dim > 1 else None
     steps_per_episode = math.ceil(probe.config["steps"] / probe.inner_steps)
     held_out = list(range(first_seed, first_seed + seeds))

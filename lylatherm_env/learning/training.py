@@ -25,17 +25,16 @@ def make_training_env(num_envs: int, env_kwargs: dict[str, Any], monitor: Path |
 
     from lylatherm_env.sb3 import LyLAThermVecEnv
 
-    venv = LyLAThermVecEnv(num_envs, threads=threads, **env_kwargs)
-    venv = VecMonitor(venv, None if monitor is None else str(monitor),
-                      info_keywords=("rms_e", "rms_f"))
-    return VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0)
+    monitored = VecMonitor(LyLAThermVecEnv(num_envs, threads=threads, **env_kwargs),
+                           None if monitor is None else str(monitor), info_keywords=("rms_e", "rms_f"))
+    return VecNormalize(monitored, norm_obs=True, norm_reward=True, clip_obs=10.0)
 
 
 def _model(algo: str, env, seed: int, tensorboard: Path | None, n_steps: int):  # type: ignore[no-untyped-def]
     from stable_baselines3 import PPO, SAC
 
-    common = dict(seed=seed, device="cpu", verbose=0,
-                  tensorboard_log=None if tensorboard is None else str(tensorboard))
+    common: dict[str, Any] = dict(seed=seed, device="cpu", verbose=0,
+                                  tensorboard_log=None if tensorboard is None else str(tensorboard))
     if algo == "ppo":
         return PPO("MlpPolicy", env, n_steps=n_steps, batch_size=64, n_epochs=5,
                    learning_rate=3e-4, gamma=0.99, **common)
@@ -99,7 +98,7 @@ def load(run: Path | str):  # type: ignore[no-untyped-def]
     if not meta_path.exists():
         raise FileNotFoundError(f"{run} is not a training run: no training.json (run lylatherm train)")
     meta = json.loads(meta_path.read_text())
-    algo = {"ppo": PPO, "sac": SAC}[meta["algo"]]
+    algo: Any = {"ppo": PPO, "sac": SAC}[meta["algo"]]
     model = algo.load(run / "model.zip", device="cpu")
     normalize = VecNormalize.load(str(run / "vecnormalize.pkl"), LyLAThermVecEnv(1, **meta["env_kwargs"]))
     normalize.training = False

@@ -87,7 +87,7 @@ def build(runs: list[Run], results: list[SimulationResult], meta: dict[str, Any]
     for case in CASE_NAMES:
         keyed = [(run.seed, r) for run, r in zip(runs, results)
                  if (run.section, run.case) == ("paper", case)]
-        keyed.sort(key=lambda item: item[0])
+        keyed.sort(key=lambda item: -1 if item[0] is None else item[0])
         per_seed[case] = {m: [metric(r, m) for _, r in keyed] for m in METRICS}
         paper["cases"][case] = {
             **{m: summarize(per_seed[case][m]).as_dict() for m in METRICS},

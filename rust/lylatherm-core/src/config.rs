@@ -8,7 +8,7 @@ use crate::plant::{N, X0};
 use crate::projection::ProjectionKind;
 
 /// How the desired trajectory and the controller's feed-forward are formed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Feedforward {
     /// `x_d(t)` is the paper's formula and the feed-forward its analytic derivative (the paper).
     Analytic,
@@ -66,7 +66,7 @@ impl Preset {
 }
 
 /// Everything that defines a closed loop except the seed, the initial weights and the actions.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Config {
     /// Network sizes and activation (eq. DNN).
     pub network: NetworkShape,
@@ -118,6 +118,19 @@ pub struct Config {
 }
 
 impl Config {
+    /// The configuration as bytes (for snapshots of batches); [`Config::from_bytes`] reads them.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        postcard::to_allocvec(self).expect("serialising plain data into a Vec cannot fail")
+    }
+
+    /// A configuration from [`Config::to_bytes`], validated.
+    pub fn from_bytes(bytes: &[u8]) -> crate::error::Result<Self> {
+        let config: Self = postcard::from_bytes(bytes)
+            .map_err(|e| crate::error::EngineError::BadSnapshot { reason: format!("cannot decode the configuration ({e})") })?;
+        config.validate()?;
+        Ok(config)
+    }
+
     /// The paper preset (SPEC section 1) with the given case's action.
     pub fn paper() -> Self {
         Self {

@@ -58,6 +58,12 @@ pub enum EngineError {
         /// `sqrt(theta_bar^2 + eps)`.
         limit: f64,
     },
+    /// A snapshot (see [`crate::simulation::Simulation::to_snapshot`]) that cannot be restored.
+    #[error("state is not a valid snapshot: {reason}")]
+    BadSnapshot {
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A name (preset, activation, projection, feed-forward, ...) that the engine does not know.
     #[error("unknown {field} {value:?}: allowed {allowed}")]
     UnknownName {

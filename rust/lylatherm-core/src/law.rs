@@ -10,7 +10,7 @@ use crate::error::{check_range, EngineError, Result};
 pub const MAX_COEFFICIENT: f64 = 1e12;
 
 /// Non-negative coefficients of the temperature law `mu = e (c0 + cx|x|^2 + ctheta|theta|^2 + ce|e|^2)`.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct TemperatureLaw {
     /// Constant part `c0` (S2: `mu2 = 9 e`).
     pub c0: f64,
@@ -54,7 +54,7 @@ impl TemperatureLaw {
 
 /// What the temperature controller chooses for a stretch of the run: the gain `kT` of
 /// eq. (general form of varsigma) and the law coefficients.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Action {
     /// The temperature gain `kT >= 0`; `0` switches noise and the Ito compensation off.
     pub k_t: f64,

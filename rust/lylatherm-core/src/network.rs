@@ -11,7 +11,7 @@ use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 /// Hidden-layer activation `act` of eq. (DNN).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Activation {
     /// `y * sigmoid(y)` (the paper).
     Swish,
@@ -59,7 +59,7 @@ impl Activation {
 }
 
 /// Layer sizes and activation of an Lb-DNN: `L0 = input`, `L1..Lk = width`, `L(k+1) = output`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct NetworkShape {
     /// Input size `L0` (the plant's `n` for the controller).
     pub input: usize,
@@ -92,7 +92,8 @@ impl NetworkShape {
         self.layer_sizes().windows(2).map(|w| (w[0] + 1) * w[1]).sum()
     }
 
-    /// Checks the sizes: at least one input and output, `0 <= k <= 64`, `1 <= width <= 4096`.
+    /// Checks the sizes: at least one input and output, `0 <= k <= 64`, `1 <= width <= 4096`,
+    /// and at most [`MAX_PARAMETERS`] parameters in all.
     pub fn validate(&self) -> Result<()> {
         let check = |field: &'static str, value: usize, lo: usize, hi: usize| {
             if (lo..=hi).contains(&value) {
@@ -104,9 +105,15 @@ impl NetworkShape {
         check("network.input", self.input, 1, 4096)?;
         check("network.hidden_layers", self.hidden_layers, 0, 64)?;
         check("network.width", self.width, 1, 4096)?;
-        check("network.output", self.output, 1, 4096)
+        check("network.output", self.output, 1, 4096)?;
+        let sizes = self.layer_sizes();
+        let parameters: usize = sizes.windows(2).map(|w| (w[0] + 1) * w[1]).sum();
+        check("network.parameter_count", parameters, 1, MAX_PARAMETERS)
     }
 }
+
+/// The largest network the engine builds (its buffers take about 8 bytes x 4 per parameter).
+pub const MAX_PARAMETERS: usize = 10_000_000;
 
 /// One affine layer `y = V^T [a; 1]` inside the flat parameter vector.
 #[derive(Debug, Clone, Copy)]

@@ -8,7 +8,7 @@
 use crate::error::{EngineError, Result};
 
 /// Which projection the update law uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum ProjectionKind {
     /// Krstic et al. (E.4) with the boundary layer `eps`: for `P(theta) = |theta|^2 - theta_bar^2`,
     /// `proj(m) = m` when `P < 0` or `grad P . m <= 0`, else

@@ -24,7 +24,7 @@ use crate::randomness::{noise_stream, weight_stream, Generator};
 use rand_distr::{Distribution, StandardNormal};
 
 /// Why a run diverged (SPEC section 1).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum DivergenceReason {
     /// `x` stopped being finite.
     StateNotFinite,
@@ -51,7 +51,7 @@ impl DivergenceReason {
 
 /// When and why a run diverged. The step that would have produced the bad value was not
 /// committed: the state stays the finite one at the start of `step`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Divergence {
     /// Index `k` of the step that failed.
     pub step: usize,
@@ -112,7 +112,7 @@ impl<F: FnMut(&StepRecord)> StepObserver for F {
 }
 
 /// Sums over a stretch of steps (an env interval or a whole run).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Totals {
     /// Steps committed.
     pub steps: usize,
@@ -154,6 +154,27 @@ impl Totals {
             self.last_f_norm = other.last_f_norm;
         }
     }
+}
+
+/// Format version of [`Simulation::to_snapshot`]; bumped whenever the layout changes.
+pub const SNAPSHOT_VERSION: u32 = 1;
+
+/// Everything that evolves in a run (the rest is derived from the configuration), in the form
+/// [`Simulation::to_snapshot`] serialises.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Snapshot {
+    version: u32,
+    config: Config,
+    step: usize,
+    x: [f64; N],
+    x_desired_integrated: [f64; N],
+    theta: Vec<f64>,
+    theta_sq: f64,
+    noise: Generator,
+    divergence: Option<Divergence>,
+    totals: Totals,
+    off_trajectory_weights: Option<Vec<f64>>,
+    off_trajectory_taken: bool,
 }
 
 /// What [`Simulation::advance`] returns.
@@ -242,6 +263,64 @@ impl Simulation {
             config,
         };
         simulation.snapshot_off_trajectory_weights();
+        Ok(simulation)
+    }
+
+    /// The whole evolving state (configuration, step, plant state, weights, noise generator,
+    /// totals, divergence) as bytes; [`Simulation::from_snapshot`] continues bit-identically.
+    pub fn to_snapshot(&self) -> Vec<u8> {
+        let snapshot = Snapshot {
+            version: SNAPSHOT_VERSION,
+            config: self.config.clone(),
+            step: self.step,
+            x: self.x.into(),
+            x_desired_integrated: self.x_desired_integrated.into(),
+            theta: self.theta.clone(),
+            theta_sq: self.theta_sq,
+            noise: self.noise.clone(),
+            divergence: self.divergence,
+            totals: self.totals,
+            off_trajectory_weights: self.off_trajectory_weights.clone(),
+            off_trajectory_taken: self.off_trajectory_taken,
+        };
+        postcard::to_allocvec(&snapshot).expect("serialising plain data into a Vec cannot fail")
+    }
+
+    /// A run restored from [`Simulation::to_snapshot`] bytes. The bytes are checked (format,
+    /// version, configuration, sizes, finiteness, step range) before anything is built.
+    pub fn from_snapshot(bytes: &[u8]) -> Result<Self> {
+        let bad = |reason: String| EngineError::BadSnapshot { reason };
+        let s: Snapshot = postcard::from_bytes(bytes).map_err(|e| bad(format!("cannot decode ({e})")))?;
+        if s.version != SNAPSHOT_VERSION {
+            return Err(bad(format!("version {} (this engine reads {SNAPSHOT_VERSION})", s.version)));
+        }
+        s.config.validate()?;
+        let mut simulation = Self::new(s.config, 0, InitialWeights::Explicit(s.theta))?;
+        if s.step > simulation.total_steps {
+            return Err(bad(format!("step {} beyond the run's {} steps", s.step, simulation.total_steps)));
+        }
+        let p = simulation.theta.len();
+        if let Some(w) = &s.off_trajectory_weights {
+            check_length("off_trajectory_weights", w, p)?;
+            check_finite("off_trajectory_weights", w)?;
+        }
+        if simulation.off_trajectory_weights.is_some() != s.off_trajectory_weights.is_some() {
+            return Err(bad("off-trajectory buffer does not match the configuration".into()));
+        }
+        check_finite("x", &s.x)?;
+        check_finite("x_desired_integrated", &s.x_desired_integrated)?;
+        if !s.theta_sq.is_finite() {
+            return Err(bad(format!("theta_sq = {} is not finite", s.theta_sq)));
+        }
+        simulation.step = s.step;
+        simulation.x = State::from(s.x);
+        simulation.x_desired_integrated = State::from(s.x_desired_integrated);
+        simulation.theta_sq = s.theta_sq;
+        simulation.noise = s.noise;
+        simulation.divergence = s.divergence;
+        simulation.totals = s.totals;
+        simulation.off_trajectory_weights = s.off_trajectory_weights;
+        simulation.off_trajectory_taken = s.off_trajectory_taken;
         Ok(simulation)
     }
 

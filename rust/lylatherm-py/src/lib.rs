@@ -12,7 +12,7 @@ use lylatherm_core::{
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict, PyTuple};
 use std::sync::Arc;
 
 pyo3::create_exception!(_core, LyLAThermError, PyValueError, "Root of every error the engine raises (a ValueError).");
@@ -40,6 +40,7 @@ impl From<Error> for PyErr {
             | EngineError::WeightsOutsideBall { .. } => OutOfRangeError::new_err(message),
             EngineError::WrongLength { .. } => ShapeError::new_err(message),
             EngineError::UnknownName { .. } => UnknownNameError::new_err(message),
+            EngineError::BadSnapshot { .. } => OutOfRangeError::new_err(message),
             EngineError::RunFinished { .. } => RunFinishedError::new_err(message),
         }
     }
@@ -509,6 +510,44 @@ impl Loop {
     fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
         self.clone()
     }
+
+    /// The whole run as bytes (configuration, state, weights, generator, totals);
+    /// `loop_from_snapshot` continues it bit-identically.
+    fn to_snapshot<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &self.inner.to_snapshot())
+    }
+
+    /// Pickle support: the snapshot bytes.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let restore = py.import("lylatherm_env._core")?.getattr("loop_from_snapshot")?;
+        Ok((restore, PyTuple::new(py, [self.to_snapshot(py)])?))
+    }
+}
+
+/// A `Loop` from `Loop.to_snapshot()` bytes (checked before anything is built).
+#[pyfunction]
+fn loop_from_snapshot(snapshot: &[u8]) -> PyResult<Loop> {
+    Ok(Loop { inner: Simulation::from_snapshot(snapshot).map_err(Error)? })
+}
+
+/// A `LoopBatch` from the parts its `__reduce__` gives.
+#[pyfunction]
+fn batch_from_snapshot(config: &[u8], num_envs: usize, threads: usize, slots: Vec<Option<Vec<u8>>>) -> PyResult<LoopBatch> {
+    let config = Config::from_bytes(config).map_err(Error)?;
+    if slots.len() != num_envs {
+        return Err(ShapeError::new_err(format!("slots has length {}, expected {num_envs}", slots.len())));
+    }
+    let mut inner = SimulationBatch::new(num_envs, threads).map_err(Error)?;
+    for (i, slot) in slots.iter().enumerate() {
+        if let Some(bytes) = slot {
+            let simulation = Simulation::from_snapshot(bytes).map_err(Error)?;
+            if simulation.config() != &config {
+                return Err(OutOfRangeError::new_err(format!("slot {i} has a different configuration from the batch")));
+            }
+            inner.set(i, simulation).map_err(Error)?;
+        }
+    }
+    Ok(LoopBatch { config, inner })
 }
 
 
@@ -630,6 +669,17 @@ impl LoopBatch {
         Ok(out.into_pyarray(py))
     }
 
+    /// Pickle support: configuration, size, threads and every slot's snapshot.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let restore = py.import("lylatherm_env._core")?.getattr("batch_from_snapshot")?;
+        let mut slots: Vec<Option<Bound<'py, PyBytes>>> = Vec::with_capacity(self.inner.len());
+        for i in 0..self.inner.len() {
+            slots.push(self.inner.get(i).map_err(Error)?.map(|s| PyBytes::new(py, &s.to_snapshot())));
+        }
+        let args = (PyBytes::new(py, &self.config.to_bytes()), self.inner.len(), self.inner.threads(), slots);
+        Ok((restore, args.into_pyobject(py)?))
+    }
+
     /// The current state of every slot: `x` (N, 5), `x_d` (N, 5), `theta_norm`, `time`,
     /// `divergence` (list).
     fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -731,5 +781,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(canonical_to_torch, m)?)?;
     m.add_function(wrap_pyfunction!(certify, m)?)?;
     m.add_function(wrap_pyfunction!(admissible_k_t_for, m)?)?;
+    m.add_function(wrap_pyfunction!(loop_from_snapshot, m)?)?;
+    m.add_function(wrap_pyfunction!(batch_from_snapshot, m)?)?;
     Ok(())
 }

@@ -1,0 +1,100 @@
+"""Snapshots of an environment's evolving state: what ``get_state`` returns and ``set_state``
+restores (and what pickling carries).
+
+A sub-environment's state is a plain dict: the run (``_core.Loop`` snapshot bytes, or None
+before the first reset), the Gymnasium generator's state (the source of the next run seeds),
+the law held in ``"k_t"`` mode, the last applied ``kT``, the last interval's temperature and the
+render history. Every field is checked before any of it is applied.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from lylatherm_env import _core
+from lylatherm_env.presets import LAW_FIELDS, law_tuple
+
+#: Format version of the dicts below.
+STATE_VERSION = 1
+
+#: The keys of one sub-environment's state.
+STATE_KEYS = ("version", "run", "np_random", "law", "k_t", "temperature", "history")
+
+
+def generator_state(generator: np.random.Generator | None) -> dict[str, Any] | None:
+    """The bit generator's state dict (None before the first reset)."""
+    return None if generator is None else dict(generator.bit_generator.state)
+
+
+def generator_from(state: dict[str, Any] | None) -> np.random.Generator | None:
+    """A ``numpy.random.Generator`` continuing from ``state`` (checked)."""
+    if state is None:
+        return None
+    if not isinstance(state, dict) or "bit_generator" not in state:
+        raise _core.OutOfRangeError("state['np_random'] must be a bit generator state dict or None")
+    name = state["bit_generator"]
+    bit_generator_type = getattr(np.random, str(name), None)
+    if not (isinstance(bit_generator_type, type) and issubclass(bit_generator_type, np.random.BitGenerator)):
+        raise _core.UnknownNameError(f"unknown bit generator {name!r} in state['np_random']")
+    bit_generator = bit_generator_type()
+    try:
+        bit_generator.state = state
+    except (TypeError, ValueError, KeyError) as error:
+        raise _core.OutOfRangeError(f"state['np_random'] is not a valid {name} state: {error}") from None
+    return np.random.Generator(bit_generator)
+
+
+def pack(run: _core.Loop | None, generator: np.random.Generator | None, law: tuple[float, ...],
+         k_t: float, temperature: float, history: list[tuple[float, float, float, float]]) -> dict[str, Any]:
+    """One sub-environment's state dict."""
+    return {
+        "version": STATE_VERSION,
+        "run": None if run is None else run.to_snapshot(),
+        "np_random": generator_state(generator),
+        "law": dict(zip(LAW_FIELDS, law)),
+        "k_t": float(k_t),
+        "temperature": float(temperature),
+        "history": [tuple(map(float, h)) for h in history],
+    }
+
+
+def unpack(state: Any, config: dict[str, Any]) -> tuple[
+        _core.Loop | None, np.random.Generator | None, tuple[float, float, float, float], float,
+        float, list[tuple[float, float, float, float]]]:
+    """Checks a state dict against the env's configuration and returns its parts."""
+    if not isinstance(state, dict):
+        raise _core.OutOfRangeError(f"state must be a dict from get_state(), got {type(state).__name__}")
+    missing = [k for k in STATE_KEYS if k not in state]
+    unknown = sorted(set(state) - set(STATE_KEYS))
+    if missing or unknown:
+        raise _core.UnknownNameError(
+            f"state has missing keys {missing} / unknown keys {unknown}: expected {', '.join(STATE_KEYS)}")
+    if state["version"] != STATE_VERSION:
+        raise _core.OutOfRangeError(
+            f"state['version'] = {state['version']!r}: this package reads {STATE_VERSION}")
+    run = None
+    if state["run"] is not None:
+        if not isinstance(state["run"], (bytes, bytearray)):
+            raise _core.OutOfRangeError("state['run'] must be bytes from get_state() or None")
+        run = _core.loop_from_snapshot(bytes(state["run"]))
+        run_config = run.config
+        if any(run_config[k] != config[k] for k in config):
+            raise _core.OutOfRangeError("state['run'] was taken from an env with a different configuration")
+    generator = generator_from(state["np_random"])
+    law = law_tuple(state["law"])
+    numbers = []
+    for key in ("k_t", "temperature"):
+        value = state[key]
+        real = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not real or not math.isfinite(value) or value < 0:
+            raise _core.OutOfRangeError(f"state[{key!r}] = {value!r} is out of range: allowed [0, inf)")
+        numbers.append(float(value))
+    history = []
+    for row in state["history"]:
+        if len(row) != 4:
+            raise _core.ShapeError("state['history'] rows must have 4 entries (t, rms_e, kT, T)")
+        history.append(tuple(float(v) for v in row))
+    return run, generator, law, numbers[0], numbers[1], history  # type: ignore[return-value]
