@@ -200,10 +200,11 @@ impl Network {
             with_input_size!(layer.inputs, affine_kernel(block, input, out));
             if l < last {
                 let next = layer.input_offset + layer.inputs;
-                for c in 0..layer.outputs {
-                    let (a, slope) = activation.eval(out[c]);
-                    self.activations[next + c] = a;
-                    self.slopes[next + c] = slope;
+                let activations = &mut self.activations[next..next + layer.outputs];
+                let slopes = &mut self.slopes[next..next + layer.outputs];
+                // Independent neurons, no bounds checks.
+                for ((a, slope), &y) in activations.iter_mut().zip(slopes.iter_mut()).zip(out.iter()) {
+                    (*a, *slope) = activation.eval(y);
                 }
             }
         }

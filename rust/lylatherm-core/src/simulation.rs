@@ -156,6 +156,18 @@ impl Totals {
     }
 }
 
+/// `dW = sqrt(dt) z` with `z` standard normals (ziggurat) from `noise`, into `out`.
+///
+/// Kept out of line: inside the big step function the generator's state and the ziggurat's
+/// tables compete for registers with everything else, and the loop runs markedly slower.
+#[inline(never)]
+fn fill_increments(noise: &mut Generator, out: &mut [f64], sqrt_dt: f64) {
+    for w in out.iter_mut() {
+        let z: f64 = StandardNormal.sample(noise);
+        *w = sqrt_dt * z;
+    }
+}
+
 /// Format version of [`Simulation::to_snapshot`]; bumped whenever the layout changes.
 pub const SNAPSHOT_VERSION: u32 = 1;
 
@@ -530,13 +542,7 @@ impl Simulation {
         if noisy {
             match increment_row {
                 Some(row) => self.increment.copy_from_slice(row),
-                None => {
-                    let sqrt_dt = dt.sqrt();
-                    for w in self.increment.iter_mut() {
-                        let z: f64 = StandardNormal.sample(&mut self.noise);
-                        *w = sqrt_dt * z;
-                    }
-                }
+                None => fill_increments(&mut self.noise, &mut self.increment, dt.sqrt()),
             }
             if projection_may_act {
                 theta_dot_increment = dot(&self.theta, &self.increment);
