@@ -23,9 +23,10 @@ def best(fn, repeat):
 
 def main():
     # env.step overhead: one inner step per env step isolates the Python part.
+    # Action -1 is kT = 0: the same inner step as the Rust-only reference below.
     env = L.LyLAThermEnv(control_interval=1e-4, t_f=30.0)
     env.reset(seed=1)
-    action = np.array([0.0], np.float32)
+    action = np.array([-1.0], np.float32)
     for _ in range(2000):
         env.step(action)
     n = 20000
