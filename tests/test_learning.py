@@ -76,3 +76,15 @@ def test_bad_training_arguments_are_refused(tmp_path):
         from lylatherm_env.learning.evaluation import evaluate
 
         evaluate(tmp_path)
+
+
+def test_sac_trains_and_its_run_loads(tmp_path):
+    from lylatherm_env.learning.training import load, train
+
+    train(tmp_path, algo="sac", total_timesteps=64, num_envs=2, progress=False,
+          env_kwargs={"t_f": 0.3, "control_interval": 0.05})
+    model, normalize, meta = load(tmp_path)
+    assert meta["algo"] == "sac"
+    obs = normalize.normalize_obs(np.zeros((1, 19), np.float32))
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (1, 1) and np.all(np.abs(action) <= 1)
