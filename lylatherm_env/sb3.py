@@ -90,7 +90,7 @@ class LyLAThermVecEnv(VecEnv):
         dones = result.terminations | result.truncations
         infos: list[dict[str, Any]] = []
         for i in range(self.num_envs):
-            info = dict(result.step_infos[i] or {})
+            info = result.info(i)
             if dones[i]:
                 info["terminal_observation"] = result.final_observations[i]
                 info["TimeLimit.truncated"] = bool(result.truncations[i] and not result.terminations[i])

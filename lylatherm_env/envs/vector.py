@@ -20,11 +20,23 @@ from lylatherm_env import _core
 from lylatherm_env.envs import snapshots
 from lylatherm_env.envs.lylatherm import RENDER_HISTORY
 from lylatherm_env.envs.settings import OBSERVATION_SIZE, EnvSettings, Law, check_seed, interval_info
+from lylatherm_env.presets import LAW_FIELDS
+
+
+#: The per-step info keys that are plain numbers, in the order of ``interval_info``.
+INFO_COLUMNS = (
+    "time", "k_t", "k_t_requested", "shielded", "admissible", "rms_e", "rms_f",
+    "mean_temperature", "max_temperature", "clamps", "projected_steps", "theta_norm",
+    "gain_margin", "step_margin", "step_margin_measured",
+)
 
 
 class BatchStep:
-    """What one step of the batch produced, per sub-environment (before Gymnasium's info
-    aggregation, so the stable-baselines3 adapter can use the per-env dicts directly).
+    """What one step of the batch produced, per sub-environment, as columns.
+
+    ``vector_info()`` gives Gymnasium's aggregated info dict straight from the columns;
+    ``info(i)`` gives sub-environment ``i``'s own dict (what a single env returns), for the
+    stable-baselines3 adapter and for ``final_info``.
     """
 
     def __init__(self, n: int, stepped: np.ndarray) -> None:
@@ -33,12 +45,63 @@ class BatchStep:
         self.rewards = np.zeros(n)
         self.terminations = np.zeros(n, dtype=bool)
         self.truncations = np.zeros(n, dtype=bool)
-        self.step_infos: list[dict[str, Any] | None] = [None] * n
+        #: ``INFO_COLUMNS`` as arrays over all sub-environments (valid where ``stepped``).
+        self.columns: dict[str, np.ndarray] = {}
+        self.laws = np.zeros((n, 4))
+        self.divergence: list[dict[str, Any] | None] = [None] * n
         #: Observation at the end of the episode, for the sub-environments reset in this step
         #: because they ended in it (``SAME_STEP``).
         self.final_observations: dict[int, np.ndarray] = {}
         #: Reset infos of the sub-environments reset in this step.
         self.reset_infos: dict[int, dict[str, Any]] = {}
+
+    def info(self, i: int) -> dict[str, Any]:
+        """Sub-environment ``i``'s info of this step (empty when it was not stepped)."""
+        if not self.stepped[i]:
+            return {}
+        c = self.columns
+        law: Law = tuple(self.laws[i].tolist())  # type: ignore[assignment]
+        raw = {k: c[k][i].item() for k in ("max_temperature", "clamps", "projected_steps",
+                                            "gain_margin", "step_margin", "step_margin_measured")}
+        return interval_info(
+            c["time"][i].item(), c["k_t"][i].item(), law, c["rms_e"][i].item(),
+            c["rms_f"][i].item(), raw, c["mean_temperature"][i].item(),
+            c["theta_norm"][i].item(), self.divergence[i], c["k_t_requested"][i].item(),
+            bool(c["shielded"][i]),
+        )
+
+    def vector_info(self) -> dict[str, Any]:
+        """The step infos of the stepped sub-environments in Gymnasium's vector form
+        (``info[key][i]`` with the mask ``info["_" + key]``), built from the columns."""
+        mask = self.stepped
+        if not mask.any():
+            return {}
+        info: dict[str, Any] = {}
+        for key in INFO_COLUMNS:
+            column = self.columns[key]
+            info[key] = np.where(mask, column, np.zeros((), column.dtype))
+            info["_" + key] = mask.copy()
+        law: dict[str, Any] = {}
+        for j, name in enumerate(LAW_FIELDS):
+            law[name] = np.where(mask, self.laws[:, j], 0.0)
+            law["_" + name] = mask.copy()
+        info["law"] = law
+        info["_law"] = mask.copy()
+        diverged = np.array([d is not None for d in self.divergence]) & mask
+        if diverged.any():
+            n = len(mask)
+            steps = np.zeros(n, dtype=np.int64)
+            times = np.zeros(n)
+            reasons = np.full(n, None, dtype=object)
+            for i in np.flatnonzero(diverged).tolist():
+                d = self.divergence[i]
+                assert d is not None
+                steps[i], times[i], reasons[i] = d["step"], d["time"], d["reason"]
+            info["divergence"] = {"step": steps, "_step": diverged.copy(), "time": times,
+                                  "_time": diverged.copy(), "reason": reasons,
+                                  "_reason": diverged.copy()}
+            info["_divergence"] = diverged
+        return info
 
 
 class SubEnvironment:
@@ -261,11 +324,9 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Advances every sub-environment by one control interval (see the class docstring)."""
         result = self._step_batch(actions)
-        infos: dict[str, Any] = {}
-        for i in np.flatnonzero(result.stepped).tolist():
-            infos = self._add_info(infos, result.step_infos[i] or {}, i)
+        infos = result.vector_info()
         for i, final_obs in result.final_observations.items():
-            final = {"final_obs": final_obs, "final_info": result.step_infos[i]}
+            final = {"final_obs": final_obs, "final_info": result.info(i)}
             infos = self._add_info(infos, final, i)
         for i, info in result.reset_infos.items():
             infos = self._add_info(infos, info, i)
@@ -484,22 +545,26 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         result.truncations[:] = raw["finished"] & ~diverged & stepped
         self._k_t[stepped] = k_t[stepped]
         self._temperature[stepped] = np.where(steps > 0, raw["max_temperature"], 0.0)[stepped]
+        result.columns = {
+            "time": raw["time"], "k_t": k_t, "k_t_requested": k_t_requested,
+            "shielded": shielded,
+            "admissible": (raw["gain_margin"] > 0.0) & (raw["step_margin"] > 0.0),
+            "rms_e": rms_e, "rms_f": rms_f, "mean_temperature": mean_temperature,
+            "max_temperature": raw["max_temperature"],
+            "clamps": raw["clamps"].astype(np.int64),
+            "projected_steps": raw["projected_steps"].astype(np.int64),
+            "theta_norm": raw["theta_norm"], "gain_margin": raw["gain_margin"],
+            "step_margin": raw["step_margin"], "step_margin_measured": raw["step_margin_measured"],
+        }
+        result.laws = laws
+        result.divergence = [d if stepped[i] else None for i, d in enumerate(divergence)]
         indices = np.flatnonzero(stepped)
+        time_list, rms_list, k_t_list = raw["time"].tolist(), rms_e.tolist(), k_t.tolist()
+        temperature_list = mean_temperature.tolist()
+        law_rows = laws.tolist()
         for i in indices.tolist():
-            law: Law = tuple(laws[i].tolist())  # type: ignore[assignment]
-            self._laws[i] = law
-            per_run = {
-                key: raw[key][i].item()
-                for key in ("max_temperature", "clamps", "projected_steps", "gain_margin",
-                            "step_margin", "step_margin_measured")
-            }
-            time = raw["time"][i].item()
-            result.step_infos[i] = interval_info(
-                time, k_t[i].item(), law, rms_e[i].item(), rms_f[i].item(), per_run,
-                mean_temperature[i].item(), raw["theta_norm"][i].item(), divergence[i],
-                k_t_requested[i].item(), bool(shielded[i]),
-            )
-            self._histories[i].append((time, rms_e[i].item(), k_t[i].item(), mean_temperature[i].item()))
+            self._laws[i] = tuple(law_rows[i])  # type: ignore[assignment]
+            self._histories[i].append((time_list[i], rms_list[i], k_t_list[i], temperature_list[i]))
         self._refresh_observations(indices, raw)
 
     def _render_one(self, index: int) -> np.ndarray | None:
