@@ -22,7 +22,6 @@ from lylatherm_env.envs.lylatherm import RENDER_HISTORY
 from lylatherm_env.envs.settings import OBSERVATION_SIZE, EnvSettings, Law, check_seed, interval_info
 from lylatherm_env.presets import LAW_FIELDS
 
-
 #: The per-step info keys that are plain numbers, in the order of ``interval_info``.
 INFO_COLUMNS = (
     "time", "k_t", "k_t_requested", "shielded", "admissible", "rms_e", "rms_f",
@@ -72,7 +71,8 @@ class BatchStep:
 
     def vector_info(self) -> dict[str, Any]:
         """The step infos of the stepped sub-environments in Gymnasium's vector form
-        (``info[key][i]`` with the mask ``info["_" + key]``), built from the columns."""
+        (``info[key][i]`` with the mask ``info["_" + key]``), built from the columns.
+        """
         mask = self.stepped
         if not mask.any():
             return {}
