@@ -5,7 +5,8 @@ generic vectorisation of the single env.
 
 Every env step is one default control interval (0.1 s, 1,000 inner steps) with kT = 0.05 under
 the default law (S2, so the 995 Wiener draws are in every inner step). Printed: env steps per
-second (sub-environment steps, i.e. batch steps x N) for each implementation and N.
+second (sub-environment steps, i.e. batch steps x N) for each implementation and N, the best
+of three timings of each (the machine this was written on is a shared VM).
 """
 
 from __future__ import annotations
@@ -21,7 +22,11 @@ import lylatherm_env as L
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
 
 
+REPEATS = 3
+
+
 def rate(envs, n, steps, sb3=False):
+    """Best of ``REPEATS`` timings (this machine is shared: the best is the least disturbed)."""
     action = np.zeros((n, 1), np.float32)
     if sb3:
         envs.seed(0)
@@ -30,16 +35,19 @@ def rate(envs, n, steps, sb3=False):
     else:
         envs.reset(seed=0)
         envs.step(action)
-    start = time.perf_counter()
-    for _ in range(steps):
-        envs.step(action)
-    return n * steps / (time.perf_counter() - start)
+    best = 0.0
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        for _ in range(steps):
+            envs.step(action)
+        best = max(best, n * steps / (time.perf_counter() - start))
+    return best
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64])
-    parser.add_argument("--steps", type=int, default=6, help="timed batch steps per case")
+    parser.add_argument("--steps", type=int, default=4, help="timed batch steps per timing")
     parser.add_argument("--no-async", action="store_true", help="skip AsyncVectorEnv/SubprocVecEnv")
     args = parser.parse_args()
     print(f"cores: {os.cpu_count()}; env steps per second (higher is better)")
