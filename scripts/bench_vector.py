@@ -21,7 +21,6 @@ import numpy as np
 import lylatherm_env as L
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
 
-
 REPEATS = 3
 
 

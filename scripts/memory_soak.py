@@ -16,6 +16,7 @@ import sys
 import time
 
 import numpy as np
+from tqdm import tqdm
 
 import lylatherm_env as L
 
@@ -46,7 +47,7 @@ def main() -> int:
     env.reset(seed=0)
     start = time.perf_counter()
     episodes, rss_warm = 0, 0
-    for k in range(args.steps):
+    for k in tqdm(range(args.steps), desc="LyLAThermEnv", unit="step", mininterval=1.0):
         _, _, terminated, truncated, _ = env.step(actions[k & 1023])
         if terminated or truncated:
             env.reset()
@@ -66,7 +67,7 @@ def main() -> int:
         envs.reset(seed=0)
         batch_steps = args.steps // n
         start = time.perf_counter()
-        for k in range(batch_steps):
+        for k in tqdm(range(batch_steps), desc=f"vector env N = {n}", unit="batch", mininterval=1.0):
             envs.step(np.tile(actions[k & 1023], (n, 1)))
             if k + 1 == batch_steps // 10:
                 rss_warm = resident_bytes()
