@@ -30,9 +30,19 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Parses ``argv`` and runs the chosen subcommand; returns its exit status."""
-    args = parser().parse_args(argv)
-    return int(args.run(args))
+    """Parses ``argv`` and runs the chosen subcommand; returns its exit status.
+
+    A bad value (a ``LyLAThermError``, which names the field and the allowed range) or a missing
+    file ends the command with that message and status 2, like an argparse error.
+    """
+    from lylatherm_env import LyLAThermError
+
+    command_line = parser()
+    args = command_line.parse_args(argv)
+    try:
+        return int(args.run(args))
+    except (LyLAThermError, FileNotFoundError) as error:
+        command_line.exit(2, f"lylatherm {args.command}: error: {error}\n")
 
 
 if __name__ == "__main__":

@@ -65,6 +65,18 @@ def test_evaluation_report_and_its_numbers(trained):
     assert float(rows[0]["return"]) == pytest.approx(total, rel=1e-12)
 
 
+def test_bad_command_line_values_end_with_a_message(tmp_path, capsys):
+    from lylatherm_env.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", "--timesteps", "0", "--out", str(tmp_path)])
+    assert exit_info.value.code == 2
+    assert "total_timesteps = 0 is out of range" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["evaluate", str(tmp_path / "missing")])
+    assert "training.json" in capsys.readouterr().err
+
+
 def test_bad_training_arguments_are_refused(tmp_path):
     from lylatherm_env.learning.training import train
 

@@ -87,6 +87,9 @@ def test_command_line_quick_options_are_checked():
 
     with pytest.raises(SystemExit):
         main(["reproduce", "--backend", "cluster"])
+    with pytest.raises(SystemExit) as exit_info:
+        main(["reproduce", "--seeds", "0"])
+    assert exit_info.value.code == 2
     with pytest.raises(L.OutOfRangeError, match="seeds"):
         reproduce(seeds=0)
 

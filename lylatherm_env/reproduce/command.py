@@ -50,7 +50,7 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         from lylatherm_env import OutOfRangeError
 
-        raise OutOfRangeError(f"seeds = {seeds!r} is out of range: allowed [1, inf)")
+        raise OutOfRangeError(f"seeds (--seeds) = {seeds!r} is out of range: allowed [1, inf)")
     out = Path(out)
     start = time.perf_counter()
     torch = torch_available() if use_torch is None else (use_torch and torch_available())
@@ -86,8 +86,6 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
 def main(args: argparse.Namespace) -> int:
     """Runs ``reproduce`` from parsed arguments, prints the tables; 0 when Table 1 matches."""
     seeds = args.seeds if args.seeds is not None else (QUICK_SEEDS if args.quick else DEFAULT_SEEDS)
-    if seeds < 1:
-        raise SystemExit(f"error: --seeds = {seeds} is out of range: allowed [1, inf)")
     built = reproduce(seeds=seeds, out=args.out, backend=args.backend, ray_address=args.ray_address,
                       use_torch=not args.no_torch, make_figures=not args.no_figures,
                       progress=not args.no_progress, quick=args.quick)
