@@ -107,3 +107,20 @@ def test_ray_backend_gives_the_local_results():
     for a, b in zip(local, remote):
         assert (a.rms_e, a.rms_f, a.off_rms, a.final_e) == (b.rms_e, b.rms_f, b.off_rms, b.final_e)
         np.testing.assert_array_equal(a.final_weights, b.final_weights)
+
+
+def test_without_torch_the_published_rows_are_intervals_over_seeds():
+    from lylatherm_env.reproduce import plan, report
+
+    runs = plan.published_runs(L.published_initial_weights(), None, seeds=3)
+    assert [r.seed for r in runs if r.case == "S3"] == [0, 1, 2]
+    results = run_all([r.kwargs for r in runs], progress=False)
+    meta = {"seeds": 3, "backend": "local", "torch": False, "runs": len(runs), "elapsed_s": 0.0}
+    built = report.build(runs, results, meta)
+    s2 = built["published"]["S2"]
+    assert s2["matches"] is None and s2["summary"]["final_e"]["n"] == 3
+    want = np.mean([L.simulate("published-code", "S2", seed=s,
+                               initial_weights=L.published_initial_weights()).final_e for s in range(3)])
+    assert s2["summary"]["final_e"]["mean"] == pytest.approx(want, rel=1e-15)
+    assert built["published"]["S1"]["matches"] is True
+    assert "(interval)" in report.markdown(built)
