@@ -20,7 +20,7 @@ from lylatherm_env import _core
 from lylatherm_env.envs import snapshots
 from lylatherm_env.envs.lylatherm import RENDER_HISTORY
 from lylatherm_env.envs.settings import OBSERVATION_SIZE, EnvSettings, Law, check_seed, interval_info
-from lylatherm_env.presets import LAW_FIELDS
+from lylatherm_env.presets import LAW_FIELDS, law_tuple
 
 #: The per-step info keys that are plain numbers, in the order of ``interval_info``.
 INFO_COLUMNS = (
@@ -128,8 +128,6 @@ class SubEnvironment:
     @property
     def law(self) -> dict[str, float]:
         """The temperature law held in ``action_mode="k_t"``."""
-        from lylatherm_env.presets import LAW_FIELDS
-
         return dict(zip(LAW_FIELDS, self._vector_env._laws[self._index]))
 
     @property
@@ -189,8 +187,6 @@ class SubEnvironment:
 
     def __setattr__(self, name: str, value: Any) -> None:
         if name == "law":
-            from lylatherm_env.presets import law_tuple
-
             self._vector_env._laws[self._index] = law_tuple(value)
             return
         raise AttributeError(
