@@ -181,13 +181,17 @@ def simulate(
     return _result(_core.run(*request), config)
 
 
-def simulate_many(runs: list[dict[str, Any]], threads: int | None = None) -> list[SimulationResult]:
+def simulate_many(
+    runs: list[dict[str, Any]], threads: int | None = None, progress: bool | str = False
+) -> list[SimulationResult]:
     """Runs many independent runs in parallel in Rust (GIL released).
 
     Args:
         runs: one dict of :func:`simulate` keyword arguments per run
             (``{"preset": "paper", "case": "S2", "seed": 3}``, ...).
         threads: worker threads (default: one per core).
+        progress: show a progress bar, labelled with the string if one is given (the runs then
+            go to Rust in chunks of ``threads``; the results are the same).
 
     Returns:
         The results in the order of ``runs``, bit-identical to calling :func:`simulate` on each.
@@ -210,5 +214,16 @@ def simulate_many(runs: list[dict[str, Any]], threads: int | None = None) -> lis
         )
         requests.append(request)
         configs.append(_core.resolve_config(request[0], request[1]))
-    raw = _core.run_many(requests, int(threads))
+    if not progress:
+        raw = _core.run_many(requests, int(threads))
+    else:
+        from tqdm import tqdm
+
+        raw = []
+        label = progress if isinstance(progress, str) else "simulate_many"
+        with tqdm(total=len(requests), desc=label, unit="run") as bar:
+            for start in range(0, len(requests), int(threads)):
+                chunk = requests[start:start + int(threads)]
+                raw.extend(_core.run_many(chunk, int(threads)))
+                bar.update(len(chunk))
     return [_result(r, c) for r, c in zip(raw, configs)]

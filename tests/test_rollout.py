@@ -118,3 +118,11 @@ def test_published_code_with_published_increments_reproduces_all_of_table_1():
         got = (r.final_e, r.final_f, r.off_rms)
         for value, want in zip(got, printed):
             assert abs(round(value, 4) - want) <= 1.0001e-4, (case, got, printed)
+
+
+def test_simulate_many_with_a_progress_bar_gives_the_same_results(capsys):
+    runs = [{"case": c, "seed": s, "t_f": 0.01} for s in range(3) for c in ("S1", "S4")]
+    plain = L.simulate_many(runs)
+    shown = L.simulate_many(runs, threads=2, progress="runs")
+    assert [r.rms_e for r in plain] == [r.rms_e for r in shown]
+    assert "runs" in capsys.readouterr().err

@@ -23,16 +23,9 @@ BACKENDS = ("local", "ray")
 
 def run_local(runs: list[dict[str, Any]], threads: int | None = None, desc: str = "runs",
               progress: bool = True) -> list[SimulationResult]:
-    """Runs ``runs`` on this machine, a chunk per progress-bar update."""
-    threads = threads or os.cpu_count() or 1
-    chunk = max(1, threads)
-    results: list[SimulationResult] = []
-    with tqdm(total=len(runs), desc=desc, unit="run", disable=not progress) as bar:
-        for start in range(0, len(runs), chunk):
-            part = runs[start:start + chunk]
-            results.extend(simulate_many(part, threads=threads))
-            bar.update(len(part))
-    return results
+    """Runs ``runs`` on this machine (``simulate_many``, with its progress bar)."""
+    return simulate_many(runs, threads=threads or os.cpu_count() or 1,
+                         progress=desc if progress else False)
 
 
 def _simulate_chunk(runs: list[dict[str, Any]]) -> list[SimulationResult]:
