@@ -32,6 +32,23 @@ def resident_bytes() -> int:
             return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
+def soak(label: str, step, count: int) -> float:  # type: ignore[no-untyped-def]
+    """Calls ``step(k)`` for ``k < count``; prints and returns the memory growth (%) between
+    the end of a 10% warm-up and the end."""
+    start = time.perf_counter()
+    rss_warm = 0
+    for k in tqdm(range(count), desc=label, unit="step", mininterval=1.0):
+        step(k)
+        if k + 1 == count // 10:
+            rss_warm = resident_bytes()
+    rss_end = resident_bytes()
+    growth = 100.0 * (rss_end - rss_warm) / rss_warm
+    print(f"{label}: {count} steps in {time.perf_counter() - start:.1f} s; resident memory after "
+          f"warm-up {rss_warm / 2**20:.1f} MiB, at the end {rss_end / 2**20:.1f} MiB: "
+          f"growth {growth:+.3f}%")
+    return growth
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=1_000_000)
@@ -40,45 +57,24 @@ def main() -> int:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (1024, 1)).astype(np.float32)
-    warmup = args.steps // 10
-    worst = 0.0
 
     env = L.LyLAThermEnv(control_interval=1e-4)
     env.reset(seed=0)
-    start = time.perf_counter()
-    episodes, rss_warm = 0, 0
-    for k in tqdm(range(args.steps), desc="LyLAThermEnv", unit="step", mininterval=1.0):
+
+    def single_step(k: int) -> None:
         _, _, terminated, truncated, _ = env.step(actions[k & 1023])
         if terminated or truncated:
             env.reset()
-            episodes += 1
-        if k + 1 == warmup:
-            rss_warm = resident_bytes()
-    rss_end = resident_bytes()
-    growth = 100.0 * (rss_end - rss_warm) / rss_warm
-    worst = max(worst, growth)
-    print(f"LyLAThermEnv: {args.steps} env steps ({episodes} episodes ended) in "
-          f"{time.perf_counter() - start:.1f} s; resident memory after warm-up "
-          f"{rss_warm / 2**20:.1f} MiB, at the end {rss_end / 2**20:.1f} MiB: growth {growth:+.3f}%")
 
+    growths = [soak("LyLAThermEnv (env steps)", single_step, args.steps)]
     if args.vector:
         n = args.vector
         envs = L.LyLAThermVectorEnv(n, control_interval=1e-4)
         envs.reset(seed=0)
-        batch_steps = args.steps // n
-        start = time.perf_counter()
-        for k in tqdm(range(batch_steps), desc=f"vector env N = {n}", unit="batch", mininterval=1.0):
-            envs.step(np.tile(actions[k & 1023], (n, 1)))
-            if k + 1 == batch_steps // 10:
-                rss_warm = resident_bytes()
-        rss_end = resident_bytes()
-        growth = 100.0 * (rss_end - rss_warm) / rss_warm
-        worst = max(worst, growth)
-        print(f"LyLAThermVectorEnv(N = {n}): {batch_steps * n} sub-env steps in "
-              f"{time.perf_counter() - start:.1f} s; resident memory after warm-up "
-              f"{rss_warm / 2**20:.1f} MiB, at the end {rss_end / 2**20:.1f} MiB: growth {growth:+.3f}%")
-    growth = worst
-    return 0 if growth < 1.0 else 1
+        growths.append(soak(f"LyLAThermVectorEnv N = {n} (batch steps of {n} sub-env steps)",
+                            lambda k: envs.step(np.tile(actions[k & 1023], (n, 1))),
+                            args.steps // n))
+    return 0 if max(growths) < 1.0 else 1
 
 
 if __name__ == "__main__":

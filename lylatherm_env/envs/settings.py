@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from lylatherm_env import _core
-from lylatherm_env._validation import as_float_array, as_real
+from lylatherm_env._validation import as_float_array, as_real, as_seed
 from lylatherm_env.presets import LAW_FIELDS, case_action, check_preset, law_tuple
 
 #: Upper ends of the law coefficients in ``action_mode="k_t+law"`` (lower ends are 0).
@@ -48,13 +48,7 @@ Law = tuple[float, float, float, float]
 
 def check_seed(seed: Any, name: str = "seed") -> int | None:
     """``seed`` if it is None or an integer in ``[0, 2**64)`` (what ``reset`` accepts)."""
-    if seed is None:
-        return None
-    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
-        raise _core.OutOfRangeError(f"{name} must be None or an integer, got {seed!r}")
-    if not 0 <= int(seed) < 2**64:
-        raise _core.OutOfRangeError(f"{name} = {seed} is out of range: allowed None or [0, 2**64)")
-    return int(seed)
+    return None if seed is None else as_seed(name, seed)
 
 
 class EnvSettings:
@@ -154,8 +148,7 @@ class EnvSettings:
                     f"action[0] = {value} is out of range: allowed [-1, 1]"
                 )
             return (value + 1.0) * 0.5 * self.k_t_max, law
-        array = as_float_array("action", action, self.action_space.shape)
-        k_t, laws = self.decode_batch(array[None, :], [law], name="action")
+        k_t, laws = self.decode_batch(action, [law], name="action")
         return float(k_t[0]), (
             float(laws[0, 0]), float(laws[0, 1]), float(laws[0, 2]), float(laws[0, 3])
         )
@@ -168,8 +161,10 @@ class EnvSettings:
         ``laws[i]`` is the law of row ``i`` in ``"k_t"`` mode. Raises naming the entry.
         """
         n = len(laws)
-        shape = (n,) + self.action_space.shape
-        array = as_float_array(name, actions, shape)
+        if name == "action":  # one action, checked against the single action space
+            array = as_float_array(name, actions, self.action_space.shape)[None, :]
+        else:
+            array = as_float_array(name, actions, (n,) + self.action_space.shape)
         outside = (array < -1.0) | (array > 1.0)
         if np.any(outside):
             bad = np.argwhere(outside)[0]
@@ -273,13 +268,14 @@ class EnvSettings:
         # |x| <= state_bound is guaranteed by the divergence check, so no clipping is needed.
         return np.concatenate([x - x_d, x, x_d, extras]).astype(np.float32)
 
-    def reward(self, rms_e: float, rms_f: float, diverged: bool) -> float:
-        """``-(w_e rms_e + w_f rms_f)``, minus ``divergence_penalty`` on divergence."""
+    def reward(self, rms_e: Any, rms_f: Any, diverged: Any) -> Any:
+        """``-(w_e rms_e + w_f rms_f)``, minus ``divergence_penalty`` on divergence; for one
+        run (floats) or element-wise for a batch (arrays), with the same bits either way."""
         w_e, w_f = self.reward_weights
         reward = -(w_e * rms_e + w_f * rms_f)
-        if diverged:
-            reward -= self.divergence_penalty
-        return reward
+        if isinstance(reward, np.ndarray):
+            return np.where(diverged, reward - self.divergence_penalty, reward)
+        return reward - self.divergence_penalty if diverged else reward
 
 
 def interval_info(

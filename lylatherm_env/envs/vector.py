@@ -533,9 +533,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         mean_temperature = raw["sum_temperature"] / safe_steps
         divergence = raw["divergence"]
         diverged = np.array([d is not None for d in divergence]) & stepped
-        w_e, w_f = self.settings.reward_weights
-        reward = -(w_e * rms_e + w_f * rms_f)
-        reward = np.where(diverged, reward - self.settings.divergence_penalty, reward)
+        reward = self.settings.reward(rms_e, rms_f, diverged)
         result.rewards[stepped] = reward[stepped]
         result.terminations[:] = diverged
         result.truncations[:] = raw["finished"] & ~diverged & stepped
