@@ -270,7 +270,8 @@ class EnvSettings:
 
     def reward(self, rms_e: Any, rms_f: Any, diverged: Any) -> Any:
         """``-(w_e rms_e + w_f rms_f)``, minus ``divergence_penalty`` on divergence; for one
-        run (floats) or element-wise for a batch (arrays), with the same bits either way."""
+        run (floats) or element-wise for a batch (arrays), with the same bits either way.
+        """
         w_e, w_f = self.reward_weights
         reward = -(w_e * rms_e + w_f * rms_f)
         if isinstance(reward, np.ndarray):
