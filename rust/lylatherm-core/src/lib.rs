@@ -6,6 +6,7 @@
 //!
 //! - [`plant`]: `f(x)`, `x_d(t)`, `x_d'(t)`.
 //! - [`network`]: the Lb-DNN of eq. (DNN), `Phi'^T e` by one reverse pass, the Jacobian.
+//! - [`kernels`]: its inner loops at the paper's layer sizes, in explicit two-lane SIMD.
 //! - [`law`]: the temperature-law family and the actions (`kT`, law coefficients).
 //! - [`projection`]: Krstic projection with boundary layer, the published radial shrink.
 //! - [`config`]: every gain and convention, the "paper" and "published-code" presets.
@@ -19,6 +20,7 @@ pub mod batch;
 pub mod certificate;
 pub mod config;
 pub mod error;
+pub mod kernels;
 pub mod law;
 pub mod network;
 pub mod plant;

@@ -41,15 +41,12 @@ impl Activation {
         }
     }
 
-    /// Value and derivative at `y`.
+    /// Value and derivative at `y`. Swish evaluates `e^-y` by [`crate::kernels`]' own `exp`
+    /// (within 2 ulp of `f64::exp`), the same arithmetic the vectorised forward pass uses.
     #[inline(always)]
     pub fn eval(self, y: f64) -> (f64, f64) {
         match self {
-            Self::Swish => {
-                let s = 1.0 / (1.0 + (-y).exp());
-                let a = y * s;
-                (a, s + a * (1.0 - s))
-            }
+            Self::Swish => crate::kernels::swish(y),
             Self::Tanh => {
                 let a = y.tanh();
                 (a, 1.0 - a * a)
@@ -188,6 +185,22 @@ impl Network {
     /// reverse pass needs. `x` and `theta` must have the shape's lengths (checked in debug builds;
     /// the public entry points check them before calling).
     pub fn forward(&mut self, x: &[f64], theta: &[f64]) -> &[f64] {
+        self.forward_with(x, theta, |_| {})
+    }
+
+    /// Number of affine layers `k + 1`.
+    pub fn layer_count(&self) -> usize {
+        self.layers.len()
+    }
+
+    /// [`Network::forward`], calling `between_layers(l)` after layer `l` (`0..layer_count()`).
+    ///
+    /// The forward pass is one long dependency chain (each layer waits for the previous
+    /// layer's activations), which leaves most of the processor idle. Work that does not depend
+    /// on the network, placed here, runs in those idle slots (the stepper draws the Wiener
+    /// increments and evaluates the plant this way). Same results as calling it afterwards.
+    #[inline(always)]
+    pub fn forward_with(&mut self, x: &[f64], theta: &[f64], mut between_layers: impl FnMut(usize)) -> &[f64] {
         debug_assert_eq!(x.len(), self.shape.input);
         debug_assert_eq!(theta.len(), self.parameter_count);
         let activation = self.shape.activation;
@@ -197,16 +210,21 @@ impl Network {
             let input = &self.activations[layer.input_offset..layer.input_offset + layer.inputs];
             let block = &theta[layer.weight_offset..layer.weight_offset + (layer.inputs + 1) * layer.outputs];
             let out = &mut self.pre_activations[layer.output_offset..layer.output_offset + layer.outputs];
-            with_input_size!(layer.inputs, affine_kernel(block, input, out));
+            with_input_size!(layer.inputs, affine_kernel[](block, input, out));
             if l < last {
                 let next = layer.input_offset + layer.inputs;
                 let activations = &mut self.activations[next..next + layer.outputs];
                 let slopes = &mut self.slopes[next..next + layer.outputs];
-                // Independent neurons, no bounds checks.
-                for ((a, slope), &y) in activations.iter_mut().zip(slopes.iter_mut()).zip(out.iter()) {
-                    (*a, *slope) = activation.eval(y);
+                match activation {
+                    Activation::Swish => crate::kernels::swish_layer(out, activations, slopes),
+                    Activation::Tanh => {
+                        for ((a, slope), &y) in activations.iter_mut().zip(slopes.iter_mut()).zip(out.iter()) {
+                            (*a, *slope) = activation.eval(y);
+                        }
+                    }
                 }
             }
+            between_layers(l);
         }
         let out = &self.layers[last];
         &self.pre_activations[out.output_offset..out.output_offset + out.outputs]
@@ -233,7 +251,7 @@ impl Network {
             let delta = &here[..layer.outputs];
             let back = &mut below[layer.output_offset - layer.inputs..];
             let slopes = &self.slopes[layer.input_offset..layer.input_offset + layer.inputs];
-            with_input_size!(layer.inputs, backprop_kernel(block, delta, slopes, back));
+            with_input_size!(layer.inputs, backprop_kernel[](block, delta, slopes, back));
         }
     }
 
@@ -266,27 +284,26 @@ impl Network {
     /// The weight update of eq. (Developed Lb-ThNN) in one pass, after
     /// [`Network::backpropagate`]:
     /// `out = alpha theta + cg (Phi'^T e) + cn w` (the gradient formed on the fly, never
-    /// stored; `w` skipped when `None`). Returns `|out|^2`.
+    /// stored; `w` skipped when `None`). Returns `|out|^2`, summed while writing.
     pub fn update_weights(&self, theta: &[f64], out: &mut [f64], alpha: f64, cg: f64, noise: Option<(&[f64], f64)>) -> f64 {
         debug_assert_eq!(theta.len(), self.parameter_count);
         debug_assert_eq!(out.len(), self.parameter_count);
+        let mut squares = 0.0;
         for layer in &self.layers {
             let (i, o) = (layer.inputs, layer.outputs);
-            let stride = i + 1;
-            let range = layer.weight_offset..layer.weight_offset + stride * o;
+            let range = layer.weight_offset..layer.weight_offset + (i + 1) * o;
             let input = &self.activations[layer.input_offset..layer.input_offset + i];
             let delta = &self.deltas[layer.output_offset..layer.output_offset + o];
             let theta_block = &theta[range.clone()];
             let out_block = &mut out[range.clone()];
-            match noise {
-                None => with_input_size!(i, update_kernel(theta_block, out_block, input, delta, alpha, cg)),
+            squares += match noise {
+                None => with_input_size!(i, update_kernel[false](theta_block, out_block, input, delta, alpha, cg, &[], 0.0)),
                 Some((w, cn)) => {
-                    let w_block = &w[range];
-                    with_input_size!(i, noisy_update_kernel(theta_block, out_block, input, delta, alpha, cg, w_block, cn))
+                    with_input_size!(i, update_kernel[true](theta_block, out_block, input, delta, alpha, cg, &w[range], cn))
                 }
-            }
+            };
         }
-        dot(out, out)
+        squares
     }
 
     /// The full `output x p` Jacobian `Phi'(x, theta)`, row-major, into `jacobian`
@@ -357,99 +374,86 @@ impl Network {
     }
 }
 
-/// Calls an `#[inline(always)]` layer kernel with the layer's input size as a literal for the
-/// sizes of the paper's network (5 and 10), so that the inlined body is fully unrolled for them,
-/// and as a runtime value otherwise. Same arithmetic, same bits, either way.
+/// Calls a layer kernel with the layer's input size: the SIMD kernel of [`crate::kernels`]
+/// for the sizes of the paper's network (5 and 10), the plain loop of this module otherwise.
+/// `tests/kernels.rs` checks that both agree.
 macro_rules! with_input_size {
-    ($i:expr, $kernel:ident ( $($arg:expr),* )) => {
+    ($i:expr, $kernel:ident [$($flag:tt)?] ($($arg:expr),*)) => {
         match $i {
-            5 => $kernel(5, $($arg),*),
-            10 => $kernel(10, $($arg),*),
-            i => $kernel(i, $($arg),*),
+            5 => simd::$kernel::<5 $(, $flag)?>($($arg),*),
+            10 => simd::$kernel::<10 $(, $flag)?>($($arg),*),
+            i => plain::$kernel $(::<$flag>)? (i, $($arg),*),
         }
     };
 }
 use with_input_size;
 
-/// `out_c = V[:, c] . [a; 1]` for every column `c` of one layer block (`(i + 1) x outputs`).
-#[inline(always)]
-fn affine_kernel(i: usize, block: &[f64], input: &[f64], out: &mut [f64]) {
-    let input = &input[..i];
-    for (o, column) in out.iter_mut().zip(block.chunks_exact(i + 1)) {
-        *o = dot(&column[..i], input) + column[i];
+/// Wraps the SIMD kernels under the names the dispatch macro uses.
+mod simd {
+    pub use crate::kernels::{affine as affine_kernel, backpropagate as backprop_kernel, update as update_kernel};
+}
+
+/// The layer kernels as plain loops, for any input size `i` (and as the reference the SIMD
+/// kernels are tested against).
+pub mod plain {
+    use super::dot;
+
+    /// `out_c = V[:, c] . [a; 1]` for every column `c` of one layer block (`(i + 1) x outputs`).
+    pub fn affine_kernel(i: usize, block: &[f64], input: &[f64], out: &mut [f64]) {
+        let input = &input[..i];
+        for (o, column) in out.iter_mut().zip(block.chunks_exact(i + 1)) {
+            *o = dot(&column[..i], input) + column[i];
+        }
+    }
+
+    /// `back_j = act'(phi_j) sum_c V[j, c] delta_c` for one layer.
+    pub fn backprop_kernel(i: usize, block: &[f64], delta: &[f64], slopes: &[f64], back: &mut [f64]) {
+        let back = &mut back[..i];
+        back.fill(0.0);
+        for (column, &d) in block.chunks_exact(i + 1).zip(delta) {
+            for (bj, wj) in back.iter_mut().zip(&column[..i]) {
+                *bj += wj * d;
+            }
+        }
+        for (bj, sj) in back.iter_mut().zip(&slopes[..i]) {
+            *bj *= sj;
+        }
+    }
+
+    /// `out = alpha theta + cg g (+ cn w when NOISY)` for one layer block, `g[:, c] = delta_c
+    /// [a; 1]`; returns `|out|^2` over the block.
+    pub fn update_kernel<const NOISY: bool>(
+        i: usize,
+        theta: &[f64],
+        out: &mut [f64],
+        input: &[f64],
+        delta: &[f64],
+        alpha: f64,
+        cg: f64,
+        w: &[f64],
+        cn: f64,
+    ) -> f64 {
+        let input = &input[..i];
+        let stride = i + 1;
+        let mut squares = 0.0;
+        for (c, &d) in delta.iter().enumerate() {
+            let range = c * stride..(c + 1) * stride;
+            let g = cg * d;
+            for j in 0..stride {
+                let gradient = if j < i { g * input[j] } else { g };
+                let mut v = alpha * theta[range.start + j] + gradient;
+                if NOISY {
+                    v += cn * w[range.start + j];
+                }
+                out[range.start + j] = v;
+                squares += v * v;
+            }
+        }
+        squares
     }
 }
 
-/// `back_j = act'(phi_j) sum_c V[j, c] delta_c` for one layer.
-#[inline(always)]
-fn backprop_kernel(i: usize, block: &[f64], delta: &[f64], slopes: &[f64], back: &mut [f64]) {
-    let back = &mut back[..i];
-    back.fill(0.0);
-    for (column, &d) in block.chunks_exact(i + 1).zip(delta) {
-        for (bj, wj) in back.iter_mut().zip(&column[..i]) {
-            *bj += wj * d;
-        }
-    }
-    for (bj, sj) in back.iter_mut().zip(&slopes[..i]) {
-        *bj *= sj;
-    }
-}
-
-/// `out = alpha theta + cg g` for one layer block, `g[:, c] = delta_c [a; 1]`.
-#[inline(always)]
-fn update_kernel(i: usize, theta: &[f64], out: &mut [f64], input: &[f64], delta: &[f64], alpha: f64, cg: f64) {
-    let input = &input[..i];
-    for ((t, u), &d) in theta.chunks_exact(i + 1).zip(out.chunks_exact_mut(i + 1)).zip(delta) {
-        for ((uj, tj), aj) in u[..i].iter_mut().zip(&t[..i]).zip(input) {
-            *uj = alpha * tj + cg * (d * aj);
-        }
-        u[i] = alpha * t[i] + cg * d;
-    }
-}
-
-/// `out = alpha theta + cg g + cn w` for one layer block.
-#[inline(always)]
-fn noisy_update_kernel(
-    i: usize,
-    theta: &[f64],
-    out: &mut [f64],
-    input: &[f64],
-    delta: &[f64],
-    alpha: f64,
-    cg: f64,
-    w: &[f64],
-    cn: f64,
-) {
-    let input = &input[..i];
-    for (((t, u), wc), &d) in
-        theta.chunks_exact(i + 1).zip(out.chunks_exact_mut(i + 1)).zip(w.chunks_exact(i + 1)).zip(delta)
-    {
-        for (((uj, tj), aj), wj) in u[..i].iter_mut().zip(&t[..i]).zip(input).zip(&wc[..i]) {
-            *uj = alpha * tj + cg * (d * aj) + cn * wj;
-        }
-        u[i] = alpha * t[i] + cg * d + cn * wc[i];
-    }
-}
-
-/// Dot product with four independent accumulators, summed in a fixed order, so that the
-/// compiler can vectorise it while the result stays the same bits on every platform.
-#[inline(always)]
-pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    debug_assert_eq!(a.len(), b.len());
-    let mut acc = [0.0f64; 4];
-    let (a4, a_rest) = a.split_at(a.len() / 4 * 4);
-    let (b4, b_rest) = b.split_at(a4.len());
-    for (ca, cb) in a4.chunks_exact(4).zip(b4.chunks_exact(4)) {
-        for j in 0..4 {
-            acc[j] += ca[j] * cb[j];
-        }
-    }
-    let mut tail = 0.0;
-    for (x, y) in a_rest.iter().zip(b_rest) {
-        tail += x * y;
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
-}
+pub use crate::kernels::dot;
 
 #[cfg(test)]
 mod tests {

@@ -135,7 +135,7 @@ impl Recording {
 impl StepObserver for Recording {
     #[inline]
     fn observe(&mut self, r: &StepRecord) {
-        if r.step % self.stride == 0 {
+        if r.step.is_multiple_of(self.stride) {
             self.time.push(r.time);
             self.x.extend_from_slice(r.x.as_slice());
             self.x_desired.extend_from_slice(r.x_desired.as_slice());

@@ -20,8 +20,7 @@ use crate::error::{check_finite, check_length, EngineError, Result};
 use crate::law::Action;
 use crate::network::{dot, Network};
 use crate::plant::{desired, desired_rate, drift, State, N};
-use crate::randomness::{noise_stream, weight_stream, Generator};
-use rand_distr::{Distribution, StandardNormal};
+use crate::randomness::{fill_standard_normals, noise_stream, weight_stream, Generator};
 
 /// Why a run diverged (SPEC section 1).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -153,18 +152,6 @@ impl Totals {
             self.last_e_norm = other.last_e_norm;
             self.last_f_norm = other.last_f_norm;
         }
-    }
-}
-
-/// `dW = sqrt(dt) z` with `z` standard normals (ziggurat) from `noise`, into `out`.
-///
-/// Kept out of line: inside the big step function the generator's state and the ziggurat's
-/// tables compete for registers with everything else, and the loop runs markedly slower.
-#[inline(never)]
-fn fill_increments(noise: &mut Generator, out: &mut [f64], sqrt_dt: f64) {
-    for w in out.iter_mut() {
-        let z: f64 = StandardNormal.sample(noise);
-        *w = sqrt_dt * z;
     }
 }
 
@@ -421,7 +408,7 @@ impl Simulation {
     /// `sqrt(mean_i |f(z_i) - Phi(z_i, w)|^2)` over the points (`m x 5`, row-major) with the
     /// weights `w` of [`Simulation::off_trajectory_weights`].
     pub fn off_trajectory_rms(&mut self, points: &[f64]) -> Result<f64> {
-        if points.is_empty() || points.len() % N != 0 {
+        if points.is_empty() || !points.len().is_multiple_of(N) {
             return Err(EngineError::WrongLength {
                 field: "off_trajectory_points",
                 expected: N * (points.len() / N).max(1),
@@ -507,19 +494,34 @@ impl Simulation {
         let t = k as f64 * dt;
         let fail = |reason| Divergence { step: k, time: t, reason };
 
-        let (x_desired, feedforward) = match cfg.feedforward {
-            Feedforward::Analytic => (desired(t), desired_rate(t)),
-            Feedforward::Integrated => {
-                (self.x_desired_integrated, if k == 0 { State::zeros() } else { desired(t) })
-            }
-        };
         let x = self.x;
+        let noisy = action.k_t > 0.0;
+        let draw_increments = noisy && increment_row.is_none();
+        let sqrt_dt = dt.sqrt();
+        let (noise, increment) = (&mut self.noise, &mut self.increment);
+        let (p, layers) = (increment.len(), self.network.layer_count());
+        let x_desired_integrated = self.x_desired_integrated;
+        let mut plant = (State::zeros(), State::zeros(), State::zeros());
+        // Between the network's layers (see Network::forward_with): the plant and desired
+        // trajectory after the first, and a share of dW = sqrt(dt) z after each, in order.
+        let phi = self.network.forward_with(x.as_slice(), &self.theta, |l| {
+            if l == 0 {
+                let (x_desired, feedforward) = match cfg.feedforward {
+                    Feedforward::Analytic => (desired(t), desired_rate(t)),
+                    Feedforward::Integrated => (x_desired_integrated, if k == 0 { State::zeros() } else { desired(t) }),
+                };
+                plant = (x_desired, feedforward, drift(&x));
+            }
+            if draw_increments {
+                fill_standard_normals(noise, &mut increment[p * l / layers..p * (l + 1) / layers], sqrt_dt);
+            }
+        });
+        let phi = State::from_column_slice(phi);
+        let (x_desired, feedforward, f) = plant;
         let e = x - x_desired;
-        let phi = State::from_column_slice(self.network.forward(x.as_slice(), &self.theta));
         if !phi.iter().all(|v| v.is_finite()) {
             return Err(fail(DivergenceReason::OutputNotFinite));
         }
-        let f = drift(&x);
         let e_sq = e.norm_squared();
         let law = &action.law;
         let c = law.coefficient(x.norm_squared(), self.theta_sq, e_sq);
@@ -535,14 +537,12 @@ impl Simulation {
             self.network.backpropagate(&self.theta, e.as_slice());
         }
         let a = compensation * cfg.mu_gradient_scale * 2.0 * law.ctheta * e_sq - cfg.sigma;
-        let noisy = action.k_t > 0.0;
         let diffusion = if noisy { (action.k_t * temperature).sqrt() } else { 0.0 };
         let projection_may_act = cfg.projection.may_act(self.theta_sq, cfg.theta_bar);
         let mut theta_dot_increment = 0.0;
         if noisy {
-            match increment_row {
-                Some(row) => self.increment.copy_from_slice(row),
-                None => fill_increments(&mut self.noise, &mut self.increment, dt.sqrt()),
+            if let Some(row) = increment_row {
+                self.increment.copy_from_slice(row);
             }
             if projection_may_act {
                 theta_dot_increment = dot(&self.theta, &self.increment);
