@@ -51,9 +51,21 @@ fn forward_and_vjp(bencher: Bencher) {
     });
 }
 
-/// 995 standard normals from the noise stream.
+/// 995 standard normals from the noise stream, as the stepper draws them
+/// (`randomness::fill_standard_normals`).
 #[divan::bench(sample_count = 200, sample_size = 100)]
 fn draw_995_normals(bencher: Bencher) {
+    let mut rng = lylatherm_core::randomness::noise_stream(5);
+    let mut buf = vec![0.0f64; 995];
+    bencher.bench_local(|| {
+        lylatherm_core::randomness::fill_standard_normals(&mut rng, &mut buf, 1.0);
+        black_box(buf[0])
+    });
+}
+
+/// The same 995 numbers by `rand_distr::StandardNormal::sample` in a loop (for comparison).
+#[divan::bench(sample_count = 200, sample_size = 100)]
+fn draw_995_normals_rand_distr(bencher: Bencher) {
     use rand_distr::{Distribution, StandardNormal};
     let mut rng = lylatherm_core::randomness::noise_stream(5);
     let mut buf = vec![0.0f64; 995];

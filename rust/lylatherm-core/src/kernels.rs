@@ -1,4 +1,4 @@
-//! The inner loops of one Lb-DNN step at the paper's layer sizes, in explicit two-lane SIMD.
+//! The inner loops of one Lb-DNN step at the paper's layer sizes, in explicit SIMD lanes.
 //!
 //! [`crate::network::Network`] calls these for layers whose input size is 5 or 10 (every layer
 //! of the paper's network) and its plain loops for any other size; `tests/kernels.rs` checks
@@ -6,16 +6,19 @@
 //! canonical layout (see [`crate::network`]), so that every load is contiguous.
 //!
 //! `wide::f64x2` maps to SSE2 on x86-64 (the baseline: no runtime dispatch), NEON on aarch64
-//! and scalar pairs elsewhere. No fused multiply-add is used, so every lane rounds exactly as
+//! and scalar pairs elsewhere; `wide::f64x4` is two of those (one AVX register in a build with
+//! `-C target-feature=+avx`). No fused multiply-add is used, so every lane rounds exactly as
 //! the scalar IEEE operations would and a result is the same bits on every platform.
 
 use wide::{f64x2, f64x4, u64x2};
 
+/// Four lanes `s[k..k + 4]`.
 #[inline(always)]
 fn load4(s: &[f64], k: usize) -> f64x4 {
     f64x4::new([s[k], s[k + 1], s[k + 2], s[k + 3]])
 }
 
+/// Writes the lanes of `v` to `s[k..k + 4]`.
 #[inline(always)]
 fn store4(s: &mut [f64], k: usize, v: f64x4) {
     let [a, b, c, d] = v.to_array();
@@ -115,6 +118,9 @@ fn accumulate<const I: usize>(sum: &mut [f64x2; MAX_PAIRS], column: &[f64], d: f
 /// The weight update of eq. (Developed Lb-ThNN) for one layer block with `I` inputs:
 /// `out = alpha theta + cg g + cn w` with `g[:, c] = delta_c [a; 1]` (the gradient formed on the
 /// fly; `w` is ignored unless `NOISY`). Returns `|out|^2` over the block.
+///
+/// Each column `[w_c0, ..., w_c(I-1), b_c]` runs as quads of lanes, then a pair, then a single
+/// lane, then the bias; the layer input is loaded into registers once.
 #[inline(always)]
 pub fn update<const I: usize, const NOISY: bool>(
     theta: &[f64],
@@ -126,99 +132,124 @@ pub fn update<const I: usize, const NOISY: bool>(
     w: &[f64],
     cn: f64,
 ) -> f64 {
-    let input: &[f64; I] = input[..I].try_into().expect("layer input of I values");
-    let (alpha2, cn2) = (f64x2::splat(alpha), f64x2::splat(cn));
-    const { assert!(I <= 2 * MAX_PAIRS) };
-    let mut squares = [f64x2::ZERO; MAX_PAIRS];
-    let mut squares4 = [f64x4::ZERO; MAX_PAIRS / 2];
+    const { assert!(I <= 4 * MAX_QUADS) };
+    let quads = I / 4;
+    let pair = I % 4 >= 2;
+    let single = I % 2 == 1;
+    let (pair_at, single_at) = (4 * quads, I - 1);
+    let input = &input[..I];
+    let mut input4 = [f64x4::ZERO; MAX_QUADS];
+    for (q, lanes) in input4.iter_mut().enumerate().take(quads) {
+        *lanes = load4(input, 4 * q);
+    }
+    let input2 = if pair { load(input, pair_at) } else { f64x2::ZERO };
+    let input1 = if single { input[single_at] } else { 0.0 };
+
     let (alpha4, cn4) = (f64x4::splat(alpha), f64x4::splat(cn));
-    let mut bias_squares = 0.0;
-    let stride = I + 1;
-    for (c, &d) in delta.iter().enumerate() {
-        let range = c * stride..(c + 1) * stride;
-        let (t, u) = (&theta[range.clone()], &mut out[range.clone()]);
-        let wc = if NOISY { &w[range] } else { &[][..] };
+    let (alpha2, cn2) = (f64x2::splat(alpha), f64x2::splat(cn));
+    let mut squares4 = f64x4::ZERO;
+    let mut squares2 = f64x2::ZERO;
+    let mut squares1 = 0.0;
+    // Without noise `w` is empty; walk theta in its place so that the zip does not stop.
+    let w_columns = if NOISY { w.chunks_exact(I + 1) } else { theta.chunks_exact(I + 1) };
+    let columns = theta.chunks_exact(I + 1).zip(out.chunks_exact_mut(I + 1)).zip(w_columns);
+    for (((t, u), wc), &d) in columns.zip(delta) {
         let g = cg * d;
-        let g2 = f64x2::splat(g);
-        let mut k = 0;
         let g4 = f64x4::splat(g);
-        while k + 4 <= I {
-            let mut v = alpha4 * load4(t, k) + g4 * load4(input, k);
+        for q in 0..quads {
+            let k = 4 * q;
+            let mut v = alpha4 * load4(t, k) + g4 * input4[q];
             if NOISY {
                 v += cn4 * load4(wc, k);
             }
             store4(u, k, v);
-            squares4[k / 4] += v * v;
-            k += 4;
+            squares4 += v * v;
         }
-        while k + 2 <= I {
-            let mut v = alpha2 * load(t, k) + g2 * load(input, k);
+        if pair {
+            let mut v = alpha2 * load(t, pair_at) + f64x2::splat(g) * input2;
             if NOISY {
-                v += cn2 * load(wc, k);
+                v += cn2 * load(wc, pair_at);
             }
-            store(u, k, v);
-            squares[k / 2] += v * v;
-            k += 2;
+            store(u, pair_at, v);
+            squares2 += v * v;
         }
-        if k < I {
-            let mut v = alpha * t[k] + g * input[k];
+        if single {
+            let mut v = alpha * t[single_at] + g * input1;
             if NOISY {
-                v += cn * wc[k];
+                v += cn * wc[single_at];
             }
-            u[k] = v;
-            squares[k / 2] += f64x2::new([v * v, 0.0]);
+            u[single_at] = v;
+            squares1 += v * v;
         }
         let mut b = alpha * t[I] + g;
         if NOISY {
             b += cn * wc[I];
         }
         u[I] = b;
-        bias_squares += b * b;
+        squares1 += b * b;
     }
-    let [lo, hi] = squares.iter().fold(f64x2::ZERO, |total, &pair| total + pair).to_array();
-    let [q0, q1, q2, q3] = squares4.iter().fold(f64x4::ZERO, |total, &quad| total + quad).to_array();
-    (lo + hi) + ((q0 + q1) + (q2 + q3)) + bias_squares
+    let [q0, q1, q2, q3] = squares4.to_array();
+    let [p0, p1] = squares2.to_array();
+    ((q0 + q1) + (q2 + q3)) + (p0 + p1) + squares1
 }
+
+/// Lane quads of the largest input size [`update`] takes.
+const MAX_QUADS: usize = 4;
 
 /// `e^x` for two lanes, for `x` in `[-708, 709]` (arguments outside are clamped to that range;
 /// NaN gives an unspecified finite value, so callers must let NaN through by other means).
 ///
-/// Cody-Waite reduction `x = n ln 2 + r`, `|r| <= ln 2 / 2`, the degree-13 Taylor polynomial
-/// of `e^r` (truncation error below 5e-18 relative) by Estrin's scheme, and `2^n` built in the
-/// exponent bits. Within 2 ulp of `f64::exp` over the whole range (`tests/kernels.rs`).
+/// Table-driven (Tang's method): `x = (32 m + j) ln 2 / 32 + r` with `|r| <= ln 2 / 64`
+/// (Cody-Waite, fdlibm's split of `ln 2`), `e^x = 2^m 2^(j/32) e^r` with `2^(j/32)` from
+/// [`EXP2_FRACTIONS`], `e^r - 1` by its degree-6 Taylor polynomial (truncation error below 4e-18
+/// relative) and `2^m` built in the exponent bits. Within 2 ulp of `f64::exp` over the whole
+/// range (`tests/kernels.rs`).
 #[inline(always)]
 fn exp2_lanes(x: f64x2) -> f64x2 {
     const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: adding it rounds to an integer
-    // fdlibm's split of ln 2: LN2_HI has 21 trailing zero bits, so n LN2_HI is exact.
-    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000); // 6.93147180369123816490e-1
-    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76); // 1.90821492927058770002e-10
-    const C: [f64; 14] = {
-        let mut c = [1.0f64; 14];
-        let mut k = 2;
-        while k < 14 {
-            c[k] = c[k - 1] / k as f64;
-            k += 1;
-        }
-        c
-    };
+    // fdlibm's split of ln 2 over 32: the high part has 21 trailing zero bits, so n LN2_HI_32 is
+    // exact for the |n| < 2^15 that occur here.
+    const LN2_HI_32: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000) / 32.0;
+    const LN2_LO_32: f64 = f64::from_bits(0x3dea_39ef_3579_3c76) / 32.0;
+    const C: [f64; 7] = [1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0];
     let s = |v: f64| f64x2::splat(v);
     let x = x.fast_max(s(-708.0)).fast_min(s(709.0));
-    let t = x * s(std::f64::consts::LOG2_E) + s(SHIFT);
-    let n = t - s(SHIFT);
-    let r = (x - n * s(LN2_HI)) - n * s(LN2_LO);
+    let t = x * s(32.0 * std::f64::consts::LOG2_E) + s(SHIFT);
+    let n = t - s(SHIFT); // n = 32 m + j
+    let r = (x - n * s(LN2_HI_32)) - n * s(LN2_LO_32);
+    // e^r - 1 = r + r^2 (C2 + C3 r + C4 r^2 + C5 r^3 + C6 r^4).
     let r2 = r * r;
-    let r4 = r2 * r2;
-    // e^r - 1 = r + r^2 P(r), P(r) = sum_{k=2}^{13} r^(k-2) / k!, grouped in pairs (Estrin).
-    let pair = |k: usize| s(C[k]) + s(C[k + 1]) * r;
-    let low = pair(2) + r2 * pair(4);
-    let mid = pair(6) + r2 * pair(8);
-    let high = pair(10) + r2 * pair(12);
-    let q = r + r2 * (low + r4 * (mid + r4 * high));
-    // 2^n: n + 1023 in the exponent field. The low bits of t hold n (SHIFT's are zero).
+    let q = r + r2 * ((s(C[2]) + s(C[3]) * r) + r2 * ((s(C[4]) + s(C[5]) * r) + r2 * s(C[6])));
+    // The low bits of t hold n (SHIFT's low 17 bits are zero): j = n mod 32, m = floor(n / 32).
     let bits: u64x2 = bytemuck::cast(t);
-    let scale: f64x2 = bytemuck::cast((bits + u64x2::splat(1023)) << 52);
-    (s(1.0) + q) * scale
+    let [b0, b1] = bits.to_array();
+    let fraction = f64x2::new([EXP2_FRACTIONS[(b0 & 31) as usize], EXP2_FRACTIONS[(b1 & 31) as usize]]);
+    let scale: f64x2 = bytemuck::cast(((bits >> 5) << 52) + u64x2::splat(1023 << 52));
+    (fraction + fraction * q) * scale
 }
+
+/// `2^(j/32)` for `j = 0..32`, correctly rounded (computed to 60 digits with Python's
+/// `decimal`: `float((Decimal(2).ln() * j / 32).exp())`).
+#[rustfmt::skip]
+static EXP2_FRACTIONS: [f64; 32] = {
+    const BITS: [u64; 32] = [
+        0x3ff0000000000000, 0x3ff059b0d3158574, 0x3ff0b5586cf9890f, 0x3ff11301d0125b51,
+        0x3ff172b83c7d517b, 0x3ff1d4873168b9aa, 0x3ff2387a6e756238, 0x3ff29e9df51fdee1,
+        0x3ff306fe0a31b715, 0x3ff371a7373aa9cb, 0x3ff3dea64c123422, 0x3ff44e086061892d,
+        0x3ff4bfdad5362a27, 0x3ff5342b569d4f82, 0x3ff5ab07dd485429, 0x3ff6247eb03a5585,
+        0x3ff6a09e667f3bcd, 0x3ff71f75e8ec5f74, 0x3ff7a11473eb0187, 0x3ff82589994cce13,
+        0x3ff8ace5422aa0db, 0x3ff93737b0cdc5e5, 0x3ff9c49182a3f090, 0x3ffa5503b23e255d,
+        0x3ffae89f995ad3ad, 0x3ffb7f76f2fb5e47, 0x3ffc199bdd85529c, 0x3ffcb720dcef9069,
+        0x3ffd5818dcfba487, 0x3ffdfc97337b9b5f, 0x3ffea4afa2a490da, 0x3fff50765b6e4540,
+    ];
+    let mut values = [0.0; 32];
+    let mut j = 0;
+    while j < 32 {
+        values[j] = f64::from_bits(BITS[j]);
+        j += 1;
+    }
+    values
+};
 
 /// `e^x` of one scalar by [`exp2_lanes`]' arithmetic (for tests and for anyone checking it).
 pub fn exp(x: f64) -> f64 {

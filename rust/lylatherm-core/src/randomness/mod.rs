@@ -47,24 +47,35 @@ pub fn noise_stream(seed: u64) -> Generator {
 #[inline(never)]
 pub fn fill_standard_normals(rng: &mut Generator, out: &mut [f64], scale: f64) {
     let mut state = words(rng);
-    for o in out.iter_mut() {
-        let before = state;
-        let bits = xoshiro256plusplus_next(&mut state);
-        // rand_distr's ziggurat: the low 8 bits pick the layer, the high 52 a uniform in [-1, 1).
-        let layer = (bits & 0xff) as usize;
-        let u = f64::from_bits((bits >> 12) | 0x4000_0000_0000_0000) - 3.0;
-        let x = u * ziggurat_table::LAYER_X[layer];
-        let z = if x.abs() < ziggurat_table::LAYER_X[layer + 1] {
-            x
-        } else {
-            let [s0, s1, s2, s3] = before;
-            let (after, z) = redraw(s0, s1, s2, s3);
-            state = after;
-            z
-        };
-        *o = scale * z;
+    // Two draws per iteration (still strictly in order) halve the loop's bookkeeping.
+    let mut pairs = out.chunks_exact_mut(2);
+    for pair in &mut pairs {
+        pair[0] = scale * standard_normal(&mut state);
+        pair[1] = scale * standard_normal(&mut state);
+    }
+    for o in pairs.into_remainder() {
+        *o = scale * standard_normal(&mut state);
     }
     *rng = from_words(state);
+}
+
+/// One `StandardNormal` draw from the state words.
+#[inline(always)]
+fn standard_normal(state: &mut [u64; 4]) -> f64 {
+    let before = *state;
+    let bits = xoshiro256plusplus_next(state);
+    // rand_distr's ziggurat: the low 8 bits pick the layer, the high 52 a uniform in [-1, 1).
+    let layer = (bits & 0xff) as usize;
+    let u = f64::from_bits((bits >> 12) | 0x4000_0000_0000_0000) - 3.0;
+    let x = u * ziggurat_table::LAYER_X[layer];
+    if x.abs() < ziggurat_table::LAYER_X[layer + 1] {
+        x
+    } else {
+        let [s0, s1, s2, s3] = before;
+        let (after, z) = redraw(s0, s1, s2, s3);
+        *state = after;
+        z
+    }
 }
 
 /// The uncommon ziggurat cases: rand_distr redraws from the state before the draw. Returns
