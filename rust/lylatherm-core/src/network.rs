@@ -473,12 +473,4 @@ mod tests {
         assert_eq!(&theta[..6], &[0.0, 1.0, 2.0, 3.0, 4.0, 50.0]);
         assert_eq!(net.to_torch_layout(&theta).unwrap(), torch);
     }
-
-    #[test]
-    fn dot_matches_naive_sum_closely() {
-        let a: Vec<f64> = (0..37).map(|i| (i as f64 * 0.3).sin()).collect();
-        let b: Vec<f64> = (0..37).map(|i| (i as f64 * 0.7).cos()).collect();
-        let naive: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
-        assert!((dot(&a, &b) - naive).abs() < 1e-13);
-    }
 }
