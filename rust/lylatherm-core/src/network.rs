@@ -196,13 +196,21 @@ impl Network {
     /// [`Network::forward`], calling `between_layers(l)` after layer `l` (`0..layer_count()`).
     ///
     /// The forward pass is one long dependency chain (each layer waits for the previous
-    /// layer's activations), which leaves most of the processor idle. Work that does not depend
-    /// on the network, placed here, runs in those idle slots (the stepper draws the Wiener
-    /// increments and evaluates the plant this way). Same results as calling it afterwards.
+    /// layer's activations). Work that does not depend on the network, placed here, can run
+    /// in the processor's idle slots (the stepper evaluates the plant and the desired
+    /// trajectory this way). Same results as calling it afterwards.
     #[inline(always)]
     pub fn forward_with(&mut self, x: &[f64], theta: &[f64], mut between_layers: impl FnMut(usize)) -> &[f64] {
         debug_assert_eq!(x.len(), self.shape.input);
         debug_assert_eq!(theta.len(), self.parameter_count);
+        // The paper's network passes each layer's values to the next in registers.
+        let shape = self.shape;
+        if shape.activation == Activation::Swish
+            && shape.hidden_layers > 0
+            && (shape.input, shape.width, shape.output) == (5, 10, 5)
+        {
+            return self.forward_in_registers::<5, 10, 5>(x, theta, between_layers);
+        }
         let activation = self.shape.activation;
         let last = self.layers.len() - 1;
         self.activations[..x.len()].copy_from_slice(x);
@@ -230,6 +238,45 @@ impl Network {
         &self.pre_activations[out.output_offset..out.output_offset + out.outputs]
     }
 
+    /// [`Network::forward_with`] for a swish network with `I` inputs, hidden layers of width `W`
+    /// and `O` outputs, each layer's values passed to the next in registers
+    /// ([`crate::kernels::affine_pairs`]); the buffers the reverse pass reads are written on the
+    /// side. The same arithmetic, so the same bits, as the layer-by-layer loop.
+    #[inline(always)]
+    fn forward_in_registers<const I: usize, const W: usize, const O: usize>(
+        &mut self,
+        x: &[f64],
+        theta: &[f64],
+        mut between_layers: impl FnMut(usize),
+    ) -> &[f64] {
+        use crate::kernels::{affine_pairs, store_pairs, swish_pairs, to_pairs};
+        let last = self.layers.len() - 1;
+        self.activations[..I].copy_from_slice(&x[..I]);
+        let mut a = to_pairs(x, I);
+        for (l, layer) in self.layers.iter().enumerate() {
+            let block = &theta[layer.weight_offset..layer.weight_offset + (layer.inputs + 1) * layer.outputs];
+            let out = &mut self.pre_activations[layer.output_offset..layer.output_offset + layer.outputs];
+            let y = if l == 0 {
+                affine_pairs::<I, W>(block, &a)
+            } else if l < last {
+                affine_pairs::<W, W>(block, &a)
+            } else {
+                affine_pairs::<W, O>(block, &a)
+            };
+            store_pairs(&y, out, layer.outputs);
+            if l < last {
+                let (activations, slopes) = swish_pairs(&y, W);
+                let next = layer.input_offset + layer.inputs;
+                store_pairs(&activations, &mut self.activations[next..next + W], W);
+                store_pairs(&slopes, &mut self.slopes[next..next + W], W);
+                a = activations;
+            }
+            between_layers(l);
+        }
+        let out = &self.layers[last];
+        &self.pre_activations[out.output_offset..out.output_offset + out.outputs]
+    }
+
     /// The output of the most recent [`Network::forward`].
     pub fn output(&self) -> &[f64] {
         let out = &self.layers[self.layers.len() - 1];
@@ -239,6 +286,7 @@ impl Network {
     /// The reverse pass of eq. (DNN Gradient) without forming the gradient: back-propagates
     /// `e` through the most recent forward pass, keeping `delta_j = d(e . Phi)/d phi_j` for every
     /// layer. The gradient block of layer `j` is then the outer product `[a_j; 1] delta_j^T`.
+    #[inline(always)]
     pub fn backpropagate(&mut self, theta: &[f64], e: &[f64]) {
         debug_assert_eq!(e.len(), self.shape.output);
         let last = self.layers[self.layers.len() - 1];
@@ -258,6 +306,7 @@ impl Network {
     /// `theta . (Phi'^T e)` after [`Network::backpropagate`], from the identity
     /// `V[:, c] . [a; 1] = phi_c`: `sum_j delta_j . phi_j`. Costs one pass over the neurons,
     /// not over the weights.
+    #[inline(always)]
     pub fn theta_dot_gradient(&self) -> f64 {
         dot(&self.deltas, &self.pre_activations)
     }
@@ -285,6 +334,7 @@ impl Network {
     /// [`Network::backpropagate`]:
     /// `out = alpha theta + cg (Phi'^T e) + cn w` (the gradient formed on the fly, never
     /// stored; `w` skipped when `None`). Returns `|out|^2`, summed while writing.
+    #[inline(always)]
     pub fn update_weights(&self, theta: &[f64], out: &mut [f64], alpha: f64, cg: f64, noise: Option<(&[f64], f64)>) -> f64 {
         debug_assert_eq!(theta.len(), self.parameter_count);
         debug_assert_eq!(out.len(), self.parameter_count);
@@ -390,7 +440,7 @@ use with_input_size;
 
 /// Wraps the SIMD kernels under the names the dispatch macro uses.
 mod simd {
-    pub use crate::kernels::{affine as affine_kernel, backpropagate as backprop_kernel, update as update_kernel};
+    pub use crate::kernels::{affine as affine_kernel, backpropagate as backprop_kernel, update_widest as update_kernel};
 }
 
 /// The layer kernels as plain loops, for any input size `i` (and as the reference the SIMD

@@ -480,7 +480,7 @@ impl Simulation {
     }
 
     /// One Euler-Maruyama step of the closed loop. On `Err` nothing was committed.
-    #[inline]
+    #[inline(always)]
     fn step_once<O: StepObserver>(
         &mut self,
         action: &Action,
@@ -498,22 +498,22 @@ impl Simulation {
         let noisy = action.k_t > 0.0;
         let draw_increments = noisy && increment_row.is_none();
         let sqrt_dt = dt.sqrt();
-        let (noise, increment) = (&mut self.noise, &mut self.increment);
-        let (p, layers) = (increment.len(), self.network.layer_count());
+        if draw_increments {
+            fill_standard_normals(&mut self.noise, &mut self.increment, sqrt_dt);
+        }
         let x_desired_integrated = self.x_desired_integrated;
         let mut plant = (State::zeros(), State::zeros(), State::zeros());
         // Between the network's layers (see Network::forward_with): the plant and desired
-        // trajectory after the first, and a share of dW = sqrt(dt) z after each, in order.
-        let phi = self.network.forward_with(x.as_slice(), &self.theta, |l| {
+        // trajectory after the first. (dW = sqrt(dt) z is drawn above in one call: measured,
+        // that beats spreading the draws between the layers since the forward pass keeps its
+        // layers' values in registers.)
+        let phi = self.network.forward_with(x.as_slice(), &self.theta, #[inline(always)] |l| {
             if l == 0 {
                 let (x_desired, feedforward) = match cfg.feedforward {
                     Feedforward::Analytic => (desired(t), desired_rate(t)),
                     Feedforward::Integrated => (x_desired_integrated, if k == 0 { State::zeros() } else { desired(t) }),
                 };
                 plant = (x_desired, feedforward, drift(&x));
-            }
-            if draw_increments {
-                fill_standard_normals(noise, &mut increment[p * l / layers..p * (l + 1) / layers], sqrt_dt);
             }
         });
         let phi = State::from_column_slice(phi);
@@ -624,6 +624,7 @@ impl Simulation {
         Ok(())
     }
 
+    #[inline(always)]
     fn snapshot_off_trajectory_weights(&mut self) {
         if self.config.off_trajectory_after_update == Some(self.step) {
             if let Some(w) = &mut self.off_trajectory_weights {
@@ -633,3 +634,4 @@ impl Simulation {
         }
     }
 }
+

@@ -40,23 +40,33 @@ fn check_size<const I: usize>(outputs: usize) {
 
     let p = (I + 1) * outputs;
     for noisy in [false, true] {
-        let (mut simd, mut reference) = (vec![0.0; p], vec![0.0; p]);
-        let (sq_simd, sq_plain) = if noisy {
+        let (w, cn) = if noisy { (&w[..], 0.7) } else { (&[][..], 0.0) };
+        let (mut widest, mut baseline, mut reference) = (vec![0.0; p], vec![0.0; p], vec![0.0; p]);
+        let (sq_widest, sq_baseline, sq_plain) = if noisy {
             (
-                kernels::update::<I, true>(&theta, &mut simd, &input, &delta, 0.99, 0.3, &w, 0.7),
-                plain::update_kernel::<true>(I, &theta, &mut reference, &input, &delta, 0.99, 0.3, &w, 0.7),
+                kernels::update_widest::<I, true>(&theta, &mut widest, &input, &delta, 0.99, 0.3, w, cn),
+                kernels::update_baseline::<I, true>(&theta, &mut baseline, &input, &delta, 0.99, 0.3, w, cn),
+                plain::update_kernel::<true>(I, &theta, &mut reference, &input, &delta, 0.99, 0.3, w, cn),
             )
         } else {
             (
-                kernels::update::<I, false>(&theta, &mut simd, &input, &delta, 0.99, 0.3, &[], 0.0),
-                plain::update_kernel::<false>(I, &theta, &mut reference, &input, &delta, 0.99, 0.3, &[], 0.0),
+                kernels::update_widest::<I, false>(&theta, &mut widest, &input, &delta, 0.99, 0.3, w, cn),
+                kernels::update_baseline::<I, false>(&theta, &mut baseline, &input, &delta, 0.99, 0.3, w, cn),
+                plain::update_kernel::<false>(I, &theta, &mut reference, &input, &delta, 0.99, 0.3, w, cn),
             )
         };
-        assert_close(&simd, &reference, "update");
+        // The AVX lanes (where this processor has them) give the SSE2 lanes' bits.
+        assert_eq!(bits(&widest), bits(&baseline), "update, I = {I}, {outputs} outputs, noisy {noisy}");
+        assert_eq!(sq_widest.to_bits(), sq_baseline.to_bits(), "update |out|^2, I = {I}, {outputs} outputs");
+        assert_close(&baseline, &reference, "update");
         let direct: f64 = reference.iter().map(|v| v * v).sum();
-        assert!((sq_simd - direct).abs() <= 1e-13 * direct, "update |out|^2 {sq_simd} vs {direct}");
+        assert!((sq_baseline - direct).abs() <= 1e-13 * direct, "update |out|^2 {sq_baseline} vs {direct}");
         assert!((sq_plain - direct).abs() <= 1e-13 * direct);
     }
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
 }
 
 #[test]
@@ -65,6 +75,8 @@ fn simd_kernels_agree_with_plain_loops_at_the_paper_sizes() {
     check_size::<10>(10);
     check_size::<10>(5);
     check_size::<10>(1);
+    check_size::<10>(2);
+    check_size::<10>(3);
     check_size::<5>(3);
 }
 
@@ -118,4 +130,34 @@ fn swish_matches_its_definition_and_lets_nan_through() {
     let mut slopes = [0.0; 3];
     kernels::swish_layer(&[1.0, f64::NAN, -2.0], &mut out, &mut slopes);
     assert!(out[1].is_nan() && out[0].is_finite() && out[2].is_finite());
+}
+
+/// The forward pass's register kernels give the layer-by-layer kernels' bits.
+fn check_pairs<const I: usize, const O: usize>() {
+    let block = normals(11, (I + 1) * O);
+    let input = normals(12, I);
+    let mut by_layer = vec![0.0; O];
+    kernels::affine::<I>(&block, &input, &mut by_layer);
+    let y = kernels::affine_pairs::<I, O>(&block, &kernels::to_pairs(&input, I));
+    let mut in_registers = vec![0.0; O];
+    kernels::store_pairs(&y, &mut in_registers, O);
+    assert_eq!(bits(&in_registers), bits(&by_layer), "affine_pairs, I = {I}, O = {O}");
+
+    let (mut a, mut s) = (vec![0.0; O], vec![0.0; O]);
+    kernels::swish_layer(&by_layer, &mut a, &mut s);
+    let (a_pairs, s_pairs) = kernels::swish_pairs(&y, O);
+    let (mut a2, mut s2) = (vec![0.0; O], vec![0.0; O]);
+    kernels::store_pairs(&a_pairs, &mut a2, O);
+    kernels::store_pairs(&s_pairs, &mut s2, O);
+    assert_eq!(bits(&a2), bits(&a), "swish_pairs values, O = {O}");
+    assert_eq!(bits(&s2), bits(&s), "swish_pairs slopes, O = {O}");
+}
+
+#[test]
+fn register_kernels_agree_with_layer_kernels_bit_for_bit() {
+    check_pairs::<5, 10>();
+    check_pairs::<10, 10>();
+    check_pairs::<10, 5>();
+    check_pairs::<10, 1>();
+    check_pairs::<5, 3>();
 }

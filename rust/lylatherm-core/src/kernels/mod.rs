@@ -5,27 +5,67 @@
 //! the two against each other. The lanes run along a column `[w_c0, ..., w_c(Lj-1), b_c]` of the
 //! canonical layout (see [`crate::network`]), so that every load is contiguous.
 //!
-//! `wide::f64x2` maps to SSE2 on x86-64 (the baseline: no runtime dispatch), NEON on aarch64
-//! and scalar pairs elsewhere; `wide::f64x4` is two of those (one AVX register in a build with
-//! `-C target-feature=+avx`). No fused multiply-add is used, so every lane rounds exactly as
-//! the scalar IEEE operations would and a result is the same bits on every platform.
+//! - The forward pass of the paper's network keeps each layer's values in registers from one
+//!   layer to the next ([`affine_pairs`], [`swish_pairs`]): it is one dependency chain through
+//!   the layers, and a round trip through memory between them cost about 17% of it.
+//! - `wide::f64x2` maps to SSE2 on x86-64 (the baseline), NEON on aarch64 and scalar pairs
+//!   elsewhere; `wide::f64x4` is two of those.
+//! - The weight update, the one kernel limited by arithmetic throughput rather than by a
+//!   dependency chain, runs on one AVX register per four lanes when the processor has AVX
+//!   (checked at run time, [`avx`]), on two SSE2 registers otherwise.
+//!
+//! No fused multiply-add is used and the lanes are combined in a fixed order, so every lane
+//! rounds exactly as the scalar IEEE operation would and a result is the same bits on every
+//! platform and on both the AVX and the SSE2 path (tested bit for bit).
 
 use wide::{f64x2, f64x4, u64x2};
 
-/// Four lanes `s[k..k + 4]`.
-#[inline(always)]
-fn load4(s: &[f64], k: usize) -> f64x4 {
-    f64x4::new([s[k], s[k + 1], s[k + 2], s[k + 3]])
+#[cfg(target_arch = "x86_64")]
+pub mod avx;
+
+/// Four lanes of `f64` for [`update`]: `wide::f64x4` (two SSE2 registers on x86-64), or one
+/// AVX register in [`avx`]. Both round every lane as the scalar operation would, so the two
+/// give the same bits.
+pub trait Lanes4: Copy + std::ops::Add<Output = Self> + std::ops::Mul<Output = Self> + std::ops::AddAssign {
+    /// All lanes zero.
+    fn zero() -> Self;
+    /// All lanes `v`.
+    fn splat(v: f64) -> Self;
+    /// `s[k..k + 4]`.
+    fn load(s: &[f64], k: usize) -> Self;
+    /// Writes the lanes to `s[k..k + 4]`.
+    fn store(self, s: &mut [f64], k: usize);
+    /// The lanes in order.
+    fn to_array(self) -> [f64; 4];
+    /// Lanes from values in order.
+    fn from_array(lanes: [f64; 4]) -> Self;
 }
 
-/// Writes the lanes of `v` to `s[k..k + 4]`.
-#[inline(always)]
-fn store4(s: &mut [f64], k: usize, v: f64x4) {
-    let [a, b, c, d] = v.to_array();
-    s[k] = a;
-    s[k + 1] = b;
-    s[k + 2] = c;
-    s[k + 3] = d;
+impl Lanes4 for f64x4 {
+    #[inline(always)]
+    fn zero() -> Self {
+        f64x4::ZERO
+    }
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        f64x4::splat(v)
+    }
+    #[inline(always)]
+    fn load(s: &[f64], k: usize) -> Self {
+        f64x4::new([s[k], s[k + 1], s[k + 2], s[k + 3]])
+    }
+    #[inline(always)]
+    fn store(self, s: &mut [f64], k: usize) {
+        s[k..k + 4].copy_from_slice(&f64x4::to_array(self));
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f64; 4] {
+        f64x4::to_array(self)
+    }
+    #[inline(always)]
+    fn from_array(lanes: [f64; 4]) -> Self {
+        f64x4::new(lanes)
+    }
 }
 
 /// Two lanes `s[k], s[k + 1]`.
@@ -67,6 +107,89 @@ pub fn affine<const I: usize>(block: &[f64], input: &[f64], out: &mut [f64]) {
         }
         *o = sum + column[I];
     }
+}
+
+/// A layer's values held in registers as lane pairs: value `2q + h` is lane `h` of pair `q`
+/// (an odd last value pairs with 0). Layers of up to `2 MAX_PAIRS` values fit.
+pub type Pairs = [f64x2; MAX_PAIRS];
+
+/// `s[..n]` as [`Pairs`].
+#[inline(always)]
+pub fn to_pairs(s: &[f64], n: usize) -> Pairs {
+    let mut pairs = [f64x2::ZERO; MAX_PAIRS];
+    for (q, pair) in pairs.iter_mut().enumerate().take(n / 2) {
+        *pair = load(s, 2 * q);
+    }
+    if n % 2 == 1 {
+        pairs[n / 2] = f64x2::new([s[n - 1], 0.0]);
+    }
+    pairs
+}
+
+/// Writes the first `n` values of `pairs` to `s[..n]`.
+#[inline(always)]
+pub fn store_pairs(pairs: &Pairs, s: &mut [f64], n: usize) {
+    for (q, &pair) in pairs.iter().enumerate().take(n / 2) {
+        store(s, 2 * q, pair);
+    }
+    if n % 2 == 1 {
+        s[n - 1] = pairs[n / 2].to_array()[0];
+    }
+}
+
+/// `V[:I, c] . a` before its last steps, as [`affine`] forms it: the lane pair `even + odd`.
+#[inline(always)]
+fn column_partial<const I: usize>(column: &[f64], a: &Pairs) -> f64x2 {
+    let (mut even, mut odd) = (f64x2::ZERO, f64x2::ZERO);
+    let mut k = 0;
+    while k + 4 <= I {
+        even += load(column, k) * a[k / 2];
+        odd += load(column, k + 2) * a[k / 2 + 1];
+        k += 4;
+    }
+    if k + 2 <= I {
+        even += load(column, k) * a[k / 2];
+    }
+    even + odd
+}
+
+/// [`affine`] with the layer's input and output in registers: `y_c = V[:, c] . [a; 1]` for the
+/// `O` columns of a block with `I` inputs, two columns at a time, with the same arithmetic (so
+/// the same bits) as [`affine`]. Keeping the values out of memory matters because the forward
+/// pass is one dependency chain through the layers.
+#[inline(always)]
+pub fn affine_pairs<const I: usize, const O: usize>(block: &[f64], a: &Pairs) -> Pairs {
+    const { assert!(I <= 2 * MAX_PAIRS && O <= 2 * MAX_PAIRS) };
+    let block = &block[..(I + 1) * O];
+    let last_input = if I % 2 == 1 { f64x2::splat(a[I / 2].to_array()[0]) } else { f64x2::ZERO };
+    let mut y = [f64x2::ZERO; MAX_PAIRS];
+    for (q, pair) in y.iter_mut().enumerate().take(O.div_ceil(2)) {
+        let first = &block[2 * q * (I + 1)..(2 * q + 1) * (I + 1)];
+        let [lo0, hi0] = column_partial::<I>(first, a).to_array();
+        let (lo1, hi1, single1, bias1) = if 2 * q + 1 < O {
+            let second = &block[(2 * q + 1) * (I + 1)..(2 * q + 2) * (I + 1)];
+            let [lo1, hi1] = column_partial::<I>(second, a).to_array();
+            (lo1, hi1, if I % 2 == 1 { second[I - 1] } else { 0.0 }, second[I])
+        } else {
+            (0.0, 0.0, 0.0, 0.0)
+        };
+        let mut sum = f64x2::new([lo0, lo1]) + f64x2::new([hi0, hi1]);
+        if I % 2 == 1 {
+            sum += f64x2::new([first[I - 1], single1]) * last_input;
+        }
+        *pair = sum + f64x2::new([first[I], bias1]);
+    }
+    y
+}
+
+/// Swish values and slopes of `n` pre-activations held as pairs ([`swish_layer`] in registers).
+#[inline(always)]
+pub fn swish_pairs(pre: &Pairs, n: usize) -> (Pairs, Pairs) {
+    let (mut activations, mut slopes) = ([f64x2::ZERO; MAX_PAIRS], [f64x2::ZERO; MAX_PAIRS]);
+    for q in 0..n.div_ceil(2) {
+        (activations[q], slopes[q]) = swish_lanes(pre[q]);
+    }
+    (activations, slopes)
 }
 
 /// `back_j = act'(phi_j) sum_c V[j, c] delta_c` for a layer with `I` inputs: one reverse step
@@ -122,7 +245,7 @@ fn accumulate<const I: usize>(sum: &mut [f64x2; MAX_PAIRS], column: &[f64], d: f
 /// Each column `[w_c0, ..., w_c(I-1), b_c]` runs as quads of lanes, then a pair, then a single
 /// lane, then the bias; the layer input is loaded into registers once.
 #[inline(always)]
-pub fn update<const I: usize, const NOISY: bool>(
+pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(
     theta: &[f64],
     out: &mut [f64],
     input: &[f64],
@@ -138,31 +261,74 @@ pub fn update<const I: usize, const NOISY: bool>(
     let single = I % 2 == 1;
     let (pair_at, single_at) = (4 * quads, I - 1);
     let input = &input[..I];
-    let mut input4 = [f64x4::ZERO; MAX_QUADS];
+    let mut input4 = [Q::zero(); MAX_QUADS];
     for (q, lanes) in input4.iter_mut().enumerate().take(quads) {
-        *lanes = load4(input, 4 * q);
+        *lanes = Q::load(input, 4 * q);
     }
     let input2 = if pair { load(input, pair_at) } else { f64x2::ZERO };
     let input1 = if single { input[single_at] } else { 0.0 };
 
-    let (alpha4, cn4) = (f64x4::splat(alpha), f64x4::splat(cn));
+    let (alpha4, cn4) = (Q::splat(alpha), Q::splat(cn));
     let (alpha2, cn2) = (f64x2::splat(alpha), f64x2::splat(cn));
-    let mut squares4 = f64x4::ZERO;
+    let mut squares4 = Q::zero();
+    let mut squares4_odd = Q::zero();
     let mut squares2 = f64x2::ZERO;
     let mut squares1 = 0.0;
-    // Without noise `w` is empty; walk theta in its place so that the zip does not stop.
-    let w_columns = if NOISY { w.chunks_exact(I + 1) } else { theta.chunks_exact(I + 1) };
+    let mut first_single_column = 0;
+    if I == 10 {
+        // Two columns (22 values) at a time as five quads and a pair, with no scalar lanes:
+        // the gradient multipliers of the 22 values are [a; 1] twice.
+        let mut augmented = [1.0; 22];
+        augmented[..10].copy_from_slice(input);
+        augmented[11..21].copy_from_slice(input);
+        let multipliers: [Q; 5] = std::array::from_fn(|q| Q::load(&augmented, 4 * q));
+        let multiplier2 = load(&augmented, 20);
+        let pairs = delta.len() / 2;
+        for c in 0..pairs {
+            let at = 22 * c;
+            let t = &theta[at..at + 22];
+            let u = &mut out[at..at + 22];
+            let wc = if NOISY { &w[at..at + 22] } else { t };
+            let (g0, g1) = (cg * delta[2 * c], cg * delta[2 * c + 1]);
+            let g = [Q::splat(g0), Q::splat(g0), Q::from_array([g0, g0, g0, g1]), Q::splat(g1), Q::splat(g1)];
+            for q in 0..5 {
+                let mut v = alpha4 * Q::load(t, 4 * q) + g[q] * multipliers[q];
+                if NOISY {
+                    v += cn4 * Q::load(wc, 4 * q);
+                }
+                v.store(u, 4 * q);
+                if q % 2 == 0 {
+                    squares4 += v * v;
+                } else {
+                    squares4_odd += v * v;
+                }
+            }
+            let mut v = alpha2 * load(t, 20) + f64x2::splat(g1) * multiplier2;
+            if NOISY {
+                v += cn2 * load(wc, 20);
+            }
+            store(u, 20, v);
+            squares2 += v * v;
+        }
+        first_single_column = 2 * pairs;
+    }
+    // The remaining columns one at a time. (Without noise `w` is empty; walk theta in its
+    // place so that the zip does not stop.)
+    let start = first_single_column * (I + 1);
+    let (theta, out) = (&theta[start..], &mut out[start..]);
+    let w = if NOISY { &w[start..] } else { theta };
+    let w_columns = w.chunks_exact(I + 1);
     let columns = theta.chunks_exact(I + 1).zip(out.chunks_exact_mut(I + 1)).zip(w_columns);
-    for (((t, u), wc), &d) in columns.zip(delta) {
+    for (((t, u), wc), &d) in columns.zip(&delta[first_single_column..]) {
         let g = cg * d;
-        let g4 = f64x4::splat(g);
+        let g4 = Q::splat(g);
         for q in 0..quads {
             let k = 4 * q;
-            let mut v = alpha4 * load4(t, k) + g4 * input4[q];
+            let mut v = alpha4 * Q::load(t, k) + g4 * input4[q];
             if NOISY {
-                v += cn4 * load4(wc, k);
+                v += cn4 * Q::load(wc, k);
             }
-            store4(u, k, v);
+            v.store(u, k);
             squares4 += v * v;
         }
         if pair {
@@ -188,9 +354,43 @@ pub fn update<const I: usize, const NOISY: bool>(
         u[I] = b;
         squares1 += b * b;
     }
-    let [q0, q1, q2, q3] = squares4.to_array();
+    let [q0, q1, q2, q3] = (squares4 + squares4_odd).to_array();
     let [p0, p1] = squares2.to_array();
     ((q0 + q1) + (q2 + q3)) + (p0 + p1) + squares1
+}
+
+/// [`update`] on the widest lanes this processor has: AVX registers where available (x86-64),
+/// else [`wide::f64x4`]. The same bits either way.
+#[inline(always)]
+pub fn update_widest<const I: usize, const NOISY: bool>(
+    theta: &[f64],
+    out: &mut [f64],
+    input: &[f64],
+    delta: &[f64],
+    alpha: f64,
+    cg: f64,
+    w: &[f64],
+    cn: f64,
+) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    return avx::update::<I, NOISY>(theta, out, input, delta, alpha, cg, w, cn);
+    #[cfg(not(target_arch = "x86_64"))]
+    return update::<f64x4, I, NOISY>(theta, out, input, delta, alpha, cg, w, cn);
+}
+
+/// [`update`] on [`wide::f64x4`] lanes (SSE2 on x86-64) whatever the processor: the reference
+/// [`update_widest`] is checked against bit for bit.
+pub fn update_baseline<const I: usize, const NOISY: bool>(
+    theta: &[f64],
+    out: &mut [f64],
+    input: &[f64],
+    delta: &[f64],
+    alpha: f64,
+    cg: f64,
+    w: &[f64],
+    cn: f64,
+) -> f64 {
+    update::<f64x4, I, NOISY>(theta, out, input, delta, alpha, cg, w, cn)
 }
 
 /// Lane quads of the largest input size [`update`] takes.
@@ -291,7 +491,7 @@ pub fn swish_layer(pre: &[f64], activations: &mut [f64], slopes: &mut [f64]) {
 
 /// `a . b` with eight independent lanes (four two-lane accumulators), summed in a fixed order:
 /// the same bits on every platform.
-#[inline]
+#[inline(always)]
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len(), "dot of unequal lengths");
     let mut acc = [f64x2::ZERO; 4];
