@@ -2,7 +2,7 @@
 //!
 //! A verbatim copy of `ZIG_NORM_X` from rand_distr 0.6.0 (`src/ziggurat_tables.rs`, generated
 //! there by `ziggurat_tables.py`; rand_distr is MIT / Apache-2.0). The fast path of
-//! [`super::fill_standard_normals`] needs it; `tests/normals.rs` checks that the draws equal
+//! [`super::fill_standard_normals`] needs it; its unit test checks that the draws equal
 //! rand_distr's bit for bit, which fails if any entry differs.
 
 #![allow(clippy::excessive_precision)] // the digits exactly as rand_distr prints them
