@@ -7,6 +7,7 @@
 //! by its bias. Every weight vector the engine reads or writes uses this layout.
 
 use crate::error::{check_length, EngineError, Result};
+use crate::kernels::LayerUpdate;
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -286,7 +287,6 @@ impl Network {
     /// The reverse pass of eq. (DNN Gradient) without forming the gradient: back-propagates
     /// `e` through the most recent forward pass, keeping `delta_j = d(e . Phi)/d phi_j` for every
     /// layer. The gradient block of layer `j` is then the outer product `[a_j; 1] delta_j^T`.
-    #[inline(always)]
     pub fn backpropagate(&mut self, theta: &[f64], e: &[f64]) {
         debug_assert_eq!(e.len(), self.shape.output);
         let last = self.layers[self.layers.len() - 1];
@@ -306,7 +306,6 @@ impl Network {
     /// `theta . (Phi'^T e)` after [`Network::backpropagate`], from the identity
     /// `V[:, c] . [a; 1] = phi_c`: `sum_j delta_j . phi_j`. Costs one pass over the neurons,
     /// not over the weights.
-    #[inline(always)]
     pub fn theta_dot_gradient(&self) -> f64 {
         dot(&self.deltas, &self.pre_activations)
     }
@@ -334,7 +333,6 @@ impl Network {
     /// [`Network::backpropagate`]:
     /// `out = alpha theta + cg (Phi'^T e) + cn w` (the gradient formed on the fly, never
     /// stored; `w` skipped when `None`). Returns `|out|^2`, summed while writing.
-    #[inline(always)]
     pub fn update_weights(&self, theta: &[f64], out: &mut [f64], alpha: f64, cg: f64, noise: Option<(&[f64], f64)>) -> f64 {
         debug_assert_eq!(theta.len(), self.parameter_count);
         debug_assert_eq!(out.len(), self.parameter_count);
@@ -344,13 +342,24 @@ impl Network {
             let range = layer.weight_offset..layer.weight_offset + (i + 1) * o;
             let input = &self.activations[layer.input_offset..layer.input_offset + i];
             let delta = &self.deltas[layer.output_offset..layer.output_offset + o];
-            let theta_block = &theta[range.clone()];
-            let out_block = &mut out[range.clone()];
-            squares += match noise {
-                None => with_input_size!(i, update_kernel[false](theta_block, out_block, input, delta, alpha, cg, &[], 0.0)),
-                Some((w, cn)) => {
-                    with_input_size!(i, update_kernel[true](theta_block, out_block, input, delta, alpha, cg, &w[range], cn))
-                }
+            let (w, cn) = match noise {
+                Some((w, cn)) => (&w[range.clone()], cn),
+                None => (&[][..], 0.0),
+            };
+            let block = LayerUpdate {
+                theta: &theta[range.clone()],
+                input,
+                delta,
+                alpha,
+                gradient_coefficient: cg,
+                noise: w,
+                noise_coefficient: cn,
+            };
+            let out_block = &mut out[range];
+            squares += if noise.is_some() {
+                with_input_size!(i, update_kernel[true](&block, out_block))
+            } else {
+                with_input_size!(i, update_kernel[false](&block, out_block))
             };
         }
         squares
@@ -446,7 +455,7 @@ mod simd {
 /// The layer kernels as plain loops, for any input size `i` (and as the reference the SIMD
 /// kernels are tested against).
 pub mod plain {
-    use super::dot;
+    use super::{dot, LayerUpdate};
 
     /// `out_c = V[:, c] . [a; 1]` for every column `c` of one layer block (`(i + 1) x outputs`).
     pub fn affine_kernel(i: usize, block: &[f64], input: &[f64], out: &mut [f64]) {
@@ -470,19 +479,11 @@ pub mod plain {
         }
     }
 
-    /// `out = alpha theta + cg g (+ cn w when NOISY)` for one layer block, `g[:, c] = delta_c
-    /// [a; 1]`; returns `|out|^2` over the block.
-    pub fn update_kernel<const NOISY: bool>(
-        i: usize,
-        theta: &[f64],
-        out: &mut [f64],
-        input: &[f64],
-        delta: &[f64],
-        alpha: f64,
-        cg: f64,
-        w: &[f64],
-        cn: f64,
-    ) -> f64 {
+    /// [`crate::kernels::update`] as a plain loop for any input size `i`: `out = alpha theta +
+    /// cg g (+ cn w when NOISY)` for one layer block, `g[:, c] = delta_c [a; 1]`; returns
+    /// `|out|^2` over the block.
+    pub fn update_kernel<const NOISY: bool>(i: usize, u: &LayerUpdate, out: &mut [f64]) -> f64 {
+        let LayerUpdate { theta, input, delta, alpha, gradient_coefficient: cg, noise: w, noise_coefficient: cn } = *u;
         let input = &input[..i];
         let stride = i + 1;
         let mut squares = 0.0;

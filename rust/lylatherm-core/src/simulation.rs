@@ -480,7 +480,7 @@ impl Simulation {
     }
 
     /// One Euler-Maruyama step of the closed loop. On `Err` nothing was committed.
-    #[inline(always)]
+    #[inline]
     fn step_once<O: StepObserver>(
         &mut self,
         action: &Action,
@@ -507,7 +507,7 @@ impl Simulation {
         // trajectory after the first. (dW = sqrt(dt) z is drawn above in one call: measured,
         // that beats spreading the draws between the layers since the forward pass keeps its
         // layers' values in registers.)
-        let phi = self.network.forward_with(x.as_slice(), &self.theta, #[inline(always)] |l| {
+        let phi = self.network.forward_with(x.as_slice(), &self.theta, |l| {
             if l == 0 {
                 let (x_desired, feedforward) = match cfg.feedforward {
                     Feedforward::Analytic => (desired(t), desired_rate(t)),
@@ -624,7 +624,6 @@ impl Simulation {
         Ok(())
     }
 
-    #[inline(always)]
     fn snapshot_off_trajectory_weights(&mut self) {
         if self.config.off_trajectory_after_update == Some(self.step) {
             if let Some(w) = &mut self.off_trajectory_weights {
@@ -634,4 +633,3 @@ impl Simulation {
         }
     }
 }
-

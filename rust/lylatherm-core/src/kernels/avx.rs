@@ -3,7 +3,7 @@
 //! The crate is built for the x86-64 baseline (SSE2), where [`wide::f64x4`] is two 128-bit
 //! registers. The update is the one kernel bound by arithmetic throughput rather than by a
 //! dependency chain, so on a processor with AVX it runs [`super::update`] again, compiled with
-//! AVX enabled and with [`Avx4`] as its lanes: half the instructions. Each lane still rounds as
+//! AVX enabled and with [`Avx4`] as its lanes: half the instructions for the quads. Each lane still rounds as
 //! the scalar operation would and the lanes are combined in the same order, so the result is
 //! the same bits as the SSE2 build (`tests/kernels.rs` checks this).
 //!
@@ -11,7 +11,7 @@
 //! AVX-enabled function, each behind a check that the processor has AVX.
 #![allow(unsafe_code)]
 
-use super::Lanes4;
+use super::{Lanes4, LayerUpdate};
 use std::arch::x86_64::{__m256d, _mm256_add_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_setzero_pd};
 
 /// Whether this processor has AVX (the standard library caches the answer).
@@ -84,36 +84,14 @@ impl std::ops::AddAssign for Avx4 {
 
 /// [`super::update`] compiled with AVX, on [`Avx4`] lanes.
 #[target_feature(enable = "avx")]
-fn update_avx<const I: usize, const NOISY: bool>(
-    theta: &[f64],
-    out: &mut [f64],
-    input: &[f64],
-    delta: &[f64],
-    alpha: f64,
-    cg: f64,
-    w: &[f64],
-    cn: f64,
-) -> f64 {
-    super::update::<Avx4, I, NOISY>(theta, out, input, delta, alpha, cg, w, cn)
+fn update_avx<const I: usize, const NOISY: bool>(u: &LayerUpdate, out: &mut [f64]) -> f64 {
+    super::update::<Avx4, I, NOISY>(u, out)
 }
 
-/// [`super::update`] on AVX lanes when the processor has AVX, else on SSE2 lanes; the same
-/// bits either way.
+/// [`super::update`] on AVX lanes when the processor has AVX (then `Some(|out|^2)`), else
+/// `None` and `out` untouched.
 #[inline(always)]
-pub fn update<const I: usize, const NOISY: bool>(
-    theta: &[f64],
-    out: &mut [f64],
-    input: &[f64],
-    delta: &[f64],
-    alpha: f64,
-    cg: f64,
-    w: &[f64],
-    cn: f64,
-) -> f64 {
-    if available() {
-        // SAFETY: the processor has AVX, the only feature `update_avx` enables.
-        unsafe { update_avx::<I, NOISY>(theta, out, input, delta, alpha, cg, w, cn) }
-    } else {
-        super::update::<wide::f64x4, I, NOISY>(theta, out, input, delta, alpha, cg, w, cn)
-    }
+pub fn update<const I: usize, const NOISY: bool>(u: &LayerUpdate, out: &mut [f64]) -> Option<f64> {
+    // SAFETY: the processor has AVX, the only feature `update_avx` enables.
+    available().then(|| unsafe { update_avx::<I, NOISY>(u, out) })
 }

@@ -23,8 +23,8 @@ use wide::{f64x2, f64x4, u64x2};
 #[cfg(target_arch = "x86_64")]
 pub mod avx;
 
-/// Four lanes of `f64` for [`update`]: `wide::f64x4` (two SSE2 registers on x86-64), or one
-/// AVX register in [`avx`]. Both round every lane as the scalar operation would, so the two
+/// Four lanes of `f64` for [`update`]: [`PortableLanes4`] (two SSE2 registers on x86-64), or
+/// one AVX register in [`avx`]. Both round every lane as the scalar operation would, so the two
 /// give the same bits.
 pub trait Lanes4: Copy + std::ops::Add<Output = Self> + std::ops::Mul<Output = Self> + std::ops::AddAssign {
     /// All lanes zero.
@@ -238,23 +238,37 @@ fn accumulate<const I: usize>(sum: &mut [f64x2; MAX_PAIRS], column: &[f64], d: f
     }
 }
 
-/// The weight update of eq. (Developed Lb-ThNN) for one layer block with `I` inputs:
-/// `out = alpha theta + cg g + cn w` with `g[:, c] = delta_c [a; 1]` (the gradient formed on the
-/// fly; `w` is ignored unless `NOISY`). Returns `|out|^2` over the block.
+/// What the weight update of one layer block reads (eq. Developed Lb-ThNN):
+/// `out = alpha theta + gradient_coefficient g + noise_coefficient w`, with
+/// `g[:, c] = delta_c [a; 1]` the block's gradient (formed on the fly, never stored).
+#[derive(Debug, Clone, Copy)]
+pub struct LayerUpdate<'a> {
+    /// The block's current weights.
+    pub theta: &'a [f64],
+    /// The layer's input `a` (its `Lj` values).
+    pub input: &'a [f64],
+    /// The layer's back-propagated `delta` (one per column).
+    pub delta: &'a [f64],
+    /// Multiplier of `theta`.
+    pub alpha: f64,
+    /// Multiplier of the gradient.
+    pub gradient_coefficient: f64,
+    /// The block's Wiener increments `w`; read only by the noisy kernels (may be empty otherwise).
+    pub noise: &'a [f64],
+    /// Multiplier of `w`.
+    pub noise_coefficient: f64,
+}
+
+/// The weight update of one layer block with `I` inputs ([`LayerUpdate`]; `w` is read only when
+/// `NOISY`). Writes `out` and returns `|out|^2` over the block.
 ///
-/// Each column `[w_c0, ..., w_c(I-1), b_c]` runs as quads of lanes, then a pair, then a single
-/// lane, then the bias; the layer input is loaded into registers once.
+/// The layer input is loaded into registers once. With 10 inputs (the paper's hidden and output
+/// layers) two columns, 22 values, run at a time as five quads and a pair; other sizes, and an
+/// odd last column, run one column `[w_c0, ..., w_c(I-1), b_c]` at a time as quads, then a
+/// pair, then a single lane, then the bias.
 #[inline(always)]
-pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(
-    theta: &[f64],
-    out: &mut [f64],
-    input: &[f64],
-    delta: &[f64],
-    alpha: f64,
-    cg: f64,
-    w: &[f64],
-    cn: f64,
-) -> f64 {
+pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(u: &LayerUpdate, out: &mut [f64]) -> f64 {
+    let LayerUpdate { theta, input, delta, alpha, gradient_coefficient: cg, noise: w, noise_coefficient: cn } = *u;
     const { assert!(I <= 4 * MAX_QUADS) };
     let quads = I / 4;
     let pair = I % 4 >= 2;
@@ -287,7 +301,7 @@ pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(
         for c in 0..pairs {
             let at = 22 * c;
             let t = &theta[at..at + 22];
-            let u = &mut out[at..at + 22];
+            let o = &mut out[at..at + 22];
             let wc = if NOISY { &w[at..at + 22] } else { t };
             let (g0, g1) = (cg * delta[2 * c], cg * delta[2 * c + 1]);
             let g = [Q::splat(g0), Q::splat(g0), Q::from_array([g0, g0, g0, g1]), Q::splat(g1), Q::splat(g1)];
@@ -296,7 +310,7 @@ pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(
                 if NOISY {
                     v += cn4 * Q::load(wc, 4 * q);
                 }
-                v.store(u, 4 * q);
+                v.store(o, 4 * q);
                 if q % 2 == 0 {
                     squares4 += v * v;
                 } else {
@@ -307,7 +321,7 @@ pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(
             if NOISY {
                 v += cn2 * load(wc, 20);
             }
-            store(u, 20, v);
+            store(o, 20, v);
             squares2 += v * v;
         }
         first_single_column = 2 * pairs;
@@ -319,7 +333,7 @@ pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(
     let w = if NOISY { &w[start..] } else { theta };
     let w_columns = w.chunks_exact(I + 1);
     let columns = theta.chunks_exact(I + 1).zip(out.chunks_exact_mut(I + 1)).zip(w_columns);
-    for (((t, u), wc), &d) in columns.zip(&delta[first_single_column..]) {
+    for (((t, o), wc), &d) in columns.zip(&delta[first_single_column..]) {
         let g = cg * d;
         let g4 = Q::splat(g);
         for q in 0..quads {
@@ -328,7 +342,7 @@ pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(
             if NOISY {
                 v += cn4 * Q::load(wc, k);
             }
-            v.store(u, k);
+            v.store(o, k);
             squares4 += v * v;
         }
         if pair {
@@ -336,7 +350,7 @@ pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(
             if NOISY {
                 v += cn2 * load(wc, pair_at);
             }
-            store(u, pair_at, v);
+            store(o, pair_at, v);
             squares2 += v * v;
         }
         if single {
@@ -344,14 +358,14 @@ pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(
             if NOISY {
                 v += cn * wc[single_at];
             }
-            u[single_at] = v;
+            o[single_at] = v;
             squares1 += v * v;
         }
         let mut b = alpha * t[I] + g;
         if NOISY {
             b += cn * wc[I];
         }
-        u[I] = b;
+        o[I] = b;
         squares1 += b * b;
     }
     let [q0, q1, q2, q3] = (squares4 + squares4_odd).to_array();
@@ -359,39 +373,21 @@ pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(
     ((q0 + q1) + (q2 + q3)) + (p0 + p1) + squares1
 }
 
-/// [`update`] on the widest lanes this processor has: AVX registers where available (x86-64),
-/// else [`wide::f64x4`]. The same bits either way.
+/// [`update`] on the widest lanes this processor has: one AVX register per quad where the
+/// processor has AVX (x86-64, checked at run time), else [`PortableLanes4`]. The same bits
+/// either way.
 #[inline(always)]
-pub fn update_widest<const I: usize, const NOISY: bool>(
-    theta: &[f64],
-    out: &mut [f64],
-    input: &[f64],
-    delta: &[f64],
-    alpha: f64,
-    cg: f64,
-    w: &[f64],
-    cn: f64,
-) -> f64 {
+pub fn update_widest<const I: usize, const NOISY: bool>(u: &LayerUpdate, out: &mut [f64]) -> f64 {
     #[cfg(target_arch = "x86_64")]
-    return avx::update::<I, NOISY>(theta, out, input, delta, alpha, cg, w, cn);
-    #[cfg(not(target_arch = "x86_64"))]
-    return update::<f64x4, I, NOISY>(theta, out, input, delta, alpha, cg, w, cn);
+    if let Some(squares) = avx::update::<I, NOISY>(u, out) {
+        return squares;
+    }
+    update::<PortableLanes4, I, NOISY>(u, out)
 }
 
-/// [`update`] on [`wide::f64x4`] lanes (SSE2 on x86-64) whatever the processor: the reference
-/// [`update_widest`] is checked against bit for bit.
-pub fn update_baseline<const I: usize, const NOISY: bool>(
-    theta: &[f64],
-    out: &mut [f64],
-    input: &[f64],
-    delta: &[f64],
-    alpha: f64,
-    cg: f64,
-    w: &[f64],
-    cn: f64,
-) -> f64 {
-    update::<f64x4, I, NOISY>(theta, out, input, delta, alpha, cg, w, cn)
-}
+/// The lanes of [`update`] on every processor: `wide::f64x4`, two SSE2 registers on x86-64
+/// (the reference the AVX lanes are tested against bit for bit).
+pub type PortableLanes4 = f64x4;
 
 /// Lane quads of the largest input size [`update`] takes.
 const MAX_QUADS: usize = 4;
@@ -491,7 +487,7 @@ pub fn swish_layer(pre: &[f64], activations: &mut [f64], slopes: &mut [f64]) {
 
 /// `a . b` with eight independent lanes (four two-lane accumulators), summed in a fixed order:
 /// the same bits on every platform.
-#[inline(always)]
+#[inline]
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len(), "dot of unequal lengths");
     let mut acc = [f64x2::ZERO; 4];
