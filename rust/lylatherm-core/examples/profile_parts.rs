@@ -1,5 +1,6 @@
 //! Per-part timing of one inner step at the paper's sizes: forward pass, reverse pass, weight
-//! update. `cargo run --release -p lylatherm-core --example profile_parts`.
+//! update (the coefficients passed through `black_box`, as the stepper computes them at run
+//! time, so that the compiler cannot fold them into the kernels). `cargo run --release -p lylatherm-core --example profile_parts`.
 
 use lylatherm_core::{Config, Network};
 use std::hint::black_box;
@@ -33,10 +34,10 @@ fn main() {
     });
     best_of("backpropagate", reps, || network.backpropagate(black_box(&theta), black_box(&e)));
     best_of("update (no noise)", reps, || {
-        black_box(network.update_weights(&theta, &mut out, 0.999, 1e-4, None));
+        black_box(network.update_weights(&theta, &mut out, black_box(0.999), black_box(1e-4), None));
     });
     best_of("update (noise)", reps, || {
-        black_box(network.update_weights(&theta, &mut out, 0.999, 1e-4, Some((&w, 0.5))));
+        black_box(network.update_weights(&theta, &mut out, black_box(0.999), black_box(1e-4), Some((&w, black_box(0.5)))));
     });
     let mut rng = lylatherm_core::randomness::noise_stream(5);
     let mut increments = vec![0.0; p];
@@ -68,6 +69,6 @@ fn main() {
     best_of("forward+backprop+update", reps, || {
         network.forward(black_box(&x), &theta);
         network.backpropagate(&theta, &e);
-        black_box(network.update_weights(&theta, &mut out, 0.999, 1e-4, None));
+        black_box(network.update_weights(&theta, &mut out, black_box(0.999), black_box(1e-4), None));
     });
 }
