@@ -7,7 +7,6 @@
 //! by its bias. Every weight vector the engine reads or writes uses this layout.
 
 use crate::error::{check_length, EngineError, Result};
-use crate::kernels::LayerUpdate;
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -342,24 +341,13 @@ impl Network {
             let range = layer.weight_offset..layer.weight_offset + (i + 1) * o;
             let input = &self.activations[layer.input_offset..layer.input_offset + i];
             let delta = &self.deltas[layer.output_offset..layer.output_offset + o];
-            let (w, cn) = match noise {
-                Some((w, cn)) => (&w[range.clone()], cn),
-                None => (&[][..], 0.0),
-            };
-            let block = LayerUpdate {
-                theta: &theta[range.clone()],
-                input,
-                delta,
-                alpha,
-                gradient_coefficient: cg,
-                noise: w,
-                noise_coefficient: cn,
-            };
-            let out_block = &mut out[range];
-            squares += if noise.is_some() {
-                with_input_size!(i, update_kernel[true](&block, out_block))
-            } else {
-                with_input_size!(i, update_kernel[false](&block, out_block))
+            let theta_block = &theta[range.clone()];
+            let out_block = &mut out[range.clone()];
+            squares += match noise {
+                None => with_input_size!(i, update_kernel[false](theta_block, out_block, input, delta, alpha, cg, &[], 0.0)),
+                Some((w, cn)) => {
+                    with_input_size!(i, update_kernel[true](theta_block, out_block, input, delta, alpha, cg, &w[range], cn))
+                }
             };
         }
         squares
@@ -449,13 +437,13 @@ use with_input_size;
 
 /// Wraps the SIMD kernels under the names the dispatch macro uses.
 mod simd {
-    pub use crate::kernels::{affine as affine_kernel, backpropagate as backprop_kernel, update_widest as update_kernel};
+    pub use crate::kernels::{affine as affine_kernel, backpropagate as backprop_kernel, update as update_kernel};
 }
 
 /// The layer kernels as plain loops, for any input size `i` (and as the reference the SIMD
 /// kernels are tested against).
 pub mod plain {
-    use super::{dot, LayerUpdate};
+    use super::dot;
 
     /// `out_c = V[:, c] . [a; 1]` for every column `c` of one layer block (`(i + 1) x outputs`).
     pub fn affine_kernel(i: usize, block: &[f64], input: &[f64], out: &mut [f64]) {
@@ -479,11 +467,19 @@ pub mod plain {
         }
     }
 
-    /// [`crate::kernels::update`] as a plain loop for any input size `i`: `out = alpha theta +
-    /// cg g (+ cn w when NOISY)` for one layer block, `g[:, c] = delta_c [a; 1]`; returns
-    /// `|out|^2` over the block.
-    pub fn update_kernel<const NOISY: bool>(i: usize, u: &LayerUpdate, out: &mut [f64]) -> f64 {
-        let LayerUpdate { theta, input, delta, alpha, gradient_coefficient: cg, noise: w, noise_coefficient: cn } = *u;
+    /// `out = alpha theta + cg g (+ cn w when NOISY)` for one layer block, `g[:, c] = delta_c
+    /// [a; 1]`; returns `|out|^2` over the block.
+    pub fn update_kernel<const NOISY: bool>(
+        i: usize,
+        theta: &[f64],
+        out: &mut [f64],
+        input: &[f64],
+        delta: &[f64],
+        alpha: f64,
+        cg: f64,
+        w: &[f64],
+        cn: f64,
+    ) -> f64 {
         let input = &input[..i];
         let stride = i + 1;
         let mut squares = 0.0;

@@ -40,36 +40,21 @@ fn check_size<const I: usize>(outputs: usize) {
 
     let p = (I + 1) * outputs;
     for noisy in [false, true] {
-        let (noise, noise_coefficient) = if noisy { (&w[..], 0.7) } else { (&[][..], 0.0) };
-        let u = kernels::LayerUpdate {
-            theta: &theta,
-            input: &input,
-            delta: &delta,
-            alpha: 0.99,
-            gradient_coefficient: 0.3,
-            noise,
-            noise_coefficient,
-        };
-        let (mut widest, mut portable, mut reference) = (vec![0.0; p], vec![0.0; p], vec![0.0; p]);
-        let (sq_widest, sq_portable, sq_plain) = if noisy {
+        let (mut simd, mut reference) = (vec![0.0; p], vec![0.0; p]);
+        let (sq_simd, sq_plain) = if noisy {
             (
-                kernels::update_widest::<I, true>(&u, &mut widest),
-                kernels::update::<kernels::PortableLanes4, I, true>(&u, &mut portable),
-                plain::update_kernel::<true>(I, &u, &mut reference),
+                kernels::update::<I, true>(&theta, &mut simd, &input, &delta, 0.99, 0.3, &w, 0.7),
+                plain::update_kernel::<true>(I, &theta, &mut reference, &input, &delta, 0.99, 0.3, &w, 0.7),
             )
         } else {
             (
-                kernels::update_widest::<I, false>(&u, &mut widest),
-                kernels::update::<kernels::PortableLanes4, I, false>(&u, &mut portable),
-                plain::update_kernel::<false>(I, &u, &mut reference),
+                kernels::update::<I, false>(&theta, &mut simd, &input, &delta, 0.99, 0.3, &[], 0.0),
+                plain::update_kernel::<false>(I, &theta, &mut reference, &input, &delta, 0.99, 0.3, &[], 0.0),
             )
         };
-        // The AVX lanes (where this processor has them) give the portable lanes' bits.
-        assert_eq!(bits(&widest), bits(&portable), "update, I = {I}, {outputs} outputs, noisy {noisy}");
-        assert_eq!(sq_widest.to_bits(), sq_portable.to_bits(), "update |out|^2, I = {I}, {outputs} outputs");
-        assert_close(&portable, &reference, "update");
+        assert_close(&simd, &reference, "update");
         let direct: f64 = reference.iter().map(|v| v * v).sum();
-        assert!((sq_portable - direct).abs() <= 1e-13 * direct, "update |out|^2 {sq_portable} vs {direct}");
+        assert!((sq_simd - direct).abs() <= 1e-13 * direct, "update |out|^2 {sq_simd} vs {direct}");
         assert!((sq_plain - direct).abs() <= 1e-13 * direct);
     }
 }

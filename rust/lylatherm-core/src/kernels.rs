@@ -3,69 +3,32 @@
 //! [`crate::network::Network`] calls these for layers whose input size is 5 or 10 (every layer
 //! of the paper's network) and its plain loops for any other size; `tests/kernels.rs` checks
 //! the two against each other. The lanes run along a column `[w_c0, ..., w_c(Lj-1), b_c]` of the
-//! canonical layout (see [`crate::network`]), so that every load is contiguous.
+//! canonical layout (see [`crate::network`]), so that every load is contiguous. The forward
+//! pass of the paper's network keeps each layer's values in registers from one layer to the
+//! next ([`affine_pairs`], [`swish_pairs`]): the pass is one dependency chain through the
+//! layers, and a round trip through memory between them cost about 17% of it.
 //!
-//! - The forward pass of the paper's network keeps each layer's values in registers from one
-//!   layer to the next ([`affine_pairs`], [`swish_pairs`]): it is one dependency chain through
-//!   the layers, and a round trip through memory between them cost about 17% of it.
-//! - `wide::f64x2` maps to SSE2 on x86-64 (the baseline), NEON on aarch64 and scalar pairs
-//!   elsewhere; `wide::f64x4` is two of those.
-//! - The weight update, the one kernel limited by arithmetic throughput rather than by a
-//!   dependency chain, runs on one AVX register per four lanes when the processor has AVX
-//!   (checked at run time, [`avx`]), on two SSE2 registers otherwise.
-//!
-//! No fused multiply-add is used and the lanes are combined in a fixed order, so every lane
-//! rounds exactly as the scalar IEEE operation would and a result is the same bits on every
-//! platform and on both the AVX and the SSE2 path (tested bit for bit).
+//! `wide::f64x2` maps to SSE2 on x86-64 (the baseline: no runtime dispatch), NEON on aarch64
+//! and scalar pairs elsewhere; `wide::f64x4` is two of those (one AVX register in a build with
+//! `-C target-feature=+avx`). No fused multiply-add is used, so every lane rounds exactly as
+//! the scalar IEEE operations would and a result is the same bits on every platform.
 
 use wide::{f64x2, f64x4, u64x2};
 
-#[cfg(target_arch = "x86_64")]
-pub mod avx;
-
-/// Four lanes of `f64` for [`update`]: [`PortableLanes4`] (two SSE2 registers on x86-64), or
-/// one AVX register in [`avx`]. Both round every lane as the scalar operation would, so the two
-/// give the same bits.
-pub trait Lanes4: Copy + std::ops::Add<Output = Self> + std::ops::Mul<Output = Self> + std::ops::AddAssign {
-    /// All lanes zero.
-    fn zero() -> Self;
-    /// All lanes `v`.
-    fn splat(v: f64) -> Self;
-    /// `s[k..k + 4]`.
-    fn load(s: &[f64], k: usize) -> Self;
-    /// Writes the lanes to `s[k..k + 4]`.
-    fn store(self, s: &mut [f64], k: usize);
-    /// The lanes in order.
-    fn to_array(self) -> [f64; 4];
-    /// Lanes from values in order.
-    fn from_array(lanes: [f64; 4]) -> Self;
+/// Four lanes `s[k..k + 4]`.
+#[inline(always)]
+fn load4(s: &[f64], k: usize) -> f64x4 {
+    f64x4::new([s[k], s[k + 1], s[k + 2], s[k + 3]])
 }
 
-impl Lanes4 for f64x4 {
-    #[inline(always)]
-    fn zero() -> Self {
-        f64x4::ZERO
-    }
-    #[inline(always)]
-    fn splat(v: f64) -> Self {
-        f64x4::splat(v)
-    }
-    #[inline(always)]
-    fn load(s: &[f64], k: usize) -> Self {
-        f64x4::new([s[k], s[k + 1], s[k + 2], s[k + 3]])
-    }
-    #[inline(always)]
-    fn store(self, s: &mut [f64], k: usize) {
-        s[k..k + 4].copy_from_slice(&f64x4::to_array(self));
-    }
-    #[inline(always)]
-    fn to_array(self) -> [f64; 4] {
-        f64x4::to_array(self)
-    }
-    #[inline(always)]
-    fn from_array(lanes: [f64; 4]) -> Self {
-        f64x4::new(lanes)
-    }
+/// Writes the lanes of `v` to `s[k..k + 4]`.
+#[inline(always)]
+fn store4(s: &mut [f64], k: usize, v: f64x4) {
+    let [a, b, c, d] = v.to_array();
+    s[k] = a;
+    s[k + 1] = b;
+    s[k + 2] = c;
+    s[k + 3] = d;
 }
 
 /// Two lanes `s[k], s[k + 1]`.
@@ -238,111 +201,54 @@ fn accumulate<const I: usize>(sum: &mut [f64x2; MAX_PAIRS], column: &[f64], d: f
     }
 }
 
-/// What the weight update of one layer block reads (eq. Developed Lb-ThNN):
-/// `out = alpha theta + gradient_coefficient g + noise_coefficient w`, with
-/// `g[:, c] = delta_c [a; 1]` the block's gradient (formed on the fly, never stored).
-#[derive(Debug, Clone, Copy)]
-pub struct LayerUpdate<'a> {
-    /// The block's current weights.
-    pub theta: &'a [f64],
-    /// The layer's input `a` (its `Lj` values).
-    pub input: &'a [f64],
-    /// The layer's back-propagated `delta` (one per column).
-    pub delta: &'a [f64],
-    /// Multiplier of `theta`.
-    pub alpha: f64,
-    /// Multiplier of the gradient.
-    pub gradient_coefficient: f64,
-    /// The block's Wiener increments `w`; read only by the noisy kernels (may be empty otherwise).
-    pub noise: &'a [f64],
-    /// Multiplier of `w`.
-    pub noise_coefficient: f64,
-}
-
-/// The weight update of one layer block with `I` inputs ([`LayerUpdate`]; `w` is read only when
-/// `NOISY`). Writes `out` and returns `|out|^2` over the block.
+/// The weight update of eq. (Developed Lb-ThNN) for one layer block with `I` inputs:
+/// `out = alpha theta + cg g + cn w` with `g[:, c] = delta_c [a; 1]` (the gradient formed on the
+/// fly; `w` is ignored unless `NOISY`). Returns `|out|^2` over the block.
 ///
-/// The layer input is loaded into registers once. With 10 inputs (the paper's hidden and output
-/// layers) two columns, 22 values, run at a time as five quads and a pair; other sizes, and an
-/// odd last column, run one column `[w_c0, ..., w_c(I-1), b_c]` at a time as quads, then a
-/// pair, then a single lane, then the bias.
+/// Each column `[w_c0, ..., w_c(I-1), b_c]` runs as quads of lanes, then a pair, then a single
+/// lane, then the bias; the layer input is loaded into registers once.
 #[inline(always)]
-pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(u: &LayerUpdate, out: &mut [f64]) -> f64 {
-    let LayerUpdate { theta, input, delta, alpha, gradient_coefficient: cg, noise: w, noise_coefficient: cn } = *u;
+pub fn update<const I: usize, const NOISY: bool>(
+    theta: &[f64],
+    out: &mut [f64],
+    input: &[f64],
+    delta: &[f64],
+    alpha: f64,
+    cg: f64,
+    w: &[f64],
+    cn: f64,
+) -> f64 {
     const { assert!(I <= 4 * MAX_QUADS) };
     let quads = I / 4;
     let pair = I % 4 >= 2;
     let single = I % 2 == 1;
     let (pair_at, single_at) = (4 * quads, I - 1);
     let input = &input[..I];
-    let mut input4 = [Q::zero(); MAX_QUADS];
+    let mut input4 = [f64x4::ZERO; MAX_QUADS];
     for (q, lanes) in input4.iter_mut().enumerate().take(quads) {
-        *lanes = Q::load(input, 4 * q);
+        *lanes = load4(input, 4 * q);
     }
     let input2 = if pair { load(input, pair_at) } else { f64x2::ZERO };
     let input1 = if single { input[single_at] } else { 0.0 };
 
-    let (alpha4, cn4) = (Q::splat(alpha), Q::splat(cn));
+    let (alpha4, cn4) = (f64x4::splat(alpha), f64x4::splat(cn));
     let (alpha2, cn2) = (f64x2::splat(alpha), f64x2::splat(cn));
-    let mut squares4 = Q::zero();
-    let mut squares4_odd = Q::zero();
+    let mut squares4 = f64x4::ZERO;
     let mut squares2 = f64x2::ZERO;
     let mut squares1 = 0.0;
-    let mut first_single_column = 0;
-    if I == 10 {
-        // Two columns (22 values) at a time as five quads and a pair, with no scalar lanes:
-        // the gradient multipliers of the 22 values are [a; 1] twice.
-        let mut augmented = [1.0; 22];
-        augmented[..10].copy_from_slice(input);
-        augmented[11..21].copy_from_slice(input);
-        let multipliers: [Q; 5] = std::array::from_fn(|q| Q::load(&augmented, 4 * q));
-        let multiplier2 = load(&augmented, 20);
-        let pairs = delta.len() / 2;
-        for c in 0..pairs {
-            let at = 22 * c;
-            let t = &theta[at..at + 22];
-            let o = &mut out[at..at + 22];
-            let wc = if NOISY { &w[at..at + 22] } else { t };
-            let (g0, g1) = (cg * delta[2 * c], cg * delta[2 * c + 1]);
-            let g = [Q::splat(g0), Q::splat(g0), Q::from_array([g0, g0, g0, g1]), Q::splat(g1), Q::splat(g1)];
-            for q in 0..5 {
-                let mut v = alpha4 * Q::load(t, 4 * q) + g[q] * multipliers[q];
-                if NOISY {
-                    v += cn4 * Q::load(wc, 4 * q);
-                }
-                v.store(o, 4 * q);
-                if q % 2 == 0 {
-                    squares4 += v * v;
-                } else {
-                    squares4_odd += v * v;
-                }
-            }
-            let mut v = alpha2 * load(t, 20) + f64x2::splat(g1) * multiplier2;
-            if NOISY {
-                v += cn2 * load(wc, 20);
-            }
-            store(o, 20, v);
-            squares2 += v * v;
-        }
-        first_single_column = 2 * pairs;
-    }
-    // The remaining columns one at a time. (Without noise `w` is empty; walk theta in its
-    // place so that the zip does not stop.)
-    let start = first_single_column * (I + 1);
-    let (theta, out) = (&theta[start..], &mut out[start..]);
-    let w = if NOISY { &w[start..] } else { theta };
-    let w_columns = w.chunks_exact(I + 1);
+    // Without noise `w` is empty; walk theta in its place so that the zip does not stop.
+    let w_columns = if NOISY { w.chunks_exact(I + 1) } else { theta.chunks_exact(I + 1) };
     let columns = theta.chunks_exact(I + 1).zip(out.chunks_exact_mut(I + 1)).zip(w_columns);
-    for (((t, o), wc), &d) in columns.zip(&delta[first_single_column..]) {
+    for (((t, u), wc), &d) in columns.zip(delta) {
         let g = cg * d;
-        let g4 = Q::splat(g);
+        let g4 = f64x4::splat(g);
         for q in 0..quads {
             let k = 4 * q;
-            let mut v = alpha4 * Q::load(t, k) + g4 * input4[q];
+            let mut v = alpha4 * load4(t, k) + g4 * input4[q];
             if NOISY {
-                v += cn4 * Q::load(wc, k);
+                v += cn4 * load4(wc, k);
             }
-            v.store(o, k);
+            store4(u, k, v);
             squares4 += v * v;
         }
         if pair {
@@ -350,7 +256,7 @@ pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(u: &LayerUpdate, out
             if NOISY {
                 v += cn2 * load(wc, pair_at);
             }
-            store(o, pair_at, v);
+            store(u, pair_at, v);
             squares2 += v * v;
         }
         if single {
@@ -358,36 +264,20 @@ pub fn update<Q: Lanes4, const I: usize, const NOISY: bool>(u: &LayerUpdate, out
             if NOISY {
                 v += cn * wc[single_at];
             }
-            o[single_at] = v;
+            u[single_at] = v;
             squares1 += v * v;
         }
         let mut b = alpha * t[I] + g;
         if NOISY {
             b += cn * wc[I];
         }
-        o[I] = b;
+        u[I] = b;
         squares1 += b * b;
     }
-    let [q0, q1, q2, q3] = (squares4 + squares4_odd).to_array();
+    let [q0, q1, q2, q3] = squares4.to_array();
     let [p0, p1] = squares2.to_array();
     ((q0 + q1) + (q2 + q3)) + (p0 + p1) + squares1
 }
-
-/// [`update`] on the widest lanes this processor has: one AVX register per quad where the
-/// processor has AVX (x86-64, checked at run time), else [`PortableLanes4`]. The same bits
-/// either way.
-#[inline(always)]
-pub fn update_widest<const I: usize, const NOISY: bool>(u: &LayerUpdate, out: &mut [f64]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(squares) = avx::update::<I, NOISY>(u, out) {
-        return squares;
-    }
-    update::<PortableLanes4, I, NOISY>(u, out)
-}
-
-/// The lanes of [`update`] on every processor: `wide::f64x4`, two SSE2 registers on x86-64
-/// (the reference the AVX lanes are tested against bit for bit).
-pub type PortableLanes4 = f64x4;
 
 /// Lane quads of the largest input size [`update`] takes.
 const MAX_QUADS: usize = 4;
