@@ -1,6 +1,8 @@
 //! Per-part timing of one inner step at the paper's sizes: forward pass, reverse pass, weight
-//! update (the coefficients passed through `black_box`, as the stepper computes them at run
-//! time, so that the compiler cannot fold them into the kernels). `cargo run --release -p lylatherm-core --example profile_parts`.
+//! update, normals. `cargo run --release -p lylatherm-core --example profile_parts`.
+//!
+//! The update's coefficients pass through `black_box`, as the stepper computes them at run
+//! time: as literals the compiler folds them into the kernel and the figure comes out low.
 
 use lylatherm_core::{Config, Network};
 use std::hint::black_box;

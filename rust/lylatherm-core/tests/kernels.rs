@@ -155,3 +155,40 @@ fn register_kernels_agree_with_layer_kernels_bit_for_bit() {
     check_pairs::<10, 1>();
     check_pairs::<5, 3>();
 }
+
+/// The paper network's forward pass (values kept in registers between layers) equals the layer
+/// kernels chained through memory, bit for bit.
+#[test]
+fn paper_forward_pass_equals_the_layer_kernels_chained() {
+    use lylatherm_core::network::{Activation, Network, NetworkShape};
+    let shape = NetworkShape::paper(Activation::Swish);
+    let mut network = Network::new(shape).unwrap();
+    let theta: Vec<f64> = normals(13, network.parameter_count()).iter().map(|v| 0.4 * v).collect();
+    for seed in [14, 15, 16] {
+        let x = normals(seed, 5);
+        let phi = network.forward(&x, &theta).to_vec();
+
+        let sizes = shape.layer_sizes();
+        let (mut a, mut offset) = (x.clone(), 0);
+        let mut chained = Vec::new();
+        for (l, w) in sizes.windows(2).enumerate() {
+            let (i, o) = (w[0], w[1]);
+            let block = &theta[offset..offset + (i + 1) * o];
+            offset += (i + 1) * o;
+            let mut y = vec![0.0; o];
+            match i {
+                5 => kernels::affine::<5>(block, &a, &mut y),
+                10 => kernels::affine::<10>(block, &a, &mut y),
+                _ => unreachable!("the paper's layers have 5 or 10 inputs"),
+            }
+            if l + 2 < sizes.len() {
+                let mut slopes = vec![0.0; o];
+                a = vec![0.0; o];
+                kernels::swish_layer(&y, &mut a, &mut slopes);
+            } else {
+                chained = y;
+            }
+        }
+        assert_eq!(bits(&phi), bits(&chained), "x = {x:?}");
+    }
+}
