@@ -6,19 +6,19 @@
 //! - the Wiener-increment stream is the same generator after one `long_jump()` (2^192 steps
 //!   ahead), so the two never overlap and S1..S4 under one seed share their initial weights.
 //!
-//! Standard normals come from `rand_distr::StandardNormal` (ziggurat). The algorithms are
+//! Standard normals are `rand_distr::StandardNormal`'s (ziggurat). The algorithms are
 //! integer-exact and platform-independent, so the same seed gives the same bits everywhere.
-//! The Wiener increments are drawn by [`fill_standard_normals`], a faster loop that produces
-//! exactly `StandardNormal`'s numbers (tested bit for bit).
+//! The Wiener increments are drawn by [`fill_standard_normals`], a faster loop (module
+//! `ziggurat`) that produces exactly `StandardNormal`'s numbers (tested bit for bit).
 //!
 //! The off-trajectory points use NumPy's legacy MT19937 (`numpy.random.RandomState`) so that
 //! anyone can regenerate them in two lines of NumPy.
 
 use rand::SeedableRng;
-use rand_distr::{Distribution, StandardNormal};
 use rand_mt::Mt;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+mod ziggurat;
 mod ziggurat_table;
 
 /// The generator type of every stream.
@@ -41,67 +41,21 @@ pub fn noise_stream(seed: u64) -> Generator {
 /// `for o in out { *o = scale * StandardNormal.sample(rng) }`.
 ///
 /// Faster because the generator's four state words stay in registers and the ziggurat's
-/// common case (about 99% of draws: one 64-bit word, one table lookup, one comparison) is
-/// written out here. The rare rest (the wedge and tail tests) is handed back to rand_distr with
-/// the generator rewound to before that draw, so rand_distr redoes the draw from the start.
+/// common case (about 98.5% of draws: one 64-bit word, one table lookup, one integer
+/// comparison) is written out here; see the `ziggurat` module for the rest.
 #[inline(never)]
 pub fn fill_standard_normals(rng: &mut Generator, out: &mut [f64], scale: f64) {
     let mut state = words(rng);
     // Two draws per iteration (still strictly in order) halve the loop's bookkeeping.
     let mut pairs = out.chunks_exact_mut(2);
     for pair in &mut pairs {
-        pair[0] = scale * standard_normal(&mut state);
-        pair[1] = scale * standard_normal(&mut state);
+        pair[0] = scale * ziggurat::standard_normal(&mut state);
+        pair[1] = scale * ziggurat::standard_normal(&mut state);
     }
     for o in pairs.into_remainder() {
-        *o = scale * standard_normal(&mut state);
+        *o = scale * ziggurat::standard_normal(&mut state);
     }
     *rng = from_words(state);
-}
-
-/// One `StandardNormal` draw from the state words.
-#[inline(always)]
-fn standard_normal(state: &mut [u64; 4]) -> f64 {
-    let before = *state;
-    let bits = xoshiro256plusplus_next(state);
-    // rand_distr's ziggurat: the low 8 bits pick the layer, the high 52 a uniform in [-1, 1).
-    let layer = (bits & 0xff) as usize;
-    let u = f64::from_bits((bits >> 12) | 0x4000_0000_0000_0000) - 3.0;
-    let x = u * ziggurat_table::LAYER_X[layer];
-    if x.abs() < ziggurat_table::LAYER_X[layer + 1] {
-        x
-    } else {
-        let [s0, s1, s2, s3] = before;
-        let (after, z) = redraw(s0, s1, s2, s3);
-        *state = after;
-        z
-    }
-}
-
-/// The uncommon ziggurat cases: rand_distr redraws from the state before the draw. Returns
-/// the state after it and the normal. (The words pass as four scalars so that the caller's
-/// stay in registers.)
-#[cold]
-#[inline(never)]
-fn redraw(s0: u64, s1: u64, s2: u64, s3: u64) -> ([u64; 4], f64) {
-    let mut rng = from_words([s0, s1, s2, s3]);
-    let z: f64 = StandardNormal.sample(&mut rng);
-    (words(&rng), z)
-}
-
-/// One step of xoshiro256++ on the state words (Blackman and Vigna; `rand_xoshiro`'s
-/// `Xoshiro256PlusPlus::next_u64`).
-#[inline(always)]
-fn xoshiro256plusplus_next(s: &mut [u64; 4]) -> u64 {
-    let result = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
-    let t = s[1] << 17;
-    s[2] ^= s[0];
-    s[3] ^= s[1];
-    s[1] ^= s[2];
-    s[0] ^= s[3];
-    s[2] ^= t;
-    s[3] = s[3].rotate_left(45);
-    result
 }
 
 /// The state words of a generator.
@@ -151,23 +105,61 @@ mod tests {
         assert_eq!(r[449], 0.08350071669866876);
     }
 
-    /// The fast loop against rand_distr itself, over enough draws to visit every ziggurat
-    /// layer thousands of times and the wedge and tail cases hundreds of times.
+    /// The generator, counting the words drawn from it.
+    struct CountingWords {
+        rng: Generator,
+        words: usize,
+    }
+
+    impl rand::TryRng for CountingWords {
+        type Error = std::convert::Infallible;
+        fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
+            Ok(self.try_next_u64()? as u32)
+        }
+        fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
+            self.words += 1;
+            Ok(rand::Rng::next_u64(&mut self.rng))
+        }
+        fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
+            rand::Rng::fill_bytes(&mut self.rng, dst);
+            Ok(())
+        }
+    }
+
+    /// The fast loop against rand_distr itself, over 3.9 x 10^6 draws; the test counts the
+    /// draws that took each of the ziggurat's paths and requires hundreds of each.
     #[test]
     fn fill_standard_normals_equals_rand_distr_bit_for_bit() {
+        use rand_distr::{Distribution, StandardNormal};
+        // Draws by the number of words they took: 1 (common case), 2 (wedge test passed at
+        // once), more (wedge test failed, or the tail).
+        let (mut common, mut wedge_passed, mut longer, mut tail) = (0, 0, 0, 0);
         for seed in [0u64, 1, 7, 12345] {
             let mut fast = noise_stream(seed);
-            let mut reference = fast.clone();
-            let mut buf = vec![0.0; 995];
-            for _ in 0..1_000 {
+            let mut reference = CountingWords { rng: fast.clone(), words: 0 };
+            for i in 0..3_400 {
+                // Mostly the stepper's 995, and short and odd lengths.
+                let mut buf = vec![0.0; [995, 1, 2, 63, 64, 65, 128, 1000][i % 8]];
                 fill_standard_normals(&mut fast, &mut buf, 0.25);
                 for &v in &buf {
+                    let (before, first_word) = (reference.words, rand::Rng::next_u64(&mut reference.rng.clone()));
                     let z: f64 = StandardNormal.sample(&mut reference);
-                    assert_eq!(v.to_bits(), (0.25 * z).to_bits());
+                    assert_eq!(v.to_bits(), (0.25 * z).to_bits(), "seed {seed} words {before} first {first_word:#x}");
+                    match reference.words - before {
+                        1 => common += 1,
+                        2 => wedge_passed += 1,
+                        _ => longer += 1,
+                    }
+                    // Layer 0 with a first word that missed the common case: the tail.
+                    tail += (first_word & 0xff == 0 && reference.words - before > 1) as usize;
                 }
             }
-            assert_eq!(fast, reference, "generators end in the same state");
+            assert_eq!(fast, reference.rng, "generators end in the same state");
         }
+        let total = common + wedge_passed + longer;
+        assert!(total > 3_900_000 && common as f64 > 0.98 * total as f64, "{common} of {total} draws in the common case");
+        assert!(wedge_passed > 10_000 && longer > 10_000, "{wedge_passed} wedge passes, {longer} longer draws");
+        assert!(tail > 500, "{tail} tail draws");
     }
 
     #[test]
