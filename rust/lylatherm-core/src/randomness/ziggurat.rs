@@ -160,9 +160,9 @@ fn after_rejection(s0: u64, s1: u64, s2: u64, s3: u64, mut layer: usize, mut x: 
             let z = tail(&mut state, x < 0.0);
             return (state, z);
         }
-        // `rng.random::<f64>()`: the top 53 bits over 2^53. (Branching on the outcome beats
-        // selecting the state by it: the branch lets the next draws start before `e^` is
-        // known, and measured, that outweighs mispredicting it about half the time.)
+        // `rng.random::<f64>()`: the top 53 bits over 2^53. (Selecting the state by the test's
+        // outcome instead of branching on it, with the next attempt drawn ahead, measured no
+        // faster: the branch lets the next draws start before the outcome is known.)
         let v = (xoshiro256plusplus_next(&mut state) >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
         if under_density(layer, LAYER_F[layer + 1] + (LAYER_F[layer] - LAYER_F[layer + 1]) * v, x) {
             return (state, x);
@@ -225,8 +225,8 @@ fn wedge_band(layer: usize, a: f64) -> (f64, f64) {
 /// rand_distr's wedge comparison `level < e^(-x^2/2)` in layer `layer`, with `e^` as
 /// `f64::exp` computes it.
 ///
-/// Decided by the lines of [`wedge_band`] when `level` is outside their band (all but a few
-/// percent of calls), else by `f64::exp`. One test for the band, then one comparison, so that
+/// Decided by the lines of [`wedge_band`] when `level` is outside their band (about 92% of the
+/// wedge tests of real draws), else by `f64::exp`. One test for the band, then one comparison, so that
 /// the outcome (about even odds) costs one branch, decided a few operations after `x` is known.
 #[inline(always)]
 fn under_density(layer: usize, level: f64, x: f64) -> bool {
