@@ -41,42 +41,29 @@ const MANTISSA_MAX: u64 = (1 << 52) - 1;
 /// The mantissa of `u = 0`.
 const MANTISSA_ZERO: u64 = 1 << 51;
 
-/// The interval `[first, first + count)` of mantissas `layer` accepts at once, by bisection of
-/// the floating-point test on each side of `u = 0` (where `|u|` is monotone in `m`).
+/// The accepted mantissa next to the edge of `layer`'s accepted interval that lies between
+/// `accepted` (accepted at once) and `rejected` (not), on either side of it: bisection of the
+/// floating-point test, which is monotone there (`|u|` is monotone in `m` on each side of
+/// `u = 0`).
+const fn accepted_edge(layer: usize, mut accepted: u64, mut rejected: u64) -> u64 {
+    while accepted.abs_diff(rejected) > 1 {
+        let mid = if accepted < rejected { accepted + (rejected - accepted) / 2 } else { rejected + (accepted - rejected) / 2 };
+        if accepted_at_once(layer, mid) {
+            accepted = mid;
+        } else {
+            rejected = mid;
+        }
+    }
+    accepted
+}
+
+/// The interval `[first, first + count)` of mantissas `layer` accepts at once.
 const fn accepted_mantissas(layer: usize) -> (u64, u64) {
     if !accepted_at_once(layer, MANTISSA_ZERO) {
         return (0, 0); // the top layer: x_256 = 0
     }
-    // The smallest accepted m in [0, 2^51]: invariant rejected(low) (or low = 0 accepted), accepted(high).
-    let first = if accepted_at_once(layer, 0) {
-        0
-    } else {
-        let (mut low, mut high) = (0, MANTISSA_ZERO);
-        while high - low > 1 {
-            let mid = low + (high - low) / 2;
-            if accepted_at_once(layer, mid) {
-                high = mid;
-            } else {
-                low = mid;
-            }
-        }
-        high
-    };
-    // The largest accepted m in [2^51, 2^52): invariant accepted(low), rejected(high).
-    let last = if accepted_at_once(layer, MANTISSA_MAX) {
-        MANTISSA_MAX
-    } else {
-        let (mut low, mut high) = (MANTISSA_ZERO, MANTISSA_MAX);
-        while high - low > 1 {
-            let mid = low + (high - low) / 2;
-            if accepted_at_once(layer, mid) {
-                low = mid;
-            } else {
-                high = mid;
-            }
-        }
-        low
-    };
+    let first = if accepted_at_once(layer, 0) { 0 } else { accepted_edge(layer, MANTISSA_ZERO, 0) };
+    let last = if accepted_at_once(layer, MANTISSA_MAX) { MANTISSA_MAX } else { accepted_edge(layer, MANTISSA_ZERO, MANTISSA_MAX) };
     (first, last - first + 1)
 }
 
