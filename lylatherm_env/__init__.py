@@ -6,7 +6,9 @@
   ``lylatherm_env.sb3.LyLAThermVecEnv``, the batch as a stable-baselines3 ``VecEnv``.
 - :func:`published_initial_weights` / :func:`published_increments`: the authors' data.
 - :func:`certify`, :func:`admissible_k_t`: the Lyapunov certificate's margins and the
-  admissible ``kT`` (SPEC section 3; :mod:`lylatherm_env.certificate`).
+  admissible ``kT`` (``docs/model.md`` section 3; :mod:`lylatherm_env.certificate`).
+- :class:`Config`: the engine's configuration, one typed field per row of the engine's table.
+- :mod:`lylatherm_env.tasks`: the task both environments share (actions, reward, observation).
 - ``lylatherm reproduce`` (:mod:`lylatherm_env.reproduce`): Table 1 and a Monte Carlo study.
 """
 
@@ -17,11 +19,14 @@ from typing import Any
 from lylatherm_env import _core
 from lylatherm_env._core import (
     CONFIG_FIELDS,
+    Config,
     LyLAThermError,
     OutOfRangeError,
     RunFinishedError,
     ShapeError,
+    SnapshotError,
     UnknownNameError,
+    WrongTypeError,
 )
 from lylatherm_env.certificate import admissible_k_t, certify
 from lylatherm_env.envs.lylatherm import LyLAThermEnv
@@ -36,17 +41,19 @@ from lylatherm_env.registration import ENV_ID, register_envs
 from lylatherm_env.rollout import SimulationResult, Trajectories, simulate, simulate_many
 
 
-def resolve_config(preset: str = "paper", **overrides: Any) -> dict[str, Any]:
-    """The validated configuration a preset plus overrides resolves to."""
+def resolve_config(preset: str = "paper", **overrides: Any) -> Config:
+    """The validated configuration a preset plus overrides resolves to (a typed ``Config``,
+    also a read-only mapping: ``resolve_config()["dt"]``).
+    """
     return _core.resolve_config(preset, overrides)
 
 
 register_envs()
 
 __all__ = [
-    "CASES", "CONFIG_FIELDS", "ENV_ID", "PAPER_K_T", "PRESETS", "LyLAThermEnv", "LyLAThermError",
-    "LyLAThermVectorEnv", "OutOfRangeError", "RunFinishedError", "ShapeError", "SimulationResult",
-    "Trajectories", "UnknownNameError", "admissible_k_t", "case_action", "certify", "law_tuple",
-    "published_increments", "published_initial_weights", "resolve_config", "simulate",
-    "simulate_many", "torch_available",
+    "CASES", "CONFIG_FIELDS", "ENV_ID", "PAPER_K_T", "PRESETS", "Config", "LyLAThermEnv",
+    "LyLAThermError", "LyLAThermVectorEnv", "OutOfRangeError", "RunFinishedError", "ShapeError",
+    "SimulationResult", "SnapshotError", "Trajectories", "UnknownNameError", "WrongTypeError",
+    "admissible_k_t", "case_action", "certify", "law_tuple", "published_increments",
+    "published_initial_weights", "resolve_config", "simulate", "simulate_many", "torch_available",
 ]

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from lylatherm_env._core import OutOfRangeError, ShapeError
+from lylatherm_env._core import OutOfRangeError, ShapeError, WrongTypeError
 
 
 def as_float_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
@@ -19,11 +19,12 @@ def as_float_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.n
 
     Raises:
         ShapeError: wrong number of dimensions or wrong length.
-        OutOfRangeError: a non-real dtype, or a NaN or infinite entry.
+        WrongTypeError: a non-real dtype.
+        OutOfRangeError: a NaN or infinite entry.
     """
     array = np.asarray(value)
     if array.dtype.kind not in "fiub":
-        raise OutOfRangeError(f"{name} must hold real numbers, got dtype {array.dtype}")
+        raise WrongTypeError(f"{name} must hold real numbers, got dtype {array.dtype}")
     if array.ndim != len(shape) or any(
         want is not None and got != want for got, want in zip(array.shape, shape)
     ):
@@ -38,9 +39,11 @@ def as_float_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.n
 
 
 def as_real(name: str, value: Any, low: float, high: float) -> float:
-    """Returns ``value`` as a float in ``[low, high]``, or raises ``OutOfRangeError``."""
+    """Returns ``value`` as a float in ``[low, high]``; a non-number raises ``WrongTypeError``,
+    a number outside the range ``OutOfRangeError``.
+    """
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise OutOfRangeError(f"{name} must be a real number, got {value!r}")
+        raise WrongTypeError(f"{name} must be a real number, got {value!r}")
     number = float(value)
     if not (math.isfinite(number) and low <= number <= high):
         raise OutOfRangeError(f"{name} = {number} is out of range: allowed [{low}, {high}]")
@@ -48,9 +51,11 @@ def as_real(name: str, value: Any, low: float, high: float) -> float:
 
 
 def as_seed(name: str, value: Any) -> int:
-    """Returns ``value`` as a seed in ``[0, 2**64)``, or raises ``OutOfRangeError``."""
+    """Returns ``value`` as a seed in ``[0, 2**64)``; a non-integer raises ``WrongTypeError``,
+    an integer outside the range ``OutOfRangeError``.
+    """
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise OutOfRangeError(f"{name} must be an integer, got {value!r}")
+        raise WrongTypeError(f"{name} must be an integer, got {value!r}")
     seed = int(value)
     if not 0 <= seed < 2**64:
         raise OutOfRangeError(f"{name} = {seed} is out of range: allowed [0, 2**64)")

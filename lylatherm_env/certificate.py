@@ -1,4 +1,4 @@
-"""The Lyapunov certificate of SPEC section 3 and the admissible set of actions.
+"""The Lyapunov certificate and the admissible set of actions (``docs/model.md``, section 3).
 
 The stability theorem of the paper gives ultimate boundedness of ``(e, theta)`` in probability
 when the gain condition
@@ -25,6 +25,7 @@ from __future__ import annotations
 from typing import Any
 
 from lylatherm_env import _core
+from lylatherm_env._validation import as_real
 from lylatherm_env.presets import PAPER_K_T, case_action, law_tuple
 
 
@@ -36,16 +37,19 @@ def certify(
     case: str | None = None,
     x_bound: float | None = None,
     **overrides: Any,
-) -> dict[str, Any]:
-    """Margins of the gain condition and the discrete-step condition (SPEC section 3).
+) -> _core.Certificate:
+    """Margins of the gain condition and the discrete-step condition.
 
-    Returns ``b0``, ``gain_margin``, ``law_coefficient_bound``, ``step_margin``,
-    ``k_t_max_gain``, ``k_t_max_step``, ``k_t_max`` and ``admissible``. ``case`` sets the law and
-    ``kT`` of a paper run; ``x_bound`` replaces ``state_bound`` in the a-priori bound.
+    Returns a ``Certificate`` (also a read-only mapping): ``b0``, ``gain_margin``,
+    ``law_coefficient_bound``, ``step_margin``, ``k_t_max_gain``, ``k_t_max_step``,
+    ``k_t_max``, ``reference_bound``, ``drift_bound`` and ``admissible``. ``case`` sets the law
+    and ``kT`` of a paper run; ``x_bound`` replaces ``state_bound`` in the a-priori bound;
+    ``overrides`` are configuration fields (``plant="lorenz"``, ``dt``, ...).
     """
     if case is not None:
         k_t, law = case_action(case, k_t)
-    return _core.certify(preset, overrides, float(k_t), law_tuple(law or {}), x_bound)
+    config = _core.resolve_config(preset, overrides)
+    return _core.certify(config, as_real("k_t", k_t, 0.0, 1e12), law_tuple(law or {}), x_bound)
 
 
 def admissible_k_t(
@@ -62,4 +66,4 @@ def admissible_k_t(
     """
     if case is not None:
         law = case_action(case)[1]
-    return _core.admissible_k_t_for(preset, overrides, law_tuple(law or {}))
+    return _core.admissible_k_t_for(_core.resolve_config(preset, overrides), law_tuple(law or {}))

@@ -13,7 +13,7 @@ from typing import Any
 from lylatherm_env._core import OutOfRangeError, UnknownNameError
 from lylatherm_env._validation import as_real
 
-#: The two presets: "paper" (SPEC section 1) and "published-code" (SPEC section 2).
+#: The two presets: "paper" and "published-code" (``docs/model.md``, sections 1 and 2).
 PRESETS = ("paper", "published-code")
 
 #: The law coefficient names, in the order the engine takes them.

@@ -4,13 +4,11 @@ increments of the published script, regenerated with PyTorch where it is importa
 
 from __future__ import annotations
 
-from importlib import resources
-
 import numpy as np
 
 from lylatherm_env import _core
 
-#: Loop steps of the published script (``s = 1 .. 5999``; SPEC section 2 item 2).
+#: Loop steps of the published script (``s = 1 .. 5999``; ``docs/model.md`` section 2, item 2).
 PUBLISHED_STEPS = 5999
 
 #: Parameter count of the paper's network.
@@ -20,20 +18,23 @@ PUBLISHED_PARAMETERS = 995
 PUBLISHED_DT = 0.005
 
 
+def _published_config() -> _core.Config:
+    return _core.resolve_config("published-code")
+
+
 def published_initial_weights(layout: str = "canonical") -> np.ndarray:
-    """The published initial weights (PyTorch Kaiming-normal, seed 0; SPEC section 2 item 9).
+    """The published initial weights (PyTorch Kaiming-normal, seed 0; ``docs/model.md`` section 2,
+    item 9), from the copy the engine ships.
 
     Args:
         layout: ``"canonical"`` (the engine's ``[vec(V1); ...]``) or ``"torch"`` (per layer the
             weight matrix row-major, then the bias vector, as the file stores it).
     """
-    path = resources.files("lylatherm_env") / "data" / "published_initial_weights_torch_layout.npy"
-    with resources.as_file(path) as file:
-        torch_order = np.load(file)
+    torch_order = _core.published_initial_weights_torch()
     if layout == "torch":
         return torch_order
     if layout == "canonical":
-        return _core.torch_to_canonical(torch_order)
+        return _core.torch_to_canonical(torch_order, _published_config())
     raise _core.UnknownNameError(f"unknown layout {layout!r}: allowed 'canonical', 'torch'")
 
 
@@ -52,7 +53,8 @@ def published_increments(
     dt: float = PUBLISHED_DT,
     layout: str = "canonical",
 ) -> np.ndarray:
-    """The published script's Wiener increments, ``steps x parameters`` (SPEC section 2 item 10).
+    """The published script's Wiener increments, ``steps x parameters`` (``docs/model.md``
+    section 2, item 10).
 
     After ``torch.manual_seed(0)``, one ``torch.randn(p) * sqrt(dt)`` (float32) per loop step,
     returned as float64. The script adds each draw to its flat PyTorch-ordered parameter
@@ -78,5 +80,6 @@ def published_increments(
     if layout == "torch":
         return draws
     # canonical[i] = torch[order[i]]: the layout map applied to the indices themselves.
-    order = _core.torch_to_canonical(np.arange(parameters, dtype=np.float64)).astype(np.intp)
+    indices = np.arange(parameters, dtype=np.float64)
+    order = _core.torch_to_canonical(indices, _published_config()).astype(np.intp)
     return np.ascontiguousarray(draws[:, order])

@@ -5,7 +5,7 @@ Rust batch behind SB3's interface, with SB3's conventions: ``reset()`` returns o
 observations (reset infos in ``reset_infos``), seeds are set with ``seed()`` for the next reset,
 a finished sub-environment is reset in the same step with its last observation in
 ``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]`` set when the episode hit
-``t_f`` rather than diverging.
+``t_f`` rather than diverging. It drives the vector env through its public API only.
 
     from stable_baselines3 import PPO
     from lylatherm_env.sb3 import LyLAThermVecEnv
@@ -30,24 +30,28 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from lylatherm_env import _core
-from lylatherm_env.envs.vector import LyLAThermVectorEnv
+from lylatherm_env.envs.vector import LyLAThermVectorEnv, info_of
+
+#: The keys of a reset's info.
+RESET_KEYS = ("time", "run_seed", "theta_norm")
 
 
 class LyLAThermVecEnv(VecEnv):
     """``num_envs`` LyLATherm-v0 environments stepped together in Rust, for stable-baselines3.
 
-    ``LyLAThermVecEnv(num_envs=1, threads=None, **env_kwargs)``: ``env_kwargs`` are those of
+    ``LyLAThermVecEnv(num_envs=1, threads=None, **task_kwargs)``: ``task_kwargs`` are those of
     :class:`~lylatherm_env.LyLAThermEnv`. Sub-environment ``i`` after ``seed(s)`` and ``reset()``
     is bit-identical to ``LyLAThermEnv`` reset with ``seed=s + i``.
     """
 
-    def __init__(self, num_envs: int = 1, threads: int | None = None, **env_kwargs: Any) -> None:
-        if "autoreset_mode" in env_kwargs:
+    def __init__(self, num_envs: int = 1, threads: int | None = None, **task_kwargs: Any) -> None:
+        if "autoreset_mode" in task_kwargs:
             raise _core.UnknownNameError(
                 "autoreset_mode is fixed to SAME_STEP in the stable-baselines3 adapter"
             )
+        #: The Gymnasium vector env behind the adapter.
         self.vector_env = LyLAThermVectorEnv(
-            num_envs, threads=threads, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs
+            num_envs, threads=threads, autoreset_mode=AutoresetMode.SAME_STEP, **task_kwargs
         )
         super().__init__(
             num_envs,
@@ -55,6 +59,7 @@ class LyLAThermVecEnv(VecEnv):
             self.vector_env.single_action_space,
         )
         self._actions: np.ndarray | None = None
+        self._observations: np.ndarray | None = None
 
     # -- VecEnv API ------------------------------------------------------------------------
 
@@ -66,16 +71,20 @@ class LyLAThermVecEnv(VecEnv):
             groups.setdefault(repr(sorted(options.items(), key=lambda kv: kv[0])), []).append(i)
         # Check every group's options before any sub-environment is reset.
         for members in groups.values():
-            self.vector_env.settings.reset_options(self._options[members[0]])
+            self.vector_env.task.reset_options(self._options[members[0]])
+        observations = None
         for members in groups.values():
             mask = np.zeros(self.num_envs, dtype=bool)
             mask[members] = True
             options = {**self._options[members[0]], "reset_mask": mask}
-            for i, info in self.vector_env._reset_batch(seeds, options):
-                self.reset_infos[i] = info
+            observations, infos = self.vector_env.reset(seed=seeds, options=options)
+            for i in members:
+                self.reset_infos[i] = info_of(infos, i)
         self._reset_seeds()
         self._reset_options()
-        return self.vector_env._observations.copy()
+        assert observations is not None
+        self._observations = observations
+        return observations
 
     def step_async(self, actions: np.ndarray) -> None:
         """Stores the actions of the next ``step_wait``."""
@@ -86,20 +95,24 @@ class LyLAThermVecEnv(VecEnv):
         if self._actions is None:
             raise _core.RunFinishedError("step_async() must come before step_wait()")
         actions, self._actions = self._actions, None
-        result = self.vector_env._step_batch(actions)
-        dones = result.terminations | result.truncations
+        observations, rewards, terminations, truncations, vector_info = self.vector_env.step(actions)
+        dones = terminations | truncations
         infos: list[dict[str, Any]] = []
         for i in range(self.num_envs):
-            info = result.info(i)
+            info = info_of(vector_info, i)
             if dones[i]:
-                info["terminal_observation"] = result.final_observations[i]
-                info["TimeLimit.truncated"] = bool(result.truncations[i] and not result.terminations[i])
-                self.reset_infos[i] = result.reset_infos[i]
+                reset_info = {k: info[k] for k in RESET_KEYS}
+                terminal_observation = info["final_obs"]
+                info = info["final_info"]
+                info["terminal_observation"] = terminal_observation
+                info["TimeLimit.truncated"] = bool(truncations[i] and not terminations[i])
+                self.reset_infos[i] = reset_info
             infos.append(info)
-        return result.observations, result.rewards.astype(np.float32), dones, infos
+        self._observations = observations
+        return observations, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:
-        """Nothing to release: the runs live in this process."""
+        """Closes the vector env (nothing else to release: the runs live in this process)."""
         self.vector_env.close()
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
@@ -130,4 +143,4 @@ class LyLAThermVecEnv(VecEnv):
         """One frame per sub-environment (``render_mode="rgb_array"``)."""
         if self.render_mode != "rgb_array":
             return [None] * self.num_envs
-        return [self.vector_env._render_one(i) for i in range(self.num_envs)]
+        return [env.render() for env in self.vector_env.sub_envs]

@@ -34,7 +34,7 @@ def main():
     for _ in range(n):
         env.step(action)
     per_step = (time.perf_counter() - start) / n
-    loop = _core.Loop("paper", {}, 1)
+    loop = _core.Loop(L.resolve_config("paper"), 1)
     loop.advance(2000, 0.0, (9.0, 0.0, 0.0, 0.0))
     start = time.perf_counter()
     for _ in range(n):

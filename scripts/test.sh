@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
-# Every test of the project: the Rust core (cargo test), then the package built and installed
-# with its test extras, lint and type checks, its type stubs checked against the compiled
-# module, and pytest.
+# Every test of the project: the Rust formatting and lints, the Rust core (cargo test), then the
+# package built and installed with its test extras, lint and type checks, its type stubs checked
+# against the compiled module, and pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+
+echo "== cargo fmt --check, cargo clippy -D warnings"
+cargo fmt --all --check
+cargo clippy --workspace --all-targets --release -q -- -D warnings
 
 echo "== cargo test (lylatherm-core)"
 cargo test --release

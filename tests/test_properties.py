@@ -86,7 +86,7 @@ def test_generated_configurations_run_or_raise_a_named_error(overrides, seed, ca
 @given(k_t=wild_floats, law=st.tuples(wild_floats, wild_floats, wild_floats, wild_floats),
        steps=st.integers(0, 40))
 def test_generated_actions_on_the_stepper(k_t, law, steps):
-    run = _core.Loop("paper", {"t_f": 0.003}, 1, None)
+    run = _core.Loop(L.resolve_config("paper", t_f=0.003), 1)
     before = run.weights
     try:
         raw = run.advance(steps, k_t, law)
@@ -161,7 +161,7 @@ def test_generated_bytes_are_refused_as_snapshots(data):
 @SETTINGS
 @given(position=st.integers(0, 10**6), flip=st.integers(1, 255))
 def test_damaged_snapshots_are_refused_or_restore_a_working_run(position, flip):
-    good = _core.Loop("paper", {"t_f": 0.003}, 2, None).to_snapshot()
+    good = _core.Loop(L.resolve_config("paper", t_f=0.003), 2).to_snapshot()
     damaged = bytearray(good)
     damaged[position % len(damaged)] ^= flip
     try:

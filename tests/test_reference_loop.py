@@ -1,18 +1,23 @@
-"""A small pure-NumPy reference of the paper-preset loop (SPEC section 1), written from the
-equations independently of the engine, compared step by step with the Rust engine."""
+"""A small pure-NumPy reference of the closed loop (``docs/model.md``, section 1), written from the
+equations independently of the engine, compared step by step with the Rust engine: the paper's
+plant, the Lorenz plant, and the interval sums of the control effort and chatter."""
 
 import numpy as np
 import pytest
 
 import lylatherm_env as L
 
-SIZES = [5] + [10] * 9 + [5]
+
+def sizes(n):
+    """The paper's network for a plant of dimension n: n inputs, nine hidden layers of 10."""
+    return [n] + [10] * 9 + [n]
 
 
-def unpack(theta):
+def unpack(theta, n):
     """Canonical layout -> list of V matrices, V_j of shape (L_j + 1, L_(j+1)), columns stacked."""
     layers, offset = [], 0
-    for n_in, n_out in zip(SIZES[:-1], SIZES[1:]):
+    layer_sizes = sizes(n)
+    for n_in, n_out in zip(layer_sizes[:-1], layer_sizes[1:]):
         size = (n_in + 1) * n_out
         layers.append(theta[offset:offset + size].reshape(n_out, n_in + 1).T)
         offset += size
@@ -26,7 +31,7 @@ def swish(y):
 
 def network_and_gradient(x, theta, e):
     """Phi(x, theta) and Phi'^T e (eq. DNN and eq. DNN Gradient)."""
-    layers = unpack(theta)
+    layers = unpack(theta, len(x))
     inputs, slopes, a = [], [], x
     for j, V in enumerate(layers):
         aug = np.append(a, 1.0)
@@ -47,6 +52,7 @@ def network_and_gradient(x, theta, e):
 
 
 def f(x):
+    """The paper's plant."""
     x1, x2, x3, x4, x5 = x
     return np.array([
         5 * np.tanh(50 * x1) * x5**2 + np.cos(x4),
@@ -67,6 +73,22 @@ def x_desired_rate(t):
                      np.cos(t) + 0.5 * np.sin(0.5 * t), -np.cos(t)])
 
 
+def lorenz(x, sigma=10.0, rho=28.0, beta=8.0 / 3.0):
+    return np.array([sigma * (x[1] - x[0]), x[0] * (rho - x[2]) - x[1], x[0] * x[1] - beta * x[2]])
+
+
+def lorenz_desired(t, r=5.0, w=1.0, h=25.0):
+    return np.array([r * np.sin(w * t), r * np.cos(w * t), h + 0.5 * r * np.sin(2 * w * t)])
+
+
+def lorenz_desired_rate(t, r=5.0, w=1.0):
+    return np.array([r * w * np.cos(w * t), -r * w * np.sin(w * t), r * w * np.cos(2 * w * t)])
+
+
+PAPER = dict(drift=f, x_d=x_desired, x_d_rate=x_desired_rate, x0=[0.0, -1.0, 3.0, -3.0, 3.0])
+LORENZ = dict(drift=lorenz, x_d=lorenz_desired, x_d_rate=lorenz_desired_rate, x0=[0.5, 5.5, 25.5])
+
+
 def krstic(theta, m, theta_bar, eps):
     """eq. (projection definition) with P = |theta|^2 - theta_bar^2."""
     P = theta @ theta - theta_bar**2
@@ -78,29 +100,34 @@ def krstic(theta, m, theta_bar, eps):
 
 
 def reference_run(theta, increments, k_t, law, dt=1e-4, k_e=100.0, gamma=1.0, sigma=0.001,
-                  theta_bar=100.0, eps_rel=0.1):
+                  theta_bar=100.0, eps_rel=0.1, plant=PAPER):
+    """The loop from the equations; returns the states, the final weights and the sums of
+    |u|^2 and |u_k - u_(k-1)|^2."""
     c0, cx, ctheta, ce = law
     p = theta.size
     eps = eps_rel * theta_bar**2
-    x = np.array([0.0, -1.0, 3.0, -3.0, 3.0])
-    xs = []
+    x = np.array(plant["x0"])
+    xs, effort, chatter, previous_u = [], 0.0, 0.0, None
     for k, dW in enumerate(increments):
         t = k * dt
-        e = x - x_desired(t)
+        e = x - plant["x_d"](t)
         phi, g = network_and_gradient(x, theta, e)
         c = c0 + cx * (x @ x) + ctheta * (theta @ theta) + ce * (e @ e)
         mu = c * e
         T = e @ mu
-        u = x_desired_rate(t) - k_e * e - phi - 0.5 * (p + 1) * gamma * k_t * mu
+        u = plant["x_d_rate"](t) - k_e * e - phi - 0.5 * (p + 1) * gamma * k_t * mu
+        effort += u @ u
+        chatter += 0.0 if previous_u is None else (u - previous_u) @ (u - previous_u)
+        previous_u = u
         rho = g + 0.5 * (p + 1) * gamma * k_t * (2 * ctheta * (e @ e) * theta) - sigma * theta
         new = (theta + gamma * krstic(theta, rho * dt, theta_bar, eps)
                + gamma * krstic(theta, np.sqrt(k_t * T) * dW, theta_bar, eps))
         if new @ new > theta_bar**2 + eps:
             new = new * np.sqrt((theta_bar**2 + eps) / (new @ new))
         xs.append(x)
-        x = x + (f(x) + u) * dt
+        x = x + (plant["drift"](x) + u) * dt
         theta = new
-    return np.array(xs), theta
+    return np.array(xs), theta, effort, chatter
 
 
 @pytest.mark.parametrize("case", ["S1", "S2", "S3", "S4"])
@@ -115,9 +142,39 @@ def test_engine_matches_numpy_reference_step_by_step(case, theta_bar):
         k_t = 0.3  # ten times the paper's, so that noise and projection matter over 0.2 s
     result = L.simulate("paper", case, k_t=k_t, seed=0, initial_weights=theta0, increments=increments,
                         record_stride=1, t_f=steps * dt, theta_bar=theta_bar)
-    xs, theta = reference_run(theta0, increments, k_t, L.law_tuple(law), theta_bar=theta_bar)
+    xs, theta, _, _ = reference_run(theta0, increments, k_t, L.law_tuple(law), theta_bar=theta_bar)
     assert result.trajectories.x.shape == xs.shape
     np.testing.assert_allclose(result.trajectories.x, xs, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(result.final_weights, theta, rtol=1e-10, atol=1e-12)
     if theta_bar < 20:
         assert result.projected_steps > 0 or case == "S1"
+
+
+@pytest.mark.parametrize("case", ["S1", "S2", "S4"])
+def test_lorenz_plant_matches_the_numpy_reference_and_so_do_effort_and_chatter(case):
+    """The Lorenz plant (n = 3, p = 953) through the same loop, stepped in the env's intervals;
+    the engine's sums of |u|^2 and |u_k - u_(k-1)|^2 against the reference's."""
+    steps, dt = 1500, 1e-4
+    config = L.resolve_config("paper", plant="lorenz", t_f=steps * dt)
+    rng = np.random.default_rng(3)
+    theta0 = rng.standard_normal(config.parameter_count) * 0.1
+    increments = rng.standard_normal((steps, theta0.size)) * np.sqrt(dt)
+    k_t, law = L.case_action(case)
+    k_t = 0.0 if case == "S1" else 0.05
+    run = L._core.Loop(config, 0, theta0)
+    effort = chatter = 0.0
+    for start in range(0, steps, 500):  # three intervals: chatter carries across them
+        report = run.advance(500, k_t, L.law_tuple(law), "off", increments[start:start + 500])
+        effort += report.sum_u_sq
+        chatter += report.sum_du_sq
+    xs, theta, effort_ref, chatter_ref = reference_run(theta0, increments, k_t, L.law_tuple(law),
+                                                       plant=LORENZ)
+    assert not run.divergence and run.step_index == steps
+    np.testing.assert_allclose(run.weights, theta, rtol=1e-10, atol=1e-12)
+    assert effort == pytest.approx(effort_ref, rel=1e-10)
+    assert chatter == pytest.approx(chatter_ref, rel=1e-10) and chatter > 0
+    totals = run.totals()
+    assert totals.sum_u_sq == pytest.approx(effort_ref, rel=1e-10)
+    recorded = L.simulate("paper", case, k_t=k_t, plant="lorenz", t_f=steps * dt, initial_weights=theta0,
+                          increments=increments, record_stride=1)
+    np.testing.assert_allclose(recorded.trajectories.x, xs, rtol=1e-10, atol=1e-12)

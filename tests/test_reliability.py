@@ -69,7 +69,7 @@ def test_set_state_refuses_bad_states_and_leaves_the_env_unchanged():
         with pytest.raises(L.LyLAThermError):
             env.set_state(bad)
         assert np.array_equal(env._loop.weights, weights)
-    with pytest.raises(L.OutOfRangeError, match="different configuration"):
+    with pytest.raises(L.SnapshotError, match="different configuration"):
         L.LyLAThermEnv(t_f=0.3, k_e=50.0).set_state(state)
 
 

@@ -17,9 +17,9 @@ def test_weights_layouts_round_trip_and_off_points_match_numpy():
     np.testing.assert_array_equal(canonical[:5], torch_order[:5])
     assert canonical[5] == torch_order[50]
     np.testing.assert_array_equal(L._core.canonical_to_torch(canonical), torch_order)
-    points = L._core.off_trajectory_points("published-code")
+    points = L._core.off_trajectory_points(L.resolve_config("published-code"))
     np.testing.assert_array_equal(points, (0.5 * np.random.RandomState(42).rand(5, 90)).T)
-    np.testing.assert_array_equal(L._core.off_trajectory_points("paper"),
+    np.testing.assert_array_equal(L._core.off_trajectory_points(L.resolve_config("paper")),
                                   np.random.RandomState(42).rand(5, 90).T - 0.5)
 
 
@@ -60,7 +60,7 @@ def test_divergence_is_an_outcome():
         (dict(dt=0.0), "dt"),
         (dict(k_e=-5.0), "k_e"),
         (dict(sigma=-1.0), "sigma"),
-        (dict(width=0), "network.width"),
+        (dict(width=0), "width"),
         (dict(bogus=1), "bogus"),
         (dict(initial_weights=np.zeros(994)), "initial_weights"),
         (dict(initial_weights=np.zeros((995, 1))), "initial_weights"),
@@ -110,7 +110,7 @@ TABLE_1 = {
 
 @pytest.mark.skipif(not L.torch_available(), reason="torch is not importable")
 def test_published_code_with_published_increments_reproduces_all_of_table_1():
-    """All twelve values within one unit of the last printed digit (SPEC section 2)."""
+    """All twelve values within one unit of the last printed digit (docs/model.md, section 2)."""
     weights = L.published_initial_weights()
     increments = L.published_increments()
     for case, printed in TABLE_1.items():

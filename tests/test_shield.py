@@ -1,4 +1,4 @@
-"""The admissible set (SPEC section 3) in the environments: kT_max, and the three shields."""
+"""The admissible set (docs/model.md, section 3) in the environments: kT_max, and the three shields."""
 
 import math
 

@@ -153,7 +153,7 @@ def test_bad_actions_raise_before_any_sub_env_moves():
         envs.step(bad)
     with pytest.raises(L.ShapeError, match="actions has shape"):
         envs.step(np.zeros((2, 1), np.float32))
-    with pytest.raises(L.OutOfRangeError, match="dtype"):
+    with pytest.raises(L.WrongTypeError, match="dtype"):
         envs.step(np.array([["a"], ["b"], ["c"]]))
     for e, w in zip(envs.sub_envs, before):
         assert np.array_equal(e.weights, w)

@@ -3,12 +3,12 @@
 The Lyapunov-based controller of the paper (eq. controller with the update law eq. Developed
 Lb-ThNN) runs inside the Rust engine; the agent chooses, once per control interval, the
 temperature gain ``kT`` (and optionally the temperature-law coefficients) that set the noise of
-the weight update law.
+the weight update law. What the action means, the reward and the observation are the
+:class:`~lylatherm_env.tasks.Task`'s; this module keeps one run and its episode.
 """
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from typing import Any, SupportsFloat
 
@@ -16,27 +16,45 @@ import gymnasium as gym
 import numpy as np
 
 from lylatherm_env import _core
+from lylatherm_env._validation import as_seed
 from lylatherm_env.envs import snapshots
-from lylatherm_env.envs.settings import EnvSettings, check_seed, interval_info
+from lylatherm_env.tasks import Task
 
 #: Samples of recent history kept for ``render``.
 RENDER_HISTORY = 300
+
+#: The render modes both environments offer.
+RENDER_MODES = ("rgb_array",)
+
+
+def check_render_mode(render_mode: str | None) -> str | None:
+    """``render_mode`` if it is None or one of :data:`RENDER_MODES`."""
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise _core.UnknownNameError(f"unknown render_mode {render_mode!r}: allowed None, 'rgb_array'")
+    return render_mode
+
+
+def check_seed(seed: Any, name: str = "seed") -> int | None:
+    """``seed`` if it is None or an integer in ``[0, 2**64)`` (what ``reset`` accepts)."""
+    return None if seed is None else as_seed(name, seed)
 
 
 class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     """## Description
 
-    The paper's five-dimensional plant ``x' = f(x) + u`` is controlled by the LyLA-Therm
-    adaptive controller: a 995-parameter deep network ``Phi(x, theta)`` cancels the unknown
-    drift ``f`` while its weights follow a Langevin-type stochastic update law whose noise
-    intensity is ``sqrt(kT T)`` with temperature ``T = e^T mu``. The Lyapunov controller itself is
-    fixed; the agent only chooses the temperature. One environment step advances the loop by a
-    control interval (default 0.1 s, 1,000 Euler-Maruyama steps at ``dt = 1e-4``); an episode is
-    the paper's 30 s (300 steps).
+    A plant ``x' = f(x) + u`` (by default the paper's five-dimensional plant; ``plant="lorenz"``
+    the Lorenz system) is controlled by the LyLA-Therm adaptive controller: a deep network
+    ``Phi(x, theta)`` (995 parameters for the paper's plant) cancels the unknown drift ``f`` while
+    its weights follow a Langevin-type stochastic update law whose noise intensity is
+    ``sqrt(kT T)`` with temperature ``T = e^T mu``. The Lyapunov controller itself is fixed; the
+    agent only chooses the temperature. One environment step advances the loop by a control
+    interval (default 0.1 s, 1,000 Euler-Maruyama steps at ``dt = 1e-4``); an episode is the
+    paper's 30 s (300 steps). The model is described in ``docs/model.md``.
 
     ## Action Space
 
-    ``Box(-1, 1, (n,), float32)``, each component mapped affinely to ``[0, max]``:
+    ``Box(-1, 1, (m,), float32)``, each component mapped affinely to ``[0, max]`` (action ``-1``
+    is ``kT = 0``, action ``0`` is ``kT = k_t_max / 2``, action ``1`` is ``kT = k_t_max``):
 
     | index | `action_mode="k_t"` | `action_mode="k_t+law"` | range after mapping |
     |-------|---------------------|--------------------------|---------------------|
@@ -52,31 +70,38 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    ``Box(low, high, (19,), float32)`` with finite bounds:
+    ``Box(low, high, (3n + 4,), float32)`` with finite bounds, ``n`` the plant's dimension
+    (``(19,)`` for the paper's plant, ``(13,)`` for the Lorenz system):
 
-    | index  | observation                      | unit | bounds                        |
-    |--------|----------------------------------|------|-------------------------------|
-    | 0-4    | tracking error ``e = x - x_d``   | -    | ``±(state_bound + 3.32)``     |
-    | 5-9    | plant state ``x``                | -    | ``±state_bound``              |
-    | 10-14  | desired state ``x_d``            | -    | ``±3.32``                     |
-    | 15     | applied ``kT / k_t_max``         | -    | ``[0, 1]``                    |
-    | 16     | ``log1p(T)`` at the interval end | -    | ``[0, 100]`` (clipped)        |
-    | 17     | ``|theta| / theta_bar``          | -    | ``[0, sqrt(1 + eps_rel)]``    |
-    | 18     | ``t / t_f``                      | -    | ``[0, 1]``                    |
+    | index       | observation                          | unit | bounds                        |
+    |-------------|--------------------------------------|------|-------------------------------|
+    | 0 .. n-1    | tracking error ``e = x - x_d``       | -    | ``±(state_bound + x_d_bar)``  |
+    | n .. 2n-1   | plant state ``x``                    | -    | ``±state_bound``              |
+    | 2n .. 3n-1  | desired state ``x_d``                | -    | ``±x_d_bar``                  |
+    | 3n          | applied ``kT / k_t_max``             | -    | ``[0, 1]``                    |
+    | 3n + 1      | ``log1p(T)``, largest ``T`` of the last interval | - | ``[0, 100]`` (clipped) |
+    | 3n + 2      | ``|theta| / theta_bar``              | -    | ``[0, sqrt(1 + eps_rel)]``    |
+    | 3n + 3      | ``t / t_f``                          | -    | ``[0, 1]``                    |
+
+    ``x_d_bar`` is the reference's bound (``sqrt(11) = 3.32`` for the paper's trajectory).
 
     ## Rewards
 
-    Over the interval just simulated, with ``rms_e`` and ``rms_f`` the RMS of ``|e|`` and of
-    ``|f(x) - Phi(x, theta)|`` over its inner steps:
-
-    ``r = -(w_e * rms_e + w_f * rms_f)``, default ``w_e = 1``, ``w_f = 0.01``;
-    on divergence ``divergence_penalty`` (default 100) is subtracted as well.
+    Named, weighted terms over the interval just simulated, ``r = -sum_k w_k term_k``
+    (``lylatherm_env.tasks.rewards``). By default
+    ``r = -(tracking_rms + 0.01 approximation_rms + 100 divergence)``: ``tracking_rms`` and
+    ``approximation_rms`` are the RMS of ``|e|`` and of ``|f(x) - Phi(x, theta)|`` over the
+    interval's inner steps, ``divergence`` is 1 in the interval in which the loop diverged.
+    The other terms are ``tracking`` (mean ``|e|^2``), ``approximation`` (mean
+    ``|f - Phi|^2``), ``effort`` (mean ``|u|^2``) and ``chatter`` (mean ``|du/dt|^2``); every
+    term's value is in ``info["reward_terms"]``. ``reward_weights`` sets the weights, as a dict
+    of terms or as the pair ``(w_tracking_rms, w_approximation_rms)``.
 
     ## Starting State
 
-    ``x(0) = [0, -1, 3, -3, 3]`` and Kaiming-normal initial weights drawn from a seed that
-    ``reset`` takes from ``self.np_random`` (so ``reset(seed=s)`` fixes the episode), or the
-    weights given in ``options["initial_weights"]``.
+    The plant's ``x0`` (the paper's ``[0, -1, 3, -3, 3]``) and Kaiming-normal initial weights
+    drawn from a seed that ``reset`` takes from ``self.np_random`` (so ``reset(seed=s)`` fixes the
+    episode), or the weights given in ``options["initial_weights"]``.
 
     ## Episode End
 
@@ -87,13 +112,15 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Arguments
 
     ``gymnasium.make("LyLATherm-v0", preset="paper", control_interval=0.1, action_mode="k_t",
-    k_t_max=None, law=None, case=None, reward_weights=(1.0, 0.01), divergence_penalty=100.0,
-    render_mode=None, shield="clip", **overrides)``; ``overrides`` are engine configuration
-    fields (``dt``, ``t_f``, ``k_e``, ...; see ``lylatherm_env.CONFIG_FIELDS``).
+    k_t_max=None, law=None, case=None, reward_weights=None, divergence_penalty=None,
+    render_mode=None, shield="clip", **overrides)``: the arguments of
+    :class:`lylatherm_env.tasks.Task` plus ``render_mode``; ``overrides`` are engine
+    configuration fields (``plant``, ``dt``, ``t_f``, ``k_e``, ``lorenz_rho``, ...; see
+    ``lylatherm_env.CONFIG_FIELDS``).
 
     ``k_t_max`` (the top of the ``kT`` range) defaults to the largest admissible ``kT`` of the
-    default law (SPEC section 3; 2.2088 for the paper preset's S2 law), or 10 when no condition
-    bounds ``kT`` (the zero law).
+    default law (``docs/model.md`` section 3; 2.2088 for the paper preset's S2 law), or 10 when no
+    condition bounds ``kT`` (the zero law).
 
     ``shield`` guards the Lyapunov certificate. ``"clip"`` (default): each action's ``kT`` is
     lowered, when needed, to just inside the admissible set of its law before it acts
@@ -105,16 +132,16 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     laws with ``cx`` or ``ce`` (the paper's S3 at ``kT = 0.03`` lies outside it) and the paper's
     S4 violates the gain condition at any ``kT > 2.4e-4``.
 
-    ``reset(options=...)`` accepts ``"initial_weights"`` (canonical layout, shape (995,)),
+    ``reset(options=...)`` accepts ``"initial_weights"`` (canonical layout, shape (p,)),
     ``"law"`` (a dict of coefficients) or ``"case"`` (``"S1"``..``"S4"``: its law).
 
     ``info`` holds, per step: ``time``, ``k_t`` (applied), ``k_t_requested``, ``shielded``,
     ``admissible``, ``law``, ``rms_e``, ``rms_f``, ``mean_temperature``, ``max_temperature``,
     ``clamps``, ``projected_steps``, ``theta_norm``, ``gain_margin``, ``step_margin`` (a priori),
     ``step_margin_measured`` (with the law coefficient measured over the interval),
-    and, only on the step the loop diverged, ``divergence`` (a dict: ``step``, ``time``,
-    ``reason``); keys are the same on every other step, so Gymnasium's vector envs can
-    aggregate them.
+    ``reward_terms`` (every term's value) and, only on the step the loop diverged,
+    ``divergence`` (a dict: ``step``, ``time``, ``reason``); keys are the same on every other
+    step, so Gymnasium's vector envs can aggregate them.
 
     ## Vectorized environment
 
@@ -126,49 +153,60 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
-    - v0: first release.
+    - v0: first release. The same v0 gained the Lorenz plant, named reward terms and
+      ``info["reward_terms"]``; the paper task's numbers are unchanged.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
 
-    def __init__(
-        self,
-        preset: str = "paper",
-        control_interval: float = 0.1,
-        action_mode: str = "k_t",
-        k_t_max: float | None = None,
-        law: dict[str, float] | None = None,
-        case: str | None = None,
-        reward_weights: tuple[float, float] = (1.0, 0.01),
-        divergence_penalty: float = 100.0,
-        render_mode: str | None = None,
-        shield: str = "clip",
-        **overrides: Any,
-    ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise _core.UnknownNameError(
-                f"unknown render_mode {render_mode!r}: allowed None, 'rgb_array'"
-            )
-        self.settings = EnvSettings(
-            preset, control_interval, action_mode, k_t_max, law, case, reward_weights,
-            divergence_penalty, overrides, shield,
-        )
-        self.render_mode = render_mode
-        self.shield = self.settings.shield
-        self.preset = self.settings.preset
-        self.action_mode = self.settings.action_mode
-        self.k_t_max = self.settings.k_t_max
-        self.config = self.settings.config
-        self.inner_steps = self.settings.inner_steps
-        self.control_interval = self.settings.control_interval
-        self.action_space = self.settings.action_space
-        self.observation_space = self.settings.observation_space
-
+    def __init__(self, render_mode: str | None = None, **task_kwargs: Any) -> None:
+        self.render_mode = check_render_mode(render_mode)
+        #: The task: configuration, action mode, reward, observation, shield.
+        self.task = Task(**task_kwargs)
+        self.action_space = self.task.action_space
+        self.observation_space = self.task.observation_space
         self._loop: _core.Loop | None = None
-        self._law = self.settings.default_law
+        self._law = self.task.default_law
         self._k_t = 0.0
         self._temperature = 0.0
         self._history: deque[tuple[float, float, float, float]] = deque(maxlen=RENDER_HISTORY)
+
+    # -- the task's settings, for users of the old attribute names -------------------------
+
+    @property
+    def config(self) -> _core.Config:
+        """The engine configuration."""
+        return self.task.config
+
+    @property
+    def k_t_max(self) -> float:
+        """Top of the ``kT`` range."""
+        return self.task.k_t_max
+
+    @property
+    def inner_steps(self) -> int:
+        """Inner steps per environment step."""
+        return self.task.inner_steps
+
+    @property
+    def control_interval(self) -> float:
+        """Simulated time per environment step (s)."""
+        return self.task.control_interval
+
+    @property
+    def action_mode(self) -> str:
+        """The action mode's name."""
+        return self.task.action_mode
+
+    @property
+    def shield(self) -> str:
+        """The shield mode."""
+        return self.task.shield
+
+    @property
+    def preset(self) -> str:
+        """The preset name."""
+        return self.task.preset
 
     # -- Gymnasium API -------------------------------------------------------------------
 
@@ -177,15 +215,15 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Starts a new episode; see the class docstring for ``options``."""
         # Everything is checked before the generator is touched.
-        law, weights = self.settings.reset_options(options)
+        law, weights = self.task.reset_options(options)
         super().reset(seed=check_seed(seed))
-        run_seed = int(self.np_random.integers(0, 2**63))
-        self._loop = _core.Loop(self.preset, self.settings.overrides, run_seed, weights)
+        run_seed = self.task.run_seed(self.np_random)
+        self._loop = _core.Loop(self.task.config, run_seed, weights)
         self._law = law
         self._k_t = 0.0
         self._temperature = 0.0
         self._history.clear()
-        return self._observation(), {"time": 0.0, "run_seed": run_seed, "theta_norm": self._loop.weight_norm}
+        return self._observation(), self.task.reset_info(run_seed, self._loop.weight_norm)
 
     def step(
         self, action: Any
@@ -193,29 +231,15 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         """Advances the loop by one control interval holding the chosen temperature."""
         if self._loop is None:
             raise _core.RunFinishedError("call reset() before step()")
-        k_t_requested, law = self.settings.decode_one(action, self._law)
-        if self.action_mode == "k_t":
-            admissible = self.settings.admissible_k_t(law)
-        else:
-            admissible = self._loop.admissible_k_t(law)
-        k_t, shielded = self.settings.shield_one(k_t_requested, admissible)
-        raw = self._loop.advance(self.inner_steps, k_t, law)
-        steps = max(raw["steps"], 1)
-        rms_e = math.sqrt(raw["sum_e_sq"] / steps)
-        rms_f = math.sqrt(raw["sum_f_sq"] / steps)
-        mean_temperature = raw["sum_temperature"] / steps
-        divergence = raw["divergence"]
-        self._k_t, self._law = k_t, law
-        self._temperature = raw["max_temperature"] if raw["steps"] else 0.0
-        terminated = divergence is not None
-        reward = self.settings.reward(rms_e, rms_f, terminated)
-        truncated = bool(raw["finished"]) and not terminated
-        info = interval_info(
-            self._loop.time, k_t, law, rms_e, rms_f, raw, mean_temperature,
-            self._loop.weight_norm, divergence, k_t_requested, shielded,
-        )
-        self._history.append((self._loop.time, rms_e, k_t, mean_temperature))
-        return self._observation(), float(reward), terminated, truncated, info
+        task = self.task
+        k_t, law = task.decode(task.action.columns(action), self._law)
+        report = self._loop.advance(task.inner_steps, k_t, law, task.shield)
+        self._law, self._k_t, self._temperature = law, report.k_t, report.max_temperature
+        terminated = report.diverged
+        truncated = report.finished and not terminated
+        self._history.append((report.time, report.rms_e, report.k_t, report.mean_temperature))
+        reward, terms = task.reward(report)
+        return task.observe_report(report), float(reward), terminated, truncated, task.info(report, terms)
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         """Draws recent ``rms |e|``, ``kT`` and ``T`` per interval as an RGB array."""
@@ -239,7 +263,7 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
 
         Everything is checked first; on error the env is unchanged.
         """
-        run, generator, law, k_t, temperature, history = snapshots.unpack(state, self.config)
+        run, generator, law, k_t, temperature, history = snapshots.unpack(state, self.task.config)
         self._loop = run
         self._np_random = generator
         self._law, self._k_t, self._temperature = law, k_t, temperature
@@ -250,7 +274,5 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _observation(self) -> np.ndarray:
         assert self._loop is not None
-        return self.settings.observation(
-            self._loop.state, self._loop.desired_state, self._k_t, self._temperature,
-            self._loop.weight_norm, self._loop.time,
-        )
+        return self.task.observe(self._loop.state, self._loop.desired_state, self._k_t,
+                                 self._temperature, self._loop.weight_norm, self._loop.time)

@@ -4,7 +4,8 @@ restores (and what pickling carries).
 A sub-environment's state is a plain dict: the run (``_core.Loop`` snapshot bytes, or None
 before the first reset), the Gymnasium generator's state (the source of the next run seeds),
 the law held in ``"k_t"`` mode, the last applied ``kT``, the last interval's temperature and the
-render history. Every field is checked before any of it is applied.
+render history. Every field is checked before any of it is applied; a state that does not pass
+raises ``SnapshotError`` naming what is wrong.
 """
 
 from __future__ import annotations
@@ -34,16 +35,16 @@ def generator_from(state: dict[str, Any] | None) -> np.random.Generator | None:
     if state is None:
         return None
     if not isinstance(state, dict) or "bit_generator" not in state:
-        raise _core.OutOfRangeError("state['np_random'] must be a bit generator state dict or None")
+        raise _core.SnapshotError("state['np_random'] must be a bit generator state dict or None")
     name = state["bit_generator"]
     bit_generator_type = getattr(np.random, str(name), None)
     if not (isinstance(bit_generator_type, type) and issubclass(bit_generator_type, np.random.BitGenerator)):
-        raise _core.UnknownNameError(f"unknown bit generator {name!r} in state['np_random']")
+        raise _core.SnapshotError(f"unknown bit generator {name!r} in state['np_random']")
     bit_generator = bit_generator_type()
     try:
         bit_generator.state = state
     except (TypeError, ValueError, KeyError) as error:
-        raise _core.OutOfRangeError(f"state['np_random'] is not a valid {name} state: {error}") from None
+        raise _core.SnapshotError(f"state['np_random'] is not a valid {name} state: {error}") from None
     return np.random.Generator(bit_generator)
 
 
@@ -61,40 +62,42 @@ def pack(run: _core.Loop | None, generator: np.random.Generator | None, law: tup
     }
 
 
-def unpack(state: Any, config: dict[str, Any]) -> tuple[
+def unpack(state: Any, config: _core.Config) -> tuple[
         _core.Loop | None, np.random.Generator | None, tuple[float, float, float, float], float,
         float, list[tuple[float, float, float, float]]]:
     """Checks a state dict against the env's configuration and returns its parts."""
     if not isinstance(state, dict):
-        raise _core.OutOfRangeError(f"state must be a dict from get_state(), got {type(state).__name__}")
+        raise _core.SnapshotError(f"state must be a dict from get_state(), got {type(state).__name__}")
     missing = [k for k in STATE_KEYS if k not in state]
     unknown = sorted(set(state) - set(STATE_KEYS))
     if missing or unknown:
-        raise _core.UnknownNameError(
+        raise _core.SnapshotError(
             f"state has missing keys {missing} / unknown keys {unknown}: expected {', '.join(STATE_KEYS)}")
     if state["version"] != STATE_VERSION:
-        raise _core.OutOfRangeError(
+        raise _core.SnapshotError(
             f"state['version'] = {state['version']!r}: this package reads {STATE_VERSION}")
     run = None
     if state["run"] is not None:
         if not isinstance(state["run"], (bytes, bytearray)):
-            raise _core.OutOfRangeError("state['run'] must be bytes from get_state() or None")
+            raise _core.SnapshotError("state['run'] must be bytes from get_state() or None")
         run = _core.loop_from_snapshot(bytes(state["run"]))
-        run_config = run.config
-        if any(run_config[k] != config[k] for k in config):
-            raise _core.OutOfRangeError("state['run'] was taken from an env with a different configuration")
+        if run.config != config:
+            raise _core.SnapshotError("state['run'] was taken from an env with a different configuration")
     generator = generator_from(state["np_random"])
-    law = law_tuple(state["law"])
+    try:
+        law = law_tuple(state["law"])
+    except _core.LyLAThermError as error:
+        raise _core.SnapshotError(f"state['law'] is not a law: {error}") from None
     numbers = []
     for key in ("k_t", "temperature"):
         value = state[key]
         real = isinstance(value, (int, float)) and not isinstance(value, bool)
         if not real or not math.isfinite(value) or value < 0:
-            raise _core.OutOfRangeError(f"state[{key!r}] = {value!r} is out of range: allowed [0, inf)")
+            raise _core.SnapshotError(f"state[{key!r}] = {value!r} is out of range: allowed [0, inf)")
         numbers.append(float(value))
     history = []
     for row in state["history"]:
         if len(row) != 4:
-            raise _core.ShapeError("state['history'] rows must have 4 entries (t, rms_e, kT, T)")
+            raise _core.SnapshotError("state['history'] rows must have 4 entries (t, rms_e, kT, T)")
         history.append(tuple(float(v) for v in row))
     return run, generator, law, numbers[0], numbers[1], history  # type: ignore[return-value]

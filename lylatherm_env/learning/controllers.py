@@ -8,9 +8,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from lylatherm_env.tasks import ActionMode
+
 
 class Controller(Protocol):
-    """Chooses actions ``(N, n)`` in ``[-1, 1]`` for observations ``(N, 19)``."""
+    """Chooses actions ``(N, m)`` in ``[-1, 1]`` for observations ``(N, 3n + 4)``."""
 
     name: str
 
@@ -20,17 +22,13 @@ class Controller(Protocol):
 
 
 class ConstantKT:
-    """Holds ``kT`` constant (the law is the environment's)."""
+    """Holds ``kT`` constant (with the law ``law`` where the action mode chooses one)."""
 
-    def __init__(self, name: str, k_t: float, k_t_max: float, action_dim: int = 1,
-                 law_action: np.ndarray | None = None) -> None:
+    def __init__(self, name: str, k_t: float, action_mode: ActionMode,
+                 law: dict[str, float] | None = None) -> None:
         self.name = name
         self.k_t = k_t
-        action = np.full(action_dim, -1.0, np.float32)
-        action[0] = np.float32(2.0 * k_t / k_t_max - 1.0)
-        if law_action is not None:
-            action[1:] = law_action
-        self._action = np.clip(action, -1.0, 1.0)
+        self._action = action_mode.encode(k_t, law or {})
 
     def __call__(self, observations: np.ndarray) -> np.ndarray:
         """The constant action, once per observation."""

@@ -20,13 +20,12 @@ import numpy as np
 from tqdm import tqdm
 
 from lylatherm_env import _core
-from lylatherm_env.envs.lylatherm import LyLAThermEnv
-from lylatherm_env.envs.settings import LAW_MAXIMA
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
 from lylatherm_env.learning.controllers import ConstantKT, Controller, Policy
 from lylatherm_env.learning.training import load
 from lylatherm_env.presets import LAW_FIELDS, PAPER_K_T
 from lylatherm_env.reproduce.statistics import summarize
+from lylatherm_env.tasks import Task
 
 #: Per-episode metrics of the evaluation.
 METRICS = ("rms_e", "rms_f", "off_rms", "return")
@@ -49,7 +48,7 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
                  reset_options: dict[str, Any] | None = None, bar: tqdm | None = None) -> Episodes:
     """One episode per seed, all stepped together in the native batch."""
     envs = LyLAThermVectorEnv(len(seeds), **env_kwargs)
-    points = _core.off_trajectory_points(envs.settings.preset, envs.settings.overrides)
+    points = _core.off_trajectory_points(envs.task.config)
     obs, _ = envs.reset(seed=list(seeds), options=reset_options)
     n = len(seeds)
     done = np.zeros(n, dtype=bool)
@@ -78,11 +77,6 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
     return result
 
 
-def _law_action(law: dict[str, float]) -> np.ndarray:
-    """The normalised law part of a ``"k_t+law"`` action holding ``law``."""
-    return np.array([2.0 * law.get(k, 0.0) / LAW_MAXIMA[k] - 1.0 for k in LAW_FIELDS], np.float32)
-
-
 def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16,
              first_seed: int = 10_000, sweep_seeds: int = 4, sweep_first_seed: int = 20_000,
              sweep_points: int = 8, progress: bool = True) -> dict[str, Any]:
@@ -97,10 +91,10 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
     out.mkdir(parents=True, exist_ok=True)
     model, normalize, meta = load(run_dir)
     env_kwargs = dict(meta["env_kwargs"])
-    probe = LyLAThermEnv(**env_kwargs)
-    k_t_max, dim = probe.k_t_max, int(np.prod(probe.action_space.shape or (1,)))
-    law_action = _law_action(dict(zip(LAW_FIELDS, probe.settings.default_law))) if dim > 1 else None
-    steps_per_episode = math.ceil(probe.config["steps"] / probe.inner_steps)
+    task = Task(**env_kwargs)
+    k_t_max = task.k_t_max
+    law = dict(zip(LAW_FIELDS, task.default_law))
+    steps_per_episode = math.ceil(task.config.steps / task.inner_steps)
     held_out = list(range(first_seed, first_seed + seeds))
     tuning = list(range(sweep_first_seed, sweep_first_seed + sweep_seeds))
     grid = [0.0] + list(np.geomspace(1e-3, k_t_max, sweep_points - 1))
@@ -109,7 +103,7 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
     with tqdm(total=total, desc="evaluate", unit="step", disable=not progress) as bar:
         sweep = []
         for k in grid:
-            c = ConstantKT(f"kT = {k:.4g}", float(k), k_t_max, dim, law_action)
+            c = ConstantKT(f"kT = {k:.4g}", float(k), task.action, law)
             sweep.append((float(np.mean(run_episodes(c, env_kwargs, tuning, bar=bar).metrics["return"])), c))
         best_return, best = max(sweep, key=lambda item: (np.nan_to_num(item[0], nan=-np.inf)))
         best.name = f"best constant kT = {best.k_t:.4g}"
@@ -120,7 +114,7 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
         for case, label in (("S1", "S1 (kT = 0)"), ("S2", "mu2, kT = 0.03"),
                             ("S3", "mu3, kT = 0.03"), ("S4", "mu4, kT = 0.03")):
             k_t = 0.0 if case == "S1" else PAPER_K_T
-            c = ConstantKT(label, k_t, 2 * PAPER_K_T)
+            c = ConstantKT(label, k_t, Task(**paper_kwargs).action)
             results.append(run_episodes(c, paper_kwargs, held_out, {"case": case}, bar=bar))
 
     policy, constant = results[0], results[1]

@@ -6,8 +6,9 @@ A :class:`Run` is one :func:`~lylatherm_env.simulate` call (its keyword argument
 - ``"published"``: the published-code preset with the shipped initial weights; S1 once, S2..S4
   with the published Wiener increments where torch is importable (seed ``None``), otherwise
   once per noise seed.
-- ``"road"``: the walk from the published code to the paper, one SPEC section 2 switch per rung
-  (:data:`ROAD`), every rung with the shipped initial weights; S1 once, S2..S4 per noise seed.
+- ``"road"``: the walk from the published code to the paper, one convention of
+  ``docs/model.md`` section 2 per rung (:data:`ROAD`), every rung with the shipped initial
+  weights; S1 once, S2..S4 per noise seed.
 - ``"paper"``: the paper preset, every case per seed (Kaiming initial weights from the seed).
 """
 
@@ -33,10 +34,11 @@ class Rung:
     overrides: dict[str, Any]
 
 
-#: From the published code to the paper, one convention of SPEC section 2 at a time. Each
+#: From the published code to the paper, one convention of ``docs/model.md`` section 2 at a
+#: time. Each
 #: rung's overrides are applied on top of all earlier rungs; the last rung is the paper preset.
 ROAD: tuple[Rung, ...] = (
-    Rung("published code", "the authors' script (SPEC section 2)", {}),
+    Rung("published code", "the authors' script (docs/model.md section 2)", {}),
     Rung("gradient term", "Phi'^T e acts, exact mu4 gradient (items 5, 6)",
          {"adaptation_gradient": True, "mu_gradient_scale": 1.0}),
     Rung("Ito compensation", "u gains -1/2 (p+1) gamma kT mu (item 4)", {"ito_compensation": True}),

@@ -20,7 +20,7 @@ TABLE_1 = {
     "S4": (0.0582, 5.7412, 5.3619),
 }
 
-#: Table 1's columns (SPEC section 2 item 12).
+#: Table 1's columns (``docs/model.md``, section 2, item 12).
 FINAL_METRICS = ("final_e", "final_f", "off_rms")
 
 #: Every metric the report summarises.
@@ -127,7 +127,7 @@ def markdown(report: dict[str, Any]) -> str:
 
     lines += ["", "## 2. Published-code preset, shipped initial weights", "",
               "Table 1's columns are |e| and |f - Phi| at the last loop step and the off-trajectory "
-              "RMS at step 5500 (SPEC section 2 item 12).", "",
+              "RMS at step 5500 (docs/model.md, section 2, item 12).", "",
               "| run | noise | e | f - Phi | off-trajectory | printed | match |",
               "|---|---|---|---|---|---|---|"]
     for case, entry in report["published"].items():

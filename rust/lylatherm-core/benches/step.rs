@@ -4,8 +4,7 @@
 //! steps, so divide the reported time by 1,000 for the cost of one step.
 
 use divan::{black_box, Bencher};
-use lylatherm_core::{run, Case, Config, Network, RunSpec, Simulation};
-use lylatherm_core::simulation::InitialWeights;
+use lylatherm_core::{run, Case, Config, InitialWeights, Network, RunSpec, Simulation};
 
 const STEPS: usize = 1_000;
 
@@ -15,7 +14,7 @@ fn main() {
 
 fn stepper(case: Case) -> Simulation {
     let mut config = Config::paper();
-    config.action = case.action(0.03);
+    config.set_action(&case.action(0.03));
     // A long horizon so that the benchmark never reaches t_f.
     config.t_f = 1e6 * config.dt;
     // Seed 1's Kaiming draw survives the initial transient at dt = 1e-4.
@@ -38,7 +37,7 @@ fn thousand_steps(bencher: Bencher, case: Case) {
 #[divan::bench(sample_count = 200, sample_size = 1000)]
 fn forward_and_vjp(bencher: Bencher) {
     let config = Config::paper();
-    let mut network = Network::new(config.network).unwrap();
+    let mut network = Network::new(config.network()).unwrap();
     let mut theta = vec![0.0; network.parameter_count()];
     network.kaiming_normal(&mut lylatherm_core::randomness::weight_stream(3), &mut theta);
     let mut grad = vec![0.0; theta.len()];
@@ -81,6 +80,6 @@ fn draw_995_normals_rand_distr(bencher: Bencher) {
 #[divan::bench(args = [Case::S1, Case::S2], sample_count = 3, sample_size = 1)]
 fn whole_paper_run(case: Case) -> f64 {
     let mut config = Config::paper();
-    config.action = case.action(0.03);
+    config.set_action(&case.action(0.03));
     run(&RunSpec::new(config, 1)).unwrap().metrics.rms_e
 }

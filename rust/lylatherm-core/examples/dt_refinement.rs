@@ -3,22 +3,16 @@
 //!
 //! `cargo run --release -p lylatherm-core --example dt_refinement`
 
-use lylatherm_core::simulation::InitialWeights;
-use lylatherm_core::{run_batch, Case, Config, Network, RunSpec};
+use lylatherm_core::{run_batch, Case, Config, InitialWeights, RunSpec};
 
 fn main() {
-    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/data/published_initial_weights_torch_layout.npy"))
-        .expect("shipped weights");
-    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
-    let torch: Vec<f64> =
-        bytes[10 + header_len..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
-    let weights = Network::new(Config::paper().network).unwrap().from_torch_layout(&torch).unwrap();
+    let weights = lylatherm_core::published::initial_weights();
     let dts = [5e-3, 1e-3, 1e-4, 5e-5];
     let mut specs = Vec::new();
     for case in Case::ALL {
         for dt in dts {
             let mut config = Config { dt, ..Config::paper() };
-            config.action = case.action(0.03);
+            config.set_action(&case.action(0.03));
             let mut spec = RunSpec::new(config, 0);
             spec.initial_weights = InitialWeights::Explicit(weights.clone());
             specs.push((case, dt, spec));
@@ -32,7 +26,11 @@ fn main() {
         let m = result.expect("valid configuration").metrics;
         println!(
             "| {case:?} | {dt:e} | {:.6} | {:.6} | {:.6} | {:.6} | {:.6} | {} |",
-            m.rms_e, m.rms_f, m.off_rms, m.final_e, m.final_f,
+            m.rms_e,
+            m.rms_f,
+            m.off_rms,
+            m.final_e,
+            m.final_f,
             m.divergence.map_or("no".to_string(), |d| format!("step {}", d.step))
         );
     }

@@ -22,7 +22,7 @@ fn best_of<F: FnMut()>(label: &str, reps: usize, mut f: F) {
 
 fn main() {
     let config = Config::paper();
-    let mut network = Network::new(config.network).unwrap();
+    let mut network = Network::new(config.network()).unwrap();
     let p = network.parameter_count();
     let mut theta = vec![0.0; p];
     network.kaiming_normal(&mut lylatherm_core::randomness::weight_stream(3), &mut theta);
@@ -39,7 +39,13 @@ fn main() {
         black_box(network.update_weights(&theta, &mut out, black_box(0.999), black_box(1e-4), None));
     });
     best_of("update (noise)", reps, || {
-        black_box(network.update_weights(&theta, &mut out, black_box(0.999), black_box(1e-4), Some((&w, black_box(0.5)))));
+        black_box(network.update_weights(
+            &theta,
+            &mut out,
+            black_box(0.999),
+            black_box(1e-4),
+            Some((&w, black_box(0.5))),
+        ));
     });
     let mut rng = lylatherm_core::randomness::noise_stream(5);
     let mut increments = vec![0.0; p];
@@ -64,7 +70,11 @@ fn main() {
     best_of("forward with 995 normals", reps, || {
         let (rng, increments) = (&mut rng, &mut increments);
         black_box(network.forward_with(black_box(&x), &theta, |l| {
-            lylatherm_core::randomness::fill_standard_normals(rng, &mut increments[p * l / layers..p * (l + 1) / layers], 0.01);
+            lylatherm_core::randomness::fill_standard_normals(
+                rng,
+                &mut increments[p * l / layers..p * (l + 1) / layers],
+                0.01,
+            );
         }));
         black_box(&increments);
     });

@@ -1,8 +1,7 @@
 //! A long single run for profilers: `cargo run --release -p lylatherm-core --example profile_step -- S2 [steps]`
 //! (default 1,000,000 steps).
 
-use lylatherm_core::simulation::InitialWeights;
-use lylatherm_core::{Case, Config, Simulation};
+use lylatherm_core::{Case, Config, InitialWeights, Simulation};
 
 fn main() {
     let case = match std::env::args().nth(1).as_deref() {
@@ -19,6 +18,10 @@ fn main() {
     let steps = std::env::args().nth(2).map_or(1_000_000, |s| s.parse().expect("a step count"));
     let interval = simulation.advance(steps, &action, None, &mut ()).expect("runs");
     let elapsed = start.elapsed().as_secs_f64();
-    println!("{case:?}: {} steps, {:.3} us/step (rms_e {:.6})", interval.totals.steps, elapsed / interval.totals.steps as f64 * 1e6,
-             (interval.totals.sum_e_sq / interval.totals.steps as f64).sqrt());
+    println!(
+        "{case:?}: {} steps, {:.3} us/step (rms_e {:.6})",
+        interval.totals.steps,
+        elapsed / interval.totals.steps as f64 * 1e6,
+        (interval.totals.sum_e_sq / interval.totals.steps as f64).sqrt()
+    );
 }

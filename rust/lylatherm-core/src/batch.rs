@@ -8,7 +8,8 @@
 
 use crate::error::{EngineError, Result};
 use crate::law::Action;
-use crate::simulation::{Interval, Simulation};
+use crate::report::{Interval, IntervalReport, Shield};
+use crate::simulation::Simulation;
 use rayon::prelude::*;
 
 /// Below this many selected slots the batch is stepped on the calling thread: one slot has
@@ -43,7 +44,11 @@ impl SimulationBatch {
                     .num_threads(threads)
                     .thread_name(|i| format!("lylatherm-batch-{i}"))
                     .build()
-                    .map_err(|e| EngineError::CountOutOfRange { field: "threads", value: threads, allowed: format!("a count the OS can start ({e})") })?,
+                    .map_err(|e| EngineError::CountOutOfRange {
+                        field: "threads",
+                        value: threads,
+                        allowed: format!("a count the OS can start ({e})"),
+                    })?,
             )
         } else {
             None
@@ -68,7 +73,11 @@ impl SimulationBatch {
 
     fn check_index(&self, index: usize) -> Result<()> {
         if index >= self.slots.len() {
-            return Err(EngineError::CountOutOfRange { field: "index", value: index, allowed: format!("[0, {}]", self.slots.len() - 1) });
+            return Err(EngineError::CountOutOfRange {
+                field: "index",
+                value: index,
+                allowed: format!("[0, {}]", self.slots.len() - 1),
+            });
         }
         Ok(())
     }
@@ -92,33 +101,68 @@ impl SimulationBatch {
         Ok(self.slots[index].as_mut())
     }
 
+    /// Checks that every selected slot holds a run that can advance and that every action is
+    /// in range; returns how many slots are selected.
+    fn check_selected(&self, actions: &[Option<Action>]) -> Result<usize> {
+        if actions.len() != self.slots.len() {
+            return Err(EngineError::WrongLength { field: "actions", expected: self.slots.len(), got: actions.len() });
+        }
+        let mut selected = 0;
+        for (index, (slot, action)) in self.slots.iter().zip(actions).enumerate() {
+            if let Some(action) = action {
+                let simulation = slot
+                    .as_ref()
+                    .ok_or_else(|| EngineError::RunFinished { reason: format!("slot {index} has not been reset") })?;
+                simulation.check_can_advance()?;
+                action.validate()?;
+                selected += 1;
+            }
+        }
+        Ok(selected)
+    }
+
+    /// Runs `step_one` on every slot with its action, in parallel when the pool exists and at
+    /// least [`PARALLEL_MINIMUM`] slots are selected.
+    fn for_each_slot<T: Send>(
+        &mut self,
+        actions: &[Option<Action>],
+        selected: usize,
+        step_one: impl Fn(&mut Simulation, &Action) -> T + Sync + Send,
+    ) -> Vec<Option<T>> {
+        let step = |(slot, action): (&mut Option<Simulation>, &Option<Action>)| -> Option<T> {
+            let action = action.as_ref()?;
+            Some(step_one(slot.as_mut().expect("checked before stepping"), action))
+        };
+        match &self.pool {
+            Some(pool) if selected >= PARALLEL_MINIMUM => {
+                pool.install(|| self.slots.par_iter_mut().zip(actions.par_iter()).with_max_len(1).map(step).collect())
+            }
+            _ => self.slots.iter_mut().zip(actions.iter()).map(step).collect(),
+        }
+    }
+
     /// Advances each slot `i` with `actions[i] = Some(action)` by up to `steps` inner steps
     /// holding that action; slots with `None` stay where they are. Every selected slot and
     /// action is checked first (slot filled, run not over, action in range): on error no slot
     /// has moved. Returns one entry per slot, `None` for the slots left alone.
     pub fn advance(&mut self, steps: usize, actions: &[Option<Action>]) -> Result<Vec<Option<Interval>>> {
-        if actions.len() != self.slots.len() {
-            return Err(EngineError::WrongLength { field: "actions", expected: self.slots.len(), got: actions.len() });
-        }
-        for (index, (slot, action)) in self.slots.iter().zip(actions).enumerate() {
-            if let Some(action) = action {
-                let simulation = slot.as_ref().ok_or_else(|| EngineError::RunFinished { reason: format!("slot {index} has not been reset") })?;
-                simulation.check_can_advance()?;
-                action.validate()?;
-            }
-        }
-        let step_one = |(slot, action): (&mut Option<Simulation>, &Option<Action>)| -> Option<Interval> {
-            let action = action.as_ref()?;
-            let simulation = slot.as_mut().expect("checked above");
-            Some(simulation.advance(steps, action, None, &mut ()).expect("checked above"))
-        };
-        let selected = actions.iter().filter(|a| a.is_some()).count();
-        let intervals = match &self.pool {
-            Some(pool) if selected >= PARALLEL_MINIMUM => {
-                pool.install(|| self.slots.par_iter_mut().zip(actions.par_iter()).with_max_len(1).map(step_one).collect())
-            }
-            _ => self.slots.iter_mut().zip(actions.iter()).map(step_one).collect(),
-        };
-        Ok(intervals)
+        let selected = self.check_selected(actions)?;
+        Ok(self.for_each_slot(actions, selected, |simulation, action| {
+            simulation.advance(steps, action, None, &mut ()).expect("checked before stepping")
+        }))
+    }
+
+    /// [`SimulationBatch::advance`] through the shield: each selected slot runs one
+    /// [`Simulation::advance_shielded`] interval with its requested action.
+    pub fn advance_shielded(
+        &mut self,
+        steps: usize,
+        requested: &[Option<Action>],
+        shield: Shield,
+    ) -> Result<Vec<Option<IntervalReport>>> {
+        let selected = self.check_selected(requested)?;
+        Ok(self.for_each_slot(requested, selected, |simulation, action| {
+            simulation.advance_shielded(steps, action, shield, None).expect("checked before stepping")
+        }))
     }
 }

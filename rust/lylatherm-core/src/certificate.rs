@@ -1,6 +1,7 @@
-//! The Lyapunov certificate of SPEC section 3: the gain condition of the stability theorem
-//! (eq. gain condition) and the discrete-step condition of the Euler loop, and the admissible
-//! range of `kT` they leave.
+//! The Lyapunov certificate (`docs/model.md`, section 3): the gain condition of the stability
+//! theorem (eq. gain condition) and the discrete-step condition of the Euler loop, and the
+//! admissible range of `kT` they leave. The shield that keeps actions inside that range is
+//! [`crate::report::Shield`].
 //!
 //! For the law family `|dmu/dtheta| <= 2 ctheta r |e|` with `r = sqrt(theta_bar^2 + eps)`, so in
 //! eq. (bound on the partial of mu) `c2 = 2 ctheta r`, `c1 = c0' = 0`, and the theorem needs
@@ -10,7 +11,7 @@
 
 use crate::config::Config;
 use crate::law::Action;
-use crate::plant::DESIRED_NORM_BOUND;
+use crate::plant::{drift_bound, reference_bound};
 
 /// The margins of one configuration and action. Positive margins hold.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,6 +32,11 @@ pub struct Certificate {
     pub k_t_max_step: f64,
     /// `min(k_t_max_gain, k_t_max_step)`: the admissible range is `[0, k_t_max]` when `>= 0`.
     pub k_t_max: f64,
+    /// `x_d_bar`, the reference's bound (the paper's assumption on `x_d`).
+    pub reference_bound: f64,
+    /// An a-priori bound of the plant's drift `|f(x)|` over `|x| <= x_bound`: what the network
+    /// has to cancel inside the state bound.
+    pub drift_bound: f64,
     /// Both conditions hold for this action.
     pub admissible: bool,
 }
@@ -66,7 +72,8 @@ pub fn certify_with_bound(config: &Config, action: &Action, x_bound: f64) -> Cer
     } else {
         f64::INFINITY
     };
-    let e_bound = x_bound + DESIRED_NORM_BOUND;
+    let reference_bound = reference_bound(config);
+    let e_bound = x_bound + reference_bound;
     let c_bound = law.coefficient(x_bound * x_bound, r * r, e_bound * e_bound);
     let step_margin = step_margin_at(config, action, c_bound);
     let k_t_max_step = if config.dt * config.k_e >= 1.0 {
@@ -85,11 +92,13 @@ pub fn certify_with_bound(config: &Config, action: &Action, x_bound: f64) -> Cer
         k_t_max_gain,
         k_t_max_step,
         k_t_max,
+        reference_bound,
+        drift_bound: drift_bound(config, x_bound),
         admissible: gain_margin > 0.0 && step_margin > 0.0,
     }
 }
 
-/// The largest admissible `kT` for `law` under `config` (SPEC section 3): the certificate's
+/// The largest admissible `kT` for `law` under `config`: the certificate's
 /// `k_t_max`, which does not depend on the action's own `kT`. Negative when no `kT` is
 /// admissible; infinite when neither condition bounds `kT` (for example the zero law).
 pub fn admissible_k_t(config: &Config, law: &crate::law::TemperatureLaw) -> f64 {

@@ -1,121 +1,178 @@
-//! Run configuration: every gain, size and convention of SPEC sections 1 and 2, with the two
-//! presets and their validation.
+//! Run configuration: every gain, size, convention and plant parameter, declared once in
+//! [`config_fields!`], with the two presets and their validation (the model description in
+//! `docs/model.md`, sections 1 to 3; the table of fields is its section 6).
+//!
+//! The table gives each field its type, its value in the paper preset, the range it is checked
+//! against and its meaning. From it come the [`Config`] struct, the field list
+//! [`Config::FIELDS`], access by name ([`Config::get`], [`Config::set`]) and, in the Python
+//! binding, a typed getter per field. Adding a field is one row.
 
-use crate::error::{check_finite, check_positive, check_range, EngineError, Result};
-use crate::law::{Action, Case};
+use crate::error::{check_finite, EngineError, Result};
+use crate::fields::{Field, FieldInfo, Value};
+use crate::law::{Action, TemperatureLaw};
 use crate::network::{Activation, NetworkShape};
-use crate::plant::{N, X0};
+use crate::plant::PlantKind;
 use crate::projection::ProjectionKind;
 
 /// How the desired trajectory and the controller's feed-forward are formed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Feedforward {
-    /// `x_d(t)` is the paper's formula and the feed-forward its analytic derivative (the paper).
+    /// `x_d(t)` is the reference and the feed-forward its analytic derivative (the paper).
     Analytic,
-    /// The published code: the formula is a velocity `v(t)`; `x_d[0] = 0`,
+    /// The published code: the reference formula is a velocity `v(t)`; `x_d[0] = 0`,
     /// `x_d[k+1] = x_d[k] + dt v(t_(k+1))`, feed-forward `v(t_k)` for `k >= 1` and `0` at `k = 0`
-    /// (SPEC section 2 item 3).
+    /// (`docs/model.md`, section 2, item 3).
     Integrated,
 }
 
-impl Feedforward {
-    /// Parses `"analytic"` or `"integrated"`.
-    pub fn from_name(name: &str) -> Result<Self> {
-        match name {
-            "analytic" => Ok(Self::Analytic),
-            "integrated" => Ok(Self::Integrated),
-            _ => Err(EngineError::UnknownName {
-                field: "feedforward",
-                value: name.to_owned(),
-                allowed: "\"analytic\", \"integrated\"",
-            }),
-        }
-    }
+crate::fields::named_enum!(Feedforward, "feedforward", {
+    Feedforward::Analytic => "analytic",
+    Feedforward::Integrated => "integrated",
+});
 
-    /// The name accepted by [`Feedforward::from_name`].
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Analytic => "analytic",
-            Self::Integrated => "integrated",
-        }
-    }
-}
-
-/// The two presets of SPEC.
+/// The two presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Preset {
-    /// SPEC section 1: the equations as the paper writes them.
+    /// The equations as the paper writes them (`docs/model.md`, section 1).
     Paper,
-    /// SPEC section 2: the conventions of the authors' published script.
+    /// The conventions of the authors' published script (`docs/model.md`, section 2).
     PublishedCode,
 }
 
-impl Preset {
-    /// Parses `"paper"` or `"published-code"`.
-    pub fn from_name(name: &str) -> Result<Self> {
-        match name {
-            "paper" => Ok(Self::Paper),
-            "published-code" | "published_code" => Ok(Self::PublishedCode),
-            _ => Err(EngineError::UnknownName {
-                field: "preset",
-                value: name.to_owned(),
-                allowed: "\"paper\", \"published-code\"",
-            }),
+crate::fields::named_enum!(Preset, "preset", {
+    Preset::Paper => "paper",
+    Preset::PublishedCode => "published-code" | "published_code",
+});
+
+/// The table of configuration fields, handed row by row to the macro `$callback`.
+///
+/// Each row is `name: Type = paper_value, check, "meaning";`. The core builds [`Config`] from
+/// it; the Python binding builds the typed `Config` getters from it.
+#[macro_export]
+macro_rules! config_fields {
+    ($callback:ident) => {
+        $callback! {
+            // -- the plant and its reference (docs/model.md section 1)
+            plant: $crate::plant::PlantKind = $crate::plant::PlantKind::Paper, $crate::fields::Check::Any,
+                "The controlled system: \"paper\" (the paper's five-dimensional plant and trajectory) or \"lorenz\" (the Lorenz system tracking a periodic orbit).";
+            x0: Vec<f64> = $crate::plant::paper::X0.to_vec(), $crate::fields::Check::Any,
+                "Initial state x(0), one value per plant dimension (setting plant resets it to that plant's default).";
+            paper_a1: f64 = 5.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a1 of a1 tanh(b1 x1) x5^2 in f1.";
+            paper_b1: f64 = 50.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: steepness b1 of tanh(b1 x1) in f1.";
+            paper_a2: f64 = 2.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a2 of sin(x1 x2) sin(x4 x5) in f2.";
+            paper_b2: f64 = 20.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: frequency b2 of cos(b2 x3) in f2.";
+            paper_a3: f64 = 10.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a3 of exp(-b3 x4^2) x3 in f3.";
+            paper_b3: f64 = 25.0, $crate::fields::Check::Range(0.0, 1e6), "Paper plant: width parameter b3 of exp(-b3 x4^2) in f3.";
+            paper_c3: f64 = 0.1, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: cubic damping c3 of -c3 x3^3 in f3.";
+            paper_a4: f64 = 2.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a4 of f4 = a4 sin(b4 (x1 x5 - x2 x3)).";
+            paper_b4: f64 = 15.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: frequency b4 in f4.";
+            paper_a5: f64 = 5.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a5 of tanh(b5 (x2 - x4)) in f5.";
+            paper_b5: f64 = 20.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: steepness b5 of tanh(b5 (x2 - x4)) in f5.";
+            lorenz_sigma: f64 = 10.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the Prandtl number sigma.";
+            lorenz_rho: f64 = 28.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the Rayleigh number rho.";
+            lorenz_beta: f64 = 8.0 / 3.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the geometric factor beta.";
+            lorenz_radius: f64 = 5.0, $crate::fields::Check::Range(0.0, 1e6), "Lorenz reference: radius r of the circle in the x1, x2 plane.";
+            lorenz_frequency: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz reference: angular frequency w (rad/s).";
+            lorenz_height: f64 = 25.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz reference: mean height h of x3.";
+            // -- the network (eq. DNN); its input and output sizes are the plant's dimension
+            activation: $crate::network::Activation = $crate::network::Activation::Swish, $crate::fields::Check::Any,
+                "Hidden-layer activation of eq. (DNN): \"swish\" (the paper) or \"tanh\" (the published code).";
+            hidden_layers: usize = 9, $crate::fields::Check::Count(0, 64), "Number of hidden layers k of eq. (DNN).";
+            width: usize = 10, $crate::fields::Check::Count(1, 4096), "Neurons per hidden layer L1 = ... = Lk.";
+            // -- the controller and the update law (eq. controller, eq. Developed Lb-ThNN)
+            k_e: f64 = 100.0, $crate::fields::Check::Positive(1e9), "Control gain ke of eq. (controller) (1/s).";
+            gamma: f64 = 1.0, $crate::fields::Check::Positive(1e9), "Learning rate gamma of eq. (Developed Lb-ThNN).";
+            sigma: f64 = 0.001, $crate::fields::Check::Range(0.0, 1e9), "Forgetting factor sigma of eq. (Developed varrho).";
+            theta_bar: f64 = 100.0, $crate::fields::Check::Positive(1e150), "Projection radius theta_bar (eq. projection definition).";
+            eps_rel: f64 = 0.1, $crate::fields::Check::Positive(1e6), "Boundary-layer width relative to theta_bar^2: eps = eps_rel theta_bar^2.";
+            dt: f64 = 1e-4, $crate::fields::Check::Positive(1.0), "Euler-Maruyama step dt (s).";
+            t_f: f64 = 30.0, $crate::fields::Check::Positive(1e7), "Final time t_f (s).";
+            // -- the temperature action of a whole run (eq. general form of varsigma, eq. Temperature law)
+            k_t: f64 = 0.03, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature gain kT (0 switches the noise and the Ito compensation off).";
+            c0: f64 = 9.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: constant part c0 of mu = e (c0 + cx |x|^2 + ctheta |theta|^2 + ce |e|^2).";
+            cx: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: state part cx.";
+            ctheta: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: weight part ctheta.";
+            ce: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: error part ce.";
+            // -- conventions (the published-code preset changes these; docs/model.md section 2)
+            feedforward: $crate::config::Feedforward = $crate::config::Feedforward::Analytic, $crate::fields::Check::Any,
+                "Desired trajectory and feed-forward: \"analytic\" (x_d and x_d' from the reference) or \"integrated\" (the published code).";
+            ito_compensation: bool = true, $crate::fields::Check::Any, "Include -1/2 (p+1) gamma kT mu in eq. (controller).";
+            adaptation_gradient: bool = true, $crate::fields::Check::Any, "Include Phi'^T e in the drift of the update law (the published script's gradient is identically zero).";
+            mu_gradient_scale: f64 = 1.0, $crate::fields::Check::Range(0.0, 1e6), "Factor on (dmu/dtheta)^T e in the drift: 1 in the paper, 1/2 in the published code.";
+            projection: $crate::projection::ProjectionKind = $crate::projection::ProjectionKind::Krstic, $crate::fields::Check::Any,
+                "Projection operator: \"krstic\" (with boundary layer, the paper) or \"radial-shrink\" (the published code).";
+            post_step_clamp: bool = true, $crate::fields::Check::Any, "Rescale theta back onto |theta|^2 = theta_bar^2 + eps after a step that overshoots.";
+            published_step_count: bool = false, $crate::fields::Check::Any, "Run round(t_f / dt) - 1 updates instead of round(t_f / dt) (the published loop).";
+            off_trajectory_after_update: Option<usize> = None, $crate::fields::Check::Any,
+                "Evaluate off_rms with the weights after this many updates instead of the final ones (the published script: 5500).";
+            off_trajectory_box: (f64, f64) = (-0.5, 0.5), $crate::fields::Check::Any,
+                "The box [low, high]^n of the off-trajectory points low + (high - low) RandomState(42).rand(n, 90).T.";
+            // -- divergence and the certificate (docs/model.md section 3)
+            state_bound: f64 = 1e3, $crate::fields::Check::Positive(1e150), "A run diverges when |x| exceeds this bound (or anything stops being finite).";
+            certificate_rate: f64 = 2.5e-4, $crate::fields::Check::Positive(1e9), "The chosen decay rate b2 > 0 of the gain condition.";
         }
-    }
+    };
 }
 
-/// Everything that defines a closed loop except the seed, the initial weights and the actions.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Config {
-    /// Network sizes and activation (eq. DNN).
-    pub network: NetworkShape,
-    /// Control gain `ke` of eq. (controller).
-    pub k_e: f64,
-    /// Learning rate `gamma` of eq. (Developed Lb-ThNN).
-    pub gamma: f64,
-    /// Forgetting factor `sigma`.
-    pub sigma: f64,
-    /// Projection radius `theta_bar`.
-    pub theta_bar: f64,
-    /// Boundary-layer width relative to `theta_bar^2`: `eps = eps_rel theta_bar^2`.
-    pub eps_rel: f64,
-    /// Euler-Maruyama step `dt` (s).
-    pub dt: f64,
-    /// Final time `t_f` (s).
-    pub t_f: f64,
-    /// The default action (`kT` and temperature law) of a whole run.
-    pub action: Action,
-    /// Desired trajectory and feed-forward convention.
-    pub feedforward: Feedforward,
-    /// Include `-1/2 (p+1) gamma kT mu` in eq. (controller).
-    pub ito_compensation: bool,
-    /// Include `Phi'^T e` in the drift (the published script's gradient is identically zero).
-    pub adaptation_gradient: bool,
-    /// Factor on `(dmu/dtheta)^T e` in the drift: 1 in the paper, 1/2 in the published code
-    /// (SPEC section 2 item 6).
-    pub mu_gradient_scale: f64,
-    /// Projection operator.
-    pub projection: ProjectionKind,
-    /// Rescale `theta` back onto `|theta|^2 = theta_bar^2 + eps` after a step that overshoots.
-    pub post_step_clamp: bool,
-    /// The published loop runs `round(t_f / dt) - 1` updates instead of `round(t_f / dt)`
-    /// (SPEC section 2 item 2).
-    pub published_step_count: bool,
-    /// Evaluate `off_rms` with the weights after this many updates instead of the final ones
-    /// (the published script's last evaluation is after update 5500; SPEC item 12).
-    pub off_trajectory_after_update: Option<usize>,
-    /// The box `[low, high]^5` of the off-trajectory points: `low + (high - low) r` with `r` from
-    /// `numpy.random.RandomState(42).rand(5, 90)`, columns as points. Paper `(-0.5, 0.5)`,
-    /// published code `(0, 0.5)` (SPEC section 2 item 11).
-    pub off_trajectory_box: (f64, f64),
-    /// A run diverges when `|x|` exceeds this bound (or anything stops being finite).
-    pub state_bound: f64,
-    /// Initial state `x(0)`.
-    pub x0: [f64; N],
-    /// The chosen decay rate `b2 > 0` of the gain condition (SPEC section 3).
-    pub certificate_rate: f64,
+/// Builds [`Config`] and its access by name from the rows of [`config_fields!`].
+macro_rules! define_config {
+    ($($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*) => {
+        /// Everything that defines a closed loop except the seed, the initial weights and the
+        /// actions an environment chooses. One field per row of [`config_fields!`].
+        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+        pub struct Config {
+            $(#[doc = $doc] pub $name: $ty,)*
+        }
+
+        impl Config {
+            /// Every field: name, kind and meaning, in table order.
+            pub const FIELDS: &'static [FieldInfo] =
+                &[$(FieldInfo { name: stringify!($name), kind: <$ty as Field>::KIND, doc: $doc },)*];
+
+            /// The names of every field, comma-separated (for error messages).
+            const NAMES: &'static str = concat!($(stringify!($name), ", ",)*);
+
+            /// The paper preset: every field at its table value.
+            pub fn paper() -> Self {
+                Self { $($name: $default,)* }
+            }
+
+            /// The value of field `name`, or `None` for an unknown name.
+            pub fn get(&self, name: &str) -> Option<Value> {
+                match name {
+                    $(stringify!($name) => Some(self.$name.to_value()),)*
+                    _ => None,
+                }
+            }
+
+            fn set_field(&mut self, name: &str, value: Value) -> Result<()> {
+                match name {
+                    $(stringify!($name) => self.$name = <$ty as Field>::from_value(stringify!($name), value)?,)*
+                    _ => return Err(EngineError::UnknownName {
+                        field: "configuration field",
+                        value: name.to_owned(),
+                        allowed: Self::NAMES.trim_end_matches(", "),
+                    }),
+                }
+                Ok(())
+            }
+
+            fn check_fields(&self) -> Result<()> {
+                $(Field::check(&self.$name, stringify!($name), $check)?;)*
+                Ok(())
+            }
+
+            fn table_value(name: &str) -> Option<Value> {
+                match name {
+                    $(stringify!($name) => Some(Field::to_value(&{ let v: $ty = $default; v })),)*
+                    _ => None,
+                }
+            }
+        }
+    };
 }
+
+config_fields!(define_config);
 
 impl Config {
     /// The configuration as bytes (for snapshots of batches); [`Config::from_bytes`] reads them.
@@ -124,44 +181,17 @@ impl Config {
     }
 
     /// A configuration from [`Config::to_bytes`], validated.
-    pub fn from_bytes(bytes: &[u8]) -> crate::error::Result<Self> {
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
         let config: Self = postcard::from_bytes(bytes)
-            .map_err(|e| crate::error::EngineError::BadSnapshot { reason: format!("cannot decode the configuration ({e})") })?;
-        config.validate()?;
+            .map_err(|e| EngineError::BadSnapshot { reason: format!("cannot decode the configuration ({e})") })?;
+        config.validate().map_err(EngineError::into_bad_snapshot)?;
         Ok(config)
     }
 
-    /// The paper preset (SPEC section 1) with the given case's action.
-    pub fn paper() -> Self {
-        Self {
-            network: NetworkShape::paper(Activation::Swish),
-            k_e: 100.0,
-            gamma: 1.0,
-            sigma: 0.001,
-            theta_bar: 100.0,
-            eps_rel: 0.1,
-            dt: 1e-4,
-            t_f: 30.0,
-            action: Case::S2.action(0.03),
-            feedforward: Feedforward::Analytic,
-            ito_compensation: true,
-            adaptation_gradient: true,
-            mu_gradient_scale: 1.0,
-            projection: ProjectionKind::Krstic,
-            post_step_clamp: true,
-            published_step_count: false,
-            off_trajectory_after_update: None,
-            off_trajectory_box: (-0.5, 0.5),
-            state_bound: 1e3,
-            x0: X0,
-            certificate_rate: 2.5e-4,
-        }
-    }
-
-    /// The published-code preset (SPEC section 2, items 1-8 and 11-12).
+    /// The published-code preset (`docs/model.md` section 2, items 1-8 and 11-12).
     pub fn published_code() -> Self {
         Self {
-            network: NetworkShape::paper(Activation::Tanh),
+            activation: Activation::Tanh,
             dt: 0.005,
             feedforward: Feedforward::Integrated,
             ito_compensation: false,
@@ -184,6 +214,46 @@ impl Config {
         }
     }
 
+    /// Sets field `name` (not yet validated: call [`Config::validate`] after the last one).
+    ///
+    /// Setting `plant` also resets `x0` to that plant's default initial state, so give `x0`
+    /// after `plant`.
+    pub fn set(&mut self, name: &str, value: Value) -> Result<()> {
+        self.set_field(name, value)?;
+        if name == "plant" {
+            self.x0 = self.plant.default_x0();
+        }
+        Ok(())
+    }
+
+    /// The action of a whole run (`k_t` and the law coefficients).
+    pub fn action(&self) -> Action {
+        Action { k_t: self.k_t, law: TemperatureLaw { c0: self.c0, cx: self.cx, ctheta: self.ctheta, ce: self.ce } }
+    }
+
+    /// Sets the action of a whole run.
+    pub fn set_action(&mut self, action: &Action) {
+        self.k_t = action.k_t;
+        (self.c0, self.cx, self.ctheta, self.ce) = (action.law.c0, action.law.cx, action.law.ctheta, action.law.ce);
+    }
+
+    /// The plant's dimension `n`.
+    pub fn dimension(&self) -> usize {
+        self.plant.dimension()
+    }
+
+    /// The network's shape: input and output of the plant's dimension.
+    pub fn network(&self) -> NetworkShape {
+        let n = self.dimension();
+        NetworkShape {
+            input: n,
+            hidden_layers: self.hidden_layers,
+            width: self.width,
+            output: n,
+            activation: self.activation,
+        }
+    }
+
     /// Boundary-layer width `eps = eps_rel theta_bar^2`.
     pub fn eps(&self) -> f64 {
         self.eps_rel * self.theta_bar * self.theta_bar
@@ -196,7 +266,7 @@ impl Config {
 
     /// Number of parameters `p`.
     pub fn parameter_count(&self) -> usize {
-        self.network.parameter_count()
+        self.network().parameter_count()
     }
 
     /// Number of Euler-Maruyama steps of a whole run.
@@ -209,23 +279,10 @@ impl Config {
         }
     }
 
-    /// Checks every field: finite, in range, consistent.
+    /// Checks every field against its row of the table, then the conditions between fields.
     pub fn validate(&self) -> Result<()> {
-        self.network.validate()?;
-        if self.network.input != N || self.network.output != N {
-            return Err(EngineError::CountOutOfRange {
-                field: if self.network.input != N { "network.input" } else { "network.output" },
-                value: if self.network.input != N { self.network.input } else { self.network.output },
-                allowed: format!("[{N}, {N}] (the plant has n = {N})"),
-            });
-        }
-        check_positive("k_e", self.k_e, 1e9)?;
-        check_positive("gamma", self.gamma, 1e9)?;
-        check_range("sigma", self.sigma, 0.0, 1e9)?;
-        check_positive("theta_bar", self.theta_bar, 1e150)?;
-        check_positive("eps_rel", self.eps_rel, 1e6)?;
-        check_positive("dt", self.dt, 1.0)?;
-        check_positive("t_f", self.t_f, 1e7)?;
+        self.check_fields()?;
+        self.network().validate()?;
         let steps = (self.t_f / self.dt).round();
         if steps > 1e12 {
             return Err(EngineError::OutOfRange {
@@ -241,9 +298,10 @@ impl Config {
                 allowed: format!("at least one step of dt = {}", self.dt),
             });
         }
-        self.action.validate()?;
-        check_range("mu_gradient_scale", self.mu_gradient_scale, 0.0, 1e6)?;
-        check_positive("state_bound", self.state_bound, 1e150)?;
+        let n = self.dimension();
+        if self.x0.len() != n {
+            return Err(EngineError::WrongLength { field: "x0", expected: n, got: self.x0.len() });
+        }
         check_finite("x0", &self.x0)?;
         let x0_norm = self.x0.iter().map(|v| v * v).sum::<f64>().sqrt();
         if x0_norm > self.state_bound {
@@ -253,9 +311,9 @@ impl Config {
                 allowed: format!("|x0| <= state_bound = {}", self.state_bound),
             });
         }
-        check_range("off_trajectory_box.low", self.off_trajectory_box.0, -1e6, 1e6)?;
-        check_range("off_trajectory_box.high", self.off_trajectory_box.1, self.off_trajectory_box.0, 1e6)?;
-        check_positive("certificate_rate", self.certificate_rate, 1e9)?;
+        let (low, high) = self.off_trajectory_box;
+        crate::error::check_range("off_trajectory_box.low", low, -1e6, 1e6)?;
+        crate::error::check_range("off_trajectory_box.high", high, low, 1e6)?;
         if let Some(update) = self.off_trajectory_after_update {
             if update > self.steps() {
                 return Err(EngineError::CountOutOfRange {
@@ -263,6 +321,26 @@ impl Config {
                     value: update,
                     allowed: format!("[0, {}] (the run's step count)", self.steps()),
                 });
+            }
+        }
+        self.check_other_plants_untouched()
+    }
+
+    /// A parameter of a plant other than the configured one must keep its table value: a
+    /// changed `lorenz_rho` under `plant = "paper"` would otherwise be silently ignored.
+    fn check_other_plants_untouched(&self) -> Result<()> {
+        for kind in PlantKind::NAMES.iter().map(|name| PlantKind::from_name(name).expect("a listed name")) {
+            if kind == self.plant {
+                continue;
+            }
+            for &field in kind.parameter_fields() {
+                if self.get(field) != Self::table_value(field) {
+                    return Err(EngineError::Inapplicable {
+                        field,
+                        applies_to: kind.name(),
+                        configured: self.plant.name(),
+                    });
+                }
             }
         }
         Ok(())
@@ -279,6 +357,7 @@ mod tests {
         assert!(Config::published_code().validate().is_ok());
         assert_eq!(Config::paper().steps(), 300_000);
         assert_eq!(Config::published_code().steps(), 5999);
+        assert_eq!(Config::paper().parameter_count(), 995);
     }
 
     #[test]
@@ -288,19 +367,34 @@ mod tests {
             (Config { k_e: f64::NAN, ..Config::paper() }, "k_e"),
             (Config { sigma: -0.1, ..Config::paper() }, "sigma"),
             (Config { theta_bar: 0.0, ..Config::paper() }, "theta_bar"),
-            (Config { x0: [f64::INFINITY, 0.0, 0.0, 0.0, 0.0], ..Config::paper() }, "x0"),
-            (
-                Config { network: NetworkShape { width: 0, ..NetworkShape::paper(Activation::Swish) }, ..Config::paper() },
-                "network.width",
-            ),
-            (
-                Config { network: NetworkShape { input: 3, ..NetworkShape::paper(Activation::Swish) }, ..Config::paper() },
-                "network.input",
-            ),
+            (Config { x0: vec![f64::INFINITY, 0.0, 0.0, 0.0, 0.0], ..Config::paper() }, "x0"),
+            (Config { x0: vec![0.0; 3], ..Config::paper() }, "x0"),
+            (Config { width: 0, ..Config::paper() }, "width"),
+            (Config { c0: -1.0, ..Config::paper() }, "c0"),
+            (Config { lorenz_rho: 35.0, ..Config::paper() }, "lorenz_rho"),
         ];
         for (config, field) in cases {
             let message = config.validate().unwrap_err().to_string();
             assert!(message.starts_with(field), "{field}: {message}");
         }
+    }
+
+    #[test]
+    fn fields_by_name_round_trip_and_refuse_the_wrong_type() {
+        let mut config = Config::paper();
+        for info in Config::FIELDS {
+            let value = config.get(info.name).expect("a listed field");
+            config.set(info.name, value.clone()).unwrap();
+            assert_eq!(config.get(info.name), Some(value));
+        }
+        assert_eq!(config, Config::paper());
+        assert!(matches!(config.set("dt", Value::Name("x".into())), Err(EngineError::WrongType { field: "dt", .. })));
+        assert!(matches!(config.set("nope", Value::Real(1.0)), Err(EngineError::UnknownName { .. })));
+        config.set("plant", Value::Name("lorenz".into())).unwrap();
+        assert_eq!(config.x0, vec![0.5, 5.5, 25.5]);
+        config.set("lorenz_rho", Value::Real(35.0)).unwrap();
+        assert!(config.validate().is_ok());
+        assert_eq!(config.network().input, 3);
+        assert_eq!(config.parameter_count(), 4 * 10 + 8 * 110 + 11 * 3);
     }
 }

@@ -74,12 +74,43 @@ pub enum EngineError {
         /// The accepted names.
         allowed: &'static str,
     },
+    /// A value of the wrong type (a name where a number belongs, ...).
+    #[error("{field} has the wrong type: expected {expected}, got {got}")]
+    WrongType {
+        /// Name of the field.
+        field: &'static str,
+        /// The Python type the field takes.
+        expected: &'static str,
+        /// The Python type that was given.
+        got: &'static str,
+    },
+    /// A field that does not apply to this configuration (a parameter of another plant).
+    #[error("{field} applies to plant {applies_to:?}, but this configuration's plant is {configured:?}: set plant = {applies_to:?}, or leave {field} out")]
+    Inapplicable {
+        /// Name of the field.
+        field: &'static str,
+        /// The plant it belongs to.
+        applies_to: &'static str,
+        /// The configured plant.
+        configured: &'static str,
+    },
     /// The simulation has diverged or reached its final time and cannot advance further.
     #[error("the run cannot advance: {reason}; reset it first")]
     RunFinished {
         /// Why: `diverged at step ...` or `reached t_f`.
         reason: String,
     },
+}
+
+impl EngineError {
+    /// The error as a [`EngineError::BadSnapshot`] (what restoring a snapshot reports, whatever
+    /// part of it failed its check).
+    pub fn into_bad_snapshot(self) -> Self {
+        match self {
+            Self::BadSnapshot { .. } => self,
+            other => Self::BadSnapshot { reason: other.to_string() },
+        }
+    }
 }
 
 /// Result alias of the engine.
@@ -101,6 +132,11 @@ pub(crate) fn check_positive(field: &'static str, value: f64, hi: f64) -> Result
     } else {
         Err(EngineError::OutOfRange { field, value, allowed: format!("(0, {hi}]") })
     }
+}
+
+/// Checks that `value` is finite and strictly positive (a bound a caller supplies).
+pub fn check_positive_bound(field: &'static str, value: f64) -> Result<()> {
+    check_positive(field, value, f64::MAX)
 }
 
 /// Checks that every element of `values` is finite.

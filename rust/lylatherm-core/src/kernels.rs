@@ -293,8 +293,8 @@ const MAX_QUADS: usize = 4;
 #[inline(always)]
 fn exp2_lanes(x: f64x2) -> f64x2 {
     const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: adding it rounds to an integer
-    // fdlibm's split of ln 2 over 32: the high part has 21 trailing zero bits, so n LN2_HI_32 is
-    // exact for the |n| < 2^15 that occur here.
+                                                // fdlibm's split of ln 2 over 32: the high part has 21 trailing zero bits, so n LN2_HI_32 is
+                                                // exact for the |n| < 2^15 that occur here.
     const LN2_HI_32: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000) / 32.0;
     const LN2_LO_32: f64 = f64::from_bits(0x3dea_39ef_3579_3c76) / 32.0;
     const C: [f64; 7] = [1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0];

@@ -22,6 +22,15 @@ pub struct TemperatureLaw {
     pub ce: f64,
 }
 
+/// A temperature law evaluated at one state (eq. Temperature law).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawValues {
+    /// The scalar `c` with `mu = c e`.
+    pub coefficient: f64,
+    /// The temperature `T = e^T mu = |e|^2 c`.
+    pub temperature: f64,
+}
+
 impl TemperatureLaw {
     /// The scalar `c` with `mu = c e`, from squared norms.
     #[inline(always)]
@@ -29,17 +38,27 @@ impl TemperatureLaw {
         self.c0 + self.cx * x_sq + self.ctheta * theta_sq + self.ce * e_sq
     }
 
-    /// `T = e^T mu = |e|^2 c`.
+    /// `c` and `T = |e|^2 c` at squared norms `|x|^2`, `|theta|^2`, `|e|^2` (what the stepper
+    /// uses at every step).
     #[inline(always)]
-    pub fn temperature(&self, x_sq: f64, theta_sq: f64, e_sq: f64) -> f64 {
-        e_sq * self.coefficient(x_sq, theta_sq, e_sq)
+    pub fn evaluate(&self, x_sq: f64, theta_sq: f64, e_sq: f64) -> LawValues {
+        let coefficient = self.coefficient(x_sq, theta_sq, e_sq);
+        LawValues { coefficient, temperature: e_sq * coefficient }
+    }
+
+    /// `scale 2 ctheta |e|^2`: the factor `s` of `scale (dmu/dtheta)^T e = s theta`. The stepper
+    /// takes `scale = 1/2 (p+1) gamma kT` times the convention's gradient factor; with
+    /// `scale = 1` it is the gradient itself ([`TemperatureLaw::theta_gradient`]).
+    #[inline(always)]
+    pub fn theta_gradient_factor(&self, scale: f64, e_sq: f64) -> f64 {
+        scale * 2.0 * self.ctheta * e_sq
     }
 
     /// `(dmu/dtheta)^T e = 2 ctheta |e|^2 theta` into `out`.
     pub fn theta_gradient(&self, e_sq: f64, theta: &[f64], out: &mut [f64]) {
-        let scale = 2.0 * self.ctheta * e_sq;
+        let factor = self.theta_gradient_factor(1.0, e_sq);
         for (o, t) in out.iter_mut().zip(theta) {
-            *o = scale * t;
+            *o = factor * t;
         }
     }
 
@@ -63,6 +82,12 @@ pub struct Action {
 }
 
 impl Action {
+    /// The diffusion `sqrt(kT T)` of eq. (general form of varsigma) at temperature `T`.
+    #[inline(always)]
+    pub fn diffusion(&self, temperature: f64) -> f64 {
+        (self.k_t * temperature).sqrt()
+    }
+
     /// Checks `kT` and the law.
     pub fn validate(&self) -> Result<()> {
         check_range("k_t", self.k_t, 0.0, MAX_COEFFICIENT)?;
@@ -118,8 +143,9 @@ impl Case {
 mod tests {
     use super::*;
 
-    /// Finite differences of `T(theta) = |e|^2 c(theta)` at fixed `e` against the analytic
-    /// `(dmu/dtheta)^T e`.
+    /// Finite differences of `T(theta) = |e|^2 c(theta)` at fixed `e` (the stepper's
+    /// [`TemperatureLaw::evaluate`]) against the analytic `(dmu/dtheta)^T e` (the stepper's
+    /// [`TemperatureLaw::theta_gradient_factor`]).
     #[test]
     fn theta_gradient_matches_finite_differences() {
         let law = TemperatureLaw { c0: 9.0, cx: 0.3, ctheta: 0.01, ce: 0.2 };
@@ -134,7 +160,8 @@ mod tests {
             let (mut up, mut down) = (theta.clone(), theta.clone());
             up[i] += h;
             down[i] -= h;
-            let fd = (law.temperature(x_sq, sq(&up), e_sq) - law.temperature(x_sq, sq(&down), e_sq)) / (2.0 * h);
+            let temperature = |t: &[f64]| law.evaluate(x_sq, sq(t), e_sq).temperature;
+            let fd = (temperature(&up) - temperature(&down)) / (2.0 * h);
             worst = worst.max((fd - grad[i]).abs());
         }
         let scale = grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));

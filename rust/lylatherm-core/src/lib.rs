@@ -1,31 +1,37 @@
 //! # lylatherm-core
 //!
-//! A pure-Rust engine for the LyLA-Therm adaptive controller: the paper's five-dimensional plant
-//! under a Lyapunov-based deep-network controller whose weights follow the Langevin-type update
-//! law eq. (Developed Lb-ThNN), stepped by Euler-Maruyama exactly as `SPEC.md` defines it.
+//! A pure-Rust engine for the LyLA-Therm adaptive controller: a plant under a Lyapunov-based
+//! deep-network controller whose weights follow the Langevin-type update law eq. (Developed
+//! Lb-ThNN), stepped by Euler-Maruyama exactly as `docs/model.md` describes it.
 //!
-//! - [`plant`]: `f(x)`, `x_d(t)`, `x_d'(t)`.
+//! - [`plant`]: the [`plant::Plant`] and [`plant::Reference`] traits; the paper's plant and
+//!   trajectory, and the Lorenz system.
 //! - [`network`]: the Lb-DNN of eq. (DNN), `Phi'^T e` by one reverse pass, the Jacobian.
 //! - [`kernels`]: its inner loops at the paper's layer sizes, in explicit two-lane SIMD.
 //! - [`law`]: the temperature-law family and the actions (`kT`, law coefficients).
 //! - [`projection`]: Krstic projection with boundary layer, the published radial shrink.
-//! - [`config`]: every gain and convention, the "paper" and "published-code" presets.
-//! - [`simulation`]: the stepper ([`Simulation::advance`]).
+//! - [`fields`], [`config`]: every field in one table, the "paper" and "published-code" presets.
+//! - [`simulation`]: the stepper ([`Simulation::advance`], [`Simulation::advance_shielded`]).
+//! - [`report`]: interval sums, divergence, the shield and the per-interval report.
 //! - [`batch`]: many steppable runs advanced together across threads.
 //! - [`run`]: whole runs with metrics and recordings, batches across threads.
 //! - [`certificate`]: the gain-condition and discrete-step margins, admissible `kT`.
 //! - [`randomness`]: the fixed, documented generators.
+//! - [`published`]: the published initial weights the crate ships.
 
 pub mod batch;
 pub mod certificate;
 pub mod config;
 pub mod error;
+pub mod fields;
 pub mod kernels;
 pub mod law;
 pub mod network;
 pub mod plant;
 pub mod projection;
+pub mod published;
 pub mod randomness;
+pub mod report;
 pub mod run;
 pub mod simulation;
 
@@ -35,6 +41,8 @@ pub use config::{Config, Feedforward, Preset};
 pub use error::{EngineError, Result};
 pub use law::{Action, Case, TemperatureLaw};
 pub use network::{Activation, Network, NetworkShape};
+pub use plant::PlantKind;
 pub use projection::ProjectionKind;
+pub use report::{Divergence, DivergenceReason, IntervalReport, Shield};
 pub use run::{run, run_batch, RunMetrics, RunResult, RunSpec};
-pub use simulation::{Divergence, DivergenceReason, InitialWeights, Simulation};
+pub use simulation::{InitialWeights, Simulation};

@@ -5,8 +5,6 @@
 //! on `theta`, `|theta|^2` and `theta . m`; the stepper applies them fused with the update, so
 //! this module only computes `beta`.
 
-use crate::error::{EngineError, Result};
-
 /// Which projection the update law uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum ProjectionKind {
@@ -15,32 +13,17 @@ pub enum ProjectionKind {
     /// `m - h (grad P . m) grad P / |grad P|^2`, `h = min(1, P / eps)` (the paper).
     Krstic,
     /// The published code: `m` when `|theta| <= theta_bar`, else
-    /// `m - (1 - theta_bar / |theta|) (m . theta / |theta|^2) theta` (SPEC section 2 item 7).
+    /// `m - (1 - theta_bar / |theta|) (m . theta / |theta|^2) theta` (`docs/model.md`, section 2,
+    /// item 7).
     RadialShrink,
 }
 
+crate::fields::named_enum!(ProjectionKind, "projection", {
+    ProjectionKind::Krstic => "krstic",
+    ProjectionKind::RadialShrink => "radial-shrink" | "radial_shrink",
+});
+
 impl ProjectionKind {
-    /// Parses `"krstic"` or `"radial-shrink"`.
-    pub fn from_name(name: &str) -> Result<Self> {
-        match name {
-            "krstic" => Ok(Self::Krstic),
-            "radial-shrink" | "radial_shrink" => Ok(Self::RadialShrink),
-            _ => Err(EngineError::UnknownName {
-                field: "projection",
-                value: name.to_owned(),
-                allowed: "\"krstic\", \"radial-shrink\"",
-            }),
-        }
-    }
-
-    /// The name accepted by [`ProjectionKind::from_name`].
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Krstic => "krstic",
-            Self::RadialShrink => "radial-shrink",
-        }
-    }
-
     /// Whether the operator can differ from the identity at `|theta|^2 = theta_sq`. Where it
     /// cannot, the stepper skips the dot products.
     #[inline(always)]

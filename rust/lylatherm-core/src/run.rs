@@ -1,19 +1,19 @@
-//! Whole runs: the SPEC metrics of one run, optional recorded trajectories, and batches of
-//! independent runs across threads.
+//! Whole runs: the metrics of one run (`docs/model.md`, section 4), optional recorded
+//! trajectories, and batches of independent runs across threads.
 
 use crate::config::Config;
 use crate::error::{check_finite, EngineError, Result};
 use crate::law::Action;
-use crate::plant::N;
 use crate::randomness::{numpy_legacy_uniform, OFF_TRAJECTORY_POINTS, OFF_TRAJECTORY_SEED};
-use crate::simulation::{Divergence, InitialWeights, Simulation, StepObserver, StepRecord, Totals};
+use crate::report::{Divergence, StepObserver, StepRecord, Totals};
+use crate::simulation::{InitialWeights, Simulation};
 use rayon::prelude::*;
 use std::sync::Arc;
 
 /// Everything that defines one whole run.
 #[derive(Debug, Clone)]
 pub struct RunSpec {
-    /// The loop; `config.action` is the action held over the whole run.
+    /// The loop; `config.action()` is the action held over the whole run.
     pub config: Config,
     /// Seed of the weight and noise streams.
     pub seed: u64,
@@ -21,7 +21,7 @@ pub struct RunSpec {
     pub initial_weights: InitialWeights,
     /// Explicit Wiener increments `dW`, `steps x p` row-major (row `k` in step `k`).
     pub increments: Option<Arc<[f64]>>,
-    /// Off-trajectory points, `m x 5` row-major; `None` uses the configured fixed points.
+    /// Off-trajectory points, `m x n` row-major; `None` uses the configured fixed points.
     pub off_trajectory_points: Option<Arc<[f64]>>,
     /// Record every `stride`-th step (`None`: no recording).
     pub record_stride: Option<usize>,
@@ -30,12 +30,19 @@ pub struct RunSpec {
 impl RunSpec {
     /// A run of `config` from `seed` with Kaiming initial weights and nothing recorded.
     pub fn new(config: Config, seed: u64) -> Self {
-        Self { config, seed, initial_weights: InitialWeights::Kaiming, increments: None, off_trajectory_points: None, record_stride: None }
+        Self {
+            config,
+            seed,
+            initial_weights: InitialWeights::Kaiming,
+            increments: None,
+            off_trajectory_points: None,
+            record_stride: None,
+        }
     }
 }
 
-/// The metrics of a run (SPEC section 1, "Metrics of a run").
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The metrics of a run (`docs/model.md`, section 4).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunMetrics {
     /// `sqrt(mean_k |e_k|^2)` over the committed steps.
     pub rms_e: f64,
@@ -64,10 +71,9 @@ pub struct RunMetrics {
 impl RunMetrics {
     /// Metrics from a run's totals and its off-trajectory RMS.
     pub fn from_totals(totals: &Totals, off_rms: f64, divergence: Option<Divergence>) -> Self {
-        let n = totals.steps.max(1) as f64;
         Self {
-            rms_e: (totals.sum_e_sq / n).sqrt(),
-            rms_f: (totals.sum_f_sq / n).sqrt(),
+            rms_e: totals.rms_e(),
+            rms_f: totals.rms_f(),
             final_e: totals.last_e_norm,
             final_f: totals.last_f_norm,
             off_rms,
@@ -82,19 +88,22 @@ impl RunMetrics {
 }
 
 /// Trajectories recorded every `stride` steps (values at the start of each recorded step).
-#[derive(Debug, Clone, Default, PartialEq)]
+/// Vectors are stored `m x n` row-major, `n` the plant's dimension.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Recording {
     /// Recording stride.
     pub stride: usize,
+    /// The plant's dimension `n` (the number of columns of the vector recordings).
+    pub dimension: usize,
     /// `t_k` (s).
     pub time: Vec<f64>,
-    /// `x_k`, `m x 5` row-major.
+    /// `x_k`, `m x n` row-major.
     pub x: Vec<f64>,
-    /// `x_d(t_k)`, `m x 5`.
+    /// `x_d(t_k)`, `m x n`.
     pub x_desired: Vec<f64>,
-    /// `e_k`, `m x 5`.
+    /// `e_k`, `m x n`.
     pub e: Vec<f64>,
-    /// `u_k`, `m x 5`.
+    /// `u_k`, `m x n`.
     pub u: Vec<f64>,
     /// `T_k`.
     pub temperature: Vec<f64>,
@@ -105,16 +114,17 @@ pub struct Recording {
 }
 
 impl Recording {
-    /// An empty recording with room for `steps` steps at `stride`.
-    pub fn with_capacity(stride: usize, steps: usize) -> Self {
-        let m = steps / stride + 1;
+    /// An empty recording of `dimension`-vectors with room for `steps` steps at `stride`.
+    pub fn with_capacity(stride: usize, dimension: usize, steps: usize) -> Self {
+        let (m, n) = (steps / stride + 1, dimension);
         Self {
             stride,
+            dimension,
             time: Vec::with_capacity(m),
-            x: Vec::with_capacity(m * N),
-            x_desired: Vec::with_capacity(m * N),
-            e: Vec::with_capacity(m * N),
-            u: Vec::with_capacity(m * N),
+            x: Vec::with_capacity(m * n),
+            x_desired: Vec::with_capacity(m * n),
+            e: Vec::with_capacity(m * n),
+            u: Vec::with_capacity(m * n),
             temperature: Vec::with_capacity(m),
             theta_norm: Vec::with_capacity(m),
             approximation_error: Vec::with_capacity(m),
@@ -134,13 +144,13 @@ impl Recording {
 
 impl StepObserver for Recording {
     #[inline]
-    fn observe(&mut self, r: &StepRecord) {
+    fn observe(&mut self, r: &StepRecord<'_>) {
         if r.step.is_multiple_of(self.stride) {
             self.time.push(r.time);
-            self.x.extend_from_slice(r.x.as_slice());
-            self.x_desired.extend_from_slice(r.x_desired.as_slice());
-            self.e.extend_from_slice(r.e.as_slice());
-            self.u.extend_from_slice(r.u.as_slice());
+            self.x.extend_from_slice(r.x);
+            self.x_desired.extend_from_slice(r.x_desired);
+            self.e.extend_from_slice(r.e);
+            self.u.extend_from_slice(r.u);
             self.temperature.push(r.temperature);
             self.theta_norm.push(r.theta_norm);
             self.approximation_error.push(r.approximation_error);
@@ -149,9 +159,9 @@ impl StepObserver for Recording {
 }
 
 /// What [`run`] returns.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunResult {
-    /// The SPEC metrics.
+    /// The run's metrics.
     pub metrics: RunMetrics,
     /// Recorded trajectories, when a stride was given.
     pub recording: Option<Recording>,
@@ -161,15 +171,16 @@ pub struct RunResult {
     pub initial_weights: Vec<f64>,
 }
 
-/// The configured off-trajectory points of `config`, `90 x 5` row-major
+/// The configured off-trajectory points of `config`, `90 x n` row-major
 /// (see [`Config::off_trajectory_box`]).
 pub fn default_off_trajectory_points(config: &Config) -> Vec<f64> {
     let (low, high) = config.off_trajectory_box;
-    let raw = numpy_legacy_uniform(OFF_TRAJECTORY_SEED, N * OFF_TRAJECTORY_POINTS);
-    let mut points = vec![0.0; N * OFF_TRAJECTORY_POINTS];
+    let n = config.dimension();
+    let raw = numpy_legacy_uniform(OFF_TRAJECTORY_SEED, n * OFF_TRAJECTORY_POINTS);
+    let mut points = vec![0.0; n * OFF_TRAJECTORY_POINTS];
     for i in 0..OFF_TRAJECTORY_POINTS {
-        for j in 0..N {
-            points[i * N + j] = low + (high - low) * raw[j * OFF_TRAJECTORY_POINTS + i];
+        for j in 0..n {
+            points[i * n + j] = low + (high - low) * raw[j * OFF_TRAJECTORY_POINTS + i];
         }
     }
     points
@@ -185,10 +196,11 @@ fn validate_spec(spec: &RunSpec, p: usize) -> Result<()> {
         check_finite("increments", dw)?;
     }
     if let Some(points) = &spec.off_trajectory_points {
-        if points.is_empty() || points.len() % N != 0 {
+        let n = spec.config.dimension();
+        if points.is_empty() || points.len() % n != 0 {
             return Err(EngineError::WrongLength {
                 field: "off_trajectory_points",
-                expected: N * (points.len() / N).max(1),
+                expected: n * (points.len() / n).max(1),
                 got: points.len(),
             });
         }
@@ -213,11 +225,11 @@ pub fn run(spec: &RunSpec) -> Result<RunResult> {
     validate_spec(spec, simulation.parameter_count())?;
     let initial_weights = simulation.weights().to_vec();
     let steps = simulation.total_steps();
-    let action: Action = spec.config.action;
+    let action: Action = spec.config.action();
     let increments = spec.increments.as_deref();
     let (interval, recording) = match spec.record_stride {
         Some(stride) => {
-            let mut recording = Recording::with_capacity(stride, steps);
+            let mut recording = Recording::with_capacity(stride, simulation.dimension(), steps);
             let interval = simulation.advance(steps, &action, increments, &mut recording)?;
             (interval, Some(recording))
         }

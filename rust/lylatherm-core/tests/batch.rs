@@ -1,8 +1,8 @@
 //! `SimulationBatch`: slot `i` is bit-identical to a lone `Simulation` driven the same way, on
 //! one thread and on two, and a bad action anywhere moves no slot.
 
-use lylatherm_core::simulation::{InitialWeights, Simulation};
 use lylatherm_core::{Action, Case, Config, EngineError, SimulationBatch};
+use lylatherm_core::{InitialWeights, Simulation};
 
 fn config() -> Config {
     let mut config = Config::paper();

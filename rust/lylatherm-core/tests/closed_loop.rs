@@ -4,14 +4,15 @@
 mod common;
 
 use lylatherm_core::randomness::noise_stream;
-use lylatherm_core::simulation::{DivergenceReason, InitialWeights, Simulation};
+use lylatherm_core::report::StepRecord;
 use lylatherm_core::{run, run_batch, Case, Config, EngineError, RunSpec};
+use lylatherm_core::{DivergenceReason, InitialWeights, Simulation};
 use rand_distr::{Distribution, StandardNormal};
 use std::sync::Arc;
 
 fn spec(config: Config, case: Case, seed: u64, weights: Option<Vec<f64>>) -> RunSpec {
     let mut config = config;
-    config.action = case.action(0.03);
+    config.set_action(&case.action(0.03));
     let mut spec = RunSpec::new(config, seed);
     if let Some(w) = weights {
         spec.initial_weights = InitialWeights::Explicit(w);
@@ -39,9 +40,14 @@ fn published_code_reproduces_table_1_row_s1() {
 #[test]
 fn paper_preset_s1_is_converged_in_dt() {
     let weights = common::published_weights();
-    let at = |dt: f64| run(&spec(Config { dt, ..Config::paper() }, Case::S1, 0, Some(weights.clone()))).unwrap().metrics;
+    let at =
+        |dt: f64| run(&spec(Config { dt, ..Config::paper() }, Case::S1, 0, Some(weights.clone()))).unwrap().metrics;
     let (coarse, fine) = (at(1e-4), at(5e-5));
-    for (name, a, b) in [("rms_e", coarse.rms_e, fine.rms_e), ("rms_f", coarse.rms_f, fine.rms_f), ("off_rms", coarse.off_rms, fine.off_rms)] {
+    for (name, a, b) in [
+        ("rms_e", coarse.rms_e, fine.rms_e),
+        ("rms_f", coarse.rms_f, fine.rms_f),
+        ("off_rms", coarse.off_rms, fine.off_rms),
+    ] {
         let change = (a - b).abs() / b;
         assert!(change < 0.01, "{name}: {a} at dt = 1e-4, {b} at 5e-5 ({:.3}%)", 100.0 * change);
     }
@@ -55,14 +61,14 @@ fn paper_preset_s1_is_converged_in_dt() {
 #[test]
 fn projection_keeps_theta_in_the_ball_under_heavy_noise() {
     let weights = common::published_weights(); // |theta| = 14.15
-    // The Ito compensation off, so that the loop survives a kT far above the paper's.
+                                               // The Ito compensation off, so that the loop survives a kT far above the paper's.
     let config = Config { theta_bar: 15.0, t_f: 5.0, ito_compensation: false, ..Config::paper() };
     let radius = config.weight_radius();
     let mut simulation = Simulation::new(config.clone(), 3, InitialWeights::Explicit(weights)).unwrap();
     let action = lylatherm_core::Action { k_t: 1.0, ..Case::S2.action(0.03) };
     let mut worst: f64 = 0.0;
     let interval = simulation
-        .advance(config.steps(), &action, None, &mut |r: &lylatherm_core::simulation::StepRecord| worst = worst.max(r.theta_norm))
+        .advance(config.steps(), &action, None, &mut |r: &StepRecord<'_>| worst = worst.max(r.theta_norm))
         .unwrap();
     worst = worst.max(simulation.weight_norm());
     assert!(interval.divergence.is_none(), "{interval:?}");
@@ -127,7 +133,7 @@ fn explicit_increments_and_chunked_stepping_reproduce_the_generator_run() {
 
     let mut simulation = Simulation::new(base.config.clone(), 5, InitialWeights::Kaiming).unwrap();
     while !simulation.is_finished() {
-        simulation.advance(333, &base.config.action, None, &mut ()).unwrap();
+        simulation.advance(333, &base.config.action(), None, &mut ()).unwrap();
     }
     assert_eq!(simulation.weights(), &reference.final_weights[..]);
 }
@@ -135,7 +141,7 @@ fn explicit_increments_and_chunked_stepping_reproduce_the_generator_run() {
 #[test]
 fn huge_gain_diverges_and_is_reported_with_its_step() {
     let mut config = Config { t_f: 1.0, ..Config::paper() };
-    config.action = lylatherm_core::Action { k_t: 1e6, ..Case::S2.action(0.03) };
+    config.set_action(&lylatherm_core::Action { k_t: 1e6, ..Case::S2.action(0.03) });
     let m = run(&RunSpec::new(config, 1)).unwrap().metrics;
     let d = m.divergence.expect("kT = 1e6 must diverge");
     assert_eq!(m.steps, d.step);
@@ -151,7 +157,10 @@ fn huge_initial_weights_diverge_without_nan() {
     spec.record_stride = Some(1);
     let result = run(&spec).unwrap();
     let d = result.metrics.divergence.expect("weights of norm 1.4e5 must diverge");
-    assert!(matches!(d.reason, DivergenceReason::StateOutOfBound | DivergenceReason::StateNotFinite | DivergenceReason::OutputNotFinite));
+    assert!(matches!(
+        d.reason,
+        DivergenceReason::StateOutOfBound | DivergenceReason::StateNotFinite | DivergenceReason::OutputNotFinite
+    ));
     let recording = result.recording.unwrap();
     assert_eq!(recording.len(), d.step);
     assert!(recording.x.iter().chain(&recording.e).chain(&recording.u).all(|v| v.is_finite()));
@@ -182,7 +191,13 @@ fn initial_weights_are_checked() {
     assert_eq!(short, EngineError::WrongLength { field: "initial_weights", expected: 995, got: 994 });
     let mut nan = vec![0.0; 995];
     nan[3] = f64::NAN;
-    assert!(matches!(Simulation::new(config.clone(), 0, InitialWeights::Explicit(nan)), Err(EngineError::NotFinite { index: 3, .. })));
+    assert!(matches!(
+        Simulation::new(config.clone(), 0, InitialWeights::Explicit(nan)),
+        Err(EngineError::NotFinite { index: 3, .. })
+    ));
     let outside = vec![10.0; 995]; // |theta| = 315 > 104.9
-    assert!(matches!(Simulation::new(config, 0, InitialWeights::Explicit(outside)), Err(EngineError::WeightsOutsideBall { .. })));
+    assert!(matches!(
+        Simulation::new(config, 0, InitialWeights::Explicit(outside)),
+        Err(EngineError::WeightsOutsideBall { .. })
+    ));
 }

@@ -6,7 +6,12 @@ use rand_distr::{Distribution, StandardNormal};
 
 fn random_vector(seed: u64, n: usize, scale: f64) -> Vec<f64> {
     let mut rng = weight_stream(seed);
-    (0..n).map(|_| { let z: f64 = StandardNormal.sample(&mut rng); scale * z }).collect()
+    (0..n)
+        .map(|_| {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            scale * z
+        })
+        .collect()
 }
 
 /// Central differences of `theta -> e . Phi(x, theta)`.

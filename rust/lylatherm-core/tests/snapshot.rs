@@ -1,7 +1,7 @@
 //! Snapshots: a restored run continues bit-identically; damaged bytes are refused, never a panic.
 
-use lylatherm_core::simulation::{InitialWeights, Simulation};
 use lylatherm_core::{Case, Config, EngineError};
+use lylatherm_core::{InitialWeights, Simulation};
 
 fn run() -> Simulation {
     let mut config = Config::paper();

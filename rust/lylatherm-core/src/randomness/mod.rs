@@ -157,7 +157,10 @@ mod tests {
             assert_eq!(fast, reference.rng, "generators end in the same state");
         }
         let total = common + wedge_passed + longer;
-        assert!(total > 3_900_000 && common as f64 > 0.98 * total as f64, "{common} of {total} draws in the common case");
+        assert!(
+            total > 3_900_000 && common as f64 > 0.98 * total as f64,
+            "{common} of {total} draws in the common case"
+        );
         assert!(wedge_passed > 10_000 && longer > 10_000, "{wedge_passed} wedge passes, {longer} longer draws");
         assert!(tail > 500, "{tail} tail draws");
     }

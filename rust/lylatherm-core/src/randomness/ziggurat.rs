@@ -47,7 +47,11 @@ const MANTISSA_ZERO: u64 = 1 << 51;
 /// `u = 0`).
 const fn accepted_edge(layer: usize, mut accepted: u64, mut rejected: u64) -> u64 {
     while accepted.abs_diff(rejected) > 1 {
-        let mid = if accepted < rejected { accepted + (rejected - accepted) / 2 } else { rejected + (accepted - rejected) / 2 };
+        let mid = if accepted < rejected {
+            accepted + (rejected - accepted) / 2
+        } else {
+            rejected + (accepted - rejected) / 2
+        };
         if accepted_at_once(layer, mid) {
             accepted = mid;
         } else {
@@ -63,7 +67,11 @@ const fn accepted_mantissas(layer: usize) -> (u64, u64) {
         return (0, 0); // the top layer: x_256 = 0
     }
     let first = if accepted_at_once(layer, 0) { 0 } else { accepted_edge(layer, MANTISSA_ZERO, 0) };
-    let last = if accepted_at_once(layer, MANTISSA_MAX) { MANTISSA_MAX } else { accepted_edge(layer, MANTISSA_ZERO, MANTISSA_MAX) };
+    let last = if accepted_at_once(layer, MANTISSA_MAX) {
+        MANTISSA_MAX
+    } else {
+        accepted_edge(layer, MANTISSA_ZERO, MANTISSA_MAX)
+    };
     (first, last - first + 1)
 }
 
@@ -165,7 +173,8 @@ fn after_rejection(s0: u64, s1: u64, s2: u64, s3: u64, mut layer: usize, mut x: 
 /// rand_distr's tail of the base layer beyond `r` (Marsaglia 1964), on the side of `negative`.
 fn tail(state: &mut [u64; 4], negative: bool) -> f64 {
     // `rng.sample(Open01)`: the top 52 bits as a mantissa in [1, 2), minus 1 - 2^-53.
-    let mut open01 = || f64::from_bits((xoshiro256plusplus_next(state) >> 12) | 0x3ff0_0000_0000_0000) - (1.0 - f64::EPSILON / 2.0);
+    let mut open01 =
+        || f64::from_bits((xoshiro256plusplus_next(state) >> 12) | 0x3ff0_0000_0000_0000) - (1.0 - f64::EPSILON / 2.0);
     let (mut x, mut y) = (1.0f64, 0.0f64);
     while -2.0 * y < x * x {
         let (a, b) = (open01(), open01());
@@ -200,11 +209,8 @@ fn wedge_band(layer: usize, a: f64) -> (f64, f64) {
     let chord = f_high + (f_low - f_high) * ((high - a) / (high - low));
     let tangent_high = f_high + high * f_high * (high - a);
     let tangent_low = f_low - low * f_low * (a - low);
-    let (lower, upper) = if low >= 1.0 {
-        (tangent_high.max(tangent_low), chord)
-    } else {
-        (chord, tangent_high.min(tangent_low))
-    };
+    let (lower, upper) =
+        if low >= 1.0 { (tangent_high.max(tangent_low), chord) } else { (chord, tangent_high.min(tangent_low)) };
     let half_width = if low < 1.0 && high > 1.0 { f64::INFINITY } else { 0.5 * (upper - lower) + LINE_SLACK };
     (0.5 * (lower + upper), half_width)
 }
@@ -284,7 +290,11 @@ mod tests {
                     let near = offsets.map(|d| f64::from_bits((density.to_bits() as i64 + d) as u64));
                     let spread = (0..=20).map(|j| f_high + (f_low - f_high) * (j as f64 / 20.0));
                     for level in near.into_iter().chain(spread) {
-                        assert_eq!(under_density(layer, level, x), level < density, "layer {layer}, x {x}, level {level}");
+                        assert_eq!(
+                            under_density(layer, level, x),
+                            level < density,
+                            "layer {layer}, x {x}, level {level}"
+                        );
                         cases += 1;
                         // The band contains f, and whether it alone decides.
                         let (middle, half_width) = wedge_band(layer, a);
@@ -294,7 +304,10 @@ mod tests {
                         }
                         let line_half_width = half_width - LINE_SLACK;
                         assert!(line_half_width >= -1e-15 && line_half_width < 0.5 * (f_low - f_high), "layer {layer}");
-                        assert!((density - middle).abs() <= line_half_width + 1e-15, "the lines bound f in layer {layer} at {a}");
+                        assert!(
+                            (density - middle).abs() <= line_half_width + 1e-15,
+                            "the lines bound f in layer {layer} at {a}"
+                        );
                         decided_by_lines += ((level - middle).abs() > half_width) as usize;
                     }
                 }

@@ -1,14 +1,18 @@
 //! The Lb-DNN `Phi(x, theta)` of eq. (DNN), its vector-Jacobian product `Phi'^T e` and its
 //! Jacobian `Phi'` (eq. DNN Gradient).
 //!
-//! Canonical weight layout (SPEC section 1): `theta = [vec(V1); ...; vec(V(k+1))]` with `vec`
-//! stacking columns. `V(j+1)` is `(Lj + 1) x L(j+1)`, so column `c` of layer `j` is the
-//! contiguous slice `[w_c0, ..., w_c(Lj-1), b_c]`: the incoming weights of neuron `c` followed
-//! by its bias. Every weight vector the engine reads or writes uses this layout.
+//! Canonical weight layout (`docs/model.md`, section 1.2): `theta = [vec(V1); ...; vec(V(k+1))]`
+//! with `vec` stacking columns. `V(j+1)` is `(Lj + 1) x L(j+1)`, so column `c` of layer `j` is
+//! the contiguous slice `[w_c0, ..., w_c(Lj-1), b_c]`: the incoming weights of neuron `c`
+//! followed by its bias. Every weight vector the engine reads or writes uses this layout;
+//! [`layout`] converts from and to PyTorch's order.
 
-use crate::error::{check_length, EngineError, Result};
+use crate::error::{EngineError, Result};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
+
+pub mod layout;
+pub mod plain;
 
 /// Hidden-layer activation `act` of eq. (DNN).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -19,28 +23,12 @@ pub enum Activation {
     Tanh,
 }
 
+crate::fields::named_enum!(Activation, "activation", {
+    Activation::Swish => "swish",
+    Activation::Tanh => "tanh",
+});
+
 impl Activation {
-    /// Parses `"swish"` or `"tanh"`.
-    pub fn from_name(name: &str) -> Result<Self> {
-        match name {
-            "swish" => Ok(Self::Swish),
-            "tanh" => Ok(Self::Tanh),
-            _ => Err(EngineError::UnknownName {
-                field: "activation",
-                value: name.to_owned(),
-                allowed: "\"swish\", \"tanh\"",
-            }),
-        }
-    }
-
-    /// The name accepted by [`Activation::from_name`].
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Swish => "swish",
-            Self::Tanh => "tanh",
-        }
-    }
-
     /// Value and derivative at `y`. Swish evaluates `e^-y` by [`crate::kernels`]' own `exp`
     /// (within 2 ulp of `f64::exp`), the same arithmetic the vectorised forward pass uses.
     #[inline(always)]
@@ -99,13 +87,13 @@ impl NetworkShape {
                 Err(EngineError::CountOutOfRange { field, value, allowed: format!("[{lo}, {hi}]") })
             }
         };
-        check("network.input", self.input, 1, 4096)?;
-        check("network.hidden_layers", self.hidden_layers, 0, 64)?;
-        check("network.width", self.width, 1, 4096)?;
-        check("network.output", self.output, 1, 4096)?;
+        check("network_input", self.input, 1, 4096)?;
+        check("hidden_layers", self.hidden_layers, 0, 64)?;
+        check("width", self.width, 1, 4096)?;
+        check("network_output", self.output, 1, 4096)?;
         let sizes = self.layer_sizes();
         let parameters: usize = sizes.windows(2).map(|w| (w[0] + 1) * w[1]).sum();
-        check("network.parameter_count", parameters, 1, MAX_PARAMETERS)
+        check("parameter_count", parameters, 1, MAX_PARAMETERS)
     }
 }
 
@@ -332,7 +320,14 @@ impl Network {
     /// [`Network::backpropagate`]:
     /// `out = alpha theta + cg (Phi'^T e) + cn w` (the gradient formed on the fly, never
     /// stored; `w` skipped when `None`). Returns `|out|^2`, summed while writing.
-    pub fn update_weights(&self, theta: &[f64], out: &mut [f64], alpha: f64, cg: f64, noise: Option<(&[f64], f64)>) -> f64 {
+    pub fn update_weights(
+        &self,
+        theta: &[f64],
+        out: &mut [f64],
+        alpha: f64,
+        cg: f64,
+        noise: Option<(&[f64], f64)>,
+    ) -> f64 {
         debug_assert_eq!(theta.len(), self.parameter_count);
         debug_assert_eq!(out.len(), self.parameter_count);
         let mut squares = 0.0;
@@ -344,9 +339,14 @@ impl Network {
             let theta_block = &theta[range.clone()];
             let out_block = &mut out[range.clone()];
             squares += match noise {
-                None => with_input_size!(i, update_kernel[false](theta_block, out_block, input, delta, alpha, cg, &[], 0.0)),
+                None => {
+                    with_input_size!(i, update_kernel[false](theta_block, out_block, input, delta, alpha, cg, &[], 0.0))
+                }
                 Some((w, cn)) => {
-                    with_input_size!(i, update_kernel[true](theta_block, out_block, input, delta, alpha, cg, &w[range], cn))
+                    with_input_size!(
+                        i,
+                        update_kernel[true](theta_block, out_block, input, delta, alpha, cg, &w[range], cn)
+                    )
                 }
             };
         }
@@ -385,40 +385,6 @@ impl Network {
             }
         }
     }
-
-    /// Converts a PyTorch-ordered parameter vector (per layer the weight matrix `out x in`
-    /// row-major, then the bias vector) to the canonical layout: column `c` of `V` is
-    /// `[W[c, :], b[c]]`.
-    pub fn from_torch_layout(&self, torch: &[f64]) -> Result<Vec<f64>> {
-        check_length("torch_weights", torch, self.parameter_count)?;
-        let mut theta = vec![0.0; self.parameter_count];
-        for layer in &self.layers {
-            let (i, o) = (layer.inputs, layer.outputs);
-            let weights = &torch[layer.weight_offset..layer.weight_offset + i * o];
-            let biases = &torch[layer.weight_offset + i * o..layer.weight_offset + (i + 1) * o];
-            for c in 0..o {
-                let column = &mut theta[layer.weight_offset + c * (i + 1)..layer.weight_offset + (c + 1) * (i + 1)];
-                column[..i].copy_from_slice(&weights[c * i..(c + 1) * i]);
-                column[i] = biases[c];
-            }
-        }
-        Ok(theta)
-    }
-
-    /// The inverse of [`Network::from_torch_layout`].
-    pub fn to_torch_layout(&self, theta: &[f64]) -> Result<Vec<f64>> {
-        check_length("weights", theta, self.parameter_count)?;
-        let mut torch = vec![0.0; self.parameter_count];
-        for layer in &self.layers {
-            let (i, o) = (layer.inputs, layer.outputs);
-            for c in 0..o {
-                let column = &theta[layer.weight_offset + c * (i + 1)..layer.weight_offset + (c + 1) * (i + 1)];
-                torch[layer.weight_offset + c * i..layer.weight_offset + (c + 1) * i].copy_from_slice(&column[..i]);
-                torch[layer.weight_offset + i * o + c] = column[i];
-            }
-        }
-        Ok(torch)
-    }
 }
 
 /// Calls a layer kernel with the layer's input size: the SIMD kernel of [`crate::kernels`]
@@ -438,66 +404,6 @@ use with_input_size;
 /// Wraps the SIMD kernels under the names the dispatch macro uses.
 mod simd {
     pub use crate::kernels::{affine as affine_kernel, backpropagate as backprop_kernel, update as update_kernel};
-}
-
-/// The layer kernels as plain loops, for any input size `i` (and as the reference the SIMD
-/// kernels are tested against).
-pub mod plain {
-    use super::dot;
-
-    /// `out_c = V[:, c] . [a; 1]` for every column `c` of one layer block (`(i + 1) x outputs`).
-    pub fn affine_kernel(i: usize, block: &[f64], input: &[f64], out: &mut [f64]) {
-        let input = &input[..i];
-        for (o, column) in out.iter_mut().zip(block.chunks_exact(i + 1)) {
-            *o = dot(&column[..i], input) + column[i];
-        }
-    }
-
-    /// `back_j = act'(phi_j) sum_c V[j, c] delta_c` for one layer.
-    pub fn backprop_kernel(i: usize, block: &[f64], delta: &[f64], slopes: &[f64], back: &mut [f64]) {
-        let back = &mut back[..i];
-        back.fill(0.0);
-        for (column, &d) in block.chunks_exact(i + 1).zip(delta) {
-            for (bj, wj) in back.iter_mut().zip(&column[..i]) {
-                *bj += wj * d;
-            }
-        }
-        for (bj, sj) in back.iter_mut().zip(&slopes[..i]) {
-            *bj *= sj;
-        }
-    }
-
-    /// `out = alpha theta + cg g (+ cn w when NOISY)` for one layer block, `g[:, c] = delta_c
-    /// [a; 1]`; returns `|out|^2` over the block.
-    pub fn update_kernel<const NOISY: bool>(
-        i: usize,
-        theta: &[f64],
-        out: &mut [f64],
-        input: &[f64],
-        delta: &[f64],
-        alpha: f64,
-        cg: f64,
-        w: &[f64],
-        cn: f64,
-    ) -> f64 {
-        let input = &input[..i];
-        let stride = i + 1;
-        let mut squares = 0.0;
-        for (c, &d) in delta.iter().enumerate() {
-            let range = c * stride..(c + 1) * stride;
-            let g = cg * d;
-            for j in 0..stride {
-                let gradient = if j < i { g * input[j] } else { g };
-                let mut v = alpha * theta[range.start + j] + gradient;
-                if NOISY {
-                    v += cn * w[range.start + j];
-                }
-                out[range.start + j] = v;
-                squares += v * v;
-            }
-        }
-        squares
-    }
 }
 
 pub use crate::kernels::dot;

@@ -1,0 +1,17 @@
+"""Tasks: what a LyLATherm environment asks of the agent.
+
+- :mod:`.task`: :class:`Task`, shared by the single and the batched environment.
+- :mod:`.actions`: the action modes (space, checks, decoding).
+- :mod:`.rewards`: the reward as named, weighted terms.
+- :mod:`.observations`: the observation layout, from the plant's dimension.
+"""
+
+from lylatherm_env.tasks.actions import ACTION_MODES, LAW_MAXIMA, ActionMode, KTAction, KTLawAction
+from lylatherm_env.tasks.observations import ObservationLayout
+from lylatherm_env.tasks.rewards import DEFAULT_WEIGHTS, TERMS, Reward, RewardTerm
+from lylatherm_env.tasks.task import SHIELDS, Task
+
+__all__ = [
+    "ACTION_MODES", "DEFAULT_WEIGHTS", "LAW_MAXIMA", "SHIELDS", "TERMS", "ActionMode", "KTAction",
+    "KTLawAction", "ObservationLayout", "Reward", "RewardTerm", "Task",
+]

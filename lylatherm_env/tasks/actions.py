@@ -1,0 +1,131 @@
+"""Action modes: how a normalised action in ``[-1, 1]^m`` becomes the temperature ``(kT, law)``.
+
+One class per mode. Each has its action space, its checks and its decoding, and says what set
+of actions the certificate's shield keeps it in. The engine applies the shield itself
+(``docs/model.md``, section 3); the mode only decodes.
+
+Decoding works on *columns*: one entry per action component, a float for one run or a
+``(N,)`` array for a batch. The same formula then serves the single and the batched
+environment, which is what keeps sub-environment ``i`` of a batch bit-identical to a single
+environment.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+
+from lylatherm_env._core import OutOfRangeError
+from lylatherm_env._validation import as_float_array
+from lylatherm_env.presets import LAW_FIELDS
+
+#: Upper ends of the law coefficients in ``action_mode="k_t+law"`` (lower ends are 0).
+LAW_MAXIMA = {"c0": 20.0, "cx": 0.1, "ctheta": 0.01, "ce": 1.0}
+
+#: A temperature law ``(c0, cx, ctheta, ce)``: floats for one run, ``(N,)`` arrays for a batch.
+Law = tuple[Any, Any, Any, Any]
+
+
+class ActionMode:
+    """How a normalised action maps to ``(kT, law)``; subclasses fix the components."""
+
+    #: The ``action_mode`` name.
+    name: ClassVar[str]
+    #: What each component sets.
+    components: ClassVar[tuple[str, ...]]
+    #: What the shield keeps the actions in.
+    admissible_set: ClassVar[str]
+
+    def __init__(self, k_t_max: float) -> None:
+        self.k_t_max = k_t_max
+        self.shape = (len(self.components),)
+        self.space = spaces.Box(-1.0, 1.0, shape=self.shape, dtype=np.float32)
+
+    def columns(self, actions: Any, batch: int | None = None) -> list[Any]:
+        """The checked action components: floats (``batch`` None: one action of shape (m,)) or
+        ``(batch,)`` float64 arrays (a batch of shape (batch, m)).
+
+        Raises:
+            ShapeError: the wrong shape.
+            OutOfRangeError: a non-real dtype, a NaN, or a value outside ``[-1, 1]``; the
+                message names the entry.
+        """
+        name = "action" if batch is None else "actions"
+        shape = self.shape if batch is None else (batch, *self.shape)
+        if type(actions) is np.ndarray and actions.shape == shape and actions.dtype.kind == "f":
+            array = actions  # the common case, checked without the array machinery
+        else:
+            array = as_float_array(name, actions, shape)
+        if batch is None:
+            values = array.tolist()
+            for j, value in enumerate(values):
+                if not -1.0 <= value <= 1.0:  # also rejects NaN
+                    raise OutOfRangeError(f"action[{j}] = {value} is out of range: allowed [-1, 1]")
+            return values
+        outside = ~((array >= -1.0) & (array <= 1.0))
+        if outside.any():
+            i, j = (int(v) for v in np.argwhere(outside)[0])
+            raise OutOfRangeError(f"actions[{i}, {j}] = {array[i, j]} is out of range: allowed [-1, 1]")
+        wide = np.asarray(array, dtype=np.float64)
+        return [np.ascontiguousarray(wide[:, j]) for j in range(self.shape[0])]
+
+    def k_t(self, column: Any) -> Any:
+        """``kT`` from its normalised component: ``[-1, 1]`` onto ``[0, k_t_max]``."""
+        return (column + 1.0) * 0.5 * self.k_t_max
+
+    def decode(self, columns: list[Any], held_law: Law) -> tuple[Any, Law]:
+        """``(kT, law)`` of checked columns; ``held_law`` is the law held when the action does
+        not choose one.
+        """
+        raise NotImplementedError
+
+    def encode(self, k_t: float, law: dict[str, float]) -> np.ndarray:
+        """The normalised action (float32) that decodes to ``kT`` and ``law`` (clipped into the
+        box): what a constant-action baseline sends.
+        """
+        raise NotImplementedError
+
+
+class KTAction(ActionMode):
+    """``action_mode="k_t"``: one component, ``kT`` in ``[0, k_t_max]``; the law is held (the
+    env's ``law`` or ``case``, or ``reset(options={"law": ...})``).
+    """
+
+    name = "k_t"
+    components = ("k_t",)
+    admissible_set = "kT in [0, admissible kT of the held law]"
+
+    def decode(self, columns: list[Any], held_law: Law) -> tuple[Any, Law]:
+        """``kT`` from the action, the held law unchanged."""
+        return self.k_t(columns[0]), held_law
+
+    def encode(self, k_t: float, law: dict[str, float]) -> np.ndarray:
+        """``[2 kT / k_t_max - 1]``."""
+        return np.clip(np.array([2.0 * k_t / self.k_t_max - 1.0], np.float32), -1.0, 1.0)
+
+
+class KTLawAction(ActionMode):
+    """``action_mode="k_t+law"``: ``kT`` and the four law coefficients, each mapped onto
+    ``[0, max]`` (``LAW_MAXIMA``).
+    """
+
+    name = "k_t+law"
+    components = ("k_t", *LAW_FIELDS)
+    admissible_set = "kT in [0, admissible kT of the chosen law], the law in the box"
+
+    def decode(self, columns: list[Any], held_law: Law) -> tuple[Any, Law]:
+        """``kT`` and the law from the action."""
+        law = tuple((c + 1.0) * 0.5 * LAW_MAXIMA[k] for c, k in zip(columns[1:], LAW_FIELDS))
+        return self.k_t(columns[0]), law  # type: ignore[return-value]
+
+    def encode(self, k_t: float, law: dict[str, float]) -> np.ndarray:
+        """``[2 kT / k_t_max - 1, 2 c / c_max - 1, ...]``."""
+        values = [2.0 * k_t / self.k_t_max - 1.0]
+        values += [2.0 * law.get(k, 0.0) / LAW_MAXIMA[k] - 1.0 for k in LAW_FIELDS]
+        return np.clip(np.array(values, np.float32), -1.0, 1.0)
+
+
+#: Every action mode by name.
+ACTION_MODES: dict[str, type[ActionMode]] = {m.name: m for m in (KTAction, KTLawAction)}

@@ -1,0 +1,130 @@
+"""The reward as named, weighted terms.
+
+Each term is a per-interval value read off the engine's interval report (``IntervalReport``
+for one run, ``BatchReport`` for a batch: the same attributes, floats or arrays), so one
+formula serves both environments. The reward is ``-sum_k w_k term_k`` over the terms with a
+non-zero weight, in the order of :data:`TERMS`; ``info["reward_terms"]`` holds every term's
+value.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from lylatherm_env._core import ShapeError, UnknownNameError
+from lylatherm_env._validation import as_real
+
+
+@dataclass(frozen=True)
+class RewardTerm:
+    """One term: its name, its meaning and how it is read off a report (``dt`` in s)."""
+
+    name: str
+    meaning: str
+    value: Callable[[Any, float], Any]
+
+
+def _tracking_rms(report: Any, dt: float) -> Any:
+    return report.rms_e
+
+
+def _approximation_rms(report: Any, dt: float) -> Any:
+    return report.rms_f
+
+
+def _tracking(report: Any, dt: float) -> Any:
+    return report.mean_e_sq
+
+
+def _approximation(report: Any, dt: float) -> Any:
+    return report.mean_f_sq
+
+
+def _effort(report: Any, dt: float) -> Any:
+    return report.mean_u_sq
+
+
+def _chatter(report: Any, dt: float) -> Any:
+    return report.mean_du_sq / (dt * dt)
+
+
+def _divergence(report: Any, dt: float) -> Any:
+    return report.diverged * 1.0
+
+
+#: Every reward term, in the order the reward sums them.
+TERMS: tuple[RewardTerm, ...] = (
+    RewardTerm("tracking_rms", "sqrt(mean |e|^2) over the interval", _tracking_rms),
+    RewardTerm("approximation_rms", "sqrt(mean |f - Phi|^2) over the interval", _approximation_rms),
+    RewardTerm("tracking", "mean |e|^2 over the interval", _tracking),
+    RewardTerm("approximation", "mean |f - Phi|^2 over the interval", _approximation),
+    RewardTerm("effort", "mean |u|^2 over the interval", _effort),
+    RewardTerm("chatter", "mean |(u_k - u_(k-1)) / dt|^2 over the interval", _chatter),
+    RewardTerm("divergence", "1 in the interval in which the loop diverged, else 0", _divergence),
+)
+
+#: The terms by name.
+TERMS_BY_NAME = {t.name: t for t in TERMS}
+
+#: The default weights: the reward ``-(rms_e + 0.01 rms_f)``, and 100 on divergence.
+DEFAULT_WEIGHTS = {"tracking_rms": 1.0, "approximation_rms": 0.01}
+
+#: The default weight of the ``divergence`` term.
+DEFAULT_DIVERGENCE_PENALTY = 100.0
+
+
+class Reward:
+    """``-sum_k w_k term_k`` with checked, named weights.
+
+    Args:
+        weights: ``{term: weight}`` (see :data:`TERMS`), or the pair ``(w_e, w_f)`` of the
+            ``tracking_rms`` and ``approximation_rms`` weights; None: :data:`DEFAULT_WEIGHTS`.
+        divergence_penalty: the weight of ``divergence`` (default 100) when ``weights`` does
+            not give it.
+        dt: the engine's step (s), for the ``chatter`` term.
+    """
+
+    def __init__(self, weights: Mapping[str, float] | tuple[float, float] | None,
+                 divergence_penalty: float | None, dt: float) -> None:
+        if weights is None:
+            weights = DEFAULT_WEIGHTS
+        elif not isinstance(weights, Mapping):
+            if len(weights) != 2:
+                raise ShapeError(
+                    f"reward_weights has length {len(weights)}, expected 2 (w_e, w_f) or a dict of terms"
+                )
+            weights = {"tracking_rms": weights[0], "approximation_rms": weights[1]}
+        unknown = sorted(set(weights) - set(TERMS_BY_NAME))
+        if unknown:
+            raise UnknownNameError(
+                f"unknown reward term {unknown[0]!r}: allowed {', '.join(TERMS_BY_NAME)}"
+            )
+        checked = {name: as_real(f"reward_weights[{name!r}]", w, 0.0, 1e12) for name, w in weights.items()}
+        if "divergence" in checked and divergence_penalty is not None:
+            raise UnknownNameError(
+                "give the divergence penalty either as divergence_penalty or as "
+                "reward_weights['divergence'], not both"
+            )
+        if "divergence" not in checked:
+            penalty = DEFAULT_DIVERGENCE_PENALTY if divergence_penalty is None else divergence_penalty
+            checked["divergence"] = as_real("divergence_penalty", penalty, 0.0, 1e12)
+        #: The weight of every term with a non-zero weight, in :data:`TERMS` order.
+        self.weights = {t.name: checked[t.name] for t in TERMS if checked.get(t.name, 0.0) != 0.0}
+        self.dt = dt
+        self._weighted = tuple(self.weights.items())
+
+    def __call__(self, report: Any) -> tuple[Any, dict[str, Any]]:
+        """The reward of an interval report (a float, or an array for a batch report) and every
+        term's value (what ``info["reward_terms"]`` holds).
+        """
+        terms = {t.name: t.value(report, self.dt) for t in TERMS}
+        total: Any = 0.0
+        for name, weight in self._weighted:
+            total = total + weight * terms[name]
+        return -total, terms
+
+    def describe(self) -> str:
+        """The formula, e.g. ``-(1 tracking_rms + 0.01 approximation_rms + 100 divergence)``."""
+        return "-(" + " + ".join(f"{w:g} {name}" for name, w in self.weights.items()) + ")"

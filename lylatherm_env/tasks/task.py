@@ -1,0 +1,196 @@
+"""The task of a LyLATherm environment: everything but the engine's state.
+
+A :class:`Task` holds the validated configuration, the action mode, the reward, the
+observation layout, the shield and the control interval. The single environment and the
+batched one each hold a Task and call the same methods: :meth:`Task.decode`,
+:meth:`Task.observe`, :meth:`Task.reward`, :meth:`Task.info`, with floats for one run and arrays
+for a batch. The engine applies the shield and decides the certificate; a Task never
+re-derives them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from lylatherm_env import _core
+from lylatherm_env._validation import as_float_array, as_real
+from lylatherm_env.presets import LAW_FIELDS, case_action, check_preset, law_tuple
+from lylatherm_env.tasks.actions import ACTION_MODES, ActionMode, Law
+from lylatherm_env.tasks.observations import ObservationLayout
+from lylatherm_env.tasks.rewards import Reward
+
+#: The ``shield`` modes: clip actions into the admissible set, only report, or neither.
+SHIELDS = ("clip", "report", "off")
+
+#: ``k_t_max`` when no condition bounds ``kT`` (a law that is identically zero).
+K_T_CAP = 10.0
+
+def any_true(flags: Any) -> bool:
+    """Whether a flag (one run) or any flag of an array (a batch) is set (``np.any`` costs
+    microseconds on a plain bool).
+    """
+    return flags if isinstance(flags, bool) else bool(flags.any())
+
+
+#: The keys ``reset(options=...)`` accepts (besides the vector env's ``reset_mask``).
+RESET_OPTIONS = ("initial_weights", "law", "case")
+
+
+class Task:
+    """The validated arguments of a LyLATherm environment and the formulas they fix.
+
+    Args:
+        preset: ``"paper"`` or ``"published-code"``.
+        control_interval: simulated time per environment step (s), rounded to whole ``dt``.
+        action_mode: ``"k_t"`` or ``"k_t+law"`` (:mod:`lylatherm_env.tasks.actions`).
+        k_t_max: top of the ``kT`` range; default the largest admissible ``kT`` of the default
+            law, or 10 when nothing bounds it.
+        law: the law held in ``"k_t"`` mode (``{"c0", "cx", "ctheta", "ce"}``).
+        case: ``"S1"``..``"S4"``: the held law of a paper case (default S2).
+        reward_weights: ``{term: weight}`` (:mod:`lylatherm_env.tasks.rewards`) or ``(w_e, w_f)``.
+        divergence_penalty: weight of the ``divergence`` term (default 100).
+        shield: ``"clip"``, ``"report"`` or ``"off"``.
+        overrides: engine configuration fields (``lylatherm_env.CONFIG_FIELDS``).
+        **more_overrides: more configuration fields, as keywords.
+    """
+
+    def __init__(
+        self,
+        preset: str = "paper",
+        control_interval: float = 0.1,
+        action_mode: str = "k_t",
+        k_t_max: float | None = None,
+        law: dict[str, float] | None = None,
+        case: str | None = None,
+        reward_weights: dict[str, float] | tuple[float, float] | None = None,
+        divergence_penalty: float | None = None,
+        shield: str = "clip",
+        overrides: dict[str, Any] | None = None,
+        **more_overrides: Any,
+    ) -> None:
+        self.preset = check_preset(preset)
+        if action_mode not in ACTION_MODES:
+            raise _core.UnknownNameError(
+                f"unknown action_mode {action_mode!r}: allowed {', '.join(repr(m) for m in ACTION_MODES)}"
+            )
+        if shield not in SHIELDS:
+            raise _core.UnknownNameError(
+                f"unknown shield {shield!r}: allowed {', '.join(repr(m) for m in SHIELDS)}"
+            )
+        self.shield = shield
+        if case is not None and law is not None:
+            raise _core.OutOfRangeError("give either case or law, not both")
+        self.default_law: Law = law_tuple(law if law is not None else case_action(case or "S2")[1])
+        self.overrides = {**(overrides or {}), **more_overrides}
+        self.config = _core.resolve_config(self.preset, self.overrides)
+        #: The largest admissible ``kT`` of the default law (``docs/model.md``, section 3).
+        self.admissible_k_t_max = _core.admissible_k_t_for(self.config, self.default_law)
+        if shield == "clip" and self.admissible_k_t_max < 0:
+            raise _core.OutOfRangeError(
+                f"no kT is admissible for the law {dict(zip(LAW_FIELDS, self.default_law))} under "
+                "this configuration (dt * k_e >= 1, or sigma/2 or k_e/2 <= certificate_rate): "
+                "fix the configuration or use shield='report' or 'off'"
+            )
+        if k_t_max is None:
+            admissible = self.admissible_k_t_max
+            k_t_max = admissible if 0.0 < admissible < math.inf else K_T_CAP
+        self.k_t_max = as_real("k_t_max", k_t_max, 1e-12, 1e6)
+        self.action: ActionMode = ACTION_MODES[action_mode](self.k_t_max)
+        self.action_mode = action_mode
+        dt = self.config.dt
+        interval = as_real("control_interval", control_interval, dt, self.config.t_f)
+        #: Inner Euler-Maruyama steps per environment step.
+        self.inner_steps = max(1, round(interval / dt))
+        self.control_interval = self.inner_steps * dt
+        self.reward = Reward(reward_weights, divergence_penalty, dt)
+        certificate = _core.certify(self.config, 0.0, self.default_law)
+        self.observation = ObservationLayout(
+            self.config.dimension, self.config.state_bound, certificate.reference_bound,
+            self.k_t_max, self.config.theta_bar, self.config.eps_rel, self.config.t_f,
+        )
+        self.action_space = self.action.space
+        self.observation_space = self.observation.space
+
+    # -- one interval (floats for one run, arrays for a batch) -----------------------------
+
+    def decode(self, columns: list[Any], held_law: Law) -> tuple[Any, Law]:
+        """``(kT, law)`` requested by checked action columns (see ``ActionMode.columns``)."""
+        return self.action.decode(columns, held_law)
+
+    def observe(self, x: Any, x_d: Any, k_t: Any, temperature: Any, theta_norm: Any,
+                time: Any) -> np.ndarray:
+        """The observation (see :class:`~lylatherm_env.tasks.observations.ObservationLayout`)."""
+        return self.observation(x, x_d, k_t, temperature, theta_norm, time)
+
+    def observe_report(self, report: Any) -> np.ndarray:
+        """The observation after an interval, from its report."""
+        return self.observation(report.x, report.x_d, report.k_t, report.max_temperature,
+                                report.theta_norm, report.time)
+
+    def info(self, report: Any, reward_terms: dict[str, Any]) -> dict[str, Any]:
+        """The ``info`` of one interval: the applied and requested action, what the shield and
+        the certificate said, the interval's metrics and every reward term; ``divergence``
+        only when the loop diverged. Values are floats for one run, arrays for a batch.
+        """
+        info = {
+            "time": report.time,
+            "k_t": report.k_t,
+            "k_t_requested": report.k_t_requested,
+            "shielded": report.shielded,
+            "admissible": report.admissible,
+            "law": {"c0": report.c0, "cx": report.cx, "ctheta": report.ctheta, "ce": report.ce},
+            "rms_e": report.rms_e,
+            "rms_f": report.rms_f,
+            "mean_temperature": report.mean_temperature,
+            "max_temperature": report.max_temperature,
+            "clamps": report.clamps,
+            "projected_steps": report.projected_steps,
+            "theta_norm": report.theta_norm,
+            "gain_margin": report.gain_margin,
+            "step_margin": report.step_margin,
+            "step_margin_measured": report.step_margin_measured,
+            "reward_terms": reward_terms,
+        }
+        if any_true(report.diverged):
+            info["divergence"] = {"step": report.divergence_step, "time": report.divergence_time,
+                                  "reason": report.divergence_reason}
+        return info
+
+    # -- episodes --------------------------------------------------------------------------
+
+    def reset_options(self, options: dict[str, Any] | None) -> tuple[Law, np.ndarray | None]:
+        """The law and initial weights that ``reset(options=...)`` asks for (checked before
+        anything changes).
+        """
+        options = dict(options or {})
+        options.pop("reset_mask", None)
+        unknown = set(options) - set(RESET_OPTIONS)
+        if unknown:
+            allowed = ", ".join(repr(k) for k in RESET_OPTIONS)
+            raise _core.UnknownNameError(
+                f"unknown reset option {sorted(unknown)[0]!r}: allowed {allowed}"
+            )
+        if "law" in options and "case" in options:
+            raise _core.OutOfRangeError("give either options['law'] or options['case'], not both")
+        law = self.default_law
+        if "law" in options:
+            law = law_tuple(options["law"])
+        if "case" in options:
+            law = law_tuple(case_action(options["case"])[1])
+        weights = options.get("initial_weights")
+        if weights is not None:
+            weights = as_float_array("initial_weights", weights, (self.config.parameter_count,))
+        return law, weights
+
+    @staticmethod
+    def run_seed(np_random: np.random.Generator) -> int:
+        """The seed of the next run, drawn from an environment's generator."""
+        return int(np_random.integers(0, 2**63))
+
+    @staticmethod
+    def reset_info(run_seed: int, theta_norm: float) -> dict[str, Any]:
+        """The ``info`` of a reset."""
+        return {"time": 0.0, "run_seed": run_seed, "theta_norm": theta_norm}

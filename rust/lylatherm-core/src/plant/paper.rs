@@ -1,0 +1,191 @@
+//! The five-dimensional plant of the paper's Simulation section and its desired trajectory.
+//!
+//! ```text
+//! f1 = a1 tanh(b1 x1) x5^2 + cos(x4)                 (a1 = 5,  b1 = 50)
+//! f2 = cos(b2 x3) + a2 sin(x1 x2) sin(x4 x5)         (a2 = 2,  b2 = 20)
+//! f3 = a3 exp(-b3 x4^2) x3 - c3 x3^3                 (a3 = 10, b3 = 25, c3 = 0.1)
+//! f4 = a4 sin(b4 (x1 x5 - x2 x3))                    (a4 = 2,  b4 = 15)
+//! f5 = -x1 x5 + a5 tanh(b5 (x2 - x4))                (a5 = 5,  b5 = 20)
+//! x_d(t) = [sin 2t, -cos t, sin 3t + cos(-2t), sin t - cos(-0.5 t), sin(-t)]
+//! ```
+//!
+//! The coefficients are the configuration fields `paper_a1` .. `paper_b5`; with their defaults
+//! the arithmetic is exactly the paper's formula with literal coefficients.
+
+use super::{Plant, Reference, Vector};
+use crate::config::Config;
+
+/// The paper plant's dimension `n`.
+pub const DIMENSION: usize = 5;
+
+/// The paper's initial condition `x(0) = [0, -1, 3, -3, 3]`.
+pub const X0: [f64; DIMENSION] = [0.0, -1.0, 3.0, -3.0, 3.0];
+
+/// The configuration fields of this plant (and of its reference, which has none).
+pub const PARAMETER_FIELDS: &[&str] = &[
+    "paper_a1", "paper_b1", "paper_a2", "paper_b2", "paper_a3", "paper_b3", "paper_c3", "paper_a4", "paper_b4",
+    "paper_a5", "paper_b5",
+];
+
+/// The drift of the paper's plant with its coefficients named (module documentation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperPlant {
+    /// Gain of `tanh(b1 x1) x5^2` in `f1`.
+    pub a1: f64,
+    /// Steepness of `tanh(b1 x1)` in `f1`.
+    pub b1: f64,
+    /// Gain of `sin(x1 x2) sin(x4 x5)` in `f2`.
+    pub a2: f64,
+    /// Frequency of `cos(b2 x3)` in `f2`.
+    pub b2: f64,
+    /// Gain of `exp(-b3 x4^2) x3` in `f3`.
+    pub a3: f64,
+    /// Width parameter of `exp(-b3 x4^2)` in `f3`.
+    pub b3: f64,
+    /// Coefficient of the cubic damping `-c3 x3^3` in `f3`.
+    pub c3: f64,
+    /// Gain of `f4`.
+    pub a4: f64,
+    /// Frequency of `sin(b4 (x1 x5 - x2 x3))` in `f4`.
+    pub b4: f64,
+    /// Gain of `tanh(b5 (x2 - x4))` in `f5`.
+    pub a5: f64,
+    /// Steepness of `tanh(b5 (x2 - x4))` in `f5`.
+    pub b5: f64,
+}
+
+impl Plant<DIMENSION> for PaperPlant {
+    fn from_config(c: &Config) -> Self {
+        Self {
+            a1: c.paper_a1,
+            b1: c.paper_b1,
+            a2: c.paper_a2,
+            b2: c.paper_b2,
+            a3: c.paper_a3,
+            b3: c.paper_b3,
+            c3: c.paper_c3,
+            a4: c.paper_a4,
+            b4: c.paper_b4,
+            a5: c.paper_a5,
+            b5: c.paper_b5,
+        }
+    }
+
+    #[inline]
+    fn drift(&self, x: &Vector<DIMENSION>) -> Vector<DIMENSION> {
+        let [x1, x2, x3, x4, x5] = [x[0], x[1], x[2], x[3], x[4]];
+        Vector::<DIMENSION>::new(
+            self.a1 * (self.b1 * x1).tanh() * x5 * x5 + x4.cos(),
+            (self.b2 * x3).cos() + self.a2 * (x1 * x2).sin() * (x4 * x5).sin(),
+            self.a3 * (-self.b3 * x4 * x4).exp() * x3 - self.c3 * x3 * x3 * x3,
+            self.a4 * (self.b4 * (x1 * x5 - x2 * x3)).sin(),
+            -x1 * x5 + self.a5 * (self.b5 * (x2 - x4)).tanh(),
+        )
+    }
+
+    /// Term by term with `|tanh|, |sin|, |cos|, exp(-b3 x4^2) <= 1` (for `b3 >= 0`),
+    /// `|x_i| <= R` and `|x_i x_j| <= R^2 / 2` for `i != j`.
+    fn drift_bound(&self, radius: f64) -> f64 {
+        let r = radius;
+        let exp_bound = if self.b3 >= 0.0 { 1.0 } else { (-self.b3 * r * r).exp() };
+        let terms = [
+            self.a1.abs() * r * r + 1.0,
+            1.0 + self.a2.abs(),
+            self.a3.abs() * exp_bound * r + self.c3.abs() * r * r * r,
+            self.a4.abs(),
+            0.5 * r * r + self.a5.abs(),
+        ];
+        terms.iter().map(|t| t * t).sum::<f64>().sqrt()
+    }
+}
+
+/// The paper's desired trajectory (module documentation). In the published-code preset the same
+/// formula is used as a velocity (the `feedforward = "integrated"` convention).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperReference;
+
+/// `sqrt(1 + 1 + 4 + 4 + 1)`: each coordinate of `x_d` is at most 1, 1, 2, 2, 1 in size.
+const POSITION_BOUND: f64 = 3.316_624_790_355_4;
+
+/// `sqrt(4 + 1 + 25 + 2.25 + 1)`: each coordinate of `x_d'` is at most 2, 1, 5, 1.5, 1.
+const VELOCITY_BOUND: f64 = 5.766_281_297_335_398;
+
+impl Reference<DIMENSION> for PaperReference {
+    fn from_config(_config: &Config) -> Self {
+        Self
+    }
+
+    #[inline]
+    fn position(&self, t: f64) -> Vector<DIMENSION> {
+        Vector::<DIMENSION>::new(
+            (2.0 * t).sin(),
+            -t.cos(),
+            (3.0 * t).sin() + (-2.0 * t).cos(),
+            t.sin() - (-0.5 * t).cos(),
+            (-t).sin(),
+        )
+    }
+
+    #[inline]
+    fn velocity(&self, t: f64) -> Vector<DIMENSION> {
+        Vector::<DIMENSION>::new(
+            2.0 * (2.0 * t).cos(),
+            t.sin(),
+            3.0 * (3.0 * t).cos() - 2.0 * (2.0 * t).sin(),
+            t.cos() + 0.5 * (0.5 * t).sin(),
+            -t.cos(),
+        )
+    }
+
+    fn bound(&self) -> f64 {
+        POSITION_BOUND
+    }
+
+    fn velocity_bound(&self) -> f64 {
+        VELOCITY_BOUND
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn drift_at_initial_condition() {
+        // Hand-evaluated: f1 = 5 tanh(0) 9 + cos(-3) = cos 3; f3 = 10 e^{-225} 3 - 2.7.
+        let f = PaperPlant::from_config(&Config::paper()).drift(&Vector::<5>::from(X0));
+        assert!((f[0] - 3.0f64.cos()).abs() < 1e-15);
+        assert!((f[2] - (30.0 * (-225.0f64).exp() - 2.7)).abs() < 1e-15);
+        assert!((f[4] - (5.0 * 40.0f64.tanh())).abs() < 1e-15);
+    }
+
+    /// The named coefficients with their defaults give exactly the literal formula's bits.
+    #[test]
+    fn default_coefficients_are_the_literal_formula_bit_for_bit() {
+        let plant = PaperPlant::from_config(&Config::paper());
+        let mut rng = crate::randomness::weight_stream(11);
+        for _ in 0..10_000 {
+            let x = Vector::<5>::from_fn(|_, _| {
+                3.0 * rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng)
+            });
+            let [x1, x2, x3, x4, x5] = [x[0], x[1], x[2], x[3], x[4]];
+            let literal = [
+                5.0 * (50.0 * x1).tanh() * x5 * x5 + x4.cos(),
+                (20.0 * x3).cos() + 2.0 * (x1 * x2).sin() * (x4 * x5).sin(),
+                10.0 * (-25.0 * x4 * x4).exp() * x3 - 0.1 * x3 * x3 * x3,
+                2.0 * (15.0 * (x1 * x5 - x2 * x3)).sin(),
+                -x1 * x5 + 5.0 * (20.0 * (x2 - x4)).tanh(),
+            ];
+            let f = plant.drift(&x);
+            for i in 0..5 {
+                assert_eq!(f[i].to_bits(), literal[i].to_bits());
+            }
+        }
+    }
+
+    #[test]
+    fn the_bounds_are_the_square_roots_they_claim() {
+        assert!((POSITION_BOUND - 11f64.sqrt()).abs() < 1e-15);
+        assert!((VELOCITY_BOUND - 33.25f64.sqrt()).abs() < 1e-15);
+    }
+}

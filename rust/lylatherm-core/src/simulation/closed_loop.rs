@@ -1,0 +1,411 @@
+//! The Euler-Maruyama stepper of the closed loop for one plant type.
+//!
+//! Within step `k` every quantity is evaluated at `(t_k, x_k, theta_k)`, `t_k = k dt`; then `x`
+//! and `theta` advance together:
+//!
+//! ```text
+//! e          = x - x_d
+//! u          = x_d' - ke e - Phi(x, theta) - 1/2 (p+1) gamma kT mu          (Ito compensation on)
+//! rho        = Phi'^T e + 1/2 (p+1) gamma kT (dmu/dtheta)^T e - sigma theta
+//! theta_next = theta + gamma proj(rho) dt + gamma proj(sqrt(kT T) dW)
+//! x_next     = x + (f(x) + u) dt
+//! ```
+//!
+//! Both projections act at the current `theta`; the optional post-step clamp then rescales a
+//! `theta` with `|theta|^2 > theta_bar^2 + eps` onto that sphere.
+
+use super::InitialWeights;
+use crate::config::{Config, Feedforward};
+use crate::error::{check_finite, check_length, EngineError, Result};
+use crate::law::Action;
+use crate::network::{dot, Network};
+use crate::plant::{Plant, Reference, Vector};
+use crate::randomness::{fill_standard_normals, noise_stream, weight_stream, Generator};
+use crate::report::{Divergence, DivergenceReason, Interval, StepObserver, StepRecord, Totals};
+
+/// One run of plant `P` (dimension `N`) tracking reference `R`: its state, its noise generator
+/// and the scratch of its inner step. Construction allocates; stepping never does.
+#[derive(Debug, Clone)]
+pub struct ClosedLoop<const N: usize, P: Plant<N>, R: Reference<N>> {
+    pub(super) config: Config,
+    pub(super) plant: P,
+    pub(super) reference: R,
+    network: Network,
+    /// `1/2 (p + 1) gamma`: the Ito-compensation factor without `kT`.
+    half_p1_gamma: f64,
+    eps: f64,
+    radius_sq: f64,
+    total_steps: usize,
+    pub(super) step: usize,
+    pub(super) x: Vector<N>,
+    /// `x_d[k]` of the integrated feed-forward (unused with the analytic one).
+    pub(super) x_desired_integrated: Vector<N>,
+    /// The control input of the previous step (for the chatter sum), `None` before the first.
+    pub(super) previous_u: Option<Vector<N>>,
+    pub(super) theta: Vec<f64>,
+    theta_next: Vec<f64>,
+    pub(super) theta_sq: f64,
+    increment: Vec<f64>,
+    pub(super) noise: Generator,
+    pub(super) divergence: Option<Divergence>,
+    pub(super) totals: Totals,
+    /// Buffer for the weights after `config.off_trajectory_after_update` updates.
+    pub(super) off_trajectory_weights: Option<Vec<f64>>,
+    /// Whether that buffer has been filled.
+    pub(super) off_trajectory_taken: bool,
+}
+
+impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
+    /// Sets up a run of a validated `config` (whose plant is `P`) at `t = 0` whose streams come
+    /// from `seed`.
+    pub fn new(config: Config, seed: u64, initial_weights: InitialWeights) -> Result<Self> {
+        debug_assert_eq!(config.dimension(), N);
+        let network = Network::new(config.network())?;
+        let p = network.parameter_count();
+        let theta = match initial_weights {
+            InitialWeights::Kaiming => {
+                let mut theta = vec![0.0; p];
+                network.kaiming_normal(&mut weight_stream(seed), &mut theta);
+                theta
+            }
+            InitialWeights::Explicit(theta) => {
+                check_length("initial_weights", &theta, p)?;
+                check_finite("initial_weights", &theta)?;
+                theta
+            }
+        };
+        let theta_sq = dot(&theta, &theta);
+        let radius_sq = config.theta_bar * config.theta_bar + config.eps();
+        if theta_sq > radius_sq * (1.0 + 1e-12) {
+            return Err(EngineError::WeightsOutsideBall { norm: theta_sq.sqrt(), limit: radius_sq.sqrt() });
+        }
+        let mut run = Self {
+            plant: P::from_config(&config),
+            reference: R::from_config(&config),
+            half_p1_gamma: 0.5 * (p as f64 + 1.0) * config.gamma,
+            eps: config.eps(),
+            radius_sq,
+            total_steps: config.steps(),
+            step: 0,
+            x: Vector::<N>::from_column_slice(&config.x0),
+            x_desired_integrated: Vector::<N>::zeros(),
+            previous_u: None,
+            theta_next: vec![0.0; p],
+            theta_sq,
+            increment: vec![0.0; p],
+            noise: noise_stream(seed),
+            divergence: None,
+            totals: Totals { max_theta_norm: theta_sq.sqrt(), ..Default::default() },
+            off_trajectory_weights: config.off_trajectory_after_update.map(|_| vec![0.0; p]),
+            off_trajectory_taken: false,
+            theta,
+            network,
+            config,
+        };
+        run.snapshot_off_trajectory_weights();
+        Ok(run)
+    }
+
+    /// The configuration of this run.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The plant's dimension `n`.
+    pub fn dimension(&self) -> usize {
+        N
+    }
+
+    /// Number of parameters `p`.
+    pub fn parameter_count(&self) -> usize {
+        self.theta.len()
+    }
+
+    /// Steps committed so far (`k` of the next step).
+    pub fn step_index(&self) -> usize {
+        self.step
+    }
+
+    /// Steps of the whole run.
+    pub fn total_steps(&self) -> usize {
+        self.total_steps
+    }
+
+    /// Current time `t_k = k dt` (s).
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.config.dt
+    }
+
+    /// Current plant state.
+    pub fn state(&self) -> &[f64] {
+        self.x.as_slice()
+    }
+
+    /// Current weights (canonical layout).
+    pub fn weights(&self) -> &[f64] {
+        &self.theta
+    }
+
+    /// `|theta|`.
+    pub fn weight_norm(&self) -> f64 {
+        self.theta_sq.sqrt()
+    }
+
+    /// The desired state at the current step, into `out`.
+    pub fn desired_state_into(&self, out: &mut [f64]) {
+        let x_desired = match self.config.feedforward {
+            Feedforward::Analytic => self.reference.position(self.time()),
+            Feedforward::Integrated => self.x_desired_integrated,
+        };
+        out.copy_from_slice(x_desired.as_slice());
+    }
+
+    /// Set once the run has diverged.
+    pub fn divergence(&self) -> Option<Divergence> {
+        self.divergence
+    }
+
+    /// Whether every step of the run has been taken.
+    pub fn is_finished(&self) -> bool {
+        self.step >= self.total_steps
+    }
+
+    /// Sums over every committed step so far.
+    pub fn totals(&self) -> &Totals {
+        &self.totals
+    }
+
+    /// The weights `off_rms` is evaluated with (see [`super::Simulation::off_trajectory_weights`]).
+    pub fn off_trajectory_weights(&self) -> &[f64] {
+        match &self.off_trajectory_weights {
+            Some(w) if self.off_trajectory_taken => w,
+            _ => &self.theta,
+        }
+    }
+
+    /// `sqrt(mean_i |f(z_i) - Phi(z_i, w)|^2)` over the points (`m x N`, row-major).
+    pub fn off_trajectory_rms(&mut self, points: &[f64]) -> Result<f64> {
+        if points.is_empty() || !points.len().is_multiple_of(N) {
+            return Err(EngineError::WrongLength {
+                field: "off_trajectory_points",
+                expected: N * (points.len() / N).max(1),
+                got: points.len(),
+            });
+        }
+        check_finite("off_trajectory_points", points)?;
+        let weights = match &self.off_trajectory_weights {
+            Some(w) if self.off_trajectory_taken => w,
+            _ => &self.theta,
+        };
+        let mut sum = 0.0;
+        for z in points.chunks_exact(N) {
+            let z = Vector::<N>::from_column_slice(z);
+            let phi = Vector::<N>::from_column_slice(self.network.forward(z.as_slice(), weights));
+            sum += (self.plant.drift(&z) - phi).norm_squared();
+        }
+        Ok((sum / (points.len() / N) as f64).sqrt())
+    }
+
+    /// Checks whether the run can take another step.
+    pub fn check_can_advance(&self) -> Result<()> {
+        if let Some(d) = self.divergence {
+            return Err(EngineError::RunFinished {
+                reason: format!("diverged at step {} (t = {} s, {})", d.step, d.time, d.reason.name()),
+            });
+        }
+        if self.is_finished() {
+            return Err(EngineError::RunFinished { reason: format!("reached t_f after {} steps", self.total_steps) });
+        }
+        Ok(())
+    }
+
+    /// See [`super::Simulation::advance`].
+    pub fn advance<O: StepObserver>(
+        &mut self,
+        steps: usize,
+        action: &Action,
+        increments: Option<&[f64]>,
+        observer: &mut O,
+    ) -> Result<Interval> {
+        self.check_can_advance()?;
+        action.validate()?;
+        let p = self.theta.len();
+        if let Some(dw) = increments {
+            check_length("increments", dw, steps * p)?;
+            check_finite("increments", dw)?;
+        }
+        let mut interval = Interval { totals: Totals::default(), divergence: None, finished: false };
+        let steps = steps.min(self.total_steps - self.step);
+        for i in 0..steps {
+            let row = increments.map(|dw| &dw[i * p..(i + 1) * p]);
+            if let Err(divergence) = self.step_once(action, row, &mut interval.totals, observer) {
+                self.divergence = Some(divergence);
+                interval.divergence = Some(divergence);
+                break;
+            }
+        }
+        interval.finished = self.is_finished();
+        self.totals.merge(&interval.totals);
+        Ok(interval)
+    }
+
+    /// One Euler-Maruyama step of the closed loop. On `Err` nothing was committed.
+    #[inline]
+    fn step_once<O: StepObserver>(
+        &mut self,
+        action: &Action,
+        increment_row: Option<&[f64]>,
+        totals: &mut Totals,
+        observer: &mut O,
+    ) -> std::result::Result<(), Divergence> {
+        let cfg = &self.config;
+        let k = self.step;
+        let dt = cfg.dt;
+        let t = k as f64 * dt;
+        let fail = |reason| Divergence { step: k, time: t, reason };
+
+        let x = self.x;
+        let noisy = action.k_t > 0.0;
+        let draw_increments = noisy && increment_row.is_none();
+        let sqrt_dt = dt.sqrt();
+        if draw_increments {
+            fill_standard_normals(&mut self.noise, &mut self.increment, sqrt_dt);
+        }
+        let x_desired_integrated = self.x_desired_integrated;
+        let (plant, reference) = (&self.plant, &self.reference);
+        let mut world = (Vector::<N>::zeros(), Vector::<N>::zeros(), Vector::<N>::zeros());
+        // Between the network's layers (see Network::forward_with): the plant and the reference
+        // after the first. (dW = sqrt(dt) z is drawn above in one call: measured, that beats
+        // spreading the draws between the layers since the forward pass keeps its layers'
+        // values in registers.)
+        let phi = self.network.forward_with(x.as_slice(), &self.theta, |l| {
+            if l == 0 {
+                let (x_desired, feedforward) = match cfg.feedforward {
+                    Feedforward::Analytic => (reference.position(t), reference.velocity(t)),
+                    Feedforward::Integrated => {
+                        (x_desired_integrated, if k == 0 { Vector::<N>::zeros() } else { reference.position(t) })
+                    }
+                };
+                world = (x_desired, feedforward, plant.drift(&x));
+            }
+        });
+        let phi = Vector::<N>::from_column_slice(phi);
+        let (x_desired, feedforward, f) = world;
+        let e = x - x_desired;
+        if !phi.iter().all(|v| v.is_finite()) {
+            return Err(fail(DivergenceReason::OutputNotFinite));
+        }
+        let e_sq = e.norm_squared();
+        let law = &action.law;
+        let law_values = law.evaluate(x.norm_squared(), self.theta_sq, e_sq);
+        let (c, temperature) = (law_values.coefficient, law_values.temperature);
+        let compensation = self.half_p1_gamma * action.k_t; // 1/2 (p+1) gamma kT
+        let mut u = feedforward - cfg.k_e * e - phi;
+        if cfg.ito_compensation {
+            u -= (compensation * c) * e; // - 1/2 (p+1) gamma kT mu
+        }
+
+        // Drift rho = Phi'^T e + a theta, with a = 1/2 (p+1) gamma kT s 2 ctheta |e|^2 - sigma.
+        if cfg.adaptation_gradient {
+            self.network.backpropagate(&self.theta, e.as_slice());
+        }
+        let a = law.theta_gradient_factor(compensation * cfg.mu_gradient_scale, e_sq) - cfg.sigma;
+        let diffusion = if noisy { action.diffusion(temperature) } else { 0.0 };
+        let projection_may_act = cfg.projection.may_act(self.theta_sq, cfg.theta_bar);
+        let mut theta_dot_increment = 0.0;
+        if noisy {
+            if let Some(row) = increment_row {
+                self.increment.copy_from_slice(row);
+            }
+            if projection_may_act {
+                theta_dot_increment = dot(&self.theta, &self.increment);
+            }
+        }
+        // proj(m) = m - beta theta for m = gamma dt rho and m = gamma sqrt(kT T) dW.
+        let (mut beta_drift, mut beta_noise) = (0.0, 0.0);
+        if projection_may_act {
+            let theta_dot_gradient = if cfg.adaptation_gradient { self.network.theta_dot_gradient() } else { 0.0 };
+            let theta_dot_drift = cfg.gamma * dt * (theta_dot_gradient + a * self.theta_sq);
+            beta_drift = cfg.projection.beta(theta_dot_drift, self.theta_sq, cfg.theta_bar, self.eps);
+            if noisy {
+                let theta_dot_noise = cfg.gamma * diffusion * theta_dot_increment;
+                beta_noise = cfg.projection.beta(theta_dot_noise, self.theta_sq, cfg.theta_bar, self.eps);
+            }
+            if beta_drift != 0.0 || beta_noise != 0.0 {
+                totals.projected_steps += 1;
+            }
+        }
+        // theta_next = alpha theta + gamma dt Phi'^T e + gamma sqrt(kT T) dW, one pass (Network::update_weights).
+        let alpha = 1.0 + cfg.gamma * dt * a - beta_drift - beta_noise;
+        let gradient_coefficient = if cfg.adaptation_gradient { cfg.gamma * dt } else { 0.0 };
+        let noise_coefficient = cfg.gamma * diffusion;
+        let noise_term = if noisy { Some((self.increment.as_slice(), noise_coefficient)) } else { None };
+        let mut next_sq =
+            self.network.update_weights(&self.theta, &mut self.theta_next, alpha, gradient_coefficient, noise_term);
+        if !next_sq.is_finite() {
+            return Err(fail(DivergenceReason::WeightsNotFinite));
+        }
+        let mut clamped = false;
+        if cfg.post_step_clamp && next_sq > self.radius_sq {
+            let scale = (self.radius_sq / next_sq).sqrt();
+            for v in self.theta_next.iter_mut() {
+                *v *= scale;
+            }
+            next_sq = dot(&self.theta_next, &self.theta_next);
+            clamped = true;
+        }
+        let x_next = x + (f + u) * dt;
+        if !x_next.iter().all(|v| v.is_finite()) {
+            return Err(fail(DivergenceReason::StateNotFinite));
+        }
+        if x_next.norm() > cfg.state_bound {
+            return Err(fail(DivergenceReason::StateOutOfBound));
+        }
+
+        // Commit.
+        let f_err = f - phi;
+        let f_sq = f_err.norm_squared();
+        totals.steps += 1;
+        totals.sum_e_sq += e_sq;
+        totals.sum_f_sq += f_sq;
+        totals.sum_u_sq += u.norm_squared();
+        totals.sum_du_sq += self.previous_u.map_or(0.0, |previous| (u - previous).norm_squared());
+        totals.sum_temperature += temperature;
+        totals.max_temperature = totals.max_temperature.max(temperature);
+        totals.max_law_coefficient = totals.max_law_coefficient.max(c);
+        totals.clamps += clamped as usize;
+        totals.last_e_norm = e_sq.sqrt();
+        totals.last_f_norm = f_sq.sqrt();
+        observer.observe(&StepRecord {
+            step: k,
+            time: t,
+            x: x.as_slice(),
+            x_desired: x_desired.as_slice(),
+            e: e.as_slice(),
+            u: u.as_slice(),
+            temperature,
+            theta_norm: self.theta_sq.sqrt(),
+            approximation_error: f_sq.sqrt(),
+        });
+        std::mem::swap(&mut self.theta, &mut self.theta_next);
+        self.theta_sq = next_sq;
+        totals.max_theta_norm = totals.max_theta_norm.max(next_sq.sqrt());
+        self.x = x_next;
+        self.previous_u = Some(u);
+        if cfg.feedforward == Feedforward::Integrated {
+            self.x_desired_integrated += dt * self.reference.position((k + 1) as f64 * dt);
+        }
+        self.step = k + 1;
+        self.snapshot_off_trajectory_weights();
+        Ok(())
+    }
+
+    pub(super) fn snapshot_off_trajectory_weights(&mut self) {
+        if self.config.off_trajectory_after_update == Some(self.step) {
+            if let Some(w) = &mut self.off_trajectory_weights {
+                w.copy_from_slice(&self.theta);
+                self.off_trajectory_taken = true;
+            }
+        }
+    }
+}

@@ -1,0 +1,215 @@
+//! The closed loop, stepped: eq. (controller), the plant and eq. (Developed Lb-ThNN) advanced
+//! together by Euler-Maruyama.
+//!
+//! [`ClosedLoop`] is the stepper for one plant type (its dimension a const generic);
+//! [`Simulation`] is one run of whichever plant the configuration names, the type the rest of
+//! the engine and the binding use.
+
+use crate::config::Config;
+use crate::error::Result;
+use crate::law::Action;
+use crate::plant::lorenz::{LorenzPlant, LorenzReference};
+use crate::plant::paper::{PaperPlant, PaperReference};
+use crate::plant::PlantKind;
+use crate::report::{Divergence, Interval, IntervalReport, Shield, StepObserver, Totals};
+
+mod closed_loop;
+mod snapshot;
+
+pub use closed_loop::ClosedLoop;
+pub use snapshot::SNAPSHOT_VERSION;
+
+/// Where the initial weights come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum InitialWeights {
+    /// Kaiming-normal from the run's weight stream.
+    Kaiming,
+    /// An explicit vector in the canonical layout.
+    Explicit(Vec<f64>),
+}
+
+/// One closed-loop run of the configured plant.
+///
+/// Construction allocates everything; [`Simulation::advance`] never allocates. `Clone` copies
+/// the whole state, generator included, so a clone continues bit-identically.
+#[derive(Debug, Clone)]
+pub enum Simulation {
+    /// `plant = "paper"`.
+    Paper(ClosedLoop<5, PaperPlant, PaperReference>),
+    /// `plant = "lorenz"`.
+    Lorenz(ClosedLoop<3, LorenzPlant, LorenzReference>),
+}
+
+/// Evaluates `$body` on the stepper inside a [`Simulation`], whatever its plant.
+macro_rules! on_loop {
+    ($simulation:expr, $s:ident => $body:expr) => {
+        match $simulation {
+            Simulation::Paper($s) => $body,
+            Simulation::Lorenz($s) => $body,
+        }
+    };
+}
+
+impl Simulation {
+    /// Validates `config` and the initial weights, and sets up a run at `t = 0` whose streams
+    /// come from `seed` (see [`crate::randomness`]).
+    pub fn new(config: Config, seed: u64, initial_weights: InitialWeights) -> Result<Self> {
+        config.validate()?;
+        Ok(match config.plant {
+            PlantKind::Paper => Self::Paper(ClosedLoop::new(config, seed, initial_weights)?),
+            PlantKind::Lorenz => Self::Lorenz(ClosedLoop::new(config, seed, initial_weights)?),
+        })
+    }
+
+    /// The whole evolving state (configuration, step, plant state, weights, noise generator,
+    /// totals, divergence) as bytes; [`Simulation::from_snapshot`] continues bit-identically.
+    pub fn to_snapshot(&self) -> Vec<u8> {
+        on_loop!(self, s => s.to_snapshot())
+    }
+
+    /// A run restored from [`Simulation::to_snapshot`] bytes. The bytes are checked (format,
+    /// version, configuration, sizes, finiteness, step range) before anything is built.
+    pub fn from_snapshot(bytes: &[u8]) -> Result<Self> {
+        let restore = || -> Result<Self> {
+            let snapshot = snapshot::decode(bytes)?;
+            Ok(match snapshot.config.plant {
+                PlantKind::Paper => Self::Paper(ClosedLoop::restore(snapshot)?),
+                PlantKind::Lorenz => Self::Lorenz(ClosedLoop::restore(snapshot)?),
+            })
+        };
+        restore().map_err(crate::error::EngineError::into_bad_snapshot)
+    }
+
+    /// The configuration of this run.
+    pub fn config(&self) -> &Config {
+        on_loop!(self, s => s.config())
+    }
+
+    /// The plant's dimension `n`.
+    pub fn dimension(&self) -> usize {
+        on_loop!(self, s => s.dimension())
+    }
+
+    /// Number of parameters `p`.
+    pub fn parameter_count(&self) -> usize {
+        on_loop!(self, s => s.parameter_count())
+    }
+
+    /// Steps committed so far (`k` of the next step).
+    pub fn step_index(&self) -> usize {
+        on_loop!(self, s => s.step_index())
+    }
+
+    /// Steps of the whole run.
+    pub fn total_steps(&self) -> usize {
+        on_loop!(self, s => s.total_steps())
+    }
+
+    /// Current time `t_k = k dt` (s).
+    pub fn time(&self) -> f64 {
+        on_loop!(self, s => s.time())
+    }
+
+    /// Current plant state `x`.
+    pub fn state(&self) -> &[f64] {
+        on_loop!(self, s => s.state())
+    }
+
+    /// The desired state `x_d` at the current step, written into `out` (length `n`).
+    pub fn desired_state_into(&self, out: &mut [f64]) {
+        on_loop!(self, s => s.desired_state_into(out))
+    }
+
+    /// The desired state `x_d` at the current step.
+    pub fn desired_state(&self) -> Vec<f64> {
+        let mut out = vec![0.0; self.dimension()];
+        self.desired_state_into(&mut out);
+        out
+    }
+
+    /// Current weights (canonical layout).
+    pub fn weights(&self) -> &[f64] {
+        on_loop!(self, s => s.weights())
+    }
+
+    /// `|theta|`.
+    pub fn weight_norm(&self) -> f64 {
+        on_loop!(self, s => s.weight_norm())
+    }
+
+    /// Set once the run has diverged.
+    pub fn divergence(&self) -> Option<Divergence> {
+        on_loop!(self, s => s.divergence())
+    }
+
+    /// Whether every step of the run has been taken.
+    pub fn is_finished(&self) -> bool {
+        on_loop!(self, s => s.is_finished())
+    }
+
+    /// Sums over every committed step so far.
+    pub fn totals(&self) -> &Totals {
+        on_loop!(self, s => s.totals())
+    }
+
+    /// The weights `off_rms` is evaluated with: those after `off_trajectory_after_update`
+    /// updates when configured and reached, else the current ones.
+    pub fn off_trajectory_weights(&self) -> &[f64] {
+        on_loop!(self, s => s.off_trajectory_weights())
+    }
+
+    /// `sqrt(mean_i |f(z_i) - Phi(z_i, w)|^2)` over the points (`m x n`, row-major) with the
+    /// weights `w` of [`Simulation::off_trajectory_weights`].
+    pub fn off_trajectory_rms(&mut self, points: &[f64]) -> Result<f64> {
+        on_loop!(self, s => s.off_trajectory_rms(points))
+    }
+
+    /// Checks whether the run can take another step.
+    pub fn check_can_advance(&self) -> Result<()> {
+        on_loop!(self, s => s.check_can_advance())
+    }
+
+    /// Advances by up to `steps` inner steps (fewer at the end of the run or on divergence)
+    /// with `action` held over the stretch.
+    ///
+    /// `increments`, when given, are the Wiener increments `dW` (already scaled by `sqrt(dt)`)
+    /// of this stretch, `steps x p` row-major, row `i` used in the `i`-th step; otherwise the
+    /// run's generator draws `p` standard normals per step, and none while `kT = 0`.
+    /// Everything is checked before the first step; on error nothing has changed.
+    pub fn advance<O: StepObserver>(
+        &mut self,
+        steps: usize,
+        action: &Action,
+        increments: Option<&[f64]>,
+        observer: &mut O,
+    ) -> Result<Interval> {
+        on_loop!(self, s => s.advance(steps, action, increments, observer))
+    }
+
+    /// One environment interval: the shield turns the `requested` action into the applied one
+    /// (see [`Shield::apply`]), the run advances up to `steps` inner steps holding it (with
+    /// explicit `increments` as in [`Simulation::advance`], if given), and the report carries
+    /// both actions, the certificate's margins for the applied one and the interval's sums.
+    /// Everything is checked first; on error nothing has changed.
+    pub fn advance_shielded(
+        &mut self,
+        steps: usize,
+        requested: &Action,
+        shield: Shield,
+        increments: Option<&[f64]>,
+    ) -> Result<IntervalReport> {
+        self.check_can_advance()?;
+        requested.validate()?;
+        let (action, shielded) = shield.apply(self.config(), requested);
+        let interval = self.advance(steps, &action, increments, &mut ())?;
+        Ok(IntervalReport {
+            k_t_requested: requested.k_t,
+            action,
+            shielded,
+            margins: crate::report::Margins::of(self.config(), &action, interval.totals.max_law_coefficient),
+            totals: interval.totals,
+            divergence: interval.divergence,
+            finished: interval.finished,
+        })
+    }
+}

@@ -1,0 +1,105 @@
+//! Snapshots of a run: everything that evolves (the rest is derived from the configuration),
+//! serialised with postcard, and restored only after every part has been checked.
+
+use super::{ClosedLoop, InitialWeights};
+use crate::config::Config;
+use crate::error::{check_finite, check_length, EngineError, Result};
+use crate::plant::{Plant, Reference, Vector};
+use crate::randomness::Generator;
+use crate::report::{Divergence, Totals};
+
+/// Format version of a snapshot; bumped whenever the layout changes.
+pub const SNAPSHOT_VERSION: u32 = 2;
+
+/// Everything that evolves in a run, in the form a snapshot serialises. The configuration
+/// carries the plant's parameters; the vectors have the plant's dimension.
+#[derive(serde::Serialize, serde::Deserialize)]
+pub(super) struct Snapshot {
+    version: u32,
+    pub(super) config: Config,
+    step: usize,
+    x: Vec<f64>,
+    x_desired_integrated: Vec<f64>,
+    previous_u: Option<Vec<f64>>,
+    theta: Vec<f64>,
+    theta_sq: f64,
+    noise: Generator,
+    divergence: Option<Divergence>,
+    totals: Totals,
+    off_trajectory_weights: Option<Vec<f64>>,
+    off_trajectory_taken: bool,
+}
+
+fn bad(reason: String) -> EngineError {
+    EngineError::BadSnapshot { reason }
+}
+
+/// Decodes snapshot bytes and checks the format version and the configuration.
+pub(super) fn decode(bytes: &[u8]) -> Result<Snapshot> {
+    let snapshot: Snapshot = postcard::from_bytes(bytes).map_err(|e| bad(format!("cannot decode ({e})")))?;
+    if snapshot.version != SNAPSHOT_VERSION {
+        return Err(bad(format!("version {} (this engine reads {SNAPSHOT_VERSION})", snapshot.version)));
+    }
+    snapshot.config.validate()?;
+    Ok(snapshot)
+}
+
+impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
+    /// The run as snapshot bytes.
+    pub(super) fn to_snapshot(&self) -> Vec<u8> {
+        let snapshot = Snapshot {
+            version: SNAPSHOT_VERSION,
+            config: self.config.clone(),
+            step: self.step,
+            x: self.x.as_slice().to_vec(),
+            x_desired_integrated: self.x_desired_integrated.as_slice().to_vec(),
+            previous_u: self.previous_u.map(|u| u.as_slice().to_vec()),
+            theta: self.theta.clone(),
+            theta_sq: self.theta_sq,
+            noise: self.noise.clone(),
+            divergence: self.divergence,
+            totals: self.totals,
+            off_trajectory_weights: self.off_trajectory_weights.clone(),
+            off_trajectory_taken: self.off_trajectory_taken,
+        };
+        postcard::to_allocvec(&snapshot).expect("serialising plain data into a Vec cannot fail")
+    }
+
+    /// The run a decoded snapshot describes (sizes, finiteness and step range checked).
+    pub(super) fn restore(s: Snapshot) -> Result<Self> {
+        let vector = |field: &'static str, v: &[f64]| -> Result<Vector<N>> {
+            check_length(field, v, N)?;
+            check_finite(field, v)?;
+            Ok(Vector::<N>::from_column_slice(v))
+        };
+        let x = vector("x", &s.x)?;
+        let x_desired_integrated = vector("x_desired_integrated", &s.x_desired_integrated)?;
+        let previous_u = s.previous_u.as_deref().map(|u| vector("previous_u", u)).transpose()?;
+        let mut run = Self::new(s.config, 0, InitialWeights::Explicit(s.theta))?;
+        if s.step > run.total_steps() {
+            return Err(bad(format!("step {} beyond the run's {} steps", s.step, run.total_steps())));
+        }
+        let p = run.theta.len();
+        if let Some(w) = &s.off_trajectory_weights {
+            check_length("off_trajectory_weights", w, p)?;
+            check_finite("off_trajectory_weights", w)?;
+        }
+        if run.off_trajectory_weights.is_some() != s.off_trajectory_weights.is_some() {
+            return Err(bad("off-trajectory buffer does not match the configuration".into()));
+        }
+        if !s.theta_sq.is_finite() {
+            return Err(bad(format!("theta_sq = {} is not finite", s.theta_sq)));
+        }
+        run.step = s.step;
+        run.x = x;
+        run.x_desired_integrated = x_desired_integrated;
+        run.previous_u = previous_u;
+        run.theta_sq = s.theta_sq;
+        run.noise = s.noise;
+        run.divergence = s.divergence;
+        run.totals = s.totals;
+        run.off_trajectory_weights = s.off_trajectory_weights;
+        run.off_trajectory_taken = s.off_trajectory_taken;
+        Ok(run)
+    }
+}

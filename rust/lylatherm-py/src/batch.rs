@@ -1,0 +1,210 @@
+//! Many steppable runs of one configuration (`LoopBatch`, the batched environments' engine),
+//! advanced together on worker threads with the GIL released.
+
+use crate::certificate::law_from;
+use crate::config::PyConfig;
+use crate::errors::{OrPyErr, OutOfRangeError, ShapeError};
+use crate::report::{PyBatchReport, ReportRow};
+use crate::single::{initial_weights, shield_from, PyLoop};
+use lylatherm_core::{Action, Config, Simulation, SimulationBatch};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyTuple};
+
+/// Many steppable runs of one configuration, advanced together on worker threads. Slot `i` is
+/// bit-identical to a lone `Loop` driven the same way.
+#[pyclass(module = "lylatherm_env._core", name = "LoopBatch")]
+pub struct PyLoopBatch {
+    config: Config,
+    inner: SimulationBatch,
+}
+
+impl PyLoopBatch {
+    /// The report of `rows` with every slot's current state.
+    fn report(&self, rows: Vec<ReportRow>) -> PyBatchReport {
+        let n = self.config.dimension();
+        let (mut x, mut x_d) = (vec![0.0; n * rows.len()], vec![0.0; n * rows.len()]);
+        for i in 0..rows.len() {
+            if let Ok(Some(run)) = self.inner.get(i) {
+                x[n * i..n * (i + 1)].copy_from_slice(run.state());
+                run.desired_state_into(&mut x_d[n * i..n * (i + 1)]);
+            }
+        }
+        PyBatchReport { rows, dimension: n, x, x_d }
+    }
+
+    fn slot(&self, index: usize) -> PyResult<Option<&Simulation>> {
+        self.inner.get(index).or_py()
+    }
+}
+
+#[pymethods]
+impl PyLoopBatch {
+    /// `num_envs` empty slots of `config`, stepped on `threads` threads (0: one per core; never
+    /// more than `num_envs`).
+    #[new]
+    #[pyo3(signature = (config, num_envs, threads = 0))]
+    fn new(config: &PyConfig, num_envs: usize, threads: usize) -> PyResult<Self> {
+        Ok(Self { config: config.inner.clone(), inner: SimulationBatch::new(num_envs, threads).or_py()? })
+    }
+
+    /// Number of slots.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// Worker threads used.
+    #[getter]
+    fn threads(&self) -> usize {
+        self.inner.threads()
+    }
+
+    /// The batch's configuration.
+    #[getter]
+    fn config(&self) -> PyConfig {
+        PyConfig { inner: self.config.clone() }
+    }
+
+    /// Starts slot `index` afresh from `seed` (Kaiming or explicit initial weights).
+    #[pyo3(signature = (index, seed, initial_weights = None))]
+    fn reset(&mut self, index: usize, seed: u64, initial_weights: Option<PyReadonlyArray1<'_, f64>>) -> PyResult<()> {
+        self.slot(index)?;
+        let weights = self::initial_weights(initial_weights)?;
+        let simulation = Simulation::new(self.config.clone(), seed, weights).or_py()?;
+        self.inner.set(index, simulation).or_py()
+    }
+
+    /// A copy of slot `index` as a `Loop` (None when empty).
+    fn get(&self, index: usize) -> PyResult<Option<PyLoop>> {
+        Ok(self.slot(index)?.map(|s| PyLoop { inner: s.clone() }))
+    }
+
+    /// Puts a copy of `run` into slot `index`.
+    fn set(&mut self, index: usize, run: PyRef<'_, PyLoop>) -> PyResult<()> {
+        if run.inner.config() != &self.config {
+            return Err(OutOfRangeError::new_err("run has a different configuration from this batch"));
+        }
+        self.inner.set(index, run.inner.clone()).or_py()
+    }
+
+    /// The largest admissible kT of each law (rows of `laws`, (M, 4)) under this batch's
+    /// configuration.
+    fn admissible_k_t<'py>(
+        &self,
+        py: Python<'py>,
+        laws: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        if laws.shape().len() != 2 || laws.shape()[1] != 4 {
+            return Err(ShapeError::new_err(format!("laws has shape {:?}, expected [m, 4]", laws.shape())));
+        }
+        let laws = laws.as_array();
+        let mut out = Vec::with_capacity(laws.nrows());
+        for row in laws.rows() {
+            let law = law_from((row[0], row[1], row[2], row[3]));
+            law.validate().or_py()?;
+            out.push(lylatherm_core::certificate::admissible_k_t(&self.config, &law));
+        }
+        Ok(out.into_pyarray(py))
+    }
+
+    /// Pickle support: configuration, size, threads and every slot's snapshot.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let restore = py.import("lylatherm_env._core")?.getattr("batch_from_snapshot")?;
+        let mut slots: Vec<Option<Bound<'py, PyBytes>>> = Vec::with_capacity(self.inner.len());
+        for i in 0..self.inner.len() {
+            slots.push(self.slot(i)?.map(|s| PyBytes::new(py, &s.to_snapshot())));
+        }
+        let args = (PyBytes::new(py, &self.config.to_bytes()), self.inner.len(), self.inner.threads(), slots);
+        Ok((restore, args.into_pyobject(py)?))
+    }
+
+    /// Every slot's current state, as a report in which no slot was stepped.
+    fn states(&self) -> PyBatchReport {
+        let rows = (0..self.inner.len()).map(|i| ReportRow::idle(self.inner.get(i).ok().flatten())).collect();
+        self.report(rows)
+    }
+
+    /// One interval of every slot with `mask[i]`: the shield ("clip", "report" or "off") turns
+    /// the requested action (`k_t[i]`, `law[i]`) into the applied one, and the slot advances up
+    /// to `steps` inner steps holding it (GIL released, slots in parallel). Everything is
+    /// checked before any slot moves.
+    #[pyo3(signature = (steps, k_t, law, mask, shield = "clip"))]
+    fn advance(
+        &mut self,
+        py: Python<'_>,
+        steps: usize,
+        k_t: PyReadonlyArray1<'_, f64>,
+        law: PyReadonlyArray2<'_, f64>,
+        mask: PyReadonlyArray1<'_, bool>,
+        shield: &str,
+    ) -> PyResult<PyBatchReport> {
+        let n = self.inner.len();
+        let shield = shield_from(shield)?;
+        if k_t.len() != n {
+            return Err(ShapeError::new_err(format!("k_t has shape {:?}, expected [{n}]", k_t.shape())));
+        }
+        if law.shape() != [n, 4] {
+            return Err(ShapeError::new_err(format!("law has shape {:?}, expected [{n}, 4]", law.shape())));
+        }
+        if mask.len() != n {
+            return Err(ShapeError::new_err(format!("mask has shape {:?}, expected [{n}]", mask.shape())));
+        }
+        let (k_t, law, mask) = (k_t.as_array(), law.as_array(), mask.as_array());
+        let requested: Vec<Option<Action>> = (0..n)
+            .map(|i| {
+                mask[i].then(|| Action {
+                    k_t: k_t[i],
+                    law: law_from((law[[i, 0]], law[[i, 1]], law[[i, 2]], law[[i, 3]])),
+                })
+            })
+            .collect();
+        let batch = &mut self.inner;
+        let reports = py.detach(|| batch.advance_shielded(steps, &requested, shield)).or_py()?;
+        let rows = reports
+            .into_iter()
+            .enumerate()
+            .map(|(i, report)| {
+                let run = self.inner.get(i).ok().flatten();
+                match (report, run) {
+                    (Some(report), Some(run)) => ReportRow::new(report, run),
+                    _ => ReportRow::idle(run),
+                }
+            })
+            .collect();
+        Ok(self.report(rows))
+    }
+}
+
+/// A `LoopBatch` from the parts its `__reduce__` gives.
+#[pyfunction]
+pub fn batch_from_snapshot(
+    config: &[u8],
+    num_envs: usize,
+    threads: usize,
+    slots: Vec<Option<Vec<u8>>>,
+) -> PyResult<PyLoopBatch> {
+    let config = Config::from_bytes(config).or_py()?;
+    if slots.len() != num_envs {
+        return Err(ShapeError::new_err(format!("slots has length {}, expected {num_envs}", slots.len())));
+    }
+    let mut inner = SimulationBatch::new(num_envs, threads).or_py()?;
+    for (i, slot) in slots.iter().enumerate() {
+        if let Some(bytes) = slot {
+            let simulation = Simulation::from_snapshot(bytes).or_py()?;
+            if simulation.config() != &config {
+                return Err(OutOfRangeError::new_err(format!("slot {i} has a different configuration from the batch")));
+            }
+            inner.set(i, simulation).or_py()?;
+        }
+    }
+    Ok(PyLoopBatch { config, inner })
+}
+
+/// Adds `LoopBatch`, `BatchReport` and `batch_from_snapshot` to the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyLoopBatch>()?;
+    m.add_class::<PyBatchReport>()?;
+    m.add_function(wrap_pyfunction!(batch_from_snapshot, m)?)?;
+    Ok(())
+}

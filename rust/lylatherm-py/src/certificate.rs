@@ -1,0 +1,75 @@
+//! The certificate's margins (`docs/model.md`, section 3) for a configuration and an action.
+
+use crate::config::PyConfig;
+use crate::errors::OrPyErr;
+use crate::records::record;
+use lylatherm_core::certificate::{admissible_k_t, certify_with_bound, Certificate};
+use lylatherm_core::{Action, TemperatureLaw};
+use pyo3::prelude::*;
+
+/// A law `(c0, cx, ctheta, ce)` as the core's type.
+pub fn law_from(law: (f64, f64, f64, f64)) -> TemperatureLaw {
+    TemperatureLaw { c0: law.0, cx: law.1, ctheta: law.2, ce: law.3 }
+}
+
+record! {
+    /// The margins of the gain condition and of the discrete-step condition for one action
+    /// (positive margins hold), and the admissible range of kT for its law.
+    struct PyCertificate(Certificate) as "Certificate";
+    fields {
+        /// b0 = min(ke/2 - gamma c2 (p+1) kT theta_bar, sigma/2).
+        b0: "float" = |c, py| c.b0;
+        /// b0 - b2: the gain condition holds when > 0.
+        gain_margin: "float" = |c, py| c.gain_margin;
+        /// A-priori bound of the law coefficient c with |theta| <= r and |x| <= x_bound.
+        law_coefficient_bound: "float" = |c, py| c.law_coefficient_bound;
+        /// 1 - dt g with c at its a-priori bound: the discrete-step condition holds when > 0.
+        step_margin: "float" = |c, py| c.step_margin;
+        /// Largest kT the gain condition allows (inf when ctheta = 0).
+        k_t_max_gain: "float" = |c, py| c.k_t_max_gain;
+        /// Largest kT the discrete-step condition allows.
+        k_t_max_step: "float" = |c, py| c.k_t_max_step;
+        /// min(k_t_max_gain, k_t_max_step): the admissible range is [0, k_t_max].
+        k_t_max: "float" = |c, py| c.k_t_max;
+        /// x_d_bar, the reference's bound.
+        reference_bound: "float" = |c, py| c.reference_bound;
+        /// A-priori bound of |f(x)| over |x| <= x_bound.
+        drift_bound: "float" = |c, py| c.drift_bound;
+        /// Both conditions hold for this action.
+        admissible: "bool" = |c, py| c.admissible;
+    }
+    methods {}
+}
+
+/// The certificate of `config` for the action (`k_t`, `law`), with the a-priori bound taken at
+/// `|x| <= x_bound` (default: the configuration's `state_bound`).
+#[pyfunction]
+#[pyo3(signature = (config, k_t, law, x_bound = None))]
+pub fn certify(
+    config: &PyConfig,
+    k_t: f64,
+    law: (f64, f64, f64, f64),
+    x_bound: Option<f64>,
+) -> PyResult<PyCertificate> {
+    let action = Action { k_t, law: law_from(law) };
+    action.validate().or_py()?;
+    let bound = x_bound.unwrap_or(config.inner.state_bound);
+    lylatherm_core::error::check_positive_bound("x_bound", bound).or_py()?;
+    Ok(PyCertificate { inner: certify_with_bound(&config.inner, &action, bound) })
+}
+
+/// The largest admissible kT for `law` under `config`.
+#[pyfunction]
+pub fn admissible_k_t_for(config: &PyConfig, law: (f64, f64, f64, f64)) -> PyResult<f64> {
+    let law = law_from(law);
+    law.validate().or_py()?;
+    Ok(admissible_k_t(&config.inner, &law))
+}
+
+/// Adds `Certificate` and the functions above to the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyCertificate>()?;
+    m.add_function(wrap_pyfunction!(certify, m)?)?;
+    m.add_function(wrap_pyfunction!(admissible_k_t_for, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,211 @@
+//! The configuration as a typed Python object (`Config`), built from a preset and overrides.
+//!
+//! The getters are generated from the core's one table of fields (`config_fields!`), so a field
+//! added there appears here with no second edit. A `Config` is also a read-only mapping
+//! (`config["dt"]`, `dict(config)`), with the derived `steps`, `parameter_count` and
+//! `dimension` among its keys.
+
+use crate::conversions::{value_from_py, value_to_py};
+use crate::errors::{wrong_type, OrPyErr, UnknownNameError};
+use lylatherm_core::fields::Field;
+use lylatherm_core::{Config, Preset};
+use pyo3::exceptions::PyKeyError;
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict, PyTuple};
+
+/// The keys a `Config` maps beyond its fields: values derived from them.
+const DERIVED: [&str; 3] = ["steps", "parameter_count", "dimension"];
+
+fn unknown_field(key: &str) -> PyErr {
+    let names: Vec<&str> = Config::FIELDS.iter().map(|f| f.name).collect();
+    UnknownNameError::new_err(format!("unknown configuration field {key:?}: allowed {}", names.join(", ")))
+}
+
+/// Applies `overrides` (field name to Python value) to `config`: `plant` first, because it
+/// resets `x0`, then the rest in order. Validates the result.
+pub fn apply_overrides(config: &mut Config, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
+    if let Some(overrides) = overrides {
+        let mut items: Vec<(String, Bound<'_, PyAny>)> = Vec::with_capacity(overrides.len());
+        for (key, value) in overrides.iter() {
+            let key: String = key
+                .extract()
+                .map_err(|_| wrong_type(key.py(), format!("configuration field names must be strings, got {key:?}")))?;
+            items.push((key, value));
+        }
+        items.sort_by_key(|(key, _)| key != "plant");
+        for (key, value) in items {
+            let info = Config::FIELDS.iter().find(|f| f.name == key).ok_or_else(|| unknown_field(&key))?;
+            let value = value_from_py(info.name, info.kind, &value)?;
+            config.set(info.name, value).or_py()?;
+        }
+    }
+    config.validate().or_py()
+}
+
+/// A validated `Config` from a preset name and a dict of overrides.
+pub fn config_from(preset: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Config> {
+    let mut config = Config::preset(Preset::from_name(preset).or_py()?);
+    apply_overrides(&mut config, overrides)?;
+    Ok(config)
+}
+
+/// The validated configuration of a closed loop: every gain, size, convention and plant
+/// parameter (one property per field), and a read-only mapping of the same.
+#[pyclass(module = "lylatherm_env._core", name = "Config", frozen, eq)]
+#[derive(Clone, PartialEq)]
+pub struct PyConfig {
+    pub inner: Config,
+}
+
+macro_rules! config_class {
+    ($($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*) => {
+        #[pymethods]
+        impl PyConfig {
+            /// The preset `preset` ("paper" or "published-code") with `overrides` applied,
+            /// validated.
+            #[new]
+            #[pyo3(signature = (preset = "paper", **overrides))]
+            fn new(preset: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+                Ok(Self { inner: config_from(preset, overrides)? })
+            }
+
+            $(
+                #[doc = $doc]
+                #[getter]
+                fn $name<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+                    value_to_py(py, Field::to_value(&self.inner.$name))
+                }
+            )*
+
+            /// Number of Euler-Maruyama steps of a whole run.
+            #[getter]
+            fn steps(&self) -> usize {
+                self.inner.steps()
+            }
+
+            /// Number of network parameters p.
+            #[getter]
+            fn parameter_count(&self) -> usize {
+                self.inner.parameter_count()
+            }
+
+            /// The plant's dimension n.
+            #[getter]
+            fn dimension(&self) -> usize {
+                self.inner.dimension()
+            }
+
+            /// A copy with `overrides` applied (validated).
+            #[pyo3(signature = (**overrides))]
+            fn replace(&self, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+                let mut inner = self.inner.clone();
+                apply_overrides(&mut inner, overrides)?;
+                Ok(Self { inner })
+            }
+
+            /// The field names and the derived keys.
+            fn keys(&self) -> Vec<&'static str> {
+                Config::FIELDS.iter().map(|f| f.name).chain(DERIVED).collect()
+            }
+
+            /// Every key with its value, as a plain dict.
+            fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                let d = PyDict::new(py);
+                for key in self.keys() {
+                    d.set_item(key, self.__getitem__(py, key)?)?;
+                }
+                Ok(d)
+            }
+
+            /// `(key, value)` pairs.
+            fn items<'py>(&self, py: Python<'py>) -> PyResult<Vec<(&'static str, Bound<'py, PyAny>)>> {
+                self.keys().into_iter().map(|k| Ok((k, self.__getitem__(py, k)?))).collect()
+            }
+
+            /// The value of `key`, or `default` when there is no such key.
+            #[pyo3(signature = (key, default = None))]
+            fn get<'py>(&self, py: Python<'py>, key: &str, default: Option<Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
+                match self.__getitem__(py, key) {
+                    Ok(v) => Ok(v),
+                    Err(_) => Ok(default.unwrap_or_else(|| py.None().into_bound(py))),
+                }
+            }
+
+            fn __getitem__<'py>(&self, py: Python<'py>, key: &str) -> PyResult<Bound<'py, PyAny>> {
+                match key {
+                    "steps" => Ok(self.inner.steps().into_pyobject(py)?.into_any()),
+                    "parameter_count" => Ok(self.inner.parameter_count().into_pyobject(py)?.into_any()),
+                    "dimension" => Ok(self.inner.dimension().into_pyobject(py)?.into_any()),
+                    _ => match self.inner.get(key) {
+                        Some(value) => value_to_py(py, value),
+                        None => Err(PyKeyError::new_err(key.to_owned())),
+                    },
+                }
+            }
+
+            fn __contains__(&self, key: &str) -> bool {
+                DERIVED.contains(&key) || self.inner.get(key).is_some()
+            }
+
+            fn __len__(&self) -> usize {
+                Config::FIELDS.len() + DERIVED.len()
+            }
+
+            fn __iter__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+                self.keys().into_pyobject(py)?.try_iter().map(|i| i.into_any())
+            }
+
+            fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+                // The fields that differ from the paper preset.
+                let paper = Config::paper();
+                let mut parts = Vec::new();
+                for info in Config::FIELDS {
+                    let value = self.inner.get(info.name).expect("a listed field");
+                    if paper.get(info.name).as_ref() != Some(&value) {
+                        parts.push(format!("{}={}", info.name, value_to_py(py, value)?.repr()?));
+                    }
+                }
+                Ok(format!("Config({})", parts.join(", ")))
+            }
+
+            /// The configuration as bytes (`config_from_bytes` reads them).
+            fn to_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+                PyBytes::new(py, &self.inner.to_bytes())
+            }
+
+            /// Pickle support.
+            fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+                let restore = py.import("lylatherm_env._core")?.getattr("config_from_bytes")?;
+                Ok((restore, PyTuple::new(py, [self.to_bytes(py)])?))
+            }
+        }
+    };
+}
+
+lylatherm_core::config_fields!(config_class);
+
+/// A `Config` from `Config.to_bytes()` (checked).
+#[pyfunction]
+pub fn config_from_bytes(data: &[u8]) -> PyResult<PyConfig> {
+    Ok(PyConfig { inner: Config::from_bytes(data).or_py()? })
+}
+
+/// The configuration a preset plus overrides resolves to (validated).
+#[pyfunction]
+#[pyo3(signature = (preset, overrides = None))]
+pub fn resolve_config(preset: &str, overrides: Option<Bound<'_, PyDict>>) -> PyResult<PyConfig> {
+    Ok(PyConfig { inner: config_from(preset, overrides.as_ref())? })
+}
+
+/// Adds `Config`, `CONFIG_FIELDS`, `CONFIG_SCHEMA` and the functions above to the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyConfig>()?;
+    let names: Vec<&str> = Config::FIELDS.iter().map(|f| f.name).collect();
+    m.add("CONFIG_FIELDS", names)?;
+    let schema: Vec<(&str, &str, &str)> =
+        Config::FIELDS.iter().map(|f| (f.name, f.kind.python_type(), f.doc)).collect();
+    m.add("CONFIG_SCHEMA", schema)?;
+    m.add_function(wrap_pyfunction!(config_from_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(resolve_config, m)?)?;
+    Ok(())
+}
