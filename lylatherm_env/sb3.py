@@ -30,7 +30,8 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from lylatherm_env import _core
-from lylatherm_env.envs.vector import LyLAThermVectorEnv, info_of
+from lylatherm_env.envs.infos import info_of
+from lylatherm_env.envs.vector import LyLAThermVectorEnv
 
 #: The keys of a reset's info.
 RESET_KEYS = ("time", "run_seed", "theta_norm")

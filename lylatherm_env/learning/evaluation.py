@@ -24,7 +24,7 @@ from lylatherm_env.envs.vector import LyLAThermVectorEnv
 from lylatherm_env.learning.controllers import ConstantKT, Controller, Policy
 from lylatherm_env.learning.training import load
 from lylatherm_env.presets import LAW_FIELDS, PAPER_K_T
-from lylatherm_env.reproduce.statistics import summarize
+from lylatherm_env.reproduce.statistics import format_summary, summarize
 from lylatherm_env.tasks import Task
 
 #: Per-episode metrics of the evaluation.
@@ -138,11 +138,7 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
 
 
 def _fmt(s: dict[str, Any]) -> str:
-    if s["n"] == 0:
-        return "n/a"
-    if s["n"] < 2:
-        return f"{s['mean']:.4g}"
-    return f"{s['mean']:.4g} [{s['low']:.4g}, {s['high']:.4g}]"
+    return format_summary(s, ".4g")
 
 
 def markdown(report: dict[str, Any]) -> str:

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from lylatherm_env.reproduce.plan import CASE_NAMES, ROAD, Run
-from lylatherm_env.reproduce.statistics import paired_improvement, summarize
+from lylatherm_env.reproduce.statistics import format_summary, paired_improvement, summarize
 from lylatherm_env.rollout import SimulationResult
 
 #: Table 1 as printed in the paper: ``|e|`` and ``|f - Phi|`` at the last step, off-trajectory RMS.
@@ -101,15 +101,7 @@ def build(runs: list[Run], results: list[SimulationResult], meta: dict[str, Any]
 
 
 def _fmt(summary: dict[str, Any], digits: int = 4, percent: bool = False) -> str:
-    scale, unit = (100.0, "%") if percent else (1.0, "")
-    n = summary["n"]
-    if n == 0:
-        return "diverged"
-    mean = summary["mean"] * scale
-    if n < 2:
-        return f"{mean:.{digits}f}{unit}"
-    low, high = summary["low"] * scale, summary["high"] * scale
-    return f"{mean:.{digits}f}{unit} [{low:.{digits}f}, {high:.{digits}f}]"
+    return format_summary(summary, f".{digits}f", "diverged", percent)
 
 
 def markdown(report: dict[str, Any]) -> str:

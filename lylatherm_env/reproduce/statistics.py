@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -21,17 +23,25 @@ class Summary:
     high: float
     n: int
 
-    def format(self, digits: int = 4) -> str:
-        """``mean [low, high]``."""
-        if self.n == 0:
-            return "n/a"
-        if self.n < 2:
-            return f"{self.mean:.{digits}f}"
-        return f"{self.mean:.{digits}f} [{self.low:.{digits}f}, {self.high:.{digits}f}]"
-
     def as_dict(self) -> dict[str, float | int]:
         """JSON-ready fields."""
         return {"mean": self.mean, "low": self.low, "high": self.high, "n": self.n}
+
+
+def format_summary(summary: Mapping[str, Any], number: str = ".4f", empty: str = "n/a",
+                   percent: bool = False) -> str:
+    """``mean [low, high]`` of a :meth:`Summary.as_dict`, each number formatted by ``number``
+    (``mean`` alone when n < 2, ``empty`` when n = 0; ``percent`` scales by 100 and adds %).
+    """
+    scale, unit = (100.0, "%") if percent else (1.0, "")
+    n = summary["n"]
+    if n == 0:
+        return empty
+    mean = summary["mean"] * scale
+    if n < 2:
+        return f"{mean:{number}}{unit}"
+    low, high = summary["low"] * scale, summary["high"] * scale
+    return f"{mean:{number}}{unit} [{low:{number}}, {high:{number}}]"
 
 
 def summarize(values: list[float] | np.ndarray) -> Summary:

@@ -79,4 +79,4 @@ class ObservationLayout:
             theta_norm / self.theta_bar,
             at_most_one(time / self.t_f),
         ]).T
-        return np.concatenate((x - x_d, x, x_d, extras), axis=-1).astype(np.float32)
+        return np.concatenate((x - x_d, x, x_d, extras), axis=-1, dtype=np.float32)

@@ -1,0 +1,67 @@
+"""Interleaved A/B timing of the Python-facing speed: this interpreter's lylatherm_env against
+another interpreter's (for example a venv holding the previous commit), alternating runs so that
+both see the same spells of a noisy machine.
+
+    python3 scripts/bench_ab.py --baseline-python /tmp/venv_old/bin/python [--rounds 5]
+
+Each round runs, in each interpreter, ``env.step`` with one inner step (kT = 0; the fastest of
+seven timings of 10,000 steps) and a whole ``simulate("paper", "S1")`` / ``"S2"`` run; the
+script prints the fastest figure of each side over the rounds. Only the public API is used, so
+any version of the package can be the baseline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+
+MEASURE = r"""
+import json, time
+import numpy as np
+import lylatherm_env as L
+env = L.LyLAThermEnv(control_interval=1e-4, t_f=300.0)
+env.reset(seed=1)
+action = np.array([-1.0], np.float32)
+for _ in range(3000):
+    env.step(action)
+step = 1e9
+for _ in range(7):
+    start = time.perf_counter()
+    for _ in range(10000):
+        env.step(action)
+    step = min(step, (time.perf_counter() - start) / 10000)
+runs = {}
+for case in ("S1", "S2"):
+    start = time.perf_counter()
+    L.simulate("paper", case, seed=1)
+    runs[case] = time.perf_counter() - start
+print(json.dumps({"env_step_us": step * 1e6, "simulate_S1_s": runs["S1"], "simulate_S2_s": runs["S2"]}))
+"""
+
+
+def measure(python: str) -> dict[str, float]:
+    out = subprocess.run([python, "-c", MEASURE], capture_output=True, text=True, check=True, cwd="/")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline-python", required=True, help="the interpreter of the baseline")
+    parser.add_argument("--rounds", type=int, default=5)
+    args = parser.parse_args()
+    sides: dict[str, list[dict[str, float]]] = {"this": [], "baseline": []}
+    for round_ in range(args.rounds):
+        for side, python in (("this", sys.executable), ("baseline", args.baseline_python)):
+            sides[side].append(measure(python))
+        print(f"round {round_ + 1}/{args.rounds}: " + "; ".join(
+            f"{side} " + ", ".join(f"{k} {v:.3f}" for k, v in results[-1].items())
+            for side, results in sides.items()), flush=True)
+    for side, results in sides.items():
+        best = {k: min(r[k] for r in results) for k in results[0]}
+        print(f"fastest, {side}: " + ", ".join(f"{k} {v:.3f}" for k, v in best.items()))
+
+
+if __name__ == "__main__":
+    main()
