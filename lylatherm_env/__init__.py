@@ -1,7 +1,9 @@
 """lylatherm_env: the LyLA-Therm adaptive controller, a Rust engine with a Python face.
 
 - :func:`simulate` / :func:`simulate_many`: scripted whole runs (GIL released, parallel).
-- :class:`LyLAThermEnv`, registered as ``LyLATherm-v0``: choose the temperature online;
+- :class:`LyLAThermEnv`, registered as ``LyLATherm-v0``: choose the temperature online; the
+  family ``LyLATherm-Noisy-v0``, ``-Disturbed-v0``, ``-Changing-v0``, ``-Lorenz-v0``
+  (:mod:`lylatherm_env.tasks.registry`);
   :class:`LyLAThermVectorEnv`, its native batch (``gymnasium.make_vec``);
   ``lylatherm_env.sb3.LyLAThermVecEnv``, the batch as a stable-baselines3 ``VecEnv``.
 - :func:`published_initial_weights` / :func:`published_increments`: the authors' data.
@@ -37,7 +39,7 @@ from lylatherm_env.published import (
     published_initial_weights,
     torch_available,
 )
-from lylatherm_env.registration import ENV_ID, register_envs
+from lylatherm_env.registration import ENV_ID, ENV_IDS, register_envs
 from lylatherm_env.rollout import SimulationResult, Trajectories, simulate, simulate_many
 
 
@@ -51,7 +53,7 @@ def resolve_config(preset: str = "paper", **overrides: Any) -> Config:
 register_envs()
 
 __all__ = [
-    "CASES", "CONFIG_FIELDS", "ENV_ID", "PAPER_K_T", "PRESETS", "Config", "LyLAThermEnv",
+    "CASES", "CONFIG_FIELDS", "ENV_ID", "ENV_IDS", "PAPER_K_T", "PRESETS", "Config", "LyLAThermEnv",
     "LyLAThermError", "LyLAThermVectorEnv", "OutOfRangeError", "RunFinishedError", "ShapeError",
     "SimulationResult", "SnapshotError", "Trajectories", "UnknownNameError", "WrongTypeError",
     "admissible_k_t", "case_action", "certify", "law_tuple", "published_increments",

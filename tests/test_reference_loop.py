@@ -2,6 +2,7 @@
 equations independently of the engine, compared step by step with the Rust engine: the paper's
 plant, the Lorenz plant, and the interval sums of the control effort and chatter."""
 
+
 import numpy as np
 import pytest
 
@@ -116,6 +117,8 @@ def reference_run(theta, increments, k_t, law, dt=1e-4, k_e=100.0, gamma=1.0, si
         mu = c * e
         T = e @ mu
         u = plant["x_d_rate"](t) - k_e * e - phi - 0.5 * (p + 1) * gamma * k_t * mu
+        if "u_max" in plant:
+            u = np.clip(u, -plant["u_max"], plant["u_max"])
         effort += u @ u
         chatter += 0.0 if previous_u is None else (u - previous_u) @ (u - previous_u)
         previous_u = u
@@ -178,3 +181,22 @@ def test_lorenz_plant_matches_the_numpy_reference_and_so_do_effort_and_chatter(c
     recorded = L.simulate("paper", case, k_t=k_t, plant="lorenz", t_f=steps * dt, initial_weights=theta0,
                           increments=increments, record_stride=1)
     np.testing.assert_allclose(recorded.trajectories.x, xs, rtol=1e-10, atol=1e-12)
+
+
+def test_the_actuator_limit_saturates_u_as_the_reference_loop_does():
+    steps, dt, u_max = 1000, 1e-4, 200.0  # u saturates in 15% of the steps, all in the initial transient
+    theta0 = L.published_initial_weights()
+    rng = np.random.default_rng(5)
+    increments = rng.standard_normal((steps, theta0.size)) * np.sqrt(dt)
+    k_t, law = 0.3, (9.0, 0.0, 0.0, 0.0)
+    r = L.simulate("paper", "S2", k_t=k_t, initial_weights=theta0, increments=increments, record_stride=1,
+                   t_f=steps * dt, u_max=u_max)
+    assert np.max(np.abs(r.trajectories.u)) <= u_max
+    xs, theta, effort, _ = reference_run(theta0, increments, k_t, law, plant={**PAPER, "u_max": u_max})
+    np.testing.assert_allclose(r.trajectories.x, xs, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(r.final_weights, theta, rtol=1e-10, atol=1e-12)
+    assert 0.1 < np.mean(np.any(np.abs(r.trajectories.u) >= u_max, axis=1)) < 0.2
+    run = L._core.Loop(L.resolve_config("paper", t_f=0.1, u_max=u_max), 0, theta0)
+    report = run.advance(1000, k_t, law, "off", increments)
+    assert report.saturated_fraction == pytest.approx(np.mean(np.any(np.abs(r.trajectories.u) >= u_max, axis=1)))
+    assert report.sum_u_sq == pytest.approx(effort, rel=1e-12) and report.mean_u_sq <= 5 * u_max**2

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import lylatherm_env as L
+from lylatherm_env.envs.snapshots import STATE_VERSION
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
 
 FAST = dict(t_f=0.3, control_interval=0.05)
@@ -108,7 +109,7 @@ def test_async_vector_env_equals_sync_vector_env():
             envs.reset(seed=5)
             results.append(steps(envs, actions))
         same(*results)
-        assert asynchronous.call("get_state")[0]["version"] == 1
+        assert asynchronous.call("get_state")[0]["version"] == STATE_VERSION
     finally:
         asynchronous.close()
         sync.close()
@@ -129,7 +130,7 @@ def test_sb3_subproc_vec_env_equals_dummy_vec_env():
                 obs, rewards, dones, infos = venv.step(np.full((2, 1), v, np.float32))
                 rows.append((obs, rewards, dones))
             out.append(rows)
-            assert venv.env_method("get_state")[1]["version"] == 1
+            assert venv.env_method("get_state")[1]["version"] == STATE_VERSION
         finally:
             venv.close()
     # DummyVecEnv keeps rewards in float32, SubprocVecEnv in float64: compare in float32.

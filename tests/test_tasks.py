@@ -11,7 +11,7 @@ import pytest
 import lylatherm_env as L
 from lylatherm_env import sb3
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
-from lylatherm_env.tasks import TERMS, Task
+from lylatherm_env.tasks import TERMS, Task, no_schedule
 
 FAST = dict(t_f=0.3, control_interval=0.05)
 
@@ -88,8 +88,9 @@ def test_one_reward_observation_and_info_for_the_single_and_the_batched_env():
 def test_action_modes_decode_columns_the_same_way_for_one_run_and_a_batch():
     task = Task(action_mode="k_t+law")
     one = np.array([0.25, -1.0, 0.0, 1.0, 0.5], np.float32)
-    k_t, law = task.decode(task.action.columns(one), task.default_law)
-    batch_k_t, batch_law = task.decode(task.action.columns(np.stack([one, one]), batch=2), task.default_law)
+    k_t, law, _ = task.decode(task.action.columns(one), task.default_law, 0.0, no_schedule())
+    batch_k_t, batch_law, _ = task.decode(task.action.columns(np.stack([one, one]), batch=2), task.default_law,
+                                          np.zeros(2), no_schedule(2))
     assert k_t == batch_k_t[1] and law == tuple(c[0] for c in batch_law)
     assert k_t == (0.25 + 1.0) * 0.5 * task.k_t_max and law[0] == 0.0 and law[2] == 0.01
     assert np.array_equal(task.action.encode(k_t, dict(zip(("c0", "cx", "ctheta", "ce"), law))), one)

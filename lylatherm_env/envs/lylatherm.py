@@ -18,7 +18,7 @@ import numpy as np
 from lylatherm_env import _core
 from lylatherm_env._validation import as_seed
 from lylatherm_env.envs import snapshots
-from lylatherm_env.tasks import Task
+from lylatherm_env.tasks import Task, no_schedule
 
 #: Samples of recent history kept for ``render``.
 RENDER_HISTORY = 300
@@ -167,6 +167,7 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = self.task.observation_space
         self._loop: _core.Loop | None = None
         self._law = self.task.default_law
+        self._schedule = no_schedule()
         self._k_t = 0.0
         self._temperature = 0.0
         self._history: deque[tuple[float, float, float, float]] = deque(maxlen=RENDER_HISTORY)
@@ -215,11 +216,12 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Starts a new episode; see the class docstring for ``options``."""
         # Everything is checked before the generator is touched.
-        law, weights = self.task.reset_options(options)
+        law, weights, x0 = self.task.reset_options(options)
         super().reset(seed=check_seed(seed))
         run_seed = self.task.run_seed(self.np_random)
-        self._loop = _core.Loop(self.task.config, run_seed, weights)
+        self._loop = _core.Loop(self.task.config, run_seed, weights, x0)
         self._law = law
+        self._schedule = no_schedule()
         self._k_t = 0.0
         self._temperature = 0.0
         self._history.clear()
@@ -231,9 +233,9 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         """Advances the loop by one control interval holding the chosen temperature."""
         if self._loop is None:
             raise _core.RunFinishedError("call reset() before step()")
-        task = self.task
-        k_t, law = task.decode(task.action.columns(action), self._law)
-        report = self._loop.advance(task.inner_steps, k_t, law, task.shield)
+        task, run = self.task, self._loop
+        k_t, law, self._schedule = task.decode(task.action.columns(action), self._law, run.time, self._schedule)
+        report = run.advance(task.inner_steps, k_t, law, task.shield)
         self._law, self._k_t, self._temperature = law, report.k_t, report.max_temperature
         terminated = report.diverged
         truncated = report.finished and not terminated
@@ -255,7 +257,7 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         """The env's evolving state (run, generator, law, history) as a plain dict;
         :meth:`set_state` continues from it bit-identically. See ``envs.snapshots``.
         """
-        return snapshots.pack(self._loop, self._np_random, self._law, self._k_t,
+        return snapshots.pack(self._loop, self._np_random, self._law, self._schedule, self._k_t,
                               self._temperature, list(self._history))
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -263,10 +265,10 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
 
         Everything is checked first; on error the env is unchanged.
         """
-        run, generator, law, k_t, temperature, history = snapshots.unpack(state, self.task.config)
+        run, generator, law, schedule, k_t, temperature, history = snapshots.unpack(state, self.task.config)
         self._loop = run
         self._np_random = generator
-        self._law, self._k_t, self._temperature = law, k_t, temperature
+        self._law, self._schedule, self._k_t, self._temperature = law, schedule, k_t, temperature
         self._history.clear()
         self._history.extend(history)
 
@@ -274,5 +276,5 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _observation(self) -> np.ndarray:
         assert self._loop is not None
-        return self.task.observe(self._loop.state, self._loop.desired_state, self._k_t,
+        return self.task.observe(self._loop.measured_state, self._loop.desired_state, self._k_t,
                                  self._temperature, self._loop.weight_norm, self._loop.time)

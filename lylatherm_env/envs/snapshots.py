@@ -3,9 +3,9 @@ restores (and what pickling carries).
 
 A sub-environment's state is a plain dict: the run (``_core.Loop`` snapshot bytes, or None
 before the first reset), the Gymnasium generator's state (the source of the next run seeds),
-the law held in ``"k_t"`` mode, the last applied ``kT``, the last interval's temperature and the
-render history. Every field is checked before any of it is applied; a state that does not pass
-raises ``SnapshotError`` naming what is wrong.
+the law held in ``"k_t"`` mode, the schedule of a ``"schedule"`` episode, the last applied
+``kT``, the last interval's temperature and the render history. Every field is checked before
+any of it is applied; a state that does not pass raises ``SnapshotError`` naming what is wrong.
 """
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ from lylatherm_env import _core
 from lylatherm_env.presets import LAW_FIELDS, law_tuple
 
 #: Format version of the dicts below.
-STATE_VERSION = 1
+STATE_VERSION = 2
 
 #: The keys of one sub-environment's state.
-STATE_KEYS = ("version", "run", "np_random", "law", "k_t", "temperature", "history")
+STATE_KEYS = ("version", "run", "np_random", "law", "schedule", "k_t", "temperature", "history")
 
 
 def generator_state(generator: np.random.Generator | None) -> dict[str, Any] | None:
@@ -49,13 +49,15 @@ def generator_from(state: dict[str, Any] | None) -> np.random.Generator | None:
 
 
 def pack(run: _core.Loop | None, generator: np.random.Generator | None, law: tuple[float, ...],
-         k_t: float, temperature: float, history: list[tuple[float, float, float, float]]) -> dict[str, Any]:
+         schedule: np.ndarray, k_t: float, temperature: float,
+         history: list[tuple[float, float, float, float]]) -> dict[str, Any]:
     """One sub-environment's state dict."""
     return {
         "version": STATE_VERSION,
         "run": None if run is None else run.to_snapshot(),
         "np_random": generator_state(generator),
         "law": dict(zip(LAW_FIELDS, law)),
+        "schedule": [float(v) for v in schedule],
         "k_t": float(k_t),
         "temperature": float(temperature),
         "history": [tuple(map(float, h)) for h in history],
@@ -63,8 +65,8 @@ def pack(run: _core.Loop | None, generator: np.random.Generator | None, law: tup
 
 
 def unpack(state: Any, config: _core.Config) -> tuple[
-        _core.Loop | None, np.random.Generator | None, tuple[float, float, float, float], float,
-        float, list[tuple[float, float, float, float]]]:
+        _core.Loop | None, np.random.Generator | None, tuple[float, float, float, float], np.ndarray,
+        float, float, list[tuple[float, float, float, float]]]:
     """Checks a state dict against the env's configuration and returns its parts."""
     if not isinstance(state, dict):
         raise _core.SnapshotError(f"state must be a dict from get_state(), got {type(state).__name__}")
@@ -88,6 +90,9 @@ def unpack(state: Any, config: _core.Config) -> tuple[
         law = law_tuple(state["law"])
     except _core.LyLAThermError as error:
         raise _core.SnapshotError(f"state['law'] is not a law: {error}") from None
+    schedule = np.asarray(state["schedule"], dtype=np.float64) if isinstance(state["schedule"], list) else None
+    if schedule is None or schedule.shape != (4,) or not np.all(np.isfinite(schedule)):
+        raise _core.SnapshotError("state['schedule'] must be a list of 4 finite numbers (kT0, tau, floor, chosen)")
     numbers = []
     for key in ("k_t", "temperature"):
         value = state[key]
@@ -100,4 +105,4 @@ def unpack(state: Any, config: _core.Config) -> tuple[
         if len(row) != 4:
             raise _core.SnapshotError("state['history'] rows must have 4 entries (t, rms_e, kT, T)")
         history.append(tuple(float(v) for v in row))
-    return run, generator, law, numbers[0], numbers[1], history  # type: ignore[return-value]
+    return run, generator, law, schedule, numbers[0], numbers[1], history  # type: ignore[return-value]

@@ -23,7 +23,7 @@ from lylatherm_env.envs import snapshots
 from lylatherm_env.envs.infos import batched_info, info_of
 from lylatherm_env.envs.lylatherm import RENDER_HISTORY, RENDER_MODES, check_render_mode, check_seed
 from lylatherm_env.envs.sub_environment import SubEnvironment
-from lylatherm_env.tasks import Task
+from lylatherm_env.tasks import Task, no_schedule
 
 
 class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
@@ -99,6 +99,8 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         n = self.num_envs
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._laws = np.tile(np.array(self.task.default_law, dtype=np.float64), (n, 1))
+        self._schedules = no_schedule(n)
+        self._times = np.zeros(n)
         self._k_t = np.zeros(n)
         self._temperature = np.zeros(n)
         self._started = np.zeros(n, dtype=bool)
@@ -163,13 +165,13 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 )
             if not mask.any():
                 raise _core.OutOfRangeError("options['reset_mask'] has no True entry")
-        law, weights = self.task.reset_options(options)
+        law, weights, x0 = self.task.reset_options(options)
         indices = np.flatnonzero(mask)
         infos: dict[str, Any] = {}
         for i in indices.tolist():
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
-            infos = self._add_info(infos, self._reset_one(i, law, weights), i)
+            infos = self._add_info(infos, self._reset_one(i, law, weights, x0), i)
         self._observe_states(indices)
         return self._observations.copy(), infos
 
@@ -189,7 +191,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 "reset(options={'reset_mask': mask}) (autoreset_mode=DISABLED)"
             )
         held = tuple(self._laws[:, j] for j in range(4))
-        k_t, law = task.decode(columns, held)  # type: ignore[arg-type]
+        k_t, law, schedules = task.decode(columns, held, self._times, self._schedules)  # type: ignore[arg-type]
         laws = np.column_stack(law)
         stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.ones(n, bool)
         rewards = np.zeros(n)
@@ -205,6 +207,8 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             terminations[:] = diverged
             truncations[:] = report.finished & ~diverged & stepped
             self._laws[stepped] = laws[stepped]
+            self._schedules[stepped] = schedules[stepped]
+            self._times[stepped] = report.time[stepped]
             self._k_t[stepped] = report.k_t[stepped]
             self._temperature[stepped] = report.max_temperature[stepped]
             self._observations[stepped] = task.observe_report(report)[stepped]
@@ -227,7 +231,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         else:
             to_reset = np.zeros(0, dtype=np.intp)
         for i in to_reset.tolist():
-            infos = self._add_info(infos, self._reset_one(i, task.default_law, None), i)
+            infos = self._add_info(infos, self._reset_one(i, task.default_law, None, None), i)
         self._observe_states(to_reset)
         self._autoreset = ended if self.autoreset_mode != AutoresetMode.SAME_STEP else np.zeros(n, bool)
         return self._observations.copy(), rewards, terminations, truncations, infos
@@ -293,9 +297,11 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             if run is not None:
                 batch.set(i, run)
         self._batch = batch
-        for i, (_run, generator, law, k_t, temperature, history) in enumerate(parts):
+        for i, (run, generator, law, schedule, k_t, temperature, history) in enumerate(parts):
             self._rngs[i] = generator
             self._laws[i] = law
+            self._schedules[i] = schedule
+            self._times[i] = 0.0 if run is None else run.time
             self._k_t[i] = k_t
             self._temperature[i] = temperature
             self._histories[i].clear()
@@ -340,11 +346,14 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._rngs[index], _ = seeding.np_random(None)
         return self._rngs[index]  # type: ignore[return-value]
 
-    def _reset_one(self, i: int, law: Any, weights: np.ndarray | None) -> dict[str, Any]:
+    def _reset_one(self, i: int, law: Any, weights: np.ndarray | None,
+                   x0: np.ndarray | None) -> dict[str, Any]:
         """Starts run ``i`` afresh, exactly as ``LyLAThermEnv.reset`` does."""
         run_seed = self.task.run_seed(self._rng(i))
-        self._batch.reset(i, run_seed, weights)
+        self._batch.reset(i, run_seed, weights, x0)
         self._laws[i] = law
+        self._schedules[i] = no_schedule()
+        self._times[i] = 0.0
         self._k_t[i] = 0.0
         self._temperature[i] = 0.0
         self._started[i] = True
@@ -360,7 +369,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             return
         states = self._batch.states()
         self._observations[indices] = self.task.observe(
-            states.x[indices], states.x_d[indices], self._k_t[indices],
+            states.x_measured[indices], states.x_d[indices], self._k_t[indices],
             self._temperature[indices], states.theta_norm[indices], states.time[indices],
         )
 
@@ -372,7 +381,8 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
     def _pack(self, i: int) -> dict[str, Any]:
         return snapshots.pack(self._batch.get(i), self._rngs[i], tuple(self._laws[i].tolist()),
-                              self._k_t[i], self._temperature[i], list(self._histories[i]))
+                              self._schedules[i], self._k_t[i], self._temperature[i],
+                              list(self._histories[i]))
 
     def _render_one(self, index: int) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

@@ -1,7 +1,8 @@
-"""``lylatherm train`` and ``lylatherm evaluate``.
+"""``lylatherm train``, ``lylatherm evaluate`` and ``lylatherm tasks``.
 
-    lylatherm train [--algo ppo|sac] [--timesteps N] [--num-envs N] [--out DIR] [env options]
+    lylatherm train [--task ID] [--algo ppo|sac] [--timesteps N] [--num-envs N] [--out DIR] [env options]
     lylatherm evaluate RUN_DIR [--seeds 16] [--out DIR]
+    lylatherm tasks [--task ID ...] [--seeds 16] [--out DIR]
 
 The documented small-budget run (under 10 minutes on a 2-core machine):
 
@@ -15,11 +16,16 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from lylatherm_env.tasks.actions import ACTION_MODES
+from lylatherm_env.tasks.registry import TASKS, task_kwargs
+
 
 def _env_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("environment (LyLATherm-v0 arguments)")
+    group.add_argument("--task", default="LyLATherm-v0", choices=tuple(TASKS),
+                       help="the registered task (its arguments, with the options below on top)")
     group.add_argument("--preset", default="paper", choices=("paper", "published-code"))
-    group.add_argument("--action-mode", default="k_t", choices=("k_t", "k_t+law"))
+    group.add_argument("--action-mode", default="k_t", choices=tuple(ACTION_MODES))
     group.add_argument("--case", default=None, choices=("S1", "S2", "S3", "S4"),
                        help="the law held in k_t mode (default S2)")
     group.add_argument("--shield", default="clip", choices=("clip", "report", "off"))
@@ -30,7 +36,7 @@ def _env_options(parser: argparse.ArgumentParser) -> None:
 
 
 def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
-    """The LyLATherm-v0 arguments the options give."""
+    """The environment arguments the options give: the task's, with the options on top."""
     kwargs: dict[str, Any] = {"preset": args.preset, "action_mode": args.action_mode,
                               "shield": args.shield, "control_interval": args.control_interval}
     if args.case is not None:
@@ -39,7 +45,7 @@ def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
         kwargs["k_t_max"] = args.k_t_max
     if args.t_f is not None:
         kwargs["t_f"] = args.t_f
-    return kwargs
+    return task_kwargs(TASKS[args.task], kwargs)
 
 
 def add_subcommands(sub: Any) -> None:
@@ -54,6 +60,14 @@ def add_subcommands(sub: Any) -> None:
     train.add_argument("--out", type=Path, default=Path("runs/ppo"))
     train.add_argument("--checkpoint-every", type=int, default=10_000)
     train.add_argument("--tensorboard", action="store_true", help="log to OUT/tensorboard")
+    hyper = train.add_argument_group("hyperparameters")
+    hyper.add_argument("--learning-rate", type=float, default=3e-4, help="optimizer step size (default 3e-4)")
+    hyper.add_argument("--n-steps", type=int, default=None,
+                       help="PPO: steps per env per update (default min(256, timesteps / num_envs))")
+    hyper.add_argument("--batch-size", type=int, default=None, help="minibatch size (default PPO 64, SAC 256)")
+    hyper.add_argument("--gamma", type=float, default=0.99, help="discount factor (default 0.99)")
+    hyper.add_argument("--net-arch", type=int, nargs="+", default=[64, 64],
+                       help="hidden layer sizes of the policy and value networks (default 64 64)")
     train.add_argument("--no-progress", action="store_true")
     _env_options(train)
     train.set_defaults(run=_train)
@@ -65,17 +79,32 @@ def add_subcommands(sub: Any) -> None:
     evaluate.add_argument("--first-seed", type=int, default=10_000)
     evaluate.add_argument("--sweep-seeds", type=int, default=4,
                           help="tuning seeds of the constant-kT sweep (default 4)")
-    evaluate.add_argument("--sweep-points", type=int, default=8)
+    evaluate.add_argument("--sweep-points", type=int, default=9,
+                          help="constant kT values of the sweep, both ends of the range included (default 9)")
     evaluate.add_argument("--out", type=Path, default=None, help="default RUN_DIR/evaluation")
     evaluate.add_argument("--no-progress", action="store_true")
     evaluate.set_defaults(run=_evaluate)
+
+    tasks = sub.add_parser("tasks", help="per task: the constant-kT sweep and the tuned baselines",
+                           description=overview_doc(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    tasks.add_argument("--task", action="append", choices=tuple(TASKS), default=None,
+                       help="a task to include (repeatable; default: every task)")
+    tasks.add_argument("--seeds", type=int, default=16, help="held-out seeds (default 16)")
+    tasks.add_argument("--tuning-seeds", type=int, default=4, help="tuning seeds (default 4)")
+    tasks.add_argument("--points", type=int, default=9, help="constant kT values of the sweep (default 9)")
+    tasks.add_argument("--out", type=Path, default=Path("lylatherm-tasks"))
+    tasks.add_argument("--no-progress", action="store_true")
+    tasks.set_defaults(run=_tasks)
 
 
 def _train(args: argparse.Namespace) -> int:
     from lylatherm_env.learning.training import train
 
     out = train(args.out, algo=args.algo, total_timesteps=args.timesteps, num_envs=args.num_envs,
-                seed=args.seed, env_kwargs=env_kwargs_from(args),
+                seed=args.seed, env_kwargs=env_kwargs_from(args), task=args.task,
+                hyperparameters={"learning_rate": args.learning_rate, "n_steps": args.n_steps,
+                                 "batch_size": args.batch_size, "gamma": args.gamma,
+                                 "net_arch": tuple(args.net_arch)},
                 checkpoint_every=args.checkpoint_every, tensorboard=args.tensorboard,
                 progress=not args.no_progress, threads=args.threads)
     print(f"trained policy written to {out}/ (model.zip, vecnormalize.pkl, training.json, "
@@ -91,4 +120,22 @@ def _evaluate(args: argparse.Namespace) -> int:
                       progress=not args.no_progress)
     print(markdown(report))
     print(f"evaluation written to {args.out or args.run_dir / 'evaluation'}/")
+    return 0
+
+
+def overview_doc() -> str:
+    """The ``lylatherm tasks`` help text."""
+    from lylatherm_env.learning import overview
+
+    return overview.__doc__ or ""
+
+
+def _tasks(args: argparse.Namespace) -> int:
+    from lylatherm_env.learning.overview import markdown, overview, write
+
+    report = overview(args.task or list(TASKS), seeds=args.seeds, tuning_seeds=args.tuning_seeds,
+                      points=args.points, progress=not args.no_progress)
+    write(report, args.out)
+    print(markdown(report))
+    print(f"overview written to {args.out}/ (tasks.md, tasks.json, tasks.png)")
     return 0

@@ -1,49 +1,122 @@
 """What chooses the actions in an evaluation: a controller maps a batch of observations to a
-batch of normalised actions.
+batch of normalised actions for its environment, which is the task's environment with the
+controller's own ``env_overrides`` (an action mode, a gain) and ``reset_options``.
+
+Besides the trained policy and constant ``kT``, hand-designed temperature schedules: an
+open-loop decay, and two feedback rules on the measured tracking error ``|e|`` (the first ``n``
+entries of the observation).
 """
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from lylatherm_env.tasks import ActionMode
+from lylatherm_env.tasks import Task
 
 
-class Controller(Protocol):
-    """Chooses actions ``(N, m)`` in ``[-1, 1]`` for observations ``(N, 3n + 4)``."""
+@dataclass
+class Controller:
+    """A named rule from observations to actions; subclasses define :meth:`act`."""
 
     name: str
+    env_overrides: dict[str, Any] = field(default_factory=dict, kw_only=True)
+    reset_options: dict[str, Any] = field(default_factory=dict, kw_only=True)
 
-    def __call__(self, observations: np.ndarray) -> np.ndarray:
-        """Actions for ``observations``."""
-        ...
+    def __call__(self, observations: np.ndarray, task: Task) -> np.ndarray:
+        """Actions ``(N, m)`` in ``[-1, 1]`` for observations ``(N, 3n + 4)``."""
+        return self.act(observations, task)
+
+    def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
+        """See :meth:`__call__`."""
+        raise NotImplementedError
 
 
-class ConstantKT:
+@dataclass
+class ConstantKT(Controller):
     """Holds ``kT`` constant (with the law ``law`` where the action mode chooses one)."""
 
-    def __init__(self, name: str, k_t: float, action_mode: ActionMode,
-                 law: dict[str, float] | None = None) -> None:
-        self.name = name
-        self.k_t = k_t
-        self._action = action_mode.encode(k_t, law or {})
+    k_t: float = 0.0
+    law: dict[str, float] | None = None
 
-    def __call__(self, observations: np.ndarray) -> np.ndarray:
+    def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
         """The constant action, once per observation."""
-        return np.tile(self._action, (len(observations), 1))
+        return np.tile(task.action.encode(self.k_t, self.law or {}), (len(observations), 1))
 
 
-class Policy:
+@dataclass
+class DecaySchedule(Controller):
+    """The open-loop schedule ``kT(t) = floor + (kT0 - floor) exp(-t / tau)``, run in the
+    ``"schedule"`` action mode (the env applies it at every interval's start).
+    """
+
+    k_t0: float = 0.0
+    tau: float = 1.0
+    floor: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.env_overrides = {"action_mode": "schedule", **self.env_overrides}
+
+    def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
+        """The schedule's action (only the episode's first one counts)."""
+        action = task.action.encode_schedule(self.k_t0, self.tau, self.floor)  # type: ignore[attr-defined]
+        return np.tile(action, (len(observations), 1))
+
+
+def error_norm(observations: np.ndarray, task: Task) -> np.ndarray:
+    """``|e|`` of each observation (the measured tracking error)."""
+    n = task.config.dimension
+    return np.linalg.norm(observations[:, :n].astype(np.float64), axis=1)
+
+
+def k_t_action(k_t: np.ndarray, task: Task) -> np.ndarray:
+    """The ``"k_t"``-mode actions of ``kT`` values (clipped into the range)."""
+    return np.clip(2.0 * k_t / task.k_t_max - 1.0, -1.0, 1.0).astype(np.float32)[:, None]
+
+
+@dataclass
+class ErrorThreshold(Controller):
+    """Feedback on the measured error: ``kT = high`` while ``|e| > threshold``, else ``low``."""
+
+    threshold: float = 0.05
+    low: float = 0.0
+    high: float = 0.0
+
+    def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
+        """``high`` or ``low`` per observation."""
+        return k_t_action(np.where(error_norm(observations, task) > self.threshold, self.high, self.low), task)
+
+
+@dataclass
+class EffortBounded(Controller):
+    """The effort-bounded feedback ``kT = clip((budget / |e| - k_e) / g, 0, kT_max)``, with
+    ``g = 1/2 (p+1) gamma c0`` the feedback gain one unit of ``kT`` adds: the largest ``kT`` whose
+    feedback term ``(k_e + g kT) |e|`` stays within the effort budget (``u_max`` where the task has
+    one).
+    """
+
+    budget: float = 100.0
+
+    def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
+        """The bounded ``kT`` per observation."""
+        config = task.config
+        g = 0.5 * (config.parameter_count + 1) * config.gamma * task.default_law[0]
+        e = np.maximum(error_norm(observations, task), 1e-12)
+        k_t = np.clip((self.budget / e - config.k_e) / max(g, 1e-12), 0.0, task.k_t_max)
+        return k_t_action(k_t, task)
+
+
+class Policy(Controller):
     """A trained SB3 policy behind its observation normalisation, acting deterministically."""
 
     def __init__(self, name: str, model: Any, normalize: Any) -> None:
-        self.name = name
+        super().__init__(name)
         self._model = model
         self._normalize = normalize
 
-    def __call__(self, observations: np.ndarray) -> np.ndarray:
+    def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
         """The policy's deterministic actions for the normalised observations."""
         actions, _ = self._model.predict(self._normalize.normalize_obs(observations), deterministic=True)
         return np.clip(np.asarray(actions, np.float32), -1.0, 1.0)

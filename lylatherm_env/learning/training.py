@@ -30,15 +30,23 @@ def make_training_env(num_envs: int, env_kwargs: dict[str, Any], monitor: Path |
     return VecNormalize(monitored, norm_obs=True, norm_reward=True, clip_obs=10.0)
 
 
-def _model(algo: str, env, seed: int, tensorboard: Path | None, n_steps: int):  # type: ignore[no-untyped-def]
+#: The hyperparameters ``lylatherm train`` exposes, with their defaults.
+HYPERPARAMETERS: dict[str, Any] = {"learning_rate": 3e-4, "n_steps": None, "batch_size": None,
+                                   "gamma": 0.99, "net_arch": (64, 64)}
+
+
+def _model(algo: str, env, seed: int, tensorboard: Path | None, n_steps: int,  # type: ignore[no-untyped-def]
+           hyper: dict[str, Any]):
     from stable_baselines3 import PPO, SAC
 
-    common: dict[str, Any] = dict(seed=seed, device="cpu", verbose=0,
+    common: dict[str, Any] = dict(seed=seed, device="cpu", verbose=0, gamma=hyper["gamma"],
+                                  learning_rate=hyper["learning_rate"],
+                                  policy_kwargs={"net_arch": list(hyper["net_arch"])},
                                   tensorboard_log=None if tensorboard is None else str(tensorboard))
     if algo == "ppo":
-        return PPO("MlpPolicy", env, n_steps=n_steps, batch_size=64, n_epochs=5,
-                   learning_rate=3e-4, gamma=0.99, **common)
-    return SAC("MlpPolicy", env, learning_starts=min(1000, 10 * n_steps), batch_size=256,
+        return PPO("MlpPolicy", env, n_steps=hyper["n_steps"] or n_steps, batch_size=hyper["batch_size"] or 64,
+                   n_epochs=5, **common)
+    return SAC("MlpPolicy", env, learning_starts=min(1000, 10 * n_steps), batch_size=hyper["batch_size"] or 256,
                train_freq=1, gradient_steps=1, **common)
 
 
@@ -53,8 +61,13 @@ def train(
     tensorboard: bool = False,
     progress: bool = True,
     threads: int | None = None,
+    task: str = "LyLATherm-v0",
+    hyperparameters: dict[str, Any] | None = None,
 ) -> Path:
-    """Trains a policy and writes the run directory (see the module documentation)."""
+    """Trains a policy and writes the run directory (see the module documentation).
+
+    ``env_kwargs`` are the environment's full arguments (``task`` is recorded with them).
+    """
     from stable_baselines3.common.callbacks import CheckpointCallback
 
     if algo not in ALGORITHMS:
@@ -69,7 +82,11 @@ def train(
     env = make_training_env(num_envs, env_kwargs, monitor=out / "monitor.csv", threads=threads)
     env.seed(seed)
     n_steps = max(8, min(256, total_timesteps // num_envs))
-    model = _model(algo, env, seed, out / "tensorboard" if tensorboard else None, n_steps)
+    hyper = {**HYPERPARAMETERS, **(hyperparameters or {})}
+    unknown = sorted(set(hyper) - set(HYPERPARAMETERS))
+    if unknown:
+        raise _core.UnknownNameError(f"unknown hyperparameter {unknown[0]!r}: allowed {', '.join(HYPERPARAMETERS)}")
+    model = _model(algo, env, seed, out / "tensorboard" if tensorboard else None, n_steps, hyper)
     checkpoints = CheckpointCallback(save_freq=max(1, checkpoint_every // num_envs),
                                      save_path=str(out / "checkpoints"), name_prefix=algo,
                                      save_vecnormalize=True)
@@ -79,8 +96,9 @@ def train(
     model.save(out / "model.zip")
     env.save(str(out / "vecnormalize.pkl"))
     (out / "training.json").write_text(json.dumps({
-        "algo": algo, "total_timesteps": int(model.num_timesteps), "num_envs": num_envs,
-        "seed": seed, "env_kwargs": env_kwargs, "elapsed_s": elapsed,
+        "algo": algo, "task": task, "total_timesteps": int(model.num_timesteps), "num_envs": num_envs,
+        "seed": seed, "env_kwargs": env_kwargs, "hyperparameters": {k: v for k, v in hyper.items()},
+        "elapsed_s": elapsed,
         "env_steps_per_s": model.num_timesteps / elapsed if elapsed > 0 else None,
     }, indent=1))
     return out

@@ -6,12 +6,20 @@
 - :mod:`.observations`: the observation layout, from the plant's dimension.
 """
 
-from lylatherm_env.tasks.actions import ACTION_MODES, LAW_MAXIMA, ActionMode, KTAction, KTLawAction
+from lylatherm_env.tasks.actions import (
+    ACTION_MODES,
+    LAW_MAXIMA,
+    ActionMode,
+    KTAction,
+    KTLawAction,
+    ScheduleAction,
+    no_schedule,
+)
 from lylatherm_env.tasks.observations import ObservationLayout
 from lylatherm_env.tasks.rewards import DEFAULT_WEIGHTS, TERMS, Reward, RewardTerm
 from lylatherm_env.tasks.task import SHIELDS, Task
 
 __all__ = [
     "ACTION_MODES", "DEFAULT_WEIGHTS", "LAW_MAXIMA", "SHIELDS", "TERMS", "ActionMode", "KTAction",
-    "KTLawAction", "ObservationLayout", "Reward", "RewardTerm", "Task",
+    "KTLawAction", "ObservationLayout", "Reward", "RewardTerm", "ScheduleAction", "Task", "no_schedule",
 ]

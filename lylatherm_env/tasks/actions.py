@@ -27,6 +27,15 @@ LAW_MAXIMA = {"c0": 20.0, "cx": 0.1, "ctheta": 0.01, "ce": 1.0}
 #: A temperature law ``(c0, cx, ctheta, ce)``: floats for one run, ``(N,)`` arrays for a batch.
 Law = tuple[Any, Any, Any, Any]
 
+#: The schedule a ``"schedule"`` episode holds: ``[kT0, tau, floor, chosen]``, shape (4,) for one
+#: run or (N, 4) for a batch (``chosen`` is 1 once the episode's first action has fixed it).
+Schedule = np.ndarray
+
+
+def no_schedule(batch: int | None = None) -> Schedule:
+    """The schedule state of an episode that has not chosen one yet."""
+    return np.zeros(4) if batch is None else np.zeros((batch, 4))
+
 
 class ActionMode:
     """How a normalised action maps to ``(kT, law)``; subclasses fix the components."""
@@ -75,9 +84,12 @@ class ActionMode:
         """``kT`` from its normalised component: ``[-1, 1]`` onto ``[0, k_t_max]``."""
         return (column + 1.0) * 0.5 * self.k_t_max
 
-    def decode(self, columns: list[Any], held_law: Law) -> tuple[Any, Law]:
-        """``(kT, law)`` of checked columns; ``held_law`` is the law held when the action does
-        not choose one.
+    def decode(self, columns: list[Any], held_law: Law, time: Any,
+               schedule: Schedule) -> tuple[Any, Law, Schedule]:
+        """``(kT, law, schedule)`` of checked columns at the interval's start ``time``.
+
+        ``held_law`` is the law held when the action does not choose one, ``schedule`` the
+        episode's schedule state (see :data:`Schedule`; unused outside ``"schedule"``).
         """
         raise NotImplementedError
 
@@ -97,9 +109,10 @@ class KTAction(ActionMode):
     components = ("k_t",)
     admissible_set = "kT in [0, admissible kT of the held law]"
 
-    def decode(self, columns: list[Any], held_law: Law) -> tuple[Any, Law]:
+    def decode(self, columns: list[Any], held_law: Law, time: Any,
+               schedule: Schedule) -> tuple[Any, Law, Schedule]:
         """``kT`` from the action, the held law unchanged."""
-        return self.k_t(columns[0]), held_law
+        return self.k_t(columns[0]), held_law, schedule
 
     def encode(self, k_t: float, law: dict[str, float]) -> np.ndarray:
         """``[2 kT / k_t_max - 1]``."""
@@ -115,10 +128,11 @@ class KTLawAction(ActionMode):
     components = ("k_t", *LAW_FIELDS)
     admissible_set = "kT in [0, admissible kT of the chosen law], the law in the box"
 
-    def decode(self, columns: list[Any], held_law: Law) -> tuple[Any, Law]:
+    def decode(self, columns: list[Any], held_law: Law, time: Any,
+               schedule: Schedule) -> tuple[Any, Law, Schedule]:
         """``kT`` and the law from the action."""
         law = tuple((c + 1.0) * 0.5 * LAW_MAXIMA[k] for c, k in zip(columns[1:], LAW_FIELDS))
-        return self.k_t(columns[0]), law  # type: ignore[return-value]
+        return self.k_t(columns[0]), law, schedule  # type: ignore[return-value]
 
     def encode(self, k_t: float, law: dict[str, float]) -> np.ndarray:
         """``[2 kT / k_t_max - 1, 2 c / c_max - 1, ...]``."""
@@ -127,5 +141,45 @@ class KTLawAction(ActionMode):
         return np.clip(np.array(values, np.float32), -1.0, 1.0)
 
 
+#: The range of the schedule's decay time ``tau`` (s), mapped log-uniformly.
+DECAY_TIMES = (0.05, 100.0)
+
+
+class ScheduleAction(ActionMode):
+    """``action_mode="schedule"``: the episode's first action fixes a temperature schedule
+    ``kT(t) = floor + (kT0 - floor) exp(-t / tau)``, evaluated at the start of every interval;
+    later actions are ignored. ``kT0`` and ``floor`` map onto ``[0, k_t_max]``, ``tau`` onto
+    ``[0.05, 100]`` s log-uniformly. The law is held as in ``"k_t"`` mode. This is a schedule in
+    the RL sense: one choice per episode, so schedules can be learned and compared.
+    """
+
+    name = "schedule"
+    components = ("k_t0", "decay_time", "floor")
+    admissible_set = "kT(t) in [0, admissible kT of the held law] at every interval (shielded per interval)"
+
+    def decode(self, columns: list[Any], held_law: Law, time: Any,
+               schedule: Schedule) -> tuple[Any, Law, Schedule]:
+        """The schedule's ``kT`` at ``time``; the first action of an episode fixes it."""
+        low, high = np.log(DECAY_TIMES[0]), np.log(DECAY_TIMES[1])
+        chosen = np.asarray([self.k_t(columns[0]), np.exp(low + (columns[1] + 1.0) * 0.5 * (high - low)),
+                             self.k_t(columns[2]), np.ones_like(np.asarray(columns[0], float))]).T
+        schedule = np.where(schedule[..., 3:] > 0.0, schedule, chosen)
+        k_t0, tau, floor = schedule[..., 0], schedule[..., 1], schedule[..., 2]
+        k_t = floor + (k_t0 - floor) * np.exp(-np.asarray(time) / tau)
+        return (float(k_t) if k_t.ndim == 0 else k_t), held_law, schedule
+
+    def encode(self, k_t: float, law: dict[str, float]) -> np.ndarray:
+        """The constant schedule ``kT(t) = kT`` (``kT0 = floor = kT``)."""
+        a = 2.0 * k_t / self.k_t_max - 1.0
+        return np.clip(np.array([a, 1.0, a], np.float32), -1.0, 1.0)
+
+    def encode_schedule(self, k_t0: float, tau: float, floor: float) -> np.ndarray:
+        """The action that fixes the schedule ``(kT0, tau, floor)``."""
+        low, high = np.log(DECAY_TIMES[0]), np.log(DECAY_TIMES[1])
+        values = [2.0 * k_t0 / self.k_t_max - 1.0, 2.0 * (np.log(tau) - low) / (high - low) - 1.0,
+                  2.0 * floor / self.k_t_max - 1.0]
+        return np.clip(np.array(values, np.float32), -1.0, 1.0)
+
+
 #: Every action mode by name.
-ACTION_MODES: dict[str, type[ActionMode]] = {m.name: m for m in (KTAction, KTLawAction)}
+ACTION_MODES: dict[str, type[ActionMode]] = {m.name: m for m in (KTAction, KTLawAction, ScheduleAction)}

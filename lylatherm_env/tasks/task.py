@@ -36,7 +36,7 @@ def any_true(flags: Any) -> bool:
 
 
 #: The keys ``reset(options=...)`` accepts (besides the vector env's ``reset_mask``).
-RESET_OPTIONS = ("initial_weights", "law", "case")
+RESET_OPTIONS = ("initial_weights", "law", "case", "x0")
 
 
 class Task:
@@ -113,12 +113,25 @@ class Task:
         )
         self.action_space = self.action.space
         self.observation_space = self.observation.space
+        config = self.config
+        #: The report fields of the scenario ingredients that are on, added to ``info``.
+        self.scenario_info = tuple(
+            key for key, on in (
+                ("saturated_fraction", config.u_max != math.inf),
+                ("disturbance_norm", config.disturbance_rate > 0 or config.disturbance_noise_std > 0),
+                ("plant_parameter", config.change_field != ""),
+                ("reference_amplitude", config.reference_switch_rate > 0),
+                ("reference_frequency", config.reference_switch_rate > 0),
+            ) if on)
 
     # -- one interval (floats for one run, arrays for a batch) -----------------------------
 
-    def decode(self, columns: list[Any], held_law: Law) -> tuple[Any, Law]:
-        """``(kT, law)`` requested by checked action columns (see ``ActionMode.columns``)."""
-        return self.action.decode(columns, held_law)
+    def decode(self, columns: list[Any], held_law: Law, time: Any,
+               schedule: np.ndarray) -> tuple[Any, Law, np.ndarray]:
+        """``(kT, law, schedule)`` requested by checked action columns at the interval's start
+        ``time`` (see ``ActionMode.columns`` and ``ActionMode.decode``).
+        """
+        return self.action.decode(columns, held_law, time, schedule)
 
     def observe(self, x: Any, x_d: Any, k_t: Any, temperature: Any, theta_norm: Any,
                 time: Any) -> np.ndarray:
@@ -126,8 +139,10 @@ class Task:
         return self.observation(x, x_d, k_t, temperature, theta_norm, time)
 
     def observe_report(self, report: Any) -> np.ndarray:
-        """The observation after an interval, from its report."""
-        return self.observation(report.x, report.x_d, report.k_t, report.max_temperature,
+        """The observation after an interval, from its report (the measured state: under sensor
+        noise the agent sees what the controller sees).
+        """
+        return self.observation(report.x_measured, report.x_d, report.k_t, report.max_temperature,
                                 report.theta_norm, report.time)
 
     def info(self, report: Any, reward_terms: dict[str, Any]) -> dict[str, Any]:
@@ -154,6 +169,8 @@ class Task:
             "step_margin_measured": report.step_margin_measured,
             "reward_terms": reward_terms,
         }
+        for key in self.scenario_info:
+            info[key] = getattr(report, key)
         if any_true(report.diverged):
             info["divergence"] = {"step": report.divergence_step, "time": report.divergence_time,
                                   "reason": report.divergence_reason}
@@ -161,9 +178,11 @@ class Task:
 
     # -- episodes --------------------------------------------------------------------------
 
-    def reset_options(self, options: dict[str, Any] | None) -> tuple[Law, np.ndarray | None]:
-        """The law and initial weights that ``reset(options=...)`` asks for (checked before
-        anything changes).
+    def reset_options(
+        self, options: dict[str, Any] | None
+    ) -> tuple[Law, np.ndarray | None, np.ndarray | None]:
+        """The law, initial weights and initial state that ``reset(options=...)`` asks for
+        (checked before anything changes).
         """
         options = dict(options or {})
         options.pop("reset_mask", None)
@@ -183,7 +202,14 @@ class Task:
         weights = options.get("initial_weights")
         if weights is not None:
             weights = as_float_array("initial_weights", weights, (self.config.parameter_count,))
-        return law, weights
+        x0 = options.get("x0")
+        if x0 is not None:
+            x0 = as_float_array("x0", x0, (self.config.dimension,))
+            if float(np.linalg.norm(x0)) > self.config.state_bound:
+                raise _core.OutOfRangeError(
+                    f"x0 has norm {float(np.linalg.norm(x0)):.6g}: allowed at most state_bound = "
+                    f"{self.config.state_bound:g}")
+        return law, weights, x0
 
     @staticmethod
     def run_seed(np_random: np.random.Generator) -> int:

@@ -1,6 +1,6 @@
 //! Run configuration: every gain, size, convention and plant parameter, declared once in
 //! [`config_fields!`], with the two presets and their validation (the model description in
-//! `docs/model.md`, sections 1 to 3; the table of fields is its section 6).
+//! `docs/model.md`, sections 1 to 3; the table of fields is its section 7).
 //!
 //! The table gives each field its type, its value in the paper preset, the range it is checked
 //! against and its meaning. From it come the [`Config`] struct, the field list
@@ -110,6 +110,32 @@ macro_rules! config_fields {
             // -- divergence and the certificate (docs/model.md section 3)
             state_bound: f64 = 1e3, $crate::fields::Check::Positive(1e150), "A run diverges when |x| exceeds this bound (or anything stops being finite).";
             certificate_rate: f64 = 2.5e-4, $crate::fields::Check::Positive(1e9), "The chosen decay rate b2 > 0 of the gain condition.";
+            // -- scenario ingredients (docs/model.md section 6), each off by default and with a stream of its own
+            x0_spread: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
+                "Initial conditions: each coordinate of x(0) is drawn uniformly within x0 +- x0_spread at every run (0: x0 itself).";
+            weight_scale_range: (f64, f64) = (1.0, 1.0), $crate::fields::Check::Any,
+                "Initial conditions: the Kaiming initial weights are multiplied by a factor drawn log-uniformly in [low, high] at every run ((1, 1): unscaled).";
+            sensor_noise_std: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
+                "Sensor noise: the controller (Phi, e, the law) sees x + n with n white Gaussian of this standard deviation per coordinate and step; the plant and the metrics use the true x.";
+            u_max: f64 = f64::INFINITY, $crate::fields::Check::PositiveOrInfinite,
+                "Actuator limit: each component of u saturates at +-u_max (inf: no limit).";
+            disturbance_rate: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
+                "Disturbance events per second (Poisson): each adds d ~ U(-A, A)^n to the plant (x' = f(x) + u + d) for disturbance_duration.";
+            disturbance_amplitude: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9), "Disturbance events: the amplitude A of each coordinate.";
+            disturbance_duration: f64 = f64::INFINITY, $crate::fields::Check::PositiveOrInfinite,
+                "Disturbance events: how long each lasts (s); inf: a step that holds until the next event.";
+            disturbance_noise_std: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9),
+                "Band-limited disturbance: the stationary standard deviation of an Ornstein-Uhlenbeck noise added to the plant (0: off).";
+            disturbance_noise_bandwidth: f64 = 1.0, $crate::fields::Check::Positive(1e6), "Band-limited disturbance: its corner frequency (Hz).";
+            change_field: String = String::new(), $crate::fields::Check::Any,
+                "Plant changes: the plant parameter field that changes (for example \"paper_a1\" or \"lorenz_rho\"; empty: none).";
+            change_rate: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6), "Plant changes: jumps per second (Poisson), each to a value drawn uniformly in change_range.";
+            change_range: (f64, f64) = (0.0, 0.0), $crate::fields::Check::Any, "Plant changes: the range [low, high] of the changing parameter's values.";
+            change_drift: f64 = 0.0, $crate::fields::Check::Range(-1e6, 1e6), "Plant changes: a linear drift of the parameter (units per second), kept inside change_range.";
+            reference_switch_rate: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
+                "Switching reference: switches per second (Poisson); each draws the amplitude and frequency factors of x_d(t) = A r(phi(t)), phi' = w, with the phase continuous.";
+            reference_amplitude_range: (f64, f64) = (1.0, 1.0), $crate::fields::Check::Any, "Switching reference: the range of the amplitude factor A.";
+            reference_frequency_range: (f64, f64) = (1.0, 1.0), $crate::fields::Check::Any, "Switching reference: the range of the frequency factor w.";
         }
     };
 }
@@ -323,6 +349,7 @@ impl Config {
                 });
             }
         }
+        crate::scenario::validate(self)?;
         self.check_other_plants_untouched()
     }
 

@@ -10,7 +10,7 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum EngineError {
     /// A scalar is outside its allowed range (this includes NaN and infinities).
-    #[error("{field} = {value} is out of range: allowed {allowed}")]
+    #[error("{field} = {} is out of range: allowed {allowed}", Readable(*value))]
     OutOfRange {
         /// Name of the configuration field or action component.
         field: &'static str,
@@ -40,7 +40,7 @@ pub enum EngineError {
         got: usize,
     },
     /// An array holds a NaN or an infinity.
-    #[error("{field}[{index}] = {value} is not finite")]
+    #[error("{field}[{index}] = {} is not finite", Readable(*value))]
     NotFinite {
         /// Name of the array.
         field: &'static str,
@@ -51,7 +51,7 @@ pub enum EngineError {
     },
     /// Initial weights outside the ball the projection keeps them in (Lemma 1 needs
     /// `theta(0)` in `Pi_eps`).
-    #[error("initial_weights has norm {norm}, outside the projection ball: allowed at most {limit}")]
+    #[error("initial_weights has norm {}, outside the projection ball: allowed at most {}", Readable(*norm), Readable(*limit))]
     WeightsOutsideBall {
         /// Euclidean norm of the given weights.
         norm: f64,
@@ -113,6 +113,22 @@ impl EngineError {
     }
 }
 
+/// A number as a person reads it: plain decimals between `1e-4` and `1e6`, scientific notation
+/// outside (Rust's `{}` would print `1e300` with 301 digits).
+#[derive(Debug, Clone, Copy)]
+pub struct Readable(pub f64);
+
+impl std::fmt::Display for Readable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        if v.is_finite() && v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
+            write!(f, "{v:e}")
+        } else {
+            write!(f, "{v}")
+        }
+    }
+}
+
 /// Result alias of the engine.
 pub type Result<T> = std::result::Result<T, EngineError>;
 
@@ -121,7 +137,7 @@ pub(crate) fn check_range(field: &'static str, value: f64, lo: f64, hi: f64) -> 
     if value.is_finite() && value >= lo && value <= hi {
         Ok(())
     } else {
-        Err(EngineError::OutOfRange { field, value, allowed: format!("[{lo}, {hi}]") })
+        Err(EngineError::OutOfRange { field, value, allowed: format!("[{}, {}]", Readable(lo), Readable(hi)) })
     }
 }
 
@@ -130,7 +146,7 @@ pub(crate) fn check_positive(field: &'static str, value: f64, hi: f64) -> Result
     if value.is_finite() && value > 0.0 && value <= hi {
         Ok(())
     } else {
-        Err(EngineError::OutOfRange { field, value, allowed: format!("(0, {hi}]") })
+        Err(EngineError::OutOfRange { field, value, allowed: format!("(0, {}]", Readable(hi)) })
     }
 }
 

@@ -86,6 +86,8 @@ pub enum Check {
     Range(f64, f64),
     /// A count in `[lo, hi]`.
     Count(usize, usize),
+    /// A real in `(0, inf]`: infinity means "no limit".
+    PositiveOrInfinite,
 }
 
 /// A Rust type that can be a configuration field.
@@ -123,6 +125,10 @@ impl Field for f64 {
         match check {
             Check::Positive(hi) => check_positive(field, *self, hi),
             Check::Range(lo, hi) => check_range(field, *self, lo, hi),
+            Check::PositiveOrInfinite if *self == f64::INFINITY || (self.is_finite() && *self > 0.0) => Ok(()),
+            Check::PositiveOrInfinite => {
+                Err(EngineError::OutOfRange { field, value: *self, allowed: "(0, inf]".into() })
+            }
             Check::Any | Check::Count(..) => check_range(field, *self, f64::NEG_INFINITY, f64::INFINITY),
         }
     }
@@ -157,6 +163,19 @@ impl Field for bool {
     fn from_value(field: &'static str, value: Value) -> Result<Self> {
         match value {
             Value::Flag(v) => Ok(v),
+            other => Err(wrong_type(field, Self::KIND, &other)),
+        }
+    }
+}
+
+impl Field for String {
+    const KIND: Kind = Kind::Name;
+    fn to_value(&self) -> Value {
+        Value::Name(self.clone())
+    }
+    fn from_value(field: &'static str, value: Value) -> Result<Self> {
+        match value {
+            Value::Name(v) => Ok(v),
             other => Err(wrong_type(field, Self::KIND, &other)),
         }
     }

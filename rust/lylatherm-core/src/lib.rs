@@ -17,6 +17,8 @@
 //! - [`run`]: whole runs with metrics and recordings, batches across threads.
 //! - [`certificate`]: the gain-condition and discrete-step margins, admissible `kT`.
 //! - [`randomness`]: the fixed, documented generators.
+//! - [`scenario`]: sensor noise, actuator limits, disturbances, plant changes, switching
+//!   references, random initial conditions.
 //! - [`published`]: the published initial weights the crate ships.
 
 pub mod batch;
@@ -33,6 +35,7 @@ pub mod published;
 pub mod randomness;
 pub mod report;
 pub mod run;
+pub mod scenario;
 pub mod simulation;
 
 pub use batch::SimulationBatch;

@@ -110,6 +110,8 @@ pub struct Totals {
     pub projected_steps: usize,
     /// Post-step clamps.
     pub clamps: usize,
+    /// Steps in which the actuator limit cut a component of `u`.
+    pub saturated_steps: usize,
     /// `max_k |theta_k|` (including the state after the last step).
     pub max_theta_norm: f64,
     /// `|e|` at the last committed step.
@@ -131,6 +133,7 @@ impl Totals {
         self.max_law_coefficient = self.max_law_coefficient.max(other.max_law_coefficient);
         self.projected_steps += other.projected_steps;
         self.clamps += other.clamps;
+        self.saturated_steps += other.saturated_steps;
         self.max_theta_norm = self.max_theta_norm.max(other.max_theta_norm);
         if other.steps > 0 {
             self.last_e_norm = other.last_e_norm;

@@ -24,13 +24,15 @@ impl PyLoopBatch {
     fn report(&self, rows: Vec<ReportRow>) -> PyBatchReport {
         let n = self.config.dimension();
         let (mut x, mut x_d) = (vec![0.0; n * rows.len()], vec![0.0; n * rows.len()]);
+        let mut x_measured = vec![0.0; n * rows.len()];
         for i in 0..rows.len() {
             if let Ok(Some(run)) = self.inner.get(i) {
                 x[n * i..n * (i + 1)].copy_from_slice(run.state());
                 run.desired_state_into(&mut x_d[n * i..n * (i + 1)]);
+                run.measured_state_into(&mut x_measured[n * i..n * (i + 1)]);
             }
         }
-        PyBatchReport { rows, dimension: n, x, x_d }
+        PyBatchReport { rows, dimension: n, x, x_d, x_measured }
     }
 
     fn slot(&self, index: usize) -> PyResult<Option<&Simulation>> {
@@ -66,12 +68,20 @@ impl PyLoopBatch {
         PyConfig { inner: self.config.clone() }
     }
 
-    /// Starts slot `index` afresh from `seed` (Kaiming or explicit initial weights).
-    #[pyo3(signature = (index, seed, initial_weights = None))]
-    fn reset(&mut self, index: usize, seed: u64, initial_weights: Option<PyReadonlyArray1<'_, f64>>) -> PyResult<()> {
+    /// Starts slot `index` afresh from `seed` (Kaiming or explicit initial weights; the
+    /// configured or drawn initial state, or an explicit `x0`).
+    #[pyo3(signature = (index, seed, initial_weights = None, x0 = None))]
+    fn reset(
+        &mut self,
+        index: usize,
+        seed: u64,
+        initial_weights: Option<PyReadonlyArray1<'_, f64>>,
+        x0: Option<PyReadonlyArray1<'_, f64>>,
+    ) -> PyResult<()> {
         self.slot(index)?;
         let weights = self::initial_weights(initial_weights)?;
-        let simulation = Simulation::new(self.config.clone(), seed, weights).or_py()?;
+        let x0 = x0.as_ref().map(|a| a.as_slice()).transpose()?;
+        let simulation = Simulation::with_initial_state(self.config.clone(), seed, weights, x0).or_py()?;
         self.inner.set(index, simulation).or_py()
     }
 

@@ -9,6 +9,31 @@ use lylatherm_core::{Action, Simulation};
 use numpy::{IntoPyArray, PyArrayMethods};
 use pyo3::prelude::*;
 
+/// The state of a run's scenario ingredients after an interval.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ScenarioRow {
+    /// `|d|`, the disturbance's size.
+    pub disturbance_norm: f64,
+    /// The changing plant parameter's value (NaN when none changes).
+    pub plant_parameter: f64,
+    /// The reference's amplitude factor.
+    pub reference_amplitude: f64,
+    /// The reference's frequency factor.
+    pub reference_frequency: f64,
+}
+
+impl ScenarioRow {
+    fn of(run: &Simulation) -> Self {
+        let s = run.scenario();
+        Self {
+            disturbance_norm: s.disturbance_norm(),
+            plant_parameter: s.parameter,
+            reference_amplitude: s.reference_amplitude,
+            reference_frequency: s.reference_frequency,
+        }
+    }
+}
+
 /// One interval of one run: the core's report and the run's state after it.
 #[derive(Debug, Clone)]
 pub struct ReportRow {
@@ -20,12 +45,14 @@ pub struct ReportRow {
     pub time: f64,
     /// `|theta|` after the interval.
     pub theta_norm: f64,
+    /// The scenario ingredients after the interval.
+    pub scenario: ScenarioRow,
 }
 
 impl ReportRow {
     /// The row of a stepped run.
     pub fn new(report: IntervalReport, run: &Simulation) -> Self {
-        Self { stepped: true, report, time: run.time(), theta_norm: run.weight_norm() }
+        Self { stepped: true, report, time: run.time(), theta_norm: run.weight_norm(), scenario: ScenarioRow::of(run) }
     }
 
     /// The row of a slot the batch did not step (its current time and weight norm, if any).
@@ -45,6 +72,7 @@ impl ReportRow {
             report,
             time: run.map_or(0.0, |r| r.time()),
             theta_norm: run.map_or(0.0, |r| r.weight_norm()),
+            scenario: run.map(ScenarioRow::of).unwrap_or_default(),
         }
     }
 }
@@ -104,6 +132,11 @@ macro_rules! report_fields {
             projected_steps: i64 = |r| r.report.totals.projected_steps as i64, "Steps in which a projection acted.";
             clamps: i64 = |r| r.report.totals.clamps as i64, "Post-step clamps.";
             max_theta_norm: f64 = |r| r.report.totals.max_theta_norm, "max |theta| over the interval.";
+            saturated_fraction: f64 = |r| r.report.totals.mean(r.report.totals.saturated_steps as f64), "Fraction of the interval's steps in which the actuator limit cut u.";
+            disturbance_norm: f64 = |r| r.scenario.disturbance_norm, "|d|, the plant disturbance at the end of the interval.";
+            plant_parameter: f64 = |r| r.scenario.plant_parameter, "The changing plant parameter's value at the end of the interval (NaN when none changes).";
+            reference_amplitude: f64 = |r| r.scenario.reference_amplitude, "The switching reference's amplitude factor at the end of the interval.";
+            reference_frequency: f64 = |r| r.scenario.reference_frequency, "The switching reference's frequency factor at the end of the interval.";
             rms_e: f64 = |r| r.report.totals.rms_e(), "sqrt(mean |e|^2) over the interval's steps.";
             rms_f: f64 = |r| r.report.totals.rms_f(), "sqrt(mean |f - Phi|^2) over the interval's steps.";
             mean_e_sq: f64 = |r| r.report.totals.mean(r.report.totals.sum_e_sq), "mean |e|^2 over the interval's steps.";
@@ -121,6 +154,7 @@ pub struct PyIntervalReport {
     pub row: ReportRow,
     pub x: Vec<f64>,
     pub x_d: Vec<f64>,
+    pub x_measured: Vec<f64>,
 }
 
 /// Every slot's interval report as arrays (one entry per slot, in slot order), with the
@@ -131,6 +165,7 @@ pub struct PyBatchReport {
     pub dimension: usize,
     pub x: Vec<f64>,
     pub x_d: Vec<f64>,
+    pub x_measured: Vec<f64>,
 }
 
 macro_rules! interval_report_class {
@@ -156,6 +191,13 @@ macro_rules! interval_report_class {
             #[getter]
             fn x_d<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
                 self.x_d.clone().into_pyarray(py)
+            }
+
+            /// The state the controller measures at the end of the interval (x + n under sensor
+            /// noise, else x) (n,).
+            #[getter]
+            fn x_measured<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+                self.x_measured.clone().into_pyarray(py)
             }
 
             /// When and why the run diverged in this interval, or None.
@@ -222,6 +264,12 @@ macro_rules! batch_report_class {
             #[getter]
             fn x_d<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
                 self.x_d.clone().into_pyarray(py).reshape([self.rows.len(), self.dimension])
+            }
+
+            /// The slots' measured states at the end of the interval (N, n).
+            #[getter]
+            fn x_measured<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+                self.x_measured.clone().into_pyarray(py).reshape([self.rows.len(), self.dimension])
             }
 
             /// Each slot's divergence in this interval, or None.

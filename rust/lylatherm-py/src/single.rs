@@ -72,12 +72,19 @@ pub struct PyLoop {
 
 #[pymethods]
 impl PyLoop {
-    /// A run of `config` from `seed`, with Kaiming or explicit initial weights.
+    /// A run of `config` from `seed`, with Kaiming or explicit initial weights, and the
+    /// configured (or drawn) initial state or an explicit `x0`.
     #[new]
-    #[pyo3(signature = (config, seed, initial_weights = None))]
-    fn new(config: &PyConfig, seed: u64, initial_weights: Option<PyReadonlyArray1<'_, f64>>) -> PyResult<Self> {
+    #[pyo3(signature = (config, seed, initial_weights = None, x0 = None))]
+    fn new(
+        config: &PyConfig,
+        seed: u64,
+        initial_weights: Option<PyReadonlyArray1<'_, f64>>,
+        x0: Option<PyReadonlyArray1<'_, f64>>,
+    ) -> PyResult<Self> {
         let weights = self::initial_weights(initial_weights)?;
-        Ok(Self { inner: Simulation::new(config.inner.clone(), seed, weights).or_py()? })
+        let x0 = x0.as_ref().map(|a| a.as_slice()).transpose()?;
+        Ok(Self { inner: Simulation::with_initial_state(config.inner.clone(), seed, weights, x0).or_py()? })
     }
 
     /// One interval: the shield ("clip", "report" or "off") turns the requested action
@@ -100,7 +107,14 @@ impl PyLoop {
         let simulation = &mut self.inner;
         let report = py.detach(|| simulation.advance_shielded(steps, &requested, shield, increments)).or_py()?;
         let run = &self.inner;
-        Ok(PyIntervalReport { row: ReportRow::new(report, run), x: run.state().to_vec(), x_d: run.desired_state() })
+        let mut x_measured = vec![0.0; run.dimension()];
+        run.measured_state_into(&mut x_measured);
+        Ok(PyIntervalReport {
+            row: ReportRow::new(report, run),
+            x: run.state().to_vec(),
+            x_d: run.desired_state(),
+            x_measured,
+        })
     }
 
     /// Current time (s).
@@ -137,6 +151,14 @@ impl PyLoop {
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.inner.state().to_vec().into_pyarray(py)
+    }
+
+    /// The state the controller measures (x + n under sensor noise, else x) (n,).
+    #[getter]
+    fn measured_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let mut out = vec![0.0; self.inner.dimension()];
+        self.inner.measured_state_into(&mut out);
+        out.into_pyarray(py)
     }
 
     /// Desired state x_d at the current step (n,).

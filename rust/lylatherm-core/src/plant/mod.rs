@@ -110,9 +110,15 @@ impl PlantKind {
     }
 }
 
-/// `x_d_bar` of the configured reference.
+/// `x_d_bar` of the configured reference: its own bound, times the largest amplitude factor when
+/// the reference switches (`docs/model.md`, section 6).
 pub fn reference_bound(config: &Config) -> f64 {
-    with_plant!(config.plant, |N, _P, R| <R as Reference<N>>::from_config(config).bound())
+    let bound = with_plant!(config.plant, |N, _P, R| <R as Reference<N>>::from_config(config).bound());
+    if config.reference_switch_rate > 0.0 {
+        bound * config.reference_amplitude_range.1
+    } else {
+        bound
+    }
 }
 
 /// The configured plant's a-priori drift bound over `|x| <= radius`.

@@ -4,7 +4,9 @@
 //! `Xoshiro256PlusPlus::seed_from_u64(seed)` (SplitMix64 expansion of the seed):
 //! - the initial-weight stream is that generator as seeded;
 //! - the Wiener-increment stream is the same generator after one `long_jump()` (2^192 steps
-//!   ahead), so the two never overlap and S1..S4 under one seed share their initial weights.
+//!   ahead), so the two never overlap and S1..S4 under one seed share their initial weights;
+//! - each scenario ingredient ([`ScenarioStream`]) has a stream of its own, further long jumps
+//!   ahead ([`scenario_stream`]).
 //!
 //! Standard normals are `rand_distr::StandardNormal`'s (ziggurat). The algorithms are
 //! integer-exact and platform-independent, so the same seed gives the same bits everywhere.
@@ -33,6 +35,46 @@ pub fn weight_stream(seed: u64) -> Generator {
 pub fn noise_stream(seed: u64) -> Generator {
     let mut rng = Generator::seed_from_u64(seed);
     rng.long_jump();
+    rng
+}
+
+/// The scenario ingredients' streams (`crate::scenario`), each its own generator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ScenarioStream {
+    /// Initial conditions: `x(0)` and the initial weight scale.
+    Initial,
+    /// Sensor noise.
+    Sensor,
+    /// Disturbance events: their times and amplitudes.
+    DisturbanceEvents,
+    /// The band-limited disturbance noise.
+    DisturbanceNoise,
+    /// Plant-parameter jumps.
+    PlantChanges,
+    /// Reference switches.
+    Reference,
+}
+
+impl ScenarioStream {
+    /// Every stream, in order.
+    pub const ALL: [ScenarioStream; 6] = [
+        ScenarioStream::Initial,
+        ScenarioStream::Sensor,
+        ScenarioStream::DisturbanceEvents,
+        ScenarioStream::DisturbanceNoise,
+        ScenarioStream::PlantChanges,
+        ScenarioStream::Reference,
+    ];
+}
+
+/// The stream of a scenario ingredient of `seed`: the seeded generator after `2 + index`
+/// long jumps (the noise stream is one long jump ahead), so no two streams of a run overlap and
+/// adding a stream shifts none of the others.
+pub fn scenario_stream(seed: u64, stream: ScenarioStream) -> Generator {
+    let mut rng = Generator::seed_from_u64(seed);
+    for _ in 0..2 + stream as usize {
+        rng.long_jump();
+    }
     rng
 }
 

@@ -22,14 +22,22 @@ use crate::network::{dot, Network};
 use crate::plant::{Plant, Reference, Vector};
 use crate::randomness::{fill_standard_normals, noise_stream, weight_stream, Generator};
 use crate::report::{Divergence, DivergenceReason, Interval, StepObserver, StepRecord, Totals};
+use crate::scenario::{Active, Scenario};
 
 /// One run of plant `P` (dimension `N`) tracking reference `R`: its state, its noise generator
 /// and the scratch of its inner step. Construction allocates; stepping never does.
 #[derive(Debug, Clone)]
 pub struct ClosedLoop<const N: usize, P: Plant<N>, R: Reference<N>> {
     pub(super) config: Config,
+    /// The configuration with the changing plant parameter at its current value (the same as
+    /// `config` when no parameter changes).
+    pub(super) live: Config,
     pub(super) plant: P,
     pub(super) reference: R,
+    /// Which scenario ingredients are on.
+    active: Active,
+    /// The scenario ingredients' state.
+    pub(super) scenario: Scenario,
     network: Network,
     /// `1/2 (p + 1) gamma`: the Ito-compensation factor without `kT`.
     half_p1_gamma: f64,
@@ -57,15 +65,35 @@ pub struct ClosedLoop<const N: usize, P: Plant<N>, R: Reference<N>> {
 
 impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     /// Sets up a run of a validated `config` (whose plant is `P`) at `t = 0` whose streams come
-    /// from `seed`.
-    pub fn new(config: Config, seed: u64, initial_weights: InitialWeights) -> Result<Self> {
+    /// from `seed`; `x0`, when given, replaces the configured (or drawn) initial state.
+    pub fn new(config: Config, seed: u64, initial_weights: InitialWeights, x0: Option<&[f64]>) -> Result<Self> {
         debug_assert_eq!(config.dimension(), N);
         let network = Network::new(config.network())?;
         let p = network.parameter_count();
+        let (drawn_x0, weight_scale) = Scenario::initial_conditions(&config, seed);
+        let x0 = match x0 {
+            Some(x0) => {
+                check_length("x0", x0, N)?;
+                check_finite("x0", x0)?;
+                let norm = x0.iter().map(|v| v * v).sum::<f64>().sqrt();
+                if norm > config.state_bound {
+                    return Err(EngineError::OutOfRange {
+                        field: "x0",
+                        value: norm,
+                        allowed: format!("|x0| <= state_bound = {}", config.state_bound),
+                    });
+                }
+                x0.to_vec()
+            }
+            None => drawn_x0,
+        };
         let theta = match initial_weights {
             InitialWeights::Kaiming => {
                 let mut theta = vec![0.0; p];
                 network.kaiming_normal(&mut weight_stream(seed), &mut theta);
+                if weight_scale != 1.0 {
+                    theta.iter_mut().for_each(|w| *w *= weight_scale);
+                }
                 theta
             }
             InitialWeights::Explicit(theta) => {
@@ -82,12 +110,15 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let mut run = Self {
             plant: P::from_config(&config),
             reference: R::from_config(&config),
+            active: Active::of(&config),
+            scenario: Scenario::new(&config, seed, N),
+            live: config.clone(),
             half_p1_gamma: 0.5 * (p as f64 + 1.0) * config.gamma,
             eps: config.eps(),
             radius_sq,
             total_steps: config.steps(),
             step: 0,
-            x: Vector::<N>::from_column_slice(&config.x0),
+            x: Vector::<N>::from_column_slice(&x0),
             x_desired_integrated: Vector::<N>::zeros(),
             previous_u: None,
             theta_next: vec![0.0; p],
@@ -146,6 +177,35 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         &self.theta
     }
 
+    /// The state the controller measures: `x + n` under sensor noise, else `x`.
+    pub fn measured_state_into(&self, out: &mut [f64]) {
+        out.copy_from_slice(self.measured().as_slice());
+    }
+
+    /// The scenario ingredients' state.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    #[inline]
+    fn measured(&self) -> Vector<N> {
+        if self.active.sensor {
+            self.x + Vector::<N>::from_column_slice(&self.scenario.sensor_noise)
+        } else {
+            self.x
+        }
+    }
+
+    /// `x_d` and `x_d'` at time `t` of the analytic convention, switching or not.
+    #[inline]
+    fn reference_at(&self, t: f64) -> (Vector<N>, Vector<N>) {
+        if self.active.switching {
+            self.scenario.reference_at(&self.reference, t)
+        } else {
+            (self.reference.position(t), self.reference.velocity(t))
+        }
+    }
+
     /// `|theta|`.
     pub fn weight_norm(&self) -> f64 {
         self.theta_sq.sqrt()
@@ -154,7 +214,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     /// The desired state at the current step, into `out`.
     pub fn desired_state_into(&self, out: &mut [f64]) {
         let x_desired = match self.config.feedforward {
-            Feedforward::Analytic => self.reference.position(self.time()),
+            Feedforward::Analytic => self.reference_at(self.time()).0,
             Feedforward::Integrated => self.x_desired_integrated,
         };
         out.copy_from_slice(x_desired.as_slice());
@@ -265,6 +325,9 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let fail = |reason| Divergence { step: k, time: t, reason };
 
         let x = self.x;
+        let active = self.active;
+        // What the controller sees (x + n under sensor noise); the plant integrates the true x.
+        let x_seen = self.measured();
         let noisy = action.k_t > 0.0;
         let draw_increments = noisy && increment_row.is_none();
         let sqrt_dt = dt.sqrt();
@@ -272,15 +335,16 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             fill_standard_normals(&mut self.noise, &mut self.increment, sqrt_dt);
         }
         let x_desired_integrated = self.x_desired_integrated;
-        let (plant, reference) = (&self.plant, &self.reference);
+        let (plant, reference, scenario) = (&self.plant, &self.reference, &self.scenario);
         let mut world = (Vector::<N>::zeros(), Vector::<N>::zeros(), Vector::<N>::zeros());
         // Between the network's layers (see Network::forward_with): the plant and the reference
         // after the first. (dW = sqrt(dt) z is drawn above in one call: measured, that beats
         // spreading the draws between the layers since the forward pass keeps its layers'
         // values in registers.)
-        let phi = self.network.forward_with(x.as_slice(), &self.theta, |l| {
+        let phi = self.network.forward_with(x_seen.as_slice(), &self.theta, |l| {
             if l == 0 {
                 let (x_desired, feedforward) = match cfg.feedforward {
+                    Feedforward::Analytic if active.switching => scenario.reference_at(reference, t),
                     Feedforward::Analytic => (reference.position(t), reference.velocity(t)),
                     Feedforward::Integrated => {
                         (x_desired_integrated, if k == 0 { Vector::<N>::zeros() } else { reference.position(t) })
@@ -292,24 +356,32 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let phi = Vector::<N>::from_column_slice(phi);
         let (x_desired, feedforward, f) = world;
         let e = x - x_desired;
+        let e_seen = if active.sensor { x_seen - x_desired } else { e };
         if !phi.iter().all(|v| v.is_finite()) {
             return Err(fail(DivergenceReason::OutputNotFinite));
         }
         let e_sq = e.norm_squared();
+        let e_seen_sq = if active.sensor { e_seen.norm_squared() } else { e_sq };
         let law = &action.law;
-        let law_values = law.evaluate(x.norm_squared(), self.theta_sq, e_sq);
+        let law_values = law.evaluate(x_seen.norm_squared(), self.theta_sq, e_seen_sq);
         let (c, temperature) = (law_values.coefficient, law_values.temperature);
         let compensation = self.half_p1_gamma * action.k_t; // 1/2 (p+1) gamma kT
-        let mut u = feedforward - cfg.k_e * e - phi;
+        let mut u = feedforward - cfg.k_e * e_seen - phi;
         if cfg.ito_compensation {
-            u -= (compensation * c) * e; // - 1/2 (p+1) gamma kT mu
+            u -= (compensation * c) * e_seen; // - 1/2 (p+1) gamma kT mu
+        }
+        let mut saturated = false;
+        if active.saturation {
+            let limited = u.map(|v| v.clamp(-cfg.u_max, cfg.u_max));
+            saturated = limited != u;
+            u = limited;
         }
 
         // Drift rho = Phi'^T e + a theta, with a = 1/2 (p+1) gamma kT s 2 ctheta |e|^2 - sigma.
         if cfg.adaptation_gradient {
-            self.network.backpropagate(&self.theta, e.as_slice());
+            self.network.backpropagate(&self.theta, e_seen.as_slice());
         }
-        let a = law.theta_gradient_factor(compensation * cfg.mu_gradient_scale, e_sq) - cfg.sigma;
+        let a = law.theta_gradient_factor(compensation * cfg.mu_gradient_scale, e_seen_sq) - cfg.sigma;
         let diffusion = if noisy { action.diffusion(temperature) } else { 0.0 };
         let projection_may_act = cfg.projection.may_act(self.theta_sq, cfg.theta_bar);
         let mut theta_dot_increment = 0.0;
@@ -354,7 +426,8 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             next_sq = dot(&self.theta_next, &self.theta_next);
             clamped = true;
         }
-        let x_next = x + (f + u) * dt;
+        let x_next =
+            if active.disturbance { x + (f + u + self.scenario.disturbance::<N>()) * dt } else { x + (f + u) * dt };
         if !x_next.iter().all(|v| v.is_finite()) {
             return Err(fail(DivergenceReason::StateNotFinite));
         }
@@ -374,6 +447,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         totals.max_temperature = totals.max_temperature.max(temperature);
         totals.max_law_coefficient = totals.max_law_coefficient.max(c);
         totals.clamps += clamped as usize;
+        totals.saturated_steps += saturated as usize;
         totals.last_e_norm = e_sq.sqrt();
         totals.last_f_norm = f_sq.sqrt();
         observer.observe(&StepRecord {
@@ -396,6 +470,13 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             self.x_desired_integrated += dt * self.reference.position((k + 1) as f64 * dt);
         }
         self.step = k + 1;
+        if active != Active::NONE {
+            let t_next = self.step as f64 * dt;
+            let world = (&mut self.plant, &mut self.reference);
+            self.scenario
+                .advance(&self.config, active, t_next, world, &mut self.live)
+                .expect("a validated change_field can be set");
+        }
         self.snapshot_off_trajectory_weights();
         Ok(())
     }

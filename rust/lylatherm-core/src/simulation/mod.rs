@@ -54,10 +54,21 @@ impl Simulation {
     /// Validates `config` and the initial weights, and sets up a run at `t = 0` whose streams
     /// come from `seed` (see [`crate::randomness`]).
     pub fn new(config: Config, seed: u64, initial_weights: InitialWeights) -> Result<Self> {
+        Self::with_initial_state(config, seed, initial_weights, None)
+    }
+
+    /// [`Simulation::new`] from an explicit initial state `x0` (checked: the plant's length,
+    /// finite, `|x0| <= state_bound`) instead of the configured or drawn one.
+    pub fn with_initial_state(
+        config: Config,
+        seed: u64,
+        initial_weights: InitialWeights,
+        x0: Option<&[f64]>,
+    ) -> Result<Self> {
         config.validate()?;
         Ok(match config.plant {
-            PlantKind::Paper => Self::Paper(ClosedLoop::new(config, seed, initial_weights)?),
-            PlantKind::Lorenz => Self::Lorenz(ClosedLoop::new(config, seed, initial_weights)?),
+            PlantKind::Paper => Self::Paper(ClosedLoop::new(config, seed, initial_weights, x0)?),
+            PlantKind::Lorenz => Self::Lorenz(ClosedLoop::new(config, seed, initial_weights, x0)?),
         })
     }
 
@@ -113,6 +124,16 @@ impl Simulation {
     /// Current plant state `x`.
     pub fn state(&self) -> &[f64] {
         on_loop!(self, s => s.state())
+    }
+
+    /// The state the controller measures, `x + n` under sensor noise, into `out` (length `n`).
+    pub fn measured_state_into(&self, out: &mut [f64]) {
+        on_loop!(self, s => s.measured_state_into(out))
+    }
+
+    /// The scenario ingredients' state (disturbance, changing parameter, reference factors).
+    pub fn scenario(&self) -> &crate::scenario::Scenario {
+        on_loop!(self, s => s.scenario())
     }
 
     /// The desired state `x_d` at the current step, written into `out` (length `n`).

@@ -4,12 +4,14 @@
 use super::{ClosedLoop, InitialWeights};
 use crate::config::Config;
 use crate::error::{check_finite, check_length, EngineError, Result};
+use crate::fields::Value;
 use crate::plant::{Plant, Reference, Vector};
 use crate::randomness::Generator;
 use crate::report::{Divergence, Totals};
+use crate::scenario::Scenario;
 
 /// Format version of a snapshot; bumped whenever the layout changes.
-pub const SNAPSHOT_VERSION: u32 = 2;
+pub const SNAPSHOT_VERSION: u32 = 3;
 
 /// Everything that evolves in a run, in the form a snapshot serialises. The configuration
 /// carries the plant's parameters; the vectors have the plant's dimension.
@@ -28,6 +30,7 @@ pub(super) struct Snapshot {
     totals: Totals,
     off_trajectory_weights: Option<Vec<f64>>,
     off_trajectory_taken: bool,
+    scenario: Scenario,
 }
 
 fn bad(reason: String) -> EngineError {
@@ -61,6 +64,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             totals: self.totals,
             off_trajectory_weights: self.off_trajectory_weights.clone(),
             off_trajectory_taken: self.off_trajectory_taken,
+            scenario: self.scenario.clone(),
         };
         postcard::to_allocvec(&snapshot).expect("serialising plain data into a Vec cannot fail")
     }
@@ -75,7 +79,19 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let x = vector("x", &s.x)?;
         let x_desired_integrated = vector("x_desired_integrated", &s.x_desired_integrated)?;
         let previous_u = s.previous_u.as_deref().map(|u| vector("previous_u", u)).transpose()?;
-        let mut run = Self::new(s.config, 0, InitialWeights::Explicit(s.theta))?;
+        let n_ok = |v: &Vec<f64>| v.len() == N && v.iter().all(|a| a.is_finite());
+        let scenario = s.scenario;
+        if !n_ok(&scenario.sensor_noise) || !n_ok(&scenario.disturbance_event) || !n_ok(&scenario.disturbance_noise) {
+            return Err(bad("the scenario's vectors do not match the plant's dimension".into()));
+        }
+        if scenario.streams.len() != crate::randomness::ScenarioStream::ALL.len() {
+            return Err(bad(format!(
+                "{} scenario streams (this engine has {})",
+                scenario.streams.len(),
+                crate::randomness::ScenarioStream::ALL.len()
+            )));
+        }
+        let mut run = Self::new(s.config, 0, InitialWeights::Explicit(s.theta), Some(&s.x))?;
         if s.step > run.total_steps() {
             return Err(bad(format!("step {} beyond the run's {} steps", s.step, run.total_steps())));
         }
@@ -100,6 +116,13 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         run.totals = s.totals;
         run.off_trajectory_weights = s.off_trajectory_weights;
         run.off_trajectory_taken = s.off_trajectory_taken;
+        if scenario.parameter.is_finite() && !run.config.change_field.is_empty() {
+            let field = run.config.change_field.clone();
+            run.live.set(&field, Value::Real(scenario.parameter))?;
+            run.plant = P::from_config(&run.live);
+            run.reference = R::from_config(&run.live);
+        }
+        run.scenario = scenario;
         Ok(run)
     }
 }

@@ -1,0 +1,85 @@
+"""Episodes of a controller on held-out or tuning seeds, all stepped together in the native batch.
+
+Every controller runs the same seeds, so its metrics pair with any other controller's by seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from lylatherm_env import _core
+from lylatherm_env.envs.vector import LyLAThermVectorEnv
+from lylatherm_env.learning.controllers import Controller
+
+#: Per-episode metrics: the RMS of the true tracking error and of the approximation error over
+#: the episode, the off-trajectory RMS at its end, the return, and the mean applied kT.
+METRICS = ("rms_e", "rms_f", "off_rms", "return", "mean_k_t")
+
+
+@dataclass
+class Episodes:
+    """Per-seed metrics of one controller, and its per-interval traces (one row per seed)."""
+
+    name: str
+    seeds: list[int]
+    metrics: dict[str, list[float]] = field(default_factory=dict)
+    diverged: list[bool] = field(default_factory=list)
+    trace_t: list[float] = field(default_factory=list)
+    trace_e: list[list[float]] = field(default_factory=list)
+    trace_k_t: list[list[float]] = field(default_factory=list)
+
+    def mean(self, metric: str) -> float:
+        """The mean of a metric over the seeds (NaN entries count as minus infinity for the
+        return, so a controller that diverges never wins a sweep).
+        """
+        values = np.asarray(self.metrics[metric], float)
+        if metric == "return":
+            values = np.nan_to_num(values, nan=-np.inf)
+        return float(np.mean(values))
+
+
+def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list[int],
+                 bar: tqdm | None = None) -> Episodes:
+    """One episode per seed of ``controller`` in its environment (``env_kwargs`` with the
+    controller's own overrides), stepped together.
+    """
+    kwargs = {**env_kwargs, **controller.env_overrides}
+    envs = LyLAThermVectorEnv(len(seeds), **kwargs)
+    points = _core.off_trajectory_points(envs.task.config)
+    obs, _ = envs.reset(seed=list(seeds), options=controller.reset_options or None)
+    n = len(seeds)
+    done = np.zeros(n, dtype=bool)
+    returns, k_t_sum, intervals = np.zeros(n), np.zeros(n), np.zeros(n)
+    result = Episodes(controller.name, list(seeds), {m: [math.nan] * n for m in METRICS}, [False] * n)
+    traces_e: list[np.ndarray] = []
+    traces_k_t: list[np.ndarray] = []
+    while not done.all():
+        obs, rewards, terminated, truncated, info = envs.step(controller(obs, envs.task))
+        live = ~done
+        returns += np.where(live, rewards, 0.0)
+        k_t_sum += np.where(live, info["k_t"], 0.0)
+        intervals += live
+        result.trace_t.append(float(np.max(np.where(live, info["time"], 0.0))))
+        traces_e.append(np.where(live, info["rms_e"], np.nan))
+        traces_k_t.append(np.where(live, info["k_t"], np.nan))
+        for i in np.flatnonzero((terminated | truncated) & live).tolist():
+            run = envs.sub_envs[i].run
+            assert run is not None
+            totals = run.totals()
+            result.metrics["rms_e"][i] = totals.rms_e
+            result.metrics["rms_f"][i] = totals.rms_f
+            result.metrics["off_rms"][i] = run.off_trajectory_rms(points) if not terminated[i] else math.nan
+            result.metrics["return"][i] = float(returns[i])
+            result.metrics["mean_k_t"][i] = float(k_t_sum[i] / max(intervals[i], 1))
+            result.diverged[i] = bool(terminated[i])
+        done |= terminated | truncated
+        if bar is not None:
+            bar.update(1)
+    result.trace_e = np.array(traces_e).T.tolist()
+    result.trace_k_t = np.array(traces_k_t).T.tolist()
+    return result

@@ -1,0 +1,116 @@
+"""``lylatherm tasks``: for every registered task, where the best constant ``kT`` lies and how the
+baselines compare, on held-out seeds.
+
+    lylatherm tasks [--task ID ...] [--seeds 16] [--tuning-seeds 4] [--points 9] [--out DIR]
+
+For each task: the constant-``kT`` sweep on the tuning seeds (both ends of the range included),
+the best hand-designed schedule, and every baseline of ``lylatherm_env.learning.baselines`` on
+the held-out seeds with 95% intervals, paired by seed. Writes ``tasks.md``, ``tasks.json`` and
+``tasks.png`` (return against constant ``kT`` per task, with the baselines as lines).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from lylatherm_env.learning.baselines import steps_of, tuned_baselines
+from lylatherm_env.learning.controllers import ConstantKT
+from lylatherm_env.learning.episodes import METRICS, run_episodes
+from lylatherm_env.reproduce.statistics import format_summary, summarize
+from lylatherm_env.tasks.registry import TASKS, task_kwargs
+
+
+def overview(task_ids: list[str], seeds: int = 16, tuning_seeds: int = 4, points: int = 9,
+             first_seed: int = 10_000, tuning_first_seed: int = 20_000, progress: bool = True) -> dict[str, Any]:
+    """The overview of ``task_ids`` (see the module documentation) as a JSON-ready dict."""
+    held_out = list(range(first_seed, first_seed + seeds))
+    tuning = list(range(tuning_first_seed, tuning_first_seed + tuning_seeds))
+    report: dict[str, Any] = {"held_out_seeds": held_out, "tuning_seeds": tuning, "tasks": {}}
+    for task_id in task_ids:
+        env_kwargs = task_kwargs(TASKS[task_id], {})
+        steps = steps_of(env_kwargs)
+        with tqdm(desc=task_id, unit="step", disable=not progress) as bar:
+            baselines = tuned_baselines(env_kwargs, tuning, points, bar)
+            results = [run_episodes(c, env_kwargs, held_out, bar=bar) for c in baselines.controllers]
+        best_constant, best_schedule = results[0], results[1]
+        entry: dict[str, Any] = {
+            "episode_steps": steps,
+            "sweep": [{"k_t": c.k_t, "mean_return": r} for c, r in baselines.sweep.scores
+                      if isinstance(c, ConstantKT)],
+            "best_constant_k_t": best_constant.name,
+            "best_schedule": best_schedule.name,
+            "schedules": [{"name": c.name, "mean_return": r} for c, r in baselines.schedules.scores],
+            "controllers": {r.name: {**{m: summarize(r.metrics[m]).as_dict() for m in METRICS},
+                                     "diverged": int(sum(r.diverged))} for r in results},
+            "schedule_minus_constant": {
+                m: summarize(np.asarray(best_schedule.metrics[m]) - np.asarray(best_constant.metrics[m])).as_dict()
+                for m in METRICS},
+        }
+        report["tasks"][task_id] = entry
+    return report
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """The overview as Markdown."""
+    lines = ["# Task overview", "",
+             f"{len(report['held_out_seeds'])} held-out seeds, {len(report['tuning_seeds'])} tuning seeds; "
+             "mean [95% interval].", ""]
+    for task_id, entry in report["tasks"].items():
+        lines += [f"## {task_id}", "", "Constant-kT sweep on the tuning seeds (mean return):", "",
+                  "| kT | " + " | ".join(f"{s['k_t']:.4g}" for s in entry["sweep"]) + " |",
+                  "|---|" + "---|" * len(entry["sweep"]),
+                  "| return | " + " | ".join(f"{s['mean_return']:.4g}" for s in entry["sweep"]) + " |", "",
+                  f"Best constant: {entry['best_constant_k_t']}; best hand schedule: {entry['best_schedule']}.", "",
+                  "| controller | return | rms_e | rms_f | mean kT | diverged |", "|---|---|---|---|---|---|"]
+        for name, c in entry["controllers"].items():
+            lines.append(f"| {name} | " + " | ".join(format_summary(c[m], ".4g") for m in
+                                                     ("return", "rms_e", "rms_f", "mean_k_t"))
+                         + f" | {c['diverged']} |")
+        diff = entry["schedule_minus_constant"]["return"]
+        lines += ["", "Best schedule minus best constant, paired by seed: return "
+                  + format_summary(diff, ".4g") + ".", ""]
+    return "\n".join(lines)
+
+
+def figure(report: dict[str, Any], path: Path) -> Path:
+    """Return against constant kT per task (tuning seeds), with the best schedule as a line."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    tasks = report["tasks"]
+    figure = Figure(figsize=(4.2 * len(tasks), 3.6), dpi=110)
+    axes = figure.subplots(1, len(tasks), squeeze=False)[0]
+    for ax, (task_id, entry) in zip(axes, tasks.items()):
+        k = [s["k_t"] for s in entry["sweep"]]
+        r = [s["mean_return"] for s in entry["sweep"]]
+        finite = [(a, b) for a, b in zip(k, r) if math.isfinite(b)]
+        ax.plot([a for a, _ in finite], [b for _, b in finite], "o-", label="constant kT")
+        best = max(entry["schedules"], key=lambda s: s["mean_return"])
+        ax.axhline(best["mean_return"], color="C1", ls="--", label="best hand schedule")
+        ax.set_xlabel("kT")
+        ax.set_ylabel("mean return (tuning seeds)")
+        ax.set_title(task_id, fontsize=9)
+        low = min(b for _, b in finite)
+        high = max(max(b for _, b in finite), best["mean_return"])
+        ax.set_ylim(max(low, high - 4 * (high - np.median([b for _, b in finite]) + 1e-9)), high + 0.05 * abs(high))
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path)
+    return path
+
+
+def write(report: dict[str, Any], out: Path) -> None:
+    """``tasks.md``, ``tasks.json`` and ``tasks.png`` into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "tasks.md").write_text(markdown(report))
+    (out / "tasks.json").write_text(json.dumps(report, indent=1, default=float))
+    figure(report, out / "tasks.png")

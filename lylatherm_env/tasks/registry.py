@@ -1,0 +1,97 @@
+"""The registered tasks: ``LyLATherm-v0`` (the paper's task) and a family in which the world makes
+the temperature decision matter.
+
+Each :class:`TaskSpec` names its scenario ingredients and its reward, and gives the keyword
+arguments it adds to ``LyLATherm-v0``; a user's own arguments override them. In the paper's task
+``kT`` only adds feedback gain, so the largest admissible constant is the best policy; in the
+family, sensor noise, disturbances, actuator limits and a changing plant make gain costly, and
+the best constant ``kT`` lies inside the range (``lylatherm tasks`` measures where).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """A registered task: its ID, what it is, its ingredients and reward, and its arguments."""
+
+    id: str
+    summary: str
+    ingredients: str
+    reward: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def class_name(self) -> str:
+        """The name of its environment class (``LyLATherm-Noisy-v0`` -> ``LyLAThermNoisyEnv``)."""
+        middle = self.id.removeprefix("LyLATherm").removesuffix("-v0").replace("-", "")
+        return f"LyLATherm{middle}Env"
+
+
+#: The paper's task (arguments as given).
+PAPER = TaskSpec(
+    "LyLATherm-v0",
+    "The paper's task: its plant, trajectory and initial condition, 30 s episodes.",
+    "none: the paper's closed loop",
+    "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
+)
+
+#: The family, next to the paper's task.
+FAMILY: tuple[TaskSpec, ...] = (
+    TaskSpec(
+        "LyLATherm-Noisy-v0",
+        "Sensor noise: every unit of feedback gain also feeds the measurement noise back.",
+        "sensor noise of standard deviation 0.01 on every coordinate (the controller and the agent "
+        "see x + n); x(0) drawn within +-0.5 of the paper's per coordinate; the initial weights "
+        "scaled by a factor drawn log-uniformly in [0.5, 1.5]; 10 s episodes",
+        "-(tracking_rms + 100 divergence), tracking_rms the RMS of the true |e| over the interval",
+        {"sensor_noise_std": 0.01, "x0_spread": 0.5, "weight_scale_range": (0.5, 1.5), "t_f": 10.0,
+         "reward_weights": {"tracking_rms": 1.0}},
+    ),
+    TaskSpec(
+        "LyLATherm-Disturbed-v0",
+        "Disturbance pulses under sensor noise and an actuator limit: gain is worth most while a "
+        "pulse lasts.",
+        "pulses d ~ U(-30, 30)^5 added to the plant at 0.5 per second (Poisson), 0.3 s each; sensor "
+        "noise 0.01; |u_i| <= 100; x(0) within +-0.5 of the paper's; 10 s episodes",
+        "-(tracking_rms + 100 divergence)",
+        {"sensor_noise_std": 0.01, "disturbance_rate": 0.5, "disturbance_amplitude": 30.0,
+         "disturbance_duration": 0.3, "u_max": 100.0, "x0_spread": 0.5, "t_f": 10.0,
+         "reward_weights": {"tracking_rms": 1.0}},
+    ),
+    TaskSpec(
+        "LyLATherm-Changing-v0",
+        "A changing plant and a switching reference under light sensor noise.",
+        "the paper plant's coefficient a1 jumps to U(0, 10) at 0.3 per second; the reference's "
+        "amplitude switches to U(0.5, 1.5) and its frequency to U(0.5, 2) at 0.2 per second (phase "
+        "continuous); sensor noise 0.005; 10 s episodes",
+        "-(tracking_rms + 100 divergence)",
+        {"sensor_noise_std": 0.005, "change_field": "paper_a1", "change_rate": 0.3,
+         "change_range": (0.0, 10.0), "reference_switch_rate": 0.2,
+         "reference_amplitude_range": (0.5, 1.5), "reference_frequency_range": (0.5, 2.0),
+         "t_f": 10.0, "reward_weights": {"tracking_rms": 1.0}},
+    ),
+    TaskSpec(
+        "LyLATherm-Lorenz-v0",
+        "The Lorenz system tracking a periodic orbit at the attractor's height.",
+        "the Lorenz plant (sigma = 10, rho = 28, beta = 8/3) instead of the paper's; 10 s episodes",
+        "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
+        {"plant": "lorenz", "t_f": 10.0},
+    ),
+)
+
+#: Every registered task by ID.
+TASKS: dict[str, TaskSpec] = {spec.id: spec for spec in (PAPER, *FAMILY)}
+
+
+def task_kwargs(spec: TaskSpec, user: dict[str, Any]) -> dict[str, Any]:
+    """The task's arguments with the user's on top. A configuration field the user gives in
+    ``overrides`` also takes precedence over the task's own value of it.
+    """
+    defaults = dict(spec.kwargs)
+    for key in user.get("overrides") or {}:
+        defaults.pop(key, None)
+    return {**defaults, **user}

@@ -1,0 +1,345 @@
+//! Scenario ingredients: what the world does to the closed loop beyond the paper's task
+//! (`docs/model.md`, section 6).
+//!
+//! - **Initial conditions**: `x(0)` drawn around `x0`, the Kaiming weights scaled by a random
+//!   factor (at construction).
+//! - **Sensor noise**: the controller sees `x + n`, `n` white Gaussian.
+//! - **Actuator limits**: each component of `u` saturates at `u_max`.
+//! - **Disturbances**: an additive `d(t)` in the plant: piecewise-constant events (steps or
+//!   pulses at Poisson times with uniform amplitudes) plus band-limited noise (an
+//!   Ornstein-Uhlenbeck process).
+//! - **Plant changes**: one named plant parameter jumps at Poisson times to uniform values within
+//!   a range, or drifts linearly.
+//! - **Switching references**: the reference's amplitude and frequency switch at Poisson times,
+//!   with its phase continuous and `x_d'` analytic.
+//!
+//! Every ingredient is off by default and then draws nothing and changes no arithmetic, so the
+//! paper's task keeps its bits. Each draws from its own stream ([`crate::randomness`]), so
+//! turning one on shifts none of the others.
+
+use crate::config::Config;
+use crate::error::Result;
+use crate::fields::Value;
+use crate::plant::{Plant, Reference, Vector};
+use crate::randomness::{fill_standard_normals, scenario_stream, Generator, ScenarioStream};
+use rand::RngExt;
+
+/// The state of every scenario ingredient of one run (part of its snapshot).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Scenario {
+    /// The sensor noise `n_k` of the current step, drawn one step ahead (zeros when off).
+    pub sensor_noise: Vec<f64>,
+    /// The event part of the disturbance.
+    pub disturbance_event: Vec<f64>,
+    /// When the current disturbance event ends (s).
+    pub disturbance_until: f64,
+    /// When the next disturbance event starts (s).
+    pub next_disturbance: f64,
+    /// The band-limited part of the disturbance (the Ornstein-Uhlenbeck state).
+    pub disturbance_noise: Vec<f64>,
+    /// The current value of the changing plant parameter (NaN when none changes).
+    pub parameter: f64,
+    /// When the plant parameter next jumps (s).
+    pub next_change: f64,
+    /// The reference's current amplitude and frequency factors.
+    pub reference_amplitude: f64,
+    /// See `reference_amplitude`.
+    pub reference_frequency: f64,
+    /// The reference's phase at the last switch and the time of that switch (s).
+    pub reference_phase: (f64, f64),
+    /// When the reference next switches (s).
+    pub next_switch: f64,
+    /// The streams of the ingredients, in [`ScenarioStream`] order.
+    pub streams: Vec<Generator>,
+    /// Scratch for the band-limited noise's draws (not part of the state).
+    #[serde(skip)]
+    scratch: Scratch,
+}
+
+/// A scratch buffer: never part of the state, so every two are equal.
+#[derive(Debug, Clone, Default)]
+struct Scratch(Vec<f64>);
+
+impl PartialEq for Scratch {
+    fn eq(&self, _other: &Self) -> bool {
+        true
+    }
+}
+
+/// Which ingredients a configuration switches on (decided once, so the step branches on flags).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Active {
+    /// `sensor_noise_std > 0`.
+    pub sensor: bool,
+    /// `u_max < inf`.
+    pub saturation: bool,
+    /// `disturbance_rate > 0` or `disturbance_noise_std > 0`.
+    pub disturbance: bool,
+    /// `change_field` names a parameter (jumps or drift).
+    pub change: bool,
+    /// `reference_switch_rate > 0`.
+    pub switching: bool,
+}
+
+impl Active {
+    /// No ingredient on (the paper's task).
+    pub const NONE: Active =
+        Active { sensor: false, saturation: false, disturbance: false, change: false, switching: false };
+
+    /// The ingredients `config` switches on.
+    pub fn of(config: &Config) -> Self {
+        Self {
+            sensor: config.sensor_noise_std > 0.0,
+            saturation: config.u_max.is_finite(),
+            disturbance: config.disturbance_rate > 0.0 || config.disturbance_noise_std > 0.0,
+            change: !config.change_field.is_empty(),
+            switching: config.reference_switch_rate > 0.0,
+        }
+    }
+}
+
+/// A time `Exp(rate)` after `now` (never, when `rate = 0`).
+fn next_event(rng: &mut Generator, now: f64, rate: f64) -> f64 {
+    if rate > 0.0 {
+        // 1 - U in (0, 1], so the log is finite.
+        let u: f64 = 1.0 - rng.random::<f64>();
+        now - u.ln() / rate
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// `U(low, high)` from `rng`.
+fn uniform(rng: &mut Generator, (low, high): (f64, f64)) -> f64 {
+    low + (high - low) * rng.random::<f64>()
+}
+
+impl Scenario {
+    /// The scenario of a run of dimension `n` from `seed` at `t = 0`.
+    pub fn new(config: &Config, seed: u64, n: usize) -> Self {
+        let mut streams: Vec<Generator> = ScenarioStream::ALL.iter().map(|&s| scenario_stream(seed, s)).collect();
+        let active = Active::of(config);
+        let mut sensor_noise = vec![0.0; n];
+        if active.sensor {
+            fill_standard_normals(
+                &mut streams[ScenarioStream::Sensor as usize],
+                &mut sensor_noise,
+                config.sensor_noise_std,
+            );
+        }
+        let mut disturbance_noise = vec![0.0; n];
+        if config.disturbance_noise_std > 0.0 {
+            // Start from the stationary distribution, so the noise is stationary from t = 0.
+            let rng = &mut streams[ScenarioStream::DisturbanceNoise as usize];
+            fill_standard_normals(rng, &mut disturbance_noise, config.disturbance_noise_std);
+        }
+        let next_disturbance =
+            next_event(&mut streams[ScenarioStream::DisturbanceEvents as usize], 0.0, config.disturbance_rate);
+        let parameter = match config.get(&config.change_field) {
+            Some(Value::Real(v)) => v,
+            _ => f64::NAN,
+        };
+        let next_change = next_event(&mut streams[ScenarioStream::PlantChanges as usize], 0.0, config.change_rate);
+        let next_switch =
+            next_event(&mut streams[ScenarioStream::Reference as usize], 0.0, config.reference_switch_rate);
+        Self {
+            sensor_noise,
+            disturbance_event: vec![0.0; n],
+            disturbance_until: f64::INFINITY,
+            next_disturbance,
+            disturbance_noise,
+            parameter,
+            next_change,
+            reference_amplitude: 1.0,
+            reference_frequency: 1.0,
+            reference_phase: (0.0, 0.0),
+            next_switch,
+            streams,
+            scratch: Scratch(vec![0.0; n]),
+        }
+    }
+
+    /// Draws `x(0)` around `x0` and the initial weight scale, from the initial-conditions stream.
+    /// Returns `(x0, weight scale)`; both are the configuration's own values when off.
+    pub fn initial_conditions(config: &Config, seed: u64) -> (Vec<f64>, f64) {
+        let mut rng = scenario_stream(seed, ScenarioStream::Initial);
+        let mut x0 = config.x0.clone();
+        if config.x0_spread > 0.0 {
+            for v in x0.iter_mut() {
+                *v += uniform(&mut rng, (-config.x0_spread, config.x0_spread));
+            }
+        }
+        let (low, high) = config.weight_scale_range;
+        let scale = if low == high { low } else { (uniform(&mut rng, (low.ln(), high.ln()))).exp() };
+        (x0, scale)
+    }
+
+    /// The disturbance `d(t)` now (the event part plus the noise part).
+    #[inline]
+    pub fn disturbance<const N: usize>(&self) -> Vector<N> {
+        Vector::<N>::from_column_slice(&self.disturbance_event)
+            + Vector::<N>::from_column_slice(&self.disturbance_noise)
+    }
+
+    /// `|d|` now.
+    pub fn disturbance_norm(&self) -> f64 {
+        self.disturbance_event.iter().zip(&self.disturbance_noise).map(|(a, b)| (a + b) * (a + b)).sum::<f64>().sqrt()
+    }
+
+    /// The reference's phase `phi(t) = phase_at_switch + w (t - time_at_switch)`.
+    #[inline]
+    pub fn reference_phase_at(&self, t: f64) -> f64 {
+        let (phase, since) = self.reference_phase;
+        phase + self.reference_frequency * (t - since)
+    }
+
+    /// `(x_d(t), x_d'(t))` of `reference` under the switching amplitude and frequency:
+    /// `A r(phi(t))` and `A w r'(phi(t))`.
+    #[inline]
+    pub fn reference_at<const N: usize, R: Reference<N>>(&self, reference: &R, t: f64) -> (Vector<N>, Vector<N>) {
+        let phi = self.reference_phase_at(t);
+        let a = self.reference_amplitude;
+        (reference.position(phi) * a, reference.velocity(phi) * (a * self.reference_frequency))
+    }
+
+    /// Everything that happens between step `k` and step `k + 1` at time `t_next`: the next
+    /// sensor noise, the disturbance processes, plant changes and reference switches. `plant`
+    /// and `reference` are rebuilt when their parameter changes; `live` is the configuration
+    /// holding its current value.
+    pub fn advance<const N: usize, P: Plant<N>, R: Reference<N>>(
+        &mut self,
+        config: &Config,
+        active: Active,
+        t_next: f64,
+        (plant, reference): (&mut P, &mut R),
+        live: &mut Config,
+    ) -> Result<()> {
+        if active.sensor {
+            let rng = &mut self.streams[ScenarioStream::Sensor as usize];
+            fill_standard_normals(rng, &mut self.sensor_noise, config.sensor_noise_std);
+        }
+        if active.disturbance {
+            self.advance_disturbance(config, t_next);
+        }
+        if active.change {
+            let mut changed = false;
+            if t_next >= self.next_change {
+                let rng = &mut self.streams[ScenarioStream::PlantChanges as usize];
+                self.parameter = uniform(rng, config.change_range);
+                self.next_change = next_event(rng, t_next, config.change_rate);
+                changed = true;
+            }
+            if config.change_drift != 0.0 {
+                let (low, high) = config.change_range;
+                self.parameter = (self.parameter + config.change_drift * config.dt).clamp(low, high);
+                changed = true;
+            }
+            if changed {
+                live.set(&config.change_field, Value::Real(self.parameter))?;
+                *plant = P::from_config(live);
+                *reference = R::from_config(live);
+            }
+        }
+        if active.switching && t_next >= self.next_switch {
+            let phase = self.reference_phase_at(t_next);
+            let rng = &mut self.streams[ScenarioStream::Reference as usize];
+            self.reference_amplitude = uniform(rng, config.reference_amplitude_range);
+            self.reference_frequency = uniform(rng, config.reference_frequency_range);
+            self.reference_phase = (phase, t_next);
+            self.next_switch = next_event(rng, t_next, config.reference_switch_rate);
+        }
+        Ok(())
+    }
+
+    fn advance_disturbance(&mut self, config: &Config, t_next: f64) {
+        if t_next >= self.disturbance_until {
+            self.disturbance_event.iter_mut().for_each(|v| *v = 0.0);
+            self.disturbance_until = f64::INFINITY;
+        }
+        if t_next >= self.next_disturbance {
+            let rng = &mut self.streams[ScenarioStream::DisturbanceEvents as usize];
+            let amplitude = config.disturbance_amplitude;
+            for v in self.disturbance_event.iter_mut() {
+                *v = uniform(rng, (-amplitude, amplitude));
+            }
+            self.disturbance_until = t_next + config.disturbance_duration;
+            self.next_disturbance = next_event(rng, t_next, config.disturbance_rate);
+        }
+        if config.disturbance_noise_std > 0.0 {
+            // Exact discretisation of d eta = -w eta dt + s sqrt(2 w) dW: stationary std s.
+            let w = 2.0 * std::f64::consts::PI * config.disturbance_noise_bandwidth;
+            let decay = (-w * config.dt).exp();
+            let rng = &mut self.streams[ScenarioStream::DisturbanceNoise as usize];
+            let scratch = &mut self.scratch.0;
+            scratch.resize(self.disturbance_noise.len(), 0.0); // allocates only after a restore
+            fill_standard_normals(rng, scratch, config.disturbance_noise_std * (1.0 - decay * decay).sqrt());
+            for (v, dz) in self.disturbance_noise.iter_mut().zip(scratch.iter()) {
+                *v = decay * *v + dz;
+            }
+        }
+    }
+}
+
+/// Checks the scenario fields of a configuration against each other and against the plant.
+pub fn validate(config: &Config) -> Result<()> {
+    use crate::error::EngineError;
+    let (low, high) = config.weight_scale_range;
+    crate::error::check_positive("weight_scale_range.low", low, 1e3)?;
+    crate::error::check_range("weight_scale_range.high", high, low, 1e3)?;
+    let n = config.dimension() as f64;
+    let reach = config.x0.iter().map(|v| v * v).sum::<f64>().sqrt() + config.x0_spread * n.sqrt();
+    if reach > config.state_bound {
+        return Err(EngineError::OutOfRange {
+            field: "x0_spread",
+            value: config.x0_spread,
+            allowed: format!("|x0| + x0_spread sqrt(n) <= state_bound = {}", config.state_bound),
+        });
+    }
+    if config.disturbance_rate > 0.0
+        && !config.disturbance_duration.is_finite()
+        && config.disturbance_duration != f64::INFINITY
+    {
+        return Err(EngineError::OutOfRange {
+            field: "disturbance_duration",
+            value: config.disturbance_duration,
+            allowed: "(0, inf]".into(),
+        });
+    }
+    if config.reference_switch_rate > 0.0 && config.feedforward == crate::config::Feedforward::Integrated {
+        return Err(EngineError::OutOfRange {
+            field: "reference_switch_rate",
+            value: config.reference_switch_rate,
+            allowed: "0 with feedforward = \"integrated\" (switching needs the analytic reference)".into(),
+        });
+    }
+    let (a_low, a_high) = config.reference_amplitude_range;
+    crate::error::check_range("reference_amplitude_range.low", a_low, 0.0, 1e3)?;
+    crate::error::check_range("reference_amplitude_range.high", a_high, a_low, 1e3)?;
+    let (w_low, w_high) = config.reference_frequency_range;
+    crate::error::check_range("reference_frequency_range.low", w_low, 0.0, 1e3)?;
+    crate::error::check_range("reference_frequency_range.high", w_high, w_low, 1e3)?;
+    let (c_low, c_high) = config.change_range;
+    crate::error::check_range("change_range.low", c_low, -1e6, 1e6)?;
+    crate::error::check_range("change_range.high", c_high, c_low, 1e6)?;
+    if config.change_field.is_empty() {
+        if config.change_rate > 0.0 || config.change_drift != 0.0 {
+            return Err(EngineError::OutOfRange {
+                field: if config.change_rate > 0.0 { "change_rate" } else { "change_drift" },
+                value: if config.change_rate > 0.0 { config.change_rate } else { config.change_drift },
+                allowed: "0 while change_field is empty (name the plant parameter that changes)".into(),
+            });
+        }
+    } else if !config.plant.parameter_fields().contains(&config.change_field.as_str()) {
+        return Err(EngineError::UnknownName {
+            field: "change_field",
+            value: config.change_field.clone(),
+            allowed: match config.plant {
+                crate::plant::PlantKind::Paper => "\"\" or a field of the paper plant (paper_a1 .. paper_b5)",
+                crate::plant::PlantKind::Lorenz => {
+                    "\"\" or a field of the Lorenz plant (lorenz_sigma .. lorenz_height)"
+                }
+            },
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,82 @@
+//! Scenario ingredients in the core: their streams, saturation in the recording, and snapshots
+//! that carry every ingredient's state.
+
+use lylatherm_core::fields::Value;
+use lylatherm_core::randomness::{noise_stream, scenario_stream, weight_stream, ScenarioStream};
+use lylatherm_core::run::Recording;
+use lylatherm_core::{Case, Config, InitialWeights, Simulation};
+use rand::Rng;
+
+#[test]
+fn every_stream_of_a_run_is_its_own() {
+    for seed in [0u64, 1, 42] {
+        let mut firsts = vec![weight_stream(seed).next_u64(), noise_stream(seed).next_u64()];
+        firsts.extend(ScenarioStream::ALL.iter().map(|&s| scenario_stream(seed, s).next_u64()));
+        let mut sorted = firsts.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        assert_eq!(sorted.len(), firsts.len(), "seed {seed}: {firsts:?}");
+    }
+}
+
+fn everything_on() -> Config {
+    let mut c = Config { t_f: 0.2, ..Config::paper() };
+    c.sensor_noise_std = 0.01;
+    c.u_max = 120.0;
+    c.disturbance_rate = 20.0;
+    c.disturbance_amplitude = 3.0;
+    c.disturbance_duration = 0.01;
+    c.disturbance_noise_std = 0.5;
+    c.change_field = "paper_b5".into();
+    c.change_rate = 30.0;
+    c.change_range = (10.0, 30.0);
+    c.reference_switch_rate = 20.0;
+    c.reference_amplitude_range = (0.8, 1.2);
+    c.reference_frequency_range = (0.8, 1.5);
+    c.x0_spread = 0.1;
+    c.weight_scale_range = (0.8, 1.2);
+    c.validate().unwrap();
+    c
+}
+
+#[test]
+fn the_actuator_limit_holds_in_every_recorded_step() {
+    let config = everything_on();
+    let mut recording = Recording::with_capacity(1, 5, config.steps());
+    let mut run = Simulation::new(config.clone(), 4, InitialWeights::Kaiming).unwrap();
+    let interval = run.advance(config.steps(), &Case::S2.action(0.5), None, &mut recording).unwrap();
+    assert!(recording.u.iter().all(|u| u.abs() <= 120.0));
+    assert!(interval.totals.saturated_steps > 0, "{:?}", interval.totals);
+    assert!(run.scenario().parameter >= 10.0 && run.scenario().parameter <= 30.0);
+}
+
+#[test]
+fn a_snapshot_carries_every_ingredient_and_continues_bit_identically() {
+    let mut original = Simulation::new(everything_on(), 8, InitialWeights::Kaiming).unwrap();
+    original.advance(700, &Case::S2.action(0.2), None, &mut ()).unwrap();
+    let mut restored = Simulation::from_snapshot(&original.to_snapshot()).unwrap();
+    assert_eq!(original.scenario(), restored.scenario());
+    for s in [&mut original, &mut restored] {
+        s.advance(900, &Case::S4.action(0.1), None, &mut ()).unwrap();
+    }
+    assert_eq!(original.weights(), restored.weights());
+    assert_eq!(original.state(), restored.state());
+    assert_eq!(original.totals(), restored.totals());
+    assert_eq!(original.scenario(), restored.scenario());
+}
+
+#[test]
+fn scenario_fields_are_checked() {
+    let bad = |name: &str, value: Value| {
+        let mut c = Config::paper();
+        c.set(name, value).unwrap();
+        c.validate().unwrap_err().to_string()
+    };
+    assert!(bad("u_max", Value::Real(-1.0)).starts_with("u_max"));
+    assert!(bad("change_field", Value::Name("lorenz_rho".into())).contains("change_field"));
+    assert!(bad("weight_scale_range", Value::Pair(2.0, 1.0)).starts_with("weight_scale_range.high"));
+    assert!(bad("x0_spread", Value::Real(1e3)).starts_with("x0_spread"));
+    let mut integrated = Config::published_code();
+    integrated.reference_switch_rate = 1.0;
+    assert!(integrated.validate().unwrap_err().to_string().starts_with("reference_switch_rate"));
+}
