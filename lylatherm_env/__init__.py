@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+from importlib import metadata
 from typing import Any
 
 from lylatherm_env import _core
@@ -33,6 +34,7 @@ from lylatherm_env._core import (
 from lylatherm_env.certificate import admissible_k_t, certify
 from lylatherm_env.envs.lylatherm import LyLAThermEnv
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
+from lylatherm_env.limits import memory_limit, set_memory_limit
 from lylatherm_env.presets import CASES, PAPER_K_T, PRESETS, case_action, law_tuple
 from lylatherm_env.published import (
     published_increments,
@@ -52,10 +54,14 @@ def resolve_config(preset: str = "paper", **overrides: Any) -> Config:
 
 register_envs()
 
+#: The installed package's version (its metadata).
+__version__ = metadata.version("lylatherm_env")
+
 __all__ = [
     "CASES", "CONFIG_FIELDS", "ENV_ID", "ENV_IDS", "PAPER_K_T", "PRESETS", "Config", "LyLAThermEnv",
     "LyLAThermError", "LyLAThermVectorEnv", "OutOfRangeError", "RunFinishedError", "ShapeError",
     "SimulationResult", "SnapshotError", "Trajectories", "UnknownNameError", "WrongTypeError",
-    "admissible_k_t", "case_action", "certify", "law_tuple", "published_increments",
-    "published_initial_weights", "resolve_config", "simulate", "simulate_many", "torch_available",
+    "__version__", "admissible_k_t", "case_action", "certify", "law_tuple", "memory_limit",
+    "published_increments", "published_initial_weights", "resolve_config", "set_memory_limit", "simulate",
+    "simulate_many", "torch_available",
 ]

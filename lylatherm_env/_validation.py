@@ -14,6 +14,13 @@ import numpy as np
 from lylatherm_env._core import OutOfRangeError, ShapeError, WrongTypeError
 
 
+def readable(number: float) -> str:
+    """``number`` in at most 7 significant digits (``1e+12``, not ``1000000000000.0``), as
+    the core's messages print it.
+    """
+    return f"{number:.7g}"
+
+
 def as_float_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
     """Returns ``value`` as a C-contiguous float64 array of ``shape`` (None: any length).
 
@@ -34,7 +41,7 @@ def as_float_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.n
     if not np.all(np.isfinite(array)):
         flat = int(np.flatnonzero(~np.isfinite(array.ravel()))[0])
         index = ", ".join(str(int(i)) for i in np.unravel_index(flat, array.shape))
-        raise OutOfRangeError(f"{name}[{index}] = {array.ravel()[flat]} is not finite")
+        raise OutOfRangeError(f"{name}[{index}] = {readable(array.ravel()[flat])} is not finite")
     return array
 
 
@@ -46,7 +53,8 @@ def as_real(name: str, value: Any, low: float, high: float) -> float:
         raise WrongTypeError(f"{name} must be a real number, got {value!r}")
     number = float(value)
     if not (math.isfinite(number) and low <= number <= high):
-        raise OutOfRangeError(f"{name} = {number} is out of range: allowed [{low}, {high}]")
+        raise OutOfRangeError(
+            f"{name} = {readable(number)} is out of range: allowed [{readable(low)}, {readable(high)}]")
     return number
 
 

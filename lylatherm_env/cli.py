@@ -33,7 +33,8 @@ def main(argv: list[str] | None = None) -> int:
     """Parses ``argv`` and runs the chosen subcommand; returns its exit status.
 
     A bad value (a ``LyLAThermError``, which names the field and the allowed range) or a missing
-    file ends the command with that message and status 2, like an argparse error.
+    file ends the command with that message and status 2, like an argparse error; Ctrl-C ends
+    it with one line and status 130 (outputs are only ever renamed into place when complete).
     """
     from lylatherm_env import LyLAThermError
 
@@ -43,6 +44,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.run(args))
     except (LyLAThermError, FileNotFoundError) as error:
         command_line.exit(2, f"lylatherm {args.command}: error: {error}\n")
+    except KeyboardInterrupt:
+        hint = ""
+        if args.command == "train":
+            run = getattr(args, "resume", None) or args.out
+            hint = f"; {run} keeps its latest checkpoint: continue with lylatherm train --resume {run}"
+        command_line.exit(130, f"lylatherm {args.command}: interrupted{hint}\n")
 
 
 if __name__ == "__main__":

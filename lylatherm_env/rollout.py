@@ -13,6 +13,7 @@ import numpy as np
 
 from lylatherm_env import _core
 from lylatherm_env._validation import as_float_array, as_real, as_seed
+from lylatherm_env.limits import memory_limit
 from lylatherm_env.presets import case_action, check_preset, law_tuple
 
 #: The result of one run: ``rms_e``, ``rms_f``, ``final_e``, ``final_f``, ``off_rms``, ``clamps``,
@@ -71,7 +72,7 @@ def _request(
             raise _core.OutOfRangeError(
                 f"record_stride = {record_stride!r} is out of range: allowed [1, inf)")
         stride = int(record_stride)
-    return _core.RunRequest(config, as_seed("seed", seed), weights, dw, points, stride)
+    return _core.RunRequest(config, as_seed("seed", seed), weights, dw, points, stride, memory_limit())
 
 
 def simulate(
@@ -107,7 +108,9 @@ def simulate(
         The run's :class:`SimulationResult`. Divergence is reported in ``divergence``.
 
     Raises:
-        LyLAThermError: (a ``ValueError``) for any invalid input, naming the field.
+        LyLAThermError: (a ``ValueError``) for any invalid input, naming the field, or a request
+            above the memory limit (``lylatherm_env.set_memory_limit``).
+        KeyboardInterrupt: Ctrl-C stops the run within milliseconds.
     """
     request = _request(preset, case, k_t, law, seed, initial_weights, increments,
                        off_trajectory_points, record_stride, overrides)

@@ -28,14 +28,18 @@ def trained(tmp_path_factory):
 
 
 def test_train_writes_model_statistics_monitor_and_checkpoints(trained):
-    for name in ("model.zip", "vecnormalize.pkl", "training.json", "monitor.csv"):
+    for name in ("model.zip", "vecnormalize.npz", "training.json", "monitor.csv"):
         assert (trained / name).stat().st_size > 0
-    assert any((trained / "checkpoints").iterdir())
+    checkpoints = sorted(p.name for p in (trained / "checkpoints").iterdir())
+    assert "ppo_128_steps.zip" in checkpoints and "ppo_128_steps.npz" in checkpoints
     meta = json.loads((trained / "training.json").read_text())
-    assert meta["algo"] == "ppo" and meta["total_timesteps"] >= 256
+    assert meta["algo"] == "ppo" and meta["total_timesteps"] >= 256 and meta["status"] == "finished"
     assert meta["env_kwargs"]["t_f"] == 0.5
-    rows = (trained / "monitor.csv").read_text().splitlines()
-    assert len(rows) > 2  # header lines plus episodes
+    lines = (trained / "monitor.csv").read_text().splitlines()
+    assert json.loads(lines[0][1:])["env_id"] == "LyLATherm-v0"
+    episodes = list(csv.DictReader(lines[1:]))
+    assert len(episodes) >= 256 // 10 - 2  # 10 steps an episode
+    assert all(float(e["episode_rms_e"]) > 0 and float(e["l"]) == 10 for e in episodes)
 
 
 def test_evaluation_report_and_its_numbers(trained):
@@ -105,3 +109,117 @@ def test_sac_trains_and_its_run_loads(tmp_path):
     obs = normalize.normalize_obs(np.zeros((1, 19), np.float32))
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (1, 1) and np.all(np.abs(action) <= 1)
+
+
+# -- runs that are stopped, continued, reused or damaged --------------------------------------
+
+def _train_args(out, *extra):
+    return ["train", "--timesteps", "256", "--num-envs", "2", "--out", str(out), "--checkpoint-every", "64",
+            "--no-progress", *ENV, *extra]
+
+
+def test_a_killed_run_can_be_evaluated_and_resumed(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from lylatherm_env.learning.training import latest_checkpoint, load
+
+    run = tmp_path / "run"
+    log = (tmp_path / "train.log").open("w")
+    child = subprocess.Popen([sys.executable, "-m", "lylatherm_env", *_train_args(run)[:2], "1000000",
+                              *_train_args(run)[3:]], stdout=log, stderr=log)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            checkpoint = latest_checkpoint(run) if run.exists() else None
+            if checkpoint is not None and checkpoint[2] >= 128:
+                break
+            assert child.poll() is None, (tmp_path / "train.log").read_text()
+            time.sleep(0.05)
+    finally:
+        os.kill(child.pid, signal.SIGKILL)
+        child.wait()
+        log.close()
+    meta = json.loads((run / "training.json").read_text())
+    assert meta["status"] == "running" and meta["total_timesteps"] == 1_000_000
+    assert not (run / "model.zip").exists()
+    # evaluate works on the latest checkpoint
+    _, _, loaded = load(run)
+    assert loaded["total_timesteps"] >= 128 and loaded["checkpoint"].endswith("_steps.zip")
+    # resume continues from it to a new total, keeping the run's settings and its monitor
+    episodes_before = len((run / "monitor.csv").read_text().splitlines())
+    from lylatherm_env.cli import main
+
+    assert main(["train", "--resume", str(run), "--timesteps", str(loaded["total_timesteps"] + 64),
+                 "--no-progress"]) == 0
+    meta = json.loads((run / "training.json").read_text())
+    assert meta["status"] == "finished" and meta["resumed_from"] == loaded["total_timesteps"]
+    assert meta["total_timesteps"] >= loaded["total_timesteps"] + 64
+    assert meta["env_kwargs"]["t_f"] == 0.5 and (run / "model.zip").exists()
+    assert len((run / "monitor.csv").read_text().splitlines()) > episodes_before
+
+
+def test_a_folder_holding_a_run_is_refused_unless_resume_or_force(tmp_path, capsys):
+    from lylatherm_env.cli import main
+
+    run = tmp_path / "run"
+    assert main(_train_args(run)) == 0
+    stamp = (run / "model.zip").stat().st_mtime_ns
+    with pytest.raises(SystemExit) as exit_info:
+        main(_train_args(run))
+    assert exit_info.value.code == 2
+    assert "already holds a run: give --resume to continue it or --force" in capsys.readouterr().err
+    assert (run / "model.zip").stat().st_mtime_ns == stamp
+    (run / "checkpoints" / "ppo_999999_steps.zip").write_bytes(b"stale")
+    assert main([*_train_args(run), "--force"]) == 0
+    assert not (run / "checkpoints" / "ppo_999999_steps.zip").exists()
+
+
+DAMAGE = {
+    "truncated model.zip": (lambda r: (r / "model.zip").write_bytes((r / "model.zip").read_bytes()[:300]),
+                            "model.zip cannot be loaded as a PPO model"),
+    "empty model.zip": (lambda r: (r / "model.zip").write_bytes(b""), "model.zip is empty"),
+    "no model at all": (lambda r: [p.unlink() for p in [r / "model.zip", *(r / "checkpoints").iterdir()]],
+                        "has no model.zip and no checkpoint"),
+    "malformed training.json": (lambda r: (r / "training.json").write_text("{\"algo\": "),
+                                "training.json is not valid JSON"),
+    "truncated statistics": (lambda r: (r / "vecnormalize.npz").write_bytes(
+        (r / "vecnormalize.npz").read_bytes()[:100]), "vecnormalize.npz is damaged"),
+    "PPO model, SAC in training.json": (lambda r: (r / "training.json").write_text(
+        (r / "training.json").read_text().replace('"ppo"', '"sac"')), "model.zip cannot be loaded as a SAC model"),
+}
+
+
+@pytest.mark.parametrize("damage", list(DAMAGE))
+def test_a_damaged_run_folder_gives_one_line_naming_the_file(trained, tmp_path, damage, capsys):
+    import shutil
+
+    from lylatherm_env.cli import main
+
+    run = tmp_path / "run"
+    shutil.copytree(trained, run, ignore=shutil.ignore_patterns("evaluation"))
+    spoil, message = DAMAGE[damage]
+    spoil(run)
+    with pytest.raises(SystemExit) as exit_info:
+        main(["evaluate", str(run), "--seeds", "2", "--no-progress"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err, err
+
+
+def test_a_run_folder_with_the_legacy_pickled_statistics_still_loads(trained, tmp_path):
+    import shutil
+
+    from lylatherm_env.learning.training import load
+
+    run = tmp_path / "run"
+    shutil.copytree(trained, run)
+    _, normalize, _ = load(run)
+    normalize.save(str(run / "vecnormalize.pkl"))
+    (run / "vecnormalize.npz").unlink()
+    _, legacy, _ = load(run)
+    assert np.array_equal(legacy.obs_rms.mean, normalize.obs_rms.mean)
+    assert np.array_equal(legacy.obs_rms.var, normalize.obs_rms.var)

@@ -160,16 +160,13 @@ def test_generated_bytes_are_refused_as_snapshots(data):
 
 @SETTINGS
 @given(position=st.integers(0, 10**6), flip=st.integers(1, 255))
-def test_damaged_snapshots_are_refused_or_restore_a_working_run(position, flip):
+def test_damaged_snapshots_are_refused(position, flip):
+    """The snapshot's CRC-32 detects every error burst of up to 32 bits."""
     good = _core.Loop(L.resolve_config("paper", t_f=0.003), 2).to_snapshot()
     damaged = bytearray(good)
     damaged[position % len(damaged)] ^= flip
-    try:
-        run = _core.loop_from_snapshot(bytes(damaged))
-    except L.LyLAThermError:
-        return
-    if not run.finished and run.divergence is None:
-        run.advance(2, 0.01, (9.0, 0.0, 0.0, 0.0))
+    with pytest.raises(L.SnapshotError):
+        _core.loop_from_snapshot(bytes(damaged))
 
 
 @SETTINGS

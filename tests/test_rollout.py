@@ -44,10 +44,13 @@ def test_same_seed_same_bits_across_simulate_and_simulate_many():
 
 
 def test_divergence_is_an_outcome():
-    r = L.simulate("paper", "S2", k_t=1e6, seed=1, t_f=0.5)
+    """Metrics cover the committed steps: finite after some, NaN after none (never a perfect 0)."""
+    r = L.simulate("paper", "S2", k_t=10.0, seed=1, t_f=0.5)
     assert r.diverged and r.divergence["reason"] in {"state_out_of_bound", "state_not_finite",
                                                       "weights_not_finite", "output_not_finite"}
-    assert np.isfinite([r.rms_e, r.rms_f, r.off_rms]).all()
+    assert r.steps == 3 and np.isfinite([r.rms_e, r.rms_f, r.off_rms]).all()
+    r = L.simulate("paper", "S2", k_t=1e6, seed=1, t_f=0.5)
+    assert r.diverged and r.steps == 0 and np.isnan([r.rms_e, r.rms_f]).all()
 
 
 @pytest.mark.parametrize(

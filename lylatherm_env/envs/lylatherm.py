@@ -136,7 +136,8 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     ``"law"`` (a dict of coefficients) or ``"case"`` (``"S1"``..``"S4"``: its law).
 
     ``info`` holds, per step: ``time``, ``k_t`` (applied), ``k_t_requested``, ``shielded``,
-    ``admissible``, ``law``, ``rms_e``, ``rms_f``, ``mean_temperature``, ``max_temperature``,
+    ``admissible``, ``law``, ``rms_e``, ``rms_f`` (over the interval), ``episode_rms_e``,
+    ``episode_rms_f`` (over the episode so far), ``mean_temperature``, ``max_temperature``,
     ``clamps``, ``projected_steps``, ``theta_norm``, ``gain_margin``, ``step_margin`` (a priori),
     ``step_margin_measured`` (with the law coefficient measured over the interval),
     ``reward_terms`` (every term's value) and, only on the step the loop diverged,
@@ -171,6 +172,7 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         self._k_t = 0.0
         self._temperature = 0.0
         self._history: deque[tuple[float, float, float, float]] = deque(maxlen=RENDER_HISTORY)
+        self._closed = False
 
     # -- the task's settings, for users of the old attribute names -------------------------
 
@@ -216,6 +218,7 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Starts a new episode; see the class docstring for ``options``."""
         # Everything is checked before the generator is touched.
+        self._check_open()
         law, weights, x0 = self.task.reset_options(options)
         super().reset(seed=check_seed(seed))
         run_seed = self.task.run_seed(self.np_random)
@@ -232,6 +235,7 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         """Advances the loop by one control interval holding the chosen temperature."""
         if self._loop is None:
+            self._check_open()
             raise _core.RunFinishedError("call reset() before step()")
         task, run = self.task, self._loop
         k_t, law, self._schedule = task.decode(task.action.columns(action), self._law, run.time, self._schedule)
@@ -242,6 +246,16 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         self._history.append((report.time, report.rms_e, report.k_t, report.mean_temperature))
         reward, terms = task.reward(report)
         return task.observe_report(report), float(reward), terminated, truncated, task.info(report, terms)
+
+    def close(self) -> None:
+        """Releases the run; ``reset`` and ``step`` then raise ``RunFinishedError``."""
+        self._loop = None
+        self._closed = True
+        super().close()
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise _core.RunFinishedError("the environment is closed: make a new one")
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         """Draws recent ``rms |e|``, ``kT`` and ``T`` per interval as an RGB array."""

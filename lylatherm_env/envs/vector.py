@@ -23,6 +23,7 @@ from lylatherm_env.envs import snapshots
 from lylatherm_env.envs.infos import batched_info, info_of
 from lylatherm_env.envs.lylatherm import RENDER_HISTORY, RENDER_MODES, check_render_mode, check_seed
 from lylatherm_env.envs.sub_environment import SubEnvironment
+from lylatherm_env.limits import memory_limit
 from lylatherm_env.tasks import Task, no_schedule
 
 
@@ -89,12 +90,12 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.num_envs = int(num_envs)
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        # The batch first: it refuses a request above the memory limit before anything is allocated.
+        self._batch = _core.LoopBatch(self.task.config, self.num_envs, threads or 0, memory_limit())
         self.single_action_space = self.task.action_space
         self.single_observation_space = self.task.observation_space
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-
-        self._batch = _core.LoopBatch(self.task.config, self.num_envs, threads or 0)
         self.threads = self._batch.threads
         n = self.num_envs
         self._rngs: list[np.random.Generator | None] = [None] * n
@@ -153,6 +154,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         every sub-environment reset. Everything is checked before any run is touched.
         """
         n = self.num_envs
+        self._check_open()
         seeds = self._seeds(seed)
         options = dict(options or {})
         mask = np.ones(n, dtype=bool)
@@ -180,6 +182,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Advances every sub-environment by one control interval (see the class docstring)."""
         n, task = self.num_envs, self.task
+        self._check_open()
         if not self._started.all():
             missing = np.flatnonzero(~self._started).tolist()
             raise _core.RunFinishedError(f"call reset() before step(): sub-environments {missing}")
@@ -235,6 +238,10 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._observe_states(to_reset)
         self._autoreset = ended if self.autoreset_mode != AutoresetMode.SAME_STEP else np.zeros(n, bool)
         return self._observations.copy(), rewards, terminations, truncations, infos
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise _core.RunFinishedError("the environment is closed: make a new one")
 
     def render(self) -> tuple[np.ndarray | None, ...] | None:  # type: ignore[override]
         """One frame per sub-environment (``render_mode="rgb_array"``), else None."""
@@ -292,7 +299,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if observations.shape != self._observations.shape:
             raise _core.ShapeError(f"state['observations'] has shape {observations.shape}, "
                                    f"expected {self._observations.shape}")
-        batch = _core.LoopBatch(self.task.config, n, self.threads)
+        batch = _core.LoopBatch(self.task.config, n, self.threads, memory_limit())
         for i, (run, *_rest) in enumerate(parts):
             if run is not None:
                 batch.set(i, run)

@@ -1,6 +1,7 @@
 """``lylatherm train``, ``lylatherm evaluate`` and ``lylatherm tasks``.
 
     lylatherm train [--task ID] [--algo ppo|sac] [--timesteps N] [--num-envs N] [--out DIR] [env options]
+    lylatherm train --resume RUN_DIR [--timesteps N]
     lylatherm evaluate RUN_DIR [--seeds 16] [--out DIR]
     lylatherm tasks [--task ID ...] [--seeds 16] [--out DIR]
 
@@ -8,6 +9,11 @@ The documented small-budget run (under 10 minutes on a 2-core machine):
 
     lylatherm train --algo ppo --timesteps 60000 --num-envs 8 --t-f 10 --out runs/ppo
     lylatherm evaluate runs/ppo
+
+A run folder gets its ``training.json`` at the start and a checkpoint every
+``--checkpoint-every`` steps: a killed or interrupted run continues with ``--resume``, and
+``evaluate`` works on the latest checkpoint of a run that did not finish. ``train`` refuses a
+folder that already holds a run unless ``--resume`` or ``--force`` (start over) is given.
 """
 
 from __future__ import annotations
@@ -53,11 +59,15 @@ def add_subcommands(sub: Any) -> None:
     train = sub.add_parser("train", help="train a temperature policy (PPO or SAC)",
                            description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     train.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
-    train.add_argument("--timesteps", type=int, default=60_000, help="env steps (default 60000)")
+    train.add_argument("--timesteps", type=int, default=None, help="env steps (default 60000)")
     train.add_argument("--num-envs", type=int, default=8)
     train.add_argument("--threads", type=int, default=None, help="worker threads (default: cores)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--out", type=Path, default=Path("runs/ppo"))
+    train.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
+                       help="continue RUN_DIR from its latest checkpoint, with its own settings "
+                            "(--timesteps, when given, is the new total)")
+    train.add_argument("--force", action="store_true", help="replace the run already in --out")
     train.add_argument("--checkpoint-every", type=int, default=10_000)
     train.add_argument("--tensorboard", action="store_true", help="log to OUT/tensorboard")
     hyper = train.add_argument_group("hyperparameters")
@@ -100,14 +110,20 @@ def add_subcommands(sub: Any) -> None:
 def _train(args: argparse.Namespace) -> int:
     from lylatherm_env.learning.training import train
 
-    out = train(args.out, algo=args.algo, total_timesteps=args.timesteps, num_envs=args.num_envs,
+    if args.resume is not None:
+        out = train(args.resume, total_timesteps=args.timesteps or 0, resume=True,
+                    progress=not args.no_progress, threads=args.threads)
+        print(f"resumed run written to {out}/")
+        return 0
+    timesteps = 60_000 if args.timesteps is None else args.timesteps
+    out = train(args.out, algo=args.algo, total_timesteps=timesteps, num_envs=args.num_envs,
                 seed=args.seed, env_kwargs=env_kwargs_from(args), task=args.task,
                 hyperparameters={"learning_rate": args.learning_rate, "n_steps": args.n_steps,
                                  "batch_size": args.batch_size, "gamma": args.gamma,
                                  "net_arch": tuple(args.net_arch)},
                 checkpoint_every=args.checkpoint_every, tensorboard=args.tensorboard,
-                progress=not args.no_progress, threads=args.threads)
-    print(f"trained policy written to {out}/ (model.zip, vecnormalize.pkl, training.json, "
+                progress=not args.no_progress, threads=args.threads, force=args.force)
+    print(f"trained policy written to {out}/ (model.zip, vecnormalize.npz, training.json, "
           "monitor.csv, checkpoints/)")
     return 0
 
@@ -132,7 +148,9 @@ def overview_doc() -> str:
 
 def _tasks(args: argparse.Namespace) -> int:
     from lylatherm_env.learning.overview import markdown, overview, write
+    from lylatherm_env.outputs import check_destination
 
+    check_destination(args.out)
     report = overview(args.task or list(TASKS), seeds=args.seeds, tuning_seeds=args.tuning_seeds,
                       points=args.points, progress=not args.no_progress)
     write(report, args.out)

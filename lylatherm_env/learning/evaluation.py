@@ -12,7 +12,6 @@ schedule.
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +23,7 @@ from lylatherm_env.learning.baselines import steps_of, tuned_baselines
 from lylatherm_env.learning.controllers import ConstantKT, Policy
 from lylatherm_env.learning.episodes import METRICS, Episodes, run_episodes
 from lylatherm_env.learning.training import load
+from lylatherm_env.outputs import atomic_directory, check_destination, write_json
 from lylatherm_env.reproduce.statistics import format_summary, summarize
 
 #: For each metric, whether larger is better.
@@ -58,7 +58,7 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
             raise _core.OutOfRangeError(f"{name} = {value!r} is out of range: allowed [{low}, inf)")
     run_dir = Path(run_dir)
     out = Path(out) if out is not None else run_dir / "evaluation"
-    out.mkdir(parents=True, exist_ok=True)
+    check_destination(out)
     model, normalize, meta = load(run_dir)
     env_kwargs = dict(meta["env_kwargs"])
     held_out = list(range(first_seed, first_seed + seeds))
@@ -83,7 +83,8 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
         "verdicts": {other: {m: verdict(d[m], m, other) for m in METRICS} for other, d in against.items()},
     }
     report["verdict"] = report["verdicts"]["best constant kT"]["return"]
-    write(report, results, out)
+    with atomic_directory(out) as work:
+        write(report, results, work)
     return report
 
 
@@ -109,7 +110,7 @@ def markdown(report: dict[str, Any]) -> str:
 def write(report: dict[str, Any], results: list[Episodes], out: Path) -> None:
     """``evaluation.md``, ``evaluation.json``, ``episodes.csv`` and ``evaluation.png``."""
     (out / "evaluation.md").write_text(markdown(report))
-    (out / "evaluation.json").write_text(json.dumps(report, indent=1, default=float))
+    write_json(out / "evaluation.json", report)
     with (out / "episodes.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["controller", "seed", *METRICS, "diverged"])

@@ -11,7 +11,6 @@ the held-out seeds with 95% intervals, paired by seed. Writes ``tasks.md``, ``ta
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ from tqdm import tqdm
 from lylatherm_env.learning.baselines import steps_of, tuned_baselines
 from lylatherm_env.learning.controllers import ConstantKT
 from lylatherm_env.learning.episodes import METRICS, run_episodes
+from lylatherm_env.outputs import atomic_directory, write_json
 from lylatherm_env.reproduce.statistics import format_summary, summarize
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
@@ -109,8 +109,10 @@ def figure(report: dict[str, Any], path: Path) -> Path:
 
 
 def write(report: dict[str, Any], out: Path) -> None:
-    """``tasks.md``, ``tasks.json`` and ``tasks.png`` into ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "tasks.md").write_text(markdown(report))
-    (out / "tasks.json").write_text(json.dumps(report, indent=1, default=float))
-    figure(report, out / "tasks.png")
+    """``tasks.md``, ``tasks.json`` and ``tasks.png`` into ``out`` (written beside it and renamed
+    into place).
+    """
+    with atomic_directory(out) as work:
+        (work / "tasks.md").write_text(markdown(report))
+        write_json(work / "tasks.json", report)
+        figure(report, work / "tasks.png")

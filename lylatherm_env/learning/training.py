@@ -1,38 +1,128 @@
-"""Training a temperature policy: PPO or SAC over the native batched LyLATherm-v0.
+"""Training a temperature policy: PPO or SAC over the native batched environments.
 
-Everything a run needs to be evaluated later is written to its directory: ``model.zip``, the
-normalisation statistics ``vecnormalize.pkl``, ``training.json`` (algorithm, budget, seed and the
-environment arguments), the monitor CSV ``monitor.csv`` and ``checkpoints/``.
+A run directory holds everything needed to evaluate or continue it:
+
+- ``training.json``: algorithm, task, budget, seed, environment arguments, hyperparameters and a
+  ``status`` (``"running"`` from the start, ``"finished"`` at the end), written before training
+  begins, so even a killed run can be evaluated or resumed;
+- ``model.zip`` and ``vecnormalize.npz`` (the observation and return normalisation statistics as
+  plain arrays) at the end;
+- ``checkpoints/``: the model and its statistics every ``checkpoint_every`` steps, each written
+  under a temporary name and renamed, so a kill never leaves a half-written checkpoint;
+- ``monitor.csv``: one line per episode (return, length, time, the episode's RMS errors).
+
+``train(..., resume=True)`` continues a run from its latest checkpoint (policy, statistics and
+step count); a run directory that already holds a run is refused unless ``resume`` or ``force``.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from lylatherm_env import _core
+from lylatherm_env.outputs import check_destination, strict
 
 #: The algorithms ``lylatherm train`` offers.
 ALGORITHMS = ("ppo", "sac")
 
+#: The hyperparameters ``lylatherm train`` exposes, with their defaults.
+HYPERPARAMETERS: dict[str, Any] = {"learning_rate": 3e-4, "n_steps": None, "batch_size": None,
+                                   "gamma": 0.99, "net_arch": (64, 64)}
+
+#: The per-episode metrics written to ``monitor.csv`` (from the episode's last ``info``).
+MONITOR_KEYS = ("episode_rms_e", "episode_rms_f")
+
+
+class RunFolderError(_core.LyLAThermError):
+    """A run directory that cannot be used: missing, damaged or inconsistent files."""
+
+
+def _atomic_write(path: Path, write: Any) -> None:
+    """Calls ``write(temporary_path)`` and renames the result onto ``path`` (the temporary name
+    ends in ``.partial``, a suffix SB3's ``save`` keeps).
+    """
+    temporary = path.with_name(f".{path.name}.partial")
+    write(temporary)
+    os.replace(temporary, path)
+
+
+def write_meta(run: Path, meta: dict[str, Any]) -> None:
+    """``training.json``, atomically."""
+    _atomic_write(run / "training.json", lambda p: p.write_text(json.dumps(strict(meta), indent=1)))
+
+
+def read_meta(run: Path) -> dict[str, Any]:
+    """``training.json`` of a run directory, checked."""
+    path = run / "training.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{run} is not a training run: no training.json (run lylatherm train)")
+    try:
+        meta = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise RunFolderError(f"{path} is not valid JSON ({error})") from None
+    missing = [k for k in ("algo", "env_kwargs", "total_timesteps", "num_envs") if k not in meta]
+    if not isinstance(meta, dict) or missing:
+        raise RunFolderError(f"{path} lacks {', '.join(missing) or 'its fields'}: not written by lylatherm train")
+    if meta["algo"] not in ALGORITHMS:
+        raise RunFolderError(f"{path}: unknown algorithm {meta['algo']!r} (allowed {', '.join(ALGORITHMS)})")
+    return meta
+
+
+def save_statistics(normalize: Any, path: Path) -> None:
+    """The VecNormalize statistics as plain arrays (no pickle), atomically."""
+    def write(p: Path) -> None:
+        with p.open("wb") as handle:
+            np.savez(handle, obs_mean=normalize.obs_rms.mean, obs_var=normalize.obs_rms.var,
+                     obs_count=normalize.obs_rms.count, ret_mean=normalize.ret_rms.mean,
+                     ret_var=normalize.ret_rms.var, ret_count=normalize.ret_rms.count,
+                     clip_obs=normalize.clip_obs, clip_reward=normalize.clip_reward,
+                     gamma=normalize.gamma, epsilon=normalize.epsilon)
+    _atomic_write(path, write)
+
+
+def load_statistics(normalize: Any, path: Path) -> None:
+    """Loads :func:`save_statistics` arrays into a VecNormalize (checked)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            normalize.obs_rms.mean, normalize.obs_rms.var = data["obs_mean"], data["obs_var"]
+            normalize.obs_rms.count = float(data["obs_count"])
+            normalize.ret_rms.mean, normalize.ret_rms.var = data["ret_mean"], data["ret_var"]
+            normalize.ret_rms.count = float(data["ret_count"])
+            normalize.clip_obs, normalize.clip_reward = float(data["clip_obs"]), float(data["clip_reward"])
+            normalize.gamma, normalize.epsilon = float(data["gamma"]), float(data["epsilon"])
+    except FileNotFoundError:
+        raise RunFolderError(f"{path} is missing") from None
+    except Exception as error:  # a truncated or foreign file: zipfile, KeyError, ValueError, ...
+        raise RunFolderError(f"{path} is damaged or not a statistics file ({type(error).__name__}: {error})") from None
+    if normalize.obs_rms.mean.shape != normalize.observation_space.shape:
+        raise RunFolderError(f"{path} holds statistics of observations {normalize.obs_rms.mean.shape}, "
+                             f"the environment has {normalize.observation_space.shape}")
+
 
 def make_training_env(num_envs: int, env_kwargs: dict[str, Any], monitor: Path | None = None,
-                      threads: int | None = None):  # type: ignore[no-untyped-def]
-    """The SB3 adapter, with VecMonitor (episode returns) and VecNormalize around it."""
+                      threads: int | None = None, task: str = "LyLATherm-v0",
+                      append: bool = False):  # type: ignore[no-untyped-def]
+    """The SB3 adapter, with VecMonitor (episode returns, the episode's RMS errors) and
+    VecNormalize around it; ``append`` continues an existing ``monitor.csv``.
+    """
+    from stable_baselines3.common.monitor import ResultsWriter
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from lylatherm_env.sb3 import LyLAThermVecEnv
 
-    monitored = VecMonitor(LyLAThermVecEnv(num_envs, threads=threads, **env_kwargs),
-                           None if monitor is None else str(monitor), info_keywords=("rms_e", "rms_f"))
+    venv = LyLAThermVecEnv(num_envs, threads=threads, **env_kwargs)
+    monitored = VecMonitor(venv, None, info_keywords=MONITOR_KEYS)
+    if monitor is not None:
+        monitored.results_writer = ResultsWriter(str(monitor), header={"t_start": monitored.t_start, "env_id": task},
+                                                 extra_keys=MONITOR_KEYS, override_existing=not append)
     return VecNormalize(monitored, norm_obs=True, norm_reward=True, clip_obs=10.0)
-
-
-#: The hyperparameters ``lylatherm train`` exposes, with their defaults.
-HYPERPARAMETERS: dict[str, Any] = {"learning_rate": 3e-4, "n_steps": None, "batch_size": None,
-                                   "gamma": 0.99, "net_arch": (64, 64)}
 
 
 def _model(algo: str, env, seed: int, tensorboard: Path | None, n_steps: int,  # type: ignore[no-untyped-def]
@@ -50,6 +140,49 @@ def _model(algo: str, env, seed: int, tensorboard: Path | None, n_steps: int,  #
                train_freq=1, gradient_steps=1, **common)
 
 
+def _algorithm(algo: str) -> Any:
+    from stable_baselines3 import PPO, SAC
+
+    return {"ppo": PPO, "sac": SAC}[algo]
+
+
+def latest_checkpoint(run: Path) -> tuple[Path, Path, int] | None:
+    """The newest complete checkpoint of a run: ``(model, statistics, steps)``."""
+    found = []
+    for model in (run / "checkpoints").glob("*_steps.zip"):
+        count = model.stem.rsplit("_", 2)[-2]
+        statistics = model.with_suffix(".npz")
+        if count.isdigit() and statistics.exists():
+            found.append((int(count), model, statistics))
+    if not found:
+        return None
+    steps, model, statistics = max(found)
+    return model, statistics, steps
+
+
+def _checkpoint_callback(run: Path, algo: str, every: int):  # type: ignore[no-untyped-def]
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Checkpoint(BaseCallback):  # type: ignore[misc]
+        """The model and its statistics every ``every`` steps, each renamed into place."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.last = 0
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps - self.last >= every:
+                self.last = self.num_timesteps
+                folder = run / "checkpoints"
+                folder.mkdir(exist_ok=True)
+                stem = f"{algo}_{self.num_timesteps}_steps"
+                _atomic_write(folder / f"{stem}.zip", lambda p: self.model.save(p))
+                save_statistics(self.model.get_env(), folder / f"{stem}.npz")
+            return True
+
+    return Checkpoint()
+
+
 def train(
     out: Path | str,
     algo: str = "ppo",
@@ -63,62 +196,116 @@ def train(
     threads: int | None = None,
     task: str = "LyLATherm-v0",
     hyperparameters: dict[str, Any] | None = None,
+    resume: bool = False,
+    force: bool = False,
 ) -> Path:
     """Trains a policy and writes the run directory (see the module documentation).
 
-    ``env_kwargs`` are the environment's full arguments (``task`` is recorded with them).
+    ``env_kwargs`` are the environment's full arguments (``task`` is recorded with them). With
+    ``resume``, the run's own settings are read from its ``training.json`` and training
+    continues from its latest checkpoint up to ``total_timesteps`` in all (0: the run's own
+    total).
     """
-    from stable_baselines3.common.callbacks import CheckpointCallback
-
-    if algo not in ALGORITHMS:
-        raise _core.UnknownNameError(f"unknown algorithm {algo!r}: allowed {', '.join(ALGORITHMS)}")
+    out = Path(out)
+    if resume:
+        meta = read_meta(out)
+        algo, task, num_envs, seed = meta["algo"], meta.get("task", task), meta["num_envs"], meta.get("seed", 0)
+        env_kwargs, hyper = meta["env_kwargs"], {**HYPERPARAMETERS, **meta.get("hyperparameters", {})}
+        checkpoint_every = meta.get("checkpoint_every", checkpoint_every)
+        total_timesteps = total_timesteps or meta["total_timesteps"]
+    else:
+        if algo not in ALGORITHMS:
+            raise _core.UnknownNameError(f"unknown algorithm {algo!r}: allowed {', '.join(ALGORITHMS)}")
+        hyper = {**HYPERPARAMETERS, **(hyperparameters or {})}
+        unknown = sorted(set(hyper) - set(HYPERPARAMETERS))
+        if unknown:
+            raise _core.UnknownNameError(f"unknown hyperparameter {unknown[0]!r}: allowed {', '.join(HYPERPARAMETERS)}")
     for name, value, low in (("total_timesteps", total_timesteps, 1), ("num_envs", num_envs, 1),
                              ("checkpoint_every", checkpoint_every, 1), ("seed", seed, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise _core.OutOfRangeError(f"{name} = {value!r} is out of range: allowed [{low}, inf)")
     env_kwargs = dict(env_kwargs or {})
-    out = Path(out)
+    check_destination(out)
+    if not resume and out.exists() and any(out.iterdir()):
+        if not force:
+            raise RunFolderError(f"{out} already holds a run: give --resume to continue it or --force to start over")
+        shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
-    env = make_training_env(num_envs, env_kwargs, monitor=out / "monitor.csv", threads=threads)
+    meta = {"status": "running", "algo": algo, "task": task, "total_timesteps": total_timesteps,
+            "num_envs": num_envs, "seed": seed, "env_kwargs": env_kwargs, "hyperparameters": hyper,
+            "checkpoint_every": checkpoint_every}
+    write_meta(out, meta)
+    checkpoint = latest_checkpoint(out) if resume else None
+    env = make_training_env(num_envs, env_kwargs, monitor=out / "monitor.csv", threads=threads, task=task,
+                            append=checkpoint is not None)
     env.seed(seed)
     n_steps = max(8, min(256, total_timesteps // num_envs))
-    hyper = {**HYPERPARAMETERS, **(hyperparameters or {})}
-    unknown = sorted(set(hyper) - set(HYPERPARAMETERS))
-    if unknown:
-        raise _core.UnknownNameError(f"unknown hyperparameter {unknown[0]!r}: allowed {', '.join(HYPERPARAMETERS)}")
-    model = _model(algo, env, seed, out / "tensorboard" if tensorboard else None, n_steps, hyper)
-    checkpoints = CheckpointCallback(save_freq=max(1, checkpoint_every // num_envs),
-                                     save_path=str(out / "checkpoints"), name_prefix=algo,
-                                     save_vecnormalize=True)
+    if checkpoint is not None:
+        model_path, statistics, done = checkpoint
+        load_statistics(env, statistics)
+        model = _load_model(algo, model_path, env)
+        model.num_timesteps = done
+    else:
+        done = 0
+        model = _model(algo, env, seed, out / "tensorboard" if tensorboard else None, n_steps, hyper)
     start = time.perf_counter()
-    model.learn(total_timesteps=total_timesteps, callback=checkpoints, progress_bar=progress)
+    model.learn(total_timesteps=max(total_timesteps - done, 0),
+                callback=_checkpoint_callback(out, algo, checkpoint_every),
+                progress_bar=progress, reset_num_timesteps=checkpoint is None)
     elapsed = time.perf_counter() - start
-    model.save(out / "model.zip")
-    env.save(str(out / "vecnormalize.pkl"))
-    (out / "training.json").write_text(json.dumps({
-        "algo": algo, "task": task, "total_timesteps": int(model.num_timesteps), "num_envs": num_envs,
-        "seed": seed, "env_kwargs": env_kwargs, "hyperparameters": {k: v for k, v in hyper.items()},
-        "elapsed_s": elapsed,
-        "env_steps_per_s": model.num_timesteps / elapsed if elapsed > 0 else None,
-    }, indent=1))
+    _atomic_write(out / "model.zip", lambda p: model.save(p))
+    save_statistics(env, out / "vecnormalize.npz")
+    steps = int(model.num_timesteps)
+    write_meta(out, {**meta, "status": "finished", "total_timesteps": steps, "elapsed_s": elapsed,
+                     "resumed_from": done if checkpoint is not None else None,
+                     "env_steps_per_s": (steps - done) / elapsed if elapsed > 0 else None})
     return out
 
 
+def _load_model(algo: str, path: Path, env: Any = None) -> Any:
+    """The ``algo`` model at ``path``, or a one-line :class:`RunFolderError`."""
+    if not path.exists():
+        raise RunFolderError(f"{path} is missing")
+    if path.stat().st_size == 0:
+        raise RunFolderError(f"{path} is empty")
+    try:
+        model = _algorithm(algo).load(path, env=env, device="cpu")
+    except Exception as error:  # a truncated zip, a foreign file, another algorithm's model
+        raise RunFolderError(f"{path} cannot be loaded as a {algo.upper()} model "
+                             f"({type(error).__name__}: {error})") from None
+    if type(model).__name__.lower() != algo:
+        raise RunFolderError(f"{path} holds a {type(model).__name__} model, training.json says {algo.upper()}")
+    return model
+
+
 def load(run: Path | str):  # type: ignore[no-untyped-def]
-    """The trained model, its normalisation statistics and its ``training.json``."""
-    from stable_baselines3 import PPO, SAC
+    """The trained model of a run, its normalisation statistics and its ``training.json``: the
+    final model, or the latest checkpoint of a run that did not finish. Every damaged or missing
+    file raises a one-line :class:`RunFolderError` naming it.
+    """
     from stable_baselines3.common.vec_env import VecNormalize
 
     from lylatherm_env.sb3 import LyLAThermVecEnv
 
     run = Path(run)
-    meta_path = run / "training.json"
-    if not meta_path.exists():
-        raise FileNotFoundError(f"{run} is not a training run: no training.json (run lylatherm train)")
-    meta = json.loads(meta_path.read_text())
-    algo: Any = {"ppo": PPO, "sac": SAC}[meta["algo"]]
-    model = algo.load(run / "model.zip", device="cpu")
-    normalize = VecNormalize.load(str(run / "vecnormalize.pkl"), LyLAThermVecEnv(1, **meta["env_kwargs"]))
+    meta = read_meta(run)
+    model_path, statistics = run / "model.zip", run / "vecnormalize.npz"
+    if not model_path.exists():
+        checkpoint = latest_checkpoint(run)
+        if checkpoint is None:
+            raise RunFolderError(f"{run} has no model.zip and no checkpoint in {run / 'checkpoints'}")
+        model_path, statistics, steps = checkpoint
+        meta = {**meta, "total_timesteps": steps, "checkpoint": str(model_path)}
+    model = _load_model(meta["algo"], model_path)
+    normalize = VecNormalize(LyLAThermVecEnv(1, **meta["env_kwargs"]), training=False, norm_reward=False)
+    legacy = run / "vecnormalize.pkl"
+    if not statistics.exists() and legacy.exists():  # run folders written before the arrays
+        try:
+            normalize = VecNormalize.load(str(legacy), LyLAThermVecEnv(1, **meta["env_kwargs"]))
+        except Exception as error:
+            raise RunFolderError(f"{legacy} is damaged ({type(error).__name__}: {error})") from None
+    else:
+        load_statistics(normalize, statistics)
     normalize.training = False
     normalize.norm_reward = False
     return model, normalize, meta

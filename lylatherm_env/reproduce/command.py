@@ -3,7 +3,9 @@
     lylatherm reproduce [--seeds N] [--quick] [--out DIR] [--backend local|ray]
 
 The report directory holds ``report.md`` (the printed tables), ``report.json`` (every number,
-with intervals), ``runs.csv`` (one line per run) and the PNG figures. The exit status is 0 when
+with intervals; strict JSON, null where a value is undefined), ``runs.csv`` (one line per run)
+and the PNG figures. It is written beside its destination and renamed into place at the end, so
+an interrupted or failed run leaves the previous report intact. The exit status is 0 when
 the published-code rows match Table 1 (S1 always; S2..S4 when torch is importable), else 1.
 """
 
@@ -14,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from lylatherm_env.outputs import atomic_directory, check_destination
 from lylatherm_env.published import published_increments, published_initial_weights, torch_available
 from lylatherm_env.reproduce import figures, plan, report
 from lylatherm_env.reproduce.backends import BACKENDS, run_all
@@ -52,6 +55,7 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
 
         raise OutOfRangeError(f"seeds (--seeds) = {seeds!r} is out of range: allowed [1, inf)")
     out = Path(out)
+    check_destination(out)
     start = time.perf_counter()
     torch = torch_available() if use_torch is None else (use_torch and torch_available())
     weights = published_initial_weights()
@@ -62,24 +66,24 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
                       progress=progress, address=ray_address)
     meta: dict[str, Any] = {"seeds": seeds, "backend": backend, "torch": torch, "quick": quick,
                             "runs": len(runs)}
-    figure_paths: list[str] = []
-    if make_figures:
-        out.mkdir(parents=True, exist_ok=True)
-        recorded = simulate_many([{"preset": "paper", "case": c, "seed": 0,
-                                   "record_stride": FIGURE_STRIDE} for c in plan.CASE_NAMES])
-        figure_paths.append(str(figures.trajectories(
-            dict(zip(plan.CASE_NAMES, recorded)), out / "trajectories.png",
-            "Paper preset, seed 0: S1..S4")))
-    meta["elapsed_s"] = time.perf_counter() - start
-    built = report.build(runs, results, meta)
-    if make_figures:
-        per_seed = built["paper"]["per_seed"]
-        values = {m: {c: per_seed[c][m] for c in plan.CASE_NAMES} for m in report.METRICS}
-        figure_paths.append(str(figures.distributions(
-            values, out / "distributions.png", f"Paper preset across {seeds} seeds")))
-    meta["figures"] = figure_paths
-    meta["elapsed_s"] = time.perf_counter() - start
-    report.write(built, runs, results, out)
+    with atomic_directory(out) as work:
+        figure_paths: list[str] = []
+        if make_figures:
+            recorded = simulate_many([{"preset": "paper", "case": c, "seed": 0,
+                                       "record_stride": FIGURE_STRIDE} for c in plan.CASE_NAMES])
+            figures.trajectories(dict(zip(plan.CASE_NAMES, recorded)), work / "trajectories.png",
+                                 "Paper preset, seed 0: S1..S4")
+            figure_paths.append(str(out / "trajectories.png"))
+        meta["elapsed_s"] = time.perf_counter() - start
+        built = report.build(runs, results, meta)
+        if make_figures:
+            per_seed = built["paper"]["per_seed"]
+            values = {m: {c: per_seed[c][m] for c in plan.CASE_NAMES} for m in report.METRICS}
+            figures.distributions(values, work / "distributions.png", f"Paper preset across {seeds} seeds")
+            figure_paths.append(str(out / "distributions.png"))
+        meta["figures"] = figure_paths
+        meta["elapsed_s"] = time.perf_counter() - start
+        report.write(built, runs, results, work)
     return built
 
 

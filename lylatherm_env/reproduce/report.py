@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import csv
-import json
 import math
 from pathlib import Path
 from typing import Any
 
+from lylatherm_env.outputs import write_json
 from lylatherm_env.reproduce.plan import CASE_NAMES, ROAD, Run
 from lylatherm_env.reproduce.statistics import format_summary, paired_improvement, summarize
 from lylatherm_env.rollout import SimulationResult
@@ -176,7 +176,7 @@ def write(report: dict[str, Any], runs: list[Run], results: list[SimulationResul
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "report.md", out / "report.json", out / "runs.csv"]
     paths[0].write_text(markdown(report))
-    paths[1].write_text(json.dumps(report, indent=1, default=float, allow_nan=True))
+    write_json(paths[1], report)
     with paths[2].open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["section", "row", "case", "seed", *METRICS, "diverged", "reason"])

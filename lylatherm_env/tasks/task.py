@@ -159,6 +159,8 @@ class Task:
             "law": {"c0": report.c0, "cx": report.cx, "ctheta": report.ctheta, "ce": report.ce},
             "rms_e": report.rms_e,
             "rms_f": report.rms_f,
+            "episode_rms_e": report.episode_rms_e,
+            "episode_rms_f": report.episode_rms_f,
             "mean_temperature": report.mean_temperature,
             "max_temperature": report.max_temperature,
             "clamps": report.clamps,

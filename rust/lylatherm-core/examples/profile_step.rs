@@ -1,7 +1,36 @@
-//! A long single run for profilers: `cargo run --release -p lylatherm-core --example profile_step -- S2 [steps]`
-//! (default 1,000,000 steps).
+//! A long single run for profilers and instruction counts:
+//! `cargo run --release -p lylatherm-core --example profile_step -- S2 [steps] [ingredient]`
+//! (default 1,000,000 steps; `ingredient` one of `none`, `sensor`, `saturation`, `disturbance`,
+//! `change`, `switching`, `initial`, `all`, with the task family's settings).
 
 use lylatherm_core::{Case, Config, InitialWeights, Simulation};
+
+/// The configuration with one scenario ingredient (or all) switched on.
+fn with_ingredient(mut config: Config, ingredient: &str) -> Config {
+    let all = ingredient == "all";
+    if all || ingredient == "sensor" {
+        config.sensor_noise_std = 0.01;
+    }
+    if all || ingredient == "saturation" {
+        config.u_max = 100.0;
+    }
+    if all || ingredient == "disturbance" {
+        (config.disturbance_rate, config.disturbance_amplitude, config.disturbance_duration) = (0.5, 30.0, 0.3);
+        (config.disturbance_noise_std, config.disturbance_noise_bandwidth) = (1.0, 1.0);
+    }
+    if all || ingredient == "change" {
+        config.change_field = "paper_a1".into();
+        (config.change_rate, config.change_range, config.change_drift) = (0.3, (0.0, 10.0), 0.1);
+    }
+    if all || ingredient == "switching" {
+        config.reference_switch_rate = 0.2;
+        (config.reference_amplitude_range, config.reference_frequency_range) = ((0.5, 1.5), (0.5, 2.0));
+    }
+    if all || ingredient == "initial" {
+        (config.x0_spread, config.weight_scale_range) = (0.5, (0.5, 1.5));
+    }
+    config
+}
 
 fn main() {
     let case = match std::env::args().nth(1).as_deref() {
@@ -10,16 +39,18 @@ fn main() {
         Some("S4") => Case::S4,
         _ => Case::S2,
     };
-    let mut config = Config::paper();
+    let steps = std::env::args().nth(2).map_or(1_000_000, |s| s.parse().expect("a step count"));
+    let ingredient = std::env::args().nth(3).unwrap_or_else(|| "none".into());
+    let mut config = with_ingredient(Config::paper(), &ingredient);
     config.t_f = 1e6 * config.dt;
+    config.validate().expect("a valid configuration");
     let mut simulation = Simulation::new(config, 1, InitialWeights::Kaiming).expect("valid preset");
     let action = case.action(0.03);
     let start = std::time::Instant::now();
-    let steps = std::env::args().nth(2).map_or(1_000_000, |s| s.parse().expect("a step count"));
     let interval = simulation.advance(steps, &action, None, &mut ()).expect("runs");
     let elapsed = start.elapsed().as_secs_f64();
     println!(
-        "{case:?}: {} steps, {:.3} us/step (rms_e {:.6})",
+        "{case:?} ({ingredient}): {} steps, {:.3} us/step (rms_e {:.6})",
         interval.totals.steps,
         elapsed / interval.totals.steps as f64 * 1e6,
         (interval.totals.sum_e_sq / interval.totals.steps as f64).sqrt()

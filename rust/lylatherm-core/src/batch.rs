@@ -11,6 +11,7 @@ use crate::law::Action;
 use crate::report::{Interval, IntervalReport, Shield};
 use crate::simulation::Simulation;
 use rayon::prelude::*;
+use std::sync::atomic::AtomicBool;
 
 /// Below this many selected slots the batch is stepped on the calling thread: one slot has
 /// nothing to share out, and thread dispatch would only add latency.
@@ -159,10 +160,12 @@ impl SimulationBatch {
         steps: usize,
         requested: &[Option<Action>],
         shield: Shield,
+        interrupt: &AtomicBool,
     ) -> Result<Vec<Option<IntervalReport>>> {
         let selected = self.check_selected(requested)?;
-        Ok(self.for_each_slot(requested, selected, |simulation, action| {
-            simulation.advance_shielded(steps, action, shield, None).expect("checked before stepping")
-        }))
+        let reports = self.for_each_slot(requested, selected, |simulation, action| {
+            simulation.advance_shielded(steps, action, shield, None, interrupt)
+        });
+        reports.into_iter().map(|r| r.transpose()).collect()
     }
 }

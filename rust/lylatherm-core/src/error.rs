@@ -94,6 +94,19 @@ pub enum EngineError {
         /// The configured plant.
         configured: &'static str,
     },
+    /// The call was interrupted (Ctrl-C): the run stopped between two steps.
+    #[error("interrupted")]
+    Interrupted,
+    /// A request that would need more memory than the configured limit.
+    #[error("{what} needs {} of memory: above the limit of {} (raise it with lylatherm_env.set_memory_limit)", Bytes(*bytes), Bytes(*limit))]
+    TooLarge {
+        /// What was asked for.
+        what: String,
+        /// The estimated size in bytes.
+        bytes: f64,
+        /// The limit in bytes.
+        limit: f64,
+    },
     /// The simulation has diverged or reached its final time and cannot advance further.
     #[error("the run cannot advance: {reason}; reset it first")]
     RunFinished {
@@ -122,10 +135,48 @@ impl std::fmt::Display for Readable {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let v = self.0;
         if v.is_finite() && v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
-            write!(f, "{v:e}")
+            let short = format!("{v:e}");
+            if short.len() > 12 {
+                write!(f, "{v:.6e}")
+            } else {
+                write!(f, "{short}")
+            }
         } else {
             write!(f, "{v}")
         }
+    }
+}
+
+/// A size in bytes as a person reads it (`4.0 GiB`).
+#[derive(Debug, Clone, Copy)]
+pub struct Bytes(pub f64);
+
+impl std::fmt::Display for Bytes {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let units = ["bytes", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
+        let mut value = self.0;
+        let mut unit = 0;
+        while value >= 1024.0 && unit + 1 < units.len() {
+            value /= 1024.0;
+            unit += 1;
+        }
+        if unit == 0 {
+            write!(f, "{value:.0} bytes")
+        } else {
+            write!(f, "{value:.1} {}", units[unit])
+        }
+    }
+}
+
+/// The memory limit of a request when its caller gives none: 4 GiB.
+pub const DEFAULT_MEMORY_LIMIT: usize = 4 << 30;
+
+/// Checks that `bytes` fit `limit`, naming `what` otherwise.
+pub fn check_memory(what: impl FnOnce() -> String, bytes: f64, limit: usize) -> Result<()> {
+    if bytes <= limit as f64 {
+        Ok(())
+    } else {
+        Err(EngineError::TooLarge { what: what(), bytes, limit: limit as f64 })
     }
 }
 

@@ -8,6 +8,7 @@ use crate::randomness::{numpy_legacy_uniform, OFF_TRAJECTORY_POINTS, OFF_TRAJECT
 use crate::report::{Divergence, StepObserver, StepRecord, Totals};
 use crate::simulation::{InitialWeights, Simulation};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// Everything that defines one whole run.
@@ -25,6 +26,8 @@ pub struct RunSpec {
     pub off_trajectory_points: Option<Arc<[f64]>>,
     /// Record every `stride`-th step (`None`: no recording).
     pub record_stride: Option<usize>,
+    /// The most memory the run may take for its recording (bytes).
+    pub memory_limit: usize,
 }
 
 impl RunSpec {
@@ -37,6 +40,7 @@ impl RunSpec {
             increments: None,
             off_trajectory_points: None,
             record_stride: None,
+            memory_limit: crate::error::DEFAULT_MEMORY_LIMIT,
         }
     }
 }
@@ -70,12 +74,15 @@ pub struct RunMetrics {
 
 impl RunMetrics {
     /// Metrics from a run's totals and its off-trajectory RMS.
+    /// A run that committed no step (it diverged at step 0) has NaN tracking metrics.
     pub fn from_totals(totals: &Totals, off_rms: f64, divergence: Option<Divergence>) -> Self {
+        let empty = totals.steps == 0;
+        let or_nan = |v: f64| if empty { f64::NAN } else { v };
         Self {
-            rms_e: totals.rms_e(),
-            rms_f: totals.rms_f(),
-            final_e: totals.last_e_norm,
-            final_f: totals.last_f_norm,
+            rms_e: or_nan(totals.rms_e()),
+            rms_f: or_nan(totals.rms_f()),
+            final_e: or_nan(totals.last_e_norm),
+            final_f: or_nan(totals.last_f_norm),
             off_rms,
             clamps: totals.clamps,
             projected_steps: totals.projected_steps,
@@ -205,9 +212,19 @@ fn validate_spec(spec: &RunSpec, p: usize) -> Result<()> {
             });
         }
         check_finite("off_trajectory_points", points)?;
+        crate::simulation::check_points_in_bound(points, n, spec.config.state_bound)?;
     }
     if spec.record_stride == Some(0) {
         return Err(EngineError::CountOutOfRange { field: "record_stride", value: 0, allowed: "[1, inf)".into() });
+    }
+    if let Some(stride) = spec.record_stride {
+        let rows = (spec.config.steps() / stride + 1) as f64;
+        let bytes = rows * (4 * spec.config.dimension() + 4) as f64 * 8.0;
+        crate::error::check_memory(
+            || format!("a recording every {stride} steps over {} steps", spec.config.steps()),
+            bytes,
+            spec.memory_limit,
+        )?;
     }
     Ok(())
 }
@@ -221,6 +238,11 @@ pub fn validate(spec: &RunSpec) -> Result<()> {
 /// Runs one whole run and returns its metrics. Divergence is an outcome
 /// (`metrics.divergence`), not an error; errors are only for invalid input.
 pub fn run(spec: &RunSpec) -> Result<RunResult> {
+    run_interruptible(spec, &AtomicBool::new(false))
+}
+
+/// [`run`] that stops with [`EngineError::Interrupted`] soon after `interrupt` is set.
+pub fn run_interruptible(spec: &RunSpec, interrupt: &AtomicBool) -> Result<RunResult> {
     let mut simulation = Simulation::new(spec.config.clone(), spec.seed, spec.initial_weights.clone())?;
     validate_spec(spec, simulation.parameter_count())?;
     let initial_weights = simulation.weights().to_vec();
@@ -230,10 +252,10 @@ pub fn run(spec: &RunSpec) -> Result<RunResult> {
     let (interval, recording) = match spec.record_stride {
         Some(stride) => {
             let mut recording = Recording::with_capacity(stride, simulation.dimension(), steps);
-            let interval = simulation.advance(steps, &action, increments, &mut recording)?;
+            let interval = simulation.advance_interruptible(steps, &action, increments, &mut recording, interrupt)?;
             (interval, Some(recording))
         }
-        None => (simulation.advance(steps, &action, increments, &mut ())?, None),
+        None => (simulation.advance_interruptible(steps, &action, increments, &mut (), interrupt)?, None),
     };
     let points = match &spec.off_trajectory_points {
         Some(points) => points.to_vec(),
@@ -251,11 +273,24 @@ pub fn run(spec: &RunSpec) -> Result<RunResult> {
 /// Runs many independent runs on `threads` worker threads (`0`: one per core). Results come
 /// back in the order of `specs` and are bit-identical to running them one by one.
 pub fn run_batch(specs: &[RunSpec], threads: usize) -> Vec<Result<RunResult>> {
+    run_batch_interruptible(specs, threads, &AtomicBool::new(false))
+}
+
+/// [`run_batch`] in which every run stops with [`EngineError::Interrupted`] soon after
+/// `interrupt` is set (runs not started yet do not start).
+pub fn run_batch_interruptible(specs: &[RunSpec], threads: usize, interrupt: &AtomicBool) -> Vec<Result<RunResult>> {
+    let one = |spec: &RunSpec| {
+        if interrupt.load(Ordering::Relaxed) {
+            Err(EngineError::Interrupted)
+        } else {
+            run_interruptible(spec, interrupt)
+        }
+    };
     if threads == 1 || specs.len() <= 1 {
-        return specs.iter().map(run).collect();
+        return specs.iter().map(one).collect();
     }
     match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-        Ok(pool) => pool.install(|| specs.par_iter().map(run).collect()),
-        Err(_) => specs.iter().map(run).collect(),
+        Ok(pool) => pool.install(|| specs.par_iter().map(one).collect()),
+        Err(_) => specs.iter().map(one).collect(),
     }
 }

@@ -141,9 +141,10 @@ fn explicit_increments_and_chunked_stepping_reproduce_the_generator_run() {
 #[test]
 fn huge_gain_diverges_and_is_reported_with_its_step() {
     let mut config = Config { t_f: 1.0, ..Config::paper() };
-    config.set_action(&lylatherm_core::Action { k_t: 1e6, ..Case::S2.action(0.03) });
+    config.set_action(&lylatherm_core::Action { k_t: 50.0, ..Case::S2.action(0.03) });
     let m = run(&RunSpec::new(config, 1)).unwrap().metrics;
-    let d = m.divergence.expect("kT = 1e6 must diverge");
+    let d = m.divergence.expect("kT = 50 must diverge");
+    assert!(d.step > 0, "{d:?}");
     assert_eq!(m.steps, d.step);
     assert!(d.step < 10_000);
     assert!(m.rms_e.is_finite() && m.rms_f.is_finite() && m.off_rms.is_finite(), "{m:?}");
@@ -200,4 +201,39 @@ fn initial_weights_are_checked() {
         Simulation::new(config, 0, InitialWeights::Explicit(outside)),
         Err(EngineError::WeightsOutsideBall { .. })
     ));
+}
+
+#[test]
+fn an_interrupt_stops_a_run_within_a_few_thousand_steps() {
+    use std::sync::atomic::AtomicBool;
+    let interrupt = AtomicBool::new(true);
+    let mut simulation = Simulation::new(Config { t_f: 10.0, ..Config::paper() }, 0, InitialWeights::Kaiming).unwrap();
+    let err = simulation.advance_interruptible(100_000, &Case::S2.action(0.03), None, &mut (), &interrupt).unwrap_err();
+    assert_eq!(err, EngineError::Interrupted);
+    assert!(simulation.step_index() < 5000 && simulation.totals().steps == simulation.step_index());
+    let specs = vec![RunSpec::new(Config { t_f: 1.0, ..Config::paper() }, 1); 3];
+    for r in lylatherm_core::run::run_batch_interruptible(&specs, 2, &interrupt) {
+        assert_eq!(r.unwrap_err(), EngineError::Interrupted);
+    }
+}
+
+#[test]
+fn an_empty_run_has_nan_metrics_and_its_divergence() {
+    let mut config = Config { t_f: 0.01, ..Config::paper() };
+    config.set_action(&lylatherm_core::Action { k_t: 1e12, ..Case::S2.action(0.03) });
+    let m = run(&RunSpec::new(config, 1)).unwrap().metrics;
+    assert_eq!(m.steps, 0);
+    assert!(m.divergence.is_some() && m.rms_e.is_nan() && m.rms_f.is_nan() && m.final_e.is_nan());
+}
+
+#[test]
+fn huge_requests_are_refused_up_front() {
+    let mut spec = RunSpec::new(Config { t_f: 1e7, dt: 1e-4, ..Config::paper() }, 0);
+    spec.record_stride = Some(1);
+    let err = lylatherm_core::run::validate(&spec).unwrap_err().to_string();
+    assert!(err.contains("needs") && err.contains("TiB") && err.contains("limit of 4.0 GiB"), "{err}");
+    let mut points = RunSpec::new(Config { t_f: 0.01, ..Config::paper() }, 0);
+    points.off_trajectory_points = Some(Arc::from(vec![1e155; 15]));
+    let err = lylatherm_core::run::validate(&points).unwrap_err().to_string();
+    assert!(err.starts_with("off_trajectory_points = 2.236") && err.contains("e155"), "{err}");
 }

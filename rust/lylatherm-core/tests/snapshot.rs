@@ -33,14 +33,13 @@ fn damaged_snapshots_are_refused_without_panicking() {
     let bytes = run().to_snapshot();
     assert!(matches!(Simulation::from_snapshot(&[]), Err(EngineError::BadSnapshot { .. })));
     assert!(matches!(Simulation::from_snapshot(&bytes[..bytes.len() / 2]), Err(EngineError::BadSnapshot { .. })));
-    // Flip every byte in turn (a cheap exhaustive fuzz): each result is an error or a valid run.
-    for i in (0..bytes.len()).step_by(7) {
-        let mut damaged = bytes.clone();
-        damaged[i] ^= 0xA5;
-        if let Ok(mut s) = Simulation::from_snapshot(&damaged) {
-            if s.check_can_advance().is_ok() {
-                s.advance(3, &Case::S2.action(0.03), None, &mut ()).unwrap();
-            }
+    // Every single-byte flip is caught by the checksum.
+    for i in 0..bytes.len() {
+        for flip in [0x01u8, 0xA5, 0x80] {
+            let mut damaged = bytes.clone();
+            damaged[i] ^= flip;
+            let err = Simulation::from_snapshot(&damaged).unwrap_err();
+            assert!(matches!(err, EngineError::BadSnapshot { .. }), "byte {i}: {err}");
         }
     }
 }

@@ -4,12 +4,14 @@
 use crate::certificate::law_from;
 use crate::config::PyConfig;
 use crate::errors::{OrPyErr, OutOfRangeError, ShapeError};
+use crate::interrupts::interruptible;
 use crate::report::{PyBatchReport, ReportRow};
-use crate::single::{initial_weights, shield_from, PyLoop};
+use crate::single::{initial_weights, shield_from, PyLoop, INTERRUPTIBLE_STEPS};
 use lylatherm_core::{Action, Config, Simulation, SimulationBatch};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyTuple};
+use std::sync::atomic::AtomicBool;
 
 /// Many steppable runs of one configuration, advanced together on worker threads. Slot `i` is
 /// bit-identical to a lone `Loop` driven the same way.
@@ -44,9 +46,13 @@ impl PyLoopBatch {
 impl PyLoopBatch {
     /// `num_envs` empty slots of `config`, stepped on `threads` threads (0: one per core; never
     /// more than `num_envs`).
+    /// Refused up front when `num_envs` runs would need more than `memory_limit` bytes.
     #[new]
-    #[pyo3(signature = (config, num_envs, threads = 0))]
-    fn new(config: &PyConfig, num_envs: usize, threads: usize) -> PyResult<Self> {
+    #[pyo3(signature = (config, num_envs, threads = 0, memory_limit = None))]
+    fn new(config: &PyConfig, num_envs: usize, threads: usize, memory_limit: Option<usize>) -> PyResult<Self> {
+        let limit = memory_limit.unwrap_or(lylatherm_core::error::DEFAULT_MEMORY_LIMIT);
+        let bytes = num_envs as f64 * Simulation::estimated_bytes(&config.inner);
+        lylatherm_core::error::check_memory(|| format!("a batch of {num_envs} runs"), bytes, limit).or_py()?;
         Ok(Self { config: config.inner.clone(), inner: SimulationBatch::new(num_envs, threads).or_py()? })
     }
 
@@ -170,7 +176,13 @@ impl PyLoopBatch {
             })
             .collect();
         let batch = &mut self.inner;
-        let reports = py.detach(|| batch.advance_shielded(steps, &requested, shield)).or_py()?;
+        let work = steps * requested.iter().filter(|r| r.is_some()).count();
+        let reports = if work >= INTERRUPTIBLE_STEPS {
+            interruptible(py, |interrupt| batch.advance_shielded(steps, &requested, shield, interrupt))?
+        } else {
+            py.detach(|| batch.advance_shielded(steps, &requested, shield, &AtomicBool::new(false)))
+        }
+        .or_py()?;
         let rows = reports
             .into_iter()
             .enumerate()

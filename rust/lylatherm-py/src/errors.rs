@@ -85,7 +85,9 @@ impl From<Error> for PyErr {
             | EngineError::CountOutOfRange { .. }
             | EngineError::NotFinite { .. }
             | EngineError::WeightsOutsideBall { .. }
-            | EngineError::Inapplicable { .. } => OutOfRangeError::new_err(message),
+            | EngineError::Inapplicable { .. }
+            | EngineError::TooLarge { .. } => OutOfRangeError::new_err(message),
+            EngineError::Interrupted => pyo3::exceptions::PyKeyboardInterrupt::new_err(message),
             EngineError::WrongLength { .. } => ShapeError::new_err(message),
             EngineError::UnknownName { .. } => UnknownNameError::new_err(message),
             EngineError::BadSnapshot { .. } => SnapshotError::new_err(message),

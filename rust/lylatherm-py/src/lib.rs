@@ -4,6 +4,7 @@
 //!
 //! - [`errors`]: the exception classes and the one mapping from `EngineError`.
 //! - [`conversions`]: field values and arrays between Python and the core.
+//! - [`interrupts`]: long calls that Ctrl-C stops.
 //! - [`records`]: the `record!` macro behind the typed read-only records.
 //! - [`config`]: `Config`, its getters generated from the core's table of fields.
 //! - [`certificate`]: `certify`, `Certificate`, the admissible `kT`.
@@ -19,6 +20,7 @@ mod certificate;
 mod config;
 mod conversions;
 mod errors;
+mod interrupts;
 mod records;
 mod report;
 mod run;
@@ -41,6 +43,9 @@ fn record_annotations(m: &Bound<'_, PyModule>) -> PyResult<()> {
 /// The compiled core of lylatherm_env.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // Load NumPy's C API now: loaded lazily inside a long call, a Ctrl-C during the import
+    // would surface as a panic.
+    let _ = numpy::PyArray1::<f64>::zeros(m.py(), [0], false);
     errors::register(m)?;
     config::register(m)?;
     certificate::register(m)?;

@@ -47,12 +47,21 @@ pub struct ReportRow {
     pub theta_norm: f64,
     /// The scenario ingredients after the interval.
     pub scenario: ScenarioRow,
+    /// The run's sums since its start (the episode so far).
+    pub episode: Totals,
 }
 
 impl ReportRow {
     /// The row of a stepped run.
     pub fn new(report: IntervalReport, run: &Simulation) -> Self {
-        Self { stepped: true, report, time: run.time(), theta_norm: run.weight_norm(), scenario: ScenarioRow::of(run) }
+        Self {
+            stepped: true,
+            report,
+            time: run.time(),
+            theta_norm: run.weight_norm(),
+            scenario: ScenarioRow::of(run),
+            episode: *run.totals(),
+        }
     }
 
     /// The row of a slot the batch did not step (its current time and weight norm, if any).
@@ -73,6 +82,7 @@ impl ReportRow {
             time: run.map_or(0.0, |r| r.time()),
             theta_norm: run.map_or(0.0, |r| r.weight_norm()),
             scenario: run.map(ScenarioRow::of).unwrap_or_default(),
+            episode: run.map(|r| *r.totals()).unwrap_or_default(),
         }
     }
 }
@@ -144,6 +154,8 @@ macro_rules! report_fields {
             mean_u_sq: f64 = |r| r.report.totals.mean(r.report.totals.sum_u_sq), "mean |u|^2.";
             mean_du_sq: f64 = |r| r.report.totals.mean(r.report.totals.sum_du_sq), "mean |u_k - u_(k-1)|^2.";
             mean_temperature: f64 = |r| r.report.totals.mean(r.report.totals.sum_temperature), "mean T over the interval's steps.";
+            episode_rms_e: f64 = |r| r.episode.rms_e(), "sqrt(mean |e|^2) over the run's steps so far (the episode).";
+            episode_rms_f: f64 = |r| r.episode.rms_f(), "sqrt(mean |f - Phi|^2) over the run's steps so far.";
         }
     };
 }

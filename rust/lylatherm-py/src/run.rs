@@ -4,6 +4,7 @@
 use crate::config::PyConfig;
 use crate::conversions::rows;
 use crate::errors::{OrPyErr, ShapeError, SnapshotError};
+use crate::interrupts::interruptible;
 use crate::records::record;
 use lylatherm_core::run::{Recording, RunResult};
 use lylatherm_core::{Config, Divergence, InitialWeights, RunSpec};
@@ -134,7 +135,7 @@ impl PyRunRequest {
     /// `off_trajectory_points` (m, n) and `record_stride` are optional. Everything is checked
     /// here, before any run starts.
     #[new]
-    #[pyo3(signature = (config, seed = 0, initial_weights = None, increments = None, off_trajectory_points = None, record_stride = None))]
+    #[pyo3(signature = (config, seed = 0, initial_weights = None, increments = None, off_trajectory_points = None, record_stride = None, memory_limit = None))]
     fn new(
         config: &PyConfig,
         seed: u64,
@@ -142,6 +143,7 @@ impl PyRunRequest {
         increments: Option<PyReadonlyArray2<'_, f64>>,
         off_trajectory_points: Option<PyReadonlyArray2<'_, f64>>,
         record_stride: Option<usize>,
+        memory_limit: Option<usize>,
     ) -> PyResult<Self> {
         let config = config.inner.clone();
         let initial_weights = match &initial_weights {
@@ -174,7 +176,9 @@ impl PyRunRequest {
             }
             None => None,
         };
-        let spec = RunSpec { config, seed, initial_weights, increments, off_trajectory_points, record_stride };
+        let memory_limit = memory_limit.unwrap_or(lylatherm_core::error::DEFAULT_MEMORY_LIMIT);
+        let spec =
+            RunSpec { config, seed, initial_weights, increments, off_trajectory_points, record_stride, memory_limit };
         lylatherm_core::run::validate(&spec).or_py()?;
         Ok(Self { spec })
     }
@@ -196,21 +200,23 @@ fn result(config: &Config, r: RunResult) -> PyRunResult {
     PyRunResult { inner: ResultWithConfig { result: r, config: config.clone() } }
 }
 
-/// Runs one whole run (GIL released).
+/// Runs one whole run (GIL released; Ctrl-C stops it).
 #[pyfunction]
 pub fn run(py: Python<'_>, request: &PyRunRequest) -> PyResult<PyRunResult> {
     let spec = &request.spec;
-    let r = py.detach(|| lylatherm_core::run(spec)).or_py()?;
+    let r = interruptible(py, |interrupt| lylatherm_core::run::run_interruptible(spec, interrupt))?.or_py()?;
     Ok(result(&spec.config, r))
 }
 
-/// Runs many independent runs on `threads` threads (0: one per core), GIL released. Results
-/// come back in the order of `requests`, bit-identical to running them one by one.
+/// Runs many independent runs on `threads` threads (0: one per core), GIL released, Ctrl-C
+/// stopping them. Results come back in the order of `requests`, bit-identical to running them
+/// one by one.
 #[pyfunction]
 #[pyo3(signature = (requests, threads = 0))]
 pub fn run_many(py: Python<'_>, requests: Vec<PyRef<'_, PyRunRequest>>, threads: usize) -> PyResult<Vec<PyRunResult>> {
     let specs: Vec<RunSpec> = requests.iter().map(|r| r.spec.clone()).collect();
-    let results = py.detach(|| lylatherm_core::run_batch(&specs, threads));
+    let results =
+        interruptible(py, |interrupt| lylatherm_core::run::run_batch_interruptible(&specs, threads, interrupt))?;
     specs.iter().zip(results).map(|(spec, r)| Ok(result(&spec.config, r.or_py()?))).collect()
 }
 

@@ -3,6 +3,7 @@
 use crate::certificate::law_from;
 use crate::config::PyConfig;
 use crate::errors::{OrPyErr, ShapeError};
+use crate::interrupts::interruptible;
 use crate::records::record;
 use crate::report::{PyIntervalReport, ReportRow};
 use crate::run::{divergence, PyDivergence};
@@ -11,6 +12,7 @@ use lylatherm_core::{Action, InitialWeights, Shield, Simulation};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyTuple};
+use std::sync::atomic::AtomicBool;
 
 record! {
     /// Sums over every committed step of a run so far.
@@ -49,6 +51,10 @@ record! {
     }
     methods {}
 }
+
+/// Calls of at least this many inner steps (about 0.1 s or more) can be stopped by Ctrl-C;
+/// shorter ones return within that time anyway and skip the watcher's thread.
+pub const INTERRUPTIBLE_STEPS: usize = 50_000;
 
 /// Parses a shield name.
 pub fn shield_from(name: &str) -> PyResult<Shield> {
@@ -105,7 +111,14 @@ impl PyLoop {
         let requested = Action { k_t, law: law_from(law) };
         let increments = increments.as_ref().map(|a| a.as_slice()).transpose()?;
         let simulation = &mut self.inner;
-        let report = py.detach(|| simulation.advance_shielded(steps, &requested, shield, increments)).or_py()?;
+        let report = if steps >= INTERRUPTIBLE_STEPS {
+            interruptible(py, |interrupt| {
+                simulation.advance_shielded(steps, &requested, shield, increments, interrupt)
+            })?
+        } else {
+            py.detach(|| simulation.advance_shielded(steps, &requested, shield, increments, &AtomicBool::new(false)))
+        }
+        .or_py()?;
         let run = &self.inner;
         let mut x_measured = vec![0.0; run.dimension()];
         run.measured_state_into(&mut x_measured);

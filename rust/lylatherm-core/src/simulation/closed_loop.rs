@@ -23,6 +23,29 @@ use crate::plant::{Plant, Reference, Vector};
 use crate::randomness::{fill_standard_normals, noise_stream, weight_stream, Generator};
 use crate::report::{Divergence, DivergenceReason, Interval, StepObserver, StepRecord, Totals};
 use crate::scenario::{Active, Scenario};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// The stepper looks at its interrupt flag every this many steps (about 10 ms of S2).
+const INTERRUPT_CHECK: usize = 4096;
+
+/// Checks that every point (`m x n`, row-major) lies within `|z| <= state_bound`, where the
+/// plant's drift is meant to be evaluated (far outside, `f` overflows and the RMS means nothing).
+pub(crate) fn check_points_in_bound(points: &[f64], n: usize, state_bound: f64) -> Result<()> {
+    for (i, z) in points.chunks_exact(n).enumerate() {
+        // Scaled, so that a huge point's norm does not overflow.
+        let scale = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let norm =
+            if scale > 0.0 { scale * z.iter().map(|v| (v / scale) * (v / scale)).sum::<f64>().sqrt() } else { 0.0 };
+        if norm > state_bound {
+            return Err(EngineError::OutOfRange {
+                field: "off_trajectory_points",
+                value: norm,
+                allowed: format!("|z| <= state_bound = {state_bound} for every point (row {i} is outside)"),
+            });
+        }
+    }
+    Ok(())
+}
 
 /// One run of plant `P` (dimension `N`) tracking reference `R`: its state, its noise generator
 /// and the scratch of its inner step. Construction allocates; stepping never does.
@@ -253,6 +276,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             });
         }
         check_finite("off_trajectory_points", points)?;
+        check_points_in_bound(points, N, self.config.state_bound)?;
         let weights = match &self.off_trajectory_weights {
             Some(w) if self.off_trajectory_taken => w,
             _ => &self.theta,
@@ -279,13 +303,14 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         Ok(())
     }
 
-    /// See [`super::Simulation::advance`].
+    /// See [`super::Simulation::advance_interruptible`].
     pub fn advance<O: StepObserver>(
         &mut self,
         steps: usize,
         action: &Action,
         increments: Option<&[f64]>,
         observer: &mut O,
+        interrupt: &AtomicBool,
     ) -> Result<Interval> {
         self.check_can_advance()?;
         action.validate()?;
@@ -296,7 +321,12 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         }
         let mut interval = Interval { totals: Totals::default(), divergence: None, finished: false };
         let steps = steps.min(self.total_steps - self.step);
+        let mut interrupted = false;
         for i in 0..steps {
+            if i % INTERRUPT_CHECK == INTERRUPT_CHECK - 1 && interrupt.load(Ordering::Relaxed) {
+                interrupted = true;
+                break;
+            }
             let row = increments.map(|dw| &dw[i * p..(i + 1) * p]);
             if let Err(divergence) = self.step_once(action, row, &mut interval.totals, observer) {
                 self.divergence = Some(divergence);
@@ -306,6 +336,9 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         }
         interval.finished = self.is_finished();
         self.totals.merge(&interval.totals);
+        if interrupted {
+            return Err(EngineError::Interrupted);
+        }
         Ok(interval)
     }
 

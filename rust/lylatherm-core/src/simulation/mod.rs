@@ -12,12 +12,18 @@ use crate::plant::lorenz::{LorenzPlant, LorenzReference};
 use crate::plant::paper::{PaperPlant, PaperReference};
 use crate::plant::PlantKind;
 use crate::report::{Divergence, Interval, IntervalReport, Shield, StepObserver, Totals};
+use std::sync::atomic::AtomicBool;
+
+/// An interrupt flag nobody sets.
+static NEVER: AtomicBool = AtomicBool::new(false);
 
 mod closed_loop;
 mod snapshot;
 
+pub(crate) use closed_loop::check_points_in_bound;
 pub use closed_loop::ClosedLoop;
 pub use snapshot::SNAPSHOT_VERSION;
+pub(crate) use snapshot::{seal, unseal};
 
 /// Where the initial weights come from.
 #[derive(Debug, Clone, PartialEq)]
@@ -131,6 +137,14 @@ impl Simulation {
         on_loop!(self, s => s.measured_state_into(out))
     }
 
+    /// An estimate of the memory one run of `config` holds (its weight vectors, network
+    /// buffers and snapshot), for up-front checks of large batches.
+    pub fn estimated_bytes(config: &Config) -> f64 {
+        let p = config.parameter_count() as f64;
+        let neurons = (config.hidden_layers * config.width + 2 * config.dimension()) as f64;
+        8.0 * (5.0 * p + 4.0 * neurons) + 4096.0
+    }
+
     /// The scenario ingredients' state (disturbance, changing parameter, reference factors).
     pub fn scenario(&self) -> &crate::scenario::Scenario {
         on_loop!(self, s => s.scenario())
@@ -204,7 +218,21 @@ impl Simulation {
         increments: Option<&[f64]>,
         observer: &mut O,
     ) -> Result<Interval> {
-        on_loop!(self, s => s.advance(steps, action, increments, observer))
+        self.advance_interruptible(steps, action, increments, observer, &NEVER)
+    }
+
+    /// [`Simulation::advance`] that stops early, with [`crate::EngineError::Interrupted`], when
+    /// `interrupt` is set (it is looked at every few thousand steps). The steps taken before
+    /// the stop are committed and counted in the totals.
+    pub fn advance_interruptible<O: StepObserver>(
+        &mut self,
+        steps: usize,
+        action: &Action,
+        increments: Option<&[f64]>,
+        observer: &mut O,
+        interrupt: &AtomicBool,
+    ) -> Result<Interval> {
+        on_loop!(self, s => s.advance(steps, action, increments, observer, interrupt))
     }
 
     /// One environment interval: the shield turns the `requested` action into the applied one
@@ -218,11 +246,12 @@ impl Simulation {
         requested: &Action,
         shield: Shield,
         increments: Option<&[f64]>,
+        interrupt: &AtomicBool,
     ) -> Result<IntervalReport> {
         self.check_can_advance()?;
         requested.validate()?;
         let (action, shielded) = shield.apply(self.config(), requested);
-        let interval = self.advance(steps, &action, increments, &mut ())?;
+        let interval = self.advance_interruptible(steps, &action, increments, &mut (), interrupt)?;
         Ok(IntervalReport {
             k_t_requested: requested.k_t,
             action,

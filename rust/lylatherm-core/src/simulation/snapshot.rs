@@ -11,7 +11,27 @@ use crate::report::{Divergence, Totals};
 use crate::scenario::Scenario;
 
 /// Format version of a snapshot; bumped whenever the layout changes.
-pub const SNAPSHOT_VERSION: u32 = 3;
+pub const SNAPSHOT_VERSION: u32 = 4;
+
+/// Appends the CRC-32 of `payload` (little-endian), so that damaged bytes are refused.
+pub(crate) fn seal(mut payload: Vec<u8>) -> Vec<u8> {
+    let crc = crc32fast::hash(&payload);
+    payload.extend_from_slice(&crc.to_le_bytes());
+    payload
+}
+
+/// The payload of sealed bytes, or why they are not intact.
+pub(crate) fn unseal(bytes: &[u8]) -> Result<&[u8]> {
+    if bytes.len() < 4 {
+        return Err(bad(format!("{} bytes: too short to be a snapshot", bytes.len())));
+    }
+    let (payload, crc) = bytes.split_at(bytes.len() - 4);
+    let expected = u32::from_le_bytes(crc.try_into().expect("4 bytes"));
+    if crc32fast::hash(payload) != expected {
+        return Err(bad("checksum mismatch: the bytes are damaged or not a snapshot".into()));
+    }
+    Ok(payload)
+}
 
 /// Everything that evolves in a run, in the form a snapshot serialises. The configuration
 /// carries the plant's parameters; the vectors have the plant's dimension.
@@ -39,7 +59,7 @@ fn bad(reason: String) -> EngineError {
 
 /// Decodes snapshot bytes and checks the format version and the configuration.
 pub(super) fn decode(bytes: &[u8]) -> Result<Snapshot> {
-    let snapshot: Snapshot = postcard::from_bytes(bytes).map_err(|e| bad(format!("cannot decode ({e})")))?;
+    let snapshot: Snapshot = postcard::from_bytes(unseal(bytes)?).map_err(|e| bad(format!("cannot decode ({e})")))?;
     if snapshot.version != SNAPSHOT_VERSION {
         return Err(bad(format!("version {} (this engine reads {SNAPSHOT_VERSION})", snapshot.version)));
     }
@@ -66,7 +86,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             off_trajectory_taken: self.off_trajectory_taken,
             scenario: self.scenario.clone(),
         };
-        postcard::to_allocvec(&snapshot).expect("serialising plain data into a Vec cannot fail")
+        seal(postcard::to_allocvec(&snapshot).expect("serialising plain data into a Vec cannot fail"))
     }
 
     /// The run a decoded snapshot describes (sizes, finiteness and step range checked).
