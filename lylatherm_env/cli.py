@@ -3,12 +3,20 @@
 lylatherm reproduce [--seeds N] [--quick] [--out DIR] [--backend local|ray]
 lylatherm train ...       (see lylatherm train --help)
 lylatherm evaluate ...    (see lylatherm evaluate --help)
+lylatherm tasks ...       (see lylatherm tasks --help)
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
+
+
+def plain(doc: str | None) -> str:
+    """A module docstring as ``--help`` text: without reST markup (````x````, ``:class:`x```)."""
+    text = re.sub(r":[a-z]+:`~?([^`]+)`", r"\1", doc or "")
+    return text.replace("``", "")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -17,9 +25,9 @@ def parser() -> argparse.ArgumentParser:
 
     top = argparse.ArgumentParser(prog="lylatherm", description="LyLA-Therm: reproduce the paper, "
                                   "train and evaluate temperature policies.")
-    sub = top.add_subparsers(dest="command", required=True, metavar="{reproduce,train,evaluate}")
+    sub = top.add_subparsers(dest="command", required=True, metavar="{reproduce,train,evaluate,tasks}")
     reproduce = sub.add_parser("reproduce", help="Table 1, the road to the paper, Monte Carlo",
-                               description=reproduce_command.__doc__,
+                               description=plain(reproduce_command.__doc__),
                                formatter_class=argparse.RawDescriptionHelpFormatter)
     reproduce_command.add_arguments(reproduce)
     reproduce.set_defaults(run=reproduce_command.main)

@@ -15,6 +15,7 @@ from lylatherm_env import _core
 from lylatherm_env._validation import as_float_array, as_real, as_seed
 from lylatherm_env.limits import memory_limit
 from lylatherm_env.presets import case_action, check_preset, law_tuple
+from lylatherm_env.published import PUBLISHED_PARAMETERS, published_initial_weights
 
 #: The result of one run: ``rms_e``, ``rms_f``, ``final_e``, ``final_f``, ``off_rms``, ``clamps``,
 #: ``projected_steps``, ``max_theta_norm``, ``max_temperature``, ``steps``, ``diverged``,
@@ -56,6 +57,8 @@ def _request(
         overrides.update(zip(("c0", "cx", "ctheta", "ce"), law_tuple(law)))
     config = _core.resolve_config(preset, overrides)
     steps, p, n = config.steps, config.parameter_count, config.dimension
+    if initial_weights is None and preset == "published-code" and (p, n) == (PUBLISHED_PARAMETERS, 5):
+        initial_weights = published_initial_weights()  # the preset's own weights (Table 1's runs)
     weights = None if initial_weights is None else as_float_array("initial_weights", initial_weights, (p,))
     dw = None if increments is None else as_float_array("increments", increments, (steps, p))
     points = (
@@ -96,7 +99,10 @@ def simulate(
         k_t: overrides the case's temperature gain ``kT``.
         law: overrides the law coefficients ``{"c0", "cx", "ctheta", "ce"}`` (missing keys 0).
         seed: seeds the initial-weight and Wiener-increment streams.
-        initial_weights: explicit initial weights, canonical layout, shape (p,).
+        initial_weights: explicit initial weights, canonical layout, shape (p,). Default: a
+            Kaiming-normal draw from ``seed``; under ``"published-code"`` (with its network)
+            the published initial weights, so ``simulate("published-code", "S1")`` is
+            Table 1's S1 row.
         increments: explicit Wiener increments ``dW`` (already scaled by ``sqrt(dt)``),
             shape (steps, p); row k is used in step k.
         off_trajectory_points: points (m, n) for ``off_rms`` instead of the fixed 90.

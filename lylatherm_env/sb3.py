@@ -40,12 +40,14 @@ RESET_KEYS = ("time", "run_seed", "theta_norm")
 class LyLAThermVecEnv(VecEnv):
     """``num_envs`` LyLATherm-v0 environments stepped together in Rust, for stable-baselines3.
 
-    ``LyLAThermVecEnv(num_envs=1, threads=None, **task_kwargs)``: ``task_kwargs`` are those of
-    :class:`~lylatherm_env.LyLAThermEnv`. Sub-environment ``i`` after ``seed(s)`` and ``reset()``
-    is bit-identical to ``LyLAThermEnv`` reset with ``seed=s + i``.
+    ``LyLAThermVecEnv(num_envs=1, threads=None, seed=None, **task_kwargs)``: ``task_kwargs`` are
+    those of :class:`~lylatherm_env.LyLAThermEnv`. Sub-environment ``i`` after ``seed(s)`` (or
+    ``seed=s`` here, as SB3's ``make_vec_env`` takes it) and ``reset()`` is bit-identical to
+    ``LyLAThermEnv`` reset with ``seed=s + i``.
     """
 
-    def __init__(self, num_envs: int = 1, threads: int | None = None, **task_kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, threads: int | None = None, seed: int | None = None,
+                 **task_kwargs: Any) -> None:
         if "autoreset_mode" in task_kwargs:
             raise _core.UnknownNameError(
                 "autoreset_mode is fixed to SAME_STEP in the stable-baselines3 adapter"
@@ -61,6 +63,8 @@ class LyLAThermVecEnv(VecEnv):
         )
         self._actions: np.ndarray | None = None
         self._observations: np.ndarray | None = None
+        if seed is not None:
+            self.seed(seed)
 
     # -- VecEnv API ------------------------------------------------------------------------
 

@@ -91,6 +91,40 @@ def test_divergence_terminates_with_reason():
     assert np.isfinite(reward)
 
 
+def test_the_reward_of_a_diverging_step_is_bounded_and_other_steps_are_the_plain_sum():
+    """A blow-up over part of an interval once scored about -5000; now the step scores within
+    [-2P, -P] (P the divergence penalty), and a non-diverging step is the plain weighted sum."""
+    for k_t, penalty in ((10.0, None), (10.0, 30.0), (1e4, None)):
+        env = L.LyLAThermEnv(k_t_max=k_t, shield="off", divergence_penalty=penalty, control_interval=0.05)
+        env.reset(seed=1)
+        _, reward, term, _, info = env.step(np.array([1.0], np.float32))
+        p = 100.0 if penalty is None else penalty
+        terms = info["reward_terms"]
+        assert term and -2 * p <= reward <= -p, reward
+        raw = terms["tracking_rms"] + 0.01 * terms["approximation_rms"]
+        assert reward == -(p + min(raw, p))
+    env = L.LyLAThermEnv(control_interval=0.05)
+    env.reset(seed=1)
+    _, reward, term, _, info = env.step(np.array([1.0], np.float32))
+    terms = info["reward_terms"]
+    assert not term and reward == -(1.0 * terms["tracking_rms"] + 0.01 * terms["approximation_rms"])
+
+
+def test_clip_actions_clips_finite_actions_and_still_refuses_nan():
+    clipped, plain = L.LyLAThermEnv(clip_actions=True, **FAST), L.LyLAThermEnv(**FAST)
+    clipped.reset(seed=3)
+    plain.reset(seed=3)
+    a = clipped.step(np.array([7.5], np.float32))
+    b = plain.step(np.array([1.0], np.float32))
+    assert np.array_equal(a[0], b[0]) and a[1] == b[1]
+    with pytest.raises(L.OutOfRangeError, match="not finite"):
+        clipped.step(np.array([np.nan], np.float32))
+    with pytest.raises(L.OutOfRangeError, match="allowed \\[-1, 1\\]"):
+        plain.step(np.array([7.5], np.float32))
+    with pytest.raises(L.WrongTypeError, match="clip_actions"):
+        L.LyLAThermEnv(clip_actions="yes")
+
+
 @pytest.mark.parametrize("bad", [np.array([np.nan], np.float32), np.array([1.5], np.float32),
                                  np.array([0.0, 0.0], np.float32), np.array(["x"]), [[0.1]]])
 def test_rejected_action_leaves_state_unchanged(bad):

@@ -223,3 +223,31 @@ def test_a_run_folder_with_the_legacy_pickled_statistics_still_loads(trained, tm
     _, legacy, _ = load(run)
     assert np.array_equal(legacy.obs_rms.mean, normalize.obs_rms.mean)
     assert np.array_equal(legacy.obs_rms.var, normalize.obs_rms.var)
+
+
+def test_help_text_has_no_rest_markup_and_every_option_has_help(capsys):
+    from lylatherm_env.cli import main, parser
+
+    for command in ("reproduce", "train", "evaluate", "tasks"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = capsys.readouterr().out
+        assert "``" not in text and ":class:" not in text, command
+    top = parser()
+    sub = next(a for a in top._actions if a.dest == "command")
+    for name, command in sub.choices.items():
+        for action in command._actions:
+            assert action.help, f"lylatherm {name} {action.option_strings or action.dest} has no help"
+
+
+def test_reward_weights_on_the_command_line(tmp_path, capsys):
+    from lylatherm_env.cli import main
+    from lylatherm_env.learning.command import reward_weights_from
+
+    assert reward_weights_from(["tracking_rms=1", "effort=1e-6"]) == {"tracking_rms": 1.0, "effort": 1e-6}
+    with pytest.raises(SystemExit):
+        main(["train", "--out", str(tmp_path / "a"), "--reward-weights", "effort=lots"])
+    assert "expected TERM=WEIGHT" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["train", "--out", str(tmp_path / "b"), "--reward-weights", "comfort=1"])
+    assert "unknown reward term 'comfort'" in capsys.readouterr().err

@@ -129,3 +129,12 @@ def test_simulate_many_with_a_progress_bar_gives_the_same_results(capsys):
     shown = L.simulate_many(runs, threads=2, progress="runs")
     assert [r.rms_e for r in plain] == [r.rms_e for r in shown]
     assert "runs" in capsys.readouterr().err
+
+
+def test_the_published_code_preset_defaults_to_the_published_weights():
+    """Table 1's S1 row with no further argument: 0.0734 / 7.2575 / 5.7432."""
+    r = L.simulate("published-code", "S1")
+    assert (round(r.final_e, 4), round(r.final_f, 4), round(r.off_rms, 4)) == (0.0734, 7.2575, 5.7432)
+    explicit = L.simulate("published-code", "S1", initial_weights=L.published_initial_weights())
+    assert (r.final_e, r.final_f, r.off_rms) == (explicit.final_e, explicit.final_f, explicit.off_rms)
+    assert L.simulate("published-code", "S1", width=8).steps > 0  # another network: a Kaiming draw

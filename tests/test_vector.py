@@ -224,3 +224,41 @@ def test_ppo_trains_on_the_adapter_wrapped_in_vecnormalize_and_vecmonitor(tmp_pa
     model.learn(total_timesteps=128)
     assert model.num_timesteps >= 128
     assert (tmp_path / "monitor.monitor.csv").exists()
+
+
+def test_max_episode_steps_is_a_horizon_in_env_steps():
+    envs = gym.make_vec("LyLATherm-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        max_episode_steps=3, autoreset_mode="same_step", **FAST)
+    envs.reset(seed=0)
+    single = gym.make("LyLATherm-v0", max_episode_steps=3, **FAST)
+    single.reset(seed=0)
+    for k in range(1, 7):
+        obs, rewards, terminated, truncated, info = envs.step(np.zeros((2, 1), np.float32))
+        s_obs, s_reward, s_term, s_trunc, _ = single.step(np.zeros(1, np.float32))
+        assert list(truncated) == [k % 3 == 0] * 2 and not terminated.any()
+        assert s_trunc == (k % 3 == 0)
+        if k == 3:  # the first episode step by step; after it only the horizon is compared
+            assert np.array_equal(info["final_obs"][0], s_obs) and rewards[0] == s_reward
+        elif k < 3:
+            assert np.array_equal(obs[0], s_obs) and rewards[0] == s_reward
+        if s_trunc:
+            single.reset(seed=k)
+    state = envs.unwrapped.get_state() if hasattr(envs, "unwrapped") else envs.get_state()
+    assert state["episode_steps"] == [0, 0]
+    with pytest.raises(L.OutOfRangeError, match="max_episode_steps = 0"):
+        LyLAThermVectorEnv(2, max_episode_steps=0)
+
+
+@pytest.mark.parametrize("mode", ["same_step", "SAME_STEP", "Same_Step", "SameStep", AutoresetMode.SAME_STEP])
+def test_autoreset_mode_takes_the_enum_its_value_and_its_name_in_any_case(mode):
+    assert LyLAThermVectorEnv(1, autoreset_mode=mode).autoreset_mode == AutoresetMode.SAME_STEP
+
+
+def test_the_sb3_adapter_takes_a_seed_like_make_vec_env():
+    pytest.importorskip("stable_baselines3")
+    from lylatherm_env.sb3 import LyLAThermVecEnv
+
+    seeded = LyLAThermVecEnv(2, seed=7, **FAST).reset()
+    later = LyLAThermVecEnv(2, **FAST)
+    later.seed(7)
+    assert np.array_equal(seeded, later.reset())

@@ -64,9 +64,12 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     | 3     |                     | ``ctheta``               | ``[0, 0.01]``       |
     | 4     |                     | ``ce``                   | ``[0, 1]``          |
 
+    Each component maps affinely from ``[-1, 1]`` onto its range: ``-1`` is ``kT = 0``, ``0``
+    is the middle ``k_t_max / 2`` (1.10 for the paper preset's S2 law), ``1`` is ``k_t_max``.
     In ``"k_t"`` mode the law is fixed by ``law`` (default the paper's S2, ``mu = 9 e``).
     An action outside the box, of the wrong shape, or with NaN raises ``ValueError``
-    (``lylatherm_env.OutOfRangeError`` / ``ShapeError``) and the state is unchanged.
+    (``lylatherm_env.OutOfRangeError`` / ``ShapeError``) and the state is unchanged; with
+    ``clip_actions=True`` finite actions outside the box are clipped into it instead.
 
     ## Observation Space
 
@@ -97,6 +100,10 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
     term's value is in ``info["reward_terms"]``. ``reward_weights`` sets the weights, as a dict
     of terms or as the pair ``(w_tracking_rms, w_approximation_rms)``.
 
+    The reward is bounded on the step in which the loop diverges: there the other terms count
+    together at most the divergence penalty ``P``, so that step's reward lies in ``[-2P, -P]``
+    (``[-200, -100]`` by default); every other step's reward is the plain sum.
+
     ## Starting State
 
     The plant's ``x0`` (the paper's ``[0, -1, 3, -3, 3]``) and Kaiming-normal initial weights
@@ -113,7 +120,7 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ``gymnasium.make("LyLATherm-v0", preset="paper", control_interval=0.1, action_mode="k_t",
     k_t_max=None, law=None, case=None, reward_weights=None, divergence_penalty=None,
-    render_mode=None, shield="clip", **overrides)``: the arguments of
+    render_mode=None, shield="clip", clip_actions=False, **overrides)``: the arguments of
     :class:`lylatherm_env.tasks.Task` plus ``render_mode``; ``overrides`` are engine
     configuration fields (``plant``, ``dt``, ``t_f``, ``k_e``, ``lorenz_rho``, ...; see
     ``lylatherm_env.CONFIG_FIELDS``).

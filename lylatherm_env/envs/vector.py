@@ -38,12 +38,15 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     ## Arguments
 
     ``LyLAThermVectorEnv(num_envs, threads=None, autoreset_mode=AutoresetMode.NEXT_STEP,
-    render_mode=None, **task_kwargs)``: ``task_kwargs`` are those of ``LyLAThermEnv`` (the
-    arguments of :class:`lylatherm_env.tasks.Task`). ``threads`` is the number of worker threads
-    (default: one per core, never more than ``num_envs``; 1 steps on the calling thread).
-    ``autoreset_mode`` is ``NEXT_STEP`` (default), ``SAME_STEP`` (the final observation and info
-    are in ``info["final_obs"]`` / ``info["final_info"]``) or ``DISABLED`` (reset ended
-    sub-environments with ``reset(options={"reset_mask": mask})``).
+    render_mode=None, max_episode_steps=None, **task_kwargs)``: ``task_kwargs`` are those of
+    ``LyLAThermEnv`` (the arguments of :class:`lylatherm_env.tasks.Task`). ``threads`` is the
+    number of worker threads (default: one per core, never more than ``num_envs``; 1 steps on the
+    calling thread). ``autoreset_mode`` is ``NEXT_STEP`` (default), ``SAME_STEP`` (the final
+    observation and info are in ``info["final_obs"]`` / ``info["final_info"]``) or ``DISABLED``
+    (reset ended sub-environments with ``reset(options={"reset_mask": mask})``), as Gymnasium's
+    enum or its name in any case (``"same_step"``). ``max_episode_steps`` is a horizon in env
+    steps: an episode is truncated after that many steps, or at ``t_f``, whichever comes first
+    (what ``gym.make(..., max_episode_steps=...)`` does for the single env).
 
     Bad actions (wrong batch shape, NaN, outside ``[-1, 1]``) raise ``ShapeError`` or
     ``OutOfRangeError`` before any sub-environment moves.
@@ -74,17 +77,25 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         ):
             raise _core.OutOfRangeError(f"threads = {threads!r} is out of range: allowed None or [1, inf)")
         try:
-            mode = AutoresetMode(autoreset_mode)
+            if isinstance(autoreset_mode, str) and not isinstance(autoreset_mode, AutoresetMode):
+                mode = AutoresetMode(AutoresetMode.__members__.get(autoreset_mode.upper(), autoreset_mode))
+            else:
+                mode = AutoresetMode(autoreset_mode)
         except ValueError:
             allowed = ", ".join(repr(m.value) for m in AutoresetMode)
             raise _core.UnknownNameError(
                 f"unknown autoreset_mode {autoreset_mode!r}: allowed {allowed}"
             ) from None
         self.render_mode = check_render_mode(render_mode)
-        if max_episode_steps is not None:
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
             raise _core.OutOfRangeError(
-                "max_episode_steps is not supported: an episode ends at t_f (set t_f instead)"
+                f"max_episode_steps = {max_episode_steps!r} is out of range: allowed None or [1, inf)"
             )
+        #: The horizon in env steps (None: the episode ends at ``t_f`` only).
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         #: The shared task: configuration, action mode, reward, observation, shield.
         self.task = Task(**task_kwargs)
         self.num_envs = int(num_envs)
@@ -106,6 +117,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._temperature = np.zeros(n)
         self._started = np.zeros(n, dtype=bool)
         self._autoreset = np.zeros(n, dtype=bool)
+        self._episode_steps = np.zeros(n, dtype=np.int64)
         self._observations = np.zeros((n, self.single_observation_space.shape[0]), np.float32)
         self._histories: list[deque[tuple[float, float, float, float]]] = [
             deque(maxlen=RENDER_HISTORY) for _ in range(n)
@@ -209,6 +221,9 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             rewards[stepped] = reward[stepped]
             terminations[:] = diverged
             truncations[:] = report.finished & ~diverged & stepped
+            self._episode_steps[stepped] += 1
+            if self.max_episode_steps is not None:
+                truncations |= (self._episode_steps >= self.max_episode_steps) & ~diverged & stepped
             self._laws[stepped] = laws[stepped]
             self._schedules[stepped] = schedules[stepped]
             self._times[stepped] = report.time[stepped]
@@ -283,22 +298,29 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             "sub_envs": [self._pack(i) for i in range(self.num_envs)],
             "started": self._started.tolist(),
             "autoreset": self._autoreset.tolist(),
+            "episode_steps": self._episode_steps.tolist(),
             "observations": self._observations.copy(),
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restores a :meth:`get_state` dict; everything is checked before anything changes."""
         n = self.num_envs
-        keys = {"version", "sub_envs", "started", "autoreset", "observations"}
+        keys = {"version", "sub_envs", "started", "autoreset", "episode_steps", "observations"}
         if not isinstance(state, dict) or set(state) != keys:
             raise _core.SnapshotError("state must be a dict from LyLAThermVectorEnv.get_state()")
-        if len(state["sub_envs"]) != n or len(state["started"]) != n or len(state["autoreset"]) != n:
+        if any(len(state[key]) != n for key in ("sub_envs", "started", "autoreset", "episode_steps")):
             raise _core.ShapeError(f"state holds {len(state['sub_envs'])} sub-environments, expected {n}")
         parts = [snapshots.unpack(sub, self.task.config) for sub in state["sub_envs"]]
         observations = np.asarray(state["observations"], dtype=np.float32)
         if observations.shape != self._observations.shape:
             raise _core.ShapeError(f"state['observations'] has shape {observations.shape}, "
                                    f"expected {self._observations.shape}")
+        try:
+            episode_steps = np.array(state["episode_steps"], dtype=np.int64)
+        except (TypeError, ValueError, OverflowError):
+            raise _core.SnapshotError("state['episode_steps'] must hold integers") from None
+        if (episode_steps < 0).any():
+            raise _core.SnapshotError("state['episode_steps'] must hold integers >= 0")
         batch = _core.LoopBatch(self.task.config, n, self.threads, memory_limit())
         for i, (run, *_rest) in enumerate(parts):
             if run is not None:
@@ -315,6 +337,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             self._histories[i].extend(history)
         self._started = np.array(state["started"], dtype=bool)
         self._autoreset = np.array(state["autoreset"], dtype=bool)
+        self._episode_steps = episode_steps
         self._observations = observations.copy()
 
     # -- internals -------------------------------------------------------------------------
@@ -365,6 +388,7 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._temperature[i] = 0.0
         self._started[i] = True
         self._autoreset[i] = False
+        self._episode_steps[i] = 0
         self._histories[i].clear()
         run = self._batch.get(i)
         assert run is not None

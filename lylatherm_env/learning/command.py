@@ -22,6 +22,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from lylatherm_env.cli import plain
 from lylatherm_env.tasks.actions import ACTION_MODES
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
@@ -30,15 +31,21 @@ def _env_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("environment (LyLATherm-v0 arguments)")
     group.add_argument("--task", default="LyLATherm-v0", choices=tuple(TASKS),
                        help="the registered task (its arguments, with the options below on top)")
-    group.add_argument("--preset", default="paper", choices=("paper", "published-code"))
-    group.add_argument("--action-mode", default="k_t", choices=tuple(ACTION_MODES))
+    group.add_argument("--preset", default="paper", choices=("paper", "published-code"),
+                       help="the parameter preset (default paper)")
+    group.add_argument("--action-mode", default="k_t", choices=tuple(ACTION_MODES),
+                       help="what the action sets: kT, kT and the law, or a schedule (default k_t)")
     group.add_argument("--case", default=None, choices=("S1", "S2", "S3", "S4"),
                        help="the law held in k_t mode (default S2)")
-    group.add_argument("--shield", default="clip", choices=("clip", "report", "off"))
+    group.add_argument("--shield", default="clip", choices=("clip", "report", "off"),
+                       help="keep actions in the certificate's admissible set (clip, default), or only report")
     group.add_argument("--k-t-max", type=float, default=None,
                        help="top of the kT range (default: the largest admissible kT)")
     group.add_argument("--t-f", type=float, default=None, help="episode length in s (default 30)")
-    group.add_argument("--control-interval", type=float, default=0.1)
+    group.add_argument("--control-interval", type=float, default=0.1,
+                       help="simulated seconds per env step (default 0.1)")
+    group.add_argument("--reward-weights", nargs="+", default=None, metavar="TERM=W",
+                       help="reward term weights, e.g. tracking_rms=1 effort=1e-6 (default: the task's)")
 
 
 def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
@@ -51,24 +58,41 @@ def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
         kwargs["k_t_max"] = args.k_t_max
     if args.t_f is not None:
         kwargs["t_f"] = args.t_f
+    if args.reward_weights is not None:
+        kwargs["reward_weights"] = reward_weights_from(args.reward_weights)
     return task_kwargs(TASKS[args.task], kwargs)
+
+
+def reward_weights_from(pairs: list[str]) -> dict[str, float]:
+    """``["tracking_rms=1", "effort=1e-6"]`` as a dict (the terms are checked by the Task)."""
+    from lylatherm_env import OutOfRangeError
+
+    weights = {}
+    for pair in pairs:
+        term, _, value = pair.partition("=")
+        try:
+            weights[term] = float(value)
+        except ValueError:
+            raise OutOfRangeError(f"--reward-weights {pair!r}: expected TERM=WEIGHT, e.g. effort=1e-6") from None
+    return weights
 
 
 def add_subcommands(sub: Any) -> None:
     """Adds ``train`` and ``evaluate`` to the ``lylatherm`` command."""
     train = sub.add_parser("train", help="train a temperature policy (PPO or SAC)",
-                           description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    train.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
+                           description=plain(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter)
+    train.add_argument("--algo", default="ppo", choices=("ppo", "sac"), help="the algorithm (default ppo)")
     train.add_argument("--timesteps", type=int, default=None, help="env steps (default 60000)")
-    train.add_argument("--num-envs", type=int, default=8)
+    train.add_argument("--num-envs", type=int, default=8, help="environments stepped together (default 8)")
     train.add_argument("--threads", type=int, default=None, help="worker threads (default: cores)")
-    train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--out", type=Path, default=Path("runs/ppo"))
+    train.add_argument("--seed", type=int, default=0, help="seed of the policy and the training episodes (default 0)")
+    train.add_argument("--out", type=Path, default=Path("runs/ppo"), help="the run folder (default runs/ppo)")
     train.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                        help="continue RUN_DIR from its latest checkpoint, with its own settings "
                             "(--timesteps, when given, is the new total)")
     train.add_argument("--force", action="store_true", help="replace the run already in --out")
-    train.add_argument("--checkpoint-every", type=int, default=10_000)
+    train.add_argument("--checkpoint-every", type=int, default=10_000,
+                       help="env steps between checkpoints (default 10000)")
     train.add_argument("--tensorboard", action="store_true", help="log to OUT/tensorboard")
     hyper = train.add_argument_group("hyperparameters")
     hyper.add_argument("--learning-rate", type=float, default=3e-4, help="optimizer step size (default 3e-4)")
@@ -78,32 +102,33 @@ def add_subcommands(sub: Any) -> None:
     hyper.add_argument("--gamma", type=float, default=0.99, help="discount factor (default 0.99)")
     hyper.add_argument("--net-arch", type=int, nargs="+", default=[64, 64],
                        help="hidden layer sizes of the policy and value networks (default 64 64)")
-    train.add_argument("--no-progress", action="store_true")
+    train.add_argument("--no-progress", action="store_true", help="no progress bar")
     _env_options(train)
     train.set_defaults(run=_train)
 
     evaluate = sub.add_parser("evaluate", help="a trained policy against fixed baselines",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=plain(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter)
     evaluate.add_argument("run_dir", type=Path, help="directory written by lylatherm train")
     evaluate.add_argument("--seeds", type=int, default=16, help="held-out seeds (default 16)")
-    evaluate.add_argument("--first-seed", type=int, default=10_000)
+    evaluate.add_argument("--first-seed", type=int, default=10_000, help="the first held-out seed (default 10000)")
     evaluate.add_argument("--sweep-seeds", type=int, default=4,
                           help="tuning seeds of the constant-kT sweep (default 4)")
     evaluate.add_argument("--sweep-points", type=int, default=9,
                           help="constant kT values of the sweep, both ends of the range included (default 9)")
     evaluate.add_argument("--out", type=Path, default=None, help="default RUN_DIR/evaluation")
-    evaluate.add_argument("--no-progress", action="store_true")
+    evaluate.add_argument("--no-progress", action="store_true", help="no progress bar")
     evaluate.set_defaults(run=_evaluate)
 
     tasks = sub.add_parser("tasks", help="per task: the constant-kT sweep and the tuned baselines",
-                           description=overview_doc(), formatter_class=argparse.RawDescriptionHelpFormatter)
+                           description=plain(overview_doc()), formatter_class=argparse.RawDescriptionHelpFormatter)
     tasks.add_argument("--task", action="append", choices=tuple(TASKS), default=None,
                        help="a task to include (repeatable; default: every task)")
     tasks.add_argument("--seeds", type=int, default=16, help="held-out seeds (default 16)")
     tasks.add_argument("--tuning-seeds", type=int, default=4, help="tuning seeds (default 4)")
     tasks.add_argument("--points", type=int, default=9, help="constant kT values of the sweep (default 9)")
-    tasks.add_argument("--out", type=Path, default=Path("lylatherm-tasks"))
-    tasks.add_argument("--no-progress", action="store_true")
+    tasks.add_argument("--out", type=Path, default=Path("lylatherm-tasks"),
+                       help="the report folder (default lylatherm-tasks)")
+    tasks.add_argument("--no-progress", action="store_true", help="no progress bar")
     tasks.set_defaults(run=_tasks)
 
 

@@ -108,7 +108,9 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 def write(report: dict[str, Any], results: list[Episodes], out: Path) -> None:
-    """``evaluation.md``, ``evaluation.json``, ``episodes.csv`` and ``evaluation.png``."""
+    """``evaluation.md``, ``evaluation.json``, ``episodes.csv``, ``evaluation.png`` and, from the
+    run's ``monitor.csv``, ``learning_curve.png``.
+    """
     (out / "evaluation.md").write_text(markdown(report))
     write_json(out / "evaluation.json", report)
     with (out / "episodes.csv").open("w", newline="") as handle:
@@ -118,6 +120,53 @@ def write(report: dict[str, Any], results: list[Episodes], out: Path) -> None:
             for i, seed in enumerate(r.seeds):
                 writer.writerow([r.name, seed, *(repr(r.metrics[m][i]) for m in METRICS), int(r.diverged[i])])
     figure(report, results, out / "evaluation.png")
+    monitor = Path(report["run"]) / "monitor.csv"
+    if monitor.exists():
+        learning_curve(monitor, report, out / "learning_curve.png")
+
+
+def learning_curve(monitor: Path, report: dict[str, Any], path: Path, window: int = 50) -> Path | None:
+    """The training episodes' cost (minus the return) and RMS tracking error against env steps
+    (a running mean over ``window`` episodes), from ``monitor.csv``, with the held-out means of
+    the best constant kT and the best schedule as reference lines. None when the file has no
+    episode.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    with monitor.open() as handle:
+        handle.readline()  # the JSON header line
+        rows = list(csv.DictReader(handle))
+    if not rows:
+        return None
+    steps = np.cumsum([float(r["l"]) for r in rows])
+    panels = [("r", "episode cost = -return")]
+    if "episode_rms_e" in rows[0]:
+        panels.append(("episode_rms_e", "episode rms |e|"))
+    figure = Figure(figsize=(9, 3.2 * len(panels)), dpi=110)
+    axes = figure.subplots(len(panels), 1, squeeze=False)[:, 0]
+    for ax, (key, label) in zip(axes, panels):
+        values = np.array([float(r[key]) for r in rows]) * (-1.0 if key == "r" else 1.0)
+        w = min(window, len(values))
+        smooth = np.convolve(values, np.ones(w) / w, mode="valid")
+        ax.plot(steps, np.maximum(values, 1e-6), ".", ms=2, alpha=0.25, color="C0")
+        ax.plot(steps[w - 1:], np.maximum(smooth, 1e-6), color="C0", lw=1.5,
+                label=f"training episodes (mean of {w})")
+        metric, sign = ("return", -1.0) if key == "r" else ("rms_e", 1.0)
+        for i, (name, entry) in enumerate(list(report["controllers"].items())[1:3]):
+            ax.axhline(sign * entry[metric]["mean"], color=f"C{i + 1}", ls="--", lw=1,
+                       label=f"{name} (held-out mean)")
+        ax.set_ylabel(label)
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=7)
+    axes[-1].set_xlabel("env steps")
+    figure.suptitle(f"{report['task']}: {report['algo']} training, {int(steps[-1])} steps", fontsize=10)
+    figure.tight_layout()
+    figure.savefig(path)
+    return path
 
 
 def _band(ax: Any, t: list[float], rows: list[list[float]], label: str, log: bool) -> None:
@@ -157,17 +206,20 @@ def figure(report: dict[str, Any], results: list[Episodes], path: Path) -> Path:
     for ax in (error_ax, k_t_ax):
         ax.grid(alpha=0.3)
     names = [r.name for r in results]
+    # The cost -return on a log axis: every controller stays visible, the failing baselines
+    # (returns near -100 from divergence) and the close ones (near -1) alike.
     for i, r in enumerate(results):
-        values = np.asarray(r.metrics["return"], float)
-        finite = values[np.isfinite(values)]
+        cost = -np.asarray(r.metrics["return"], float)
+        finite = np.maximum(cost[np.isfinite(cost)], 1e-6)
         jitter = np.linspace(-0.15, 0.15, len(finite)) if len(finite) > 1 else np.zeros(len(finite))
         returns_ax.plot(finite, i + jitter, ".", ms=4, alpha=0.7)
         if len(finite):
             returns_ax.plot([finite.mean()], [i], "k|", ms=14)
+    returns_ax.set_xscale("log")
     returns_ax.set_yticks(range(len(names)), [n if len(n) < 38 else n[:36] + "..." for n in names], fontsize=7)
     returns_ax.invert_yaxis()
-    returns_ax.set_xlabel("return per held-out seed")
-    returns_ax.grid(alpha=0.3)
+    returns_ax.set_xlabel("cost = -return per held-out seed (log; | the mean)")
+    returns_ax.grid(alpha=0.3, which="both")
     figure.suptitle(f"{report['task']}: {report['algo']}, {report['timesteps']} steps, "
                     f"{len(report['held_out_seeds'])} held-out seeds", fontsize=10)
     figure.tight_layout()

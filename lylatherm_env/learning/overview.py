@@ -79,7 +79,9 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 def figure(report: dict[str, Any], path: Path) -> Path:
-    """Return against constant kT per task (tuning seeds), with the best schedule as a line."""
+    """The cost (minus the mean return, log axis) against constant kT (linear axis) per task on
+    the tuning seeds, with the best hand schedule as a line.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -89,19 +91,16 @@ def figure(report: dict[str, Any], path: Path) -> Path:
     figure = Figure(figsize=(4.2 * len(tasks), 3.6), dpi=110)
     axes = figure.subplots(1, len(tasks), squeeze=False)[0]
     for ax, (task_id, entry) in zip(axes, tasks.items()):
-        k = [s["k_t"] for s in entry["sweep"]]
-        r = [s["mean_return"] for s in entry["sweep"]]
-        finite = [(a, b) for a, b in zip(k, r) if math.isfinite(b)]
-        ax.plot([a for a, _ in finite], [b for _, b in finite], "o-", label="constant kT")
+        finite = [(s["k_t"], -s["mean_return"]) for s in entry["sweep"] if math.isfinite(s["mean_return"])]
+        ax.plot([a for a, _ in finite], [max(b, 1e-6) for _, b in finite], "o-", label="constant kT")
         best = max(entry["schedules"], key=lambda s: s["mean_return"])
-        ax.axhline(best["mean_return"], color="C1", ls="--", label="best hand schedule")
+        ax.axhline(max(-best["mean_return"], 1e-6), color="C1", ls="--", label="best hand schedule")
         ax.set_xlabel("kT")
-        ax.set_ylabel("mean return (tuning seeds)")
+        ax.set_xlim(left=0.0)
+        ax.set_yscale("log")
+        ax.set_ylabel("cost = -mean return (tuning seeds)")
         ax.set_title(task_id, fontsize=9)
-        low = min(b for _, b in finite)
-        high = max(max(b for _, b in finite), best["mean_return"])
-        ax.set_ylim(max(low, high - 4 * (high - np.median([b for _, b in finite]) + 1e-9)), high + 0.05 * abs(high))
-        ax.grid(alpha=0.3)
+        ax.grid(alpha=0.3, which="both")
     axes[0].legend(fontsize=7)
     figure.tight_layout()
     figure.savefig(path)

@@ -28,6 +28,7 @@ import numpy as np
 
 from lylatherm_env import _core
 from lylatherm_env.outputs import check_destination, strict
+from lylatherm_env.tasks import Task
 
 #: The algorithms ``lylatherm train`` offers.
 ALGORITHMS = ("ppo", "sac")
@@ -225,6 +226,7 @@ def train(
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise _core.OutOfRangeError(f"{name} = {value!r} is out of range: allowed [{low}, inf)")
     env_kwargs = dict(env_kwargs or {})
+    Task(**env_kwargs)  # every environment argument checked before anything is written
     check_destination(out)
     if not resume and out.exists() and any(out.iterdir()):
         if not force:

@@ -47,8 +47,10 @@ class ActionMode:
     #: What the shield keeps the actions in.
     admissible_set: ClassVar[str]
 
-    def __init__(self, k_t_max: float) -> None:
+    def __init__(self, k_t_max: float, clip: bool = False) -> None:
         self.k_t_max = k_t_max
+        #: Whether finite actions outside ``[-1, 1]`` are clipped into it (else they raise).
+        self.clip = clip
         self.shape = (len(self.components),)
         self.space = spaces.Box(-1.0, 1.0, shape=self.shape, dtype=np.float32)
 
@@ -58,8 +60,8 @@ class ActionMode:
 
         Raises:
             ShapeError: the wrong shape.
-            OutOfRangeError: a non-real dtype, a NaN, or a value outside ``[-1, 1]``; the
-                message names the entry.
+            OutOfRangeError: a non-real dtype, a NaN, or a value outside ``[-1, 1]`` (unless
+                ``clip``: then only a NaN or an infinity); the message names the entry.
         """
         name = "action" if batch is None else "actions"
         shape = self.shape if batch is None else (batch, *self.shape)
@@ -67,6 +69,8 @@ class ActionMode:
             array = actions  # the common case, checked without the array machinery
         else:
             array = as_float_array(name, actions, shape)
+        if self.clip:
+            array = np.clip(as_float_array(name, array, shape), -1.0, 1.0)  # NaN and inf still raise
         if batch is None:
             values = array.tolist()
             for j, value in enumerate(values):

@@ -5,6 +5,12 @@ for one run, ``BatchReport`` for a batch: the same attributes, floats or arrays)
 formula serves both environments. The reward is ``-sum_k w_k term_k`` over the terms with a
 non-zero weight, in the order of :data:`TERMS`; ``info["reward_terms"]`` holds every term's
 value.
+
+The reward is bounded: in the interval in which the loop diverged, the terms other than
+``divergence`` measure the blow-up rather than the tracking, so together they count at most the
+divergence penalty ``P``, and that step's reward lies in ``[-2P, -P]`` (by default
+``[-200, -100]``; before this bound a diverging episode could score about -5000). Every other
+step's reward is the plain sum.
 """
 
 from __future__ import annotations
@@ -12,6 +18,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from lylatherm_env._core import ShapeError, UnknownNameError
 from lylatherm_env._validation import as_real
@@ -123,6 +131,11 @@ class Reward:
         total: Any = 0.0
         for name, weight in self._weighted:
             total = total + weight * terms[name]
+        diverged = report.diverged
+        if diverged if isinstance(diverged, bool) else diverged.any():
+            penalty = self.weights.get("divergence", 0.0)
+            bounded = penalty + np.fmin(total - penalty * terms["divergence"], penalty)  # fmin: NaN counts as P
+            total = float(bounded) if isinstance(diverged, bool) else np.where(diverged, bounded, total)
         return -total, terms
 
     def describe(self) -> str:

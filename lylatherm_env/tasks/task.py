@@ -53,6 +53,8 @@ class Task:
         reward_weights: ``{term: weight}`` (:mod:`lylatherm_env.tasks.rewards`) or ``(w_e, w_f)``.
         divergence_penalty: weight of the ``divergence`` term (default 100).
         shield: ``"clip"``, ``"report"`` or ``"off"``.
+        clip_actions: clip finite actions outside ``[-1, 1]`` into the box (for policies that
+            sample outside it) instead of raising.
         overrides: engine configuration fields (``lylatherm_env.CONFIG_FIELDS``).
         **more_overrides: more configuration fields, as keywords.
     """
@@ -68,6 +70,7 @@ class Task:
         reward_weights: dict[str, float] | tuple[float, float] | None = None,
         divergence_penalty: float | None = None,
         shield: str = "clip",
+        clip_actions: bool = False,
         overrides: dict[str, Any] | None = None,
         **more_overrides: Any,
     ) -> None:
@@ -98,7 +101,9 @@ class Task:
             admissible = self.admissible_k_t_max
             k_t_max = admissible if 0.0 < admissible < math.inf else K_T_CAP
         self.k_t_max = as_real("k_t_max", k_t_max, 1e-12, 1e6)
-        self.action: ActionMode = ACTION_MODES[action_mode](self.k_t_max)
+        if not isinstance(clip_actions, (bool, np.bool_)):
+            raise _core.WrongTypeError(f"clip_actions must be True or False, got {clip_actions!r}")
+        self.action: ActionMode = ACTION_MODES[action_mode](self.k_t_max, bool(clip_actions))
         self.action_mode = action_mode
         dt = self.config.dt
         interval = as_real("control_interval", control_interval, dt, self.config.t_f)
