@@ -146,6 +146,22 @@ def test_reset_options_and_render():
     for _ in range(3):
         env.step(env.action_space.sample())
     frame = env.render()
-    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.dtype == np.uint8 and frame.shape == (360, 480, 3)
     with pytest.raises(ValueError, match="bogus"):
         env.reset(options={"bogus": 1})
+
+
+def test_the_frame_draws_each_panel_line_in_its_colour_where_the_values_are():
+    from lylatherm_env.plotting import FRAME_SHAPE, PANELS, render_history
+
+    rising = [(0.1 * k, 10.0 ** (k / 10 - 3), 0.1 * k, 1e-3 * (k + 1)) for k in range(30)]
+    frame = render_history(rising)
+    assert frame.shape == (*FRAME_SHAPE, 3)
+    for _, _, _, colour in PANELS:
+        rows, cols = np.nonzero(np.all(frame == colour, axis=-1))
+        assert rows.size > 100  # the label (10 pixels high, above the panel) and the line
+        line = rows > rows.min() + 11
+        left, right = cols[line] < 150, cols[line] > 350  # the line rises from left to right
+        assert rows[line][left].mean() > rows[line][right].mean() + 20
+    for history in ([], [(0.0, 1.0, 0.0, 0.0)], [(0.0, np.nan, np.inf, -1.0)] * 3):
+        assert render_history(history).shape == (*FRAME_SHAPE, 3)
