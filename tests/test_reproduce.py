@@ -42,10 +42,11 @@ def test_report_files_and_structure(small_report):
         assert (out / name).stat().st_size > 0, name
     text = (out / "report.md").read_text()
     for heading in ("## 1. Table 1", "## 2. Published-code", "## 3. From the published code",
-                    "## 4. Paper preset over 2 seeds", "## 5. Figures"):
+                    "## 4. Paper preset over 2 seeds", "## 5. What the improvement is made of: ablations, paper",
+                    "## 6. What the improvement is made of: ablations, published-code", "## 7. Figures"):
         assert heading in text
     on_disk = json.loads((out / "report.json").read_text())
-    assert set(on_disk) == {"meta", "table1", "published", "road", "paper"}
+    assert set(on_disk) == {"meta", "table1", "published", "road", "paper", "ablations"}
     assert [r["rung"] for r in on_disk["road"]] == [r.name for r in ROAD]
     assert on_disk["paper"]["cases"]["S2"]["runs"] == 2
     rows = list(csv.DictReader((out / "runs.csv").open()))
@@ -124,3 +125,21 @@ def test_without_torch_the_published_rows_are_intervals_over_seeds():
     assert s2["summary"]["final_e"]["mean"] == pytest.approx(want, rel=1e-15)
     assert built["published"]["S1"]["matches"] is True
     assert "(interval)" in report.markdown(built)
+
+
+def test_ablation_numbers_equal_independent_runs(small_report):
+    """Each ablation cell against simulate calls made here, and the contrasts against their rows."""
+    built, out = small_report
+    paper = built["ablations"]["paper"]
+    runs = [L.simulate("paper", "S3", seed=s, ito_compensation=True, weight_noise=False) for s in (0, 1)]
+    cell = paper["variants"]["gain-matched"]["S3"]["off_rms"]
+    assert cell["mean"] == pytest.approx(np.mean([r.off_rms for r in runs]), rel=1e-15)
+    s1 = [L.simulate("paper", "S1", seed=s) for s in (0, 1)]
+    difference = paper["contrasts"]["gain-matched - S1"]["S3"]["off_rms"]
+    assert difference["mean"] == pytest.approx(np.mean([a.off_rms - b.off_rms for a, b in zip(runs, s1)]), rel=1e-12)
+    published = built["ablations"]["published-code"]
+    alone = [L.simulate("published-code", "S4", seed=s, ito_compensation=False) for s in (0, 1)]
+    assert published["variants"]["noise only"]["S4"]["rms_e"]["mean"] == pytest.approx(
+        np.mean([r.rms_e for r in alone]), rel=1e-15)
+    assert paper["gain_check"]["1"]["max_relative_difference"] < 1e-2
+    assert "Ito compensation" in paper["conclusion"] and (out / "ablations.png").stat().st_size > 0

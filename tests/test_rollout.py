@@ -138,3 +138,18 @@ def test_the_published_code_preset_defaults_to_the_published_weights():
     explicit = L.simulate("published-code", "S1", initial_weights=L.published_initial_weights())
     assert (r.final_e, r.final_f, r.off_rms) == (explicit.final_e, explicit.final_f, explicit.off_rms)
     assert L.simulate("published-code", "S1", width=8).steps > 0  # another network: a Kaiming draw
+
+
+def test_weight_noise_off_is_the_loop_with_the_equivalent_feedback_gain():
+    """S2 without its weight noise keeps the Ito compensation -1/2 (p+1) gamma kT c0 e, an extra
+    proportional gain: S1 with k_e + 1/2 (p+1) gamma kT c0 is the same loop (the same numbers up
+    to rounding in u)."""
+    config = L.resolve_config("paper")
+    for k_t in (0.03, 1.0):
+        quiet = L.simulate("paper", "S2", k_t=k_t, seed=3, t_f=2.0, weight_noise=False)
+        gain = config.k_e + 0.5 * (config.parameter_count + 1) * config.gamma * k_t * 9.0
+        matched = L.simulate("paper", "S1", seed=3, t_f=2.0, k_e=gain)
+        for m in ("rms_e", "rms_f", "off_rms"):
+            assert getattr(quiet, m) == pytest.approx(getattr(matched, m), rel=1e-9)
+        noisy = L.simulate("paper", "S2", k_t=k_t, seed=3, t_f=2.0)
+        assert noisy.rms_e != quiet.rms_e  # the noise is what the switch removes

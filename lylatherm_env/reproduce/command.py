@@ -43,12 +43,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-torch", action="store_true",
                         help="do not use the published increments even if torch is importable")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--no-ablations", action="store_true",
+                        help="skip the ablations (gain-matched, noise only, noise with compensation)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
 def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", backend: str = "local",
               ray_address: str | None = None, use_torch: bool | None = None, make_figures: bool = True,
-              progress: bool = True, quick: bool = False) -> dict[str, Any]:
+              progress: bool = True, quick: bool = False, ablations: bool = True) -> dict[str, Any]:
     """Runs the whole reproduction and writes the report; returns the report dict."""
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         from lylatherm_env import OutOfRangeError
@@ -61,7 +63,7 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
     weights = published_initial_weights()
     increments = published_increments() if torch else None
     runs = (plan.published_runs(weights, increments, seeds) + plan.road_runs(weights, seeds)
-            + plan.paper_runs(seeds))
+            + plan.paper_runs(seeds) + (plan.ablation_runs(seeds) if ablations else []))
     results = run_all([r.kwargs for r in runs], backend=backend, desc="reproduce",
                       progress=progress, address=ray_address)
     meta: dict[str, Any] = {"seeds": seeds, "backend": backend, "torch": torch, "quick": quick,
@@ -81,6 +83,10 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
             values = {m: {c: per_seed[c][m] for c in plan.CASE_NAMES} for m in report.METRICS}
             figures.distributions(values, work / "distributions.png", f"Paper preset across {seeds} seeds")
             figure_paths.append(str(out / "distributions.png"))
+            if "ablations" in built:
+                figures.ablations(built["ablations"], work / "ablations.png",
+                                  f"What the improvement is made of ({seeds} seeds, mean and 95% interval)")
+                figure_paths.append(str(out / "ablations.png"))
         meta["figures"] = figure_paths
         meta["elapsed_s"] = time.perf_counter() - start
         report.write(built, runs, results, work)
@@ -92,7 +98,7 @@ def main(args: argparse.Namespace) -> int:
     seeds = args.seeds if args.seeds is not None else (QUICK_SEEDS if args.quick else DEFAULT_SEEDS)
     built = reproduce(seeds=seeds, out=args.out, backend=args.backend, ray_address=args.ray_address,
                       use_torch=not args.no_torch, make_figures=not args.no_figures,
-                      progress=not args.no_progress, quick=args.quick)
+                      progress=not args.no_progress, quick=args.quick, ablations=not args.no_ablations)
     print(report.markdown(built))
     print(f"report written to {args.out}/ (report.md, report.json, runs.csv"
           + (", figures" if not args.no_figures else "") + ")")

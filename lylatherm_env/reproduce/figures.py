@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -64,6 +65,39 @@ def distributions(values: dict[str, dict[str, list[float]]], path: Path, title: 
             ax.plot(i + jitter, d, ".", ms=4, alpha=0.6, color="k")
         ax.set_title(metric)
         ax.grid(alpha=0.3)
+    figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path)
+    return path
+
+
+def ablations(ablation: dict[str, dict[str, Any]], path: Path, title: str) -> Path:
+    """The ablation variants' mean and 95% interval per case, one panel per metric and preset:
+    ``ablation[preset]["variants"][variant][case][metric]`` (summaries).
+    """
+    presets = list(ablation)
+    metrics = ("rms_e", "off_rms")
+    figure, axes = _figure(len(presets), len(metrics), (5.2 * len(metrics), 3.2 * len(presets)))
+    for row, preset in enumerate(presets):
+        variants = ablation[preset]["variants"]
+        names = list(variants)
+        for col, metric in enumerate(metrics):
+            ax = axes[row, col]
+            cases = [c for c in variants[names[-1]]]
+            for j, name in enumerate(names):
+                for i, case in enumerate(cases):
+                    entry = variants[name].get(case) or variants[name].get("S1")
+                    summary = entry[metric]
+                    x = i + (j - (len(names) - 1) / 2) * 0.18
+                    if summary["n"] >= 2:
+                        ax.errorbar(x, summary["mean"], yerr=[[summary["mean"] - summary["low"]],
+                                                              [summary["high"] - summary["mean"]]],
+                                    fmt="o", ms=4, capsize=3, color=f"C{j}", label=name if i == 0 else None)
+            ax.set_xticks(range(len(cases)), cases)
+            ax.set_ylabel(metric)
+            ax.set_title(f"{preset} preset", fontsize=9)
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
     figure.suptitle(title)
     figure.tight_layout()
     figure.savefig(path)

@@ -10,6 +10,11 @@ A :class:`Run` is one :func:`~lylatherm_env.simulate` call (its keyword argument
   ``docs/model.md`` section 2 per rung (:data:`ROAD`), every rung with the shipped initial
   weights; S1 once, S2..S4 per noise seed.
 - ``"paper"``: the paper preset, every case per seed (Kaiming initial weights from the seed).
+- ``"ablation/<preset>"``: what the improvement of S2..S4 over S1 is made of, per seed, for
+  the paper and the published-code preset (:data:`ABLATIONS`): the deterministic loop with the
+  same Ito compensation gain, the noise without the compensation, and the paper's noise with it;
+  for S2 also S1 with the equivalent feedback gain ``k_e + 1/2 (p+1) gamma kT c0`` at the
+  paper's ``kT`` and at ``kT = 1`` (:data:`GAIN_CHECK_K_T`).
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from lylatherm_env.presets import CASES
+from lylatherm_env.presets import CASES, case_action
 
 #: The paper's four runs.
 CASE_NAMES = tuple(CASES)
@@ -109,3 +114,67 @@ def paper_runs(seeds: int) -> list[Run]:
     """The paper preset: every case under every seed."""
     return [Run("paper", "paper preset", case, seed, {"preset": "paper", "case": case, "seed": seed})
             for seed in range(seeds) for case in CASE_NAMES]
+
+
+@dataclass(frozen=True)
+class Ablation:
+    """One variant of a noisy case: its name, what it is, and its overrides."""
+
+    name: str
+    meaning: str
+    overrides: dict[str, Any]
+
+
+#: The ablations of S2..S4, each paired by seed with S1 and with each other.
+ABLATIONS: tuple[Ablation, ...] = (
+    Ablation("gain-matched", "Ito compensation on, weight noise off: the deterministic loop with "
+             "the same extra feedback gain", {"ito_compensation": True, "weight_noise": False}),
+    Ablation("noise only", "weight noise at the paper's kT, Ito compensation off",
+             {"ito_compensation": False, "weight_noise": True}),
+    Ablation("noise with compensation", "the paper: weight noise and Ito compensation",
+             {"ito_compensation": True, "weight_noise": True}),
+)
+
+#: The ``kT`` values at which S2 is compared with S1 at the equivalent gain.
+GAIN_CHECK_K_T = (0.03, 1.0)
+
+#: The presets the ablations run under.
+ABLATION_PRESETS = ("paper", "published-code")
+
+
+def equivalent_gain(preset: str, k_t: float, c0: float) -> float:
+    """``k_e + 1/2 (p+1) gamma kT c0``: the feedback gain of S1 that equals S2's loop without
+    its weight noise (the Ito compensation term ``-1/2 (p+1) gamma kT c0 e``).
+    """
+    from lylatherm_env import resolve_config
+
+    config = resolve_config(preset)
+    return config.k_e + 0.5 * (config.parameter_count + 1) * config.gamma * k_t * c0
+
+
+def ablation_runs(seeds: int) -> list[Run]:
+    """Per preset and seed: S1, every :data:`ABLATIONS` variant of S2..S4, and S2 against S1 at
+    the equivalent gain for every :data:`GAIN_CHECK_K_T`. The published-code preset uses its
+    shipped initial weights (the seed sets the noise); the paper preset draws them from the
+    seed. Under the paper preset the S1 and paper rows are the ``"paper"`` section's runs.
+    """
+    runs = []
+    c0 = case_action("S2")[1]["c0"]
+    for preset in ABLATION_PRESETS:
+        section = f"ablation/{preset}"
+        for seed in range(seeds):
+            base = {"preset": preset, "seed": seed}
+            if preset != "paper":
+                runs.append(Run(section, "S1", "S1", seed, {**base, "case": "S1"}))
+            for case in CASE_NAMES[1:]:
+                for ablation in ABLATIONS:
+                    if preset == "paper" and ablation.name == "noise with compensation":
+                        continue
+                    runs.append(Run(section, ablation.name, case, seed, {**base, "case": case, **ablation.overrides}))
+            for k_t in GAIN_CHECK_K_T:
+                if k_t != case_action("S2")[0] or preset != "paper":
+                    runs.append(Run(section, f"S2 at kT = {k_t:g}", "S2", seed,
+                                    {**base, "case": "S2", "k_t": k_t, "ito_compensation": True}))
+                runs.append(Run(section, f"S1 at the gain of kT = {k_t:g}", "S1", seed,
+                                {**base, "case": "S1", "k_e": equivalent_gain(preset, k_t, c0)}))
+    return runs

@@ -97,6 +97,7 @@ macro_rules! config_fields {
             feedforward: $crate::config::Feedforward = $crate::config::Feedforward::Analytic, $crate::fields::Check::Any,
                 "Desired trajectory and feed-forward: \"analytic\" (x_d and x_d' from the reference) or \"integrated\" (the published code).";
             ito_compensation: bool = true, $crate::fields::Check::Any, "Include -1/2 (p+1) gamma kT mu in eq. (controller).";
+            weight_noise: bool = true, $crate::fields::Check::Any, "Include the diffusion gamma sqrt(kT T) dW in the update law (false, with kT > 0: the deterministic loop that keeps the Ito compensation gain, an ablation).";
             adaptation_gradient: bool = true, $crate::fields::Check::Any, "Include Phi'^T e in the drift of the update law (the published script's gradient is identically zero).";
             mu_gradient_scale: f64 = 1.0, $crate::fields::Check::Range(0.0, 1e6), "Factor on (dmu/dtheta)^T e in the drift: 1 in the paper, 1/2 in the published code.";
             projection: $crate::projection::ProjectionKind = $crate::projection::ProjectionKind::Krstic, $crate::fields::Check::Any,

@@ -361,7 +361,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let active = self.active;
         // What the controller sees (x + n under sensor noise); the plant integrates the true x.
         let x_seen = self.measured();
-        let noisy = action.k_t > 0.0;
+        let noisy = action.k_t > 0.0 && cfg.weight_noise;
         let draw_increments = noisy && increment_row.is_none();
         let sqrt_dt = dt.sqrt();
         if draw_increments {
