@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every test of the project: the Rust formatting and lints, the Rust core (cargo test), then the
 # package built and installed with its test extras, lint and type checks, its type stubs checked
-# against the compiled module, and pytest.
+# against the compiled module, pytest, and the packaging smoke test (scripts/package_smoke.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -28,3 +28,6 @@ python3 -m mypy.stubtest lylatherm_env._core
 
 echo "== pytest"
 pytest "$root/tests" --rootdir "$root" -c "$root/pyproject.toml" -p no:cacheprovider
+
+echo "== packaging: sdist, wheel, a wheel from the sdist, the wheel in a fresh venv"
+bash "$root/scripts/package_smoke.sh"

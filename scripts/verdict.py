@@ -40,11 +40,9 @@ def markdown(reports: list[dict[str, Any]]) -> str:
     for r in reports:
         policy = next(iter(r["controllers"].values()))["return"]
         diffs = [r["policy_minus"][a]["return"] for a in AGAINST]
-        wins = [d["low"] > 0 for d in diffs]
-        losses = [d["high"] < 0 for d in diffs]
-        verdict = ("beats both" if all(wins) else "beats the best constant only" if wins[0] and not wins[1]
-                   else "loses to both" if all(losses) else "loses to the best constant" if losses[0]
-                   else "no significant difference")
+        outcome = ["beats" if d["low"] > 0 else "loses to" if d["high"] < 0 else "ties with" for d in diffs]
+        verdict = (f"{outcome[0]} both" if outcome[0] == outcome[1]
+                   else f"{outcome[0]} the best constant, {outcome[1]} the best schedule")
         wall = f"{r['elapsed_s'] / 60:.1f} min" if r.get("elapsed_s") else "-"
         lines.append(f"| {r['task']} | {r['algo'].upper()} | {r['timesteps']} | {wall} | "
                      f"{format_summary(policy, '.4g')} | {format_summary(diffs[0], '.3g')} | "
