@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every test of the project: the Rust formatting and lints, the Rust core (cargo test), then the
 # package built and installed with its test extras, lint and type checks, its type stubs checked
-# against the compiled module, pytest, and the packaging smoke test (scripts/package_smoke.sh).
+# against the compiled module, the docs site built strictly, pytest (with the examples in their
+# short mode), and the packaging smoke test (scripts/package_smoke.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -12,11 +13,11 @@ cargo clippy --workspace --all-targets --release -q -- -D warnings
 echo "== cargo test (lylatherm-core)"
 cargo test --release
 
-echo "== pip install .[test,ray]"
-python3 -m pip install --quiet --disable-pip-version-check ".[test,ray]"
+echo "== pip install .[test,ray,rllib,docs]"
+python3 -m pip install --quiet --disable-pip-version-check ".[test,ray,rllib,docs]"
 
 echo "== ruff, mypy (the package's own code)"
-python3 -m ruff check lylatherm_env scripts tests
+python3 -m ruff check lylatherm_env scripts tests examples docs
 python3 -m mypy lylatherm_env
 
 # Run the Python tools from outside the repository so that the installed package (with its
@@ -25,6 +26,11 @@ root="$PWD"
 cd /tmp
 echo "== mypy.stubtest lylatherm_env._core"
 python3 -m mypy.stubtest lylatherm_env._core
+
+echo "== the docs site: mkdocs build --strict (warnings, broken links and anchors fail)"
+site="$(mktemp -d)"
+(cd "$root" && NO_MKDOCS_2_WARNING=1 mkdocs build --strict --quiet -d "$site")
+rm -rf "$site"
 
 echo "== pytest"
 pytest "$root/tests" --rootdir "$root" -c "$root/pyproject.toml" -p no:cacheprovider

@@ -1,0 +1,64 @@
+"""The documentation: the generated task pages are current, and every relative link of the
+README, the changelog and the docs pages names a file that exists and, for a Markdown page, a
+heading it has (the docs site's own build, ``mkdocs build --strict`` in ``scripts/test.sh``,
+checks the site's links and anchors again)."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+LINK = re.compile(r"\]\(([^)\s]+)\)")
+
+
+def slug(heading: str) -> str:
+    """The anchor of a heading as the docs site makes it (Python-Markdown's ``toc`` slugify, which
+    gives GitHub's anchors for the headings used here)."""
+    from markdown.extensions.toc import slugify
+
+    return slugify(re.sub(r"[`*]", "", heading).strip(), "-")
+
+
+def anchors(page: Path) -> set[str]:
+    in_code, found = False, set()
+    for line in page.read_text().splitlines():
+        if line.startswith("```"):
+            in_code = not in_code
+        elif not in_code and line.startswith("#"):
+            found.add(slug(line.lstrip("#")))
+    return found
+
+
+def documents() -> list[Path]:
+    return [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").rglob("*.md"))]
+
+
+def test_the_generated_task_pages_are_up_to_date():
+    check = subprocess.run([sys.executable, str(ROOT / "scripts" / "generate_docs.py"), "--check"],
+                           capture_output=True, text=True, cwd="/")
+    assert check.returncode == 0, check.stderr
+
+
+@pytest.mark.parametrize("document", documents(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_relative_link_resolves(document):
+    broken = []
+    for target in LINK.findall(document.read_text()):
+        if re.match(r"[a-z]+:", target):
+            continue  # an external address: not fetched here
+        path, _, anchor = target.partition("#")
+        resolved = (document.parent / path).resolve() if path else document
+        if not resolved.exists():
+            broken.append(f"{target}: no such file")
+        elif anchor and resolved.suffix == ".md" and anchor not in anchors(resolved):
+            broken.append(f"{target}: no heading with anchor #{anchor}")
+    assert not broken, broken
+
+
+def test_the_anchor_rule_matches_the_headings_it_is_used_on():
+    assert slug(" 3. The certificate, the admissible set and the shield") == \
+        "3-the-certificate-the-admissible-set-and-the-shield"
+    assert slug("Step size (paper preset, published initial weights, seed 0)") == \
+        "step-size-paper-preset-published-initial-weights-seed-0"
