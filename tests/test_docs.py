@@ -62,3 +62,19 @@ def test_the_anchor_rule_matches_the_headings_it_is_used_on():
         "3-the-certificate-the-admissible-set-and-the-shield"
     assert slug("Step size (paper preset, published initial weights, seed 0)") == \
         "step-size-paper-preset-published-initial-weights-seed-0"
+
+
+def speed_table(text: str) -> list[str]:
+    start = text.index("| what | command | now |")
+    rows = []
+    for line in text[start:].splitlines():
+        if not line.startswith("|"):
+            break
+        rows.append(line)
+    return rows
+
+
+def test_the_speed_table_is_the_same_in_the_readme_and_the_docs_site():
+    readme = (ROOT / "README.md").read_text()
+    engine = (ROOT / "docs" / "engine.md").read_text()
+    assert speed_table(readme) == speed_table(engine)

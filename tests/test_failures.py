@@ -23,8 +23,11 @@ from lylatherm_env.outputs import OutputError, atomic_directory, check_destinati
 
 # -- Ctrl-C ----------------------------------------------------------------------------------
 
+# The child restores Python's SIGINT handler: a process started in the background by a
+# non-interactive shell inherits SIGINT ignored, and Python then installs no handler.
 CHILD = """
-import sys, time
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import numpy as np
 import gymnasium as gym
 import lylatherm_env as L

@@ -1,7 +1,8 @@
 //! A long single run for profilers and instruction counts:
 //! `cargo run --release -p lylatherm-core --example profile_step -- S2 [steps] [ingredient]`
 //! (default 1,000,000 steps; `ingredient` one of `none`, `sensor`, `saturation`, `disturbance`,
-//! `change`, `switching`, `initial`, `all`, with the task family's settings).
+//! `change`, `switching`, `initial`, `all`, with the task family's settings, or `adaptive`: the
+//! adaptive step with `adaptive_substeps = 12`, whose stiffness test then runs every step).
 
 use lylatherm_core::{Case, Config, InitialWeights, Simulation};
 
@@ -29,6 +30,9 @@ fn with_ingredient(mut config: Config, ingredient: &str) -> Config {
     if all || ingredient == "initial" {
         (config.x0_spread, config.weight_scale_range) = (0.5, (0.5, 1.5));
     }
+    if ingredient == "adaptive" {
+        config.adaptive_substeps = 12;
+    }
     config
 }
 
@@ -50,9 +54,10 @@ fn main() {
     let interval = simulation.advance(steps, &action, None, &mut ()).expect("runs");
     let elapsed = start.elapsed().as_secs_f64();
     println!(
-        "{case:?} ({ingredient}): {} steps, {:.3} us/step (rms_e {:.6})",
+        "{case:?} ({ingredient}): {} steps, {:.3} us/step (rms_e {:.6}, {} split)",
         interval.totals.steps,
         elapsed / interval.totals.steps as f64 * 1e6,
-        (interval.totals.sum_e_sq / interval.totals.steps as f64).sqrt()
+        (interval.totals.sum_e_sq / interval.totals.steps as f64).sqrt(),
+        interval.totals.split_steps
     );
 }

@@ -104,6 +104,8 @@ macro_rules! config_fields {
                 "Projection operator: \"krstic\" (with boundary layer, the paper) or \"radial-shrink\" (the published code).";
             post_step_clamp: bool = true, $crate::fields::Check::Any, "Rescale theta back onto |theta|^2 = theta_bar^2 + eps after a step that overshoots.";
             published_step_count: bool = false, $crate::fields::Check::Any, "Run round(t_f / dt) - 1 updates instead of round(t_f / dt) (the published loop).";
+            adaptive_substeps: usize = 0, $crate::fields::Check::Count(0, 20),
+                "Adaptive step: a step whose local stiffness test fails is split into up to 2^adaptive_substeps equal sub-steps, the Wiener increment refined by a Brownian bridge from its own stream (0: the fixed step dt; docs/model.md section 4).";
             off_trajectory_after_update: Option<usize> = None, $crate::fields::Check::Any,
                 "Evaluate off_rms with the weights after this many updates instead of the final ones (the published script: 5500).";
             off_trajectory_box: (f64, f64) = (-0.5, 0.5), $crate::fields::Check::Any,
@@ -349,6 +351,13 @@ impl Config {
                     allowed: format!("[0, {}] (the run's step count)", self.steps()),
                 });
             }
+        }
+        if self.adaptive_substeps > 0 && self.feedforward == Feedforward::Integrated {
+            return Err(EngineError::CountOutOfRange {
+                field: "adaptive_substeps",
+                value: self.adaptive_substeps,
+                allowed: "0 with feedforward = \"integrated\" (the published code's loop keeps its fixed step)".into(),
+            });
         }
         crate::scenario::validate(self)?;
         self.check_other_plants_untouched()

@@ -112,6 +112,10 @@ pub struct Totals {
     pub clamps: usize,
     /// Steps in which the actuator limit cut a component of `u`.
     pub saturated_steps: usize,
+    /// Steps the adaptive step split into sub-steps.
+    pub split_steps: usize,
+    /// Sub-steps taken by the split steps (each split step counts its `2^depth`).
+    pub substeps: usize,
     /// `max_k |theta_k|` (including the state after the last step).
     pub max_theta_norm: f64,
     /// `|e|` at the last committed step.
@@ -134,6 +138,8 @@ impl Totals {
         self.projected_steps += other.projected_steps;
         self.clamps += other.clamps;
         self.saturated_steps += other.saturated_steps;
+        self.split_steps += other.split_steps;
+        self.substeps += other.substeps;
         self.max_theta_norm = self.max_theta_norm.max(other.max_theta_norm);
         if other.steps > 0 {
             self.last_e_norm = other.last_e_norm;

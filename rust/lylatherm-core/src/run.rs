@@ -62,6 +62,10 @@ pub struct RunMetrics {
     pub clamps: usize,
     /// Steps in which a projection acted.
     pub projected_steps: usize,
+    /// Steps the adaptive step split.
+    pub split_steps: usize,
+    /// Sub-steps taken by the split steps.
+    pub substeps: usize,
     /// `max |theta|` over the run.
     pub max_theta_norm: f64,
     /// `max T` over the run.
@@ -86,6 +90,8 @@ impl RunMetrics {
             off_rms,
             clamps: totals.clamps,
             projected_steps: totals.projected_steps,
+            split_steps: totals.split_steps,
+            substeps: totals.substeps,
             max_theta_norm: totals.max_theta_norm,
             max_temperature: totals.max_temperature,
             steps: totals.steps,

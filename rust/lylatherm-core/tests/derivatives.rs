@@ -60,6 +60,10 @@ fn vjp_matches_finite_differences_for_both_activations() {
             network.backpropagate(&theta, &e);
             let direct = dot(&theta, &grad);
             assert!((network.theta_dot_gradient() - direct).abs() < 1e-10 * direct.abs().max(1.0));
+            // |Phi'^T e|^2 from the layers' outer products (the adaptive step's stiffness test)
+            // agrees with the squared norm of the finite-difference gradient.
+            let fd_sq = dot(&fd, &fd);
+            assert!((network.gradient_norm_sq() - fd_sq).abs() < 1e-6 * fd_sq, "{activation:?} seed {seed}");
         }
     }
 }

@@ -141,6 +141,8 @@ macro_rules! report_fields {
             max_law_coefficient: f64 = |r| r.report.totals.max_law_coefficient, "max_k c_k, the measured law coefficient.";
             projected_steps: i64 = |r| r.report.totals.projected_steps as i64, "Steps in which a projection acted.";
             clamps: i64 = |r| r.report.totals.clamps as i64, "Post-step clamps.";
+            split_steps: i64 = |r| r.report.totals.split_steps as i64, "Inner steps the adaptive step split into sub-steps.";
+            substeps: i64 = |r| r.report.totals.substeps as i64, "Sub-steps taken by the split steps.";
             max_theta_norm: f64 = |r| r.report.totals.max_theta_norm, "max |theta| over the interval.";
             saturated_fraction: f64 = |r| r.report.totals.mean(r.report.totals.saturated_steps as f64), "Fraction of the interval's steps in which the actuator limit cut u.";
             disturbance_norm: f64 = |r| r.scenario.disturbance_norm, "|d|, the plant disturbance at the end of the interval.";

@@ -86,6 +86,10 @@ record! {
         clamps: "int" = |r, py| r.result.metrics.clamps;
         /// Steps in which a projection acted.
         projected_steps: "int" = |r, py| r.result.metrics.projected_steps;
+        /// Steps the adaptive step split into sub-steps (adaptive_substeps > 0).
+        split_steps: "int" = |r, py| r.result.metrics.split_steps;
+        /// Sub-steps taken by the split steps.
+        substeps: "int" = |r, py| r.result.metrics.substeps;
         /// max |theta| over the run.
         max_theta_norm: "float" = |r, py| r.result.metrics.max_theta_norm;
         /// max T over the run.

@@ -36,6 +36,10 @@ record! {
         max_law_coefficient: "float" = |t, py| t.max_law_coefficient;
         /// Steps in which a projection acted.
         projected_steps: "int" = |t, py| t.projected_steps;
+        /// Steps the adaptive step split into sub-steps.
+        split_steps: "int" = |t, py| t.split_steps;
+        /// Sub-steps taken by the split steps.
+        substeps: "int" = |t, py| t.substeps;
         /// Post-step clamps.
         clamps: "int" = |t, py| t.clamps;
         /// max_k |theta_k|.

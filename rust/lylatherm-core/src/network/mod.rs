@@ -297,6 +297,20 @@ impl Network {
         dot(&self.deltas, &self.pre_activations)
     }
 
+    /// `|Phi'^T e|^2` after [`Network::backpropagate`], without forming the gradient: layer
+    /// `j`'s gradient block is the outer product `[a_j; 1] delta_j^T`, whose squared norm is
+    /// `(|a_j|^2 + 1) |delta_j|^2`. One pass over the neurons.
+    pub fn gradient_norm_sq(&self) -> f64 {
+        self.layers
+            .iter()
+            .map(|layer| {
+                let input = &self.activations[layer.input_offset..layer.input_offset + layer.inputs];
+                let delta = &self.deltas[layer.output_offset..layer.output_offset + layer.outputs];
+                (dot(input, input) + 1.0) * dot(delta, delta)
+            })
+            .sum()
+    }
+
     /// `Phi'(x, theta)^T e` by one reverse pass through the most recent forward pass
     /// (eq. DNN Gradient applied to `e`). Writes `p` values into `grad`.
     pub fn vjp(&mut self, theta: &[f64], e: &[f64], grad: &mut [f64]) {

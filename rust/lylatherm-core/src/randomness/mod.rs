@@ -6,7 +6,8 @@
 //! - the Wiener-increment stream is the same generator after one `long_jump()` (2^192 steps
 //!   ahead), so the two never overlap and S1..S4 under one seed share their initial weights;
 //! - each scenario ingredient ([`ScenarioStream`]) has a stream of its own, further long jumps
-//!   ahead ([`scenario_stream`]).
+//!   ahead ([`scenario_stream`]);
+//! - the adaptive step's Brownian bridge has its own stream beyond those ([`bridge_stream`]).
 //!
 //! Standard normals are `rand_distr::StandardNormal`'s (ziggurat). The algorithms are
 //! integer-exact and platform-independent, so the same seed gives the same bits everywhere.
@@ -73,6 +74,18 @@ impl ScenarioStream {
 pub fn scenario_stream(seed: u64, stream: ScenarioStream) -> Generator {
     let mut rng = Generator::seed_from_u64(seed);
     for _ in 0..2 + stream as usize {
+        rng.long_jump();
+    }
+    rng
+}
+
+/// The Brownian-bridge stream of `seed` (the adaptive step's refinement of a Wiener increment,
+/// `crate::simulation`): the seeded generator after `2 + ScenarioStream::ALL.len()` long jumps,
+/// beyond every scenario stream, so that it overlaps none of them and splitting a step shifts no
+/// other number.
+pub fn bridge_stream(seed: u64) -> Generator {
+    let mut rng = Generator::seed_from_u64(seed);
+    for _ in 0..2 + ScenarioStream::ALL.len() {
         rng.long_jump();
     }
     rng

@@ -13,6 +13,13 @@
 //!
 //! Both projections act at the current `theta`; the optional post-step clamp then rescales a
 //! `theta` with `|theta|^2 > theta_bar^2 + eps` onto that sphere.
+//!
+//! With `adaptive_substeps > 0`, a step whose stiffness test fails
+//! ([`ClosedLoop::split_depth`]) is taken as `2^depth` such steps of `dt / 2^depth` along a
+//! Brownian bridge of its Wiener increment ([`ClosedLoop::split_step`]; `docs/model.md`,
+//! section 4). A step is evaluated ([`ClosedLoop::evaluate`]), integrated
+//! ([`ClosedLoop::integrate`]) and committed ([`ClosedLoop::commit`]); a split step evaluates
+//! and integrates each sub-step and commits once.
 
 use super::InitialWeights;
 use crate::config::{Config, Feedforward};
@@ -20,13 +27,57 @@ use crate::error::{check_finite, check_length, EngineError, Result};
 use crate::law::Action;
 use crate::network::{dot, Network};
 use crate::plant::{Plant, Reference, Vector};
-use crate::randomness::{fill_standard_normals, noise_stream, weight_stream, Generator};
+use crate::randomness::{bridge_stream, fill_standard_normals, noise_stream, weight_stream, Generator};
 use crate::report::{Divergence, DivergenceReason, Interval, StepObserver, StepRecord, Totals};
 use crate::scenario::{Active, Scenario};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The stepper looks at its interrupt flag every this many steps (about 10 ms of S2).
 const INTERRUPT_CHECK: usize = 4096;
+
+/// The adaptive step splits a step until `h k <= GAIN_LIMIT` (the loop's gain; Euler's step
+/// is stable below 2 and monotone below 1) ...
+const GAIN_LIMIT: f64 = 0.5;
+
+/// ... and `gamma r h / k <= COUPLING_LIMIT` (the error-weight coupling; stable below 1). The
+/// Rayleigh quotient `r` along `e` underestimates the coupling's largest eigenvalue until `e`
+/// turns into its direction, hence the wide margin: measured on the 110 of 1,000 Kaiming draws
+/// of S1 that split, 0.5 left three draws' weights 27-345% away from a 256 times finer fixed
+/// step after 10 ms, 0.2 two draws 15-50%, 0.05 none beyond 8%.
+const COUPLING_LIMIT: f64 = 0.05;
+
+/// Everything the update needs at one state `(t, x, theta)` (see [`ClosedLoop::evaluate`]).
+#[derive(Debug, Clone, Copy)]
+struct Evaluation<const N: usize> {
+    x: Vector<N>,
+    x_desired: Vector<N>,
+    e: Vector<N>,
+    f: Vector<N>,
+    phi: Vector<N>,
+    u: Vector<N>,
+    e_sq: f64,
+    /// `|e|^2` as the controller measures it.
+    e_seen_sq: f64,
+    /// The law coefficient `c` and the temperature `T = |e|^2 c`.
+    c: f64,
+    temperature: f64,
+    /// `1/2 (p+1) gamma kT`.
+    compensation: f64,
+    /// The factor `a` of the drift `rho = Phi'^T e + a theta`.
+    a: f64,
+    /// `sqrt(kT T)` (0 without noise).
+    diffusion: f64,
+    saturated: bool,
+}
+
+/// The result of one integration: the next state (weights in `theta_next`), not yet committed.
+#[derive(Debug, Clone, Copy)]
+struct Outcome<const N: usize> {
+    x_next: Vector<N>,
+    next_sq: f64,
+    projected: bool,
+    clamped: bool,
+}
 
 /// Checks that every point (`m x n`, row-major) lies within `|z| <= state_bound`, where the
 /// plant's drift is meant to be evaluated (far outside, `f` overflows and the RMS means nothing).
@@ -78,6 +129,12 @@ pub struct ClosedLoop<const N: usize, P: Plant<N>, R: Reference<N>> {
     pub(super) theta_sq: f64,
     increment: Vec<f64>,
     pub(super) noise: Generator,
+    /// The adaptive step's Brownian-bridge stream (`randomness::bridge_stream`).
+    pub(super) bridge: Generator,
+    /// The part of a split step's Wiener increment not yet used (empty when the step is fixed).
+    bridge_remaining: Vec<f64>,
+    /// The weights at the start of a split step (empty when the step is fixed).
+    saved_theta: Vec<f64>,
     pub(super) divergence: Option<Divergence>,
     pub(super) totals: Totals,
     /// Buffer for the weights after `config.off_trajectory_after_update` updates.
@@ -148,6 +205,9 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             theta_sq,
             increment: vec![0.0; p],
             noise: noise_stream(seed),
+            bridge: bridge_stream(seed),
+            bridge_remaining: if config.adaptive_substeps > 0 { vec![0.0; p] } else { Vec::new() },
+            saved_theta: if config.adaptive_substeps > 0 { vec![0.0; p] } else { Vec::new() },
             divergence: None,
             totals: Totals { max_theta_norm: theta_sq.sqrt(), ..Default::default() },
             off_trajectory_weights: config.off_trajectory_after_update.map(|_| vec![0.0; p]),
@@ -342,7 +402,11 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         Ok(interval)
     }
 
-    /// One Euler-Maruyama step of the closed loop. On `Err` nothing was committed.
+    /// One step `k -> k + 1` of the closed loop: one Euler-Maruyama step of size `dt`, or, when
+    /// `adaptive_substeps > 0` and the stiffness test fails ([`ClosedLoop::split_depth`]),
+    /// `2^depth` equal sub-steps along the same Wiener increment ([`ClosedLoop::split_step`]).
+    /// Either way the step's sums and record are those of the state at `t_k` (Euler's left
+    /// point). On `Err` nothing was committed.
     #[inline]
     fn step_once<O: StepObserver>(
         &mut self,
@@ -351,27 +415,48 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         totals: &mut Totals,
         observer: &mut O,
     ) -> std::result::Result<(), Divergence> {
+        let k = self.step;
+        let dt = self.config.dt;
+        let t = k as f64 * dt;
+        let noisy = action.k_t > 0.0 && self.config.weight_noise;
+        if noisy {
+            match increment_row {
+                Some(row) => self.increment.copy_from_slice(row),
+                None => fill_standard_normals(&mut self.noise, &mut self.increment, dt.sqrt()),
+            }
+        }
+        let at_start = self.evaluate(action, t, noisy).map_err(|reason| Divergence { step: k, time: t, reason })?;
+        let depth = if self.config.adaptive_substeps > 0 { self.split_depth(&at_start) } else { 0 };
+        let outcome = if depth == 0 {
+            self.integrate(&at_start, dt, noisy).map_err(|reason| Divergence { step: k, time: t, reason })?
+        } else {
+            self.split_step(action, &at_start, depth, noisy, totals)?
+        };
+        self.commit(at_start, outcome, totals, observer);
+        Ok(())
+    }
+
+    /// Every quantity of the update at the current `(x, theta)` and time `t`: the forward pass
+    /// (eq. DNN) with the plant and the reference between its layers, `e`, the law's `c` and
+    /// `T`, the control `u` (eq. controller), and the reverse pass for `Phi'^T e`.
+    #[inline(always)]
+    fn evaluate(
+        &mut self,
+        action: &Action,
+        t: f64,
+        noisy: bool,
+    ) -> std::result::Result<Evaluation<N>, DivergenceReason> {
         let cfg = &self.config;
         let k = self.step;
-        let dt = cfg.dt;
-        let t = k as f64 * dt;
-        let fail = |reason| Divergence { step: k, time: t, reason };
-
         let x = self.x;
         let active = self.active;
         // What the controller sees (x + n under sensor noise); the plant integrates the true x.
         let x_seen = self.measured();
-        let noisy = action.k_t > 0.0 && cfg.weight_noise;
-        let draw_increments = noisy && increment_row.is_none();
-        let sqrt_dt = dt.sqrt();
-        if draw_increments {
-            fill_standard_normals(&mut self.noise, &mut self.increment, sqrt_dt);
-        }
         let x_desired_integrated = self.x_desired_integrated;
         let (plant, reference, scenario) = (&self.plant, &self.reference, &self.scenario);
         let mut world = (Vector::<N>::zeros(), Vector::<N>::zeros(), Vector::<N>::zeros());
         // Between the network's layers (see Network::forward_with): the plant and the reference
-        // after the first. (dW = sqrt(dt) z is drawn above in one call: measured, that beats
+        // after the first. (dW = sqrt(dt) z is drawn before, in one call: measured, that beats
         // spreading the draws between the layers since the forward pass keeps its layers'
         // values in registers.)
         let phi = self.network.forward_with(x_seen.as_slice(), &self.theta, |l| {
@@ -391,7 +476,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let e = x - x_desired;
         let e_seen = if active.sensor { x_seen - x_desired } else { e };
         if !phi.iter().all(|v| v.is_finite()) {
-            return Err(fail(DivergenceReason::OutputNotFinite));
+            return Err(DivergenceReason::OutputNotFinite);
         }
         let e_sq = e.norm_squared();
         let e_seen_sq = if active.sensor { e_seen.norm_squared() } else { e_sq };
@@ -409,46 +494,68 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             saturated = limited != u;
             u = limited;
         }
-
         // Drift rho = Phi'^T e + a theta, with a = 1/2 (p+1) gamma kT s 2 ctheta |e|^2 - sigma.
         if cfg.adaptation_gradient {
             self.network.backpropagate(&self.theta, e_seen.as_slice());
         }
         let a = law.theta_gradient_factor(compensation * cfg.mu_gradient_scale, e_seen_sq) - cfg.sigma;
         let diffusion = if noisy { action.diffusion(temperature) } else { 0.0 };
+        Ok(Evaluation {
+            x,
+            x_desired,
+            e,
+            f,
+            phi,
+            u,
+            e_sq,
+            e_seen_sq,
+            c,
+            temperature,
+            compensation,
+            a,
+            diffusion,
+            saturated,
+        })
+    }
+
+    /// One Euler-Maruyama step of size `h` from the evaluated state, with the Wiener increment
+    /// in `self.increment`: the weights are written to `theta_next` and `x_next` is returned;
+    /// nothing is committed.
+    #[inline(always)]
+    fn integrate(
+        &mut self,
+        ev: &Evaluation<N>,
+        h: f64,
+        noisy: bool,
+    ) -> std::result::Result<Outcome<N>, DivergenceReason> {
+        let cfg = &self.config;
         let projection_may_act = cfg.projection.may_act(self.theta_sq, cfg.theta_bar);
         let mut theta_dot_increment = 0.0;
-        if noisy {
-            if let Some(row) = increment_row {
-                self.increment.copy_from_slice(row);
-            }
-            if projection_may_act {
-                theta_dot_increment = dot(&self.theta, &self.increment);
-            }
+        if noisy && projection_may_act {
+            theta_dot_increment = dot(&self.theta, &self.increment);
         }
-        // proj(m) = m - beta theta for m = gamma dt rho and m = gamma sqrt(kT T) dW.
+        // proj(m) = m - beta theta for m = gamma h rho and m = gamma sqrt(kT T) dW.
         let (mut beta_drift, mut beta_noise) = (0.0, 0.0);
+        let mut projected = false;
         if projection_may_act {
             let theta_dot_gradient = if cfg.adaptation_gradient { self.network.theta_dot_gradient() } else { 0.0 };
-            let theta_dot_drift = cfg.gamma * dt * (theta_dot_gradient + a * self.theta_sq);
+            let theta_dot_drift = cfg.gamma * h * (theta_dot_gradient + ev.a * self.theta_sq);
             beta_drift = cfg.projection.beta(theta_dot_drift, self.theta_sq, cfg.theta_bar, self.eps);
             if noisy {
-                let theta_dot_noise = cfg.gamma * diffusion * theta_dot_increment;
+                let theta_dot_noise = cfg.gamma * ev.diffusion * theta_dot_increment;
                 beta_noise = cfg.projection.beta(theta_dot_noise, self.theta_sq, cfg.theta_bar, self.eps);
             }
-            if beta_drift != 0.0 || beta_noise != 0.0 {
-                totals.projected_steps += 1;
-            }
+            projected = beta_drift != 0.0 || beta_noise != 0.0;
         }
-        // theta_next = alpha theta + gamma dt Phi'^T e + gamma sqrt(kT T) dW, one pass (Network::update_weights).
-        let alpha = 1.0 + cfg.gamma * dt * a - beta_drift - beta_noise;
-        let gradient_coefficient = if cfg.adaptation_gradient { cfg.gamma * dt } else { 0.0 };
-        let noise_coefficient = cfg.gamma * diffusion;
+        // theta_next = alpha theta + gamma h Phi'^T e + gamma sqrt(kT T) dW, one pass (Network::update_weights).
+        let alpha = 1.0 + cfg.gamma * h * ev.a - beta_drift - beta_noise;
+        let gradient_coefficient = if cfg.adaptation_gradient { cfg.gamma * h } else { 0.0 };
+        let noise_coefficient = cfg.gamma * ev.diffusion;
         let noise_term = if noisy { Some((self.increment.as_slice(), noise_coefficient)) } else { None };
         let mut next_sq =
             self.network.update_weights(&self.theta, &mut self.theta_next, alpha, gradient_coefficient, noise_term);
         if !next_sq.is_finite() {
-            return Err(fail(DivergenceReason::WeightsNotFinite));
+            return Err(DivergenceReason::WeightsNotFinite);
         }
         let mut clamped = false;
         if cfg.post_step_clamp && next_sq > self.radius_sq {
@@ -459,59 +566,189 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             next_sq = dot(&self.theta_next, &self.theta_next);
             clamped = true;
         }
+        let (x, f, u) = (ev.x, ev.f, ev.u);
         let x_next =
-            if active.disturbance { x + (f + u + self.scenario.disturbance::<N>()) * dt } else { x + (f + u) * dt };
+            if self.active.disturbance { x + (f + u + self.scenario.disturbance::<N>()) * h } else { x + (f + u) * h };
         if !x_next.iter().all(|v| v.is_finite()) {
-            return Err(fail(DivergenceReason::StateNotFinite));
+            return Err(DivergenceReason::StateNotFinite);
         }
         if x_next.norm() > cfg.state_bound {
-            return Err(fail(DivergenceReason::StateOutOfBound));
+            return Err(DivergenceReason::StateOutOfBound);
         }
+        Ok(Outcome { x_next, next_sq, projected, clamped })
+    }
 
-        // Commit.
-        let f_err = f - phi;
+    /// The halving depth the stiffness test asks for at the evaluated state (0: the plain step).
+    ///
+    /// Linearised, the error and the network's output form the pair `e' = -k e - Phi`,
+    /// `Phi' = gamma lambda e` (`k = ke + 1/2 (p+1) gamma kT c` the loop's gain with the Ito
+    /// compensation, `lambda` an eigenvalue of `Phi' Phi'^T`), and Euler's step of size `h` is
+    /// stable when `h k < 1` (the overdamped mode) and `gamma lambda h < k` (the oscillatory
+    /// mode: the step's matrix has determinant `1 - k h + gamma lambda h^2`). `lambda` is
+    /// estimated along `e` by the Rayleigh quotient `|Phi'^T e|^2 / |e|^2` of the reverse pass
+    /// just made. The step is split until `h k <= GAIN_LIMIT` and `gamma r h / k <= COUPLING_LIMIT`.
+    #[inline]
+    fn split_depth(&self, ev: &Evaluation<N>) -> usize {
+        let cfg = &self.config;
+        let gain = cfg.k_e + if cfg.ito_compensation { ev.compensation * ev.c } else { 0.0 };
+        // Each number over its limit: the factor by which the step is too long.
+        let mut excess = cfg.dt * gain / GAIN_LIMIT;
+        if cfg.adaptation_gradient && ev.e_seen_sq > 0.0 {
+            let rayleigh = self.network.gradient_norm_sq() / ev.e_seen_sq;
+            excess = excess.max(cfg.gamma * rayleigh * cfg.dt / gain / COUPLING_LIMIT);
+        }
+        if excess.is_nan() || excess <= 1.0 {
+            return 0; // NaN: the divergence checks report it
+        }
+        let depth = excess.log2().ceil() as usize;
+        depth.clamp(1, cfg.adaptive_substeps)
+    }
+
+    /// Step `k` as `2^depth` sub-steps of `h = dt / 2^depth` from the evaluated state
+    /// `at_start`. The step's Wiener increment `dW` (in `self.increment`) is refined by a
+    /// Brownian bridge from the bridge stream: with `R` the part of `dW` not yet used and `L`
+    /// the time left, each sub-step takes `dW_i = (h / L) R + sqrt(h (L - h) / L) z`
+    /// (`z ~ N(0, I)`), the last one all of `R`, so the sub-increments are the Wiener path's
+    /// own increments given `dW`. Each sub-step is a full Euler-Maruyama step at its own state
+    /// and time. On `Err` the state at `t_k` is restored.
+    #[cold]
+    fn split_step(
+        &mut self,
+        action: &Action,
+        at_start: &Evaluation<N>,
+        depth: usize,
+        noisy: bool,
+        totals: &mut Totals,
+    ) -> std::result::Result<Outcome<N>, Divergence> {
+        let k = self.step;
+        let dt = self.config.dt;
+        let t = k as f64 * dt;
+        let count = 1usize << depth;
+        let h = dt / count as f64;
+        let (x_start, theta_sq_start) = (self.x, self.theta_sq);
+        self.saved_theta.copy_from_slice(&self.theta);
+        if noisy {
+            std::mem::swap(&mut self.bridge_remaining, &mut self.increment);
+        }
+        let mut projected = false;
+        let mut clamped = false;
+        let mut result = Ok(());
+        let (mut x_next, mut next_sq) = (x_start, theta_sq_start);
+        for i in 0..count {
+            let time = t + i as f64 * h;
+            let step = if i == 0 { Ok(*at_start) } else { self.evaluate(action, time, noisy) };
+            let outcome = step.and_then(|ev| {
+                if noisy {
+                    self.bridge_increment(h, dt - i as f64 * h, i + 1 == count);
+                }
+                self.integrate(&ev, h, noisy)
+            });
+            match outcome {
+                Ok(outcome) => {
+                    projected |= outcome.projected;
+                    clamped |= outcome.clamped;
+                    x_next = outcome.x_next;
+                    if i + 1 < count {
+                        std::mem::swap(&mut self.theta, &mut self.theta_next);
+                        self.theta_sq = outcome.next_sq;
+                        self.x = outcome.x_next;
+                    } else {
+                        next_sq = outcome.next_sq;
+                    }
+                }
+                Err(reason) => {
+                    result = Err(Divergence { step: k, time, reason });
+                    break;
+                }
+            }
+        }
+        // Back to the state at t_k: commit() moves to the end of the step as for a plain step.
+        self.x = x_start;
+        self.theta_sq = theta_sq_start;
+        // theta_next holds the last sub-step's weights (commit swaps them in); theta goes back
+        // to the weights at t_k, saved_theta becomes scratch again.
+        std::mem::swap(&mut self.theta, &mut self.saved_theta);
+        if noisy {
+            std::mem::swap(&mut self.bridge_remaining, &mut self.increment);
+        }
+        result?;
+        totals.split_steps += 1;
+        totals.substeps += count;
+        Ok(Outcome { x_next, next_sq, projected, clamped })
+    }
+
+    /// The next sub-increment of the Brownian bridge into `self.increment` (see
+    /// [`ClosedLoop::split_step`]): of length `h` with `left` seconds of the step remaining.
+    fn bridge_increment(&mut self, h: f64, left: f64, last: bool) {
+        if last {
+            self.increment.copy_from_slice(&self.bridge_remaining);
+            return;
+        }
+        let mean = h / left;
+        let spread = (h * (left - h) / left).sqrt();
+        fill_standard_normals(&mut self.bridge, &mut self.increment, spread);
+        for (dw, r) in self.increment.iter_mut().zip(self.bridge_remaining.iter_mut()) {
+            *dw += mean * *r;
+            *r -= *dw;
+        }
+    }
+
+    /// Commits step `k`: its sums and record from the state at `t_k`, then `x_{k+1}`,
+    /// `theta_{k+1}` and the scenario's advance to `t_{k+1}`.
+    #[inline(always)]
+    fn commit<O: StepObserver>(
+        &mut self,
+        ev: Evaluation<N>,
+        outcome: Outcome<N>,
+        totals: &mut Totals,
+        observer: &mut O,
+    ) {
+        let k = self.step;
+        let dt = self.config.dt;
+        let f_err = ev.f - ev.phi;
         let f_sq = f_err.norm_squared();
+        let u = ev.u;
         totals.steps += 1;
-        totals.sum_e_sq += e_sq;
+        totals.sum_e_sq += ev.e_sq;
         totals.sum_f_sq += f_sq;
         totals.sum_u_sq += u.norm_squared();
         totals.sum_du_sq += self.previous_u.map_or(0.0, |previous| (u - previous).norm_squared());
-        totals.sum_temperature += temperature;
-        totals.max_temperature = totals.max_temperature.max(temperature);
-        totals.max_law_coefficient = totals.max_law_coefficient.max(c);
-        totals.clamps += clamped as usize;
-        totals.saturated_steps += saturated as usize;
-        totals.last_e_norm = e_sq.sqrt();
+        totals.sum_temperature += ev.temperature;
+        totals.max_temperature = totals.max_temperature.max(ev.temperature);
+        totals.max_law_coefficient = totals.max_law_coefficient.max(ev.c);
+        totals.projected_steps += outcome.projected as usize;
+        totals.clamps += outcome.clamped as usize;
+        totals.saturated_steps += ev.saturated as usize;
+        totals.last_e_norm = ev.e_sq.sqrt();
         totals.last_f_norm = f_sq.sqrt();
         observer.observe(&StepRecord {
             step: k,
-            time: t,
-            x: x.as_slice(),
-            x_desired: x_desired.as_slice(),
-            e: e.as_slice(),
+            time: k as f64 * dt,
+            x: ev.x.as_slice(),
+            x_desired: ev.x_desired.as_slice(),
+            e: ev.e.as_slice(),
             u: u.as_slice(),
-            temperature,
+            temperature: ev.temperature,
             theta_norm: self.theta_sq.sqrt(),
             approximation_error: f_sq.sqrt(),
         });
         std::mem::swap(&mut self.theta, &mut self.theta_next);
-        self.theta_sq = next_sq;
-        totals.max_theta_norm = totals.max_theta_norm.max(next_sq.sqrt());
-        self.x = x_next;
+        self.theta_sq = outcome.next_sq;
+        totals.max_theta_norm = totals.max_theta_norm.max(outcome.next_sq.sqrt());
+        self.x = outcome.x_next;
         self.previous_u = Some(u);
-        if cfg.feedforward == Feedforward::Integrated {
+        if self.config.feedforward == Feedforward::Integrated {
             self.x_desired_integrated += dt * self.reference.position((k + 1) as f64 * dt);
         }
         self.step = k + 1;
-        if active != Active::NONE {
+        if self.active != Active::NONE {
             let t_next = self.step as f64 * dt;
             let world = (&mut self.plant, &mut self.reference);
             self.scenario
-                .advance(&self.config, active, t_next, world, &mut self.live)
+                .advance(&self.config, self.active, t_next, world, &mut self.live)
                 .expect("a validated change_field can be set");
         }
         self.snapshot_off_trajectory_weights();
-        Ok(())
     }
 
     pub(super) fn snapshot_off_trajectory_weights(&mut self) {

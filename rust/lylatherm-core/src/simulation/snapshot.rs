@@ -11,7 +11,7 @@ use crate::report::{Divergence, Totals};
 use crate::scenario::Scenario;
 
 /// Format version of a snapshot; bumped whenever the layout changes.
-pub const SNAPSHOT_VERSION: u32 = 5;
+pub const SNAPSHOT_VERSION: u32 = 6;
 
 /// Appends the CRC-32 of `payload` (little-endian), so that damaged bytes are refused.
 pub(crate) fn seal(mut payload: Vec<u8>) -> Vec<u8> {
@@ -46,6 +46,7 @@ pub(super) struct Snapshot {
     theta: Vec<f64>,
     theta_sq: f64,
     noise: Generator,
+    bridge: Generator,
     divergence: Option<Divergence>,
     totals: Totals,
     off_trajectory_weights: Option<Vec<f64>>,
@@ -80,6 +81,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             theta: self.theta.clone(),
             theta_sq: self.theta_sq,
             noise: self.noise.clone(),
+            bridge: self.bridge.clone(),
             divergence: self.divergence,
             totals: self.totals,
             off_trajectory_weights: self.off_trajectory_weights.clone(),
@@ -132,6 +134,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         run.previous_u = previous_u;
         run.theta_sq = s.theta_sq;
         run.noise = s.noise;
+        run.bridge = s.bridge;
         run.divergence = s.divergence;
         run.totals = s.totals;
         run.off_trajectory_weights = s.off_trajectory_weights;
