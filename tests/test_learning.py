@@ -225,6 +225,58 @@ def test_a_run_folder_with_the_legacy_pickled_statistics_still_loads(trained, tm
     assert np.array_equal(legacy.obs_rms.var, normalize.obs_rms.var)
 
 
+class Trap:
+    """Unpickling this object writes a file: proof that a loader ran the pickle."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_loading_a_run_unpickles_nothing_in_model_zip(trained, tmp_path):
+    """Every cloudpickled entry of model.zip's data is replaced by an object built from the run's
+    training.json, so a booby-trapped model.zip loads without running its pickle, and the policy
+    acts exactly as SB3's own (unpickling) loader makes it act."""
+    import base64
+    import shutil
+    import zipfile
+
+    import cloudpickle
+    from stable_baselines3 import PPO
+
+    from lylatherm_env.learning.training import load
+
+    run = tmp_path / "run"
+    shutil.copytree(trained, run)
+    marker = tmp_path / "pickle-ran"
+    with zipfile.ZipFile(trained / "model.zip") as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    data = json.loads(members["data"])
+    serialized = [k for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v]
+    assert {"observation_space", "action_space", "policy_class", "lr_schedule"} <= set(serialized)
+    for key in serialized:
+        data[key][":serialized:"] = base64.b64encode(cloudpickle.dumps(Trap(marker))).decode()
+    members["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(run / "model.zip", "w") as archive:
+        for name, content in members.items():
+            archive.writestr(name, content)
+
+    model, normalize, _ = load(run)
+    assert not marker.exists()
+    reference = PPO.load(trained / "model.zip", device="cpu")
+    obs = normalize.normalize_obs(np.zeros((4, *model.observation_space.shape), np.float32) + 0.1)
+    assert np.array_equal(model.predict(obs, deterministic=True)[0], reference.predict(obs, deterministic=True)[0])
+    assert model.observation_space == reference.observation_space and model.action_space == reference.action_space
+    # SB3's own loader does run it: the trap is real (what fails after that does not matter here).
+    try:
+        PPO.load(run / "model.zip", device="cpu")
+    except Exception:
+        pass
+    assert marker.exists()
+
+
 def test_help_text_has_no_rest_markup_and_every_option_has_help(capsys):
     from lylatherm_env.cli import main, parser
 

@@ -245,7 +245,7 @@ def train(
     if checkpoint is not None:
         model_path, statistics, done = checkpoint
         load_statistics(env, statistics)
-        model = _load_model(algo, model_path, env)
+        model = _load_model(algo, model_path, env, meta=meta)
         model.num_timesteps = done
     else:
         done = 0
@@ -264,14 +264,53 @@ def train(
     return out
 
 
-def _load_model(algo: str, path: Path, env: Any = None) -> Any:
-    """The ``algo`` model at ``path``, or a one-line :class:`RunFolderError`."""
+def pickle_free_objects(algo: str, path: Path, env_kwargs: dict[str, Any],
+                        hyper: dict[str, Any]) -> dict[str, Any]:
+    """SB3's ``custom_objects`` that replace every cloudpickled entry of ``path``'s ``data``
+    (read as JSON, which runs no code) with an object built here: the spaces from the task's
+    arguments, the policy, buffer and schedule classes SB3 itself uses for what ``lylatherm
+    train`` builds, and nothing for the rest (the last observations and episode buffers, which
+    SB3 rebuilds). SB3 then unpickles nothing: its tensors load with ``weights_only=True``.
+    """
+    import zipfile
+
+    from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
+    from stable_baselines3.common.utils import FloatSchedule
+
+    from lylatherm_env.tasks.task import Task
+
+    with zipfile.ZipFile(path) as archive:
+        data = json.loads(archive.read("data"))
+    task = Task(**env_kwargs)
+    known: dict[str, Any] = {
+        "policy_class": _algorithm(algo).policy_aliases["MlpPolicy"],
+        "observation_space": task.observation_space,
+        "action_space": task.action_space,
+        "rollout_buffer_class": RolloutBuffer,
+        "replay_buffer_class": ReplayBuffer,
+        "clip_range": FloatSchedule(0.2),  # PPO's default, which lylatherm train keeps
+        "lr_schedule": FloatSchedule(hyper.get("learning_rate", HYPERPARAMETERS["learning_rate"])),
+        "train_freq": 1,  # SAC's default, which lylatherm train keeps
+    }
+    serialized = [k for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v]
+    return {k: known.get(k) for k in serialized}
+
+
+def _load_model(algo: str, path: Path, env: Any = None, meta: dict[str, Any] | None = None) -> Any:
+    """The ``algo`` model at ``path``, or a one-line :class:`RunFolderError`. With the run's
+    ``meta`` (its ``training.json``), nothing in the file is unpickled
+    (:func:`pickle_free_objects`).
+    """
     if not path.exists():
         raise RunFolderError(f"{path} is missing")
     if path.stat().st_size == 0:
         raise RunFolderError(f"{path} is empty")
     try:
-        model = _algorithm(algo).load(path, env=env, device="cpu")
+        custom = None
+        if meta is not None:
+            hyper = {**HYPERPARAMETERS, **meta.get("hyperparameters", {})}
+            custom = pickle_free_objects(algo, path, meta["env_kwargs"], hyper)
+        model = _algorithm(algo).load(path, env=env, device="cpu", custom_objects=custom)
     except Exception as error:  # a truncated zip, a foreign file, another algorithm's model
         raise RunFolderError(f"{path} cannot be loaded as a {algo.upper()} model "
                              f"({type(error).__name__}: {error})") from None
@@ -298,7 +337,7 @@ def load(run: Path | str):  # type: ignore[no-untyped-def]
             raise RunFolderError(f"{run} has no model.zip and no checkpoint in {run / 'checkpoints'}")
         model_path, statistics, steps = checkpoint
         meta = {**meta, "total_timesteps": steps, "checkpoint": str(model_path)}
-    model = _load_model(meta["algo"], model_path)
+    model = _load_model(meta["algo"], model_path, meta=meta)
     normalize = VecNormalize(LyLAThermVecEnv(1, **meta["env_kwargs"]), training=False, norm_reward=False)
     legacy = run / "vecnormalize.pkl"
     if not statistics.exists() and legacy.exists():  # run folders written before the arrays
