@@ -62,7 +62,8 @@ def figure(reports: list[dict[str, Any]], path: Path) -> Path:
 
     fig = Figure(figsize=(10, 0.5 * len(reports) + 1.6), dpi=110)
     axes = fig.subplots(1, len(AGAINST), sharey=True)
-    labels = [f"{r['task'].removeprefix('LyLATherm-')} {r['algo'].upper()}" for r in reports]
+    labels = [f"{r['task'].removeprefix('LyLATherm-')} {r['algo'].upper()} {r['timesteps'] / 1000:.0f}k"
+              for r in reports]
     for ax, against in zip(axes, AGAINST):
         for i, r in enumerate(reports):
             d = r["policy_minus"][against]["return"]

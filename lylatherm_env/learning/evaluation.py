@@ -216,6 +216,9 @@ def figure(report: dict[str, Any], results: list[Episodes], path: Path) -> Path:
         if len(finite):
             returns_ax.plot([finite.mean()], [i], "k|", ms=14)
     returns_ax.set_xscale("log")
+    from matplotlib.ticker import NullFormatter
+
+    returns_ax.xaxis.set_minor_formatter(NullFormatter())  # label the decades only
     returns_ax.set_yticks(range(len(names)), [n if len(n) < 38 else n[:36] + "..." for n in names], fontsize=7)
     returns_ax.invert_yaxis()
     returns_ax.set_xlabel("cost = -return per held-out seed (log; | the mean)")
