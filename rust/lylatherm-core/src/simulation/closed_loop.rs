@@ -35,48 +35,37 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// The stepper looks at its interrupt flag every this many steps (about 10 ms of S2).
 const INTERRUPT_CHECK: usize = 4096;
 
-/// The adaptive step splits a step until `h k <= GAIN_LIMIT` (the loop's gain; Euler's step
-/// is stable below 2 and monotone below 1) ...
-const GAIN_LIMIT: f64 = 0.5;
-
-/// ... and `gamma r h / k <= COUPLING_LIMIT` (the error-weight coupling; stable below 1). The
-/// Rayleigh quotient `r` along `e` underestimates the coupling's largest eigenvalue until `e`
-/// turns into its direction, hence the wide margin: measured on the 110 of 1,000 Kaiming draws
-/// of S1 that split, 0.5 left three draws' weights 27-345% away from a 256 times finer fixed
-/// step after 10 ms, 0.2 two draws 15-50%, 0.05 none beyond 8%.
-const COUPLING_LIMIT: f64 = 0.05;
-
 /// Everything the update needs at one state `(t, x, theta)` (see [`ClosedLoop::evaluate`]).
 #[derive(Debug, Clone, Copy)]
-struct Evaluation<const N: usize> {
-    x: Vector<N>,
-    x_desired: Vector<N>,
-    e: Vector<N>,
-    f: Vector<N>,
-    phi: Vector<N>,
-    u: Vector<N>,
-    e_sq: f64,
+pub(super) struct Evaluation<const N: usize> {
+    pub(super) x: Vector<N>,
+    pub(super) x_desired: Vector<N>,
+    pub(super) e: Vector<N>,
+    pub(super) f: Vector<N>,
+    pub(super) phi: Vector<N>,
+    pub(super) u: Vector<N>,
+    pub(super) e_sq: f64,
     /// `|e|^2` as the controller measures it.
-    e_seen_sq: f64,
+    pub(super) e_seen_sq: f64,
     /// The law coefficient `c` and the temperature `T = |e|^2 c`.
-    c: f64,
-    temperature: f64,
+    pub(super) c: f64,
+    pub(super) temperature: f64,
     /// `1/2 (p+1) gamma kT`.
-    compensation: f64,
+    pub(super) compensation: f64,
     /// The factor `a` of the drift `rho = Phi'^T e + a theta`.
-    a: f64,
+    pub(super) a: f64,
     /// `sqrt(kT T)` (0 without noise).
-    diffusion: f64,
-    saturated: bool,
+    pub(super) diffusion: f64,
+    pub(super) saturated: bool,
 }
 
 /// The result of one integration: the next state (weights in `theta_next`), not yet committed.
 #[derive(Debug, Clone, Copy)]
-struct Outcome<const N: usize> {
-    x_next: Vector<N>,
-    next_sq: f64,
-    projected: bool,
-    clamped: bool,
+pub(super) struct Outcome<const N: usize> {
+    pub(super) x_next: Vector<N>,
+    pub(super) next_sq: f64,
+    pub(super) projected: bool,
+    pub(super) clamped: bool,
 }
 
 /// Checks that every point (`m x n`, row-major) lies within `|z| <= state_bound`, where the
@@ -112,7 +101,7 @@ pub struct ClosedLoop<const N: usize, P: Plant<N>, R: Reference<N>> {
     active: Active,
     /// The scenario ingredients' state.
     pub(super) scenario: Scenario,
-    network: Network,
+    pub(super) network: Network,
     /// `1/2 (p + 1) gamma`: the Ito-compensation factor without `kT`.
     half_p1_gamma: f64,
     eps: f64,
@@ -125,16 +114,16 @@ pub struct ClosedLoop<const N: usize, P: Plant<N>, R: Reference<N>> {
     /// The control input of the previous step (for the chatter sum), `None` before the first.
     pub(super) previous_u: Option<Vector<N>>,
     pub(super) theta: Vec<f64>,
-    theta_next: Vec<f64>,
+    pub(super) theta_next: Vec<f64>,
     pub(super) theta_sq: f64,
-    increment: Vec<f64>,
+    pub(super) increment: Vec<f64>,
     pub(super) noise: Generator,
     /// The adaptive step's Brownian-bridge stream (`randomness::bridge_stream`).
     pub(super) bridge: Generator,
     /// The part of a split step's Wiener increment not yet used (empty when the step is fixed).
-    bridge_remaining: Vec<f64>,
+    pub(super) bridge_remaining: Vec<f64>,
     /// The weights at the start of a split step (empty when the step is fixed).
-    saved_theta: Vec<f64>,
+    pub(super) saved_theta: Vec<f64>,
     pub(super) divergence: Option<Divergence>,
     pub(super) totals: Totals,
     /// Buffer for the weights after `config.off_trajectory_after_update` updates.
@@ -440,7 +429,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     /// (eq. DNN) with the plant and the reference between its layers, `e`, the law's `c` and
     /// `T`, the control `u` (eq. controller), and the reverse pass for `Phi'^T e`.
     #[inline(always)]
-    fn evaluate(
+    pub(super) fn evaluate(
         &mut self,
         action: &Action,
         t: f64,
@@ -522,7 +511,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     /// in `self.increment`: the weights are written to `theta_next` and `x_next` is returned;
     /// nothing is committed.
     #[inline(always)]
-    fn integrate(
+    pub(super) fn integrate(
         &mut self,
         ev: &Evaluation<N>,
         h: f64,
@@ -576,121 +565,6 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             return Err(DivergenceReason::StateOutOfBound);
         }
         Ok(Outcome { x_next, next_sq, projected, clamped })
-    }
-
-    /// The halving depth the stiffness test asks for at the evaluated state (0: the plain step).
-    ///
-    /// Linearised, the error and the network's output form the pair `e' = -k e - Phi`,
-    /// `Phi' = gamma lambda e` (`k = ke + 1/2 (p+1) gamma kT c` the loop's gain with the Ito
-    /// compensation, `lambda` an eigenvalue of `Phi' Phi'^T`), and Euler's step of size `h` is
-    /// stable when `h k < 1` (the overdamped mode) and `gamma lambda h < k` (the oscillatory
-    /// mode: the step's matrix has determinant `1 - k h + gamma lambda h^2`). `lambda` is
-    /// estimated along `e` by the Rayleigh quotient `|Phi'^T e|^2 / |e|^2` of the reverse pass
-    /// just made. The step is split until `h k <= GAIN_LIMIT` and `gamma r h / k <= COUPLING_LIMIT`.
-    #[inline]
-    fn split_depth(&self, ev: &Evaluation<N>) -> usize {
-        let cfg = &self.config;
-        let gain = cfg.k_e + if cfg.ito_compensation { ev.compensation * ev.c } else { 0.0 };
-        // Each number over its limit: the factor by which the step is too long.
-        let mut excess = cfg.dt * gain / GAIN_LIMIT;
-        if cfg.adaptation_gradient && ev.e_seen_sq > 0.0 {
-            let rayleigh = self.network.gradient_norm_sq() / ev.e_seen_sq;
-            excess = excess.max(cfg.gamma * rayleigh * cfg.dt / gain / COUPLING_LIMIT);
-        }
-        if excess.is_nan() || excess <= 1.0 {
-            return 0; // NaN: the divergence checks report it
-        }
-        let depth = excess.log2().ceil() as usize;
-        depth.clamp(1, cfg.adaptive_substeps)
-    }
-
-    /// Step `k` as `2^depth` sub-steps of `h = dt / 2^depth` from the evaluated state
-    /// `at_start`. The step's Wiener increment `dW` (in `self.increment`) is refined by a
-    /// Brownian bridge from the bridge stream: with `R` the part of `dW` not yet used and `L`
-    /// the time left, each sub-step takes `dW_i = (h / L) R + sqrt(h (L - h) / L) z`
-    /// (`z ~ N(0, I)`), the last one all of `R`, so the sub-increments are the Wiener path's
-    /// own increments given `dW`. Each sub-step is a full Euler-Maruyama step at its own state
-    /// and time. On `Err` the state at `t_k` is restored.
-    #[cold]
-    fn split_step(
-        &mut self,
-        action: &Action,
-        at_start: &Evaluation<N>,
-        depth: usize,
-        noisy: bool,
-        totals: &mut Totals,
-    ) -> std::result::Result<Outcome<N>, Divergence> {
-        let k = self.step;
-        let dt = self.config.dt;
-        let t = k as f64 * dt;
-        let count = 1usize << depth;
-        let h = dt / count as f64;
-        let (x_start, theta_sq_start) = (self.x, self.theta_sq);
-        self.saved_theta.copy_from_slice(&self.theta);
-        if noisy {
-            std::mem::swap(&mut self.bridge_remaining, &mut self.increment);
-        }
-        let mut projected = false;
-        let mut clamped = false;
-        let mut result = Ok(());
-        let (mut x_next, mut next_sq) = (x_start, theta_sq_start);
-        for i in 0..count {
-            let time = t + i as f64 * h;
-            let step = if i == 0 { Ok(*at_start) } else { self.evaluate(action, time, noisy) };
-            let outcome = step.and_then(|ev| {
-                if noisy {
-                    self.bridge_increment(h, dt - i as f64 * h, i + 1 == count);
-                }
-                self.integrate(&ev, h, noisy)
-            });
-            match outcome {
-                Ok(outcome) => {
-                    projected |= outcome.projected;
-                    clamped |= outcome.clamped;
-                    x_next = outcome.x_next;
-                    if i + 1 < count {
-                        std::mem::swap(&mut self.theta, &mut self.theta_next);
-                        self.theta_sq = outcome.next_sq;
-                        self.x = outcome.x_next;
-                    } else {
-                        next_sq = outcome.next_sq;
-                    }
-                }
-                Err(reason) => {
-                    result = Err(Divergence { step: k, time, reason });
-                    break;
-                }
-            }
-        }
-        // Back to the state at t_k: commit() moves to the end of the step as for a plain step.
-        self.x = x_start;
-        self.theta_sq = theta_sq_start;
-        // theta_next holds the last sub-step's weights (commit swaps them in); theta goes back
-        // to the weights at t_k, saved_theta becomes scratch again.
-        std::mem::swap(&mut self.theta, &mut self.saved_theta);
-        if noisy {
-            std::mem::swap(&mut self.bridge_remaining, &mut self.increment);
-        }
-        result?;
-        totals.split_steps += 1;
-        totals.substeps += count;
-        Ok(Outcome { x_next, next_sq, projected, clamped })
-    }
-
-    /// The next sub-increment of the Brownian bridge into `self.increment` (see
-    /// [`ClosedLoop::split_step`]): of length `h` with `left` seconds of the step remaining.
-    fn bridge_increment(&mut self, h: f64, left: f64, last: bool) {
-        if last {
-            self.increment.copy_from_slice(&self.bridge_remaining);
-            return;
-        }
-        let mean = h / left;
-        let spread = (h * (left - h) / left).sqrt();
-        fill_standard_normals(&mut self.bridge, &mut self.increment, spread);
-        for (dw, r) in self.increment.iter_mut().zip(self.bridge_remaining.iter_mut()) {
-            *dw += mean * *r;
-            *r -= *dw;
-        }
     }
 
     /// Commits step `k`: its sums and record from the state at `t_k`, then `x_{k+1}`,

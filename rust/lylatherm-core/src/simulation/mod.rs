@@ -17,6 +17,7 @@ use std::sync::atomic::AtomicBool;
 /// An interrupt flag nobody sets.
 static NEVER: AtomicBool = AtomicBool::new(false);
 
+mod adaptive;
 mod closed_loop;
 mod snapshot;
 
