@@ -67,7 +67,7 @@ def make_envs(task: str, num_envs: int, gamma: float) -> gym.vector.VectorEnv:
     return gym.wrappers.vector.TransformReward(envs, lambda r: np.clip(r, -10, 10))
 
 
-def main() -> None:  # noqa: PLR0915 (CleanRL's single training loop, kept whole on purpose)
+def main() -> None:  # CleanRL keeps its training loop in one function, and so does this copy
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--short", action="store_true", help="2 updates of 8 x 32 steps (for CI)")
     parser.add_argument("--task", default="LyLATherm-Noisy-v0", help="a registered task ID")

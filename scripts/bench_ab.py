@@ -13,9 +13,9 @@ any version of the package can be the baseline.
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
 import sys
+
+from interleaved import rounds
 
 MEASURE = r"""
 import json, time
@@ -41,26 +41,12 @@ print(json.dumps({"env_step_us": step * 1e6, "simulate_S1_s": runs["S1"], "simul
 """
 
 
-def measure(python: str) -> dict[str, float]:
-    out = subprocess.run([python, "-c", MEASURE], capture_output=True, text=True, check=True, cwd="/")
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline-python", required=True, help="the interpreter of the baseline")
     parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
-    sides: dict[str, list[dict[str, float]]] = {"this": [], "baseline": []}
-    for round_ in range(args.rounds):
-        for side, python in (("this", sys.executable), ("baseline", args.baseline_python)):
-            sides[side].append(measure(python))
-        print(f"round {round_ + 1}/{args.rounds}: " + "; ".join(
-            f"{side} " + ", ".join(f"{k} {v:.3f}" for k, v in results[-1].items())
-            for side, results in sides.items()), flush=True)
-    for side, results in sides.items():
-        best = {k: min(r[k] for r in results) for k in results[0]}
-        print(f"fastest, {side}: " + ", ".join(f"{k} {v:.3f}" for k, v in best.items()))
+    rounds(MEASURE, {"this": sys.executable, "baseline": args.baseline_python}, args.rounds)
 
 
 if __name__ == "__main__":
