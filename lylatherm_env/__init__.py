@@ -11,6 +11,9 @@
   admissible ``kT`` (``docs/model.md`` section 3; :mod:`lylatherm_env.certificate`).
 - :class:`Config`: the engine's configuration, one typed field per row of the engine's table.
 - :mod:`lylatherm_env.tasks`: the task both environments share (actions, reward, observation).
+- :func:`standard_normals`: a Wiener stream's normals (``noise_stream="sequential"`` or
+  ``"lanes"``), to check them; :func:`simd_level` / :func:`set_simd_level`: the engine's vector
+  instructions (every level gives the same bits).
 - ``lylatherm reproduce`` (:mod:`lylatherm_env.reproduce`): Table 1 and a Monte Carlo study.
 """
 
@@ -30,6 +33,9 @@ from lylatherm_env._core import (
     SnapshotError,
     UnknownNameError,
     WrongTypeError,
+    set_simd_level,
+    simd_level,
+    standard_normals,
 )
 from lylatherm_env.certificate import admissible_k_t, certify
 from lylatherm_env.envs.lylatherm import LyLAThermEnv
@@ -62,6 +68,6 @@ __all__ = [
     "LyLAThermError", "LyLAThermVectorEnv", "OutOfRangeError", "RunFinishedError", "ShapeError",
     "SimulationResult", "SnapshotError", "Trajectories", "UnknownNameError", "WrongTypeError",
     "__version__", "admissible_k_t", "case_action", "certify", "law_tuple", "memory_limit",
-    "published_increments", "published_initial_weights", "resolve_config", "set_memory_limit", "simulate",
-    "simulate_many", "torch_available",
+    "published_increments", "published_initial_weights", "resolve_config", "set_memory_limit",
+    "set_simd_level", "simd_level", "simulate", "simulate_many", "standard_normals", "torch_available",
 ]

@@ -3,6 +3,7 @@
 //! (default 1,000,000 steps; `ingredient` one of `none`, `sensor`, `saturation`, `disturbance`,
 //! `change`, `switching`, `initial`, `all`, with the task family's settings, or `adaptive`: the
 //! adaptive step with `adaptive_substeps = 12`, whose stiffness test then runs every step).
+//! `NOISE_STREAM=lanes` draws the Wiener increments from the lanes stream.
 
 use lylatherm_core::{Case, Config, InitialWeights, Simulation};
 
@@ -46,6 +47,9 @@ fn main() {
     let steps = std::env::args().nth(2).map_or(1_000_000, |s| s.parse().expect("a step count"));
     let ingredient = std::env::args().nth(3).unwrap_or_else(|| "none".into());
     let mut config = with_ingredient(Config::paper(), &ingredient);
+    if let Ok(stream) = std::env::var("NOISE_STREAM") {
+        config.noise_stream = lylatherm_core::randomness::NoiseStream::from_name(&stream).expect("a noise stream");
+    }
     config.t_f = 1e6 * config.dt;
     config.validate().expect("a valid configuration");
     let mut simulation = Simulation::new(config, 1, InitialWeights::Kaiming).expect("valid preset");

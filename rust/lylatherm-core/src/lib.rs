@@ -16,7 +16,8 @@
 //! - [`batch`]: many steppable runs advanced together across threads.
 //! - [`run`]: whole runs with metrics and recordings, batches across threads.
 //! - [`certificate`]: the gain-condition and discrete-step margins, admissible `kT`.
-//! - [`randomness`]: the fixed, documented generators.
+//! - [`randomness`]: the fixed, documented generators; the lanes stream's vector kernels.
+//! - [`cpu`]: which vector instructions run (every level gives the same bits).
 //! - [`scenario`]: sensor noise, actuator limits, disturbances, plant changes, switching
 //!   references, random initial conditions.
 //! - [`published`]: the published initial weights the crate ships.
@@ -24,6 +25,7 @@
 pub mod batch;
 pub mod certificate;
 pub mod config;
+pub mod cpu;
 pub mod error;
 pub mod fields;
 pub mod kernels;

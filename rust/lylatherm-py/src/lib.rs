@@ -12,6 +12,7 @@
 //! - [`report`]: `IntervalReport` and `BatchReport`, generated from one table.
 //! - [`single`]: `Loop`, one steppable run, and `Totals`.
 //! - [`batch`]: `LoopBatch`, runs stepped together.
+//! - [`normals`]: the Wiener streams' normals, the vector level.
 
 use pyo3::prelude::*;
 
@@ -21,6 +22,7 @@ mod config;
 mod conversions;
 mod errors;
 mod interrupts;
+mod normals;
 mod records;
 mod report;
 mod run;
@@ -52,5 +54,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     run::register(m)?;
     single::register(m)?;
     batch::register(m)?;
+    normals::register(m)?;
     record_annotations(m)
 }

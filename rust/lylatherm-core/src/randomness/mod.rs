@@ -4,12 +4,16 @@
 //! `Xoshiro256PlusPlus::seed_from_u64(seed)` (SplitMix64 expansion of the seed):
 //! - the initial-weight stream is that generator as seeded;
 //! - the Wiener-increment stream is the same generator after one `long_jump()` (2^192 steps
-//!   ahead), so the two never overlap and S1..S4 under one seed share their initial weights;
+//!   ahead), so the two never overlap and S1..S4 under one seed share their initial weights.
+//!   The configuration field `noise_stream` ([`NoiseStream`]) says how the increments are drawn
+//!   from it: one after another (`"sequential"`, the default) or from eight lanes of it, jumps
+//!   of 2^128 apart (`"lanes"`, module [`lanes`]);
 //! - each scenario ingredient ([`ScenarioStream`]) has a stream of its own, further long jumps
 //!   ahead ([`scenario_stream`]);
 //! - the adaptive step's Brownian bridge has its own stream beyond those ([`bridge_stream`]).
 //!
-//! Standard normals are `rand_distr::StandardNormal`'s (ziggurat). The algorithms are
+//! Standard normals are `rand_distr::StandardNormal`'s (ziggurat); the lanes stream runs the
+//! same ziggurat per lane and finishes its rare rejected draws from a generator of its own. The algorithms are
 //! integer-exact and platform-independent, so the same seed gives the same bits everywhere.
 //! The Wiener increments are drawn by [`fill_standard_normals`], a faster loop (module
 //! `ziggurat`) that produces exactly `StandardNormal`'s numbers (tested bit for bit).
@@ -20,7 +24,10 @@
 use rand::SeedableRng;
 use rand_mt::Mt;
 use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
 
+pub mod lanes;
+pub use lanes::LaneGenerator;
 mod ziggurat;
 mod ziggurat_table;
 
@@ -37,6 +44,60 @@ pub fn noise_stream(seed: u64) -> Generator {
     let mut rng = Generator::seed_from_u64(seed);
     rng.long_jump();
     rng
+}
+
+/// Which generator draws the Wiener increments (the configuration field `noise_stream`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum NoiseStream {
+    /// The noise stream itself, one normal after another ([`fill_standard_normals`]): the
+    /// default, and the numbers of every figure recorded before the lanes stream.
+    Sequential,
+    /// Eight lanes of the noise stream drawn several at a time ([`lanes`]): the same
+    /// distribution, other numbers, and the normals about twice as fast.
+    Lanes,
+}
+
+crate::fields::named_enum!(NoiseStream, "noise_stream", {
+    NoiseStream::Sequential => "sequential",
+    NoiseStream::Lanes => "lanes",
+});
+
+/// The Wiener-increment generator of a run, of the kind [`NoiseStream`] names.
+// One per run, held in place (288 bytes for the lanes): boxing would only add an indirection.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum WienerGenerator {
+    /// [`NoiseStream::Sequential`].
+    Sequential(Generator),
+    /// [`NoiseStream::Lanes`].
+    Lanes(LaneGenerator),
+}
+
+impl WienerGenerator {
+    /// The generator of `kind` for `seed`.
+    pub fn new(kind: NoiseStream, seed: u64) -> Self {
+        match kind {
+            NoiseStream::Sequential => WienerGenerator::Sequential(noise_stream(seed)),
+            NoiseStream::Lanes => WienerGenerator::Lanes(LaneGenerator::new(&noise_stream(seed))),
+        }
+    }
+
+    /// Its kind.
+    pub fn kind(&self) -> NoiseStream {
+        match self {
+            WienerGenerator::Sequential(_) => NoiseStream::Sequential,
+            WienerGenerator::Lanes(_) => NoiseStream::Lanes,
+        }
+    }
+
+    /// `out[i] = scale * z_i`, the next standard normals.
+    #[inline]
+    pub fn fill(&mut self, out: &mut [f64], scale: f64) {
+        match self {
+            WienerGenerator::Sequential(rng) => fill_standard_normals(rng, out, scale),
+            WienerGenerator::Lanes(lanes) => lanes.fill(out, scale),
+        }
+    }
 }
 
 /// The scenario ingredients' streams (`crate::scenario`), each its own generator.
@@ -126,6 +187,16 @@ fn from_words(words: [u64; 4]) -> Generator {
         chunk.copy_from_slice(&word.to_le_bytes());
     }
     Generator::from_seed(seed)
+}
+
+/// The first `count` standard normals of the Wiener stream of `seed`, drawn in one fill by the
+/// generator `stream` names (what `lylatherm_env.standard_normals` returns, for checking the
+/// normals against the exact distribution). Refused beyond the default memory limit.
+pub fn standard_normals(seed: u64, count: usize, stream: NoiseStream) -> crate::Result<Vec<f64>> {
+    crate::error::check_memory(|| format!("{count} normals"), count as f64 * 8.0, crate::error::DEFAULT_MEMORY_LIMIT)?;
+    let mut out = vec![0.0; count];
+    WienerGenerator::new(stream, seed).fill(&mut out, 1.0);
+    Ok(out)
 }
 
 /// `numpy.random.RandomState(seed).rand(rows, cols)`, row-major.

@@ -106,7 +106,7 @@ static LAYERS: Layers = {
 /// One step of xoshiro256++ on the state words (Blackman and Vigna; `rand_xoshiro`'s
 /// `Xoshiro256PlusPlus::next_u64`).
 #[inline(always)]
-fn xoshiro256plusplus_next(s: &mut [u64; 4]) -> u64 {
+pub(super) fn xoshiro256plusplus_next(s: &mut [u64; 4]) -> u64 {
     let result = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
     let t = s[1] << 17;
     s[2] ^= s[0];
@@ -120,7 +120,7 @@ fn xoshiro256plusplus_next(s: &mut [u64; 4]) -> u64 {
 
 /// One attempt's layer and `x = u x_i`, and whether the common case accepts it.
 #[inline(always)]
-fn attempt(bits: u64) -> (usize, f64, bool) {
+pub(super) fn attempt(bits: u64) -> (usize, f64, bool) {
     let layer = (bits & 0xff) as usize;
     // `u`'s bits `0x400 << 52 | bits >> 12` by a rotation, which needs no 64-bit constant.
     let u = f64::from_bits(((bits & !0xfff) | 0x400).rotate_right(12)) - 3.0;
@@ -148,7 +148,7 @@ pub(super) fn standard_normal(state: &mut [u64; 4]) -> f64 {
 /// scalars so that the caller's stay in registers.)
 #[cold]
 #[inline(never)]
-fn after_rejection(s0: u64, s1: u64, s2: u64, s3: u64, mut layer: usize, mut x: f64) -> ([u64; 4], f64) {
+pub(super) fn after_rejection(s0: u64, s1: u64, s2: u64, s3: u64, mut layer: usize, mut x: f64) -> ([u64; 4], f64) {
     let mut state = [s0, s1, s2, s3];
     loop {
         if layer == 0 {
@@ -171,20 +171,25 @@ fn after_rejection(s0: u64, s1: u64, s2: u64, s3: u64, mut layer: usize, mut x: 
 }
 
 /// rand_distr's tail of the base layer beyond `r` (Marsaglia 1964), on the side of `negative`.
-fn tail(state: &mut [u64; 4], negative: bool) -> f64 {
+pub(super) fn tail(state: &mut [u64; 4], negative: bool) -> f64 {
+    tail_beyond(state, TAIL_START, negative)
+}
+
+/// The tail beyond `r` (Marsaglia 1964) of a ziggurat whose base layer starts its tail at `r`.
+pub(super) fn tail_beyond(state: &mut [u64; 4], r: f64, negative: bool) -> f64 {
     // `rng.sample(Open01)`: the top 52 bits as a mantissa in [1, 2), minus 1 - 2^-53.
     let mut open01 =
         || f64::from_bits((xoshiro256plusplus_next(state) >> 12) | 0x3ff0_0000_0000_0000) - (1.0 - f64::EPSILON / 2.0);
     let (mut x, mut y) = (1.0f64, 0.0f64);
     while -2.0 * y < x * x {
         let (a, b) = (open01(), open01());
-        x = a.ln() / TAIL_START;
+        x = a.ln() / r;
         y = b.ln();
     }
     if negative {
-        x - TAIL_START
+        x - r
     } else {
-        TAIL_START - x
+        r - x
     }
 }
 
@@ -202,10 +207,32 @@ const LINE_SLACK: f64 = 1e-12;
 ///
 /// Only the corners' table entries are read (no table of its own: the rare path then touches
 /// no cache line the common case does not keep warm, which measured faster).
-#[inline(always)]
+#[cfg(test)]
 fn wedge_band(layer: usize, a: f64) -> (f64, f64) {
-    let (high, low) = (LAYER_X[layer], LAYER_X[layer + 1]);
-    let (f_high, f_low) = (LAYER_F[layer], LAYER_F[layer + 1]);
+    wedge_band_of(Corners::of(&LAYER_X, &LAYER_F, layer), a)
+}
+
+/// A wedge's corners: `x_i`, `x_(i+1)` and the density there.
+#[derive(Clone, Copy)]
+pub(super) struct Corners {
+    pub high: f64,
+    pub low: f64,
+    pub f_high: f64,
+    pub f_low: f64,
+}
+
+impl Corners {
+    /// Layer `layer`'s corners in a table `x`, `f`.
+    #[inline(always)]
+    pub(super) fn of(x: &[f64], f: &[f64], layer: usize) -> Corners {
+        Corners { high: x[layer], low: x[layer + 1], f_high: f[layer], f_low: f[layer + 1] }
+    }
+}
+
+/// [`wedge_band`] for any table's wedge.
+#[inline(always)]
+pub(super) fn wedge_band_of(corners: Corners, a: f64) -> (f64, f64) {
+    let Corners { high, low, f_high, f_low } = corners;
     let chord = f_high + (f_low - f_high) * ((high - a) / (high - low));
     let tangent_high = f_high + high * f_high * (high - a);
     let tangent_low = f_low - low * f_low * (a - low);
@@ -222,8 +249,14 @@ fn wedge_band(layer: usize, a: f64) -> (f64, f64) {
 /// wedge tests of real draws), else by `f64::exp`. One test for the band, then one comparison, so that
 /// the outcome (about even odds) costs one branch, decided a few operations after `x` is known.
 #[inline(always)]
-fn under_density(layer: usize, level: f64, x: f64) -> bool {
-    let (middle, half_width) = wedge_band(layer, x.abs());
+pub(super) fn under_density(layer: usize, level: f64, x: f64) -> bool {
+    under_density_of(Corners::of(&LAYER_X, &LAYER_F, layer), level, x)
+}
+
+/// [`under_density`] for any table's wedge.
+#[inline(always)]
+pub(super) fn under_density_of(corners: Corners, level: f64, x: f64) -> bool {
+    let (middle, half_width) = wedge_band_of(corners, x.abs());
     if (level - middle).abs() <= half_width {
         level < (-x * x / 2.0).exp()
     } else {

@@ -27,7 +27,7 @@ use crate::error::{check_finite, check_length, EngineError, Result};
 use crate::law::Action;
 use crate::network::{dot, Network};
 use crate::plant::{Plant, Reference, Vector};
-use crate::randomness::{bridge_stream, fill_standard_normals, noise_stream, weight_stream, Generator};
+use crate::randomness::{bridge_stream, weight_stream, Generator, WienerGenerator};
 use crate::report::{Divergence, DivergenceReason, Interval, StepObserver, StepRecord, Totals};
 use crate::scenario::{Active, Scenario};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -117,7 +117,7 @@ pub struct ClosedLoop<const N: usize, P: Plant<N>, R: Reference<N>> {
     pub(super) theta_next: Vec<f64>,
     pub(super) theta_sq: f64,
     pub(super) increment: Vec<f64>,
-    pub(super) noise: Generator,
+    pub(super) noise: WienerGenerator,
     /// The adaptive step's Brownian-bridge stream (`randomness::bridge_stream`).
     pub(super) bridge: Generator,
     /// The part of a split step's Wiener increment not yet used (empty when the step is fixed).
@@ -193,7 +193,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             theta_next: vec![0.0; p],
             theta_sq,
             increment: vec![0.0; p],
-            noise: noise_stream(seed),
+            noise: WienerGenerator::new(config.noise_stream, seed),
             bridge: bridge_stream(seed),
             bridge_remaining: if config.adaptive_substeps > 0 { vec![0.0; p] } else { Vec::new() },
             saved_theta: if config.adaptive_substeps > 0 { vec![0.0; p] } else { Vec::new() },
@@ -370,19 +370,18 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         }
         let mut interval = Interval { totals: Totals::default(), divergence: None, finished: false };
         let steps = steps.min(self.total_steps - self.step);
-        let mut interrupted = false;
-        for i in 0..steps {
-            if i % INTERRUPT_CHECK == INTERRUPT_CHECK - 1 && interrupt.load(Ordering::Relaxed) {
-                interrupted = true;
-                break;
+        #[cfg(target_arch = "x86_64")]
+        let interrupted = if crate::cpu::simd() >= crate::cpu::Simd::Avx2 {
+            #[allow(unsafe_code)]
+            // SAFETY: the CPU has AVX2 (`crate::cpu` checked), the only feature the copy enables.
+            unsafe {
+                self.run_steps_avx2(steps, action, increments, &mut interval, observer, interrupt)
             }
-            let row = increments.map(|dw| &dw[i * p..(i + 1) * p]);
-            if let Err(divergence) = self.step_once(action, row, &mut interval.totals, observer) {
-                self.divergence = Some(divergence);
-                interval.divergence = Some(divergence);
-                break;
-            }
-        }
+        } else {
+            self.run_steps(steps, action, increments, &mut interval, observer, interrupt)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let interrupted = self.run_steps(steps, action, increments, &mut interval, observer, interrupt);
         interval.finished = self.is_finished();
         self.totals.merge(&interval.totals);
         if interrupted {
@@ -391,12 +390,55 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         Ok(interval)
     }
 
+    /// The steps of [`ClosedLoop::advance`]; whether it stopped for an interrupt. Inlined into
+    /// both the portable copy and the AVX2 copy ([`ClosedLoop::run_steps_avx2`]).
+    #[inline(always)]
+    fn run_steps<O: StepObserver>(
+        &mut self,
+        steps: usize,
+        action: &Action,
+        increments: Option<&[f64]>,
+        interval: &mut Interval,
+        observer: &mut O,
+        interrupt: &AtomicBool,
+    ) -> bool {
+        let p = self.theta.len();
+        for i in 0..steps {
+            if i % INTERRUPT_CHECK == INTERRUPT_CHECK - 1 && interrupt.load(Ordering::Relaxed) {
+                return true;
+            }
+            let row = increments.map(|dw| &dw[i * p..(i + 1) * p]);
+            if let Err(divergence) = self.step_once(action, row, &mut interval.totals, observer) {
+                self.divergence = Some(divergence);
+                interval.divergence = Some(divergence);
+                break;
+            }
+        }
+        false
+    }
+
+    /// [`ClosedLoop::run_steps`] compiled for AVX2: the same operations in the same order (no
+    /// fused multiply-add), in three-operand, four-lane instructions.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_steps_avx2<O: StepObserver>(
+        &mut self,
+        steps: usize,
+        action: &Action,
+        increments: Option<&[f64]>,
+        interval: &mut Interval,
+        observer: &mut O,
+        interrupt: &AtomicBool,
+    ) -> bool {
+        self.run_steps(steps, action, increments, interval, observer, interrupt)
+    }
+
     /// One step `k -> k + 1` of the closed loop: one Euler-Maruyama step of size `dt`, or, when
     /// `adaptive_substeps > 0` and the stiffness test fails ([`ClosedLoop::split_depth`]),
     /// `2^depth` equal sub-steps along the same Wiener increment ([`ClosedLoop::split_step`]).
     /// Either way the step's sums and record are those of the state at `t_k` (Euler's left
     /// point). On `Err` nothing was committed.
-    #[inline]
+    #[inline(always)]
     fn step_once<O: StepObserver>(
         &mut self,
         action: &Action,
@@ -411,7 +453,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         if noisy {
             match increment_row {
                 Some(row) => self.increment.copy_from_slice(row),
-                None => fill_standard_normals(&mut self.noise, &mut self.increment, dt.sqrt()),
+                None => self.noise.fill(&mut self.increment, dt.sqrt()),
             }
         }
         let at_start = self.evaluate(action, t, noisy).map_err(|reason| Divergence { step: k, time: t, reason })?;

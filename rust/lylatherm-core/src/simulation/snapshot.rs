@@ -6,12 +6,12 @@ use crate::config::Config;
 use crate::error::{check_finite, check_length, EngineError, Result};
 use crate::fields::Value;
 use crate::plant::{Plant, Reference, Vector};
-use crate::randomness::Generator;
+use crate::randomness::{Generator, WienerGenerator};
 use crate::report::{Divergence, Totals};
 use crate::scenario::Scenario;
 
 /// Format version of a snapshot; bumped whenever the layout changes.
-pub const SNAPSHOT_VERSION: u32 = 6;
+pub const SNAPSHOT_VERSION: u32 = 7;
 
 /// Appends the CRC-32 of `payload` (little-endian), so that damaged bytes are refused.
 pub(crate) fn seal(mut payload: Vec<u8>) -> Vec<u8> {
@@ -45,7 +45,7 @@ pub(super) struct Snapshot {
     previous_u: Option<Vec<f64>>,
     theta: Vec<f64>,
     theta_sq: f64,
-    noise: Generator,
+    noise: WienerGenerator,
     bridge: Generator,
     divergence: Option<Divergence>,
     totals: Totals,
@@ -133,6 +133,13 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         run.x_desired_integrated = x_desired_integrated;
         run.previous_u = previous_u;
         run.theta_sq = s.theta_sq;
+        if s.noise.kind() != run.config.noise_stream {
+            return Err(bad(format!(
+                "a {:?} noise generator under noise_stream = \"{}\"",
+                s.noise.kind(),
+                run.config.noise_stream.name()
+            )));
+        }
         run.noise = s.noise;
         run.bridge = s.bridge;
         run.divergence = s.divergence;

@@ -1,0 +1,88 @@
+//! Which vector instructions the engine uses: the widest this CPU has, or fewer when asked.
+//!
+//! Every code path gives the same bits: the kernels do the same IEEE operations in the same
+//! order at every width, and nothing is compiled with fused multiply-add (the AVX2 code enables
+//! `avx2` alone, not `fma`). The width only changes the speed; `tests/simd.rs` and
+//! `tests/test_simd.py` compare the paths bit for bit.
+//!
+//! - [`Simd::Baseline`]: the portable build (SSE2 on x86-64, NEON on aarch64).
+//! - [`Simd::Avx2`]: the closed loop's step compiled for AVX2 (three-operand instructions,
+//!   four-lane registers), and the lanes stream's AVX2 normals kernel.
+//! - [`Simd::Avx512`]: as AVX2, with the lanes stream's AVX-512 normals kernel.
+//!
+//! The environment variable `LYLATHERM_SIMD` (`baseline`, `avx2` or `avx512`), read once,
+//! caps the level, and [`set_simd`] changes it at run time (for tests and benchmarks).
+
+use std::sync::atomic::{AtomicU8, Ordering};
+
+/// A level of vector instructions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Simd {
+    /// The portable build.
+    Baseline = 1,
+    /// x86-64 with AVX2.
+    Avx2 = 2,
+    /// x86-64 with AVX-512F.
+    Avx512 = 3,
+}
+
+impl Simd {
+    /// Every level, lowest first.
+    pub const ALL: [Simd; 3] = [Simd::Baseline, Simd::Avx2, Simd::Avx512];
+
+    /// The level's name (as `LYLATHERM_SIMD` spells it).
+    pub fn name(self) -> &'static str {
+        match self {
+            Simd::Baseline => "baseline",
+            Simd::Avx2 => "avx2",
+            Simd::Avx512 => "avx512",
+        }
+    }
+
+    /// The level named `name`.
+    pub fn from_name(name: &str) -> Option<Simd> {
+        Simd::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    fn from_u8(v: u8) -> Option<Simd> {
+        Simd::ALL.into_iter().find(|&s| s as u8 == v)
+    }
+}
+
+/// The widest level this CPU has.
+pub fn widest() -> Simd {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx2") {
+            return Simd::Avx512;
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            return Simd::Avx2;
+        }
+    }
+    Simd::Baseline
+}
+
+/// 0 until the level is first read.
+static SELECTED: AtomicU8 = AtomicU8::new(0);
+
+/// The level in use: the widest this CPU has, capped by `LYLATHERM_SIMD` or [`set_simd`].
+#[inline]
+pub fn simd() -> Simd {
+    match Simd::from_u8(SELECTED.load(Ordering::Relaxed)) {
+        Some(s) => s,
+        None => {
+            let cap = std::env::var("LYLATHERM_SIMD").ok().and_then(|v| Simd::from_name(v.trim()));
+            let level = cap.map_or(widest(), |c| c.min(widest()));
+            SELECTED.store(level as u8, Ordering::Relaxed);
+            level
+        }
+    }
+}
+
+/// Uses `level`, or the widest this CPU has if it has less; returns the level now in use.
+pub fn set_simd(level: Simd) -> Simd {
+    let level = level.min(widest());
+    SELECTED.store(level as u8, Ordering::Relaxed);
+    level
+}
