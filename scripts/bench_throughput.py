@@ -12,8 +12,9 @@ both see the same spells of a noisy machine:
   against 8 ``LyLAThermEnv`` stepped one after the other (S2 law, kT = 0.05, 0.1 s intervals
   of 1,000 inner steps, 30 batch steps), and their ratio (the target is 1.5 or more).
 
-The fastest figure of each side over the rounds is printed. Only the public API is used, so
-any version of the package can be the baseline.
+With an engine that has the lanes stream, the same figures follow with
+``noise_stream="lanes"`` (the ``lanes_`` rows). The fastest figure of each side over the rounds
+is printed. Only the public API is used, so any version of the package can be the baseline.
 """
 
 from __future__ import annotations
@@ -27,33 +28,48 @@ MEASURE = r"""
 import json, time
 import numpy as np
 import lylatherm_env as L
-start = time.perf_counter()
-L.simulate("paper", "S2", seed=1, t_f=10.0)
-s2 = (time.perf_counter() - start) / 100000 * 1e6
-n, steps = 8, 30
-action = np.full((n, 1), -0.95, np.float32)  # kT = 0.025 k_t_max: noise in every inner step
-batch = L.LyLAThermVectorEnv(n, threads=1)
-batch.reset(seed=0)
-batch.step(action)
-start = time.perf_counter()
-for _ in range(steps):
+
+def s2_us(**stream):
+    start = time.perf_counter()
+    L.simulate("paper", "S2", seed=1, t_f=10.0, **stream)
+    return (time.perf_counter() - start) / 100000 * 1e6
+
+def per_core(**stream):
+    n, steps = 8, 30
+    action = np.full((n, 1), -0.95, np.float32)  # kT = 0.025 k_t_max: noise in every inner step
+    batch = L.LyLAThermVectorEnv(n, threads=1, **stream)
+    batch.reset(seed=0)
     batch.step(action)
-batched = n * steps / (time.perf_counter() - start)
-singles = [L.LyLAThermEnv() for _ in range(n)]
-for i, env in enumerate(singles):
-    env.reset(seed=i)
-    env.step(action[i])
-start = time.perf_counter()
-for _ in range(steps):
+    start = time.perf_counter()
+    for _ in range(steps):
+        batch.step(action)
+    batched = n * steps / (time.perf_counter() - start)
+    singles = [L.LyLAThermEnv(**stream) for _ in range(n)]
     for i, env in enumerate(singles):
+        env.reset(seed=i)
         env.step(action[i])
-single = n * steps / (time.perf_counter() - start)
-print(json.dumps({"s2_us_per_inner_step": s2, "batch_env_steps_per_s_per_core": batched,
-                  "single_env_steps_per_s_per_core": single, "batch_over_single": batched / single}))
+    start = time.perf_counter()
+    for _ in range(steps):
+        for i, env in enumerate(singles):
+            env.step(action[i])
+    single = n * steps / (time.perf_counter() - start)
+    return batched, single
+
+out = {"s2_us_per_inner_step": s2_us()}
+out["batch_env_steps_per_s_per_core"], out["single_env_steps_per_s_per_core"] = per_core()
+out["batch_over_single"] = out["batch_env_steps_per_s_per_core"] / out["single_env_steps_per_s_per_core"]
+if hasattr(L, "standard_normals"):  # an engine with the lanes stream
+    lanes = {"noise_stream": "lanes"}
+    out["lanes_s2_us_per_inner_step"] = s2_us(**lanes)
+    out["lanes_batch_env_steps_per_s_per_core"], out["lanes_single_env_steps_per_s_per_core"] = per_core(**lanes)
+    out["lanes_batch_over_single"] = (out["lanes_batch_env_steps_per_s_per_core"]
+                                      / out["lanes_single_env_steps_per_s_per_core"])
+print(json.dumps(out))
 """
 
 #: The figures whose best is the largest.
-LARGER_IS_BETTER = frozenset({"batch_env_steps_per_s_per_core", "single_env_steps_per_s_per_core", "batch_over_single"})
+LARGER_IS_BETTER = frozenset(f"{prefix}{name}" for prefix in ("", "lanes_") for name in (
+    "batch_env_steps_per_s_per_core", "single_env_steps_per_s_per_core", "batch_over_single"))
 
 
 def main() -> None:

@@ -13,6 +13,7 @@ tests ``tests/normals.rs`` and ``tests/simd.rs``.
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -80,6 +81,13 @@ def test_neighbouring_slots_and_lanes_are_uncorrelated(draws):
     steps = L.standard_normals(3, 995 * 2000, stream).reshape(2000, 995)
     r = np.corrcoef(steps[:-1].ravel(), steps[1:].ravel())[0, 1]
     assert abs(r) < stats.norm.isf(ALPHA / 2) / np.sqrt(steps[1:].size)
+
+
+def test_the_lanes_ziggurat_table_is_the_generators_output():
+    """The checked-in 1024-layer table is what ``scripts/generate_ziggurat_table.py`` computes
+    (mpmath at 60 digits); its properties are checked by the Rust tests."""
+    script = Path(__file__).resolve().parents[1] / "scripts" / "generate_ziggurat_table.py"
+    subprocess.run([sys.executable, str(script), "--check"], check=True)
 
 
 def test_the_streams_differ_and_repeat():

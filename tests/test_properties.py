@@ -77,7 +77,13 @@ def test_generated_configurations_run_or_raise_a_named_error(overrides, seed, ca
     except L.LyLAThermError as error:  # e.g. Kaiming weights outside a tiny projection ball
         assert str(error)
         return
-    for value in (r.rms_e, r.rms_f, r.final_e, r.final_f, r.off_rms, r.max_theta_norm):
+    tracking = (r.rms_e, r.rms_f, r.final_e, r.final_f)
+    if r.steps == 0:
+        # Diverged at its first step: no step was committed, and the tracking metrics are NaN by
+        # design (never a perfect score), with the divergence reported.
+        assert r.diverged and r.divergence.step == 0 and all(math.isnan(v) for v in tracking)
+        tracking = ()
+    for value in (*tracking, r.off_rms, r.max_theta_norm):
         assert math.isfinite(value)
     assert np.all(np.isfinite(r.final_weights))
 

@@ -46,6 +46,9 @@ def _env_options(parser: argparse.ArgumentParser) -> None:
                        help="simulated seconds per env step (default 0.1)")
     group.add_argument("--reward-weights", nargs="+", default=None, metavar="TERM=W",
                        help="reward term weights, e.g. tracking_rms=1 effort=1e-6 (default: the task's)")
+    group.add_argument("--noise-stream", default=None, choices=("sequential", "lanes"),
+                       help="the Wiener increments' generator: lanes draws them about twice as fast, "
+                            "other numbers of the same distribution (default: the task's, sequential)")
 
 
 def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
@@ -60,6 +63,8 @@ def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
         kwargs["t_f"] = args.t_f
     if args.reward_weights is not None:
         kwargs["reward_weights"] = reward_weights_from(args.reward_weights)
+    if args.noise_stream is not None:
+        kwargs["noise_stream"] = args.noise_stream
     return task_kwargs(TASKS[args.task], kwargs)
 
 

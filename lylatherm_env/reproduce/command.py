@@ -1,6 +1,6 @@
 """``lylatherm reproduce``: runs the plan, prints the tables, writes the report and figures.
 
-    lylatherm reproduce [--seeds N] [--quick] [--out DIR] [--backend local|ray]
+    lylatherm reproduce [--seeds N] [--quick] [--out DIR] [--backend local|ray] [--noise-stream lanes]
 
 The report directory holds ``report.md`` (the printed tables), ``report.json`` (every number,
 with intervals; strict JSON, null where a value is undefined), ``runs.csv`` (one line per run)
@@ -46,12 +46,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-ablations", action="store_true",
                         help="skip the ablations (gain-matched, noise only, noise with compensation)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--noise-stream", choices=("sequential", "lanes"), default="sequential",
+                        help="the Wiener increments' generator of every seeded run (default sequential: "
+                             "the recorded figures; lanes: the same study on the other stream)")
 
 
 def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", backend: str = "local",
               ray_address: str | None = None, use_torch: bool | None = None, make_figures: bool = True,
-              progress: bool = True, quick: bool = False, ablations: bool = True) -> dict[str, Any]:
-    """Runs the whole reproduction and writes the report; returns the report dict."""
+              progress: bool = True, quick: bool = False, ablations: bool = True,
+              noise_stream: str = "sequential") -> dict[str, Any]:
+    """Runs the whole reproduction and writes the report; returns the report dict. ``noise_stream``
+    applies to every run that draws its Wiener increments (not to those given the published ones).
+    """
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         from lylatherm_env import OutOfRangeError
 
@@ -64,15 +70,16 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
     increments = published_increments() if torch else None
     runs = (plan.published_runs(weights, increments, seeds) + plan.road_runs(weights, seeds)
             + plan.paper_runs(seeds) + (plan.ablation_runs(seeds) if ablations else []))
-    results = run_all([r.kwargs for r in runs], backend=backend, desc="reproduce",
+    stream = {} if noise_stream == "sequential" else {"noise_stream": noise_stream}
+    results = run_all([{**r.kwargs, **stream} for r in runs], backend=backend, desc="reproduce",
                       progress=progress, address=ray_address)
     meta: dict[str, Any] = {"seeds": seeds, "backend": backend, "torch": torch, "quick": quick,
-                            "runs": len(runs)}
+                            "runs": len(runs), "noise_stream": noise_stream}
     with atomic_directory(out) as work:
         figure_paths: list[str] = []
         if make_figures:
             recorded = simulate_many([{"preset": "paper", "case": c, "seed": 0,
-                                       "record_stride": FIGURE_STRIDE} for c in plan.CASE_NAMES])
+                                       "record_stride": FIGURE_STRIDE, **stream} for c in plan.CASE_NAMES])
             figures.trajectories(dict(zip(plan.CASE_NAMES, recorded)), work / "trajectories.png",
                                  "Paper preset, seed 0: S1..S4")
             figure_paths.append(str(out / "trajectories.png"))
@@ -98,7 +105,8 @@ def main(args: argparse.Namespace) -> int:
     seeds = args.seeds if args.seeds is not None else (QUICK_SEEDS if args.quick else DEFAULT_SEEDS)
     built = reproduce(seeds=seeds, out=args.out, backend=args.backend, ray_address=args.ray_address,
                       use_torch=not args.no_torch, make_figures=not args.no_figures,
-                      progress=not args.no_progress, quick=args.quick, ablations=not args.no_ablations)
+                      progress=not args.no_progress, quick=args.quick, ablations=not args.no_ablations,
+                      noise_stream=args.noise_stream)
     print(report.markdown(built))
     print(f"report written to {args.out}/ (report.md, report.json, runs.csv"
           + (", figures" if not args.no_figures else "") + ")")

@@ -225,7 +225,8 @@ def markdown(report: dict[str, Any]) -> str:
     meta = report["meta"]
     lines = ["# LyLA-Therm reproduction report", "",
              f"Seeds: {meta['seeds']}; backend: {meta['backend']}; torch: {meta['torch']}; "
-             f"runs: {meta['runs']}; wall time {meta['elapsed_s']:.1f} s.",
+             f"runs: {meta['runs']}; Wiener stream: {meta.get('noise_stream', 'sequential')}; "
+             f"wall time {meta['elapsed_s']:.1f} s.",
              "Intervals are 95% Student-t intervals over seeds; diverged runs are excluded from "
              "means and counted.", ""]
 

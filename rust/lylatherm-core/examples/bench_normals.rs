@@ -1,54 +1,50 @@
-//! Normals per second of the two Wiener streams (prototype).
+//! The time of one step's Wiener increments (995 normals, the paper's network) under each
+//! stream and kernel: `cargo run --release -p lylatherm-core --example bench_normals [fills]`.
+//!
+//! Interleaved rounds (the sequential stream, then the lanes stream's portable, AVX2 and AVX-512
+//! kernels where the CPU has them), the fastest of 10 rounds of `fills` fills each (default
+//! 50,000). (The kernels' bits are compared by `cargo test --test normals`.)
+
+use std::hint::black_box;
+use std::time::Instant;
+
 use lylatherm_core::randomness::{fill_standard_normals, lanes::LaneGenerator, noise_stream};
-fn main() {
-    {
-        let mut a = LaneGenerator::new(&noise_stream(3));
-        let mut b = a.clone();
-        let (mut x, mut y) = (vec![0.0; 995], vec![0.0; 995]);
-        let mut diff = 0;
-        let mut c = a.clone();
-        let mut z = vec![0.0; 995];
-        let mut diff2 = 0;
-        for _ in 0..1000 {
-            a.fill_avx512(&mut x, 0.5);
-            b.fill_portable(&mut y, 0.5);
-            c.fill_avx2(&mut z, 0.5);
-            diff += x.iter().zip(&y).filter(|(p, q)| p.to_bits() != q.to_bits()).count();
-            diff2 += z.iter().zip(&y).filter(|(p, q)| p.to_bits() != q.to_bits()).count();
-        }
-        println!("differences avx512 vs portable: {diff}, avx2 {diff2}; equal state {} {}", a == b, c == b);
+
+/// Microseconds per fill of `f`, over `fills` fills.
+fn time(fills: usize, out: &mut [f64], mut f: impl FnMut(&mut [f64])) -> f64 {
+    let start = Instant::now();
+    for _ in 0..fills {
+        f(out);
+        black_box(&out);
     }
-    let mut buf = vec![0.0; 995];
-    let reps: usize = std::env::var("REPS").map_or(50_000, |v| v.parse().unwrap());
-    let (mut best_a, mut best_b, mut best_c) = (f64::MAX, f64::MAX, f64::MAX);
-    for round in 0..10 {
-        let mut g = noise_stream(1);
-        let t = std::time::Instant::now();
-        let mut acc = 0.0;
-        for _ in 0..reps {
-            fill_standard_normals(&mut g, &mut buf, 0.01);
-            acc += buf[7];
-        }
-        let a = t.elapsed().as_secs_f64() / reps as f64 * 1e6;
-        let mut l = LaneGenerator::new(&noise_stream(1));
-        let t = std::time::Instant::now();
-        for _ in 0..reps {
-            l.fill_avx2(&mut buf, 0.01);
-            acc += buf[7];
-        }
-        let b = t.elapsed().as_secs_f64() / reps as f64 * 1e6;
-        let t = std::time::Instant::now();
-        for _ in 0..reps {
-            l.fill_avx512(&mut buf, 0.01);
-            acc += buf[7];
-        }
-        let c = t.elapsed().as_secs_f64() / reps as f64 * 1e6;
-        best_c = best_c.min(c);
-        best_a = best_a.min(a);
-        best_b = best_b.min(b);
-        let _ = (round, acc);
-    }
-    println!("min of 10: sequential {best_a:.3} us / 995, avx2 {best_b:.3}, avx512 {best_c:.3} us / 995");
+    start.elapsed().as_secs_f64() / fills as f64 * 1e6
 }
-#[allow(dead_code)]
-fn check() {}
+
+fn main() {
+    let fills = std::env::args().nth(1).map_or(50_000, |s| s.parse().expect("a number of fills"));
+    let mut out = vec![0.0; 995];
+    let names = ["sequential", "lanes, portable", "lanes, AVX2", "lanes, AVX-512"];
+    let mut best = [f64::MAX; 4];
+    let mut sequential = noise_stream(1);
+    let mut lanes = LaneGenerator::new(&noise_stream(1));
+    let (avx2, avx512) = (std::is_x86_feature_detected!("avx2"), std::is_x86_feature_detected!("avx512f"));
+    for _ in 0..10 {
+        best[0] = best[0].min(time(fills, &mut out, |o| fill_standard_normals(&mut sequential, o, 0.01)));
+        best[1] = best[1].min(time(fills, &mut out, |o| lanes.fill_portable(o, 0.01)));
+        if avx2 {
+            best[2] = best[2].min(time(fills, &mut out, |o| {
+                lanes.fill_avx2(o, 0.01);
+            }));
+        }
+        if avx512 {
+            best[3] = best[3].min(time(fills, &mut out, |o| {
+                lanes.fill_avx512(o, 0.01);
+            }));
+        }
+    }
+    for (name, us) in names.iter().zip(best) {
+        if us < f64::MAX {
+            println!("{name:<18} {us:.3} µs per 995 normals");
+        }
+    }
+}

@@ -1,14 +1,16 @@
 //! Which vector instructions the engine uses: the widest this CPU has, or fewer when asked.
 //!
 //! Every code path gives the same bits: the kernels do the same IEEE operations in the same
-//! order at every width, and nothing is compiled with fused multiply-add (the AVX2 code enables
-//! `avx2` alone, not `fma`). The width only changes the speed; `tests/simd.rs` and
-//! `tests/test_simd.py` compare the paths bit for bit.
+//! order at every width, and nothing is compiled with fused multiply-add (the kernels enable
+//! `avx2` or `avx512f` alone, not `fma`). The width only changes the speed; `tests/simd.rs` and
+//! `tests/test_normals.py` compare the paths bit for bit.
 //!
 //! - [`Simd::Baseline`]: the portable build (SSE2 on x86-64, NEON on aarch64).
-//! - [`Simd::Avx2`]: the closed loop's step compiled for AVX2 (three-operand instructions,
-//!   four-lane registers), and the lanes stream's AVX2 normals kernel.
-//! - [`Simd::Avx512`]: as AVX2, with the lanes stream's AVX-512 normals kernel.
+//! - [`Simd::Avx2`]: the lanes stream's AVX2 normals kernel.
+//! - [`Simd::Avx512`]: its AVX-512 kernel.
+//!
+//! (A copy of the closed loop's whole step compiled for AVX2 ran 18% fewer instructions and no
+//! faster, interleaved on this project's machine, so the step itself stays portable code.)
 //!
 //! The environment variable `LYLATHERM_SIMD` (`baseline`, `avx2` or `avx512`), read once,
 //! caps the level, and [`set_simd`] changes it at run time (for tests and benchmarks).
