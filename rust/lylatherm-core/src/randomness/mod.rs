@@ -12,9 +12,10 @@
 //!   ahead ([`scenario_stream`]);
 //! - the adaptive step's Brownian bridge has its own stream beyond those ([`bridge_stream`]).
 //!
-//! Standard normals are `rand_distr::StandardNormal`'s (ziggurat); the lanes stream runs the
-//! same ziggurat per lane and finishes its rare rejected draws from a generator of its own. The algorithms are
-//! integer-exact and platform-independent, so the same seed gives the same bits everywhere.
+//! Standard normals are `rand_distr::StandardNormal`'s (ziggurat); the lanes stream makes one
+//! attempt of a 1024-layer ziggurat, built the same way, per lane word, and finishes its rare
+//! rejected draws from a generator of its own. The algorithms are integer-exact and
+//! platform-independent, so the same seed gives the same bits everywhere.
 //! The Wiener increments are drawn by [`fill_standard_normals`], a faster loop (module
 //! `ziggurat`) that produces exactly `StandardNormal`'s numbers (tested bit for bit).
 //!
@@ -53,7 +54,7 @@ pub enum NoiseStream {
     /// default, and the numbers of every figure recorded before the lanes stream.
     Sequential,
     /// Eight lanes of the noise stream drawn several at a time ([`lanes`]): the same
-    /// distribution, other numbers, and the normals about twice as fast.
+    /// distribution, other numbers, and the normals 1.8 (AVX2) to 2.6 (AVX-512) times as fast.
     Lanes,
 }
 

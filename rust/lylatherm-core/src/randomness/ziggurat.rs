@@ -120,7 +120,7 @@ pub(super) fn xoshiro256plusplus_next(s: &mut [u64; 4]) -> u64 {
 
 /// One attempt's layer and `x = u x_i`, and whether the common case accepts it.
 #[inline(always)]
-pub(super) fn attempt(bits: u64) -> (usize, f64, bool) {
+fn attempt(bits: u64) -> (usize, f64, bool) {
     let layer = (bits & 0xff) as usize;
     // `u`'s bits `0x400 << 52 | bits >> 12` by a rotation, which needs no 64-bit constant.
     let u = f64::from_bits(((bits & !0xfff) | 0x400).rotate_right(12)) - 3.0;
@@ -148,7 +148,7 @@ pub(super) fn standard_normal(state: &mut [u64; 4]) -> f64 {
 /// scalars so that the caller's stay in registers.)
 #[cold]
 #[inline(never)]
-pub(super) fn after_rejection(s0: u64, s1: u64, s2: u64, s3: u64, mut layer: usize, mut x: f64) -> ([u64; 4], f64) {
+fn after_rejection(s0: u64, s1: u64, s2: u64, s3: u64, mut layer: usize, mut x: f64) -> ([u64; 4], f64) {
     let mut state = [s0, s1, s2, s3];
     loop {
         if layer == 0 {
@@ -171,7 +171,7 @@ pub(super) fn after_rejection(s0: u64, s1: u64, s2: u64, s3: u64, mut layer: usi
 }
 
 /// rand_distr's tail of the base layer beyond `r` (Marsaglia 1964), on the side of `negative`.
-pub(super) fn tail(state: &mut [u64; 4], negative: bool) -> f64 {
+fn tail(state: &mut [u64; 4], negative: bool) -> f64 {
     tail_beyond(state, TAIL_START, negative)
 }
 
@@ -198,15 +198,7 @@ pub(super) fn tail_beyond(state: &mut [u64; 4], r: f64, negative: bool) -> f64 {
 /// evaluates it (below 1e-15); far less than a layer's height (above 1e-4).
 const LINE_SLACK: f64 = 1e-12;
 
-/// The lines that bound `f(a) = e^(-a^2/2)` over layer `layer`'s wedge, `a = |x|` in
-/// `[x_(i+1), x_i)`: the chord through the layer's corners and the tangents there
-/// (`f'(a) = -a f(a)`). Below `a = 1` `f` is concave (chord under it, tangents over it), above
-/// it convex (the other way round). Returns the line midway between the bounds and the
-/// half-width of the band they leave, plus [`LINE_SLACK`]; infinite in the layer that contains
-/// `a = 1`, where neither ordering holds.
-///
-/// Only the corners' table entries are read (no table of its own: the rare path then touches
-/// no cache line the common case does not keep warm, which measured faster).
+/// [`wedge_band_of`] for rand_distr's layer `layer`.
 #[cfg(test)]
 fn wedge_band(layer: usize, a: f64) -> (f64, f64) {
     wedge_band_of(Corners::of(&LAYER_X, &LAYER_F, layer), a)
@@ -229,7 +221,15 @@ impl Corners {
     }
 }
 
-/// [`wedge_band`] for any table's wedge.
+/// The lines that bound `f(a) = e^(-a^2/2)` over a layer's wedge, `a = |x|` in
+/// `[x_(i+1), x_i)`: the chord through the layer's corners and the tangents there
+/// (`f'(a) = -a f(a)`). Below `a = 1` `f` is concave (chord under it, tangents over it), above
+/// it convex (the other way round). Returns the line midway between the bounds and the
+/// half-width of the band they leave, plus [`LINE_SLACK`]; infinite in the layer that contains
+/// `a = 1`, where neither ordering holds.
+///
+/// Only the corners' table entries are read (no table of its own: the rare path then touches
+/// no cache line the common case does not keep warm, which measured faster).
 #[inline(always)]
 pub(super) fn wedge_band_of(corners: Corners, a: f64) -> (f64, f64) {
     let Corners { high, low, f_high, f_low } = corners;
@@ -249,7 +249,7 @@ pub(super) fn wedge_band_of(corners: Corners, a: f64) -> (f64, f64) {
 /// wedge tests of real draws), else by `f64::exp`. One test for the band, then one comparison, so that
 /// the outcome (about even odds) costs one branch, decided a few operations after `x` is known.
 #[inline(always)]
-pub(super) fn under_density(layer: usize, level: f64, x: f64) -> bool {
+fn under_density(layer: usize, level: f64, x: f64) -> bool {
     under_density_of(Corners::of(&LAYER_X, &LAYER_F, layer), level, x)
 }
 
