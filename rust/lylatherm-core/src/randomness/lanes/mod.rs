@@ -30,11 +30,12 @@
 //! order, with no fused multiply-add, so the SIMD width changes nothing but speed. The vector
 //! kernels hold the state in registers and keep the common case free of branches: a block of
 //! rounds first, remembering the rounds with a rejected slot, then that block's repairs.
-//! Measured (`examples/bench_normals`, 995 normals): 0.72 µs with AVX-512, 1.05 µs with AVX2,
-//! against 1.86 µs for the sequential stream.
+//! Measured (`examples/bench_normals`, 995 normals): 0.71 µs with AVX-512, 1.03 µs with AVX2,
+//! 1.66 µs portable, against 1.83 µs for the sequential stream.
 
 use serde::{Deserialize, Serialize};
 use table::{LAYERS, LAYER_F, LAYER_X, TAIL_START};
+use wide::u64x8;
 
 use super::ziggurat::{tail_beyond, under_density_of, xoshiro256plusplus_next, Corners};
 use super::{words, Generator};
@@ -95,9 +96,11 @@ impl LaneGenerator {
     /// [`LaneGenerator::fill`] in plain Rust, one lane at a time: the definition the vector
     /// kernels are tested against, and the kernel of CPUs without them.
     pub fn fill_portable(&mut self, out: &mut [f64], scale: f64) {
-        let lanes = &mut self.lanes;
+        // The state in portable vectors of eight lanes (`wide`: SSE2 or NEON pairs on the
+        // baseline build), the common case lane by lane.
+        let mut s = self.lanes.map(u64x8::from);
         fill_by_rounds(out, scale, &mut self.repair, || {
-            let words = next_words(lanes);
+            let words = next_words(&mut s).to_array();
             let mut values = [0.0; LANES];
             let mut rejected = 0u8;
             for j in 0..LANES {
@@ -106,7 +109,8 @@ impl LaneGenerator {
                 rejected |= (!accepted as u8) << j;
             }
             Round { values, words, rejected }
-        })
+        });
+        self.lanes = s.map(|v| v.to_array());
     }
 
     /// [`LaneGenerator::fill`] by the AVX2 kernel, if this CPU has AVX2 (for tests: every
@@ -227,17 +231,19 @@ pub(crate) fn attempt(bits: u64) -> (usize, f64, bool) {
     (layer, x, x.abs() < LAYER_X[layer + 1])
 }
 
-/// One xoshiro256++ step of every lane (the portable kernel).
+/// One xoshiro256++ step of every lane (the portable kernel), returning their words.
 #[inline(always)]
-fn next_words(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
-    std::array::from_fn(|j| {
-        let mut lane = [s[0][j], s[1][j], s[2][j], s[3][j]];
-        let word = xoshiro256plusplus_next(&mut lane);
-        for k in 0..4 {
-            s[k][j] = lane[k];
-        }
-        word
-    })
+fn next_words(s: &mut [u64x8; 4]) -> u64x8 {
+    let rotate_left = |v: u64x8, k: u32| (v << k) | (v >> (64 - k));
+    let word = rotate_left(s[0] + s[3], 23) + s[0];
+    let t = s[1] << 17u32;
+    s[2] ^= s[0];
+    s[3] ^= s[1];
+    s[1] ^= s[2];
+    s[0] ^= s[3];
+    s[2] ^= t;
+    s[3] = rotate_left(s[3], 45);
+    word
 }
 
 #[cfg(test)]
