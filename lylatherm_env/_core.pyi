@@ -73,16 +73,19 @@ def standard_normals(seed: int, count: int, noise_stream: str = "sequential") ->
     """The first ``count`` standard normals of the Wiener stream of ``seed``, drawn in one fill by
     the generator ``noise_stream`` names (``"sequential"``, the default, or ``"lanes"``;
     ``docs/model.md`` section 5). For checking the normals against the exact distribution
-    (``scripts/normals_report.py``). The GIL is released while they are drawn."""
+    (``scripts/normals_report.py``). The GIL is released while they are drawn.
+    """
     ...
 def simd_level() -> str:
     """The vector level in use: ``"baseline"``, ``"avx2"`` or ``"avx512"``. Every level gives the
-    same bits; the environment variable ``LYLATHERM_SIMD`` caps it at start-up."""
+    same bits; the environment variable ``LYLATHERM_SIMD`` caps it at start-up.
+    """
     ...
 def set_simd_level(level: str) -> str:
     """Uses the vector level ``level``, or the widest this CPU has if that is less; returns the
     level now in use. A name other than ``"baseline"``, ``"avx2"``, ``"avx512"`` raises
-    ``ValueError``."""
+    ``ValueError``.
+    """
     ...
 def run(request: RunRequest) -> RunResult: ...
 def run_many(requests: list[RunRequest], threads: int = 0) -> list[RunResult]: ...
