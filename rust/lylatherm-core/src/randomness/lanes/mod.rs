@@ -93,8 +93,9 @@ impl LaneGenerator {
         }
     }
 
-    /// [`LaneGenerator::fill`] in plain Rust, one lane at a time: the definition the vector
-    /// kernels are tested against, and the kernel of CPUs without them.
+    /// [`LaneGenerator::fill`] in portable Rust (the generators in `wide` vectors, the common
+    /// case lane by lane): the kernel the vector kernels are tested against, and the kernel of
+    /// CPUs without them.
     pub fn fill_portable(&mut self, out: &mut [f64], scale: f64) {
         // The state in portable vectors of eight lanes (`wide`: SSE2 or NEON pairs on the
         // baseline build), the common case lane by lane.
