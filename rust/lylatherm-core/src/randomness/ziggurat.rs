@@ -18,7 +18,7 @@
 //!   comparison of the word against [`LAYERS`], computed at compile time by bisection of the
 //!   floating-point test itself. The branch then hangs on a short integer chain, not on the
 //!   floating-point product, and a rejection (a mispredicted branch) flushes less work.
-//! - **The wedge test by straight lines** ([`wedge_band`]): the chord and the tangents at a
+//! - **The wedge test by straight lines** ([`wedge_band_of`]): the chord and the tangents at a
 //!   layer's corners bound `e^(-x^2/2)` on both sides, so only a level inside the narrow band
 //!   between them (about 8% of wedge tests) needs `f64::exp`. The test's outcome is then known
 //!   a few operations after `x`, which shortens the pipeline flush when it is mispredicted
@@ -198,12 +198,6 @@ pub(super) fn tail_beyond(state: &mut [u64; 4], r: f64, negative: bool) -> f64 {
 /// evaluates it (below 1e-15); far less than a layer's height (above 1e-4).
 const LINE_SLACK: f64 = 1e-12;
 
-/// [`wedge_band_of`] for rand_distr's layer `layer`.
-#[cfg(test)]
-fn wedge_band(layer: usize, a: f64) -> (f64, f64) {
-    wedge_band_of(Corners::of(&LAYER_X, &LAYER_F, layer), a)
-}
-
 /// A wedge's corners: `x_i`, `x_(i+1)` and the density there.
 #[derive(Clone, Copy)]
 pub(super) struct Corners {
@@ -245,7 +239,7 @@ pub(super) fn wedge_band_of(corners: Corners, a: f64) -> (f64, f64) {
 /// rand_distr's wedge comparison `level < e^(-x^2/2)` in layer `layer`, with `e^` as
 /// `f64::exp` computes it.
 ///
-/// Decided by the lines of [`wedge_band`] when `level` is outside their band (about 92% of the
+/// Decided by the lines of [`wedge_band_of`] when `level` is outside their band (about 92% of the
 /// wedge tests of real draws), else by `f64::exp`. One test for the band, then one comparison, so that
 /// the outcome (about even odds) costs one branch, decided a few operations after `x` is known.
 #[inline(always)]
@@ -262,6 +256,57 @@ pub(super) fn under_density_of(corners: Corners, level: f64, x: f64) -> bool {
     } else {
         level < middle
     }
+}
+
+/// For a ziggurat table `x`, `f` (rand_distr's, or the lanes stream's): in every wedge,
+/// [`under_density_of`] equals `level < f64::exp(-x^2/2)` for levels spread over the layer's
+/// height, for levels within a few ulp of the density (inside the lines' band, where `f64::exp`
+/// decides) and just outside the band; the lines of [`wedge_band_of`] bound `f` and leave a band
+/// narrower than the layer; exactly one layer contains `a = 1`; and the lines alone decide most
+/// spread levels. `samples` points of `a` per wedge. Returns the number of cases.
+#[cfg(test)]
+pub(super) fn check_wedge_comparisons(x: &[f64], f: &[f64], samples: usize) -> usize {
+    let mut decided_by_lines = 0;
+    let mut cases = 0;
+    let mut mixed_layers = std::collections::BTreeSet::new();
+    for layer in 1..x.len() - 1 {
+        let corners = Corners::of(x, f, layer);
+        let Corners { high, low, f_high, f_low } = corners;
+        for k in 0..samples {
+            let a = low + (high - low) * (k as f64 / samples as f64);
+            for x in [a, -a] {
+                let density = (-x * x / 2.0).exp();
+                let offsets = [0i64, 1, -1, 3, -3, 1 << 20, -(1 << 20), 1 << 40, -(1 << 40)];
+                let near = offsets.map(|d| f64::from_bits((density.to_bits() as i64 + d) as u64));
+                let spread = (0..=20).map(|j| f_high + (f_low - f_high) * (j as f64 / 20.0));
+                for level in near.into_iter().chain(spread) {
+                    assert_eq!(
+                        under_density_of(corners, level, x),
+                        level < density,
+                        "layer {layer}, x {x}, level {level}"
+                    );
+                    cases += 1;
+                    // The band contains f, and whether it alone decides.
+                    let (middle, half_width) = wedge_band_of(corners, a);
+                    if half_width.is_infinite() {
+                        mixed_layers.insert(layer);
+                        continue;
+                    }
+                    let line_half_width = half_width - LINE_SLACK;
+                    assert!(line_half_width >= -1e-15 && line_half_width < 0.5 * (f_low - f_high), "layer {layer}");
+                    assert!(
+                        (density - middle).abs() <= line_half_width + 1e-15,
+                        "the lines bound f in layer {layer} at {a}"
+                    );
+                    decided_by_lines += ((level - middle).abs() > half_width) as usize;
+                }
+            }
+        }
+    }
+    assert_eq!(mixed_layers.len(), 1, "one layer contains a = 1");
+    // The spread levels are mostly far from the density: the lines decide most of them.
+    assert!(decided_by_lines as f64 > 0.5 * cases as f64, "{decided_by_lines} of {cases}");
+    cases
 }
 
 #[cfg(test)]
@@ -304,50 +349,10 @@ mod tests {
         }
     }
 
-    /// In every wedge the comparison equals `level < f64::exp(-x^2/2)`, for levels spread over
-    /// the layer's height and for levels within a few ulp of the density (inside the lines'
-    /// band, where `f64::exp` decides) and just outside the band.
+    /// In every wedge of rand_distr's table the comparison equals `level < f64::exp(-x^2/2)`
+    /// ([`check_wedge_comparisons`]).
     #[test]
     fn under_density_equals_the_comparison_with_libm_exp() {
-        let mut decided_by_lines = 0;
-        let mut cases = 0;
-        let mut mixed_layers = std::collections::BTreeSet::new();
-        for layer in 1..256 {
-            let (high, low) = (LAYER_X[layer], LAYER_X[layer + 1]);
-            let (f_high, f_low) = (LAYER_F[layer], LAYER_F[layer + 1]);
-            for k in 0..200 {
-                let a = low + (high - low) * (k as f64 / 200.0);
-                for x in [a, -a] {
-                    let density = (-x * x / 2.0).exp();
-                    let offsets = [0i64, 1, -1, 3, -3, 1 << 20, -(1 << 20), 1 << 40, -(1 << 40)];
-                    let near = offsets.map(|d| f64::from_bits((density.to_bits() as i64 + d) as u64));
-                    let spread = (0..=20).map(|j| f_high + (f_low - f_high) * (j as f64 / 20.0));
-                    for level in near.into_iter().chain(spread) {
-                        assert_eq!(
-                            under_density(layer, level, x),
-                            level < density,
-                            "layer {layer}, x {x}, level {level}"
-                        );
-                        cases += 1;
-                        // The band contains f, and whether it alone decides.
-                        let (middle, half_width) = wedge_band(layer, a);
-                        if half_width.is_infinite() {
-                            mixed_layers.insert(layer);
-                            continue;
-                        }
-                        let line_half_width = half_width - LINE_SLACK;
-                        assert!(line_half_width >= -1e-15 && line_half_width < 0.5 * (f_low - f_high), "layer {layer}");
-                        assert!(
-                            (density - middle).abs() <= line_half_width + 1e-15,
-                            "the lines bound f in layer {layer} at {a}"
-                        );
-                        decided_by_lines += ((level - middle).abs() > half_width) as usize;
-                    }
-                }
-            }
-        }
-        assert_eq!(mixed_layers.len(), 1, "one layer contains a = 1");
-        // The spread levels are mostly far from the density: the lines decide most of them.
-        assert!(decided_by_lines as f64 > 0.5 * cases as f64, "{decided_by_lines} of {cases}");
+        check_wedge_comparisons(&LAYER_X, &LAYER_F, 200);
     }
 }

@@ -251,33 +251,12 @@ fn next_words(s: &mut [u64x8; 4]) -> u64x8 {
 mod tests {
     use super::*;
 
-    /// In every wedge of the 1024-layer table, the repair's comparison (the straight-line band,
-    /// then `f64::exp` inside it) equals `level < f64::exp(-x^2/2)`, for levels spread over the
-    /// layer's height and for levels within a few ulp of the density.
+    /// In every wedge of the 1024-layer table the repair's comparison (the straight-line band,
+    /// then `f64::exp` inside it) equals `level < f64::exp(-x^2/2)`, and the lines bound the
+    /// density (`ziggurat::check_wedge_comparisons`).
     #[test]
     fn the_wedge_test_equals_the_comparison_with_libm_exp() {
-        let mut cases = 0;
-        for layer in 1..LAYERS {
-            let corners = Corners::of(&LAYER_X, &LAYER_F, layer);
-            for k in 0..50 {
-                let a = corners.low + (corners.high - corners.low) * (k as f64 / 50.0);
-                for x in [a, -a] {
-                    let density = (-x * x / 2.0).exp();
-                    let near = [0i64, 1, -1, 4, -4, 1 << 30, -(1 << 30)]
-                        .map(|d| f64::from_bits((density.to_bits() as i64 + d) as u64));
-                    let spread =
-                        (0..=10).map(|j| corners.f_high + (corners.f_low - corners.f_high) * (j as f64 / 10.0));
-                    for level in near.into_iter().chain(spread) {
-                        assert_eq!(
-                            under_density_of(corners, level, x),
-                            level < density,
-                            "layer {layer}, x {x}, level {level}"
-                        );
-                        cases += 1;
-                    }
-                }
-            }
-        }
-        assert!(cases > 1_500_000);
+        let cases = crate::randomness::ziggurat::check_wedge_comparisons(&LAYER_X, &LAYER_F, 50);
+        assert!(cases > 1_500_000, "{cases} cases");
     }
 }
