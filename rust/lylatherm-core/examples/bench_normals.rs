@@ -8,6 +8,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
+use lylatherm_core::cpu::Simd;
 use lylatherm_core::randomness::{fill_standard_normals, lanes::LaneGenerator, noise_stream};
 
 /// Microseconds per fill of `f`, over `fills` fills.
@@ -33,12 +34,12 @@ fn main() {
         best[1] = best[1].min(time(fills, &mut out, |o| lanes.fill_portable(o, 0.01)));
         if avx2 {
             best[2] = best[2].min(time(fills, &mut out, |o| {
-                lanes.fill_avx2(o, 0.01);
+                lanes.fill_at(Simd::Avx2, o, 0.01);
             }));
         }
         if avx512 {
             best[3] = best[3].min(time(fills, &mut out, |o| {
-                lanes.fill_avx512(o, 0.01);
+                lanes.fill_at(Simd::Avx512, o, 0.01);
             }));
         }
     }

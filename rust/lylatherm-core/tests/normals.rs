@@ -3,6 +3,7 @@
 //! the stream's definition with `rand_xoshiro`'s generator and `f64::exp`. (The distribution
 //! tests on 10^7 draws are `tests/test_normals.py`.)
 
+use lylatherm_core::cpu::Simd;
 use lylatherm_core::randomness::lanes::table::{LAYERS, LAYER_AREA, LAYER_F, LAYER_X, TAIL_START};
 use lylatherm_core::randomness::lanes::{LaneGenerator, LANES};
 use lylatherm_core::randomness::{noise_stream, Generator};
@@ -154,11 +155,11 @@ fn every_kernel_gives_the_same_bits() {
             let mut got = vec![0.0; n];
             dispatched.fill(&mut got, 0.25);
             assert_eq!(got, expected, "dispatched kernel, seed {seed}, fill {i}");
-            if avx2.fill_avx2(&mut got, 0.25) {
+            if avx2.fill_at(Simd::Avx2, &mut got, 0.25) {
                 assert_eq!(got, expected, "AVX2, seed {seed}, fill {i}");
                 compared += 1;
             }
-            if avx512.fill_avx512(&mut got, 0.25) {
+            if avx512.fill_at(Simd::Avx512, &mut got, 0.25) {
                 assert_eq!(got, expected, "AVX-512, seed {seed}, fill {i}");
                 compared += 1;
             }

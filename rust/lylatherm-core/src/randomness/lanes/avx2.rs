@@ -2,7 +2,7 @@
 //!
 //! This module and [`super::avx512`] hold the crate's only `unsafe` code: the call into a
 //! function compiled for a CPU feature, after checking that the CPU has it, and the table
-//! gathers, whose indices are below 256 by construction.
+//! gathers, whose indices are masked below the table's 1024 layers.
 #![allow(unsafe_code)]
 
 use std::arch::x86_64::*;
@@ -10,16 +10,16 @@ use std::arch::x86_64::*;
 use super::table::LAYER_X;
 use super::{fill_by_rounds, Round, LANES};
 
-/// Whether this CPU runs the kernel.
-pub(super) fn available() -> bool {
-    std::is_x86_feature_detected!("avx2")
-}
-
-/// [`super::LaneGenerator::fill`] by this kernel. Panics unless [`available`].
-pub(super) fn fill(lanes: &mut [[u64; LANES]; 4], repair: &mut [u64; 4], out: &mut [f64], scale: f64) {
-    assert!(available(), "the CPU has AVX2");
-    // SAFETY: the CPU has AVX2, the only target feature `fill_avx2` enables.
-    unsafe { fill_avx2(lanes, repair, out, scale) }
+/// [`super::LaneGenerator::fill`] by this kernel, if this CPU has AVX2; `false`, and
+/// nothing drawn, if it has not.
+pub(super) fn fill(lanes: &mut [[u64; LANES]; 4], repair: &mut [u64; 4], out: &mut [f64], scale: f64) -> bool {
+    if !std::is_x86_feature_detected!("avx2") {
+        return false;
+    }
+    // SAFETY: the CPU has AVX2 (checked just above), the only target feature `fill_avx2`
+    // enables.
+    unsafe { fill_avx2(lanes, repair, out, scale) };
+    true
 }
 
 #[target_feature(enable = "avx2")]

@@ -7,16 +7,16 @@ use std::arch::x86_64::*;
 use super::table::LAYER_X;
 use super::{fill_by_rounds, Round, LANES};
 
-/// Whether this CPU runs the kernel.
-pub(super) fn available() -> bool {
-    std::is_x86_feature_detected!("avx512f")
-}
-
-/// [`super::LaneGenerator::fill`] by this kernel. Panics unless [`available`].
-pub(super) fn fill(lanes: &mut [[u64; LANES]; 4], repair: &mut [u64; 4], out: &mut [f64], scale: f64) {
-    assert!(available(), "the CPU has AVX-512F");
-    // SAFETY: the CPU has AVX-512F, the only target feature `fill_avx512` enables.
-    unsafe { fill_avx512(lanes, repair, out, scale) }
+/// [`super::LaneGenerator::fill`] by this kernel, if this CPU has AVX-512F; `false`, and
+/// nothing drawn, if it has not.
+pub(super) fn fill(lanes: &mut [[u64; LANES]; 4], repair: &mut [u64; 4], out: &mut [f64], scale: f64) -> bool {
+    if !std::is_x86_feature_detected!("avx512f") {
+        return false;
+    }
+    // SAFETY: the CPU has AVX-512F (checked just above), the only target feature `fill_avx512`
+    // enables.
+    unsafe { fill_avx512(lanes, repair, out, scale) };
+    true
 }
 
 /// Eight `u64` as a register.

@@ -39,6 +39,7 @@ use wide::u64x8;
 
 use super::ziggurat::{tail_beyond, under_density_of, xoshiro256plusplus_next, Corners};
 use super::{words, Generator};
+use crate::cpu::Simd;
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
@@ -84,12 +85,25 @@ impl LaneGenerator {
     /// documentation), by the kernel of the vector level in use ([`crate::cpu::simd`]).
     #[inline(never)]
     pub fn fill(&mut self, out: &mut [f64], scale: f64) {
-        match crate::cpu::simd() {
+        if !self.fill_at(crate::cpu::simd(), out, scale) {
+            self.fill_portable(out, scale);
+        }
+    }
+
+    /// [`LaneGenerator::fill`] by the kernel of `level`; `false`, and nothing drawn, if this CPU
+    /// lacks it. Every kernel gives the same bits (what the tests compare).
+    pub fn fill_at(&mut self, level: Simd, out: &mut [f64], scale: f64) -> bool {
+        match level {
+            Simd::Baseline => {
+                self.fill_portable(out, scale);
+                true
+            }
             #[cfg(target_arch = "x86_64")]
-            crate::cpu::Simd::Avx512 => avx512::fill(&mut self.lanes, &mut self.repair, out, scale),
+            Simd::Avx2 => avx2::fill(&mut self.lanes, &mut self.repair, out, scale),
             #[cfg(target_arch = "x86_64")]
-            crate::cpu::Simd::Avx2 => avx2::fill(&mut self.lanes, &mut self.repair, out, scale),
-            _ => self.fill_portable(out, scale),
+            Simd::Avx512 => avx512::fill(&mut self.lanes, &mut self.repair, out, scale),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
         }
     }
 
@@ -112,27 +126,6 @@ impl LaneGenerator {
             Round { values, words, rejected }
         });
         self.lanes = s.map(|v| v.to_array());
-    }
-
-    /// [`LaneGenerator::fill`] by the AVX2 kernel, if this CPU has AVX2 (for tests: every
-    /// kernel gives the same bits).
-    pub fn fill_avx2(&mut self, out: &mut [f64], scale: f64) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if avx2::available() {
-            avx2::fill(&mut self.lanes, &mut self.repair, out, scale);
-            return true;
-        }
-        false
-    }
-
-    /// [`LaneGenerator::fill`] by the AVX-512 kernel, if this CPU has AVX-512F.
-    pub fn fill_avx512(&mut self, out: &mut [f64], scale: f64) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if avx512::available() {
-            avx512::fill(&mut self.lanes, &mut self.repair, out, scale);
-            return true;
-        }
-        false
     }
 }
 
