@@ -28,6 +28,7 @@ _Floats: TypeAlias = npt.NDArray[np.float64]
 __all__ = [
     "CONFIG_FIELDS",
     "CONFIG_SCHEMA",
+    "NOISE_STREAMS",
     "RECORD_SCHEMAS",
     "BatchReport",
     "Certificate",
@@ -69,6 +70,9 @@ def resolve_config(preset: str, overrides: dict[str, Any] | None = None) -> Conf
 def config_from_bytes(data: bytes) -> Config: ...
 def certify(config: Config, k_t: float, law: _Law, x_bound: float | None = None) -> Certificate: ...
 def admissible_k_t_for(config: Config, law: _Law) -> float: ...
+#: The accepted names of the configuration field ``noise_stream``.
+NOISE_STREAMS: tuple[str, ...]
+
 def standard_normals(seed: int, count: int, noise_stream: str = "sequential") -> _Floats:
     """The first ``count`` standard normals of the Wiener stream of ``seed``, drawn in one fill by
     the generator ``noise_stream`` names (``"sequential"``, the default, or ``"lanes"``;

@@ -21,11 +21,18 @@ import pytest
 from scipy import special, stats
 
 import lylatherm_env as L
+from lylatherm_env.reproduce import reproduce
 
 N = 10_000_000
 #: The level of every two-sided test here.
 ALPHA = 1e-4
 STREAMS = ["sequential", "lanes"]
+
+
+def test_the_accepted_stream_names_are_the_engines():
+    assert L.NOISE_STREAMS == tuple(STREAMS)
+    with pytest.raises(L.UnknownNameError, match="noise_stream"):
+        reproduce(seeds=1, out="/nonexistent/never-written", noise_stream="lane")
 
 
 @pytest.fixture(scope="module", params=STREAMS)
@@ -156,8 +163,11 @@ def test_every_vector_level_gives_the_same_bits():
         done = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True)
         out = json.loads(done.stdout)
         results[out.pop("level")] = out
-    assert "baseline" in results and len(set(map(str, results.values()))) == 1, results
     widest = L.simd_level()
+    # Every level this CPU has ran (a child asked for more runs at the widest), all the same bits.
+    levels = ["baseline", "avx2", "avx512"]
+    assert sorted(results) == sorted(levels[: levels.index(widest) + 1]), results
+    assert len(set(map(str, results.values()))) == 1, results
     try:
         assert L.set_simd_level("baseline") == "baseline"
         portable = L.standard_normals(9, 100_003, "lanes")

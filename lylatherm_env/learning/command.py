@@ -22,6 +22,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from lylatherm_env._core import NOISE_STREAMS
 from lylatherm_env.cli import plain
 from lylatherm_env.tasks.actions import ACTION_MODES
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
@@ -46,7 +47,7 @@ def _env_options(parser: argparse.ArgumentParser) -> None:
                        help="simulated seconds per env step (default 0.1)")
     group.add_argument("--reward-weights", nargs="+", default=None, metavar="TERM=W",
                        help="reward term weights, e.g. tracking_rms=1 effort=1e-6 (default: the task's)")
-    group.add_argument("--noise-stream", default=None, choices=("sequential", "lanes"),
+    group.add_argument("--noise-stream", default=None, choices=NOISE_STREAMS,
                        help="the Wiener increments' generator: lanes draws them about twice as fast, "
                             "other numbers of the same distribution (default: the task's, sequential)")
 

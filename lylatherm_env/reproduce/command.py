@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from lylatherm_env._core import NOISE_STREAMS, resolve_config
 from lylatherm_env.outputs import atomic_directory, check_destination
 from lylatherm_env.published import published_increments, published_initial_weights, torch_available
 from lylatherm_env.reproduce import figures, plan, report
@@ -46,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-ablations", action="store_true",
                         help="skip the ablations (gain-matched, noise only, noise with compensation)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
-    parser.add_argument("--noise-stream", choices=("sequential", "lanes"), default="sequential",
+    parser.add_argument("--noise-stream", choices=NOISE_STREAMS, default="sequential",
                         help="the Wiener increments' generator of every seeded run (default sequential: "
                              "the recorded figures; lanes: the same study on the other stream)")
 
@@ -62,6 +63,7 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
         from lylatherm_env import OutOfRangeError
 
         raise OutOfRangeError(f"seeds (--seeds) = {seeds!r} is out of range: allowed [1, inf)")
+    resolve_config("paper", {"noise_stream": noise_stream})  # a bad name fails here, before any run
     out = Path(out)
     check_destination(out)
     start = time.perf_counter()
