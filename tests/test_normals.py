@@ -152,6 +152,14 @@ print(json.dumps(out))
 """
 
 
+def test_a_bad_vector_level_in_the_environment_is_reported_and_ignored():
+    env = {**os.environ, "LYLATHERM_SIMD": "avx3"}
+    code = "import lylatherm_env as L; L.standard_normals(1, 8, 'lanes'); print(L.simd_level())"
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert 'LYLATHERM_SIMD = "avx3" is not a vector level' in done.stderr
+    assert done.stdout.strip() == L.set_simd_level("avx512") == L.simd_level()
+
+
 def test_every_vector_level_gives_the_same_bits():
     """The widest level this CPU has against the portable build, each in a fresh process
     (``LYLATHERM_SIMD`` is read at start-up), and switched at run time in this one."""

@@ -13,7 +13,7 @@
 //! faster, interleaved on this project's machine, so the step itself stays portable code.)
 //!
 //! The environment variable `LYLATHERM_SIMD` (`baseline`, `avx2` or `avx512`), read once,
-//! caps the level, and [`set_simd`] changes it at run time (for tests and benchmarks).
+//! caps the level (another value is reported on stderr and ignored), and [`set_simd`] changes it at run time (for tests and benchmarks).
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
@@ -74,7 +74,17 @@ pub fn simd() -> Simd {
     match Simd::from_u8(SELECTED.load(Ordering::Relaxed)) {
         Some(s) => s,
         None => {
-            let cap = std::env::var("LYLATHERM_SIMD").ok().and_then(|v| Simd::from_name(v.trim()));
+            let cap = std::env::var("LYLATHERM_SIMD").ok().and_then(|v| {
+                let level = Simd::from_name(v.trim());
+                if level.is_none() {
+                    // Read lazily inside a computation, so it cannot raise: say it, and use the widest.
+                    eprintln!(
+                        "lylatherm: LYLATHERM_SIMD = {v:?} is not a vector level (allowed \"baseline\", \"avx2\", \"avx512\"); using {}",
+                        widest().name()
+                    );
+                }
+                level
+            });
             let level = cap.map_or(widest(), |c| c.min(widest()));
             SELECTED.store(level as u8, Ordering::Relaxed);
             level

@@ -149,6 +149,8 @@ pub(crate) fn fill_by_rounds(
     let mut pending = [0u8; BLOCK];
     for block in out.chunks_mut(BLOCK * LANES) {
         let mut count = 0;
+        // (`r < BLOCK` and `count < BLOCK` always hold; the `% BLOCK` lets the compiler drop the
+        // bounds checks.)
         let mut note = |r: usize, this: &Round, rejected_lanes: u8| {
             words[r] = this.words;
             rejected[r] = rejected_lanes;
