@@ -57,7 +57,12 @@ fn draw_995_normals(bencher: Bencher) {
     let mut rng = lylatherm_core::randomness::noise_stream(5);
     let mut buf = vec![0.0f64; 995];
     bencher.bench_local(|| {
-        lylatherm_core::randomness::fill_standard_normals(&mut rng, &mut buf, 1.0);
+        lylatherm_core::randomness::fill_standard_normals(
+            &mut rng,
+            &mut buf,
+            1.0,
+            lylatherm_core::math::MathLibrary::System,
+        );
         black_box(buf[0])
     });
 }

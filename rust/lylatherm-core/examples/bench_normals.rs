@@ -30,16 +30,19 @@ fn main() {
     let mut lanes = LaneGenerator::new(&noise_stream(1));
     let (avx2, avx512) = (std::is_x86_feature_detected!("avx2"), std::is_x86_feature_detected!("avx512f"));
     for _ in 0..10 {
-        best[0] = best[0].min(time(fills, &mut out, |o| fill_standard_normals(&mut sequential, o, 0.01)));
-        best[1] = best[1].min(time(fills, &mut out, |o| lanes.fill_portable(o, 0.01)));
+        best[0] = best[0].min(time(fills, &mut out, |o| {
+            fill_standard_normals(&mut sequential, o, 0.01, lylatherm_core::math::MathLibrary::System)
+        }));
+        best[1] = best[1]
+            .min(time(fills, &mut out, |o| lanes.fill_portable(o, 0.01, lylatherm_core::math::MathLibrary::System)));
         if avx2 {
             best[2] = best[2].min(time(fills, &mut out, |o| {
-                lanes.fill_at(Simd::Avx2, o, 0.01);
+                lanes.fill_at(Simd::Avx2, o, 0.01, lylatherm_core::math::MathLibrary::System);
             }));
         }
         if avx512 {
             best[3] = best[3].min(time(fills, &mut out, |o| {
-                lanes.fill_at(Simd::Avx512, o, 0.01);
+                lanes.fill_at(Simd::Avx512, o, 0.01, lylatherm_core::math::MathLibrary::System);
             }));
         }
     }

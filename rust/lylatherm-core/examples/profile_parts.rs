@@ -50,7 +50,12 @@ fn main() {
     let mut rng = lylatherm_core::randomness::noise_stream(5);
     let mut increments = vec![0.0; p];
     best_of("995 normals (fill)", reps, || {
-        lylatherm_core::randomness::fill_standard_normals(&mut rng, &mut increments, 0.01);
+        lylatherm_core::randomness::fill_standard_normals(
+            &mut rng,
+            &mut increments,
+            0.01,
+            lylatherm_core::math::MathLibrary::System,
+        );
         black_box(&increments);
     });
     best_of("995 normals (rand_distr)", reps, || {
@@ -63,7 +68,12 @@ fn main() {
     });
     best_of("forward, then 995 normals", reps, || {
         black_box(network.forward(black_box(&x), &theta));
-        lylatherm_core::randomness::fill_standard_normals(&mut rng, &mut increments, 0.01);
+        lylatherm_core::randomness::fill_standard_normals(
+            &mut rng,
+            &mut increments,
+            0.01,
+            lylatherm_core::math::MathLibrary::System,
+        );
         black_box(&increments);
     });
     let layers = network.layer_count();
@@ -74,6 +84,7 @@ fn main() {
                 rng,
                 &mut increments[p * l / layers..p * (l + 1) / layers],
                 0.01,
+                lylatherm_core::math::MathLibrary::System,
             );
         }));
         black_box(&increments);

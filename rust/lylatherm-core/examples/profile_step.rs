@@ -3,7 +3,8 @@
 //! (default 1,000,000 steps; `ingredient` one of `none`, `sensor`, `saturation`, `disturbance`,
 //! `change`, `switching`, `initial`, `all`, with the task family's settings, or `adaptive`: the
 //! adaptive step with `adaptive_substeps = 12`, whose stiffness test then runs every step).
-//! `NOISE_STREAM=lanes` draws the Wiener increments from the lanes stream.
+//! `NOISE_STREAM=lanes` draws the Wiener increments from the lanes stream;
+//! `MATH_LIBRARY=portable` takes the elementary functions from the `libm` crate.
 
 use lylatherm_core::{Case, Config, InitialWeights, Simulation};
 
@@ -49,6 +50,9 @@ fn main() {
     let mut config = with_ingredient(Config::paper(), &ingredient);
     if let Ok(stream) = std::env::var("NOISE_STREAM") {
         config.noise_stream = lylatherm_core::randomness::NoiseStream::from_name(&stream).expect("a noise stream");
+    }
+    if let Ok(math) = std::env::var("MATH_LIBRARY") {
+        config.math_library = lylatherm_core::math::MathLibrary::from_name(&math).expect("a math library");
     }
     config.t_f = 1e6 * config.dt;
     config.validate().expect("a valid configuration");

@@ -108,6 +108,8 @@ macro_rules! config_fields {
                 "Adaptive step: a step whose local stiffness test fails is split into up to 2^adaptive_substeps equal sub-steps, the Wiener increment refined by a Brownian bridge from its own stream (0: the fixed step dt; docs/model.md section 4).";
             noise_stream: $crate::randomness::NoiseStream = $crate::randomness::NoiseStream::Sequential, $crate::fields::Check::Any,
                 "The Wiener increments' generator: \"sequential\" (one normal after another: the default, and every figure recorded before the lanes stream) or \"lanes\" (eight lanes drawn several at a time: the same distribution, other numbers, the normals 1.8 to 2.6 times as fast; docs/model.md section 5).";
+            math_library: $crate::math::MathLibrary = $crate::math::MathLibrary::System, $crate::fields::Check::Any,
+                "Where sin, cos, exp, ln and tanh come from: \"system\" (the platform's libm: the default, and every recorded figure) or \"portable\" (the libm crate compiled into the engine: the same bits on every platform and CPU, other numbers than the system's; docs/model.md section 5).";
             off_trajectory_after_update: Option<usize> = None, $crate::fields::Check::Any,
                 "Evaluate off_rms with the weights after this many updates instead of the final ones (the published script: 5500).";
             off_trajectory_box: (f64, f64) = (-0.5, 0.5), $crate::fields::Check::Any,

@@ -30,6 +30,7 @@ pub mod error;
 pub mod fields;
 pub mod kernels;
 pub mod law;
+pub mod math;
 pub mod network;
 pub mod plant;
 pub mod projection;

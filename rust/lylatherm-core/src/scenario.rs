@@ -20,6 +20,7 @@
 use crate::config::Config;
 use crate::error::Result;
 use crate::fields::Value;
+use crate::math::MathLibrary;
 use crate::plant::{Plant, Reference, Vector};
 use crate::randomness::{fill_standard_normals, scenario_stream, Generator, ScenarioStream};
 use rand::RngExt;
@@ -99,11 +100,11 @@ impl Active {
 }
 
 /// A time `Exp(rate)` after `now` (never, when `rate = 0`).
-fn next_event(rng: &mut Generator, now: f64, rate: f64) -> f64 {
+fn next_event(rng: &mut Generator, now: f64, rate: f64, math: MathLibrary) -> f64 {
     if rate > 0.0 {
         // 1 - U in (0, 1], so the log is finite.
         let u: f64 = 1.0 - rng.random::<f64>();
-        now - u.ln() / rate
+        now - math.ln(u) / rate
     } else {
         f64::INFINITY
     }
@@ -125,23 +126,37 @@ impl Scenario {
                 &mut streams[ScenarioStream::Sensor as usize],
                 &mut sensor_noise,
                 config.sensor_noise_std,
+                config.math_library,
             );
         }
         let mut disturbance_noise = vec![0.0; n];
         if config.disturbance_noise_std > 0.0 {
             // Start from the stationary distribution, so the noise is stationary from t = 0.
             let rng = &mut streams[ScenarioStream::DisturbanceNoise as usize];
-            fill_standard_normals(rng, &mut disturbance_noise, config.disturbance_noise_std);
+            fill_standard_normals(rng, &mut disturbance_noise, config.disturbance_noise_std, config.math_library);
         }
-        let next_disturbance =
-            next_event(&mut streams[ScenarioStream::DisturbanceEvents as usize], 0.0, config.disturbance_rate);
+        let next_disturbance = next_event(
+            &mut streams[ScenarioStream::DisturbanceEvents as usize],
+            0.0,
+            config.disturbance_rate,
+            config.math_library,
+        );
         let parameter = match config.get(&config.change_field) {
             Some(Value::Real(v)) => v,
             _ => f64::NAN,
         };
-        let next_change = next_event(&mut streams[ScenarioStream::PlantChanges as usize], 0.0, config.change_rate);
-        let next_switch =
-            next_event(&mut streams[ScenarioStream::Reference as usize], 0.0, config.reference_switch_rate);
+        let next_change = next_event(
+            &mut streams[ScenarioStream::PlantChanges as usize],
+            0.0,
+            config.change_rate,
+            config.math_library,
+        );
+        let next_switch = next_event(
+            &mut streams[ScenarioStream::Reference as usize],
+            0.0,
+            config.reference_switch_rate,
+            config.math_library,
+        );
         Self {
             sensor_noise,
             disturbance_event: vec![0.0; n],
@@ -170,7 +185,8 @@ impl Scenario {
             }
         }
         let (low, high) = config.weight_scale_range;
-        let scale = if low == high { low } else { (uniform(&mut rng, (low.ln(), high.ln()))).exp() };
+        let math = config.math_library;
+        let scale = if low == high { low } else { math.exp(uniform(&mut rng, (math.ln(low), math.ln(high)))) };
         (x0, scale)
     }
 
@@ -216,7 +232,7 @@ impl Scenario {
     ) -> Result<()> {
         if active.sensor {
             let rng = &mut self.streams[ScenarioStream::Sensor as usize];
-            fill_standard_normals(rng, &mut self.sensor_noise, config.sensor_noise_std);
+            fill_standard_normals(rng, &mut self.sensor_noise, config.sensor_noise_std, config.math_library);
         }
         if active.disturbance {
             self.advance_disturbance(config, t_next);
@@ -226,7 +242,7 @@ impl Scenario {
             if t_next >= self.next_change {
                 let rng = &mut self.streams[ScenarioStream::PlantChanges as usize];
                 self.parameter = uniform(rng, config.change_range);
-                self.next_change = next_event(rng, t_next, config.change_rate);
+                self.next_change = next_event(rng, t_next, config.change_rate, config.math_library);
                 changed = true;
             }
             if config.change_drift != 0.0 {
@@ -246,7 +262,7 @@ impl Scenario {
             self.reference_amplitude = uniform(rng, config.reference_amplitude_range);
             self.reference_frequency = uniform(rng, config.reference_frequency_range);
             self.reference_phase = (phase, t_next);
-            self.next_switch = next_event(rng, t_next, config.reference_switch_rate);
+            self.next_switch = next_event(rng, t_next, config.reference_switch_rate, config.math_library);
         }
         Ok(())
     }
@@ -263,16 +279,17 @@ impl Scenario {
                 *v = uniform(rng, (-amplitude, amplitude));
             }
             self.disturbance_until = t_next + config.disturbance_duration;
-            self.next_disturbance = next_event(rng, t_next, config.disturbance_rate);
+            self.next_disturbance = next_event(rng, t_next, config.disturbance_rate, config.math_library);
         }
         if config.disturbance_noise_std > 0.0 {
             // Exact discretisation of d eta = -w eta dt + s sqrt(2 w) dW: stationary std s.
             let w = 2.0 * std::f64::consts::PI * config.disturbance_noise_bandwidth;
-            let decay = (-w * config.dt).exp();
+            let decay = config.math_library.exp(-w * config.dt);
             let rng = &mut self.streams[ScenarioStream::DisturbanceNoise as usize];
             let scratch = &mut self.scratch.0;
             scratch.resize(self.disturbance_noise.len(), 0.0); // allocates only after a restore
-            fill_standard_normals(rng, scratch, config.disturbance_noise_std * (1.0 - decay * decay).sqrt());
+            let scale = config.disturbance_noise_std * (1.0 - decay * decay).sqrt();
+            fill_standard_normals(rng, scratch, scale, config.math_library);
             for (v, dz) in self.disturbance_noise.iter_mut().zip(scratch.iter()) {
                 *v = decay * *v + dz;
             }

@@ -84,8 +84,8 @@ fn a_split_step_is_two_half_steps_along_the_brownian_bridge() {
     let (mut dw, mut z) = (vec![0.0; p], vec![0.0; p]);
     let mut increments = Vec::with_capacity(2 * steps * p);
     for _ in 0..steps {
-        fill_standard_normals(&mut noise, &mut dw, dt.sqrt());
-        fill_standard_normals(&mut bridge, &mut z, dt.sqrt() / 2.0);
+        fill_standard_normals(&mut noise, &mut dw, dt.sqrt(), lylatherm_core::math::MathLibrary::System);
+        fill_standard_normals(&mut bridge, &mut z, dt.sqrt() / 2.0, lylatherm_core::math::MathLibrary::System);
         let first: Vec<f64> = dw.iter().zip(&z).map(|(w, z)| z + 0.5 * w).collect();
         let second: Vec<f64> = dw.iter().zip(&first).map(|(w, f)| w - f).collect();
         increments.extend(first);
@@ -120,7 +120,7 @@ fn the_bridge_draws_have_the_conditional_law() {
     let dt: f64 = 1e-2;
     let mut bridge = bridge_stream(11);
     let mut z = vec![0.0; 200_000];
-    fill_standard_normals(&mut bridge, &mut z, dt.sqrt() / 2.0);
+    fill_standard_normals(&mut bridge, &mut z, dt.sqrt() / 2.0, lylatherm_core::math::MathLibrary::System);
     let mean = z.iter().sum::<f64>() / z.len() as f64;
     let var = z.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (z.len() - 1) as f64;
     assert!(mean.abs() < 4.0 * (dt / 4.0 / z.len() as f64).sqrt(), "{mean}");
@@ -128,7 +128,7 @@ fn the_bridge_draws_have_the_conditional_law() {
     // The bridge stream is none of the run's other streams.
     let mut noise = noise_stream(11);
     let mut w = vec![0.0; 8];
-    fill_standard_normals(&mut noise, &mut w, dt.sqrt() / 2.0);
+    fill_standard_normals(&mut noise, &mut w, dt.sqrt() / 2.0, lylatherm_core::math::MathLibrary::System);
     assert_ne!(&w[..], &z[..8]);
 }
 

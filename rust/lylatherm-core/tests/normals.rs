@@ -123,7 +123,7 @@ fn the_portable_kernel_is_the_stream_as_defined() {
         for i in 0..1_800 {
             let n = LENGTHS[i % LENGTHS.len()];
             let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
-            lanes.fill_portable(&mut a, 0.5);
+            lanes.fill_portable(&mut a, 0.5, lylatherm_core::math::MathLibrary::System);
             reference.fill(&mut b, 0.5);
             for (k, (x, y)) in a.iter().zip(&b).enumerate() {
                 assert_eq!(x.to_bits(), y.to_bits(), "seed {seed}, fill {i}, slot {k}");
@@ -151,15 +151,15 @@ fn every_kernel_gives_the_same_bits() {
         for i in 0..600 {
             let n = LENGTHS[i % LENGTHS.len()];
             let mut expected = vec![0.0; n];
-            portable.fill_portable(&mut expected, 0.25);
+            portable.fill_portable(&mut expected, 0.25, lylatherm_core::math::MathLibrary::System);
             let mut got = vec![0.0; n];
-            dispatched.fill(&mut got, 0.25);
+            dispatched.fill(&mut got, 0.25, lylatherm_core::math::MathLibrary::System);
             assert_eq!(got, expected, "dispatched kernel, seed {seed}, fill {i}");
-            if avx2.fill_at(Simd::Avx2, &mut got, 0.25) {
+            if avx2.fill_at(Simd::Avx2, &mut got, 0.25, lylatherm_core::math::MathLibrary::System) {
                 assert_eq!(got, expected, "AVX2, seed {seed}, fill {i}");
                 compared += 1;
             }
-            if avx512.fill_at(Simd::Avx512, &mut got, 0.25) {
+            if avx512.fill_at(Simd::Avx512, &mut got, 0.25, lylatherm_core::math::MathLibrary::System) {
                 assert_eq!(got, expected, "AVX-512, seed {seed}, fill {i}");
                 compared += 1;
             }
@@ -183,6 +183,6 @@ fn lane_zero_is_the_sequential_noise_stream() {
     let (layer, x) = Reference::attempt(first);
     assert!(x.abs() < LAYER_X[layer + 1], "seed 5's first attempt is accepted at once");
     let mut out = [0.0; 1];
-    LaneGenerator::new(&noise_stream(5)).fill_portable(&mut out, 1.0);
+    LaneGenerator::new(&noise_stream(5)).fill_portable(&mut out, 1.0, lylatherm_core::math::MathLibrary::System);
     assert_eq!(out[0], x);
 }

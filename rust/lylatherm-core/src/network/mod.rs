@@ -8,8 +8,8 @@
 //! [`layout`] converts from and to PyTorch's order.
 
 use crate::error::{EngineError, Result};
-use rand::Rng;
-use rand_distr::{Distribution, StandardNormal};
+use crate::math::MathLibrary;
+use crate::randomness::{fill_standard_normals, Generator};
 
 pub mod layout;
 pub mod plain;
@@ -30,13 +30,14 @@ crate::fields::named_enum!(Activation, "activation", {
 
 impl Activation {
     /// Value and derivative at `y`. Swish evaluates `e^-y` by [`crate::kernels`]' own `exp`
-    /// (within 2 ulp of `f64::exp`), the same arithmetic the vectorised forward pass uses.
+    /// (within 2 ulp of `f64::exp`), the same arithmetic the vectorised forward pass uses; tanh
+    /// comes from `math`.
     #[inline(always)]
-    pub fn eval(self, y: f64) -> (f64, f64) {
+    pub fn eval(self, y: f64, math: MathLibrary) -> (f64, f64) {
         match self {
             Self::Swish => crate::kernels::swish(y),
             Self::Tanh => {
-                let a = y.tanh();
+                let a = math.tanh(y);
                 (a, 1.0 - a * a)
             }
         }
@@ -133,6 +134,8 @@ pub struct Network {
     pre_activations: Vec<f64>,
     /// Back-propagated `d(e . Phi)/d phi_j`, aligned with `pre_activations`.
     deltas: Vec<f64>,
+    /// Where the tanh activation and the initial weights' normals take `tanh`, `exp`, `ln`.
+    math: MathLibrary,
 }
 
 impl Network {
@@ -156,7 +159,14 @@ impl Network {
             slopes: vec![0.0; input_offset],
             pre_activations: vec![0.0; output_offset],
             deltas: vec![0.0; output_offset],
+            math: MathLibrary::System,
         })
+    }
+
+    /// This evaluator with its elementary functions from `math` (default: the system's).
+    pub fn with_math(mut self, math: MathLibrary) -> Self {
+        self.math = math;
+        self
     }
 
     /// The shape this evaluator was built for.
@@ -199,7 +209,7 @@ impl Network {
         {
             return self.forward_in_registers::<5, 10, 5>(x, theta, between_layers);
         }
-        let activation = self.shape.activation;
+        let (activation, math) = (self.shape.activation, self.math);
         let last = self.layers.len() - 1;
         self.activations[..x.len()].copy_from_slice(x);
         for (l, layer) in self.layers.iter().enumerate() {
@@ -215,7 +225,7 @@ impl Network {
                     Activation::Swish => crate::kernels::swish_layer(out, activations, slopes),
                     Activation::Tanh => {
                         for ((a, slope), &y) in activations.iter_mut().zip(slopes.iter_mut()).zip(out.iter()) {
-                            (*a, *slope) = activation.eval(y);
+                            (*a, *slope) = activation.eval(y, math);
                         }
                     }
                 }
@@ -383,18 +393,16 @@ impl Network {
 
     /// Kaiming-normal initial weights into `theta`: each weight entry of `V(j+1)` from
     /// `N(0, 2 / Lj)`, bias rows 0. Draws one standard normal per weight entry in canonical order
-    /// (layer by layer, column by column, row by row).
-    pub fn kaiming_normal<R: Rng + ?Sized>(&self, rng: &mut R, theta: &mut [f64]) {
+    /// (layer by layer, column by column, row by row): `rand_distr::StandardNormal`'s numbers
+    /// ([`fill_standard_normals`]).
+    pub fn kaiming_normal(&self, rng: &mut Generator, theta: &mut [f64]) {
         debug_assert_eq!(theta.len(), self.parameter_count);
         for layer in &self.layers {
             let scale = (2.0 / layer.inputs as f64).sqrt();
             let stride = layer.inputs + 1;
             let block = &mut theta[layer.weight_offset..layer.weight_offset + stride * layer.outputs];
             for column in block.chunks_exact_mut(stride) {
-                for w in &mut column[..layer.inputs] {
-                    let z: f64 = StandardNormal.sample(rng);
-                    *w = scale * z;
-                }
+                fill_standard_normals(rng, &mut column[..layer.inputs], scale, self.math);
                 column[layer.inputs] = 0.0;
             }
         }

@@ -72,23 +72,25 @@ pub struct LorenzReference {
     pub frequency: f64,
     /// Mean height `h` of `x3`.
     pub height: f64,
+    /// Where `sin` and `cos` come from.
+    pub math: crate::math::MathLibrary,
 }
 
 impl Reference<DIMENSION> for LorenzReference {
     fn from_config(c: &Config) -> Self {
-        Self { radius: c.lorenz_radius, frequency: c.lorenz_frequency, height: c.lorenz_height }
+        Self { radius: c.lorenz_radius, frequency: c.lorenz_frequency, height: c.lorenz_height, math: c.math_library }
     }
 
     #[inline]
     fn position(&self, t: f64) -> Vector<DIMENSION> {
-        let (r, w) = (self.radius, self.frequency);
-        Vector::<DIMENSION>::new(r * (w * t).sin(), r * (w * t).cos(), self.height + 0.5 * r * (2.0 * w * t).sin())
+        let (r, w, m) = (self.radius, self.frequency, self.math);
+        Vector::<DIMENSION>::new(r * m.sin(w * t), r * m.cos(w * t), self.height + 0.5 * r * m.sin(2.0 * w * t))
     }
 
     #[inline]
     fn velocity(&self, t: f64) -> Vector<DIMENSION> {
-        let (r, w) = (self.radius, self.frequency);
-        Vector::<DIMENSION>::new(r * w * (w * t).cos(), -r * w * (w * t).sin(), r * w * (2.0 * w * t).cos())
+        let (r, w, m) = (self.radius, self.frequency, self.math);
+        Vector::<DIMENSION>::new(r * w * m.cos(w * t), -r * w * m.sin(w * t), r * w * m.cos(2.0 * w * t))
     }
 
     fn bound(&self) -> f64 {

@@ -14,6 +14,7 @@
 
 use super::{Plant, Reference, Vector};
 use crate::config::Config;
+use crate::math::MathLibrary;
 
 /// The paper plant's dimension `n`.
 pub const DIMENSION: usize = 5;
@@ -52,6 +53,8 @@ pub struct PaperPlant {
     pub a5: f64,
     /// Steepness of `tanh(b5 (x2 - x4))` in `f5`.
     pub b5: f64,
+    /// Where `tanh`, `sin`, `cos` and `exp` come from.
+    pub math: MathLibrary,
 }
 
 impl Plant<DIMENSION> for PaperPlant {
@@ -68,18 +71,20 @@ impl Plant<DIMENSION> for PaperPlant {
             b4: c.paper_b4,
             a5: c.paper_a5,
             b5: c.paper_b5,
+            math: c.math_library,
         }
     }
 
     #[inline]
     fn drift(&self, x: &Vector<DIMENSION>) -> Vector<DIMENSION> {
         let [x1, x2, x3, x4, x5] = [x[0], x[1], x[2], x[3], x[4]];
+        let m = self.math;
         Vector::<DIMENSION>::new(
-            self.a1 * (self.b1 * x1).tanh() * x5 * x5 + x4.cos(),
-            (self.b2 * x3).cos() + self.a2 * (x1 * x2).sin() * (x4 * x5).sin(),
-            self.a3 * (-self.b3 * x4 * x4).exp() * x3 - self.c3 * x3 * x3 * x3,
-            self.a4 * (self.b4 * (x1 * x5 - x2 * x3)).sin(),
-            -x1 * x5 + self.a5 * (self.b5 * (x2 - x4)).tanh(),
+            self.a1 * m.tanh(self.b1 * x1) * x5 * x5 + m.cos(x4),
+            m.cos(self.b2 * x3) + self.a2 * m.sin(x1 * x2) * m.sin(x4 * x5),
+            self.a3 * m.exp(-self.b3 * x4 * x4) * x3 - self.c3 * x3 * x3 * x3,
+            self.a4 * m.sin(self.b4 * (x1 * x5 - x2 * x3)),
+            -x1 * x5 + self.a5 * m.tanh(self.b5 * (x2 - x4)),
         )
     }
 
@@ -87,7 +92,7 @@ impl Plant<DIMENSION> for PaperPlant {
     /// `|x_i| <= R` and `|x_i x_j| <= R^2 / 2` for `i != j`.
     fn drift_bound(&self, radius: f64) -> f64 {
         let r = radius;
-        let exp_bound = if self.b3 >= 0.0 { 1.0 } else { (-self.b3 * r * r).exp() };
+        let exp_bound = if self.b3 >= 0.0 { 1.0 } else { self.math.exp(-self.b3 * r * r) };
         let terms = [
             self.a1.abs() * r * r + 1.0,
             1.0 + self.a2.abs(),
@@ -102,7 +107,10 @@ impl Plant<DIMENSION> for PaperPlant {
 /// The paper's desired trajectory (module documentation). In the published-code preset the same
 /// formula is used as a velocity (the `feedforward = "integrated"` convention).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PaperReference;
+pub struct PaperReference {
+    /// Where `sin` and `cos` come from.
+    pub math: MathLibrary,
+}
 
 /// `sqrt(1 + 1 + 4 + 4 + 1)`: each coordinate of `x_d` is at most 1, 1, 2, 2, 1 in size.
 const POSITION_BOUND: f64 = 3.316_624_790_355_4;
@@ -111,29 +119,31 @@ const POSITION_BOUND: f64 = 3.316_624_790_355_4;
 const VELOCITY_BOUND: f64 = 5.766_281_297_335_398;
 
 impl Reference<DIMENSION> for PaperReference {
-    fn from_config(_config: &Config) -> Self {
-        Self
+    fn from_config(config: &Config) -> Self {
+        Self { math: config.math_library }
     }
 
     #[inline]
     fn position(&self, t: f64) -> Vector<DIMENSION> {
+        let m = self.math;
         Vector::<DIMENSION>::new(
-            (2.0 * t).sin(),
-            -t.cos(),
-            (3.0 * t).sin() + (-2.0 * t).cos(),
-            t.sin() - (-0.5 * t).cos(),
-            (-t).sin(),
+            m.sin(2.0 * t),
+            -m.cos(t),
+            m.sin(3.0 * t) + m.cos(-2.0 * t),
+            m.sin(t) - m.cos(-0.5 * t),
+            m.sin(-t),
         )
     }
 
     #[inline]
     fn velocity(&self, t: f64) -> Vector<DIMENSION> {
+        let m = self.math;
         Vector::<DIMENSION>::new(
-            2.0 * (2.0 * t).cos(),
-            t.sin(),
-            3.0 * (3.0 * t).cos() - 2.0 * (2.0 * t).sin(),
-            t.cos() + 0.5 * (0.5 * t).sin(),
-            -t.cos(),
+            2.0 * m.cos(2.0 * t),
+            m.sin(t),
+            3.0 * m.cos(3.0 * t) - 2.0 * m.sin(2.0 * t),
+            m.cos(t) + 0.5 * m.sin(0.5 * t),
+            -m.cos(t),
         )
     }
 

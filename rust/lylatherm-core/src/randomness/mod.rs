@@ -22,6 +22,7 @@
 //! The off-trajectory points use NumPy's legacy MT19937 (`numpy.random.RandomState`) so that
 //! anyone can regenerate them in two lines of NumPy.
 
+use crate::math::MathLibrary;
 use rand::SeedableRng;
 use rand_mt::Mt;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -91,12 +92,13 @@ impl WienerGenerator {
         }
     }
 
-    /// `out[i] = scale * z_i`, the next standard normals.
+    /// `out[i] = scale * z_i`, the next standard normals (`math` evaluates the rare slow
+    /// paths' `exp` and `ln`).
     #[inline]
-    pub fn fill(&mut self, out: &mut [f64], scale: f64) {
+    pub fn fill(&mut self, out: &mut [f64], scale: f64, math: MathLibrary) {
         match self {
-            WienerGenerator::Sequential(rng) => fill_standard_normals(rng, out, scale),
-            WienerGenerator::Lanes(lanes) => lanes.fill(out, scale),
+            WienerGenerator::Sequential(rng) => fill_standard_normals(rng, out, scale, math),
+            WienerGenerator::Lanes(lanes) => lanes.fill(out, scale, math),
         }
     }
 }
@@ -161,16 +163,16 @@ pub fn bridge_stream(seed: u64) -> Generator {
 /// common case (about 98.5% of draws: one 64-bit word, one table lookup, one integer
 /// comparison) is written out here; see the `ziggurat` module for the rest.
 #[inline(never)]
-pub fn fill_standard_normals(rng: &mut Generator, out: &mut [f64], scale: f64) {
+pub fn fill_standard_normals(rng: &mut Generator, out: &mut [f64], scale: f64, math: MathLibrary) {
     let mut state = words(rng);
     // Two draws per iteration (still strictly in order) halve the loop's bookkeeping.
     let mut pairs = out.chunks_exact_mut(2);
     for pair in &mut pairs {
-        pair[0] = scale * ziggurat::standard_normal(&mut state);
-        pair[1] = scale * ziggurat::standard_normal(&mut state);
+        pair[0] = scale * ziggurat::standard_normal(&mut state, math);
+        pair[1] = scale * ziggurat::standard_normal(&mut state, math);
     }
     for o in pairs.into_remainder() {
-        *o = scale * ziggurat::standard_normal(&mut state);
+        *o = scale * ziggurat::standard_normal(&mut state, math);
     }
     *rng = from_words(state);
 }
@@ -196,7 +198,7 @@ fn from_words(words: [u64; 4]) -> Generator {
 pub fn standard_normals(seed: u64, count: usize, stream: NoiseStream) -> crate::Result<Vec<f64>> {
     crate::error::check_memory(|| format!("{count} normals"), count as f64 * 8.0, crate::error::DEFAULT_MEMORY_LIMIT)?;
     let mut out = vec![0.0; count];
-    WienerGenerator::new(stream, seed).fill(&mut out, 1.0);
+    WienerGenerator::new(stream, seed).fill(&mut out, 1.0, MathLibrary::System);
     Ok(out)
 }
 
@@ -267,7 +269,7 @@ mod tests {
             for i in 0..3_400 {
                 // Mostly the stepper's 995, and short and odd lengths.
                 let mut buf = vec![0.0; [995, 1, 2, 63, 64, 65, 128, 1000][i % 8]];
-                fill_standard_normals(&mut fast, &mut buf, 0.25);
+                fill_standard_normals(&mut fast, &mut buf, 0.25, MathLibrary::System);
                 for &v in &buf {
                     let (before, first_word) = (reference.words, rand::Rng::next_u64(&mut reference.rng.clone()));
                     let z: f64 = StandardNormal.sample(&mut reference);

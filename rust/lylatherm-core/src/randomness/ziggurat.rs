@@ -25,6 +25,7 @@
 //!   (about half the time: the outcome has about even odds).
 
 use super::ziggurat_table::{LAYER_F, LAYER_X, TAIL_START};
+use crate::math::MathLibrary;
 
 /// `u = 2 (1 + m 2^-52) - 3` in `[-1, 1)` from the 52-bit mantissa `m` (exact).
 #[inline(always)]
@@ -128,15 +129,16 @@ fn attempt(bits: u64) -> (usize, f64, bool) {
     (layer, x, bits.wrapping_sub(LAYERS.accept_from[layer]) < LAYERS.accept_span[layer])
 }
 
-/// One `StandardNormal` draw from the state words.
+/// One `StandardNormal` draw from the state words (`math` evaluates the rare slow path's
+/// `exp` and `ln`).
 #[inline(always)]
-pub(super) fn standard_normal(state: &mut [u64; 4]) -> f64 {
+pub(super) fn standard_normal(state: &mut [u64; 4], math: MathLibrary) -> f64 {
     let (layer, x, accepted) = attempt(xoshiro256plusplus_next(state));
     if accepted {
         x
     } else {
         let [s0, s1, s2, s3] = *state;
-        let (after, z) = after_rejection(s0, s1, s2, s3, layer, x);
+        let (after, z) = after_rejection(s0, s1, s2, s3, layer, x, math);
         *state = after;
         z
     }
@@ -148,18 +150,26 @@ pub(super) fn standard_normal(state: &mut [u64; 4]) -> f64 {
 /// scalars so that the caller's stay in registers.)
 #[cold]
 #[inline(never)]
-fn after_rejection(s0: u64, s1: u64, s2: u64, s3: u64, mut layer: usize, mut x: f64) -> ([u64; 4], f64) {
+fn after_rejection(
+    s0: u64,
+    s1: u64,
+    s2: u64,
+    s3: u64,
+    mut layer: usize,
+    mut x: f64,
+    math: MathLibrary,
+) -> ([u64; 4], f64) {
     let mut state = [s0, s1, s2, s3];
     loop {
         if layer == 0 {
-            let z = tail(&mut state, x < 0.0);
+            let z = tail_beyond(&mut state, TAIL_START, x < 0.0, math);
             return (state, z);
         }
         // `rng.random::<f64>()`: the top 53 bits over 2^53. (Selecting the state by the test's
         // outcome instead of branching on it, with the next attempt drawn ahead, measured no
         // faster: the branch lets the next draws start before the outcome is known.)
         let v = (xoshiro256plusplus_next(&mut state) >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
-        if under_density(layer, LAYER_F[layer + 1] + (LAYER_F[layer] - LAYER_F[layer + 1]) * v, x) {
+        if under_density(layer, LAYER_F[layer + 1] + (LAYER_F[layer] - LAYER_F[layer + 1]) * v, x, math) {
             return (state, x);
         }
         let accepted;
@@ -170,21 +180,16 @@ fn after_rejection(s0: u64, s1: u64, s2: u64, s3: u64, mut layer: usize, mut x: 
     }
 }
 
-/// rand_distr's tail of the base layer beyond `r` (Marsaglia 1964), on the side of `negative`.
-fn tail(state: &mut [u64; 4], negative: bool) -> f64 {
-    tail_beyond(state, TAIL_START, negative)
-}
-
 /// The tail beyond `r` (Marsaglia 1964) of a ziggurat whose base layer starts its tail at `r`.
-pub(super) fn tail_beyond(state: &mut [u64; 4], r: f64, negative: bool) -> f64 {
+pub(super) fn tail_beyond(state: &mut [u64; 4], r: f64, negative: bool, math: MathLibrary) -> f64 {
     // `rng.sample(Open01)`: the top 52 bits as a mantissa in [1, 2), minus 1 - 2^-53.
     let mut open01 =
         || f64::from_bits((xoshiro256plusplus_next(state) >> 12) | 0x3ff0_0000_0000_0000) - (1.0 - f64::EPSILON / 2.0);
     let (mut x, mut y) = (1.0f64, 0.0f64);
     while -2.0 * y < x * x {
         let (a, b) = (open01(), open01());
-        x = a.ln() / r;
-        y = b.ln();
+        x = math.ln(a) / r;
+        y = math.ln(b);
     }
     if negative {
         x - r
@@ -243,25 +248,25 @@ pub(super) fn wedge_band_of(corners: Corners, a: f64) -> (f64, f64) {
 /// wedge tests of real draws), else by `f64::exp`. One test for the band, then one comparison, so that
 /// the outcome (about even odds) costs one branch, decided a few operations after `x` is known.
 #[inline(always)]
-fn under_density(layer: usize, level: f64, x: f64) -> bool {
-    under_density_of(Corners::of(&LAYER_X, &LAYER_F, layer), level, x)
+fn under_density(layer: usize, level: f64, x: f64, math: MathLibrary) -> bool {
+    under_density_of(Corners::of(&LAYER_X, &LAYER_F, layer), level, x, math)
 }
 
 /// [`under_density`] for any table's wedge.
 #[inline(always)]
-pub(super) fn under_density_of(corners: Corners, level: f64, x: f64) -> bool {
+pub(super) fn under_density_of(corners: Corners, level: f64, x: f64, math: MathLibrary) -> bool {
     let (middle, half_width) = wedge_band_of(corners, x.abs());
     if (level - middle).abs() <= half_width {
-        level < (-x * x / 2.0).exp()
+        level < math.exp(-x * x / 2.0)
     } else {
         level < middle
     }
 }
 
 /// For a ziggurat table `x`, `f` (rand_distr's, or the lanes stream's): in every wedge,
-/// [`under_density_of`] equals `level < f64::exp(-x^2/2)` for levels spread over the layer's
-/// height, for levels within a few ulp of the density (inside the lines' band, where `f64::exp`
-/// decides) and just outside the band; the lines of [`wedge_band_of`] bound `f` and leave a band
+/// [`under_density_of`] equals `level < exp(-x^2/2)` with either math library's `exp`, for
+/// levels spread over the layer's height, for levels within a few ulp of the density (inside the
+/// lines' band, where `exp` decides) and just outside the band; the lines of [`wedge_band_of`] bound `f` and leave a band
 /// narrower than the layer; exactly one layer contains `a = 1`; and the lines alone decide most
 /// spread levels. `samples` points of `a` per wedge. Returns the number of cases.
 #[cfg(test)]
@@ -274,14 +279,14 @@ pub(super) fn check_wedge_comparisons(x: &[f64], f: &[f64], samples: usize) -> u
         let Corners { high, low, f_high, f_low } = corners;
         for k in 0..samples {
             let a = low + (high - low) * (k as f64 / samples as f64);
-            for x in [a, -a] {
-                let density = (-x * x / 2.0).exp();
+            for (x, math) in [(a, MathLibrary::System), (-a, MathLibrary::Portable)] {
+                let density = math.exp(-x * x / 2.0);
                 let offsets = [0i64, 1, -1, 3, -3, 1 << 20, -(1 << 20), 1 << 40, -(1 << 40)];
                 let near = offsets.map(|d| f64::from_bits((density.to_bits() as i64 + d) as u64));
                 let spread = (0..=20).map(|j| f_high + (f_low - f_high) * (j as f64 / 20.0));
                 for level in near.into_iter().chain(spread) {
                     assert_eq!(
-                        under_density_of(corners, level, x),
+                        under_density_of(corners, level, x, math),
                         level < density,
                         "layer {layer}, x {x}, level {level}"
                     );

@@ -42,7 +42,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         if excess.is_nan() || excess <= 1.0 {
             return 0; // NaN: the divergence checks report it
         }
-        let depth = excess.log2().ceil() as usize;
+        let depth = cfg.math_library.log2(excess).ceil() as usize;
         depth.clamp(1, cfg.adaptive_substeps)
     }
 
@@ -128,7 +128,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         }
         let mean = h / left;
         let spread = (h * (left - h) / left).sqrt();
-        fill_standard_normals(&mut self.bridge, &mut self.increment, spread);
+        fill_standard_normals(&mut self.bridge, &mut self.increment, spread, self.config.math_library);
         for (dw, r) in self.increment.iter_mut().zip(self.bridge_remaining.iter_mut()) {
             *dw += mean * *r;
             *r -= *dw;

@@ -137,7 +137,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     /// from `seed`; `x0`, when given, replaces the configured (or drawn) initial state.
     pub fn new(config: Config, seed: u64, initial_weights: InitialWeights, x0: Option<&[f64]>) -> Result<Self> {
         debug_assert_eq!(config.dimension(), N);
-        let network = Network::new(config.network())?;
+        let network = Network::new(config.network())?.with_math(config.math_library);
         let p = network.parameter_count();
         let (drawn_x0, weight_scale) = Scenario::initial_conditions(&config, seed);
         let x0 = match x0 {
@@ -411,7 +411,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         if noisy {
             match increment_row {
                 Some(row) => self.increment.copy_from_slice(row),
-                None => self.noise.fill(&mut self.increment, dt.sqrt()),
+                None => self.noise.fill(&mut self.increment, dt.sqrt(), self.config.math_library),
             }
         }
         let at_start = self.evaluate(action, t, noisy).map_err(|reason| Divergence { step: k, time: t, reason })?;

@@ -11,7 +11,7 @@ use crate::report::{Divergence, Totals};
 use crate::scenario::Scenario;
 
 /// Format version of a snapshot; bumped whenever the layout changes.
-pub const SNAPSHOT_VERSION: u32 = 7;
+pub const SNAPSHOT_VERSION: u32 = 8;
 
 /// Appends the CRC-32 of `payload` (little-endian), so that damaged bytes are refused.
 pub(crate) fn seal(mut payload: Vec<u8>) -> Vec<u8> {

@@ -40,6 +40,7 @@ use wide::u64x8;
 use super::ziggurat::{tail_beyond, under_density_of, xoshiro256plusplus_next, Corners};
 use super::{words, Generator};
 use crate::cpu::Simd;
+use crate::math::MathLibrary;
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
@@ -84,24 +85,24 @@ impl LaneGenerator {
     /// `out[i] = scale * z_i`, the stream's next standard normals (see the module's
     /// documentation), by the kernel of the vector level in use ([`crate::cpu::simd`]).
     #[inline(never)]
-    pub fn fill(&mut self, out: &mut [f64], scale: f64) {
-        if !self.fill_at(crate::cpu::simd(), out, scale) {
-            self.fill_portable(out, scale);
+    pub fn fill(&mut self, out: &mut [f64], scale: f64, math: MathLibrary) {
+        if !self.fill_at(crate::cpu::simd(), out, scale, math) {
+            self.fill_portable(out, scale, math);
         }
     }
 
     /// [`LaneGenerator::fill`] by the kernel of `level`; `false`, and nothing drawn, if this CPU
     /// lacks it. Every kernel gives the same bits (what the tests compare).
-    pub fn fill_at(&mut self, level: Simd, out: &mut [f64], scale: f64) -> bool {
+    pub fn fill_at(&mut self, level: Simd, out: &mut [f64], scale: f64, math: MathLibrary) -> bool {
         match level {
             Simd::Baseline => {
-                self.fill_portable(out, scale);
+                self.fill_portable(out, scale, math);
                 true
             }
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => avx2::fill(&mut self.lanes, &mut self.repair, out, scale),
+            Simd::Avx2 => avx2::fill(&mut self.lanes, &mut self.repair, out, scale, math),
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx512 => avx512::fill(&mut self.lanes, &mut self.repair, out, scale),
+            Simd::Avx512 => avx512::fill(&mut self.lanes, &mut self.repair, out, scale, math),
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,
         }
@@ -110,11 +111,11 @@ impl LaneGenerator {
     /// [`LaneGenerator::fill`] in portable Rust (the generators in `wide` vectors, the common
     /// case lane by lane): the kernel the vector kernels are tested against, and the kernel of
     /// CPUs without them.
-    pub fn fill_portable(&mut self, out: &mut [f64], scale: f64) {
+    pub fn fill_portable(&mut self, out: &mut [f64], scale: f64, math: MathLibrary) {
         // The state in portable vectors of eight lanes (`wide`: SSE2 or NEON pairs on the
         // baseline build), the common case lane by lane.
         let mut s = self.lanes.map(u64x8::from);
-        fill_by_rounds(out, scale, &mut self.repair, || {
+        fill_by_rounds(out, scale, &mut self.repair, math, || {
             let words = next_words(&mut s).to_array();
             let mut values = [0.0; LANES];
             let mut rejected = 0u8;
@@ -140,6 +141,7 @@ pub(crate) fn fill_by_rounds(
     out: &mut [f64],
     scale: f64,
     repair_state: &mut [u64; 4],
+    math: MathLibrary,
     mut round: impl FnMut() -> Round,
 ) {
     let mut words = [[0u64; LANES]; BLOCK];
@@ -180,7 +182,7 @@ pub(crate) fn fill_by_rounds(
                 let j = lanes.trailing_zeros() as usize;
                 lanes &= lanes - 1;
                 let (layer, x, _) = attempt(words[r][j]);
-                block[r * LANES + j] = scale * repair(repair_state, layer, x);
+                block[r * LANES + j] = scale * repair(repair_state, layer, x, math);
             }
         }
     }
@@ -196,15 +198,15 @@ pub(crate) fn fill_by_rounds(
 /// instead of steering a branch; the loop goes round again about once in a hundred repairs.
 #[cold]
 #[inline(never)]
-pub(crate) fn repair(state: &mut [u64; 4], mut layer: usize, mut x: f64) -> f64 {
+pub(crate) fn repair(state: &mut [u64; 4], mut layer: usize, mut x: f64, math: MathLibrary) -> f64 {
     loop {
         if layer == 0 {
-            return tail_beyond(state, TAIL_START, x < 0.0);
+            return tail_beyond(state, TAIL_START, x < 0.0, math);
         }
         let v = (xoshiro256plusplus_next(state) >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
         let (next_layer, next_x, next_accepted) = attempt(xoshiro256plusplus_next(state));
         let level = LAYER_F[layer + 1] + (LAYER_F[layer] - LAYER_F[layer + 1]) * v;
-        let under = under_density_of(Corners::of(&LAYER_X, &LAYER_F, layer), level, x);
+        let under = under_density_of(Corners::of(&LAYER_X, &LAYER_F, layer), level, x, math);
         let z = if under { x } else { next_x };
         if under | next_accepted {
             return z;
