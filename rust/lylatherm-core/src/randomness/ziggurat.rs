@@ -279,7 +279,8 @@ pub(super) fn check_wedge_comparisons(x: &[f64], f: &[f64], samples: usize) -> u
         let Corners { high, low, f_high, f_low } = corners;
         for k in 0..samples {
             let a = low + (high - low) * (k as f64 / samples as f64);
-            for (x, math) in [(a, MathLibrary::System), (-a, MathLibrary::Portable)] {
+            let both = [MathLibrary::System, MathLibrary::Portable];
+            for (x, math) in [a, -a].into_iter().flat_map(|x| both.map(|math| (x, math))) {
                 let density = math.exp(-x * x / 2.0);
                 let offsets = [0i64, 1, -1, 3, -3, 1 << 20, -(1 << 20), 1 << 40, -(1 << 40)];
                 let near = offsets.map(|d| f64::from_bits((density.to_bits() as i64 + d) as u64));
