@@ -25,6 +25,7 @@ from typing import Any
 from lylatherm_env import _core
 from lylatherm_env._core import (
     CONFIG_FIELDS,
+    MATH_LIBRARIES,
     NOISE_STREAMS,
     Config,
     LyLAThermError,
@@ -65,7 +66,8 @@ register_envs()
 __version__ = metadata.version("lylatherm_env")
 
 __all__ = [
-    "CASES", "CONFIG_FIELDS", "ENV_ID", "ENV_IDS", "NOISE_STREAMS", "PAPER_K_T", "PRESETS", "Config", "LyLAThermEnv",
+    "CASES", "CONFIG_FIELDS", "ENV_ID", "ENV_IDS", "MATH_LIBRARIES", "NOISE_STREAMS", "PAPER_K_T", "PRESETS",
+    "Config", "LyLAThermEnv",
     "LyLAThermError", "LyLAThermVectorEnv", "OutOfRangeError", "RunFinishedError", "ShapeError",
     "SimulationResult", "SnapshotError", "Trajectories", "UnknownNameError", "WrongTypeError",
     "__version__", "admissible_k_t", "case_action", "certify", "law_tuple", "memory_limit",

@@ -28,6 +28,7 @@ _Floats: TypeAlias = npt.NDArray[np.float64]
 __all__ = [
     "CONFIG_FIELDS",
     "CONFIG_SCHEMA",
+    "MATH_LIBRARIES",
     "NOISE_STREAMS",
     "RECORD_SCHEMAS",
     "BatchReport",
@@ -72,6 +73,8 @@ def certify(config: Config, k_t: float, law: _Law, x_bound: float | None = None)
 def admissible_k_t_for(config: Config, law: _Law) -> float: ...
 #: The accepted names of the configuration field ``noise_stream``.
 NOISE_STREAMS: tuple[str, ...]
+#: The accepted names of the configuration field ``math_library``.
+MATH_LIBRARIES: tuple[str, ...]
 
 def standard_normals(seed: int, count: int, noise_stream: str = "sequential") -> _Floats:
     """The first ``count`` standard normals of the Wiener stream of ``seed``, drawn in one fill by

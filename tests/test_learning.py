@@ -303,3 +303,20 @@ def test_reward_weights_on_the_command_line(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["train", "--out", str(tmp_path / "b"), "--reward-weights", "comfort=1"])
     assert "unknown reward term 'comfort'" in capsys.readouterr().err
+
+
+def test_the_stream_and_math_library_options_reach_the_environment(tmp_path, capsys):
+    import argparse
+
+    from lylatherm_env.cli import main
+    from lylatherm_env.learning.command import _env_options, env_kwargs_from
+
+    parser = argparse.ArgumentParser()
+    _env_options(parser)
+    kwargs = env_kwargs_from(parser.parse_args(["--noise-stream", "lanes", "--math-library", "portable"]))
+    assert kwargs["noise_stream"] == "lanes" and kwargs["math_library"] == "portable"
+    assert "math_library" not in env_kwargs_from(parser.parse_args([]))
+    assert L.MATH_LIBRARIES == ("system", "portable")
+    with pytest.raises(SystemExit):
+        main(["train", "--out", str(tmp_path / "a"), "--math-library", "musl"])
+    assert "invalid choice: 'musl'" in capsys.readouterr().err

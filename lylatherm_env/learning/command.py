@@ -22,7 +22,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from lylatherm_env._core import NOISE_STREAMS
+from lylatherm_env._core import MATH_LIBRARIES, NOISE_STREAMS
 from lylatherm_env.cli import plain
 from lylatherm_env.tasks.actions import ACTION_MODES
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
@@ -50,6 +50,9 @@ def _env_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--noise-stream", default=None, choices=NOISE_STREAMS,
                        help="the Wiener increments' generator: lanes draws them about twice as fast, "
                             "other numbers of the same distribution (default: the task's, sequential)")
+    group.add_argument("--math-library", default=None, choices=MATH_LIBRARIES,
+                       help="where sin, cos, exp, ln and tanh come from: portable gives the same bits on "
+                            "every platform (default: system, the platform's libm)")
 
 
 def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
@@ -66,6 +69,8 @@ def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
         kwargs["reward_weights"] = reward_weights_from(args.reward_weights)
     if args.noise_stream is not None:
         kwargs["noise_stream"] = args.noise_stream
+    if args.math_library is not None:
+        kwargs["math_library"] = args.math_library
     return task_kwargs(TASKS[args.task], kwargs)
 
 

@@ -43,10 +43,11 @@ pub fn set_simd_level(level: &str) -> PyResult<&'static str> {
     Ok(cpu::set_simd(wanted).name())
 }
 
-/// Adds the functions above, and `NOISE_STREAMS` (the accepted names of the field
-/// `noise_stream`), to the module.
+/// Adds the functions above, `NOISE_STREAMS` and `MATH_LIBRARIES` (the accepted names of the
+/// fields `noise_stream` and `math_library`) to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NOISE_STREAMS", pyo3::types::PyTuple::new(m.py(), NoiseStream::NAMES)?)?;
+    m.add("MATH_LIBRARIES", pyo3::types::PyTuple::new(m.py(), lylatherm_core::math::MathLibrary::NAMES)?)?;
     m.add_function(wrap_pyfunction!(standard_normals, m)?)?;
     m.add_function(wrap_pyfunction!(simd_level, m)?)?;
     m.add_function(wrap_pyfunction!(set_simd_level, m)?)?;
