@@ -8,36 +8,29 @@
 use std::arch::x86_64::*;
 
 use super::table::LAYER_X;
-use super::{fill_by_rounds, Round, LANES};
-use crate::math::MathLibrary;
+use super::{fill_by_rounds, Repairs, Round, LANES};
 
 /// [`super::LaneGenerator::fill`] by this kernel, if this CPU has AVX2; `false`, and
 /// nothing drawn, if it has not.
-pub(super) fn fill(
-    lanes: &mut [[u64; LANES]; 4],
-    repair: &mut [u64; 4],
-    out: &mut [f64],
-    scale: f64,
-    math: MathLibrary,
-) -> bool {
+pub(super) fn fill(lanes: &mut [[u64; LANES]; 4], repairs: Repairs<'_>, out: &mut [f64], scale: f64) -> bool {
     if !std::is_x86_feature_detected!("avx2") {
         return false;
     }
     // SAFETY: the CPU has AVX2 (checked just above), the only target feature `fill_avx2`
     // enables.
-    unsafe { fill_avx2(lanes, repair, out, scale, math) };
+    unsafe { fill_avx2(lanes, repairs, out, scale) };
     true
 }
 
 #[target_feature(enable = "avx2")]
-fn fill_avx2(lanes: &mut [[u64; LANES]; 4], repair: &mut [u64; 4], out: &mut [f64], scale: f64, math: MathLibrary) {
+fn fill_avx2(lanes: &mut [[u64; LANES]; 4], repairs: Repairs<'_>, out: &mut [f64], scale: f64) {
     let half = |k: usize, h: usize| -> __m256i {
         bytemuck::cast::<[u64; 4], __m256i>(lanes[k][4 * h..4 * h + 4].try_into().expect("4 lanes"))
     };
     let mut a = [half(0, 0), half(1, 0), half(2, 0), half(3, 0)];
     let mut b = [half(0, 1), half(1, 1), half(2, 1), half(3, 1)];
     let scale_v = _mm256_set1_pd(scale);
-    fill_by_rounds(out, scale, repair, math, || {
+    fill_by_rounds(out, scale, repairs, || {
         let (bits_a, bits_b) = (next(&mut a), next(&mut b));
         let (xa, accepted_a) = common(bits_a);
         let (xb, accepted_b) = common(bits_b);

@@ -5,24 +5,17 @@
 use std::arch::x86_64::*;
 
 use super::table::LAYER_X;
-use super::{fill_by_rounds, Round, LANES};
-use crate::math::MathLibrary;
+use super::{fill_by_rounds, Repairs, Round, LANES};
 
 /// [`super::LaneGenerator::fill`] by this kernel, if this CPU has AVX-512F; `false`, and
 /// nothing drawn, if it has not.
-pub(super) fn fill(
-    lanes: &mut [[u64; LANES]; 4],
-    repair: &mut [u64; 4],
-    out: &mut [f64],
-    scale: f64,
-    math: MathLibrary,
-) -> bool {
+pub(super) fn fill(lanes: &mut [[u64; LANES]; 4], repairs: Repairs<'_>, out: &mut [f64], scale: f64) -> bool {
     if !std::is_x86_feature_detected!("avx512f") {
         return false;
     }
     // SAFETY: the CPU has AVX-512F (checked just above), the only target feature `fill_avx512`
     // enables.
-    unsafe { fill_avx512(lanes, repair, out, scale, math) };
+    unsafe { fill_avx512(lanes, repairs, out, scale) };
     true
 }
 
@@ -42,10 +35,10 @@ fn to_array(v: __m512i) -> [u64; LANES] {
 }
 
 #[target_feature(enable = "avx512f")]
-fn fill_avx512(lanes: &mut [[u64; LANES]; 4], repair: &mut [u64; 4], out: &mut [f64], scale: f64, math: MathLibrary) {
+fn fill_avx512(lanes: &mut [[u64; LANES]; 4], repairs: Repairs<'_>, out: &mut [f64], scale: f64) {
     let mut s = [from_array(&lanes[0]), from_array(&lanes[1]), from_array(&lanes[2]), from_array(&lanes[3])];
     let scale_v = _mm512_set1_pd(scale);
-    fill_by_rounds(out, scale, repair, math, || {
+    fill_by_rounds(out, scale, repairs, || {
         let bits = next(&mut s);
         let (x, accepted) = common(bits);
         let scaled = _mm512_mul_pd(x, scale_v);

@@ -100,9 +100,9 @@ impl LaneGenerator {
                 true
             }
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => avx2::fill(&mut self.lanes, &mut self.repair, out, scale, math),
+            Simd::Avx2 => avx2::fill(&mut self.lanes, Repairs { state: &mut self.repair, math }, out, scale),
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx512 => avx512::fill(&mut self.lanes, &mut self.repair, out, scale, math),
+            Simd::Avx512 => avx512::fill(&mut self.lanes, Repairs { state: &mut self.repair, math }, out, scale),
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,
         }
@@ -115,7 +115,7 @@ impl LaneGenerator {
         // The state in portable vectors of eight lanes (`wide`: SSE2 or NEON pairs on the
         // baseline build), the common case lane by lane.
         let mut s = self.lanes.map(u64x8::from);
-        fill_by_rounds(out, scale, &mut self.repair, math, || {
+        fill_by_rounds(out, scale, Repairs { state: &mut self.repair, math }, || {
             let words = next_words(&mut s).to_array();
             let mut values = [0.0; LANES];
             let mut rejected = 0u8;
@@ -133,17 +133,18 @@ impl LaneGenerator {
 /// Rounds per block of [`fill_by_rounds`] (a block's words fit in 2 KiB of stack).
 const BLOCK: usize = 32;
 
+/// What the rejected slots are repaired with: the repair generator's state, and the library
+/// its slow paths take `exp` and `ln` from.
+pub(crate) struct Repairs<'a> {
+    pub(crate) state: &'a mut [u64; 4],
+    pub(crate) math: MathLibrary,
+}
+
 /// `out` filled by `round` (one call per round of eight slots), then each block's rejected
 /// slots repaired in slot order. Shared by every kernel; `#[inline(always)]` so that it
 /// compiles with the calling kernel's target features.
 #[inline(always)]
-pub(crate) fn fill_by_rounds(
-    out: &mut [f64],
-    scale: f64,
-    repair_state: &mut [u64; 4],
-    math: MathLibrary,
-    mut round: impl FnMut() -> Round,
-) {
+pub(crate) fn fill_by_rounds(out: &mut [f64], scale: f64, repairs: Repairs<'_>, mut round: impl FnMut() -> Round) {
     let mut words = [[0u64; LANES]; BLOCK];
     let mut rejected = [0u8; BLOCK];
     // The rounds with a rejected slot, `pending[..count]`, listed without a branch: a branch on
@@ -182,7 +183,7 @@ pub(crate) fn fill_by_rounds(
                 let j = lanes.trailing_zeros() as usize;
                 lanes &= lanes - 1;
                 let (layer, x, _) = attempt(words[r][j]);
-                block[r * LANES + j] = scale * repair(repair_state, layer, x, math);
+                block[r * LANES + j] = scale * repair(repairs.state, layer, x, repairs.math);
             }
         }
     }
