@@ -1,12 +1,57 @@
-//! The configuration field `math_library`: every use of an elementary function follows it.
+//! The configuration field `math_library`: each component that calls an elementary function
+//! (the paper plant, both references, the tanh activation) follows it, and so do whole runs.
 //! With `"portable"` a run is other numbers than with `"system"` (both libms round some
-//! arguments differently), close to them where the loop is not chaotic, and restores from a
-//! snapshot bit for bit. (That the portable numbers are the same on every platform is checked by
+//! arguments differently), close to them, and restores from a snapshot bit for bit. (That the portable numbers are the same on every platform is checked by
 //! `tests/test_math_library.py`, against recorded bits and under glibc's other code paths.)
 
 use lylatherm_core::fields::Value;
 use lylatherm_core::math::MathLibrary;
+use lylatherm_core::network::{Activation, Network, NetworkShape};
+use lylatherm_core::plant::lorenz::LorenzReference;
+use lylatherm_core::plant::paper::{PaperPlant, PaperReference};
+use lylatherm_core::plant::{Plant, Reference, Vector};
 use lylatherm_core::{Case, Config, InitialWeights, PlantKind, Simulation};
+
+/// `f` under each library at 2,000 points of `[-3, 3]^5`: the outputs differ in some bit (the
+/// component takes its functions from the field) and everywhere agree to rounding.
+fn check_component(name: &str, f: impl Fn(MathLibrary, &[f64; 5]) -> Vec<f64>) {
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut coordinate = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        6.0 * ((state >> 11) as f64 / (1u64 << 53) as f64) - 3.0
+    };
+    let mut differing = 0;
+    for _ in 0..2_000 {
+        let x: [f64; 5] = std::array::from_fn(|_| coordinate());
+        let (system, portable) = (f(MathLibrary::System, &x), f(MathLibrary::Portable, &x));
+        for (a, b) in system.iter().zip(&portable) {
+            assert!((a - b).abs() <= 1e-12 * a.abs().max(1.0), "{name} at {x:?}: {a} against {b}");
+            differing += (a.to_bits() != b.to_bits()) as usize;
+        }
+    }
+    assert!(differing > 0, "{name}: math_library changed no output");
+}
+
+#[test]
+fn each_component_takes_its_functions_from_the_field() {
+    let with = |math: MathLibrary| Config { math_library: math, ..Config::paper() };
+    check_component("paper plant f(x)", |m, x| {
+        PaperPlant::from_config(&with(m)).drift(&Vector::<5>::from_row_slice(x)).as_slice().to_vec()
+    });
+    check_component("paper reference x_d(t), x_d'(t)", |m, x| {
+        let r = PaperReference::from_config(&with(m));
+        [r.position(10.0 * x[0]), r.velocity(10.0 * x[0])].iter().flat_map(|v| v.as_slice().to_vec()).collect()
+    });
+    check_component("Lorenz reference x_d(t), x_d'(t)", |m, x| {
+        let r = LorenzReference::from_config(&with(m));
+        [r.position(10.0 * x[0]), r.velocity(10.0 * x[0])].iter().flat_map(|v| v.as_slice().to_vec()).collect()
+    });
+    let tanh = NetworkShape { input: 5, hidden_layers: 2, width: 7, output: 5, activation: Activation::Tanh };
+    let theta: Vec<f64> = (0..tanh.parameter_count()).map(|i| ((i * 37 % 101) as f64 / 101.0 - 0.5) * 1.5).collect();
+    check_component("tanh network Phi(x)", |m, x| Network::new(tanh).unwrap().with_math(m).forward(x, &theta).to_vec());
+}
 
 fn run(mut config: Config, math: MathLibrary, case: Case, steps: usize) -> Simulation {
     config.math_library = math;
@@ -30,7 +75,7 @@ fn same_bits(a: &Simulation, b: &Simulation) -> bool {
 }
 
 #[test]
-fn each_plant_and_activation_follows_the_field() {
+fn whole_runs_follow_the_field() {
     let mut lorenz = Config { t_f: 0.2, ..Config::paper() };
     lorenz.set("plant", Value::Name(PlantKind::Lorenz.name().into())).unwrap();
     let configs = [
