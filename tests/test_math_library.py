@@ -68,17 +68,10 @@ def test_the_portable_library_gives_the_recorded_bits(name):
 
 def test_the_portable_bits_do_not_move_under_glibcs_other_code_paths():
     """Fresh processes, with glibc's AVX2/FMA variants masked and at the baseline vector level."""
-    code = "\n".join(
-        [
-            "import json, lylatherm_env as L",
-            f"RUNS = {RUNS!r}",
-            "out = {}",
-            "for name, kwargs in RUNS.items():",
-            "    kwargs = dict(kwargs); preset, case = kwargs.pop('preset'), kwargs.pop('case')",
-            "    r = L.simulate(preset, case, math_library='portable', **kwargs)",
-            "    out[name] = [float(r.rms_e).hex(), float(r.final_e).hex(), float(r.off_rms).hex()]",
-            "print(json.dumps(out))",
-        ]
+    here = os.path.dirname(os.path.abspath(__file__))
+    code = (
+        f"import json, sys; sys.path.insert(0, {here!r}); import test_math_library as t; "
+        "print(json.dumps({name: t.run_bits(name) for name in t.RUNS}))"
     )
     for extra in ({"GLIBC_TUNABLES": NO_FMA}, {"LYLATHERM_SIMD": "baseline"}):
         env = {**os.environ, **extra}
