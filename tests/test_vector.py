@@ -178,6 +178,17 @@ def test_attributes_and_calls_per_sub_env():
         envs.set_attr("k_t_max", 1.0)
 
 
+def test_both_envs_show_their_task_settings_as_attributes():
+    kwargs = dict(control_interval=0.05, k_t_max=0.5, action_mode="k_t+law", shield="off", preset="published-code")
+    single, batch = L.LyLAThermEnv(**kwargs), LyLAThermVectorEnv(2, **kwargs)
+    for env in (single, batch):
+        assert (env.k_t_max, env.control_interval, env.action_mode, env.shield, env.preset) == (
+            0.5, 0.05, "k_t+law", "off", "published-code")
+        assert env.inner_steps == env.task.inner_steps and env.config is env.task.config
+    with pytest.raises(AttributeError):
+        single.k_t_max = 1.0  # read-only: the task is the one place they are kept
+
+
 # -- stable-baselines3 ----------------------------------------------------------------------
 
 sb3 = pytest.importorskip("stable_baselines3")

@@ -18,6 +18,7 @@ import numpy as np
 from lylatherm_env import _core
 from lylatherm_env._validation import as_seed
 from lylatherm_env.envs import snapshots
+from lylatherm_env.envs.task_settings import TaskSettings
 from lylatherm_env.tasks import Task, no_schedule
 
 #: Samples of recent history kept for ``render``.
@@ -39,7 +40,7 @@ def check_seed(seed: Any, name: str = "seed") -> int | None:
     return None if seed is None else as_seed(name, seed)
 
 
-class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
+class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     """## Description
 
     A plant ``x' = f(x) + u`` (by default the paper's five-dimensional plant; ``plant="lorenz"``
@@ -180,43 +181,6 @@ class LyLAThermEnv(gym.Env[np.ndarray, np.ndarray]):
         self._temperature = 0.0
         self._history: deque[tuple[float, float, float, float]] = deque(maxlen=RENDER_HISTORY)
         self._closed = False
-
-    # -- the task's settings, for users of the old attribute names -------------------------
-
-    @property
-    def config(self) -> _core.Config:
-        """The engine configuration."""
-        return self.task.config
-
-    @property
-    def k_t_max(self) -> float:
-        """Top of the ``kT`` range."""
-        return self.task.k_t_max
-
-    @property
-    def inner_steps(self) -> int:
-        """Inner steps per environment step."""
-        return self.task.inner_steps
-
-    @property
-    def control_interval(self) -> float:
-        """Simulated time per environment step (s)."""
-        return self.task.control_interval
-
-    @property
-    def action_mode(self) -> str:
-        """The action mode's name."""
-        return self.task.action_mode
-
-    @property
-    def shield(self) -> str:
-        """The shield mode."""
-        return self.task.shield
-
-    @property
-    def preset(self) -> str:
-        """The preset name."""
-        return self.task.preset
 
     # -- Gymnasium API -------------------------------------------------------------------
 

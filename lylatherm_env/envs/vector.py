@@ -23,11 +23,12 @@ from lylatherm_env.envs import snapshots
 from lylatherm_env.envs.infos import batched_info, info_of
 from lylatherm_env.envs.lylatherm import RENDER_HISTORY, RENDER_MODES, check_render_mode, check_seed
 from lylatherm_env.envs.sub_environment import SubEnvironment
+from lylatherm_env.envs.task_settings import TaskSettings
 from lylatherm_env.limits import memory_limit
 from lylatherm_env.tasks import Task, no_schedule
 
 
-class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
+class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """N LyLATherm-v0 environments stepped together in Rust.
 
     Everything :class:`~lylatherm_env.LyLAThermEnv` documents (action and observation spaces,
@@ -123,33 +124,6 @@ class LyLAThermVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             deque(maxlen=RENDER_HISTORY) for _ in range(n)
         ]
         self.sub_envs = tuple(SubEnvironment(self, i) for i in range(n))
-
-    # -- the task's settings, for users of the old attribute names -------------------------
-
-    @property
-    def config(self) -> _core.Config:
-        """The engine configuration."""
-        return self.task.config
-
-    @property
-    def k_t_max(self) -> float:
-        """Top of the ``kT`` range."""
-        return self.task.k_t_max
-
-    @property
-    def inner_steps(self) -> int:
-        """Inner steps per environment step."""
-        return self.task.inner_steps
-
-    @property
-    def action_mode(self) -> str:
-        """The action mode's name."""
-        return self.task.action_mode
-
-    @property
-    def shield(self) -> str:
-        """The shield mode."""
-        return self.task.shield
 
     # -- Gymnasium VectorEnv API -----------------------------------------------------------
 
