@@ -30,13 +30,15 @@ def main() -> None:
 
     t_f = 1.0 if args.short else 10.0
     fig, (ax_e, ax_t) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, constrained_layout=True)
-    for case in L.CASES:  # S1: no weight noise; S2..S4: the temperature laws mu = e c(x, theta)
+    # S1: no weight noise; S2..S4: the temperature laws mu = e c(x, theta). One colour per case
+    # in both panels (each axes would otherwise start its own colour cycle).
+    for colour, case in enumerate(L.CASES):
         result = L.simulate("paper", case, seed=args.seed, t_f=t_f, record_stride=100)
         traj = result.trajectories
         print(f"{case}: rms_e = {result.rms_e:.5f}, rms_f = {result.rms_f:.4f}, diverged = {result.diverged}")
-        ax_e.semilogy(traj.t, np.linalg.norm(traj.e, axis=1), label=case, lw=1)
+        ax_e.semilogy(traj.t, np.linalg.norm(traj.e, axis=1), label=case, lw=1, color=f"C{colour}")
         if case != "S1":  # S1 has no noise: T = 0
-            ax_t.semilogy(traj.t, traj.T, label=case, lw=1)
+            ax_t.semilogy(traj.t, traj.T, label=case, lw=1, color=f"C{colour}")
     ax_e.set_ylabel("tracking error |e|")
     ax_t.set_ylabel("temperature T (S1: none)")
     ax_t.set_xlabel("time t (s)")
