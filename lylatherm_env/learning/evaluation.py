@@ -215,13 +215,13 @@ def figure(report: dict[str, Any], results: list[Episodes], path: Path) -> Path:
         returns_ax.plot(finite, i + jitter, ".", ms=4, alpha=0.7)
         if len(finite):
             returns_ax.plot([finite.mean()], [i], "k|", ms=14)
+    # Matplotlib's log axis labels only the decades when the costs span several, and some
+    # minor ticks too when they span less than one (costs of 20 to 40 would otherwise show
+    # no number at all).
     returns_ax.set_xscale("log")
-    from matplotlib.ticker import NullFormatter
-
-    returns_ax.xaxis.set_minor_formatter(NullFormatter())  # label the decades only
     returns_ax.set_yticks(range(len(names)), [n if len(n) < 38 else n[:36] + "..." for n in names], fontsize=7)
     returns_ax.invert_yaxis()
-    returns_ax.set_xlabel("cost = -return per held-out seed (log; | the mean)")
+    returns_ax.set_xlabel("cost = -return per held-out seed\n(log scale; | marks the mean)")
     returns_ax.grid(alpha=0.3, which="both")
     figure.suptitle(f"{report['task']}: {report['algo']}, {report['timesteps']} steps, "
                     f"{len(report['held_out_seeds'])} held-out seeds", fontsize=10)
