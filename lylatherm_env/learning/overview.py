@@ -79,8 +79,10 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 def figure(report: dict[str, Any], path: Path) -> Path:
-    """The cost (minus the mean return, log axis) against constant kT (linear axis) per task on
-    the tuning seeds, with the best hand schedule as a line.
+    """The cost (minus the mean return, log axis) against constant kT per task on the tuning
+    seeds, with the best hand schedule as a line. The sweep's kT are geometric from the top of
+    the range down, plus 0, so the kT axis is logarithmic above the smallest positive kT and
+    linear below it (matplotlib's ``symlog``): every point of the sweep stays apart, 0 included.
     """
     import matplotlib
 
@@ -95,8 +97,13 @@ def figure(report: dict[str, Any], path: Path) -> Path:
         ax.plot([a for a, _ in finite], [max(b, 1e-6) for _, b in finite], "o-", label="constant kT")
         best = max(entry["schedules"], key=lambda s: s["mean_return"])
         ax.axhline(max(-best["mean_return"], 1e-6), color="C1", ls="--", label="best hand schedule")
-        ax.set_xlabel("kT")
-        ax.set_xlim(left=0.0)
+        ax.set_xlabel("kT (log above the smallest positive one)")
+        positive = [a for a, _ in finite if a > 0]
+        if positive:
+            ax.set_xscale("symlog", linthresh=min(positive), linscale=1.0)
+            ax.set_xlim(0.0, 1.5 * max(positive))  # room for the top point's marker
+        else:
+            ax.set_xlim(left=0.0)
         ax.set_yscale("log")
         ax.set_ylabel("cost = -mean return (tuning seeds)")
         ax.set_title(task_id, fontsize=9)
