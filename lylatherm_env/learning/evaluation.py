@@ -181,9 +181,15 @@ def _band(ax: Any, t: list[float], rows: list[list[float]], label: str, log: boo
 
 
 def figure(report: dict[str, Any], results: list[Episodes], path: Path) -> Path:
+    """:func:`draw_figure`, written to ``path``."""
+    draw_figure(report, results).savefig(path)
+    return path
+
+
+def draw_figure(report: dict[str, Any], results: list[Episodes]) -> Any:
     """The per-interval tracking error and kT of the policy, the best constant and the best
     schedule (mean and 95% band over the held-out seeds), and every controller's per-seed
-    return.
+    return (a matplotlib ``Figure``).
     """
     import matplotlib
 
@@ -226,6 +232,5 @@ def figure(report: dict[str, Any], results: list[Episodes], path: Path) -> Path:
     figure.suptitle(f"{report['task']}: {report['algo']}, {report['timesteps']} steps, "
                     f"{len(report['held_out_seeds'])} held-out seeds", fontsize=10)
     figure.tight_layout()
-    figure.savefig(path)
-    return path
+    return figure
 

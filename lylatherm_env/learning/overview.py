@@ -79,10 +79,17 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 def figure(report: dict[str, Any], path: Path) -> Path:
+    """:func:`draw_figure`, written to ``path``."""
+    draw_figure(report).savefig(path)
+    return path
+
+
+def draw_figure(report: dict[str, Any]) -> Any:
     """The cost (minus the mean return, log axis) against constant kT per task on the tuning
     seeds, with the best hand schedule as a line. The sweep's kT are geometric from the top of
     the range down, plus 0, so the kT axis is logarithmic above the smallest positive kT and
     linear below it (matplotlib's ``symlog``): every point of the sweep stays apart, 0 included.
+    A matplotlib ``Figure``.
     """
     import matplotlib
 
@@ -110,8 +117,7 @@ def figure(report: dict[str, Any], path: Path) -> Path:
         ax.grid(alpha=0.3, which="both")
     axes[0].legend(fontsize=7)
     figure.tight_layout()
-    figure.savefig(path)
-    return path
+    return figure
 
 
 def write(report: dict[str, Any], out: Path) -> None:
