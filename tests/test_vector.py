@@ -181,7 +181,7 @@ def test_attributes_and_calls_per_sub_env():
 def test_both_envs_show_their_task_settings_as_attributes():
     kwargs = dict(control_interval=0.05, k_t_max=0.5, action_mode="k_t+law", shield="off", preset="published-code")
     single, batch = L.LyLAThermEnv(**kwargs), LyLAThermVectorEnv(2, **kwargs)
-    for env in (single, batch):
+    for env in (single, batch, batch.sub_envs[1]):  # a sub-env answers as a single env would
         assert (env.k_t_max, env.control_interval, env.action_mode, env.shield, env.preset) == (
             0.5, 0.05, "k_t+law", "off", "published-code")
         assert env.inner_steps == env.task.inner_steps and env.config is env.task.config
