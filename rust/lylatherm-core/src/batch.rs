@@ -8,7 +8,8 @@
 
 use crate::error::{EngineError, Result};
 use crate::law::Action;
-use crate::report::{Interval, IntervalReport, Shield};
+use crate::report::Interval;
+use crate::shield::{IntervalReport, Shield};
 use crate::simulation::Simulation;
 use rayon::prelude::*;
 use std::sync::atomic::AtomicBool;
@@ -154,7 +155,7 @@ impl SimulationBatch {
     }
 
     /// [`SimulationBatch::advance`] through the shield: each selected slot runs one
-    /// [`Simulation::advance_shielded`] interval with its requested action.
+    /// [`Shield::advance`] interval with its requested action.
     pub fn advance_shielded(
         &mut self,
         steps: usize,
@@ -164,7 +165,7 @@ impl SimulationBatch {
     ) -> Result<Vec<Option<IntervalReport>>> {
         let selected = self.check_selected(requested)?;
         let reports = self.for_each_slot(requested, selected, |simulation, action| {
-            simulation.advance_shielded(steps, action, shield, None, interrupt)
+            shield.advance(simulation, steps, action, None, interrupt)
         });
         reports.into_iter().map(|r| r.transpose()).collect()
     }

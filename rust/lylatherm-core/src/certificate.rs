@@ -1,7 +1,7 @@
 //! The Lyapunov certificate (`docs/model.md`, section 3): the gain condition of the stability
 //! theorem (eq. gain condition) and the discrete-step condition of the Euler loop, and the
 //! admissible range of `kT` they leave. The shield that keeps actions inside that range is
-//! [`crate::report::Shield`].
+//! [`crate::shield::Shield`].
 //!
 //! For the law family `|dmu/dtheta| <= 2 ctheta r |e|` with `r = sqrt(theta_bar^2 + eps)`, so in
 //! eq. (bound on the partial of mu) `c2 = 2 ctheta r`, `c1 = c0' = 0`, and the theorem needs

@@ -210,12 +210,12 @@ config_fields!(define_config);
 impl Config {
     /// The configuration as bytes (for snapshots of batches); [`Config::from_bytes`] reads them.
     pub fn to_bytes(&self) -> Vec<u8> {
-        crate::simulation::seal(postcard::to_allocvec(self).expect("serialising plain data into a Vec cannot fail"))
+        crate::codec::seal(postcard::to_allocvec(self).expect("serialising plain data into a Vec cannot fail"))
     }
 
     /// A configuration from [`Config::to_bytes`], validated.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
-        let config: Self = postcard::from_bytes(crate::simulation::unseal(bytes)?)
+        let config: Self = postcard::from_bytes(crate::codec::unseal(bytes)?)
             .map_err(|e| EngineError::BadSnapshot { reason: format!("cannot decode the configuration ({e})") })?;
         config.validate().map_err(EngineError::into_bad_snapshot)?;
         Ok(config)

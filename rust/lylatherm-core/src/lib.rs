@@ -11,8 +11,11 @@
 //! - [`law`]: the temperature-law family and the actions (`kT`, law coefficients).
 //! - [`projection`]: Krstic projection with boundary layer, the published radial shrink.
 //! - [`fields`], [`config`]: every field in one table, the "paper" and "published-code" presets.
-//! - [`simulation`]: the stepper ([`Simulation::advance`], [`Simulation::advance_shielded`]).
-//! - [`report`]: interval sums, divergence, the shield and the per-interval report.
+//! - [`simulation`]: the stepper ([`Simulation::advance`]).
+//! - [`codec`]: the sealed (checksummed) bytes of snapshots.
+//! - [`report`]: what the stepper produces: interval sums, divergence, step records.
+//! - [`shield`]: the shield, the certificate's margins and the per-interval report
+//!   ([`Shield::advance`]).
 //! - [`batch`]: many steppable runs advanced together across threads.
 //! - [`run`]: whole runs with metrics and recordings, batches across threads.
 //! - [`certificate`]: the gain-condition and discrete-step margins, admissible `kT`.
@@ -24,6 +27,7 @@
 
 pub mod batch;
 pub mod certificate;
+pub mod codec;
 pub mod config;
 pub mod cpu;
 pub mod error;
@@ -39,6 +43,7 @@ pub mod randomness;
 pub mod report;
 pub mod run;
 pub mod scenario;
+pub mod shield;
 pub mod simulation;
 
 pub use batch::SimulationBatch;
@@ -49,6 +54,7 @@ pub use law::{Action, Case, TemperatureLaw};
 pub use network::{Activation, Network, NetworkShape};
 pub use plant::PlantKind;
 pub use projection::ProjectionKind;
-pub use report::{Divergence, DivergenceReason, IntervalReport, Shield};
+pub use report::{Divergence, DivergenceReason};
 pub use run::{run, run_batch, RunMetrics, RunResult, RunSpec};
+pub use shield::{IntervalReport, Shield};
 pub use simulation::{InitialWeights, Simulation};

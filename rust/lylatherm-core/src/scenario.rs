@@ -123,7 +123,7 @@ impl Scenario {
         let mut sensor_noise = vec![0.0; n];
         if active.sensor {
             fill_standard_normals(
-                &mut streams[ScenarioStream::Sensor as usize],
+                &mut streams[ScenarioStream::Sensor.slot()],
                 &mut sensor_noise,
                 config.sensor_noise_std,
                 config.math_library,
@@ -132,11 +132,11 @@ impl Scenario {
         let mut disturbance_noise = vec![0.0; n];
         if config.disturbance_noise_std > 0.0 {
             // Start from the stationary distribution, so the noise is stationary from t = 0.
-            let rng = &mut streams[ScenarioStream::DisturbanceNoise as usize];
+            let rng = &mut streams[ScenarioStream::DisturbanceNoise.slot()];
             fill_standard_normals(rng, &mut disturbance_noise, config.disturbance_noise_std, config.math_library);
         }
         let next_disturbance = next_event(
-            &mut streams[ScenarioStream::DisturbanceEvents as usize],
+            &mut streams[ScenarioStream::DisturbanceEvents.slot()],
             0.0,
             config.disturbance_rate,
             config.math_library,
@@ -145,14 +145,10 @@ impl Scenario {
             Some(Value::Real(v)) => v,
             _ => f64::NAN,
         };
-        let next_change = next_event(
-            &mut streams[ScenarioStream::PlantChanges as usize],
-            0.0,
-            config.change_rate,
-            config.math_library,
-        );
+        let next_change =
+            next_event(&mut streams[ScenarioStream::PlantChanges.slot()], 0.0, config.change_rate, config.math_library);
         let next_switch = next_event(
-            &mut streams[ScenarioStream::Reference as usize],
+            &mut streams[ScenarioStream::Reference.slot()],
             0.0,
             config.reference_switch_rate,
             config.math_library,
@@ -231,7 +227,7 @@ impl Scenario {
         live: &mut Config,
     ) -> Result<()> {
         if active.sensor {
-            let rng = &mut self.streams[ScenarioStream::Sensor as usize];
+            let rng = &mut self.streams[ScenarioStream::Sensor.slot()];
             fill_standard_normals(rng, &mut self.sensor_noise, config.sensor_noise_std, config.math_library);
         }
         if active.disturbance {
@@ -240,7 +236,7 @@ impl Scenario {
         if active.change {
             let mut changed = false;
             if t_next >= self.next_change {
-                let rng = &mut self.streams[ScenarioStream::PlantChanges as usize];
+                let rng = &mut self.streams[ScenarioStream::PlantChanges.slot()];
                 self.parameter = uniform(rng, config.change_range);
                 self.next_change = next_event(rng, t_next, config.change_rate, config.math_library);
                 changed = true;
@@ -258,7 +254,7 @@ impl Scenario {
         }
         if active.switching && t_next >= self.next_switch {
             let phase = self.reference_phase_at(t_next);
-            let rng = &mut self.streams[ScenarioStream::Reference as usize];
+            let rng = &mut self.streams[ScenarioStream::Reference.slot()];
             self.reference_amplitude = uniform(rng, config.reference_amplitude_range);
             self.reference_frequency = uniform(rng, config.reference_frequency_range);
             self.reference_phase = (phase, t_next);
@@ -273,7 +269,7 @@ impl Scenario {
             self.disturbance_until = f64::INFINITY;
         }
         if t_next >= self.next_disturbance {
-            let rng = &mut self.streams[ScenarioStream::DisturbanceEvents as usize];
+            let rng = &mut self.streams[ScenarioStream::DisturbanceEvents.slot()];
             let amplitude = config.disturbance_amplitude;
             for v in self.disturbance_event.iter_mut() {
                 *v = uniform(rng, (-amplitude, amplitude));
@@ -285,7 +281,7 @@ impl Scenario {
             // Exact discretisation of d eta = -w eta dt + s sqrt(2 w) dW: stationary std s.
             let w = 2.0 * std::f64::consts::PI * config.disturbance_noise_bandwidth;
             let decay = config.math_library.exp(-w * config.dt);
-            let rng = &mut self.streams[ScenarioStream::DisturbanceNoise as usize];
+            let rng = &mut self.streams[ScenarioStream::DisturbanceNoise.slot()];
             let scratch = &mut self.scratch.0;
             scratch.resize(self.disturbance_noise.len(), 0.0); // allocates only after a restore
             let scale = config.disturbance_noise_std * (1.0 - decay * decay).sqrt();

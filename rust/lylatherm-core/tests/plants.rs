@@ -87,12 +87,12 @@ fn the_shield_is_decided_in_the_core() {
     let limit = lylatherm_core::certificate::admissible_k_t(&config, &Case::S2.action(0.0).law);
     let too_much = lylatherm_core::Action { k_t: 10.0 * limit, ..Case::S2.action(0.0) };
     let mut clipped = Simulation::new(config.clone(), 1, InitialWeights::Kaiming).unwrap();
-    let report = clipped.advance_shielded(10, &too_much, Shield::Clip, None, &AtomicBool::new(false)).unwrap();
+    let report = Shield::Clip.advance(&mut clipped, 10, &too_much, None, &AtomicBool::new(false)).unwrap();
     assert!(report.shielded && report.action.k_t < limit && report.action.k_t > 0.999_999 * limit);
     assert!(report.margins.admissible && report.margins.step_margin > 0.0);
     assert_eq!(report.k_t_requested, too_much.k_t);
     let mut reported = Simulation::new(config.clone(), 1, InitialWeights::Kaiming).unwrap();
-    let report = reported.advance_shielded(10, &too_much, Shield::Report, None, &AtomicBool::new(false)).unwrap();
+    let report = Shield::Report.advance(&mut reported, 10, &too_much, None, &AtomicBool::new(false)).unwrap();
     assert!(!report.shielded && report.action.k_t == too_much.k_t && !report.margins.admissible);
     // The batch applies the same shield to each slot.
     let mut batch = SimulationBatch::new(2, 2).unwrap();

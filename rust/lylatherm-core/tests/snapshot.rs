@@ -43,3 +43,55 @@ fn damaged_snapshots_are_refused_without_panicking() {
         }
     }
 }
+
+/// The layout guard: the CRC-32 of the snapshot of two fixed runs (every scenario ingredient
+/// on; the lanes stream with the adaptive step), recorded for each snapshot version. A change to
+/// what a snapshot holds (a field added, removed, reordered or retyped, in the run, its
+/// configuration or its scenario) moves the checksum, and this test then fails until
+/// `SNAPSHOT_VERSION` is bumped and the new version's line added below. So the bump is forced,
+/// not remembered. (A change that moves a run's numbers moves them too; the fingerprint tools
+/// say whether that was meant.)
+#[test]
+fn snapshot_layout_is_guarded_by_its_version() {
+    use lylatherm_core::simulation::SNAPSHOT_VERSION;
+    /// `(version, CRC-32 of the every-ingredient run, CRC-32 of the lanes/adaptive run)`.
+    const RECORDED: &[(u32, u32, u32)] = &[(8, 0xa845_b3bd, 0x4476_f361)];
+    let mut everything = Config { t_f: 0.2, ..Config::paper() };
+    for (field, value) in [
+        ("sensor_noise_std", 0.01),
+        ("u_max", 120.0),
+        ("disturbance_rate", 20.0),
+        ("disturbance_amplitude", 3.0),
+        ("disturbance_duration", 0.01),
+        ("disturbance_noise_std", 0.5),
+        ("change_rate", 30.0),
+        ("reference_switch_rate", 20.0),
+        ("x0_spread", 0.1),
+    ] {
+        everything.set(field, lylatherm_core::fields::Value::Real(value)).unwrap();
+    }
+    everything.change_field = "paper_b5".into();
+    everything.change_range = (10.0, 30.0);
+    everything.reference_amplitude_range = (0.8, 1.2);
+    everything.reference_frequency_range = (0.8, 1.5);
+    everything.weight_scale_range = (0.8, 1.2);
+    let mut lanes = Config { t_f: 0.2, adaptive_substeps: 3, off_trajectory_after_update: Some(50), ..Config::paper() };
+    lanes.set("noise_stream", lylatherm_core::fields::Value::Name("lanes".into())).unwrap();
+    let crc = |config: Config| {
+        let mut s = Simulation::new(config, 5, InitialWeights::Kaiming).unwrap();
+        s.advance(300, &Case::S2.action(0.05), None, &mut ()).unwrap();
+        let bytes = s.to_snapshot();
+        crc32fast::hash(&bytes[..bytes.len() - 4]) // the payload (the sealed bytes' CRC is a constant)
+    };
+    let now = (SNAPSHOT_VERSION, crc(everything), crc(lanes));
+    assert!(
+        RECORDED.contains(&now),
+        "snapshot version {SNAPSHOT_VERSION} now gives checksums ({:#010x}, {:#010x}), recorded: {RECORDED:#x?}. \
+         If the layout changed, bump SNAPSHOT_VERSION and add ({}, {:#010x}, {:#010x}) to RECORDED.",
+        now.1,
+        now.2,
+        now.0 + 1,
+        now.1,
+        now.2
+    );
+}

@@ -6,7 +6,7 @@ use crate::config::PyConfig;
 use crate::errors::{OrPyErr, OutOfRangeError, ShapeError};
 use crate::interrupts::interruptible;
 use crate::report::{PyBatchReport, ReportRow};
-use crate::single::{initial_weights, shield_from, PyLoop, INTERRUPTIBLE_STEPS};
+use crate::single::{initial_weights, is_interruptible, shield_from, PyLoop};
 use lylatherm_core::{Action, Config, Simulation, SimulationBatch};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -176,8 +176,8 @@ impl PyLoopBatch {
             })
             .collect();
         let batch = &mut self.inner;
-        let work = steps * requested.iter().filter(|r| r.is_some()).count();
-        let reports = if work >= INTERRUPTIBLE_STEPS {
+        let runs = requested.iter().filter(|r| r.is_some()).count();
+        let reports = if is_interruptible(steps, self.config.parameter_count(), runs) {
             interruptible(py, |interrupt| batch.advance_shielded(steps, &requested, shield, interrupt))?
         } else {
             py.detach(|| batch.advance_shielded(steps, &requested, shield, &AtomicBool::new(false)))

@@ -4,7 +4,8 @@
 //! attributes (the Python task's reward and observation) works on either.
 
 use crate::run::{divergence, PyDivergence};
-use lylatherm_core::report::{IntervalReport, Margins, Totals};
+use lylatherm_core::report::Totals;
+use lylatherm_core::shield::{IntervalReport, Margins};
 use lylatherm_core::{Action, Simulation};
 use numpy::{IntoPyArray, PyArrayMethods};
 use pyo3::prelude::*;

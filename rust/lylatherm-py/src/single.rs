@@ -56,9 +56,17 @@ record! {
     methods {}
 }
 
-/// Calls of at least this many inner steps (about 0.1 s or more) can be stopped by Ctrl-C;
-/// shorter ones return within that time anyway and skip the watcher's thread.
-pub const INTERRUPTIBLE_STEPS: usize = 50_000;
+/// Calls of at least this much work, in inner steps times `p + 1` (50,000 steps of the paper's
+/// network, about 0.15 s of S2), can be stopped by Ctrl-C; smaller ones return within that
+/// time anyway and skip the watcher's thread. Counting work, not steps, makes a wide network's
+/// step (4 s at 725,705 parameters) interruptible too.
+pub const INTERRUPTIBLE_WORK: usize = 50_000 * 1000;
+
+/// Whether `steps` inner steps of runs with `p` parameters (`runs` of them) take the
+/// interruptible path.
+pub fn is_interruptible(steps: usize, p: usize, runs: usize) -> bool {
+    steps.saturating_mul(p + 1).saturating_mul(runs) >= INTERRUPTIBLE_WORK
+}
 
 /// Parses a shield name.
 pub fn shield_from(name: &str) -> PyResult<Shield> {
@@ -115,12 +123,10 @@ impl PyLoop {
         let requested = Action { k_t, law: law_from(law) };
         let increments = increments.as_ref().map(|a| a.as_slice()).transpose()?;
         let simulation = &mut self.inner;
-        let report = if steps >= INTERRUPTIBLE_STEPS {
-            interruptible(py, |interrupt| {
-                simulation.advance_shielded(steps, &requested, shield, increments, interrupt)
-            })?
+        let report = if is_interruptible(steps, simulation.parameter_count(), 1) {
+            interruptible(py, |interrupt| shield.advance(simulation, steps, &requested, increments, interrupt))?
         } else {
-            py.detach(|| simulation.advance_shielded(steps, &requested, shield, increments, &AtomicBool::new(false)))
+            py.detach(|| shield.advance(simulation, steps, &requested, increments, &AtomicBool::new(false)))
         }
         .or_py()?;
         let run = &self.inner;

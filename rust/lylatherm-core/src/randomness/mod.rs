@@ -38,14 +38,12 @@ pub type Generator = Xoshiro256PlusPlus;
 
 /// The initial-weight stream of `seed`.
 pub fn weight_stream(seed: u64) -> Generator {
-    Generator::seed_from_u64(seed)
+    StreamId::WEIGHTS.generator(seed)
 }
 
 /// The Wiener-increment stream of `seed`.
 pub fn noise_stream(seed: u64) -> Generator {
-    let mut rng = Generator::seed_from_u64(seed);
-    rng.long_jump();
-    rng
+    StreamId::NOISE.generator(seed)
 }
 
 /// Which generator draws the Wiener increments (the configuration field `noise_stream`).
@@ -104,24 +102,29 @@ impl WienerGenerator {
 }
 
 /// The scenario ingredients' streams (`crate::scenario`), each its own generator.
+///
+/// Each stream's identity is its fixed discriminant, the number of long jumps it lies ahead of
+/// the seeded generator ([`StreamId`]); it is never a position in a list, so adding a stream
+/// (with a new, unused number) moves no other stream's numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
 pub enum ScenarioStream {
     /// Initial conditions: `x(0)` and the initial weight scale.
-    Initial,
+    Initial = 2,
     /// Sensor noise.
-    Sensor,
+    Sensor = 3,
     /// Disturbance events: their times and amplitudes.
-    DisturbanceEvents,
+    DisturbanceEvents = 4,
     /// The band-limited disturbance noise.
-    DisturbanceNoise,
+    DisturbanceNoise = 5,
     /// Plant-parameter jumps.
-    PlantChanges,
+    PlantChanges = 6,
     /// Reference switches.
-    Reference,
+    Reference = 7,
 }
 
 impl ScenarioStream {
-    /// Every stream, in order.
+    /// Every scenario stream, in the order a run's scenario holds them.
     pub const ALL: [ScenarioStream; 6] = [
         ScenarioStream::Initial,
         ScenarioStream::Sensor,
@@ -130,29 +133,74 @@ impl ScenarioStream {
         ScenarioStream::PlantChanges,
         ScenarioStream::Reference,
     ];
+
+    /// The stream's fixed identity.
+    pub const fn id(self) -> StreamId {
+        StreamId(self as u32)
+    }
+
+    /// Where a run's scenario holds this stream (its place in [`ScenarioStream::ALL`]).
+    #[inline]
+    pub const fn slot(self) -> usize {
+        let mut i = 0;
+        while i < Self::ALL.len() {
+            if Self::ALL[i] as u32 == self as u32 {
+                return i;
+            }
+            i += 1;
+        }
+        panic!("every scenario stream is listed in ScenarioStream::ALL")
+    }
 }
 
-/// The stream of a scenario ingredient of `seed`: the seeded generator after `2 + index`
-/// long jumps (the noise stream is one long jump ahead), so no two streams of a run overlap and
-/// adding a stream shifts none of the others.
-pub fn scenario_stream(seed: u64, stream: ScenarioStream) -> Generator {
-    let mut rng = Generator::seed_from_u64(seed);
-    for _ in 0..2 + stream as usize {
-        rng.long_jump();
+/// The fixed identity of a stream: the number of `long_jump()`s (each 2^192 draws) its generator
+/// lies ahead of `Generator::seed_from_u64(seed)`. Every stream of a run has its own number,
+/// written down once here and in [`ScenarioStream`]'s discriminants; a test checks that no two
+/// agree and that each number stays what it was.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct StreamId(pub u32);
+
+impl StreamId {
+    /// The initial weights (the seeded generator itself).
+    pub const WEIGHTS: StreamId = StreamId(0);
+    /// The Wiener increments.
+    pub const NOISE: StreamId = StreamId(1);
+    /// The adaptive step's Brownian bridge (beyond the six scenario streams 2-7).
+    pub const BRIDGE: StreamId = StreamId(8);
+
+    /// Every stream of a run: the weights, the noise, the scenario streams and the bridge.
+    pub const ALL: [StreamId; 9] = [
+        StreamId::WEIGHTS,
+        StreamId::NOISE,
+        ScenarioStream::Initial.id(),
+        ScenarioStream::Sensor.id(),
+        ScenarioStream::DisturbanceEvents.id(),
+        ScenarioStream::DisturbanceNoise.id(),
+        ScenarioStream::PlantChanges.id(),
+        ScenarioStream::Reference.id(),
+        StreamId::BRIDGE,
+    ];
+
+    /// The generator of this stream for `seed`.
+    pub fn generator(self, seed: u64) -> Generator {
+        let mut rng = Generator::seed_from_u64(seed);
+        for _ in 0..self.0 {
+            rng.long_jump();
+        }
+        rng
     }
-    rng
+}
+
+/// The stream of a scenario ingredient of `seed` ([`ScenarioStream::id`] long jumps ahead).
+pub fn scenario_stream(seed: u64, stream: ScenarioStream) -> Generator {
+    stream.id().generator(seed)
 }
 
 /// The Brownian-bridge stream of `seed` (the adaptive step's refinement of a Wiener increment,
-/// `crate::simulation`): the seeded generator after `2 + ScenarioStream::ALL.len()` long jumps,
-/// beyond every scenario stream, so that it overlaps none of them and splitting a step shifts no
-/// other number.
+/// `crate::simulation`): [`StreamId::BRIDGE`], so that it overlaps no other stream and
+/// splitting a step shifts no other number.
 pub fn bridge_stream(seed: u64) -> Generator {
-    let mut rng = Generator::seed_from_u64(seed);
-    for _ in 0..2 + ScenarioStream::ALL.len() {
-        rng.long_jump();
-    }
-    rng
+    StreamId::BRIDGE.generator(seed)
 }
 
 /// `out[i] = scale * z_i` with `z_i` the next standard normals of `rng`: the same numbers, in
@@ -223,6 +271,39 @@ pub const OFF_TRAJECTORY_SEED: u32 = 42;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::Rng;
+
+    /// Every stream has its own identity, and each identity is the number of long jumps it
+    /// always was: the first word of each stream under seed 7, recorded at 7cedf0a (where the
+    /// bridge was positioned after the scenario list), must not move when a stream is added.
+    #[test]
+    fn streams_keep_their_identities() {
+        let mut ids: Vec<u32> = StreamId::ALL.iter().map(|s| s.0).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), StreamId::ALL.len(), "two streams share an identity");
+        for (slot, stream) in ScenarioStream::ALL.iter().enumerate() {
+            assert_eq!(stream.slot(), slot);
+        }
+        let first: Vec<u64> = StreamId::ALL.iter().map(|s| s.generator(7).next_u64()).collect();
+        let recorded: [u64; 9] = RECORDED_FIRST_WORDS;
+        assert_eq!(first, recorded, "a stream's numbers moved");
+        assert_eq!(bridge_stream(7).next_u64(), recorded[8]);
+        assert_eq!(noise_stream(7).next_u64(), recorded[1]);
+        assert_eq!(weight_stream(7).next_u64(), recorded[0]);
+    }
+
+    const RECORDED_FIRST_WORDS: [u64; 9] = [
+        1021219803524665661,
+        215316657740975168,
+        16526434242658135618,
+        1979740748415649776,
+        8037723231205642404,
+        1096051974739026362,
+        3946706400610888484,
+        13203001764648551166,
+        7217936255312128194,
+    ];
 
     /// Values printed by NumPy 2.4 for `numpy.random.RandomState(42).rand(5, 90)`.
     #[test]

@@ -11,7 +11,7 @@ use crate::law::Action;
 use crate::plant::lorenz::{LorenzPlant, LorenzReference};
 use crate::plant::paper::{PaperPlant, PaperReference};
 use crate::plant::PlantKind;
-use crate::report::{Divergence, Interval, IntervalReport, Shield, StepObserver, Totals};
+use crate::report::{Divergence, Interval, StepObserver, Totals};
 use std::sync::atomic::AtomicBool;
 
 /// An interrupt flag nobody sets.
@@ -24,7 +24,6 @@ mod snapshot;
 pub(crate) use closed_loop::check_points_in_bound;
 pub use closed_loop::ClosedLoop;
 pub use snapshot::SNAPSHOT_VERSION;
-pub(crate) use snapshot::{seal, unseal};
 
 /// Where the initial weights come from.
 #[derive(Debug, Clone, PartialEq)]
@@ -234,33 +233,5 @@ impl Simulation {
         interrupt: &AtomicBool,
     ) -> Result<Interval> {
         on_loop!(self, s => s.advance(steps, action, increments, observer, interrupt))
-    }
-
-    /// One environment interval: the shield turns the `requested` action into the applied one
-    /// (see [`Shield::apply`]), the run advances up to `steps` inner steps holding it (with
-    /// explicit `increments` as in [`Simulation::advance`], if given), and the report carries
-    /// both actions, the certificate's margins for the applied one and the interval's sums.
-    /// Everything is checked first; on error nothing has changed.
-    pub fn advance_shielded(
-        &mut self,
-        steps: usize,
-        requested: &Action,
-        shield: Shield,
-        increments: Option<&[f64]>,
-        interrupt: &AtomicBool,
-    ) -> Result<IntervalReport> {
-        self.check_can_advance()?;
-        requested.validate()?;
-        let (action, shielded) = shield.apply(self.config(), requested);
-        let interval = self.advance_interruptible(steps, &action, increments, &mut (), interrupt)?;
-        Ok(IntervalReport {
-            k_t_requested: requested.k_t,
-            action,
-            shielded,
-            margins: crate::report::Margins::of(self.config(), &action, interval.totals.max_law_coefficient),
-            totals: interval.totals,
-            divergence: interval.divergence,
-            finished: interval.finished,
-        })
     }
 }

@@ -2,6 +2,7 @@
 //! serialised with postcard, and restored only after every part has been checked.
 
 use super::{ClosedLoop, InitialWeights};
+use crate::codec::{seal, unseal};
 use crate::config::Config;
 use crate::error::{check_finite, check_length, EngineError, Result};
 use crate::fields::Value;
@@ -12,26 +13,6 @@ use crate::scenario::Scenario;
 
 /// Format version of a snapshot; bumped whenever the layout changes.
 pub const SNAPSHOT_VERSION: u32 = 8;
-
-/// Appends the CRC-32 of `payload` (little-endian), so that damaged bytes are refused.
-pub(crate) fn seal(mut payload: Vec<u8>) -> Vec<u8> {
-    let crc = crc32fast::hash(&payload);
-    payload.extend_from_slice(&crc.to_le_bytes());
-    payload
-}
-
-/// The payload of sealed bytes, or why they are not intact.
-pub(crate) fn unseal(bytes: &[u8]) -> Result<&[u8]> {
-    if bytes.len() < 4 {
-        return Err(bad(format!("{} bytes: too short to be a snapshot", bytes.len())));
-    }
-    let (payload, crc) = bytes.split_at(bytes.len() - 4);
-    let expected = u32::from_le_bytes(crc.try_into().expect("4 bytes"));
-    if crc32fast::hash(payload) != expected {
-        return Err(bad("checksum mismatch: the bytes are damaged or not a snapshot".into()));
-    }
-    Ok(payload)
-}
 
 /// Everything that evolves in a run, in the form a snapshot serialises. The configuration
 /// carries the plant's parameters; the vectors have the plant's dimension.

@@ -1,0 +1,112 @@
+//! The core's layering (`docs/engine.md`, "Layers"): a module uses only modules of lower layers
+//! (and its own submodules). Read off the sources: every `crate::module` path outside comments.
+//!
+//! `KNOWN_UPWARD` lists the upward uses that remain until the configuration is split into blocks
+//! owned by the parts (the plants and the scenario still build themselves from the whole
+//! `Config`). The test also fails when a listed use has gone, so the list can only shrink.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+/// The layers, lowest first. A module may use modules of its own or a lower layer; within a
+/// layer, only the pairs written in `SAME_LAYER`.
+const LAYERS: &[&[&str]] = &[
+    // leaves: the error type; the byte codec, named values, the CPU, the network's kernels
+    &["error"],
+    &["codec", "fields", "cpu", "kernels"],
+    // the math library, the generators and the temperature law
+    &["math"],
+    &["law", "randomness"],
+    // the network and the projection on its weights
+    &["network"],
+    &["projection"],
+    // the parts: the plants and the scenario ingredients
+    &["plant"],
+    &["scenario"],
+    // the run's configuration composes the parts' blocks
+    &["config"],
+    &["published", "certificate", "report"],
+    // the stepper
+    &["simulation"],
+    // above the stepper: the shield, batches, whole runs
+    &["shield"],
+    &["batch", "run"],
+];
+
+/// Uses between modules of one layer that are allowed (user, used).
+const SAME_LAYER: &[(&str, &str)] = &[];
+
+/// Upward uses still there: the plants' and the scenario's `from_config(&Config)`.
+const KNOWN_UPWARD: &[(&str, &str)] = &[("plant", "config"), ("scenario", "config")];
+
+fn layer_of(module: &str) -> usize {
+    LAYERS
+        .iter()
+        .position(|layer| layer.contains(&module))
+        .unwrap_or_else(|| panic!("module {module} is in no layer: add it to LAYERS (and docs/engine.md)"))
+}
+
+/// `(module, used module)` for every `crate::used` path in the non-comment code under `src/`.
+fn uses() -> BTreeSet<(String, String)> {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut found = BTreeSet::new();
+    let mut stack = vec![src.clone()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+                continue;
+            }
+            if path.extension().is_none_or(|e| e != "rs") {
+                continue;
+            }
+            let relative = path.strip_prefix(&src).unwrap();
+            let module = relative.components().next().unwrap().as_os_str().to_str().unwrap().trim_end_matches(".rs");
+            if module == "lib" {
+                continue;
+            }
+            let text = std::fs::read_to_string(&path).unwrap();
+            for line in text.lines() {
+                let code = line.split("//").next().unwrap();
+                let mut rest = code;
+                while let Some(at) = rest.find("crate::") {
+                    rest = &rest[at + "crate::".len()..];
+                    let used: String = rest.chars().take_while(|c| c.is_ascii_lowercase() || *c == '_').collect();
+                    if !used.is_empty() && used != module {
+                        found.insert((module.to_owned(), used));
+                    }
+                }
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn no_core_module_uses_a_module_above_it() {
+    let uses = uses();
+    assert!(uses.len() > 20, "the scan found too few uses ({}): is it reading the sources?", uses.len());
+    let mut upward = Vec::new();
+    for (module, used) in &uses {
+        let (from, to) = (layer_of(module), layer_of(used));
+        let allowed = to < from || SAME_LAYER.contains(&(module.as_str(), used.as_str()));
+        let known = KNOWN_UPWARD.contains(&(module.as_str(), used.as_str()));
+        if !allowed && !known {
+            upward.push(format!("{module} (layer {from}) uses {used} (layer {to})"));
+        }
+    }
+    assert!(upward.is_empty(), "uses against the layering:\n{}", upward.join("\n"));
+    for (module, used) in KNOWN_UPWARD {
+        assert!(
+            uses.contains(&(module.to_string(), used.to_string())),
+            "{module} no longer uses {used}: remove the pair from KNOWN_UPWARD"
+        );
+    }
+}
+
+#[test]
+fn the_scan_sees_a_use_it_must_see() {
+    // The stepper builds on the configuration: if the scan missed this, it would miss others.
+    assert!(uses().contains(&("simulation".to_owned(), "config".to_owned())));
+}
