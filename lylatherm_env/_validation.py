@@ -30,7 +30,7 @@ def as_float_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.n
         OutOfRangeError: a NaN or infinite entry.
     """
     array = np.asarray(value)
-    if array.dtype.kind not in "fiub":
+    if array.dtype.kind not in "fiu":  # a bool is no number here: True is not an action of 1.0
         raise WrongTypeError(f"{name} must hold real numbers, got dtype {array.dtype}")
     if array.ndim != len(shape) or any(
         want is not None and got != want for got, want in zip(array.shape, shape)
@@ -68,3 +68,17 @@ def as_seed(name: str, value: Any) -> int:
     if not 0 <= seed < 2**64:
         raise OutOfRangeError(f"{name} = {seed} is out of range: allowed [0, 2**64)")
     return seed
+
+
+def as_count(name: str, value: Any, low: int = 0, high: int | None = None) -> int:
+    """Returns ``value`` as an ``int`` in ``[low, high]`` (``high`` None: no upper bound). Python
+    and NumPy integers are accepted; a bool, a float or anything else raises ``WrongTypeError``,
+    an integer outside the range ``OutOfRangeError``.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise WrongTypeError(f"{name} must be an integer, got {value!r}")
+    count = int(value)
+    if count < low or (high is not None and count > high):
+        allowed = f"[{low}, {'inf' if high is None else high})" if high is None else f"[{low}, {high}]"
+        raise OutOfRangeError(f"{name} = {count} is out of range: allowed {allowed}")
+    return count

@@ -42,7 +42,7 @@ def certify(
 
     Returns a ``Certificate`` (also a read-only mapping): ``b0``, ``gain_margin``,
     ``law_coefficient_bound``, ``step_margin``, ``k_t_max_gain``, ``k_t_max_step``,
-    ``k_t_max``, ``reference_bound``, ``drift_bound`` and ``admissible``. ``case`` sets the law
+    ``k_t_max``, ``reference_bound``, ``drift_bound``, ``approximation_limit`` and ``admissible``. ``case`` sets the law
     and ``kT`` of a paper run; ``x_bound`` replaces ``state_bound`` in the a-priori bound;
     ``overrides`` are configuration fields (``plant="lorenz"``, ``dt``, ...).
     """

@@ -9,8 +9,12 @@ lylatherm tasks ...       (see lylatherm tasks --help)
 from __future__ import annotations
 
 import argparse
+import errno
 import re
 import sys
+
+#: The errors of a file system that refuses a write: a one-line message, not a traceback.
+WRITE_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG})
 
 
 def plain(doc: str | None) -> str:
@@ -40,9 +44,10 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Parses ``argv`` and runs the chosen subcommand; returns its exit status.
 
-    A bad value (a ``LyLAThermError``, which names the field and the allowed range) or a missing
-    file ends the command with that message and status 2, like an argparse error; Ctrl-C ends
-    it with one line and status 130 (outputs are only ever renamed into place when complete).
+    A bad value (a ``LyLAThermError``, which names the field and the allowed range), a missing
+    file or a file system that refuses a write (a full disk, a read-only folder, a quota) ends
+    the command with that message and status 2, like an argparse error; Ctrl-C ends it with one
+    line and status 130 (outputs are only ever renamed into place when complete).
     """
     from lylatherm_env import LyLAThermError
 
@@ -52,6 +57,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.run(args))
     except (LyLAThermError, FileNotFoundError) as error:
         command_line.exit(2, f"lylatherm {args.command}: error: {error}\n")
+    except OSError as error:
+        if error.errno not in WRITE_ERRORS:
+            raise
+        where = f" ({error.filename})" if error.filename else ""
+        command_line.exit(2, f"lylatherm {args.command}: error: cannot write{where}: {error.strerror}; "
+                             "nothing already written was changed\n")
     except KeyboardInterrupt:
         hint = ""
         if args.command == "train":

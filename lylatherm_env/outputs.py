@@ -1,6 +1,7 @@
-"""Output that survives failure: a report directory is written in a temporary directory beside
-its destination and renamed into place at the end, so a failed or interrupted run leaves the
-previous report intact; the destination is checked before any work starts; JSON is strict.
+"""Output that survives failure: a report is written in a temporary directory and its files are
+renamed into the destination at the end, so a failed or interrupted run leaves the previous
+report intact and a user's own files in the folder are never removed; the destination is checked
+before any work starts; JSON is strict.
 """
 
 from __future__ import annotations
@@ -41,27 +42,48 @@ def check_destination(out: Path) -> None:
             raise OutputError(f"output {out}: cannot write in {place} ({error.strerror})") from None
 
 
+#: The list of files an output wrote, kept in its folder: the next output into the same folder
+#: removes those of them it does not write again, and nothing else.
+MANIFEST = ".lylatherm-output.json"
+
+
+def _written_before(out: Path) -> set[str]:
+    """The files the previous output into ``out`` wrote (none when there is no readable list)."""
+    try:
+        listed = json.loads((out / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(listed, list):
+        return set()
+    return {name for name in listed if isinstance(name, str) and ".." not in Path(name).parts}
+
+
 @contextlib.contextmanager
 def atomic_directory(out: Path) -> Iterator[Path]:
-    """A temporary directory beside ``out`` to write into; on success it replaces ``out``
-    (whose old contents are removed only then), on failure it is removed and ``out`` stays.
+    """A temporary directory to write an output into; on success each of its files is renamed
+    into ``out`` (each replace atomic), and the files an earlier output wrote there and this one
+    did not are removed. Nothing else in ``out`` is touched: a user's own files stay. On failure
+    the temporary directory is removed and ``out`` keeps what it held. ``out`` and its
+    subfolders are created with the user's umask.
     """
     check_destination(out)
-    out.absolute().parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.absolute().parent))
+    out.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out))
     try:
         yield work
-    except BaseException:
+        written = sorted(str(p.relative_to(work)) for p in work.rglob("*") if p.is_file() or p.is_symlink())
+        for name in written:
+            (out / name).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(work / name, out / name)
+        for name in sorted(_written_before(out) - set(written)):
+            stale = out / name
+            if stale.is_file() and not stale.is_symlink():
+                stale.unlink()
+        manifest = work / MANIFEST
+        manifest.write_text(json.dumps(written, indent=0))
+        os.replace(manifest, out / MANIFEST)
+    finally:
         shutil.rmtree(work, ignore_errors=True)
-        raise
-    previous = None
-    if out.exists():
-        previous = out.absolute().parent / f".{out.name}.{os.getpid()}.previous"
-        shutil.rmtree(previous, ignore_errors=True)
-        out.rename(previous)
-    work.rename(out)
-    if previous is not None:
-        shutil.rmtree(previous, ignore_errors=True)
 
 
 def strict(value: Any) -> Any:

@@ -6,14 +6,12 @@ and returns the same bits as calling ``simulate`` on each.
 
 from __future__ import annotations
 
-import os
+from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-
 from lylatherm_env import _core
-from lylatherm_env._validation import as_float_array, as_real, as_seed
-from lylatherm_env.limits import memory_limit
+from lylatherm_env._validation import as_count, as_float_array, as_real, as_seed
+from lylatherm_env.limits import available_cores, memory_limit
 from lylatherm_env.presets import case_action, check_preset, law_tuple
 from lylatherm_env.published import PUBLISHED_PARAMETERS, published_initial_weights
 
@@ -70,11 +68,7 @@ def _request(
         raise _core.ShapeError("off_trajectory_points is empty: expected at least one point")
     stride = None
     if record_stride is not None:
-        integer = isinstance(record_stride, (int, np.integer)) and not isinstance(record_stride, bool)
-        if not integer or record_stride < 1:
-            raise _core.OutOfRangeError(
-                f"record_stride = {record_stride!r} is out of range: allowed [1, inf)")
-        stride = int(record_stride)
+        stride = as_count("record_stride", record_stride, low=1)
     return _core.RunRequest(config, as_seed("seed", seed), weights, dw, points, stride, memory_limit())
 
 
@@ -131,17 +125,22 @@ def simulate_many(
     Args:
         runs: one dict of :func:`simulate` keyword arguments per run
             (``{"preset": "paper", "case": "S2", "seed": 3}``, ...).
-        threads: worker threads (default: one per core).
+        threads: worker threads (default: one per core; never more than the runs or the cores).
         progress: show a progress bar, labelled with the string if one is given (the runs then
             go to Rust in chunks of ``threads``; the results are the same).
 
     Returns:
         The results in the order of ``runs``, bit-identical to calling :func:`simulate` on each.
     """
-    if threads is None:
-        threads = os.cpu_count() or 1
-    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
-        raise _core.OutOfRangeError(f"threads = {threads!r} is out of range: allowed [1, inf)")
+    threads = available_cores() if threads is None else as_count("threads", threads, low=1)
+    if isinstance(runs, (str, bytes, dict)) or not hasattr(runs, "__iter__"):
+        raise _core.WrongTypeError(f"runs must be a list of dicts of simulate's arguments, got {type(runs).__name__}")
+    runs = list(runs)
+    for i, spec in enumerate(runs):
+        if not isinstance(spec, Mapping):
+            raise _core.WrongTypeError(f"runs[{i}] must be a dict of simulate's arguments, got {spec!r}")
+    # More threads than runs or cores only cost start-up (2000 threads: seconds for nothing).
+    threads = max(1, min(threads, len(runs), available_cores()))
     requests = []
     for spec in runs:
         spec = dict(spec)

@@ -50,6 +50,11 @@ LONG_WORK = {
     "vector env.step": ("envs = gym.make_vec('LyLATherm-v0', num_envs=2, vectorization_mode='vector_entry_point', "
                         "t_f=600, control_interval=600); envs.reset(seed=0)",
                         "envs.step(np.zeros((2, 1), np.float32))"),
+    # A wide network (725,705 parameters): one interval of 1,000 steps takes seconds, and the
+    # engine looks at the flag by work, not by step count (7cedf0a ignored Ctrl-C for 4 s).
+    "wide env.step": ("env = L.LyLAThermEnv(width=300); env.reset(seed=0)", "env.step(np.array([0.0], np.float32))"),
+    "wide vector env.step": ("envs = L.LyLAThermVectorEnv(2, width=300); envs.reset(seed=0)",
+                             "envs.step(np.zeros((2, 1), np.float32))"),
 }
 
 
@@ -161,13 +166,51 @@ def test_atomic_directory_replaces_on_success_and_keeps_the_old_one_on_failure(t
     with pytest.raises(RuntimeError), atomic_directory(out) as work:
         (work / "b").write_text("2")
         raise RuntimeError("failed half-way")
-    assert [p.name for p in out.iterdir()] == ["a"]
+    assert sorted(p.name for p in out.iterdir()) == [".lylatherm-output.json", "a"]
     with atomic_directory(out) as work:
         (work / "c").write_text("3")
-    assert [p.name for p in out.iterdir()] == ["c"]  # the old contents go, only on success
+    # our own earlier file goes, only on success
+    assert sorted(p.name for p in out.iterdir()) == [".lylatherm-output.json", "c"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
     with pytest.raises(OutputError, match="existing file"):
         check_destination(out / "c")
+
+
+def test_an_output_never_removes_what_it_did_not_write(tmp_path):
+    """Issue 27, item 1: at 7cedf0a the folder was replaced as a whole, deleting notes.txt."""
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "notes.txt").write_text("precious")
+    (out / "mine").mkdir()
+    (out / "mine" / "data.csv").write_text("1,2")
+    with atomic_directory(out) as work:
+        (work / "report.md").write_text("r")
+        (work / "figures").mkdir()
+        (work / "figures" / "a.png").write_bytes(b"png")
+    assert (out / "notes.txt").read_text() == "precious"
+    assert (out / "mine" / "data.csv").read_text() == "1,2"
+    assert (out / "report.md").read_text() == "r" and (out / "figures" / "a.png").exists()
+    with atomic_directory(out) as work:
+        (work / "report.md").write_text("r2")
+    assert (out / "notes.txt").read_text() == "precious"
+    assert not (out / "figures" / "a.png").exists()  # ours, and not written again
+    assert not any(p.name.endswith(".partial") for p in out.iterdir())
+
+
+def test_an_output_folder_keeps_the_users_umask(tmp_path):
+    import os
+    import stat
+
+    previous = os.umask(0o022)
+    try:
+        with atomic_directory(tmp_path / "served" / "report") as work:
+            (work / "report.md").write_text("r")
+            (work / "figures").mkdir()
+    finally:
+        os.umask(previous)
+    out = tmp_path / "served" / "report"
+    assert stat.S_IMODE(out.stat().st_mode) == 0o755
+    assert stat.S_IMODE((out / "report.md").stat().st_mode) == 0o644
 
 
 def test_report_json_is_strict_json(tmp_path):

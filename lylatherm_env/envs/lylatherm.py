@@ -9,6 +9,7 @@ the weight update law. What the action means, the reward and the observation are
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from typing import Any, SupportsFloat
 
@@ -26,6 +27,21 @@ RENDER_HISTORY = 300
 
 #: The render modes both environments offer.
 RENDER_MODES = ("rgb_array",)
+
+#: Why an env whose step Ctrl-C stopped part-way refuses to go on.
+INTERRUPTED = ("the last step was interrupted (Ctrl-C) part-way through its control interval, so the "
+               "episode no longer lines up with its intervals: call reset()")
+
+
+def one_thread_per_env(error: RuntimeError) -> RuntimeError:
+    """PyO3's "Already borrowed" when two threads step one env, said plainly (other errors
+    unchanged).
+    """
+    if "borrowed" in str(error):
+        return RuntimeError("this environment is being stepped by another thread: an environment "
+                            "is stepped by one thread at a time (use one environment per thread, or "
+                            "the batched LyLAThermVectorEnv)")
+    return error
 
 
 def check_render_mode(render_mode: str | None) -> str | None:
@@ -89,6 +105,11 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
 
     ``x_d_bar`` is the reference's bound (``sqrt(11) = 3.32`` for the paper's trajectory).
 
+    The bounds are what the loop can reach before it counts as diverged (``|x| <= state_bound``,
+    1000 by default), hence ``±1003`` for the tracking error, while a run that tracks has entries
+    of order 1-3. They are honest limits, not a scale: normalise the observations (SB3's
+    ``VecNormalize``, as ``lylatherm train`` does) rather than divide by the box.
+
     ## Rewards
 
     Named, weighted terms over the interval just simulated, ``r = -sum_k w_k term_k``
@@ -101,9 +122,20 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     term's value is in ``info["reward_terms"]``. ``reward_weights`` sets the weights, as a dict
     of terms or as the pair ``(w_tracking_rms, w_approximation_rms)``.
 
+    The scale (action 0, ``kT = k_t_max / 2``, seed 0): in ``LyLATherm-v0`` the median step costs
+    -0.06 (most of it ``0.01 approximation_rms``) and the 300-step episode -20; in
+    ``LyLATherm-Noisy-v0`` (tracking only) -0.013 and -1.5 over its 100 steps; the first step,
+    the transient, costs -0.16 to -0.19. A divergence costs -100 to -200, the price of 5 to 100
+    whole episodes, on purpose: a policy that trades a risk of divergence for a little tracking
+    loses.
+
     The reward is bounded on the step in which the loop diverges: there the other terms count
     together at most the divergence penalty ``P``, so that step's reward lies in ``[-2P, -P]``
-    (``[-200, -100]`` by default); every other step's reward is the plain sum.
+    (``[-200, -100]`` by default). The same cap holds on a step whose approximation blew up
+    without the state diverging (``info["approximation_blown_up"]``: the interval's RMS of
+    ``|f - Phi|`` above 100 times the a-priori drift bound inside ``state_bound``, as when the
+    weights wind up under an actuator limit); that step's reward lies in ``[-P, 0]``. Every
+    other step's reward is the plain sum.
 
     ## Starting State
 
@@ -148,7 +180,8 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     ``episode_rms_f`` (over the episode so far), ``mean_temperature``, ``max_temperature``,
     ``clamps``, ``projected_steps``, ``theta_norm``, ``gain_margin``, ``step_margin`` (a priori),
     ``step_margin_measured`` (with the law coefficient measured over the interval),
-    ``reward_terms`` (every term's value) and, only on the step the loop diverged,
+    ``approximation_blown_up`` (see Rewards), ``reward_terms`` (every term's value) and, only on
+    the step the loop diverged,
     ``divergence`` (a dict: ``step``, ``time``, ``reason``); keys are the same on every other
     step, so Gymnasium's vector envs can aggregate them.
 
@@ -168,6 +201,20 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
 
+    @property  # type: ignore[override]
+    def spec(self) -> gym.envs.registration.EnvSpec | None:
+        """The env's ``EnvSpec``, its ``max_episode_steps`` the task's horizon (``t_f`` in control
+        intervals, 300 for the paper's task). The env ends its episodes itself, so ``gym.make``
+        adds no ``TimeLimit``; the spec only says how long they are.
+        """
+        return self.__dict__.get("_spec")
+
+    @spec.setter
+    def spec(self, value: gym.envs.registration.EnvSpec | None) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self.task.horizon)
+        self.__dict__["_spec"] = value
+
     def __init__(self, render_mode: str | None = None, **task_kwargs: Any) -> None:
         self.render_mode = check_render_mode(render_mode)
         #: The task: configuration, action mode, reward, observation, shield.
@@ -181,6 +228,8 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         self._temperature = 0.0
         self._history: deque[tuple[float, float, float, float]] = deque(maxlen=RENDER_HISTORY)
         self._closed = False
+        #: Set when Ctrl-C stopped a step part-way (see :meth:`step`); cleared by ``reset``.
+        self._interrupted = False
 
     # -- Gymnasium API -------------------------------------------------------------------
 
@@ -199,23 +248,46 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         self._k_t = 0.0
         self._temperature = 0.0
         self._history.clear()
+        self._interrupted = False
         return self._observation(), self.task.reset_info(run_seed, self._loop.weight_norm)
 
     def step(
         self, action: Any
     ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        """Advances the loop by one control interval holding the chosen temperature."""
+        """Advances the loop by one control interval holding the chosen temperature.
+
+        A step that Ctrl-C stops part-way has advanced the run by part of an interval; the
+        episode is then marked, and ``step`` and ``get_state`` refuse to go on until ``reset``.
+        """
         if self._loop is None:
             self._check_open()
             raise _core.RunFinishedError("call reset() before step()")
+        self._check_not_interrupted()
         task, run = self.task, self._loop
-        k_t, law, self._schedule = task.decode(task.action.columns(action), self._law, run.time, self._schedule)
-        report = run.advance(task.inner_steps, k_t, law, task.shield)
+        try:
+            k_t, law, schedule = task.decode(task.action.columns(action), self._law, run.time, self._schedule)
+            report = run.advance(task.inner_steps, k_t, law, task.shield)
+        except KeyboardInterrupt:
+            self._interrupted = True
+            raise
+        except RuntimeError as error:
+            raise one_thread_per_env(error) from None
+        try:
+            return self._finish_step(report, law, schedule)
+        except KeyboardInterrupt:
+            self._interrupted = True
+            raise
+
+    def _finish_step(
+        self, report: Any, law: tuple[float, float, float, float], schedule: Any
+    ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        task = self.task
+        self._schedule = schedule
         self._law, self._k_t, self._temperature = law, report.k_t, report.max_temperature
         terminated = report.diverged
         truncated = report.finished and not terminated
         self._history.append((report.time, report.rms_e, report.k_t, report.mean_temperature))
-        reward, terms = task.reward(report)
+        reward, terms = task.reward_of(report)
         return task.observe_report(report), float(reward), terminated, truncated, task.info(report, terms)
 
     def close(self) -> None:
@@ -227,6 +299,10 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     def _check_open(self) -> None:
         if self._closed:
             raise _core.RunFinishedError("the environment is closed: make a new one")
+
+    def _check_not_interrupted(self) -> None:
+        if self._interrupted:
+            raise _core.RunFinishedError(INTERRUPTED)
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         """Draws recent ``rms |e|``, ``kT`` and ``T`` per interval as an RGB array."""
@@ -242,15 +318,19 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         """The env's evolving state (run, generator, law, history) as a plain dict;
         :meth:`set_state` continues from it bit-identically. See ``envs.snapshots``.
         """
+        self._check_open()
+        self._check_not_interrupted()
         return snapshots.pack(self._loop, self._np_random, self._law, self._schedule, self._k_t,
                               self._temperature, list(self._history))
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restores a :meth:`get_state` dict (taken from an env with the same arguments).
 
-        Everything is checked first; on error the env is unchanged.
+        Everything is checked first; on error the env is unchanged. A closed env stays closed.
         """
+        self._check_open()
         run, generator, law, schedule, k_t, temperature, history = snapshots.unpack(state, self.task.config)
+        self._interrupted = False
         self._loop = run
         self._np_random = generator
         self._law, self._schedule, self._k_t, self._temperature = law, schedule, k_t, temperature

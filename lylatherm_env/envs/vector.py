@@ -19,13 +19,22 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from lylatherm_env import _core
+from lylatherm_env._validation import as_count
 from lylatherm_env.envs import snapshots
 from lylatherm_env.envs.infos import batched_info, info_of
-from lylatherm_env.envs.lylatherm import RENDER_HISTORY, RENDER_MODES, check_render_mode, check_seed
+from lylatherm_env.envs.lylatherm import (
+    INTERRUPTED,
+    RENDER_HISTORY,
+    RENDER_MODES,
+    check_render_mode,
+    check_seed,
+    one_thread_per_env,
+)
 from lylatherm_env.envs.sub_environment import SubEnvironment
 from lylatherm_env.envs.task_settings import TaskSettings
 from lylatherm_env.limits import memory_limit
 from lylatherm_env.tasks import Task, no_schedule
+from lylatherm_env.tasks.task import options_dict
 
 
 class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
@@ -71,12 +80,9 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
         max_episode_steps: int | None = None,
         **task_kwargs: Any,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise _core.OutOfRangeError(f"num_envs = {num_envs!r} is out of range: allowed [1, inf)")
-        if threads is not None and (
-            isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1
-        ):
-            raise _core.OutOfRangeError(f"threads = {threads!r} is out of range: allowed None or [1, inf)")
+        num_envs = as_count("num_envs", num_envs, low=1)
+        if threads is not None:
+            threads = as_count("threads", threads, low=1)
         try:
             if isinstance(autoreset_mode, str) and not isinstance(autoreset_mode, AutoresetMode):
                 mode = AutoresetMode(AutoresetMode.__members__.get(autoreset_mode.upper(), autoreset_mode))
@@ -88,13 +94,8 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
                 f"unknown autoreset_mode {autoreset_mode!r}: allowed {allowed}"
             ) from None
         self.render_mode = check_render_mode(render_mode)
-        if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer))
-            or max_episode_steps < 1
-        ):
-            raise _core.OutOfRangeError(
-                f"max_episode_steps = {max_episode_steps!r} is out of range: allowed None or [1, inf)"
-            )
+        if max_episode_steps is not None:
+            max_episode_steps = as_count("max_episode_steps", max_episode_steps, low=1)
         #: The horizon in env steps (None: the episode ends at ``t_f`` only).
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         #: The shared task: configuration, action mode, reward, observation, shield.
@@ -124,6 +125,8 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
             deque(maxlen=RENDER_HISTORY) for _ in range(n)
         ]
         self.sub_envs = tuple(SubEnvironment(self, i) for i in range(n))
+        #: Set when Ctrl-C stopped a step part-way; cleared by a reset of every sub-environment.
+        self._interrupted = False
 
     # -- Gymnasium VectorEnv API -----------------------------------------------------------
 
@@ -142,7 +145,7 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
         n = self.num_envs
         self._check_open()
         seeds = self._seeds(seed)
-        options = dict(options or {})
+        options = options_dict(options)
         mask = np.ones(n, dtype=bool)
         if "reset_mask" in options:
             mask = options.pop("reset_mask")
@@ -154,6 +157,8 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
             if not mask.any():
                 raise _core.OutOfRangeError("options['reset_mask'] has no True entry")
         law, weights, x0 = self.task.reset_options(options)
+        if self._interrupted and not mask.all():
+            raise _core.RunFinishedError(INTERRUPTED.replace("call reset()", "call reset() on every sub-environment"))
         indices = np.flatnonzero(mask)
         infos: dict[str, Any] = {}
         for i in indices.tolist():
@@ -161,14 +166,30 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             infos = self._add_info(infos, self._reset_one(i, law, weights, x0), i)
         self._observe_states(indices)
+        self._interrupted = False
         return self._observations.copy(), infos
 
     def step(
         self, actions: Any
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Advances every sub-environment by one control interval (see the class docstring)."""
-        n, task = self.num_envs, self.task
+        """Advances every sub-environment by one control interval (see the class docstring).
+
+        A step that Ctrl-C stops part-way marks the batch: ``step`` and ``get_state`` then
+        refuse to go on until every sub-environment is reset.
+        """
         self._check_open()
+        if self._interrupted:
+            raise _core.RunFinishedError(INTERRUPTED)
+        try:
+            return self._step(actions)
+        except KeyboardInterrupt:
+            self._interrupted = True
+            raise
+
+    def _step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        n, task = self.num_envs, self.task
         if not self._started.all():
             missing = np.flatnonzero(~self._started).tolist()
             raise _core.RunFinishedError(f"call reset() before step(): sub-environments {missing}")
@@ -188,10 +209,13 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
         truncations = np.zeros(n, dtype=bool)
         infos: dict[str, Any] = {}
         if stepped.any():
-            report = self._batch.advance(task.inner_steps, np.ascontiguousarray(k_t, np.float64),
-                                         laws, stepped, task.shield)
+            try:
+                report = self._batch.advance(task.inner_steps, np.ascontiguousarray(k_t, np.float64),
+                                             laws, stepped, task.shield)
+            except RuntimeError as error:
+                raise one_thread_per_env(error) from None
             diverged = report.diverged & stepped
-            reward, terms = task.reward(report)
+            reward, terms = task.reward_of(report)
             rewards[stepped] = reward[stepped]
             terminations[:] = diverged
             truncations[:] = report.finished & ~diverged & stepped
@@ -232,6 +256,10 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
         if self.closed:
             raise _core.RunFinishedError("the environment is closed: make a new one")
 
+    def close_extras(self, **kwargs: Any) -> None:
+        """Releases the batch, and with it its worker threads, at once (not at garbage collection)."""
+        self._batch = None  # type: ignore[assignment]
+
     def render(self) -> tuple[np.ndarray | None, ...] | None:  # type: ignore[override]
         """One frame per sub-environment (``render_mode="rgb_array"``), else None."""
         if self.render_mode != "rgb_array":
@@ -267,6 +295,9 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
         """Every sub-environment's state (see ``envs.snapshots``) plus the batch's autoreset
         flags and last observations; :meth:`set_state` continues from it bit-identically.
         """
+        self._check_open()
+        if self._interrupted:
+            raise _core.RunFinishedError(INTERRUPTED)
         return {
             "version": snapshots.STATE_VERSION,
             "sub_envs": [self._pack(i) for i in range(self.num_envs)],
@@ -278,6 +309,7 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restores a :meth:`get_state` dict; everything is checked before anything changes."""
+        self._check_open()
         n = self.num_envs
         keys = {"version", "sub_envs", "started", "autoreset", "episode_steps", "observations"}
         if not isinstance(state, dict) or set(state) != keys:
@@ -300,6 +332,7 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
             if run is not None:
                 batch.set(i, run)
         self._batch = batch
+        self._interrupted = False
         for i, (run, generator, law, schedule, k_t, temperature, history) in enumerate(parts):
             self._rngs[i] = generator
             self._laws[i] = law

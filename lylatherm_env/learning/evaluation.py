@@ -18,10 +18,11 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from lylatherm_env import _core
+from lylatherm_env._validation import as_count
 from lylatherm_env.learning.baselines import steps_of, tuned_baselines
 from lylatherm_env.learning.controllers import ConstantKT, Policy
 from lylatherm_env.learning.episodes import METRICS, Episodes, run_episodes
+from lylatherm_env.learning.threads import apply_threads, plan_threads
 from lylatherm_env.learning.training import load
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json
 from lylatherm_env.reproduce.statistics import format_summary, summarize
@@ -54,11 +55,11 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
     for name, value, low in (("seeds", seeds, 2), ("sweep_seeds", sweep_seeds, 1),
                              ("sweep_points", sweep_points, 2), ("first_seed", first_seed, 0),
                              ("sweep_first_seed", sweep_first_seed, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise _core.OutOfRangeError(f"{name} = {value!r} is out of range: allowed [{low}, inf)")
+        as_count(name, value, low=low)
     run_dir = Path(run_dir)
     out = Path(out) if out is not None else run_dir / "evaluation"
     check_destination(out)
+    apply_threads(plan_threads())
     model, normalize, meta = load(run_dir)
     env_kwargs = dict(meta["env_kwargs"])
     held_out = list(range(first_seed, first_seed + seeds))
@@ -125,11 +126,20 @@ def write(report: dict[str, Any], results: list[Episodes], out: Path) -> None:
         learning_curve(monitor, report, out / "learning_curve.png")
 
 
+def running_quartiles(values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The 25th, 50th and 75th percentiles of every ``window`` consecutive values (each array has
+    ``len(values) - window + 1`` entries)."""
+    windows = np.lib.stride_tricks.sliding_window_view(np.asarray(values, float), window)
+    low, median, high = np.percentile(windows, [25, 50, 75], axis=1)
+    return low, median, high
+
+
 def learning_curve(monitor: Path, report: dict[str, Any], path: Path, window: int = 50) -> Path | None:
     """The training episodes' cost (minus the return) and RMS tracking error against env steps
-    (a running mean over ``window`` episodes), from ``monitor.csv``, with the held-out means of
-    the best constant kT and the best schedule as reference lines. None when the file has no
-    episode.
+    (the running median over ``window`` episodes with its interquartile band: one diverged
+    episode, at a cost of 100 and more, would make a running mean jump), from ``monitor.csv``,
+    with the held-out means of the best constant kT and the best schedule as reference lines.
+    None when the file has no episode.
     """
     import matplotlib
 
@@ -150,10 +160,12 @@ def learning_curve(monitor: Path, report: dict[str, Any], path: Path, window: in
     for ax, (key, label) in zip(axes, panels):
         values = np.array([float(r[key]) for r in rows]) * (-1.0 if key == "r" else 1.0)
         w = min(window, len(values))
-        smooth = np.convolve(values, np.ones(w) / w, mode="valid")
+        low, median, high = running_quartiles(values, w)
         ax.plot(steps, np.maximum(values, 1e-6), ".", ms=2, alpha=0.25, color="C0")
-        ax.plot(steps[w - 1:], np.maximum(smooth, 1e-6), color="C0", lw=1.5,
-                label=f"training episodes (mean of {w})")
+        ax.fill_between(steps[w - 1:], np.maximum(low, 1e-6), np.maximum(high, 1e-6), color="C0", alpha=0.2,
+                        label="interquartile range")
+        ax.plot(steps[w - 1:], np.maximum(median, 1e-6), color="C0", lw=1.5,
+                label=f"training episodes (median of {w})")
         metric, sign = ("return", -1.0) if key == "r" else ("rms_e", 1.0)
         for i, (name, entry) in enumerate(list(report["controllers"].items())[1:3]):
             ax.axhline(sign * entry[metric]["mean"], color=f"C{i + 1}", ls="--", lw=1,

@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,8 @@ from typing import Any
 import numpy as np
 
 from lylatherm_env import _core
+from lylatherm_env._validation import as_count
+from lylatherm_env.learning.threads import apply_threads, plan_threads
 from lylatherm_env.outputs import check_destination, strict
 from lylatherm_env.tasks import Task
 
@@ -45,13 +48,30 @@ class RunFolderError(_core.LyLAThermError):
     """A run directory that cannot be used: missing, damaged or inconsistent files."""
 
 
+class MissingDependencyError(_core.LyLAThermError):
+    """An option that needs a package that is not installed (named with its extra)."""
+
+
+def check_tensorboard(tensorboard: bool) -> None:
+    """Refuses ``tensorboard=True`` without the tensorboard package, before anything is written."""
+    import importlib.util
+
+    if tensorboard and importlib.util.find_spec("tensorboard") is None:
+        raise MissingDependencyError("--tensorboard needs the tensorboard package: "
+                                     "pip install 'lylatherm_env[tensorboard]' (or pip install tensorboard)")
+
+
 def _atomic_write(path: Path, write: Any) -> None:
     """Calls ``write(temporary_path)`` and renames the result onto ``path`` (the temporary name
     ends in ``.partial``, a suffix SB3's ``save`` keeps).
     """
     temporary = path.with_name(f".{path.name}.partial")
-    write(temporary)
-    os.replace(temporary, path)
+    try:
+        write(temporary)
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)  # a full disk or Ctrl-C leaves no litter
+        raise
 
 
 def write_meta(run: Path, meta: dict[str, Any]) -> None:
@@ -147,18 +167,37 @@ def _algorithm(algo: str) -> Any:
     return {"ppo": PPO, "sac": SAC}[algo]
 
 
-def latest_checkpoint(run: Path) -> tuple[Path, Path, int] | None:
-    """The newest complete checkpoint of a run: ``(model, statistics, steps)``."""
+def checkpoints(run: Path) -> list[tuple[Path, Path, int]]:
+    """The run's checkpoints that have both files, newest first: ``(model, statistics, steps)``."""
     found = []
     for model in (run / "checkpoints").glob("*_steps.zip"):
         count = model.stem.rsplit("_", 2)[-2]
         statistics = model.with_suffix(".npz")
         if count.isdigit() and statistics.exists():
             found.append((int(count), model, statistics))
-    if not found:
-        return None
-    steps, model, statistics = max(found)
-    return model, statistics, steps
+    return [(model, statistics, steps) for steps, model, statistics in sorted(found, reverse=True)]
+
+
+def latest_checkpoint(run: Path) -> tuple[Path, Path, int] | None:
+    """The newest checkpoint of a run that has both files: ``(model, statistics, steps)``."""
+    found = checkpoints(run)
+    return found[0] if found else None
+
+
+def load_latest_checkpoint(run: Path, algo: str, env: Any, meta: dict[str, Any]) -> tuple[Any, Path, int] | None:
+    """The newest checkpoint that loads: ``(model, statistics, steps)``, its statistics loaded
+    into ``env`` (a VecNormalize). A damaged one (a truncated zip or npz) is skipped with a
+    line on stderr naming it and why, and the next older one is tried; None when there is none.
+    """
+    for model_path, statistics, steps in checkpoints(run):
+        try:
+            load_statistics(env, statistics)
+            model = _load_model(algo, model_path, env, meta=meta)
+        except RunFolderError as error:
+            print(f"lylatherm: skipped the damaged checkpoint {model_path.name}: {error}", file=sys.stderr)
+            continue
+        return model, statistics, steps
+    return None
 
 
 def _checkpoint_callback(run: Path, algo: str, every: int):  # type: ignore[no-untyped-def]
@@ -170,6 +209,11 @@ def _checkpoint_callback(run: Path, algo: str, every: int):  # type: ignore[no-u
         def __init__(self) -> None:
             super().__init__()
             self.last = 0
+
+        def _on_training_start(self) -> None:
+            # A resumed run continues the schedule: its next checkpoint is at the next multiple
+            # of ``every``, not at its first step.
+            self.last = self.num_timesteps // every * every
 
         def _on_step(self) -> bool:
             if self.num_timesteps - self.last >= every:
@@ -199,13 +243,15 @@ def train(
     hyperparameters: dict[str, Any] | None = None,
     resume: bool = False,
     force: bool = False,
+    learner_threads: int | None = None,
 ) -> Path:
     """Trains a policy and writes the run directory (see the module documentation).
 
     ``env_kwargs`` are the environment's full arguments (``task`` is recorded with them). With
     ``resume``, the run's own settings are read from its ``training.json`` and training
     continues from its latest checkpoint up to ``total_timesteps`` in all (0: the run's own
-    total).
+    total). ``threads`` (the batch's workers, default every core) and ``learner_threads``
+    (torch's, default 1) are chosen together by :func:`lylatherm_env.learning.threads.plan_threads`.
     """
     out = Path(out)
     if resume:
@@ -223,10 +269,11 @@ def train(
             raise _core.UnknownNameError(f"unknown hyperparameter {unknown[0]!r}: allowed {', '.join(HYPERPARAMETERS)}")
     for name, value, low in (("total_timesteps", total_timesteps, 1), ("num_envs", num_envs, 1),
                              ("checkpoint_every", checkpoint_every, 1), ("seed", seed, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise _core.OutOfRangeError(f"{name} = {value!r} is out of range: allowed [{low}, inf)")
+        as_count(name, value, low=low)
     env_kwargs = dict(env_kwargs or {})
     Task(**env_kwargs)  # every environment argument checked before anything is written
+    check_tensorboard(tensorboard)
+    plan = plan_threads(learner=learner_threads, env=threads)
     check_destination(out)
     if not resume and out.exists() and any(out.iterdir()):
         if not force:
@@ -235,17 +282,19 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     meta = {"status": "running", "algo": algo, "task": task, "total_timesteps": total_timesteps,
             "num_envs": num_envs, "seed": seed, "env_kwargs": env_kwargs, "hyperparameters": hyper,
-            "checkpoint_every": checkpoint_every}
+            "checkpoint_every": checkpoint_every, "threads": {"learner": plan.learner, "env": plan.env}}
     write_meta(out, meta)
-    checkpoint = latest_checkpoint(out) if resume else None
-    env = make_training_env(num_envs, env_kwargs, monitor=out / "monitor.csv", threads=threads, task=task,
-                            append=checkpoint is not None)
+    apply_threads(plan)
+    resuming = resume and latest_checkpoint(out) is not None
+    env = make_training_env(num_envs, env_kwargs, monitor=out / "monitor.csv", threads=plan.env, task=task,
+                            append=resuming)
     env.seed(seed)
     n_steps = max(8, min(256, total_timesteps // num_envs))
+    checkpoint = load_latest_checkpoint(out, algo, env, meta) if resuming else None
+    if resuming and checkpoint is None:
+        raise RunFolderError(f"{out / 'checkpoints'} holds no checkpoint that loads: start over with --force")
     if checkpoint is not None:
-        model_path, statistics, done = checkpoint
-        load_statistics(env, statistics)
-        model = _load_model(algo, model_path, env, meta=meta)
+        model, _, done = checkpoint
         model.num_timesteps = done
     else:
         done = 0
@@ -331,14 +380,16 @@ def load(run: Path | str):  # type: ignore[no-untyped-def]
     run = Path(run)
     meta = read_meta(run)
     model_path, statistics = run / "model.zip", run / "vecnormalize.npz"
-    if not model_path.exists():
-        checkpoint = latest_checkpoint(run)
-        if checkpoint is None:
-            raise RunFolderError(f"{run} has no model.zip and no checkpoint in {run / 'checkpoints'}")
-        model_path, statistics, steps = checkpoint
-        meta = {**meta, "total_timesteps": steps, "checkpoint": str(model_path)}
-    model = _load_model(meta["algo"], model_path, meta=meta)
     normalize = VecNormalize(LyLAThermVecEnv(1, **meta["env_kwargs"]), training=False, norm_reward=False)
+    if not model_path.exists():
+        checkpoint = load_latest_checkpoint(run, meta["algo"], normalize, meta)
+        if checkpoint is None:
+            raise RunFolderError(f"{run} has no model.zip and no checkpoint that loads in {run / 'checkpoints'}")
+        model, statistics, steps = checkpoint
+        normalize.training = False
+        normalize.norm_reward = False
+        return model, normalize, {**meta, "total_timesteps": steps, "checkpoint": str(statistics.with_suffix(".zip"))}
+    model = _load_model(meta["algo"], model_path, meta=meta)
     legacy = run / "vecnormalize.pkl"
     if not statistics.exists() and legacy.exists():  # run folders written before the arrays
         try:

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from lylatherm_env._core import NOISE_STREAMS, resolve_config
+from lylatherm_env._validation import as_count
 from lylatherm_env.outputs import atomic_directory, check_destination
 from lylatherm_env.published import published_increments, published_initial_weights, torch_available
 from lylatherm_env.reproduce import figures, plan, report
@@ -59,10 +60,7 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
     """Runs the whole reproduction and writes the report; returns the report dict. ``noise_stream``
     applies to every run that draws its Wiener increments (not to those given the published ones).
     """
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        from lylatherm_env import OutOfRangeError
-
-        raise OutOfRangeError(f"seeds (--seeds) = {seeds!r} is out of range: allowed [1, inf)")
+    as_count("seeds (--seeds)", seeds, low=1)
     resolve_config("paper", {"noise_stream": noise_stream})  # a bad name fails here, before any run
     out = Path(out)
     check_destination(out)

@@ -27,6 +27,9 @@ from gymnasium import spaces
 #: Upper end of the ``log1p(T)`` entry.
 LOG_TEMPERATURE_MAX = 100.0
 
+#: float32's largest finite value: no bound or observation entry goes past it.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 
 def at_most_one(value: Any) -> Any:
     """``min(value, 1)`` for a float or every entry of an array."""
@@ -56,11 +59,14 @@ class ObservationLayout:
             "k_t": slice(3 * n, 3 * n + 1), "log_temperature": slice(3 * n + 1, 3 * n + 2),
             "theta_norm": slice(3 * n + 2, 3 * n + 3), "time": slice(3 * n + 3, 3 * n + 4),
         }
-        high = np.array(
+        wide = np.array(
             [state_bound + reference_bound] * n + [state_bound] * n + [reference_bound] * n
-            + [1.0, LOG_TEMPERATURE_MAX, math.sqrt(1.0 + eps_rel), 1.0],
-            dtype=np.float32,
+            + [1.0, LOG_TEMPERATURE_MAX, math.sqrt(1.0 + eps_rel), 1.0]
         )
+        #: Whether the bounds reach past float32 (``state_bound`` above 3.4e38): the bounds and
+        #: the observations are then clipped to float32's largest finite value, so both stay finite.
+        self.clipped = bool(wide.max() >= FLOAT32_MAX)
+        high = np.minimum(wide, FLOAT32_MAX).astype(np.float32)
         low = -high
         low[3 * n:] = 0.0
         self.space = spaces.Box(low, high, dtype=np.float32)
@@ -79,4 +85,7 @@ class ObservationLayout:
             theta_norm / self.theta_bar,
             at_most_one(time / self.t_f),
         ]).T
+        if self.clipped:
+            wide = np.concatenate((x - x_d, x, x_d, extras), axis=-1)
+            return np.clip(wide, -FLOAT32_MAX, FLOAT32_MAX).astype(np.float32)
         return np.concatenate((x - x_d, x, x_d, extras), axis=-1, dtype=np.float32)

@@ -9,8 +9,12 @@ value.
 The reward is bounded: in the interval in which the loop diverged, the terms other than
 ``divergence`` measure the blow-up rather than the tracking, so together they count at most the
 divergence penalty ``P``, and that step's reward lies in ``[-2P, -P]`` (by default
-``[-200, -100]``; before this bound a diverging episode could score about -5000). Every other
-step's reward is the plain sum.
+``[-200, -100]``; before this bound a diverging episode could score about -5000). The same cap
+holds in an interval whose approximation blew up without the state diverging
+(``info["approximation_blown_up"]``: the RMS of ``|f - Phi|`` above
+``Task.approximation_limit``), whose reward lies in ``[-P, 0]`` (before, such a step could
+return about -5e12). Every other step's reward is the plain sum, which is bounded there: the
+state stays within ``state_bound`` and the approximation error within its limit.
 """
 
 from __future__ import annotations
@@ -123,19 +127,21 @@ class Reward:
         self.dt = dt
         self._weighted = tuple(self.weights.items())
 
-    def __call__(self, report: Any) -> tuple[Any, dict[str, Any]]:
+    def __call__(self, report: Any, capped: Any = False) -> tuple[Any, dict[str, Any]]:
         """The reward of an interval report (a float, or an array for a batch report) and every
-        term's value (what ``info["reward_terms"]`` holds).
+        term's value (what ``info["reward_terms"]`` holds). ``capped`` marks intervals (beyond
+        the diverged ones) whose terms measure a blow-up: there too they count at most ``P``.
         """
         terms = {t.name: t.value(report, self.dt) for t in TERMS}
         total: Any = 0.0
         for name, weight in self._weighted:
             total = total + weight * terms[name]
-        diverged = report.diverged
-        if diverged if isinstance(diverged, bool) else diverged.any():
+        diverged = report.diverged | capped
+        if diverged if isinstance(diverged, (bool, np.bool_)) else diverged.any():
             penalty = self.weights.get("divergence", 0.0)
-            bounded = penalty + np.fmin(total - penalty * terms["divergence"], penalty)  # fmin: NaN counts as P
-            total = float(bounded) if isinstance(diverged, bool) else np.where(diverged, bounded, total)
+            paid = penalty * terms["divergence"]  # P where the loop diverged, 0 where only the approximation blew up
+            bounded = paid + np.fmin(total - paid, penalty)  # fmin: NaN counts as P
+            total = float(bounded) if isinstance(diverged, (bool, np.bool_)) else np.where(diverged, bounded, total)
         return -total, terms
 
     def describe(self) -> str:

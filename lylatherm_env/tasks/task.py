@@ -11,6 +11,7 @@ re-derives them.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -28,6 +29,12 @@ SHIELDS = ("clip", "report", "off")
 #: ``k_t_max`` when no condition bounds ``kT`` (a law that is identically zero).
 K_T_CAP = 10.0
 
+#: The largest ``k_t_max`` a task takes (given, or the admissible ``kT`` capped at it).
+K_T_MAX_LIMIT = 1e6
+
+#: Simulated time per environment step when none is given (s).
+DEFAULT_CONTROL_INTERVAL = 0.1
+
 def any_true(flags: Any) -> bool:
     """Whether a flag (one run) or any flag of an array (a batch) is set (``np.any`` costs
     microseconds on a plain bool).
@@ -39,12 +46,24 @@ def any_true(flags: Any) -> bool:
 RESET_OPTIONS = ("initial_weights", "law", "case", "x0")
 
 
+def options_dict(options: Any) -> dict[str, Any]:
+    """``reset``'s ``options`` as a new dict: None gives ``{}``, anything but a mapping raises
+    ``WrongTypeError``.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise _core.WrongTypeError(f"options must be a dict (of {', '.join(RESET_OPTIONS)}), got {options!r}")
+    return dict(options)
+
+
 class Task:
     """The validated arguments of a LyLATherm environment and the formulas they fix.
 
     Args:
         preset: ``"paper"`` or ``"published-code"``.
-        control_interval: simulated time per environment step (s), rounded to whole ``dt``.
+        control_interval: simulated time per environment step (s), rounded to whole ``dt``
+            (default 0.1).
         action_mode: ``"k_t"`` or ``"k_t+law"`` (:mod:`lylatherm_env.tasks.actions`).
         k_t_max: top of the ``kT`` range; default the largest admissible ``kT`` of the default
             law, or 10 when nothing bounds it.
@@ -62,7 +81,7 @@ class Task:
     def __init__(
         self,
         preset: str = "paper",
-        control_interval: float = 0.1,
+        control_interval: float | None = None,
         action_mode: str = "k_t",
         k_t_max: float | None = None,
         law: dict[str, float] | None = None,
@@ -99,25 +118,43 @@ class Task:
             )
         if k_t_max is None:
             admissible = self.admissible_k_t_max
-            k_t_max = admissible if 0.0 < admissible < math.inf else K_T_CAP
-        self.k_t_max = as_real("k_t_max", k_t_max, 1e-12, 1e6)
+            # A configuration whose admissible kT runs past the range a kT may take (a tiny dt)
+            # gets the top of that range, not an error about a field nobody set.
+            k_t_max = min(admissible, K_T_MAX_LIMIT) if 0.0 < admissible < math.inf else K_T_CAP
+        self.k_t_max = as_real("k_t_max", k_t_max, 1e-12, K_T_MAX_LIMIT)
         if not isinstance(clip_actions, (bool, np.bool_)):
             raise _core.WrongTypeError(f"clip_actions must be True or False, got {clip_actions!r}")
         self.action: ActionMode = ACTION_MODES[action_mode](self.k_t_max, bool(clip_actions))
         self.action_mode = action_mode
-        dt = self.config.dt
-        interval = as_real("control_interval", control_interval, dt, self.config.t_f)
+        dt, t_f = self.config.dt, self.config.t_f
+        if t_f < dt:
+            raise _core.OutOfRangeError(f"t_f = {t_f:g} is out of range: allowed at least one Euler step, "
+                                        f"dt = {dt:g}")
+        if control_interval is None:
+            if t_f < DEFAULT_CONTROL_INTERVAL:
+                raise _core.OutOfRangeError(
+                    f"t_f = {t_f:g} is shorter than the default control_interval = {DEFAULT_CONTROL_INTERVAL:g}: "
+                    f"allowed t_f >= {DEFAULT_CONTROL_INTERVAL:g}, or give control_interval in [{dt:g}, {t_f:g}]")
+            control_interval = DEFAULT_CONTROL_INTERVAL
+        interval = as_real("control_interval", control_interval, dt, t_f)
         #: Inner Euler-Maruyama steps per environment step.
         self.inner_steps = max(1, round(interval / dt))
         self.control_interval = self.inner_steps * dt
+        #: Environment steps in an episode that does not diverge: the run's inner steps in
+        #: intervals of ``inner_steps`` (the last one shorter when they do not divide).
+        self.horizon = -(-self.config.steps // self.inner_steps)
         self.reward = Reward(reward_weights, divergence_penalty, dt)
         certificate = _core.certify(self.config, 0.0, self.default_law)
+        #: Above this interval RMS of ``|f - Phi|`` the approximation has blown up
+        #: (``Certificate.approximation_limit``: 100 times the drift bound inside the state bound).
+        self.approximation_limit = certificate.approximation_limit
         self.observation = ObservationLayout(
             self.config.dimension, self.config.state_bound, certificate.reference_bound,
             self.k_t_max, self.config.theta_bar, self.config.eps_rel, self.config.t_f,
         )
         self.action_space = self.action.space
         self.observation_space = self.observation.space
+        self._check_initial_weights_fit()
         config = self.config
         #: The report fields of the scenario ingredients that are on, added to ``info``.
         self.scenario_info = tuple(
@@ -128,6 +165,21 @@ class Task:
                 ("reference_amplitude", config.reference_switch_rate > 0),
                 ("reference_frequency", config.reference_switch_rate > 0),
             ) if on)
+
+    def _check_initial_weights_fit(self) -> None:
+        """Refuses, at construction, a projection ball too small for the Kaiming initial weights
+        (``theta_bar``, or ``weight_scale_range``'s top scale): otherwise every ``reset`` would
+        fail. The draw of seed 0 at the largest scale is checked (the norm of ``p`` Kaiming
+        normals varies by about ``1/sqrt(2p)`` between seeds); networks of more than a million
+        parameters are left to ``reset``, whose error names the same fields.
+        """
+        config = self.config
+        if config.parameter_count > 1_000_000:
+            return
+        low, high = config.weight_scale_range
+        worst = config if low == high else _core.resolve_config(
+            self.preset, {**self.overrides, "weight_scale_range": (high, high)})
+        _core.Loop(worst, 0, None, None)  # the engine's error names theta_bar and weight_scale_range
 
     # -- one interval (floats for one run, arrays for a batch) -----------------------------
 
@@ -174,6 +226,7 @@ class Task:
             "gain_margin": report.gain_margin,
             "step_margin": report.step_margin,
             "step_margin_measured": report.step_margin_measured,
+            "approximation_blown_up": self.approximation_blown_up(report),
             "reward_terms": reward_terms,
         }
         for key in self.scenario_info:
@@ -183,6 +236,21 @@ class Task:
                                   "reason": report.divergence_reason}
         return info
 
+    def approximation_blown_up(self, report: Any) -> Any:
+        """Whether the interval's RMS of ``|f - Phi|`` is above :attr:`approximation_limit` in a
+        run that has not diverged (a bool for one run, an array for a batch).
+        """
+        rms_f = np.asarray(report.rms_f)
+        blown = (rms_f > self.approximation_limit) | np.isinf(rms_f)
+        blown = blown & ~np.asarray(report.diverged)
+        return bool(blown) if blown.ndim == 0 else blown
+
+    def reward_of(self, report: Any) -> tuple[Any, dict[str, Any]]:
+        """The interval's reward and every term's value (:class:`~lylatherm_env.tasks.rewards.Reward`),
+        bounded also where the approximation blew up.
+        """
+        return self.reward(report, capped=self.approximation_blown_up(report))
+
     # -- episodes --------------------------------------------------------------------------
 
     def reset_options(
@@ -191,7 +259,7 @@ class Task:
         """The law, initial weights and initial state that ``reset(options=...)`` asks for
         (checked before anything changes).
         """
-        options = dict(options or {})
+        options = options_dict(options)
         options.pop("reset_mask", None)
         unknown = set(options) - set(RESET_OPTIONS)
         if unknown:

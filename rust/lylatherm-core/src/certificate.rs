@@ -37,6 +37,8 @@ pub struct Certificate {
     /// An a-priori bound of the plant's drift `|f(x)|` over `|x| <= x_bound`: what the network
     /// has to cancel inside the state bound.
     pub drift_bound: f64,
+    /// Above this RMS of `|f - Phi|` the approximation has blown up ([`approximation_limit`]).
+    pub approximation_limit: f64,
     /// Both conditions hold for this action.
     pub admissible: bool,
 }
@@ -94,6 +96,7 @@ pub fn certify_with_bound(config: &Config, action: &Action, x_bound: f64) -> Cer
         k_t_max,
         reference_bound,
         drift_bound: drift_bound(config, x_bound),
+        approximation_limit: approximation_limit(config),
         admissible: gain_margin > 0.0 && step_margin > 0.0,
     }
 }
@@ -103,6 +106,26 @@ pub fn certify_with_bound(config: &Config, action: &Action, x_bound: f64) -> Cer
 /// admissible; infinite when neither condition bounds `kT` (for example the zero law).
 pub fn admissible_k_t(config: &Config, law: &crate::law::TemperatureLaw) -> f64 {
     certify(config, &Action { k_t: 0.0, law: *law }).k_t_max
+}
+
+/// How many times the a-priori drift bound the RMS of `|f - Phi|` may reach before the
+/// approximation counts as blown up ([`approximation_limit`]).
+pub const APPROXIMATION_LIMIT_FACTOR: f64 = 100.0;
+
+/// Above this RMS of `|f(x) - Phi(x, theta)|` over a stretch of steps the approximation has
+/// blown up: `100` times the a-priori bound of `|f|` over `|x| <= state_bound`. The network's
+/// output is then far outside anything the drift it learns could be (the weights have wound up,
+/// for example under actuator saturation), even though `x` stays bounded and the run has not
+/// diverged. Reported by `RunResult.approximation_blown_up` and the environments'
+/// `info["approximation_blown_up"]`.
+pub fn approximation_limit(config: &Config) -> f64 {
+    APPROXIMATION_LIMIT_FACTOR * drift_bound(config, config.state_bound)
+}
+
+/// Whether an RMS of `|f - Phi|` means the approximation has blown up (above
+/// [`approximation_limit`], or not finite).
+pub fn approximation_blown_up(config: &Config, rms_f: f64) -> bool {
+    rms_f.is_infinite() || rms_f > approximation_limit(config)
 }
 
 /// The certificate with the a-priori bound at the configured divergence bound `|x| <= state_bound`.

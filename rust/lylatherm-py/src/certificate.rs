@@ -35,6 +35,8 @@ record! {
         reference_bound: "float" = |c, py| c.reference_bound;
         /// A-priori bound of |f(x)| over |x| <= x_bound.
         drift_bound: "float" = |c, py| c.drift_bound;
+        /// Above this RMS of |f - Phi| over a stretch the approximation has blown up: 100 times the a-priori bound of |f| over |x| <= state_bound.
+        approximation_limit: "float" = |c, py| c.approximation_limit;
         /// Both conditions hold for this action.
         admissible: "bool" = |c, py| c.admissible;
     }

@@ -98,6 +98,8 @@ record! {
         steps: "int" = |r, py| r.result.metrics.steps;
         /// Whether the run diverged.
         diverged: "bool" = |r, py| r.result.metrics.divergence.is_some();
+        /// Whether the approximation blew up without the state diverging: rms_f above 100 times the a-priori bound of |f| inside the state bound (the weights wound up).
+        approximation_blown_up: "bool" = |r, py| r.result.metrics.divergence.is_none() && lylatherm_core::certificate::approximation_blown_up(&r.config, r.result.metrics.rms_f);
         /// When and why the run diverged, or None.
         divergence: "Divergence | None" = |r, py| divergence(r.result.metrics.divergence);
         /// Initial weights, canonical layout, (p,).

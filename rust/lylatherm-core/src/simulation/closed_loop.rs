@@ -32,8 +32,17 @@ use crate::report::{Divergence, DivergenceReason, Interval, StepObserver, StepRe
 use crate::scenario::{Active, Scenario};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// The stepper looks at its interrupt flag every this many steps (about 10 ms of S2).
-const INTERRUPT_CHECK: usize = 4096;
+/// The stepper looks at its interrupt flag after about this much work, counted in parameters
+/// times steps (4,096 steps of the paper's 995 parameters, about 10 ms of S2), so that a run
+/// with a wide network is stopped as promptly as a narrow one.
+const INTERRUPT_WORK: usize = 4096 * 1024;
+
+/// Steps between two looks at the interrupt flag for `p` parameters: `INTERRUPT_WORK / p`, at
+/// least 1 and at most 4,096.
+#[inline]
+pub(crate) fn interrupt_every(p: usize) -> usize {
+    (INTERRUPT_WORK / p.max(1)).clamp(1, 4096)
+}
 
 /// Everything the update needs at one state `(t, x, theta)` (see [`ClosedLoop::evaluate`]).
 #[derive(Debug, Clone, Copy)]
@@ -156,6 +165,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             }
             None => drawn_x0,
         };
+        let drawn = matches!(initial_weights, InitialWeights::Kaiming);
         let theta = match initial_weights {
             InitialWeights::Kaiming => {
                 let mut theta = vec![0.0; p];
@@ -174,6 +184,21 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let theta_sq = dot(&theta, &theta);
         let radius_sq = config.theta_bar * config.theta_bar + config.eps();
         if theta_sq > radius_sq * (1.0 + 1e-12) {
+            if drawn {
+                // Nobody gave these weights: name the fields that make the ball too small.
+                return Err(EngineError::OutOfRange {
+                    field: "theta_bar",
+                    value: config.theta_bar,
+                    allowed: format!(
+                        "a projection ball that holds the Kaiming initial weights: drawn (scale {}), they have norm \
+                         {:.4}, outside the ball's radius sqrt(theta_bar^2 + eps) = {:.4}; raise theta_bar or lower \
+                         weight_scale_range",
+                        weight_scale,
+                        theta_sq.sqrt(),
+                        radius_sq.sqrt()
+                    ),
+                });
+            }
             return Err(EngineError::WeightsOutsideBall { norm: theta_sq.sqrt(), limit: radius_sq.sqrt() });
         }
         let mut run = Self {
@@ -371,10 +396,16 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let mut interval = Interval { totals: Totals::default(), divergence: None, finished: false };
         let steps = steps.min(self.total_steps - self.step);
         let mut interrupted = false;
+        let every = interrupt_every(p);
+        let mut until_check = every;
         for i in 0..steps {
-            if i % INTERRUPT_CHECK == INTERRUPT_CHECK - 1 && interrupt.load(Ordering::Relaxed) {
-                interrupted = true;
-                break;
+            until_check -= 1;
+            if until_check == 0 {
+                until_check = every;
+                if interrupt.load(Ordering::Relaxed) {
+                    interrupted = true;
+                    break;
+                }
             }
             let row = increments.map(|dw| &dw[i * p..(i + 1) * p]);
             if let Err(divergence) = self.step_once(action, row, &mut interval.totals, observer) {
@@ -632,5 +663,20 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
                 self.off_trajectory_taken = true;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::interrupt_every;
+
+    /// The flag is looked at after about the same work whatever the network's size: every
+    /// 4,096 steps of the paper's network, every few steps of a wide one, every step at most.
+    #[test]
+    fn the_interrupt_check_follows_the_work() {
+        assert_eq!(interrupt_every(995), 4096);
+        assert_eq!(interrupt_every(725_705), 5);
+        assert_eq!(interrupt_every(10_000_000), 1);
+        assert_eq!(interrupt_every(0), 4096);
     }
 }
