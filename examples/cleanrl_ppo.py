@@ -23,6 +23,7 @@ from torch import nn
 from torch.distributions.normal import Normal
 
 import lylatherm_env  # noqa: F401  (registers the tasks)
+from lylatherm_env.learning.threads import apply_threads, plan_threads
 
 
 def layer(inputs: int, outputs: int, std: float = float(np.sqrt(2))) -> nn.Linear:
@@ -74,6 +75,7 @@ def main() -> None:  # CleanRL keeps its training loop in one function, and so d
     parser.add_argument("--timesteps", type=int, default=100_000, help="env steps to train for")
     parser.add_argument("--seed", type=int, default=0, help="seeds the envs (seed + i) and torch")
     args = parser.parse_args()
+    apply_threads(plan_threads())  # one torch thread for the small policy; the batch takes the cores
     num_envs, num_steps, epochs, minibatches = 8, (32 if args.short else 256), 10, 4
     gamma, lam, clip, lr, ent_coef, vf_coef, max_grad = 0.99, 0.95, 0.2, 3e-4, 0.0, 0.5, 0.5
     batch = num_envs * num_steps

@@ -10,7 +10,7 @@ a finished sub-environment is reset in the same step with its last observation i
     from stable_baselines3 import PPO
     from lylatherm_env.sb3 import LyLAThermVecEnv
 
-    env = LyLAThermVecEnv(num_envs=8, t_f=5.0)
+    env = LyLAThermVecEnv(num_envs=8, env_id="LyLATherm-Noisy-v0")   # a registered task ID
     PPO("MlpPolicy", env).learn(10_000)
 """
 
@@ -32,6 +32,8 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 from lylatherm_env import _core
 from lylatherm_env.envs.infos import info_of
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
+from lylatherm_env.tasks.registry import TASKS
+from lylatherm_env.tasks.registry import task_kwargs as task_kwargs_of
 
 #: The keys of a reset's info.
 RESET_KEYS = ("time", "run_seed", "theta_norm")
@@ -40,18 +42,25 @@ RESET_KEYS = ("time", "run_seed", "theta_norm")
 class LyLAThermVecEnv(VecEnv):
     """``num_envs`` LyLATherm-v0 environments stepped together in Rust, for stable-baselines3.
 
-    ``LyLAThermVecEnv(num_envs=1, threads=None, seed=None, **task_kwargs)``: ``task_kwargs`` are
-    those of :class:`~lylatherm_env.LyLAThermEnv`. Sub-environment ``i`` after ``seed(s)`` (or
-    ``seed=s`` here, as SB3's ``make_vec_env`` takes it) and ``reset()`` is bit-identical to
-    ``LyLAThermEnv`` reset with ``seed=s + i``.
+    ``LyLAThermVecEnv(num_envs=1, threads=None, seed=None, env_id="LyLATherm-v0", **task_kwargs)``:
+    ``env_id`` is a registered task (as ``gym.make`` takes it) and ``task_kwargs`` are the
+    arguments of :class:`~lylatherm_env.LyLAThermEnv` given on top of the task's own, as
+    ``gym.make(env_id, **task_kwargs)`` would take them. Sub-environment ``i`` after ``seed(s)``
+    (or ``seed=s`` here, as SB3's ``make_vec_env`` takes it) and ``reset()`` is bit-identical to
+    ``gym.make(env_id, **task_kwargs)`` reset with ``seed=s + i``.
     """
 
     def __init__(self, num_envs: int = 1, threads: int | None = None, seed: int | None = None,
-                 **task_kwargs: Any) -> None:
+                 env_id: str = "LyLATherm-v0", **task_kwargs: Any) -> None:
         if "autoreset_mode" in task_kwargs:
             raise _core.UnknownNameError(
                 "autoreset_mode is fixed to SAME_STEP in the stable-baselines3 adapter"
             )
+        if env_id not in TASKS:
+            raise _core.UnknownNameError(f"unknown env_id {env_id!r}: allowed {', '.join(TASKS)}")
+        #: The registered task the sub-environments run.
+        self.env_id = env_id
+        task_kwargs = task_kwargs_of(TASKS[env_id], task_kwargs)
         #: The Gymnasium vector env behind the adapter.
         self.vector_env = LyLAThermVectorEnv(
             num_envs, threads=threads, autoreset_mode=AutoresetMode.SAME_STEP, **task_kwargs

@@ -30,6 +30,38 @@ ROLE = re.compile(r":(?:class|func|meth|mod|data|attr|exc|obj):`(~?)([^`]+)`")
 #: Sections of LyLAThermEnv's docstring that every task shares, in Gymnasium's order.
 SHARED = ("Action Space", "Observation Space", "Starting State", "Episode End")
 
+#: Sections written from each task's own settings (an environment built from its ID), not
+#: copied from LyLAThermEnv's docstring: a family task's horizon and initial state are its own.
+FROM_SETTINGS = ("Starting State", "Episode End")
+
+
+def vector(values: list[float]) -> str:
+    return "[" + ", ".join(f"{v:g}" for v in values) + "]"
+
+
+def starting_state(base: LyLAThermEnv) -> str:
+    """What a reset starts from, read off the task's configuration."""
+    config = base.config
+    x0 = vector(list(config["x0"]))
+    spread = config["x0_spread"]
+    state = (f"`x(0)` drawn uniformly, each coordinate within +-{spread:g} of `x0 = {x0}`, at every reset"
+             if spread > 0 else f"`x(0) = x0 = {x0}`")
+    low, high = config["weight_scale_range"]
+    scale = (f", multiplied by a factor drawn log-uniformly in [{low:g}, {high:g}] at every reset"
+             if (low, high) != (1.0, 1.0) else "")
+    return (f"{state}; Kaiming-normal initial weights{scale}. Both are drawn from a seed that `reset` takes "
+            "from `self.np_random` (so `reset(seed=s)` fixes the episode); `options[\"initial_weights\"]` "
+            "and `options[\"x0\"]` give them instead.")
+
+
+def episode_end(base: LyLAThermEnv) -> str:
+    """How an episode ends, read off the task's configuration."""
+    config = base.config
+    return (f"- Termination: the closed loop diverged (`x` or `theta` not finite, or `|x| > state_bound` "
+            f"= {config['state_bound']:g}); `info[\"divergence\"]` says when and why.\n"
+            f"- Truncation: `t` reached `t_f` ({config['t_f']:g} s, {base.task.horizon} steps; "
+            "`env.spec.max_episode_steps`).")
+
 
 def markdown(text: str) -> str:
     """A docstring's text as Markdown: roles become code spans, ``docs/model.md`` a link
@@ -78,7 +110,14 @@ def summary_table(spec: TaskSpec) -> str:
 
 def page(spec: TaskSpec) -> str:
     """The Markdown page of one task."""
-    shared = sections(LyLAThermEnv.__doc__ or "")
+    env = gym.make(spec.id)
+    try:
+        base = env.unwrapped
+        assert isinstance(base, LyLAThermEnv)
+        settings = {"Starting State": starting_state(base), "Episode End": episode_end(base)}
+    finally:
+        env.close()
+    shared = {**sections(LyLAThermEnv.__doc__ or ""), **settings}
     own = shared if spec is PAPER else sections(SINGLE_ENVS[spec.id].__doc__ or "")
     parts = [f"# {spec.id}", "", spec.summary, "", summary_table(spec), ""]
     order = ["Description", *SHARED[:2], "Rewards", *SHARED[2:], "Arguments", "Version History"]
@@ -87,7 +126,7 @@ def page(spec: TaskSpec) -> str:
             else shared[heading]
         if body is None:
             continue
-        if spec is not PAPER and heading in SHARED:
+        if spec is not PAPER and heading in SHARED and heading not in FROM_SETTINGS:
             body = f"As in [LyLATherm-v0](LyLATherm-v0.md#{heading.lower().replace(' ', '-')}):\n\n{body}"
         parts += [f"## {heading}", "", markdown(body), ""]
     if spec is PAPER:

@@ -41,9 +41,16 @@ def test_scripted_rollout(tmp_path):
 def test_sb3_ppo_with_callbacks_and_vecnormalize(tmp_path):
     out = run_example("sb3_ppo.py", tmp_path, "--out", "run")
     assert "trained 512 steps" in out
-    assert (tmp_path / "run" / "model.zip").exists() and (tmp_path / "run" / "vecnormalize.pkl").exists()
+    assert (tmp_path / "run" / "model.zip").exists() and (tmp_path / "run" / "vecnormalize.npz").exists()
+    assert not list((tmp_path / "run").rglob("*.pkl"))  # the statistics as plain arrays, no pickle
     assert list((tmp_path / "run" / "checkpoints").glob("rl_model_*_steps.zip"))
     assert (tmp_path / "run" / "best" / "best_model.zip").exists()
+
+
+def test_sb3_ppo_short_writes_nothing_into_the_current_folder(tmp_path):
+    out = run_example("sb3_ppo.py", tmp_path)
+    assert "trained 512 steps" in out
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_cleanrl_style_ppo_on_make_vec(tmp_path):

@@ -5,5 +5,12 @@
 - :mod:`.controllers`: what chooses the action in an evaluation (a saved policy, a constant kT,
   a paper law).
 - :mod:`.evaluation`: a policy against fixed baselines on held-out seeds, with intervals.
+- :mod:`.policy`: a trained policy as something to use: :func:`load_policy`, ``act``,
+  ``rollout``.
+- :mod:`.threads`: the learner's and the environment's thread counts, chosen together.
 - :mod:`.command`: the command line.
 """
+
+from lylatherm_env.learning.policy import Rollout, TrainedPolicy, load_policy
+
+__all__ = ["Rollout", "TrainedPolicy", "load_policy"]

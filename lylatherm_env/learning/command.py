@@ -22,10 +22,20 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from lylatherm_env._core import MATH_LIBRARIES, NOISE_STREAMS
+from lylatherm_env._core import MATH_LIBRARIES, NOISE_STREAMS, resolve_config
 from lylatherm_env.cli import plain
 from lylatherm_env.tasks.actions import ACTION_MODES
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
+
+
+def task_horizons() -> str:
+    """Each task's own ``t_f``, grouped: "30 for LyLATherm-v0, 10 for the other tasks"."""
+    paper = resolve_config("paper", {})["t_f"]
+    own = {spec.id: float(spec.kwargs.get("t_f", paper)) for spec in TASKS.values()}
+    values = sorted(set(own.values()), key=lambda v: -sum(1 for t in own.values() if t == v))
+    common = values[0]
+    rare = [f"{v:g} for {', '.join(i for i, t in own.items() if t == v)}" for v in values[1:]]
+    return ", ".join([*rare, f"{common:g} for the other tasks"]) if rare else f"{common:g}"
 
 
 def _env_options(parser: argparse.ArgumentParser) -> None:
@@ -42,7 +52,8 @@ def _env_options(parser: argparse.ArgumentParser) -> None:
                        help="keep actions in the certificate's admissible set (clip, default), or only report")
     group.add_argument("--k-t-max", type=float, default=None,
                        help="top of the kT range (default: the largest admissible kT)")
-    group.add_argument("--t-f", type=float, default=None, help="episode length in s (default 30)")
+    group.add_argument("--t-f", type=float, default=None,
+                       help=f"episode length in s (default: the task's own; {task_horizons()})")
     group.add_argument("--control-interval", type=float, default=0.1,
                        help="simulated seconds per env step (default 0.1)")
     group.add_argument("--reward-weights", nargs="+", default=None, metavar="TERM=W",
@@ -95,7 +106,11 @@ def add_subcommands(sub: Any) -> None:
     train.add_argument("--algo", default="ppo", choices=("ppo", "sac"), help="the algorithm (default ppo)")
     train.add_argument("--timesteps", type=int, default=None, help="env steps (default 60000)")
     train.add_argument("--num-envs", type=int, default=8, help="environments stepped together (default 8)")
-    train.add_argument("--threads", type=int, default=None, help="worker threads (default: cores)")
+    train.add_argument("--threads", type=int, default=None,
+                       help="the batch's worker threads (default: every core; they step while the learner waits)")
+    train.add_argument("--learner-threads", type=int, default=None,
+                       help="torch's threads for the policy update (default 1: a small MLP has nothing to share "
+                            "out, and more threads spin on the batch's cores)")
     train.add_argument("--seed", type=int, default=0, help="seed of the policy and the training episodes (default 0)")
     train.add_argument("--out", type=Path, default=Path("runs/ppo"), help="the run folder (default runs/ppo)")
     train.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
@@ -148,7 +163,7 @@ def _train(args: argparse.Namespace) -> int:
 
     if args.resume is not None:
         out = train(args.resume, total_timesteps=args.timesteps or 0, resume=True,
-                    progress=not args.no_progress, threads=args.threads)
+                    progress=not args.no_progress, threads=args.threads, learner_threads=args.learner_threads)
         print(f"resumed run written to {out}/")
         return 0
     timesteps = 60_000 if args.timesteps is None else args.timesteps
@@ -158,7 +173,8 @@ def _train(args: argparse.Namespace) -> int:
                                  "batch_size": args.batch_size, "gamma": args.gamma,
                                  "net_arch": tuple(args.net_arch)},
                 checkpoint_every=args.checkpoint_every, tensorboard=args.tensorboard,
-                progress=not args.no_progress, threads=args.threads, force=args.force)
+                progress=not args.no_progress, threads=args.threads, force=args.force,
+                learner_threads=args.learner_threads)
     print(f"trained policy written to {out}/ (model.zip, vecnormalize.npz, training.json, "
           "monitor.csv, checkpoints/)")
     return 0

@@ -30,6 +30,8 @@ from typing import Any
 import gymnasium as gym
 
 from lylatherm_env._core import OutOfRangeError, UnknownNameError
+from lylatherm_env._validation import as_count
+from lylatherm_env.learning.threads import apply_threads, plan_threads
 from lylatherm_env.outputs import write_json
 from lylatherm_env.registration import ENV_IDS
 
@@ -37,8 +39,10 @@ from lylatherm_env.registration import ENV_IDS
 def make_rllib_env(env_id: str, env_config: dict[str, Any]) -> gym.Env | gym.vector.VectorEnv:
     """The environment RLlib asks for: one env, or a native batch when ``env_config`` holds
     ``num_envs`` (RLlib's ``vector_entry_point`` mode adds it). Other keys are the task's
-    keyword arguments (``gym.make(env_id, **kwargs)``).
+    keyword arguments (``gym.make(env_id, **kwargs)``). The env runner's torch (its policy's
+    inference) gets one thread (:mod:`lylatherm_env.learning.threads`).
     """
+    apply_threads(plan_threads())
     kwargs = dict(env_config)
     num_envs = kwargs.pop("num_envs", None)
     if num_envs is None:
@@ -78,8 +82,7 @@ class RLlibRun:
                   "num_epochs": 1, "seed": 0}
         for name, low in lowest.items():
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise OutOfRangeError(f"{name} = {value!r} is out of range: allowed integers in [{low}, inf)")
+            as_count(name, value, low=low)
         if self.minibatch_size > self.train_batch_size:
             raise OutOfRangeError(
                 f"minibatch_size = {self.minibatch_size} is out of range: allowed [1, train_batch_size = "
@@ -97,6 +100,7 @@ def ppo_config(run: RLlibRun, **env_kwargs: Any) -> Any:
     """
     from ray.rllib.algorithms.ppo import PPOConfig
 
+    apply_threads(plan_threads())  # the driver's learner (and its sampling, with 0 runners)
     register_with_rllib((run.env_id,))
     return (
         PPOConfig()
