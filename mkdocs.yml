@@ -38,6 +38,8 @@ markdown_extensions:
   - pymdownx.superfences
 plugins:
   - search
+  # The site works opened from files (file://...), search included: no server needed.
+  - offline
   - mkdocstrings:
       handlers:
         python:

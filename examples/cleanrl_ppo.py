@@ -57,9 +57,9 @@ class Agent(nn.Module):
         return action, dist.log_prob(action).sum(1), dist.entropy().sum(1), self.critic(obs)
 
 
-def make_envs(task: str, num_envs: int, gamma: float) -> gym.vector.VectorEnv:
+def make_envs(task: str, num_envs: int, gamma: float, **task_kwargs: float) -> gym.vector.VectorEnv:
     """The native batch with Gymnasium's vector wrappers, as CleanRL wraps its envs."""
-    envs = gym.make_vec(task, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    envs = gym.make_vec(task, num_envs=num_envs, vectorization_mode="vector_entry_point", **task_kwargs)
     envs = gym.wrappers.vector.RecordEpisodeStatistics(envs)
     envs = gym.wrappers.vector.ClipAction(envs)
     envs = gym.wrappers.vector.NormalizeObservation(envs)
@@ -70,7 +70,8 @@ def make_envs(task: str, num_envs: int, gamma: float) -> gym.vector.VectorEnv:
 
 def main() -> None:  # CleanRL keeps its training loop in one function, and so does this copy
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--short", action="store_true", help="2 updates of 8 x 32 steps (for CI)")
+    parser.add_argument("--short", action="store_true",
+                        help="2 updates of 8 x 32 steps on 2 s episodes, so that episodes finish (for CI)")
     parser.add_argument("--task", default="LyLATherm-Noisy-v0", help="a registered task ID")
     parser.add_argument("--timesteps", type=int, default=100_000, help="env steps to train for")
     parser.add_argument("--seed", type=int, default=0, help="seeds the envs (seed + i) and torch")
@@ -82,7 +83,7 @@ def main() -> None:  # CleanRL keeps its training loop in one function, and so d
     updates = 2 if args.short else max(args.timesteps // batch, 1)
 
     torch.manual_seed(args.seed)
-    envs = make_envs(args.task, num_envs, gamma)
+    envs = make_envs(args.task, num_envs, gamma, **({"t_f": 2.0} if args.short else {}))
     obs_size, act_size = envs.single_observation_space.shape[0], envs.single_action_space.shape[0]
     agent = Agent(obs_size, act_size)
     optimizer = torch.optim.Adam(agent.parameters(), lr=lr, eps=1e-5)

@@ -39,12 +39,12 @@ def published_initial_weights(layout: str = "canonical") -> np.ndarray:
 
 
 def torch_available() -> bool:
-    """Whether PyTorch can be imported (needed only for :func:`published_increments`)."""
-    try:
-        import torch  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    """Whether PyTorch is installed (needed only for :func:`published_increments`). It is looked
+    up, not imported: importing torch takes seconds, in C code that a Ctrl-C cannot stop.
+    """
+    import importlib.util
+
+    return importlib.util.find_spec("torch") is not None
 
 
 def published_increments(

@@ -3,6 +3,7 @@ README, the changelog and the docs pages names a file that exists and, for a Mar
 heading it has (the docs site's own build, ``mkdocs build --strict`` in ``scripts/test.sh``,
 checks the site's links and anchors again)."""
 
+import os
 import re
 import subprocess
 import sys
@@ -78,3 +79,18 @@ def test_the_speed_table_is_the_same_in_the_readme_and_the_docs_site():
     readme = (ROOT / "README.md").read_text()
     engine = (ROOT / "docs" / "engine.md").read_text()
     assert speed_table(readme) == speed_table(engine)
+
+
+def test_the_site_searches_when_opened_from_files(tmp_path):
+    """mkdocs-material's offline plugin: the search index ships as a script the page loads from
+    file:// (a browser refuses to fetch search_index.json there, so the search box never showed)."""
+    pytest.importorskip("mkdocs")
+    site = tmp_path / "site"
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
+    subprocess.run([sys.executable, "-m", "mkdocs", "build", "--quiet", "-d", str(site)], cwd=ROOT, check=True,
+                   env=env, timeout=300)
+    # The index as a script that defines it (what a page opened from file:// can load) ...
+    assert (site / "search" / "search_index.js").read_text().startswith("var __index = {")
+    # ... and links to files, not to folders a browser would list instead of opening.
+    index = (site / "index.html").read_text()
+    assert 'href="model.html"' in index and 'href="model/"' not in index

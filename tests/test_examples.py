@@ -56,6 +56,7 @@ def test_sb3_ppo_short_writes_nothing_into_the_current_folder(tmp_path):
 def test_cleanrl_style_ppo_on_make_vec(tmp_path):
     out = run_example("cleanrl_ppo.py", tmp_path)
     assert "update 2/2: 512 steps" in out
+    assert "n/a" not in out and "mean return of the last episodes -" in out  # episodes finished
 
 
 def test_rllib_ppo_one_iteration_on_two_env_runners(tmp_path):

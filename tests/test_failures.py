@@ -89,8 +89,11 @@ def test_ctrl_c_stops_reproduce_and_keeps_the_previous_report(tmp_path):
     out = tmp_path / "report"
     out.mkdir()
     (out / "report.md").write_text("the previous report")
-    delay, err = interrupt("from lylatherm_env.reproduce.command import reproduce",
-                           f"reproduce(seeds=200, out={str(out)!r}, progress=False)")
+    # torch is imported first: reproduce needs it for Table 1, and a signal that arrives while
+    # the interpreter loads torch's C extension waits for the loader (0.6 s on a slow day).
+    setup = ("from lylatherm_env.reproduce.command import reproduce\n"
+             "try:\n    import torch\nexcept ImportError:\n    pass")
+    delay, err = interrupt(setup, f"reproduce(seeds=200, out={str(out)!r}, progress=False)")
     assert delay < 0.5 and "PanicException" not in err
     assert [p.name for p in tmp_path.iterdir()] == ["report"]  # no partial directory left
     assert [p.name for p in out.iterdir()] == ["report.md"]

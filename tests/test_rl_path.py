@@ -139,3 +139,29 @@ def test_the_learning_curve_is_a_running_median_that_one_divergence_does_not_mov
     assert len(median) == 151 and np.all(median == 5.0) and np.all(high == 5.0)
     mean = np.convolve(costs, np.ones(50) / 50, mode="valid")
     assert mean.max() > 7.8  # what the running mean showed
+
+
+def test_the_steady_state_error_is_the_rms_over_the_intervals_after_settling():
+    import math
+
+    from lylatherm_env.learning.controllers import ConstantKT
+    from lylatherm_env.learning.episodes import SETTLING_TIME, run_episodes
+
+    kwargs = {"t_f": 2.0, "control_interval": 0.1}
+    episodes = run_episodes(ConstantKT("c", k_t=0.5), kwargs, [3, 4])
+    for i, seed in enumerate([3, 4]):
+        env = gym.make("LyLATherm-v0", **kwargs)
+        env.reset(seed=seed)
+        action = env.unwrapped.task.action.encode(0.5, {})
+        late, first = [], None
+        while True:
+            _, _, terminated, truncated, info = env.step(action)
+            first = info["rms_e"] if first is None else first
+            if info["time"] - 0.1 >= SETTLING_TIME - 1e-9:
+                late.append(info["rms_e"] ** 2)
+            if terminated or truncated:
+                break
+        assert len(late) == 10
+        assert episodes.metrics["steady_rms_e"][i] == pytest.approx(math.sqrt(np.mean(late)), rel=1e-12)
+        # The transient: the episode RMS is far above the steady state.
+        assert episodes.metrics["rms_e"][i] > 3 * episodes.metrics["steady_rms_e"][i]

@@ -16,9 +16,15 @@ from lylatherm_env import _core
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
 from lylatherm_env.learning.controllers import Controller
 
-#: Per-episode metrics: the RMS of the true tracking error and of the approximation error over
-#: the episode, the off-trajectory RMS at its end, the return, and the mean applied kT.
-METRICS = ("rms_e", "rms_f", "off_rms", "return", "mean_k_t")
+#: Per-episode metrics: the RMS of the true tracking error over the episode and over its steady
+#: state (the intervals that start at or after :data:`SETTLING_TIME`), the RMS of the
+#: approximation error, the off-trajectory RMS at its end, the return, and the mean applied kT.
+METRICS = ("rms_e", "steady_rms_e", "rms_f", "off_rms", "return", "mean_k_t")
+
+#: Where the steady state starts (s). The episode RMS of ``|e|`` is dominated by the first
+#: tenth of a second, the transient from ``x(0)``; the reward, a sum of interval RMS values,
+#: weighs every interval alike and so follows the steady state.
+SETTLING_TIME = 1.0
 
 
 @dataclass
@@ -58,9 +64,14 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
     result = Episodes(controller.name, list(seeds), {m: [math.nan] * n for m in METRICS}, [False] * n)
     traces_e: list[np.ndarray] = []
     traces_k_t: list[np.ndarray] = []
+    interval = envs.task.control_interval
+    steady_sq, steady_n = np.zeros(n), np.zeros(n)
     while not done.all():
         obs, rewards, terminated, truncated, info = envs.step(controller(obs, envs.task))
         live = ~done
+        settled = live & (np.asarray(info["time"]) - interval >= SETTLING_TIME - 1e-9)
+        steady_sq += np.where(settled, np.square(info["rms_e"]), 0.0)
+        steady_n += settled
         returns += np.where(live, rewards, 0.0)
         k_t_sum += np.where(live, info["k_t"], 0.0)
         intervals += live
@@ -72,6 +83,7 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
             assert run is not None
             totals = run.totals()
             result.metrics["rms_e"][i] = totals.rms_e
+            result.metrics["steady_rms_e"][i] = math.sqrt(steady_sq[i] / steady_n[i]) if steady_n[i] else math.nan
             result.metrics["rms_f"][i] = totals.rms_f
             result.metrics["off_rms"][i] = run.off_trajectory_rms(points) if not terminated[i] else math.nan
             result.metrics["return"][i] = float(returns[i])

@@ -21,14 +21,16 @@ from tqdm import tqdm
 from lylatherm_env._validation import as_count
 from lylatherm_env.learning.baselines import steps_of, tuned_baselines
 from lylatherm_env.learning.controllers import ConstantKT, Policy
-from lylatherm_env.learning.episodes import METRICS, Episodes, run_episodes
+from lylatherm_env.learning.episodes import METRICS, SETTLING_TIME, Episodes, run_episodes
 from lylatherm_env.learning.threads import apply_threads, plan_threads
 from lylatherm_env.learning.training import load
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json
 from lylatherm_env.reproduce.statistics import format_summary, summarize
+from lylatherm_env.tasks import Task
 
 #: For each metric, whether larger is better.
-LARGER_IS_BETTER = {"rms_e": False, "rms_f": False, "off_rms": False, "return": True, "mean_k_t": None}
+LARGER_IS_BETTER = {"rms_e": False, "steady_rms_e": False, "rms_f": False, "off_rms": False, "return": True,
+                    "mean_k_t": None}
 
 
 def verdict(difference: dict[str, Any], metric: str, other: str) -> str:
@@ -84,6 +86,8 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
         "verdicts": {other: {m: verdict(d[m], m, other) for m in METRICS} for other, d in against.items()},
     }
     report["verdict"] = report["verdicts"]["best constant kT"]["return"]
+    report["reward"] = Task(**env_kwargs).reward.describe()
+    report["settling_time"] = SETTLING_TIME
     with atomic_directory(out) as work:
         write(report, results, work)
     return report
@@ -93,10 +97,15 @@ def markdown(report: dict[str, Any]) -> str:
     """The evaluation as Markdown tables."""
     lines = [f"# Evaluation of {report['run']} ({report['algo']}, {report['timesteps']} steps, {report['task']})", "",
              f"{len(report['held_out_seeds'])} held-out seeds; mean [95% interval].", "",
-             "| controller | return | rms_e | rms_f | off_rms | mean kT | diverged |", "|---|---|---|---|---|---|---|"]
+             f"The reward is `{report.get('reward', '?')}`, a sum of interval RMS values, so the return follows "
+             f"the steady state: `steady_rms_e` is the RMS of |e| over the intervals from "
+             f"t = {report.get('settling_time', SETTLING_TIME):g} s on, while the episode's `rms_e` is dominated "
+             "by the first tenth of a second.", "",
+             "| controller | return | rms_e | steady rms_e | rms_f | off_rms | mean kT | diverged |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, entry in report["controllers"].items():
-        lines.append(f"| {name} | " + " | ".join(format_summary(entry[m], ".4g") for m in
-                                                 ("return", "rms_e", "rms_f", "off_rms", "mean_k_t"))
+        lines.append(f"| {name} | " + " | ".join(format_summary(entry[m], ".4g") if m in entry else "-" for m in
+                                                 ("return", "rms_e", "steady_rms_e", "rms_f", "off_rms", "mean_k_t"))
                      + f" | {entry['diverged']} |")
     for other, diff in report["policy_minus"].items():
         lines += ["", f"Policy minus {other}, paired by seed:", "",
@@ -128,7 +137,8 @@ def write(report: dict[str, Any], results: list[Episodes], out: Path) -> None:
 
 def running_quartiles(values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The 25th, 50th and 75th percentiles of every ``window`` consecutive values (each array has
-    ``len(values) - window + 1`` entries)."""
+    ``len(values) - window + 1`` entries).
+    """
     windows = np.lib.stride_tricks.sliding_window_view(np.asarray(values, float), window)
     low, median, high = np.percentile(windows, [25, 50, 75], axis=1)
     return low, median, high
