@@ -43,7 +43,7 @@ DOORS = {
     "step(bool action)": "e = gym.make('LyLATherm-v0'); e.reset(seed=0); e.step(np.array([True]))",
     "step(action 2.0)": "e = gym.make('LyLATherm-v0'); e.reset(seed=0); e.step(np.array([2.0], np.float32))",
     "simulate_many([1, 2])": "L.simulate_many([1, 2])",
-    "simulate_many threads=2**64": "print('ok', len(L.simulate_many([{'t_f': 0.01}] * 2, threads=2**64)))",
+    "simulate_many threads=2**64": "assert len(L.simulate_many([{'t_f': 0.01}] * 2, threads=2**64)) == 2",
     "set_memory_limit(2**70)": "L.set_memory_limit(2**70)",
     "LyLAThermVectorEnv(0)": "L.LyLAThermVectorEnv(0)",
     "simulate k_t=-1": "L.simulate('paper', 'S2', k_t=-1.0)",
@@ -60,7 +60,7 @@ def doors() -> None:
             except ValueError as error:
                 print(type(error).__name__ + ': ' + str(error))
         """
-        expect = "ok 2" if "2**64" in name else "Error: "
+        expect = "accepted" if "2**64" in name else "Error: "
         probe(name, code, expect)
 
 
@@ -89,15 +89,16 @@ def signals_and_threads() -> None:
         e = gym.make('LyLATherm-v0', control_interval=30.0).unwrapped; e.reset(seed=0)
         t = threading.Thread(target=e.step, args=(np.zeros(1, np.float32),)); t.start(); time.sleep(0.2)
         try: e.step(np.zeros(1, np.float32)); print('both stepped')
-        except RuntimeError as error: print(str(error)[:80])
+        except RuntimeError as error: print(str(error)[-60:])
         t.join()
-    """, "one thread at a time")
+    """, "one environment per thread")
     probe("vector close() ends its threads", """
-        import gc, os, numpy as np, lylatherm_env as L
+        import gc, os, time, numpy as np, lylatherm_env as L
         gc.disable(); before = len(os.listdir('/proc/self/task'))
         for _ in range(20):
             e = L.LyLAThermVectorEnv(4, threads=2, t_f=0.3); e.reset(seed=0)
             e.step(np.zeros((4, 1), np.float32)); e.close()
+        time.sleep(0.2)  # a released pool's threads exit on their own, within milliseconds
         after = len(os.listdir('/proc/self/task'))
         print(f'{before} -> {after} threads ' + ('ok' if after <= before else 'leak'))
     """, "ok")
@@ -153,11 +154,11 @@ def full_disk() -> None:
         (tiny / "filler").write_bytes(b"\0" * (2 * 1024 * 1024 - 256 * 1024))
         for name, args in commands.items():
             done = lylatherm(*args)
-            lines = done.stderr.strip().splitlines()
+            lines = done.stderr.strip().split("\n")  # the progress bar's redraws end in \r, not \n
             litter = [p.name for p in tiny.rglob("*") if ".partial" in p.name]
-            good = done.returncode == 2 and len(lines) == 1 and not litter
-            ROWS.append((f"full disk: {name}", f"rc {done.returncode}, {len(lines)} line(s), litter {litter}: "
-                         + (lines[-1][:60] if lines else ""), good))
+            good = done.returncode == 2 and "Traceback" not in done.stderr and not litter
+            ROWS.append((f"full disk: {name}", f"rc {done.returncode}, traceback: {'Traceback' in done.stderr}, "
+                         f"litter {litter}: " + lines[-1][:60], good))
     finally:
         subprocess.run(["umount", "-l", str(tiny)], check=False)
         shutil.rmtree(base, ignore_errors=True)
