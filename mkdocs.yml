@@ -24,6 +24,7 @@ nav:
   - RL results: results.md
   - Examples: examples.md
   - Engine and speed: engine.md
+  - Reliability: reliability.md
   - API reference: api.md
 validation:
   omitted_files: warn

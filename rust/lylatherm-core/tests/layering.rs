@@ -46,9 +46,21 @@ fn layer_of(module: &str) -> usize {
         .unwrap_or_else(|| panic!("module {module} is in no layer: add it to LAYERS (and docs/engine.md)"))
 }
 
+/// The crate's top-level modules: the files and folders of `src/` (a `crate::name` path to
+/// anything else is a macro exported at the crate root, such as `crate::for_each_plant!`).
+fn modules(src: &Path) -> BTreeSet<String> {
+    std::fs::read_dir(src)
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .filter_map(|path| path.file_stem().map(|stem| stem.to_str().unwrap().to_owned()))
+        .filter(|name| name != "lib")
+        .collect()
+}
+
 /// `(module, used module)` for every `crate::used` path in the non-comment code under `src/`.
 fn uses() -> BTreeSet<(String, String)> {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let modules = modules(&src);
     let mut found = BTreeSet::new();
     let mut stack = vec![src.clone()];
     while let Some(dir) = stack.pop() {
@@ -73,7 +85,7 @@ fn uses() -> BTreeSet<(String, String)> {
                 while let Some(at) = rest.find("crate::") {
                     rest = &rest[at + "crate::".len()..];
                     let used: String = rest.chars().take_while(|c| c.is_ascii_lowercase() || *c == '_').collect();
-                    if !used.is_empty() && used != module {
+                    if modules.contains(&used) && used != module {
                         found.insert((module.to_owned(), used));
                     }
                 }

@@ -28,7 +28,7 @@ fn run(stream: NoiseStream, plant: PlantKind, case: Case) -> (Vec<u64>, String) 
 fn every_vector_level_gives_the_same_bits() {
     let mut levels = 0;
     for stream in [NoiseStream::Sequential, NoiseStream::Lanes] {
-        for plant in [PlantKind::Paper, PlantKind::Lorenz] {
+        for &plant in PlantKind::ALL {
             for case in [Case::S1, Case::S2, Case::S4] {
                 cpu::set_simd(Simd::Baseline);
                 let expected = run(stream, plant, case);

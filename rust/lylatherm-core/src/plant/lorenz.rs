@@ -41,6 +41,9 @@ pub struct LorenzPlant {
 }
 
 impl Plant<DIMENSION> for LorenzPlant {
+    const X0: [f64; DIMENSION] = X0;
+    const PARAMETER_FIELDS: &'static [&'static str] = PARAMETER_FIELDS;
+
     fn from_config(c: &Config) -> Self {
         Self { sigma: c.lorenz_sigma, rho: c.lorenz_rho, beta: c.lorenz_beta }
     }

@@ -24,6 +24,15 @@ pub type Vector<const N: usize> = SVector<f64, N>;
 /// A control-affine plant `x' = f(x) + u` (eq. dynamical system with `g = I`): the drift `f`
 /// is what the network learns to cancel.
 pub trait Plant<const N: usize>: Clone + std::fmt::Debug + Send + Sync + 'static {
+    /// The plant's dimension `n` (also the network's input and output size).
+    const DIMENSION: usize = N;
+
+    /// The default initial state `x(0)` (what setting the field `plant` puts into `x0`).
+    const X0: [f64; N];
+
+    /// The configuration fields that hold this plant's and its reference's parameters.
+    const PARAMETER_FIELDS: &'static [&'static str];
+
     /// The plant with the parameters of `config` (its own named fields).
     fn from_config(config: &Config) -> Self;
 
@@ -54,35 +63,65 @@ pub trait Reference<const N: usize>: Clone + std::fmt::Debug + Send + Sync + 'st
     fn velocity_bound(&self) -> f64;
 }
 
-/// Which plant (and reference) a configuration simulates: the field `plant`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum PlantKind {
-    /// The paper's five-dimensional plant and desired trajectory ([`paper`]).
-    Paper,
-    /// The Lorenz system tracking a periodic orbit ([`lorenz`]).
-    Lorenz,
+/// The plant registry: one line per plant, `Variant => "name", module, PlantType,
+/// ReferenceType;` (its dimension is the module's `DIMENSION`). `for_each_plant!([callback]
+/// (args))` hands `(args)` and the list to `callback!`; from it come [`PlantKind`] (and its
+/// names), [`with_plant!`], and the variants of `simulation::Simulation`. Adding a plant is its
+/// own file (`plant/<module>.rs`, with `pub mod` below) and one line here.
+#[macro_export]
+macro_rules! for_each_plant {
+    ([$($callback:tt)*] $args:tt) => {
+        $($callback)*! { $args [
+            /// The paper's five-dimensional plant and desired trajectory ([`plant::paper`](crate::plant::paper)).
+            Paper => "paper", paper, PaperPlant, PaperReference;
+            /// The Lorenz system tracking a periodic orbit ([`plant::lorenz`](crate::plant::lorenz)).
+            Lorenz => "lorenz", lorenz, LorenzPlant, LorenzReference;
+        ] }
+    };
 }
 
-named_enum!(PlantKind, "plant", { PlantKind::Paper => "paper", PlantKind::Lorenz => "lorenz" });
+/// Defines [`PlantKind`] from the registry.
+macro_rules! define_plant_kind {
+    (() [$($(#[$doc:meta])* $variant:ident => $name:literal, $module:ident, $plant:ident, $reference:ident;)*]) => {
+        /// Which plant (and reference) a configuration simulates: the field `plant`.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+        pub enum PlantKind {
+            $($(#[$doc])* $variant,)*
+        }
+
+        named_enum!(PlantKind, "plant", { $(PlantKind::$variant => $name,)* });
+
+        impl PlantKind {
+            /// Every registered plant, in the registry's order.
+            pub const ALL: &'static [PlantKind] = &[$(PlantKind::$variant,)*];
+        }
+    };
+}
+
+for_each_plant!([define_plant_kind]());
 
 /// Evaluates `$body` with `$N`, `$P` and `$R` bound to the dimension, plant type and reference
-/// type of the plant kind `$kind` (the one place that maps a kind to its types).
+/// type of the plant kind `$kind` (generated from the registry, [`for_each_plant!`]).
 #[macro_export]
 macro_rules! with_plant {
     ($kind:expr, |$N:ident, $P:ident, $R:ident| $body:expr) => {
+        $crate::for_each_plant!([$crate::__with_plant_arms]($kind, $N, $P, $R, $body))
+    };
+}
+
+/// The arms of [`with_plant!`], one per registered plant.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __with_plant_arms {
+    (($kind:expr, $N:ident, $P:ident, $R:ident, $body:expr)
+     [$($(#[$doc:meta])* $variant:ident => $name:literal, $module:ident, $plant:ident, $reference:ident;)*]) => {
         match $kind {
-            $crate::plant::PlantKind::Paper => {
-                const $N: usize = $crate::plant::paper::DIMENSION;
-                type $P = $crate::plant::paper::PaperPlant;
-                type $R = $crate::plant::paper::PaperReference;
+            $($crate::plant::PlantKind::$variant => {
+                const $N: usize = $crate::plant::$module::DIMENSION;
+                type $P = $crate::plant::$module::$plant;
+                type $R = $crate::plant::$module::$reference;
                 $body
-            }
-            $crate::plant::PlantKind::Lorenz => {
-                const $N: usize = $crate::plant::lorenz::DIMENSION;
-                type $P = $crate::plant::lorenz::LorenzPlant;
-                type $R = $crate::plant::lorenz::LorenzReference;
-                $body
-            }
+            })*
         }
     };
 }
@@ -90,23 +129,17 @@ macro_rules! with_plant {
 impl PlantKind {
     /// The plant's dimension `n` (also the network's input and output size).
     pub fn dimension(self) -> usize {
-        with_plant!(self, |N, _P, _R| N)
+        with_plant!(self, |N, P, _R| <P as Plant<N>>::DIMENSION)
     }
 
     /// The plant's default initial state `x(0)`.
     pub fn default_x0(self) -> Vec<f64> {
-        match self {
-            PlantKind::Paper => paper::X0.to_vec(),
-            PlantKind::Lorenz => lorenz::X0.to_vec(),
-        }
+        with_plant!(self, |N, P, _R| <P as Plant<N>>::X0.to_vec())
     }
 
     /// The configuration fields that hold this plant's and its reference's parameters.
     pub fn parameter_fields(self) -> &'static [&'static str] {
-        match self {
-            PlantKind::Paper => paper::PARAMETER_FIELDS,
-            PlantKind::Lorenz => lorenz::PARAMETER_FIELDS,
-        }
+        with_plant!(self, |N, P, _R| <P as Plant<N>>::PARAMETER_FIELDS)
     }
 }
 
@@ -143,47 +176,5 @@ pub fn reference_at(config: &Config, t: f64) -> (Vec<f64>, Vec<f64>) {
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Both plants and references: `x_d'` against central differences of `x_d`, the bounds
-    /// over a long stretch of time, and the drift bound at random points in the ball.
-    #[test]
-    fn references_and_drift_bounds_hold_for_every_plant() {
-        for kind in [PlantKind::Paper, PlantKind::Lorenz] {
-            let mut config = Config::paper();
-            config.set("plant", crate::fields::Value::Name(kind.name().into())).unwrap();
-            let (bound, rate_bound) = with_plant!(kind, |N, _P, R| {
-                let r = <R as Reference<N>>::from_config(&config);
-                (r.bound(), r.velocity_bound())
-            });
-            for i in 0..2000 {
-                let t = i as f64 * 0.0173;
-                let h = 1e-5;
-                let (up, _) = reference_at(&config, t + h);
-                let (down, _) = reference_at(&config, t - h);
-                let (x_d, rate) = reference_at(&config, t);
-                let fd: Vec<f64> = up.iter().zip(&down).map(|(a, b)| (a - b) / (2.0 * h)).collect();
-                let err = fd.iter().zip(&rate).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-                assert!(err < 1e-7, "{kind:?} t = {t}: x_d' off by {err}");
-                let norm = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>().sqrt();
-                assert!(norm(&x_d) <= bound + 1e-12, "{kind:?}: |x_d| > bound");
-                assert!(norm(&rate) <= rate_bound + 1e-12, "{kind:?}: |x_d'| > bound");
-            }
-            let n = kind.dimension();
-            let radius = 7.0;
-            let drift_bound = drift_bound(&config, radius);
-            let mut rng = crate::randomness::weight_stream(3);
-            for _ in 0..5000 {
-                let z: Vec<f64> = (0..n)
-                    .map(|_| rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng))
-                    .collect();
-                let scale = radius / z.iter().map(|a| a * a).sum::<f64>().sqrt();
-                let x: Vec<f64> = z.iter().map(|a| a * scale).collect();
-                let f = drift_at(&config, &x);
-                assert!(f.iter().map(|a| a * a).sum::<f64>().sqrt() <= drift_bound, "{kind:?}: |f| above its bound");
-            }
-        }
-    }
-}
+// The contract every registered plant keeps (derivatives, bounds, the stepper, snapshots,
+// batches): tests/plant_contract.rs, over PlantKind::ALL.

@@ -58,6 +58,9 @@ pub struct PaperPlant {
 }
 
 impl Plant<DIMENSION> for PaperPlant {
+    const X0: [f64; DIMENSION] = X0;
+    const PARAMETER_FIELDS: &'static [&'static str] = PARAMETER_FIELDS;
+
     fn from_config(c: &Config) -> Self {
         Self {
             a1: c.paper_a1,

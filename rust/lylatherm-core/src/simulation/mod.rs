@@ -8,8 +8,6 @@
 use crate::config::Config;
 use crate::error::Result;
 use crate::law::Action;
-use crate::plant::lorenz::{LorenzPlant, LorenzReference};
-use crate::plant::paper::{PaperPlant, PaperReference};
 use crate::plant::PlantKind;
 use crate::report::{Divergence, Interval, StepObserver, Totals};
 use std::sync::atomic::AtomicBool;
@@ -34,27 +32,50 @@ pub enum InitialWeights {
     Explicit(Vec<f64>),
 }
 
-/// One closed-loop run of the configured plant.
-///
-/// Construction allocates everything; [`Simulation::advance`] never allocates. `Clone` copies
-/// the whole state, generator included, so a clone continues bit-identically.
-#[derive(Debug, Clone)]
-pub enum Simulation {
-    /// `plant = "paper"`.
-    Paper(ClosedLoop<5, PaperPlant, PaperReference>),
-    /// `plant = "lorenz"`.
-    Lorenz(ClosedLoop<3, LorenzPlant, LorenzReference>),
-}
+/// Defines [`Simulation`], one variant per registered plant ([`crate::for_each_plant!`]), and
+/// the dispatch over it: `on_loop!` (the stepper inside, whatever its plant) and
+/// `build_loop!` (a stepper of the kind's plant).
+macro_rules! define_simulation {
+    (() [$($(#[$doc:meta])* $variant:ident => $name:literal, $module:ident, $plant:ident, $reference:ident;)*]) => {
+        /// One closed-loop run of the configured plant.
+        ///
+        /// Construction allocates everything; [`Simulation::advance`] never allocates. `Clone`
+        /// copies the whole state, generator included, so a clone continues bit-identically.
+        #[derive(Debug, Clone)]
+        pub enum Simulation {
+            $(
+                #[doc = concat!("`plant = \"", $name, "\"`.")]
+                $variant(
+                    ClosedLoop<
+                        { $crate::plant::$module::DIMENSION },
+                        $crate::plant::$module::$plant,
+                        $crate::plant::$module::$reference,
+                    >,
+                ),
+            )*
+        }
 
-/// Evaluates `$body` on the stepper inside a [`Simulation`], whatever its plant.
-macro_rules! on_loop {
-    ($simulation:expr, $s:ident => $body:expr) => {
-        match $simulation {
-            Simulation::Paper($s) => $body,
-            Simulation::Lorenz($s) => $body,
+        /// Evaluates `$body` on the stepper inside a [`Simulation`], whatever its plant.
+        macro_rules! on_loop {
+            ($simulation:expr, $s:ident => $body:expr) => {
+                match $simulation {
+                    $(Simulation::$variant($s) => $body,)*
+                }
+            };
+        }
+
+        /// The [`Simulation`] of `kind` built by `$build` (a `ClosedLoop` constructor call).
+        macro_rules! build_loop {
+            ($kind:expr, $build:expr) => {
+                match $kind {
+                    $(PlantKind::$variant => Simulation::$variant($build),)*
+                }
+            };
         }
     };
 }
+
+crate::for_each_plant!([define_simulation]());
 
 impl Simulation {
     /// Validates `config` and the initial weights, and sets up a run at `t = 0` whose streams
@@ -72,10 +93,7 @@ impl Simulation {
         x0: Option<&[f64]>,
     ) -> Result<Self> {
         config.validate()?;
-        Ok(match config.plant {
-            PlantKind::Paper => Self::Paper(ClosedLoop::new(config, seed, initial_weights, x0)?),
-            PlantKind::Lorenz => Self::Lorenz(ClosedLoop::new(config, seed, initial_weights, x0)?),
-        })
+        Ok(build_loop!(config.plant, ClosedLoop::new(config, seed, initial_weights, x0)?))
     }
 
     /// The whole evolving state (configuration, step, plant state, weights, noise generator,
@@ -89,10 +107,7 @@ impl Simulation {
     pub fn from_snapshot(bytes: &[u8]) -> Result<Self> {
         let restore = || -> Result<Self> {
             let snapshot = snapshot::decode(bytes)?;
-            Ok(match snapshot.config.plant {
-                PlantKind::Paper => Self::Paper(ClosedLoop::restore(snapshot)?),
-                PlantKind::Lorenz => Self::Lorenz(ClosedLoop::restore(snapshot)?),
-            })
+            Ok(build_loop!(snapshot.config.plant, ClosedLoop::restore(snapshot)?))
         };
         restore().map_err(crate::error::EngineError::into_bad_snapshot)
     }
