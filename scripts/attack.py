@@ -91,7 +91,7 @@ def signals_and_threads() -> None:
         try: e.step(np.zeros(1, np.float32)); print('both stepped')
         except RuntimeError as error: print(str(error)[-60:])
         t.join()
-    """, "one environment per thread")
+    """, "environment per thread")
     probe("vector close() ends its threads", """
         import gc, os, time, numpy as np, lylatherm_env as L
         gc.disable(); before = len(os.listdir('/proc/self/task'))
