@@ -240,7 +240,10 @@ class Task:
         """Whether the interval's RMS of ``|f - Phi|`` is above :attr:`approximation_limit` in a
         run that has not diverged (a bool for one run, an array for a batch).
         """
-        rms_f = np.asarray(report.rms_f)
+        rms_f = report.rms_f
+        if isinstance(rms_f, float):  # one run: plain floats, no array machinery on the step's path
+            return (rms_f > self.approximation_limit or rms_f == math.inf) and not report.diverged
+        rms_f = np.asarray(rms_f)
         blown = (rms_f > self.approximation_limit) | np.isinf(rms_f)
         blown = blown & ~np.asarray(report.diverged)
         return bool(blown) if blown.ndim == 0 else blown
