@@ -133,7 +133,8 @@ def test_a_bad_memory_limit_in_the_environment_never_breaks_the_import(value):
                          capture_output=True, text=True, env=env, cwd="/", timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == [str(4 << 30)]
-    assert "LYLATHERM_MEMORY_LIMIT" in out.stderr and "out of range" in out.stderr or "not a number" in out.stderr
+    assert "LYLATHERM_MEMORY_LIMIT" in out.stderr
+    assert "out of range" in out.stderr or "not a number" in out.stderr
 
 
 def test_set_memory_limit_refuses_what_the_engine_cannot_count():
@@ -328,5 +329,4 @@ def test_a_full_disk_ends_evaluate_with_one_line(tiny_disk, run_with_checkpoints
                     "--seeds", "2", "--sweep-seeds", "1", "--sweep-points", "2", "--no-progress")
     assert out.returncode == 2, out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and "No space left" in out.stderr, out.stderr
-    assert [p.name for p in tiny_disk.iterdir()] == ["filler"] or not any(
-        ".partial" in p.name for p in tiny_disk.rglob("*"))
+    assert not any(".partial" in p.name for p in tiny_disk.rglob("*"))
