@@ -18,10 +18,12 @@ nav:
       - LyLATherm-v0: tasks/LyLATherm-v0.md
       - LyLATherm-Noisy-v0: tasks/LyLATherm-Noisy-v0.md
       - LyLATherm-Disturbed-v0: tasks/LyLATherm-Disturbed-v0.md
+      - LyLATherm-Disturbed-v1: tasks/LyLATherm-Disturbed-v1.md
       - LyLATherm-Changing-v0: tasks/LyLATherm-Changing-v0.md
       - LyLATherm-Lorenz-v0: tasks/LyLATherm-Lorenz-v0.md
   - Reproducing the paper: reproduce.md
   - RL results: results.md
+  - Constrained RL: constrained.md
   - Examples: examples.md
   - Engine and speed: engine.md
   - Reliability: reliability.md

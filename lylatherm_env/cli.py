@@ -4,6 +4,7 @@ lylatherm reproduce [--seeds N] [--quick] [--out DIR] [--backend local|ray]
 lylatherm train ...       (see lylatherm train --help)
 lylatherm evaluate ...    (see lylatherm evaluate --help)
 lylatherm tasks ...       (see lylatherm tasks --help)
+lylatherm uub ...         (see lylatherm uub --help)
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ def parser() -> argparse.ArgumentParser:
 
     top = argparse.ArgumentParser(prog="lylatherm", description="LyLA-Therm: reproduce the paper, "
                                   "train and evaluate temperature policies.")
-    sub = top.add_subparsers(dest="command", required=True, metavar="{reproduce,train,evaluate,tasks}")
+    sub = top.add_subparsers(dest="command", required=True, metavar="{reproduce,train,evaluate,tasks,uub}")
     reproduce = sub.add_parser("reproduce", help="Table 1, the road to the paper, Monte Carlo",
                                description=plain(reproduce_command.__doc__),
                                formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -38,6 +39,13 @@ def parser() -> argparse.ArgumentParser:
     from lylatherm_env.learning import command as learning_command
 
     learning_command.add_subcommands(sub)
+    from lylatherm_env import uub
+
+    uub_parser = sub.add_parser("uub", help="UUB-p measured: P(sup |e| <= l) over a kT grid",
+                                description=plain(uub.__doc__),
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    uub.add_arguments(uub_parser)
+    uub_parser.set_defaults(run=uub.main)
     return top
 
 

@@ -27,8 +27,20 @@ def run_example(name, tmp_path, *args, timeout=600):
 
 
 def test_every_example_is_tested_here():
-    tested = {"scripted_rollout.py", "sb3_ppo.py", "cleanrl_ppo.py", "rllib_ppo.py"}
+    tested = {"scripted_rollout.py", "sb3_ppo.py", "cleanrl_ppo.py", "rllib_ppo.py", "constrained_ppo.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
+
+
+def test_constrained_ppo(tmp_path):
+    out = run_example("constrained_ppo.py", tmp_path, "--out", "run")
+    history = json.loads((tmp_path / "run" / "lagrangian.json").read_text())["history"]
+    assert history and all(h["multiplier"] >= 0 for h in history)
+    # The multiplier follows dual ascent from 0: lambda_k = max(0, lambda_(k-1) + 0.05 (cost_k - 5)).
+    multiplier = 0.0
+    for h in history:
+        multiplier = max(0.0, multiplier + 0.05 * (h["mean_cost"] - 5.0))
+        assert h["multiplier"] == pytest.approx(multiplier, rel=1e-12, abs=1e-15)
+    assert "lambda = " in out and (tmp_path / "run" / "model.zip").stat().st_size > 0
 
 
 def test_scripted_rollout(tmp_path):

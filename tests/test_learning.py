@@ -49,12 +49,15 @@ def test_evaluation_report_and_its_numbers(trained):
     report = json.loads((out / "evaluation.json").read_text())
     names = list(report["controllers"])
     assert names[0] == "policy (ppo)" and names[1].startswith("best constant kT")
-    assert names[2].startswith("best schedule: ") and names[3].startswith("gain-matched S1")
-    assert names[4:] == ["S1 (kT = 0)", "mu2, kT = 0.03", "mu3, kT = 0.03", "mu4, kT = 0.03"]
+    assert names[2].startswith("best schedule: ") and names[3].startswith("best constant + robust: ")
+    assert names[4].startswith("gain-matched S1")
+    assert names[5:] == ["S1 (kT = 0)", "mu2, kT = 0.03", "mu3, kT = 0.03", "mu4, kT = 0.03"]
+    # The robust baseline was tuned over the dead zones and e-modifications at the best constant.
+    assert len(report["robust_modifications"]) == 6
     # The sweep holds both ends of the kT range, and the verdict is stated per metric.
     assert report["sweep"][0]["k_t"] == 0.0 and report["sweep"][-1]["k_t"] == pytest.approx(
         L.LyLAThermEnv(t_f=0.5).k_t_max)
-    assert set(report["verdicts"]) == {"best constant kT", "best schedule"}
+    assert set(report["verdicts"]) == {"best constant kT", "best schedule", "best constant + robust modification"}
     assert report["held_out_seeds"] == [10_000, 10_001, 10_002]
     # The S1 baseline on seed 10001, recomputed with a single env stepped here.
     env = L.LyLAThermEnv(t_f=0.5, control_interval=0.05, shield="off", k_t_max=0.06)

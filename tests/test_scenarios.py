@@ -133,6 +133,8 @@ def test_every_task_of_the_family_passes_the_checkers_and_its_batch_equals_singl
     env = gym.make(spec.id, t_f=0.5)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        # Gymnasium's notice that a newer version of a task exists (Disturbed-v0 beside v1).
+        warnings.filterwarnings("ignore", message=".*is out of date", category=DeprecationWarning)
         check_env(env.unwrapped, skip_render_check=True)
         pytest.importorskip("stable_baselines3")
         from stable_baselines3.common.env_checker import check_env as sb3_check_env

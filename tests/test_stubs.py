@@ -24,6 +24,7 @@ PYTHON_TYPES = {
     "npt.NDArray[np.float64]": np.ndarray, "npt.NDArray[np.int64]": np.ndarray,
     "npt.NDArray[np.bool_]": np.ndarray, "Divergence | None": (L._core.Divergence, type(None)),
     "Trajectories | None": (L._core.Trajectories, type(None)), "Config": L.Config,
+    "list[str]": list, "dict[str, str]": dict,
 }
 
 

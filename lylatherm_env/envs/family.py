@@ -20,9 +20,7 @@ DOCSTRING = """{id}: {summary}
 
 ``LyLATherm-v0`` (:class:`~lylatherm_env.LyLAThermEnv`, whose docstring has the spaces, the
 starting state, the episode end and ``info``) with these scenario ingredients: {ingredients}.
-The certificate's shield works as in ``LyLATherm-v0``; it covers the gain conditions of the
-paper's theorem, which does not account for sensor noise, disturbances or saturation
-(``docs/model.md``, section 6).
+{certificate}
 
 ## Rewards
 
@@ -34,15 +32,25 @@ Those of ``LyLATherm-v0``. This task sets {kwargs}; any argument given overrides
 
 ## Version History
 
-- v0: first release.
+{versions}
 """
+
+NOMINAL = """The certificate's shield works as in ``LyLATherm-v0``; it covers the gain conditions of the
+paper's theorem, which does not account for sensor noise, disturbances or saturation
+(``docs/model.md``, section 6)."""
+
+EXTENDED = """The shield works on the certificate extended to the task's ingredients (``docs/model.md``,
+section 8.4): ``info["covered"]`` says whether it covers every active one, and
+``info["ultimate_error_bound"]`` is its computable ultimate bound of ``|e|``."""
 
 
 def docstring(spec: TaskSpec) -> str:
     """The docstring of a task's environment classes."""
     kwargs = ", ".join(f"``{k}={v!r}``" for k, v in spec.kwargs.items())
     return DOCSTRING.format(id=spec.id, summary=spec.summary, ingredients=spec.ingredients,
-                            reward=spec.reward, kwargs=kwargs)
+                            reward=spec.reward, kwargs=kwargs,
+                            certificate=EXTENDED if spec.extended_certificate else NOMINAL,
+                            versions="\n".join(f"- {v}" for v in spec.versions))
 
 
 def single_env_class(spec: TaskSpec) -> type[LyLAThermEnv]:

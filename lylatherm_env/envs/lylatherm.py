@@ -153,8 +153,8 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
 
     ``gymnasium.make("LyLATherm-v0", preset="paper", control_interval=0.1, action_mode="k_t",
     k_t_max=None, law=None, case=None, reward_weights=None, divergence_penalty=None,
-    render_mode=None, shield="clip", clip_actions=False, **overrides)``: the arguments of
-    :class:`lylatherm_env.tasks.Task` plus ``render_mode``; ``overrides`` are engine
+    cost_weights=None, render_mode=None, shield="clip", clip_actions=False, **overrides)``: the
+    arguments of :class:`lylatherm_env.tasks.Task` plus ``render_mode``; ``overrides`` are engine
     configuration fields (``plant``, ``dt``, ``t_f``, ``k_e``, ``lorenz_rho``, ...; see
     ``lylatherm_env.CONFIG_FIELDS``).
 
@@ -180,8 +180,11 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     ``episode_rms_f`` (over the episode so far), ``mean_temperature``, ``max_temperature``,
     ``clamps``, ``projected_steps``, ``theta_norm``, ``gain_margin``, ``step_margin`` (a priori),
     ``step_margin_measured`` (with the law coefficient measured over the interval),
-    ``approximation_blown_up`` (see Rewards), ``reward_terms`` (every term's value) and, only on
-    the step the loop diverged,
+    ``approximation_blown_up`` (see Rewards), ``reward_terms`` (every term's value), ``cost``
+    and ``cost_terms`` (the cost signal of the constrained formulation, ``docs/constrained.md``;
+    weights from ``cost_weights``), under ``certificate_scope="extended"`` also ``covered`` and
+    ``ultimate_error_bound`` (``docs/model.md`` section 8.4), and, only on the step the loop
+    diverged,
     ``divergence`` (a dict: ``step``, ``time``, ``reason``); keys are the same on every other
     step, so Gymnasium's vector envs can aggregate them.
 

@@ -9,11 +9,15 @@ the policy is trained:
   feedback gain the best constant's Ito compensation adds, and no noise;
 - **the best hand-designed schedule** of a small family: open-loop decays
   ``kT(t) = floor + (kT0 - floor) exp(-t / tau)``, the error-threshold rule and the
-  effort-bounded feedback ``kT = clip((budget / |e| - k_e) / g, 0, kT_max)``.
+  effort-bounded feedback ``kT = clip((budget / |e| - k_e) / g, 0, kT_max)``;
+- **the best constant with the best robust modification** (``docs/model.md``, section 8): the
+  best constant's ``kT`` with each of the anti-windups (under an actuator limit), dead zones and
+  e-modifications of :func:`robust_modifications`, the best of them on the tuning seeds.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -66,6 +70,33 @@ def hand_schedules(task: Task) -> list[Controller]:
     return family
 
 
+#: Dead-zone widths of the robust baseline (the steady |e| of the family lies around 1e-2).
+DEAD_ZONES = (0.005, 0.02, 0.05)
+#: e-modification gains of the robust baseline.
+E_MODIFICATIONS = (0.01, 0.1, 1.0)
+
+
+def robust_modifications(task: Task) -> list[dict[str, Any]]:
+    """The robust modifications a constant ``kT`` is combined with, as configuration fields: the
+    two anti-windups under an actuator limit (when the task has none on), the dead zones of
+    :data:`DEAD_ZONES` and the e-modifications of :data:`E_MODIFICATIONS`.
+    """
+    config = task.config
+    modifications: list[dict[str, Any]] = []
+    if math.isfinite(config.u_max) and config.anti_windup == "off":
+        modifications += [{"anti_windup": "augmented"}, {"anti_windup": "freeze"}]
+    modifications += [{"dead_zone": w} for w in DEAD_ZONES]
+    modifications += [{"e_modification": s} for s in E_MODIFICATIONS]
+    return modifications
+
+
+def with_modifications(task: Task, constant: ConstantKT) -> list[ConstantKT]:
+    """``constant`` with each of :func:`robust_modifications`."""
+    return [ConstantKT(f"kT = {constant.k_t:.4g} + " + ", ".join(f"{k} = {v}" for k, v in m.items()),
+                       k_t=constant.k_t, law=constant.law, env_overrides=m)
+            for m in robust_modifications(task)]
+
+
 def paper_laws() -> list[Controller]:
     """S1 and the paper's laws at ``kT = 0.03``, unshielded."""
     overrides = {"action_mode": "k_t", "shield": "off", "k_t_max": 2 * PAPER_K_T}
@@ -106,14 +137,16 @@ class Baselines:
 
     sweep: Tuned
     schedules: Tuned
+    robust: Tuned
     controllers: list[Controller]
 
 
 def tuned_baselines(env_kwargs: dict[str, Any], tuning_seeds: list[int], points: int = 9,
                     bar: tqdm | None = None) -> Baselines:
-    """Sweeps the constants and tunes the hand schedules on ``tuning_seeds``; returns the
-    baselines to run on held-out seeds: the best constant, the best hand schedule, the
-    gain-matched S1, S1 and the paper's laws.
+    """Sweeps the constants, tunes the hand schedules and the robust modifications at the best
+    constant on ``tuning_seeds``; returns the baselines to run on held-out seeds, in this order:
+    the best constant, the best hand schedule, the best constant with the best robust
+    modification, the gain-matched S1, S1 and the paper's laws.
     """
     task = Task(**{k: v for k, v in env_kwargs.items() if k != "render_mode"})
     sweep = tune(constants(task, points), env_kwargs, tuning_seeds, bar)
@@ -122,9 +155,11 @@ def tuned_baselines(env_kwargs: dict[str, Any], tuning_seeds: list[int], points:
     assert isinstance(best, ConstantKT)
     best_constant = ConstantKT(f"best constant kT = {best.k_t:.4g}", k_t=best.k_t, law=best.law)
     best_schedule = replace(schedules.best, name=f"best schedule: {schedules.best.name}")
+    robust = tune(with_modifications(task, best), env_kwargs, tuning_seeds, bar)
+    best_robust = replace(robust.best, name=f"best constant + robust: {robust.best.name}")
     s1 = ConstantKT("S1 (kT = 0)", k_t=0.0, law=best.law)
-    controllers = [best_constant, best_schedule, gain_matched(task, best.k_t), s1, *paper_laws()]
-    return Baselines(sweep, schedules, controllers)
+    controllers = [best_constant, best_schedule, best_robust, gain_matched(task, best.k_t), s1, *paper_laws()]
+    return Baselines(sweep, schedules, robust, controllers)
 
 
 def steps_of(env_kwargs: dict[str, Any]) -> int:
@@ -134,4 +169,5 @@ def steps_of(env_kwargs: dict[str, Any]) -> int:
 
 
 __all__ = ["Baselines", "Episodes", "Tuned", "constant_grid", "constants", "gain_matched",
-           "hand_schedules", "paper_laws", "steps_of", "tune", "tuned_baselines"]
+           "hand_schedules", "paper_laws", "robust_modifications", "steps_of", "tune", "tuned_baselines",
+           "with_modifications"]

@@ -19,7 +19,8 @@ from lylatherm_env.learning.controllers import Controller
 #: Per-episode metrics: the RMS of the true tracking error over the episode and over its steady
 #: state (the intervals that start at or after :data:`SETTLING_TIME`), the RMS of the
 #: approximation error, the off-trajectory RMS at its end, the return, and the mean applied kT.
-METRICS = ("rms_e", "steady_rms_e", "rms_f", "off_rms", "return", "mean_k_t")
+METRICS = ("rms_e", "steady_rms_e", "rms_f", "off_rms", "return", "mean_k_t", "max_theta_norm",
+           "approximation_blown_up")
 
 #: Where the steady state starts (s). The episode RMS of ``|e|`` is dominated by the first
 #: tenth of a second, the transient from ``x(0)``; the reward, a sum of interval RMS values,
@@ -88,6 +89,10 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
             result.metrics["off_rms"][i] = run.off_trajectory_rms(points) if not terminated[i] else math.nan
             result.metrics["return"][i] = float(returns[i])
             result.metrics["mean_k_t"][i] = float(k_t_sum[i] / max(intervals[i], 1))
+            result.metrics["max_theta_norm"][i] = totals.max_theta_norm
+            # 1.0 when the episode's RMS of |f - Phi| is above the certificate's approximation limit.
+            result.metrics["approximation_blown_up"][i] = float(
+                not terminated[i] and not totals.rms_f <= envs.task.approximation_limit)
             result.diverged[i] = bool(terminated[i])
         done |= terminated | truncated
         if bar is not None:

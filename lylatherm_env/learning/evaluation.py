@@ -30,7 +30,7 @@ from lylatherm_env.tasks import Task
 
 #: For each metric, whether larger is better.
 LARGER_IS_BETTER = {"rms_e": False, "steady_rms_e": False, "rms_f": False, "off_rms": False, "return": True,
-                    "mean_k_t": None}
+                    "mean_k_t": None, "max_theta_norm": None, "approximation_blown_up": False}
 
 
 def verdict(difference: dict[str, Any], metric: str, other: str) -> str:
@@ -70,9 +70,10 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
         baselines = tuned_baselines(env_kwargs, tuning, sweep_points, bar)
         policy = Policy(f"policy ({meta['algo']})", model, normalize)
         results = [run_episodes(c, env_kwargs, held_out, bar=bar) for c in (policy, *baselines.controllers)]
-    policy_episodes, constant, schedule = results[0], results[1], results[2]
+    policy_episodes, constant, schedule, robust = results[0], results[1], results[2], results[3]
     against = {"best constant kT": paired(policy_episodes, constant),
-               "best schedule": paired(policy_episodes, schedule)}
+               "best schedule": paired(policy_episodes, schedule),
+               "best constant + robust modification": paired(policy_episodes, robust)}
     report: dict[str, Any] = {
         "run": str(run_dir), "algo": meta["algo"], "timesteps": meta["total_timesteps"],
         "task": meta.get("task", "LyLATherm-v0"), "env_kwargs": env_kwargs,
@@ -80,6 +81,7 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
         "episode_steps": steps_of(env_kwargs),
         "sweep": [{"k_t": c.k_t, "mean_return": r} for c, r in baselines.sweep.scores if isinstance(c, ConstantKT)],
         "schedules": [{"name": c.name, "mean_return": r} for c, r in baselines.schedules.scores],
+        "robust_modifications": [{"name": c.name, "mean_return": r} for c, r in baselines.robust.scores],
         "controllers": {r.name: {**{m: summarize(r.metrics[m]).as_dict() for m in METRICS},
                                  "diverged": int(sum(r.diverged))} for r in results},
         "policy_minus": against,

@@ -38,7 +38,7 @@ def overview(task_ids: list[str], seeds: int = 16, tuning_seeds: int = 4, points
         with tqdm(desc=task_id, unit="step", disable=not progress) as bar:
             baselines = tuned_baselines(env_kwargs, tuning, points, bar)
             results = [run_episodes(c, env_kwargs, held_out, bar=bar) for c in baselines.controllers]
-        best_constant, best_schedule = results[0], results[1]
+        best_constant, best_schedule, best_robust = results[0], results[1], results[2]
         entry: dict[str, Any] = {
             "episode_steps": steps,
             "sweep": [{"k_t": c.k_t, "mean_return": r} for c, r in baselines.sweep.scores
@@ -46,10 +46,15 @@ def overview(task_ids: list[str], seeds: int = 16, tuning_seeds: int = 4, points
             "best_constant_k_t": best_constant.name,
             "best_schedule": best_schedule.name,
             "schedules": [{"name": c.name, "mean_return": r} for c, r in baselines.schedules.scores],
+            "best_robust": best_robust.name,
+            "robust_modifications": [{"name": c.name, "mean_return": r} for c, r in baselines.robust.scores],
             "controllers": {r.name: {**{m: summarize(r.metrics[m]).as_dict() for m in METRICS},
                                      "diverged": int(sum(r.diverged))} for r in results},
             "schedule_minus_constant": {
                 m: summarize(np.asarray(best_schedule.metrics[m]) - np.asarray(best_constant.metrics[m])).as_dict()
+                for m in METRICS},
+            "robust_minus_constant": {
+                m: summarize(np.asarray(best_robust.metrics[m]) - np.asarray(best_constant.metrics[m])).as_dict()
                 for m in METRICS},
         }
         report["tasks"][task_id] = entry
@@ -74,7 +79,12 @@ def markdown(report: dict[str, Any]) -> str:
                          + f" | {c['diverged']} |")
         diff = entry["schedule_minus_constant"]["return"]
         lines += ["", "Best schedule minus best constant, paired by seed: return "
-                  + format_summary(diff, ".4g") + ".", ""]
+                  + format_summary(diff, ".4g") + "."]
+        if "robust_minus_constant" in entry:
+            lines += ["", f"Best constant with the best robust modification ({entry['best_robust']}) minus the "
+                      "best constant, paired by seed: return "
+                      + format_summary(entry["robust_minus_constant"]["return"], ".4g") + "."]
+        lines.append("")
     return "\n".join(lines)
 
 

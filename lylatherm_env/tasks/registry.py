@@ -23,12 +23,27 @@ class TaskSpec:
     ingredients: str
     reward: str
     kwargs: dict[str, Any] = field(default_factory=dict)
+    #: What each version changed, newest first (Gymnasium's "Version History").
+    versions: tuple[str, ...] = ("v0: first release.",)
+
+    @property
+    def version(self) -> int:
+        """The task's version number (``LyLATherm-Disturbed-v1`` -> 1)."""
+        return int(self.id.rsplit("-v", 1)[1])
 
     @property
     def class_name(self) -> str:
-        """The name of its environment class (``LyLATherm-Noisy-v0`` -> ``LyLAThermNoisyEnv``)."""
-        middle = self.id.removeprefix("LyLATherm").removesuffix("-v0").replace("-", "")
-        return f"LyLATherm{middle}Env"
+        """The name of its environment class (``LyLATherm-Noisy-v0`` -> ``LyLAThermNoisyEnv``,
+        ``LyLATherm-Disturbed-v1`` -> ``LyLAThermDisturbedV1Env``).
+        """
+        name, version = self.id.rsplit("-v", 1)
+        middle = name.removeprefix("LyLATherm").replace("-", "")
+        return f"LyLATherm{middle}{'' if version == '0' else 'V' + version}Env"
+
+    @property
+    def extended_certificate(self) -> bool:
+        """Whether the shield uses the certificate extended to the task's ingredients."""
+        return self.kwargs.get("certificate_scope") == "extended"
 
 
 #: The paper's task (arguments as given).
@@ -61,6 +76,24 @@ FAMILY: tuple[TaskSpec, ...] = (
         {"sensor_noise_std": 0.01, "disturbance_rate": 0.5, "disturbance_amplitude": 30.0,
          "disturbance_duration": 0.3, "u_max": 100.0, "x0_spread": 0.5, "t_f": 10.0,
          "reward_weights": {"tracking_rms": 1.0}},
+    ),
+    TaskSpec(
+        "LyLATherm-Disturbed-v1",
+        "Disturbance pulses under sensor noise and an actuator limit, with the augmented-error "
+        "anti-windup and the certificate extended to all three: the approximation is back in the "
+        "reward.",
+        "those of LyLATherm-Disturbed-v0, with anti_windup = \"augmented\" (docs/model.md, section "
+        "8.1) and certificate_scope = \"extended\" (section 8.4)",
+        "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
+        {"sensor_noise_std": 0.01, "disturbance_rate": 0.5, "disturbance_amplitude": 30.0,
+         "disturbance_duration": 0.3, "u_max": 100.0, "x0_spread": 0.5, "t_f": 10.0,
+         "anti_windup": "augmented", "certificate_scope": "extended",
+         "reward_weights": {"tracking_rms": 1.0, "approximation_rms": 0.01}},
+        versions=("v1: the augmented-error anti-windup on, the shield on the certificate extended to "
+                  "sensor noise, disturbance events and saturation, and the approximation term "
+                  "(0.01 approximation_rms) back in the reward, which v0 left out because its "
+                  "saturated loop blew the approximation up.",
+                  "v0: first release."),
     ),
     TaskSpec(
         "LyLATherm-Changing-v0",

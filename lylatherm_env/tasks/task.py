@@ -20,6 +20,7 @@ from lylatherm_env import _core
 from lylatherm_env._validation import as_float_array, as_real
 from lylatherm_env.presets import LAW_FIELDS, case_action, check_preset, law_tuple
 from lylatherm_env.tasks.actions import ACTION_MODES, ActionMode, Law
+from lylatherm_env.tasks.costs import Cost
 from lylatherm_env.tasks.observations import ObservationLayout
 from lylatherm_env.tasks.rewards import Reward
 
@@ -70,6 +71,9 @@ class Task:
         law: the law held in ``"k_t"`` mode (``{"c0", "cx", "ctheta", "ce"}``).
         case: ``"S1"``..``"S4"``: the held law of a paper case (default S2).
         reward_weights: ``{term: weight}`` (:mod:`lylatherm_env.tasks.rewards`) or ``(w_e, w_f)``.
+        cost_weights: ``{term: weight}`` of the cost signal (:mod:`lylatherm_env.tasks.costs`;
+            default one unit per interval outside the admissible set or with the approximation
+            blown up).
         divergence_penalty: weight of the ``divergence`` term (default 100).
         shield: ``"clip"``, ``"report"`` or ``"off"``.
         clip_actions: clip finite actions outside ``[-1, 1]`` into the box (for policies that
@@ -88,6 +92,7 @@ class Task:
         case: str | None = None,
         reward_weights: dict[str, float] | tuple[float, float] | None = None,
         divergence_penalty: float | None = None,
+        cost_weights: dict[str, float] | None = None,
         shield: str = "clip",
         clip_actions: bool = False,
         overrides: dict[str, Any] | None = None,
@@ -144,10 +149,14 @@ class Task:
         #: intervals of ``inner_steps`` (the last one shorter when they do not divide).
         self.horizon = -(-self.config.steps // self.inner_steps)
         self.reward = Reward(reward_weights, divergence_penalty, dt)
+        #: The cost signal of the constrained formulation (``info["cost"]``, ``info["cost_terms"]``).
+        self.cost = Cost(cost_weights, self.admissible_k_t_of)
         certificate = _core.certify(self.config, 0.0, self.default_law)
         #: Above this interval RMS of ``|f - Phi|`` the approximation has blown up
         #: (``Certificate.approximation_limit``: 100 times the drift bound inside the state bound).
         self.approximation_limit = certificate.approximation_limit
+        #: Whether the shield uses the certificate extended to the ingredients (docs/model.md, 8.4).
+        self.extended_certificate = self.config.certificate_scope == "extended"
         self.observation = ObservationLayout(
             self.config.dimension, self.config.state_bound, certificate.reference_bound,
             self.k_t_max, self.config.theta_bar, self.config.eps_rel, self.config.t_f,
@@ -165,6 +174,10 @@ class Task:
                 ("reference_amplitude", config.reference_switch_rate > 0),
                 ("reference_frequency", config.reference_switch_rate > 0),
             ) if on)
+
+    def admissible_k_t_of(self, law: tuple[float, float, float, float]) -> float:
+        """The largest admissible ``kT`` of ``law`` under this task's configuration."""
+        return _core.admissible_k_t_for(self.config, law)
 
     def _check_initial_weights_fit(self) -> None:
         """Refuses, at construction, a projection ball too small for the Kaiming initial weights
@@ -207,6 +220,8 @@ class Task:
         the certificate said, the interval's metrics and every reward term; ``divergence``
         only when the loop diverged. Values are floats for one run, arrays for a batch.
         """
+        blown_up = self.approximation_blown_up(report)
+        cost, cost_terms = self.cost(report, blown_up)
         info = {
             "time": report.time,
             "k_t": report.k_t,
@@ -226,11 +241,16 @@ class Task:
             "gain_margin": report.gain_margin,
             "step_margin": report.step_margin,
             "step_margin_measured": report.step_margin_measured,
-            "approximation_blown_up": self.approximation_blown_up(report),
+            "approximation_blown_up": blown_up,
             "reward_terms": reward_terms,
+            "cost": cost,
+            "cost_terms": cost_terms,
         }
         for key in self.scenario_info:
             info[key] = getattr(report, key)
+        if self.extended_certificate:
+            info["covered"] = report.covered
+            info["ultimate_error_bound"] = report.ultimate_error_bound
         if any_true(report.diverged):
             info["divergence"] = {"step": report.divergence_step, "time": report.divergence_time,
                                   "reason": report.divergence_reason}

@@ -12,6 +12,7 @@
 use crate::config::Config;
 use crate::law::Action;
 use crate::plant::{drift_bound, reference_bound};
+use crate::robust::{AntiWindup, CertificateScope};
 
 /// The margins of one configuration and action. Positive margins hold.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -39,8 +40,255 @@ pub struct Certificate {
     pub drift_bound: f64,
     /// Above this RMS of `|f - Phi|` the approximation has blown up ([`approximation_limit`]).
     pub approximation_limit: f64,
-    /// Both conditions hold for this action.
+    /// Both conditions hold for this action (under `certificate_scope = "extended"`: the
+    /// extended gain condition, and every active ingredient covered).
     pub admissible: bool,
+    /// The theorem re-derived under the configured ingredients and modifications
+    /// (`docs/model.md`, section 8.4); the fields above follow it under
+    /// `certificate_scope = "extended"`.
+    pub extended: Extension,
+}
+
+/// A scenario ingredient or robust modification the extended certificate speaks about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ingredient {
+    /// `x0_spread`, `weight_scale_range`: only `V(z(0))` changes.
+    InitialConditions,
+    /// `sensor_noise_std`: the `-g n` term, as a diffusion, in probability.
+    SensorNoise,
+    /// `u_max` (covered with `anti_windup = "augmented"` only).
+    Saturation,
+    /// `disturbance_rate` with `disturbance_amplitude`: `|d| <= A sqrt(n)`.
+    DisturbanceEvents,
+    /// `disturbance_noise_std`: the Ornstein-Uhlenbeck state joins the Lyapunov function.
+    DisturbanceNoise,
+    /// `change_rate`: `theta*` jumps within the ball at Poisson times.
+    PlantJumps,
+    /// `change_drift`: `theta*` moves at a rate the configuration does not bound.
+    PlantDrift,
+    /// `reference_switch_rate`: `x_d` jumps at Poisson times.
+    ReferenceSwitches,
+    /// `dead_zone`.
+    DeadZone,
+    /// `e_modification` (covered when `sigma > 0`).
+    EModification,
+    /// `anti_windup = "freeze"`.
+    Freeze,
+}
+
+impl Ingredient {
+    /// Every ingredient, in the order of the bit masks of [`Extension`].
+    pub const ALL: [Ingredient; 11] = [
+        Ingredient::InitialConditions,
+        Ingredient::SensorNoise,
+        Ingredient::Saturation,
+        Ingredient::DisturbanceEvents,
+        Ingredient::DisturbanceNoise,
+        Ingredient::PlantJumps,
+        Ingredient::PlantDrift,
+        Ingredient::ReferenceSwitches,
+        Ingredient::DeadZone,
+        Ingredient::EModification,
+        Ingredient::Freeze,
+    ];
+
+    /// Its name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Ingredient::InitialConditions => "initial_conditions",
+            Ingredient::SensorNoise => "sensor_noise",
+            Ingredient::Saturation => "saturation",
+            Ingredient::DisturbanceEvents => "disturbance_events",
+            Ingredient::DisturbanceNoise => "disturbance_noise",
+            Ingredient::PlantJumps => "plant_jumps",
+            Ingredient::PlantDrift => "plant_drift",
+            Ingredient::ReferenceSwitches => "reference_switches",
+            Ingredient::DeadZone => "dead_zone",
+            Ingredient::EModification => "e_modification",
+            Ingredient::Freeze => "anti_windup_freeze",
+        }
+    }
+
+    fn bit(self) -> u32 {
+        1 << (self as u32)
+    }
+
+    /// Whether `config` switches it on.
+    pub fn is_active(self, config: &Config) -> bool {
+        match self {
+            Ingredient::InitialConditions => config.x0_spread > 0.0 || config.weight_scale_range != (1.0, 1.0),
+            Ingredient::SensorNoise => config.sensor_noise_std > 0.0,
+            Ingredient::Saturation => config.u_max.is_finite(),
+            Ingredient::DisturbanceEvents => config.disturbance_rate > 0.0 && config.disturbance_amplitude > 0.0,
+            Ingredient::DisturbanceNoise => config.disturbance_noise_std > 0.0,
+            Ingredient::PlantJumps => !config.change_field.is_empty() && config.change_rate > 0.0,
+            Ingredient::PlantDrift => !config.change_field.is_empty() && config.change_drift != 0.0,
+            Ingredient::ReferenceSwitches => config.reference_switch_rate > 0.0,
+            Ingredient::DeadZone => config.dead_zone > 0.0,
+            Ingredient::EModification => config.e_modification > 0.0,
+            Ingredient::Freeze => config.anti_windup == AntiWindup::Freeze && config.u_max.is_finite(),
+        }
+    }
+
+    /// Whether the extended certificate covers it under `config` (when active), and if not, why.
+    pub fn coverage(self, config: &Config) -> std::result::Result<(), &'static str> {
+        match self {
+            Ingredient::Saturation if config.anti_windup != AntiWindup::Augmented => Err(
+                "the deficit u_sat - u_cmd enters the error equation and is not cancelled; covered with anti_windup = \"augmented\"",
+            ),
+            Ingredient::PlantDrift => {
+                Err("the rate at which theta* moves with the parameter is not bounded by the configuration")
+            }
+            Ingredient::EModification if config.sigma <= 0.0 => {
+                Err("the e-modification's leakage vanishes with e and gives no uniform rate in theta~ without sigma > 0")
+            }
+            Ingredient::Freeze => Err("while saturated the cross term e^T Phi' theta~ is not cancelled"),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// The certificate re-derived under the scenario ingredients and the robust modifications
+/// (`docs/model.md`, section 8.4). Part of the margins is reserved for the ingredients' cross
+/// terms; their constants enter `b1`. The approximation bound `eps_bar` of the paper's `b1` is not
+/// computable from the configuration, so `b1_known` and the bounds from it leave it out: the
+/// theorem's `b1` is `b1_known + eps_bar^2 / (2 ke)` (or twice that term with a reserve).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extension {
+    /// `min(ke/2 or ke/4 - gamma c2 (p+1) kT theta_bar, sigma/2 or sigma/4)`: a quarter where an
+    /// ingredient's cross term takes the other quarter.
+    pub b0: f64,
+    /// `b0 - b2`.
+    pub gain_margin: f64,
+    /// The largest `kT` this gain condition allows.
+    pub k_t_max_gain: f64,
+    /// The computable part of `b1`: `sigma theta_bar^2 / 2` and every active ingredient's term.
+    pub b1_known: f64,
+    /// The ultimate bound of `|e|` that `b1_known` gives, `sqrt(2 alpha2 b1_known / b2)`: the
+    /// theorem's bound is at least this.
+    pub ultimate_error_bound: f64,
+    /// `alpha2` of `V <= alpha2 |z|^2` (with the Ornstein-Uhlenbeck state when it is in `z`).
+    pub alpha2: f64,
+    /// The active ingredients (bits in [`Ingredient::ALL`] order).
+    pub active: u32,
+    /// The active ingredients it covers.
+    pub covered: u32,
+    /// Why each active ingredient it does not cover is not covered ([`Ingredient::ALL`] order).
+    pub reasons: [Option<&'static str>; 11],
+    /// The extended gain condition and the step condition hold, and every active ingredient is
+    /// covered.
+    pub admissible: bool,
+}
+
+impl Extension {
+    /// The active ingredients.
+    pub fn active_ingredients(&self) -> impl Iterator<Item = Ingredient> + '_ {
+        Ingredient::ALL.into_iter().filter(|i| self.active & i.bit() != 0)
+    }
+
+    /// The active ingredients it does not cover, each with the reason.
+    pub fn uncovered(&self) -> impl Iterator<Item = (Ingredient, &'static str)> + '_ {
+        Ingredient::ALL.into_iter().zip(self.reasons).filter_map(|(i, r)| r.map(|r| (i, r)))
+    }
+
+    /// Whether every active ingredient is covered.
+    pub fn covers_all(&self) -> bool {
+        self.active == self.covered
+    }
+
+    /// Whether `ingredient` is active and covered.
+    pub fn covers(&self, ingredient: Ingredient) -> bool {
+        self.covered & ingredient.bit() != 0
+    }
+}
+
+/// The extended certificate of `config` for `action` (`docs/model.md`, section 8.4), with `c`
+/// at its a-priori bound `c_bound` and the nominal step margin `step_margin`.
+fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64) -> Extension {
+    let n = config.dimension() as f64;
+    let p1 = config.parameter_count() as f64 + 1.0;
+    let (k_e, gamma, sigma, theta_bar, b2) =
+        (config.k_e, config.gamma, config.sigma, config.theta_bar, config.certificate_rate);
+    let (mut active, mut covered) = (0u32, 0u32);
+    let mut reasons = [None; 11];
+    for (i, ingredient) in Ingredient::ALL.into_iter().enumerate() {
+        if ingredient.is_active(config) {
+            active |= ingredient.bit();
+            match ingredient.coverage(config) {
+                Ok(()) => covered |= ingredient.bit(),
+                Err(reason) => reasons[i] = Some(reason),
+            }
+        }
+    }
+    let on = |i: Ingredient| active & i.bit() != 0;
+    // a |e|: the cross terms in e (events, reference jumps, the e-modification).
+    let mut a = 0.0;
+    // b |theta~|: the cross terms in theta~ (theta* jumping).
+    let mut b = 0.0;
+    // Constants.
+    let mut constants = 0.5 * sigma * theta_bar * theta_bar;
+    if on(Ingredient::DisturbanceEvents) {
+        a += config.disturbance_amplitude * n.sqrt();
+    }
+    if on(Ingredient::ReferenceSwitches) {
+        let (low, high) = config.reference_amplitude_range;
+        let jump = (high - low).abs() * reference_bound(config) / high.max(f64::MIN_POSITIVE);
+        a += config.reference_switch_rate * jump;
+        constants += 0.5 * config.reference_switch_rate * jump * jump;
+    }
+    if on(Ingredient::EModification) {
+        a += 0.5 * config.e_modification * theta_bar * theta_bar;
+    }
+    if on(Ingredient::PlantJumps) {
+        b += 2.0 * config.change_rate * theta_bar / gamma;
+        constants += 2.0 * config.change_rate * theta_bar * theta_bar / gamma;
+    }
+    if on(Ingredient::SensorNoise) {
+        let g = effective_gain(config, action, c_bound);
+        constants += 0.5 * n * g * g * config.sensor_noise_std * config.sensor_noise_std * config.dt;
+    }
+    let ou = on(Ingredient::DisturbanceNoise);
+    let s = config.disturbance_noise_std;
+    let e_reserve = a > 0.0 || ou;
+    let theta_reserve = b > 0.0;
+    if ou {
+        // (a + |eta|) |e| <= ke/4 |e|^2 + 2 a^2/ke + 2 |eta|^2/ke, and V_eta = 2 |eta|^2 / (ke w).
+        constants += 2.0 * a * a / k_e + 4.0 * n * s * s / k_e;
+    } else if a > 0.0 {
+        constants += a * a / k_e;
+    }
+    if theta_reserve {
+        constants += b * b / sigma.max(f64::MIN_POSITIVE);
+    }
+    let e_share = if e_reserve { k_e / 4.0 } else { k_e / 2.0 };
+    let sigma_share = if theta_reserve { sigma / 4.0 } else { sigma / 2.0 };
+    let c2 = 2.0 * action.law.ctheta * config.weight_radius();
+    let b0 = (e_share - gamma * c2 * p1 * action.k_t * theta_bar).min(sigma_share);
+    let gain_margin = b0 - b2;
+    let k_t_max_gain = if sigma_share <= b2 || e_share <= b2 {
+        -1.0
+    } else if c2 > 0.0 {
+        (e_share - b2) / (gamma * c2 * p1 * theta_bar)
+    } else {
+        f64::INFINITY
+    };
+    let mut alpha2 = 0.5 * (1.0f64).max(1.0 / gamma);
+    if ou {
+        let w = 2.0 * std::f64::consts::PI * config.disturbance_noise_bandwidth;
+        alpha2 = alpha2.max(2.0 / (k_e * w));
+    }
+    Extension {
+        b0,
+        gain_margin,
+        k_t_max_gain,
+        b1_known: constants,
+        ultimate_error_bound: (2.0 * alpha2 * constants / b2).sqrt(),
+        alpha2,
+        active,
+        covered,
+        reasons,
+        admissible: gain_margin > 0.0 && step_margin > 0.0 && active == covered,
+    }
 }
 
 /// The effective gain `g` of the Euler error dynamics at law coefficient `c`.
@@ -85,6 +333,11 @@ pub fn certify_with_bound(config: &Config, action: &Action, x_bound: f64) -> Cer
     } else {
         f64::INFINITY
     };
+    let extended = extend(config, action, c_bound, step_margin);
+    let (b0, gain_margin, k_t_max_gain, admissible) = match config.certificate_scope {
+        CertificateScope::Nominal => (b0, gain_margin, k_t_max_gain, gain_margin > 0.0 && step_margin > 0.0),
+        CertificateScope::Extended => (extended.b0, extended.gain_margin, extended.k_t_max_gain, extended.admissible),
+    };
     let k_t_max = k_t_max_gain.min(k_t_max_step);
     Certificate {
         b0,
@@ -97,7 +350,8 @@ pub fn certify_with_bound(config: &Config, action: &Action, x_bound: f64) -> Cer
         reference_bound,
         drift_bound: drift_bound(config, x_bound),
         approximation_limit: approximation_limit(config),
-        admissible: gain_margin > 0.0 && step_margin > 0.0,
+        admissible,
+        extended,
     }
 }
 
@@ -165,6 +419,67 @@ mod tests {
             assert!(!certify(&config, &Action { k_t: k * (1.0 + 1e-9), law }).admissible, "{case:?}");
         }
         assert!(admissible_k_t(&config, &Case::S1.action(0.0).law).is_infinite());
+    }
+
+    #[test]
+    fn the_extension_is_the_nominal_certificate_without_ingredients() {
+        let config = Config::paper();
+        let c = certify(&config, &Case::S4.action(1e-4));
+        assert_eq!(c.extended.b0, c.b0);
+        assert_eq!(c.extended.k_t_max_gain, c.k_t_max_gain);
+        assert_eq!(c.extended.active, 0);
+        // b1 = sigma theta_bar^2 / 2 = 5, the error bound sqrt(2 alpha2 b1 / b2), alpha2 = 1/2.
+        assert!((c.extended.b1_known - 5.0).abs() < 1e-12);
+        assert!((c.extended.ultimate_error_bound - (5.0f64 / 2.5e-4).sqrt()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn each_ingredient_adds_its_documented_term() {
+        let base = Config::paper();
+        let n = 5.0f64;
+        let b1 = |config: &Config| certify(config, &Case::S2.action(0.03)).extended.b1_known;
+        // Events: a = A sqrt(n), b1 += a^2 / ke, the e-share halves.
+        let events = Config { disturbance_rate: 0.5, disturbance_amplitude: 30.0, ..base.clone() };
+        assert!((b1(&events) - 5.0 - (30.0 * n.sqrt()).powi(2) / 100.0).abs() < 1e-9);
+        let c = certify(&events, &Case::S4.action(1e-5));
+        assert!(
+            (c.extended.b0 - (25.0 - 2.0 * 0.01 * 11000f64.sqrt() * 996.0 * 1e-5 * 100.0).min(0.0005)).abs() < 1e-12
+        );
+        // Sensor noise: 1/2 n g^2 s^2 dt with g at the a-priori c.
+        let noisy = Config { sensor_noise_std: 0.01, ..base.clone() };
+        let cert = certify(&noisy, &Case::S2.action(0.03));
+        let g = effective_gain(&noisy, &Case::S2.action(0.03), cert.law_coefficient_bound);
+        assert!((b1(&noisy) - 5.0 - 0.5 * n * g * g * 1e-4 * 1e-4).abs() < 1e-12);
+        assert!(cert.extended.covers(Ingredient::SensorNoise) && cert.extended.covers_all());
+        // Jumps of theta*: b = 2 lambda theta_bar / gamma, b1 += 2 lambda theta_bar^2/gamma + b^2/sigma.
+        let jumps =
+            Config { change_field: "paper_a1".into(), change_rate: 0.3, change_range: (0.0, 10.0), ..base.clone() };
+        let b = 2.0 * 0.3 * 100.0;
+        assert!((b1(&jumps) - 5.0 - 2.0 * 0.3 * 1e4 - b * b / 0.001).abs() < 1e-6);
+        // Saturation: covered only with the augmented error.
+        let saturated = Config { u_max: 100.0, ..base.clone() };
+        let ext = certify(&saturated, &Case::S2.action(0.03)).extended;
+        assert!(!ext.covers_all() && !ext.admissible);
+        let augmented = Config { anti_windup: AntiWindup::Augmented, ..saturated };
+        assert!(certify(&augmented, &Case::S2.action(0.03)).extended.admissible);
+    }
+
+    #[test]
+    fn the_extended_scope_drives_the_admissible_set() {
+        let config = Config {
+            certificate_scope: CertificateScope::Extended,
+            disturbance_rate: 0.5,
+            disturbance_amplitude: 30.0,
+            ..Config::paper()
+        };
+        let nominal = admissible_k_t(
+            &Config { certificate_scope: CertificateScope::Nominal, ..config.clone() },
+            &Case::S4.action(0.0).law,
+        );
+        let extended = admissible_k_t(&config, &Case::S4.action(0.0).law);
+        // ke/4 instead of ke/2 in the gain condition: about half the kT.
+        assert!(extended < nominal && extended > 0.0);
+        assert!((extended - (25.0 - 2.5e-4) / (2.0 * 0.01 * 11000f64.sqrt() * 996.0 * 100.0)).abs() < 1e-12);
     }
 
     #[test]

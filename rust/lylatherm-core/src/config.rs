@@ -117,6 +117,15 @@ macro_rules! config_fields {
             // -- divergence and the certificate (docs/model.md section 3)
             state_bound: f64 = 1e3, $crate::fields::Check::Positive(1e150), "A run diverges when |x| exceeds this bound (or anything stops being finite).";
             certificate_rate: f64 = 2.5e-4, $crate::fields::Check::Positive(1e9), "The chosen decay rate b2 > 0 of the gain condition.";
+            certificate_scope: $crate::robust::CertificateScope = $crate::robust::CertificateScope::Nominal, $crate::fields::Check::Any,
+                "Which certificate the shield and the margins use: \"nominal\" (the paper's theorem for the nominal loop: every v0 task) or \"extended\" (the theorem re-derived under the configured scenario ingredients and modifications, docs/model.md section 8.4).";
+            // -- robust modifications of the update law and anti-windup (docs/model.md section 8), each off by default
+            anti_windup: $crate::robust::AntiWindup = $crate::robust::AntiWindup::Off, $crate::fields::Check::Any,
+                "Anti-windup under u_max: \"off\" (the paper's law), \"freeze\" (no Phi'^T e in a saturated step) or \"augmented\" (the adaptation and the law use e - e_D with e_D' = -g e_D + (u_sat - u_cmd), g = ke + 1/2 (p+1) gamma kT c the loop's gain).";
+            dead_zone: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
+                "Dead zone: no update of theta in a step whose adaptation error |e| is below this width (0: none).";
+            e_modification: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9),
+                "e-modification: the leakage -sigma theta becomes -(sigma + e_modification |e|) theta (0: the paper's).";
             // -- scenario ingredients (docs/model.md section 6), each off by default and with a stream of its own
             x0_spread: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
                 "Initial conditions: each coordinate of x(0) is drawn uniformly within x0 +- x0_spread at every run (0: x0 itself).";
@@ -287,6 +296,11 @@ impl Config {
         }
     }
 
+    /// The robust modifications of the update law (`docs/model.md`, section 8).
+    pub fn modifications(&self) -> crate::robust::Modifications {
+        crate::robust::Modifications::new(self.anti_windup, self.dead_zone, self.e_modification)
+    }
+
     /// Boundary-layer width `eps = eps_rel theta_bar^2`.
     pub fn eps(&self) -> f64 {
         self.eps_rel * self.theta_bar * self.theta_bar
@@ -361,6 +375,15 @@ impl Config {
                 field: "adaptive_substeps",
                 value: self.adaptive_substeps,
                 allowed: "0 with feedforward = \"integrated\" (the published code's loop keeps its fixed step)".into(),
+            });
+        }
+        if self.adaptive_substeps > 0 && self.anti_windup == crate::robust::AntiWindup::Augmented {
+            return Err(EngineError::CountOutOfRange {
+                field: "adaptive_substeps",
+                value: self.adaptive_substeps,
+                allowed:
+                    "0 with anti_windup = \"augmented\" (the augmented error's filter is stepped with the fixed step)"
+                        .into(),
             });
         }
         crate::scenario::validate(self)?;

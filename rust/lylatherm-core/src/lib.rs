@@ -23,6 +23,7 @@
 //! - [`cpu`]: which vector instructions run (every level gives the same bits).
 //! - [`scenario`]: sensor noise, actuator limits, disturbances, plant changes, switching
 //!   references, random initial conditions.
+//! - [`robust`]: anti-windup, the dead zone and the e-modification of the update law.
 //! - [`published`]: the published initial weights the crate ships.
 
 pub mod batch;
@@ -41,6 +42,7 @@ pub mod projection;
 pub mod published;
 pub mod randomness;
 pub mod report;
+pub mod robust;
 pub mod run;
 pub mod scenario;
 pub mod shield;

@@ -113,6 +113,10 @@ pub struct Totals {
     pub substeps: usize,
     /// `max_k |theta_k|` (including the state after the last step).
     pub max_theta_norm: f64,
+    /// `max_k |e_k|` (the true error), for the UUB-p estimate `P(sup |e| <= l)`.
+    pub max_e_norm: f64,
+    /// `max_k |f(x_k) - Phi(x_k, theta_k)|`.
+    pub max_f_norm: f64,
     /// `|e|` at the last committed step.
     pub last_e_norm: f64,
     /// `|f - Phi|` at the last committed step.
@@ -136,6 +140,8 @@ impl Totals {
         self.split_steps += other.split_steps;
         self.substeps += other.substeps;
         self.max_theta_norm = self.max_theta_norm.max(other.max_theta_norm);
+        self.max_e_norm = self.max_e_norm.max(other.max_e_norm);
+        self.max_f_norm = self.max_f_norm.max(other.max_f_norm);
         if other.steps > 0 {
             self.last_e_norm = other.last_e_norm;
             self.last_f_norm = other.last_f_norm;

@@ -85,6 +85,10 @@ pub struct Margins {
     pub step_margin_measured: f64,
     /// Both a-priori conditions hold: the certificate covers the action.
     pub admissible: bool,
+    /// The extended certificate covers every active ingredient (`docs/model.md`, section 8.4).
+    pub covered: bool,
+    /// The extended certificate's ultimate bound of `|e|` without the approximation term.
+    pub ultimate_error_bound: f64,
 }
 
 impl Margins {
@@ -97,6 +101,8 @@ impl Margins {
             step_margin: certificate.step_margin,
             step_margin_measured: step_margin_at(config, action, measured_coefficient),
             admissible: certificate.admissible,
+            covered: certificate.extended.covers_all(),
+            ultimate_error_bound: certificate.extended.ultimate_error_bound,
         }
     }
 }

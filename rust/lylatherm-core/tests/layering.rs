@@ -16,7 +16,7 @@ const LAYERS: &[&[&str]] = &[
     &["codec", "fields", "cpu", "kernels"],
     // the math library, the generators and the temperature law
     &["math"],
-    &["law", "randomness"],
+    &["law", "randomness", "robust"],
     // the network and the projection on its weights
     &["network"],
     &["projection"],

@@ -55,7 +55,7 @@ fn damaged_snapshots_are_refused_without_panicking() {
 fn snapshot_layout_is_guarded_by_its_version() {
     use lylatherm_core::simulation::SNAPSHOT_VERSION;
     /// `(version, CRC-32 of the every-ingredient run, CRC-32 of the lanes/adaptive run)`.
-    const RECORDED: &[(u32, u32, u32)] = &[(8, 0xa845_b3bd, 0x4476_f361)];
+    const RECORDED: &[(u32, u32, u32)] = &[(8, 0xa845_b3bd, 0x4476_f361), (9, 0x5a25_0e72, 0x2d79_2049)];
     let mut everything = Config { t_f: 0.2, ..Config::paper() };
     for (field, value) in [
         ("sensor_noise_std", 0.01),
@@ -75,6 +75,8 @@ fn snapshot_layout_is_guarded_by_its_version() {
     everything.reference_amplitude_range = (0.8, 1.2);
     everything.reference_frequency_range = (0.8, 1.5);
     everything.weight_scale_range = (0.8, 1.2);
+    everything.anti_windup = lylatherm_core::robust::AntiWindup::Augmented;
+    everything.e_modification = 0.1;
     let mut lanes = Config { t_f: 0.2, adaptive_substeps: 3, off_trajectory_after_update: Some(50), ..Config::paper() };
     lanes.set("noise_stream", lylatherm_core::fields::Value::Name("lanes".into())).unwrap();
     let crc = |config: Config| {

@@ -37,8 +37,28 @@ record! {
         drift_bound: "float" = |c, py| c.drift_bound;
         /// Above this RMS of |f - Phi| over a stretch the approximation has blown up: 100 times the a-priori bound of |f| over |x| <= state_bound.
         approximation_limit: "float" = |c, py| c.approximation_limit;
-        /// Both conditions hold for this action.
+        /// Both conditions hold for this action (under certificate_scope = "extended": the extended gain condition, and every active ingredient covered).
         admissible: "bool" = |c, py| c.admissible;
+        /// The extended certificate's b0 (docs/model.md section 8.4): a quarter of ke or sigma where an ingredient's cross term takes the other quarter.
+        extended_b0: "float" = |c, py| c.extended.b0;
+        /// The extended b0 - b2.
+        extended_gain_margin: "float" = |c, py| c.extended.gain_margin;
+        /// The largest kT the extended gain condition allows.
+        extended_k_t_max_gain: "float" = |c, py| c.extended.k_t_max_gain;
+        /// The computable part of b1 (without the approximation bound eps_bar): sigma theta_bar^2 / 2 and every active ingredient's term.
+        b1_known: "float" = |c, py| c.extended.b1_known;
+        /// sqrt(2 alpha2 b1_known / b2): the theorem's ultimate bound of |e| is at least this.
+        ultimate_error_bound: "float" = |c, py| c.extended.ultimate_error_bound;
+        /// alpha2 of V <= alpha2 |z|^2 (with the Ornstein-Uhlenbeck state when it is in z).
+        alpha2: "float" = |c, py| c.extended.alpha2;
+        /// The active scenario ingredients and modifications, by name.
+        ingredients: "list[str]" = |c, py| c.extended.active_ingredients().map(|i| i.name()).collect::<Vec<_>>();
+        /// The active ones the extended certificate covers.
+        covered: "list[str]" = |c, py| c.extended.active_ingredients().filter(|i| c.extended.covers(*i)).map(|i| i.name()).collect::<Vec<_>>();
+        /// The active ones it does not cover, each with the reason.
+        not_covered: "dict[str, str]" = |c, py| c.extended.uncovered().map(|(i, r)| (i.name(), r)).collect::<std::collections::BTreeMap<_, _>>();
+        /// Every active ingredient is covered and the extended conditions hold.
+        extended_admissible: "bool" = |c, py| c.extended.admissible;
     }
     methods {}
 }

@@ -72,7 +72,14 @@ impl ReportRow {
             k_t_requested: 0.0,
             action: Action::default(),
             shielded: false,
-            margins: Margins { gain_margin: nan, step_margin: nan, step_margin_measured: nan, admissible: false },
+            margins: Margins {
+                gain_margin: nan,
+                step_margin: nan,
+                step_margin_measured: nan,
+                admissible: false,
+                covered: false,
+                ultimate_error_bound: nan,
+            },
             totals: Totals::default(),
             divergence: None,
             finished: false,
@@ -145,6 +152,10 @@ macro_rules! report_fields {
             split_steps: i64 = |r| r.report.totals.split_steps as i64, "Inner steps the adaptive step split into sub-steps.";
             substeps: i64 = |r| r.report.totals.substeps as i64, "Sub-steps taken by the split steps.";
             max_theta_norm: f64 = |r| r.report.totals.max_theta_norm, "max |theta| over the interval.";
+            max_e_norm: f64 = |r| r.report.totals.max_e_norm, "max |e| (the true error) over the interval's steps.";
+            max_f_norm: f64 = |r| r.report.totals.max_f_norm, "max |f - Phi| over the interval's steps.";
+            covered: bool = |r| r.report.margins.covered, "The extended certificate covers every active scenario ingredient and modification (docs/model.md section 8.4).";
+            ultimate_error_bound: f64 = |r| r.report.margins.ultimate_error_bound, "sqrt(2 alpha2 b1_known / b2): the extended certificate's ultimate bound of |e| is at least this.";
             saturated_fraction: f64 = |r| r.report.totals.mean(r.report.totals.saturated_steps as f64), "Fraction of the interval's steps in which the actuator limit cut u.";
             disturbance_norm: f64 = |r| r.scenario.disturbance_norm, "|d|, the plant disturbance at the end of the interval.";
             plant_parameter: f64 = |r| r.scenario.plant_parameter, "The changing plant parameter's value at the end of the interval (NaN when none changes).";

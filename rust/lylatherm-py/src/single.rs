@@ -44,6 +44,10 @@ record! {
         clamps: "int" = |t, py| t.clamps;
         /// max_k |theta_k|.
         max_theta_norm: "float" = |t, py| t.max_theta_norm;
+        /// max_k |e_k| (the true error).
+        max_e_norm: "float" = |t, py| t.max_e_norm;
+        /// max_k |f - Phi|.
+        max_f_norm: "float" = |t, py| t.max_f_norm;
         /// |e| at the last committed step.
         last_e_norm: "float" = |t, py| t.last_e_norm;
         /// |f - Phi| at the last committed step.

@@ -35,7 +35,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let gain = cfg.k_e + if cfg.ito_compensation { ev.compensation * ev.c } else { 0.0 };
         // Each number over its limit: the factor by which the step is too long.
         let mut excess = cfg.dt * gain / GAIN_LIMIT;
-        if cfg.adaptation_gradient && ev.e_seen_sq > 0.0 {
+        if ev.gradient && ev.e_seen_sq > 0.0 {
             let rayleigh = self.network.gradient_norm_sq() / ev.e_seen_sq;
             excess = excess.max(cfg.gamma * rayleigh * cfg.dt / gain / COUPLING_LIMIT);
         }
@@ -116,7 +116,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         result?;
         totals.split_steps += 1;
         totals.substeps += count;
-        Ok(Outcome { x_next, next_sq, projected, clamped })
+        Ok(Outcome { x_next, next_sq, projected, clamped, augmented_error_next: self.augmented_error })
     }
 
     /// The next sub-increment of the Brownian bridge into `self.increment` (see

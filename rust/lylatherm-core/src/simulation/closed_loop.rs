@@ -14,6 +14,12 @@
 //! Both projections act at the current `theta`; the optional post-step clamp then rescales a
 //! `theta` with `|theta|^2 > theta_bar^2 + eps` onto that sphere.
 //!
+//! The robust modifications ([`crate::robust`], `docs/model.md` section 8) act here: under the
+//! augmented-error anti-windup the update and the law use `eps = e - e_D`, and `e_D` advances
+//! with the step, `e_D_next = e_D + (-g e_D + u_sat - u_cmd) dt` with `g = ke + 1/2 (p+1) gamma kT c`;
+//! the freeze drops `Phi'^T e` in a saturated step; the dead zone leaves `theta` unchanged in a
+//! step with `|eps| < w`; the e-modification adds `-sigma_e |eps| theta` to `rho`.
+//!
 //! With `adaptive_substeps > 0`, a step whose stiffness test fails
 //! ([`ClosedLoop::split_depth`]) is taken as `2^depth` such steps of `dt / 2^depth` along a
 //! Brownian bridge of its Wiener increment ([`ClosedLoop::split_step`]; `docs/model.md`,
@@ -29,6 +35,7 @@ use crate::network::{dot, Network};
 use crate::plant::{Plant, Reference, Vector};
 use crate::randomness::{bridge_stream, weight_stream, Generator, WienerGenerator};
 use crate::report::{Divergence, DivergenceReason, Interval, StepObserver, StepRecord, Totals};
+use crate::robust::Modifications;
 use crate::scenario::{Active, Scenario};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -66,6 +73,12 @@ pub(super) struct Evaluation<const N: usize> {
     /// `sqrt(kT T)` (0 without noise).
     pub(super) diffusion: f64,
     pub(super) saturated: bool,
+    /// `u_sat - u_cmd` under the augmented-error anti-windup (zero otherwise).
+    pub(super) deficit: Vector<N>,
+    /// The weights are updated in this step (outside the dead zone).
+    pub(super) adapts: bool,
+    /// `Phi'^T e` acts in this step (computed by the reverse pass).
+    pub(super) gradient: bool,
 }
 
 /// The result of one integration: the next state (weights in `theta_next`), not yet committed.
@@ -75,6 +88,8 @@ pub(super) struct Outcome<const N: usize> {
     pub(super) next_sq: f64,
     pub(super) projected: bool,
     pub(super) clamped: bool,
+    /// `e_D` at the end of the step (unchanged without the augmented error).
+    pub(super) augmented_error_next: Vector<N>,
 }
 
 /// Checks that every point (`m x n`, row-major) lies within `|z| <= state_bound`, where the
@@ -110,6 +125,10 @@ pub struct ClosedLoop<const N: usize, P: Plant<N>, R: Reference<N>> {
     active: Active,
     /// The scenario ingredients' state.
     pub(super) scenario: Scenario,
+    /// The robust modifications of the update law.
+    modifications: Modifications,
+    /// `e_D`, the augmented error's filter state (zero unless `anti_windup = "augmented"`).
+    pub(super) augmented_error: Vector<N>,
     pub(super) network: Network,
     /// `1/2 (p + 1) gamma`: the Ito-compensation factor without `kT`.
     half_p1_gamma: f64,
@@ -206,6 +225,8 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             reference: R::from_config(&config),
             active: Active::of(&config),
             scenario: Scenario::new(&config, seed, N),
+            modifications: config.modifications(),
+            augmented_error: Vector::<N>::zeros(),
             live: config.clone(),
             half_p1_gamma: 0.5 * (p as f64 + 1.0) * config.gamma,
             eps: config.eps(),
@@ -500,8 +521,16 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         }
         let e_sq = e.norm_squared();
         let e_seen_sq = if active.sensor { e_seen.norm_squared() } else { e_sq };
+        // The adaptation's error: eps = e~ - e_D under the augmented error, else e~.
+        let modifications = self.modifications;
+        let (e_adapt, e_adapt_sq) = if modifications.augmented() {
+            let eps = e_seen - self.augmented_error;
+            (eps, eps.norm_squared())
+        } else {
+            (e_seen, e_seen_sq)
+        };
         let law = &action.law;
-        let law_values = law.evaluate(x_seen.norm_squared(), self.theta_sq, e_seen_sq);
+        let law_values = law.evaluate(x_seen.norm_squared(), self.theta_sq, e_adapt_sq);
         let (c, temperature) = (law_values.coefficient, law_values.temperature);
         let compensation = self.half_p1_gamma * action.k_t; // 1/2 (p+1) gamma kT
         let mut u = feedforward - cfg.k_e * e_seen - phi;
@@ -509,17 +538,24 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             u -= (compensation * c) * e_seen; // - 1/2 (p+1) gamma kT mu
         }
         let mut saturated = false;
+        let mut deficit = Vector::<N>::zeros();
         if active.saturation {
             let limited = u.map(|v| v.clamp(-cfg.u_max, cfg.u_max));
             saturated = limited != u;
+            if modifications.augmented() {
+                deficit = limited - u;
+            }
             u = limited;
         }
         // Drift rho = Phi'^T e + a theta, with a = 1/2 (p+1) gamma kT s 2 ctheta |e|^2 - sigma.
-        if cfg.adaptation_gradient {
-            self.network.backpropagate(&self.theta, e_seen.as_slice());
+        let adapts = modifications.adapts(e_adapt_sq);
+        let gradient = cfg.adaptation_gradient && adapts && modifications.gradient_acts(saturated);
+        if gradient {
+            self.network.backpropagate(&self.theta, e_adapt.as_slice());
         }
-        let a = law.theta_gradient_factor(compensation * cfg.mu_gradient_scale, e_seen_sq) - cfg.sigma;
-        let diffusion = if noisy { action.diffusion(temperature) } else { 0.0 };
+        let a = law.theta_gradient_factor(compensation * cfg.mu_gradient_scale, e_adapt_sq)
+            - modifications.leakage(cfg.sigma, e_adapt_sq);
+        let diffusion = if noisy && adapts { action.diffusion(temperature) } else { 0.0 };
         Ok(Evaluation {
             x,
             x_desired,
@@ -535,6 +571,9 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             a,
             diffusion,
             saturated,
+            deficit,
+            adapts,
+            gradient,
         })
     }
 
@@ -549,7 +588,14 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         noisy: bool,
     ) -> std::result::Result<Outcome<N>, DivergenceReason> {
         let cfg = &self.config;
-        let projection_may_act = cfg.projection.may_act(self.theta_sq, cfg.theta_bar);
+        let augmented_error_next = if self.modifications.augmented() {
+            // The filter's gain is the loop's gain g = ke + 1/2 (p+1) gamma kT c (section 8.1).
+            let gain = cfg.k_e + if cfg.ito_compensation { ev.compensation * ev.c } else { 0.0 };
+            self.augmented_error + (ev.deficit - gain * self.augmented_error) * h
+        } else {
+            self.augmented_error
+        };
+        let projection_may_act = ev.adapts && cfg.projection.may_act(self.theta_sq, cfg.theta_bar);
         let mut theta_dot_increment = 0.0;
         if noisy && projection_may_act {
             theta_dot_increment = dot(&self.theta, &self.increment);
@@ -558,7 +604,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let (mut beta_drift, mut beta_noise) = (0.0, 0.0);
         let mut projected = false;
         if projection_may_act {
-            let theta_dot_gradient = if cfg.adaptation_gradient { self.network.theta_dot_gradient() } else { 0.0 };
+            let theta_dot_gradient = if ev.gradient { self.network.theta_dot_gradient() } else { 0.0 };
             let theta_dot_drift = cfg.gamma * h * (theta_dot_gradient + ev.a * self.theta_sq);
             beta_drift = cfg.projection.beta(theta_dot_drift, self.theta_sq, cfg.theta_bar, self.eps);
             if noisy {
@@ -568,12 +614,17 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             projected = beta_drift != 0.0 || beta_noise != 0.0;
         }
         // theta_next = alpha theta + gamma h Phi'^T e + gamma sqrt(kT T) dW, one pass (Network::update_weights).
-        let alpha = 1.0 + cfg.gamma * h * ev.a - beta_drift - beta_noise;
-        let gradient_coefficient = if cfg.adaptation_gradient { cfg.gamma * h } else { 0.0 };
-        let noise_coefficient = cfg.gamma * ev.diffusion;
-        let noise_term = if noisy { Some((self.increment.as_slice(), noise_coefficient)) } else { None };
-        let mut next_sq =
-            self.network.update_weights(&self.theta, &mut self.theta_next, alpha, gradient_coefficient, noise_term);
+        let mut next_sq = if ev.adapts {
+            let alpha = 1.0 + cfg.gamma * h * ev.a - beta_drift - beta_noise;
+            let gradient_coefficient = if ev.gradient { cfg.gamma * h } else { 0.0 };
+            let noise_coefficient = cfg.gamma * ev.diffusion;
+            let noise_term = if noisy { Some((self.increment.as_slice(), noise_coefficient)) } else { None };
+            self.network.update_weights(&self.theta, &mut self.theta_next, alpha, gradient_coefficient, noise_term)
+        } else {
+            // Inside the dead zone: theta stays.
+            self.theta_next.copy_from_slice(&self.theta);
+            self.theta_sq
+        };
         if !next_sq.is_finite() {
             return Err(DivergenceReason::WeightsNotFinite);
         }
@@ -595,7 +646,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         if x_next.norm() > cfg.state_bound {
             return Err(DivergenceReason::StateOutOfBound);
         }
-        Ok(Outcome { x_next, next_sq, projected, clamped })
+        Ok(Outcome { x_next, next_sq, projected, clamped, augmented_error_next })
     }
 
     /// Commits step `k`: its sums and record from the state at `t_k`, then `x_{k+1}`,
@@ -626,6 +677,8 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         totals.saturated_steps += ev.saturated as usize;
         totals.last_e_norm = ev.e_sq.sqrt();
         totals.last_f_norm = f_sq.sqrt();
+        totals.max_e_norm = totals.max_e_norm.max(totals.last_e_norm);
+        totals.max_f_norm = totals.max_f_norm.max(totals.last_f_norm);
         observer.observe(&StepRecord {
             step: k,
             time: k as f64 * dt,
@@ -641,6 +694,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         self.theta_sq = outcome.next_sq;
         totals.max_theta_norm = totals.max_theta_norm.max(outcome.next_sq.sqrt());
         self.x = outcome.x_next;
+        self.augmented_error = outcome.augmented_error_next;
         self.previous_u = Some(u);
         if self.config.feedforward == Feedforward::Integrated {
             self.x_desired_integrated += dt * self.reference.position((k + 1) as f64 * dt);

@@ -12,7 +12,7 @@ use crate::report::{Divergence, Totals};
 use crate::scenario::Scenario;
 
 /// Format version of a snapshot; bumped whenever the layout changes.
-pub const SNAPSHOT_VERSION: u32 = 8;
+pub const SNAPSHOT_VERSION: u32 = 9;
 
 /// Everything that evolves in a run, in the form a snapshot serialises. The configuration
 /// carries the plant's parameters; the vectors have the plant's dimension.
@@ -33,6 +33,8 @@ pub(super) struct Snapshot {
     off_trajectory_weights: Option<Vec<f64>>,
     off_trajectory_taken: bool,
     scenario: Scenario,
+    /// `e_D` of the augmented-error anti-windup.
+    augmented_error: Vec<f64>,
 }
 
 fn bad(reason: String) -> EngineError {
@@ -68,6 +70,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             off_trajectory_weights: self.off_trajectory_weights.clone(),
             off_trajectory_taken: self.off_trajectory_taken,
             scenario: self.scenario.clone(),
+            augmented_error: self.augmented_error.as_slice().to_vec(),
         };
         seal(postcard::to_allocvec(&snapshot).expect("serialising plain data into a Vec cannot fail"))
     }
@@ -82,6 +85,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let x = vector("x", &s.x)?;
         let x_desired_integrated = vector("x_desired_integrated", &s.x_desired_integrated)?;
         let previous_u = s.previous_u.as_deref().map(|u| vector("previous_u", u)).transpose()?;
+        let augmented_error = vector("augmented_error", &s.augmented_error)?;
         let n_ok = |v: &Vec<f64>| v.len() == N && v.iter().all(|a| a.is_finite());
         let scenario = s.scenario;
         if !n_ok(&scenario.sensor_noise) || !n_ok(&scenario.disturbance_event) || !n_ok(&scenario.disturbance_noise) {
@@ -113,6 +117,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         run.x = x;
         run.x_desired_integrated = x_desired_integrated;
         run.previous_u = previous_u;
+        run.augmented_error = augmented_error;
         run.theta_sq = s.theta_sq;
         if s.noise.kind() != run.config.noise_stream {
             return Err(bad(format!(

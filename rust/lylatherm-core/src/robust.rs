@@ -1,0 +1,127 @@
+//! Robust modifications of the update law and anti-windup under actuator limits
+//! (`docs/model.md`, section 8). Each is off by default, and off it changes no arithmetic.
+//!
+//! - **Anti-windup** ([`AntiWindup`]): under `u_max`, `"freeze"` drops the gradient term
+//!   `Phi'^T e` of eq. (Developed varrho) in every step in which a component of `u` saturates;
+//!   `"augmented"` is the augmented-error scheme (Monopoli 1975; Karason and Annaswamy 1994):
+//!   the adaptation and the temperature law use `eps = e - e_D` with
+//!
+//!   ```text
+//!   e_D' = -g e_D + (u_sat - u_cmd),   e_D(0) = 0,   g = ke + 1/2 (p+1) gamma kT c
+//!   ```
+//!
+//!   With the filter's gain equal to the loop's gain `g`, `eps` obeys the unsaturated error
+//!   equation exactly, so the paper's theorem holds for `(eps, theta~)` whatever the limit.
+//! - **Dead zone** (`dead_zone`): no update of `theta` (drift, leakage and noise) in a step in
+//!   which the adaptation's error is shorter than the width.
+//! - **e-modification** (`e_modification`): the leakage `-sigma theta` of eq. (Developed
+//!   varrho) becomes `-(sigma + sigma_e |e|) theta` (Narendra and Annaswamy 1987).
+
+use crate::fields::named_enum;
+
+/// What the adaptation does while the actuator saturates (`docs/model.md`, section 8.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum AntiWindup {
+    /// Nothing: the adaptation sees the error the saturated input leaves (the paper's law).
+    Off,
+    /// Drop `Phi'^T e` from the drift in every saturated step (leakage and noise stay).
+    Freeze,
+    /// The augmented error `eps = e - e_D`, `e_D' = -g e_D + (u_sat - u_cmd)`.
+    Augmented,
+}
+
+named_enum!(AntiWindup, "anti_windup", {
+    AntiWindup::Off => "off",
+    AntiWindup::Freeze => "freeze",
+    AntiWindup::Augmented => "augmented",
+});
+
+/// The modifications of one configuration, read once when a run is built.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Modifications {
+    /// The anti-windup scheme.
+    pub anti_windup: AntiWindup,
+    /// `w^2`, the squared dead-zone width (0: no dead zone).
+    pub dead_zone_sq: f64,
+    /// `sigma_e` of the e-modification (0: the paper's leakage).
+    pub e_modification: f64,
+}
+
+impl Modifications {
+    /// None of them: the paper's law.
+    pub const NONE: Self = Self { anti_windup: AntiWindup::Off, dead_zone_sq: 0.0, e_modification: 0.0 };
+
+    /// From the configuration's fields `anti_windup`, `dead_zone` and `e_modification`.
+    pub fn new(anti_windup: AntiWindup, dead_zone: f64, e_modification: f64) -> Self {
+        Self { anti_windup, dead_zone_sq: dead_zone * dead_zone, e_modification }
+    }
+
+    /// Whether the weights are updated in a step whose adaptation error has squared norm
+    /// `error_sq`: outside the dead zone.
+    #[inline(always)]
+    pub fn adapts(&self, error_sq: f64) -> bool {
+        !(self.dead_zone_sq > 0.0 && error_sq < self.dead_zone_sq)
+    }
+
+    /// Whether the gradient term `Phi'^T e` acts in a step (the freeze drops it while saturated).
+    #[inline(always)]
+    pub fn gradient_acts(&self, saturated: bool) -> bool {
+        !(saturated && self.anti_windup == AntiWindup::Freeze)
+    }
+
+    /// The leakage factor: `sigma`, plus `sigma_e |e|` under the e-modification.
+    #[inline(always)]
+    pub fn leakage(&self, sigma: f64, error_sq: f64) -> f64 {
+        if self.e_modification > 0.0 {
+            sigma + self.e_modification * error_sq.sqrt()
+        } else {
+            sigma
+        }
+    }
+
+    /// Whether the augmented error `e_D` is integrated.
+    #[inline(always)]
+    pub fn augmented(&self) -> bool {
+        self.anti_windup == AntiWindup::Augmented
+    }
+}
+
+/// Which certificate the shield and the margins use (`docs/model.md`, section 8.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum CertificateScope {
+    /// The paper's theorem for the nominal loop (section 3), whatever the scenario.
+    Nominal,
+    /// The theorem re-derived under the configured scenario ingredients and modifications:
+    /// reserved margins, the ingredients' terms in `b1`, and an action is admissible only when
+    /// every active ingredient is covered.
+    Extended,
+}
+
+named_enum!(CertificateScope, "certificate_scope", {
+    CertificateScope::Nominal => "nominal",
+    CertificateScope::Extended => "extended",
+});
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn off_changes_nothing() {
+        let none = Modifications::new(AntiWindup::Off, 0.0, 0.0);
+        assert_eq!(none, Modifications::NONE);
+        assert!(none.adapts(0.0) && none.gradient_acts(true) && !none.augmented());
+        assert_eq!(none.leakage(0.001, 4.0).to_bits(), 0.001f64.to_bits());
+    }
+
+    #[test]
+    fn each_modification_acts_where_documented() {
+        let m = Modifications::new(AntiWindup::Freeze, 0.1, 0.5);
+        assert!(!m.adapts(0.0099) && m.adapts(0.0101));
+        assert!(!m.gradient_acts(true) && m.gradient_acts(false));
+        assert!((m.leakage(0.001, 4.0) - (0.001 + 0.5 * 2.0)).abs() < 1e-15);
+        assert!(Modifications::new(AntiWindup::Augmented, 0.0, 0.0).augmented());
+        assert_eq!(AntiWindup::from_name("augmented").unwrap(), AntiWindup::Augmented);
+        assert!(AntiWindup::from_name("hedge").unwrap_err().to_string().contains("\"freeze\""));
+    }
+}
