@@ -10,8 +10,9 @@ it is computable (section 8.4), and the same for the approximation error ``|f - 
 
 The supremum is over every inner step (the engine's ``max_e_norm`` of the interval ``[t0, T]``),
 not a sampled trace. A run that diverges counts as leaving every bound. The levels ``l`` are the
-quartiles of the supremum pooled over the task's ``kT`` grid, so they are the same for every
-``kT``; the table reports the probability at each.
+quartiles of the supremum pooled over the task's ``kT`` grid (a diverged run counting as an
+infinite supremum), so they are the same for every ``kT``; the table reports the probability at
+each.
 """
 
 from __future__ import annotations
@@ -83,6 +84,22 @@ class Point:
         return {"p": inside / sup.size, "low": low, "high": high, "inside": inside, "runs": int(sup.size)}
 
 
+def levels_of(pooled: np.ndarray) -> list[float]:
+    """The levels: the quartiles of the pooled suprema, a diverged run counting as an infinite
+    supremum, to two significant digits; a quartile that falls among the diverged runs is the
+    largest finite supremum (NaN when every run diverged).
+    """
+    finite = pooled[np.isfinite(pooled)]
+    if finite.size == 0:
+        return [math.nan] * len(LEVEL_QUANTILES)
+    levels = []
+    for q in LEVEL_QUANTILES:
+        with np.errstate(invalid="ignore"):
+            level = float(np.quantile(pooled, q))
+        levels.append(float(f"{level if math.isfinite(level) else finite.max():.2g}"))
+    return levels
+
+
 def measure_task(task_id: str, runs: int, points: int, t0: float, t_f: float, threads: int,
                  bar: tqdm | None = None) -> dict[str, Any]:
     """The study of one task: ``runs`` runs at each ``kT`` of its grid (0 and ``points - 1``
@@ -114,10 +131,8 @@ def measure_task(task_id: str, runs: int, points: int, t0: float, t_f: float, th
         results.append(Point(float(k_t), sup_e, sup_f))
         if bar is not None:
             bar.update(1)
-    pooled_e = np.concatenate([p.sup_e for p in results])
-    pooled_f = np.concatenate([p.sup_f for p in results])
-    levels_e = [float(f"{np.quantile(pooled_e, q):.2g}") for q in LEVEL_QUANTILES]
-    levels_f = [float(f"{np.quantile(pooled_f, q):.2g}") for q in LEVEL_QUANTILES]
+    levels_e = levels_of(np.concatenate([p.sup_e for p in results]))
+    levels_f = levels_of(np.concatenate([p.sup_f for p in results]))
     rows = []
     for point in results:
         certificate = _core.certify(config, point.k_t, task.default_law, None)
@@ -125,7 +140,7 @@ def measure_task(task_id: str, runs: int, points: int, t0: float, t_f: float, th
             "k_t": point.k_t,
             "diverged": int(np.sum(np.isinf(point.sup_e))),
             "sup_e_median": float(np.median(point.sup_e)),
-            "sup_e_q90": float(np.quantile(point.sup_e, 0.9)),
+            "sup_e_q90": float(np.quantile(point.sup_e, 0.9, method="higher")),
             "error": [{"level": lv, **point.probability(point.sup_e, lv)} for lv in levels_e],
             "approximation": [{"level": lv, **point.probability(point.sup_f, lv)} for lv in levels_f],
             "ultimate_error_bound": certificate.ultimate_error_bound,
@@ -134,6 +149,7 @@ def measure_task(task_id: str, runs: int, points: int, t0: float, t_f: float, th
             "certified": [{"level": lv, "p_lower": certified_lower_bound(certificate, config, lv, t0)}
                           for lv in (*levels_e, certificate.ultimate_error_bound * 10)],
             "sup_e": point.sup_e.tolist(),
+            "sup_f": point.sup_f.tolist(),
         })
     return {"task": task_id, "runs": runs, "t0": t0, "t_f": t_f, "levels_e": levels_e,
             "levels_f": levels_f, "k_t_max": task.k_t_max, "rows": rows}

@@ -3,6 +3,7 @@ trajectories, its intervals against the closed form, its bound against the certi
 command's files and errors."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -66,3 +67,12 @@ def test_the_command_writes_its_files_and_refuses_bad_input(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["uub", "--t0", "5", "--t-f", "1", "--out", str(tmp_path / "y")])
     assert "t0" in capsys.readouterr().err
+
+
+def test_the_levels_count_diverged_runs_as_infinite_and_a_diverged_run_is_never_inside():
+    pooled = np.array([0.1, 0.2, 0.3, 0.4, np.inf, np.inf])
+    # Quartiles with the diverged as +inf: 0.225, 0.35, then among the diverged: the largest finite.
+    assert uub.levels_of(pooled) == [0.23, 0.35, 0.4]
+    point = uub.Point(0.0, pooled, pooled)
+    assert point.probability(pooled, 1e300)["inside"] == 4
+    assert all(math.isnan(v) for v in uub.levels_of(np.array([np.inf, np.inf])))
