@@ -15,6 +15,7 @@ guarantee where the learning is", its "done when"):
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,7 @@ from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
 #: Seeds of this study (disjoint from training, evaluation and the UUB-p study).
 SEED_OFFSET = 60_000
-SCHEMES = ("off", "freeze", "augmented")
+SCHEMES = ("off", "freeze", "augmented", "augmented-freeze")
 
 
 def simulate_cases(seeds: list[int], t_f: float) -> list[dict[str, Any]]:
@@ -64,6 +65,8 @@ def simulate_cases(seeds: list[int], t_f: float) -> list[dict[str, Any]]:
             }
         row["augmented_minus_off_rms_e"] = summarize((rms_e["augmented"] - rms_e["off"]).tolist()).as_dict()
         row["augmented_minus_freeze_rms_e"] = summarize((rms_e["augmented"] - rms_e["freeze"]).tolist()).as_dict()
+        row["augmented_freeze_minus_off_rms_e"] = summarize(
+            (rms_e["augmented-freeze"] - rms_e["off"]).tolist()).as_dict()
         rows.append(row)
     return rows
 
@@ -116,6 +119,8 @@ def markdown(report: dict[str, Any]) -> str:
                      f"{fmt(row['augmented_minus_off_rms_e'])} |")
         lines.append(f"| {row['k_t']:g}, {row['u_max']:g} | augmented - freeze, paired | | | | "
                      f"{fmt(row['augmented_minus_freeze_rms_e'])} |")
+        lines.append(f"| {row['k_t']:g}, {row['u_max']:g} | augmented-freeze - off, paired | | | | "
+                     f"{fmt(row['augmented_freeze_minus_off_rms_e'])} |")
     lines += ["", f"LyLATherm-Disturbed-v1 (anti-windup on) against the same task with anti_windup = \"off\", "
               f"{report['disturbed'][0]['episodes']} episodes, paired.", "",
               "| kT | anti_windup | blown up | max abs(theta) | return | rms_e | steady rms_e | rms_f |",
@@ -135,9 +140,16 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=200)
     parser.add_argument("--t-f", type=float, default=2.0, help="the scripted runs' t_f (default 2)")
     parser.add_argument("--out", type=Path, default=Path("results/anti_windup"))
+    parser.add_argument("--reuse-disturbed", type=Path, default=None,
+                        help="take the episodes' part from this earlier anti_windup.json (same seeds)")
     args = parser.parse_args()
     seeds = list(range(SEED_OFFSET, SEED_OFFSET + args.seeds))
-    report = {"simulate": simulate_cases(seeds, args.t_f), "disturbed": disturbed_episodes(seeds)}
+    simulated = simulate_cases(seeds, args.t_f)
+    if args.reuse_disturbed is not None:
+        disturbed = json.loads(args.reuse_disturbed.read_text())["disturbed"]
+    else:
+        disturbed = disturbed_episodes(seeds)
+    report = {"simulate": simulated, "disturbed": disturbed}
     text = markdown(report)
     with atomic_directory(args.out) as work:
         write_json(work / "anti_windup.json", report)

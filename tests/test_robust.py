@@ -28,7 +28,8 @@ def robust_reference_run(theta, increments, k_t, law, u_max, anti_windup="off", 
     for k, dW in enumerate(increments):
         t = k * dt
         e = x - PAPER["x_d"](t)
-        eps = e - e_d if anti_windup == "augmented" else e
+        augmented = anti_windup in ("augmented", "augmented-freeze")
+        eps = e - e_d if augmented else e
         phi, gradient = network_and_gradient(x, theta, eps)
         c = c0 + cx * (x @ x) + ctheta * (theta @ theta) + ce * (eps @ eps)
         mu = c * eps
@@ -38,7 +39,7 @@ def robust_reference_run(theta, increments, k_t, law, u_max, anti_windup="off", 
         u = np.clip(u_cmd, -u_max, u_max)
         sat = bool(np.any(u != u_cmd))
         adapts = not (dead_zone > 0 and eps @ eps < dead_zone**2)
-        if anti_windup == "freeze" and sat:
+        if anti_windup in ("freeze", "augmented-freeze") and sat:
             gradient = np.zeros_like(gradient)
         leakage = sigma + e_modification * np.sqrt(eps @ eps)
         rho = gradient + 0.5 * (p + 1) * gamma * k_t * (2 * ctheta * (eps @ eps) * theta) - leakage * theta
@@ -57,7 +58,7 @@ def robust_reference_run(theta, increments, k_t, law, u_max, anti_windup="off", 
         phis.append(phi)
         gains.append(gain)
         x = x + (PAPER["drift"](x) + u) * dt
-        if anti_windup == "augmented":
+        if augmented:
             e_d = e_d + dt * (-gain * e_d + (u - u_cmd))
         theta = new
     return dict(x=np.array(xs), theta=theta, eps=np.array(epss), deficit=np.array(deficits),
@@ -81,10 +82,11 @@ def engine_and_reference(**modifications):
 @pytest.mark.parametrize("modifications", [
     dict(anti_windup="augmented"),
     dict(anti_windup="freeze"),
+    dict(anti_windup="augmented-freeze"),
     dict(dead_zone=0.6),
     dict(e_modification=0.5),
     dict(anti_windup="augmented", dead_zone=0.6, e_modification=0.5),
-], ids=["augmented", "freeze", "dead_zone", "e_modification", "all"])
+], ids=["augmented", "freeze", "augmented-freeze", "dead_zone", "e_modification", "all"])
 def test_each_modification_matches_the_numpy_reference_step_by_step(modifications):
     r, ref = engine_and_reference(**modifications)
     np.testing.assert_allclose(r.trajectories.x, ref["x"], rtol=1e-10, atol=1e-12)
@@ -164,6 +166,8 @@ def test_the_certificate_reports_what_it_covers():
     extended = L.certify("paper", case="S2", u_max=100.0, sensor_noise_std=0.01, anti_windup="augmented",
                          certificate_scope="extended")
     assert extended.covered == ["sensor_noise", "saturation"] and extended.admissible
+    both = L.certify("paper", case="S2", u_max=100.0, anti_windup="augmented-freeze", certificate_scope="extended")
+    assert set(both.not_covered) == {"saturation", "anti_windup_freeze"} and not both.admissible
     # Sensor noise: b1 grows with kT through the gain g = ke + 1/2 (p+1) gamma kT c.
     b1 = [L.certify("paper", case="S2", k_t=k, sensor_noise_std=0.01).b1_known for k in (0.0, 0.1, 1.0)]
     assert b1[0] < b1[1] < b1[2]

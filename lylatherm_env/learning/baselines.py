@@ -70,6 +70,8 @@ def hand_schedules(task: Task) -> list[Controller]:
     return family
 
 
+#: The anti-windup schemes of the robust baseline (under an actuator limit).
+ANTI_WINDUPS = ("augmented", "freeze", "augmented-freeze")
 #: Dead-zone widths of the robust baseline (the steady |e| of the family lies around 1e-2).
 DEAD_ZONES = (0.005, 0.02, 0.05)
 #: e-modification gains of the robust baseline.
@@ -78,13 +80,13 @@ E_MODIFICATIONS = (0.01, 0.1, 1.0)
 
 def robust_modifications(task: Task) -> list[dict[str, Any]]:
     """The robust modifications a constant ``kT`` is combined with, as configuration fields: the
-    two anti-windups under an actuator limit (when the task has none on), the dead zones of
+    anti-windups of :data:`ANTI_WINDUPS` under an actuator limit (other than the task's own), the dead zones of
     :data:`DEAD_ZONES` and the e-modifications of :data:`E_MODIFICATIONS`.
     """
     config = task.config
     modifications: list[dict[str, Any]] = []
-    if math.isfinite(config.u_max) and config.anti_windup == "off":
-        modifications += [{"anti_windup": "augmented"}, {"anti_windup": "freeze"}]
+    if math.isfinite(config.u_max):
+        modifications += [{"anti_windup": scheme} for scheme in ANTI_WINDUPS if scheme != config.anti_windup]
     modifications += [{"dead_zone": w} for w in DEAD_ZONES]
     modifications += [{"e_modification": s} for s in E_MODIFICATIONS]
     return modifications

@@ -72,7 +72,7 @@ pub enum Ingredient {
     DeadZone,
     /// `e_modification` (covered when `sigma > 0`).
     EModification,
-    /// `anti_windup = "freeze"`.
+    /// `anti_windup = "freeze"` or `"augmented-freeze"`.
     Freeze,
 }
 
@@ -126,7 +126,10 @@ impl Ingredient {
             Ingredient::ReferenceSwitches => config.reference_switch_rate > 0.0,
             Ingredient::DeadZone => config.dead_zone > 0.0,
             Ingredient::EModification => config.e_modification > 0.0,
-            Ingredient::Freeze => config.anti_windup == AntiWindup::Freeze && config.u_max.is_finite(),
+            Ingredient::Freeze => {
+                matches!(config.anti_windup, AntiWindup::Freeze | AntiWindup::AugmentedFreeze)
+                    && config.u_max.is_finite()
+            }
         }
     }
 
@@ -134,7 +137,7 @@ impl Ingredient {
     pub fn coverage(self, config: &Config) -> std::result::Result<(), &'static str> {
         match self {
             Ingredient::Saturation if config.anti_windup != AntiWindup::Augmented => Err(
-                "the deficit u_sat - u_cmd enters the error equation and is not cancelled; covered with anti_windup = \"augmented\"",
+                "the deficit u_sat - u_cmd enters the error equation and is not cancelled (under a freeze, also the cross term e^T Phi' theta~ while saturated); covered with anti_windup = \"augmented\"",
             ),
             Ingredient::PlantDrift => {
                 Err("the rate at which theta* moves with the parameter is not bounded by the configuration")

@@ -121,7 +121,7 @@ macro_rules! config_fields {
                 "Which certificate the shield and the margins use: \"nominal\" (the paper's theorem for the nominal loop: every v0 task) or \"extended\" (the theorem re-derived under the configured scenario ingredients and modifications, docs/model.md section 8.4).";
             // -- robust modifications of the update law and anti-windup (docs/model.md section 8), each off by default
             anti_windup: $crate::robust::AntiWindup = $crate::robust::AntiWindup::Off, $crate::fields::Check::Any,
-                "Anti-windup under u_max: \"off\" (the paper's law), \"freeze\" (no Phi'^T e in a saturated step) or \"augmented\" (the adaptation and the law use e - e_D with e_D' = -g e_D + (u_sat - u_cmd), g = ke + 1/2 (p+1) gamma kT c the loop's gain).";
+                "Anti-windup under u_max: \"off\" (the paper's law), \"freeze\" (no Phi'^T e in a saturated step), \"augmented\" (the adaptation and the law use e - e_D with e_D' = -g e_D + (u_sat - u_cmd), g = ke + 1/2 (p+1) gamma kT c the loop's gain) or \"augmented-freeze\" (both).";
             dead_zone: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
                 "Dead zone: no update of theta in a step whose adaptation error |e| is below this width (0: none).";
             e_modification: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9),
@@ -377,7 +377,7 @@ impl Config {
                 allowed: "0 with feedforward = \"integrated\" (the published code's loop keeps its fixed step)".into(),
             });
         }
-        if self.adaptive_substeps > 0 && self.anti_windup == crate::robust::AntiWindup::Augmented {
+        if self.adaptive_substeps > 0 && self.modifications().augmented() {
             return Err(EngineError::CountOutOfRange {
                 field: "adaptive_substeps",
                 value: self.adaptive_substeps,

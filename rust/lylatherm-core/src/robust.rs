@@ -12,6 +12,10 @@
 //!
 //!   With the filter's gain equal to the loop's gain `g`, `eps` obeys the unsaturated error
 //!   equation exactly, so the paper's theorem holds for `(eps, theta~)` whatever the limit.
+//!   `"augmented-freeze"` also drops `Phi'^T eps` in a saturated step: measured, it keeps every
+//!   run of the scripted study bounded where the augmented error alone let the plant's state wander
+//!   out of the approximation domain under a low `kT` (section 8.1), at the price of the
+//!   theorem's cover while saturated.
 //! - **Dead zone** (`dead_zone`): no update of `theta` (drift, leakage and noise) in a step in
 //!   which the adaptation's error is shorter than the width.
 //! - **e-modification** (`e_modification`): the leakage `-sigma theta` of eq. (Developed
@@ -28,12 +32,15 @@ pub enum AntiWindup {
     Freeze,
     /// The augmented error `eps = e - e_D`, `e_D' = -g e_D + (u_sat - u_cmd)`.
     Augmented,
+    /// The augmented error, and no `Phi'^T eps` in a saturated step (the two together).
+    AugmentedFreeze,
 }
 
 named_enum!(AntiWindup, "anti_windup", {
     AntiWindup::Off => "off",
     AntiWindup::Freeze => "freeze",
     AntiWindup::Augmented => "augmented",
+    AntiWindup::AugmentedFreeze => "augmented-freeze",
 });
 
 /// The modifications of one configuration, read once when a run is built.
@@ -63,10 +70,10 @@ impl Modifications {
         !(self.dead_zone_sq > 0.0 && error_sq < self.dead_zone_sq)
     }
 
-    /// Whether the gradient term `Phi'^T e` acts in a step (the freeze drops it while saturated).
+    /// Whether the gradient term `Phi'^T e` acts in a step (the freezes drop it while saturated).
     #[inline(always)]
     pub fn gradient_acts(&self, saturated: bool) -> bool {
-        !(saturated && self.anti_windup == AntiWindup::Freeze)
+        !(saturated && matches!(self.anti_windup, AntiWindup::Freeze | AntiWindup::AugmentedFreeze))
     }
 
     /// The leakage factor: `sigma`, plus `sigma_e |e|` under the e-modification.
@@ -82,7 +89,7 @@ impl Modifications {
     /// Whether the augmented error `e_D` is integrated.
     #[inline(always)]
     pub fn augmented(&self) -> bool {
-        self.anti_windup == AntiWindup::Augmented
+        matches!(self.anti_windup, AntiWindup::Augmented | AntiWindup::AugmentedFreeze)
     }
 }
 
@@ -121,6 +128,9 @@ mod tests {
         assert!(!m.gradient_acts(true) && m.gradient_acts(false));
         assert!((m.leakage(0.001, 4.0) - (0.001 + 0.5 * 2.0)).abs() < 1e-15);
         assert!(Modifications::new(AntiWindup::Augmented, 0.0, 0.0).augmented());
+        let both = Modifications::new(AntiWindup::AugmentedFreeze, 0.0, 0.0);
+        assert!(both.augmented() && !both.gradient_acts(true) && both.gradient_acts(false));
+        assert!(Modifications::new(AntiWindup::Augmented, 0.0, 0.0).gradient_acts(true));
         assert_eq!(AntiWindup::from_name("augmented").unwrap(), AntiWindup::Augmented);
         assert!(AntiWindup::from_name("hedge").unwrap_err().to_string().contains("\"freeze\""));
     }
