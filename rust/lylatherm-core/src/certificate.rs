@@ -206,8 +206,9 @@ impl Extension {
 }
 
 /// The extended certificate of `config` for `action` (`docs/model.md`, section 8.4), with `c`
-/// at its a-priori bound `c_bound` and the nominal step margin `step_margin`.
-fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64) -> Extension {
+/// at its a-priori bound `c_bound`, the nominal step margin `step_margin` and `x_d_bar`
+/// `reference_bound` (all three computed once by [`certify_with_bound`]).
+fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64, reference_bound: f64) -> Extension {
     let n = config.dimension() as f64;
     let p1 = config.parameter_count() as f64 + 1.0;
     let (k_e, gamma, sigma, theta_bar, b2) =
@@ -235,7 +236,7 @@ fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64) -> E
     }
     if on(Ingredient::ReferenceSwitches) {
         let (low, high) = config.reference_amplitude_range;
-        let jump = (high - low).abs() * reference_bound(config) / high.max(f64::MIN_POSITIVE);
+        let jump = (high - low).abs() * reference_bound / high.max(f64::MIN_POSITIVE);
         a += config.reference_switch_rate * jump;
         constants += 0.5 * config.reference_switch_rate * jump * jump;
     }
@@ -336,7 +337,7 @@ pub fn certify_with_bound(config: &Config, action: &Action, x_bound: f64) -> Cer
     } else {
         f64::INFINITY
     };
-    let extended = extend(config, action, c_bound, step_margin);
+    let extended = extend(config, action, c_bound, step_margin, reference_bound);
     let (b0, gain_margin, k_t_max_gain, admissible) = match config.certificate_scope {
         CertificateScope::Nominal => (b0, gain_margin, k_t_max_gain, gain_margin > 0.0 && step_margin > 0.0),
         CertificateScope::Extended => (extended.b0, extended.gain_margin, extended.k_t_max_gain, extended.admissible),

@@ -142,3 +142,27 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         Ok(run)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::law::Case;
+    use crate::plant::paper::{PaperPlant, PaperReference};
+    use crate::robust::AntiWindup;
+    use std::sync::atomic::AtomicBool;
+
+    /// The augmented error's filter state `e_D` survives a snapshot: nonzero after a saturated
+    /// transient, and the restored run holds the same bits.
+    #[test]
+    fn the_augmented_error_is_part_of_the_snapshot() {
+        let config = Config { t_f: 0.1, u_max: 150.0, anti_windup: AntiWindup::Augmented, ..Config::paper() };
+        let mut run =
+            ClosedLoop::<5, PaperPlant, PaperReference>::new(config, 1, InitialWeights::Kaiming, None).unwrap();
+        let interval = run.advance(300, &Case::S2.action(0.3), None, &mut (), &AtomicBool::new(false)).unwrap();
+        assert!(interval.totals.saturated_steps > 0);
+        assert!(run.augmented_error.norm() > 0.0);
+        let restored =
+            ClosedLoop::<5, PaperPlant, PaperReference>::restore(decode(&run.to_snapshot()).unwrap()).unwrap();
+        assert_eq!(restored.augmented_error, run.augmented_error);
+    }
+}
