@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 
 import lylatherm_env as L
-from lylatherm_env.learning.baselines import constants
 from lylatherm_env.learning.controllers import ConstantKT
 from lylatherm_env.learning.episodes import run_episodes
 from lylatherm_env.outputs import atomic_directory, write_json
@@ -76,11 +75,10 @@ def disturbed_episodes(seeds: list[int]) -> list[dict[str, Any]]:
     spec = TASKS["LyLATherm-Disturbed-v1"]
     kwargs = task_kwargs(spec, {})
     task = Task(**kwargs)
-    grid = [c.k_t for c in constants(task, 9)]
     # The v0 task's best constant (docs/results.md) and the top of the range.
     rows = []
     law = dict(zip(LAW_FIELDS, task.default_law))
-    for k_t in (0.307, grid[-1]):
+    for k_t in (0.307, task.k_t_max):
         controller = ConstantKT(f"kT = {k_t:.4g}", k_t=k_t, law=law)
         on = run_episodes(controller, kwargs, seeds)
         off = run_episodes(controller, {**kwargs, "anti_windup": "off"}, seeds)

@@ -20,10 +20,6 @@ import numpy as np
 from lylatherm_env._core import UnknownNameError
 from lylatherm_env._validation import as_real
 
-#: The shield's clipped kT sits this fraction of the admissible maximum inside the set (the
-#: engine's ``SHIELD_INSIDE``).
-SHIELD_INSIDE = 1.0 - 1e-9
-
 
 @dataclass(frozen=True)
 class CostTerm:
@@ -43,6 +39,7 @@ def _inadmissible(report: Any, limit: Any, blown: Any) -> Any:
 
 
 def _margin_violation(report: Any, limit: Any, blown: Any) -> Any:
+    # Where no kT is admissible for the law (limit < 0), any positive kT is outside by 1 + kT.
     requested = report.k_t_requested
     if isinstance(requested, float):
         if limit == np.inf:
@@ -68,7 +65,7 @@ TERMS: tuple[CostTerm, ...] = (
     CostTerm("inadmissible", "1 when the requested action lies outside the certificate's admissible set "
              "(the shield lowered it, or it acted outside), else 0", _inadmissible),
     CostTerm("margin_violation", "how far outside: the requested kT over the largest admissible kT of its "
-             "law, minus 1, when positive", _margin_violation),
+             "law, minus 1, when positive (1 + kT when no kT is admissible for the law)", _margin_violation),
     CostTerm("saturation", "the fraction of the interval's steps in which the actuator limit cut u (the "
              "theorem's unsaturated input assumption fails there)", _saturation),
     CostTerm("approximation_blown_up", "1 when the interval's RMS of |f - Phi| is above the certificate's "

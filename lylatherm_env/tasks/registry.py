@@ -54,6 +54,19 @@ PAPER = TaskSpec(
     "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
 )
 
+#: The disturbed task, v0; v1 adds the remedies of docs/model.md section 8 to its arguments.
+DISTURBED_V0 = TaskSpec(
+    "LyLATherm-Disturbed-v0",
+    "Disturbance pulses under sensor noise and an actuator limit: gain is worth most while a "
+    "pulse lasts.",
+    "pulses d ~ U(-30, 30)^5 added to the plant at 0.5 per second (Poisson), 0.3 s each; sensor "
+    "noise 0.01; |u_i| <= 100; x(0) within +-0.5 of the paper's; 10 s episodes",
+    "-(tracking_rms + 100 divergence)",
+    {"sensor_noise_std": 0.01, "disturbance_rate": 0.5, "disturbance_amplitude": 30.0,
+     "disturbance_duration": 0.3, "u_max": 100.0, "x0_spread": 0.5, "t_f": 10.0,
+     "reward_weights": {"tracking_rms": 1.0}},
+)
+
 #: The family, next to the paper's task.
 FAMILY: tuple[TaskSpec, ...] = (
     TaskSpec(
@@ -66,17 +79,7 @@ FAMILY: tuple[TaskSpec, ...] = (
         {"sensor_noise_std": 0.01, "x0_spread": 0.5, "weight_scale_range": (0.5, 1.5), "t_f": 10.0,
          "reward_weights": {"tracking_rms": 1.0}},
     ),
-    TaskSpec(
-        "LyLATherm-Disturbed-v0",
-        "Disturbance pulses under sensor noise and an actuator limit: gain is worth most while a "
-        "pulse lasts.",
-        "pulses d ~ U(-30, 30)^5 added to the plant at 0.5 per second (Poisson), 0.3 s each; sensor "
-        "noise 0.01; |u_i| <= 100; x(0) within +-0.5 of the paper's; 10 s episodes",
-        "-(tracking_rms + 100 divergence)",
-        {"sensor_noise_std": 0.01, "disturbance_rate": 0.5, "disturbance_amplitude": 30.0,
-         "disturbance_duration": 0.3, "u_max": 100.0, "x0_spread": 0.5, "t_f": 10.0,
-         "reward_weights": {"tracking_rms": 1.0}},
-    ),
+    DISTURBED_V0,
     TaskSpec(
         "LyLATherm-Disturbed-v1",
         "Disturbance pulses under sensor noise and an actuator limit, with the augmented-error "
@@ -85,9 +88,7 @@ FAMILY: tuple[TaskSpec, ...] = (
         "those of LyLATherm-Disturbed-v0, with anti_windup = \"augmented\" (docs/model.md, section "
         "8.1) and certificate_scope = \"extended\" (section 8.4)",
         "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
-        {"sensor_noise_std": 0.01, "disturbance_rate": 0.5, "disturbance_amplitude": 30.0,
-         "disturbance_duration": 0.3, "u_max": 100.0, "x0_spread": 0.5, "t_f": 10.0,
-         "anti_windup": "augmented", "certificate_scope": "extended",
+        {**DISTURBED_V0.kwargs, "anti_windup": "augmented", "certificate_scope": "extended",
          "reward_weights": {"tracking_rms": 1.0, "approximation_rms": 0.01}},
         versions=("v1: the augmented-error anti-windup on, the shield on the certificate extended to "
                   "sensor noise, disturbance events and saturation, and the approximation term "
