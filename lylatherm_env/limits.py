@@ -14,7 +14,7 @@ import math
 import os
 import warnings
 
-from lylatherm_env._core import OutOfRangeError, WrongTypeError
+from lylatherm_env._core import OutOfRangeError
 
 #: The default limit: 4 GiB.
 DEFAULT_MEMORY_LIMIT = 4 << 30
@@ -53,14 +53,9 @@ def memory_limit() -> int:
 def set_memory_limit(nbytes: int) -> None:
     """Sets the limit: a whole number of bytes in ``[1 MiB, 2**62]``."""
     global _limit
-    import numpy as np
+    from lylatherm_env._validation import as_count
 
-    if isinstance(nbytes, (bool, np.bool_)) or not isinstance(nbytes, (int, np.integer)):
-        raise WrongTypeError(f"memory limit must be a whole number of bytes, got {nbytes!r}")
-    if not MINIMUM_MEMORY_LIMIT <= int(nbytes) <= MAXIMUM_MEMORY_LIMIT:
-        raise OutOfRangeError(f"memory limit = {nbytes!r} is out of range: allowed [{MINIMUM_MEMORY_LIMIT}, 2**62] "
-                              "bytes")
-    _limit = int(nbytes)
+    _limit = as_count("memory limit (bytes)", nbytes, MINIMUM_MEMORY_LIMIT, MAXIMUM_MEMORY_LIMIT)
 
 
 if os.environ.get("LYLATHERM_MEMORY_LIMIT"):

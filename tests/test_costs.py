@@ -101,3 +101,62 @@ def test_the_plain_five_tuple_stays_the_default():
     env = gym.make("LyLATherm-v0", t_f=0.5)
     env.reset(seed=0)
     assert len(env.step(np.array([0.0], np.float32))) == 5
+
+
+# -- the constrained learner in lylatherm train -------------------------------------------------
+
+def test_episode_cost_reaches_the_monitor_and_the_episode_metrics():
+    from lylatherm_env.learning.controllers import ConstantKT
+    from lylatherm_env.learning.episodes import run_episodes
+    from lylatherm_env.learning.lagrangian import EpisodeCost
+
+    # kT = 4 > the admissible 2.21, unshielded: every interval costs 1 and is a violation.
+    kwargs = {"t_f": 0.3, "k_t_max": 5.0, "shield": "report"}
+    episodes = run_episodes(ConstantKT("outside", k_t=4.0), kwargs, [0, 1])
+    assert episodes.metrics["cost"] == [3.0, 3.0] and episodes.metrics["violations"] == [3.0, 3.0]
+    # The shield keeps the applied action inside: the request still costs, nothing is violated.
+    episodes = run_episodes(ConstantKT("shielded", k_t=4.0), {**kwargs, "shield": "clip"}, [0, 1])
+    assert episodes.metrics["cost"] == [3.0, 3.0] and episodes.metrics["violations"] == [0.0, 0.0]
+    venv = EpisodeCost(LyLAThermVecEnv(2, env_id="LyLATherm-v0", **kwargs))
+    venv.reset()
+    action = np.full((2, 1), (4.0 / 5.0) * 2 - 1, np.float32)  # kT = 4 on [0, 5]
+    for step in range(3):
+        _, _, dones, infos = venv.step(action)
+        assert dones.all() == (step == 2)
+        assert ("episode_cost" in infos[0]) == (step == 2)
+    assert infos[0]["episode_cost"] == 3.0 and infos[1]["episode_cost"] == 3.0
+
+
+def test_ppo_lagrangian_trains_resumes_with_its_multiplier_and_is_refused_bad_limits(tmp_path):
+    import json
+
+    from lylatherm_env.learning.training import load, train
+
+    env_kwargs = {"t_f": 0.3, "control_interval": 0.1, "k_t_max": 5.0, "shield": "report"}
+    with pytest.raises(L.OutOfRangeError, match="cost_limit"):
+        train(tmp_path / "bad", algo="ppo-lag", total_timesteps=64, hyperparameters={"cost_limit": -1.0})
+    assert not (tmp_path / "bad").exists()  # refused before anything was written
+    run = tmp_path / "lag"
+    train(run, algo="ppo-lag", total_timesteps=48, num_envs=2, progress=False, checkpoint_every=24,
+          env_kwargs=env_kwargs, hyperparameters={"n_steps": 24, "batch_size": 24, "cost_limit": 0.5,
+                                                  "multiplier_lr": 0.1})
+    saved = json.loads((run / "lagrangian.json").read_text())
+    # Two rollouts of 2 x 24 steps, episodes of 3 intervals: lambda follows the dual ascent exactly.
+    multiplier = 0.0
+    for entry in saved["history"]:
+        multiplier = max(0.0, multiplier + 0.1 * (entry["mean_cost"] - 0.5))
+        assert entry["multiplier"] == pytest.approx(multiplier, abs=1e-12)
+    assert saved["multiplier"] == pytest.approx(multiplier, abs=1e-12) and saved["history"]
+    assert (run / "checkpoints" / "ppo-lag_48_steps.json").exists()
+    header = (run / "monitor.csv").read_text().splitlines()[1]
+    assert header.endswith("episode_cost")
+    # Resumed from its last checkpoint, the multiplier continues from the checkpoint's value.
+    checkpoint = json.loads((run / "checkpoints" / "ppo-lag_48_steps.json").read_text())
+    train(run, total_timesteps=96, resume=True, progress=False)
+    resumed = json.loads((run / "lagrangian.json").read_text())
+    assert resumed["history"][: len(checkpoint["history"])] == checkpoint["history"]
+    assert len(resumed["history"]) > len(checkpoint["history"])
+    model, normalize, meta = load(run)
+    assert meta["algo"] == "ppo-lag" and meta["total_timesteps"] == 96
+    action, _ = model.predict(normalize.normalize_obs(np.zeros((1, 19), np.float32)), deterministic=True)
+    assert action.shape == (1, 1)

@@ -129,3 +129,45 @@ def test_interval_reports_of_one_run_and_a_batch_have_the_same_fields():
     assert clipped.shielded and clipped.k_t < 100.0 and clipped.admissible
     unclipped = run.advance(10, 100.0, (9.0, 0.0, 0.0, 0.0), "report")
     assert not unclipped.shielded and unclipped.k_t == 100.0 and not unclipped.admissible
+
+
+# -- the observation and info, declared entry by entry --------------------------------------------
+
+@pytest.mark.parametrize("plant", ["paper", "lorenz"])
+def test_the_observation_layout_is_built_from_its_entries(plant):
+    from lylatherm_env.tasks.observations import ENTRIES
+
+    task = Task(plant=plant, t_f=0.3)
+    layout, n = task.observation, task.config.dimension
+    sizes = [n if e.per_dimension else 1 for e in ENTRIES]
+    assert layout.size == sum(sizes) == 3 * n + 4 and list(layout.slices) == [e.name for e in ENTRIES]
+    env = L.LyLAThermEnv(plant=plant, t_f=0.3)
+    obs, _ = env.reset(seed=1)
+    obs, *_ , info = env.step(np.array([0.2], np.float32))
+    run = env.unwrapped._loop
+    for e in ENTRIES:
+        part = obs[layout.slices[e.name]]
+        high = layout.space.high[layout.slices[e.name]]
+        assert np.all(np.abs(part) <= high) and np.all(high == np.float32(e.high(layout)))
+        assert np.all(layout.space.low[layout.slices[e.name]] == (-high if e.signed else 0.0))
+    assert obs[layout.slices["k_t"]][0] == np.float32(info["k_t"] / task.k_t_max)
+    assert obs[layout.slices["theta_norm"]][0] == np.float32(run.weight_norm / task.config.theta_bar)
+
+
+def test_info_entries_follow_the_ingredients_the_engine_reports():
+    from lylatherm_env.tasks.info_entries import ENTRIES, present
+
+    cases = [({}, ()), ({"u_max": 50.0}, ("saturated_fraction",)),
+             ({"change_field": "paper_a1", "change_rate": 0.5, "change_range": (0.0, 10.0)}, ("plant_parameter",)),
+             # A changing field that never changes (rate and drift 0) is no ingredient: no entry.
+             ({"change_field": "paper_a1"}, ()),
+             ({"reference_switch_rate": 0.5}, ("reference_amplitude", "reference_frequency")),
+             ({"certificate_scope": "extended"}, ("covered", "ultimate_error_bound"))]
+    always = [e.name for e in ENTRIES if e.when == "always"]
+    for overrides, extra in cases:
+        env = L.LyLAThermEnv(t_f=0.2, **overrides)
+        env.reset(seed=0)
+        *_, info = env.step(np.array([0.0], np.float32))
+        assert list(info) == [e.name for e in present(env.unwrapped.task.ingredients,
+                                                      env.unwrapped.task.extended_certificate)]
+        assert sorted(set(info) - set(always)) == sorted(extra), overrides

@@ -1,6 +1,6 @@
 """``lylatherm train``, ``lylatherm evaluate`` and ``lylatherm tasks``.
 
-    lylatherm train [--task ID] [--algo ppo|sac] [--timesteps N] [--num-envs N] [--out DIR] [env options]
+    lylatherm train [--task ID] [--algo ppo|sac|ppo-lag] [--timesteps N] [--num-envs N] [--out DIR] [env options]
     lylatherm train --resume RUN_DIR [--timesteps N]
     lylatherm evaluate RUN_DIR [--seeds 16] [--out DIR]
     lylatherm tasks [--task ID ...] [--seeds 16] [--out DIR]
@@ -24,6 +24,7 @@ from typing import Any
 
 from lylatherm_env._core import MATH_LIBRARIES, NOISE_STREAMS, resolve_config
 from lylatherm_env.cli import plain
+from lylatherm_env.learning.training import ALGORITHMS, HYPERPARAMETERS
 from lylatherm_env.tasks.actions import ACTION_MODES
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
@@ -103,7 +104,9 @@ def add_subcommands(sub: Any) -> None:
     """Adds ``train`` and ``evaluate`` to the ``lylatherm`` command."""
     train = sub.add_parser("train", help="train a temperature policy (PPO or SAC)",
                            description=plain(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter)
-    train.add_argument("--algo", default="ppo", choices=("ppo", "sac"), help="the algorithm (default ppo)")
+    train.add_argument("--algo", default="ppo", choices=ALGORITHMS,
+                       help="the algorithm (default ppo; ppo-lag: PPO-Lagrangian under --cost-limit, "
+                            "docs/constrained.md)")
     train.add_argument("--timesteps", type=int, default=None, help="env steps (default 60000)")
     train.add_argument("--num-envs", type=int, default=8, help="environments stepped together (default 8)")
     train.add_argument("--threads", type=int, default=None,
@@ -128,6 +131,11 @@ def add_subcommands(sub: Any) -> None:
     hyper.add_argument("--gamma", type=float, default=0.99, help="discount factor (default 0.99)")
     hyper.add_argument("--net-arch", type=int, nargs="+", default=[64, 64],
                        help="hidden layer sizes of the policy and value networks (default 64 64)")
+    hyper.add_argument("--cost-limit", type=float, default=HYPERPARAMETERS["cost_limit"],
+                       help="ppo-lag: the mean episode cost allowed (default 5: intervals outside the "
+                            "admissible set or with the approximation blown up)")
+    hyper.add_argument("--multiplier-lr", type=float, default=HYPERPARAMETERS["multiplier_lr"],
+                       help="ppo-lag: the Lagrange multiplier's dual step (default 0.05)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     _env_options(train)
     train.set_defaults(run=_train)
@@ -171,7 +179,8 @@ def _train(args: argparse.Namespace) -> int:
                 seed=args.seed, env_kwargs=env_kwargs_from(args), task=args.task,
                 hyperparameters={"learning_rate": args.learning_rate, "n_steps": args.n_steps,
                                  "batch_size": args.batch_size, "gamma": args.gamma,
-                                 "net_arch": tuple(args.net_arch)},
+                                 "net_arch": tuple(args.net_arch), "cost_limit": args.cost_limit,
+                                 "multiplier_lr": args.multiplier_lr},
                 checkpoint_every=args.checkpoint_every, tensorboard=args.tensorboard,
                 progress=not args.no_progress, threads=args.threads, force=args.force,
                 learner_threads=args.learner_threads)

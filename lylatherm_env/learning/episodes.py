@@ -18,9 +18,12 @@ from lylatherm_env.learning.controllers import Controller
 
 #: Per-episode metrics: the RMS of the true tracking error over the episode and over its steady
 #: state (the intervals that start at or after :data:`SETTLING_TIME`), the RMS of the
-#: approximation error, the off-trajectory RMS at its end, the return, and the mean applied kT.
+#: approximation error, the off-trajectory RMS at its end, the return, the mean applied kT, the
+#: largest weight norm, whether the approximation blew up, the episode's cost (the sum of
+#: ``info["cost"]``, docs/constrained.md) and its certificate violations (the intervals whose
+#: applied action lay outside the admissible set: what the shield prevents).
 METRICS = ("rms_e", "steady_rms_e", "rms_f", "off_rms", "return", "mean_k_t", "max_theta_norm",
-           "approximation_blown_up")
+           "approximation_blown_up", "cost", "violations")
 
 #: Where the steady state starts (s). The episode RMS of ``|e|`` is dominated by the first
 #: tenth of a second, the transient from ``x(0)``; the reward, a sum of interval RMS values,
@@ -62,6 +65,7 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
     n = len(seeds)
     done = np.zeros(n, dtype=bool)
     returns, k_t_sum, intervals = np.zeros(n), np.zeros(n), np.zeros(n)
+    costs, violations = np.zeros(n), np.zeros(n)
     result = Episodes(controller.name, list(seeds), {m: [math.nan] * n for m in METRICS}, [False] * n)
     traces_e: list[np.ndarray] = []
     traces_k_t: list[np.ndarray] = []
@@ -74,6 +78,8 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
         steady_sq += np.where(settled, np.square(info["rms_e"]), 0.0)
         steady_n += settled
         returns += np.where(live, rewards, 0.0)
+        costs += np.where(live, info["cost"], 0.0)
+        violations += live & ~np.asarray(info["admissible"], dtype=bool)
         k_t_sum += np.where(live, info["k_t"], 0.0)
         intervals += live
         result.trace_t.append(float(np.max(np.where(live, info["time"], 0.0))))
@@ -93,6 +99,8 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
             # 1.0 when the episode's RMS of |f - Phi| is above the certificate's approximation limit.
             result.metrics["approximation_blown_up"][i] = float(
                 not terminated[i] and not totals.rms_f <= envs.task.approximation_limit)
+            result.metrics["cost"][i] = float(costs[i])
+            result.metrics["violations"][i] = float(violations[i])
             result.diverged[i] = bool(terminated[i])
         done |= terminated | truncated
         if bar is not None:

@@ -30,7 +30,8 @@ from lylatherm_env.tasks import Task
 
 #: For each metric, whether larger is better.
 LARGER_IS_BETTER = {"rms_e": False, "steady_rms_e": False, "rms_f": False, "off_rms": False, "return": True,
-                    "mean_k_t": None, "max_theta_norm": None, "approximation_blown_up": False}
+                    "mean_k_t": None, "max_theta_norm": None, "approximation_blown_up": False,
+                    "cost": False, "violations": False}
 
 
 def verdict(difference: dict[str, Any], metric: str, other: str) -> str:
@@ -103,11 +104,13 @@ def markdown(report: dict[str, Any]) -> str:
              f"the steady state: `steady_rms_e` is the RMS of |e| over the intervals from "
              f"t = {report.get('settling_time', SETTLING_TIME):g} s on, while the episode's `rms_e` is dominated "
              "by the first tenth of a second.", "",
-             "| controller | return | rms_e | steady rms_e | rms_f | off_rms | mean kT | diverged |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| controller | return | rms_e | steady rms_e | rms_f | off_rms | mean kT | cost | violations "
+             "| diverged |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, entry in report["controllers"].items():
         lines.append(f"| {name} | " + " | ".join(format_summary(entry[m], ".4g") if m in entry else "-" for m in
-                                                 ("return", "rms_e", "steady_rms_e", "rms_f", "off_rms", "mean_k_t"))
+                                                 ("return", "rms_e", "steady_rms_e", "rms_f", "off_rms", "mean_k_t",
+                                                  "cost", "violations"))
                      + f" | {entry['diverged']} |")
     for other, diff in report["policy_minus"].items():
         lines += ["", f"Policy minus {other}, paired by seed:", "",
@@ -147,7 +150,7 @@ def running_quartiles(values: np.ndarray, window: int) -> tuple[np.ndarray, np.n
 
 
 def learning_curve(monitor: Path, report: dict[str, Any], path: Path, window: int = 50) -> Path | None:
-    """The training episodes' cost (minus the return) and RMS tracking error against env steps
+    """The training episodes' minus return, RMS tracking error (and cost, when any) against env steps
     (the running median over ``window`` episodes with its interquartile band: one diverged
     episode, at a cost of 100 and more, would make a running mean jump), from ``monitor.csv``,
     with the held-out means of the best constant kT and the best schedule as reference lines.
@@ -164,9 +167,11 @@ def learning_curve(monitor: Path, report: dict[str, Any], path: Path, window: in
     if not rows:
         return None
     steps = np.cumsum([float(r["l"]) for r in rows])
-    panels = [("r", "episode cost = -return")]
+    panels = [("r", "-return of the episode")]
     if "episode_rms_e" in rows[0]:
         panels.append(("episode_rms_e", "episode rms |e|"))
+    if "episode_cost" in rows[0] and any(float(r["episode_cost"]) > 0 for r in rows):
+        panels.append(("episode_cost", "episode cost (docs/constrained.md)"))
     figure = Figure(figsize=(9, 3.2 * len(panels)), dpi=110)
     axes = figure.subplots(len(panels), 1, squeeze=False)[:, 0]
     for ax, (key, label) in zip(axes, panels):
@@ -178,10 +183,11 @@ def learning_curve(monitor: Path, report: dict[str, Any], path: Path, window: in
                         label="interquartile range")
         ax.plot(steps[w - 1:], np.maximum(median, 1e-6), color="C0", lw=1.5,
                 label=f"training episodes (median of {w})")
-        metric, sign = ("return", -1.0) if key == "r" else ("rms_e", 1.0)
+        metric, sign = {"r": ("return", -1.0), "episode_rms_e": ("rms_e", 1.0)}.get(key, ("cost", 1.0))
         for i, (name, entry) in enumerate(list(report["controllers"].items())[1:3]):
-            ax.axhline(sign * entry[metric]["mean"], color=f"C{i + 1}", ls="--", lw=1,
-                       label=f"{name} (held-out mean)")
+            if metric in entry and entry[metric]["mean"] * sign > 0:
+                ax.axhline(sign * entry[metric]["mean"], color=f"C{i + 1}", ls="--", lw=1,
+                           label=f"{name} (held-out mean)")
         ax.set_ylabel(label)
         ax.set_yscale("log")
         ax.grid(alpha=0.3, which="both")
@@ -236,7 +242,7 @@ def draw_figure(report: dict[str, Any], results: list[Episodes]) -> Any:
     for ax in (error_ax, k_t_ax):
         ax.grid(alpha=0.3)
     names = [r.name for r in results]
-    # The cost -return on a log axis: every controller stays visible, the failing baselines
+    # Minus the return on a log axis: every controller stays visible, the failing baselines
     # (returns near -100 from divergence) and the close ones (near -1) alike.
     for i, r in enumerate(results):
         cost = -np.asarray(r.metrics["return"], float)
@@ -251,7 +257,7 @@ def draw_figure(report: dict[str, Any], results: list[Episodes]) -> Any:
     returns_ax.set_xscale("log")
     returns_ax.set_yticks(range(len(names)), [n if len(n) < 38 else n[:36] + "..." for n in names], fontsize=7)
     returns_ax.invert_yaxis()
-    returns_ax.set_xlabel("cost = -return per held-out seed\n(log scale; | marks the mean)")
+    returns_ax.set_xlabel("-return per held-out seed\n(log scale; | marks the mean)")
     returns_ax.grid(alpha=0.3, which="both")
     figure.suptitle(f"{report['task']}: {report['algo']}, {report['timesteps']} steps, "
                     f"{len(report['held_out_seeds'])} held-out seeds", fontsize=10)

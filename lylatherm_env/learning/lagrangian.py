@@ -18,11 +18,18 @@ Achiam and Amodei, "Benchmarking Safe Exploration in Deep RL", 2019), with
     env = LyLAThermVecEnv(8, env_id="LyLATherm-Disturbed-v1", shield="report")
     model = LagrangianPPO(env, cost_limit=5.0)
     model.learn(100_000)
-    model.multiplier, model.episode_costs[-10:]
+    model.multiplier, model.history[-1]
+
+``lylatherm train --algo ppo-lag --cost-limit 5`` trains the same learner in a resumable run
+folder (``lylatherm_env.learning.training``), with :class:`LagrangianState` carrying the
+multiplier across checkpoints.
 """
 
 from __future__ import annotations
 
+import json
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -31,6 +38,31 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from lylatherm_env._validation import as_real
+
+
+class EpisodeCost(VecEnvWrapper):
+    """Adds ``info["episode_cost"]``, the sum of ``info["cost"]`` over the episode, to the last
+    info of every episode (where ``VecMonitor``'s ``info_keywords`` read it). Rewards,
+    observations and the other info entries pass unchanged.
+    """
+
+    def __init__(self, venv: VecEnv) -> None:
+        super().__init__(venv)
+        self._cost = np.zeros(self.num_envs)
+
+    def reset(self) -> Any:
+        """Resets every env and the running sums."""
+        self._cost[:] = 0.0
+        return self.venv.reset()
+
+    def step_wait(self) -> Any:
+        """One step; the episode's cost in the last info of each finished episode."""
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._cost += [float(info.get("cost", 0.0)) for info in infos]
+        for i in np.flatnonzero(dones):
+            infos[i]["episode_cost"] = float(self._cost[i])
+            self._cost[i] = 0.0
+        return obs, rewards, dones, infos
 
 
 class CostPenalty(VecEnvWrapper):
@@ -95,6 +127,53 @@ class DualAscent(BaseCallback):
         self.logger.record("lagrangian/episode_cost", mean_cost)
 
 
+class LagrangianState:
+    """The dual side of the Lagrangian: the multiplier (kept in ``penalty``), the cost limit, the
+    dual step and the history, saved to and loaded from a JSON file (beside each checkpoint), so
+    a resumed run continues with the multiplier it stopped at.
+    """
+
+    def __init__(self, penalty: CostPenalty, cost_limit: float, multiplier_lr: float) -> None:
+        self.penalty = penalty
+        self.cost_limit = as_real("cost_limit", cost_limit, 0.0, 1e12)
+        self.multiplier_lr = as_real("multiplier_lr", multiplier_lr, 0.0, 1e6)
+        #: One entry per rollout with finished episodes: their mean cost and return, and lambda after.
+        self.history: list[dict[str, float]] = []
+
+    def callback(self) -> DualAscent:
+        """The callback that updates the multiplier after each rollout."""
+        return DualAscent(self.penalty, self.cost_limit, self.multiplier_lr, self.history)
+
+    def as_dict(self) -> dict[str, Any]:
+        """What :meth:`save` writes."""
+        return {"cost_limit": self.cost_limit, "multiplier_lr": self.multiplier_lr,
+                "multiplier": self.penalty.multiplier, "history": self.history}
+
+    def save(self, path: Path) -> None:
+        """Writes :meth:`as_dict` to ``path`` atomically (a temporary file renamed into place)."""
+        temporary = path.with_name(f".{path.name}.partial")
+        try:
+            temporary.write_text(json.dumps(self.as_dict(), indent=1))
+            os.replace(temporary, path)
+        except BaseException:
+            temporary.unlink(missing_ok=True)
+            raise
+
+    def load(self, path: Path) -> None:
+        """Restores the multiplier and the history saved at ``path`` (a checkpoint's sidecar; a
+        checkpoint without one, or with a damaged one, keeps lambda = 0 and says so on stderr).
+        """
+        import sys
+
+        try:
+            saved = json.loads(path.read_text())
+            self.penalty.multiplier = as_real("multiplier", saved["multiplier"], 0.0, 1e12)
+            self.history[:] = list(saved.get("history", []))
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            print(f"lylatherm: {path} could not be read ({type(error).__name__}: {error}); "
+                  "the multiplier restarts at 0", file=sys.stderr)
+
+
 class LagrangianPPO:
     """PPO under ``E[episode cost] <= cost_limit`` by the Lagrangian relaxation (see the module).
 
@@ -108,13 +187,14 @@ class LagrangianPPO:
 
     def __init__(self, env: VecEnv, cost_limit: float, multiplier_lr: float = 0.05,
                  initial_multiplier: float = 0.0, policy: str = "MlpPolicy", **ppo_kwargs: Any) -> None:
-        self.cost_limit = as_real("cost_limit", cost_limit, 0.0, 1e12)
-        self.multiplier_lr = as_real("multiplier_lr", multiplier_lr, 0.0, 1e6)
+        initial = as_real("initial_multiplier", initial_multiplier, 0.0, 1e12)
         self.penalty = CostPenalty(env)
-        self.penalty.multiplier = as_real("initial_multiplier", initial_multiplier, 0.0, 1e12)
+        self.state = LagrangianState(self.penalty, cost_limit, multiplier_lr)
+        self.penalty.multiplier = initial
+        self.cost_limit, self.multiplier_lr = self.state.cost_limit, self.state.multiplier_lr
         self.model = PPO(policy, self.penalty, **ppo_kwargs)
         #: One entry per rollout with finished episodes: their mean cost and return, and lambda after.
-        self.history: list[dict[str, float]] = []
+        self.history = self.state.history
 
     @property
     def multiplier(self) -> float:
@@ -123,7 +203,7 @@ class LagrangianPPO:
 
     def learn(self, total_timesteps: int, callback: Any = None, **kwargs: Any) -> LagrangianPPO:
         """Trains for ``total_timesteps``; ``callback`` runs beside the multiplier's update."""
-        dual = DualAscent(self.penalty, self.cost_limit, self.multiplier_lr, self.history)
+        dual = self.state.callback()
         callbacks = [dual] if callback is None else [dual, *(callback if isinstance(callback, list) else [callback])]
         self.model.learn(total_timesteps, callback=callbacks, **kwargs)
         return self
@@ -137,4 +217,4 @@ class LagrangianPPO:
         self.model.save(path)
 
 
-__all__ = ["CostPenalty", "DualAscent", "LagrangianPPO"]
+__all__ = ["CostPenalty", "DualAscent", "EpisodeCost", "LagrangianPPO", "LagrangianState"]

@@ -1,4 +1,4 @@
-"""Training a temperature policy: PPO or SAC over the native batched environments.
+"""Training a temperature policy: PPO, SAC or PPO-Lagrangian over the native batched environments.
 
 A run directory holds everything needed to evaluate or continue it:
 
@@ -9,7 +9,10 @@ A run directory holds everything needed to evaluate or continue it:
   plain arrays) at the end;
 - ``checkpoints/``: the model and its statistics every ``checkpoint_every`` steps, each written
   under a temporary name and renamed, so a kill never leaves a half-written checkpoint;
-- ``monitor.csv``: one line per episode (return, length, time, the episode's RMS errors).
+- ``monitor.csv``: one line per episode (return, length, time, the episode's RMS errors and its
+  cost, ``docs/constrained.md``);
+- for ``ppo-lag``, ``lagrangian.json``: the cost limit, the Lagrange multiplier and its history
+  (each checkpoint carries the multiplier it was saved with, so a resumed run continues it).
 
 ``train(..., resume=True)`` continues a run from its latest checkpoint (policy, statistics and
 step count); a run directory that already holds a run is refused unless ``resume`` or ``force``.
@@ -28,20 +31,24 @@ from typing import Any
 import numpy as np
 
 from lylatherm_env import _core
-from lylatherm_env._validation import as_count
+from lylatherm_env._validation import as_count, as_real
 from lylatherm_env.learning.threads import apply_threads, plan_threads
 from lylatherm_env.outputs import check_destination, strict
 from lylatherm_env.tasks import Task
 
-#: The algorithms ``lylatherm train`` offers.
-ALGORITHMS = ("ppo", "sac")
+#: The algorithms ``lylatherm train`` offers: stable-baselines3's PPO and SAC, and PPO-Lagrangian
+#: (:mod:`lylatherm_env.learning.lagrangian`: PPO holding the mean episode cost under
+#: ``cost_limit``, the constrained formulation of ``docs/constrained.md``).
+ALGORITHMS = ("ppo", "sac", "ppo-lag")
 
-#: The hyperparameters ``lylatherm train`` exposes, with their defaults.
+#: The hyperparameters ``lylatherm train`` exposes, with their defaults (``cost_limit`` and
+#: ``multiplier_lr`` are PPO-Lagrangian's: the episode cost allowed and the dual step).
 HYPERPARAMETERS: dict[str, Any] = {"learning_rate": 3e-4, "n_steps": None, "batch_size": None,
-                                   "gamma": 0.99, "net_arch": (64, 64)}
+                                   "gamma": 0.99, "net_arch": (64, 64), "cost_limit": 5.0,
+                                   "multiplier_lr": 0.05}
 
 #: The per-episode metrics written to ``monitor.csv`` (from the episode's last ``info``).
-MONITOR_KEYS = ("episode_rms_e", "episode_rms_f")
+MONITOR_KEYS = ("episode_rms_e", "episode_rms_f", "episode_cost")
 
 
 class RunFolderError(_core.LyLAThermError):
@@ -129,21 +136,33 @@ def load_statistics(normalize: Any, path: Path) -> None:
 
 def make_training_env(num_envs: int, env_kwargs: dict[str, Any], monitor: Path | None = None,
                       threads: int | None = None, task: str = "LyLATherm-v0",
-                      append: bool = False):  # type: ignore[no-untyped-def]
-    """The SB3 adapter, with VecMonitor (episode returns, the episode's RMS errors) and
-    VecNormalize around it; ``append`` continues an existing ``monitor.csv``.
+                      append: bool = False, cost_penalty: bool = False):  # type: ignore[no-untyped-def]
+    """The SB3 adapter, with the episode's cost in the last info (``EpisodeCost``), VecMonitor
+    (episode returns, RMS errors and cost), for ``cost_penalty`` the Lagrangian's penalised
+    reward (``CostPenalty``, the monitor still records the true return), and VecNormalize around
+    it; ``append`` continues an existing ``monitor.csv``.
     """
     from stable_baselines3.common.monitor import ResultsWriter
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+    from lylatherm_env.learning.lagrangian import CostPenalty, EpisodeCost
     from lylatherm_env.sb3 import LyLAThermVecEnv
 
-    venv = LyLAThermVecEnv(num_envs, threads=threads, **env_kwargs)
+    venv = EpisodeCost(LyLAThermVecEnv(num_envs, threads=threads, **env_kwargs))
     monitored = VecMonitor(venv, None, info_keywords=MONITOR_KEYS)
     if monitor is not None:
         monitored.results_writer = ResultsWriter(str(monitor), header={"t_start": monitored.t_start, "env_id": task},
                                                  extra_keys=MONITOR_KEYS, override_existing=not append)
-    return VecNormalize(monitored, norm_obs=True, norm_reward=True, clip_obs=10.0)
+    inner = CostPenalty(monitored) if cost_penalty else monitored
+    return VecNormalize(inner, norm_obs=True, norm_reward=True, clip_obs=10.0)
+
+
+def cost_penalty_of(env: Any) -> Any:
+    """The ``CostPenalty`` inside a training env, or None."""
+    from lylatherm_env.learning.lagrangian import CostPenalty
+
+    inner = env.venv
+    return inner if isinstance(inner, CostPenalty) else None
 
 
 def _model(algo: str, env, seed: int, tensorboard: Path | None, n_steps: int,  # type: ignore[no-untyped-def]
@@ -154,7 +173,7 @@ def _model(algo: str, env, seed: int, tensorboard: Path | None, n_steps: int,  #
                                   learning_rate=hyper["learning_rate"],
                                   policy_kwargs={"net_arch": list(hyper["net_arch"])},
                                   tensorboard_log=None if tensorboard is None else str(tensorboard))
-    if algo == "ppo":
+    if algo in ("ppo", "ppo-lag"):
         return PPO("MlpPolicy", env, n_steps=hyper["n_steps"] or n_steps, batch_size=hyper["batch_size"] or 64,
                    n_epochs=5, **common)
     return SAC("MlpPolicy", env, learning_starts=min(1000, 10 * n_steps), batch_size=hyper["batch_size"] or 256,
@@ -164,7 +183,7 @@ def _model(algo: str, env, seed: int, tensorboard: Path | None, n_steps: int,  #
 def _algorithm(algo: str) -> Any:
     from stable_baselines3 import PPO, SAC
 
-    return {"ppo": PPO, "sac": SAC}[algo]
+    return {"ppo": PPO, "sac": SAC, "ppo-lag": PPO}[algo]
 
 
 def checkpoints(run: Path) -> list[tuple[Path, Path, int]]:
@@ -200,11 +219,14 @@ def load_latest_checkpoint(run: Path, algo: str, env: Any, meta: dict[str, Any])
     return None
 
 
-def _checkpoint_callback(run: Path, algo: str, every: int):  # type: ignore[no-untyped-def]
+def _checkpoint_callback(run: Path, algo: str, every: int,  # type: ignore[no-untyped-def]
+                         lagrangian: Any = None):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Checkpoint(BaseCallback):  # type: ignore[misc]
-        """The model and its statistics every ``every`` steps, each renamed into place."""
+        """The model and its statistics every ``every`` steps, each renamed into place (and the
+        Lagrangian's state beside them, ``lagrangian``: a ``LagrangianState``).
+        """
 
         def __init__(self) -> None:
             super().__init__()
@@ -223,6 +245,8 @@ def _checkpoint_callback(run: Path, algo: str, every: int):  # type: ignore[no-u
                 stem = f"{algo}_{self.num_timesteps}_steps"
                 _atomic_write(folder / f"{stem}.zip", lambda p: self.model.save(p))
                 save_statistics(self.model.get_env(), folder / f"{stem}.npz")
+                if lagrangian is not None:
+                    lagrangian.save(folder / f"{stem}.json")
             return True
 
     return Checkpoint()
@@ -270,6 +294,9 @@ def train(
     for name, value, low in (("total_timesteps", total_timesteps, 1), ("num_envs", num_envs, 1),
                              ("checkpoint_every", checkpoint_every, 1), ("seed", seed, 0)):
         as_count(name, value, low=low)
+    if algo == "ppo-lag":
+        as_real("cost_limit", hyper["cost_limit"], 0.0, 1e12)
+        as_real("multiplier_lr", hyper["multiplier_lr"], 0.0, 1e6)
     env_kwargs = dict(env_kwargs or {})
     Task(**env_kwargs)  # every environment argument checked before anything is written
     check_tensorboard(tensorboard)
@@ -287,25 +314,36 @@ def train(
     apply_threads(plan)
     resuming = resume and latest_checkpoint(out) is not None
     env = make_training_env(num_envs, env_kwargs, monitor=out / "monitor.csv", threads=plan.env, task=task,
-                            append=resuming)
+                            append=resuming, cost_penalty=algo == "ppo-lag")
     env.seed(seed)
     n_steps = max(8, min(256, total_timesteps // num_envs))
     checkpoint = load_latest_checkpoint(out, algo, env, meta) if resuming else None
     if resuming and checkpoint is None:
         raise RunFolderError(f"{out / 'checkpoints'} holds no checkpoint that loads: start over with --force")
+    lagrangian = None
+    if algo == "ppo-lag":
+        from lylatherm_env.learning.lagrangian import LagrangianState
+
+        lagrangian = LagrangianState(cost_penalty_of(env), hyper["cost_limit"], hyper["multiplier_lr"])
+        if checkpoint is not None:
+            lagrangian.load(checkpoint[1].with_suffix(".json"))
     if checkpoint is not None:
         model, _, done = checkpoint
         model.num_timesteps = done
     else:
         done = 0
         model = _model(algo, env, seed, out / "tensorboard" if tensorboard else None, n_steps, hyper)
+    callbacks = [_checkpoint_callback(out, algo, checkpoint_every, lagrangian)]
+    if lagrangian is not None:
+        callbacks.insert(0, lagrangian.callback())
     start = time.perf_counter()
-    model.learn(total_timesteps=max(total_timesteps - done, 0),
-                callback=_checkpoint_callback(out, algo, checkpoint_every),
+    model.learn(total_timesteps=max(total_timesteps - done, 0), callback=callbacks,
                 progress_bar=progress, reset_num_timesteps=checkpoint is None)
     elapsed = time.perf_counter() - start
     _atomic_write(out / "model.zip", lambda p: model.save(p))
     save_statistics(env, out / "vecnormalize.npz")
+    if lagrangian is not None:
+        lagrangian.save(out / "lagrangian.json")
     steps = int(model.num_timesteps)
     write_meta(out, {**meta, "status": "finished", "total_timesteps": steps, "elapsed_s": elapsed,
                      "resumed_from": done if checkpoint is not None else None,
@@ -363,7 +401,7 @@ def _load_model(algo: str, path: Path, env: Any = None, meta: dict[str, Any] | N
     except Exception as error:  # a truncated zip, a foreign file, another algorithm's model
         raise RunFolderError(f"{path} cannot be loaded as a {algo.upper()} model "
                              f"({type(error).__name__}: {error})") from None
-    if type(model).__name__.lower() != algo:
+    if type(model) is not _algorithm(algo):
         raise RunFolderError(f"{path} holds a {type(model).__name__} model, training.json says {algo.upper()}")
     return model
 

@@ -19,6 +19,7 @@ import numpy as np
 from lylatherm_env import _core
 from lylatherm_env._validation import as_float_array, as_real
 from lylatherm_env.presets import LAW_FIELDS, case_action, check_preset, law_tuple
+from lylatherm_env.tasks import info_entries
 from lylatherm_env.tasks.actions import ACTION_MODES, ActionMode, Law
 from lylatherm_env.tasks.costs import Cost
 from lylatherm_env.tasks.observations import ObservationLayout
@@ -164,16 +165,10 @@ class Task:
         self.action_space = self.action.space
         self.observation_space = self.observation.space
         self._check_initial_weights_fit()
-        config = self.config
-        #: The report fields of the scenario ingredients that are on, added to ``info``.
-        self.scenario_info = tuple(
-            key for key, on in (
-                ("saturated_fraction", config.u_max != math.inf),
-                ("disturbance_norm", config.disturbance_rate > 0 or config.disturbance_noise_std > 0),
-                ("plant_parameter", config.change_field != ""),
-                ("reference_amplitude", config.reference_switch_rate > 0),
-                ("reference_frequency", config.reference_switch_rate > 0),
-            ) if on)
+        #: The scenario ingredients and modifications that are on, as the engine reports them.
+        self.ingredients = tuple(certificate.ingredients)
+        #: The ``info`` entries of every step (``lylatherm_env.tasks.info_entries``).
+        self.info_entries = info_entries.present(self.ingredients, self.extended_certificate)
 
     def admissible_k_t_of(self, law: tuple[float, float, float, float]) -> float:
         """The largest admissible ``kT`` of ``law`` under this task's configuration."""
@@ -222,38 +217,10 @@ class Task:
         """
         blown_up = self.approximation_blown_up(report)
         cost, cost_terms = self.cost(report, blown_up)
-        info = {
-            "time": report.time,
-            "k_t": report.k_t,
-            "k_t_requested": report.k_t_requested,
-            "shielded": report.shielded,
-            "admissible": report.admissible,
-            "law": {"c0": report.c0, "cx": report.cx, "ctheta": report.ctheta, "ce": report.ce},
-            "rms_e": report.rms_e,
-            "rms_f": report.rms_f,
-            "episode_rms_e": report.episode_rms_e,
-            "episode_rms_f": report.episode_rms_f,
-            "mean_temperature": report.mean_temperature,
-            "max_temperature": report.max_temperature,
-            "clamps": report.clamps,
-            "projected_steps": report.projected_steps,
-            "theta_norm": report.theta_norm,
-            "gain_margin": report.gain_margin,
-            "step_margin": report.step_margin,
-            "step_margin_measured": report.step_margin_measured,
-            "approximation_blown_up": blown_up,
-            "reward_terms": reward_terms,
-            "cost": cost,
-            "cost_terms": cost_terms,
-        }
-        for key in self.scenario_info:
-            info[key] = getattr(report, key)
-        if self.extended_certificate:
-            info["covered"] = report.covered
-            info["ultimate_error_bound"] = report.ultimate_error_bound
+        interval = info_entries.Interval(report, blown_up, reward_terms, cost, cost_terms)
+        info = {entry.name: entry.value(interval) for entry in self.info_entries}
         if any_true(report.diverged):
-            info["divergence"] = {"step": report.divergence_step, "time": report.divergence_time,
-                                  "reason": report.divergence_reason}
+            info["divergence"] = info_entries.ENTRIES_BY_NAME["divergence"].value(interval)
         return info
 
     def approximation_blown_up(self, report: Any) -> Any:
