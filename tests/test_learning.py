@@ -323,3 +323,47 @@ def test_the_stream_and_math_library_options_reach_the_environment(tmp_path, cap
     with pytest.raises(SystemExit):
         main(["train", "--out", str(tmp_path / "a"), "--math-library", "musl"])
     assert "invalid choice: 'musl'" in capsys.readouterr().err
+
+
+# -- several training seeds and the verdict across them ---------------------------------------
+
+def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys):
+    pytest.importorskip("rliable")
+    from lylatherm_env.cli import main
+    from lylatherm_env.learning.baselines import tuned_baselines
+    from lylatherm_env.learning.episodes import run_episodes
+    from lylatherm_env.learning.training import read_meta
+
+    args = ["train", "--seeds", "3", "4", "--timesteps", "128", "--num-envs", "2", "--out", str(tmp_path / "runs"),
+            "--checkpoint-every", "64", "--no-progress", *ENV]
+    assert main(args) == 0
+    runs = sorted((tmp_path / "runs").glob("seed-*"))
+    assert [r.name for r in runs] == ["seed-3", "seed-4"]
+    assert [read_meta(r)["seed"] for r in runs] == [3, 4] and all(read_meta(r)["status"] == "finished" for r in runs)
+    capsys.readouterr()
+    assert main(args) == 0  # the same command again: both finished, nothing trained
+    assert capsys.readouterr().err.count("finished, skipped") == 2
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", "--seeds", "1", "1", "--out", str(tmp_path / "again"), "--no-progress"])
+    assert exit_info.value.code == 2 and "repeats a seed" in capsys.readouterr().err
+    assert not (tmp_path / "again").exists()
+
+    out = tmp_path / "verdict"
+    assert main(["verdict", *map(str, runs), "--seeds", "3", "--tuning-seeds", "1", "--sweep-points", "3",
+                 "--reps", "100", "--out", str(out), "--no-progress"]) == 0
+    report = json.loads((out / "verdict.json").read_text())
+    assert (out / "verdict.md").exists() and (out / "verdict.png").stat().st_size > 0
+    entry = report["tasks"]["LyLATherm-v0"]
+    ppo = entry["algorithms"]["ppo"]
+    assert ppo["training_seeds"] == [3, 4] and len(ppo["run_scores"]) == 2
+    # Each run's score is its mean held-out return against the best constant's, on the scale.
+    env_kwargs = read_meta(runs[0])["env_kwargs"]
+    constant = tuned_baselines(env_kwargs, [20_000], 3).controllers[0]
+    r_constant = float(np.mean(run_episodes(constant, env_kwargs, [10_000, 10_001, 10_002]).metrics["return"]))
+    for run, score, mean in zip(runs, ppo["run_scores"], ppo["run_returns"]):
+        cached = json.loads((run / "verdict_episodes.json").read_text())
+        assert cached["key"]["seeds"] == [10_000, 10_001, 10_002] and mean == pytest.approx(np.mean(cached["returns"]))
+        assert score == pytest.approx((mean - r_constant) / entry["scale"], rel=1e-12, abs=1e-15)
+    assert ppo["iqm"]["low"] <= ppo["iqm"]["mean"] <= ppo["iqm"]["high"]
+    assert 0.0 <= ppo["probability_of_improvement"]["best constant"]["mean"] <= 1.0
+    assert ppo["profile"]["fraction"][0] >= ppo["profile"]["fraction"][-1]

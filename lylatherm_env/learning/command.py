@@ -1,8 +1,10 @@
 """``lylatherm train``, ``lylatherm evaluate`` and ``lylatherm tasks``.
 
     lylatherm train [--task ID] [--algo ppo|sac|ppo-lag] [--timesteps N] [--num-envs N] [--out DIR] [env options]
+    lylatherm train --seeds 0 1 2 3 4 --out DIR [...]   (one run folder per seed: DIR/seed-<s>)
     lylatherm train --resume RUN_DIR [--timesteps N]
     lylatherm evaluate RUN_DIR [--seeds 16] [--out DIR]
+    lylatherm verdict RUN_DIR [RUN_DIR ...] [--seeds 16] [--out DIR]
     lylatherm tasks [--task ID ...] [--seeds 16] [--out DIR]
 
 The documented small-budget run (under 10 minutes on a 2-core machine):
@@ -14,6 +16,10 @@ A run folder gets its ``training.json`` at the start and a checkpoint every
 ``--checkpoint-every`` steps: a killed or interrupted run continues with ``--resume``, and
 ``evaluate`` works on the latest checkpoint of a run that did not finish. ``train`` refuses a
 folder that already holds a run unless ``--resume`` or ``--force`` (start over) is given.
+With ``--seeds``, each seed trains into its own folder, one after another; running the same
+command again resumes the unfinished ones and skips the finished ones. ``verdict`` aggregates
+run folders across training seeds with rliable (IQM, intervals, probability of improvement,
+performance profiles, normalised scores).
 """
 
 from __future__ import annotations
@@ -115,6 +121,9 @@ def add_subcommands(sub: Any) -> None:
                        help="torch's threads for the policy update (default 1: a small MLP has nothing to share "
                             "out, and more threads spin on the batch's cores)")
     train.add_argument("--seed", type=int, default=0, help="seed of the policy and the training episodes (default 0)")
+    train.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
+                       help="several training seeds, one run folder each (OUT/seed-<s>), one after another; "
+                            "the same command again resumes the unfinished ones and skips the finished ones")
     train.add_argument("--out", type=Path, default=Path("runs/ppo"), help="the run folder (default runs/ppo)")
     train.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                        help="continue RUN_DIR from its latest checkpoint, with its own settings "
@@ -153,6 +162,18 @@ def add_subcommands(sub: Any) -> None:
     evaluate.add_argument("--no-progress", action="store_true", help="no progress bar")
     evaluate.set_defaults(run=_evaluate)
 
+    verdict = sub.add_parser("verdict", help="runs across training seeds, aggregated with rliable",
+                             description=plain(verdict_doc()), formatter_class=argparse.RawDescriptionHelpFormatter)
+    verdict.add_argument("runs", type=Path, nargs="+", help="run folders written by lylatherm train")
+    verdict.add_argument("--seeds", type=int, default=16, help="held-out seeds (default 16)")
+    verdict.add_argument("--first-seed", type=int, default=10_000, help="the first held-out seed (default 10000)")
+    verdict.add_argument("--tuning-seeds", type=int, default=4, help="tuning seeds of the baselines (default 4)")
+    verdict.add_argument("--sweep-points", type=int, default=9, help="constant kT values of the sweep (default 9)")
+    verdict.add_argument("--reps", type=int, default=2000, help="bootstrap resamples (default 2000)")
+    verdict.add_argument("--out", type=Path, default=Path("verdict"), help="the report folder (default verdict)")
+    verdict.add_argument("--no-progress", action="store_true", help="no progress bar")
+    verdict.set_defaults(run=_verdict)
+
     tasks = sub.add_parser("tasks", help="per task: the constant-kT sweep and the tuned baselines",
                            description=plain(overview_doc()), formatter_class=argparse.RawDescriptionHelpFormatter)
     tasks.add_argument("--task", action="append", choices=tuple(TASKS), default=None,
@@ -175,17 +196,47 @@ def _train(args: argparse.Namespace) -> int:
         print(f"resumed run written to {out}/")
         return 0
     timesteps = 60_000 if args.timesteps is None else args.timesteps
-    out = train(args.out, algo=args.algo, total_timesteps=timesteps, num_envs=args.num_envs,
-                seed=args.seed, env_kwargs=env_kwargs_from(args), task=args.task,
-                hyperparameters={"learning_rate": args.learning_rate, "n_steps": args.n_steps,
-                                 "batch_size": args.batch_size, "gamma": args.gamma,
-                                 "net_arch": tuple(args.net_arch), "cost_limit": args.cost_limit,
-                                 "multiplier_lr": args.multiplier_lr},
-                checkpoint_every=args.checkpoint_every, tensorboard=args.tensorboard,
-                progress=not args.no_progress, threads=args.threads, force=args.force,
-                learner_threads=args.learner_threads)
+    settings = dict(algo=args.algo, total_timesteps=timesteps, num_envs=args.num_envs,
+                    env_kwargs=env_kwargs_from(args), task=args.task,
+                    hyperparameters={"learning_rate": args.learning_rate, "n_steps": args.n_steps,
+                                     "batch_size": args.batch_size, "gamma": args.gamma,
+                                     "net_arch": tuple(args.net_arch), "cost_limit": args.cost_limit,
+                                     "multiplier_lr": args.multiplier_lr},
+                    checkpoint_every=args.checkpoint_every, tensorboard=args.tensorboard,
+                    progress=not args.no_progress, threads=args.threads, learner_threads=args.learner_threads)
+    if args.seeds is not None:
+        return _train_seeds(args, settings)
+    out = train(args.out, seed=args.seed, force=args.force, **settings)
     print(f"trained policy written to {out}/ (model.zip, vecnormalize.npz, training.json, "
           "monitor.csv, checkpoints/)")
+    return 0
+
+
+def _train_seeds(args: argparse.Namespace, settings: dict[str, Any]) -> int:
+    """``--seeds``: one folder per seed, each trained, resumed or skipped."""
+    import sys
+
+    from lylatherm_env._validation import as_count
+    from lylatherm_env.learning.training import read_meta, train
+
+    seeds = [as_count(f"--seeds[{i}]", s) for i, s in enumerate(args.seeds)]
+    if len(set(seeds)) != len(seeds):
+        from lylatherm_env import OutOfRangeError
+
+        raise OutOfRangeError(f"--seeds {' '.join(map(str, args.seeds))} repeats a seed")
+    for seed in seeds:
+        run = args.out / f"seed-{seed}"
+        if (run / "training.json").exists() and read_meta(run)["status"] == "finished" and not args.force:
+            print(f"{run}: finished, skipped", file=sys.stderr)
+            continue
+        if (run / "training.json").exists() and not args.force:
+            print(f"{run}: resuming", file=sys.stderr)
+            train(run, total_timesteps=settings["total_timesteps"], resume=True, progress=settings["progress"],
+                  threads=args.threads, learner_threads=args.learner_threads)
+            continue
+        print(f"{run}: training seed {seed}", file=sys.stderr)
+        train(run, seed=seed, force=args.force, **settings)
+    print(f"{len(seeds)} runs in {args.out}/ (seed-<s>/); aggregate them with lylatherm verdict {args.out}/seed-*")
     return 0
 
 
@@ -198,6 +249,26 @@ def _evaluate(args: argparse.Namespace) -> int:
     print(markdown(report))
     print(f"evaluation written to {args.out or args.run_dir / 'evaluation'}/")
     return 0
+
+
+def _verdict(args: argparse.Namespace) -> int:
+    from lylatherm_env.learning.verdict import markdown, verdict, write
+    from lylatherm_env.outputs import check_destination
+
+    check_destination(args.out)
+    report = verdict(args.runs, seeds=args.seeds, first_seed=args.first_seed, tuning_seeds=args.tuning_seeds,
+                     sweep_points=args.sweep_points, reps=args.reps, progress=not args.no_progress)
+    write(report, args.out)
+    print(markdown(report))
+    print(f"verdict written to {args.out}/ (verdict.md, verdict.json, verdict.png)")
+    return 0
+
+
+def verdict_doc() -> str:
+    """The ``lylatherm verdict`` help text."""
+    from lylatherm_env.learning import verdict
+
+    return verdict.__doc__ or ""
 
 
 def overview_doc() -> str:

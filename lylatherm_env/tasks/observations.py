@@ -139,8 +139,12 @@ class ObservationLayout:
     def __init__(self, dimension: int, state_bound: float, reference_bound: float, k_t_max: float,
                  theta_bar: float, eps_rel: float, t_f: float) -> None:
         n = self.dimension = dimension
-        self.state_bound, self.reference_bound = state_bound, reference_bound
-        self.k_t_max, self.theta_bar, self.eps_rel, self.t_f = k_t_max, theta_bar, eps_rel, t_f
+        self.state_bound: float = state_bound
+        self.reference_bound: float = reference_bound
+        self.k_t_max: float = k_t_max
+        self.theta_bar: float = theta_bar
+        self.eps_rel: float = eps_rel
+        self.t_f: float = t_f
         #: Where each entry sits.
         self.slices: dict[str, slice] = {}
         high: list[float] = []
