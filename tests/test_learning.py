@@ -362,8 +362,25 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     r_constant = float(np.mean(run_episodes(constant, env_kwargs, [10_000, 10_001, 10_002]).metrics["return"]))
     for run, score, mean in zip(runs, ppo["run_scores"], ppo["run_returns"]):
         cached = json.loads((run / "verdict_episodes.json").read_text())
-        assert cached["key"]["seeds"] == [10_000, 10_001, 10_002] and mean == pytest.approx(np.mean(cached["returns"]))
+        assert cached["key"]["seeds"] == [10_000, 10_001, 10_002]
+        assert mean == pytest.approx(np.mean(cached["policy"]["return"]))
         assert score == pytest.approx((mean - r_constant) / entry["scale"], rel=1e-12, abs=1e-15)
     assert ppo["iqm"]["low"] <= ppo["iqm"]["mean"] <= ppo["iqm"]["high"]
     assert 0.0 <= ppo["probability_of_improvement"]["best constant"]["mean"] <= 1.0
     assert ppo["profile"]["fraction"][0] >= ppo["profile"]["fraction"][-1]
+    # The replay with the weight noise off gives the same applied kT trajectory, without noise.
+    from lylatherm_env.learning.controllers import Policy, Recorded, Replay
+    from lylatherm_env.learning.training import load
+
+    model, normalize, meta = load(runs[0])
+    recorded = Recorded(Policy("p", model, normalize))
+    # The verdict's seeds (a batch of the same size: torch's batched inference is exact per shape).
+    held_out = [10_000, 10_001, 10_002]
+    on = run_episodes(recorded, meta["env_kwargs"], held_out)
+    off = run_episodes(Replay("off", recorded, {"weight_noise": False}), meta["env_kwargs"], held_out)
+    assert np.array_equal(np.asarray(on.trace_k_t), np.asarray(off.trace_k_t))
+    assert not np.array_equal(np.asarray(on.trace_e), np.asarray(off.trace_e))
+    cached = json.loads((runs[0] / "verdict_episodes.json").read_text())
+    assert cached["noise off"]["return"] == off.metrics["return"]
+    noise = ppo["noise_minus_no_noise"]["return"]
+    assert noise["n"] == 3 and np.isfinite(noise["mean"])

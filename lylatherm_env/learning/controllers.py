@@ -120,3 +120,41 @@ class Policy(Controller):
         """The policy's deterministic actions for the normalised observations."""
         actions, _ = self._model.predict(self._normalize.normalize_obs(observations), deterministic=True)
         return np.clip(np.asarray(actions, np.float32), -1.0, 1.0)
+
+
+class Recorded(Controller):
+    """Another controller, keeping every batch of actions it gives (one array per env step)."""
+
+    def __init__(self, inner: Controller) -> None:
+        super().__init__(inner.name, env_overrides=dict(inner.env_overrides), reset_options=dict(inner.reset_options))
+        self.inner = inner
+        #: The actions of every step, in order.
+        self.actions: list[np.ndarray] = []
+
+    def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
+        """The inner controller's actions, recorded."""
+        actions = np.array(self.inner(observations, task), np.float32)
+        self.actions.append(actions.copy())
+        return actions
+
+
+class Replay(Controller):
+    """The actions a :class:`Recorded` controller gave, step by step, in its environment with
+    ``env_overrides`` on top: with ``{"weight_noise": False}``, the deterministic loop under the
+    same ``kT`` trajectory (the same Ito compensation gain, no weight noise). The same seeds must
+    be run, in the same order.
+    """
+
+    def __init__(self, name: str, recorded: Recorded, env_overrides: dict[str, Any]) -> None:
+        super().__init__(name, env_overrides={**recorded.env_overrides, **env_overrides},
+                         reset_options=dict(recorded.reset_options))
+        self._actions = recorded.actions
+        self._step = 0
+
+    def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
+        """The recorded actions of this step (those of the last step once the record runs out:
+        an episode the original run ended by divergence may run on here).
+        """
+        actions = self._actions[min(self._step, len(self._actions) - 1)]
+        self._step += 1
+        return actions

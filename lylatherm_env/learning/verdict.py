@@ -24,6 +24,12 @@ its bootstrap interval), and the performance profile (the fraction of runs whose
 ``tau``). Beside them, per task, the paired held-out difference policy minus each baseline,
 averaged over runs. Writes ``verdict.md``, ``verdict.json`` and ``verdict.png``.
 
+**Temperature against gain.** Every run's policy is also replayed on the same seeds with its own
+actions and the weight noise off (``weight_noise=False``): the same ``kT`` trajectory, so the
+same Ito compensation gain, without the noise. The paired difference (noise on minus off) of the
+return and of the tracking and off-trajectory errors says per task and algorithm whether the
+weight noise helps, hurts or does nothing.
+
 Each run's held-out episodes are cached in the run folder (``verdict_episodes.json``, keyed by
 its step count and the seeds), so a verdict over more runs re-evaluates only the new ones.
 """
@@ -40,11 +46,11 @@ from tqdm import tqdm
 
 from lylatherm_env._validation import as_count
 from lylatherm_env.learning.baselines import tuned_baselines
-from lylatherm_env.learning.controllers import Policy
+from lylatherm_env.learning.controllers import Policy, Recorded, Replay
 from lylatherm_env.learning.episodes import run_episodes
 from lylatherm_env.learning.threads import apply_threads, plan_threads
 from lylatherm_env.learning.training import load, read_meta
-from lylatherm_env.outputs import atomic_directory, check_destination, write_json
+from lylatherm_env.outputs import atomic_directory, check_destination, strict, write_json
 from lylatherm_env.reproduce.statistics import format_summary, summarize
 
 #: The thresholds of the performance profile, in normalised score.
@@ -67,26 +73,36 @@ def _rliable() -> tuple[Any, Any]:
     return library, metrics
 
 
-def policy_returns(run: Path, held_out: list[int], bar: tqdm | None = None) -> list[float]:
-    """The held-out returns of a run's deterministic policy, from its cache when it holds these
-    seeds at this step count, else run and cached (written atomically).
+#: The metrics cached per run and compared with the weight noise off.
+NOISE_METRICS = ("return", "rms_e", "steady_rms_e", "off_rms")
+
+
+def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> dict[str, dict[str, list[float]]]:
+    """A run's deterministic policy on the held-out seeds, and the replay of its actions with the
+    weight noise off (``weight_noise=False``: the same ``kT`` trajectory, so the same Ito
+    compensation gain, and no noise): ``{"policy": {metric: values}, "noise off": {...}}`` for
+    :data:`NOISE_METRICS`. Read from the run's cache when it holds these seeds at this step
+    count, else run and cached (written atomically).
     """
     model, normalize, meta = load(run)
-    key = {"timesteps": int(meta["total_timesteps"]), "seeds": held_out}
+    key = {"timesteps": int(meta["total_timesteps"]), "seeds": held_out, "metrics": list(NOISE_METRICS)}
     cache = run / CACHE
     if cache.exists():
         try:
             saved = json.loads(cache.read_text())
             if saved.get("key") == key:
-                return [float(r) for r in saved["returns"]]
+                return {k: {m: [float(v) for v in saved[k][m]] for m in NOISE_METRICS} for k in ("policy", "noise off")}
         except (ValueError, KeyError, TypeError):
             pass  # a damaged cache is recomputed
-    episodes = run_episodes(Policy(f"policy ({meta['algo']})", model, normalize), meta["env_kwargs"], held_out, bar)
-    returns = [float(r) for r in episodes.metrics["return"]]
+    recorded = Recorded(Policy(f"policy ({meta['algo']})", model, normalize))
+    policy = run_episodes(recorded, meta["env_kwargs"], held_out, bar)
+    replay = run_episodes(Replay("noise off", recorded, {"weight_noise": False}), meta["env_kwargs"], held_out, bar)
+    result = {k: {m: [float(v) for v in e.metrics[m]] for m in NOISE_METRICS}
+              for k, e in (("policy", policy), ("noise off", replay))}
     temporary = cache.with_name(f".{CACHE}.partial")
-    temporary.write_text(json.dumps({"key": key, "returns": returns}))
+    temporary.write_text(json.dumps(strict({"key": key, **result})))
     temporary.replace(cache)
-    return returns
+    return result
 
 
 def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
@@ -139,7 +155,8 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                                      for e in (constant, schedule, robust)},
                 "best_minus_constant": gap.as_dict(), "normalised": normalised, "scale": scale, "algorithms": {}}
             for algo, algo_runs in algos.items():
-                per_run = [np.asarray(policy_returns(run, held_out, bar)) for run in algo_runs]
+                episodes = [policy_episodes(run, held_out, bar) for run in algo_runs]
+                per_run = [np.asarray(e["policy"]["return"]) for e in episodes]
                 scores = np.array([[(float(np.mean(r)) - r_constant) / scale] for r in per_run])  # (runs, 1)
                 point, interval = library.get_interval_estimates(
                     {"s": scores}, lambda s: np.array([metrics.aggregate_iqm(s), metrics.aggregate_mean(s)]),
@@ -158,6 +175,10 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                 paired = {label: summarize(np.mean([r - np.asarray(b.metrics["return"]) for r in per_run], axis=0)
                                            ).as_dict() for label, b in (("best constant", constant),
                                                                         ("best baseline", best))}
+                # The weight noise's effect: the policy minus its own kT trajectory replayed with
+                # the noise off, paired by held-out seed, averaged over runs.
+                noise = {m: summarize(np.mean([np.asarray(e["policy"][m]) - np.asarray(e["noise off"][m])
+                                               for e in episodes], axis=0)).as_dict() for m in NOISE_METRICS}
                 metas = [read_meta(run) for run in algo_runs]
                 entry["algorithms"][algo] = {
                     "runs": [str(r) for r in algo_runs], "training_seeds": [m.get("seed") for m in metas],
@@ -168,6 +189,7 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                     "mean": {"mean": float(point["s"][1]), "low": float(interval["s"][0, 1]),
                              "high": float(interval["s"][1, 1])},
                     "probability_of_improvement": improvement, "paired_difference": paired,
+                    "noise_minus_no_noise": noise,
                     "profile": {"tau": PROFILE_TAUS.tolist(), "fraction": profile}}
             report["tasks"][task] = entry
     return report
@@ -198,11 +220,29 @@ def markdown(report: dict[str, Any]) -> str:
                 f"{_interval(a['probability_of_improvement']['best baseline'], '.2f')} | "
                 f"{format_summary(a['paired_difference']['best constant'], '.3g')} | "
                 f"{format_summary(a['paired_difference']['best baseline'], '.3g')} |")
+    lines += ["", "Temperature against gain: the policy minus its own kT trajectory replayed with the weight noise "
+              "off, paired by held-out seed, averaged over runs (mean [95% interval]):", "",
+              "| task | algorithm | return | rms_e | steady rms_e | off_rms | the weight noise |",
+              "|---|---|---|---|---|---|---|"]
+    for task, entry in report["tasks"].items():
+        for algo, a in entry["algorithms"].items():
+            noise = a["noise_minus_no_noise"]
+            lines.append(f"| {task} | {algo.upper()} | " + " | ".join(format_summary(noise[m], ".3g") for m in
+                                                                 ("return", "rms_e", "steady_rms_e", "off_rms"))
+                         + f" | {noise_says(noise)} |")
     lines += ["", "Baselines per task (held-out mean return):", ""]
     for task, entry in report["tasks"].items():
         returns = ", ".join(f"{name}: {format_summary(r, '.4g')}" for name, r in entry["baseline_returns"].items())
         lines.append(f"- {task}: {returns}; the best baseline is {entry['best_baseline']}.")
     return "\n".join(lines) + "\n"
+
+
+def noise_says(noise: dict[str, dict[str, float]]) -> str:
+    """Whether the weight noise helps, hurts or does nothing, from the paired return interval."""
+    r = noise["return"]
+    if not (r.get("n", 0) >= 2 and np.isfinite(r["low"])):
+        return "-"
+    return "helps" if r["low"] > 0 else "hurts" if r["high"] < 0 else "no significant effect"
 
 
 def figure(report: dict[str, Any], path: Path) -> Path:
@@ -256,4 +296,4 @@ def write(report: dict[str, Any], out: Path) -> None:
         figure(report, work / "verdict.png")
 
 
-__all__ = ["MissingRliableError", "figure", "group_runs", "markdown", "policy_returns", "verdict", "write"]
+__all__ = ["MissingRliableError", "figure", "group_runs", "markdown", "policy_episodes", "verdict", "write"]
