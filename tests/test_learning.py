@@ -384,3 +384,26 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     assert cached["noise off"]["return"] == off.metrics["return"]
     noise = ppo["noise_minus_no_noise"]["return"]
     assert noise["n"] == 3 and np.isfinite(noise["mean"])
+
+
+def test_train_seeds_on_ray_gives_the_local_runs(tmp_path):
+    pytest.importorskip("ray")
+    import ray
+
+    from lylatherm_env.learning.training import load, train_seeds
+
+    settings = dict(algo="ppo", total_timesteps=64, num_envs=2, env_kwargs={"t_f": 0.2, "control_interval": 0.05},
+                    hyperparameters={"n_steps": 16, "batch_size": 32}, checkpoint_every=32, progress=False, threads=1)
+    with pytest.raises(L.OutOfRangeError, match="repeats a seed"):
+        train_seeds(tmp_path / "bad", [1, 1], settings)
+    local = train_seeds(tmp_path / "local", [0, 1], settings)
+    try:
+        remote = train_seeds(tmp_path / "ray", [0, 1], settings, backend="ray")
+    finally:
+        ray.shutdown()
+    obs = np.linspace(-1, 1, 19, dtype=np.float32)[None]
+    for a, b in zip(local, remote):
+        (ma, na, meta_a), (mb, nb, meta_b) = load(a), load(b)
+        assert meta_a["seed"] == meta_b["seed"] and meta_b["status"] == "finished"
+        assert np.array_equal(ma.predict(na.normalize_obs(obs), deterministic=True)[0],
+                              mb.predict(nb.normalize_obs(obs), deterministic=True)[0])

@@ -124,6 +124,11 @@ def add_subcommands(sub: Any) -> None:
     train.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
                        help="several training seeds, one run folder each (OUT/seed-<s>), one after another; "
                             "the same command again resumes the unfinished ones and skips the finished ones")
+    train.add_argument("--backend", default="local", choices=("local", "ray"),
+                       help="with --seeds: train them one after another here (local, default), or side by side "
+                            "as Ray tasks (ray; the run folders must be on storage every node sees)")
+    train.add_argument("--ray-address", default=None,
+                       help="with --backend ray: the cluster to join (default: start a local Ray)")
     train.add_argument("--out", type=Path, default=Path("runs/ppo"), help="the run folder (default runs/ppo)")
     train.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                        help="continue RUN_DIR from its latest checkpoint, with its own settings "
@@ -213,30 +218,12 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _train_seeds(args: argparse.Namespace, settings: dict[str, Any]) -> int:
-    """``--seeds``: one folder per seed, each trained, resumed or skipped."""
-    import sys
+    """``--seeds``: one folder per seed, each trained, resumed or skipped, here or on Ray."""
+    from lylatherm_env.learning.training import train_seeds
 
-    from lylatherm_env._validation import as_count
-    from lylatherm_env.learning.training import read_meta, train
-
-    seeds = [as_count(f"--seeds[{i}]", s) for i, s in enumerate(args.seeds)]
-    if len(set(seeds)) != len(seeds):
-        from lylatherm_env import OutOfRangeError
-
-        raise OutOfRangeError(f"--seeds {' '.join(map(str, args.seeds))} repeats a seed")
-    for seed in seeds:
-        run = args.out / f"seed-{seed}"
-        if (run / "training.json").exists() and read_meta(run)["status"] == "finished" and not args.force:
-            print(f"{run}: finished, skipped", file=sys.stderr)
-            continue
-        if (run / "training.json").exists() and not args.force:
-            print(f"{run}: resuming", file=sys.stderr)
-            train(run, total_timesteps=settings["total_timesteps"], resume=True, progress=settings["progress"],
-                  threads=args.threads, learner_threads=args.learner_threads)
-            continue
-        print(f"{run}: training seed {seed}", file=sys.stderr)
-        train(run, seed=seed, force=args.force, **settings)
-    print(f"{len(seeds)} runs in {args.out}/ (seed-<s>/); aggregate them with lylatherm verdict {args.out}/seed-*")
+    runs = train_seeds(args.out, args.seeds, settings, force=args.force, backend=args.backend,
+                       address=args.ray_address)
+    print(f"{len(runs)} runs in {args.out}/ (seed-<s>/); aggregate them with lylatherm verdict {args.out}/seed-*")
     return 0
 
 

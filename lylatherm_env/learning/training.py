@@ -351,6 +351,59 @@ def train(
     return out
 
 
+def _train_seed(run: Path, seed: int, settings: dict[str, Any], force: bool) -> str:
+    """Trains, resumes or skips the run of one seed (see :func:`train_seeds`); what it did."""
+    if (run / "training.json").exists() and not force:
+        if read_meta(run)["status"] == "finished":
+            return "finished, skipped"
+        train(run, total_timesteps=settings["total_timesteps"], resume=True, progress=settings.get("progress", True),
+              threads=settings.get("threads"), learner_threads=settings.get("learner_threads"))
+        return "resumed"
+    train(run, seed=seed, force=force, **settings)
+    return "trained"
+
+
+def train_seeds(out: Path | str, seeds: list[int], settings: dict[str, Any], force: bool = False,
+                backend: str = "local", address: str | None = None) -> list[Path]:
+    """One run folder per training seed, ``out/seed-<s>``, with :func:`train`'s ``settings``
+    (everything but ``out``, ``seed`` and ``force``). A finished run is skipped and an unfinished
+    one resumed, so the same call again continues where it stopped; ``force`` starts every run
+    over. ``backend="local"`` trains them one after another; ``"ray"`` as Ray tasks side by side
+    (``address`` joins a cluster; each task asks for the batch's threads as its CPUs).
+    Every seed and setting is checked before any run starts.
+    """
+    out = Path(out)
+    checked = [as_count(f"seeds[{i}]", s) for i, s in enumerate(seeds)]
+    if not checked:
+        raise _core.OutOfRangeError("seeds is empty: give at least one training seed")
+    if len(set(checked)) != len(checked):
+        raise _core.OutOfRangeError(f"seeds {' '.join(map(str, checked))} repeats a seed")
+    if backend not in ("local", "ray"):
+        raise _core.UnknownNameError(f"unknown backend {backend!r}: allowed local, ray")
+    Task(**dict(settings.get("env_kwargs") or {}))
+    check_destination(out)
+    runs = [out / f"seed-{seed}" for seed in checked]
+    if backend == "local":
+        for run, seed in zip(runs, checked):
+            print(f"{run}: {_train_seed(run, seed, settings, force)}", file=sys.stderr, flush=True)
+        return runs
+    try:
+        import ray
+    except ImportError as error:
+        raise MissingDependencyError("--backend ray needs Ray: pip install 'lylatherm_env[ray]'") from error
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    cpus = settings.get("threads") or 1
+    task = ray.remote(num_cpus=cpus)(_train_seed)
+    quiet = {**settings, "progress": False}
+    pending = {task.remote(run, seed, quiet, force): run for run, seed in zip(runs, checked)}
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        for ref in done:
+            print(f"{pending.pop(ref)}: {ray.get(ref)}", file=sys.stderr, flush=True)
+    return runs
+
+
 def pickle_free_objects(algo: str, path: Path, env_kwargs: dict[str, Any],
                         hyper: dict[str, Any]) -> dict[str, Any]:
     """SB3's ``custom_objects`` that replace every cloudpickled entry of ``path``'s ``data``
