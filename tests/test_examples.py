@@ -111,3 +111,35 @@ def test_throughput_leaves_out_the_warmup_iteration():
     assert throughput(its) == 200.0
     assert throughput(its, sampling_only=True) == 400.0
     assert throughput(its[:1]) == 10.0
+
+
+# -- the study scripts of docs/results.md, in their short modes ---------------------------------
+
+def run_script(name, tmp_path, *args, timeout=600):
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / name), "--short", *args], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=timeout, env=env)
+    assert done.returncode == 0, done.stderr[-4000:]
+    return done.stdout
+
+
+def test_constrained_study_short(tmp_path):
+    out = run_script("constrained_study.py", tmp_path, "--out", "study", "--runs", "runs", "--no-progress")
+    report = json.loads((tmp_path / "study" / "constrained.json").read_text())
+    table = report["table"]
+    assert list(table) == ["best constant kT", "PPO + shield", "PPO-Lagrangian", "PPO, unsafe"]
+    # The shield never lets an inadmissible action act; the unshielded variants' violations are
+    # their inadmissible intervals, which the default cost counts.
+    assert table["PPO + shield"]["violations"][0] == 0.0
+    for name in ("PPO-Lagrangian", "PPO, unsafe"):
+        assert table[name]["violations"][0] <= table[name]["cost"][0]
+    assert (tmp_path / "study" / "constrained.png").stat().st_size > 10_000 and "PPO-Lagrangian" in out
+    assert (tmp_path / "runs" / "ppo-lagrangian-s0" / "lagrangian.json").exists()
+
+
+def test_hyperparameter_search_short(tmp_path):
+    out = run_script("hyperparameter_search.py", tmp_path, "--grid", "learning_rate=1e-4,1e-3", "--out", "search")
+    report = json.loads((tmp_path / "search" / "search.json").read_text())
+    assert len(report["rows"]) == 2 and report["tuning_seeds"] == [20_000, 20_001]
+    assert report["best"]["mean_return"] == max(r["mean_return"] for r in report["rows"])
+    assert "lylatherm train --task LyLATherm-Changing-v0 --algo ppo --learning-rate" in out
