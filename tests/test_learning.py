@@ -407,3 +407,15 @@ def test_train_seeds_on_ray_gives_the_local_runs(tmp_path):
         assert meta_a["seed"] == meta_b["seed"] and meta_b["status"] == "finished"
         assert np.array_equal(ma.predict(na.normalize_obs(obs), deterministic=True)[0],
                               mb.predict(nb.normalize_obs(obs), deterministic=True)[0])
+
+
+def test_train_seeds_extends_finished_runs_to_a_larger_budget(tmp_path):
+    from lylatherm_env.learning.training import read_meta, train_seeds
+
+    settings = dict(algo="ppo", total_timesteps=32, num_envs=2, env_kwargs={"t_f": 0.2, "control_interval": 0.05},
+                    hyperparameters={"n_steps": 16, "batch_size": 32}, checkpoint_every=32, progress=False)
+    (run,) = train_seeds(tmp_path, [2], settings)
+    assert read_meta(run)["total_timesteps"] == 32
+    train_seeds(tmp_path, [2], {**settings, "total_timesteps": 64})
+    meta = read_meta(run)
+    assert meta["status"] == "finished" and meta["total_timesteps"] == 64 and meta["resumed_from"] == 32

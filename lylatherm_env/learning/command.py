@@ -17,9 +17,9 @@ A run folder gets its ``training.json`` at the start and a checkpoint every
 ``evaluate`` works on the latest checkpoint of a run that did not finish. ``train`` refuses a
 folder that already holds a run unless ``--resume`` or ``--force`` (start over) is given.
 With ``--seeds``, each seed trains into its own folder, one after another; running the same
-command again resumes the unfinished ones and skips the finished ones. ``verdict`` aggregates
-run folders across training seeds with rliable (IQM, intervals, probability of improvement,
-performance profiles, normalised scores).
+command again resumes the unfinished ones and skips the finished ones (a larger ``--timesteps``
+extends them). ``verdict`` aggregates run folders across training seeds with rliable (IQM,
+intervals, probability of improvement, performance profiles, normalised scores).
 """
 
 from __future__ import annotations
@@ -123,7 +123,8 @@ def add_subcommands(sub: Any) -> None:
     train.add_argument("--seed", type=int, default=0, help="seed of the policy and the training episodes (default 0)")
     train.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
                        help="several training seeds, one run folder each (OUT/seed-<s>), one after another; "
-                            "the same command again resumes the unfinished ones and skips the finished ones")
+                            "the same command again resumes the unfinished ones, skips the finished ones and "
+                            "extends them to a larger --timesteps")
     train.add_argument("--backend", default="local", choices=("local", "ray"),
                        help="with --seeds: train them one after another here (local, default), or side by side "
                             "as Ray tasks (ray; the run folders must be on storage every node sees)")

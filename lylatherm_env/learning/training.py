@@ -354,7 +354,8 @@ def train(
 def _train_seed(run: Path, seed: int, settings: dict[str, Any], force: bool) -> str:
     """Trains, resumes or skips the run of one seed (see :func:`train_seeds`); what it did."""
     if (run / "training.json").exists() and not force:
-        if read_meta(run)["status"] == "finished":
+        meta = read_meta(run)
+        if meta["status"] == "finished" and meta["total_timesteps"] >= settings["total_timesteps"]:
             return "finished, skipped"
         train(run, total_timesteps=settings["total_timesteps"], resume=True, progress=settings.get("progress", True),
               threads=settings.get("threads"), learner_threads=settings.get("learner_threads"))
@@ -366,11 +367,12 @@ def _train_seed(run: Path, seed: int, settings: dict[str, Any], force: bool) -> 
 def train_seeds(out: Path | str, seeds: list[int], settings: dict[str, Any], force: bool = False,
                 backend: str = "local", address: str | None = None) -> list[Path]:
     """One run folder per training seed, ``out/seed-<s>``, with :func:`train`'s ``settings``
-    (everything but ``out``, ``seed`` and ``force``). A finished run is skipped and an unfinished
-    one resumed, so the same call again continues where it stopped; ``force`` starts every run
-    over. ``backend="local"`` trains them one after another; ``"ray"`` as Ray tasks side by side
-    (``address`` joins a cluster; each task asks for the batch's threads as its CPUs).
-    Every seed and setting is checked before any run starts.
+    (everything but ``out``, ``seed`` and ``force``). A run finished at the requested budget is
+    skipped, and an unfinished one, or one finished at a smaller budget, is resumed up to it: the
+    same call again continues where it stopped, and a larger ``total_timesteps`` extends every run
+    from its latest checkpoint. ``force`` starts every run over. ``backend="local"`` trains them
+    one after another; ``"ray"`` as Ray tasks side by side (``address`` joins a cluster; each
+    task asks for the batch's threads as its CPUs). Every seed and setting is checked before any run starts.
     """
     out = Path(out)
     checked = [as_count(f"seeds[{i}]", s) for i, s in enumerate(seeds)]
