@@ -419,3 +419,19 @@ def test_train_seeds_extends_finished_runs_to_a_larger_budget(tmp_path):
     train_seeds(tmp_path, [2], {**settings, "total_timesteps": 64})
     meta = read_meta(run)
     assert meta["status"] == "finished" and meta["total_timesteps"] == 64 and meta["resumed_from"] == 32
+
+
+def test_configuration_fields_on_the_command_line(tmp_path, capsys):
+    from lylatherm_env.cli import main
+    from lylatherm_env.learning.training import read_meta
+
+    assert main(["train", "--timesteps", "32", "--num-envs", "2", "--out", str(tmp_path / "run"), "--no-progress",
+                 "--n-steps", "16", "--batch-size", "32", "--set", "weight_noise=false", "u_max=300", *ENV]) == 0
+    kwargs = read_meta(tmp_path / "run")["env_kwargs"]
+    assert kwargs["weight_noise"] is False and kwargs["u_max"] == 300
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", "--out", str(tmp_path / "bad"), "--set", "no_such_field=1"])
+    assert exit_info.value.code == 2 and "unknown configuration field 'no_such_field'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["train", "--out", str(tmp_path / "bad"), "--set", "u_max=-1"])
+    assert "u_max" in capsys.readouterr().err and not (tmp_path / "bad").exists()

@@ -71,6 +71,10 @@ def _env_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--math-library", default=None, choices=MATH_LIBRARIES,
                        help="where sin, cos, exp, ln and tanh come from: portable gives the same bits on "
                             "every platform (default: system, the platform's libm)")
+    group.add_argument("--set", nargs="+", default=None, metavar="FIELD=VALUE", dest="overrides",
+                       help="engine configuration fields on top of the task's (lylatherm_env.CONFIG_FIELDS), "
+                            "e.g. weight_noise=false (the deterministic loop: kT only sets the Ito "
+                            "compensation gain) or u_max=300; values are read as JSON, else as text")
 
 
 def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
@@ -89,7 +93,32 @@ def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
         kwargs["noise_stream"] = args.noise_stream
     if args.math_library is not None:
         kwargs["math_library"] = args.math_library
+    kwargs.update(overrides_from(args.overrides or []))
     return task_kwargs(TASKS[args.task], kwargs)
+
+
+def overrides_from(pairs: list[str]) -> dict[str, Any]:
+    """``["weight_noise=false", "u_max=300"]`` as ``{"weight_noise": False, "u_max": 300}``: each
+    value read as JSON, else kept as text; the names are checked against the engine's fields
+    (the values by the Task, before anything is written).
+    """
+    import json
+
+    from lylatherm_env import CONFIG_FIELDS, OutOfRangeError, UnknownNameError
+
+    overrides: dict[str, Any] = {}
+    for pair in pairs:
+        name, sep, text = pair.partition("=")
+        if not sep or not name:
+            raise OutOfRangeError(f"--set {pair!r}: expected FIELD=VALUE, e.g. weight_noise=false")
+        if name not in CONFIG_FIELDS:
+            raise UnknownNameError(f"--set {pair!r}: unknown configuration field {name!r} "
+                                   "(see lylatherm_env.CONFIG_FIELDS)")
+        try:
+            overrides[name] = json.loads(text)
+        except ValueError:
+            overrides[name] = text
+    return overrides
 
 
 def reward_weights_from(pairs: list[str]) -> dict[str, float]:
