@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import sys
 import tempfile
 from pathlib import Path
@@ -204,13 +205,18 @@ def figure(report: dict[str, Any], folders: dict[str, list[Path]], path: Path) -
     names = list(report["table"])
     for i, name in enumerate(names):
         row = report["table"][name]
-        for ax, m in zip(axes[:2], ("return", "cost")):
-            runs = [r[m] for r in row["per_run"]]
+        # Minus the return on a log axis: the runs whose approximation blew up (returns of -1e6)
+        # and the ones near the best constant (-9) stay visible together.
+        for ax, m, sign in ((axes[0], "return", -1.0), (axes[1], "cost", 1.0)):
+            runs = [sign * r[m] for r in row["per_run"]]
+            mean = sign * row[m][0]
+            low, high = sorted((sign * row[m][1], sign * row[m][2]))
             ax.plot(runs, [i] * len(runs), "o", color=f"C{i}", alpha=0.7)
-            ax.errorbar([row[m][0]], [i], xerr=[[row[m][0] - row[m][1]], [row[m][2] - row[m][0]]],
-                        fmt="k|", ms=14, capsize=3)
-    for ax, label in zip(axes[:2], ("held-out return (dots: training runs; bar: 95% interval)",
-                                    "held-out episode cost")):
+            ax.errorbar([mean], [i], xerr=[[max(mean - low, 0.0)], [max(high - mean, 0.0)]], fmt="k|", ms=14,
+                        capsize=3)
+    axes[0].set_xscale("log")
+    for ax, label in zip(axes[:2], ("-return on the held-out seeds (log; dots: training runs;\n"
+                                    "bar: mean and 95% interval)", "held-out episode cost")):
         ax.set_yticks(range(len(names)), names, fontsize=8)
         ax.invert_yaxis()
         ax.set_xlabel(label, fontsize=8)
@@ -226,6 +232,7 @@ def figure(report: dict[str, Any], folders: dict[str, list[Path]], path: Path) -
             total = np.cumsum([float(r["episode_cost"]) for r in rows])
             axes[2].plot(steps, total, color=f"C{i}", lw=1, label=name if j == 0 else None)
     axes[2].set_xlabel("env steps of training", fontsize=8)
+    axes[2].ticklabel_format(axis="x", style="sci", scilimits=(3, 3))
     axes[2].set_ylabel("cumulative training cost", fontsize=8)
     axes[2].grid(alpha=0.3)
     axes[2].legend(fontsize=7)
@@ -251,7 +258,14 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=Path("results/constrained"), help="the report folder")
     parser.add_argument("--short", action="store_true", help="tiny runs on 1 s episodes (a smoke test)")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--replot", action="store_true", help="only redraw the figure from OUT/constrained.json")
     args = parser.parse_args()
+    if args.replot:
+        report = json.loads((args.out / "constrained.json").read_text())
+        folders = {name: [Path(p) for p in row["per_run_folder"]] for name, row in report["table"].items()
+                   if "per_run_folder" in row}
+        figure(report, folders, args.out / "constrained.png")
+        return 0
     extra: dict[str, Any] = {}
     if args.short:
         extra = {"t_f": 1.0}
