@@ -102,6 +102,25 @@ def write_json(path: Path, value: Any) -> None:
     path.write_text(json.dumps(strict(value), indent=1, default=_plain, allow_nan=False))
 
 
+def atomic_write(path: Path, write: Any) -> None:
+    """Calls ``write(temporary_path)`` and renames the result onto ``path``: a kill, a full disk or
+    Ctrl-C leaves ``path`` as it was and no litter (the temporary name ends in ``.partial``, a
+    suffix SB3's ``save`` keeps).
+    """
+    temporary = path.with_name(f".{path.name}.partial")
+    try:
+        write(temporary)
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+
+
+def write_json_atomically(path: Path, value: Any) -> None:
+    """:func:`write_json`, renamed into place (:func:`atomic_write`)."""
+    atomic_write(path, lambda temporary: write_json(temporary, value))
+
+
 def _plain(value: Any) -> Any:
     """NumPy scalars and arrays as plain Python."""
     if hasattr(value, "tolist"):

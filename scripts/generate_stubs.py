@@ -80,8 +80,7 @@ def field_table(text: str) -> str:
 
 
 #: The files whose docstrings hold generated tables.
-DOCSTRING_FILES = (ROOT / "lylatherm_env" / "tasks" / "observations.py",
-                   ROOT / "lylatherm_env" / "envs" / "lylatherm.py")
+DOCSTRING_FILES = (ROOT / "lylatherm_env" / "envs" / "lylatherm.py",)
 
 
 def docstring_tables(text: str) -> str:

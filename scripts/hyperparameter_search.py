@@ -27,7 +27,7 @@ import numpy as np
 from lylatherm_env.learning.controllers import Policy
 from lylatherm_env.learning.episodes import run_episodes
 from lylatherm_env.learning.training import HYPERPARAMETERS, load, read_meta, train
-from lylatherm_env.outputs import atomic_directory, check_destination, write_json
+from lylatherm_env.outputs import atomic_directory, check_destination, write_json, write_json_atomically
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
 #: The hyperparameters a grid may name, with their types.
@@ -68,7 +68,7 @@ def score(run: Path, seeds: list[int]) -> float:
     model, normalize, meta = load(run)
     episodes = run_episodes(Policy("policy", model, normalize), meta["env_kwargs"], seeds)
     mean = episodes.mean("return")
-    cache.write_text(json.dumps({"key": key, "mean_return": mean, "returns": episodes.metrics["return"]}))
+    write_json_atomically(cache, {"key": key, "mean_return": mean, "returns": episodes.metrics["return"]})
     return mean
 
 

@@ -28,7 +28,6 @@ multiplier across checkpoints.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +37,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from lylatherm_env._validation import as_real
+from lylatherm_env.outputs import write_json_atomically
 
 
 class EpisodeCost(VecEnvWrapper):
@@ -150,14 +150,8 @@ class LagrangianState:
                 "multiplier": self.penalty.multiplier, "history": self.history}
 
     def save(self, path: Path) -> None:
-        """Writes :meth:`as_dict` to ``path`` atomically (a temporary file renamed into place)."""
-        temporary = path.with_name(f".{path.name}.partial")
-        try:
-            temporary.write_text(json.dumps(self.as_dict(), indent=1))
-            os.replace(temporary, path)
-        except BaseException:
-            temporary.unlink(missing_ok=True)
-            raise
+        """Writes :meth:`as_dict` to ``path`` atomically."""
+        write_json_atomically(path, self.as_dict())
 
     def load(self, path: Path) -> None:
         """Restores the multiplier and the history saved at ``path`` (a checkpoint's sidecar; a

@@ -21,7 +21,6 @@ step count); a run directory that already holds a run is refused unless ``resume
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import sys
 import time
@@ -33,7 +32,7 @@ import numpy as np
 from lylatherm_env import _core
 from lylatherm_env._validation import as_count, as_real
 from lylatherm_env.learning.threads import apply_threads, plan_threads
-from lylatherm_env.outputs import check_destination, strict
+from lylatherm_env.outputs import atomic_write, check_destination, strict
 from lylatherm_env.tasks import Task
 
 #: The algorithms ``lylatherm train`` offers: stable-baselines3's PPO and SAC, and PPO-Lagrangian
@@ -68,22 +67,9 @@ def check_tensorboard(tensorboard: bool) -> None:
                                      "pip install 'lylatherm_env[tensorboard]' (or pip install tensorboard)")
 
 
-def _atomic_write(path: Path, write: Any) -> None:
-    """Calls ``write(temporary_path)`` and renames the result onto ``path`` (the temporary name
-    ends in ``.partial``, a suffix SB3's ``save`` keeps).
-    """
-    temporary = path.with_name(f".{path.name}.partial")
-    try:
-        write(temporary)
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)  # a full disk or Ctrl-C leaves no litter
-        raise
-
-
 def write_meta(run: Path, meta: dict[str, Any]) -> None:
     """``training.json``, atomically."""
-    _atomic_write(run / "training.json", lambda p: p.write_text(json.dumps(strict(meta), indent=1)))
+    atomic_write(run / "training.json", lambda p: p.write_text(json.dumps(strict(meta), indent=1)))
 
 
 def read_meta(run: Path) -> dict[str, Any]:
@@ -112,7 +98,7 @@ def save_statistics(normalize: Any, path: Path) -> None:
                      ret_var=normalize.ret_rms.var, ret_count=normalize.ret_rms.count,
                      clip_obs=normalize.clip_obs, clip_reward=normalize.clip_reward,
                      gamma=normalize.gamma, epsilon=normalize.epsilon)
-    _atomic_write(path, write)
+    atomic_write(path, write)
 
 
 def load_statistics(normalize: Any, path: Path) -> None:
@@ -243,7 +229,7 @@ def _checkpoint_callback(run: Path, algo: str, every: int,  # type: ignore[no-un
                 folder = run / "checkpoints"
                 folder.mkdir(exist_ok=True)
                 stem = f"{algo}_{self.num_timesteps}_steps"
-                _atomic_write(folder / f"{stem}.zip", lambda p: self.model.save(p))
+                atomic_write(folder / f"{stem}.zip", lambda p: self.model.save(p))
                 save_statistics(self.model.get_env(), folder / f"{stem}.npz")
                 if lagrangian is not None:
                     lagrangian.save(folder / f"{stem}.json")
@@ -340,7 +326,7 @@ def train(
     model.learn(total_timesteps=max(total_timesteps - done, 0), callback=callbacks,
                 progress_bar=progress, reset_num_timesteps=checkpoint is None)
     elapsed = time.perf_counter() - start
-    _atomic_write(out / "model.zip", lambda p: model.save(p))
+    atomic_write(out / "model.zip", lambda p: model.save(p))
     save_statistics(env, out / "vecnormalize.npz")
     if lagrangian is not None:
         lagrangian.save(out / "lagrangian.json")

@@ -50,7 +50,7 @@ from lylatherm_env.learning.controllers import Policy, Recorded, Replay
 from lylatherm_env.learning.episodes import run_episodes
 from lylatherm_env.learning.threads import apply_threads, plan_threads
 from lylatherm_env.learning.training import load, read_meta
-from lylatherm_env.outputs import atomic_directory, check_destination, strict, write_json
+from lylatherm_env.outputs import atomic_directory, check_destination, write_json, write_json_atomically
 from lylatherm_env.reproduce.statistics import format_summary, summarize
 
 #: The thresholds of the performance profile, in normalised score.
@@ -84,8 +84,7 @@ def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> 
     :data:`NOISE_METRICS`. Read from the run's cache when it holds these seeds at this step
     count, else run and cached (written atomically).
     """
-    model, normalize, meta = load(run)
-    key = {"timesteps": int(meta["total_timesteps"]), "seeds": held_out, "metrics": list(NOISE_METRICS)}
+    key = {"timesteps": int(read_meta(run)["total_timesteps"]), "seeds": held_out, "metrics": list(NOISE_METRICS)}
     cache = run / CACHE
     if cache.exists():
         try:
@@ -94,14 +93,13 @@ def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> 
                 return {k: {m: [float(v) for v in saved[k][m]] for m in NOISE_METRICS} for k in ("policy", "noise off")}
         except (ValueError, KeyError, TypeError):
             pass  # a damaged cache is recomputed
+    model, normalize, meta = load(run)
     recorded = Recorded(Policy(f"policy ({meta['algo']})", model, normalize))
     policy = run_episodes(recorded, meta["env_kwargs"], held_out, bar)
     replay = run_episodes(Replay("noise off", recorded, {"weight_noise": False}), meta["env_kwargs"], held_out, bar)
     result = {k: {m: [float(v) for v in e.metrics[m]] for m in NOISE_METRICS}
               for k, e in (("policy", policy), ("noise off", replay))}
-    temporary = cache.with_name(f".{CACHE}.partial")
-    temporary.write_text(json.dumps(strict({"key": key, **result})))
-    temporary.replace(cache)
+    write_json_atomically(cache, {"key": key, **result})
     return result
 
 
