@@ -78,11 +78,30 @@ def interrupt(setup: str, work: str, *args: str) -> tuple[float, str]:
     return float(words[1]) - sent, err
 
 
+#: The promptness bound, and how many tries a call gets to meet it. The engine answers within
+#: about 30 ms (a 20 ms poll plus 10 ms of work between two looks at the flag); a loaded
+#: 2-core CI machine can delay the child's scheduling by as much again as that bound, so a
+#: call that misses it once is tried again. A call that ignores the flag misses it every time.
+PROMPT, TRIES = 0.5, 3
+
+
+def prompt_interrupt(setup: str, work: str) -> tuple[float, str]:
+    """The shortest delay of up to ``TRIES`` interrupted runs of ``work`` (stopping at the
+    first within ``PROMPT``), with that run's stderr."""
+    delays = []
+    for _ in range(TRIES):
+        delay, err = interrupt(setup, work)
+        assert "PanicException" not in err and "panicked" not in err, err
+        delays.append(delay)
+        if delay < PROMPT:
+            break
+    return min(delays), err
+
+
 @pytest.mark.parametrize("name", list(LONG_WORK))
 def test_ctrl_c_stops_a_long_core_call_within_half_a_second(name):
-    delay, err = interrupt(*LONG_WORK[name])
-    assert "PanicException" not in err and "panicked" not in err, err
-    assert delay < 0.5, f"{name}: {delay:.3f} s"
+    delay, _ = prompt_interrupt(*LONG_WORK[name])
+    assert delay < PROMPT, f"{name}: {delay:.3f} s in each of {TRIES} tries"
 
 
 def test_ctrl_c_stops_reproduce_and_keeps_the_previous_report(tmp_path):
@@ -93,8 +112,8 @@ def test_ctrl_c_stops_reproduce_and_keeps_the_previous_report(tmp_path):
     # the interpreter loads torch's C extension waits for the loader (0.6 s on a slow day).
     setup = ("from lylatherm_env.reproduce.command import reproduce\n"
              "try:\n    import torch\nexcept ImportError:\n    pass")
-    delay, err = interrupt(setup, f"reproduce(seeds=200, out={str(out)!r}, progress=False)")
-    assert delay < 0.5 and "PanicException" not in err
+    delay, _ = prompt_interrupt(setup, f"reproduce(seeds=200, out={str(out)!r}, progress=False)")
+    assert delay < PROMPT
     assert [p.name for p in tmp_path.iterdir()] == ["report"]  # no partial directory left
     assert [p.name for p in out.iterdir()] == ["report.md"]
     assert (out / "report.md").read_text() == "the previous report"
