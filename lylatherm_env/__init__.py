@@ -2,7 +2,7 @@
 
 - :func:`simulate` / :func:`simulate_many`: scripted whole runs (GIL released, parallel).
 - :class:`LyLAThermEnv`, registered as ``LyLATherm-v0``: choose the temperature online; the
-  family ``LyLATherm-Noisy-v0``, ``-Disturbed-v0``, ``-Changing-v0``, ``-Lorenz-v0``
+  family ``LyLATherm-Noisy-v0``, ``-Disturbed-v0``, ``-Changing-v0``, ``-Lorenz-v0``, ``-Ring-v0``
   (:mod:`lylatherm_env.tasks.registry`);
   :class:`LyLAThermVectorEnv`, its native batch (``gymnasium.make_vec``);
   ``lylatherm_env.sb3.LyLAThermVecEnv``, the batch as a stable-baselines3 ``VecEnv``.

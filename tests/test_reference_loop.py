@@ -200,3 +200,56 @@ def test_the_actuator_limit_saturates_u_as_the_reference_loop_does():
     report = run.advance(1000, k_t, law, "off", increments)
     assert report.saturated_fraction == pytest.approx(np.mean(np.any(np.abs(r.trajectories.u) >= u_max, axis=1)))
     assert report.sum_u_sq == pytest.approx(effort, rel=1e-12) and report.mean_u_sq <= 5 * u_max**2
+
+
+def vdp_ring(mu=1.0, kappa=1.0, amplitude=2.0, w=1.0, n=6):
+    """The Van der Pol ring of n / 2 oscillators, written from its equations."""
+    m = n // 2
+    phases = 2 * np.pi * np.arange(m) / m
+
+    def drift(x):
+        q, p = x[0::2], x[1::2]
+        out = np.empty(n)
+        out[0::2] = p
+        out[1::2] = mu * (1 - q**2) * p - q + kappa * (np.roll(q, 1) - 2 * q + np.roll(q, -1))
+        return out
+
+    def x_d(t):
+        out = np.empty(n)
+        out[0::2] = amplitude * np.sin(w * t + phases)
+        out[1::2] = amplitude * w * np.cos(w * t + phases)
+        return out
+
+    def x_d_rate(t):
+        out = np.empty(n)
+        out[0::2] = amplitude * w * np.cos(w * t + phases)
+        out[1::2] = -amplitude * w**2 * np.sin(w * t + phases)
+        return out
+
+    return dict(drift=drift, x_d=x_d, x_d_rate=x_d_rate, x0=x_d(0.0) + 0.1)
+
+
+@pytest.mark.parametrize("n", [4, 10])
+@pytest.mark.parametrize("case", ["S1", "S2"])
+def test_the_van_der_pol_ring_matches_the_numpy_reference(case, n):
+    """A plant of any dimension: the ring's drift, wave and default x0 from their equations
+    (with other parameters than the defaults), through the same loop."""
+    steps, dt = 1500, 1e-4
+    fields = dict(vdp_mu=1.5, vdp_coupling=0.7, vdp_amplitude=1.2, vdp_frequency=2.0)
+    ring = vdp_ring(1.5, 0.7, 1.2, 2.0, n)
+    default_x0 = vdp_ring(n=n)["x0"]
+    config = L.resolve_config("paper", plant=f"vdp-ring-{n}", t_f=steps * dt, **fields)
+    np.testing.assert_allclose(config.x0, default_x0, rtol=0, atol=1e-15)
+    ring["x0"] = config.x0
+    assert config.dimension == n and config.parameter_count == (n + 1) * 10 + 8 * 110 + 11 * n
+    rng = np.random.default_rng(n)
+    theta0 = rng.standard_normal(config.parameter_count) * 0.1
+    increments = rng.standard_normal((steps, theta0.size)) * np.sqrt(dt)
+    k_t, law = L.case_action(case)
+    k_t = 0.0 if case == "S1" else 0.05
+    r = L.simulate("paper", case, k_t=k_t, plant=f"vdp-ring-{n}", t_f=steps * dt, initial_weights=theta0,
+                   increments=increments, record_stride=1, **fields)
+    xs, theta, _, _ = reference_run(theta0, increments, k_t, L.law_tuple(law), plant=ring)
+    assert not r.diverged
+    np.testing.assert_allclose(r.trajectories.x, xs, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(r.final_weights, theta, rtol=1e-10, atol=1e-12)

@@ -115,6 +115,15 @@ FAMILY: tuple[TaskSpec, ...] = (
         "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
         {"plant": "lorenz", "t_f": 10.0},
     ),
+    TaskSpec(
+        "LyLATherm-Ring-v0",
+        "A ring of five coupled Van der Pol oscillators (n = 10) tracking a travelling wave: the "
+        "plant of any dimension (give plant=\"vdp-ring-<n>\" for n = 4, 6, 20 or 50).",
+        "the Van der Pol ring (mu = 1, kappa = 1) instead of the paper's plant, its reference "
+        "q_d,i = 2 sin(t + 2 pi (i - 1) / 5); 10 s episodes",
+        "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
+        {"plant": "vdp-ring-10", "t_f": 10.0},
+    ),
 )
 
 #: Every registered task by ID.

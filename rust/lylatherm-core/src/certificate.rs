@@ -11,7 +11,7 @@
 
 use crate::config::Config;
 use crate::law::Action;
-use crate::plant::{drift_bound, reference_bound};
+use crate::plant::drift_bound;
 use crate::robust::{AntiWindup, CertificateScope};
 
 /// The margins of one configuration and action. Positive margins hold.
@@ -369,6 +369,17 @@ pub fn admissible_k_t(config: &Config, law: &crate::law::TemperatureLaw) -> f64 
 /// How many times the a-priori drift bound the RMS of `|f - Phi|` may reach before the
 /// approximation counts as blown up ([`approximation_limit`]).
 pub const APPROXIMATION_LIMIT_FACTOR: f64 = 100.0;
+
+/// `x_d_bar` of the configured reference: its own bound, times the largest amplitude factor when
+/// the reference switches (`docs/model.md`, section 6).
+fn reference_bound(config: &Config) -> f64 {
+    let bound = crate::plant::reference_bound(config);
+    if config.reference_switch_rate > 0.0 {
+        bound * config.reference_amplitude_range.1
+    } else {
+        bound
+    }
+}
 
 /// Above this RMS of `|f(x) - Phi(x, theta)|` over a stretch of steps the approximation has
 /// blown up: `100` times the a-priori bound of `|f|` over `|x| <= state_bound`. The network's

@@ -10,9 +10,11 @@
 use crate::error::{check_finite, EngineError, Result};
 use crate::fields::{Field, FieldInfo, Value};
 use crate::law::{Action, TemperatureLaw};
+use crate::math::MathLibrary;
 use crate::network::{Activation, NetworkShape};
-use crate::plant::PlantKind;
+use crate::plant::{PlantConfig, PlantKind};
 use crate::projection::ProjectionKind;
+use crate::scenario::ScenarioConfig;
 
 /// How the desired trajectory and the controller's feed-forward are formed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -54,7 +56,7 @@ macro_rules! config_fields {
         $callback! {
             // -- the plant and its reference (docs/model.md section 1)
             plant: $crate::plant::PlantKind = $crate::plant::PlantKind::Paper, $crate::fields::Check::Any,
-                "The controlled system: \"paper\" (the paper's five-dimensional plant and trajectory) or \"lorenz\" (the Lorenz system tracking a periodic orbit).";
+                "The controlled system: \"paper\" (the paper's five-dimensional plant and trajectory), \"lorenz\" (the Lorenz system tracking a periodic orbit) or \"vdp-ring-<n>\" (a ring of n/2 coupled Van der Pol oscillators tracking a travelling wave, n = 4, 6, 10, 20 or 50).";
             x0: Vec<f64> = $crate::plant::paper::X0.to_vec(), $crate::fields::Check::Any,
                 "Initial state x(0), one value per plant dimension (setting plant resets it to that plant's default).";
             paper_a1: f64 = 5.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a1 of a1 tanh(b1 x1) x5^2 in f1.";
@@ -74,6 +76,10 @@ macro_rules! config_fields {
             lorenz_radius: f64 = 5.0, $crate::fields::Check::Range(0.0, 1e6), "Lorenz reference: radius r of the circle in the x1, x2 plane.";
             lorenz_frequency: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz reference: angular frequency w (rad/s).";
             lorenz_height: f64 = 25.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz reference: mean height h of x3.";
+            vdp_mu: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring: the damping mu of mu (1 - q_i^2) p_i in every oscillator.";
+            vdp_coupling: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring: the coupling kappa of kappa (q_(i-1) - 2 q_i + q_(i+1)).";
+            vdp_amplitude: f64 = 2.0, $crate::fields::Check::Range(0.0, 1e6), "Van der Pol ring reference: the amplitude A of q_d,i = A sin(w t + 2 pi (i - 1) / m).";
+            vdp_frequency: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring reference: the angular frequency w (rad/s).";
             // -- the network (eq. DNN); its input and output sizes are the plant's dimension
             activation: $crate::network::Activation = $crate::network::Activation::Swish, $crate::fields::Check::Any,
                 "Hidden-layer activation of eq. (DNN): \"swish\" (the paper) or \"tanh\" (the published code).";
@@ -193,7 +199,7 @@ macro_rules! define_config {
                     _ => return Err(EngineError::UnknownName {
                         field: "configuration field",
                         value: name.to_owned(),
-                        allowed: Self::NAMES.trim_end_matches(", "),
+                        allowed: Self::NAMES.trim_end_matches(", ").into(),
                     }),
                 }
                 Ok(())
@@ -386,18 +392,65 @@ impl Config {
                         .into(),
             });
         }
-        crate::scenario::validate(self)?;
+        self.scenario().validate(self.plant)?;
+        self.check_scenario_against_the_other_blocks()?;
         self.check_other_plants_untouched()
+    }
+
+    /// The scenario's block ([`ScenarioConfig`]): its ingredients' fields, the step and the
+    /// math library.
+    pub fn scenario(&self) -> ScenarioConfig {
+        ScenarioConfig {
+            x0_spread: self.x0_spread,
+            weight_scale_range: self.weight_scale_range,
+            sensor_noise_std: self.sensor_noise_std,
+            u_max: self.u_max,
+            disturbance_rate: self.disturbance_rate,
+            disturbance_amplitude: self.disturbance_amplitude,
+            disturbance_duration: self.disturbance_duration,
+            disturbance_noise_std: self.disturbance_noise_std,
+            disturbance_noise_bandwidth: self.disturbance_noise_bandwidth,
+            change_field: self.change_field.clone(),
+            change_rate: self.change_rate,
+            change_range: self.change_range,
+            change_drift: self.change_drift,
+            reference_switch_rate: self.reference_switch_rate,
+            reference_amplitude_range: self.reference_amplitude_range,
+            reference_frequency_range: self.reference_frequency_range,
+            dt: self.dt,
+            math_library: self.math_library,
+        }
+    }
+
+    /// The scenario's conditions on the other blocks: drawn initial states inside the state
+    /// bound, and a switching reference only with the analytic feed-forward.
+    fn check_scenario_against_the_other_blocks(&self) -> Result<()> {
+        let n = self.dimension() as f64;
+        let reach = self.x0.iter().map(|v| v * v).sum::<f64>().sqrt() + self.x0_spread * n.sqrt();
+        if reach > self.state_bound {
+            return Err(EngineError::OutOfRange {
+                field: "x0_spread",
+                value: self.x0_spread,
+                allowed: format!("|x0| + x0_spread sqrt(n) <= state_bound = {}", self.state_bound),
+            });
+        }
+        if self.reference_switch_rate > 0.0 && self.feedforward == Feedforward::Integrated {
+            return Err(EngineError::OutOfRange {
+                field: "reference_switch_rate",
+                value: self.reference_switch_rate,
+                allowed: "0 with feedforward = \"integrated\" (switching needs the analytic reference)".into(),
+            });
+        }
+        Ok(())
     }
 
     /// A parameter of a plant other than the configured one must keep its table value: a
     /// changed `lorenz_rho` under `plant = "paper"` would otherwise be silently ignored.
     fn check_other_plants_untouched(&self) -> Result<()> {
-        for kind in PlantKind::NAMES.iter().map(|name| PlantKind::from_name(name).expect("a listed name")) {
-            if kind == self.plant {
-                continue;
-            }
-            for &field in kind.parameter_fields() {
+        let own = self.plant.parameter_fields();
+        for &kind in PlantKind::ALL {
+            // The sizes of one plant generic in its dimension share their fields.
+            for &field in kind.parameter_fields().iter().filter(|field| !own.contains(field)) {
                 if self.get(field) != Self::table_value(field) {
                     return Err(EngineError::Inapplicable {
                         field,
@@ -408,6 +461,26 @@ impl Config {
             }
         }
         Ok(())
+    }
+}
+
+/// The run's configuration is where its plant reads its parameters.
+impl PlantConfig for Config {
+    fn plant(&self) -> PlantKind {
+        self.plant
+    }
+
+    fn parameter(&self, name: &str) -> f64 {
+        match self.get(name) {
+            Some(Value::Real(value)) => value,
+            other => {
+                panic!("{name} is no real-valued configuration field ({other:?}): see the plant's PARAMETER_FIELDS")
+            }
+        }
+    }
+
+    fn math_library(&self) -> MathLibrary {
+        self.math_library
     }
 }
 

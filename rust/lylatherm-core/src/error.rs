@@ -72,7 +72,7 @@ pub enum EngineError {
         /// The name given.
         value: String,
         /// The accepted names.
-        allowed: &'static str,
+        allowed: std::borrow::Cow<'static, str>,
     },
     /// A value of the wrong type (a name where a number belongs, ...).
     #[error("{field} has the wrong type: expected {expected}, got {got}")]

@@ -233,7 +233,7 @@ macro_rules! named_enum {
                     _ => Err($crate::error::EngineError::UnknownName {
                         field: $field,
                         value: name.to_owned(),
-                        allowed: concat!($("\"", $name, "\"", ", "),+),
+                        allowed: concat!($("\"", $name, "\"", ", "),+).into(),
                     }),
                 }
             }

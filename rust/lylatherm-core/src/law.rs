@@ -122,7 +122,7 @@ impl Case {
             _ => Err(EngineError::UnknownName {
                 field: "case",
                 value: name.to_owned(),
-                allowed: "\"S1\", \"S2\", \"S3\", \"S4\"",
+                allowed: "\"S1\", \"S2\", \"S3\", \"S4\"".into(),
             }),
         }
     }

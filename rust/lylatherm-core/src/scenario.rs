@@ -17,13 +17,54 @@
 //! paper's task keeps its bits. Each draws from its own stream ([`crate::randomness`]), so
 //! turning one on shifts none of the others.
 
-use crate::config::Config;
 use crate::error::Result;
-use crate::fields::Value;
 use crate::math::MathLibrary;
-use crate::plant::{Plant, Reference, Vector};
+use crate::plant::{Plant, PlantConfig, PlantKind, Reference, Vector, WithParameter};
 use crate::randomness::{fill_standard_normals, scenario_stream, Generator, ScenarioStream};
 use rand::RngExt;
+
+/// The scenario's block of the configuration: the fields of its ingredients (`docs/model.md`,
+/// section 6; each row's meaning is in `config_fields!`), with the run's step and math library.
+/// [`crate::Config::scenario`] builds it from the flat fields users set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioConfig {
+    /// Initial conditions: `x(0)` drawn within `x0 +- x0_spread`.
+    pub x0_spread: f64,
+    /// Initial conditions: the range of the initial weights' log-uniform scale.
+    pub weight_scale_range: (f64, f64),
+    /// Sensor noise: its standard deviation per coordinate and step.
+    pub sensor_noise_std: f64,
+    /// Actuator limit per component of `u` (`inf`: none).
+    pub u_max: f64,
+    /// Disturbance events per second (Poisson).
+    pub disturbance_rate: f64,
+    /// Disturbance events: the amplitude of each coordinate.
+    pub disturbance_amplitude: f64,
+    /// Disturbance events: how long each lasts (s).
+    pub disturbance_duration: f64,
+    /// Band-limited disturbance: its stationary standard deviation.
+    pub disturbance_noise_std: f64,
+    /// Band-limited disturbance: its corner frequency (Hz).
+    pub disturbance_noise_bandwidth: f64,
+    /// Plant changes: the plant parameter field that changes (empty: none).
+    pub change_field: String,
+    /// Plant changes: jumps per second (Poisson).
+    pub change_rate: f64,
+    /// Plant changes: the range of the parameter's values.
+    pub change_range: (f64, f64),
+    /// Plant changes: a linear drift of the parameter (units per second).
+    pub change_drift: f64,
+    /// Switching reference: switches per second (Poisson).
+    pub reference_switch_rate: f64,
+    /// Switching reference: the range of the amplitude factor.
+    pub reference_amplitude_range: (f64, f64),
+    /// Switching reference: the range of the frequency factor.
+    pub reference_frequency_range: (f64, f64),
+    /// The Euler-Maruyama step `dt` (s).
+    pub dt: f64,
+    /// Where `exp` and `ln` come from.
+    pub math_library: MathLibrary,
+}
 
 /// The state of every scenario ingredient of one run (part of its snapshot).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -88,7 +129,7 @@ impl Active {
         Active { sensor: false, saturation: false, disturbance: false, change: false, switching: false };
 
     /// The ingredients `config` switches on.
-    pub fn of(config: &Config) -> Self {
+    pub fn of(config: &ScenarioConfig) -> Self {
         Self {
             sensor: config.sensor_noise_std > 0.0,
             saturation: config.u_max.is_finite(),
@@ -116,8 +157,9 @@ fn uniform(rng: &mut Generator, (low, high): (f64, f64)) -> f64 {
 }
 
 impl Scenario {
-    /// The scenario of a run of dimension `n` from `seed` at `t = 0`.
-    pub fn new(config: &Config, seed: u64, n: usize) -> Self {
+    /// The scenario of a run of dimension `n` from `seed` at `t = 0`; `plant` holds the
+    /// changing parameter's initial value.
+    pub fn new(config: &ScenarioConfig, plant: &impl PlantConfig, seed: u64, n: usize) -> Self {
         let mut streams: Vec<Generator> = ScenarioStream::ALL.iter().map(|&s| scenario_stream(seed, s)).collect();
         let active = Active::of(config);
         let mut sensor_noise = vec![0.0; n];
@@ -141,10 +183,7 @@ impl Scenario {
             config.disturbance_rate,
             config.math_library,
         );
-        let parameter = match config.get(&config.change_field) {
-            Some(Value::Real(v)) => v,
-            _ => f64::NAN,
-        };
+        let parameter = if config.change_field.is_empty() { f64::NAN } else { plant.parameter(&config.change_field) };
         let next_change =
             next_event(&mut streams[ScenarioStream::PlantChanges.slot()], 0.0, config.change_rate, config.math_library);
         let next_switch = next_event(
@@ -172,9 +211,9 @@ impl Scenario {
 
     /// Draws `x(0)` around `x0` and the initial weight scale, from the initial-conditions stream.
     /// Returns `(x0, weight scale)`; both are the configuration's own values when off.
-    pub fn initial_conditions(config: &Config, seed: u64) -> (Vec<f64>, f64) {
+    pub fn initial_conditions(config: &ScenarioConfig, x0: &[f64], seed: u64) -> (Vec<f64>, f64) {
         let mut rng = scenario_stream(seed, ScenarioStream::Initial);
-        let mut x0 = config.x0.clone();
+        let mut x0 = x0.to_vec();
         if config.x0_spread > 0.0 {
             for v in x0.iter_mut() {
                 *v += uniform(&mut rng, (-config.x0_spread, config.x0_spread));
@@ -216,16 +255,15 @@ impl Scenario {
 
     /// Everything that happens between step `k` and step `k + 1` at time `t_next`: the next
     /// sensor noise, the disturbance processes, plant changes and reference switches. `plant`
-    /// and `reference` are rebuilt when their parameter changes; `live` is the configuration
-    /// holding its current value.
+    /// and `reference` are rebuilt when their parameter changes ([`Scenario::rebuild`]).
     pub fn advance<const N: usize, P: Plant<N>, R: Reference<N>>(
         &mut self,
-        config: &Config,
+        config: &ScenarioConfig,
+        plant_config: &impl PlantConfig,
         active: Active,
         t_next: f64,
         (plant, reference): (&mut P, &mut R),
-        live: &mut Config,
-    ) -> Result<()> {
+    ) {
         if active.sensor {
             let rng = &mut self.streams[ScenarioStream::Sensor.slot()];
             fill_standard_normals(rng, &mut self.sensor_noise, config.sensor_noise_std, config.math_library);
@@ -247,9 +285,7 @@ impl Scenario {
                 changed = true;
             }
             if changed {
-                live.set(&config.change_field, Value::Real(self.parameter))?;
-                *plant = P::from_config(live);
-                *reference = R::from_config(live);
+                self.rebuild(config, plant_config, (plant, reference));
             }
         }
         if active.switching && t_next >= self.next_switch {
@@ -260,10 +296,24 @@ impl Scenario {
             self.reference_phase = (phase, t_next);
             self.next_switch = next_event(rng, t_next, config.reference_switch_rate, config.math_library);
         }
-        Ok(())
     }
 
-    fn advance_disturbance(&mut self, config: &Config, t_next: f64) {
+    /// `plant` and `reference` with the changing parameter at its current value (nothing when
+    /// no parameter changes).
+    pub fn rebuild<const N: usize, P: Plant<N>, R: Reference<N>>(
+        &self,
+        config: &ScenarioConfig,
+        plant_config: &impl PlantConfig,
+        (plant, reference): (&mut P, &mut R),
+    ) {
+        if self.parameter.is_finite() && !config.change_field.is_empty() {
+            let changed = WithParameter { base: plant_config, field: &config.change_field, value: self.parameter };
+            *plant = P::from_config(&changed);
+            *reference = R::from_config(&changed);
+        }
+    }
+
+    fn advance_disturbance(&mut self, config: &ScenarioConfig, t_next: f64) {
         if t_next >= self.disturbance_until {
             self.disturbance_event.iter_mut().for_each(|v| *v = 0.0);
             self.disturbance_until = f64::INFINITY;
@@ -293,21 +343,21 @@ impl Scenario {
     }
 }
 
-/// Checks the scenario fields of a configuration against each other and against the plant.
-pub fn validate(config: &Config) -> Result<()> {
+impl ScenarioConfig {
+    /// Checks the scenario's fields against each other and `change_field` against the
+    /// parameters of `plant` (the conditions between the scenario and the other blocks are
+    /// [`crate::Config::validate`]'s).
+    pub fn validate(&self, plant: PlantKind) -> Result<()> {
+        check(self, plant)
+    }
+}
+
+/// [`ScenarioConfig::validate`].
+fn check(config: &ScenarioConfig, plant: PlantKind) -> Result<()> {
     use crate::error::EngineError;
     let (low, high) = config.weight_scale_range;
     crate::error::check_positive("weight_scale_range.low", low, 1e3)?;
     crate::error::check_range("weight_scale_range.high", high, low, 1e3)?;
-    let n = config.dimension() as f64;
-    let reach = config.x0.iter().map(|v| v * v).sum::<f64>().sqrt() + config.x0_spread * n.sqrt();
-    if reach > config.state_bound {
-        return Err(EngineError::OutOfRange {
-            field: "x0_spread",
-            value: config.x0_spread,
-            allowed: format!("|x0| + x0_spread sqrt(n) <= state_bound = {}", config.state_bound),
-        });
-    }
     if config.disturbance_rate > 0.0
         && !config.disturbance_duration.is_finite()
         && config.disturbance_duration != f64::INFINITY
@@ -316,13 +366,6 @@ pub fn validate(config: &Config) -> Result<()> {
             field: "disturbance_duration",
             value: config.disturbance_duration,
             allowed: "(0, inf]".into(),
-        });
-    }
-    if config.reference_switch_rate > 0.0 && config.feedforward == crate::config::Feedforward::Integrated {
-        return Err(EngineError::OutOfRange {
-            field: "reference_switch_rate",
-            value: config.reference_switch_rate,
-            allowed: "0 with feedforward = \"integrated\" (switching needs the analytic reference)".into(),
         });
     }
     let (a_low, a_high) = config.reference_amplitude_range;
@@ -342,16 +385,16 @@ pub fn validate(config: &Config) -> Result<()> {
                 allowed: "0 while change_field is empty (name the plant parameter that changes)".into(),
             });
         }
-    } else if !config.plant.parameter_fields().contains(&config.change_field.as_str()) {
+    } else if !plant.parameter_fields().contains(&config.change_field.as_str()) {
         return Err(EngineError::UnknownName {
             field: "change_field",
             value: config.change_field.clone(),
-            allowed: match config.plant {
-                crate::plant::PlantKind::Paper => "\"\" or a field of the paper plant (paper_a1 .. paper_b5)",
-                crate::plant::PlantKind::Lorenz => {
-                    "\"\" or a field of the Lorenz plant (lorenz_sigma .. lorenz_height)"
-                }
-            },
+            allowed: format!(
+                "\"\" or a parameter of the {} plant ({})",
+                plant.name(),
+                plant.parameter_fields().join(", ")
+            )
+            .into(),
         });
     }
     Ok(())

@@ -1,9 +1,10 @@
 //! The core's layering (`docs/engine.md`, "Layers"): a module uses only modules of lower layers
 //! (and its own submodules). Read off the sources: every `crate::module` path outside comments.
 //!
-//! `KNOWN_UPWARD` lists the upward uses that remain until the configuration is split into blocks
-//! owned by the parts (the plants and the scenario still build themselves from the whole
-//! `Config`). The test also fails when a listed use has gone, so the list can only shrink.
+//! `KNOWN_UPWARD` lists upward uses that are allowed for a while; it is empty since the plants
+//! read their fields through `plant::PlantConfig` and the scenario its block
+//! (`scenario::ScenarioConfig`). The test also fails when a listed use has gone, so the list can
+//! only shrink.
 
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -36,8 +37,8 @@ const LAYERS: &[&[&str]] = &[
 /// Uses between modules of one layer that are allowed (user, used).
 const SAME_LAYER: &[(&str, &str)] = &[];
 
-/// Upward uses still there: the plants' and the scenario's `from_config(&Config)`.
-const KNOWN_UPWARD: &[(&str, &str)] = &[("plant", "config"), ("scenario", "config")];
+/// Upward uses still there: none.
+const KNOWN_UPWARD: &[(&str, &str)] = &[];
 
 fn layer_of(module: &str) -> usize {
     LAYERS

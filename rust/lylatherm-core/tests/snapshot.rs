@@ -55,7 +55,8 @@ fn damaged_snapshots_are_refused_without_panicking() {
 fn snapshot_layout_is_guarded_by_its_version() {
     use lylatherm_core::simulation::SNAPSHOT_VERSION;
     /// `(version, CRC-32 of the every-ingredient run, CRC-32 of the lanes/adaptive run)`.
-    const RECORDED: &[(u32, u32, u32)] = &[(8, 0xa845_b3bd, 0x4476_f361), (9, 0x5a25_0e72, 0x2d79_2049)];
+    const RECORDED: &[(u32, u32, u32)] =
+        &[(8, 0xa845_b3bd, 0x4476_f361), (9, 0x5a25_0e72, 0x2d79_2049), (10, 0x729c_86b0, 0x81a7_fd04)];
     let mut everything = Config { t_f: 0.2, ..Config::paper() };
     for (field, value) in [
         ("sensor_noise_std", 0.01),

@@ -16,8 +16,7 @@
 //! configuration fields `lorenz_sigma`, `lorenz_rho`, `lorenz_beta`, `lorenz_radius`,
 //! `lorenz_frequency` and `lorenz_height`.
 
-use super::{Plant, Reference, Vector};
-use crate::config::Config;
+use super::{Plant, PlantConfig, Reference, Vector};
 
 /// The Lorenz system's dimension `n`.
 pub const DIMENSION: usize = 3;
@@ -41,11 +40,13 @@ pub struct LorenzPlant {
 }
 
 impl Plant<DIMENSION> for LorenzPlant {
-    const X0: [f64; DIMENSION] = X0;
+    fn default_x0() -> [f64; DIMENSION] {
+        X0
+    }
     const PARAMETER_FIELDS: &'static [&'static str] = PARAMETER_FIELDS;
 
-    fn from_config(c: &Config) -> Self {
-        Self { sigma: c.lorenz_sigma, rho: c.lorenz_rho, beta: c.lorenz_beta }
+    fn from_config(c: &impl PlantConfig) -> Self {
+        Self { sigma: c.parameter("lorenz_sigma"), rho: c.parameter("lorenz_rho"), beta: c.parameter("lorenz_beta") }
     }
 
     #[inline]
@@ -80,8 +81,13 @@ pub struct LorenzReference {
 }
 
 impl Reference<DIMENSION> for LorenzReference {
-    fn from_config(c: &Config) -> Self {
-        Self { radius: c.lorenz_radius, frequency: c.lorenz_frequency, height: c.lorenz_height, math: c.math_library }
+    fn from_config(c: &impl PlantConfig) -> Self {
+        Self {
+            radius: c.parameter("lorenz_radius"),
+            frequency: c.parameter("lorenz_frequency"),
+            height: c.parameter("lorenz_height"),
+            math: c.math_library(),
+        }
     }
 
     #[inline]

@@ -2,24 +2,72 @@
 //! and the [`Reference`] `x_d(t)` it tracks (Assumption: bounded desired trajectory).
 //!
 //! Each plant is a struct with named parameters, built from its configuration fields
-//! (`paper_a1`, `lorenz_rho`, ...), so a scenario can change them and a snapshot carries them.
+//! (`paper_a1`, `lorenz_rho`, ...) through [`PlantConfig`], so a scenario can change them and a
+//! snapshot carries them. No plant imports the run's `Config`: it is one [`PlantConfig`] among
+//! any others (`config.rs` implements it; the tests below use a table of their own).
 //! The dimension `N` is a const generic: the stepper is compiled once per plant, and the paper
 //! plant's code is the same arithmetic as a plant written with literal coefficients.
 //!
 //! The plants, chosen by the configuration field `plant`:
 //! - `"paper"` ([`paper`]): the five-dimensional plant and trajectory of the paper's Simulation
 //!   section;
-//! - `"lorenz"` ([`lorenz`]): the Lorenz system (n = 3) tracking a periodic orbit.
+//! - `"lorenz"` ([`lorenz`]): the Lorenz system (n = 3) tracking a periodic orbit;
+//! - `"vdp-ring-<n>"` ([`vdp_ring`]): a ring of `n / 2` coupled Van der Pol oscillators tracking a
+//!   travelling wave, one plant of any even dimension, registered at n = 4, 6, 10, 20 and 50.
 
-use crate::config::Config;
 use crate::fields::named_enum;
+use crate::math::MathLibrary;
 use nalgebra::SVector;
 
 pub mod lorenz;
 pub mod paper;
+pub mod vdp_ring;
 
 /// A plant state, tracking error, control input or any other `n`-vector.
 pub type Vector<const N: usize> = SVector<f64, N>;
+
+/// Where a plant and its reference read their configuration: which plant, its real-valued
+/// parameter fields (the names in [`Plant::PARAMETER_FIELDS`]) and the math library.
+pub trait PlantConfig {
+    /// The configured plant.
+    fn plant(&self) -> PlantKind;
+
+    /// The value of the real-valued field `name`, one of the plant's `PARAMETER_FIELDS`.
+    fn parameter(&self, name: &str) -> f64;
+
+    /// Where `sin`, `cos`, `exp`, `ln` and `tanh` come from.
+    fn math_library(&self) -> MathLibrary;
+}
+
+/// `base` with the real-valued field `field` at `value`: what a plant and its reference are
+/// rebuilt from when a scenario changes one of their parameters (`docs/model.md`, section 6).
+#[derive(Debug, Clone, Copy)]
+pub struct WithParameter<'a, C: PlantConfig> {
+    /// Every other field's value.
+    pub base: &'a C,
+    /// The field that differs.
+    pub field: &'a str,
+    /// Its value.
+    pub value: f64,
+}
+
+impl<C: PlantConfig> PlantConfig for WithParameter<'_, C> {
+    fn plant(&self) -> PlantKind {
+        self.base.plant()
+    }
+
+    fn parameter(&self, name: &str) -> f64 {
+        if name == self.field {
+            self.value
+        } else {
+            self.base.parameter(name)
+        }
+    }
+
+    fn math_library(&self) -> MathLibrary {
+        self.base.math_library()
+    }
+}
 
 /// A control-affine plant `x' = f(x) + u` (eq. dynamical system with `g = I`): the drift `f`
 /// is what the network learns to cancel.
@@ -28,13 +76,13 @@ pub trait Plant<const N: usize>: Clone + std::fmt::Debug + Send + Sync + 'static
     const DIMENSION: usize = N;
 
     /// The default initial state `x(0)` (what setting the field `plant` puts into `x0`).
-    const X0: [f64; N];
+    fn default_x0() -> [f64; N];
 
     /// The configuration fields that hold this plant's and its reference's parameters.
     const PARAMETER_FIELDS: &'static [&'static str];
 
     /// The plant with the parameters of `config` (its own named fields).
-    fn from_config(config: &Config) -> Self;
+    fn from_config(config: &impl PlantConfig) -> Self;
 
     /// The drift `f(x)`.
     fn drift(&self, x: &Vector<N>) -> Vector<N>;
@@ -48,7 +96,7 @@ pub trait Plant<const N: usize>: Clone + std::fmt::Debug + Send + Sync + 'static
 /// `|x_d| <= x_d_bar`, `|x_d'| <= x_d_dot_bar` of the paper's assumption.
 pub trait Reference<const N: usize>: Clone + std::fmt::Debug + Send + Sync + 'static {
     /// The reference with the parameters of `config`.
-    fn from_config(config: &Config) -> Self;
+    fn from_config(config: &impl PlantConfig) -> Self;
 
     /// `x_d(t)`.
     fn position(&self, t: f64) -> Vector<N>;
@@ -63,26 +111,37 @@ pub trait Reference<const N: usize>: Clone + std::fmt::Debug + Send + Sync + 'st
     fn velocity_bound(&self) -> f64;
 }
 
-/// The plant registry: one line per plant, `Variant => "name", module, PlantType,
-/// ReferenceType;` (its dimension is the module's `DIMENSION`). `for_each_plant!([callback]
-/// (args))` hands `(args)` and the list to `callback!`; from it come [`PlantKind`] (and its
-/// names), [`with_plant!`], and the variants of `simulation::Simulation`. Adding a plant is its
-/// own file (`plant/<module>.rs`, with `pub mod` below) and one line here.
+/// The plant registry: one line per plant, `Variant => "name", dimension, PlantType,
+/// ReferenceType;`. `for_each_plant!([callback] (args))` hands `(args)` and the list to
+/// `callback!`; from it come [`PlantKind`] (and its names), [`with_plant!`], and the variants of
+/// `simulation::Simulation`. Adding a plant is its own file (`plant/<module>.rs`, with `pub mod`
+/// above), its parameter rows in `config_fields!`, and one line here; a plant generic in its
+/// dimension (the Van der Pol ring) is one line per compiled size.
 #[macro_export]
 macro_rules! for_each_plant {
     ([$($callback:tt)*] $args:tt) => {
         $($callback)*! { $args [
             /// The paper's five-dimensional plant and desired trajectory ([`plant::paper`](crate::plant::paper)).
-            Paper => "paper", paper, PaperPlant, PaperReference;
+            Paper => "paper", $crate::plant::paper::DIMENSION, $crate::plant::paper::PaperPlant, $crate::plant::paper::PaperReference;
             /// The Lorenz system tracking a periodic orbit ([`plant::lorenz`](crate::plant::lorenz)).
-            Lorenz => "lorenz", lorenz, LorenzPlant, LorenzReference;
+            Lorenz => "lorenz", $crate::plant::lorenz::DIMENSION, $crate::plant::lorenz::LorenzPlant, $crate::plant::lorenz::LorenzReference;
+            /// A ring of 2 Van der Pol oscillators ([`plant::vdp_ring`](crate::plant::vdp_ring)).
+            VdpRing4 => "vdp-ring-4", 4, $crate::plant::vdp_ring::VdpRing<4>, $crate::plant::vdp_ring::VdpWave<4>;
+            /// A ring of 3 Van der Pol oscillators.
+            VdpRing6 => "vdp-ring-6", 6, $crate::plant::vdp_ring::VdpRing<6>, $crate::plant::vdp_ring::VdpWave<6>;
+            /// A ring of 5 Van der Pol oscillators.
+            VdpRing10 => "vdp-ring-10", 10, $crate::plant::vdp_ring::VdpRing<10>, $crate::plant::vdp_ring::VdpWave<10>;
+            /// A ring of 10 Van der Pol oscillators.
+            VdpRing20 => "vdp-ring-20", 20, $crate::plant::vdp_ring::VdpRing<20>, $crate::plant::vdp_ring::VdpWave<20>;
+            /// A ring of 25 Van der Pol oscillators.
+            VdpRing50 => "vdp-ring-50", 50, $crate::plant::vdp_ring::VdpRing<50>, $crate::plant::vdp_ring::VdpWave<50>;
         ] }
     };
 }
 
 /// Defines [`PlantKind`] from the registry.
 macro_rules! define_plant_kind {
-    (() [$($(#[$doc:meta])* $variant:ident => $name:literal, $module:ident, $plant:ident, $reference:ident;)*]) => {
+    (() [$($(#[$doc:meta])* $variant:ident => $name:literal, $dimension:expr, $plant:ty, $reference:ty;)*]) => {
         /// Which plant (and reference) a configuration simulates: the field `plant`.
         #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
         pub enum PlantKind {
@@ -114,12 +173,12 @@ macro_rules! with_plant {
 #[macro_export]
 macro_rules! __with_plant_arms {
     (($kind:expr, $N:ident, $P:ident, $R:ident, $body:expr)
-     [$($(#[$doc:meta])* $variant:ident => $name:literal, $module:ident, $plant:ident, $reference:ident;)*]) => {
+     [$($(#[$doc:meta])* $variant:ident => $name:literal, $dimension:expr, $plant:ty, $reference:ty;)*]) => {
         match $kind {
             $($crate::plant::PlantKind::$variant => {
-                const $N: usize = $crate::plant::$module::DIMENSION;
-                type $P = $crate::plant::$module::$plant;
-                type $R = $crate::plant::$module::$reference;
+                const $N: usize = $dimension;
+                type $P = $plant;
+                type $R = $reference;
                 $body
             })*
         }
@@ -134,7 +193,7 @@ impl PlantKind {
 
     /// The plant's default initial state `x(0)`.
     pub fn default_x0(self) -> Vec<f64> {
-        with_plant!(self, |N, P, _R| <P as Plant<N>>::X0.to_vec())
+        with_plant!(self, |N, P, _R| <P as Plant<N>>::default_x0().to_vec())
     }
 
     /// The configuration fields that hold this plant's and its reference's parameters.
@@ -143,34 +202,29 @@ impl PlantKind {
     }
 }
 
-/// `x_d_bar` of the configured reference: its own bound, times the largest amplitude factor when
-/// the reference switches (`docs/model.md`, section 6).
-pub fn reference_bound(config: &Config) -> f64 {
-    let bound = with_plant!(config.plant, |N, _P, R| <R as Reference<N>>::from_config(config).bound());
-    if config.reference_switch_rate > 0.0 {
-        bound * config.reference_amplitude_range.1
-    } else {
-        bound
-    }
+/// `x_d_bar` of the configured reference (without a scenario's switching, which the certificate
+/// adds).
+pub fn reference_bound(config: &impl PlantConfig) -> f64 {
+    with_plant!(config.plant(), |N, _P, R| <R as Reference<N>>::from_config(config).bound())
 }
 
 /// The configured plant's a-priori drift bound over `|x| <= radius`.
-pub fn drift_bound(config: &Config, radius: f64) -> f64 {
-    with_plant!(config.plant, |N, P, _R| <P as Plant<N>>::from_config(config).drift_bound(radius))
+pub fn drift_bound(config: &impl PlantConfig, radius: f64) -> f64 {
+    with_plant!(config.plant(), |N, P, _R| <P as Plant<N>>::from_config(config).drift_bound(radius))
 }
 
 /// `f(x)` of the configured plant at one point (for tests and users; the stepper holds its own
 /// plant). `x` must have the plant's dimension.
-pub fn drift_at(config: &Config, x: &[f64]) -> Vec<f64> {
-    with_plant!(config.plant, |N, P, _R| {
+pub fn drift_at(config: &impl PlantConfig, x: &[f64]) -> Vec<f64> {
+    with_plant!(config.plant(), |N, P, _R| {
         let plant = <P as Plant<N>>::from_config(config);
         plant.drift(&Vector::<N>::from_column_slice(x)).as_slice().to_vec()
     })
 }
 
 /// `x_d(t)` and `x_d'(t)` of the configured reference (for tests and users).
-pub fn reference_at(config: &Config, t: f64) -> (Vec<f64>, Vec<f64>) {
-    with_plant!(config.plant, |N, _P, R| {
+pub fn reference_at(config: &impl PlantConfig, t: f64) -> (Vec<f64>, Vec<f64>) {
+    with_plant!(config.plant(), |N, _P, R| {
         let reference = <R as Reference<N>>::from_config(config);
         (reference.position(t).as_slice().to_vec(), reference.velocity(t).as_slice().to_vec())
     })
@@ -178,3 +232,48 @@ pub fn reference_at(config: &Config, t: f64) -> (Vec<f64>, Vec<f64>) {
 
 // The contract every registered plant keeps (derivatives, bounds, the stepper, snapshots,
 // batches): tests/plant_contract.rs, over PlantKind::ALL.
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A plant's configuration that is not the run's `Config`: a table of its own fields.
+    struct Table(PlantKind, &'static [(&'static str, f64)]);
+
+    impl PlantConfig for Table {
+        fn plant(&self) -> PlantKind {
+            self.0
+        }
+
+        fn parameter(&self, name: &str) -> f64 {
+            self.1.iter().find(|(field, _)| *field == name).map(|(_, value)| *value).expect("a field of the table")
+        }
+
+        fn math_library(&self) -> MathLibrary {
+            MathLibrary::Portable
+        }
+    }
+
+    #[test]
+    fn a_plant_is_built_from_any_configuration_of_its_own_fields() {
+        let lorenz = Table(
+            PlantKind::Lorenz,
+            &[
+                ("lorenz_sigma", 2.0),
+                ("lorenz_rho", 3.0),
+                ("lorenz_beta", 4.0),
+                ("lorenz_radius", 1.0),
+                ("lorenz_frequency", 1.0),
+                ("lorenz_height", 0.0),
+            ],
+        );
+        assert_eq!(drift_at(&lorenz, &[1.0, 2.0, 3.0]), vec![2.0, 1.0 * (3.0 - 3.0) - 2.0, 2.0 - 12.0]);
+        assert_eq!(reference_bound(&lorenz), (1.0f64 + 0.25).sqrt());
+        let ring = Table(
+            PlantKind::VdpRing4,
+            &[("vdp_mu", 0.0), ("vdp_coupling", 0.0), ("vdp_amplitude", 1.0), ("vdp_frequency", 1.0)],
+        );
+        // mu = kappa = 0: two harmonic oscillators, q' = p, p' = -q.
+        assert_eq!(drift_at(&ring, &[1.0, 2.0, 3.0, 4.0]), vec![2.0, -1.0, 4.0, -3.0]);
+    }
+}

@@ -12,8 +12,7 @@
 //! The coefficients are the configuration fields `paper_a1` .. `paper_b5`; with their defaults
 //! the arithmetic is exactly the paper's formula with literal coefficients.
 
-use super::{Plant, Reference, Vector};
-use crate::config::Config;
+use super::{Plant, PlantConfig, Reference, Vector};
 use crate::math::MathLibrary;
 
 /// The paper plant's dimension `n`.
@@ -58,23 +57,25 @@ pub struct PaperPlant {
 }
 
 impl Plant<DIMENSION> for PaperPlant {
-    const X0: [f64; DIMENSION] = X0;
+    fn default_x0() -> [f64; DIMENSION] {
+        X0
+    }
     const PARAMETER_FIELDS: &'static [&'static str] = PARAMETER_FIELDS;
 
-    fn from_config(c: &Config) -> Self {
+    fn from_config(c: &impl PlantConfig) -> Self {
         Self {
-            a1: c.paper_a1,
-            b1: c.paper_b1,
-            a2: c.paper_a2,
-            b2: c.paper_b2,
-            a3: c.paper_a3,
-            b3: c.paper_b3,
-            c3: c.paper_c3,
-            a4: c.paper_a4,
-            b4: c.paper_b4,
-            a5: c.paper_a5,
-            b5: c.paper_b5,
-            math: c.math_library,
+            a1: c.parameter("paper_a1"),
+            b1: c.parameter("paper_b1"),
+            a2: c.parameter("paper_a2"),
+            b2: c.parameter("paper_b2"),
+            a3: c.parameter("paper_a3"),
+            b3: c.parameter("paper_b3"),
+            c3: c.parameter("paper_c3"),
+            a4: c.parameter("paper_a4"),
+            b4: c.parameter("paper_b4"),
+            a5: c.parameter("paper_a5"),
+            b5: c.parameter("paper_b5"),
+            math: c.math_library(),
         }
     }
 
@@ -122,8 +123,8 @@ const POSITION_BOUND: f64 = 3.316_624_790_355_4;
 const VELOCITY_BOUND: f64 = 5.766_281_297_335_398;
 
 impl Reference<DIMENSION> for PaperReference {
-    fn from_config(config: &Config) -> Self {
-        Self { math: config.math_library }
+    fn from_config(config: &impl PlantConfig) -> Self {
+        Self { math: config.math_library() }
     }
 
     #[inline]
@@ -163,10 +164,26 @@ impl Reference<DIMENSION> for PaperReference {
 mod tests {
     use super::*;
 
+    /// The paper's coefficients, as the literal formula writes them.
+    const PAPER: PaperPlant = PaperPlant {
+        a1: 5.0,
+        b1: 50.0,
+        a2: 2.0,
+        b2: 20.0,
+        a3: 10.0,
+        b3: 25.0,
+        c3: 0.1,
+        a4: 2.0,
+        b4: 15.0,
+        a5: 5.0,
+        b5: 20.0,
+        math: MathLibrary::System,
+    };
+
     #[test]
     fn drift_at_initial_condition() {
         // Hand-evaluated: f1 = 5 tanh(0) 9 + cos(-3) = cos 3; f3 = 10 e^{-225} 3 - 2.7.
-        let f = PaperPlant::from_config(&Config::paper()).drift(&Vector::<5>::from(X0));
+        let f = PAPER.drift(&Vector::<5>::from(X0));
         assert!((f[0] - 3.0f64.cos()).abs() < 1e-15);
         assert!((f[2] - (30.0 * (-225.0f64).exp() - 2.7)).abs() < 1e-15);
         assert!((f[4] - (5.0 * 40.0f64.tanh())).abs() < 1e-15);
@@ -175,7 +192,7 @@ mod tests {
     /// The named coefficients with their defaults give exactly the literal formula's bits.
     #[test]
     fn default_coefficients_are_the_literal_formula_bit_for_bit() {
-        let plant = PaperPlant::from_config(&Config::paper());
+        let plant = PAPER;
         let mut rng = crate::randomness::weight_stream(11);
         for _ in 0..10_000 {
             let x = Vector::<5>::from_fn(|_, _| {

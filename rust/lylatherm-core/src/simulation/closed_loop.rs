@@ -36,7 +36,7 @@ use crate::plant::{Plant, Reference, Vector};
 use crate::randomness::{bridge_stream, weight_stream, Generator, WienerGenerator};
 use crate::report::{Divergence, DivergenceReason, Interval, StepObserver, StepRecord, Totals};
 use crate::robust::Modifications;
-use crate::scenario::{Active, Scenario};
+use crate::scenario::{Active, Scenario, ScenarioConfig};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The stepper looks at its interrupt flag after about this much work, counted in parameters
@@ -116,13 +116,12 @@ pub(crate) fn check_points_in_bound(points: &[f64], n: usize, state_bound: f64) 
 #[derive(Debug, Clone)]
 pub struct ClosedLoop<const N: usize, P: Plant<N>, R: Reference<N>> {
     pub(super) config: Config,
-    /// The configuration with the changing plant parameter at its current value (the same as
-    /// `config` when no parameter changes).
-    pub(super) live: Config,
     pub(super) plant: P,
     pub(super) reference: R,
     /// Which scenario ingredients are on.
     active: Active,
+    /// The scenario's block of `config`.
+    pub(super) scenario_config: ScenarioConfig,
     /// The scenario ingredients' state.
     pub(super) scenario: Scenario,
     /// The robust modifications of the update law.
@@ -167,7 +166,8 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         debug_assert_eq!(config.dimension(), N);
         let network = Network::new(config.network())?.with_math(config.math_library);
         let p = network.parameter_count();
-        let (drawn_x0, weight_scale) = Scenario::initial_conditions(&config, seed);
+        let scenario_config = config.scenario();
+        let (drawn_x0, weight_scale) = Scenario::initial_conditions(&scenario_config, &config.x0, seed);
         let x0 = match x0 {
             Some(x0) => {
                 check_length("x0", x0, N)?;
@@ -223,11 +223,11 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let mut run = Self {
             plant: P::from_config(&config),
             reference: R::from_config(&config),
-            active: Active::of(&config),
-            scenario: Scenario::new(&config, seed, N),
+            active: Active::of(&scenario_config),
+            scenario: Scenario::new(&scenario_config, &config, seed, N),
+            scenario_config,
             modifications: config.modifications(),
             augmented_error: Vector::<N>::zeros(),
-            live: config.clone(),
             half_p1_gamma: 0.5 * (p as f64 + 1.0) * config.gamma,
             eps: config.eps(),
             radius_sq,
@@ -703,9 +703,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         if self.active != Active::NONE {
             let t_next = self.step as f64 * dt;
             let world = (&mut self.plant, &mut self.reference);
-            self.scenario
-                .advance(&self.config, self.active, t_next, world, &mut self.live)
-                .expect("a validated change_field can be set");
+            self.scenario.advance(&self.scenario_config, &self.config, self.active, t_next, world);
         }
         self.snapshot_off_trajectory_weights();
     }

@@ -36,22 +36,19 @@ pub enum InitialWeights {
 /// the dispatch over it: `on_loop!` (the stepper inside, whatever its plant) and
 /// `build_loop!` (a stepper of the kind's plant).
 macro_rules! define_simulation {
-    (() [$($(#[$doc:meta])* $variant:ident => $name:literal, $module:ident, $plant:ident, $reference:ident;)*]) => {
+    (() [$($(#[$doc:meta])* $variant:ident => $name:literal, $dimension:expr, $plant:ty, $reference:ty;)*]) => {
         /// One closed-loop run of the configured plant.
         ///
         /// Construction allocates everything; [`Simulation::advance`] never allocates. `Clone`
         /// copies the whole state, generator included, so a clone continues bit-identically.
+        // The variants differ in size (the ring of n = 50 holds its vectors inline): a
+        // `Simulation` lives once per run, and boxing would add an indirection for nothing.
+        #[allow(clippy::large_enum_variant)]
         #[derive(Debug, Clone)]
         pub enum Simulation {
             $(
                 #[doc = concat!("`plant = \"", $name, "\"`.")]
-                $variant(
-                    ClosedLoop<
-                        { $crate::plant::$module::DIMENSION },
-                        $crate::plant::$module::$plant,
-                        $crate::plant::$module::$reference,
-                    >,
-                ),
+                $variant(ClosedLoop<{ $dimension }, $plant, $reference>),
             )*
         }
 

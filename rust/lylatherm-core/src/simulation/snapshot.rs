@@ -5,14 +5,13 @@ use super::{ClosedLoop, InitialWeights};
 use crate::codec::{seal, unseal};
 use crate::config::Config;
 use crate::error::{check_finite, check_length, EngineError, Result};
-use crate::fields::Value;
 use crate::plant::{Plant, Reference, Vector};
 use crate::randomness::{Generator, WienerGenerator};
 use crate::report::{Divergence, Totals};
 use crate::scenario::Scenario;
 
 /// Format version of a snapshot; bumped whenever the layout changes.
-pub const SNAPSHOT_VERSION: u32 = 9;
+pub const SNAPSHOT_VERSION: u32 = 10;
 
 /// Everything that evolves in a run, in the form a snapshot serialises. The configuration
 /// carries the plant's parameters; the vectors have the plant's dimension.
@@ -132,12 +131,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         run.totals = s.totals;
         run.off_trajectory_weights = s.off_trajectory_weights;
         run.off_trajectory_taken = s.off_trajectory_taken;
-        if scenario.parameter.is_finite() && !run.config.change_field.is_empty() {
-            let field = run.config.change_field.clone();
-            run.live.set(&field, Value::Real(scenario.parameter))?;
-            run.plant = P::from_config(&run.live);
-            run.reference = R::from_config(&run.live);
-        }
+        scenario.rebuild(&run.scenario_config, &run.config, (&mut run.plant, &mut run.reference));
         run.scenario = scenario;
         Ok(run)
     }
