@@ -117,7 +117,7 @@ def measure_task(task_id: str, runs: int, points: int, t0: float, t_f: float, th
     grid = constant_grid(task.k_t_max, points)
     results: list[Point] = []
     for k_t in grid:
-        batch = _core.LoopBatch(config, runs, threads)
+        batch = _core.SimulationBatch(config, runs, threads)
         for i in range(runs):
             batch.reset(i, SEED_OFFSET + i)
         k_ts = np.full(runs, k_t)

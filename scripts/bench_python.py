@@ -34,7 +34,7 @@ def main():
     for _ in range(n):
         env.step(action)
     per_step = (time.perf_counter() - start) / n
-    loop = _core.Loop(L.resolve_config("paper"), 1)
+    loop = _core.Simulation(L.resolve_config("paper"), 1)
     loop.advance(2000, 0.0, (9.0, 0.0, 0.0, 0.0))
     start = time.perf_counter()
     for _ in range(n):
@@ -45,7 +45,7 @@ def main():
     rust_only.advance(n, 0.0, (9.0, 0.0, 0.0, 0.0))
     per_inner = (time.perf_counter() - start) / n
     print(f"env.step with 1 inner step: {per_step * 1e6:.2f} us; "
-          f"Loop.advance(1): {per_advance * 1e6:.2f} us; one inner step in Rust: {per_inner * 1e6:.2f} us")
+          f"Simulation.advance(1): {per_advance * 1e6:.2f} us; one inner step in Rust: {per_inner * 1e6:.2f} us")
     print(f"Python overhead of env.step beyond the inner step: {(per_step - per_inner) * 1e6:.2f} us")
 
     for case in ("S1", "S2"):

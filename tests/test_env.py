@@ -131,11 +131,11 @@ def test_rejected_action_leaves_state_unchanged(bad):
     env = L.LyLAThermEnv(**FAST)
     env.reset(seed=2)
     env.step(np.array([0.0], np.float32))
-    before = copy.deepcopy(env._loop)
+    before = copy.deepcopy(env._simulation)
     with pytest.raises(ValueError, match="action"):
         env.step(bad)
-    np.testing.assert_array_equal(env._loop.weights, before.weights)
-    assert env._loop.step_index == before.step_index
+    np.testing.assert_array_equal(env._simulation.weights, before.weights)
+    assert env._simulation.step_index == before.step_index
 
 
 def test_reset_options_and_render():

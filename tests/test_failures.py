@@ -341,13 +341,13 @@ def test_version_is_the_package_metadata():
 
 
 def test_every_single_byte_change_of_a_snapshot_is_refused():
-    good = L._core.Loop(L.resolve_config("paper", t_f=0.003), 2).to_snapshot()
+    good = L._core.Simulation(L.resolve_config("paper", t_f=0.003), 2).to_snapshot()
     rng = np.random.default_rng(0)
     for position in range(len(good)):
         damaged = bytearray(good)
         damaged[position] ^= int(rng.integers(1, 256))
         with pytest.raises(L.SnapshotError):
-            L._core.loop_from_snapshot(bytes(damaged))
+            L._core.simulation_from_snapshot(bytes(damaged))
 
 
 @pytest.mark.parametrize("call, shown", [

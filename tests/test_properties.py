@@ -92,7 +92,7 @@ def test_generated_configurations_run_or_raise_a_named_error(overrides, seed, ca
 @given(k_t=wild_floats, law=st.tuples(wild_floats, wild_floats, wild_floats, wild_floats),
        steps=st.integers(0, 40))
 def test_generated_actions_on_the_stepper(k_t, law, steps):
-    run = _core.Loop(L.resolve_config("paper", t_f=0.003), 1)
+    run = _core.Simulation(L.resolve_config("paper", t_f=0.003), 1)
     before = run.weights
     try:
         raw = run.advance(steps, k_t, law)
@@ -117,12 +117,12 @@ actions = st.one_of(
 def test_generated_actions_on_the_env(action):
     env = L.LyLAThermEnv(t_f=0.02, control_interval=0.005)
     env.reset(seed=0)
-    weights = env._loop.weights
+    weights = env._simulation.weights
     try:
         obs, reward, terminated, truncated, info = env.step(action)
     except L.LyLAThermError as error:
         assert "action" in str(error)
-        assert np.array_equal(env._loop.weights, weights) and env._loop.step_index == 0
+        assert np.array_equal(env._simulation.weights, weights) and env._simulation.step_index == 0
         return
     assert env.observation_space.contains(obs) and math.isfinite(reward)
 
@@ -161,18 +161,18 @@ def test_generated_actions_on_the_sb3_adapter(action):
 @given(data=st.binary(max_size=400))
 def test_generated_bytes_are_refused_as_snapshots(data):
     with pytest.raises(L.LyLAThermError):
-        _core.loop_from_snapshot(data)
+        _core.simulation_from_snapshot(data)
 
 
 @SETTINGS
 @given(position=st.integers(0, 10**6), flip=st.integers(1, 255))
 def test_damaged_snapshots_are_refused(position, flip):
     """The snapshot's CRC-32 detects every error burst of up to 32 bits."""
-    good = _core.Loop(L.resolve_config("paper", t_f=0.003), 2).to_snapshot()
+    good = _core.Simulation(L.resolve_config("paper", t_f=0.003), 2).to_snapshot()
     damaged = bytearray(good)
     damaged[position % len(damaged)] ^= flip
     with pytest.raises(L.SnapshotError):
-        _core.loop_from_snapshot(bytes(damaged))
+        _core.simulation_from_snapshot(bytes(damaged))
 
 
 @SETTINGS

@@ -164,7 +164,7 @@ def test_lorenz_plant_matches_the_numpy_reference_and_so_do_effort_and_chatter(c
     increments = rng.standard_normal((steps, theta0.size)) * np.sqrt(dt)
     k_t, law = L.case_action(case)
     k_t = 0.0 if case == "S1" else 0.05
-    run = L._core.Loop(config, 0, theta0)
+    run = L._core.Simulation(config, 0, theta0)
     effort = chatter = 0.0
     for start in range(0, steps, 500):  # three intervals: chatter carries across them
         report = run.advance(500, k_t, L.law_tuple(law), "off", increments[start:start + 500])
@@ -196,7 +196,7 @@ def test_the_actuator_limit_saturates_u_as_the_reference_loop_does():
     np.testing.assert_allclose(r.trajectories.x, xs, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(r.final_weights, theta, rtol=1e-10, atol=1e-12)
     assert 0.1 < np.mean(np.any(np.abs(r.trajectories.u) >= u_max, axis=1)) < 0.2
-    run = L._core.Loop(L.resolve_config("paper", t_f=0.1, u_max=u_max), 0, theta0)
+    run = L._core.Simulation(L.resolve_config("paper", t_f=0.1, u_max=u_max), 0, theta0)
     report = run.advance(1000, k_t, law, "off", increments)
     assert report.saturated_fraction == pytest.approx(np.mean(np.any(np.abs(r.trajectories.u) >= u_max, axis=1)))
     assert report.sum_u_sq == pytest.approx(effort, rel=1e-12) and report.mean_u_sq <= 5 * u_max**2

@@ -56,7 +56,7 @@ def test_set_state_refuses_bad_states_and_leaves_the_env_unchanged():
     env = L.LyLAThermEnv(**FAST)
     env.reset(seed=0)
     state = env.get_state()
-    weights = env._loop.weights
+    weights = env._simulation.weights
     bad_states = [
         {**state, "run": state["run"][:-9]},
         {**state, "run": b"\x00" * 40},
@@ -69,7 +69,7 @@ def test_set_state_refuses_bad_states_and_leaves_the_env_unchanged():
     for bad in bad_states:
         with pytest.raises(L.LyLAThermError):
             env.set_state(bad)
-        assert np.array_equal(env._loop.weights, weights)
+        assert np.array_equal(env._simulation.weights, weights)
     with pytest.raises(L.SnapshotError, match="different configuration"):
         L.LyLAThermEnv(t_f=0.3, k_e=50.0).set_state(state)
 

@@ -150,9 +150,9 @@ def test_bad_modifications_are_refused_naming_the_field():
 
 def test_snapshots_carry_the_augmented_error():
     config = L.resolve_config("paper", t_f=0.2, u_max=150.0, anti_windup="augmented")
-    run = L._core.Loop(config, 1, None)
+    run = L._core.Simulation(config, 1, None)
     run.advance(500, 0.3, LAW, "off", None)
-    copy = L._core.loop_from_snapshot(run.to_snapshot())
+    copy = L._core.simulation_from_snapshot(run.to_snapshot())
     a = run.advance(500, 0.3, LAW, "off", None)
     b = copy.advance(500, 0.3, LAW, "off", None)
     assert a.sum_e_sq == b.sum_e_sq and np.array_equal(run.weights, copy.weights)

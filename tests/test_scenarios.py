@@ -31,9 +31,9 @@ def test_each_ingredient_has_its_own_stream():
     """Turning an ingredient on shifts neither the initial weights, nor the Wiener increments'
     draws, nor another ingredient's draws."""
     base = L.resolve_config("paper", t_f=0.5)
-    weights = L._core.Loop(base, 7).weights
-    sensor = L._core.Loop(base.replace(sensor_noise_std=0.1), 7)
-    both = L._core.Loop(base.replace(sensor_noise_std=0.1, disturbance_rate=5.0, disturbance_amplitude=1.0,
+    weights = L._core.Simulation(base, 7).weights
+    sensor = L._core.Simulation(base.replace(sensor_noise_std=0.1), 7)
+    both = L._core.Simulation(base.replace(sensor_noise_std=0.1, disturbance_rate=5.0, disturbance_amplitude=1.0,
                                      x0_spread=0.2, reference_switch_rate=1.0), 7)
     for run in (sensor, both):
         np.testing.assert_array_equal(run.weights, weights)
@@ -43,8 +43,8 @@ def test_each_ingredient_has_its_own_stream():
     assert not np.array_equal(both.state, sensor.state)  # x0 was drawn
     # The disturbance sequence does not depend on the sensor noise or the state.
     dist = base.replace(disturbance_rate=5.0, disturbance_amplitude=1.0, disturbance_duration=0.05)
-    a = L._core.Loop(dist, 3)
-    b = L._core.Loop(dist.replace(sensor_noise_std=0.05, k_e=200.0), 3)
+    a = L._core.Simulation(dist, 3)
+    b = L._core.Simulation(dist.replace(sensor_noise_std=0.05, k_e=200.0), 3)
     for _ in range(10):
         ra = a.advance(100, 0.0, (9.0, 0.0, 0.0, 0.0))
         rb = b.advance(100, 0.0, (9.0, 0.0, 0.0, 0.0))
@@ -53,7 +53,7 @@ def test_each_ingredient_has_its_own_stream():
 
 def test_sensor_noise_is_seen_by_the_controller_and_not_by_the_metrics():
     config = L.resolve_config("paper", t_f=0.2, sensor_noise_std=0.02)
-    samples = np.array([(lambda r: r.measured_state - r.state)(L._core.Loop(config, s)) for s in range(400)])
+    samples = np.array([(lambda r: r.measured_state - r.state)(L._core.Simulation(config, s)) for s in range(400)])
     assert abs(samples.mean()) < 4 * 0.02 / math.sqrt(samples.size)
     assert samples.std() == pytest.approx(0.02, rel=0.05)
     r = L.simulate("paper", "S2", seed=1, t_f=0.2, sensor_noise_std=0.02, record_stride=1)
@@ -67,13 +67,13 @@ def test_sensor_noise_is_seen_by_the_controller_and_not_by_the_metrics():
 def test_disturbances_events_and_band_limited_noise():
     config = L.resolve_config("paper", t_f=20.0, disturbance_rate=2.0, disturbance_amplitude=3.0,
                               disturbance_duration=0.2)
-    run = L._core.Loop(config, 11)
+    run = L._core.Simulation(config, 11)
     norms = [run.advance(100, 0.0, (9.0, 0.0, 0.0, 0.0)).disturbance_norm for _ in range(199)]
     assert max(norms) <= 3.0 * math.sqrt(5) and 0.0 in norms and max(norms) > 0
     active = np.mean(np.array(norms) > 0)
     assert 0.15 < active < 0.55  # events of 0.2 s at 2 per second: about 1 - exp(-0.4) = 0.33 of the time
     noise = L.resolve_config("paper", t_f=1.0, disturbance_noise_std=0.5, disturbance_noise_bandwidth=2.0)
-    values = np.array([L._core.Loop(noise, s).advance(1, 0.0, (9.0, 0.0, 0.0, 0.0)).disturbance_norm
+    values = np.array([L._core.Simulation(noise, s).advance(1, 0.0, (9.0, 0.0, 0.0, 0.0)).disturbance_norm
                        for s in range(300)])
     # |d| of five stationary N(0, 0.25) coordinates: mean square 5 * 0.25.
     assert np.mean(values**2) == pytest.approx(1.25, rel=0.12)
@@ -81,13 +81,13 @@ def test_disturbances_events_and_band_limited_noise():
 
 def test_plant_changes_jump_within_their_range_and_drift_linearly():
     config = L.resolve_config("paper", t_f=10.0, change_field="paper_a1", change_rate=1.0, change_range=(2.0, 4.0))
-    run = L._core.Loop(config, 2)
+    run = L._core.Simulation(config, 2)
     values = [run.advance(10_000, 0.0, (9.0, 0.0, 0.0, 0.0)).plant_parameter for _ in range(10)]  # 1 s each
     jumped = [v for v in values if v != 5.0]  # 5 is the nominal value, before the first jump
     assert all(2.0 <= v <= 4.0 for v in jumped) and len(set(jumped)) > 2
     assert values[-1] != 5.0 and values[: len(values) - len(jumped)] == [5.0] * (len(values) - len(jumped))
     drift = L.resolve_config("paper", t_f=2.0, change_field="paper_a1", change_drift=1.5, change_range=(0.0, 7.0))
-    run = L._core.Loop(drift, 2)
+    run = L._core.Simulation(drift, 2)
     assert run.advance(10_000, 0.0, (9.0, 0.0, 0.0, 0.0)).plant_parameter == pytest.approx(6.5, rel=1e-9)
     assert run.advance(10_000, 0.0, (9.0, 0.0, 0.0, 0.0)).plant_parameter == 7.0
     base = L.simulate("paper", "S1", seed=1, t_f=1.0)
@@ -115,15 +115,15 @@ def test_initial_conditions_are_drawn_per_run_and_can_be_set_at_reset():
     config = L.resolve_config("paper", x0_spread=0.3, weight_scale_range=(0.5, 2.0))
     plain = L.resolve_config("paper")
     for seed in range(20):
-        run = L._core.Loop(config, seed)
+        run = L._core.Simulation(config, seed)
         assert np.all(np.abs(run.state - np.array(config.x0)) <= 0.3)
-        ratio = run.weight_norm / L._core.Loop(plain, seed).weight_norm
+        ratio = run.weight_norm / L._core.Simulation(plain, seed).weight_norm
         assert 0.5 <= ratio <= 2.0
-    assert not np.array_equal(L._core.Loop(config, 1).state, L._core.Loop(config, 2).state)
-    np.testing.assert_array_equal(L._core.Loop(config, 1).state, L._core.Loop(config, 1).state)
+    assert not np.array_equal(L._core.Simulation(config, 1).state, L._core.Simulation(config, 2).state)
+    np.testing.assert_array_equal(L._core.Simulation(config, 1).state, L._core.Simulation(config, 1).state)
     env = L.LyLAThermEnv(x0_spread=0.3)
     obs, _ = env.reset(seed=0, options={"x0": [0.1, 0.2, 0.3, 0.4, 0.5]})
-    np.testing.assert_array_equal(env._loop.state, [0.1, 0.2, 0.3, 0.4, 0.5])
+    np.testing.assert_array_equal(env._simulation.state, [0.1, 0.2, 0.3, 0.4, 0.5])
     with pytest.raises(L.ShapeError, match="x0"):
         env.reset(options={"x0": [0.0, 0.0]})
 

@@ -106,7 +106,7 @@ def test_errors_name_their_kind_and_pickle():
     with pytest.raises(L.WrongTypeError, match="hidden_layers"):
         L.resolve_config("paper", hidden_layers=2.5)
     with pytest.raises(L.SnapshotError):
-        L._core.loop_from_snapshot(b"not a snapshot")
+        L._core.simulation_from_snapshot(b"not a snapshot")
     for error in (L.OutOfRangeError("x"), L.WrongTypeError("y"), L.SnapshotError("z")):
         again = pickle.loads(pickle.dumps(error))
         assert type(again) is type(error) and str(again) == str(error)
@@ -121,7 +121,7 @@ def test_interval_reports_of_one_run_and_a_batch_have_the_same_fields():
     single = [name for name, _ in L._core.RECORD_SCHEMAS["IntervalReport"]]
     batch = [name for name, _ in L._core.RECORD_SCHEMAS["BatchReport"]]
     assert single == batch and "sum_u_sq" in single and "sum_du_sq" in single
-    run = L._core.Loop(L.resolve_config("paper", t_f=0.01), 1)
+    run = L._core.Simulation(L.resolve_config("paper", t_f=0.01), 1)
     report = run.advance(10, 0.05, (9.0, 0.0, 0.0, 0.0))
     assert report["rms_e"] == report.rms_e == math.sqrt(report.sum_e_sq / report.steps)
     assert report.k_t == report.k_t_requested == 0.05 and not report.shielded
@@ -144,7 +144,7 @@ def test_the_observation_layout_is_built_from_its_entries(plant):
     env = L.LyLAThermEnv(plant=plant, t_f=0.3)
     obs, _ = env.reset(seed=1)
     obs, *_ , info = env.step(np.array([0.2], np.float32))
-    run = env.unwrapped._loop
+    run = env.unwrapped._simulation
     for e in ENTRIES:
         part = obs[layout.slices[e.name]]
         high = layout.space.high[layout.slices[e.name]]

@@ -264,7 +264,7 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         self.task = Task(**task_kwargs)
         self.action_space = self.task.action_space
         self.observation_space = self.task.observation_space
-        self._loop: _core.Loop | None = None
+        self._simulation: _core.Simulation | None = None
         self._law = self.task.default_law
         self._schedule = no_schedule()
         self._k_t = 0.0
@@ -285,14 +285,14 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         law, weights, x0 = self.task.reset_options(options)
         super().reset(seed=check_seed(seed))
         run_seed = self.task.run_seed(self.np_random)
-        self._loop = _core.Loop(self.task.config, run_seed, weights, x0)
+        self._simulation = _core.Simulation(self.task.config, run_seed, weights, x0)
         self._law = law
         self._schedule = no_schedule()
         self._k_t = 0.0
         self._temperature = 0.0
         self._history.clear()
         self._interrupted = False
-        return self._observation(), self.task.reset_info(run_seed, self._loop.weight_norm)
+        return self._observation(), self.task.reset_info(run_seed, self._simulation.weight_norm)
 
     def step(
         self, action: Any
@@ -302,11 +302,11 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         A step that Ctrl-C stops part-way has advanced the run by part of an interval; the
         episode is then marked, and ``step`` and ``get_state`` refuse to go on until ``reset``.
         """
-        if self._loop is None:
+        if self._simulation is None:
             self._check_open()
             raise _core.RunFinishedError("call reset() before step()")
         self._check_not_interrupted()
-        task, run = self.task, self._loop
+        task, run = self.task, self._simulation
         try:
             k_t, law, schedule = task.decode(task.action.columns(action), self._law, run.time, self._schedule)
             report = run.advance(task.inner_steps, k_t, law, task.shield)
@@ -335,7 +335,7 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
 
     def close(self) -> None:
         """Releases the run; ``reset`` and ``step`` then raise ``RunFinishedError``."""
-        self._loop = None
+        self._simulation = None
         self._closed = True
         super().close()
 
@@ -363,7 +363,7 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         """
         self._check_open()
         self._check_not_interrupted()
-        return snapshots.pack(self._loop, self._np_random, self._law, self._schedule, self._k_t,
+        return snapshots.pack(self._simulation, self._np_random, self._law, self._schedule, self._k_t,
                               self._temperature, list(self._history))
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -374,7 +374,7 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         self._check_open()
         run, generator, law, schedule, k_t, temperature, history = snapshots.unpack(state, self.task.config)
         self._interrupted = False
-        self._loop = run
+        self._simulation = run
         self._np_random = generator
         self._law, self._schedule, self._k_t, self._temperature = law, schedule, k_t, temperature
         self._history.clear()
@@ -383,6 +383,6 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     # -- helpers --------------------------------------------------------------------------
 
     def _observation(self) -> np.ndarray:
-        assert self._loop is not None
-        return self.task.observe(self._loop.measured_state, self._loop.desired_state, self._k_t,
-                                 self._temperature, self._loop.weight_norm, self._loop.time)
+        assert self._simulation is not None
+        return self.task.observe(self._simulation.measured_state, self._simulation.desired_state, self._k_t,
+                                 self._temperature, self._simulation.weight_norm, self._simulation.time)

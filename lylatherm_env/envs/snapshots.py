@@ -1,7 +1,7 @@
 """Snapshots of an environment's evolving state: what ``get_state`` returns and ``set_state``
 restores (and what pickling carries).
 
-A sub-environment's state is a plain dict: the run (``_core.Loop`` snapshot bytes, or None
+A sub-environment's state is a plain dict: the run (``_core.Simulation`` snapshot bytes, or None
 before the first reset), the Gymnasium generator's state (the source of the next run seeds),
 the law held in ``"k_t"`` mode, the schedule of a ``"schedule"`` episode, the last applied
 ``kT``, the last interval's temperature and the render history. Every field is checked before
@@ -48,7 +48,7 @@ def generator_from(state: dict[str, Any] | None) -> np.random.Generator | None:
     return np.random.Generator(bit_generator)
 
 
-def pack(run: _core.Loop | None, generator: np.random.Generator | None, law: tuple[float, ...],
+def pack(run: _core.Simulation | None, generator: np.random.Generator | None, law: tuple[float, ...],
          schedule: np.ndarray, k_t: float, temperature: float,
          history: list[tuple[float, float, float, float]]) -> dict[str, Any]:
     """One sub-environment's state dict."""
@@ -65,7 +65,7 @@ def pack(run: _core.Loop | None, generator: np.random.Generator | None, law: tup
 
 
 def unpack(state: Any, config: _core.Config) -> tuple[
-        _core.Loop | None, np.random.Generator | None, tuple[float, float, float, float], np.ndarray,
+        _core.Simulation | None, np.random.Generator | None, tuple[float, float, float, float], np.ndarray,
         float, float, list[tuple[float, float, float, float]]]:
     """Checks a state dict against the env's configuration and returns its parts."""
     if not isinstance(state, dict):
@@ -82,7 +82,7 @@ def unpack(state: Any, config: _core.Config) -> tuple[
     if state["run"] is not None:
         if not isinstance(state["run"], (bytes, bytearray)):
             raise _core.SnapshotError("state['run'] must be bytes from get_state() or None")
-        run = _core.loop_from_snapshot(bytes(state["run"]))
+        run = _core.simulation_from_snapshot(bytes(state["run"]))
         if run.config != config:
             raise _core.SnapshotError("state['run'] was taken from an env with a different configuration")
     generator = generator_from(state["np_random"])

@@ -48,8 +48,8 @@ class SubEnvironment:
         return float(self._vector_env._k_t[self._index])
 
     @property
-    def run(self) -> _core.Loop | None:
-        """A copy of the run (``_core.Loop``), or None before the first reset."""
+    def run(self) -> _core.Simulation | None:
+        """A copy of the run (``_core.Simulation``), or None before the first reset."""
         return self._vector_env._batch.get(self._index)
 
     @property

@@ -1,7 +1,7 @@
 """The native batched LyLATherm-v0: N closed loops stepped together in Rust.
 
 ``gymnasium.make_vec("LyLATherm-v0", num_envs=N)`` returns :class:`LyLAThermVectorEnv`. Its N
-runs live in one ``_core.LoopBatch``; a step checks the whole batch of actions, then advances
+runs live in one ``_core.SimulationBatch``; a step checks the whole batch of actions, then advances
 every sub-environment by a control interval on worker threads with the GIL released. Decoding,
 reward, observation and info are the :class:`~lylatherm_env.tasks.Task`'s, the same methods the
 single environment calls, here on arrays.
@@ -104,7 +104,7 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         # The batch first: it refuses a request above the memory limit before anything is allocated.
-        self._batch = _core.LoopBatch(self.task.config, self.num_envs, threads or 0, memory_limit())
+        self._batch = _core.SimulationBatch(self.task.config, self.num_envs, threads or 0, memory_limit())
         self.single_action_space = self.task.action_space
         self.single_observation_space = self.task.observation_space
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -327,7 +327,7 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
             raise _core.SnapshotError("state['episode_steps'] must hold integers") from None
         if (episode_steps < 0).any():
             raise _core.SnapshotError("state['episode_steps'] must hold integers >= 0")
-        batch = _core.LoopBatch(self.task.config, n, self.threads, memory_limit())
+        batch = _core.SimulationBatch(self.task.config, n, self.threads, memory_limit())
         for i, (run, *_rest) in enumerate(parts):
             if run is not None:
                 batch.set(i, run)

@@ -187,7 +187,7 @@ class Task:
         low, high = config.weight_scale_range
         worst = config if low == high else _core.resolve_config(
             self.preset, {**self.overrides, "weight_scale_range": (high, high)})
-        _core.Loop(worst, 0, None, None)  # the engine's error names theta_bar and weight_scale_range
+        _core.Simulation(worst, 0, None, None)  # the engine's error names theta_bar and weight_scale_range
 
     # -- one interval (floats for one run, arrays for a batch) -----------------------------
 

@@ -1,4 +1,4 @@
-//! Many steppable runs of one configuration (`LoopBatch`, the batched environments' engine),
+//! Many steppable runs of one configuration (`SimulationBatch`, the batched environments' engine),
 //! advanced together on worker threads with the GIL released.
 
 use crate::certificate::law_from;
@@ -6,7 +6,7 @@ use crate::config::PyConfig;
 use crate::errors::{OrPyErr, OutOfRangeError, ShapeError};
 use crate::interrupts::interruptible;
 use crate::report::{PyBatchReport, ReportRow};
-use crate::single::{initial_weights, is_interruptible, shield_from, PyLoop};
+use crate::single::{initial_weights, is_interruptible, shield_from, PySimulation};
 use lylatherm_core::{Action, Config, Simulation, SimulationBatch};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -14,14 +14,14 @@ use pyo3::types::{PyBytes, PyTuple};
 use std::sync::atomic::AtomicBool;
 
 /// Many steppable runs of one configuration, advanced together on worker threads. Slot `i` is
-/// bit-identical to a lone `Loop` driven the same way.
-#[pyclass(module = "lylatherm_env._core", name = "LoopBatch")]
-pub struct PyLoopBatch {
+/// bit-identical to a lone `Simulation` driven the same way.
+#[pyclass(module = "lylatherm_env._core", name = "SimulationBatch")]
+pub struct PySimulationBatch {
     config: Config,
     inner: SimulationBatch,
 }
 
-impl PyLoopBatch {
+impl PySimulationBatch {
     /// The report of `rows` with every slot's current state.
     fn report(&self, rows: Vec<ReportRow>) -> PyBatchReport {
         let n = self.config.dimension();
@@ -43,7 +43,7 @@ impl PyLoopBatch {
 }
 
 #[pymethods]
-impl PyLoopBatch {
+impl PySimulationBatch {
     /// `num_envs` empty slots of `config`, stepped on `threads` threads (0: one per core; never
     /// more than `num_envs`).
     /// Refused up front when `num_envs` runs would need more than `memory_limit` bytes.
@@ -91,13 +91,13 @@ impl PyLoopBatch {
         self.inner.set(index, simulation).or_py()
     }
 
-    /// A copy of slot `index` as a `Loop` (None when empty).
-    fn get(&self, index: usize) -> PyResult<Option<PyLoop>> {
-        Ok(self.slot(index)?.map(|s| PyLoop { inner: s.clone() }))
+    /// A copy of slot `index` as a `Simulation` (None when empty).
+    fn get(&self, index: usize) -> PyResult<Option<PySimulation>> {
+        Ok(self.slot(index)?.map(|s| PySimulation { inner: s.clone() }))
     }
 
     /// Puts a copy of `run` into slot `index`.
-    fn set(&mut self, index: usize, run: PyRef<'_, PyLoop>) -> PyResult<()> {
+    fn set(&mut self, index: usize, run: PyRef<'_, PySimulation>) -> PyResult<()> {
         if run.inner.config() != &self.config {
             return Err(OutOfRangeError::new_err("run has a different configuration from this batch"));
         }
@@ -198,14 +198,14 @@ impl PyLoopBatch {
     }
 }
 
-/// A `LoopBatch` from the parts its `__reduce__` gives.
+/// A `SimulationBatch` from the parts its `__reduce__` gives.
 #[pyfunction]
 pub fn batch_from_snapshot(
     config: &[u8],
     num_envs: usize,
     threads: usize,
     slots: Vec<Option<Vec<u8>>>,
-) -> PyResult<PyLoopBatch> {
+) -> PyResult<PySimulationBatch> {
     let config = Config::from_bytes(config).or_py()?;
     if slots.len() != num_envs {
         return Err(ShapeError::new_err(format!("slots has length {}, expected {num_envs}", slots.len())));
@@ -220,12 +220,12 @@ pub fn batch_from_snapshot(
             inner.set(i, simulation).or_py()?;
         }
     }
-    Ok(PyLoopBatch { config, inner })
+    Ok(PySimulationBatch { config, inner })
 }
 
-/// Adds `LoopBatch`, `BatchReport` and `batch_from_snapshot` to the module.
+/// Adds `SimulationBatch`, `BatchReport` and `batch_from_snapshot` to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyLoopBatch>()?;
+    m.add_class::<PySimulationBatch>()?;
     m.add_class::<PyBatchReport>()?;
     m.add_function(wrap_pyfunction!(batch_from_snapshot, m)?)?;
     Ok(())

@@ -10,8 +10,8 @@
 //! - [`certificate`]: `certify`, `Certificate`, the admissible `kT`.
 //! - [`run`]: `RunRequest`, `run`, `run_many`, `RunResult`, `Trajectories`, `Divergence`.
 //! - [`report`]: `IntervalReport` and `BatchReport`, generated from one table.
-//! - [`single`]: `Loop`, one steppable run, and `Totals`.
-//! - [`batch`]: `LoopBatch`, runs stepped together.
+//! - [`single`]: `Simulation`, one steppable run, and `Totals`.
+//! - [`batch`]: `SimulationBatch`, runs stepped together.
 //! - [`normals`]: the Wiener streams' normals, the vector level.
 
 use pyo3::prelude::*;

@@ -1,4 +1,4 @@
-//! One steppable run (`Loop`, the single environment's engine) and its running `Totals`.
+//! One steppable run (`Simulation`, the single environment's engine) and its running `Totals`.
 
 use crate::certificate::law_from;
 use crate::config::PyConfig;
@@ -86,14 +86,14 @@ pub fn initial_weights(weights: Option<PyReadonlyArray1<'_, f64>>) -> PyResult<I
 }
 
 /// A steppable closed-loop run (the single environment's engine).
-#[pyclass(module = "lylatherm_env._core", name = "Loop")]
+#[pyclass(module = "lylatherm_env._core", name = "Simulation")]
 #[derive(Clone)]
-pub struct PyLoop {
+pub struct PySimulation {
     pub inner: Simulation,
 }
 
 #[pymethods]
-impl PyLoop {
+impl PySimulation {
     /// A run of `config` from `seed`, with Kaiming or explicit initial weights, and the
     /// configured (or drawn) initial state or an explicit `x0`.
     #[new]
@@ -259,29 +259,29 @@ impl PyLoop {
     }
 
     /// The whole run as bytes (configuration, state, weights, generator, totals);
-    /// `loop_from_snapshot` continues it bit-identically.
+    /// `simulation_from_snapshot` continues it bit-identically.
     fn to_snapshot<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
         PyBytes::new(py, &self.inner.to_snapshot())
     }
 
     /// Pickle support: the snapshot bytes.
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
-        let restore = py.import("lylatherm_env._core")?.getattr("loop_from_snapshot")?;
+        let restore = py.import("lylatherm_env._core")?.getattr("simulation_from_snapshot")?;
         Ok((restore, PyTuple::new(py, [self.to_snapshot(py)])?))
     }
 }
 
-/// A `Loop` from `Loop.to_snapshot()` bytes (checked before anything is built).
+/// A `Simulation` from `Loop.to_snapshot()` bytes (checked before anything is built).
 #[pyfunction]
-pub fn loop_from_snapshot(snapshot: &[u8]) -> PyResult<PyLoop> {
-    Ok(PyLoop { inner: Simulation::from_snapshot(snapshot).or_py()? })
+pub fn simulation_from_snapshot(snapshot: &[u8]) -> PyResult<PySimulation> {
+    Ok(PySimulation { inner: Simulation::from_snapshot(snapshot).or_py()? })
 }
 
-/// Adds `Loop`, `Totals`, `IntervalReport` and `loop_from_snapshot` to the module.
+/// Adds `Simulation`, `Totals`, `IntervalReport` and `simulation_from_snapshot` to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyLoop>()?;
+    m.add_class::<PySimulation>()?;
     m.add_class::<PyTotals>()?;
     m.add_class::<crate::report::PyIntervalReport>()?;
-    m.add_function(wrap_pyfunction!(loop_from_snapshot, m)?)?;
+    m.add_function(wrap_pyfunction!(simulation_from_snapshot, m)?)?;
     Ok(())
 }
