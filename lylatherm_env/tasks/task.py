@@ -270,10 +270,7 @@ class Task:
         x0 = options.get("x0")
         if x0 is not None:
             x0 = as_float_array("x0", x0, (self.config.dimension,))
-            if float(np.linalg.norm(x0)) > self.config.state_bound:
-                raise _core.OutOfRangeError(
-                    f"x0 has norm {float(np.linalg.norm(x0)):.6g}: allowed at most state_bound = "
-                    f"{self.config.state_bound:g}")
+            self.config.check_initial_state(x0)  # the engine's check, before any state changes
         return law, weights, x0
 
     @staticmethod

@@ -351,19 +351,7 @@ impl Config {
                 allowed: format!("at least one step of dt = {}", self.dt),
             });
         }
-        let n = self.dimension();
-        if self.x0.len() != n {
-            return Err(EngineError::WrongLength { field: "x0", expected: n, got: self.x0.len() });
-        }
-        check_finite("x0", &self.x0)?;
-        let x0_norm = self.x0.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if x0_norm > self.state_bound {
-            return Err(EngineError::OutOfRange {
-                field: "x0",
-                value: x0_norm,
-                allowed: format!("|x0| <= state_bound = {}", self.state_bound),
-            });
-        }
+        self.check_initial_state(&self.x0)?;
         let (low, high) = self.off_trajectory_box;
         crate::error::check_range("off_trajectory_box.low", low, -1e6, 1e6)?;
         crate::error::check_range("off_trajectory_box.high", high, low, 1e6)?;
@@ -395,6 +383,22 @@ impl Config {
         self.scenario().validate(self.plant)?;
         self.check_scenario_against_the_other_blocks()?;
         self.check_other_plants_untouched()
+    }
+
+    /// Checks an initial state `x0` for this configuration (the configured one, or one given
+    /// at a reset): the plant's length, finite, and `|x0| <= state_bound`.
+    pub fn check_initial_state(&self, x0: &[f64]) -> Result<()> {
+        crate::error::check_length("x0", x0, self.dimension())?;
+        check_finite("x0", x0)?;
+        let norm = x0.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm > self.state_bound {
+            return Err(EngineError::OutOfRange {
+                field: "x0",
+                value: norm,
+                allowed: format!("|x0| <= state_bound = {}", self.state_bound),
+            });
+        }
+        Ok(())
     }
 
     /// The scenario's block ([`ScenarioConfig`]): its ingredients' fields, the step and the

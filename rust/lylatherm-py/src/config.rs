@@ -103,6 +103,12 @@ macro_rules! config_class {
                 Ok(Self { inner })
             }
 
+            /// Checks an initial state for this configuration (the plant's length, finite,
+            /// `|x0| <= state_bound`), raising the engine's error.
+            fn check_initial_state(&self, x0: Vec<f64>) -> PyResult<()> {
+                self.inner.check_initial_state(&x0).or_py()
+            }
+
             /// The field names and the derived keys.
             fn keys(&self) -> Vec<&'static str> {
                 Config::FIELDS.iter().map(|f| f.name).chain(DERIVED).collect()

@@ -170,16 +170,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let (drawn_x0, weight_scale) = Scenario::initial_conditions(&scenario_config, &config.x0, seed);
         let x0 = match x0 {
             Some(x0) => {
-                check_length("x0", x0, N)?;
-                check_finite("x0", x0)?;
-                let norm = x0.iter().map(|v| v * v).sum::<f64>().sqrt();
-                if norm > config.state_bound {
-                    return Err(EngineError::OutOfRange {
-                        field: "x0",
-                        value: norm,
-                        allowed: format!("|x0| <= state_bound = {}", config.state_bound),
-                    });
-                }
+                config.check_initial_state(x0)?;
                 x0.to_vec()
             }
             None => drawn_x0,
