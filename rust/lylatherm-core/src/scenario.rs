@@ -348,54 +348,50 @@ impl ScenarioConfig {
     /// parameters of `plant` (the conditions between the scenario and the other blocks are
     /// [`crate::Config::validate`]'s).
     pub fn validate(&self, plant: PlantKind) -> Result<()> {
-        check(self, plant)
-    }
-}
-
-/// [`ScenarioConfig::validate`].
-fn check(config: &ScenarioConfig, plant: PlantKind) -> Result<()> {
-    use crate::error::EngineError;
-    let (low, high) = config.weight_scale_range;
-    crate::error::check_positive("weight_scale_range.low", low, 1e3)?;
-    crate::error::check_range("weight_scale_range.high", high, low, 1e3)?;
-    if config.disturbance_rate > 0.0
-        && !config.disturbance_duration.is_finite()
-        && config.disturbance_duration != f64::INFINITY
-    {
-        return Err(EngineError::OutOfRange {
-            field: "disturbance_duration",
-            value: config.disturbance_duration,
-            allowed: "(0, inf]".into(),
-        });
-    }
-    let (a_low, a_high) = config.reference_amplitude_range;
-    crate::error::check_range("reference_amplitude_range.low", a_low, 0.0, 1e3)?;
-    crate::error::check_range("reference_amplitude_range.high", a_high, a_low, 1e3)?;
-    let (w_low, w_high) = config.reference_frequency_range;
-    crate::error::check_range("reference_frequency_range.low", w_low, 0.0, 1e3)?;
-    crate::error::check_range("reference_frequency_range.high", w_high, w_low, 1e3)?;
-    let (c_low, c_high) = config.change_range;
-    crate::error::check_range("change_range.low", c_low, -1e6, 1e6)?;
-    crate::error::check_range("change_range.high", c_high, c_low, 1e6)?;
-    if config.change_field.is_empty() {
-        if config.change_rate > 0.0 || config.change_drift != 0.0 {
+        use crate::error::EngineError;
+        let config = self;
+        let (low, high) = config.weight_scale_range;
+        crate::error::check_positive("weight_scale_range.low", low, 1e3)?;
+        crate::error::check_range("weight_scale_range.high", high, low, 1e3)?;
+        if config.disturbance_rate > 0.0
+            && !config.disturbance_duration.is_finite()
+            && config.disturbance_duration != f64::INFINITY
+        {
             return Err(EngineError::OutOfRange {
-                field: if config.change_rate > 0.0 { "change_rate" } else { "change_drift" },
-                value: if config.change_rate > 0.0 { config.change_rate } else { config.change_drift },
-                allowed: "0 while change_field is empty (name the plant parameter that changes)".into(),
+                field: "disturbance_duration",
+                value: config.disturbance_duration,
+                allowed: "(0, inf]".into(),
             });
         }
-    } else if !plant.parameter_fields().contains(&config.change_field.as_str()) {
-        return Err(EngineError::UnknownName {
-            field: "change_field",
-            value: config.change_field.clone(),
-            allowed: format!(
-                "\"\" or a parameter of the {} plant ({})",
-                plant.name(),
-                plant.parameter_fields().join(", ")
-            )
-            .into(),
-        });
+        let (a_low, a_high) = config.reference_amplitude_range;
+        crate::error::check_range("reference_amplitude_range.low", a_low, 0.0, 1e3)?;
+        crate::error::check_range("reference_amplitude_range.high", a_high, a_low, 1e3)?;
+        let (w_low, w_high) = config.reference_frequency_range;
+        crate::error::check_range("reference_frequency_range.low", w_low, 0.0, 1e3)?;
+        crate::error::check_range("reference_frequency_range.high", w_high, w_low, 1e3)?;
+        let (c_low, c_high) = config.change_range;
+        crate::error::check_range("change_range.low", c_low, -1e6, 1e6)?;
+        crate::error::check_range("change_range.high", c_high, c_low, 1e6)?;
+        if config.change_field.is_empty() {
+            if config.change_rate > 0.0 || config.change_drift != 0.0 {
+                return Err(EngineError::OutOfRange {
+                    field: if config.change_rate > 0.0 { "change_rate" } else { "change_drift" },
+                    value: if config.change_rate > 0.0 { config.change_rate } else { config.change_drift },
+                    allowed: "0 while change_field is empty (name the plant parameter that changes)".into(),
+                });
+            }
+        } else if !plant.parameter_fields().contains(&config.change_field.as_str()) {
+            return Err(EngineError::UnknownName {
+                field: "change_field",
+                value: config.change_field.clone(),
+                allowed: format!(
+                    "\"\" or a parameter of the {} plant ({})",
+                    plant.name(),
+                    plant.parameter_fields().join(", ")
+                )
+                .into(),
+            });
+        }
+        Ok(())
     }
-    Ok(())
 }

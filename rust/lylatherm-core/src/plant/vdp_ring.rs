@@ -118,11 +118,19 @@ impl<const N: usize> VdpWave<N> {
         Self { amplitude, frequency, math, offsets }
     }
 
-    /// `(sin(w t + a_i), cos(w t + a_i))` of oscillator `i`, from `sin(w t)` and `cos(w t)`.
+    /// The vector whose oscillator `i` holds `pair(sin(w t + a_i), cos(w t + a_i))`: `x_d(t)` and
+    /// `x_d'(t)` from one `sin` and one `cos` of `w t`.
     #[inline]
-    fn phase(&self, i: usize, sin: f64, cos: f64) -> (f64, f64) {
-        let (cos_a, sin_a) = (self.offsets[2 * i], self.offsets[2 * i + 1]);
-        (sin * cos_a + cos * sin_a, cos * cos_a - sin * sin_a)
+    fn per_oscillator(&self, t: f64, pair: impl Fn(f64, f64) -> (f64, f64)) -> Vector<N> {
+        let (sin, cos) = (self.math.sin(self.frequency * t), self.math.cos(self.frequency * t));
+        let mut out = Vector::<N>::zeros();
+        for i in 0..VdpRing::<N>::OSCILLATORS {
+            let (cos_a, sin_a) = (self.offsets[2 * i], self.offsets[2 * i + 1]);
+            let (q, p) = pair(sin * cos_a + cos * sin_a, cos * cos_a - sin * sin_a);
+            out[2 * i] = q;
+            out[2 * i + 1] = p;
+        }
+        out
     }
 }
 
@@ -134,27 +142,13 @@ impl<const N: usize> Reference<N> for VdpWave<N> {
     #[inline]
     fn position(&self, t: f64) -> Vector<N> {
         let (a, w) = (self.amplitude, self.frequency);
-        let (sin, cos) = (self.math.sin(w * t), self.math.cos(w * t));
-        let mut x_d = Vector::<N>::zeros();
-        for i in 0..VdpRing::<N>::OSCILLATORS {
-            let (s, c) = self.phase(i, sin, cos);
-            x_d[2 * i] = a * s;
-            x_d[2 * i + 1] = a * w * c;
-        }
-        x_d
+        self.per_oscillator(t, |s, c| (a * s, a * w * c))
     }
 
     #[inline]
     fn velocity(&self, t: f64) -> Vector<N> {
         let (a, w) = (self.amplitude, self.frequency);
-        let (sin, cos) = (self.math.sin(w * t), self.math.cos(w * t));
-        let mut v = Vector::<N>::zeros();
-        for i in 0..VdpRing::<N>::OSCILLATORS {
-            let (s, c) = self.phase(i, sin, cos);
-            v[2 * i] = a * w * c;
-            v[2 * i + 1] = -a * w * w * s;
-        }
-        v
+        self.per_oscillator(t, |s, c| (a * w * c, -a * w * w * s))
     }
 
     /// `|x_d|^2 = A^2 sum_i (sin^2 + w^2 cos^2) <= m A^2 max(1, w^2)`.
