@@ -12,25 +12,35 @@ use lylatherm_core::{Case, Config, InitialWeights, Simulation};
 fn with_ingredient(mut config: Config, ingredient: &str) -> Config {
     let all = ingredient == "all";
     if all || ingredient == "sensor" {
-        config.sensor_noise_std = 0.01;
+        config.scenario.sensor.sensor_noise_std = 0.01;
     }
     if all || ingredient == "saturation" {
-        config.u_max = 100.0;
+        config.scenario.saturation.u_max = 100.0;
     }
     if all || ingredient == "disturbance" {
-        (config.disturbance_rate, config.disturbance_amplitude, config.disturbance_duration) = (0.5, 30.0, 0.3);
-        (config.disturbance_noise_std, config.disturbance_noise_bandwidth) = (1.0, 1.0);
+        (
+            config.scenario.disturbance.disturbance_rate,
+            config.scenario.disturbance.disturbance_amplitude,
+            config.scenario.disturbance.disturbance_duration,
+        ) = (0.5, 30.0, 0.3);
+        (config.scenario.disturbance.disturbance_noise_std, config.scenario.disturbance.disturbance_noise_bandwidth) =
+            (1.0, 1.0);
     }
     if all || ingredient == "change" {
-        config.change_field = "paper_a1".into();
-        (config.change_rate, config.change_range, config.change_drift) = (0.3, (0.0, 10.0), 0.1);
+        config.scenario.change.change_field = "paper_a1".into();
+        (
+            config.scenario.change.change_rate,
+            config.scenario.change.change_range,
+            config.scenario.change.change_drift,
+        ) = (0.3, (0.0, 10.0), 0.1);
     }
     if all || ingredient == "switching" {
-        config.reference_switch_rate = 0.2;
-        (config.reference_amplitude_range, config.reference_frequency_range) = ((0.5, 1.5), (0.5, 2.0));
+        config.scenario.switching.reference_switch_rate = 0.2;
+        (config.scenario.switching.reference_amplitude_range, config.scenario.switching.reference_frequency_range) =
+            ((0.5, 1.5), (0.5, 2.0));
     }
     if all || ingredient == "initial" {
-        (config.x0_spread, config.weight_scale_range) = (0.5, (0.5, 1.5));
+        (config.scenario.initial.x0_spread, config.scenario.initial.weight_scale_range) = (0.5, (0.5, 1.5));
     }
     if ingredient == "adaptive" {
         config.adaptive_substeps = 12;

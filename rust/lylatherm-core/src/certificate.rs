@@ -116,19 +116,28 @@ impl Ingredient {
     /// Whether `config` switches it on.
     pub fn is_active(self, config: &Config) -> bool {
         match self {
-            Ingredient::InitialConditions => config.x0_spread > 0.0 || config.weight_scale_range != (1.0, 1.0),
-            Ingredient::SensorNoise => config.sensor_noise_std > 0.0,
-            Ingredient::Saturation => config.u_max.is_finite(),
-            Ingredient::DisturbanceEvents => config.disturbance_rate > 0.0 && config.disturbance_amplitude > 0.0,
-            Ingredient::DisturbanceNoise => config.disturbance_noise_std > 0.0,
-            Ingredient::PlantJumps => !config.change_field.is_empty() && config.change_rate > 0.0,
-            Ingredient::PlantDrift => !config.change_field.is_empty() && config.change_drift != 0.0,
-            Ingredient::ReferenceSwitches => config.reference_switch_rate > 0.0,
+            Ingredient::InitialConditions => {
+                config.scenario.initial.x0_spread > 0.0 || config.scenario.initial.weight_scale_range != (1.0, 1.0)
+            }
+            Ingredient::SensorNoise => config.scenario.sensor.sensor_noise_std > 0.0,
+            Ingredient::Saturation => config.scenario.saturation.u_max.is_finite(),
+            Ingredient::DisturbanceEvents => {
+                config.scenario.disturbance.disturbance_rate > 0.0
+                    && config.scenario.disturbance.disturbance_amplitude > 0.0
+            }
+            Ingredient::DisturbanceNoise => config.scenario.disturbance.disturbance_noise_std > 0.0,
+            Ingredient::PlantJumps => {
+                !config.scenario.change.change_field.is_empty() && config.scenario.change.change_rate > 0.0
+            }
+            Ingredient::PlantDrift => {
+                !config.scenario.change.change_field.is_empty() && config.scenario.change.change_drift != 0.0
+            }
+            Ingredient::ReferenceSwitches => config.scenario.switching.reference_switch_rate > 0.0,
             Ingredient::DeadZone => config.dead_zone > 0.0,
             Ingredient::EModification => config.e_modification > 0.0,
             Ingredient::Freeze => {
                 matches!(config.anti_windup, AntiWindup::Freeze | AntiWindup::AugmentedFreeze)
-                    && config.u_max.is_finite()
+                    && config.scenario.saturation.u_max.is_finite()
             }
         }
     }
@@ -232,27 +241,33 @@ fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64, refe
     // Constants.
     let mut constants = 0.5 * sigma * theta_bar * theta_bar;
     if on(Ingredient::DisturbanceEvents) {
-        a += config.disturbance_amplitude * n.sqrt();
+        a += config.scenario.disturbance.disturbance_amplitude * n.sqrt();
     }
     if on(Ingredient::ReferenceSwitches) {
-        let (low, high) = config.reference_amplitude_range;
+        let (low, high) = config.scenario.switching.reference_amplitude_range;
         let jump = (high - low).abs() * reference_bound / high.max(f64::MIN_POSITIVE);
-        a += config.reference_switch_rate * jump;
-        constants += 0.5 * config.reference_switch_rate * jump * jump;
+        a += config.scenario.switching.reference_switch_rate * jump;
+        constants += 0.5 * config.scenario.switching.reference_switch_rate * jump * jump;
     }
     if on(Ingredient::EModification) {
         a += 0.5 * config.e_modification * theta_bar * theta_bar;
     }
     if on(Ingredient::PlantJumps) {
-        b += 2.0 * config.change_rate * theta_bar / gamma;
-        constants += 2.0 * config.change_rate * theta_bar * theta_bar / gamma;
+        b += 2.0 * config.scenario.change.change_rate * theta_bar / gamma;
+        constants += 2.0 * config.scenario.change.change_rate * theta_bar * theta_bar / gamma;
     }
     if on(Ingredient::SensorNoise) {
         let g = effective_gain(config, action, c_bound);
-        constants += 0.5 * n * g * g * config.sensor_noise_std * config.sensor_noise_std * config.dt;
+        constants += 0.5
+            * n
+            * g
+            * g
+            * config.scenario.sensor.sensor_noise_std
+            * config.scenario.sensor.sensor_noise_std
+            * config.dt;
     }
     let ou = on(Ingredient::DisturbanceNoise);
-    let s = config.disturbance_noise_std;
+    let s = config.scenario.disturbance.disturbance_noise_std;
     let e_reserve = a > 0.0 || ou;
     let theta_reserve = b > 0.0;
     if ou {
@@ -278,7 +293,7 @@ fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64, refe
     };
     let mut alpha2 = 0.5 * (1.0f64).max(1.0 / gamma);
     if ou {
-        let w = 2.0 * std::f64::consts::PI * config.disturbance_noise_bandwidth;
+        let w = 2.0 * std::f64::consts::PI * config.scenario.disturbance.disturbance_noise_bandwidth;
         alpha2 = alpha2.max(2.0 / (k_e * w));
     }
     Extension {
@@ -374,8 +389,8 @@ pub const APPROXIMATION_LIMIT_FACTOR: f64 = 100.0;
 /// the reference switches (`docs/model.md`, section 6).
 fn reference_bound(config: &Config) -> f64 {
     let bound = crate::plant::reference_bound(config);
-    if config.reference_switch_rate > 0.0 {
-        bound * config.reference_amplitude_range.1
+    if config.scenario.switching.reference_switch_rate > 0.0 {
+        bound * config.scenario.switching.reference_amplitude_range.1
     } else {
         bound
     }
@@ -454,25 +469,29 @@ mod tests {
         let n = 5.0f64;
         let b1 = |config: &Config| certify(config, &Case::S2.action(0.03)).extended.b1_known;
         // Events: a = A sqrt(n), b1 += a^2 / ke, the e-share halves.
-        let events = Config { disturbance_rate: 0.5, disturbance_amplitude: 30.0, ..base.clone() };
+        let mut events = base.clone();
+        (events.scenario.disturbance.disturbance_rate, events.scenario.disturbance.disturbance_amplitude) = (0.5, 30.0);
         assert!((b1(&events) - 5.0 - (30.0 * n.sqrt()).powi(2) / 100.0).abs() < 1e-9);
         let c = certify(&events, &Case::S4.action(1e-5));
         assert!(
             (c.extended.b0 - (25.0 - 2.0 * 0.01 * 11000f64.sqrt() * 996.0 * 1e-5 * 100.0).min(0.0005)).abs() < 1e-12
         );
         // Sensor noise: 1/2 n g^2 s^2 dt with g at the a-priori c.
-        let noisy = Config { sensor_noise_std: 0.01, ..base.clone() };
+        let mut noisy = base.clone();
+        noisy.scenario.sensor.sensor_noise_std = 0.01;
         let cert = certify(&noisy, &Case::S2.action(0.03));
         let g = effective_gain(&noisy, &Case::S2.action(0.03), cert.law_coefficient_bound);
         assert!((b1(&noisy) - 5.0 - 0.5 * n * g * g * 1e-4 * 1e-4).abs() < 1e-12);
         assert!(cert.extended.covers(Ingredient::SensorNoise) && cert.extended.covers_all());
         // Jumps of theta*: b = 2 lambda theta_bar / gamma, b1 += 2 lambda theta_bar^2/gamma + b^2/sigma.
-        let jumps =
-            Config { change_field: "paper_a1".into(), change_rate: 0.3, change_range: (0.0, 10.0), ..base.clone() };
+        let mut jumps = base.clone();
+        let change = &mut jumps.scenario.change;
+        (change.change_field, change.change_rate, change.change_range) = ("paper_a1".into(), 0.3, (0.0, 10.0));
         let b = 2.0 * 0.3 * 100.0;
         assert!((b1(&jumps) - 5.0 - 2.0 * 0.3 * 1e4 - b * b / 0.001).abs() < 1e-6);
         // Saturation: covered only with the augmented error.
-        let saturated = Config { u_max: 100.0, ..base.clone() };
+        let mut saturated = base.clone();
+        saturated.scenario.saturation.u_max = 100.0;
         let ext = certify(&saturated, &Case::S2.action(0.03)).extended;
         assert!(!ext.covers_all() && !ext.admissible);
         let augmented = Config { anti_windup: AntiWindup::Augmented, ..saturated };
@@ -481,12 +500,8 @@ mod tests {
 
     #[test]
     fn the_extended_scope_drives_the_admissible_set() {
-        let config = Config {
-            certificate_scope: CertificateScope::Extended,
-            disturbance_rate: 0.5,
-            disturbance_amplitude: 30.0,
-            ..Config::paper()
-        };
+        let mut config = Config { certificate_scope: CertificateScope::Extended, ..Config::paper() };
+        (config.scenario.disturbance.disturbance_rate, config.scenario.disturbance.disturbance_amplitude) = (0.5, 30.0);
         let nominal = admissible_k_t(
             &Config { certificate_scope: CertificateScope::Nominal, ..config.clone() },
             &Case::S4.action(0.0).law,

@@ -49,37 +49,32 @@ crate::fields::named_enum!(Preset, "preset", {
 /// The table of configuration fields, handed row by row to the macro `$callback`.
 ///
 /// Each row is `name: Type = paper_value, check, "meaning";`. The core builds [`Config`] from
-/// it; the Python binding builds the typed `Config` getters from it.
+/// it; the Python binding builds the typed `Config` getters from it. Each part owns its rows, in
+/// its own file: the table is the plant and `x0` (here), every plant's parameters
+/// ([`plant_fields!`](crate::plant_fields), from the plant files), the run's own rows
+/// ([`run_fields!`](crate::run_fields), here) and every scenario ingredient's block
+/// ([`scenario_fields!`](crate::scenario_fields), from the ingredient files), joined by
+/// [`chain_fields!`](crate::chain_fields).
 #[macro_export]
 macro_rules! config_fields {
     ($callback:ident) => {
-        $callback! {
+        $crate::chain_fields! { $callback {
             // -- the plant and its reference (docs/model.md section 1)
             plant: $crate::plant::PlantKind = $crate::plant::PlantKind::Paper, $crate::fields::Check::Any,
                 "The controlled system: \"paper\" (the paper's five-dimensional plant and trajectory), \"lorenz\" (the Lorenz system tracking a periodic orbit) or \"vdp-ring-<n>\" (a ring of n/2 coupled Van der Pol oscillators tracking a travelling wave, n = 4, 6, 10, 20 or 50).";
             x0: Vec<f64> = $crate::plant::paper::X0.to_vec(), $crate::fields::Check::Any,
                 "Initial state x(0), one value per plant dimension (setting plant resets it to that plant's default).";
-            paper_a1: f64 = 5.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a1 of a1 tanh(b1 x1) x5^2 in f1.";
-            paper_b1: f64 = 50.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: steepness b1 of tanh(b1 x1) in f1.";
-            paper_a2: f64 = 2.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a2 of sin(x1 x2) sin(x4 x5) in f2.";
-            paper_b2: f64 = 20.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: frequency b2 of cos(b2 x3) in f2.";
-            paper_a3: f64 = 10.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a3 of exp(-b3 x4^2) x3 in f3.";
-            paper_b3: f64 = 25.0, $crate::fields::Check::Range(0.0, 1e6), "Paper plant: width parameter b3 of exp(-b3 x4^2) in f3.";
-            paper_c3: f64 = 0.1, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: cubic damping c3 of -c3 x3^3 in f3.";
-            paper_a4: f64 = 2.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a4 of f4 = a4 sin(b4 (x1 x5 - x2 x3)).";
-            paper_b4: f64 = 15.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: frequency b4 in f4.";
-            paper_a5: f64 = 5.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a5 of tanh(b5 (x2 - x4)) in f5.";
-            paper_b5: f64 = 20.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: steepness b5 of tanh(b5 (x2 - x4)) in f5.";
-            lorenz_sigma: f64 = 10.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the Prandtl number sigma.";
-            lorenz_rho: f64 = 28.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the Rayleigh number rho.";
-            lorenz_beta: f64 = 8.0 / 3.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the geometric factor beta.";
-            lorenz_radius: f64 = 5.0, $crate::fields::Check::Range(0.0, 1e6), "Lorenz reference: radius r of the circle in the x1, x2 plane.";
-            lorenz_frequency: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz reference: angular frequency w (rad/s).";
-            lorenz_height: f64 = 25.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz reference: mean height h of x3.";
-            vdp_mu: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring: the damping mu of mu (1 - q_i^2) p_i in every oscillator.";
-            vdp_coupling: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring: the coupling kappa of kappa (q_(i-1) - 2 q_i + q_(i+1)).";
-            vdp_amplitude: f64 = 2.0, $crate::fields::Check::Range(0.0, 1e6), "Van der Pol ring reference: the amplitude A of q_d,i = A sin(w t + 2 pi (i - 1) / m).";
-            vdp_frequency: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring reference: the angular frequency w (rad/s).";
+            // -- each plant's parameters (docs/model.md section 1) come next, from its file: crate::plant_fields!
+        } plant_fields run_fields scenario_fields }
+    };
+}
+
+/// The run's own rows of the table, after the plants' and before the scenario ingredients'.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! run_fields {
+    ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
+        $crate::chain_fields! { $callback { $($rows)*
             // -- the network (eq. DNN); its input and output sizes are the plant's dimension
             activation: $crate::network::Activation = $crate::network::Activation::Swish, $crate::fields::Check::Any,
                 "Hidden-layer activation of eq. (DNN): \"swish\" (the paper) or \"tanh\" (the published code).";
@@ -132,63 +127,52 @@ macro_rules! config_fields {
                 "Dead zone: no update of theta in a step whose adaptation error |e| is below this width (0: none).";
             e_modification: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9),
                 "e-modification: the leakage -sigma theta becomes -(sigma + e_modification |e|) theta (0: the paper's).";
-            // -- scenario ingredients (docs/model.md section 6), each off by default and with a stream of its own
-            x0_spread: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
-                "Initial conditions: each coordinate of x(0) is drawn uniformly within x0 +- x0_spread at every run (0: x0 itself).";
-            weight_scale_range: (f64, f64) = (1.0, 1.0), $crate::fields::Check::Any,
-                "Initial conditions: the Kaiming initial weights are multiplied by a factor drawn log-uniformly in [low, high] at every run ((1, 1): unscaled).";
-            sensor_noise_std: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
-                "Sensor noise: the controller (Phi, e, the law) sees x + n with n white Gaussian of this standard deviation per coordinate and step; the plant and the metrics use the true x.";
-            u_max: f64 = f64::INFINITY, $crate::fields::Check::PositiveOrInfinite,
-                "Actuator limit: each component of u saturates at +-u_max (inf: no limit).";
-            disturbance_rate: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
-                "Disturbance events per second (Poisson): each adds d ~ U(-A, A)^n to the plant (x' = f(x) + u + d) for disturbance_duration.";
-            disturbance_amplitude: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9), "Disturbance events: the amplitude A of each coordinate.";
-            disturbance_duration: f64 = f64::INFINITY, $crate::fields::Check::PositiveOrInfinite,
-                "Disturbance events: how long each lasts (s); inf: a step that holds until the next event.";
-            disturbance_noise_std: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9),
-                "Band-limited disturbance: the stationary standard deviation of an Ornstein-Uhlenbeck noise added to the plant (0: off).";
-            disturbance_noise_bandwidth: f64 = 1.0, $crate::fields::Check::Positive(1e6), "Band-limited disturbance: its corner frequency (Hz).";
-            change_field: String = String::new(), $crate::fields::Check::Any,
-                "Plant changes: the plant parameter field that changes (for example \"paper_a1\" or \"lorenz_rho\"; empty: none).";
-            change_rate: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6), "Plant changes: jumps per second (Poisson), each to a value drawn uniformly in change_range.";
-            change_range: (f64, f64) = (0.0, 0.0), $crate::fields::Check::Any, "Plant changes: the range [low, high] of the changing parameter's values.";
-            change_drift: f64 = 0.0, $crate::fields::Check::Range(-1e6, 1e6), "Plant changes: a linear drift of the parameter (units per second), kept inside change_range.";
-            reference_switch_rate: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
-                "Switching reference: switches per second (Poisson); each draws the amplitude and frequency factors of x_d(t) = A r(phi(t)), phi' = w, with the phase continuous.";
-            reference_amplitude_range: (f64, f64) = (1.0, 1.0), $crate::fields::Check::Any, "Switching reference: the range of the amplitude factor A.";
-            reference_frequency_range: (f64, f64) = (1.0, 1.0), $crate::fields::Check::Any, "Switching reference: the range of the frequency factor w.";
-        }
+            // -- the scenario ingredients (docs/model.md section 6) append their rows: crate::scenario_fields!
+        } $($rest)* }
     };
 }
 
-/// Builds [`Config`] and its access by name from the rows of [`config_fields!`].
+/// Builds [`Config`] and its access by name from the rows of [`config_fields!`]: the run's own
+/// rows as fields of [`Config`], each scenario ingredient's rows (`@part: State, Block { rows }`)
+/// as its block in [`Config::scenario`].
 macro_rules! define_config {
-    ($($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*) => {
+    (
+        $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
+        $(@$part:ident: $State:ident, $Block:ident {
+            $($pname:ident: $pty:ty = $pdefault:expr, $pcheck:expr, $pdoc:literal;)*
+        })*
+    ) => {
         /// Everything that defines a closed loop except the seed, the initial weights and the
-        /// actions an environment chooses. One field per row of [`config_fields!`].
+        /// actions an environment chooses. One field per row of [`config_fields!`]; the scenario
+        /// ingredients' rows are their blocks in `scenario`.
         #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
         pub struct Config {
             $(#[doc = $doc] pub $name: $ty,)*
+            /// The scenario ingredients' blocks (`docs/model.md`, section 6), each owned by its
+            /// ingredient's module.
+            pub scenario: ScenarioConfig,
         }
 
         impl Config {
             /// Every field: name, kind and meaning, in table order.
-            pub const FIELDS: &'static [FieldInfo] =
-                &[$(FieldInfo { name: stringify!($name), kind: <$ty as Field>::KIND, doc: $doc },)*];
+            pub const FIELDS: &'static [FieldInfo] = &[
+                $(FieldInfo { name: stringify!($name), kind: <$ty as Field>::KIND, doc: $doc },)*
+                $($(FieldInfo { name: stringify!($pname), kind: <$pty as Field>::KIND, doc: $pdoc },)*)*
+            ];
 
             /// The names of every field, comma-separated (for error messages).
-            const NAMES: &'static str = concat!($(stringify!($name), ", ",)*);
+            const NAMES: &'static str = concat!($(stringify!($name), ", ",)* $($(stringify!($pname), ", ",)*)*);
 
             /// The paper preset: every field at its table value.
             pub fn paper() -> Self {
-                Self { $($name: $default,)* }
+                Self { $($name: $default,)* scenario: ScenarioConfig::default() }
             }
 
             /// The value of field `name`, or `None` for an unknown name.
             pub fn get(&self, name: &str) -> Option<Value> {
                 match name {
                     $(stringify!($name) => Some(self.$name.to_value()),)*
+                    $($(stringify!($pname) => Some(self.scenario.$part.$pname.to_value()),)*)*
                     _ => None,
                 }
             }
@@ -196,6 +180,9 @@ macro_rules! define_config {
             fn set_field(&mut self, name: &str, value: Value) -> Result<()> {
                 match name {
                     $(stringify!($name) => self.$name = <$ty as Field>::from_value(stringify!($name), value)?,)*
+                    $($(stringify!($pname) => {
+                        self.scenario.$part.$pname = <$pty as Field>::from_value(stringify!($pname), value)?
+                    })*)*
                     _ => return Err(EngineError::UnknownName {
                         field: "configuration field",
                         value: name.to_owned(),
@@ -207,12 +194,14 @@ macro_rules! define_config {
 
             fn check_fields(&self) -> Result<()> {
                 $(Field::check(&self.$name, stringify!($name), $check)?;)*
+                $($(Field::check(&self.scenario.$part.$pname, stringify!($pname), $pcheck)?;)*)*
                 Ok(())
             }
 
             fn table_value(name: &str) -> Option<Value> {
                 match name {
                     $(stringify!($name) => Some(Field::to_value(&{ let v: $ty = $default; v })),)*
+                    $($(stringify!($pname) => Some(Field::to_value(&{ let v: $pty = $pdefault; v })),)*)*
                     _ => None,
                 }
             }
@@ -380,7 +369,7 @@ impl Config {
                         .into(),
             });
         }
-        self.scenario().validate(self.plant)?;
+        self.scenario.validate(self.plant)?;
         self.check_scenario_against_the_other_blocks()?;
         self.check_other_plants_untouched()
     }
@@ -401,47 +390,28 @@ impl Config {
         Ok(())
     }
 
-    /// The scenario's block ([`ScenarioConfig`]): its ingredients' fields, the step and the
-    /// math library.
-    pub fn scenario(&self) -> ScenarioConfig {
-        ScenarioConfig {
-            x0_spread: self.x0_spread,
-            weight_scale_range: self.weight_scale_range,
-            sensor_noise_std: self.sensor_noise_std,
-            u_max: self.u_max,
-            disturbance_rate: self.disturbance_rate,
-            disturbance_amplitude: self.disturbance_amplitude,
-            disturbance_duration: self.disturbance_duration,
-            disturbance_noise_std: self.disturbance_noise_std,
-            disturbance_noise_bandwidth: self.disturbance_noise_bandwidth,
-            change_field: self.change_field.clone(),
-            change_rate: self.change_rate,
-            change_range: self.change_range,
-            change_drift: self.change_drift,
-            reference_switch_rate: self.reference_switch_rate,
-            reference_amplitude_range: self.reference_amplitude_range,
-            reference_frequency_range: self.reference_frequency_range,
-            dt: self.dt,
-            math_library: self.math_library,
-        }
+    /// What the scenario's hooks need from the run's numerics.
+    pub fn scenario_numerics(&self) -> crate::scenario::Numerics {
+        crate::scenario::Numerics { dt: self.dt, math: self.math_library }
     }
 
     /// The scenario's conditions on the other blocks: drawn initial states inside the state
     /// bound, and a switching reference only with the analytic feed-forward.
     fn check_scenario_against_the_other_blocks(&self) -> Result<()> {
         let n = self.dimension() as f64;
-        let reach = self.x0.iter().map(|v| v * v).sum::<f64>().sqrt() + self.x0_spread * n.sqrt();
+        let reach = self.x0.iter().map(|v| v * v).sum::<f64>().sqrt() + self.scenario.initial.x0_spread * n.sqrt();
         if reach > self.state_bound {
             return Err(EngineError::OutOfRange {
                 field: "x0_spread",
-                value: self.x0_spread,
+                value: self.scenario.initial.x0_spread,
                 allowed: format!("|x0| + x0_spread sqrt(n) <= state_bound = {}", self.state_bound),
             });
         }
-        if self.reference_switch_rate > 0.0 && self.feedforward == Feedforward::Integrated {
+        let switching = &self.scenario.switching;
+        if switching.reference_switch_rate > 0.0 && self.feedforward == Feedforward::Integrated {
             return Err(EngineError::OutOfRange {
                 field: "reference_switch_rate",
-                value: self.reference_switch_rate,
+                value: switching.reference_switch_rate,
                 allowed: "0 with feedforward = \"integrated\" (switching needs the analytic reference)".into(),
             });
         }

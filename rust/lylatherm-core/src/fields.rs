@@ -286,3 +286,21 @@ pub struct FieldInfo {
     /// What it means, with its unit.
     pub doc: &'static str,
 }
+
+/// Hands a table of field rows along a chain of macros, each of which appends its own rows, and
+/// at the end to `$callback`: how the parts that own their rows (the scenario ingredients,
+/// `crate::scenario`) join the one table of [`crate::config_fields!`].
+///
+/// `chain_fields! { callback { rows } next_1 next_2 ... }` calls `next_1! { callback { rows }
+/// next_2 ... }`; each `next_i!` appends its rows and calls `chain_fields!` again; with no macro
+/// left, `callback! { rows }`.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! chain_fields {
+    ($callback:ident { $($rows:tt)* }) => {
+        $callback! { $($rows)* }
+    };
+    ($callback:ident { $($rows:tt)* } $next:ident $($rest:ident)*) => {
+        $crate::$next! { $callback { $($rows)* } $($rest)* }
+    };
+}

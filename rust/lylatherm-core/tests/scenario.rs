@@ -2,16 +2,19 @@
 //! that carry every ingredient's state.
 
 use lylatherm_core::fields::Value;
-use lylatherm_core::randomness::{noise_stream, scenario_stream, weight_stream, ScenarioStream};
+use lylatherm_core::randomness::{bridge_stream, noise_stream, weight_stream};
 use lylatherm_core::run::Recording;
+use lylatherm_core::scenario::Scenario;
 use lylatherm_core::{Case, Config, InitialWeights, Simulation};
 use rand::Rng;
 
 #[test]
 fn every_stream_of_a_run_is_its_own() {
     for seed in [0u64, 1, 42] {
-        let mut firsts = vec![weight_stream(seed).next_u64(), noise_stream(seed).next_u64()];
-        firsts.extend(ScenarioStream::ALL.iter().map(|&s| scenario_stream(seed, s).next_u64()));
+        let mut firsts =
+            vec![weight_stream(seed).next_u64(), noise_stream(seed).next_u64(), bridge_stream(seed).next_u64()];
+        firsts
+            .extend(Scenario::STREAMS.iter().flat_map(|streams| streams.iter().map(|s| s.generator(seed).next_u64())));
         let mut sorted = firsts.clone();
         sorted.sort_unstable();
         sorted.dedup();
@@ -21,20 +24,20 @@ fn every_stream_of_a_run_is_its_own() {
 
 fn everything_on() -> Config {
     let mut c = Config { t_f: 0.2, ..Config::paper() };
-    c.sensor_noise_std = 0.01;
-    c.u_max = 120.0;
-    c.disturbance_rate = 20.0;
-    c.disturbance_amplitude = 3.0;
-    c.disturbance_duration = 0.01;
-    c.disturbance_noise_std = 0.5;
-    c.change_field = "paper_b5".into();
-    c.change_rate = 30.0;
-    c.change_range = (10.0, 30.0);
-    c.reference_switch_rate = 20.0;
-    c.reference_amplitude_range = (0.8, 1.2);
-    c.reference_frequency_range = (0.8, 1.5);
-    c.x0_spread = 0.1;
-    c.weight_scale_range = (0.8, 1.2);
+    c.scenario.sensor.sensor_noise_std = 0.01;
+    c.scenario.saturation.u_max = 120.0;
+    c.scenario.disturbance.disturbance_rate = 20.0;
+    c.scenario.disturbance.disturbance_amplitude = 3.0;
+    c.scenario.disturbance.disturbance_duration = 0.01;
+    c.scenario.disturbance.disturbance_noise_std = 0.5;
+    c.scenario.change.change_field = "paper_b5".into();
+    c.scenario.change.change_rate = 30.0;
+    c.scenario.change.change_range = (10.0, 30.0);
+    c.scenario.switching.reference_switch_rate = 20.0;
+    c.scenario.switching.reference_amplitude_range = (0.8, 1.2);
+    c.scenario.switching.reference_frequency_range = (0.8, 1.5);
+    c.scenario.initial.x0_spread = 0.1;
+    c.scenario.initial.weight_scale_range = (0.8, 1.2);
     c.validate().unwrap();
     c
 }
@@ -47,7 +50,7 @@ fn the_actuator_limit_holds_in_every_recorded_step() {
     let interval = run.advance(config.steps(), &Case::S2.action(0.5), None, &mut recording).unwrap();
     assert!(recording.u.iter().all(|u| u.abs() <= 120.0));
     assert!(interval.totals.saturated_steps > 0, "{:?}", interval.totals);
-    assert!(run.scenario().parameter >= 10.0 && run.scenario().parameter <= 30.0);
+    assert!(run.scenario().plant_parameter() >= 10.0 && run.scenario().plant_parameter() <= 30.0);
 }
 
 #[test]
@@ -77,6 +80,6 @@ fn scenario_fields_are_checked() {
     assert!(bad("weight_scale_range", Value::Pair(2.0, 1.0)).starts_with("weight_scale_range.high"));
     assert!(bad("x0_spread", Value::Real(1e3)).starts_with("x0_spread"));
     let mut integrated = Config::published_code();
-    integrated.reference_switch_rate = 1.0;
+    integrated.scenario.switching.reference_switch_rate = 1.0;
     assert!(integrated.validate().unwrap_err().to_string().starts_with("reference_switch_rate"));
 }

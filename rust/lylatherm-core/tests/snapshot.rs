@@ -55,8 +55,12 @@ fn damaged_snapshots_are_refused_without_panicking() {
 fn snapshot_layout_is_guarded_by_its_version() {
     use lylatherm_core::simulation::SNAPSHOT_VERSION;
     /// `(version, CRC-32 of the every-ingredient run, CRC-32 of the lanes/adaptive run)`.
-    const RECORDED: &[(u32, u32, u32)] =
-        &[(8, 0xa845_b3bd, 0x4476_f361), (9, 0x5a25_0e72, 0x2d79_2049), (10, 0x729c_86b0, 0x81a7_fd04)];
+    const RECORDED: &[(u32, u32, u32)] = &[
+        (8, 0xa845_b3bd, 0x4476_f361),
+        (9, 0x5a25_0e72, 0x2d79_2049),
+        (10, 0x729c_86b0, 0x81a7_fd04),
+        (11, 0x8614_8c4e, 0x2cff_752a),
+    ];
     let mut everything = Config { t_f: 0.2, ..Config::paper() };
     for (field, value) in [
         ("sensor_noise_std", 0.01),
@@ -71,11 +75,11 @@ fn snapshot_layout_is_guarded_by_its_version() {
     ] {
         everything.set(field, lylatherm_core::fields::Value::Real(value)).unwrap();
     }
-    everything.change_field = "paper_b5".into();
-    everything.change_range = (10.0, 30.0);
-    everything.reference_amplitude_range = (0.8, 1.2);
-    everything.reference_frequency_range = (0.8, 1.5);
-    everything.weight_scale_range = (0.8, 1.2);
+    everything.scenario.change.change_field = "paper_b5".into();
+    everything.scenario.change.change_range = (10.0, 30.0);
+    everything.scenario.switching.reference_amplitude_range = (0.8, 1.2);
+    everything.scenario.switching.reference_frequency_range = (0.8, 1.5);
+    everything.scenario.initial.weight_scale_range = (0.8, 1.2);
     everything.anti_windup = lylatherm_core::robust::AntiWindup::Augmented;
     everything.e_modification = 0.1;
     let mut lanes = Config { t_f: 0.2, adaptive_substeps: 3, off_trajectory_after_update: Some(50), ..Config::paper() };

@@ -58,7 +58,12 @@ pub struct PyConfig {
 }
 
 macro_rules! config_class {
-    ($($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*) => {
+    (
+        $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
+        $(@$part:ident: $State:ident, $Block:ident {
+            $($pname:ident: $pty:ty = $pdefault:expr, $pcheck:expr, $pdoc:literal;)*
+        })*
+    ) => {
         #[pymethods]
         impl PyConfig {
             /// The preset `preset` ("paper" or "published-code") with `overrides` applied,
@@ -76,6 +81,14 @@ macro_rules! config_class {
                     value_to_py(py, Field::to_value(&self.inner.$name))
                 }
             )*
+
+            $($(
+                #[doc = $pdoc]
+                #[getter]
+                fn $pname<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+                    value_to_py(py, Field::to_value(&self.inner.scenario.$part.$pname))
+                }
+            )*)*
 
             /// Number of Euler-Maruyama steps of a whole run.
             #[getter]

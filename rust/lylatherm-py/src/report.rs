@@ -26,11 +26,12 @@ pub struct ScenarioRow {
 impl ScenarioRow {
     fn of(run: &Simulation) -> Self {
         let s = run.scenario();
+        let (reference_amplitude, reference_frequency) = s.reference_factors();
         Self {
             disturbance_norm: s.disturbance_norm(),
-            plant_parameter: s.parameter,
-            reference_amplitude: s.reference_amplitude,
-            reference_frequency: s.reference_frequency,
+            plant_parameter: s.plant_parameter(),
+            reference_amplitude,
+            reference_frequency,
         }
     }
 }

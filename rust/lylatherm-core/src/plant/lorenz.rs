@@ -24,9 +24,25 @@ pub const DIMENSION: usize = 3;
 /// The default initial condition `x(0) = x_d(0) + [0.5, 0.5, 0.5]` (module documentation).
 pub const X0: [f64; DIMENSION] = [0.5, 5.5, 25.5];
 
-/// The configuration fields of this plant and of its reference.
-pub const PARAMETER_FIELDS: &[&str] =
-    &["lorenz_sigma", "lorenz_rho", "lorenz_beta", "lorenz_radius", "lorenz_frequency", "lorenz_height"];
+/// This plant's rows of the configuration table (its and its reference's parameters), handed along the chain of
+/// [`crate::chain_fields!`] into [`crate::config_fields!`].
+#[macro_export]
+#[doc(hidden)]
+macro_rules! lorenz_fields {
+    ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
+        $crate::chain_fields! { $callback { $($rows)*
+            lorenz_sigma: f64 = 10.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the Prandtl number sigma.";
+            lorenz_rho: f64 = 28.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the Rayleigh number rho.";
+            lorenz_beta: f64 = 8.0 / 3.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the geometric factor beta.";
+            lorenz_radius: f64 = 5.0, $crate::fields::Check::Range(0.0, 1e6), "Lorenz reference: radius r of the circle in the x1, x2 plane.";
+            lorenz_frequency: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz reference: angular frequency w (rad/s).";
+            lorenz_height: f64 = 25.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz reference: mean height h of x3.";
+        } $($rest)* }
+    };
+}
+
+/// The configuration fields of this plant (and of its reference): the names of its rows.
+pub const PARAMETER_FIELDS: &[&str] = crate::lorenz_fields!(parameter_names {});
 
 /// The Lorenz drift with its classic parameters named.
 #[derive(Debug, Clone, Copy, PartialEq)]

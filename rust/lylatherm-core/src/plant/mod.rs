@@ -19,9 +19,27 @@ use crate::fields::named_enum;
 use crate::math::MathLibrary;
 use nalgebra::SVector;
 
+/// The names of a plant's rows of the configuration table: its `PARAMETER_FIELDS`.
+macro_rules! parameter_names {
+    ($($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*) => {
+        &[$(stringify!($name)),*]
+    };
+}
+
 pub mod lorenz;
 pub mod paper;
 pub mod vdp_ring;
+
+/// The plants' rows of the configuration table: each plant's `<plant>_fields!` macro, defined
+/// in its file, in table order (a plant generic in its dimension has one entry for every size).
+/// A plant's rows are plain fields of `Config`, read through [`PlantConfig::parameter`].
+#[macro_export]
+#[doc(hidden)]
+macro_rules! plant_fields {
+    ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
+        $crate::chain_fields! { $callback { $($rows)* } paper_fields lorenz_fields vdp_ring_fields $($rest)* }
+    };
+}
 
 /// A plant state, tracking error, control input or any other `n`-vector.
 pub type Vector<const N: usize> = SVector<f64, N>;
@@ -114,8 +132,9 @@ pub trait Reference<const N: usize>: Clone + std::fmt::Debug + Send + Sync + 'st
 /// The plant registry: one line per plant, `Variant => "name", dimension, PlantType,
 /// ReferenceType;`. `for_each_plant!([callback] (args))` hands `(args)` and the list to
 /// `callback!`; from it come [`PlantKind`] (and its names), [`with_plant!`], and the variants of
-/// `simulation::Simulation`. Adding a plant is its own file (`plant/<module>.rs`, with `pub mod`
-/// above), its parameter rows in `config_fields!`, and one line here; a plant generic in its
+/// `simulation::Simulation`. Adding a plant is its own file (`plant/<module>.rs`, with its rows
+/// of the configuration table in a `<module>_fields!` macro), its `pub mod` line and its entry in
+/// [`plant_fields!`](crate::plant_fields) above, and one line here; a plant generic in its
 /// dimension (the Van der Pol ring) is one line per compiled size.
 #[macro_export]
 macro_rules! for_each_plant {

@@ -21,11 +21,30 @@ pub const DIMENSION: usize = 5;
 /// The paper's initial condition `x(0) = [0, -1, 3, -3, 3]`.
 pub const X0: [f64; DIMENSION] = [0.0, -1.0, 3.0, -3.0, 3.0];
 
-/// The configuration fields of this plant (and of its reference, which has none).
-pub const PARAMETER_FIELDS: &[&str] = &[
-    "paper_a1", "paper_b1", "paper_a2", "paper_b2", "paper_a3", "paper_b3", "paper_c3", "paper_a4", "paper_b4",
-    "paper_a5", "paper_b5",
-];
+/// This plant's rows of the configuration table (its parameters), handed along the chain of
+/// [`crate::chain_fields!`] into [`crate::config_fields!`].
+#[macro_export]
+#[doc(hidden)]
+macro_rules! paper_fields {
+    ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
+        $crate::chain_fields! { $callback { $($rows)*
+            paper_a1: f64 = 5.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a1 of a1 tanh(b1 x1) x5^2 in f1.";
+            paper_b1: f64 = 50.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: steepness b1 of tanh(b1 x1) in f1.";
+            paper_a2: f64 = 2.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a2 of sin(x1 x2) sin(x4 x5) in f2.";
+            paper_b2: f64 = 20.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: frequency b2 of cos(b2 x3) in f2.";
+            paper_a3: f64 = 10.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a3 of exp(-b3 x4^2) x3 in f3.";
+            paper_b3: f64 = 25.0, $crate::fields::Check::Range(0.0, 1e6), "Paper plant: width parameter b3 of exp(-b3 x4^2) in f3.";
+            paper_c3: f64 = 0.1, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: cubic damping c3 of -c3 x3^3 in f3.";
+            paper_a4: f64 = 2.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a4 of f4 = a4 sin(b4 (x1 x5 - x2 x3)).";
+            paper_b4: f64 = 15.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: frequency b4 in f4.";
+            paper_a5: f64 = 5.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a5 of tanh(b5 (x2 - x4)) in f5.";
+            paper_b5: f64 = 20.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: steepness b5 of tanh(b5 (x2 - x4)) in f5.";
+        } $($rest)* }
+    };
+}
+
+/// The configuration fields of this plant (and of its reference): the names of its rows.
+pub const PARAMETER_FIELDS: &[&str] = crate::paper_fields!(parameter_names {});
 
 /// The drift of the paper's plant with its coefficients named (module documentation).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -22,8 +22,23 @@
 use super::{Plant, PlantConfig, Reference, Vector};
 use crate::math::MathLibrary;
 
-/// The configuration fields of this plant and of its reference.
-pub const PARAMETER_FIELDS: &[&str] = &["vdp_mu", "vdp_coupling", "vdp_amplitude", "vdp_frequency"];
+/// This plant's rows of the configuration table (its and its reference's parameters, shared by every size), handed along the chain of
+/// [`crate::chain_fields!`] into [`crate::config_fields!`].
+#[macro_export]
+#[doc(hidden)]
+macro_rules! vdp_ring_fields {
+    ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
+        $crate::chain_fields! { $callback { $($rows)*
+            vdp_mu: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring: the damping mu of mu (1 - q_i^2) p_i in every oscillator.";
+            vdp_coupling: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring: the coupling kappa of kappa (q_(i-1) - 2 q_i + q_(i+1)).";
+            vdp_amplitude: f64 = 2.0, $crate::fields::Check::Range(0.0, 1e6), "Van der Pol ring reference: the amplitude A of q_d,i = A sin(w t + 2 pi (i - 1) / m).";
+            vdp_frequency: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring reference: the angular frequency w (rad/s).";
+        } $($rest)* }
+    };
+}
+
+/// The configuration fields of this plant (and of its reference): the names of its rows.
+pub const PARAMETER_FIELDS: &[&str] = crate::vdp_ring_fields!(parameter_names {});
 
 /// The default amplitude `A` and frequency `w` of the reference (the fields' table values).
 const DEFAULT_AMPLITUDE: f64 = 2.0;

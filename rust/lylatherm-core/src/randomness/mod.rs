@@ -8,8 +8,8 @@
 //!   The configuration field `noise_stream` ([`NoiseStream`]) says how the increments are drawn
 //!   from it: one after another (`"sequential"`, the default) or from eight lanes of it, jumps
 //!   of 2^128 apart (`"lanes"`, module [`lanes`]);
-//! - each scenario ingredient ([`ScenarioStream`]) has a stream of its own, further long jumps
-//!   ahead ([`scenario_stream`]);
+//! - each scenario ingredient has streams of its own, further long jumps ahead, named in its file
+//!   (`crate::scenario`; [`StreamId`]);
 //! - the adaptive step's Brownian bridge has its own stream beyond those ([`bridge_stream`]).
 //!
 //! Standard normals are `rand_distr::StandardNormal`'s (ziggurat); the lanes stream makes one
@@ -101,63 +101,13 @@ impl WienerGenerator {
     }
 }
 
-/// The scenario ingredients' streams (`crate::scenario`), each its own generator.
-///
-/// Each stream's identity is its fixed discriminant, the number of long jumps it lies ahead of
-/// the seeded generator ([`StreamId`]); it is never a position in a list, so adding a stream
-/// (with a new, unused number) moves no other stream's numbers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum ScenarioStream {
-    /// Initial conditions: `x(0)` and the initial weight scale.
-    Initial = 2,
-    /// Sensor noise.
-    Sensor = 3,
-    /// Disturbance events: their times and amplitudes.
-    DisturbanceEvents = 4,
-    /// The band-limited disturbance noise.
-    DisturbanceNoise = 5,
-    /// Plant-parameter jumps.
-    PlantChanges = 6,
-    /// Reference switches.
-    Reference = 7,
-}
-
-impl ScenarioStream {
-    /// Every scenario stream, in the order a run's scenario holds them.
-    pub const ALL: [ScenarioStream; 6] = [
-        ScenarioStream::Initial,
-        ScenarioStream::Sensor,
-        ScenarioStream::DisturbanceEvents,
-        ScenarioStream::DisturbanceNoise,
-        ScenarioStream::PlantChanges,
-        ScenarioStream::Reference,
-    ];
-
-    /// The stream's fixed identity.
-    pub const fn id(self) -> StreamId {
-        StreamId(self as u32)
-    }
-
-    /// Where a run's scenario holds this stream (its place in [`ScenarioStream::ALL`]).
-    #[inline]
-    pub const fn slot(self) -> usize {
-        let mut i = 0;
-        while i < Self::ALL.len() {
-            if Self::ALL[i] as u32 == self as u32 {
-                return i;
-            }
-            i += 1;
-        }
-        panic!("every scenario stream is listed in ScenarioStream::ALL")
-    }
-}
-
 /// The fixed identity of a stream: the number of `long_jump()`s (each 2^192 draws) its generator
-/// lies ahead of `Generator::seed_from_u64(seed)`. Every stream of a run has its own number,
-/// written down once here and in [`ScenarioStream`]'s discriminants; a test checks that no two
-/// agree and that each number stays what it was.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+/// lies ahead of `Generator::seed_from_u64(seed)`. Every stream of a run has its own number: the
+/// weights 0, the Wiener increments 1 and the Brownian bridge 8 here, and each scenario
+/// ingredient's in its own file (`crate::scenario`: 2-7 today; the next free number is 9). A
+/// number is never reused, so adding a stream moves no other stream's numbers; tests check that
+/// no two agree (`scenario::tests`) and that each number's words stay what they were (below).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 pub struct StreamId(pub u32);
 
 impl StreamId {
@@ -165,21 +115,8 @@ impl StreamId {
     pub const WEIGHTS: StreamId = StreamId(0);
     /// The Wiener increments.
     pub const NOISE: StreamId = StreamId(1);
-    /// The adaptive step's Brownian bridge (beyond the six scenario streams 2-7).
+    /// The adaptive step's Brownian bridge (beyond the scenario streams 2-7).
     pub const BRIDGE: StreamId = StreamId(8);
-
-    /// Every stream of a run: the weights, the noise, the scenario streams and the bridge.
-    pub const ALL: [StreamId; 9] = [
-        StreamId::WEIGHTS,
-        StreamId::NOISE,
-        ScenarioStream::Initial.id(),
-        ScenarioStream::Sensor.id(),
-        ScenarioStream::DisturbanceEvents.id(),
-        ScenarioStream::DisturbanceNoise.id(),
-        ScenarioStream::PlantChanges.id(),
-        ScenarioStream::Reference.id(),
-        StreamId::BRIDGE,
-    ];
 
     /// The generator of this stream for `seed`.
     pub fn generator(self, seed: u64) -> Generator {
@@ -189,11 +126,6 @@ impl StreamId {
         }
         rng
     }
-}
-
-/// The stream of a scenario ingredient of `seed` ([`ScenarioStream::id`] long jumps ahead).
-pub fn scenario_stream(seed: u64, stream: ScenarioStream) -> Generator {
-    stream.id().generator(seed)
 }
 
 /// The Brownian-bridge stream of `seed` (the adaptive step's refinement of a Wiener increment,
@@ -278,19 +210,12 @@ mod tests {
     /// bridge was positioned after the scenario list), must not move when a stream is added.
     #[test]
     fn streams_keep_their_identities() {
-        let mut ids: Vec<u32> = StreamId::ALL.iter().map(|s| s.0).collect();
-        ids.sort_unstable();
-        ids.dedup();
-        assert_eq!(ids.len(), StreamId::ALL.len(), "two streams share an identity");
-        for (slot, stream) in ScenarioStream::ALL.iter().enumerate() {
-            assert_eq!(stream.slot(), slot);
-        }
-        let first: Vec<u64> = StreamId::ALL.iter().map(|s| s.generator(7).next_u64()).collect();
+        let first: Vec<u64> = (0..9).map(|id| StreamId(id).generator(7).next_u64()).collect();
         let recorded: [u64; 9] = RECORDED_FIRST_WORDS;
         assert_eq!(first, recorded, "a stream's numbers moved");
-        assert_eq!(bridge_stream(7).next_u64(), recorded[8]);
-        assert_eq!(noise_stream(7).next_u64(), recorded[1]);
-        assert_eq!(weight_stream(7).next_u64(), recorded[0]);
+        assert_eq!(bridge_stream(7).next_u64(), recorded[StreamId::BRIDGE.0 as usize]);
+        assert_eq!(noise_stream(7).next_u64(), recorded[StreamId::NOISE.0 as usize]);
+        assert_eq!(weight_stream(7).next_u64(), recorded[StreamId::WEIGHTS.0 as usize]);
     }
 
     const RECORDED_FIRST_WORDS: [u64; 9] = [

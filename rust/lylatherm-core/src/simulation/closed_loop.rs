@@ -36,7 +36,7 @@ use crate::plant::{Plant, Reference, Vector};
 use crate::randomness::{bridge_stream, weight_stream, Generator, WienerGenerator};
 use crate::report::{Divergence, DivergenceReason, Interval, StepObserver, StepRecord, Totals};
 use crate::robust::Modifications;
-use crate::scenario::{Active, Scenario, ScenarioConfig};
+use crate::scenario::{Active, Numerics, Scenario};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The stepper looks at its interrupt flag after about this much work, counted in parameters
@@ -120,8 +120,8 @@ pub struct ClosedLoop<const N: usize, P: Plant<N>, R: Reference<N>> {
     pub(super) reference: R,
     /// Which scenario ingredients are on.
     active: Active,
-    /// The scenario's block of `config`.
-    pub(super) scenario_config: ScenarioConfig,
+    /// What the scenario's hooks need of `config`'s numerics.
+    pub(super) numerics: Numerics,
     /// The scenario ingredients' state.
     pub(super) scenario: Scenario,
     /// The robust modifications of the update law.
@@ -166,8 +166,8 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         debug_assert_eq!(config.dimension(), N);
         let network = Network::new(config.network())?.with_math(config.math_library);
         let p = network.parameter_count();
-        let scenario_config = config.scenario();
-        let (drawn_x0, weight_scale) = Scenario::initial_conditions(&scenario_config, &config.x0, seed);
+        let numerics = config.scenario_numerics();
+        let (drawn_x0, weight_scale) = Scenario::initial_conditions(&config.scenario, numerics, &config.x0, seed);
         let x0 = match x0 {
             Some(x0) => {
                 config.check_initial_state(x0)?;
@@ -214,9 +214,9 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let mut run = Self {
             plant: P::from_config(&config),
             reference: R::from_config(&config),
-            active: Active::of(&scenario_config),
-            scenario: Scenario::new(&scenario_config, &config, seed, N),
-            scenario_config,
+            active: Active::of(&config.scenario),
+            scenario: Scenario::new(&config.scenario, numerics, &config, seed, N),
+            numerics,
             modifications: config.modifications(),
             augmented_error: Vector::<N>::zeros(),
             half_p1_gamma: 0.5 * (p as f64 + 1.0) * config.gamma,
@@ -298,21 +298,13 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
 
     #[inline]
     fn measured(&self) -> Vector<N> {
-        if self.active.sensor {
-            self.x + Vector::<N>::from_column_slice(&self.scenario.sensor_noise)
-        } else {
-            self.x
-        }
+        self.scenario.measured(self.active, self.x).unwrap_or(self.x)
     }
 
     /// `x_d` and `x_d'` at time `t` of the analytic convention, switching or not.
     #[inline]
     fn reference_at(&self, t: f64) -> (Vector<N>, Vector<N>) {
-        if self.active.switching {
-            self.scenario.reference_at(&self.reference, t)
-        } else {
-            (self.reference.position(t), self.reference.velocity(t))
-        }
+        self.scenario.reference_at(self.active, &self.reference, t)
     }
 
     /// `|theta|`.
@@ -483,7 +475,8 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let x = self.x;
         let active = self.active;
         // What the controller sees (x + n under sensor noise); the plant integrates the true x.
-        let x_seen = self.measured();
+        let x_measured = self.scenario.measured(active, x);
+        let x_seen = x_measured.unwrap_or(x);
         let x_desired_integrated = self.x_desired_integrated;
         let (plant, reference, scenario) = (&self.plant, &self.reference, &self.scenario);
         let mut world = (Vector::<N>::zeros(), Vector::<N>::zeros(), Vector::<N>::zeros());
@@ -494,8 +487,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let phi = self.network.forward_with(x_seen.as_slice(), &self.theta, |l| {
             if l == 0 {
                 let (x_desired, feedforward) = match cfg.feedforward {
-                    Feedforward::Analytic if active.switching => scenario.reference_at(reference, t),
-                    Feedforward::Analytic => (reference.position(t), reference.velocity(t)),
+                    Feedforward::Analytic => scenario.reference_at(active, reference, t),
                     Feedforward::Integrated => {
                         (x_desired_integrated, if k == 0 { Vector::<N>::zeros() } else { reference.position(t) })
                     }
@@ -506,12 +498,12 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let phi = Vector::<N>::from_column_slice(phi);
         let (x_desired, feedforward, f) = world;
         let e = x - x_desired;
-        let e_seen = if active.sensor { x_seen - x_desired } else { e };
+        let e_seen = if x_measured.is_some() { x_seen - x_desired } else { e };
         if !phi.iter().all(|v| v.is_finite()) {
             return Err(DivergenceReason::OutputNotFinite);
         }
         let e_sq = e.norm_squared();
-        let e_seen_sq = if active.sensor { e_seen.norm_squared() } else { e_sq };
+        let e_seen_sq = if x_measured.is_some() { e_seen.norm_squared() } else { e_sq };
         // The adaptation's error: eps = e~ - e_D under the augmented error, else e~.
         let modifications = self.modifications;
         let (e_adapt, e_adapt_sq) = if modifications.augmented() {
@@ -528,16 +520,11 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         if cfg.ito_compensation {
             u -= (compensation * c) * e_seen; // - 1/2 (p+1) gamma kT mu
         }
-        let mut saturated = false;
-        let mut deficit = Vector::<N>::zeros();
-        if active.saturation {
-            let limited = u.map(|v| v.clamp(-cfg.u_max, cfg.u_max));
-            saturated = limited != u;
-            if modifications.augmented() {
-                deficit = limited - u;
-            }
-            u = limited;
-        }
+        // The actuator limits (the scenario's control hook); the deficit u_sat - u_cmd feeds
+        // the augmented error's filter.
+        let commanded = u;
+        let saturated = scenario.control(&cfg.scenario, active, &mut u);
+        let deficit = if saturated && modifications.augmented() { u - commanded } else { Vector::<N>::zeros() };
         // Drift rho = Phi'^T e + a theta, with a = 1/2 (p+1) gamma kT s 2 ctheta |e|^2 - sigma.
         let adapts = modifications.adapts(e_adapt_sq);
         let gradient = cfg.adaptation_gradient && adapts && modifications.gradient_acts(saturated);
@@ -629,8 +616,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             clamped = true;
         }
         let (x, f, u) = (ev.x, ev.f, ev.u);
-        let x_next =
-            if self.active.disturbance { x + (f + u + self.scenario.disturbance::<N>()) * h } else { x + (f + u) * h };
+        let x_next = x + self.scenario.dynamics(self.active, f + u) * h;
         if !x_next.iter().all(|v| v.is_finite()) {
             return Err(DivergenceReason::StateNotFinite);
         }
@@ -691,10 +677,10 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             self.x_desired_integrated += dt * self.reference.position((k + 1) as f64 * dt);
         }
         self.step = k + 1;
-        if self.active != Active::NONE {
+        if self.active.any() {
             let t_next = self.step as f64 * dt;
             let world = (&mut self.plant, &mut self.reference);
-            self.scenario.advance(&self.scenario_config, &self.config, self.active, t_next, world);
+            self.scenario.advance(&self.config.scenario, self.numerics, &self.config, self.active, t_next, world);
         }
         self.snapshot_off_trajectory_weights();
     }

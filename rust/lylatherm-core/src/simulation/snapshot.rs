@@ -11,7 +11,7 @@ use crate::report::{Divergence, Totals};
 use crate::scenario::Scenario;
 
 /// Format version of a snapshot; bumped whenever the layout changes.
-pub const SNAPSHOT_VERSION: u32 = 10;
+pub const SNAPSHOT_VERSION: u32 = 11;
 
 /// Everything that evolves in a run, in the form a snapshot serialises. The configuration
 /// carries the plant's parameters; the vectors have the plant's dimension.
@@ -85,17 +85,9 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let x_desired_integrated = vector("x_desired_integrated", &s.x_desired_integrated)?;
         let previous_u = s.previous_u.as_deref().map(|u| vector("previous_u", u)).transpose()?;
         let augmented_error = vector("augmented_error", &s.augmented_error)?;
-        let n_ok = |v: &Vec<f64>| v.len() == N && v.iter().all(|a| a.is_finite());
         let scenario = s.scenario;
-        if !n_ok(&scenario.sensor_noise) || !n_ok(&scenario.disturbance_event) || !n_ok(&scenario.disturbance_noise) {
-            return Err(bad("the scenario's vectors do not match the plant's dimension".into()));
-        }
-        if scenario.streams.len() != crate::randomness::ScenarioStream::ALL.len() {
-            return Err(bad(format!(
-                "{} scenario streams (this engine has {})",
-                scenario.streams.len(),
-                crate::randomness::ScenarioStream::ALL.len()
-            )));
+        if !scenario.fits(N) {
+            return Err(bad("the scenario's vectors do not match the plant's dimension or are not finite".into()));
         }
         let mut run = Self::new(s.config, 0, InitialWeights::Explicit(s.theta), Some(&s.x))?;
         if s.step > run.total_steps() {
@@ -131,7 +123,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         run.totals = s.totals;
         run.off_trajectory_weights = s.off_trajectory_weights;
         run.off_trajectory_taken = s.off_trajectory_taken;
-        scenario.rebuild(&run.scenario_config, &run.config, (&mut run.plant, &mut run.reference));
+        scenario.rebuild(&run.config.scenario, &run.config, (&mut run.plant, &mut run.reference));
         run.scenario = scenario;
         Ok(run)
     }
@@ -149,7 +141,8 @@ mod tests {
     /// transient, and the restored run holds the same bits.
     #[test]
     fn the_augmented_error_is_part_of_the_snapshot() {
-        let config = Config { t_f: 0.1, u_max: 150.0, anti_windup: AntiWindup::Augmented, ..Config::paper() };
+        let mut config = Config { t_f: 0.1, anti_windup: AntiWindup::Augmented, ..Config::paper() };
+        config.scenario.saturation.u_max = 150.0;
         let mut run =
             ClosedLoop::<5, PaperPlant, PaperReference>::new(config, 1, InitialWeights::Kaiming, None).unwrap();
         let interval = run.advance(300, &Case::S2.action(0.3), None, &mut (), &AtomicBool::new(false)).unwrap();

@@ -1,0 +1,103 @@
+//! Switching references (`docs/model.md`, section 6): at Poisson times the reference's amplitude
+//! and frequency factors are drawn anew, `x_d(t) = A r(phi(t))` with `phi' = w`, the phase
+//! continuous and `x_d'(t) = A w r'(phi(t))` analytic.
+
+use super::{next_event, uniform, Ingredient, Numerics};
+use crate::error::Result;
+use crate::plant::{Plant, PlantConfig, PlantKind, Reference, Vector};
+use crate::randomness::{Generator, StreamId};
+
+/// The ingredient's rows of the configuration table (see [`crate::scenario_fields!`]).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! switching_fields {
+    ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
+        $crate::chain_fields! { $callback { $($rows)*
+            @switching: SwitchingReference, SwitchingReferenceConfig {
+                reference_switch_rate: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
+                    "Switching reference: switches per second (Poisson); each draws the amplitude and frequency factors of x_d(t) = A r(phi(t)), phi' = w, with the phase continuous.";
+                reference_amplitude_range: (f64, f64) = (1.0, 1.0), $crate::fields::Check::Any, "Switching reference: the range of the amplitude factor A.";
+                reference_frequency_range: (f64, f64) = (1.0, 1.0), $crate::fields::Check::Any, "Switching reference: the range of the frequency factor w.";
+            }
+        } $($rest)* }
+    };
+}
+
+crate::switching_fields! { define_block {} }
+
+/// The switching reference's state.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SwitchingReference {
+    /// The current amplitude factor `A`.
+    pub amplitude: f64,
+    /// The current frequency factor `w`.
+    pub frequency: f64,
+    /// The phase at the last switch and the time of that switch (s).
+    pub phase: (f64, f64),
+    /// When the reference next switches (s).
+    pub next_switch: f64,
+    /// The switches' stream: their times and factors.
+    pub stream: Generator,
+}
+
+/// The switches' times and factors.
+const STREAM: StreamId = StreamId(7);
+
+impl SwitchingReference {
+    /// The phase `phi(t) = phase_at_switch + w (t - time_at_switch)`.
+    #[inline]
+    pub fn phase_at(&self, t: f64) -> f64 {
+        let (phase, since) = self.phase;
+        phase + self.frequency * (t - since)
+    }
+}
+
+impl Ingredient for SwitchingReference {
+    type Config = SwitchingReferenceConfig;
+    const NAME: &'static str = "reference_switches";
+    const STREAMS: &'static [StreamId] = &[STREAM];
+
+    fn is_active(config: &Self::Config) -> bool {
+        config.reference_switch_rate > 0.0
+    }
+
+    fn validate(config: &Self::Config, _plant: PlantKind) -> Result<()> {
+        let (a_low, a_high) = config.reference_amplitude_range;
+        crate::error::check_range("reference_amplitude_range.low", a_low, 0.0, 1e3)?;
+        crate::error::check_range("reference_amplitude_range.high", a_high, a_low, 1e3)?;
+        let (w_low, w_high) = config.reference_frequency_range;
+        crate::error::check_range("reference_frequency_range.low", w_low, 0.0, 1e3)?;
+        crate::error::check_range("reference_frequency_range.high", w_high, w_low, 1e3)
+    }
+
+    fn new(config: &Self::Config, numerics: Numerics, _plant: &impl PlantConfig, seed: u64, _n: usize) -> Self {
+        let mut stream = STREAM.generator(seed);
+        let next_switch = next_event(&mut stream, 0.0, config.reference_switch_rate, numerics.math);
+        Self { amplitude: 1.0, frequency: 1.0, phase: (0.0, 0.0), next_switch, stream }
+    }
+
+    /// `(A r(phi(t)), A w r'(phi(t)))`.
+    #[inline]
+    fn reference<const N: usize, R: Reference<N>>(&self, reference: &R, t: f64) -> Option<(Vector<N>, Vector<N>)> {
+        let phi = self.phase_at(t);
+        let a = self.amplitude;
+        Some((reference.position(phi) * a, reference.velocity(phi) * (a * self.frequency)))
+    }
+
+    fn advance<const N: usize, P: Plant<N>, R: Reference<N>>(
+        &mut self,
+        config: &Self::Config,
+        numerics: Numerics,
+        _plant_config: &impl PlantConfig,
+        t_next: f64,
+        _world: (&mut P, &mut R),
+    ) {
+        if t_next >= self.next_switch {
+            let phase = self.phase_at(t_next);
+            self.amplitude = uniform(&mut self.stream, config.reference_amplitude_range);
+            self.frequency = uniform(&mut self.stream, config.reference_frequency_range);
+            self.phase = (phase, t_next);
+            self.next_switch = next_event(&mut self.stream, t_next, config.reference_switch_rate, numerics.math);
+        }
+    }
+}
