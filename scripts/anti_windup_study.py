@@ -6,8 +6,9 @@ guarantee where the learning is", its "done when"):
    held-out seeds, with ``anti_windup`` off, ``"freeze"`` and ``"augmented"``, beside the loop
    without a limit: how many runs blow the approximation up, ``max |theta|``, ``rms_f`` against
    the unsaturated loop's, and tracking, paired, with 95% Student-t intervals;
-2. ``LyLATherm-Disturbed-v1`` (anti-windup on) against the same task with ``anti_windup="off"``,
-   at constant ``kT``, one episode per seed, paired.
+2. ``LyLATherm-Disturbed-v1`` (the augmented anti-windup) and the same task with
+   ``anti_windup="augmented-freeze"``, each against the task with ``anti_windup="off"``, at
+   constant ``kT``, one episode per seed, paired.
 
     python3 scripts/anti_windup_study.py [--seeds 200] [--out results/anti_windup]
 """
@@ -33,6 +34,8 @@ from lylatherm_env.tasks.registry import TASKS, task_kwargs
 #: Seeds of this study (disjoint from training, evaluation and the UUB-p study).
 SEED_OFFSET = 60_000
 SCHEMES = ("off", "freeze", "augmented", "augmented-freeze")
+#: The schemes of part 2, the task's own first and the reference last.
+DISTURBED_SCHEMES = ("augmented", "augmented-freeze", "off")
 
 
 def simulate_cases(seeds: list[int], t_f: float) -> list[dict[str, Any]]:
@@ -71,7 +74,8 @@ def simulate_cases(seeds: list[int], t_f: float) -> list[dict[str, Any]]:
 
 
 def disturbed_episodes(seeds: list[int]) -> list[dict[str, Any]]:
-    """Part 2: Disturbed-v1 against itself without the anti-windup, at constant kT."""
+    """Part 2: Disturbed-v1, and with the frozen gradient added, against itself without the
+    anti-windup, at constant kT."""
     spec = TASKS["LyLATherm-Disturbed-v1"]
     kwargs = task_kwargs(spec, {})
     task = Task(**kwargs)
@@ -80,18 +84,20 @@ def disturbed_episodes(seeds: list[int]) -> list[dict[str, Any]]:
     law = dict(zip(LAW_FIELDS, task.default_law))
     for k_t in (0.307, task.k_t_max):
         controller = ConstantKT(f"kT = {k_t:.4g}", k_t=k_t, law=law)
-        on = run_episodes(controller, kwargs, seeds)
-        off = run_episodes(controller, {**kwargs, "anti_windup": "off"}, seeds)
+        episodes = {scheme: run_episodes(controller, {**kwargs, "anti_windup": scheme}, seeds)
+                    for scheme in DISTURBED_SCHEMES}
+        off = episodes["off"]
         row: dict[str, Any] = {"k_t": k_t, "episodes": len(seeds)}
-        for name, eps in (("augmented", on), ("off", off)):
+        for name, eps in episodes.items():
             row[name] = {m: summarize([v for v in eps.metrics[m]]).as_dict()
                          for m in ("return", "rms_e", "steady_rms_e", "rms_f", "max_theta_norm")}
             row[name]["blown_up"] = int(np.nansum(eps.metrics["approximation_blown_up"]))
             row[name]["diverged"] = int(sum(eps.diverged))
             row[name]["max_theta_norm_max"] = float(np.nanmax(eps.metrics["max_theta_norm"]))
-        for metric in ("rms_e", "steady_rms_e", "return"):
-            diff = np.array(on.metrics[metric]) - np.array(off.metrics[metric])
-            row[f"augmented_minus_off_{metric}"] = summarize(diff.tolist()).as_dict()
+        for scheme in DISTURBED_SCHEMES[:-1]:
+            for metric in ("rms_e", "steady_rms_e", "return"):
+                diff = np.array(episodes[scheme].metrics[metric]) - np.array(off.metrics[metric])
+                row[f"{scheme.replace('-', '_')}_minus_off_{metric}"] = summarize(diff.tolist()).as_dict()
         rows.append(row)
     return rows
 
@@ -119,17 +125,21 @@ def markdown(report: dict[str, Any]) -> str:
                      f"{fmt(row['augmented_minus_freeze_rms_e'])} |")
         lines.append(f"| {row['k_t']:g}, {row['u_max']:g} | augmented-freeze - off, paired | | | | "
                      f"{fmt(row['augmented_freeze_minus_off_rms_e'])} |")
-    lines += ["", f"LyLATherm-Disturbed-v1 (anti-windup on) against the same task with anti_windup = \"off\", "
+    lines += ["", "LyLATherm-Disturbed-v1 (anti_windup = \"augmented\") and with \"augmented-freeze\", each against "
+              "the same task with anti_windup = \"off\", "
               f"{report['disturbed'][0]['episodes']} episodes, paired.", "",
               "| kT | anti_windup | blown up | max abs(theta) | return | rms_e | steady rms_e | rms_f |",
               "|---|---|---|---|---|---|---|---|"]
     for row in report["disturbed"]:
-        for name in ("augmented", "off"):
+        schemes = [name for name in DISTURBED_SCHEMES if name in row]  # an older report has no freeze row
+        for name in schemes:
             r = row[name]
             lines.append(f"| {row['k_t']:.4g} | {name} | {r['blown_up']} | {r['max_theta_norm_max']:.4g} | "
                          f"{fmt(r['return'])} | {fmt(r['rms_e'])} | {fmt(r['steady_rms_e'])} | {fmt(r['rms_f'])} |")
-        lines.append(f"| {row['k_t']:.4g} | augmented - off | | | {fmt(row['augmented_minus_off_return'])} | "
-                     f"{fmt(row['augmented_minus_off_rms_e'])} | {fmt(row['augmented_minus_off_steady_rms_e'])} | |")
+        for name in schemes[:-1]:
+            key = f"{name.replace('-', '_')}_minus_off"
+            lines.append(f"| {row['k_t']:.4g} | {name} - off | | | {fmt(row[key + '_return'])} | "
+                         f"{fmt(row[key + '_rms_e'])} | {fmt(row[key + '_steady_rms_e'])} | |")
     return "\n".join(lines) + "\n"
 
 

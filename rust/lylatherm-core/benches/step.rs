@@ -16,7 +16,7 @@ fn stepper(case: Case) -> Simulation {
     let mut config = Config::paper();
     config.set_action(&case.action(0.03));
     // A long horizon so that the benchmark never reaches t_f.
-    config.t_f = 1e6 * config.dt;
+    config.numerics.t_f = 1e6 * config.numerics.dt;
     // Seed 1's Kaiming draw survives the initial transient at dt = 1e-4.
     Simulation::new(config, 1, InitialWeights::Kaiming).expect("valid paper preset")
 }
@@ -37,7 +37,7 @@ fn thousand_steps(bencher: Bencher, case: Case) {
 #[divan::bench(sample_count = 200, sample_size = 1000)]
 fn forward_and_vjp(bencher: Bencher) {
     let config = Config::paper();
-    let mut network = Network::new(config.network()).unwrap();
+    let mut network = Network::new(config.network_shape()).unwrap();
     let mut theta = vec![0.0; network.parameter_count()];
     network.kaiming_normal(&mut lylatherm_core::randomness::weight_stream(3), &mut theta);
     let mut grad = vec![0.0; theta.len()];

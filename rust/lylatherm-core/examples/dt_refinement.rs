@@ -11,7 +11,8 @@ fn main() {
     let mut specs = Vec::new();
     for case in Case::ALL {
         for dt in dts {
-            let mut config = Config { dt, ..Config::paper() };
+            let mut config = Config::paper();
+            config.numerics.dt = dt;
             config.set_action(&case.action(0.03));
             let mut spec = RunSpec::new(config, 0);
             spec.initial_weights = InitialWeights::Explicit(weights.clone());

@@ -22,7 +22,7 @@ fn best_of<F: FnMut()>(label: &str, reps: usize, mut f: F) {
 
 fn main() {
     let config = Config::paper();
-    let mut network = Network::new(config.network()).unwrap();
+    let mut network = Network::new(config.network_shape()).unwrap();
     let p = network.parameter_count();
     let mut theta = vec![0.0; p];
     network.kaiming_normal(&mut lylatherm_core::randomness::weight_stream(3), &mut theta);

@@ -43,7 +43,7 @@ fn with_ingredient(mut config: Config, ingredient: &str) -> Config {
         (config.scenario.initial.x0_spread, config.scenario.initial.weight_scale_range) = (0.5, (0.5, 1.5));
     }
     if ingredient == "adaptive" {
-        config.adaptive_substeps = 12;
+        config.numerics.adaptive_substeps = 12;
     }
     config
 }
@@ -59,12 +59,13 @@ fn main() {
     let ingredient = std::env::args().nth(3).unwrap_or_else(|| "none".into());
     let mut config = with_ingredient(Config::paper(), &ingredient);
     if let Ok(stream) = std::env::var("NOISE_STREAM") {
-        config.noise_stream = lylatherm_core::randomness::NoiseStream::from_name(&stream).expect("a noise stream");
+        config.numerics.noise_stream =
+            lylatherm_core::randomness::NoiseStream::from_name(&stream).expect("a noise stream");
     }
     if let Ok(math) = std::env::var("MATH_LIBRARY") {
-        config.math_library = lylatherm_core::math::MathLibrary::from_name(&math).expect("a math library");
+        config.numerics.math_library = lylatherm_core::math::MathLibrary::from_name(&math).expect("a math library");
     }
-    config.t_f = 1e6 * config.dt;
+    config.numerics.t_f = 1e6 * config.numerics.dt;
     config.validate().expect("a valid configuration");
     let mut simulation = Simulation::new(config, 1, InitialWeights::Kaiming).expect("valid preset");
     let action = case.action(0.03);

@@ -133,10 +133,10 @@ impl Ingredient {
                 !config.scenario.change.change_field.is_empty() && config.scenario.change.change_drift != 0.0
             }
             Ingredient::ReferenceSwitches => config.scenario.switching.reference_switch_rate > 0.0,
-            Ingredient::DeadZone => config.dead_zone > 0.0,
-            Ingredient::EModification => config.e_modification > 0.0,
+            Ingredient::DeadZone => config.robust.dead_zone > 0.0,
+            Ingredient::EModification => config.robust.e_modification > 0.0,
             Ingredient::Freeze => {
-                matches!(config.anti_windup, AntiWindup::Freeze | AntiWindup::AugmentedFreeze)
+                matches!(config.robust.anti_windup, AntiWindup::Freeze | AntiWindup::AugmentedFreeze)
                     && config.scenario.saturation.u_max.is_finite()
             }
         }
@@ -145,13 +145,13 @@ impl Ingredient {
     /// Whether the extended certificate covers it under `config` (when active), and if not, why.
     pub fn coverage(self, config: &Config) -> std::result::Result<(), &'static str> {
         match self {
-            Ingredient::Saturation if config.anti_windup != AntiWindup::Augmented => Err(
+            Ingredient::Saturation if config.robust.anti_windup != AntiWindup::Augmented => Err(
                 "the deficit u_sat - u_cmd enters the error equation and is not cancelled (under a freeze, also the cross term e^T Phi' theta~ while saturated); covered with anti_windup = \"augmented\"",
             ),
             Ingredient::PlantDrift => {
                 Err("the rate at which theta* moves with the parameter is not bounded by the configuration")
             }
-            Ingredient::EModification if config.sigma <= 0.0 => {
+            Ingredient::EModification if config.law.sigma <= 0.0 => {
                 Err("the e-modification's leakage vanishes with e and gives no uniform rate in theta~ without sigma > 0")
             }
             Ingredient::Freeze => Err("while saturated the cross term e^T Phi' theta~ is not cancelled"),
@@ -221,7 +221,7 @@ fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64, refe
     let n = config.dimension() as f64;
     let p1 = config.parameter_count() as f64 + 1.0;
     let (k_e, gamma, sigma, theta_bar, b2) =
-        (config.k_e, config.gamma, config.sigma, config.theta_bar, config.certificate_rate);
+        (config.law.k_e, config.law.gamma, config.law.sigma, config.law.theta_bar, config.certificate.certificate_rate);
     let (mut active, mut covered) = (0u32, 0u32);
     let mut reasons = [None; 11];
     for (i, ingredient) in Ingredient::ALL.into_iter().enumerate() {
@@ -250,7 +250,7 @@ fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64, refe
         constants += 0.5 * config.scenario.switching.reference_switch_rate * jump * jump;
     }
     if on(Ingredient::EModification) {
-        a += 0.5 * config.e_modification * theta_bar * theta_bar;
+        a += 0.5 * config.robust.e_modification * theta_bar * theta_bar;
     }
     if on(Ingredient::PlantJumps) {
         b += 2.0 * config.scenario.change.change_rate * theta_bar / gamma;
@@ -264,7 +264,7 @@ fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64, refe
             * g
             * config.scenario.sensor.sensor_noise_std
             * config.scenario.sensor.sensor_noise_std
-            * config.dt;
+            * config.numerics.dt;
     }
     let ou = on(Ingredient::DisturbanceNoise);
     let s = config.scenario.disturbance.disturbance_noise_std;
@@ -312,17 +312,17 @@ fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64, refe
 
 /// The effective gain `g` of the Euler error dynamics at law coefficient `c`.
 pub fn effective_gain(config: &Config, action: &Action, law_coefficient: f64) -> f64 {
-    let compensation = if config.ito_compensation {
-        0.5 * (config.parameter_count() as f64 + 1.0) * config.gamma * action.k_t * law_coefficient
+    let compensation = if config.law.ito_compensation {
+        0.5 * (config.parameter_count() as f64 + 1.0) * config.law.gamma * action.k_t * law_coefficient
     } else {
         0.0
     };
-    config.k_e + compensation
+    config.law.k_e + compensation
 }
 
 /// `1 - dt g` at a measured law coefficient `c` (for example the largest `c` of an interval).
 pub fn step_margin_at(config: &Config, action: &Action, law_coefficient: f64) -> f64 {
-    1.0 - config.dt * effective_gain(config, action, law_coefficient)
+    1.0 - config.numerics.dt * effective_gain(config, action, law_coefficient)
 }
 
 /// The certificate with the a-priori bound taken at `|x| <= x_bound`.
@@ -331,13 +331,16 @@ pub fn certify_with_bound(config: &Config, action: &Action, x_bound: f64) -> Cer
     let r = config.weight_radius();
     let law = &action.law;
     let c2 = 2.0 * law.ctheta * r;
-    let gain_term = config.k_e / 2.0 - config.gamma * c2 * p1 * action.k_t * config.theta_bar;
-    let b0 = gain_term.min(config.sigma / 2.0);
-    let gain_margin = b0 - config.certificate_rate;
-    let k_t_max_gain = if config.sigma / 2.0 <= config.certificate_rate || config.k_e / 2.0 <= config.certificate_rate {
+    let gain_term = config.law.k_e / 2.0 - config.law.gamma * c2 * p1 * action.k_t * config.law.theta_bar;
+    let b0 = gain_term.min(config.law.sigma / 2.0);
+    let gain_margin = b0 - config.certificate.certificate_rate;
+    let k_t_max_gain = if config.law.sigma / 2.0 <= config.certificate.certificate_rate
+        || config.law.k_e / 2.0 <= config.certificate.certificate_rate
+    {
         -1.0
     } else if c2 > 0.0 {
-        (config.k_e / 2.0 - config.certificate_rate) / (config.gamma * c2 * p1 * config.theta_bar)
+        (config.law.k_e / 2.0 - config.certificate.certificate_rate)
+            / (config.law.gamma * c2 * p1 * config.law.theta_bar)
     } else {
         f64::INFINITY
     };
@@ -345,15 +348,15 @@ pub fn certify_with_bound(config: &Config, action: &Action, x_bound: f64) -> Cer
     let e_bound = x_bound + reference_bound;
     let c_bound = law.coefficient(x_bound * x_bound, r * r, e_bound * e_bound);
     let step_margin = step_margin_at(config, action, c_bound);
-    let k_t_max_step = if config.dt * config.k_e >= 1.0 {
+    let k_t_max_step = if config.numerics.dt * config.law.k_e >= 1.0 {
         -1.0
-    } else if config.ito_compensation && c_bound > 0.0 {
-        (1.0 / config.dt - config.k_e) / (0.5 * p1 * config.gamma * c_bound)
+    } else if config.law.ito_compensation && c_bound > 0.0 {
+        (1.0 / config.numerics.dt - config.law.k_e) / (0.5 * p1 * config.law.gamma * c_bound)
     } else {
         f64::INFINITY
     };
     let extended = extend(config, action, c_bound, step_margin, reference_bound);
-    let (b0, gain_margin, k_t_max_gain, admissible) = match config.certificate_scope {
+    let (b0, gain_margin, k_t_max_gain, admissible) = match config.certificate.certificate_scope {
         CertificateScope::Nominal => (b0, gain_margin, k_t_max_gain, gain_margin > 0.0 && step_margin > 0.0),
         CertificateScope::Extended => (extended.b0, extended.gain_margin, extended.k_t_max_gain, extended.admissible),
     };
@@ -403,7 +406,7 @@ fn reference_bound(config: &Config) -> f64 {
 /// diverged. Reported by `RunResult.approximation_blown_up` and the environments'
 /// `info["approximation_blown_up"]`.
 pub fn approximation_limit(config: &Config) -> f64 {
-    APPROXIMATION_LIMIT_FACTOR * drift_bound(config, config.state_bound)
+    APPROXIMATION_LIMIT_FACTOR * drift_bound(config, config.numerics.state_bound)
 }
 
 /// Whether an RMS of `|f - Phi|` means the approximation has blown up (above
@@ -414,7 +417,7 @@ pub fn approximation_blown_up(config: &Config, rms_f: f64) -> bool {
 
 /// The certificate with the a-priori bound at the configured divergence bound `|x| <= state_bound`.
 pub fn certify(config: &Config, action: &Action) -> Certificate {
-    certify_with_bound(config, action, config.state_bound)
+    certify_with_bound(config, action, config.numerics.state_bound)
 }
 
 #[cfg(test)]
@@ -494,16 +497,28 @@ mod tests {
         saturated.scenario.saturation.u_max = 100.0;
         let ext = certify(&saturated, &Case::S2.action(0.03)).extended;
         assert!(!ext.covers_all() && !ext.admissible);
-        let augmented = Config { anti_windup: AntiWindup::Augmented, ..saturated };
+        let augmented = {
+            let mut changed = saturated;
+            changed.robust.anti_windup = AntiWindup::Augmented;
+            changed
+        };
         assert!(certify(&augmented, &Case::S2.action(0.03)).extended.admissible);
     }
 
     #[test]
     fn the_extended_scope_drives_the_admissible_set() {
-        let mut config = Config { certificate_scope: CertificateScope::Extended, ..Config::paper() };
+        let mut config = {
+            let mut changed = Config::paper();
+            changed.certificate.certificate_scope = CertificateScope::Extended;
+            changed
+        };
         (config.scenario.disturbance.disturbance_rate, config.scenario.disturbance.disturbance_amplitude) = (0.5, 30.0);
         let nominal = admissible_k_t(
-            &Config { certificate_scope: CertificateScope::Nominal, ..config.clone() },
+            &{
+                let mut changed = config.clone();
+                changed.certificate.certificate_scope = CertificateScope::Nominal;
+                changed
+            },
             &Case::S4.action(0.0).law,
         );
         let extended = admissible_k_t(&config, &Case::S4.action(0.0).law);
@@ -514,7 +529,11 @@ mod tests {
 
     #[test]
     fn coarse_step_breaks_the_discrete_condition_for_s2() {
-        let config = Config { dt: 5e-3, ..Config::paper() };
+        let config = {
+            let mut changed = Config::paper();
+            changed.numerics.dt = 5e-3;
+            changed
+        };
         let c = certify(&config, &Case::S2.action(0.03));
         // g = 100 + 498 * 0.03 * 9 = 234.46; dt g = 1.17
         assert!((c.step_margin - (1.0 - 5e-3 * (100.0 + 498.0 * 0.03 * 9.0))).abs() < 1e-12);

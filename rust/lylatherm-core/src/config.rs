@@ -76,78 +76,136 @@ macro_rules! run_fields {
     ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
         $crate::chain_fields! { $callback { $($rows)*
             // -- the network (eq. DNN); its input and output sizes are the plant's dimension
-            activation: $crate::network::Activation = $crate::network::Activation::Swish, $crate::fields::Check::Any,
-                "Hidden-layer activation of eq. (DNN): \"swish\" (the paper) or \"tanh\" (the published code).";
-            hidden_layers: usize = 9, $crate::fields::Check::Count(0, 64), "Number of hidden layers k of eq. (DNN).";
-            width: usize = 10, $crate::fields::Check::Count(1, 4096), "Neurons per hidden layer L1 = ... = Lk.";
-            // -- the controller and the update law (eq. controller, eq. Developed Lb-ThNN)
-            k_e: f64 = 100.0, $crate::fields::Check::Positive(1e9), "Control gain ke of eq. (controller) (1/s).";
-            gamma: f64 = 1.0, $crate::fields::Check::Positive(1e9), "Learning rate gamma of eq. (Developed Lb-ThNN).";
-            sigma: f64 = 0.001, $crate::fields::Check::Range(0.0, 1e9), "Forgetting factor sigma of eq. (Developed varrho).";
-            theta_bar: f64 = 100.0, $crate::fields::Check::Positive(1e150), "Projection radius theta_bar (eq. projection definition).";
-            eps_rel: f64 = 0.1, $crate::fields::Check::Positive(1e6), "Boundary-layer width relative to theta_bar^2: eps = eps_rel theta_bar^2.";
-            dt: f64 = 1e-4, $crate::fields::Check::Positive(1.0), "Euler-Maruyama step dt (s).";
-            t_f: f64 = 30.0, $crate::fields::Check::Positive(1e7), "Final time t_f (s).";
-            // -- the temperature action of a whole run (eq. general form of varsigma, eq. Temperature law)
-            k_t: f64 = 0.03, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature gain kT (0 switches the noise and the Ito compensation off).";
-            c0: f64 = 9.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: constant part c0 of mu = e (c0 + cx |x|^2 + ctheta |theta|^2 + ce |e|^2).";
-            cx: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: state part cx.";
-            ctheta: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: weight part ctheta.";
-            ce: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: error part ce.";
-            // -- conventions (the published-code preset changes these; docs/model.md section 2)
-            feedforward: $crate::config::Feedforward = $crate::config::Feedforward::Analytic, $crate::fields::Check::Any,
-                "Desired trajectory and feed-forward: \"analytic\" (x_d and x_d' from the reference) or \"integrated\" (the published code).";
-            ito_compensation: bool = true, $crate::fields::Check::Any, "Include -1/2 (p+1) gamma kT mu in eq. (controller).";
-            weight_noise: bool = true, $crate::fields::Check::Any, "Include the diffusion gamma sqrt(kT T) dW in the update law (false, with kT > 0: the deterministic loop that keeps the Ito compensation gain, an ablation).";
-            adaptation_gradient: bool = true, $crate::fields::Check::Any, "Include Phi'^T e in the drift of the update law (the published script's gradient is identically zero).";
-            mu_gradient_scale: f64 = 1.0, $crate::fields::Check::Range(0.0, 1e6), "Factor on (dmu/dtheta)^T e in the drift: 1 in the paper, 1/2 in the published code.";
-            projection: $crate::projection::ProjectionKind = $crate::projection::ProjectionKind::Krstic, $crate::fields::Check::Any,
-                "Projection operator: \"krstic\" (with boundary layer, the paper) or \"radial-shrink\" (the published code).";
-            post_step_clamp: bool = true, $crate::fields::Check::Any, "Rescale theta back onto |theta|^2 = theta_bar^2 + eps after a step that overshoots.";
-            published_step_count: bool = false, $crate::fields::Check::Any, "Run round(t_f / dt) - 1 updates instead of round(t_f / dt) (the published loop).";
-            adaptive_substeps: usize = 0, $crate::fields::Check::Count(0, 20),
-                "Adaptive step: a step whose local stiffness test fails is split into up to 2^adaptive_substeps equal sub-steps, the Wiener increment refined by a Brownian bridge from its own stream (0: the fixed step dt; docs/model.md section 4).";
-            noise_stream: $crate::randomness::NoiseStream = $crate::randomness::NoiseStream::Sequential, $crate::fields::Check::Any,
-                "The Wiener increments' generator: \"sequential\" (one normal after another: the default, and every figure recorded before the lanes stream) or \"lanes\" (eight lanes drawn several at a time: the same distribution, other numbers, the normals 1.8 to 2.6 times as fast; docs/model.md section 5).";
-            math_library: $crate::math::MathLibrary = $crate::math::MathLibrary::System, $crate::fields::Check::Any,
-                "Where sin, cos, exp, ln and tanh come from: \"system\" (the platform's libm: the default, and every recorded figure) or \"portable\" (the libm crate compiled into the engine: the same bits on every platform and CPU, other numbers than the system's; docs/model.md section 5).";
-            off_trajectory_after_update: Option<usize> = None, $crate::fields::Check::Any,
-                "Evaluate off_rms with the weights after this many updates instead of the final ones (the published script: 5500).";
-            off_trajectory_box: (f64, f64) = (-0.5, 0.5), $crate::fields::Check::Any,
-                "The box [low, high]^n of the off-trajectory points low + (high - low) RandomState(42).rand(n, 90).T.";
-            // -- divergence and the certificate (docs/model.md section 3)
-            state_bound: f64 = 1e3, $crate::fields::Check::Positive(1e150), "A run diverges when |x| exceeds this bound (or anything stops being finite).";
-            certificate_rate: f64 = 2.5e-4, $crate::fields::Check::Positive(1e9), "The chosen decay rate b2 > 0 of the gain condition.";
-            certificate_scope: $crate::robust::CertificateScope = $crate::robust::CertificateScope::Nominal, $crate::fields::Check::Any,
-                "Which certificate the shield and the margins use: \"nominal\" (the paper's theorem for the nominal loop: every v0 task) or \"extended\" (the theorem re-derived under the configured scenario ingredients and modifications, docs/model.md section 8.4).";
+            @block network: NetworkConfig {
+                activation: $crate::network::Activation = $crate::network::Activation::Swish, $crate::fields::Check::Any,
+                    "Hidden-layer activation of eq. (DNN): \"swish\" (the paper) or \"tanh\" (the published code).";
+                hidden_layers: usize = 9, $crate::fields::Check::Count(0, 64), "Number of hidden layers k of eq. (DNN).";
+                width: usize = 10, $crate::fields::Check::Count(1, 4096), "Neurons per hidden layer L1 = ... = Lk.";
+            }
+            // -- the controller and the update law (eq. controller, eq. Developed Lb-ThNN), with the conventions the published-code preset changes (docs/model.md section 2)
+            @block law: UpdateLawConfig {
+                k_e: f64 = 100.0, $crate::fields::Check::Positive(1e9), "Control gain ke of eq. (controller) (1/s).";
+                gamma: f64 = 1.0, $crate::fields::Check::Positive(1e9), "Learning rate gamma of eq. (Developed Lb-ThNN).";
+                sigma: f64 = 0.001, $crate::fields::Check::Range(0.0, 1e9), "Forgetting factor sigma of eq. (Developed varrho).";
+                theta_bar: f64 = 100.0, $crate::fields::Check::Positive(1e150), "Projection radius theta_bar (eq. projection definition).";
+                eps_rel: f64 = 0.1, $crate::fields::Check::Positive(1e6), "Boundary-layer width relative to theta_bar^2: eps = eps_rel theta_bar^2.";
+                feedforward: $crate::config::Feedforward = $crate::config::Feedforward::Analytic, $crate::fields::Check::Any,
+                    "Desired trajectory and feed-forward: \"analytic\" (x_d and x_d' from the reference) or \"integrated\" (the published code).";
+                ito_compensation: bool = true, $crate::fields::Check::Any, "Include -1/2 (p+1) gamma kT mu in eq. (controller).";
+                weight_noise: bool = true, $crate::fields::Check::Any, "Include the diffusion gamma sqrt(kT T) dW in the update law (false, with kT > 0: the deterministic loop that keeps the Ito compensation gain, an ablation).";
+                adaptation_gradient: bool = true, $crate::fields::Check::Any, "Include Phi'^T e in the drift of the update law (the published script's gradient is identically zero).";
+                mu_gradient_scale: f64 = 1.0, $crate::fields::Check::Range(0.0, 1e6), "Factor on (dmu/dtheta)^T e in the drift: 1 in the paper, 1/2 in the published code.";
+                projection: $crate::projection::ProjectionKind = $crate::projection::ProjectionKind::Krstic, $crate::fields::Check::Any,
+                    "Projection operator: \"krstic\" (with boundary layer, the paper) or \"radial-shrink\" (the published code).";
+                post_step_clamp: bool = true, $crate::fields::Check::Any, "Rescale theta back onto |theta|^2 = theta_bar^2 + eps after a step that overshoots.";
+            }
+            // -- the numerics: the step, the run's length, the generators, the math library, divergence (docs/model.md sections 3-5)
+            @block numerics: NumericsConfig {
+                dt: f64 = 1e-4, $crate::fields::Check::Positive(1.0), "Euler-Maruyama step dt (s).";
+                t_f: f64 = 30.0, $crate::fields::Check::Positive(1e7), "Final time t_f (s).";
+                published_step_count: bool = false, $crate::fields::Check::Any, "Run round(t_f / dt) - 1 updates instead of round(t_f / dt) (the published loop).";
+                adaptive_substeps: usize = 0, $crate::fields::Check::Count(0, 20),
+                    "Adaptive step: a step whose local stiffness test fails is split into up to 2^adaptive_substeps equal sub-steps, the Wiener increment refined by a Brownian bridge from its own stream (0: the fixed step dt; docs/model.md section 4).";
+                noise_stream: $crate::randomness::NoiseStream = $crate::randomness::NoiseStream::Sequential, $crate::fields::Check::Any,
+                    "The Wiener increments' generator: \"sequential\" (one normal after another: the default, and every figure recorded before the lanes stream) or \"lanes\" (eight lanes drawn several at a time: the same distribution, other numbers, the normals 1.8 to 2.6 times as fast; docs/model.md section 5).";
+                math_library: $crate::math::MathLibrary = $crate::math::MathLibrary::System, $crate::fields::Check::Any,
+                    "Where sin, cos, exp, ln and tanh come from: \"system\" (the platform's libm: the default, and every recorded figure) or \"portable\" (the libm crate compiled into the engine: the same bits on every platform and CPU, other numbers than the system's; docs/model.md section 5).";
+                state_bound: f64 = 1e3, $crate::fields::Check::Positive(1e150), "A run diverges when |x| exceeds this bound (or anything stops being finite).";
+            }
+            // -- the temperature action of a whole run (eq. general form of varsigma, eq. Temperature law); an environment chooses its own per interval
+            @block run_action: RunAction {
+                k_t: f64 = 0.03, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature gain kT (0 switches the noise and the Ito compensation off).";
+                c0: f64 = 9.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: constant part c0 of mu = e (c0 + cx |x|^2 + ctheta |theta|^2 + ce |e|^2).";
+                cx: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: state part cx.";
+                ctheta: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: weight part ctheta.";
+                ce: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: error part ce.";
+            }
+            // -- the off-trajectory metric (docs/model.md section 3)
+            @block metrics: MetricsConfig {
+                off_trajectory_after_update: Option<usize> = None, $crate::fields::Check::Any,
+                    "Evaluate off_rms with the weights after this many updates instead of the final ones (the published script: 5500).";
+                off_trajectory_box: (f64, f64) = (-0.5, 0.5), $crate::fields::Check::Any,
+                    "The box [low, high]^n of the off-trajectory points low + (high - low) RandomState(42).rand(n, 90).T.";
+            }
+            // -- the certificate (docs/model.md sections 3 and 8.4)
+            @block certificate: CertificateConfig {
+                certificate_rate: f64 = 2.5e-4, $crate::fields::Check::Positive(1e9), "The chosen decay rate b2 > 0 of the gain condition.";
+                certificate_scope: $crate::robust::CertificateScope = $crate::robust::CertificateScope::Nominal, $crate::fields::Check::Any,
+                    "Which certificate the shield and the margins use: \"nominal\" (the paper's theorem for the nominal loop: every v0 task) or \"extended\" (the theorem re-derived under the configured scenario ingredients and modifications, docs/model.md section 8.4).";
+            }
             // -- robust modifications of the update law and anti-windup (docs/model.md section 8), each off by default
-            anti_windup: $crate::robust::AntiWindup = $crate::robust::AntiWindup::Off, $crate::fields::Check::Any,
-                "Anti-windup under u_max: \"off\" (the paper's law), \"freeze\" (no Phi'^T e in a saturated step), \"augmented\" (the adaptation and the law use e - e_D with e_D' = -g e_D + (u_sat - u_cmd), g = ke + 1/2 (p+1) gamma kT c the loop's gain) or \"augmented-freeze\" (both).";
-            dead_zone: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
-                "Dead zone: no update of theta in a step whose adaptation error |e| is below this width (0: none).";
-            e_modification: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9),
-                "e-modification: the leakage -sigma theta becomes -(sigma + e_modification |e|) theta (0: the paper's).";
+            @block robust: RobustConfig {
+                anti_windup: $crate::robust::AntiWindup = $crate::robust::AntiWindup::Off, $crate::fields::Check::Any,
+                    "Anti-windup under u_max: \"off\" (the paper's law), \"freeze\" (no Phi'^T e in a saturated step), \"augmented\" (the adaptation and the law use e - e_D with e_D' = -g e_D + (u_sat - u_cmd), g = ke + 1/2 (p+1) gamma kT c the loop's gain) or \"augmented-freeze\" (both).";
+                dead_zone: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
+                    "Dead zone: no update of theta in a step whose adaptation error |e| is below this width (0: none).";
+                e_modification: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9),
+                    "e-modification: the leakage -sigma theta becomes -(sigma + e_modification |e|) theta (0: the paper's).";
+            }
             // -- the scenario ingredients (docs/model.md section 6) append their rows: crate::scenario_fields!
         } $($rest)* }
     };
 }
 
-/// Builds [`Config`] and its access by name from the rows of [`config_fields!`]: the run's own
-/// rows as fields of [`Config`], each scenario ingredient's rows (`@part: State, Block { rows }`)
-/// as its block in [`Config::scenario`].
+/// Generates the run's blocks from their rows (`@block name: Type { rows }`): a struct per block,
+/// one public field per row, defaulting to the rows' table values.
+macro_rules! define_run_blocks {
+    ($(@block $block:ident: $Block:ident {
+        $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
+    })*) => {
+        $(
+            #[doc = concat!("The run's `", stringify!($block), "` block of the configuration: its rows of the table ([`config_fields!`]).")]
+            #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+            pub struct $Block {
+                $(#[doc = $doc] pub $name: $ty,)*
+            }
+
+            impl Default for $Block {
+                /// Every field at its table value (the paper preset).
+                fn default() -> Self {
+                    Self { $($name: $default,)* }
+                }
+            }
+        )*
+    };
+}
+
+crate::run_fields! { define_run_blocks {} }
+
+impl RunAction {
+    /// The action these fields describe: `kT` and the temperature law's coefficients.
+    pub fn action(&self) -> Action {
+        Action { k_t: self.k_t, law: TemperatureLaw { c0: self.c0, cx: self.cx, ctheta: self.ctheta, ce: self.ce } }
+    }
+
+    /// The fields of `action`.
+    pub fn of(action: &Action) -> Self {
+        let TemperatureLaw { c0, cx, ctheta, ce } = action.law;
+        Self { k_t: action.k_t, c0, cx, ctheta, ce }
+    }
+}
+
+/// Builds [`Config`] and its access by name from the rows of [`config_fields!`]: the plant's and
+/// its parameters' rows as plain fields, each run block (`@block name: Type { rows }`) as a field
+/// of its own, and each scenario ingredient's block (`@scenario part: State, Block { rows }`) in
+/// [`Config::scenario`]. The flat names users set reach every row.
 macro_rules! define_config {
     (
         $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
-        $(@$part:ident: $State:ident, $Block:ident {
+        $(@block $block:ident: $Block:ident {
+            $($bname:ident: $bty:ty = $bdefault:expr, $bcheck:expr, $bdoc:literal;)*
+        })*
+        $(@scenario $part:ident: $State:ident, $PartBlock:ident {
             $($pname:ident: $pty:ty = $pdefault:expr, $pcheck:expr, $pdoc:literal;)*
         })*
     ) => {
         /// Everything that defines a closed loop except the seed, the initial weights and the
-        /// actions an environment chooses. One field per row of [`config_fields!`]; the scenario
-        /// ingredients' rows are their blocks in `scenario`.
+        /// actions an environment chooses: the plant and its parameters, one block per part of the
+        /// run, and the scenario ingredients' blocks. One field per row of [`config_fields!`].
         #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
         pub struct Config {
             $(#[doc = $doc] pub $name: $ty,)*
+            $(#[doc = concat!("The `", stringify!($block), "` block.")] pub $block: $Block,)*
             /// The scenario ingredients' blocks (`docs/model.md`, section 6), each owned by its
             /// ingredient's module.
             pub scenario: ScenarioConfig,
@@ -157,21 +215,25 @@ macro_rules! define_config {
             /// Every field: name, kind and meaning, in table order.
             pub const FIELDS: &'static [FieldInfo] = &[
                 $(FieldInfo { name: stringify!($name), kind: <$ty as Field>::KIND, doc: $doc },)*
+                $($(FieldInfo { name: stringify!($bname), kind: <$bty as Field>::KIND, doc: $bdoc },)*)*
                 $($(FieldInfo { name: stringify!($pname), kind: <$pty as Field>::KIND, doc: $pdoc },)*)*
             ];
 
             /// The names of every field, comma-separated (for error messages).
-            const NAMES: &'static str = concat!($(stringify!($name), ", ",)* $($(stringify!($pname), ", ",)*)*);
+            const NAMES: &'static str = concat!(
+                $(stringify!($name), ", ",)* $($(stringify!($bname), ", ",)*)* $($(stringify!($pname), ", ",)*)*
+            );
 
             /// The paper preset: every field at its table value.
             pub fn paper() -> Self {
-                Self { $($name: $default,)* scenario: ScenarioConfig::default() }
+                Self { $($name: $default,)* $($block: $Block::default(),)* scenario: ScenarioConfig::default() }
             }
 
             /// The value of field `name`, or `None` for an unknown name.
             pub fn get(&self, name: &str) -> Option<Value> {
                 match name {
                     $(stringify!($name) => Some(self.$name.to_value()),)*
+                    $($(stringify!($bname) => Some(self.$block.$bname.to_value()),)*)*
                     $($(stringify!($pname) => Some(self.scenario.$part.$pname.to_value()),)*)*
                     _ => None,
                 }
@@ -180,6 +242,9 @@ macro_rules! define_config {
             fn set_field(&mut self, name: &str, value: Value) -> Result<()> {
                 match name {
                     $(stringify!($name) => self.$name = <$ty as Field>::from_value(stringify!($name), value)?,)*
+                    $($(stringify!($bname) => {
+                        self.$block.$bname = <$bty as Field>::from_value(stringify!($bname), value)?
+                    })*)*
                     $($(stringify!($pname) => {
                         self.scenario.$part.$pname = <$pty as Field>::from_value(stringify!($pname), value)?
                     })*)*
@@ -194,6 +259,7 @@ macro_rules! define_config {
 
             fn check_fields(&self) -> Result<()> {
                 $(Field::check(&self.$name, stringify!($name), $check)?;)*
+                $($(Field::check(&self.$block.$bname, stringify!($bname), $bcheck)?;)*)*
                 $($(Field::check(&self.scenario.$part.$pname, stringify!($pname), $pcheck)?;)*)*
                 Ok(())
             }
@@ -201,6 +267,7 @@ macro_rules! define_config {
             fn table_value(name: &str) -> Option<Value> {
                 match name {
                     $(stringify!($name) => Some(Field::to_value(&{ let v: $ty = $default; v })),)*
+                    $($(stringify!($bname) => Some(Field::to_value(&{ let v: $bty = $bdefault; v })),)*)*
                     $($(stringify!($pname) => Some(Field::to_value(&{ let v: $pty = $pdefault; v })),)*)*
                     _ => None,
                 }
@@ -227,19 +294,21 @@ impl Config {
 
     /// The published-code preset (`docs/model.md` section 2, items 1-8 and 11-12).
     pub fn published_code() -> Self {
+        let paper = Self::paper();
         Self {
-            activation: Activation::Tanh,
-            dt: 0.005,
-            feedforward: Feedforward::Integrated,
-            ito_compensation: false,
-            adaptation_gradient: false,
-            mu_gradient_scale: 0.5,
-            projection: ProjectionKind::RadialShrink,
-            post_step_clamp: false,
-            published_step_count: true,
-            off_trajectory_after_update: Some(5500),
-            off_trajectory_box: (0.0, 0.5),
-            ..Self::paper()
+            network: NetworkConfig { activation: Activation::Tanh, ..paper.network },
+            law: UpdateLawConfig {
+                feedforward: Feedforward::Integrated,
+                ito_compensation: false,
+                adaptation_gradient: false,
+                mu_gradient_scale: 0.5,
+                projection: ProjectionKind::RadialShrink,
+                post_step_clamp: false,
+                ..paper.law
+            },
+            numerics: NumericsConfig { dt: 0.005, published_step_count: true, ..paper.numerics },
+            metrics: MetricsConfig { off_trajectory_after_update: Some(5500), off_trajectory_box: (0.0, 0.5) },
+            ..paper
         }
     }
 
@@ -263,15 +332,14 @@ impl Config {
         Ok(())
     }
 
-    /// The action of a whole run (`k_t` and the law coefficients).
+    /// The action of a whole run (its `run_action` block).
     pub fn action(&self) -> Action {
-        Action { k_t: self.k_t, law: TemperatureLaw { c0: self.c0, cx: self.cx, ctheta: self.ctheta, ce: self.ce } }
+        self.run_action.action()
     }
 
     /// Sets the action of a whole run.
     pub fn set_action(&mut self, action: &Action) {
-        self.k_t = action.k_t;
-        (self.c0, self.cx, self.ctheta, self.ce) = (action.law.c0, action.law.cx, action.law.ctheta, action.law.ce);
+        self.run_action = RunAction::of(action);
     }
 
     /// The plant's dimension `n`.
@@ -280,41 +348,41 @@ impl Config {
     }
 
     /// The network's shape: input and output of the plant's dimension.
-    pub fn network(&self) -> NetworkShape {
+    pub fn network_shape(&self) -> NetworkShape {
         let n = self.dimension();
         NetworkShape {
             input: n,
-            hidden_layers: self.hidden_layers,
-            width: self.width,
+            hidden_layers: self.network.hidden_layers,
+            width: self.network.width,
             output: n,
-            activation: self.activation,
+            activation: self.network.activation,
         }
     }
 
     /// The robust modifications of the update law (`docs/model.md`, section 8).
     pub fn modifications(&self) -> crate::robust::Modifications {
-        crate::robust::Modifications::new(self.anti_windup, self.dead_zone, self.e_modification)
+        crate::robust::Modifications::new(self.robust.anti_windup, self.robust.dead_zone, self.robust.e_modification)
     }
 
     /// Boundary-layer width `eps = eps_rel theta_bar^2`.
     pub fn eps(&self) -> f64 {
-        self.eps_rel * self.theta_bar * self.theta_bar
+        self.law.eps_rel * self.law.theta_bar * self.law.theta_bar
     }
 
     /// `r = sqrt(theta_bar^2 + eps)`, the radius `theta` never leaves.
     pub fn weight_radius(&self) -> f64 {
-        (self.theta_bar * self.theta_bar + self.eps()).sqrt()
+        (self.law.theta_bar * self.law.theta_bar + self.eps()).sqrt()
     }
 
     /// Number of parameters `p`.
     pub fn parameter_count(&self) -> usize {
-        self.network().parameter_count()
+        self.network_shape().parameter_count()
     }
 
     /// Number of Euler-Maruyama steps of a whole run.
     pub fn steps(&self) -> usize {
-        let n = (self.t_f / self.dt).round() as usize;
-        if self.published_step_count {
+        let n = (self.numerics.t_f / self.numerics.dt).round() as usize;
+        if self.numerics.published_step_count {
             n.saturating_sub(1)
         } else {
             n
@@ -324,27 +392,27 @@ impl Config {
     /// Checks every field against its row of the table, then the conditions between fields.
     pub fn validate(&self) -> Result<()> {
         self.check_fields()?;
-        self.network().validate()?;
-        let steps = (self.t_f / self.dt).round();
+        self.network_shape().validate()?;
+        let steps = (self.numerics.t_f / self.numerics.dt).round();
         if steps > 1e12 {
             return Err(EngineError::OutOfRange {
                 field: "t_f",
-                value: self.t_f,
-                allowed: format!("at most 1e12 steps of dt = {}", self.dt),
+                value: self.numerics.t_f,
+                allowed: format!("at most 1e12 steps of dt = {}", self.numerics.dt),
             });
         }
         if self.steps() == 0 {
             return Err(EngineError::OutOfRange {
                 field: "t_f",
-                value: self.t_f,
-                allowed: format!("at least one step of dt = {}", self.dt),
+                value: self.numerics.t_f,
+                allowed: format!("at least one step of dt = {}", self.numerics.dt),
             });
         }
         self.check_initial_state(&self.x0)?;
-        let (low, high) = self.off_trajectory_box;
+        let (low, high) = self.metrics.off_trajectory_box;
         crate::error::check_range("off_trajectory_box.low", low, -1e6, 1e6)?;
         crate::error::check_range("off_trajectory_box.high", high, low, 1e6)?;
-        if let Some(update) = self.off_trajectory_after_update {
+        if let Some(update) = self.metrics.off_trajectory_after_update {
             if update > self.steps() {
                 return Err(EngineError::CountOutOfRange {
                     field: "off_trajectory_after_update",
@@ -353,17 +421,17 @@ impl Config {
                 });
             }
         }
-        if self.adaptive_substeps > 0 && self.feedforward == Feedforward::Integrated {
+        if self.numerics.adaptive_substeps > 0 && self.law.feedforward == Feedforward::Integrated {
             return Err(EngineError::CountOutOfRange {
                 field: "adaptive_substeps",
-                value: self.adaptive_substeps,
+                value: self.numerics.adaptive_substeps,
                 allowed: "0 with feedforward = \"integrated\" (the published code's loop keeps its fixed step)".into(),
             });
         }
-        if self.adaptive_substeps > 0 && self.modifications().augmented() {
+        if self.numerics.adaptive_substeps > 0 && self.modifications().augmented() {
             return Err(EngineError::CountOutOfRange {
                 field: "adaptive_substeps",
-                value: self.adaptive_substeps,
+                value: self.numerics.adaptive_substeps,
                 allowed:
                     "0 with anti_windup = \"augmented\" (the augmented error's filter is stepped with the fixed step)"
                         .into(),
@@ -380,11 +448,11 @@ impl Config {
         crate::error::check_length("x0", x0, self.dimension())?;
         check_finite("x0", x0)?;
         let norm = x0.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm > self.state_bound {
+        if norm > self.numerics.state_bound {
             return Err(EngineError::OutOfRange {
                 field: "x0",
                 value: norm,
-                allowed: format!("|x0| <= state_bound = {}", self.state_bound),
+                allowed: format!("|x0| <= state_bound = {}", self.numerics.state_bound),
             });
         }
         Ok(())
@@ -392,7 +460,7 @@ impl Config {
 
     /// What the scenario's hooks need from the run's numerics.
     pub fn scenario_numerics(&self) -> crate::scenario::Numerics {
-        crate::scenario::Numerics { dt: self.dt, math: self.math_library }
+        crate::scenario::Numerics { dt: self.numerics.dt, math: self.numerics.math_library }
     }
 
     /// The scenario's conditions on the other blocks: drawn initial states inside the state
@@ -400,15 +468,15 @@ impl Config {
     fn check_scenario_against_the_other_blocks(&self) -> Result<()> {
         let n = self.dimension() as f64;
         let reach = self.x0.iter().map(|v| v * v).sum::<f64>().sqrt() + self.scenario.initial.x0_spread * n.sqrt();
-        if reach > self.state_bound {
+        if reach > self.numerics.state_bound {
             return Err(EngineError::OutOfRange {
                 field: "x0_spread",
                 value: self.scenario.initial.x0_spread,
-                allowed: format!("|x0| + x0_spread sqrt(n) <= state_bound = {}", self.state_bound),
+                allowed: format!("|x0| + x0_spread sqrt(n) <= state_bound = {}", self.numerics.state_bound),
             });
         }
         let switching = &self.scenario.switching;
-        if switching.reference_switch_rate > 0.0 && self.feedforward == Feedforward::Integrated {
+        if switching.reference_switch_rate > 0.0 && self.law.feedforward == Feedforward::Integrated {
             return Err(EngineError::OutOfRange {
                 field: "reference_switch_rate",
                 value: switching.reference_switch_rate,
@@ -454,7 +522,7 @@ impl PlantConfig for Config {
     }
 
     fn math_library(&self) -> MathLibrary {
-        self.math_library
+        self.numerics.math_library
     }
 }
 
@@ -474,14 +542,56 @@ mod tests {
     #[test]
     fn bad_fields_are_named() {
         let cases: Vec<(Config, &str)> = vec![
-            (Config { dt: -1.0, ..Config::paper() }, "dt"),
-            (Config { k_e: f64::NAN, ..Config::paper() }, "k_e"),
-            (Config { sigma: -0.1, ..Config::paper() }, "sigma"),
-            (Config { theta_bar: 0.0, ..Config::paper() }, "theta_bar"),
+            (
+                {
+                    let mut changed = Config::paper();
+                    changed.numerics.dt = -1.0;
+                    changed
+                },
+                "dt",
+            ),
+            (
+                {
+                    let mut changed = Config::paper();
+                    changed.law.k_e = f64::NAN;
+                    changed
+                },
+                "k_e",
+            ),
+            (
+                {
+                    let mut changed = Config::paper();
+                    changed.law.sigma = -0.1;
+                    changed
+                },
+                "sigma",
+            ),
+            (
+                {
+                    let mut changed = Config::paper();
+                    changed.law.theta_bar = 0.0;
+                    changed
+                },
+                "theta_bar",
+            ),
             (Config { x0: vec![f64::INFINITY, 0.0, 0.0, 0.0, 0.0], ..Config::paper() }, "x0"),
             (Config { x0: vec![0.0; 3], ..Config::paper() }, "x0"),
-            (Config { width: 0, ..Config::paper() }, "width"),
-            (Config { c0: -1.0, ..Config::paper() }, "c0"),
+            (
+                {
+                    let mut changed = Config::paper();
+                    changed.network.width = 0;
+                    changed
+                },
+                "width",
+            ),
+            (
+                {
+                    let mut changed = Config::paper();
+                    changed.run_action.c0 = -1.0;
+                    changed
+                },
+                "c0",
+            ),
             (Config { lorenz_rho: 35.0, ..Config::paper() }, "lorenz_rho"),
         ];
         for (config, field) in cases {
@@ -505,7 +615,7 @@ mod tests {
         assert_eq!(config.x0, vec![0.5, 5.5, 25.5]);
         config.set("lorenz_rho", Value::Real(35.0)).unwrap();
         assert!(config.validate().is_ok());
-        assert_eq!(config.network().input, 3);
+        assert_eq!(config.network_shape().input, 3);
         assert_eq!(config.parameter_count(), 4 * 10 + 8 * 110 + 11 * 3);
     }
 }

@@ -21,7 +21,7 @@ pub fn initial_weights_torch_layout() -> Vec<f64> {
 
 /// The published initial weights in the canonical layout of the paper's network.
 pub fn initial_weights() -> Vec<f64> {
-    let network = Network::new(Config::published_code().network()).expect("the paper's network");
+    let network = Network::new(Config::published_code().network_shape()).expect("the paper's network");
     network.from_torch_layout(&initial_weights_torch_layout()).expect("995 values")
 }
 

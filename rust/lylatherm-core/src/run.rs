@@ -187,7 +187,7 @@ pub struct RunResult {
 /// The configured off-trajectory points of `config`, `90 x n` row-major
 /// (see [`Config::off_trajectory_box`]).
 pub fn default_off_trajectory_points(config: &Config) -> Vec<f64> {
-    let (low, high) = config.off_trajectory_box;
+    let (low, high) = config.metrics.off_trajectory_box;
     let n = config.dimension();
     let raw = numpy_legacy_uniform(OFF_TRAJECTORY_SEED, n * OFF_TRAJECTORY_POINTS);
     let mut points = vec![0.0; n * OFF_TRAJECTORY_POINTS];
@@ -218,7 +218,7 @@ fn validate_spec(spec: &RunSpec, p: usize) -> Result<()> {
             });
         }
         check_finite("off_trajectory_points", points)?;
-        crate::simulation::check_points_in_bound(points, n, spec.config.state_bound)?;
+        crate::simulation::check_points_in_bound(points, n, spec.config.numerics.state_bound)?;
     }
     if spec.record_stride == Some(0) {
         return Err(EngineError::CountOutOfRange { field: "record_stride", value: 0, allowed: "[1, inf)".into() });

@@ -10,9 +10,9 @@ use lylatherm_core::{run, Case, Config, EngineError, InitialWeights, RunSpec, Si
 fn paper(case: Case, t_f: f64, dt: f64, depth: usize) -> Config {
     let mut config = Config::paper();
     config.set_action(&case.action(0.03));
-    config.t_f = t_f;
-    config.dt = dt;
-    config.adaptive_substeps = depth;
+    config.numerics.t_f = t_f;
+    config.numerics.dt = dt;
+    config.numerics.adaptive_substeps = depth;
     config
 }
 
@@ -69,11 +69,11 @@ fn a_split_step_is_two_half_steps_along_the_brownian_bridge() {
     let (dt, t_f, seed) = (8e-3, 0.2, 3);
     let mut config = Config::paper();
     config.set_action(&Case::S2.action(0.03));
-    config.t_f = t_f;
-    config.dt = dt;
-    config.adaptation_gradient = false;
-    config.ito_compensation = false;
-    config.adaptive_substeps = 4;
+    config.numerics.t_f = t_f;
+    config.numerics.dt = dt;
+    config.law.adaptation_gradient = false;
+    config.law.ito_compensation = false;
+    config.numerics.adaptive_substeps = 4;
     let split = run(&RunSpec::new(config.clone(), seed)).unwrap();
     let steps = config.steps();
     assert!(split.metrics.divergence.is_none(), "{:?}", split.metrics.divergence);
@@ -92,8 +92,8 @@ fn a_split_step_is_two_half_steps_along_the_brownian_bridge() {
         increments.extend(second);
     }
     let mut fine_config = config.clone();
-    fine_config.dt = dt / 2.0;
-    fine_config.adaptive_substeps = 0;
+    fine_config.numerics.dt = dt / 2.0;
+    fine_config.numerics.adaptive_substeps = 0;
     let weights = InitialWeights::Explicit(split.initial_weights.clone());
     let mut fine = Simulation::new(fine_config.clone(), seed, weights).unwrap();
     fine.advance(2 * steps, &fine_config.action(), Some(&increments), &mut ()).unwrap();
@@ -105,7 +105,7 @@ fn a_split_step_is_two_half_steps_along_the_brownian_bridge() {
     assert!(weights_error < 1e-9 && state_error < 1e-9, "weights {weights_error}, x {state_error}");
     // and the split is not a no-op: the coarse fixed step differs
     let mut fixed_config = config.clone();
-    fixed_config.adaptive_substeps = 0;
+    fixed_config.numerics.adaptive_substeps = 0;
     let fixed = run(&RunSpec::new(fixed_config, seed)).unwrap();
     assert!(relative(&fixed.final_weights, fine.weights()) > 1e-6);
 }
@@ -156,7 +156,7 @@ fn snapshots_carry_the_bridge_stream() {
 #[test]
 fn the_published_code_keeps_its_fixed_step() {
     let mut config = Config::published_code();
-    config.adaptive_substeps = 4;
+    config.numerics.adaptive_substeps = 4;
     let message = config.validate().unwrap_err();
     assert!(matches!(message, EngineError::CountOutOfRange { field: "adaptive_substeps", .. }));
     assert!(message.to_string().contains("integrated"));

@@ -6,7 +6,7 @@ use lylatherm_core::{InitialWeights, Simulation};
 
 fn config() -> Config {
     let mut config = Config::paper();
-    config.t_f = 0.05; // 500 steps
+    config.numerics.t_f = 0.05; // 500 steps
     config
 }
 

@@ -40,8 +40,20 @@ fn published_code_reproduces_table_1_row_s1() {
 #[test]
 fn paper_preset_s1_is_converged_in_dt() {
     let weights = common::published_weights();
-    let at =
-        |dt: f64| run(&spec(Config { dt, ..Config::paper() }, Case::S1, 0, Some(weights.clone()))).unwrap().metrics;
+    let at = |dt: f64| {
+        run(&spec(
+            {
+                let mut changed = Config::paper();
+                changed.numerics.dt = dt;
+                changed
+            },
+            Case::S1,
+            0,
+            Some(weights.clone()),
+        ))
+        .unwrap()
+        .metrics
+    };
     let (coarse, fine) = (at(1e-4), at(5e-5));
     for (name, a, b) in [
         ("rms_e", coarse.rms_e, fine.rms_e),
@@ -62,7 +74,13 @@ fn paper_preset_s1_is_converged_in_dt() {
 fn projection_keeps_theta_in_the_ball_under_heavy_noise() {
     let weights = common::published_weights(); // |theta| = 14.15
                                                // The Ito compensation off, so that the loop survives a kT far above the paper's.
-    let config = Config { theta_bar: 15.0, t_f: 5.0, ito_compensation: false, ..Config::paper() };
+    let config = {
+        let mut changed = Config::paper();
+        changed.law.theta_bar = 15.0;
+        changed.numerics.t_f = 5.0;
+        changed.law.ito_compensation = false;
+        changed
+    };
     let radius = config.weight_radius();
     let mut simulation = Simulation::new(config.clone(), 3, InitialWeights::Explicit(weights)).unwrap();
     let action = lylatherm_core::Action { k_t: 1.0, ..Case::S2.action(0.03) };
@@ -73,7 +91,7 @@ fn projection_keeps_theta_in_the_ball_under_heavy_noise() {
     worst = worst.max(simulation.weight_norm());
     assert!(interval.divergence.is_none(), "{interval:?}");
     assert!(worst <= radius * (1.0 + 1e-12), "max |theta| {worst} > {radius}");
-    assert!(worst > config.theta_bar, "the noise never reached the boundary layer: {worst}");
+    assert!(worst > config.law.theta_bar, "the noise never reached the boundary layer: {worst}");
     assert!(interval.totals.projected_steps > 0 && interval.totals.clamps > 0, "{:?}", interval.totals);
 }
 
@@ -82,7 +100,16 @@ fn bits(m: &lylatherm_core::RunMetrics) -> [u64; 5] {
 }
 
 fn short(case: Case, seed: u64) -> RunSpec {
-    spec(Config { t_f: 0.2, ..Config::paper() }, case, seed, None)
+    spec(
+        {
+            let mut changed = Config::paper();
+            changed.numerics.t_f = 0.2;
+            changed
+        },
+        case,
+        seed,
+        None,
+    )
 }
 
 #[test]
@@ -119,7 +146,7 @@ fn batch_equals_sequential_on_one_and_two_threads() {
 fn explicit_increments_and_chunked_stepping_reproduce_the_generator_run() {
     let base = short(Case::S4, 5);
     let reference = run(&base).unwrap();
-    let (steps, p, dt) = (base.config.steps(), 995, base.config.dt);
+    let (steps, p, dt) = (base.config.steps(), 995, base.config.numerics.dt);
     let mut rng = noise_stream(5);
     let increments: Vec<f64> = (0..steps * p)
         .map(|_| {
@@ -140,7 +167,11 @@ fn explicit_increments_and_chunked_stepping_reproduce_the_generator_run() {
 
 #[test]
 fn huge_gain_diverges_and_is_reported_with_its_step() {
-    let mut config = Config { t_f: 1.0, ..Config::paper() };
+    let mut config = {
+        let mut changed = Config::paper();
+        changed.numerics.t_f = 1.0;
+        changed
+    };
     config.set_action(&lylatherm_core::Action { k_t: 50.0, ..Case::S2.action(0.03) });
     let m = run(&RunSpec::new(config, 1)).unwrap().metrics;
     let d = m.divergence.expect("kT = 50 must diverge");
@@ -153,7 +184,12 @@ fn huge_gain_diverges_and_is_reported_with_its_step() {
 #[test]
 fn huge_initial_weights_diverge_without_nan() {
     let weights: Vec<f64> = common::published_weights().iter().map(|w| w * 1e4).collect();
-    let config = Config { theta_bar: 1e6, t_f: 1.0, ..Config::paper() };
+    let config = {
+        let mut changed = Config::paper();
+        changed.law.theta_bar = 1e6;
+        changed.numerics.t_f = 1.0;
+        changed
+    };
     let mut spec = spec(config, Case::S1, 0, Some(weights));
     spec.record_stride = Some(1);
     let result = run(&spec).unwrap();
@@ -170,7 +206,16 @@ fn huge_initial_weights_diverge_without_nan() {
 
 #[test]
 fn a_diverged_or_finished_run_refuses_to_advance_and_bad_input_changes_nothing() {
-    let mut simulation = Simulation::new(Config { t_f: 1e-3, ..Config::paper() }, 0, InitialWeights::Kaiming).unwrap();
+    let mut simulation = Simulation::new(
+        {
+            let mut changed = Config::paper();
+            changed.numerics.t_f = 1e-3;
+            changed
+        },
+        0,
+        InitialWeights::Kaiming,
+    )
+    .unwrap();
     let action = Case::S2.action(0.03);
     let bad = lylatherm_core::Action { k_t: -1.0, ..action };
     let before = simulation.clone();
@@ -207,11 +252,30 @@ fn initial_weights_are_checked() {
 fn an_interrupt_stops_a_run_within_a_few_thousand_steps() {
     use std::sync::atomic::AtomicBool;
     let interrupt = AtomicBool::new(true);
-    let mut simulation = Simulation::new(Config { t_f: 10.0, ..Config::paper() }, 0, InitialWeights::Kaiming).unwrap();
+    let mut simulation = Simulation::new(
+        {
+            let mut changed = Config::paper();
+            changed.numerics.t_f = 10.0;
+            changed
+        },
+        0,
+        InitialWeights::Kaiming,
+    )
+    .unwrap();
     let err = simulation.advance_interruptible(100_000, &Case::S2.action(0.03), None, &mut (), &interrupt).unwrap_err();
     assert_eq!(err, EngineError::Interrupted);
     assert!(simulation.step_index() < 5000 && simulation.totals().steps == simulation.step_index());
-    let specs = vec![RunSpec::new(Config { t_f: 1.0, ..Config::paper() }, 1); 3];
+    let specs = vec![
+        RunSpec::new(
+            {
+                let mut changed = Config::paper();
+                changed.numerics.t_f = 1.0;
+                changed
+            },
+            1
+        );
+        3
+    ];
     for r in lylatherm_core::run::run_batch_interruptible(&specs, 2, &interrupt) {
         assert_eq!(r.unwrap_err(), EngineError::Interrupted);
     }
@@ -219,7 +283,11 @@ fn an_interrupt_stops_a_run_within_a_few_thousand_steps() {
 
 #[test]
 fn an_empty_run_has_nan_metrics_and_its_divergence() {
-    let mut config = Config { t_f: 0.01, ..Config::paper() };
+    let mut config = {
+        let mut changed = Config::paper();
+        changed.numerics.t_f = 0.01;
+        changed
+    };
     config.set_action(&lylatherm_core::Action { k_t: 1e12, ..Case::S2.action(0.03) });
     let m = run(&RunSpec::new(config, 1)).unwrap().metrics;
     assert_eq!(m.steps, 0);
@@ -228,11 +296,26 @@ fn an_empty_run_has_nan_metrics_and_its_divergence() {
 
 #[test]
 fn huge_requests_are_refused_up_front() {
-    let mut spec = RunSpec::new(Config { t_f: 1e7, dt: 1e-4, ..Config::paper() }, 0);
+    let mut spec = RunSpec::new(
+        {
+            let mut changed = Config::paper();
+            changed.numerics.t_f = 1e7;
+            changed.numerics.dt = 1e-4;
+            changed
+        },
+        0,
+    );
     spec.record_stride = Some(1);
     let err = lylatherm_core::run::validate(&spec).unwrap_err().to_string();
     assert!(err.contains("needs") && err.contains("TiB") && err.contains("limit of 4.0 GiB"), "{err}");
-    let mut points = RunSpec::new(Config { t_f: 0.01, ..Config::paper() }, 0);
+    let mut points = RunSpec::new(
+        {
+            let mut changed = Config::paper();
+            changed.numerics.t_f = 0.01;
+            changed
+        },
+        0,
+    );
     points.off_trajectory_points = Some(Arc::from(vec![1e155; 15]));
     let err = lylatherm_core::run::validate(&points).unwrap_err().to_string();
     assert!(err.starts_with("off_trajectory_points = 2.236") && err.contains("e155"), "{err}");

@@ -36,7 +36,11 @@ fn check_component(name: &str, f: impl Fn(MathLibrary, &[f64; 5]) -> Vec<f64>) {
 
 #[test]
 fn each_component_takes_its_functions_from_the_field() {
-    let with = |math: MathLibrary| Config { math_library: math, ..Config::paper() };
+    let with = |math: MathLibrary| {
+        let mut changed = Config::paper();
+        changed.numerics.math_library = math;
+        changed
+    };
     check_component("paper plant f(x)", |m, x| {
         PaperPlant::from_config(&with(m)).drift(&Vector::<5>::from_row_slice(x)).as_slice().to_vec()
     });
@@ -54,7 +58,7 @@ fn each_component_takes_its_functions_from_the_field() {
 }
 
 fn run(mut config: Config, math: MathLibrary, case: Case, steps: usize) -> Simulation {
-    config.math_library = math;
+    config.numerics.math_library = math;
     config.validate().unwrap();
     let mut s = Simulation::new(config, 11, InitialWeights::Kaiming).unwrap();
     s.advance(steps, &case.action(0.05), None, &mut ()).unwrap();
@@ -76,12 +80,25 @@ fn same_bits(a: &Simulation, b: &Simulation) -> bool {
 
 #[test]
 fn whole_runs_follow_the_field() {
-    let mut lorenz = Config { t_f: 0.2, ..Config::paper() };
+    let mut lorenz = {
+        let mut changed = Config::paper();
+        changed.numerics.t_f = 0.2;
+        changed
+    };
     lorenz.set("plant", Value::Name(PlantKind::Lorenz.name().into())).unwrap();
     let configs = [
-        ("paper", Config { t_f: 0.2, ..Config::paper() }),
+        ("paper", {
+            let mut changed = Config::paper();
+            changed.numerics.t_f = 0.2;
+            changed
+        }),
         ("lorenz", lorenz),
-        ("published-code (tanh)", Config { t_f: 0.2, off_trajectory_after_update: None, ..Config::published_code() }),
+        ("published-code (tanh)", {
+            let mut changed = Config::published_code();
+            changed.numerics.t_f = 0.2;
+            changed.metrics.off_trajectory_after_update = None;
+            changed
+        }),
     ];
     for (name, config) in configs {
         // Deterministic (S1) and short: the two libraries' runs part by rounding only.
@@ -95,16 +112,20 @@ fn whole_runs_follow_the_field() {
 
 #[test]
 fn the_default_is_the_system_library() {
-    assert_eq!(Config::paper().math_library, MathLibrary::System);
-    assert_eq!(Config::published_code().math_library, MathLibrary::System);
+    assert_eq!(Config::paper().numerics.math_library, MathLibrary::System);
+    assert_eq!(Config::published_code().numerics.math_library, MathLibrary::System);
 }
 
 #[test]
 fn a_portable_snapshot_continues_bit_for_bit() {
-    let config = Config { t_f: 0.2, ..Config::paper() };
+    let config = {
+        let mut changed = Config::paper();
+        changed.numerics.t_f = 0.2;
+        changed
+    };
     let mut straight = run(config.clone(), MathLibrary::Portable, Case::S2, 300);
     let mut restored = Simulation::from_snapshot(&straight.to_snapshot()).unwrap();
-    assert_eq!(restored.config().math_library, MathLibrary::Portable);
+    assert_eq!(restored.config().numerics.math_library, MathLibrary::Portable);
     for s in [&mut straight, &mut restored] {
         s.advance(300, &Case::S2.action(0.05), None, &mut ()).unwrap();
     }

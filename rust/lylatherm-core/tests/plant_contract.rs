@@ -16,7 +16,11 @@ use lylatherm_core::{run, run_batch, Case, Config, InitialWeights, RunSpec, Simu
 use rand::RngExt;
 
 fn config_of(kind: PlantKind, t_f: f64) -> Config {
-    let mut config = Config { t_f, ..Config::paper() };
+    let mut config = {
+        let mut changed = Config::paper();
+        changed.numerics.t_f = t_f;
+        changed
+    };
     config.set("plant", Value::Name(kind.name().into())).unwrap();
     config.validate().unwrap();
     config
@@ -34,7 +38,7 @@ fn the_registry_lists_every_plant_once_with_its_own_dimension_and_fields() {
         let config = config_of(kind, 0.01);
         assert_eq!(config.x0, kind.default_x0());
         assert_eq!(config.x0.len(), kind.dimension());
-        assert_eq!(config.network().input, kind.dimension());
+        assert_eq!(config.network_shape().input, kind.dimension());
         for field in kind.parameter_fields() {
             assert!(config.get(field).is_some(), "{kind:?}: {field} is no configuration field");
         }
@@ -82,7 +86,7 @@ fn the_drift_bound_holds_on_sampled_states() {
 fn the_stepper_integrates_the_plants_drift() {
     for &kind in PlantKind::ALL {
         let config = config_of(kind, 0.01);
-        let dt = config.dt;
+        let dt = config.numerics.dt;
         let mut records: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
         let mut s = Simulation::new(config.clone(), 4, InitialWeights::Kaiming).unwrap();
         s.advance(50, &Case::S2.action(0.05), None, &mut |r: &StepRecord<'_>| {

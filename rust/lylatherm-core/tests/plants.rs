@@ -8,7 +8,11 @@ use std::sync::atomic::AtomicBool;
 use lylatherm_core::{run, run_batch, Case, Config, InitialWeights, RunSpec, Shield, Simulation, SimulationBatch};
 
 fn lorenz(t_f: f64) -> Config {
-    let mut config = Config { t_f, ..Config::paper() };
+    let mut config = {
+        let mut changed = Config::paper();
+        changed.numerics.t_f = t_f;
+        changed
+    };
     config.set("plant", Value::Name("lorenz".into())).unwrap();
     config.validate().unwrap();
     config
@@ -56,7 +60,14 @@ fn a_lorenz_snapshot_continues_bit_identically_and_carries_the_plant() {
 /// run: the chatter of an interval includes the step across its start.
 #[test]
 fn effort_and_chatter_sums_equal_the_recorded_control_input() {
-    for config in [Config { t_f: 0.05, ..Config::paper() }, lorenz(0.05)] {
+    for config in [
+        {
+            let mut changed = Config::paper();
+            changed.numerics.t_f = 0.05;
+            changed
+        },
+        lorenz(0.05),
+    ] {
         let action = Case::S2.action(0.1);
         let n = config.dimension();
         let mut recording = Recording::with_capacity(1, n, config.steps());
@@ -83,7 +94,11 @@ fn effort_and_chatter_sums_equal_the_recorded_control_input() {
 
 #[test]
 fn the_shield_is_decided_in_the_core() {
-    let config = Config { t_f: 0.05, ..Config::paper() };
+    let config = {
+        let mut changed = Config::paper();
+        changed.numerics.t_f = 0.05;
+        changed
+    };
     let limit = lylatherm_core::certificate::admissible_k_t(&config, &Case::S2.action(0.0).law);
     let too_much = lylatherm_core::Action { k_t: 10.0 * limit, ..Case::S2.action(0.0) };
     let mut clipped = Simulation::new(config.clone(), 1, InitialWeights::Kaiming).unwrap();

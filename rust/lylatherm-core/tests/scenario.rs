@@ -23,7 +23,11 @@ fn every_stream_of_a_run_is_its_own() {
 }
 
 fn everything_on() -> Config {
-    let mut c = Config { t_f: 0.2, ..Config::paper() };
+    let mut c = {
+        let mut changed = Config::paper();
+        changed.numerics.t_f = 0.2;
+        changed
+    };
     c.scenario.sensor.sensor_noise_std = 0.01;
     c.scenario.saturation.u_max = 120.0;
     c.scenario.disturbance.disturbance_rate = 20.0;

@@ -8,7 +8,12 @@ use lylatherm_core::randomness::NoiseStream;
 use lylatherm_core::{Case, Config, InitialWeights, PlantKind, Simulation};
 
 fn config(stream: NoiseStream, plant: PlantKind) -> Config {
-    let mut config = Config { t_f: 0.2, noise_stream: stream, ..Config::paper() };
+    let mut config = {
+        let mut changed = Config::paper();
+        changed.numerics.t_f = 0.2;
+        changed.numerics.noise_stream = stream;
+        changed
+    };
     config.set("plant", Value::Name(plant.name().into())).unwrap();
     config.validate().unwrap();
     config

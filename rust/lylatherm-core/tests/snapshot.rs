@@ -5,7 +5,7 @@ use lylatherm_core::{InitialWeights, Simulation};
 
 fn run() -> Simulation {
     let mut config = Config::paper();
-    config.t_f = 0.05;
+    config.numerics.t_f = 0.05;
     let mut s = Simulation::new(config, 9, InitialWeights::Kaiming).unwrap();
     s.advance(120, &Case::S4.action(0.03), None, &mut ()).unwrap();
     s
@@ -60,8 +60,13 @@ fn snapshot_layout_is_guarded_by_its_version() {
         (9, 0x5a25_0e72, 0x2d79_2049),
         (10, 0x729c_86b0, 0x81a7_fd04),
         (11, 0x8614_8c4e, 0x2cff_752a),
+        (12, 0x30da_1148, 0xc37e_ae58),
     ];
-    let mut everything = Config { t_f: 0.2, ..Config::paper() };
+    let mut everything = {
+        let mut changed = Config::paper();
+        changed.numerics.t_f = 0.2;
+        changed
+    };
     for (field, value) in [
         ("sensor_noise_std", 0.01),
         ("u_max", 120.0),
@@ -80,9 +85,15 @@ fn snapshot_layout_is_guarded_by_its_version() {
     everything.scenario.switching.reference_amplitude_range = (0.8, 1.2);
     everything.scenario.switching.reference_frequency_range = (0.8, 1.5);
     everything.scenario.initial.weight_scale_range = (0.8, 1.2);
-    everything.anti_windup = lylatherm_core::robust::AntiWindup::Augmented;
-    everything.e_modification = 0.1;
-    let mut lanes = Config { t_f: 0.2, adaptive_substeps: 3, off_trajectory_after_update: Some(50), ..Config::paper() };
+    everything.robust.anti_windup = lylatherm_core::robust::AntiWindup::Augmented;
+    everything.robust.e_modification = 0.1;
+    let mut lanes = {
+        let mut changed = Config::paper();
+        changed.numerics.t_f = 0.2;
+        changed.numerics.adaptive_substeps = 3;
+        changed.metrics.off_trajectory_after_update = Some(50);
+        changed
+    };
     lanes.set("noise_stream", lylatherm_core::fields::Value::Name("lanes".into())).unwrap();
     let crc = |config: Config| {
         let mut s = Simulation::new(config, 5, InitialWeights::Kaiming).unwrap();

@@ -75,7 +75,7 @@ pub fn certify(
 ) -> PyResult<PyCertificate> {
     let action = Action { k_t, law: law_from(law) };
     action.validate().or_py()?;
-    let bound = x_bound.unwrap_or(config.inner.state_bound);
+    let bound = x_bound.unwrap_or(config.inner.numerics.state_bound);
     lylatherm_core::error::check_positive_bound("x_bound", bound).or_py()?;
     Ok(PyCertificate { inner: certify_with_bound(&config.inner, &action, bound) })
 }

@@ -60,7 +60,10 @@ pub struct PyConfig {
 macro_rules! config_class {
     (
         $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
-        $(@$part:ident: $State:ident, $Block:ident {
+        $(@block $block:ident: $Block:ident {
+            $($bname:ident: $bty:ty = $bdefault:expr, $bcheck:expr, $bdoc:literal;)*
+        })*
+        $(@scenario $part:ident: $State:ident, $PartBlock:ident {
             $($pname:ident: $pty:ty = $pdefault:expr, $pcheck:expr, $pdoc:literal;)*
         })*
     ) => {
@@ -81,6 +84,14 @@ macro_rules! config_class {
                     value_to_py(py, Field::to_value(&self.inner.$name))
                 }
             )*
+
+            $($(
+                #[doc = $bdoc]
+                #[getter]
+                fn $bname<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+                    value_to_py(py, Field::to_value(&self.inner.$block.$bname))
+                }
+            )*)*
 
             $($(
                 #[doc = $pdoc]

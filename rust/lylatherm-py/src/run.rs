@@ -240,7 +240,7 @@ pub fn published_initial_weights_torch<'py>(py: Python<'py>) -> Bound<'py, numpy
 
 /// The network of `config`, or of the published-code preset when `None`.
 fn network_of(config: Option<&PyConfig>) -> PyResult<lylatherm_core::Network> {
-    let shape = config.map_or_else(|| Config::published_code().network(), |c| c.inner.network());
+    let shape = config.map_or_else(|| Config::published_code().network_shape(), |c| c.inner.network_shape());
     lylatherm_core::Network::new(shape).or_py()
 }
 

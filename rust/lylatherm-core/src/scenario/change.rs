@@ -13,7 +13,7 @@ use crate::randomness::{Generator, StreamId};
 macro_rules! change_fields {
     ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
         $crate::chain_fields! { $callback { $($rows)*
-            @change: PlantChange, PlantChangeConfig {
+            @scenario change: PlantChange, PlantChangeConfig {
                 change_field: String = String::new(), $crate::fields::Check::Any,
                     "Plant changes: the plant parameter field that changes (for example \"paper_a1\" or \"lorenz_rho\"; empty: none).";
                 change_rate: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6), "Plant changes: jumps per second (Poisson), each to a value drawn uniformly in change_range.";

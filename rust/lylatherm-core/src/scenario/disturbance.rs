@@ -14,7 +14,7 @@ use crate::randomness::{fill_standard_normals, Generator, StreamId};
 macro_rules! disturbance_fields {
     ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
         $crate::chain_fields! { $callback { $($rows)*
-            @disturbance: Disturbance, DisturbanceConfig {
+            @scenario disturbance: Disturbance, DisturbanceConfig {
                 disturbance_rate: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
                     "Disturbance events per second (Poisson): each adds d ~ U(-A, A)^n to the plant (x' = f(x) + u + d) for disturbance_duration.";
                 disturbance_amplitude: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9), "Disturbance events: the amplitude A of each coordinate.";

@@ -13,7 +13,7 @@ use crate::randomness::StreamId;
 macro_rules! initial_fields {
     ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
         $crate::chain_fields! { $callback { $($rows)*
-            @initial: InitialConditions, InitialConditionsConfig {
+            @scenario initial: InitialConditions, InitialConditionsConfig {
                 x0_spread: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
                     "Initial conditions: each coordinate of x(0) is drawn uniformly within x0 +- x0_spread at every run (0: x0 itself).";
                 weight_scale_range: (f64, f64) = (1.0, 1.0), $crate::fields::Check::Any,

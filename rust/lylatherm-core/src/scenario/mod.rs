@@ -31,10 +31,10 @@ use crate::plant::{Plant, PlantConfig, PlantKind, Reference, Vector};
 use crate::randomness::{Generator, StreamId};
 use rand::RngExt;
 
-/// Generates an ingredient's configuration block from its rows (`@part: State, Block { rows }`):
+/// Generates an ingredient's configuration block from its rows (`@scenario part: State, Block { rows }`):
 /// a struct with one public field per row, defaulting to the rows' table values.
 macro_rules! define_block {
-    (@$part:ident: $State:ident, $Block:ident {
+    (@scenario $part:ident: $State:ident, $Block:ident {
         $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
     }) => {
         /// This ingredient's block of the configuration: its rows of the table
@@ -184,7 +184,7 @@ pub trait Ingredient: Sized {
 /// Generates, from the registry's rows, the scenario's configuration block, its state, the
 /// active flags and the dispatch of every hook to the ingredients in registry order.
 macro_rules! define_scenario {
-    ($(@$part:ident: $State:ident, $Block:ident {
+    ($(@scenario $part:ident: $State:ident, $Block:ident {
         $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
     })*) => {
         /// The scenario's block of the configuration: one block per ingredient.

@@ -12,7 +12,7 @@ use crate::randomness::StreamId;
 macro_rules! saturation_fields {
     ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
         $crate::chain_fields! { $callback { $($rows)*
-            @saturation: ActuatorLimit, ActuatorLimitConfig {
+            @scenario saturation: ActuatorLimit, ActuatorLimitConfig {
                 u_max: f64 = f64::INFINITY, $crate::fields::Check::PositiveOrInfinite,
                     "Actuator limit: each component of u saturates at +-u_max (inf: no limit).";
             }

@@ -11,7 +11,7 @@ use crate::randomness::{fill_standard_normals, Generator, StreamId};
 macro_rules! sensor_fields {
     ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
         $crate::chain_fields! { $callback { $($rows)*
-            @sensor: SensorNoise, SensorNoiseConfig {
+            @scenario sensor: SensorNoise, SensorNoiseConfig {
                 sensor_noise_std: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
                     "Sensor noise: the controller (Phi, e, the law) sees x + n with n white Gaussian of this standard deviation per coordinate and step; the plant and the metrics use the true x.";
             }

@@ -13,7 +13,7 @@ use crate::randomness::{Generator, StreamId};
 macro_rules! switching_fields {
     ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
         $crate::chain_fields! { $callback { $($rows)*
-            @switching: SwitchingReference, SwitchingReferenceConfig {
+            @scenario switching: SwitchingReference, SwitchingReferenceConfig {
                 reference_switch_rate: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
                     "Switching reference: switches per second (Poisson); each draws the amplitude and frequency factors of x_d(t) = A r(phi(t)), phi' = w, with the phase continuous.";
                 reference_amplitude_range: (f64, f64) = (1.0, 1.0), $crate::fields::Check::Any, "Switching reference: the range of the amplitude factor A.";

@@ -32,18 +32,18 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     #[inline]
     pub(super) fn split_depth(&self, ev: &Evaluation<N>) -> usize {
         let cfg = &self.config;
-        let gain = cfg.k_e + if cfg.ito_compensation { ev.compensation * ev.c } else { 0.0 };
+        let gain = cfg.law.k_e + if cfg.law.ito_compensation { ev.compensation * ev.c } else { 0.0 };
         // Each number over its limit: the factor by which the step is too long.
-        let mut excess = cfg.dt * gain / GAIN_LIMIT;
+        let mut excess = cfg.numerics.dt * gain / GAIN_LIMIT;
         if ev.gradient && ev.e_seen_sq > 0.0 {
             let rayleigh = self.network.gradient_norm_sq() / ev.e_seen_sq;
-            excess = excess.max(cfg.gamma * rayleigh * cfg.dt / gain / COUPLING_LIMIT);
+            excess = excess.max(cfg.law.gamma * rayleigh * cfg.numerics.dt / gain / COUPLING_LIMIT);
         }
         if excess.is_nan() || excess <= 1.0 {
             return 0; // NaN: the divergence checks report it
         }
-        let depth = cfg.math_library.log2(excess).ceil() as usize;
-        depth.clamp(1, cfg.adaptive_substeps)
+        let depth = cfg.numerics.math_library.log2(excess).ceil() as usize;
+        depth.clamp(1, cfg.numerics.adaptive_substeps)
     }
 
     /// Step `k` as `2^depth` sub-steps of `h = dt / 2^depth` from the evaluated state
@@ -63,7 +63,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         totals: &mut Totals,
     ) -> std::result::Result<Outcome<N>, Divergence> {
         let k = self.step;
-        let dt = self.config.dt;
+        let dt = self.config.numerics.dt;
         let t = k as f64 * dt;
         let count = 1usize << depth;
         let h = dt / count as f64;
@@ -128,7 +128,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         }
         let mean = h / left;
         let spread = (h * (left - h) / left).sqrt();
-        fill_standard_normals(&mut self.bridge, &mut self.increment, spread, self.config.math_library);
+        fill_standard_normals(&mut self.bridge, &mut self.increment, spread, self.config.numerics.math_library);
         for (dw, r) in self.increment.iter_mut().zip(self.bridge_remaining.iter_mut()) {
             *dw += mean * *r;
             *r -= *dw;

@@ -164,7 +164,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     /// from `seed`; `x0`, when given, replaces the configured (or drawn) initial state.
     pub fn new(config: Config, seed: u64, initial_weights: InitialWeights, x0: Option<&[f64]>) -> Result<Self> {
         debug_assert_eq!(config.dimension(), N);
-        let network = Network::new(config.network())?.with_math(config.math_library);
+        let network = Network::new(config.network_shape())?.with_math(config.numerics.math_library);
         let p = network.parameter_count();
         let numerics = config.scenario_numerics();
         let (drawn_x0, weight_scale) = Scenario::initial_conditions(&config.scenario, numerics, &config.x0, seed);
@@ -192,13 +192,13 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             }
         };
         let theta_sq = dot(&theta, &theta);
-        let radius_sq = config.theta_bar * config.theta_bar + config.eps();
+        let radius_sq = config.law.theta_bar * config.law.theta_bar + config.eps();
         if theta_sq > radius_sq * (1.0 + 1e-12) {
             if drawn {
                 // Nobody gave these weights: name the fields that make the ball too small.
                 return Err(EngineError::OutOfRange {
                     field: "theta_bar",
-                    value: config.theta_bar,
+                    value: config.law.theta_bar,
                     allowed: format!(
                         "a projection ball that holds the Kaiming initial weights: drawn (scale {}), they have norm \
                          {:.4}, outside the ball's radius sqrt(theta_bar^2 + eps) = {:.4}; raise theta_bar or lower \
@@ -219,7 +219,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             numerics,
             modifications: config.modifications(),
             augmented_error: Vector::<N>::zeros(),
-            half_p1_gamma: 0.5 * (p as f64 + 1.0) * config.gamma,
+            half_p1_gamma: 0.5 * (p as f64 + 1.0) * config.law.gamma,
             eps: config.eps(),
             radius_sq,
             total_steps: config.steps(),
@@ -230,13 +230,13 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             theta_next: vec![0.0; p],
             theta_sq,
             increment: vec![0.0; p],
-            noise: WienerGenerator::new(config.noise_stream, seed),
+            noise: WienerGenerator::new(config.numerics.noise_stream, seed),
             bridge: bridge_stream(seed),
-            bridge_remaining: if config.adaptive_substeps > 0 { vec![0.0; p] } else { Vec::new() },
-            saved_theta: if config.adaptive_substeps > 0 { vec![0.0; p] } else { Vec::new() },
+            bridge_remaining: if config.numerics.adaptive_substeps > 0 { vec![0.0; p] } else { Vec::new() },
+            saved_theta: if config.numerics.adaptive_substeps > 0 { vec![0.0; p] } else { Vec::new() },
             divergence: None,
             totals: Totals { max_theta_norm: theta_sq.sqrt(), ..Default::default() },
-            off_trajectory_weights: config.off_trajectory_after_update.map(|_| vec![0.0; p]),
+            off_trajectory_weights: config.metrics.off_trajectory_after_update.map(|_| vec![0.0; p]),
             off_trajectory_taken: false,
             theta,
             network,
@@ -273,7 +273,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
 
     /// Current time `t_k = k dt` (s).
     pub fn time(&self) -> f64 {
-        self.step as f64 * self.config.dt
+        self.step as f64 * self.config.numerics.dt
     }
 
     /// Current plant state.
@@ -314,7 +314,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
 
     /// The desired state at the current step, into `out`.
     pub fn desired_state_into(&self, out: &mut [f64]) {
-        let x_desired = match self.config.feedforward {
+        let x_desired = match self.config.law.feedforward {
             Feedforward::Analytic => self.reference_at(self.time()).0,
             Feedforward::Integrated => self.x_desired_integrated,
         };
@@ -354,7 +354,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             });
         }
         check_finite("off_trajectory_points", points)?;
-        check_points_in_bound(points, N, self.config.state_bound)?;
+        check_points_in_bound(points, N, self.config.numerics.state_bound)?;
         let weights = match &self.off_trajectory_weights {
             Some(w) if self.off_trajectory_taken => w,
             _ => &self.theta,
@@ -440,17 +440,17 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         observer: &mut O,
     ) -> std::result::Result<(), Divergence> {
         let k = self.step;
-        let dt = self.config.dt;
+        let dt = self.config.numerics.dt;
         let t = k as f64 * dt;
-        let noisy = action.k_t > 0.0 && self.config.weight_noise;
+        let noisy = action.k_t > 0.0 && self.config.law.weight_noise;
         if noisy {
             match increment_row {
                 Some(row) => self.increment.copy_from_slice(row),
-                None => self.noise.fill(&mut self.increment, dt.sqrt(), self.config.math_library),
+                None => self.noise.fill(&mut self.increment, dt.sqrt(), self.config.numerics.math_library),
             }
         }
         let at_start = self.evaluate(action, t, noisy).map_err(|reason| Divergence { step: k, time: t, reason })?;
-        let depth = if self.config.adaptive_substeps > 0 { self.split_depth(&at_start) } else { 0 };
+        let depth = if self.config.numerics.adaptive_substeps > 0 { self.split_depth(&at_start) } else { 0 };
         let outcome = if depth == 0 {
             self.integrate(&at_start, dt, noisy).map_err(|reason| Divergence { step: k, time: t, reason })?
         } else {
@@ -486,7 +486,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         // values in registers.)
         let phi = self.network.forward_with(x_seen.as_slice(), &self.theta, |l| {
             if l == 0 {
-                let (x_desired, feedforward) = match cfg.feedforward {
+                let (x_desired, feedforward) = match cfg.law.feedforward {
                     Feedforward::Analytic => scenario.reference_at(active, reference, t),
                     Feedforward::Integrated => {
                         (x_desired_integrated, if k == 0 { Vector::<N>::zeros() } else { reference.position(t) })
@@ -516,8 +516,8 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let law_values = law.evaluate(x_seen.norm_squared(), self.theta_sq, e_adapt_sq);
         let (c, temperature) = (law_values.coefficient, law_values.temperature);
         let compensation = self.half_p1_gamma * action.k_t; // 1/2 (p+1) gamma kT
-        let mut u = feedforward - cfg.k_e * e_seen - phi;
-        if cfg.ito_compensation {
+        let mut u = feedforward - cfg.law.k_e * e_seen - phi;
+        if cfg.law.ito_compensation {
             u -= (compensation * c) * e_seen; // - 1/2 (p+1) gamma kT mu
         }
         // The actuator limits (the scenario's control hook); the deficit u_sat - u_cmd feeds
@@ -527,12 +527,12 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let deficit = if saturated && modifications.augmented() { u - commanded } else { Vector::<N>::zeros() };
         // Drift rho = Phi'^T e + a theta, with a = 1/2 (p+1) gamma kT s 2 ctheta |e|^2 - sigma.
         let adapts = modifications.adapts(e_adapt_sq);
-        let gradient = cfg.adaptation_gradient && adapts && modifications.gradient_acts(saturated);
+        let gradient = cfg.law.adaptation_gradient && adapts && modifications.gradient_acts(saturated);
         if gradient {
             self.network.backpropagate(&self.theta, e_adapt.as_slice());
         }
-        let a = law.theta_gradient_factor(compensation * cfg.mu_gradient_scale, e_adapt_sq)
-            - modifications.leakage(cfg.sigma, e_adapt_sq);
+        let a = law.theta_gradient_factor(compensation * cfg.law.mu_gradient_scale, e_adapt_sq)
+            - modifications.leakage(cfg.law.sigma, e_adapt_sq);
         let diffusion = if noisy && adapts { action.diffusion(temperature) } else { 0.0 };
         Ok(Evaluation {
             x,
@@ -568,12 +568,12 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let cfg = &self.config;
         let augmented_error_next = if self.modifications.augmented() {
             // The filter's gain is the loop's gain g = ke + 1/2 (p+1) gamma kT c (section 8.1).
-            let gain = cfg.k_e + if cfg.ito_compensation { ev.compensation * ev.c } else { 0.0 };
+            let gain = cfg.law.k_e + if cfg.law.ito_compensation { ev.compensation * ev.c } else { 0.0 };
             self.augmented_error + (ev.deficit - gain * self.augmented_error) * h
         } else {
             self.augmented_error
         };
-        let projection_may_act = ev.adapts && cfg.projection.may_act(self.theta_sq, cfg.theta_bar);
+        let projection_may_act = ev.adapts && cfg.law.projection.may_act(self.theta_sq, cfg.law.theta_bar);
         let mut theta_dot_increment = 0.0;
         if noisy && projection_may_act {
             theta_dot_increment = dot(&self.theta, &self.increment);
@@ -583,19 +583,19 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let mut projected = false;
         if projection_may_act {
             let theta_dot_gradient = if ev.gradient { self.network.theta_dot_gradient() } else { 0.0 };
-            let theta_dot_drift = cfg.gamma * h * (theta_dot_gradient + ev.a * self.theta_sq);
-            beta_drift = cfg.projection.beta(theta_dot_drift, self.theta_sq, cfg.theta_bar, self.eps);
+            let theta_dot_drift = cfg.law.gamma * h * (theta_dot_gradient + ev.a * self.theta_sq);
+            beta_drift = cfg.law.projection.beta(theta_dot_drift, self.theta_sq, cfg.law.theta_bar, self.eps);
             if noisy {
-                let theta_dot_noise = cfg.gamma * ev.diffusion * theta_dot_increment;
-                beta_noise = cfg.projection.beta(theta_dot_noise, self.theta_sq, cfg.theta_bar, self.eps);
+                let theta_dot_noise = cfg.law.gamma * ev.diffusion * theta_dot_increment;
+                beta_noise = cfg.law.projection.beta(theta_dot_noise, self.theta_sq, cfg.law.theta_bar, self.eps);
             }
             projected = beta_drift != 0.0 || beta_noise != 0.0;
         }
         // theta_next = alpha theta + gamma h Phi'^T e + gamma sqrt(kT T) dW, one pass (Network::update_weights).
         let mut next_sq = if ev.adapts {
-            let alpha = 1.0 + cfg.gamma * h * ev.a - beta_drift - beta_noise;
-            let gradient_coefficient = if ev.gradient { cfg.gamma * h } else { 0.0 };
-            let noise_coefficient = cfg.gamma * ev.diffusion;
+            let alpha = 1.0 + cfg.law.gamma * h * ev.a - beta_drift - beta_noise;
+            let gradient_coefficient = if ev.gradient { cfg.law.gamma * h } else { 0.0 };
+            let noise_coefficient = cfg.law.gamma * ev.diffusion;
             let noise_term = if noisy { Some((self.increment.as_slice(), noise_coefficient)) } else { None };
             self.network.update_weights(&self.theta, &mut self.theta_next, alpha, gradient_coefficient, noise_term)
         } else {
@@ -607,7 +607,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             return Err(DivergenceReason::WeightsNotFinite);
         }
         let mut clamped = false;
-        if cfg.post_step_clamp && next_sq > self.radius_sq {
+        if cfg.law.post_step_clamp && next_sq > self.radius_sq {
             let scale = (self.radius_sq / next_sq).sqrt();
             for v in self.theta_next.iter_mut() {
                 *v *= scale;
@@ -620,7 +620,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         if !x_next.iter().all(|v| v.is_finite()) {
             return Err(DivergenceReason::StateNotFinite);
         }
-        if x_next.norm() > cfg.state_bound {
+        if x_next.norm() > cfg.numerics.state_bound {
             return Err(DivergenceReason::StateOutOfBound);
         }
         Ok(Outcome { x_next, next_sq, projected, clamped, augmented_error_next })
@@ -637,7 +637,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         observer: &mut O,
     ) {
         let k = self.step;
-        let dt = self.config.dt;
+        let dt = self.config.numerics.dt;
         let f_err = ev.f - ev.phi;
         let f_sq = f_err.norm_squared();
         let u = ev.u;
@@ -673,7 +673,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         self.x = outcome.x_next;
         self.augmented_error = outcome.augmented_error_next;
         self.previous_u = Some(u);
-        if self.config.feedforward == Feedforward::Integrated {
+        if self.config.law.feedforward == Feedforward::Integrated {
             self.x_desired_integrated += dt * self.reference.position((k + 1) as f64 * dt);
         }
         self.step = k + 1;
@@ -686,7 +686,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     }
 
     pub(super) fn snapshot_off_trajectory_weights(&mut self) {
-        if self.config.off_trajectory_after_update == Some(self.step) {
+        if self.config.metrics.off_trajectory_after_update == Some(self.step) {
             if let Some(w) = &mut self.off_trajectory_weights {
                 w.copy_from_slice(&self.theta);
                 self.off_trajectory_taken = true;

@@ -153,7 +153,7 @@ impl Simulation {
     /// buffers and snapshot), for up-front checks of large batches.
     pub fn estimated_bytes(config: &Config) -> f64 {
         let p = config.parameter_count() as f64;
-        let neurons = (config.hidden_layers * config.width + 2 * config.dimension()) as f64;
+        let neurons = (config.network.hidden_layers * config.network.width + 2 * config.dimension()) as f64;
         8.0 * (5.0 * p + 4.0 * neurons) + 4096.0
     }
 

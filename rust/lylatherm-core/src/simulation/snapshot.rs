@@ -11,7 +11,7 @@ use crate::report::{Divergence, Totals};
 use crate::scenario::Scenario;
 
 /// Format version of a snapshot; bumped whenever the layout changes.
-pub const SNAPSHOT_VERSION: u32 = 11;
+pub const SNAPSHOT_VERSION: u32 = 12;
 
 /// Everything that evolves in a run, in the form a snapshot serialises. The configuration
 /// carries the plant's parameters; the vectors have the plant's dimension.
@@ -110,11 +110,11 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         run.previous_u = previous_u;
         run.augmented_error = augmented_error;
         run.theta_sq = s.theta_sq;
-        if s.noise.kind() != run.config.noise_stream {
+        if s.noise.kind() != run.config.numerics.noise_stream {
             return Err(bad(format!(
                 "a {:?} noise generator under noise_stream = \"{}\"",
                 s.noise.kind(),
-                run.config.noise_stream.name()
+                run.config.numerics.noise_stream.name()
             )));
         }
         run.noise = s.noise;
@@ -141,7 +141,12 @@ mod tests {
     /// transient, and the restored run holds the same bits.
     #[test]
     fn the_augmented_error_is_part_of_the_snapshot() {
-        let mut config = Config { t_f: 0.1, anti_windup: AntiWindup::Augmented, ..Config::paper() };
+        let mut config = {
+            let mut changed = Config::paper();
+            changed.numerics.t_f = 0.1;
+            changed.robust.anti_windup = AntiWindup::Augmented;
+            changed
+        };
         config.scenario.saturation.u_max = 150.0;
         let mut run =
             ClosedLoop::<5, PaperPlant, PaperReference>::new(config, 1, InitialWeights::Kaiming, None).unwrap();
