@@ -11,7 +11,10 @@ recorded, then replays exactly those kT trajectories, seed by seed, under one ch
 - ``augmented-freeze``: the augmented-error anti-windup plus the frozen gradient while saturated;
 - ``no weight noise``: the same kT as a gain only (``weight_noise=False``);
 - ``no actuator limit``: ``u_max = inf`` (the saturation taken away);
-- ``constant mean kT``: each episode's own mean applied kT, held constant.
+- ``constant mean kT``: each episode's own mean applied kT, held constant;
+- ``its first 0.2 s as its third interval``: the trajectory with its first two requests replaced
+  by its third (the policy asks kT = 0 at the start of some episodes);
+- ``kT = 0``: no temperature at all (the controller's gain alone).
 
     python scripts/shield_blowups.py /work/runs/constrained/ppo-shield-s* --out results/shield_blowups
 
@@ -71,6 +74,10 @@ def study(run: Path, seeds: list[int]) -> dict[str, Any]:
               for i, seed in enumerate(seeds) if seed in rows["policy"]["blown_up_seeds"]}
     for name, overrides in VARIANTS:
         rows[name] = summary(run_episodes(Replay(name, recorded, overrides), env_kwargs, seeds))
+    start = Recorded(recorded.inner)
+    start.actions = [recorded.actions[min(2, len(recorded.actions) - 1)]] * 2 + recorded.actions[2:]
+    rows["its first 0.2 s as its third interval"] = summary(run_episodes(Replay("start", start, {}), env_kwargs, seeds))
+    rows["kT = 0"] = summary(run_episodes(ConstantKT("zero", 0.0), env_kwargs, seeds))
     means = rows["policy"]["mean_k_t"]
     constant = [summary(run_episodes(ConstantKT("constant", k), env_kwargs, [seed]))
                 for seed, k in zip(seeds, means)]
@@ -84,7 +91,8 @@ def study(run: Path, seeds: list[int]) -> dict[str, Any]:
 
 def table(results: list[dict[str, Any]], seeds: list[int]) -> str:
     """The markdown summary: blown-up episodes per variant, summed over the runs."""
-    names = ["policy", *(name for name, _ in VARIANTS), "constant mean kT"]
+    names = ["policy", *(name for name, _ in VARIANTS), "constant mean kT", "its first 0.2 s as its third interval",
+             "kT = 0"]
     lines = [f"Blown-up episodes (approximation RMS above the certificate's limit) of {len(results)} "
              f"shielded PPO runs on {len(seeds)} held-out seeds each, and the same kT trajectories "
              "replayed under one change at a time.", "",

@@ -5,7 +5,8 @@
 //! The table gives each field its type, its value in the paper preset, the range it is checked
 //! against and its meaning. From it come the [`Config`] struct, the field list
 //! [`Config::FIELDS`], access by name ([`Config::get`], [`Config::set`]) and, in the Python
-//! binding, a typed getter per field. Adding a field is one row.
+//! binding, a typed getter per field. Adding a field is one row, in the file of the part that owns
+//! it; the run's own rows are grouped into blocks (`Config::numerics`, `Config::law`, ...).
 
 use crate::error::{check_finite, EngineError, Result};
 use crate::fields::{Field, FieldInfo, Value};
