@@ -118,11 +118,17 @@ def figure(results: list[dict[str, Any]], path: Path) -> None:
         return
     fig, axes = plt.subplots(len(episodes), 1, figsize=(7.5, 2.6 * len(episodes)), squeeze=False)
     for ax, (run, seed, trace) in zip(axes[:, 0], episodes):
-        t, k_t = np.asarray(trace["time"]), np.asarray(trace["k_t"], float)
-        ax.step(t, k_t, where="post", label="applied kT (policy behind the shield)")
+        end, k_t = np.asarray(trace["time"]), np.asarray(trace["k_t"], float)  # each interval's end and kT
+        start = np.concatenate([[0.0], end[:-1]])
+        ax.step(np.append(start, end[-1]), np.append(k_t, k_t[-1]), where="post",
+                label="applied kT (policy behind the shield)")
         ax.axhline(np.nanmean(k_t), color="tab:orange", linestyle="--", label="its mean (held constant: no blow-up)")
+        zero = np.flatnonzero(np.cumprod(k_t == 0.0))  # the leading intervals at kT = 0
+        if zero.size:
+            ax.axvspan(0.0, end[zero[-1]], color="tab:red", alpha=0.2,
+                       label="kT = 0 at the start (replaced: no blow-up)")
         ax.set(xlabel="t (s)", ylabel="kT", title=f"{run}, held-out seed {seed}: the approximation blows up")
-        ax.legend(loc="upper right", fontsize=8)
+        ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
     atomic_write(path, lambda temporary: fig.savefig(temporary, dpi=120, format="png"))
     plt.close(fig)
