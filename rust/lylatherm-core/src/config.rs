@@ -9,7 +9,7 @@
 //! it; the run's own rows are grouped into blocks (`Config::numerics`, `Config::law`, ...).
 
 use crate::error::{check_finite, EngineError, Result};
-use crate::fields::{Field, FieldInfo, Value};
+use crate::fields::{define_blocks, Field, FieldInfo, Value};
 use crate::law::{Action, TemperatureLaw};
 use crate::math::MathLibrary;
 use crate::network::{Activation, NetworkShape};
@@ -148,30 +148,7 @@ macro_rules! run_fields {
     };
 }
 
-/// Generates the run's blocks from their rows (`@block name: Type { rows }`): a struct per block,
-/// one public field per row, defaulting to the rows' table values.
-macro_rules! define_run_blocks {
-    ($(@block $block:ident: $Block:ident {
-        $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
-    })*) => {
-        $(
-            #[doc = concat!("The run's `", stringify!($block), "` block of the configuration: its rows of the table ([`config_fields!`]).")]
-            #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-            pub struct $Block {
-                $(#[doc = $doc] pub $name: $ty,)*
-            }
-
-            impl Default for $Block {
-                /// Every field at its table value (the paper preset).
-                fn default() -> Self {
-                    Self { $($name: $default,)* }
-                }
-            }
-        )*
-    };
-}
-
-crate::run_fields! { define_run_blocks {} }
+crate::run_fields! { define_blocks {} }
 
 impl RunAction {
     /// The action these fields describe: `kT` and the temperature law's coefficients.
@@ -542,62 +519,26 @@ mod tests {
 
     #[test]
     fn bad_fields_are_named() {
-        let cases: Vec<(Config, &str)> = vec![
-            (
-                {
-                    let mut changed = Config::paper();
-                    changed.numerics.dt = -1.0;
-                    changed
-                },
-                "dt",
-            ),
-            (
-                {
-                    let mut changed = Config::paper();
-                    changed.law.k_e = f64::NAN;
-                    changed
-                },
-                "k_e",
-            ),
-            (
-                {
-                    let mut changed = Config::paper();
-                    changed.law.sigma = -0.1;
-                    changed
-                },
-                "sigma",
-            ),
-            (
-                {
-                    let mut changed = Config::paper();
-                    changed.law.theta_bar = 0.0;
-                    changed
-                },
-                "theta_bar",
-            ),
-            (Config { x0: vec![f64::INFINITY, 0.0, 0.0, 0.0, 0.0], ..Config::paper() }, "x0"),
-            (Config { x0: vec![0.0; 3], ..Config::paper() }, "x0"),
-            (
-                {
-                    let mut changed = Config::paper();
-                    changed.network.width = 0;
-                    changed
-                },
-                "width",
-            ),
-            (
-                {
-                    let mut changed = Config::paper();
-                    changed.run_action.c0 = -1.0;
-                    changed
-                },
-                "c0",
-            ),
-            (Config { lorenz_rho: 35.0, ..Config::paper() }, "lorenz_rho"),
+        // The paper preset with one field set by its flat name (the check names the field).
+        let with = |field: &str, value: Value| {
+            let mut config = Config::paper();
+            config.set(field, value).unwrap();
+            (config, field.to_owned())
+        };
+        let cases: Vec<(Config, String)> = vec![
+            with("dt", Value::Real(-1.0)),
+            with("k_e", Value::Real(f64::NAN)),
+            with("sigma", Value::Real(-0.1)),
+            with("theta_bar", Value::Real(0.0)),
+            with("x0", Value::Reals(vec![f64::INFINITY, 0.0, 0.0, 0.0, 0.0])),
+            with("x0", Value::Reals(vec![0.0; 3])),
+            with("width", Value::Count(0)),
+            with("c0", Value::Real(-1.0)),
+            with("lorenz_rho", Value::Real(35.0)),
         ];
         for (config, field) in cases {
             let message = config.validate().unwrap_err().to_string();
-            assert!(message.starts_with(field), "{field}: {message}");
+            assert!(message.starts_with(&field), "{field}: {message}");
         }
     }
 

@@ -269,6 +269,40 @@ macro_rules! named_enum {
 }
 pub(crate) use named_enum;
 
+/// Generates configuration blocks from their rows of the table ([`crate::config_fields!`]): a
+/// struct per block with one public field per row, defaulting to the rows' table values. It
+/// takes the run's blocks (`@block name: Type { rows }`, [`crate::run_fields!`]) and a scenario
+/// ingredient's block (`@scenario part: State, Type { rows }`, its `<part>_fields!`).
+macro_rules! define_blocks {
+    ($(@block $block:ident: $Block:ident { $($rows:tt)* })*) => {
+        $($crate::fields::define_blocks!(@struct $Block,
+            concat!("The run's `", stringify!($block), "` block of the configuration."), { $($rows)* });)*
+    };
+    (@scenario $part:ident: $State:ident, $Block:ident { $($rows:tt)* }) => {
+        $crate::fields::define_blocks!(@struct $Block,
+            concat!("The `", stringify!($part), "` ingredient's block of the configuration."), { $($rows)* });
+    };
+    (@struct $Block:ident, $what:expr, {
+        $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
+    }) => {
+        #[doc = $what]
+        /// Its rows of the table ([`crate::config_fields!`]; the meanings are `docs/model.md`,
+        /// section 7).
+        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+        pub struct $Block {
+            $(#[doc = $doc] pub $name: $ty,)*
+        }
+
+        impl Default for $Block {
+            /// Every field at its table value (the paper preset; an ingredient off).
+            fn default() -> Self {
+                Self { $($name: $default,)* }
+            }
+        }
+    };
+}
+pub(crate) use define_blocks;
+
 impl Value {
     /// The Python annotation of this value's kind.
     pub fn kind_name(&self) -> &'static str {

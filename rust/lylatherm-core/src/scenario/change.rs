@@ -4,6 +4,7 @@
 
 use super::{next_event, uniform, Ingredient, Numerics};
 use crate::error::{EngineError, Result};
+use crate::fields::define_blocks;
 use crate::plant::{Plant, PlantConfig, PlantKind, Reference, WithParameter};
 use crate::randomness::{Generator, StreamId};
 
@@ -24,7 +25,7 @@ macro_rules! change_fields {
     };
 }
 
-crate::change_fields! { define_block {} }
+crate::change_fields! { define_blocks {} }
 
 /// The changing parameter's state.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -5,6 +5,7 @@
 
 use super::{next_event, uniform, Ingredient, Numerics, Scratch};
 use crate::error::{EngineError, Result};
+use crate::fields::define_blocks;
 use crate::plant::{Plant, PlantConfig, PlantKind, Reference, Vector};
 use crate::randomness::{fill_standard_normals, Generator, StreamId};
 
@@ -28,7 +29,7 @@ macro_rules! disturbance_fields {
     };
 }
 
-crate::disturbance_fields! { define_block {} }
+crate::disturbance_fields! { define_blocks {} }
 
 /// The disturbance's state.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

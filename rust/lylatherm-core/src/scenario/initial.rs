@@ -4,6 +4,7 @@
 
 use super::{uniform, Ingredient, Numerics};
 use crate::error::Result;
+use crate::fields::define_blocks;
 use crate::plant::{PlantConfig, PlantKind};
 use crate::randomness::StreamId;
 
@@ -23,7 +24,7 @@ macro_rules! initial_fields {
     };
 }
 
-crate::initial_fields! { define_block {} }
+crate::initial_fields! { define_blocks {} }
 
 /// The initial conditions draw at construction only: no state between steps.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]

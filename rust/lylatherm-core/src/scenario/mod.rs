@@ -31,28 +31,6 @@ use crate::plant::{Plant, PlantConfig, PlantKind, Reference, Vector};
 use crate::randomness::{Generator, StreamId};
 use rand::RngExt;
 
-/// Generates an ingredient's configuration block from its rows (`@scenario part: State, Block { rows }`):
-/// a struct with one public field per row, defaulting to the rows' table values.
-macro_rules! define_block {
-    (@scenario $part:ident: $State:ident, $Block:ident {
-        $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
-    }) => {
-        /// This ingredient's block of the configuration: its rows of the table
-        /// ([`crate::config_fields!`]; the meanings are `docs/model.md`, section 7).
-        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-        pub struct $Block {
-            $(#[doc = $doc] pub $name: $ty,)*
-        }
-
-        impl Default for $Block {
-            /// Every field at its table value: the ingredient off.
-            fn default() -> Self {
-                Self { $($name: $default,)* }
-            }
-        }
-    };
-}
-
 pub mod change;
 pub mod disturbance;
 pub mod initial;

@@ -3,6 +3,7 @@
 //! deficit `u_sat - u_cmd` the stepper takes from this hook.
 
 use super::{Ingredient, Numerics};
+use crate::fields::define_blocks;
 use crate::plant::{PlantConfig, Vector};
 use crate::randomness::StreamId;
 
@@ -20,7 +21,7 @@ macro_rules! saturation_fields {
     };
 }
 
-crate::saturation_fields! { define_block {} }
+crate::saturation_fields! { define_blocks {} }
 
 /// The actuator limit has no state and draws nothing.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]

@@ -2,6 +2,7 @@
 //! `n` white Gaussian per coordinate and step; the plant and the metrics use the true `x`.
 
 use super::{Ingredient, Numerics};
+use crate::fields::define_blocks;
 use crate::plant::{Plant, PlantConfig, Reference, Vector};
 use crate::randomness::{fill_standard_normals, Generator, StreamId};
 
@@ -19,7 +20,7 @@ macro_rules! sensor_fields {
     };
 }
 
-crate::sensor_fields! { define_block {} }
+crate::sensor_fields! { define_blocks {} }
 
 /// The sensor noise's state.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -4,6 +4,7 @@
 
 use super::{next_event, uniform, Ingredient, Numerics};
 use crate::error::Result;
+use crate::fields::define_blocks;
 use crate::plant::{Plant, PlantConfig, PlantKind, Reference, Vector};
 use crate::randomness::{Generator, StreamId};
 
@@ -23,7 +24,7 @@ macro_rules! switching_fields {
     };
 }
 
-crate::switching_fields! { define_block {} }
+crate::switching_fields! { define_blocks {} }
 
 /// The switching reference's state.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
