@@ -10,28 +10,15 @@
 
 use crate::error::{check_finite, EngineError, Result};
 use crate::fields::{define_blocks, Field, FieldInfo, Value};
-use crate::law::{Action, TemperatureLaw};
+use crate::law::{Action, RunAction};
 use crate::math::MathLibrary;
-use crate::network::{Activation, NetworkShape};
+use crate::network::{Activation, NetworkConfig, NetworkShape};
+use crate::numerics::NumericsConfig;
 use crate::plant::{PlantConfig, PlantKind};
 use crate::projection::ProjectionKind;
+use crate::robust::{CertificateConfig, RobustConfig};
 use crate::scenario::ScenarioConfig;
-
-/// How the desired trajectory and the controller's feed-forward are formed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum Feedforward {
-    /// `x_d(t)` is the reference and the feed-forward its analytic derivative (the paper).
-    Analytic,
-    /// The published code: the reference formula is a velocity `v(t)`; `x_d[0] = 0`,
-    /// `x_d[k+1] = x_d[k] + dt v(t_(k+1))`, feed-forward `v(t_k)` for `k >= 1` and `0` at `k = 0`
-    /// (`docs/model.md`, section 2, item 3).
-    Integrated,
-}
-
-crate::fields::named_enum!(Feedforward, "feedforward", {
-    Feedforward::Analytic => "analytic",
-    Feedforward::Integrated => "integrated",
-});
+use crate::update_law::{Feedforward, UpdateLawConfig};
 
 /// The two presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,57 +57,28 @@ macro_rules! config_fields {
     };
 }
 
-/// The run's own rows of the table, after the plants' and before the scenario ingredients'.
+/// The run's own rows of the table, after the plants' and before the scenario ingredients': each
+/// block's rows in the file of the module that owns it ([`network_fields!`](crate::network_fields),
+/// [`update_law_fields!`](crate::update_law_fields), [`numerics_fields!`](crate::numerics_fields),
+/// [`run_action_fields!`](crate::run_action_fields), [`certificate_fields!`](crate::certificate_fields),
+/// [`robust_fields!`](crate::robust_fields)), and the metrics' here (what reads them, `run`,
+/// sits above the configuration).
 #[macro_export]
 #[doc(hidden)]
 macro_rules! run_fields {
     ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
+        $crate::chain_fields! { $callback { $($rows)* }
+            network_fields update_law_fields numerics_fields run_action_fields metrics_fields certificate_fields robust_fields
+            $($rest)* }
+    };
+}
+
+/// The metrics' rows of the configuration table, the `metrics` block (see [`run_fields!`]).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! metrics_fields {
+    ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
         $crate::chain_fields! { $callback { $($rows)*
-            // -- the network (eq. DNN); its input and output sizes are the plant's dimension
-            @block network: NetworkConfig {
-                activation: $crate::network::Activation = $crate::network::Activation::Swish, $crate::fields::Check::Any,
-                    "Hidden-layer activation of eq. (DNN): \"swish\" (the paper) or \"tanh\" (the published code).";
-                hidden_layers: usize = 9, $crate::fields::Check::Count(0, 64), "Number of hidden layers k of eq. (DNN).";
-                width: usize = 10, $crate::fields::Check::Count(1, 4096), "Neurons per hidden layer L1 = ... = Lk.";
-            }
-            // -- the controller and the update law (eq. controller, eq. Developed Lb-ThNN), with the conventions the published-code preset changes (docs/model.md section 2)
-            @block law: UpdateLawConfig {
-                k_e: f64 = 100.0, $crate::fields::Check::Positive(1e9), "Control gain ke of eq. (controller) (1/s).";
-                gamma: f64 = 1.0, $crate::fields::Check::Positive(1e9), "Learning rate gamma of eq. (Developed Lb-ThNN).";
-                sigma: f64 = 0.001, $crate::fields::Check::Range(0.0, 1e9), "Forgetting factor sigma of eq. (Developed varrho).";
-                theta_bar: f64 = 100.0, $crate::fields::Check::Positive(1e150), "Projection radius theta_bar (eq. projection definition).";
-                eps_rel: f64 = 0.1, $crate::fields::Check::Positive(1e6), "Boundary-layer width relative to theta_bar^2: eps = eps_rel theta_bar^2.";
-                feedforward: $crate::config::Feedforward = $crate::config::Feedforward::Analytic, $crate::fields::Check::Any,
-                    "Desired trajectory and feed-forward: \"analytic\" (x_d and x_d' from the reference) or \"integrated\" (the published code).";
-                ito_compensation: bool = true, $crate::fields::Check::Any, "Include -1/2 (p+1) gamma kT mu in eq. (controller).";
-                weight_noise: bool = true, $crate::fields::Check::Any, "Include the diffusion gamma sqrt(kT T) dW in the update law (false, with kT > 0: the deterministic loop that keeps the Ito compensation gain, an ablation).";
-                adaptation_gradient: bool = true, $crate::fields::Check::Any, "Include Phi'^T e in the drift of the update law (the published script's gradient is identically zero).";
-                mu_gradient_scale: f64 = 1.0, $crate::fields::Check::Range(0.0, 1e6), "Factor on (dmu/dtheta)^T e in the drift: 1 in the paper, 1/2 in the published code.";
-                projection: $crate::projection::ProjectionKind = $crate::projection::ProjectionKind::Krstic, $crate::fields::Check::Any,
-                    "Projection operator: \"krstic\" (with boundary layer, the paper) or \"radial-shrink\" (the published code).";
-                post_step_clamp: bool = true, $crate::fields::Check::Any, "Rescale theta back onto |theta|^2 = theta_bar^2 + eps after a step that overshoots.";
-            }
-            // -- the numerics: the step, the run's length, the generators, the math library, divergence (docs/model.md sections 3-5)
-            @block numerics: NumericsConfig {
-                dt: f64 = 1e-4, $crate::fields::Check::Positive(1.0), "Euler-Maruyama step dt (s).";
-                t_f: f64 = 30.0, $crate::fields::Check::Positive(1e7), "Final time t_f (s).";
-                published_step_count: bool = false, $crate::fields::Check::Any, "Run round(t_f / dt) - 1 updates instead of round(t_f / dt) (the published loop).";
-                adaptive_substeps: usize = 0, $crate::fields::Check::Count(0, 20),
-                    "Adaptive step: a step whose local stiffness test fails is split into up to 2^adaptive_substeps equal sub-steps, the Wiener increment refined by a Brownian bridge from its own stream (0: the fixed step dt; docs/model.md section 4).";
-                noise_stream: $crate::randomness::NoiseStream = $crate::randomness::NoiseStream::Sequential, $crate::fields::Check::Any,
-                    "The Wiener increments' generator: \"sequential\" (one normal after another: the default, and every figure recorded before the lanes stream) or \"lanes\" (eight lanes drawn several at a time: the same distribution, other numbers, the normals 1.8 to 2.6 times as fast; docs/model.md section 5).";
-                math_library: $crate::math::MathLibrary = $crate::math::MathLibrary::System, $crate::fields::Check::Any,
-                    "Where sin, cos, exp, ln and tanh come from: \"system\" (the platform's libm: the default, and every recorded figure) or \"portable\" (the libm crate compiled into the engine: the same bits on every platform and CPU, other numbers than the system's; docs/model.md section 5).";
-                state_bound: f64 = 1e3, $crate::fields::Check::Positive(1e150), "A run diverges when |x| exceeds this bound (or anything stops being finite).";
-            }
-            // -- the temperature action of a whole run (eq. general form of varsigma, eq. Temperature law); an environment chooses its own per interval
-            @block run_action: RunAction {
-                k_t: f64 = 0.03, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature gain kT (0 switches the noise and the Ito compensation off).";
-                c0: f64 = 9.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: constant part c0 of mu = e (c0 + cx |x|^2 + ctheta |theta|^2 + ce |e|^2).";
-                cx: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: state part cx.";
-                ctheta: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: weight part ctheta.";
-                ce: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: error part ce.";
-            }
             // -- the off-trajectory metric (docs/model.md section 3)
             @block metrics: MetricsConfig {
                 off_trajectory_after_update: Option<usize> = None, $crate::fields::Check::Any,
@@ -128,40 +86,12 @@ macro_rules! run_fields {
                 off_trajectory_box: (f64, f64) = (-0.5, 0.5), $crate::fields::Check::Any,
                     "The box [low, high]^n of the off-trajectory points low + (high - low) RandomState(42).rand(n, 90).T.";
             }
-            // -- the certificate (docs/model.md sections 3 and 8.4)
-            @block certificate: CertificateConfig {
-                certificate_rate: f64 = 2.5e-4, $crate::fields::Check::Positive(1e9), "The chosen decay rate b2 > 0 of the gain condition.";
-                certificate_scope: $crate::robust::CertificateScope = $crate::robust::CertificateScope::Nominal, $crate::fields::Check::Any,
-                    "Which certificate the shield and the margins use: \"nominal\" (the paper's theorem for the nominal loop: every v0 task) or \"extended\" (the theorem re-derived under the configured scenario ingredients and modifications, docs/model.md section 8.4).";
-            }
-            // -- robust modifications of the update law and anti-windup (docs/model.md section 8), each off by default
-            @block robust: RobustConfig {
-                anti_windup: $crate::robust::AntiWindup = $crate::robust::AntiWindup::Off, $crate::fields::Check::Any,
-                    "Anti-windup under u_max: \"off\" (the paper's law), \"freeze\" (no Phi'^T e in a saturated step), \"augmented\" (the adaptation and the law use e - e_D with e_D' = -g e_D + (u_sat - u_cmd), g = ke + 1/2 (p+1) gamma kT c the loop's gain) or \"augmented-freeze\" (both).";
-                dead_zone: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
-                    "Dead zone: no update of theta in a step whose adaptation error |e| is below this width (0: none).";
-                e_modification: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9),
-                    "e-modification: the leakage -sigma theta becomes -(sigma + e_modification |e|) theta (0: the paper's).";
-            }
             // -- the scenario ingredients (docs/model.md section 6) append their rows: crate::scenario_fields!
         } $($rest)* }
     };
 }
 
-crate::run_fields! { define_blocks {} }
-
-impl RunAction {
-    /// The action these fields describe: `kT` and the temperature law's coefficients.
-    pub fn action(&self) -> Action {
-        Action { k_t: self.k_t, law: TemperatureLaw { c0: self.c0, cx: self.cx, ctheta: self.ctheta, ce: self.ce } }
-    }
-
-    /// The fields of `action`.
-    pub fn of(action: &Action) -> Self {
-        let TemperatureLaw { c0, cx, ctheta, ce } = action.law;
-        Self { k_t: action.k_t, c0, cx, ctheta, ce }
-    }
-}
+crate::metrics_fields! { define_blocks {} }
 
 /// Builds [`Config`] and its access by name from the rows of [`config_fields!`]: the plant's and
 /// its parameters' rows as plain fields, each run block (`@block name: Type { rows }`) as a field

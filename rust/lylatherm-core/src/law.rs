@@ -4,6 +4,7 @@
 //! and `(dmu/dtheta)^T e = 2 ctheta |e|^2 theta`.
 
 use crate::error::{check_range, EngineError, Result};
+use crate::fields::define_blocks;
 
 /// Largest law coefficient or `kT` the engine accepts (far beyond any stable loop; it exists so
 /// that products stay finite).
@@ -136,6 +137,39 @@ impl Case {
             Case::S4 => TemperatureLaw { c0: 9.0, ctheta: 0.01, ..Default::default() },
         };
         Action { k_t: if self == Case::S1 { 0.0 } else { k_t }, law }
+    }
+}
+
+/// The run's action's rows of the configuration table, the `run_action` block (see [`crate::run_fields!`]).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! run_action_fields {
+    ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
+        $crate::chain_fields! { $callback { $($rows)*
+            // -- the temperature action of a whole run (eq. general form of varsigma, eq. Temperature law); an environment chooses its own per interval
+            @block run_action: RunAction {
+                k_t: f64 = 0.03, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature gain kT (0 switches the noise and the Ito compensation off).";
+                c0: f64 = 9.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: constant part c0 of mu = e (c0 + cx |x|^2 + ctheta |theta|^2 + ce |e|^2).";
+                cx: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: state part cx.";
+                ctheta: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: weight part ctheta.";
+                ce: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: error part ce.";
+            }
+        } $($rest)* }
+    };
+}
+
+crate::run_action_fields! { define_blocks {} }
+
+impl RunAction {
+    /// The action these fields describe: `kT` and the temperature law's coefficients.
+    pub fn action(&self) -> Action {
+        Action { k_t: self.k_t, law: TemperatureLaw { c0: self.c0, cx: self.cx, ctheta: self.ctheta, ce: self.ce } }
+    }
+
+    /// The fields of `action`.
+    pub fn of(action: &Action) -> Self {
+        let TemperatureLaw { c0, cx, ctheta, ce } = action.law;
+        Self { k_t: action.k_t, c0, cx, ctheta, ce }
     }
 }
 

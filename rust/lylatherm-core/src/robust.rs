@@ -21,7 +21,7 @@
 //! - **e-modification** (`e_modification`): the leakage `-sigma theta` of eq. (Developed
 //!   varrho) becomes `-(sigma + sigma_e |e|) theta` (Narendra and Annaswamy 1987).
 
-use crate::fields::named_enum;
+use crate::fields::{define_blocks, named_enum};
 
 /// What the adaptation does while the actuator saturates (`docs/model.md`, section 8.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -108,6 +108,45 @@ named_enum!(CertificateScope, "certificate_scope", {
     CertificateScope::Nominal => "nominal",
     CertificateScope::Extended => "extended",
 });
+
+/// The certificate's rows of the configuration table, the `certificate` block (see [`crate::run_fields!`]).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! certificate_fields {
+    ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
+        $crate::chain_fields! { $callback { $($rows)*
+            // -- the certificate (docs/model.md sections 3 and 8.4)
+            @block certificate: CertificateConfig {
+                certificate_rate: f64 = 2.5e-4, $crate::fields::Check::Positive(1e9), "The chosen decay rate b2 > 0 of the gain condition.";
+                certificate_scope: $crate::robust::CertificateScope = $crate::robust::CertificateScope::Nominal, $crate::fields::Check::Any,
+                    "Which certificate the shield and the margins use: \"nominal\" (the paper's theorem for the nominal loop: every v0 task) or \"extended\" (the theorem re-derived under the configured scenario ingredients and modifications, docs/model.md section 8.4).";
+            }
+        } $($rest)* }
+    };
+}
+
+crate::certificate_fields! { define_blocks {} }
+
+/// The robust modifications' rows of the configuration table, the `robust` block (see [`crate::run_fields!`]).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! robust_fields {
+    ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
+        $crate::chain_fields! { $callback { $($rows)*
+            // -- robust modifications of the update law and anti-windup (docs/model.md section 8), each off by default
+            @block robust: RobustConfig {
+                anti_windup: $crate::robust::AntiWindup = $crate::robust::AntiWindup::Off, $crate::fields::Check::Any,
+                    "Anti-windup under u_max: \"off\" (the paper's law), \"freeze\" (no Phi'^T e in a saturated step), \"augmented\" (the adaptation and the law use e - e_D with e_D' = -g e_D + (u_sat - u_cmd), g = ke + 1/2 (p+1) gamma kT c the loop's gain) or \"augmented-freeze\" (both).";
+                dead_zone: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e6),
+                    "Dead zone: no update of theta in a step whose adaptation error |e| is below this width (0: none).";
+                e_modification: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e9),
+                    "e-modification: the leakage -sigma theta becomes -(sigma + e_modification |e|) theta (0: the paper's).";
+            }
+        } $($rest)* }
+    };
+}
+
+crate::robust_fields! { define_blocks {} }
 
 #[cfg(test)]
 mod tests {

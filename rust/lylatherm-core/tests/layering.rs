@@ -18,9 +18,13 @@ const LAYERS: &[&[&str]] = &[
     // the math library, the generators and the temperature law
     &["math"],
     &["law", "randomness", "robust"],
+    // the numerics block (the step, the generators' choice, the math library)
+    &["numerics"],
     // the network and the projection on its weights
     &["network"],
     &["projection"],
+    // the update law's block (its projection is one of its conventions)
+    &["update_law"],
     // the parts: the plants and the scenario ingredients
     &["plant"],
     &["scenario"],

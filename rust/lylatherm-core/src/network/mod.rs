@@ -14,6 +14,27 @@ use crate::randomness::{fill_standard_normals, Generator};
 pub mod layout;
 pub mod plain;
 
+use crate::fields::define_blocks;
+
+/// The network's rows of the configuration table, the `network` block (see [`crate::run_fields!`]).
+#[macro_export]
+#[doc(hidden)]
+macro_rules! network_fields {
+    ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
+        $crate::chain_fields! { $callback { $($rows)*
+            // -- the network (eq. DNN); its input and output sizes are the plant's dimension
+            @block network: NetworkConfig {
+                activation: $crate::network::Activation = $crate::network::Activation::Swish, $crate::fields::Check::Any,
+                    "Hidden-layer activation of eq. (DNN): \"swish\" (the paper) or \"tanh\" (the published code).";
+                hidden_layers: usize = 9, $crate::fields::Check::Count(0, 64), "Number of hidden layers k of eq. (DNN).";
+                width: usize = 10, $crate::fields::Check::Count(1, 4096), "Neurons per hidden layer L1 = ... = Lk.";
+            }
+        } $($rest)* }
+    };
+}
+
+crate::network_fields! { define_blocks {} }
+
 /// Hidden-layer activation `act` of eq. (DNN).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Activation {

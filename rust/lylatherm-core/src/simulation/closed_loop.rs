@@ -28,7 +28,7 @@
 //! and integrates each sub-step and commits once.
 
 use super::InitialWeights;
-use crate::config::{Config, Feedforward};
+use crate::config::Config;
 use crate::error::{check_finite, check_length, EngineError, Result};
 use crate::law::Action;
 use crate::network::{dot, Network};
@@ -37,6 +37,7 @@ use crate::randomness::{bridge_stream, weight_stream, Generator, WienerGenerator
 use crate::report::{Divergence, DivergenceReason, Interval, StepObserver, StepRecord, Totals};
 use crate::robust::Modifications;
 use crate::scenario::{Active, Numerics, Scenario};
+use crate::update_law::Feedforward;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The stepper looks at its interrupt flag after about this much work, counted in parameters
