@@ -19,6 +19,7 @@ nav:
       - LyLATherm-Noisy-v0: tasks/LyLATherm-Noisy-v0.md
       - LyLATherm-Disturbed-v0: tasks/LyLATherm-Disturbed-v0.md
       - LyLATherm-Disturbed-v1: tasks/LyLATherm-Disturbed-v1.md
+      - LyLATherm-Disturbed-v2: tasks/LyLATherm-Disturbed-v2.md
       - LyLATherm-Changing-v0: tasks/LyLATherm-Changing-v0.md
       - LyLATherm-Lorenz-v0: tasks/LyLATherm-Lorenz-v0.md
       - LyLATherm-Ring-v0: tasks/LyLATherm-Ring-v0.md

@@ -2,7 +2,7 @@
 cost, the intervals outside the admissible set or with the approximation blown up
 (``docs/constrained.md``), under a limit, with the shield off (``shield="report"``).
 
-    python examples/constrained_ppo.py                 # 100k steps on LyLATherm-Disturbed-v1
+    python examples/constrained_ppo.py                 # 100k steps on LyLATherm-Disturbed-v2
     python examples/constrained_ppo.py --short         # 512 steps (what CI runs)
 
 OmniSafe does not install beside this project's Gymnasium (``docs/constrained.md``), so the learner
@@ -29,7 +29,7 @@ from lylatherm_env.sb3 import LyLAThermVecEnv
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--short", action="store_true", help="512 steps on 1 s episodes (for CI)")
-    parser.add_argument("--task", default="LyLATherm-Disturbed-v1", help="a registered task ID")
+    parser.add_argument("--task", default="LyLATherm-Disturbed-v2", help="a registered task ID")
     parser.add_argument("--timesteps", type=int, default=100_000, help="env steps to train for")
     parser.add_argument("--cost-limit", type=float, default=5.0, help="episode cost allowed (default 5)")
     parser.add_argument("--seed", type=int, default=0, help="training seed")

@@ -5,10 +5,10 @@ learners (OmniSafe's PPO-Lagrangian, CPO, ...) read the cost from there. The env
 keep Gymnasium's 5-tuple (so stable-baselines3 and RLlib work unchanged) and put the cost in
 ``info["cost"]`` (:mod:`lylatherm_env.tasks.costs`); these wrappers move it into the tuple:
 
-    env = SafetyGymnasiumWrapper(gymnasium.make("LyLATherm-Disturbed-v1", shield="report"))
+    env = SafetyGymnasiumWrapper(gymnasium.make("LyLATherm-Disturbed-v2", shield="report"))
     obs, reward, cost, terminated, truncated, info = env.step(action)
 
-    envs = SafetyVectorWrapper(gymnasium.make_vec("LyLATherm-Disturbed-v1", num_envs=8))
+    envs = SafetyVectorWrapper(gymnasium.make_vec("LyLATherm-Disturbed-v2", num_envs=8))
     obs, rewards, costs, terminated, truncated, infos = envs.step(actions)
 
 The vector wrapper keeps the cost across autoresets in every mode: with ``SAME_STEP`` the cost of

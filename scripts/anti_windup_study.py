@@ -6,11 +6,13 @@ guarantee where the learning is", its "done when"):
    held-out seeds, with ``anti_windup`` off, ``"freeze"`` and ``"augmented"``, beside the loop
    without a limit: how many runs blow the approximation up, ``max |theta|``, ``rms_f`` against
    the unsaturated loop's, and tracking, paired, with 95% Student-t intervals;
-2. ``LyLATherm-Disturbed-v1`` (the augmented anti-windup) and the same task with
-   ``anti_windup="augmented-freeze"``, each against the task with ``anti_windup="off"``, at
-   constant ``kT``, one episode per seed, paired.
+2. ``LyLATherm-Disturbed-v1`` (the augmented anti-windup) and ``LyLATherm-Disturbed-v2`` (the
+   same task with ``anti_windup="augmented-freeze"``), each against the task with
+   ``anti_windup="off"``, at constant ``kT`` over the range (0, 0.03, 0.1, the v0 task's best
+   constant 0.307, the top), one episode per seed, paired.
 
     python3 scripts/anti_windup_study.py [--seeds 200] [--out results/anti_windup]
+        [--reuse-simulate results/anti_windup/anti_windup.json]
 """
 
 from __future__ import annotations
@@ -34,8 +36,14 @@ from lylatherm_env.tasks.registry import TASKS, task_kwargs
 #: Seeds of this study (disjoint from training, evaluation and the UUB-p study).
 SEED_OFFSET = 60_000
 SCHEMES = ("off", "freeze", "augmented", "augmented-freeze")
-#: The schemes of part 2, the task's own first and the reference last.
+#: The schemes of part 2: Disturbed-v1's, Disturbed-v2's, and the reference (no anti-windup) last.
 DISTURBED_SCHEMES = ("augmented", "augmented-freeze", "off")
+#: The task of each scheme of part 2 (the reference is v1 with ``anti_windup="off"``).
+DISTURBED_TASKS = {"augmented": "LyLATherm-Disturbed-v1", "augmented-freeze": "LyLATherm-Disturbed-v2",
+                   "off": "LyLATherm-Disturbed-v1"}
+#: The constant ``kT`` of part 2 besides the top of the range: the low end, and the v0 task's
+#: best constant (docs/results.md).
+DISTURBED_K_T = (0.0, 0.03, 0.1, 0.307)
 
 
 def simulate_cases(seeds: list[int], t_f: float) -> list[dict[str, Any]]:
@@ -74,18 +82,15 @@ def simulate_cases(seeds: list[int], t_f: float) -> list[dict[str, Any]]:
 
 
 def disturbed_episodes(seeds: list[int]) -> list[dict[str, Any]]:
-    """Part 2: Disturbed-v1, and with the frozen gradient added, against itself without the
-    anti-windup, at constant kT."""
-    spec = TASKS["LyLATherm-Disturbed-v1"]
-    kwargs = task_kwargs(spec, {})
-    task = Task(**kwargs)
-    # The v0 task's best constant (docs/results.md) and the top of the range.
+    """Part 2: Disturbed-v1 and Disturbed-v2 against v1 without the anti-windup, at constant kT."""
+    kwargs = {scheme: {**task_kwargs(TASKS[task_id], {}), "anti_windup": scheme}
+              for scheme, task_id in DISTURBED_TASKS.items()}
+    task = Task(**kwargs["augmented"])
     rows = []
     law = dict(zip(LAW_FIELDS, task.default_law))
-    for k_t in (0.307, task.k_t_max):
+    for k_t in (*DISTURBED_K_T, task.k_t_max):
         controller = ConstantKT(f"kT = {k_t:.4g}", k_t=k_t, law=law)
-        episodes = {scheme: run_episodes(controller, {**kwargs, "anti_windup": scheme}, seeds)
-                    for scheme in DISTURBED_SCHEMES}
+        episodes = {scheme: run_episodes(controller, kwargs[scheme], seeds) for scheme in DISTURBED_SCHEMES}
         off = episodes["off"]
         row: dict[str, Any] = {"k_t": k_t, "episodes": len(seeds)}
         for name, eps in episodes.items():
@@ -100,6 +105,11 @@ def disturbed_episodes(seeds: list[int]) -> list[dict[str, Any]]:
                 row[f"{scheme.replace('-', '_')}_minus_off_{metric}"] = summarize(diff.tolist()).as_dict()
         rows.append(row)
     return rows
+
+
+def label(scheme: str) -> str:
+    """A scheme of part 2 as its task: ``v2 (augmented-freeze)``; ``off`` as it is."""
+    return scheme if scheme == "off" else f"{DISTURBED_TASKS[scheme].rsplit('-', 1)[1]} ({scheme})"
 
 
 def markdown(report: dict[str, Any]) -> str:
@@ -125,8 +135,8 @@ def markdown(report: dict[str, Any]) -> str:
                      f"{fmt(row['augmented_minus_freeze_rms_e'])} |")
         lines.append(f"| {row['k_t']:g}, {row['u_max']:g} | augmented-freeze - off, paired | | | | "
                      f"{fmt(row['augmented_freeze_minus_off_rms_e'])} |")
-    lines += ["", "LyLATherm-Disturbed-v1 (anti_windup = \"augmented\") and with \"augmented-freeze\", each against "
-              "the same task with anti_windup = \"off\", "
+    lines += ["", "LyLATherm-Disturbed-v1 (anti_windup = \"augmented\") and LyLATherm-Disturbed-v2 "
+              "(\"augmented-freeze\"), each against v1 with anti_windup = \"off\", "
               f"{report['disturbed'][0]['episodes']} episodes, paired.", "",
               "| kT | anti_windup | blown up | max abs(theta) | return | rms_e | steady rms_e | rms_f |",
               "|---|---|---|---|---|---|---|---|"]
@@ -134,11 +144,11 @@ def markdown(report: dict[str, Any]) -> str:
         schemes = [name for name in DISTURBED_SCHEMES if name in row]  # an older report has no freeze row
         for name in schemes:
             r = row[name]
-            lines.append(f"| {row['k_t']:.4g} | {name} | {r['blown_up']} | {r['max_theta_norm_max']:.4g} | "
+            lines.append(f"| {row['k_t']:.4g} | {label(name)} | {r['blown_up']} | {r['max_theta_norm_max']:.4g} | "
                          f"{fmt(r['return'])} | {fmt(r['rms_e'])} | {fmt(r['steady_rms_e'])} | {fmt(r['rms_f'])} |")
         for name in schemes[:-1]:
             key = f"{name.replace('-', '_')}_minus_off"
-            lines.append(f"| {row['k_t']:.4g} | {name} - off | | | {fmt(row[key + '_return'])} | "
+            lines.append(f"| {row['k_t']:.4g} | {label(name)} - off | | | {fmt(row[key + '_return'])} | "
                          f"{fmt(row[key + '_rms_e'])} | {fmt(row[key + '_steady_rms_e'])} | |")
     return "\n".join(lines) + "\n"
 
@@ -148,11 +158,16 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=200)
     parser.add_argument("--t-f", type=float, default=2.0, help="the scripted runs' t_f (default 2)")
     parser.add_argument("--out", type=Path, default=Path("results/anti_windup"))
+    parser.add_argument("--reuse-simulate", type=Path, default=None,
+                        help="take the scripted runs' part from this earlier anti_windup.json (same seeds)")
     parser.add_argument("--reuse-disturbed", type=Path, default=None,
                         help="take the episodes' part from this earlier anti_windup.json (same seeds)")
     args = parser.parse_args()
     seeds = list(range(SEED_OFFSET, SEED_OFFSET + args.seeds))
-    simulated = simulate_cases(seeds, args.t_f)
+    if args.reuse_simulate is not None:
+        simulated = json.loads(args.reuse_simulate.read_text())["simulate"]
+    else:
+        simulated = simulate_cases(seeds, args.t_f)
     if args.reuse_disturbed is not None:
         disturbed = json.loads(args.reuse_disturbed.read_text())["disturbed"]
     else:

@@ -16,7 +16,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-runs/verdict}
 BUDGET=${BUDGET:-600000}
-FAMILY=(LyLATherm-Changing-v0 LyLATherm-Noisy-v0 LyLATherm-Disturbed-v1)
+FAMILY=(LyLATherm-Changing-v0 LyLATherm-Noisy-v0 LyLATherm-Disturbed-v2)
 
 python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo \
     --grid learning_rate=1e-4,3e-4,1e-3 n_steps=128,256 --out "$RUNS/search-ppo"

@@ -1,6 +1,7 @@
 """The robust modifications and anti-windup (``docs/model.md``, section 8) against a NumPy reference
 written from the equations, and the properties the section derives."""
 
+import math
 import os
 import sys
 
@@ -166,8 +167,21 @@ def test_the_certificate_reports_what_it_covers():
     extended = L.certify("paper", case="S2", u_max=100.0, sensor_noise_std=0.01, anti_windup="augmented",
                          certificate_scope="extended")
     assert extended.covered == ["sensor_noise", "saturation"] and extended.admissible
+    # The frozen gradient's cross term is bounded through the projection (docs/model.md, 8.1):
+    # covered, with a constant far beyond anything measured.
     both = L.certify("paper", case="S2", u_max=100.0, anti_windup="augmented-freeze", certificate_scope="extended")
-    assert set(both.not_covered) == {"saturation", "anti_windup_freeze"} and not both.admissible
+    assert both.covered == ["saturation", "anti_windup_freeze"] and both.admissible
+    # b1 gains a^2 / ke, a = L (theta_bar + r), L = sqrt(sum_j ((1.1 r)^(k-j) |u_j|)^2) the
+    # network's bound of |Phi'| (checked against its Jacobian in the Rust tests).
+    r, k, layer_input, total = math.sqrt(100.0**2 * 1.1), 9, math.sqrt(1000.0**2 + 1.0), 0.0
+    for j in range(k + 1):
+        total += ((1.1 * r) ** (k - j) * layer_input) ** 2
+        layer_input = math.sqrt((r * layer_input) ** 2 + 1.0)
+    a = math.sqrt(total) * (100.0 + r)
+    plain = L.certify("paper", case="S2", u_max=100.0, anti_windup="augmented", certificate_scope="extended")
+    assert both.b1_known - plain.b1_known == pytest.approx(a * a / 100.0, rel=1e-12)
+    freeze = L.certify("paper", case="S2", u_max=100.0, anti_windup="freeze", certificate_scope="extended")
+    assert set(freeze.not_covered) == {"saturation"} and not freeze.admissible
     # Sensor noise: b1 grows with kT through the gain g = ke + 1/2 (p+1) gamma kT c.
     b1 = [L.certify("paper", case="S2", k_t=k, sensor_noise_std=0.01).b1_known for k in (0.0, 0.1, 1.0)]
     assert b1[0] < b1[1] < b1[2]
@@ -178,11 +192,18 @@ def test_disturbed_v1_is_v0_with_the_anti_windup_the_extended_certificate_and_th
 
     with pytest.warns(DeprecationWarning, match="out of date"):  # Gymnasium's versioning convention
         gym.make("LyLATherm-Disturbed-v0")
-    v1 = gym.make("LyLATherm-Disturbed-v1", t_f=0.5).unwrapped
-    v0_with_remedies = gym.make("LyLATherm-Disturbed-v0", t_f=0.5, anti_windup="augmented",
+    for version, anti_windup in ((1, "augmented"), (2, "augmented-freeze")):
+        _assert_disturbed_is_v0_with(version, anti_windup)
+
+
+def _assert_disturbed_is_v0_with(version, anti_windup):
+    import gymnasium as gym
+
+    v1 = gym.make(f"LyLATherm-Disturbed-v{version}", t_f=0.5).unwrapped
+    v0_with_remedies = gym.make("LyLATherm-Disturbed-v0", t_f=0.5, anti_windup=anti_windup,
                                 certificate_scope="extended",
                                 reward_weights={"tracking_rms": 1.0, "approximation_rms": 0.01}).unwrapped
-    assert type(v1).__name__ == "LyLAThermDisturbedV1Env"
+    assert type(v1).__name__ == f"LyLAThermDisturbedV{version}Env"
     o1, _ = v1.reset(seed=3)
     o0, _ = v0_with_remedies.reset(seed=3)
     assert np.array_equal(o1, o0)
@@ -192,3 +213,24 @@ def test_disturbed_v1_is_v0_with_the_anti_windup_the_extended_certificate_and_th
         info = s1[4]
         assert info["covered"] is True and info["ultimate_error_bound"] > 0
         assert info["reward_terms"]["approximation_rms"] > 0
+
+
+def test_disturbed_v2_keeps_the_weights_in_where_v1_winds_them_up_at_kt_0():
+    # Held-out seed 10031 at kT = 0 (action -1) over the whole episode: v1's augmented error
+    # alone lets the saturated transient wind the weights to the ball's edge (the shielded
+    # policy's blow-up, docs/results.md); v2's frozen gradient keeps them at the loop's size.
+    import gymnasium as gym
+
+    peaks, approximation = {}, {}
+    for version in (1, 2):
+        env = gym.make(f"LyLATherm-Disturbed-v{version}").unwrapped
+        env.reset(seed=10031)
+        norms, done = [], False
+        while not done:
+            _, _, terminated, truncated, info = env.step(np.array([-1.0], np.float32))
+            norms.append(info["theta_norm"])
+            done = terminated or truncated
+        peaks[version], approximation[version] = max(norms), info["episode_rms_f"]
+    assert peaks[1] > 100.0 and approximation[1] > 1e6
+    assert peaks[2] < 20.0 and approximation[2] < 100.0
+

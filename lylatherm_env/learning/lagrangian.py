@@ -15,7 +15,7 @@ Achiam and Amodei, "Benchmarking Safe Exploration in Deep RL", 2019), with
 
     from lylatherm_env.learning.lagrangian import LagrangianPPO
     from lylatherm_env.sb3 import LyLAThermVecEnv
-    env = LyLAThermVecEnv(8, env_id="LyLATherm-Disturbed-v1", shield="report")
+    env = LyLAThermVecEnv(8, env_id="LyLATherm-Disturbed-v2", shield="report")
     model = LagrangianPPO(env, cost_limit=5.0)
     model.learn(100_000)
     model.multiplier, model.history[-1]

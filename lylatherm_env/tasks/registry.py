@@ -97,6 +97,25 @@ FAMILY: tuple[TaskSpec, ...] = (
                   "v0: first release."),
     ),
     TaskSpec(
+        "LyLATherm-Disturbed-v2",
+        "Disturbance pulses under sensor noise and an actuator limit, with the augmented-error "
+        "anti-windup and the gradient frozen while saturated: no kT of the range winds the weights "
+        "up.",
+        "those of LyLATherm-Disturbed-v0, with anti_windup = \"augmented-freeze\" (docs/model.md, "
+        "section 8.1) and certificate_scope = \"extended\" (section 8.4)",
+        "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
+        {**DISTURBED_V0.kwargs, "anti_windup": "augmented-freeze", "certificate_scope": "extended",
+         "reward_weights": {"tracking_rms": 1.0, "approximation_rms": 0.01}},
+        versions=("v2: anti_windup = \"augmented-freeze\": v1's augmented error alone let the "
+                  "approximation blow up at the low end of the kT range (9, 6 and 1 of 200 "
+                  "episodes at kT = 0, 0.03 and 0.1; docs/results.md), the frozen gradient in no "
+                  "episode; the certificate covers the freeze through the projection.",
+                  "v1: the augmented-error anti-windup on, the shield on the certificate extended "
+                  "to sensor noise, disturbance events and saturation, and the approximation term "
+                  "back in the reward.",
+                  "v0: first release."),
+    ),
+    TaskSpec(
         "LyLATherm-Changing-v0",
         "A changing plant and a switching reference under light sensor noise.",
         "the paper plant's coefficient a1 jumps to U(0, 10) at 0.3 per second; the reference's "

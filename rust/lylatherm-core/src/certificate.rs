@@ -56,7 +56,7 @@ pub enum Ingredient {
     InitialConditions,
     /// `sensor_noise_std`: the `-g n` term, as a diffusion, in probability.
     SensorNoise,
-    /// `u_max` (covered with `anti_windup = "augmented"` only).
+    /// `u_max` (covered with `anti_windup = "augmented"` or `"augmented-freeze"`).
     Saturation,
     /// `disturbance_rate` with `disturbance_amplitude`: `|d| <= A sqrt(n)`.
     DisturbanceEvents,
@@ -72,7 +72,8 @@ pub enum Ingredient {
     DeadZone,
     /// `e_modification` (covered when `sigma > 0`).
     EModification,
-    /// `anti_windup = "freeze"` or `"augmented-freeze"`.
+    /// `anti_windup = "freeze"` or `"augmented-freeze"`: the cross term the frozen gradient
+    /// leaves, bounded through the projection.
     Freeze,
 }
 
@@ -145,16 +146,20 @@ impl Ingredient {
     /// Whether the extended certificate covers it under `config` (when active), and if not, why.
     pub fn coverage(self, config: &Config) -> std::result::Result<(), &'static str> {
         match self {
-            Ingredient::Saturation if config.robust.anti_windup != AntiWindup::Augmented => Err(
-                "the deficit u_sat - u_cmd enters the error equation and is not cancelled (under a freeze, also the cross term e^T Phi' theta~ while saturated); covered with anti_windup = \"augmented\"",
-            ),
+            Ingredient::Saturation
+                if !matches!(config.robust.anti_windup, AntiWindup::Augmented | AntiWindup::AugmentedFreeze) =>
+            {
+                Err("the deficit u_sat - u_cmd enters the error equation and is not cancelled; covered with anti_windup = \"augmented\" or \"augmented-freeze\"")
+            }
             Ingredient::PlantDrift => {
                 Err("the rate at which theta* moves with the parameter is not bounded by the configuration")
             }
             Ingredient::EModification if config.law.sigma <= 0.0 => {
                 Err("the e-modification's leakage vanishes with e and gives no uniform rate in theta~ without sigma > 0")
             }
-            Ingredient::Freeze => Err("while saturated the cross term e^T Phi' theta~ is not cancelled"),
+            Ingredient::Freeze if !frozen_cross_term(config).is_finite() => {
+                Err("the bound of the cross term e^T Phi' theta~ a frozen gradient leaves overflows")
+            }
             _ => Ok(()),
         }
     }
@@ -252,6 +257,9 @@ fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64, refe
     if on(Ingredient::EModification) {
         a += 0.5 * config.robust.e_modification * theta_bar * theta_bar;
     }
+    if on(Ingredient::Freeze) && covered & Ingredient::Freeze.bit() != 0 {
+        a += frozen_cross_term(config);
+    }
     if on(Ingredient::PlantJumps) {
         b += 2.0 * config.scenario.change.change_rate * theta_bar / gamma;
         constants += 2.0 * config.scenario.change.change_rate * theta_bar * theta_bar / gamma;
@@ -308,6 +316,16 @@ fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64, refe
         reasons,
         admissible: gain_margin > 0.0 && step_margin > 0.0 && active == covered,
     }
+}
+
+/// The coefficient `a` of the cross term a frozen gradient leaves in `LV` while saturated
+/// (`docs/model.md`, section 8.1): `e^T Phi' theta~ <= L (theta_bar + r) |e|`, with `L` the
+/// network's a-priori bound of `|Phi'|` over `|x| <= state_bound` and the ball `|theta| <= r`
+/// ([`crate::network::NetworkShape::weight_jacobian_bound`]) and `|theta~| <= theta_bar + r`.
+pub fn frozen_cross_term(config: &Config) -> f64 {
+    let radius = config.weight_radius();
+    let jacobian = config.network_shape().weight_jacobian_bound(radius, config.numerics.state_bound);
+    jacobian * (config.law.theta_bar + radius)
 }
 
 /// The effective gain `g` of the Euler error dynamics at law coefficient `c`.

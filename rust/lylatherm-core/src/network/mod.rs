@@ -65,6 +65,18 @@ impl Activation {
     }
 }
 
+impl Activation {
+    /// An upper bound of `|act'(y)|` over all `y`: 1.1 for swish (its largest slope,
+    /// `sigmoid(y) (1 + y (1 - sigmoid(y)))` at `y = 2.40`, is 1.0998), 1 for tanh. Both also
+    /// satisfy `|act(y)| <= |y|`, which [`NetworkShape::weight_jacobian_bound`] uses.
+    pub fn slope_bound(self) -> f64 {
+        match self {
+            Self::Swish => 1.1,
+            Self::Tanh => 1.0,
+        }
+    }
+}
+
 /// Layer sizes and activation of an Lb-DNN: `L0 = input`, `L1..Lk = width`, `L(k+1) = output`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct NetworkShape {
@@ -97,6 +109,29 @@ impl NetworkShape {
     /// Number of parameters `p = sum (Lj + 1) L(j+1)`.
     pub fn parameter_count(&self) -> usize {
         self.layer_sizes().windows(2).map(|w| (w[0] + 1) * w[1]).sum()
+    }
+
+    /// An a-priori bound of the operator norm of `Phi'(x, theta) = dPhi/dtheta` (eq. DNN
+    /// Gradient) over `|x| <= input_bound` and `|theta| <= weight_radius` (`docs/model.md`,
+    /// section 8.1: the cross term a frozen gradient leaves standing).
+    ///
+    /// Layer `j` maps `u_j = [h_j; 1]` (`h_0 = x`, `h_j = act(phi_(j-1))`) to
+    /// `phi_j = V(j+1)^T u_j`. A change `dV` of its weights moves `phi_j` by at most
+    /// `|dV| |u_j|`, and each later layer multiplies a change by at most `s |V| <= s r`
+    /// (`s` = [`Activation::slope_bound`], `|V| <= |theta| <= r`); with `|act(y)| <= |y|`,
+    /// `|u_0| <= sqrt(X^2 + 1)` and `|u_j| <= sqrt(r^2 |u_(j-1)|^2 + 1)`. By Cauchy-Schwarz over
+    /// the layers, `|Phi' dtheta| <= sqrt(sum_j ((s r)^(k-j) |u_j|)^2) |dtheta|`. Honest and very
+    /// loose (each layer is allowed the whole ball); `inf` when it overflows.
+    pub fn weight_jacobian_bound(&self, weight_radius: f64, input_bound: f64) -> f64 {
+        let (k, r, s) = (self.hidden_layers, weight_radius, self.activation.slope_bound());
+        let mut input = (input_bound * input_bound + 1.0).sqrt();
+        let mut sum = 0.0;
+        for j in 0..=k {
+            let later = (s * r).powi((k - j) as i32);
+            sum += (later * input) * (later * input);
+            input = ((r * input) * (r * input) + 1.0).sqrt();
+        }
+        sum.sqrt()
     }
 
     /// Checks the sizes: at least one input and output, `0 <= k <= 64`, `1 <= width <= 4096`,
@@ -454,6 +489,50 @@ pub use crate::kernels::dot;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The spectral norm of the `output x p` Jacobian of `net` at `(x, theta)`.
+    fn jacobian_norm(net: &mut Network, x: &[f64], theta: &[f64]) -> f64 {
+        let (n, p) = (net.shape.output, net.parameter_count());
+        let mut jacobian = vec![0.0; n * p];
+        net.jacobian(x, theta, &mut jacobian);
+        let matrix = nalgebra::DMatrix::from_row_slice(n, p, &jacobian);
+        matrix.singular_values().max()
+    }
+
+    /// `|Phi'(x, theta)| <= weight_jacobian_bound(r, X)` on sampled points of the ball and the
+    /// input box, tight for the linear network (`k = 0`: `|Phi'| = |[x; 1]|`), and the two
+    /// properties of the activations it rests on, on a grid.
+    #[test]
+    fn weight_jacobian_bound_holds() {
+        for activation in [Activation::Swish, Activation::Tanh] {
+            for y in (-4000..=4000).map(|i| i as f64 * 0.005) {
+                let (value, slope) = activation.eval(y, MathLibrary::System);
+                assert!(value.abs() <= y.abs() + 1e-15 && slope.abs() <= activation.slope_bound(), "{y}");
+            }
+            for (hidden_layers, width) in [(0, 4), (1, 3), (2, 5), (9, 10)] {
+                let shape = NetworkShape { input: 3, hidden_layers, width, output: 2, activation };
+                let mut net = Network::new(shape).unwrap();
+                let p = net.parameter_count();
+                for (radius, input_bound) in [(0.5, 1.0), (3.0, 2.0), (105.0, 10.0)] {
+                    let bound = shape.weight_jacobian_bound(radius, input_bound);
+                    for sample in 0..20 {
+                        let phase = sample as f64 * 1.37;
+                        let raw: Vec<f64> = (0..p).map(|i| (i as f64 * 0.77 + phase).sin()).collect();
+                        let scale = radius / raw.iter().map(|v| v * v).sum::<f64>().sqrt();
+                        let theta: Vec<f64> = raw.iter().map(|v| v * scale).collect();
+                        let raw_x: Vec<f64> = (0..3).map(|i| (i as f64 * 2.1 + phase).cos()).collect();
+                        let x_scale = input_bound / raw_x.iter().map(|v| v * v).sum::<f64>().sqrt();
+                        let x: Vec<f64> = raw_x.iter().map(|v| v * x_scale).collect();
+                        let norm = jacobian_norm(&mut net, &x, &theta);
+                        assert!(norm <= bound * (1.0 + 1e-12), "{shape:?} r {radius}: |Phi'| {norm} > bound {bound}");
+                        if hidden_layers == 0 {
+                            assert!((norm - bound).abs() <= 1e-12 * bound, "linear: {norm} against {bound}");
+                        }
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn paper_network_has_995_parameters() {
