@@ -67,6 +67,24 @@ DISTURBED_V0 = TaskSpec(
      "reward_weights": {"tracking_rms": 1.0}},
 )
 
+#: The disturbed task with the remedies of docs/model.md section 8 (v2 adds the frozen gradient).
+DISTURBED_V1 = TaskSpec(
+    "LyLATherm-Disturbed-v1",
+    "Disturbance pulses under sensor noise and an actuator limit, with the augmented-error "
+    "anti-windup and the certificate extended to all three: the approximation is back in the "
+    "reward.",
+    "those of LyLATherm-Disturbed-v0, with anti_windup = \"augmented\" (docs/model.md, section "
+    "8.1) and certificate_scope = \"extended\" (section 8.4)",
+    "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
+    {**DISTURBED_V0.kwargs, "anti_windup": "augmented", "certificate_scope": "extended",
+     "reward_weights": {"tracking_rms": 1.0, "approximation_rms": 0.01}},
+    versions=("v1: the augmented-error anti-windup on, the shield on the certificate extended to "
+              "sensor noise, disturbance events and saturation, and the approximation term "
+              "(0.01 approximation_rms) back in the reward, which v0 left out because its "
+              "saturated loop blew the approximation up.",
+              "v0: first release."),
+)
+
 #: The family, next to the paper's task.
 FAMILY: tuple[TaskSpec, ...] = (
     TaskSpec(
@@ -80,40 +98,21 @@ FAMILY: tuple[TaskSpec, ...] = (
          "reward_weights": {"tracking_rms": 1.0}},
     ),
     DISTURBED_V0,
-    TaskSpec(
-        "LyLATherm-Disturbed-v1",
-        "Disturbance pulses under sensor noise and an actuator limit, with the augmented-error "
-        "anti-windup and the certificate extended to all three: the approximation is back in the "
-        "reward.",
-        "those of LyLATherm-Disturbed-v0, with anti_windup = \"augmented\" (docs/model.md, section "
-        "8.1) and certificate_scope = \"extended\" (section 8.4)",
-        "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
-        {**DISTURBED_V0.kwargs, "anti_windup": "augmented", "certificate_scope": "extended",
-         "reward_weights": {"tracking_rms": 1.0, "approximation_rms": 0.01}},
-        versions=("v1: the augmented-error anti-windup on, the shield on the certificate extended to "
-                  "sensor noise, disturbance events and saturation, and the approximation term "
-                  "(0.01 approximation_rms) back in the reward, which v0 left out because its "
-                  "saturated loop blew the approximation up.",
-                  "v0: first release."),
-    ),
+    DISTURBED_V1,
     TaskSpec(
         "LyLATherm-Disturbed-v2",
         "Disturbance pulses under sensor noise and an actuator limit, with the augmented-error "
         "anti-windup and the gradient frozen while saturated: no kT of the range winds the weights "
         "up.",
-        "those of LyLATherm-Disturbed-v0, with anti_windup = \"augmented-freeze\" (docs/model.md, "
-        "section 8.1) and certificate_scope = \"extended\" (section 8.4)",
-        "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
-        {**DISTURBED_V0.kwargs, "anti_windup": "augmented-freeze", "certificate_scope": "extended",
-         "reward_weights": {"tracking_rms": 1.0, "approximation_rms": 0.01}},
+        "those of LyLATherm-Disturbed-v1, with anti_windup = \"augmented-freeze\" (the augmented "
+        "error, and no gradient term in a saturated step; docs/model.md, section 8.1)",
+        DISTURBED_V1.reward,
+        {**DISTURBED_V1.kwargs, "anti_windup": "augmented-freeze"},
         versions=("v2: anti_windup = \"augmented-freeze\": v1's augmented error alone let the "
                   "approximation blow up at the low end of the kT range (9, 6 and 1 of 200 "
                   "episodes at kT = 0, 0.03 and 0.1; docs/results.md), the frozen gradient in no "
                   "episode; the certificate covers the freeze through the projection.",
-                  "v1: the augmented-error anti-windup on, the shield on the certificate extended "
-                  "to sensor noise, disturbance events and saturation, and the approximation term "
-                  "back in the reward.",
-                  "v0: first release."),
+                  *DISTURBED_V1.versions),
     ),
     TaskSpec(
         "LyLATherm-Changing-v0",
