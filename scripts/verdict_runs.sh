@@ -18,8 +18,9 @@ RUNS=${RUNS:-runs/verdict}
 BUDGET=${BUDGET:-600000}
 FAMILY=(LyLATherm-Changing-v0 LyLATherm-Noisy-v0 LyLATherm-Disturbed-v2)
 
+# PPO's grid reaches 3e-3: the best of 1e-4, 3e-4 and 1e-3 was the largest (finished runs are kept).
 python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo \
-    --grid learning_rate=1e-4,3e-4,1e-3 n_steps=128,256 --out "$RUNS/search-ppo"
+    --grid learning_rate=1e-4,3e-4,1e-3,3e-3 n_steps=128,256 --out "$RUNS/search-ppo"
 python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo sac \
     --grid learning_rate=1e-4,3e-4,1e-3 --out "$RUNS/search-sac"
 
