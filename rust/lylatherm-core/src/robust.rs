@@ -14,8 +14,9 @@
 //!   equation exactly, so the paper's theorem holds for `(eps, theta~)` whatever the limit.
 //!   `"augmented-freeze"` also drops `Phi'^T eps` in a saturated step: measured, it keeps every
 //!   run of the scripted study bounded where the augmented error alone let the plant's state wander
-//!   out of the approximation domain under a low `kT` (section 8.1), at the price of the
-//!   theorem's cover while saturated.
+//!   out of the approximation domain under a low `kT` (section 8.1; `LyLATherm-Disturbed-v2`).
+//!   The certificate covers it with a larger constant: the cross term the frozen gradient leaves
+//!   is bounded through the projection (`certificate::frozen_cross_term`).
 //! - **Dead zone** (`dead_zone`): no update of `theta` (drift, leakage and noise) in a step in
 //!   which the adaptation's error is shorter than the width.
 //! - **e-modification** (`e_modification`): the leakage `-sigma theta` of eq. (Developed
