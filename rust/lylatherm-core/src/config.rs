@@ -14,7 +14,7 @@ use crate::law::{Action, RunAction};
 use crate::math::MathLibrary;
 use crate::network::{Activation, NetworkConfig, NetworkShape};
 use crate::numerics::NumericsConfig;
-use crate::plant::{PlantConfig, PlantKind};
+use crate::plant::{PlantConfig, PlantKind, PlantParameters};
 use crate::projection::ProjectionKind;
 use crate::robust::{CertificateConfig, RobustConfig};
 use crate::scenario::ScenarioConfig;
@@ -93,13 +93,18 @@ macro_rules! metrics_fields {
 
 crate::metrics_fields! { define_blocks {} }
 
-/// Builds [`Config`] and its access by name from the rows of [`config_fields!`]: the plant's and
-/// its parameters' rows as plain fields, each run block (`@block name: Type { rows }`) as a field
-/// of its own, and each scenario ingredient's block (`@scenario part: State, Block { rows }`) in
-/// [`Config::scenario`]. The flat names users set reach every row.
+/// Builds [`Config`] and its access by name from the rows of [`config_fields!`]: the plant and
+/// `x0` as plain fields, every plant's parameters (`@plant Variant: Type { rows }`) in
+/// [`Config::plant_parameters`] (the configured plant's variant), each run block
+/// (`@block name: Type { rows }`) as a field of its own, and each scenario ingredient's block
+/// (`@scenario part: State, Block { rows }`) in [`Config::scenario`]. The flat names users set
+/// reach every row.
 macro_rules! define_config {
     (
         $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
+        $(@plant $variant:ident: $Parameters:ident {
+            $($lname:ident: $lty:ty = $ldefault:expr, $lcheck:expr, $ldoc:literal;)*
+        })*
         $(@block $block:ident: $Block:ident {
             $($bname:ident: $bty:ty = $bdefault:expr, $bcheck:expr, $bdoc:literal;)*
         })*
@@ -113,6 +118,9 @@ macro_rules! define_config {
         #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
         pub struct Config {
             $(#[doc = $doc] pub $name: $ty,)*
+            /// The configured plant's parameters (always the variant of `plant`: setting `plant`
+            /// resets them to that plant's table values).
+            pub plant_parameters: PlantParameters,
             $(#[doc = concat!("The `", stringify!($block), "` block.")] pub $block: $Block,)*
             /// The scenario ingredients' blocks (`docs/model.md`, section 6), each owned by its
             /// ingredient's module.
@@ -123,24 +131,32 @@ macro_rules! define_config {
             /// Every field: name, kind and meaning, in table order.
             pub const FIELDS: &'static [FieldInfo] = &[
                 $(FieldInfo { name: stringify!($name), kind: <$ty as Field>::KIND, doc: $doc },)*
+                $($(FieldInfo { name: stringify!($lname), kind: <$lty as Field>::KIND, doc: $ldoc },)*)*
                 $($(FieldInfo { name: stringify!($bname), kind: <$bty as Field>::KIND, doc: $bdoc },)*)*
                 $($(FieldInfo { name: stringify!($pname), kind: <$pty as Field>::KIND, doc: $pdoc },)*)*
             ];
 
             /// The names of every field, comma-separated (for error messages).
             const NAMES: &'static str = concat!(
-                $(stringify!($name), ", ",)* $($(stringify!($bname), ", ",)*)* $($(stringify!($pname), ", ",)*)*
+                $(stringify!($name), ", ",)* $($(stringify!($lname), ", ",)*)* $($(stringify!($bname), ", ",)*)*
+                $($(stringify!($pname), ", ",)*)*
             );
 
             /// The paper preset: every field at its table value.
             pub fn paper() -> Self {
-                Self { $($name: $default,)* $($block: $Block::default(),)* scenario: ScenarioConfig::default() }
+                Self {
+                    $($name: $default,)*
+                    plant_parameters: PlantParameters::default(),
+                    $($block: $Block::default(),)*
+                    scenario: ScenarioConfig::default(),
+                }
             }
 
             /// The value of field `name`, or `None` for an unknown name.
             pub fn get(&self, name: &str) -> Option<Value> {
                 match name {
                     $(stringify!($name) => Some(self.$name.to_value()),)*
+                    $($(stringify!($lname))|* => self.plant_parameters.get(name),)*
                     $($(stringify!($bname) => Some(self.$block.$bname.to_value()),)*)*
                     $($(stringify!($pname) => Some(self.scenario.$part.$pname.to_value()),)*)*
                     _ => None,
@@ -150,6 +166,9 @@ macro_rules! define_config {
             fn set_field(&mut self, name: &str, value: Value) -> Result<()> {
                 match name {
                     $(stringify!($name) => self.$name = <$ty as Field>::from_value(stringify!($name), value)?,)*
+                    $($(stringify!($lname))|* => {
+                        self.plant_parameters.set(name, value)?;
+                    })*
                     $($(stringify!($bname) => {
                         self.$block.$bname = <$bty as Field>::from_value(stringify!($bname), value)?
                     })*)*
@@ -167,18 +186,10 @@ macro_rules! define_config {
 
             fn check_fields(&self) -> Result<()> {
                 $(Field::check(&self.$name, stringify!($name), $check)?;)*
+                self.plant_parameters.check()?;
                 $($(Field::check(&self.$block.$bname, stringify!($bname), $bcheck)?;)*)*
                 $($(Field::check(&self.scenario.$part.$pname, stringify!($pname), $pcheck)?;)*)*
                 Ok(())
-            }
-
-            fn table_value(name: &str) -> Option<Value> {
-                match name {
-                    $(stringify!($name) => Some(Field::to_value(&{ let v: $ty = $default; v })),)*
-                    $($(stringify!($bname) => Some(Field::to_value(&{ let v: $bty = $bdefault; v })),)*)*
-                    $($(stringify!($pname) => Some(Field::to_value(&{ let v: $pty = $pdefault; v })),)*)*
-                    _ => None,
-                }
             }
         }
     };
@@ -230,12 +241,14 @@ impl Config {
 
     /// Sets field `name` (not yet validated: call [`Config::validate`] after the last one).
     ///
-    /// Setting `plant` also resets `x0` to that plant's default initial state, so give `x0`
-    /// after `plant`.
+    /// Setting `plant` also resets `x0` and the plant's parameters to that plant's defaults, so
+    /// give them after `plant`; another plant's parameter (`lorenz_rho` under
+    /// `plant = "paper"`) is refused here, naming the plant it applies to.
     pub fn set(&mut self, name: &str, value: Value) -> Result<()> {
         self.set_field(name, value)?;
         if name == "plant" {
             self.x0 = self.plant.default_x0();
+            self.plant_parameters = PlantParameters::of(self.plant);
         }
         Ok(())
     }
@@ -345,9 +358,18 @@ impl Config {
                         .into(),
             });
         }
+        if !self.plant_parameters.are_for(self.plant) {
+            // Only a decoded configuration can get here: `set` keeps the two together.
+            return Err(EngineError::BadSnapshot {
+                reason: format!(
+                    "the plant parameters {:?} are not those of plant {:?}",
+                    self.plant_parameters,
+                    self.plant.name()
+                ),
+            });
+        }
         self.scenario.validate(self.plant)?;
-        self.check_scenario_against_the_other_blocks()?;
-        self.check_other_plants_untouched()
+        self.check_scenario_against_the_other_blocks()
     }
 
     /// Checks an initial state `x0` for this configuration (the configured one, or one given
@@ -393,25 +415,6 @@ impl Config {
         }
         Ok(())
     }
-
-    /// A parameter of a plant other than the configured one must keep its table value: a
-    /// changed `lorenz_rho` under `plant = "paper"` would otherwise be silently ignored.
-    fn check_other_plants_untouched(&self) -> Result<()> {
-        let own = self.plant.parameter_fields();
-        for &kind in PlantKind::ALL {
-            // The sizes of one plant generic in its dimension share their fields.
-            for &field in kind.parameter_fields().iter().filter(|field| !own.contains(field)) {
-                if self.get(field) != Self::table_value(field) {
-                    return Err(EngineError::Inapplicable {
-                        field,
-                        applies_to: kind.name(),
-                        configured: self.plant.name(),
-                    });
-                }
-            }
-        }
-        Ok(())
-    }
 }
 
 /// The run's configuration is where its plant reads its parameters.
@@ -421,12 +424,7 @@ impl PlantConfig for Config {
     }
 
     fn parameter(&self, name: &str) -> f64 {
-        match self.get(name) {
-            Some(Value::Real(value)) => value,
-            other => {
-                panic!("{name} is no real-valued configuration field ({other:?}): see the plant's PARAMETER_FIELDS")
-            }
-        }
+        self.plant_parameters.real(name)
     }
 
     fn math_library(&self) -> MathLibrary {
@@ -464,12 +462,42 @@ mod tests {
             with("x0", Value::Reals(vec![0.0; 3])),
             with("width", Value::Count(0)),
             with("c0", Value::Real(-1.0)),
-            with("lorenz_rho", Value::Real(35.0)),
+            with("paper_b3", Value::Real(-1.0)),
         ];
         for (config, field) in cases {
             let message = config.validate().unwrap_err().to_string();
             assert!(message.starts_with(&field), "{field}: {message}");
         }
+    }
+
+    #[test]
+    fn the_plant_parameters_are_the_configured_plants_variant() {
+        let mut config = Config::paper();
+        // Another plant's field reads as its table value and is refused on set, before any change.
+        assert_eq!(config.get("lorenz_rho"), Some(Value::Real(28.0)));
+        let refused = config.set("lorenz_rho", Value::Real(35.0)).unwrap_err();
+        assert!(matches!(
+            refused,
+            EngineError::Inapplicable { field: "lorenz_rho", applies_to: "lorenz", configured: "paper" }
+        ));
+        assert!(refused.to_string().starts_with("lorenz_rho"), "{refused}");
+        assert_eq!(config, Config::paper());
+        config.set("paper_a1", Value::Real(3.0)).unwrap();
+        assert_eq!(
+            config.plant_parameters,
+            PlantParameters::Paper(crate::plant::paper::PaperParameters { paper_a1: 3.0, ..Default::default() })
+        );
+        // Setting the plant resets its parameters (and x0) to that plant's table values.
+        config.set("plant", Value::Name("vdp-ring-6".into())).unwrap();
+        assert!(matches!(config.plant_parameters, PlantParameters::VdpRing(_)));
+        assert_eq!(config.get("paper_a1"), Some(Value::Real(5.0)));
+        config.set("vdp_mu", Value::Real(0.5)).unwrap();
+        config.set("plant", Value::Name("vdp-ring-4".into())).unwrap();
+        assert_eq!(config.get("vdp_mu"), Some(Value::Real(1.0)));
+        assert!(config.validate().is_ok());
+        // A decoded configuration whose parameters are another plant's is refused.
+        let mismatched = Config { plant_parameters: PlantParameters::default(), ..config };
+        assert!(matches!(mismatched.validate(), Err(EngineError::BadSnapshot { .. })));
     }
 
     #[test]

@@ -271,8 +271,9 @@ pub(crate) use named_enum;
 
 /// Generates configuration blocks from their rows of the table ([`crate::config_fields!`]): a
 /// struct per block with one public field per row, defaulting to the rows' table values. It
-/// takes the run's blocks (`@block name: Type { rows }`, [`crate::run_fields!`]) and a scenario
-/// ingredient's block (`@scenario part: State, Type { rows }`, its `<part>_fields!`).
+/// takes the run's blocks (`@block name: Type { rows }`, [`crate::run_fields!`]), a scenario
+/// ingredient's block (`@scenario part: State, Type { rows }`, its `<part>_fields!`) and a plant's
+/// parameters (`@plant Variant: Type { rows }`, its `<plant>_fields!`).
 macro_rules! define_blocks {
     ($(@block $block:ident: $Block:ident { $($rows:tt)* })*) => {
         $($crate::fields::define_blocks!(@struct $Block,
@@ -281,6 +282,11 @@ macro_rules! define_blocks {
     (@scenario $part:ident: $State:ident, $Block:ident { $($rows:tt)* }) => {
         $crate::fields::define_blocks!(@struct $Block,
             concat!("The `", stringify!($part), "` ingredient's block of the configuration."), { $($rows)* });
+    };
+    (@plant $variant:ident: $Parameters:ident { $($rows:tt)* }) => {
+        $crate::fields::define_blocks!(@struct $Parameters,
+            concat!("The parameters of the plant `", stringify!($variant), "` and of its reference: ",
+                    "the variant `PlantParameters::", stringify!($variant), "`."), { $($rows)* });
     };
     (@struct $Block:ident, $what:expr, {
         $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*

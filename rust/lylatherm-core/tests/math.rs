@@ -36,11 +36,13 @@ fn check_component(name: &str, f: impl Fn(MathLibrary, &[f64; 5]) -> Vec<f64>) {
 
 #[test]
 fn each_component_takes_its_functions_from_the_field() {
-    let with = |math: MathLibrary| {
+    let on = |plant: &str, math: MathLibrary| {
         let mut changed = Config::paper();
+        changed.set("plant", Value::Name(plant.into())).unwrap();
         changed.numerics.math_library = math;
         changed
     };
+    let with = |math: MathLibrary| on("paper", math);
     check_component("paper plant f(x)", |m, x| {
         PaperPlant::from_config(&with(m)).drift(&Vector::<5>::from_row_slice(x)).as_slice().to_vec()
     });
@@ -49,7 +51,7 @@ fn each_component_takes_its_functions_from_the_field() {
         [r.position(10.0 * x[0]), r.velocity(10.0 * x[0])].iter().flat_map(|v| v.as_slice().to_vec()).collect()
     });
     check_component("Lorenz reference x_d(t), x_d'(t)", |m, x| {
-        let r = LorenzReference::from_config(&with(m));
+        let r = LorenzReference::from_config(&on("lorenz", m));
         [r.position(10.0 * x[0]), r.velocity(10.0 * x[0])].iter().flat_map(|v| v.as_slice().to_vec()).collect()
     });
     let tanh = NetworkShape { input: 5, hidden_layers: 2, width: 7, output: 5, activation: Activation::Tanh };

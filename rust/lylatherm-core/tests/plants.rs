@@ -43,11 +43,11 @@ fn lorenz_runs_are_deterministic_and_batches_equal_sequential_runs() {
 #[test]
 fn a_lorenz_snapshot_continues_bit_identically_and_carries_the_plant() {
     let mut config = lorenz(0.1);
-    config.lorenz_rho = 30.0;
+    config.set("lorenz_rho", Value::Real(30.0)).unwrap();
     let mut original = Simulation::new(config, 3, InitialWeights::Kaiming).unwrap();
     original.advance(200, &Case::S4.action(0.02), None, &mut ()).unwrap();
     let mut restored = Simulation::from_snapshot(&original.to_snapshot()).unwrap();
-    assert_eq!(restored.config().lorenz_rho, 30.0);
+    assert_eq!(restored.config().get("lorenz_rho"), Some(Value::Real(30.0)));
     for s in [&mut original, &mut restored] {
         s.advance(300, &Case::S2.action(0.05), None, &mut ()).unwrap();
     }

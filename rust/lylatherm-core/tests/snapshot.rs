@@ -61,6 +61,7 @@ fn snapshot_layout_is_guarded_by_its_version() {
         (10, 0x729c_86b0, 0x81a7_fd04),
         (11, 0x8614_8c4e, 0x2cff_752a),
         (12, 0x30da_1148, 0xc37e_ae58),
+        (13, 0x611c_6475, 0x9c91_1626),
     ];
     let mut everything = {
         let mut changed = Config::paper();

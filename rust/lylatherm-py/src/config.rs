@@ -60,6 +60,9 @@ pub struct PyConfig {
 macro_rules! config_class {
     (
         $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
+        $(@plant $variant:ident: $Parameters:ident {
+            $($lname:ident: $lty:ty = $ldefault:expr, $lcheck:expr, $ldoc:literal;)*
+        })*
         $(@block $block:ident: $Block:ident {
             $($bname:ident: $bty:ty = $bdefault:expr, $bcheck:expr, $bdoc:literal;)*
         })*
@@ -84,6 +87,17 @@ macro_rules! config_class {
                     value_to_py(py, Field::to_value(&self.inner.$name))
                 }
             )*
+
+            $($(
+                #[doc = $ldoc]
+                #[doc = ""]
+                #[doc = "(Another plant's parameter reads as its table value.)"]
+                #[getter]
+                fn $lname<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+                    let value = self.inner.plant_parameters.get(stringify!($lname)).expect("a plant's field");
+                    value_to_py(py, value)
+                }
+            )*)*
 
             $($(
                 #[doc = $bdoc]

@@ -16,7 +16,8 @@
 //! configuration fields `lorenz_sigma`, `lorenz_rho`, `lorenz_beta`, `lorenz_radius`,
 //! `lorenz_frequency` and `lorenz_height`.
 
-use super::{Plant, PlantConfig, Reference, Vector};
+use super::{Plant, PlantConfig, PlantParameters, Reference, Vector};
+use crate::fields::define_blocks;
 
 /// The Lorenz system's dimension `n`.
 pub const DIMENSION: usize = 3;
@@ -24,22 +25,28 @@ pub const DIMENSION: usize = 3;
 /// The default initial condition `x(0) = x_d(0) + [0.5, 0.5, 0.5]` (module documentation).
 pub const X0: [f64; DIMENSION] = [0.5, 5.5, 25.5];
 
-/// This plant's rows of the configuration table (its and its reference's parameters), handed along the chain of
-/// [`crate::chain_fields!`] into [`crate::config_fields!`].
+/// This plant's rows of the configuration table (its and its reference's parameters: the
+/// `Lorenz` variant of [`PlantParameters`](crate::plant::PlantParameters), the struct
+/// [`LorenzParameters`]), handed along the chain of [`crate::chain_fields!`] into
+/// [`crate::config_fields!`].
 #[macro_export]
 #[doc(hidden)]
 macro_rules! lorenz_fields {
     ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
         $crate::chain_fields! { $callback { $($rows)*
+            @plant Lorenz: LorenzParameters {
             lorenz_sigma: f64 = 10.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the Prandtl number sigma.";
             lorenz_rho: f64 = 28.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the Rayleigh number rho.";
             lorenz_beta: f64 = 8.0 / 3.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz plant: the geometric factor beta.";
             lorenz_radius: f64 = 5.0, $crate::fields::Check::Range(0.0, 1e6), "Lorenz reference: radius r of the circle in the x1, x2 plane.";
             lorenz_frequency: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz reference: angular frequency w (rad/s).";
             lorenz_height: f64 = 25.0, $crate::fields::Check::Range(-1e6, 1e6), "Lorenz reference: mean height h of x3.";
+            }
         } $($rest)* }
     };
 }
+
+crate::lorenz_fields! { define_blocks {} }
 
 /// The configuration fields of this plant (and of its reference): the names of its rows.
 pub const PARAMETER_FIELDS: &[&str] = crate::lorenz_fields!(parameter_names {});
@@ -60,6 +67,10 @@ impl Plant<DIMENSION> for LorenzPlant {
         X0
     }
     const PARAMETER_FIELDS: &'static [&'static str] = PARAMETER_FIELDS;
+
+    fn default_parameters() -> PlantParameters {
+        PlantParameters::Lorenz(LorenzParameters::default())
+    }
 
     fn from_config(c: &impl PlantConfig) -> Self {
         Self { sigma: c.parameter("lorenz_sigma"), rho: c.parameter("lorenz_rho"), beta: c.parameter("lorenz_beta") }

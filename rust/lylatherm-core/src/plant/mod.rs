@@ -1,10 +1,13 @@
 //! The controlled system: a [`Plant`] `x' = f(x) + g(x) u` with `g = I` (eq. dynamical system)
 //! and the [`Reference`] `x_d(t)` it tracks (Assumption: bounded desired trajectory).
 //!
-//! Each plant is a struct with named parameters, built from its configuration fields
-//! (`paper_a1`, `lorenz_rho`, ...) through [`PlantConfig`], so a scenario can change them and a
-//! snapshot carries them. No plant imports the run's `Config`: it is one [`PlantConfig`] among
-//! any others (`config.rs` implements it; the tests below use a table of their own).
+//! Each plant's parameters are rows of the configuration table in its own file (`paper_a1`,
+//! `lorenz_rho`, ...), grouped into a struct of that file (`PaperParameters`, ...): the
+//! variants of [`PlantParameters`], the run's `Config` holding the configured plant's variant
+//! only. Each plant is a struct built from its parameters through [`PlantConfig`], so a scenario
+//! can change them and a snapshot carries them. No plant imports the run's `Config`: it is one
+//! [`PlantConfig`] among any others (`config.rs` implements it; the tests below use a table of
+//! their own).
 //! The dimension `N` is a const generic: the stepper is compiled once per plant, and the paper
 //! plant's code is the same arithmetic as a plant written with literal coefficients.
 //!
@@ -15,20 +18,152 @@
 //! - `"vdp-ring-<n>"` ([`vdp_ring`]): a ring of `n / 2` coupled Van der Pol oscillators tracking a
 //!   travelling wave, one plant of any even dimension, registered at n = 4, 6, 10, 20 and 50.
 
-use crate::fields::named_enum;
+use crate::error::{EngineError, Result};
+use crate::fields::{named_enum, Field, Value};
 use crate::math::MathLibrary;
 use nalgebra::SVector;
 
 /// The names of a plant's rows of the configuration table: its `PARAMETER_FIELDS`.
 macro_rules! parameter_names {
-    ($($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*) => {
+    (@plant $variant:ident: $Parameters:ident {
+        $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
+    }) => {
         &[$(stringify!($name)),*]
     };
+}
+
+/// Builds [`PlantParameters`] from every plant's rows (`@plant Variant: Type { rows }`).
+macro_rules! define_plant_parameters {
+    ($(@plant $variant:ident: $Parameters:ident {
+        $($name:ident: $ty:ty = $default:expr, $check:expr, $doc:literal;)*
+    })*) => {
+        /// The configured plant's parameters (and its reference's): one variant per plant
+        /// family, each the struct of that plant's file with its rows of the configuration table
+        /// (the sizes of a plant generic in its dimension share one). The flat field names
+        /// (`paper_a1`, `lorenz_rho`, ...) reach them: another plant's fields read as their
+        /// table values and cannot be set.
+        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+        pub enum PlantParameters {
+            $(#[doc = concat!("[`", stringify!($Parameters), "`]")] $variant($Parameters),)*
+        }
+
+        impl PlantParameters {
+            /// The value of the plant parameter field `name`: the configured plant's own, or
+            /// the table value of another plant's; `None` for a name that is no plant's field.
+            pub fn get(&self, name: &str) -> Option<Value> {
+                match (self, name) {
+                    $($((Self::$variant(own), stringify!($name)) => Some(Field::to_value(&own.$name)),)*)*
+                    _ => Self::table_value(name),
+                }
+            }
+
+            /// Sets the configured plant's field `name`: `Ok(false)` for a name that is no
+            /// plant's field. Another plant's field is refused ([`EngineError::Inapplicable`])
+            /// unless `value` is the table value it reads as, so a configuration's own fields
+            /// (`dict(config)` in Python) set back give the same configuration.
+            pub fn set(&mut self, name: &str, value: Value) -> Result<bool> {
+                match (self, name) {
+                    $($((Self::$variant(own), stringify!($name)) => {
+                        own.$name = <$ty as Field>::from_value(stringify!($name), value)?;
+                        Ok(true)
+                    })*)*
+                    (own, _) => match Self::owner(name) {
+                        Some(_) if Self::table_value(name) == Some(value) => Ok(true),
+                        Some((field, owner)) => Err(EngineError::Inapplicable {
+                            field,
+                            applies_to: owner.name(),
+                            configured: own.family(),
+                        }),
+                        None => Ok(false),
+                    },
+                }
+            }
+
+            /// Checks every field of the configured plant against its row of the table.
+            pub fn check(&self) -> Result<()> {
+                match self {
+                    $(Self::$variant(own) => {
+                        $(Field::check(&own.$name, stringify!($name), $check)?;)*
+                    })*
+                }
+                Ok(())
+            }
+
+            /// The table value of any plant's parameter field.
+            pub fn table_value(name: &str) -> Option<Value> {
+                match name {
+                    $($(stringify!($name) => Some(Field::to_value(&{ let v: $ty = $default; v })),)*)*
+                    _ => None,
+                }
+            }
+
+            /// The name of the variant (`"Paper"`, `"VdpRing"`, ...).
+            fn variant(&self) -> &'static str {
+                match self {
+                    $(Self::$variant(_) => stringify!($variant),)*
+                }
+            }
+        }
+    };
+}
+
+crate::plant_fields! { define_plant_parameters {} }
+
+impl PlantParameters {
+    /// The table values of the parameters of `kind` (what setting the field `plant` puts in).
+    pub fn of(kind: PlantKind) -> Self {
+        crate::with_plant!(kind, |N, P, _R| <P as Plant<N>>::default_parameters())
+    }
+
+    /// Whether these are parameters of `kind`'s family (the variant `kind` builds from).
+    pub fn are_for(&self, kind: PlantKind) -> bool {
+        self.variant() == Self::of(kind).variant()
+    }
+
+    /// The real value of the configured plant's field `name`, one of its `PARAMETER_FIELDS`.
+    ///
+    /// # Panics
+    /// For a name that is not one of the configured plant's real-valued fields (a plant reads
+    /// only its own `PARAMETER_FIELDS`).
+    pub fn real(&self, name: &str) -> f64 {
+        match self.get(name) {
+            Some(Value::Real(value)) if self.owns(name) => value,
+            other => panic!("{name} is no real-valued field of the {} plant ({other:?})", self.family()),
+        }
+    }
+
+    /// Whether `name` is one of the configured plant's own fields.
+    fn owns(&self, name: &str) -> bool {
+        PlantKind::ALL.iter().any(|&kind| self.are_for(kind) && kind.parameter_fields().contains(&name))
+    }
+
+    /// The first registered plant whose field `name` is, with the name as the table spells it.
+    fn owner(name: &str) -> Option<(&'static str, PlantKind)> {
+        PlantKind::ALL
+            .iter()
+            .find_map(|&kind| kind.parameter_fields().iter().find(|&&field| field == name).map(|&field| (field, kind)))
+    }
+
+    /// The name of the first registered plant of this family (for error messages).
+    fn family(&self) -> &'static str {
+        PlantKind::ALL.iter().find(|&&kind| self.are_for(kind)).map_or("?", |kind| kind.name())
+    }
+}
+
+impl Default for PlantParameters {
+    /// The paper plant's table values.
+    fn default() -> Self {
+        Self::of(PlantKind::Paper)
+    }
 }
 
 pub mod lorenz;
 pub mod paper;
 pub mod vdp_ring;
+
+use lorenz::LorenzParameters;
+use paper::PaperParameters;
+use vdp_ring::VdpParameters;
 
 /// The plants' rows of the configuration table: each plant's `<plant>_fields!` macro, defined
 /// in its file, in table order (a plant generic in its dimension has one entry for every size).
@@ -98,6 +233,9 @@ pub trait Plant<const N: usize>: Clone + std::fmt::Debug + Send + Sync + 'static
 
     /// The configuration fields that hold this plant's and its reference's parameters.
     const PARAMETER_FIELDS: &'static [&'static str];
+
+    /// Its parameters at their table values: its variant of [`PlantParameters`].
+    fn default_parameters() -> PlantParameters;
 
     /// The plant with the parameters of `config` (its own named fields).
     fn from_config(config: &impl PlantConfig) -> Self;

@@ -12,7 +12,8 @@
 //! The coefficients are the configuration fields `paper_a1` .. `paper_b5`; with their defaults
 //! the arithmetic is exactly the paper's formula with literal coefficients.
 
-use super::{Plant, PlantConfig, Reference, Vector};
+use super::{Plant, PlantConfig, PlantParameters, Reference, Vector};
+use crate::fields::define_blocks;
 use crate::math::MathLibrary;
 
 /// The paper plant's dimension `n`.
@@ -21,13 +22,15 @@ pub const DIMENSION: usize = 5;
 /// The paper's initial condition `x(0) = [0, -1, 3, -3, 3]`.
 pub const X0: [f64; DIMENSION] = [0.0, -1.0, 3.0, -3.0, 3.0];
 
-/// This plant's rows of the configuration table (its parameters), handed along the chain of
-/// [`crate::chain_fields!`] into [`crate::config_fields!`].
+/// This plant's rows of the configuration table (its parameters: the `Paper` variant of
+/// [`PlantParameters`](crate::plant::PlantParameters), the struct [`PaperParameters`]), handed
+/// along the chain of [`crate::chain_fields!`] into [`crate::config_fields!`].
 #[macro_export]
 #[doc(hidden)]
 macro_rules! paper_fields {
     ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
         $crate::chain_fields! { $callback { $($rows)*
+            @plant Paper: PaperParameters {
             paper_a1: f64 = 5.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a1 of a1 tanh(b1 x1) x5^2 in f1.";
             paper_b1: f64 = 50.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: steepness b1 of tanh(b1 x1) in f1.";
             paper_a2: f64 = 2.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a2 of sin(x1 x2) sin(x4 x5) in f2.";
@@ -39,9 +42,12 @@ macro_rules! paper_fields {
             paper_b4: f64 = 15.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: frequency b4 in f4.";
             paper_a5: f64 = 5.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: gain a5 of tanh(b5 (x2 - x4)) in f5.";
             paper_b5: f64 = 20.0, $crate::fields::Check::Range(-1e6, 1e6), "Paper plant: steepness b5 of tanh(b5 (x2 - x4)) in f5.";
+            }
         } $($rest)* }
     };
 }
+
+crate::paper_fields! { define_blocks {} }
 
 /// The configuration fields of this plant (and of its reference): the names of its rows.
 pub const PARAMETER_FIELDS: &[&str] = crate::paper_fields!(parameter_names {});
@@ -80,6 +86,10 @@ impl Plant<DIMENSION> for PaperPlant {
         X0
     }
     const PARAMETER_FIELDS: &'static [&'static str] = PARAMETER_FIELDS;
+
+    fn default_parameters() -> PlantParameters {
+        PlantParameters::Paper(PaperParameters::default())
+    }
 
     fn from_config(c: &impl PlantConfig) -> Self {
         Self {

@@ -19,23 +19,30 @@
 //! observation, the certificate) follows it. `x_d(t)` costs two calls of `sin`/`cos` whatever
 //! `m`: `sin(w t + a_i) = sin(w t) cos(a_i) + cos(w t) sin(a_i)`, the `a_i` parts computed once.
 
-use super::{Plant, PlantConfig, Reference, Vector};
+use super::{Plant, PlantConfig, PlantParameters, Reference, Vector};
+use crate::fields::define_blocks;
 use crate::math::MathLibrary;
 
-/// This plant's rows of the configuration table (its and its reference's parameters, shared by every size), handed along the chain of
-/// [`crate::chain_fields!`] into [`crate::config_fields!`].
+/// This plant's rows of the configuration table (its and its reference's parameters, shared by
+/// every size: the `VdpRing` variant of [`PlantParameters`](crate::plant::PlantParameters), the
+/// struct [`VdpParameters`]), handed along the chain of [`crate::chain_fields!`] into
+/// [`crate::config_fields!`].
 #[macro_export]
 #[doc(hidden)]
 macro_rules! vdp_ring_fields {
     ($callback:ident { $($rows:tt)* } $($rest:ident)*) => {
         $crate::chain_fields! { $callback { $($rows)*
+            @plant VdpRing: VdpParameters {
             vdp_mu: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring: the damping mu of mu (1 - q_i^2) p_i in every oscillator.";
             vdp_coupling: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring: the coupling kappa of kappa (q_(i-1) - 2 q_i + q_(i+1)).";
             vdp_amplitude: f64 = 2.0, $crate::fields::Check::Range(0.0, 1e6), "Van der Pol ring reference: the amplitude A of q_d,i = A sin(w t + 2 pi (i - 1) / m).";
             vdp_frequency: f64 = 1.0, $crate::fields::Check::Range(-1e6, 1e6), "Van der Pol ring reference: the angular frequency w (rad/s).";
+            }
         } $($rest)* }
     };
 }
+
+crate::vdp_ring_fields! { define_blocks {} }
 
 /// The configuration fields of this plant (and of its reference): the names of its rows.
 pub const PARAMETER_FIELDS: &[&str] = crate::vdp_ring_fields!(parameter_names {});
@@ -70,6 +77,10 @@ impl<const N: usize> VdpRing<N> {
 
 impl<const N: usize> Plant<N> for VdpRing<N> {
     const PARAMETER_FIELDS: &'static [&'static str] = PARAMETER_FIELDS;
+
+    fn default_parameters() -> PlantParameters {
+        PlantParameters::VdpRing(VdpParameters::default())
+    }
 
     /// `x_d(0) + 0.1` of the default reference (portable `sin`/`cos`, so the default is the
     /// same on every platform).
