@@ -104,7 +104,8 @@ def main() -> int:
                 else:
                     train(run, algo=args.algo, total_timesteps=args.timesteps, seed=args.train_seed, task=args.task,
                           env_kwargs=env_kwargs, hyperparameters=combination, progress=not args.short,
-                          num_envs=2 if args.short else 8, checkpoint_every=32 if args.short else 10_000)
+                          num_envs=2 if args.short else 8, checkpoint_every=32 if args.short else 10_000,
+                          keep_checkpoints=2)
             rows.append({"hyperparameters": combination, "run": str(run), "mean_return": score(run, seeds)})
     except KeyboardInterrupt:
         print("interrupted: re-run the same command to continue", file=sys.stderr)

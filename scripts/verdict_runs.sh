@@ -18,11 +18,9 @@ RUNS=${RUNS:-runs/verdict}
 BUDGET=${BUDGET:-600000}
 FAMILY=(LyLATherm-Changing-v0 LyLATherm-Noisy-v0 LyLATherm-Disturbed-v2)
 
-# PPO's grid reaches 3e-3: the best of 1e-4, 3e-4 and 1e-3 was the largest (finished runs are kept).
-python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo \
-    --grid learning_rate=1e-4,3e-4,1e-3,3e-3 n_steps=128,256 --out "$RUNS/search-ppo"
-python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo sac \
-    --grid learning_rate=1e-4,3e-4,1e-3 --out "$RUNS/search-sac"
+# Only the two newest checkpoints of a run are kept: the run folders stay small enough to be
+# committed (runs/verdict is in the repository), so a later session or machine resumes them.
+KEEP=(--keep-checkpoints 2)
 
 # The best combination of a search as lylatherm train flags.
 flags() {
@@ -30,19 +28,26 @@ flags() {
 best = json.load(open(sys.argv[1]))["best"]["hyperparameters"]
 print(" ".join(f"--{k.replace(\"_\", \"-\")} {v}" for k, v in best.items()))' "$RUNS/search-$1/search.json"
 }
+# PPO's grid reaches 3e-3: in an earlier search the best of 1e-4, 3e-4 and 1e-3 was the largest.
+python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo \
+    --grid learning_rate=1e-4,3e-4,1e-3,3e-3 n_steps=128,256 --out "$RUNS/search-ppo"
 PPO=$(flags ppo)
-SAC=$(flags sac)
-
 for task in "${FAMILY[@]}"; do
-    lylatherm train --task "$task" --algo ppo $PPO --seeds 0 1 2 3 4 --timesteps "$BUDGET" --out "$RUNS/ppo-$task"
+    lylatherm train --task "$task" --algo ppo $PPO --seeds 0 1 2 3 4 --timesteps "$BUDGET" "${KEEP[@]}" \
+        --out "$RUNS/ppo-$task"
 done
-lylatherm train --task LyLATherm-Changing-v0 --algo sac $SAC --seeds 0 1 2 --timesteps "$BUDGET" \
-    --out "$RUNS/sac-LyLATherm-Changing-v0"
-lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds 0 1 2 --timesteps "$BUDGET" --out "$RUNS/ppo-LyLATherm-v0"
+lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds 0 1 2 --timesteps "$BUDGET" "${KEEP[@]}" \
+    --out "$RUNS/ppo-LyLATherm-v0"
 for task in "${FAMILY[@]}"; do
     lylatherm train --task "$task" --algo ppo $PPO --set weight_noise=false --seeds 0 1 2 --timesteps "$BUDGET" \
-        --out "$RUNS/ppo-gain-$task"
+        "${KEEP[@]}" --out "$RUNS/ppo-gain-$task"
 done
+
+python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo sac \
+    --grid learning_rate=1e-4,3e-4,1e-3 --out "$RUNS/search-sac"
+SAC=$(flags sac)
+lylatherm train --task LyLATherm-Changing-v0 --algo sac $SAC --seeds 0 1 2 --timesteps "$BUDGET" "${KEEP[@]}" \
+    --out "$RUNS/sac-LyLATherm-Changing-v0"
 
 lylatherm verdict "$RUNS"/ppo-LyLATherm-*/seed-* "$RUNS"/sac-*/seed-* --out results/verdict
 lylatherm verdict "$RUNS"/ppo-gain-*/seed-* --out results/verdict-gain

@@ -421,6 +421,28 @@ def test_train_seeds_extends_finished_runs_to_a_larger_budget(tmp_path):
     assert meta["status"] == "finished" and meta["total_timesteps"] == 64 and meta["resumed_from"] == 32
 
 
+def test_keep_checkpoints_keeps_the_newest_and_the_run_still_resumes(tmp_path, capsys):
+    from lylatherm_env.cli import main
+    from lylatherm_env.learning.training import checkpoints, read_meta
+
+    run = tmp_path / "run"
+    assert main(["train", "--timesteps", "160", "--num-envs", "2", "--out", str(run), "--no-progress",
+                 "--n-steps", "16", "--batch-size", "32", "--checkpoint-every", "32", "--keep-checkpoints", "2",
+                 *ENV]) == 0
+    assert [steps for *_, steps in checkpoints(run)] == [160, 128]
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == [
+        "ppo_128_steps.npz", "ppo_128_steps.zip", "ppo_160_steps.npz", "ppo_160_steps.zip"]
+    assert main(["train", "--resume", str(run), "--timesteps", "224", "--no-progress"]) == 0
+    assert read_meta(run)["keep_checkpoints"] == 2  # the run's own setting, kept on resume
+    assert [steps for *_, steps in checkpoints(run)] == [224, 192]
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exited:
+        main(["train", "--timesteps", "32", "--out", str(tmp_path / "bad"), "--keep-checkpoints", "0", *ENV])
+    assert exited.value.code == 2
+    assert "keep_checkpoints = 0 is out of range: allowed [1, inf)" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+
+
 def test_configuration_fields_on_the_command_line(tmp_path, capsys):
     from lylatherm_env.cli import main
     from lylatherm_env.learning.training import read_meta

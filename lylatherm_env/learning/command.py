@@ -166,6 +166,8 @@ def add_subcommands(sub: Any) -> None:
     train.add_argument("--force", action="store_true", help="replace the run already in --out")
     train.add_argument("--checkpoint-every", type=int, default=10_000,
                        help="env steps between checkpoints (default 10000)")
+    train.add_argument("--keep-checkpoints", type=int, default=None, metavar="N",
+                       help="keep only the N newest checkpoints (default: all)")
     train.add_argument("--tensorboard", action="store_true", help="log to OUT/tensorboard")
     hyper = train.add_argument_group("hyperparameters")
     hyper.add_argument("--learning-rate", type=float, default=3e-4, help="optimizer step size (default 3e-4)")
@@ -237,7 +239,8 @@ def _train(args: argparse.Namespace) -> int:
                                      "batch_size": args.batch_size, "gamma": args.gamma,
                                      "net_arch": tuple(args.net_arch), "cost_limit": args.cost_limit,
                                      "multiplier_lr": args.multiplier_lr},
-                    checkpoint_every=args.checkpoint_every, tensorboard=args.tensorboard,
+                    checkpoint_every=args.checkpoint_every, keep_checkpoints=args.keep_checkpoints,
+                    tensorboard=args.tensorboard,
                     progress=not args.no_progress, threads=args.threads, learner_threads=args.learner_threads)
     if args.seeds is not None:
         return _train_seeds(args, settings)

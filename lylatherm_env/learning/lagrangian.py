@@ -198,7 +198,7 @@ class LagrangianPPO:
     def learn(self, total_timesteps: int, callback: Any = None, **kwargs: Any) -> LagrangianPPO:
         """Trains for ``total_timesteps``; ``callback`` runs beside the multiplier's update."""
         dual = self.state.callback()
-        callbacks = [dual] if callback is None else [dual, *(callback if isinstance(callback, list) else [callback])]
+        callbacks: list[Any] = [dual, *(callback if isinstance(callback, list) else [callback] if callback else [])]
         self.model.learn(total_timesteps, callback=callbacks, **kwargs)
         return self
 

@@ -8,7 +8,9 @@ A run directory holds everything needed to evaluate or continue it:
 - ``model.zip`` and ``vecnormalize.npz`` (the observation and return normalisation statistics as
   plain arrays) at the end;
 - ``checkpoints/``: the model and its statistics every ``checkpoint_every`` steps, each written
-  under a temporary name and renamed, so a kill never leaves a half-written checkpoint;
+  under a temporary name and renamed, so a kill never leaves a half-written checkpoint (with
+  ``keep_checkpoints``, only that many of the newest are kept: a run folder small enough to
+  carry along, for instance in version control, and still resumable);
 - ``monitor.csv``: one line per episode (return, length, time, the episode's RMS errors and its
   cost, ``docs/constrained.md``);
 - for ``ppo-lag``, ``lagrangian.json``: the cost limit, the Lagrange multiplier and its history
@@ -205,13 +207,21 @@ def load_latest_checkpoint(run: Path, algo: str, env: Any, meta: dict[str, Any])
     return None
 
 
+def prune_checkpoints(run: Path, keep: int) -> None:
+    """Removes all but the ``keep`` newest checkpoints of a run (each one's files together)."""
+    for model, statistics, _ in checkpoints(run)[keep:]:
+        for path in (model, statistics, statistics.with_suffix(".json")):
+            path.unlink(missing_ok=True)
+
+
 def _checkpoint_callback(run: Path, algo: str, every: int,  # type: ignore[no-untyped-def]
-                         lagrangian: Any = None):
+                         lagrangian: Any = None, keep: int | None = None):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Checkpoint(BaseCallback):  # type: ignore[misc]
         """The model and its statistics every ``every`` steps, each renamed into place (and the
-        Lagrangian's state beside them, ``lagrangian``: a ``LagrangianState``).
+        Lagrangian's state beside them, ``lagrangian``: a ``LagrangianState``); with ``keep``,
+        the older ones beyond the ``keep`` newest are removed once the new one is in place.
         """
 
         def __init__(self) -> None:
@@ -233,6 +243,8 @@ def _checkpoint_callback(run: Path, algo: str, every: int,  # type: ignore[no-un
                 save_statistics(self.model.get_env(), folder / f"{stem}.npz")
                 if lagrangian is not None:
                     lagrangian.save(folder / f"{stem}.json")
+                if keep is not None:
+                    prune_checkpoints(run, keep)
             return True
 
     return Checkpoint()
@@ -254,6 +266,7 @@ def train(
     resume: bool = False,
     force: bool = False,
     learner_threads: int | None = None,
+    keep_checkpoints: int | None = None,
 ) -> Path:
     """Trains a policy and writes the run directory (see the module documentation).
 
@@ -262,6 +275,7 @@ def train(
     continues from its latest checkpoint up to ``total_timesteps`` in all (0: the run's own
     total). ``threads`` (the batch's workers, default every core) and ``learner_threads``
     (torch's, default 1) are chosen together by :func:`lylatherm_env.learning.threads.plan_threads`.
+    ``keep_checkpoints`` (default: all) keeps only that many of the newest checkpoints.
     """
     out = Path(out)
     if resume:
@@ -269,6 +283,7 @@ def train(
         algo, task, num_envs, seed = meta["algo"], meta.get("task", task), meta["num_envs"], meta.get("seed", 0)
         env_kwargs, hyper = meta["env_kwargs"], {**HYPERPARAMETERS, **meta.get("hyperparameters", {})}
         checkpoint_every = meta.get("checkpoint_every", checkpoint_every)
+        keep_checkpoints = meta.get("keep_checkpoints", keep_checkpoints)
         total_timesteps = total_timesteps or meta["total_timesteps"]
     else:
         if algo not in ALGORITHMS:
@@ -280,6 +295,8 @@ def train(
     for name, value, low in (("total_timesteps", total_timesteps, 1), ("num_envs", num_envs, 1),
                              ("checkpoint_every", checkpoint_every, 1), ("seed", seed, 0)):
         as_count(name, value, low=low)
+    if keep_checkpoints is not None:
+        as_count("keep_checkpoints", keep_checkpoints, low=1)
     if algo == "ppo-lag":
         as_real("cost_limit", hyper["cost_limit"], 0.0, 1e12)
         as_real("multiplier_lr", hyper["multiplier_lr"], 0.0, 1e6)
@@ -295,7 +312,8 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     meta = {"status": "running", "algo": algo, "task": task, "total_timesteps": total_timesteps,
             "num_envs": num_envs, "seed": seed, "env_kwargs": env_kwargs, "hyperparameters": hyper,
-            "checkpoint_every": checkpoint_every, "threads": {"learner": plan.learner, "env": plan.env}}
+            "checkpoint_every": checkpoint_every, "keep_checkpoints": keep_checkpoints,
+            "threads": {"learner": plan.learner, "env": plan.env}}
     write_meta(out, meta)
     apply_threads(plan)
     resuming = resume and latest_checkpoint(out) is not None
@@ -319,7 +337,7 @@ def train(
     else:
         done = 0
         model = _model(algo, env, seed, out / "tensorboard" if tensorboard else None, n_steps, hyper)
-    callbacks = [_checkpoint_callback(out, algo, checkpoint_every, lagrangian)]
+    callbacks = [_checkpoint_callback(out, algo, checkpoint_every, lagrangian, keep_checkpoints)]
     if lagrangian is not None:
         callbacks.insert(0, lagrangian.callback())
     start = time.perf_counter()
