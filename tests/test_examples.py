@@ -143,3 +143,19 @@ def test_hyperparameter_search_short(tmp_path):
     assert len(report["rows"]) == 2 and report["tuning_seeds"] == [20_000, 20_001]
     assert report["best"]["mean_return"] == max(r["mean_return"] for r in report["rows"])
     assert "lylatherm train --task LyLATherm-Changing-v0 --algo ppo --learning-rate" in out
+
+
+def test_noise_regimes_short(tmp_path):
+    out = run_script("noise_regimes.py", tmp_path, "--out", "regimes")
+    report = json.loads((tmp_path / "regimes" / "noise_regimes.json").read_text())
+    assert len(report["scripted"]) == 6 * 3 and len(report["tasks"]) == 3 * 2
+    nominal_top = next(r for r in report["scripted"] if r["regime"] == "nominal" and r["top"])
+    # The pair is on minus off on the same seeds: the interval brackets the mean difference,
+    # and the verdict reads the interval.
+    d = nominal_top["rms_f"]["on_minus_off"]
+    assert d["n"] == 2 and d["low"] <= d["mean"] <= d["high"]
+    assert nominal_top["rms_f"]["verdict"] in ("helps", "hurts", "nothing")
+    # Zero initial weights with the noise off stay at the saddle far longer than with it on.
+    zero = next(r for r in report["scripted"] if r["regime"] == "zero init" and r["top"])
+    assert zero["max_theta_norm"]["off"] < zero["max_theta_norm"]["on"]
+    assert (tmp_path / "regimes" / "noise_regimes.png").stat().st_size > 10_000 and "Part 2" in out
