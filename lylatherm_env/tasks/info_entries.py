@@ -21,13 +21,13 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from operator import attrgetter
-from typing import Any
+from typing import Any, NamedTuple
 
 
-@dataclass(frozen=True)
-class Interval:
+class Interval(NamedTuple):
     """One interval as the info reads it: the engine's report, whether the approximation blew
-    up, every reward term's value, the cost and every cost term's value.
+    up, every reward term's value, the cost and every cost term's value (a named tuple: it is
+    built on every step).
     """
 
     report: Any

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium import spaces
@@ -42,11 +42,10 @@ def log_temperature(temperature: Any) -> Any:
     return min(math.log1p(max(temperature, 0.0)), LOG_TEMPERATURE_MAX)
 
 
-@dataclass(frozen=True)
-class Measured:
+class Measured(NamedTuple):
     """What an observation is read from: the state ``x`` (as measured) and ``x_d`` (``(n,)`` or
     ``(N, n)``), the applied ``kT`` and largest temperature of the last interval, ``|theta|``
-    and the time (floats, or ``(N,)`` arrays).
+    and the time (floats, or ``(N,)`` arrays). A named tuple: it is built on every step.
     """
 
     x: Any
@@ -143,6 +142,9 @@ class ObservationLayout:
             high += [entry.high(self)] * size
             signed += [entry.signed] * size
         self.size = len(high)
+        #: Where each entry of :data:`ENTRIES` goes: a slice of ``n``, or the index of a one-number
+        #: entry (so a float and an ``(N,)`` column both assign without reshaping).
+        self._places = tuple(self.slices[e.name] if e.per_dimension else self.slices[e.name].start for e in ENTRIES)
         wide = np.array(high)
         #: Whether the bounds reach past float32 (``state_bound`` above 3.4e38): the bounds and
         #: the observations are then clipped to float32's largest finite value, so both stay finite.
@@ -159,9 +161,12 @@ class ObservationLayout:
         nothing needs clipping.
         """
         measured = Measured(x, x_d, k_t, temperature, theta_norm, time)
-        # Every entry in float64, a one-number entry as a column, then one cast to float32.
-        parts = [e.value(self, measured) if e.per_dimension else np.asarray(e.value(self, measured), float)[..., None]
-                 for e in ENTRIES]
+        # Every entry's float64 value cast to float32 as it is written into place (the same
+        # rounding as one cast of the whole vector); in float64 and clipped first where the
+        # bounds reach past float32.
+        out = np.empty((*np.shape(x)[:-1], self.size), dtype=np.float64 if self.clipped else np.float32)
+        for entry, place in zip(ENTRIES, self._places):
+            out[..., place] = entry.value(self, measured)
         if self.clipped:
-            return np.clip(np.concatenate(parts, axis=-1), -FLOAT32_MAX, FLOAT32_MAX).astype(np.float32)
-        return np.concatenate(parts, axis=-1, dtype=np.float32)
+            return np.clip(out, -FLOAT32_MAX, FLOAT32_MAX).astype(np.float32)
+        return out
