@@ -8,8 +8,9 @@ Every combination of the grid trains one run (``lylatherm train``'s run folder, 
 with the tuning training seed (``--train-seed``, default 100: never one of the verdict's training
 seeds 0-9) and is scored by its deterministic policy's mean return on the tuning episode seeds
 (20000.., never the held-out 10000..). Writes ``OUT/search.json`` and ``OUT/search.md`` with every
-combination's score and the best one, and prints the ``lylatherm train --seeds`` line that trains
-the verdict's runs with it. Re-running resumes unfinished runs and skips finished ones; the scores
+combination's score and the best one (``train_flags``: the best combination as ``lylatherm
+train`` flags), and prints the ``lylatherm train --seeds`` line that trains the verdict's runs
+with it. Re-running resumes unfinished runs and skips finished ones; the scores
 are cached in each run folder.
 """
 
@@ -118,7 +119,7 @@ def main() -> int:
                f"--timesteps N --out {args.out.parent}")
     report = {"task": args.task, "algo": args.algo, "timesteps": args.timesteps, "train_seed": args.train_seed,
               "tuning_seeds": seeds, "grid": grid, "rows": rows, "best": best, "hyperparameters": hyper,
-              "train_command": command}
+              "train_flags": flags, "train_command": command}
     lines = [f"# Hyperparameter search: {args.algo.upper()} on {args.task}", "",
              f"{args.timesteps} env steps per combination, training seed {args.train_seed}, scored by the mean "
              f"return on tuning seeds {seeds[0]}..{seeds[-1]}.", "", "| hyperparameters | mean return |", "|---|---|"]

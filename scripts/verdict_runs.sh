@@ -5,6 +5,7 @@
 #
 #   bash scripts/verdict_runs.sh                 # RUNS=runs/verdict BUDGET=600000 by default
 #   RUNS=/data/verdict BUDGET=1200000 bash scripts/verdict_runs.sh   # a larger budget extends the runs
+#   SHORT=1 RUNS=/tmp/v OUT=/tmp/r bash scripts/verdict_runs.sh      # the whole pipeline, tiny (CI)
 #
 # 1. a small hyperparameter search per algorithm, on tuning seeds only (Changing-v0, whose
 #    structure the family shares); 2. PPO with 5 training seeds on every family task where a hand
@@ -15,39 +16,50 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-runs/verdict}
-BUDGET=${BUDGET:-600000}
+OUT=${OUT:-results}
 FAMILY=(LyLATherm-Changing-v0 LyLATherm-Noisy-v0 LyLATherm-Disturbed-v2)
+if [ "${SHORT:-0}" = 1 ]; then
+    # Every step on tiny runs of 0.5 s episodes: what tests/test_examples.py runs in CI.
+    BUDGET=${BUDGET:-128}
+    FIVE=(0 1) THREE=(0 1)
+    SEARCH=(--short) PPO_GRID=(learning_rate=1e-4,1e-3) SAC_GRID=(learning_rate=1e-3)
+    TRAIN=(--t-f 0.5 --control-interval 0.05 --num-envs 2 --checkpoint-every 64 --no-progress)
+    VERDICT=(--seeds 2 --tuning-seeds 1 --sweep-points 2 --reps 50 --no-progress)
+else
+    BUDGET=${BUDGET:-600000}
+    FIVE=(0 1 2 3 4) THREE=(0 1 2)
+    SEARCH=() PPO_GRID=(learning_rate=1e-4,3e-4,1e-3,3e-3 n_steps=128,256) SAC_GRID=(learning_rate=1e-4,3e-4,1e-3)
+    TRAIN=() VERDICT=()
+fi
 
 # Only the two newest checkpoints of a run are kept: the run folders stay small enough to be
 # committed (runs/verdict is in the repository), so a later session or machine resumes them.
 KEEP=(--keep-checkpoints 2)
 
-# The best combination of a search as lylatherm train flags.
+# The best combination of a search as lylatherm train flags (the search writes them).
 flags() {
-    python3 -c 'import json, sys
-best = json.load(open(sys.argv[1]))["best"]["hyperparameters"]
-print(" ".join(f"--{k.replace(\"_\", \"-\")} {v}" for k, v in best.items()))' "$RUNS/search-$1/search.json"
+    python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["train_flags"])' "$RUNS/search-$1/search.json"
 }
 # PPO's grid reaches 3e-3: in an earlier search the best of 1e-4, 3e-4 and 1e-3 was the largest.
-python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo \
-    --grid learning_rate=1e-4,3e-4,1e-3,3e-3 n_steps=128,256 --out "$RUNS/search-ppo"
+python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo "${SEARCH[@]}" \
+    --grid "${PPO_GRID[@]}" --out "$RUNS/search-ppo"
 PPO=$(flags ppo)
 for task in "${FAMILY[@]}"; do
-    lylatherm train --task "$task" --algo ppo $PPO --seeds 0 1 2 3 4 --timesteps "$BUDGET" "${KEEP[@]}" \
-        --out "$RUNS/ppo-$task"
+    lylatherm train --task "$task" --algo ppo $PPO --seeds "${FIVE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
+        "${TRAIN[@]}" --out "$RUNS/ppo-$task"
 done
-lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds 0 1 2 --timesteps "$BUDGET" "${KEEP[@]}" \
-    --out "$RUNS/ppo-LyLATherm-v0"
+lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds "${THREE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
+    "${TRAIN[@]}" --out "$RUNS/ppo-LyLATherm-v0"
 for task in "${FAMILY[@]}"; do
-    lylatherm train --task "$task" --algo ppo $PPO --set weight_noise=false --seeds 0 1 2 --timesteps "$BUDGET" \
-        "${KEEP[@]}" --out "$RUNS/ppo-gain-$task"
+    lylatherm train --task "$task" --algo ppo $PPO --set weight_noise=false --seeds "${THREE[@]}" \
+        --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-$task"
 done
 
-python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo sac \
-    --grid learning_rate=1e-4,3e-4,1e-3 --out "$RUNS/search-sac"
+python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo sac "${SEARCH[@]}" \
+    --grid "${SAC_GRID[@]}" --out "$RUNS/search-sac"
 SAC=$(flags sac)
-lylatherm train --task LyLATherm-Changing-v0 --algo sac $SAC --seeds 0 1 2 --timesteps "$BUDGET" "${KEEP[@]}" \
-    --out "$RUNS/sac-LyLATherm-Changing-v0"
+lylatherm train --task LyLATherm-Changing-v0 --algo sac $SAC --seeds "${THREE[@]}" --timesteps "$BUDGET" \
+    "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-LyLATherm-Changing-v0"
 
-lylatherm verdict "$RUNS"/ppo-LyLATherm-*/seed-* "$RUNS"/sac-*/seed-* --out results/verdict
-lylatherm verdict "$RUNS"/ppo-gain-*/seed-* --out results/verdict-gain
+lylatherm verdict "$RUNS"/ppo-LyLATherm-*/seed-* "$RUNS"/sac-*/seed-* "${VERDICT[@]}" --out "$OUT/verdict"
+lylatherm verdict "$RUNS"/ppo-gain-*/seed-* "${VERDICT[@]}" --out "$OUT/verdict-gain"

@@ -143,6 +143,9 @@ def test_hyperparameter_search_short(tmp_path):
     assert len(report["rows"]) == 2 and report["tuning_seeds"] == [20_000, 20_001]
     assert report["best"]["mean_return"] == max(r["mean_return"] for r in report["rows"])
     assert "lylatherm train --task LyLATherm-Changing-v0 --algo ppo --learning-rate" in out
+    # What scripts/verdict_runs.sh reads: the best combination as lylatherm train flags.
+    best = report["best"]["hyperparameters"]["learning_rate"]
+    assert report["train_flags"] == f"--learning-rate {best:g}" and report["train_flags"] in out
 
 
 def test_noise_regimes_short(tmp_path):
@@ -159,3 +162,28 @@ def test_noise_regimes_short(tmp_path):
     zero = next(r for r in report["scripted"] if r["regime"] == "zero init" and r["top"])
     assert zero["max_theta_norm"]["off"] < zero["max_theta_norm"]["on"]
     assert (tmp_path / "regimes" / "noise_regimes.png").stat().st_size > 10_000 and "Part 2" in out
+
+
+def test_verdict_pipeline_short(tmp_path):
+    """``scripts/verdict_runs.sh`` end to end on tiny runs: both searches, every training step
+    and both verdicts (a step that fails, such as its reading of a search's flags, fails here).
+    """
+    env = {**os.environ, "MPLBACKEND": "Agg", "SHORT": "1", "RUNS": str(tmp_path / "runs"),
+           "OUT": str(tmp_path / "results")}
+    done = subprocess.run(["bash", str(ROOT / "scripts" / "verdict_runs.sh")], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=1200, env=env)
+    assert done.returncode == 0, done.stderr[-4000:]
+    runs = tmp_path / "runs"
+    assert sorted(p.name for p in runs.iterdir()) == [
+        "ppo-LyLATherm-Changing-v0", "ppo-LyLATherm-Disturbed-v2", "ppo-LyLATherm-Noisy-v0", "ppo-LyLATherm-v0",
+        "ppo-gain-LyLATherm-Changing-v0", "ppo-gain-LyLATherm-Disturbed-v2", "ppo-gain-LyLATherm-Noisy-v0",
+        "sac-LyLATherm-Changing-v0", "search-ppo", "search-sac"]
+    # Every run trained with the search's best flags and kept at most two checkpoints.
+    best = json.loads((runs / "search-ppo" / "search.json").read_text())["best"]["hyperparameters"]
+    for run in runs.glob("ppo-*/seed-*"):
+        meta = json.loads((run / "training.json").read_text())
+        assert meta["status"] == "finished" and meta["hyperparameters"]["learning_rate"] == best["learning_rate"]
+        assert len(list((run / "checkpoints").glob("*.zip"))) <= 2
+    report = (tmp_path / "results" / "verdict" / "verdict.md").read_text()
+    assert "| LyLATherm-Changing-v0 | SAC | 2 |" in report and "Temperature against gain" in report
+    assert (tmp_path / "results" / "verdict-gain" / "verdict.png").exists()
