@@ -51,9 +51,14 @@ macro_rules! define_plant_parameters {
             /// The value of the plant parameter field `name`: the configured plant's own, or
             /// the table value of another plant's; `None` for a name that is no plant's field.
             pub fn get(&self, name: &str) -> Option<Value> {
+                self.own(name).or_else(|| Self::table_value(name))
+            }
+
+            /// The value of the configured plant's own field `name` (`None` for any other name).
+            fn own(&self, name: &str) -> Option<Value> {
                 match (self, name) {
                     $($((Self::$variant(own), stringify!($name)) => Some(Field::to_value(&own.$name)),)*)*
-                    _ => Self::table_value(name),
+                    _ => None,
                 }
             }
 
@@ -126,15 +131,10 @@ impl PlantParameters {
     /// For a name that is not one of the configured plant's real-valued fields (a plant reads
     /// only its own `PARAMETER_FIELDS`).
     pub fn real(&self, name: &str) -> f64 {
-        match self.get(name) {
-            Some(Value::Real(value)) if self.owns(name) => value,
+        match self.own(name) {
+            Some(Value::Real(value)) => value,
             other => panic!("{name} is no real-valued field of the {} plant ({other:?})", self.family()),
         }
-    }
-
-    /// Whether `name` is one of the configured plant's own fields.
-    fn owns(&self, name: &str) -> bool {
-        PlantKind::ALL.iter().any(|&kind| self.are_for(kind) && kind.parameter_fields().contains(&name))
     }
 
     /// The first registered plant whose field `name` is, with the name as the table spells it.
