@@ -82,7 +82,9 @@ def test_the_readmes_speed_headlines_are_rows_of_the_docs_sites_table():
     table = "\n".join(speed_table((ROOT / "docs" / "engine.md").read_text()))
     section = readme[readme.index("## Speed"):]
     section = section[:section.index("\n## ", 1)]
-    for figure in ("3.04", "1.94", "0.904", "430-449", "550-639", "1.57-1.63"):
+    figures = re.findall(r"\d+\.\d+(?:-\d+\.\d+)?|\d+-\d+", section)
+    assert len(figures) >= 6, figures
+    for figure in figures:
         assert figure in table, figure
     assert "docs/engine.md" in section
 
