@@ -6,11 +6,13 @@
 //! `tests/test_normals.py` compare the paths bit for bit.
 //!
 //! - [`Simd::Baseline`]: the portable build (SSE2 on x86-64, NEON on aarch64).
-//! - [`Simd::Avx2`]: the lanes stream's AVX2 normals kernel.
-//! - [`Simd::Avx512`]: its AVX-512 kernel.
+//! - [`Simd::Avx2`]: the closed loop's steps compiled for AVX2 (`ClosedLoop::run_steps_avx2`:
+//!   three-operand instructions, no FMA) and the lanes stream's AVX2 normals kernel.
+//! - [`Simd::Avx512`]: the lanes stream's AVX-512 kernel (the steps as under AVX2).
 //!
-//! (A copy of the closed loop's whole step compiled for AVX2 ran 18% fewer instructions and no
-//! faster, interleaved on this project's machine, so the step itself stays portable code.)
+//! (The AVX2 copy of the steps runs about 19% fewer instructions. On the Intel AVX-512 machine
+//! of issue 19 it was no faster and was dropped; on the AMD EPYC of issue 26 it is 5-14% faster
+//! without noise and 3-8% with it, interleaved, so it is back: see docs/engine.md.)
 //!
 //! The environment variable `LYLATHERM_SIMD` (`baseline`, `avx2` or `avx512`), read once,
 //! caps the level (another value is reported on stderr and ignored), and [`set_simd`] changes it at run time (for tests and benchmarks).

@@ -70,3 +70,53 @@ fn the_streams_differ_and_a_lanes_snapshot_restores() {
     }
     assert_eq!(bits(&original), bits(&restored));
 }
+
+/// The AVX2 copy of the closed loop's steps (`ClosedLoop::run_steps_avx2`) against the
+/// portable one with every scenario ingredient, the robust modifications, the adaptive step and
+/// a network the paper's kernels do not cover (tanh, width 7).
+#[test]
+fn every_vector_level_gives_the_same_bits_with_every_ingredient() {
+    let mut config = Config::paper();
+    for (field, value) in [
+        // A step at which the adaptive step splits (dt k_e = 0.8, see tests/adaptive.rs).
+        ("dt", Value::Real(8e-3)),
+        ("t_f", Value::Real(12.0)),
+        ("activation", Value::Name("tanh".into())),
+        ("width", Value::Count(7)),
+        ("adaptive_substeps", Value::Count(3)),
+        ("sensor_noise_std", Value::Real(0.01)),
+        ("u_max", Value::Real(20.0)),
+        ("anti_windup", Value::Name("freeze".into())),
+        ("e_modification", Value::Real(0.5)),
+        ("dead_zone", Value::Real(0.01)),
+        ("disturbance_rate", Value::Real(20.0)),
+        ("disturbance_amplitude", Value::Real(2.0)),
+        ("disturbance_duration", Value::Real(0.02)),
+        ("disturbance_noise_std", Value::Real(0.5)),
+        ("disturbance_noise_bandwidth", Value::Real(20.0)),
+        ("change_field", Value::Name("paper_a1".into())),
+        ("change_rate", Value::Real(10.0)),
+        ("change_range", Value::Pair(0.0, 10.0)),
+        ("reference_switch_rate", Value::Real(10.0)),
+    ] {
+        config.set(field, value.clone()).unwrap_or_else(|e| panic!("{field} = {value:?}: {e}"));
+    }
+    config.validate().unwrap();
+    let run = |case: Case| {
+        let mut s = Simulation::new(config.clone(), 5, InitialWeights::Kaiming).unwrap();
+        s.advance(1_500, &case.action(0.05), None, &mut ()).unwrap();
+        let totals = s.totals();
+        // The ingredients acted: no divergence, the actuator saturated, every step split.
+        assert_eq!(totals.steps, 1_500, "{case:?}");
+        assert!(totals.saturated_steps > 0 && totals.split_steps == 1_500, "{case:?}: {totals:?}");
+        (bits(&s), format!("{totals:?}"))
+    };
+    for case in [Case::S1, Case::S2] {
+        cpu::set_simd(Simd::Baseline);
+        let expected = run(case);
+        if cpu::set_simd(Simd::Avx2) == Simd::Avx2 {
+            assert_eq!(run(case), expected, "{case:?} at AVX2");
+        }
+    }
+    cpu::set_simd(Simd::Avx512);
+}

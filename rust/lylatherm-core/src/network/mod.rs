@@ -340,6 +340,7 @@ impl Network {
     /// The reverse pass of eq. (DNN Gradient) without forming the gradient: back-propagates
     /// `e` through the most recent forward pass, keeping `delta_j = d(e . Phi)/d phi_j` for every
     /// layer. The gradient block of layer `j` is then the outer product `[a_j; 1] delta_j^T`.
+    #[inline(always)]
     pub fn backpropagate(&mut self, theta: &[f64], e: &[f64]) {
         debug_assert_eq!(e.len(), self.shape.output);
         let last = self.layers[self.layers.len() - 1];
@@ -400,6 +401,7 @@ impl Network {
     /// [`Network::backpropagate`]:
     /// `out = alpha theta + cg (Phi'^T e) + cn w` (the gradient formed on the fly, never
     /// stored; `w` skipped when `None`). Returns `|out|^2`, summed while writing.
+    #[inline(always)]
     pub fn update_weights(
         &self,
         theta: &[f64],

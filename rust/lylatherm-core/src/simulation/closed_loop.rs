@@ -400,7 +400,39 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         }
         let mut interval = Interval { totals: Totals::default(), divergence: None, finished: false };
         let steps = steps.min(self.total_steps - self.step);
-        let mut interrupted = false;
+        #[cfg(target_arch = "x86_64")]
+        let interrupted = if crate::cpu::simd() >= crate::cpu::Simd::Avx2 {
+            #[allow(unsafe_code)]
+            // SAFETY: the CPU has AVX2 (`crate::cpu` checked), the only feature the copy enables.
+            unsafe {
+                self.run_steps_avx2(steps, action, increments, &mut interval, observer, interrupt)
+            }
+        } else {
+            self.run_steps(steps, action, increments, &mut interval, observer, interrupt)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let interrupted = self.run_steps(steps, action, increments, &mut interval, observer, interrupt);
+        interval.finished = self.is_finished();
+        self.totals.merge(&interval.totals);
+        if interrupted {
+            return Err(EngineError::Interrupted);
+        }
+        Ok(interval)
+    }
+
+    /// The steps of [`ClosedLoop::advance`]; whether it stopped for an interrupt. Inlined into
+    /// both the portable copy and the AVX2 copy ([`ClosedLoop::run_steps_avx2`]).
+    #[inline(always)]
+    fn run_steps<O: StepObserver>(
+        &mut self,
+        steps: usize,
+        action: &Action,
+        increments: Option<&[f64]>,
+        interval: &mut Interval,
+        observer: &mut O,
+        interrupt: &AtomicBool,
+    ) -> bool {
+        let p = self.theta.len();
         let every = interrupt_every(p);
         let mut until_check = every;
         for i in 0..steps {
@@ -408,8 +440,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             if until_check == 0 {
                 until_check = every;
                 if interrupt.load(Ordering::Relaxed) {
-                    interrupted = true;
-                    break;
+                    return true;
                 }
             }
             let row = increments.map(|dw| &dw[i * p..(i + 1) * p]);
@@ -419,12 +450,23 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
                 break;
             }
         }
-        interval.finished = self.is_finished();
-        self.totals.merge(&interval.totals);
-        if interrupted {
-            return Err(EngineError::Interrupted);
-        }
-        Ok(interval)
+        false
+    }
+
+    /// [`ClosedLoop::run_steps`] compiled for AVX2: the same IEEE operations in the same order
+    /// (no fused multiply-add), in three-operand, four-lane instructions, so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_steps_avx2<O: StepObserver>(
+        &mut self,
+        steps: usize,
+        action: &Action,
+        increments: Option<&[f64]>,
+        interval: &mut Interval,
+        observer: &mut O,
+        interrupt: &AtomicBool,
+    ) -> bool {
+        self.run_steps(steps, action, increments, interval, observer, interrupt)
     }
 
     /// One step `k -> k + 1` of the closed loop: one Euler-Maruyama step of size `dt`, or, when
@@ -432,7 +474,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     /// `2^depth` equal sub-steps along the same Wiener increment ([`ClosedLoop::split_step`]).
     /// Either way the step's sums and record are those of the state at `t_k` (Euler's left
     /// point). On `Err` nothing was committed.
-    #[inline]
+    #[inline(always)]
     fn step_once<O: StepObserver>(
         &mut self,
         action: &Action,
