@@ -161,6 +161,17 @@ class ObservationLayout:
         nothing needs clipping.
         """
         measured = Measured(x, x_d, k_t, temperature, theta_norm, time)
+        if not self.clipped and np.ndim(x) == 1:
+            # One run: the entries' float64 values gathered into one list and cast to float32
+            # at once (the same rounding as below, a quarter less time than writing in place).
+            values: list[float] = []
+            for entry in ENTRIES:
+                value = entry.value(self, measured)
+                if entry.per_dimension:
+                    values += value.tolist()
+                else:
+                    values.append(value)
+            return np.array(values, dtype=np.float32)
         # Every entry's float64 value cast to float32 as it is written into place (the same
         # rounding as one cast of the whole vector); in float64 and clipped first where the
         # bounds reach past float32.
