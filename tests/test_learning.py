@@ -367,7 +367,12 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
         assert score == pytest.approx((mean - r_constant) / entry["scale"], rel=1e-12, abs=1e-15)
     assert ppo["iqm"]["low"] <= ppo["iqm"]["mean"] <= ppo["iqm"]["high"]
     assert 0.0 <= ppo["probability_of_improvement"]["best constant"]["mean"] <= 1.0
-    assert ppo["profile"]["fraction"][0] >= ppo["profile"]["fraction"][-1]
+    profile = ppo["profile"]
+    assert profile["fraction"][0] >= profile["fraction"][-1]
+    # The profile is the fraction of runs whose score exceeds tau, inside its bootstrap band.
+    expected = [np.mean(np.asarray(ppo["run_scores"]) > tau) for tau in profile["tau"]]
+    assert profile["fraction"] == pytest.approx(expected)
+    assert all(lo - 1e-12 <= f <= hi + 1e-12 for lo, f, hi in zip(profile["low"], profile["fraction"], profile["high"]))
     # The replay with the weight noise off gives the same applied kT trajectory, without noise.
     from lylatherm_env.learning.controllers import Policy, Recorded, Replay
     from lylatherm_env.learning.training import load

@@ -53,8 +53,8 @@ from lylatherm_env.learning.training import load, read_meta
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json, write_json_atomically
 from lylatherm_env.reproduce.statistics import format_summary, summarize
 
-#: The thresholds of the performance profile, in normalised score.
-PROFILE_TAUS = np.linspace(-1.0, 2.0, 31)
+#: The thresholds of the performance profile, in normalised score (steps of 0.01).
+PROFILE_TAUS = np.linspace(-1.0, 2.0, 301)
 
 #: The cache of a run's held-out episodes.
 CACHE = "verdict_episodes.json"
@@ -169,7 +169,12 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                         {"p": [means, other]}, metrics.probability_of_improvement, reps=reps, random_state=rng)
                     low, high = np.ravel(p_interval["p"])[:2]
                     improvement[label] = {"mean": float(np.ravel(p["p"])[0]), "low": float(low), "high": float(high)}
-                profile = [float(np.mean(scores[:, 0] > tau)) for tau in PROFILE_TAUS]
+                # The performance profile (the score distribution, rliable's
+                # `score_distributions`: the fraction of runs whose score exceeds tau) with its
+                # stratified bootstrap band.
+                fraction, band = library.get_interval_estimates(
+                    {"s": scores}, lambda s: library.score_distributions(s, PROFILE_TAUS), reps=reps,
+                    random_state=rng)
                 paired = {label: summarize(np.mean([r - np.asarray(b.metrics["return"]) for r in per_run], axis=0)
                                            ).as_dict() for label, b in (("best constant", constant),
                                                                         ("best baseline", best))}
@@ -188,7 +193,8 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                              "high": float(interval["s"][1, 1])},
                     "probability_of_improvement": improvement, "paired_difference": paired,
                     "noise_minus_no_noise": noise,
-                    "profile": {"tau": PROFILE_TAUS.tolist(), "fraction": profile}}
+                    "profile": {"tau": PROFILE_TAUS.tolist(), "fraction": fraction["s"].tolist(),
+                                "low": band["s"][0].tolist(), "high": band["s"][1].tolist()}}
             report["tasks"][task] = entry
     return report
 
@@ -264,7 +270,11 @@ def figure(report: dict[str, Any], path: Path) -> Path:
             p = a["probability_of_improvement"][label]
             axes[1].errorbar(p["mean"], i + 0.15 * (2 * j - 1), fmt="o", color=f"C{j + 1}", capsize=3,
                              xerr=[[p["mean"] - p["low"]], [p["high"] - p["mean"]]], label=label if i == 0 else None)
-        axes[2].step(a["profile"]["tau"], a["profile"]["fraction"], where="post", label=labels[i])
+        profile = a["profile"]
+        axes[2].step(profile["tau"], profile["fraction"], where="post", color=f"C{i}", label=labels[i])
+        if "low" in profile:
+            axes[2].fill_between(profile["tau"], profile["low"], profile["high"], step="post", color=f"C{i}",
+                                 alpha=0.2, lw=0)
     for ax, x, title in ((axes[0], 0.0, "IQM normalised score (dots: runs; 0 best constant, 1 best baseline)"),
                          (axes[1], 0.5, "P(run's return > baseline's)")):
         ax.axvline(x, color="k", lw=0.8)
@@ -276,7 +286,7 @@ def figure(report: dict[str, Any], path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[1].set_xlim(-0.05, 1.05)
     axes[1].legend(fontsize=7)
-    axes[2].set_title("performance profile: fraction of runs with score > tau", fontsize=9)
+    axes[2].set_title("performance profile: fraction of runs with score > tau (band: 95%)", fontsize=9)
     axes[2].set_xlabel("tau (normalised score)")
     axes[2].grid(alpha=0.3)
     axes[2].legend(fontsize=7)
