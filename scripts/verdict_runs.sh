@@ -6,6 +6,12 @@
 #   bash scripts/verdict_runs.sh                 # RUNS=runs/verdict BUDGET=600000 by default
 #   RUNS=/data/verdict BUDGET=1200000 bash scripts/verdict_runs.sh   # a larger budget extends the runs
 #   SHORT=1 RUNS=/tmp/v OUT=/tmp/r bash scripts/verdict_runs.sh      # the whole pipeline, tiny (CI)
+#   PARALLEL=2 bash scripts/verdict_runs.sh      # two lanes of runs side by side (see below)
+#
+# PARALLEL=2 trains the PPO family runs in one lane and the paper's, the gain's and SAC's in
+# another, side by side: on 2 cores each run keeps about 72% of a lone run's speed, so the
+# whole takes about 1 / 1.44 of the time (docs/engine.md, "Threads for training"). The lanes
+# write different run folders; the verdicts wait for both.
 #
 # 1. a small hyperparameter search per algorithm, on tuning seeds only (Changing-v0, whose
 #    structure the family shares); 2. PPO with 5 training seeds on every family task where a hand
@@ -44,22 +50,45 @@ flags() {
 python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo "${SEARCH[@]}" \
     --grid "${PPO_GRID[@]}" --out "$RUNS/search-ppo"
 PPO=$(flags ppo)
-for task in "${FAMILY[@]}"; do
-    lylatherm train --task "$task" --algo ppo $PPO --seeds "${FIVE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
-        "${TRAIN[@]}" --out "$RUNS/ppo-$task"
-done
-lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds "${THREE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
-    "${TRAIN[@]}" --out "$RUNS/ppo-LyLATherm-v0"
-for task in "${FAMILY[@]}"; do
-    lylatherm train --task "$task" --algo ppo $PPO --set weight_noise=false --seeds "${THREE[@]}" \
-        --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-$task"
-done
 
-python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo sac "${SEARCH[@]}" \
-    --grid "${SAC_GRID[@]}" --out "$RUNS/search-sac"
-SAC=$(flags sac)
-lylatherm train --task LyLATherm-Changing-v0 --algo sac $SAC --seeds "${THREE[@]}" --timesteps "$BUDGET" \
-    "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-LyLATherm-Changing-v0"
+# Lane 1: PPO with 5 seeds on every family task.
+family_runs() {
+    for task in "${FAMILY[@]}"; do
+        lylatherm train --task "$task" --algo ppo $PPO --seeds "${FIVE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
+            "${TRAIN[@]}" --out "$RUNS/ppo-$task"
+    done
+}
+
+# Lane 2: the paper's task, the gain alone (weight_noise=false), then SAC's search and runs.
+other_runs() {
+    lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds "${THREE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
+        "${TRAIN[@]}" --out "$RUNS/ppo-LyLATherm-v0"
+    for task in "${FAMILY[@]}"; do
+        lylatherm train --task "$task" --algo ppo $PPO --set weight_noise=false --seeds "${THREE[@]}" \
+            --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-$task"
+    done
+    python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo sac "${SEARCH[@]}" \
+        --grid "${SAC_GRID[@]}" --out "$RUNS/search-sac"
+    local sac
+    sac=$(flags sac)
+    lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac --seeds "${THREE[@]}" --timesteps "$BUDGET" \
+        "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-LyLATherm-Changing-v0"
+}
+
+if [ "${PARALLEL:-1}" = 2 ]; then
+    family_runs &
+    lane=$!
+    # A failure or a stop of lane 2 stops lane 1 too (its run, then the lane); both resume on
+    # the next start. Ctrl-C stops both lanes at once; to stop a background pipeline, SIGTERM
+    # the runs too: pkill -TERM -f verdict_runs.sh; pkill -TERM -f "lylatherm train".
+    trap 'pkill -TERM -P "$lane" 2>/dev/null; kill -TERM "$lane" 2>/dev/null || true' EXIT
+    other_runs
+    wait "$lane"
+    trap - EXIT
+else
+    family_runs
+    other_runs
+fi
 
 lylatherm verdict "$RUNS"/ppo-LyLATherm-*/seed-* "$RUNS"/sac-*/seed-* "${VERDICT[@]}" --out "$OUT/verdict"
 lylatherm verdict "$RUNS"/ppo-gain-*/seed-* "${VERDICT[@]}" --out "$OUT/verdict-gain"

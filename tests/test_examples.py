@@ -165,10 +165,11 @@ def test_noise_regimes_short(tmp_path):
 
 
 def test_verdict_pipeline_short(tmp_path):
-    """``scripts/verdict_runs.sh`` end to end on tiny runs: both searches, every training step
-    and both verdicts (a step that fails, such as its reading of a search's flags, fails here).
+    """``scripts/verdict_runs.sh`` end to end on tiny runs, its two lanes side by side
+    (``PARALLEL=2``): both searches, every training step and both verdicts (a step that fails,
+    such as its reading of a search's flags, fails here).
     """
-    env = {**os.environ, "MPLBACKEND": "Agg", "SHORT": "1", "RUNS": str(tmp_path / "runs"),
+    env = {**os.environ, "MPLBACKEND": "Agg", "SHORT": "1", "PARALLEL": "2", "RUNS": str(tmp_path / "runs"),
            "OUT": str(tmp_path / "results")}
     done = subprocess.run(["bash", str(ROOT / "scripts" / "verdict_runs.sh")], cwd=tmp_path, capture_output=True,
                           text=True, timeout=1200, env=env)
