@@ -327,6 +327,8 @@ def test_the_stream_and_math_library_options_reach_the_environment(tmp_path, cap
 
 # -- several training seeds and the verdict across them ---------------------------------------
 
+# arch's warning about the seeded RandomState rliable hands it stays out of the user's output.
+@pytest.mark.filterwarnings("error:random_state is deprecated:FutureWarning")
 def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys):
     pytest.importorskip("rliable")
     from lylatherm_env.cli import main

@@ -37,6 +37,7 @@ its step count and the seeds), so a verdict over more runs re-evaluates only the
 from __future__ import annotations
 
 import json
+import warnings
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -71,6 +72,16 @@ def _rliable() -> tuple[Any, Any]:
         raise MissingRliableError(f"lylatherm verdict needs rliable ({error}): pip install 'lylatherm_env[rl]' "
                                   "(rliable, and pandas < 3, which its arch dependency needs)") from None
     return library, metrics
+
+
+def _interval_estimates(library: Any, *args: Any, **kwargs: Any) -> Any:
+    """The bootstrap estimates of rliable's ``get_interval_estimates``, without the FutureWarning
+    that arch (under rliable) raises about the seeded ``RandomState`` it is handed: arch still
+    takes it, and the draws are the same.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
+        return library.get_interval_estimates(*args, **kwargs)
 
 
 #: The metrics cached per run and compared with the weight noise off.
@@ -156,8 +167,8 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                 episodes = [policy_episodes(run, held_out, bar) for run in algo_runs]
                 per_run = [np.asarray(e["policy"]["return"]) for e in episodes]
                 scores = np.array([[(float(np.mean(r)) - r_constant) / scale] for r in per_run])  # (runs, 1)
-                point, interval = library.get_interval_estimates(
-                    {"s": scores}, lambda s: np.array([metrics.aggregate_iqm(s), metrics.aggregate_mean(s)]),
+                point, interval = _interval_estimates(
+                    library, {"s": scores}, lambda s: np.array([metrics.aggregate_iqm(s), metrics.aggregate_mean(s)]),
                     reps=reps, random_state=rng)
                 # Probability of improvement over a baseline: each run's mean held-out return
                 # against the baseline's (one deterministic controller: one "run").
@@ -165,15 +176,15 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                 improvement = {}
                 for label, baseline in (("best constant", constant), ("best baseline", best)):
                     other = np.full_like(means, float(np.mean(baseline.metrics["return"])))
-                    p, p_interval = library.get_interval_estimates(
-                        {"p": [means, other]}, metrics.probability_of_improvement, reps=reps, random_state=rng)
+                    p, p_interval = _interval_estimates(
+                    library, {"p": [means, other]}, metrics.probability_of_improvement, reps=reps, random_state=rng)
                     low, high = np.ravel(p_interval["p"])[:2]
                     improvement[label] = {"mean": float(np.ravel(p["p"])[0]), "low": float(low), "high": float(high)}
                 # The performance profile (the score distribution, rliable's
                 # `score_distributions`: the fraction of runs whose score exceeds tau) with its
                 # stratified bootstrap band.
-                fraction, band = library.get_interval_estimates(
-                    {"s": scores}, lambda s: library.score_distributions(s, PROFILE_TAUS), reps=reps,
+                fraction, band = _interval_estimates(
+                    library, {"s": scores}, lambda s: library.score_distributions(s, PROFILE_TAUS), reps=reps,
                     random_state=rng)
                 paired = {label: summarize(np.mean([r - np.asarray(b.metrics["return"]) for r in per_run], axis=0)
                                            ).as_dict() for label, b in (("best constant", constant),
