@@ -177,7 +177,8 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                 for label, baseline in (("best constant", constant), ("best baseline", best)):
                     other = np.full_like(means, float(np.mean(baseline.metrics["return"])))
                     p, p_interval = _interval_estimates(
-                    library, {"p": [means, other]}, metrics.probability_of_improvement, reps=reps, random_state=rng)
+                        library, {"p": [means, other]}, metrics.probability_of_improvement, reps=reps,
+                        random_state=rng)
                     low, high = np.ravel(p_interval["p"])[:2]
                     improvement[label] = {"mean": float(np.ravel(p["p"])[0]), "low": float(low), "high": float(high)}
                 # The performance profile (the score distribution, rliable's

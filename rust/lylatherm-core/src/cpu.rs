@@ -11,8 +11,9 @@
 //! - [`Simd::Avx512`]: the lanes stream's AVX-512 kernel (the steps as under AVX2).
 //!
 //! (The AVX2 copy of the steps runs about 19% fewer instructions. On the Intel AVX-512 machine
-//! of issue 19 it was no faster and was dropped; on the AMD EPYC of issue 26 it is 5-14% faster
-//! without noise and 3-8% with it, interleaved, so it is back: see docs/engine.md.)
+//! of issue 19 it was no faster and was dropped; on the AMD EPYC of issue 26 it takes 0.86 of
+//! the portable steps' time without noise (S1) and 0.88 with it (S2), timed in pairs, so it is
+//! back: see docs/engine.md.)
 //!
 //! The environment variable `LYLATHERM_SIMD` (`baseline`, `avx2` or `avx512`), read once,
 //! caps the level (another value is reported on stderr and ignored), and [`set_simd`] changes it at run time (for tests and benchmarks).
