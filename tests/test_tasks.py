@@ -5,6 +5,7 @@ import inspect
 import math
 import pickle
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -12,6 +13,7 @@ import lylatherm_env as L
 from lylatherm_env import sb3
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
 from lylatherm_env.tasks import TERMS, Task, no_schedule
+from lylatherm_env.tasks.registry import TASKS
 
 FAST = dict(t_f=0.3, control_interval=0.05)
 
@@ -171,3 +173,59 @@ def test_info_entries_follow_the_ingredients_the_engine_reports():
         assert list(info) == [e.name for e in present(env.unwrapped.task.ingredients,
                                                       env.unwrapped.task.extended_certificate)]
         assert sorted(set(info) - set(always)) == sorted(extra), overrides
+
+
+# -- the one-run fast path against the general path -----------------------------------------------
+
+def _general_step(task, report):
+    """A step of one run the general way: the reward, the cost and info through ``Task.outcome``,
+    the observation written into place by ``ObservationLayout.__call__`` (the batch's way)."""
+    from lylatherm_env.tasks.observations import REPORT_FIELDS
+
+    reward, info = task.outcome(report)
+    observation = task.observation(*(getattr(report, f) for f in REPORT_FIELDS.values()))
+    diverged = report.diverged
+    return observation, float(reward), diverged, report.finished and not diverged, info
+
+
+@pytest.mark.parametrize("task_id", [*sorted(TASKS), "k_t+law", "schedule", "extended"])
+def test_the_one_run_fast_path_gives_the_general_paths_bits(task_id):
+    kwargs = {"k_t+law": dict(action_mode="k_t+law", u_max=5.0), "schedule": dict(action_mode="schedule"),
+              "extended": dict(certificate_scope="extended", sensor_noise_std=0.01, reference_switch_rate=2.0)}
+    env = (gym.make(task_id, t_f=1.0) if task_id in TASKS else L.LyLAThermEnv(t_f=1.0, **kwargs[task_id])).unwrapped
+    env.reset(seed=3)
+    env.action_space.seed(3)
+    task, run = env.task, env._simulation
+    compared = 0
+    while not run.finished:
+        k_t, law, schedule = task.decode(task.action.columns(env.action_space.sample()), env._law, run.time,
+                                         env._schedule)
+        env._law, env._schedule = law, schedule
+        report = run.advance(task.inner_steps, k_t, law, task.shield)
+        general = _general_step(task, report)
+        if report.diverged:
+            break
+        if task.approximation_blown_up(report):  # the general path's case (the reward's cap)
+            continue
+        fast = task._one_run_step.function(report, task.cost.law_limit)
+        assert fast[0].dtype == np.float32 and fast[0].tobytes() == general[0].tobytes()
+        assert float(fast[1]).hex() == general[1].hex() and fast[2:4] == general[2:4]
+        assert list(fast[4]) == list(general[4]) and repr(fast[4]) == repr(general[4])  # repr: every float's bits
+        compared += 1
+    assert compared >= 5, compared
+
+
+def test_the_compiled_parts_read_what_their_entries_declare_and_pickle():
+    from lylatherm_env.tasks import compiled
+
+    task = Task(t_f=0.3, u_max=10.0)
+    step = task._one_run_step
+    for entry in task.info_entries:
+        assert f"{entry.name!r}: " in step.source
+    # Each report field is read once, at the top.
+    reads = [line for line in step.source.splitlines() if " = report." in line]
+    assert len(reads) == len(set(reads)) and "report_saturated_fraction = report.saturated_fraction" in step.source
+    clone = pickle.loads(pickle.dumps(step))
+    assert clone.source == step.source and clone.function is not step.function
+    with pytest.raises(ValueError, match="'dt'"):
+        compiled.merged({"dt": 1.0}, {"dt": 2.0})

@@ -305,7 +305,8 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         if self._simulation is None:
             self._check_open()
             raise _core.RunFinishedError("call reset() before step()")
-        self._check_not_interrupted()
+        if self._interrupted:
+            raise _core.RunFinishedError(INTERRUPTED)
         task, run = self.task, self._simulation
         try:
             k_t, law, schedule = task.decode(task.action.columns(action), self._law, run.time, self._schedule)
@@ -324,14 +325,12 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     def _finish_step(
         self, report: Any, law: tuple[float, float, float, float], schedule: Any
     ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        task = self.task
+        step = self.task.step_of_one_run(report)
+        info = step[4]
         self._schedule = schedule
-        self._law, self._k_t, self._temperature = law, report.k_t, report.max_temperature
-        terminated = report.diverged
-        truncated = report.finished and not terminated
-        self._history.append((report.time, report.rms_e, report.k_t, report.mean_temperature))
-        reward, terms = task.reward_of(report)
-        return task.observe_report(report), float(reward), terminated, truncated, task.info(report, terms)
+        self._law, self._k_t, self._temperature = law, info["k_t"], info["max_temperature"]
+        self._history.append((info["time"], info["rms_e"], info["k_t"], info["mean_temperature"]))
+        return step
 
     def close(self) -> None:
         """Releases the run; ``reset`` and ``step`` then raise ``RunFinishedError``."""

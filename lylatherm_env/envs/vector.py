@@ -215,7 +215,7 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
             except RuntimeError as error:
                 raise one_thread_per_env(error) from None
             diverged = report.diverged & stepped
-            reward, terms = task.reward_of(report)
+            reward, step_info = task.outcome(report)
             rewards[stepped] = reward[stepped]
             terminations[:] = diverged
             truncations[:] = report.finished & ~diverged & stepped
@@ -231,7 +231,6 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
             ended = terminations | truncations
             # Gymnasium's convention: an env reset in this step reports its reset info instead.
             shown = stepped & ~ended if self.autoreset_mode == AutoresetMode.SAME_STEP else stepped
-            step_info = task.info(report, terms)
             infos = self._vector_info(step_info, shown, diverged)
             self._record_history(report, stepped)
             if self.autoreset_mode == AutoresetMode.SAME_STEP:

@@ -19,28 +19,38 @@ import numpy as np
 
 from lylatherm_env._core import UnknownNameError
 from lylatherm_env._validation import as_real
+from lylatherm_env.tasks.compiled import weighted_terms
 
 
 @dataclass(frozen=True)
 class CostTerm:
-    """One term: its name, what it means in terms of the theorem, and how it is read off a
-    report given the largest admissible ``kT`` of the law that acted (float or array).
+    """One term: its name, what it means in terms of the theorem, and its value as a Python
+    expression over ``report`` (the interval report), ``limit`` (the largest admissible ``kT`` of
+    the law that acted) and ``blown_up`` (``info["approximation_blown_up"]``), floats or arrays;
+    :class:`Cost` compiles the terms into one function (:mod:`lylatherm_env.tasks.compiled`).
     """
 
     name: str
     meaning: str
-    value: Callable[[Any, Any, Any], Any]
+    expression: str
 
 
-def _inadmissible(report: Any, limit: Any, blown: Any) -> Any:
-    if isinstance(report.shielded, bool):
-        return 1.0 if (report.shielded or not report.admissible) else 0.0
-    return (np.asarray(report.shielded) | ~np.asarray(report.admissible)) * 1.0
+def unit(flag: Any) -> Any:
+    """1.0 where ``flag`` holds, else 0.0 (a float for one run, an array for a batch)."""
+    return (1.0 if flag else 0.0) if isinstance(flag, (bool, np.bool_)) else np.asarray(flag) * 1.0
 
 
-def _margin_violation(report: Any, limit: Any, blown: Any) -> Any:
-    # Where no kT is admissible for the law (limit < 0), any positive kT is outside by 1 + kT.
-    requested = report.k_t_requested
+def inadmissible(shielded: Any, admissible: Any) -> Any:
+    """1.0 where the shield lowered ``kT`` or the action acted outside the admissible set."""
+    if isinstance(shielded, bool):
+        return 1.0 if (shielded or not admissible) else 0.0
+    return (np.asarray(shielded) | ~np.asarray(admissible)) * 1.0
+
+
+def margin_violation(requested: Any, limit: Any) -> Any:
+    """``requested / limit - 1`` where positive; ``1 + requested`` where no ``kT`` is admissible
+    (``limit < 0``) and ``requested > 0``; 0 where nothing bounds ``kT`` (``limit`` infinite).
+    """
     if isinstance(requested, float):
         if limit == np.inf:
             return 0.0
@@ -52,25 +62,22 @@ def _margin_violation(report: Any, limit: Any, blown: Any) -> Any:
     return np.where(np.isinf(limit), 0.0, excess)
 
 
-def _saturation(report: Any, limit: Any, blown: Any) -> Any:
-    return report.saturated_fraction
-
-
-def _approximation_blown_up(report: Any, limit: Any, blown: Any) -> Any:
-    return float(blown) if isinstance(blown, (bool, np.bool_)) else np.asarray(blown) * 1.0
-
-
 #: Every cost term, in the order the cost sums them.
 TERMS: tuple[CostTerm, ...] = (
     CostTerm("inadmissible", "1 when the requested action lies outside the certificate's admissible set "
-             "(the shield lowered it, or it acted outside), else 0", _inadmissible),
+             "(the shield lowered it, or it acted outside), else 0",
+             "inadmissible(report.shielded, report.admissible)"),
     CostTerm("margin_violation", "how far outside: the requested kT over the largest admissible kT of its "
-             "law, minus 1, when positive (1 + kT when no kT is admissible for the law)", _margin_violation),
+             "law, minus 1, when positive (1 + kT when no kT is admissible for the law)",
+             "margin_violation(report.k_t_requested, limit)"),
     CostTerm("saturation", "the fraction of the interval's steps in which the actuator limit cut u (the "
-             "theorem's unsaturated input assumption fails there)", _saturation),
+             "theorem's unsaturated input assumption fails there)", "report.saturated_fraction"),
     CostTerm("approximation_blown_up", "1 when the interval's RMS of |f - Phi| is above the certificate's "
-             "approximation limit, else 0", _approximation_blown_up),
+             "approximation limit, else 0", "unit(blown_up)"),
 )
+
+#: How many laws' admissible ``kT`` a :class:`Cost` keeps (held laws repeat; chosen ones rarely do).
+LIMIT_CACHE_SIZE = 1024
 
 #: The terms by name.
 TERMS_BY_NAME = {t.name: t for t in TERMS}
@@ -101,33 +108,36 @@ class Cost:
         checked = {name: as_real(f"cost_weights[{name!r}]", w, 0.0, 1e12) for name, w in weights.items()}
         #: The weight of every term with a non-zero weight, in :data:`TERMS` order.
         self.weights = {t.name: checked[t.name] for t in TERMS if checked.get(t.name, 0.0) != 0.0}
-        self._weighted = tuple(self.weights.items())
+        #: Every term's value (``cost_terms``) and their weighted sum (``cost``), in :data:`TERMS`
+        #: order, from ``report``, ``limit`` and ``blown_up``.
+        self.block = weighted_terms("cost", "cost", [(t.name, t.expression) for t in TERMS], self.weights,
+                                    {"inadmissible": inadmissible, "margin_violation": margin_violation, "unit": unit})
+        self._terms = self.block.function("cost_terms", ["report", "limit", "blown_up"])
         self._admissible_k_t = admissible_k_t
         self._limits: dict[tuple[float, float, float, float], float] = {}
 
     def limit(self, report: Any) -> Any:
         """The largest admissible ``kT`` of the law that acted (cached per law)."""
-        if isinstance(report.c0, float):
-            return self._limit((report.c0, report.cx, report.ctheta, report.ce))
-        laws = zip(np.asarray(report.c0).tolist(), np.asarray(report.cx).tolist(),
-                   np.asarray(report.ctheta).tolist(), np.asarray(report.ce).tolist())
-        return np.array([self._limit(law) for law in laws])
+        law = (report.c0, report.cx, report.ctheta, report.ce)
+        if isinstance(law[0], float):
+            return self.law_limit(law)
+        laws = zip(*(np.asarray(column).tolist() for column in law))
+        return np.array([self.law_limit(one) for one in laws])
 
-    def _limit(self, law: tuple[float, float, float, float]) -> float:
-        if law not in self._limits:
-            self._limits[law] = self._admissible_k_t(law)
-        return self._limits[law]
+    def law_limit(self, law: tuple[float, float, float, float]) -> float:
+        """The largest admissible ``kT`` of one law (cached)."""
+        limit = self._limits.get(law)
+        if limit is None:
+            if len(self._limits) >= LIMIT_CACHE_SIZE:  # "k_t+law" actions: a new law every step
+                self._limits.clear()
+            limit = self._limits[law] = self._admissible_k_t(law)
+        return limit
 
     def __call__(self, report: Any, blown_up: Any) -> tuple[Any, dict[str, Any]]:
         """The cost of an interval report (a float, or an array for a batch report) and every
         term's value (``info["cost_terms"]``); ``blown_up`` is ``info["approximation_blown_up"]``.
         """
-        limit = self.limit(report)
-        terms = {t.name: t.value(report, limit, blown_up) for t in TERMS}
-        total: Any = 0.0
-        for name, weight in self._weighted:
-            total = total + weight * terms[name]
-        return total, terms
+        return self._terms.function(report, self.limit(report), blown_up)  # type: ignore[no-any-return]
 
     def describe(self) -> str:
         """The formula, e.g. ``1 inadmissible + 1 approximation_blown_up``."""

@@ -1,8 +1,9 @@
 """The ``info`` of a step, declared entry by entry, like the reward terms.
 
 Each :class:`InfoEntry` says what it is, when a task carries it and how it is read off the
-interval (:class:`Interval`: the engine's report with what the task derived from it). The
-task builds ``info`` from :data:`ENTRIES` in their order, and the table of the env's docstring
+interval (an expression over the engine's report and what the task derived from it,
+:data:`INPUTS`). The task compiles the entries it carries, in the order of :data:`ENTRIES`, into
+one function that builds ``info`` (:func:`info_function`), and the table of the env's docstring
 is generated from the same list (``scripts/generate_stubs.py``; ``tests/test_stubs.py`` checks
 it). Values are floats for one run and arrays for a batch.
 
@@ -18,57 +19,38 @@ When an entry is present:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from operator import attrgetter
-from typing import Any, NamedTuple
 
+from lylatherm_env.tasks.compiled import Block, Compiled, dict_display
 
-class Interval(NamedTuple):
-    """One interval as the info reads it: the engine's report, whether the approximation blew
-    up, every reward term's value, the cost and every cost term's value (a named tuple: it is
-    built on every step).
-    """
-
-    report: Any
-    blown_up: Any
-    reward_terms: dict[str, Any]
-    cost: Any
-    cost_terms: dict[str, Any]
-
-
-def _report(field: str) -> Callable[[Interval], Any]:
-    """Reads ``field`` of the report (an ``attrgetter``: a task that holds it pickles)."""
-    return attrgetter(f"report.{field}")
-
-
-def _law(interval: Interval) -> dict[str, Any]:
-    r = interval.report
-    return {"c0": r.c0, "cx": r.cx, "ctheta": r.ctheta, "ce": r.ce}
-
-
-def _divergence(interval: Interval) -> dict[str, Any]:
-    r = interval.report
-    return {"step": r.divergence_step, "time": r.divergence_time, "reason": r.divergence_reason}
+#: What an entry's expression may name: the engine's interval report, whether the approximation
+#: blew up, every reward term's value, the cost and every cost term's value.
+INPUTS = ("report", "blown_up", "reward_terms", "cost", "cost_terms")
 
 
 @dataclass(frozen=True)
 class InfoEntry:
-    """One entry of ``info``: its key, what it means, how it is read, and when it is present
-    (``"always"``, ``"ingredient"`` with ``ingredients``, ``"extended"`` or ``"diverged"``; see
-    the module).
+    """One entry of ``info``: its key, what it means, its value as a Python expression over
+    :data:`INPUTS`, and when it is present (``"always"``, ``"ingredient"`` with
+    ``ingredients``, ``"extended"`` or ``"diverged"``; see the module).
     """
 
     name: str
     meaning: str
-    value: Callable[[Interval], Any]
+    expression: str
     when: str = "always"
     ingredients: tuple[str, ...] = ()
 
 
 def _entry(name: str, meaning: str, when: str = "always", ingredients: tuple[str, ...] = ()) -> InfoEntry:
     """An entry that is the report's field of the same name."""
-    return InfoEntry(name, meaning, _report(name), when, ingredients)
+    return InfoEntry(name, meaning, f"report.{name}", when, ingredients)
+
+
+def _fields(**keys: str) -> str:
+    """A dict of report fields: ``{key: report.field}``."""
+    return dict_display([(key, f"report.{field}") for key, field in keys.items()])
 
 
 #: Every entry, in the order ``info`` holds them.
@@ -78,7 +60,8 @@ ENTRIES: tuple[InfoEntry, ...] = (
     _entry("k_t_requested", "the ``kT`` the action asked for"),
     _entry("shielded", "the shield lowered the requested ``kT``"),
     _entry("admissible", "the applied action lies in the certificate's admissible set"),
-    InfoEntry("law", "the applied law: a dict of ``c0``, ``cx``, ``ctheta``, ``ce``", _law),
+    InfoEntry("law", "the applied law: a dict of ``c0``, ``cx``, ``ctheta``, ``ce``",
+              _fields(c0="c0", cx="cx", ctheta="ctheta", ce="ce")),
     _entry("rms_e", "RMS of ``|e|`` over the interval"),
     _entry("rms_f", "RMS of ``|f - Phi|`` over the interval"),
     _entry("episode_rms_e", "RMS of ``|e|`` over the episode so far"),
@@ -94,12 +77,12 @@ ENTRIES: tuple[InfoEntry, ...] = (
     _entry("step_margin_measured",
            "``1 - dt g`` with the largest law coefficient measured over the interval"),
     InfoEntry("approximation_blown_up", "the interval's RMS of ``|f - Phi|`` is above "
-              "``Task.approximation_limit``", attrgetter("blown_up")),
+              "``Task.approximation_limit``", "blown_up"),
     InfoEntry("reward_terms", "every reward term's value (``lylatherm_env.tasks.rewards``)",
-              attrgetter("reward_terms")),
+              "reward_terms"),
     InfoEntry("cost", "the cost of the constrained formulation (``docs/constrained.md``; weights "
-              "``cost_weights``)", attrgetter("cost")),
-    InfoEntry("cost_terms", "every cost term's value", attrgetter("cost_terms")),
+              "``cost_weights``)", "cost"),
+    InfoEntry("cost_terms", "every cost term's value", "cost_terms"),
     _entry("saturated_fraction", "the fraction of the interval's steps in which the actuator limit cut "
            "``u``", "ingredient", ("saturation",)),
     _entry("disturbance_norm", "``|d|``, the plant disturbance at the interval's end", "ingredient",
@@ -113,7 +96,8 @@ ENTRIES: tuple[InfoEntry, ...] = (
     _entry("covered", "the extended certificate covers every active ingredient (``docs/model.md`` section 8.4)",
            "extended"),
     _entry("ultimate_error_bound", "the extended certificate's computable ultimate bound of ``|e|``", "extended"),
-    InfoEntry("divergence", "a dict: ``step``, ``time``, ``reason``", _divergence, "diverged"),
+    InfoEntry("divergence", "a dict: ``step``, ``time``, ``reason``",
+              _fields(step="divergence_step", time="divergence_time", reason="divergence_reason"), "diverged"),
 )
 
 #: The entries by name.
@@ -127,6 +111,16 @@ def present(ingredients: Iterable[str], extended: bool) -> tuple[InfoEntry, ...]
     active = set(ingredients)
     return tuple(e for e in ENTRIES if e.when == "always" or (e.when == "extended" and extended)
                  or (e.when == "ingredient" and active.intersection(e.ingredients)))
+
+
+def info_block(entries: Sequence[InfoEntry]) -> Block:
+    """The dict of ``entries``, in their order, from :data:`INPUTS`."""
+    return Block((), dict_display([(e.name, e.expression) for e in entries]))
+
+
+def info_function(entries: Sequence[InfoEntry]) -> Compiled:
+    """The function of :data:`INPUTS` that returns the dict of ``entries``, in their order."""
+    return info_block(entries).function("info", INPUTS)
 
 
 def info_table(width: int = 100) -> str:
@@ -148,4 +142,4 @@ def info_table(width: int = 100) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["ENTRIES", "ENTRIES_BY_NAME", "InfoEntry", "Interval", "info_table", "present"]
+__all__ = ["ENTRIES", "ENTRIES_BY_NAME", "INPUTS", "InfoEntry", "info_block", "info_function", "info_table", "present"]

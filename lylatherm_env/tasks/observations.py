@@ -16,10 +16,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+
+from lylatherm_env._core import IntervalReport
+from lylatherm_env.tasks.compiled import Block, compile_function
 
 #: Upper end of the ``log1p(T)`` entry.
 LOG_TEMPERATURE_MAX = 100.0
@@ -33,27 +36,43 @@ def at_most_one(value: Any) -> Any:
     return min(value, 1.0) if isinstance(value, float) else np.minimum(value, 1.0)
 
 
-def log_temperature(temperature: Any) -> Any:
-    """``min(log1p(max(T, 0)), 100)`` by ``math.log1p`` per entry (the same libm call for one
-    run and for every entry of a batch, so that both give the same bits).
-    """
-    if isinstance(temperature, np.ndarray):
-        return np.array([min(math.log1p(max(t, 0.0)), LOG_TEMPERATURE_MAX) for t in temperature.tolist()])
+def at_most_one_of_one(value: float) -> float:
+    """``min(value, 1)`` of one float."""
+    return min(value, 1.0)
+
+
+def log_temperature_of_one(temperature: float) -> float:
+    """``min(log1p(max(T, 0)), 100)`` of one float, by ``math.log1p``."""
     return min(math.log1p(max(temperature, 0.0)), LOG_TEMPERATURE_MAX)
 
 
-class Measured(NamedTuple):
-    """What an observation is read from: the state ``x`` (as measured) and ``x_d`` (``(n,)`` or
-    ``(N, n)``), the applied ``kT`` and largest temperature of the last interval, ``|theta|``
-    and the time (floats, or ``(N,)`` arrays). A named tuple: it is built on every step.
+def log_temperature(temperature: Any) -> Any:
+    """:func:`log_temperature_of_one` of a float, or of every entry of an array (the same libm
+    call for one run and for every entry of a batch, so that both give the same bits).
     """
+    if isinstance(temperature, np.ndarray):
+        return np.array([log_temperature_of_one(t) for t in temperature.tolist()])
+    return log_temperature_of_one(temperature)
 
-    x: Any
-    x_d: Any
-    k_t: Any
-    temperature: Any
-    theta_norm: Any
-    time: Any
+
+#: What an entry's expression may name: what the observation is read from (the state ``x`` as
+#: measured and ``x_d``, ``(n,)`` or ``(N, n)``; the applied ``kT`` and largest temperature of the
+#: last interval, ``|theta|`` and the time, floats or ``(N,)`` arrays) ...
+INPUTS = ("x", "x_d", "k_t", "temperature", "theta_norm", "time")
+
+#: The report's field each of them is (``IntervalReport``, ``BatchReport``).
+REPORT_FIELDS = {"x": "x_measured", "x_d": "x_d", "k_t": "k_t", "temperature": "max_temperature",
+                 "theta_norm": "theta_norm", "time": "time"}
+
+#: ... the layout's constants ...
+CONSTANTS = ("state_bound", "reference_bound", "k_t_max", "theta_bar", "eps_rel", "t_f")
+
+#: ... and these helpers: each as it works on a float or an array, and as it works on a float
+#: only (the one-run observation's fast path binds that).
+HELPERS: dict[str, tuple[Callable[[Any], Any], Callable[[float], float]]] = {
+    "at_most_one": (at_most_one, at_most_one_of_one),
+    "log_temperature": (log_temperature, log_temperature_of_one),
+}
 
 
 @dataclass(frozen=True)
@@ -67,8 +86,9 @@ class ObservationEntry:
         per_dimension: whether it takes ``n`` numbers (else one).
         signed: whether its box is ``[-high, high]`` (else ``[0, high]``).
         high: the upper bound, given the layout.
-        value: its value(s) read off :class:`Measured`, given the layout: an ``n``-vector (or
-            ``(N, n)``) when ``per_dimension``, else a float (or ``(N,)``).
+        expression: its value as a Python expression over :data:`INPUTS`, :data:`CONSTANTS` and
+            :data:`HELPERS`: an ``n``-vector (or ``(N, n)``) when ``per_dimension``, else a
+            float (or ``(N,)``). :class:`ObservationLayout` compiles the entries into one function.
     """
 
     name: str
@@ -77,26 +97,26 @@ class ObservationEntry:
     per_dimension: bool
     signed: bool
     high: Callable[[ObservationLayout], float]
-    value: Callable[[ObservationLayout, Measured], Any]
+    expression: str
 
 
 #: Every entry, in the observation's order.
 ENTRIES: tuple[ObservationEntry, ...] = (
     ObservationEntry("e", "tracking error ``e = x - x_d``", "``±(state_bound + x_d_bar)``", True, True,
-                     lambda layout: layout.state_bound + layout.reference_bound, lambda layout, m: m.x - m.x_d),
+                     lambda layout: layout.state_bound + layout.reference_bound, "x - x_d"),
     ObservationEntry("x", "plant state ``x`` as measured (what the controller sees)",
-                     "``±state_bound``", True, True, lambda layout: layout.state_bound, lambda layout, m: m.x),
+                     "``±state_bound``", True, True, lambda layout: layout.state_bound, "x"),
     ObservationEntry("x_d", "desired state ``x_d``", "``±x_d_bar``", True, True,
-                     lambda layout: layout.reference_bound, lambda layout, m: m.x_d),
+                     lambda layout: layout.reference_bound, "x_d"),
     ObservationEntry("k_t", "applied ``kT / k_t_max`` over the last interval", "``[0, 1]``", False, False,
-                     lambda layout: 1.0, lambda layout, m: m.k_t / layout.k_t_max),
+                     lambda layout: 1.0, "k_t / k_t_max"),
     ObservationEntry("log_temperature", "``log1p(T)``, the last interval's largest ``T``",
                      "``[0, 100]`` (clipped)", False, False, lambda layout: LOG_TEMPERATURE_MAX,
-                     lambda layout, m: log_temperature(m.temperature)),
+                     "log_temperature(temperature)"),
     ObservationEntry("theta_norm", "``|theta| / theta_bar``", "``[0, sqrt(1 + eps_rel)]``", False, False,
-                     lambda layout: math.sqrt(1.0 + layout.eps_rel), lambda layout, m: m.theta_norm / layout.theta_bar),
+                     lambda layout: math.sqrt(1.0 + layout.eps_rel), "theta_norm / theta_bar"),
     ObservationEntry("time", "``t / t_f``", "``[0, 1]``", False, False, lambda layout: 1.0,
-                     lambda layout, m: at_most_one(m.time / layout.t_f)),
+                     "at_most_one(time / t_f)"),
 )
 
 
@@ -145,12 +165,38 @@ class ObservationLayout:
         #: Where each entry of :data:`ENTRIES` goes: a slice of ``n``, or the index of a one-number
         #: entry (so a float and an ``(N,)`` column both assign without reshaping).
         self._places = tuple(self.slices[e.name] if e.per_dimension else self.slices[e.name].start for e in ENTRIES)
+        constants = {name: getattr(self, name) for name in CONSTANTS}
+        #: Every entry's value, as a tuple (floats and arrays, for a batch or a clipped layout).
+        self._values = compile_function(
+            "observation_values", INPUTS, [f"return ({''.join(f'{e.expression}, ' for e in ENTRIES)})"],
+            {**constants, **{name: many for name, (many, _) in HELPERS.items()}})
+        #: One run's float32 observation (``observation``) from its report: the entries'
+        #: float64 values gathered into one list and cast at once (the same rounding as writing
+        #: them into place).
+        self.one_run_block = Block(
+            (*(f"{name} = report.{field}" for name, field in REPORT_FIELDS.items()),
+             "observation = array([" + ", ".join(f"*({e.expression}).tolist()" if e.per_dimension else e.expression
+                                                 for e in ENTRIES) + "], dtype=float32)"),
+            "observation",
+            {**constants, **{name: one for name, (_, one) in HELPERS.items()}, "array": np.array,
+             "float32": np.float32})
+        self._one = self.one_run_block.function("observation_of_one_run", ["report"])
         wide = np.array(high)
         #: Whether the bounds reach past float32 (``state_bound`` above 3.4e38): the bounds and
         #: the observations are then clipped to float32's largest finite value, so both stay finite.
         self.clipped = bool(wide.max() >= FLOAT32_MAX)
         top = np.minimum(wide, FLOAT32_MAX).astype(np.float32)
         self.space = spaces.Box(np.where(signed, -top, np.float32(0.0)).astype(np.float32), top, dtype=np.float32)
+
+    def of_report(self, report: Any) -> np.ndarray:
+        """The observation(s) after an interval, from its report (``IntervalReport`` or
+        ``BatchReport``): the measured state (under sensor noise the agent sees what the
+        controller sees), the reference, the applied ``kT``, the largest temperature, ``|theta|``
+        and the time.
+        """
+        if not self.clipped and type(report) is IntervalReport:  # one run: its compiled function
+            return self._one.function(report)  # type: ignore[no-any-return]
+        return self(*(getattr(report, field) for field in REPORT_FIELDS.values()))
 
     def __call__(self, x: Any, x_d: Any, k_t: Any, temperature: Any, theta_norm: Any,
                  time: Any) -> np.ndarray:
@@ -160,24 +206,12 @@ class ObservationLayout:
         ``T`` (both 0 at reset). ``|x| <= state_bound`` holds by the divergence check, so
         nothing needs clipping.
         """
-        measured = Measured(x, x_d, k_t, temperature, theta_norm, time)
-        if not self.clipped and np.ndim(x) == 1:
-            # One run: the entries' float64 values gathered into one list and cast to float32
-            # at once (the same rounding as below, a quarter less time than writing in place).
-            values: list[float] = []
-            for entry in ENTRIES:
-                value = entry.value(self, measured)
-                if entry.per_dimension:
-                    values += value.tolist()
-                else:
-                    values.append(value)
-            return np.array(values, dtype=np.float32)
         # Every entry's float64 value cast to float32 as it is written into place (the same
         # rounding as one cast of the whole vector); in float64 and clipped first where the
         # bounds reach past float32.
         out = np.empty((*np.shape(x)[:-1], self.size), dtype=np.float64 if self.clipped else np.float32)
-        for entry, place in zip(ENTRIES, self._places):
-            out[..., place] = entry.value(self, measured)
+        for value, place in zip(self._values.function(x, x_d, k_t, temperature, theta_norm, time), self._places):
+            out[..., place] = value
         if self.clipped:
             return np.clip(out, -FLOAT32_MAX, FLOAT32_MAX).astype(np.float32)
         return out

@@ -19,7 +19,7 @@ state stays within ``state_bound`` and the approximation error within its limit.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,54 +27,30 @@ import numpy as np
 
 from lylatherm_env._core import ShapeError, UnknownNameError
 from lylatherm_env._validation import as_real
+from lylatherm_env.tasks.compiled import weighted_terms
 
 
 @dataclass(frozen=True)
 class RewardTerm:
-    """One term: its name, its meaning and how it is read off a report (``dt`` in s)."""
+    """One term: its name, its meaning and its value as a Python expression over ``report`` (the
+    interval report) and ``dt`` (the engine's step, s); :class:`Reward` compiles the terms into
+    one function (:mod:`lylatherm_env.tasks.compiled`).
+    """
 
     name: str
     meaning: str
-    value: Callable[[Any, float], Any]
-
-
-def _tracking_rms(report: Any, dt: float) -> Any:
-    return report.rms_e
-
-
-def _approximation_rms(report: Any, dt: float) -> Any:
-    return report.rms_f
-
-
-def _tracking(report: Any, dt: float) -> Any:
-    return report.mean_e_sq
-
-
-def _approximation(report: Any, dt: float) -> Any:
-    return report.mean_f_sq
-
-
-def _effort(report: Any, dt: float) -> Any:
-    return report.mean_u_sq
-
-
-def _chatter(report: Any, dt: float) -> Any:
-    return report.mean_du_sq / (dt * dt)
-
-
-def _divergence(report: Any, dt: float) -> Any:
-    return report.diverged * 1.0
+    expression: str
 
 
 #: Every reward term, in the order the reward sums them.
 TERMS: tuple[RewardTerm, ...] = (
-    RewardTerm("tracking_rms", "sqrt(mean |e|^2) over the interval", _tracking_rms),
-    RewardTerm("approximation_rms", "sqrt(mean |f - Phi|^2) over the interval", _approximation_rms),
-    RewardTerm("tracking", "mean |e|^2 over the interval", _tracking),
-    RewardTerm("approximation", "mean |f - Phi|^2 over the interval", _approximation),
-    RewardTerm("effort", "mean |u|^2 over the interval", _effort),
-    RewardTerm("chatter", "mean |(u_k - u_(k-1)) / dt|^2 over the interval", _chatter),
-    RewardTerm("divergence", "1 in the interval in which the loop diverged, else 0", _divergence),
+    RewardTerm("tracking_rms", "sqrt(mean |e|^2) over the interval", "report.rms_e"),
+    RewardTerm("approximation_rms", "sqrt(mean |f - Phi|^2) over the interval", "report.rms_f"),
+    RewardTerm("tracking", "mean |e|^2 over the interval", "report.mean_e_sq"),
+    RewardTerm("approximation", "mean |f - Phi|^2 over the interval", "report.mean_f_sq"),
+    RewardTerm("effort", "mean |u|^2 over the interval", "report.mean_u_sq"),
+    RewardTerm("chatter", "mean |(u_k - u_(k-1)) / dt|^2 over the interval", "report.mean_du_sq / (dt * dt)"),
+    RewardTerm("divergence", "1 in the interval in which the loop diverged, else 0", "report.diverged * 1.0"),
 )
 
 #: The terms by name.
@@ -125,17 +101,18 @@ class Reward:
         #: The weight of every term with a non-zero weight, in :data:`TERMS` order.
         self.weights = {t.name: checked[t.name] for t in TERMS if checked.get(t.name, 0.0) != 0.0}
         self.dt = dt
-        self._weighted = tuple(self.weights.items())
+        #: Every term's value (``reward_terms``) and their weighted sum (``reward_total``), in
+        #: :data:`TERMS` order, from ``report``.
+        self.block = weighted_terms("reward", "reward_total", [(t.name, t.expression) for t in TERMS], self.weights,
+                                    {"dt": dt})
+        self._terms = self.block.function("reward_terms", ["report"])
 
     def __call__(self, report: Any, capped: Any = False) -> tuple[Any, dict[str, Any]]:
         """The reward of an interval report (a float, or an array for a batch report) and every
         term's value (what ``info["reward_terms"]`` holds). ``capped`` marks intervals (beyond
         the diverged ones) whose terms measure a blow-up: there too they count at most ``P``.
         """
-        terms = {t.name: t.value(report, self.dt) for t in TERMS}
-        total: Any = 0.0
-        for name, weight in self._weighted:
-            total = total + weight * terms[name]
+        total, terms = self._terms.function(report)
         diverged = report.diverged | capped
         if diverged if isinstance(diverged, (bool, np.bool_)) else diverged.any():
             penalty = self.weights.get("divergence", 0.0)

@@ -3,7 +3,7 @@
 A :class:`Task` holds the validated configuration, the action mode, the reward, the
 observation layout, the shield and the control interval. The single environment and the
 batched one each hold a Task and call the same methods: :meth:`Task.decode`,
-:meth:`Task.observe`, :meth:`Task.reward`, :meth:`Task.info`, with floats for one run and arrays
+:meth:`Task.observe`, :meth:`Task.outcome` (the reward and ``info``), with floats for one run and arrays
 for a batch. The engine applies the shield and decides the certificate; a Task never
 re-derives them.
 """
@@ -19,7 +19,7 @@ import numpy as np
 from lylatherm_env import _core
 from lylatherm_env._validation import as_float_array, as_real
 from lylatherm_env.presets import LAW_FIELDS, case_action, check_preset, law_tuple
-from lylatherm_env.tasks import info_entries
+from lylatherm_env.tasks import fast_path, info_entries
 from lylatherm_env.tasks.actions import ACTION_MODES, ActionMode, Law
 from lylatherm_env.tasks.costs import Cost
 from lylatherm_env.tasks.observations import ObservationLayout
@@ -169,6 +169,12 @@ class Task:
         self.ingredients = tuple(certificate.ingredients)
         #: The ``info`` entries of every step (``lylatherm_env.tasks.info_entries``).
         self.info_entries = info_entries.present(self.ingredients, self.extended_certificate)
+        self._info = info_entries.info_function(self.info_entries)
+        self._diverged_info = info_entries.info_function(
+            [e for e in info_entries.ENTRIES if e.when == "diverged"])
+        #: One run's step in one function (``lylatherm_env.tasks.fast_path``); None where the
+        #: observation's bounds reach past float32 (its values are clipped on the general path).
+        self._one_run_step = None if self.observation.clipped else fast_path.one_run_step(self)
 
     def admissible_k_t_of(self, law: tuple[float, float, float, float]) -> float:
         """The largest admissible ``kT`` of ``law`` under this task's configuration."""
@@ -207,21 +213,34 @@ class Task:
         """The observation after an interval, from its report (the measured state: under sensor
         noise the agent sees what the controller sees).
         """
-        return self.observation(report.x_measured, report.x_d, report.k_t, report.max_temperature,
-                                report.theta_norm, report.time)
+        return self.observation.of_report(report)
 
-    def info(self, report: Any, reward_terms: dict[str, Any]) -> dict[str, Any]:
-        """The ``info`` of one interval: the applied and requested action, what the shield and
-        the certificate said, the interval's metrics and every reward term; ``divergence``
-        only when the loop diverged. Values are floats for one run, arrays for a batch.
+    def outcome(self, report: Any) -> tuple[Any, dict[str, Any]]:
+        """The reward and the ``info`` of one interval, from its report: the reward
+        (:class:`~lylatherm_env.tasks.rewards.Reward`, bounded also where the approximation blew
+        up) and ``info``'s entries (:mod:`~lylatherm_env.tasks.info_entries`: the applied and
+        requested action, what the shield and the certificate said, the interval's metrics,
+        every reward and cost term; ``divergence`` only when the loop diverged). Floats for one
+        run, arrays for a batch.
         """
         blown_up = self.approximation_blown_up(report)
+        reward, reward_terms = self.reward(report, capped=blown_up)
         cost, cost_terms = self.cost(report, blown_up)
-        interval = info_entries.Interval(report, blown_up, reward_terms, cost, cost_terms)
-        info = {entry.name: entry.value(interval) for entry in self.info_entries}
+        info = self._info.function(report, blown_up, reward_terms, cost, cost_terms)
         if any_true(report.diverged):
-            info["divergence"] = info_entries.ENTRIES_BY_NAME["divergence"].value(interval)
-        return info
+            info.update(self._diverged_info.function(report, blown_up, reward_terms, cost, cost_terms))
+        return reward, info
+
+    def step_of_one_run(self, report: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """``(observation, reward, terminated, truncated, info)`` of one run's interval report
+        (``IntervalReport``): the fast path of :mod:`~lylatherm_env.tasks.fast_path` where it
+        applies, else :meth:`outcome` and :meth:`observe_report` (the same bits).
+        """
+        diverged = report.diverged
+        if self._one_run_step is not None and not diverged and not self.approximation_blown_up(report):
+            return self._one_run_step.function(report, self.cost.law_limit)  # type: ignore[no-any-return]
+        reward, info = self.outcome(report)
+        return self.observe_report(report), float(reward), diverged, report.finished and not diverged, info
 
     def approximation_blown_up(self, report: Any) -> Any:
         """Whether the interval's RMS of ``|f - Phi|`` is above :attr:`approximation_limit` in a
@@ -234,12 +253,6 @@ class Task:
         blown = (rms_f > self.approximation_limit) | np.isinf(rms_f)
         blown = blown & ~np.asarray(report.diverged)
         return bool(blown) if blown.ndim == 0 else blown
-
-    def reward_of(self, report: Any) -> tuple[Any, dict[str, Any]]:
-        """The interval's reward and every term's value (:class:`~lylatherm_env.tasks.rewards.Reward`),
-        bounded also where the approximation blew up.
-        """
-        return self.reward(report, capped=self.approximation_blown_up(report))
 
     # -- episodes --------------------------------------------------------------------------
 

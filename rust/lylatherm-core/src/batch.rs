@@ -6,6 +6,7 @@
 //! state, so a slot's bits do not depend on the thread count or on its neighbours: slot `i`
 //! equals a lone `Simulation` built and driven the same way.
 
+use crate::certificate::Certifier;
 use crate::error::{EngineError, Result};
 use crate::law::Action;
 use crate::report::Interval;
@@ -155,17 +156,19 @@ impl SimulationBatch {
     }
 
     /// [`SimulationBatch::advance`] through the shield: each selected slot runs one
-    /// [`Shield::advance`] interval with its requested action.
+    /// [`Shield::advance`] interval with its requested action (`certifier`: the certificate of
+    /// the slots' configuration, prepared).
     pub fn advance_shielded(
         &mut self,
         steps: usize,
         requested: &[Option<Action>],
         shield: Shield,
+        certifier: &Certifier,
         interrupt: &AtomicBool,
     ) -> Result<Vec<Option<IntervalReport>>> {
         let selected = self.check_selected(requested)?;
         let reports = self.for_each_slot(requested, selected, |simulation, action| {
-            shield.advance(simulation, steps, action, None, interrupt)
+            shield.advance(simulation, certifier, steps, action, None, interrupt)
         });
         reports.into_iter().map(|r| r.transpose()).collect()
     }

@@ -219,102 +219,107 @@ impl Extension {
     }
 }
 
-/// The extended certificate of `config` for `action` (`docs/model.md`, section 8.4), with `c`
-/// at its a-priori bound `c_bound`, the nominal step margin `step_margin` and `x_d_bar`
-/// `reference_bound` (all three computed once by [`certify_with_bound`]).
-fn extend(config: &Config, action: &Action, c_bound: f64, step_margin: f64, reference_bound: f64) -> Extension {
-    let n = config.dimension() as f64;
-    let p1 = config.parameter_count() as f64 + 1.0;
-    let (k_e, gamma, sigma, theta_bar, b2) =
-        (config.law.k_e, config.law.gamma, config.law.sigma, config.law.theta_bar, config.certificate.certificate_rate);
-    let (mut active, mut covered) = (0u32, 0u32);
-    let mut reasons = [None; 11];
-    for (i, ingredient) in Ingredient::ALL.into_iter().enumerate() {
-        if ingredient.is_active(config) {
-            active |= ingredient.bit();
-            match ingredient.coverage(config) {
-                Ok(()) => covered |= ingredient.bit(),
-                Err(reason) => reasons[i] = Some(reason),
+/// The parts of the extended certificate (`docs/model.md`, section 8.4) that depend on the
+/// configuration only: which ingredients are active and covered, the cross terms' coefficients
+/// and the constant part of `b1`. Part of the margins is reserved for the ingredients' cross
+/// terms; their constants enter `b1`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PreparedExtension {
+    /// `n`, the plant's dimension.
+    n: f64,
+    /// The active ingredients (bits in [`Ingredient::ALL`] order).
+    active: u32,
+    /// The active ingredients the certificate covers.
+    covered: u32,
+    /// Why each active ingredient it does not cover is not covered.
+    reasons: [Option<&'static str>; 11],
+    /// The sum of `b1`'s terms before the sensor noise's (which depends on the action).
+    constants_before_sensor: f64,
+    /// Whether the sensor noise's term enters `b1`.
+    sensor_noise: bool,
+    /// The terms of `b1` after it, in the order they are added: the reserve of the cross terms
+    /// in `e` and the one in `theta~`.
+    constants_after_sensor: [Option<f64>; 2],
+    /// `ke/2`, or `ke/4` when the cross terms in `e` take the other quarter.
+    e_share: f64,
+    /// `sigma/2`, or `sigma/4` when the cross terms in `theta~` take the other quarter.
+    sigma_share: f64,
+    /// `alpha2` of `V <= alpha2 |z|^2`.
+    alpha2: f64,
+}
+
+impl PreparedExtension {
+    /// The configuration's part, with `x_d_bar` `reference_bound`.
+    fn of(config: &Config, reference_bound: f64) -> Self {
+        let n = config.dimension() as f64;
+        let (k_e, gamma, sigma, theta_bar) = (config.law.k_e, config.law.gamma, config.law.sigma, config.law.theta_bar);
+        let (mut active, mut covered) = (0u32, 0u32);
+        let mut reasons = [None; 11];
+        for (i, ingredient) in Ingredient::ALL.into_iter().enumerate() {
+            if ingredient.is_active(config) {
+                active |= ingredient.bit();
+                match ingredient.coverage(config) {
+                    Ok(()) => covered |= ingredient.bit(),
+                    Err(reason) => reasons[i] = Some(reason),
+                }
             }
         }
-    }
-    let on = |i: Ingredient| active & i.bit() != 0;
-    // a |e|: the cross terms in e (events, reference jumps, the e-modification).
-    let mut a = 0.0;
-    // b |theta~|: the cross terms in theta~ (theta* jumping).
-    let mut b = 0.0;
-    // Constants.
-    let mut constants = 0.5 * sigma * theta_bar * theta_bar;
-    if on(Ingredient::DisturbanceEvents) {
-        a += config.scenario.disturbance.disturbance_amplitude * n.sqrt();
-    }
-    if on(Ingredient::ReferenceSwitches) {
-        let (low, high) = config.scenario.switching.reference_amplitude_range;
-        let jump = (high - low).abs() * reference_bound / high.max(f64::MIN_POSITIVE);
-        a += config.scenario.switching.reference_switch_rate * jump;
-        constants += 0.5 * config.scenario.switching.reference_switch_rate * jump * jump;
-    }
-    if on(Ingredient::EModification) {
-        a += 0.5 * config.robust.e_modification * theta_bar * theta_bar;
-    }
-    if on(Ingredient::Freeze) && covered & Ingredient::Freeze.bit() != 0 {
-        a += frozen_cross_term(config);
-    }
-    if on(Ingredient::PlantJumps) {
-        b += 2.0 * config.scenario.change.change_rate * theta_bar / gamma;
-        constants += 2.0 * config.scenario.change.change_rate * theta_bar * theta_bar / gamma;
-    }
-    if on(Ingredient::SensorNoise) {
-        let g = effective_gain(config, action, c_bound);
-        constants += 0.5
-            * n
-            * g
-            * g
-            * config.scenario.sensor.sensor_noise_std
-            * config.scenario.sensor.sensor_noise_std
-            * config.numerics.dt;
-    }
-    let ou = on(Ingredient::DisturbanceNoise);
-    let s = config.scenario.disturbance.disturbance_noise_std;
-    let e_reserve = a > 0.0 || ou;
-    let theta_reserve = b > 0.0;
-    if ou {
-        // (a + |eta|) |e| <= ke/4 |e|^2 + 2 a^2/ke + 2 |eta|^2/ke, and V_eta = 2 |eta|^2 / (ke w).
-        constants += 2.0 * a * a / k_e + 4.0 * n * s * s / k_e;
-    } else if a > 0.0 {
-        constants += a * a / k_e;
-    }
-    if theta_reserve {
-        constants += b * b / sigma.max(f64::MIN_POSITIVE);
-    }
-    let e_share = if e_reserve { k_e / 4.0 } else { k_e / 2.0 };
-    let sigma_share = if theta_reserve { sigma / 4.0 } else { sigma / 2.0 };
-    let c2 = 2.0 * action.law.ctheta * config.weight_radius();
-    let b0 = (e_share - gamma * c2 * p1 * action.k_t * theta_bar).min(sigma_share);
-    let gain_margin = b0 - b2;
-    let k_t_max_gain = if sigma_share <= b2 || e_share <= b2 {
-        -1.0
-    } else if c2 > 0.0 {
-        (e_share - b2) / (gamma * c2 * p1 * theta_bar)
-    } else {
-        f64::INFINITY
-    };
-    let mut alpha2 = 0.5 * (1.0f64).max(1.0 / gamma);
-    if ou {
-        let w = 2.0 * std::f64::consts::PI * config.scenario.disturbance.disturbance_noise_bandwidth;
-        alpha2 = alpha2.max(2.0 / (k_e * w));
-    }
-    Extension {
-        b0,
-        gain_margin,
-        k_t_max_gain,
-        b1_known: constants,
-        ultimate_error_bound: (2.0 * alpha2 * constants / b2).sqrt(),
-        alpha2,
-        active,
-        covered,
-        reasons,
-        admissible: gain_margin > 0.0 && step_margin > 0.0 && active == covered,
+        let on = |i: Ingredient| active & i.bit() != 0;
+        // a |e|: the cross terms in e (events, reference jumps, the e-modification).
+        let mut a = 0.0;
+        // b |theta~|: the cross terms in theta~ (theta* jumping).
+        let mut b = 0.0;
+        // Constants.
+        let mut constants = 0.5 * sigma * theta_bar * theta_bar;
+        if on(Ingredient::DisturbanceEvents) {
+            a += config.scenario.disturbance.disturbance_amplitude * n.sqrt();
+        }
+        if on(Ingredient::ReferenceSwitches) {
+            let (low, high) = config.scenario.switching.reference_amplitude_range;
+            let jump = (high - low).abs() * reference_bound / high.max(f64::MIN_POSITIVE);
+            a += config.scenario.switching.reference_switch_rate * jump;
+            constants += 0.5 * config.scenario.switching.reference_switch_rate * jump * jump;
+        }
+        if on(Ingredient::EModification) {
+            a += 0.5 * config.robust.e_modification * theta_bar * theta_bar;
+        }
+        if on(Ingredient::Freeze) && covered & Ingredient::Freeze.bit() != 0 {
+            a += frozen_cross_term(config);
+        }
+        if on(Ingredient::PlantJumps) {
+            b += 2.0 * config.scenario.change.change_rate * theta_bar / gamma;
+            constants += 2.0 * config.scenario.change.change_rate * theta_bar * theta_bar / gamma;
+        }
+        let ou = on(Ingredient::DisturbanceNoise);
+        let s = config.scenario.disturbance.disturbance_noise_std;
+        let e_reserve = a > 0.0 || ou;
+        let theta_reserve = b > 0.0;
+        let e_term = if ou {
+            // (a + |eta|) |e| <= ke/4 |e|^2 + 2 a^2/ke + 2 |eta|^2/ke, and V_eta = 2 |eta|^2 / (ke w).
+            Some(2.0 * a * a / k_e + 4.0 * n * s * s / k_e)
+        } else if a > 0.0 {
+            Some(a * a / k_e)
+        } else {
+            None
+        };
+        let theta_term = theta_reserve.then(|| b * b / sigma.max(f64::MIN_POSITIVE));
+        let mut alpha2 = 0.5 * (1.0f64).max(1.0 / gamma);
+        if ou {
+            let w = 2.0 * std::f64::consts::PI * config.scenario.disturbance.disturbance_noise_bandwidth;
+            alpha2 = alpha2.max(2.0 / (k_e * w));
+        }
+        Self {
+            n,
+            active,
+            covered,
+            reasons,
+            constants_before_sensor: constants,
+            sensor_noise: on(Ingredient::SensorNoise),
+            constants_after_sensor: [e_term, theta_term],
+            e_share: if e_reserve { k_e / 4.0 } else { k_e / 2.0 },
+            sigma_share: if theta_reserve { sigma / 4.0 } else { sigma / 2.0 },
+            alpha2,
+        }
     }
 }
 
@@ -328,78 +333,199 @@ pub fn frozen_cross_term(config: &Config) -> f64 {
     jacobian * (config.law.theta_bar + radius)
 }
 
+/// The certificate of one configuration at one state bound, prepared: everything in it that does
+/// not depend on the action (the parameter count, the weight ball's radius, `x_d_bar`, the drift
+/// bound, the ingredients' part of the extension), computed once by [`Certifier::new`]. Its
+/// [`Certifier::certify`] is then a few arithmetic operations, cheap enough for the shield to
+/// call on every interval ([`crate::shield::Shield`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Certifier {
+    /// The configuration.
+    config: Config,
+    /// `p + 1`.
+    p1: f64,
+    /// `r = sqrt(theta_bar^2 + eps)`, the projection ball's radius.
+    radius: f64,
+    /// `|x|^2, |theta|^2, |e|^2` at their a-priori bounds (`|x| <= x_bound`, `|theta| <= r`,
+    /// `|e| <= x_bound + x_d_bar`).
+    squared_bounds: (f64, f64, f64),
+    /// `x_d_bar`.
+    reference_bound: f64,
+    /// The drift bound over `|x| <= x_bound`.
+    drift_bound: f64,
+    /// [`approximation_limit`].
+    approximation_limit: f64,
+    /// The extension's configuration part.
+    extension: PreparedExtension,
+}
+
+impl Certifier {
+    /// The certificate of `config` with the a-priori bound taken at `|x| <= x_bound`, prepared.
+    pub fn new(config: &Config, x_bound: f64) -> Self {
+        let radius = config.weight_radius();
+        let reference_bound = reference_bound(config);
+        let e_bound = x_bound + reference_bound;
+        Self {
+            config: config.clone(),
+            p1: config.parameter_count() as f64 + 1.0,
+            radius,
+            squared_bounds: (x_bound * x_bound, radius * radius, e_bound * e_bound),
+            reference_bound,
+            drift_bound: drift_bound(config, x_bound),
+            approximation_limit: approximation_limit(config),
+            extension: PreparedExtension::of(config, reference_bound),
+        }
+    }
+
+    /// The certificate at the configured divergence bound `|x| <= state_bound`, prepared.
+    pub fn of(config: &Config) -> Self {
+        Self::new(config, config.numerics.state_bound)
+    }
+
+    /// The configuration it was prepared from.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The effective gain `g` of the Euler error dynamics at law coefficient `c`.
+    pub fn effective_gain(&self, action: &Action, law_coefficient: f64) -> f64 {
+        let config = &self.config;
+        let compensation = if config.law.ito_compensation {
+            0.5 * self.p1 * config.law.gamma * action.k_t * law_coefficient
+        } else {
+            0.0
+        };
+        config.law.k_e + compensation
+    }
+
+    /// `1 - dt g` at a measured law coefficient `c` (for example the largest `c` of an interval).
+    pub fn step_margin_at(&self, action: &Action, law_coefficient: f64) -> f64 {
+        1.0 - self.config.numerics.dt * self.effective_gain(action, law_coefficient)
+    }
+
+    /// The largest admissible `kT` for `law`: the certificate's `k_t_max`, which does not depend
+    /// on the action's own `kT`. Negative when no `kT` is admissible; infinite when neither
+    /// condition bounds `kT` (for example the zero law).
+    pub fn admissible_k_t(&self, law: &crate::law::TemperatureLaw) -> f64 {
+        self.certify(&Action { k_t: 0.0, law: *law }).k_t_max
+    }
+
+    /// The certificate for `action`.
+    pub fn certify(&self, action: &Action) -> Certificate {
+        let config = &self.config;
+        let p1 = self.p1;
+        let law = &action.law;
+        let c2 = 2.0 * law.ctheta * self.radius;
+        let gain_term = config.law.k_e / 2.0 - config.law.gamma * c2 * p1 * action.k_t * config.law.theta_bar;
+        let b0 = gain_term.min(config.law.sigma / 2.0);
+        let gain_margin = b0 - config.certificate.certificate_rate;
+        let k_t_max_gain = if config.law.sigma / 2.0 <= config.certificate.certificate_rate
+            || config.law.k_e / 2.0 <= config.certificate.certificate_rate
+        {
+            -1.0
+        } else if c2 > 0.0 {
+            (config.law.k_e / 2.0 - config.certificate.certificate_rate)
+                / (config.law.gamma * c2 * p1 * config.law.theta_bar)
+        } else {
+            f64::INFINITY
+        };
+        let (x_sq, theta_sq, e_sq) = self.squared_bounds;
+        let c_bound = law.coefficient(x_sq, theta_sq, e_sq);
+        let step_margin = self.step_margin_at(action, c_bound);
+        let k_t_max_step = if config.numerics.dt * config.law.k_e >= 1.0 {
+            -1.0
+        } else if config.law.ito_compensation && c_bound > 0.0 {
+            (1.0 / config.numerics.dt - config.law.k_e) / (0.5 * p1 * config.law.gamma * c_bound)
+        } else {
+            f64::INFINITY
+        };
+        let extended = self.extend(action, c_bound, step_margin);
+        let (b0, gain_margin, k_t_max_gain, admissible) = match config.certificate.certificate_scope {
+            CertificateScope::Nominal => (b0, gain_margin, k_t_max_gain, gain_margin > 0.0 && step_margin > 0.0),
+            CertificateScope::Extended => {
+                (extended.b0, extended.gain_margin, extended.k_t_max_gain, extended.admissible)
+            }
+        };
+        let k_t_max = k_t_max_gain.min(k_t_max_step);
+        Certificate {
+            b0,
+            gain_margin,
+            law_coefficient_bound: c_bound,
+            step_margin,
+            k_t_max_gain,
+            k_t_max_step,
+            k_t_max,
+            reference_bound: self.reference_bound,
+            drift_bound: self.drift_bound,
+            approximation_limit: self.approximation_limit,
+            admissible,
+            extended,
+        }
+    }
+
+    /// The extended certificate for `action` (`docs/model.md`, section 8.4), with `c` at its
+    /// a-priori bound `c_bound` and the nominal step margin `step_margin`.
+    fn extend(&self, action: &Action, c_bound: f64, step_margin: f64) -> Extension {
+        let (config, prepared) = (&self.config, &self.extension);
+        let (gamma, theta_bar, b2) = (config.law.gamma, config.law.theta_bar, config.certificate.certificate_rate);
+        let mut constants = prepared.constants_before_sensor;
+        if prepared.sensor_noise {
+            let g = self.effective_gain(action, c_bound);
+            constants += 0.5
+                * prepared.n
+                * g
+                * g
+                * config.scenario.sensor.sensor_noise_std
+                * config.scenario.sensor.sensor_noise_std
+                * config.numerics.dt;
+        }
+        for term in prepared.constants_after_sensor.into_iter().flatten() {
+            constants += term;
+        }
+        let (e_share, sigma_share) = (prepared.e_share, prepared.sigma_share);
+        let c2 = 2.0 * action.law.ctheta * self.radius;
+        let b0 = (e_share - gamma * c2 * self.p1 * action.k_t * theta_bar).min(sigma_share);
+        let gain_margin = b0 - b2;
+        let k_t_max_gain = if sigma_share <= b2 || e_share <= b2 {
+            -1.0
+        } else if c2 > 0.0 {
+            (e_share - b2) / (gamma * c2 * self.p1 * theta_bar)
+        } else {
+            f64::INFINITY
+        };
+        Extension {
+            b0,
+            gain_margin,
+            k_t_max_gain,
+            b1_known: constants,
+            ultimate_error_bound: (2.0 * prepared.alpha2 * constants / b2).sqrt(),
+            alpha2: prepared.alpha2,
+            active: prepared.active,
+            covered: prepared.covered,
+            reasons: prepared.reasons,
+            admissible: gain_margin > 0.0 && step_margin > 0.0 && prepared.active == prepared.covered,
+        }
+    }
+}
+
 /// The effective gain `g` of the Euler error dynamics at law coefficient `c`.
 pub fn effective_gain(config: &Config, action: &Action, law_coefficient: f64) -> f64 {
-    let compensation = if config.law.ito_compensation {
-        0.5 * (config.parameter_count() as f64 + 1.0) * config.law.gamma * action.k_t * law_coefficient
-    } else {
-        0.0
-    };
-    config.law.k_e + compensation
+    Certifier::of(config).effective_gain(action, law_coefficient)
 }
 
 /// `1 - dt g` at a measured law coefficient `c` (for example the largest `c` of an interval).
 pub fn step_margin_at(config: &Config, action: &Action, law_coefficient: f64) -> f64 {
-    1.0 - config.numerics.dt * effective_gain(config, action, law_coefficient)
+    Certifier::of(config).step_margin_at(action, law_coefficient)
 }
 
 /// The certificate with the a-priori bound taken at `|x| <= x_bound`.
 pub fn certify_with_bound(config: &Config, action: &Action, x_bound: f64) -> Certificate {
-    let p1 = config.parameter_count() as f64 + 1.0;
-    let r = config.weight_radius();
-    let law = &action.law;
-    let c2 = 2.0 * law.ctheta * r;
-    let gain_term = config.law.k_e / 2.0 - config.law.gamma * c2 * p1 * action.k_t * config.law.theta_bar;
-    let b0 = gain_term.min(config.law.sigma / 2.0);
-    let gain_margin = b0 - config.certificate.certificate_rate;
-    let k_t_max_gain = if config.law.sigma / 2.0 <= config.certificate.certificate_rate
-        || config.law.k_e / 2.0 <= config.certificate.certificate_rate
-    {
-        -1.0
-    } else if c2 > 0.0 {
-        (config.law.k_e / 2.0 - config.certificate.certificate_rate)
-            / (config.law.gamma * c2 * p1 * config.law.theta_bar)
-    } else {
-        f64::INFINITY
-    };
-    let reference_bound = reference_bound(config);
-    let e_bound = x_bound + reference_bound;
-    let c_bound = law.coefficient(x_bound * x_bound, r * r, e_bound * e_bound);
-    let step_margin = step_margin_at(config, action, c_bound);
-    let k_t_max_step = if config.numerics.dt * config.law.k_e >= 1.0 {
-        -1.0
-    } else if config.law.ito_compensation && c_bound > 0.0 {
-        (1.0 / config.numerics.dt - config.law.k_e) / (0.5 * p1 * config.law.gamma * c_bound)
-    } else {
-        f64::INFINITY
-    };
-    let extended = extend(config, action, c_bound, step_margin, reference_bound);
-    let (b0, gain_margin, k_t_max_gain, admissible) = match config.certificate.certificate_scope {
-        CertificateScope::Nominal => (b0, gain_margin, k_t_max_gain, gain_margin > 0.0 && step_margin > 0.0),
-        CertificateScope::Extended => (extended.b0, extended.gain_margin, extended.k_t_max_gain, extended.admissible),
-    };
-    let k_t_max = k_t_max_gain.min(k_t_max_step);
-    Certificate {
-        b0,
-        gain_margin,
-        law_coefficient_bound: c_bound,
-        step_margin,
-        k_t_max_gain,
-        k_t_max_step,
-        k_t_max,
-        reference_bound,
-        drift_bound: drift_bound(config, x_bound),
-        approximation_limit: approximation_limit(config),
-        admissible,
-        extended,
-    }
+    Certifier::new(config, x_bound).certify(action)
 }
 
-/// The largest admissible `kT` for `law` under `config`: the certificate's
-/// `k_t_max`, which does not depend on the action's own `kT`. Negative when no `kT` is
-/// admissible; infinite when neither condition bounds `kT` (for example the zero law).
+/// The largest admissible `kT` for `law` under `config` ([`Certifier::admissible_k_t`]).
 pub fn admissible_k_t(config: &Config, law: &crate::law::TemperatureLaw) -> f64 {
-    certify(config, &Action { k_t: 0.0, law: *law }).k_t_max
+    Certifier::of(config).admissible_k_t(law)
 }
 
 /// How many times the a-priori drift bound the RMS of `|f - Phi|` may reach before the

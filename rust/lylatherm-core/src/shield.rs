@@ -5,8 +5,7 @@
 //! It lives above the stepper: [`Shield::advance`] decides the action, lets the
 //! [`Simulation`] advance holding it, and reports.
 
-use crate::certificate::{admissible_k_t, certify, step_margin_at};
-use crate::config::Config;
+use crate::certificate::Certifier;
 use crate::error::Result;
 use crate::fields::named_enum;
 use crate::law::Action;
@@ -31,12 +30,13 @@ named_enum!(Shield, "shield", { Shield::Clip => "clip", Shield::Report => "repor
 pub const SHIELD_INSIDE: f64 = 1.0 - 1e-9;
 
 impl Shield {
-    /// The action that acts for `requested`, and whether the shield changed it.
-    pub fn apply(self, config: &Config, requested: &Action) -> (Action, bool) {
+    /// The action that acts for `requested`, and whether the shield changed it (`certifier`:
+    /// the run's certificate, prepared).
+    pub fn apply(self, certifier: &Certifier, requested: &Action) -> (Action, bool) {
         if self != Shield::Clip {
             return (*requested, false);
         }
-        let limit = admissible_k_t(config, &requested.law).max(0.0) * SHIELD_INSIDE;
+        let limit = certifier.admissible_k_t(&requested.law).max(0.0) * SHIELD_INSIDE;
         if requested.k_t > limit {
             (Action { k_t: limit, ..*requested }, true)
         } else {
@@ -44,8 +44,9 @@ impl Shield {
         }
     }
 
-    /// One environment interval of `simulation`: the shield turns the `requested` action into
-    /// the applied one ([`Shield::apply`]), the run advances up to `steps` inner steps holding
+    /// One environment interval of `simulation` (`certifier`: its configuration's certificate,
+    /// prepared once per run): the shield turns the `requested` action into the applied one
+    /// ([`Shield::apply`]), the run advances up to `steps` inner steps holding
     /// it (with explicit `increments` as in [`Simulation::advance`], if given; stopping early
     /// when `interrupt` is set), and the report carries both actions, the certificate's margins
     /// for the applied one and the interval's sums. Everything is checked first; on error
@@ -53,6 +54,7 @@ impl Shield {
     pub fn advance(
         self,
         simulation: &mut Simulation,
+        certifier: &Certifier,
         steps: usize,
         requested: &Action,
         increments: Option<&[f64]>,
@@ -60,13 +62,14 @@ impl Shield {
     ) -> Result<IntervalReport> {
         simulation.check_can_advance()?;
         requested.validate()?;
-        let (action, shielded) = self.apply(simulation.config(), requested);
+        debug_assert!(certifier.config() == simulation.config(), "the certifier of another configuration");
+        let (action, shielded) = self.apply(certifier, requested);
         let interval = simulation.advance_interruptible(steps, &action, increments, &mut (), interrupt)?;
         Ok(IntervalReport {
             k_t_requested: requested.k_t,
             action,
             shielded,
-            margins: Margins::of(simulation.config(), &action, interval.totals.max_law_coefficient),
+            margins: Margins::of(certifier, &action, interval.totals.max_law_coefficient),
             totals: interval.totals,
             divergence: interval.divergence,
             finished: interval.finished,
@@ -92,14 +95,14 @@ pub struct Margins {
 }
 
 impl Margins {
-    /// The margins of `action` under `config`, with `measured_coefficient` the largest law
-    /// coefficient seen over the interval.
-    pub fn of(config: &Config, action: &Action, measured_coefficient: f64) -> Self {
-        let certificate = certify(config, action);
+    /// The margins of `action` under the certificate `certifier`, with `measured_coefficient`
+    /// the largest law coefficient seen over the interval.
+    pub fn of(certifier: &Certifier, action: &Action, measured_coefficient: f64) -> Self {
+        let certificate = certifier.certify(action);
         Self {
             gain_margin: certificate.gain_margin,
             step_margin: certificate.step_margin,
-            step_margin_measured: step_margin_at(config, action, measured_coefficient),
+            step_margin_measured: certifier.step_margin_at(action, measured_coefficient),
             admissible: certificate.admissible,
             covered: certificate.extended.covers_all(),
             ultimate_error_bound: certificate.extended.ultimate_error_bound,

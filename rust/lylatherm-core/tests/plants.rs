@@ -5,6 +5,7 @@ use lylatherm_core::fields::Value;
 use lylatherm_core::run::Recording;
 use std::sync::atomic::AtomicBool;
 
+use lylatherm_core::certificate::Certifier;
 use lylatherm_core::{run, run_batch, Case, Config, InitialWeights, RunSpec, Shield, Simulation, SimulationBatch};
 
 fn lorenz(t_f: f64) -> Config {
@@ -101,20 +102,23 @@ fn the_shield_is_decided_in_the_core() {
     };
     let limit = lylatherm_core::certificate::admissible_k_t(&config, &Case::S2.action(0.0).law);
     let too_much = lylatherm_core::Action { k_t: 10.0 * limit, ..Case::S2.action(0.0) };
+    let certifier = Certifier::of(&config);
     let mut clipped = Simulation::new(config.clone(), 1, InitialWeights::Kaiming).unwrap();
-    let report = Shield::Clip.advance(&mut clipped, 10, &too_much, None, &AtomicBool::new(false)).unwrap();
+    let report = Shield::Clip.advance(&mut clipped, &certifier, 10, &too_much, None, &AtomicBool::new(false)).unwrap();
     assert!(report.shielded && report.action.k_t < limit && report.action.k_t > 0.999_999 * limit);
     assert!(report.margins.admissible && report.margins.step_margin > 0.0);
     assert_eq!(report.k_t_requested, too_much.k_t);
     let mut reported = Simulation::new(config.clone(), 1, InitialWeights::Kaiming).unwrap();
-    let report = Shield::Report.advance(&mut reported, 10, &too_much, None, &AtomicBool::new(false)).unwrap();
+    let report =
+        Shield::Report.advance(&mut reported, &certifier, 10, &too_much, None, &AtomicBool::new(false)).unwrap();
     assert!(!report.shielded && report.action.k_t == too_much.k_t && !report.margins.admissible);
     // The batch applies the same shield to each slot.
     let mut batch = SimulationBatch::new(2, 2).unwrap();
     for i in 0..2 {
         batch.set(i, Simulation::new(config.clone(), 1, InitialWeights::Kaiming).unwrap()).unwrap();
     }
-    let reports = batch.advance_shielded(10, &[Some(too_much), None], Shield::Clip, &AtomicBool::new(false)).unwrap();
+    let reports =
+        batch.advance_shielded(10, &[Some(too_much), None], Shield::Clip, &certifier, &AtomicBool::new(false)).unwrap();
     let first = reports[0].unwrap();
     assert!(first.shielded && reports[1].is_none());
     assert_eq!(batch.get(0).unwrap().unwrap().weights(), clipped.weights());

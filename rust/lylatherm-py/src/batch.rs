@@ -7,6 +7,7 @@ use crate::errors::{OrPyErr, OutOfRangeError, ShapeError};
 use crate::interrupts::interruptible;
 use crate::report::{PyBatchReport, ReportRow};
 use crate::single::{initial_weights, is_interruptible, shield_from, PySimulation};
+use lylatherm_core::certificate::Certifier;
 use lylatherm_core::{Action, Config, Simulation, SimulationBatch};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -17,14 +18,20 @@ use std::sync::atomic::AtomicBool;
 /// bit-identical to a lone `Simulation` driven the same way.
 #[pyclass(module = "lylatherm_env._core", name = "SimulationBatch")]
 pub struct PySimulationBatch {
-    config: Config,
+    /// The certificate of the slots' configuration, prepared once (the shield's, every interval).
+    certifier: Certifier,
     inner: SimulationBatch,
 }
 
 impl PySimulationBatch {
+    /// The slots' configuration.
+    fn slot_config(&self) -> &Config {
+        self.certifier.config()
+    }
+
     /// The report of `rows` with every slot's current state.
     fn report(&self, rows: Vec<ReportRow>) -> PyBatchReport {
-        let n = self.config.dimension();
+        let n = self.slot_config().dimension();
         let (mut x, mut x_d) = (vec![0.0; n * rows.len()], vec![0.0; n * rows.len()]);
         let mut x_measured = vec![0.0; n * rows.len()];
         for i in 0..rows.len() {
@@ -53,7 +60,7 @@ impl PySimulationBatch {
         let limit = memory_limit.unwrap_or(lylatherm_core::error::DEFAULT_MEMORY_LIMIT);
         let bytes = num_envs as f64 * Simulation::estimated_bytes(&config.inner);
         lylatherm_core::error::check_memory(|| format!("a batch of {num_envs} runs"), bytes, limit).or_py()?;
-        Ok(Self { config: config.inner.clone(), inner: SimulationBatch::new(num_envs, threads).or_py()? })
+        Ok(Self { certifier: Certifier::of(&config.inner), inner: SimulationBatch::new(num_envs, threads).or_py()? })
     }
 
     /// Number of slots.
@@ -71,7 +78,7 @@ impl PySimulationBatch {
     /// The batch's configuration.
     #[getter]
     fn config(&self) -> PyConfig {
-        PyConfig { inner: self.config.clone() }
+        PyConfig { inner: self.slot_config().clone() }
     }
 
     /// Starts slot `index` afresh from `seed` (Kaiming or explicit initial weights; the
@@ -87,18 +94,18 @@ impl PySimulationBatch {
         self.slot(index)?;
         let weights = self::initial_weights(initial_weights)?;
         let x0 = x0.as_ref().map(|a| a.as_slice()).transpose()?;
-        let simulation = Simulation::with_initial_state(self.config.clone(), seed, weights, x0).or_py()?;
+        let simulation = Simulation::with_initial_state(self.slot_config().clone(), seed, weights, x0).or_py()?;
         self.inner.set(index, simulation).or_py()
     }
 
     /// A copy of slot `index` as a `Simulation` (None when empty).
     fn get(&self, index: usize) -> PyResult<Option<PySimulation>> {
-        Ok(self.slot(index)?.map(|s| PySimulation { inner: s.clone() }))
+        Ok(self.slot(index)?.map(|s| PySimulation::of(s.clone())))
     }
 
     /// Puts a copy of `run` into slot `index`.
     fn set(&mut self, index: usize, run: PyRef<'_, PySimulation>) -> PyResult<()> {
-        if run.inner.config() != &self.config {
+        if run.inner.config() != self.slot_config() {
             return Err(OutOfRangeError::new_err("run has a different configuration from this batch"));
         }
         self.inner.set(index, run.inner.clone()).or_py()
@@ -119,7 +126,7 @@ impl PySimulationBatch {
         for row in laws.rows() {
             let law = law_from((row[0], row[1], row[2], row[3]));
             law.validate().or_py()?;
-            out.push(lylatherm_core::certificate::admissible_k_t(&self.config, &law));
+            out.push(self.certifier.admissible_k_t(&law));
         }
         Ok(out.into_pyarray(py))
     }
@@ -131,7 +138,7 @@ impl PySimulationBatch {
         for i in 0..self.inner.len() {
             slots.push(self.slot(i)?.map(|s| PyBytes::new(py, &s.to_snapshot())));
         }
-        let args = (PyBytes::new(py, &self.config.to_bytes()), self.inner.len(), self.inner.threads(), slots);
+        let args = (PyBytes::new(py, &self.slot_config().to_bytes()), self.inner.len(), self.inner.threads(), slots);
         Ok((restore, args.into_pyobject(py)?))
     }
 
@@ -175,12 +182,12 @@ impl PySimulationBatch {
                 })
             })
             .collect();
-        let batch = &mut self.inner;
+        let (batch, certifier) = (&mut self.inner, &self.certifier);
         let runs = requested.iter().filter(|r| r.is_some()).count();
-        let reports = if is_interruptible(steps, self.config.parameter_count(), runs) {
-            interruptible(py, |interrupt| batch.advance_shielded(steps, &requested, shield, interrupt))?
+        let reports = if is_interruptible(steps, certifier.config().parameter_count(), runs) {
+            interruptible(py, |interrupt| batch.advance_shielded(steps, &requested, shield, certifier, interrupt))?
         } else {
-            py.detach(|| batch.advance_shielded(steps, &requested, shield, &AtomicBool::new(false)))
+            py.detach(|| batch.advance_shielded(steps, &requested, shield, certifier, &AtomicBool::new(false)))
         }
         .or_py()?;
         let rows = reports
@@ -220,7 +227,7 @@ pub fn batch_from_snapshot(
             inner.set(i, simulation).or_py()?;
         }
     }
-    Ok(PySimulationBatch { config, inner })
+    Ok(PySimulationBatch { certifier: Certifier::of(&config), inner })
 }
 
 /// Adds `SimulationBatch`, `BatchReport` and `batch_from_snapshot` to the module.

@@ -7,6 +7,7 @@ use crate::interrupts::interruptible;
 use crate::records::record;
 use crate::report::{PyIntervalReport, ReportRow};
 use crate::run::{divergence, PyDivergence};
+use lylatherm_core::certificate::Certifier;
 use lylatherm_core::report::Totals;
 use lylatherm_core::{Action, InitialWeights, Shield, Simulation};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -90,6 +91,16 @@ pub fn initial_weights(weights: Option<PyReadonlyArray1<'_, f64>>) -> PyResult<I
 #[derive(Clone)]
 pub struct PySimulation {
     pub inner: Simulation,
+    /// The certificate of its configuration, prepared once (the shield's, every interval).
+    certifier: Certifier,
+}
+
+impl PySimulation {
+    /// The Python object of `inner`.
+    pub fn of(inner: Simulation) -> Self {
+        let certifier = Certifier::of(inner.config());
+        Self { inner, certifier }
+    }
 }
 
 #[pymethods]
@@ -106,7 +117,7 @@ impl PySimulation {
     ) -> PyResult<Self> {
         let weights = self::initial_weights(initial_weights)?;
         let x0 = x0.as_ref().map(|a| a.as_slice()).transpose()?;
-        Ok(Self { inner: Simulation::with_initial_state(config.inner.clone(), seed, weights, x0).or_py()? })
+        Ok(Self::of(Simulation::with_initial_state(config.inner.clone(), seed, weights, x0).or_py()?))
     }
 
     /// One interval: the shield ("clip", "report" or "off") turns the requested action
@@ -126,11 +137,13 @@ impl PySimulation {
         let shield = shield_from(shield)?;
         let requested = Action { k_t, law: law_from(law) };
         let increments = increments.as_ref().map(|a| a.as_slice()).transpose()?;
-        let simulation = &mut self.inner;
+        let (simulation, certifier) = (&mut self.inner, &self.certifier);
         let report = if is_interruptible(steps, simulation.parameter_count(), 1) {
-            interruptible(py, |interrupt| shield.advance(simulation, steps, &requested, increments, interrupt))?
+            interruptible(py, |interrupt| {
+                shield.advance(simulation, certifier, steps, &requested, increments, interrupt)
+            })?
         } else {
-            py.detach(|| shield.advance(simulation, steps, &requested, increments, &AtomicBool::new(false)))
+            py.detach(|| shield.advance(simulation, certifier, steps, &requested, increments, &AtomicBool::new(false)))
         }
         .or_py()?;
         let run = &self.inner;
@@ -242,7 +255,7 @@ impl PySimulation {
     fn admissible_k_t(&self, law: (f64, f64, f64, f64)) -> PyResult<f64> {
         let law = law_from(law);
         law.validate().or_py()?;
-        Ok(lylatherm_core::certificate::admissible_k_t(self.inner.config(), &law))
+        Ok(self.certifier.admissible_k_t(&law))
     }
 
     /// An independent copy that continues bit-identically (generator state included).
@@ -274,7 +287,7 @@ impl PySimulation {
 /// A `Simulation` from `Loop.to_snapshot()` bytes (checked before anything is built).
 #[pyfunction]
 pub fn simulation_from_snapshot(snapshot: &[u8]) -> PyResult<PySimulation> {
-    Ok(PySimulation { inner: Simulation::from_snapshot(snapshot).or_py()? })
+    Ok(PySimulation::of(Simulation::from_snapshot(snapshot).or_py()?))
 }
 
 /// Adds `Simulation`, `Totals`, `IntervalReport` and `simulation_from_snapshot` to the module.
