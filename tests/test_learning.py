@@ -114,6 +114,31 @@ def test_sac_trains_and_its_run_loads(tmp_path):
     assert action.shape == (1, 1) and np.all(np.abs(action) <= 1)
 
 
+def test_a_resumed_sac_run_keeps_its_replay_buffer(tmp_path, capsys):
+    from lylatherm_env.learning.training import checkpoints, train
+
+    settings = dict(algo="sac", num_envs=2, progress=False, checkpoint_every=32, keep_checkpoints=1,
+                    env_kwargs={"t_f": 0.3, "control_interval": 0.05})
+    train(tmp_path, total_timesteps=64, **settings)
+    first = tmp_path / "checkpoints" / "sac_64_steps.replay.npz"
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
+        "sac_64_steps.npz", "sac_64_steps.replay.npz", "sac_64_steps.zip"]  # the 32-step one pruned with its buffer
+    with np.load(first) as data:
+        collected, pos = data["observations"], int(data["pos"])
+    # The checkpoint is written in step 64's callback, before SB3 stores that step's transitions.
+    assert pos == 31 and collected.shape == (31, 2, 19) and np.any(collected != 0)
+    train(tmp_path, total_timesteps=96, resume=True, **settings)
+    assert "continuing with an empty one" not in capsys.readouterr().err
+    assert [steps for *_, steps in checkpoints(tmp_path)] == [96]
+    with np.load(tmp_path / "checkpoints" / "sac_96_steps.replay.npz") as data:
+        # The 31 rows it had collected, then 15 more; an empty buffer would hold 15.
+        assert int(data["pos"]) == 46 and np.array_equal(data["observations"][:31], collected)
+    # Without the buffer (a run carried to another machine) it says so, and continues.
+    (tmp_path / "checkpoints" / "sac_96_steps.replay.npz").unlink()
+    train(tmp_path, total_timesteps=128, resume=True, **settings)
+    assert "no replay buffer beside the checkpoint" in capsys.readouterr().err
+
+
 # -- runs that are stopped, continued, reused or damaged --------------------------------------
 
 def _train_args(out, *extra):

@@ -13,6 +13,10 @@ A run directory holds everything needed to evaluate or continue it:
   carry along, for instance in version control, and still resumable);
 - ``monitor.csv``: one line per episode (return, length, time, the episode's RMS errors and its
   cost, ``docs/constrained.md``);
+- for SAC, each checkpoint's replay buffer beside it (``<stem>.replay.npz``, plain arrays), so a
+  run resumed on the same machine keeps the transitions it collected (the file is large and
+  not kept in version control: a run resumed elsewhere continues with an empty buffer, and says
+  so);
 - for ``ppo-lag``, ``lagrangian.json``: the cost limit, the Lagrange multiplier and its history
   (each checkpoint carries the multiplier it was saved with, so a resumed run continues it).
 
@@ -101,6 +105,53 @@ def save_statistics(normalize: Any, path: Path) -> None:
                      clip_obs=normalize.clip_obs, clip_reward=normalize.clip_reward,
                      gamma=normalize.gamma, epsilon=normalize.epsilon)
     atomic_write(path, write)
+
+
+#: The arrays of SB3's ``ReplayBuffer`` (``next_observations`` is None with
+#: ``optimize_memory_usage``).
+REPLAY_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def replay_buffer_path(model_path: Path) -> Path:
+    """Where a checkpoint's replay buffer is kept (beside its model: ``<stem>.replay.npz``)."""
+    return model_path.with_suffix(".replay.npz")
+
+
+def save_replay_buffer(model: Any, path: Path) -> None:
+    """An off-policy model's replay buffer as plain arrays (its filled rows; no pickle),
+    atomically, so that a resumed run continues with the transitions it had collected (all but
+    those of the checkpoint's own step: the checkpoint is written in that step's callback,
+    before SB3 stores them).
+    """
+    buffer = model.replay_buffer
+    filled = buffer.buffer_size if buffer.full else buffer.pos
+    arrays = {name: getattr(buffer, name)[:filled] for name in REPLAY_ARRAYS if getattr(buffer, name) is not None}
+
+    def write(p: Path) -> None:
+        with p.open("wb") as handle:
+            np.savez(handle, pos=buffer.pos, full=buffer.full, **arrays)
+    atomic_write(path, write)
+
+
+def load_replay_buffer(model: Any, path: Path) -> bool:
+    """Loads :func:`save_replay_buffer` arrays into ``model``'s buffer (checked against its
+    shapes); False when there is no such file (the run then continues with an empty buffer).
+    """
+    if not path.exists():
+        return False
+    buffer = model.replay_buffer
+    with np.load(path, allow_pickle=False) as data:
+        for name in REPLAY_ARRAYS:
+            target = getattr(buffer, name)
+            if target is None:
+                continue
+            rows = data[name]
+            if rows.shape[1:] != target.shape[1:] or len(rows) > len(target):
+                raise RunFolderError(f"{path}: {name} has shape {rows.shape}, which does not fit the buffer's "
+                                     f"{target.shape}")
+            target[:len(rows)] = rows
+        buffer.pos, buffer.full = int(data["pos"]), bool(data["full"])
+    return True
 
 
 def load_statistics(normalize: Any, path: Path) -> None:
@@ -210,7 +261,7 @@ def load_latest_checkpoint(run: Path, algo: str, env: Any, meta: dict[str, Any])
 def prune_checkpoints(run: Path, keep: int) -> None:
     """Removes all but the ``keep`` newest checkpoints of a run (each one's files together)."""
     for model, statistics, _ in checkpoints(run)[keep:]:
-        for path in (model, statistics, statistics.with_suffix(".json")):
+        for path in (model, statistics, statistics.with_suffix(".json"), replay_buffer_path(model)):
             path.unlink(missing_ok=True)
 
 
@@ -241,6 +292,8 @@ def _checkpoint_callback(run: Path, algo: str, every: int,  # type: ignore[no-un
                 stem = f"{algo}_{self.num_timesteps}_steps"
                 atomic_write(folder / f"{stem}.zip", lambda p: self.model.save(p))
                 save_statistics(self.model.get_env(), folder / f"{stem}.npz")
+                if getattr(self.model, "replay_buffer", None) is not None:  # off-policy: SAC
+                    save_replay_buffer(self.model, replay_buffer_path(folder / f"{stem}.zip"))
                 if lagrangian is not None:
                     lagrangian.save(folder / f"{stem}.json")
                 if keep is not None:
@@ -332,8 +385,12 @@ def train(
         if checkpoint is not None:
             lagrangian.load(checkpoint[1].with_suffix(".json"))
     if checkpoint is not None:
-        model, _, done = checkpoint
+        model, statistics, done = checkpoint
         model.num_timesteps = done
+        if getattr(model, "replay_buffer", None) is not None and not load_replay_buffer(
+                model, replay_buffer_path(statistics.with_suffix(".zip"))):
+            print(f"lylatherm: {out}: no replay buffer beside the checkpoint (another machine?): "
+                  "continuing with an empty one", file=sys.stderr)
     else:
         done = 0
         model = _model(algo, env, seed, out / "tensorboard" if tensorboard else None, n_steps, hyper)
