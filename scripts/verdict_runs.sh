@@ -16,9 +16,9 @@
 # 1. a small hyperparameter search per algorithm, on tuning seeds only (Changing-v0, whose
 #    structure the family shares); 2. PPO with 5 training seeds on every family task where a hand
 #    schedule beats or ties the best constant, SAC with 3 on one of them, the paper's task with 3
-#    (the sanity check), and PPO on the deterministic loop (weight_noise=false: kT as a gain only)
-#    with 3 per task; 3. the verdict over all of them with rliable, and the temperature-against-gain
-#    replays (lylatherm verdict).
+#    (the sanity check), and each of them on the deterministic loop (weight_noise=false: kT as a
+#    gain only) with 3 per task; 3. the verdict over all of them with rliable, and the temperature against the gain,
+#    replayed and trained (lylatherm verdict).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-runs/verdict}
@@ -51,15 +51,18 @@ python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo
     --grid "${PPO_GRID[@]}" --out "$RUNS/search-ppo"
 PPO=$(flags ppo)
 
-# Lane 1: PPO with 5 seeds on every family task.
+# Lane 1: PPO with 5 seeds on every family task, then the paper's task trained on the gain.
 family_runs() {
     for task in "${FAMILY[@]}"; do
         lylatherm train --task "$task" --algo ppo $PPO --seeds "${FIVE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
             "${TRAIN[@]}" --out "$RUNS/ppo-$task"
     done
+    lylatherm train --task LyLATherm-v0 --algo ppo $PPO --set weight_noise=false --seeds "${THREE[@]}" \
+        --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-LyLATherm-v0"
 }
 
-# Lane 2: the paper's task, the gain alone (weight_noise=false), then SAC's search and runs.
+# Lane 2: the paper's task, the gain alone (weight_noise=false), then SAC's search and runs, on
+# the temperature and on the gain.
 other_runs() {
     lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds "${THREE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
         "${TRAIN[@]}" --out "$RUNS/ppo-LyLATherm-v0"
@@ -73,6 +76,8 @@ other_runs() {
     sac=$(flags sac)
     lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac --seeds "${THREE[@]}" --timesteps "$BUDGET" \
         "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-LyLATherm-Changing-v0"
+    lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac --set weight_noise=false --seeds "${THREE[@]}" \
+        --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-gain-LyLATherm-Changing-v0"
 }
 
 if [ "${PARALLEL:-1}" = 2 ]; then
@@ -90,5 +95,6 @@ else
     other_runs
 fi
 
-lylatherm verdict "$RUNS"/ppo-LyLATherm-*/seed-* "$RUNS"/sac-*/seed-* "${VERDICT[@]}" --out "$OUT/verdict"
-lylatherm verdict "$RUNS"/ppo-gain-*/seed-* "${VERDICT[@]}" --out "$OUT/verdict-gain"
+# One verdict over every run: the gain's runs (ppo-gain-*) sit beside the temperature's of their
+# task, on the same baselines, with the temperature-against-gain table between them.
+lylatherm verdict "$RUNS"/ppo-*/seed-* "$RUNS"/sac-*/seed-* "${VERDICT[@]}" --out "$OUT/verdict"

@@ -166,7 +166,7 @@ def test_noise_regimes_short(tmp_path):
 
 def test_verdict_pipeline_short(tmp_path):
     """``scripts/verdict_runs.sh`` end to end on tiny runs, its two lanes side by side
-    (``PARALLEL=2``): both searches, every training step and both verdicts (a step that fails,
+    (``PARALLEL=2``): both searches, every training step and the verdict (a step that fails,
     such as its reading of a search's flags, fails here).
     """
     env = {**os.environ, "MPLBACKEND": "Agg", "SHORT": "1", "PARALLEL": "2", "RUNS": str(tmp_path / "runs"),
@@ -178,7 +178,8 @@ def test_verdict_pipeline_short(tmp_path):
     assert sorted(p.name for p in runs.iterdir()) == [
         "ppo-LyLATherm-Changing-v0", "ppo-LyLATherm-Disturbed-v2", "ppo-LyLATherm-Noisy-v0", "ppo-LyLATherm-v0",
         "ppo-gain-LyLATherm-Changing-v0", "ppo-gain-LyLATherm-Disturbed-v2", "ppo-gain-LyLATherm-Noisy-v0",
-        "sac-LyLATherm-Changing-v0", "search-ppo", "search-sac"]
+        "ppo-gain-LyLATherm-v0", "sac-LyLATherm-Changing-v0", "sac-gain-LyLATherm-Changing-v0", "search-ppo",
+        "search-sac"]
     # Every run trained with the search's best flags and kept at most two checkpoints.
     best = json.loads((runs / "search-ppo" / "search.json").read_text())["best"]["hyperparameters"]
     for run in runs.glob("ppo-*/seed-*"):
@@ -186,5 +187,7 @@ def test_verdict_pipeline_short(tmp_path):
         assert meta["status"] == "finished" and meta["hyperparameters"]["learning_rate"] == best["learning_rate"]
         assert len(list((run / "checkpoints").glob("*.zip"))) <= 2
     report = (tmp_path / "results" / "verdict" / "verdict.md").read_text()
-    assert "| LyLATherm-Changing-v0 | SAC | 2 |" in report and "Temperature against gain" in report
-    assert (tmp_path / "results" / "verdict-gain" / "verdict.png").exists()
+    assert "| LyLATherm-Changing-v0 | SAC | 2 |" in report and "| LyLATherm-Noisy-v0 | PPO (gain) | 2 |" in report
+    assert "| LyLATherm-Changing-v0 | SAC | 2 / 2 |" in report  # SAC on the temperature against SAC on the gain
+    assert "Temperature against gain, replayed" in report and "Temperature against gain, trained" in report
+    assert (tmp_path / "results" / "verdict" / "learning_curves.png").exists()

@@ -375,13 +375,53 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     assert exit_info.value.code == 2 and "repeats a seed" in capsys.readouterr().err
     assert not (tmp_path / "again").exists()
 
+    # Two runs trained on the gain alone (the weight noise off) join the same task's verdict.
+    gain_args = ["train", "--seeds", "5", "6", "--timesteps", "128", "--num-envs", "2", "--out", str(tmp_path / "gain"),
+                 "--checkpoint-every", "64", "--no-progress", "--set", "weight_noise=false", *ENV]
+    assert main(gain_args) == 0
+    gain_runs = sorted((tmp_path / "gain").glob("seed-*"))
     out = tmp_path / "verdict"
-    assert main(["verdict", *map(str, runs), "--seeds", "3", "--tuning-seeds", "1", "--sweep-points", "3",
+    assert main(["verdict", *map(str, runs + gain_runs), "--seeds", "3", "--tuning-seeds", "1", "--sweep-points", "3",
                  "--reps", "100", "--out", str(out), "--no-progress"]) == 0
     report = json.loads((out / "verdict.json").read_text())
     assert (out / "verdict.md").exists() and (out / "verdict.png").stat().st_size > 0
+    assert (out / "learning_curves.png").stat().st_size > 10_000
     entry = report["tasks"]["LyLATherm-v0"]
-    ppo = entry["algorithms"]["ppo"]
+    assert list(entry["algorithms"]) == ["ppo", "ppo-gain"] and "weight_noise" not in entry["env_kwargs"]
+    ppo, gain = entry["algorithms"]["ppo"], entry["algorithms"]["ppo-gain"]
+    # The gain's runs have no noise to turn off; the comparison of the two sets of runs is the
+    # difference of their run means, inside its bootstrap interval, and rliable's P(T > G).
+    assert gain["noise_minus_no_noise"] is None
+    assert set(json.loads((gain_runs[0] / "verdict_episodes.json").read_text())) == {"key", "policy"}
+    against = entry["temperature_against_gain"]["ppo"]
+    assert against["runs"] == [2, 2]
+    difference = against["return_difference"]
+    assert difference["mean"] == pytest.approx(np.mean(ppo["run_returns"]) - np.mean(gain["run_returns"]))
+    assert difference["low"] <= difference["mean"] <= difference["high"]
+    wins = np.mean([(t > g) + 0.5 * (t == g) for t in ppo["run_returns"] for g in gain["run_returns"]])
+    assert against["probability_of_improvement"]["mean"] == pytest.approx(wins)
+    markdown_text = (out / "verdict.md").read_text()
+    assert "| LyLATherm-v0 | PPO (gain) | 2 |" in markdown_text and "Temperature against gain, trained" in markdown_text
+    # Learning curves: each run's training returns binned by env step, averaged per bin.
+    from lylatherm_env.learning.curves import BINS, binned, read_monitor
+
+    curve = ppo["learning_curve"]
+    assert len(curve["steps"]) == BINS and curve["complete_runs"] <= 2
+    steps, returns = read_monitor(runs[0])
+    budget = read_meta(runs[0])["total_timesteps"]
+    first_run = np.array(curve["runs"][0], dtype=float)  # JSON's null: a span without an episode
+    assert steps.size > 0 and np.allclose(first_run, binned(steps, returns, budget), equal_nan=True, rtol=0, atol=0)
+    span = (steps > budget * 4 / BINS) & (steps <= budget * 5 / BINS)
+    assert first_run[4] == pytest.approx(returns[span].mean()) if span.any() else np.isnan(first_run[4])
+    # Runs of one task with other environment arguments (but the weight noise) are refused.
+    from lylatherm_env.learning.training import RunFolderError
+    from lylatherm_env.learning.verdict import group_runs
+
+    other = tmp_path / "other"
+    assert main(["train", "--seeds", "0", "--timesteps", "64", "--num-envs", "2", "--out", str(other),
+                 "--checkpoint-every", "64", "--no-progress", "--t-f", "0.4", "--control-interval", "0.05"]) == 0
+    with pytest.raises(RunFolderError, match="different environment arguments"):
+        group_runs([runs[0], other / "seed-0"])
     assert ppo["training_seeds"] == [3, 4] and len(ppo["run_scores"]) == 2
     # Each run's score is its mean held-out return against the best constant's, on the scale.
     env_kwargs = read_meta(runs[0])["env_kwargs"]

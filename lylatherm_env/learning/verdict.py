@@ -22,13 +22,20 @@ stratified bootstrap 95% intervals over training runs, the probability of improv
 best constant and over the best baseline (each run's mean return against the baseline's, with
 its bootstrap interval), and the performance profile (the fraction of runs whose score exceeds
 ``tau``). Beside them, per task, the paired held-out difference policy minus each baseline,
-averaged over runs. Writes ``verdict.md``, ``verdict.json`` and ``verdict.png``.
+averaged over runs. Beside them, the runs' learning curves and whether they have flattened by
+the end of the budget (:mod:`lylatherm_env.learning.curves`). Writes ``verdict.md``,
+``verdict.json``, ``verdict.png`` and ``learning_curves.png``.
 
 **Temperature against gain.** Every run's policy is also replayed on the same seeds with its own
 actions and the weight noise off (``weight_noise=False``): the same ``kT`` trajectory, so the
 same Ito compensation gain, without the noise. The paired difference (noise on minus off) of the
 return and of the tracking and off-trajectory errors says per task and algorithm whether the
-weight noise helps, hurts or does nothing.
+weight noise helps, hurts or does nothing. And runs trained on the gain directly (``lylatherm train
+--set weight_noise=false``: the deterministic loop, in which ``kT`` sets the Ito compensation
+gain and nothing else, the variant "``<algo>-gain``") join their task's verdict on the same
+baselines and scale; each algorithm trained both ways gets the difference of the run-mean
+held-out returns (temperature minus gain) with a stratified bootstrap interval over both sets of
+runs, and the probability that a temperature run beats a gain run, from ``rliable``.
 
 Each run's held-out episodes are cached in the run folder (``verdict_episodes.json``, keyed by
 its step count and the seeds), so a verdict over more runs re-evaluates only the new ones.
@@ -48,6 +55,8 @@ from tqdm import tqdm
 from lylatherm_env._validation import as_count
 from lylatherm_env.learning.baselines import tuned_baselines
 from lylatherm_env.learning.controllers import Policy, Recorded, Replay
+from lylatherm_env.learning.curves import BINS, learning_curves
+from lylatherm_env.learning.curves import draw as draw_curve
 from lylatherm_env.learning.episodes import run_episodes
 from lylatherm_env.learning.threads import apply_threads, plan_threads
 from lylatherm_env.learning.training import load, read_meta
@@ -88,47 +97,79 @@ def _interval_estimates(library: Any, *args: Any, **kwargs: Any) -> Any:
 NOISE_METRICS = ("return", "rms_e", "steady_rms_e", "off_rms")
 
 
+def trained_on_the_gain(meta: dict[str, Any]) -> bool:
+    """Whether a run trained on the deterministic loop (``weight_noise=False``): ``kT`` as the Ito
+    compensation gain alone.
+    """
+    return meta["env_kwargs"].get("weight_noise") is False
+
+
+def label_of(meta: dict[str, Any]) -> str:
+    """A run's row in the verdict: its algorithm, ``-gain`` when :func:`trained_on_the_gain`."""
+    return meta["algo"] + ("-gain" if trained_on_the_gain(meta) else "")
+
+
+def task_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
+    """The environment arguments of a run's task, with the weight noise as the task has it: the
+    environment its baselines are tuned in, whichever way the run trained.
+    """
+    return {k: v for k, v in meta["env_kwargs"].items() if k != "weight_noise"}
+
+
 def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> dict[str, dict[str, list[float]]]:
     """A run's deterministic policy on the held-out seeds, and the replay of its actions with the
     weight noise off (``weight_noise=False``: the same ``kT`` trajectory, so the same Ito
     compensation gain, and no noise): ``{"policy": {metric: values}, "noise off": {...}}`` for
-    :data:`NOISE_METRICS`. Read from the run's cache when it holds these seeds at this step
-    count, else run and cached (written atomically).
+    :data:`NOISE_METRICS`. A run trained on the gain has no noise to turn off: only ``"policy"``.
+    Read from the run's cache when it holds these seeds at this step count, else run and cached
+    (written atomically).
     """
-    key = {"timesteps": int(read_meta(run)["total_timesteps"]), "seeds": held_out, "metrics": list(NOISE_METRICS)}
+    meta = read_meta(run)
+    kinds = ("policy",) if trained_on_the_gain(meta) else ("policy", "noise off")
+    key = {"timesteps": int(meta["total_timesteps"]), "seeds": held_out, "metrics": list(NOISE_METRICS)}
     cache = run / CACHE
     if cache.exists():
         try:
             saved = json.loads(cache.read_text())
             if saved.get("key") == key:
-                return {k: {m: [float(v) for v in saved[k][m]] for m in NOISE_METRICS} for k in ("policy", "noise off")}
+                return {k: {m: [float(v) for v in saved[k][m]] for m in NOISE_METRICS} for k in kinds}
         except (ValueError, KeyError, TypeError):
             pass  # a damaged cache is recomputed
     model, normalize, meta = load(run)
     recorded = Recorded(Policy(f"policy ({meta['algo']})", model, normalize))
-    policy = run_episodes(recorded, meta["env_kwargs"], held_out, bar)
-    replay = run_episodes(Replay("noise off", recorded, {"weight_noise": False}), meta["env_kwargs"], held_out, bar)
-    result = {k: {m: [float(v) for v in e.metrics[m]] for m in NOISE_METRICS}
-              for k, e in (("policy", policy), ("noise off", replay))}
+    runs = {"policy": run_episodes(recorded, meta["env_kwargs"], held_out, bar)}
+    if "noise off" in kinds:
+        runs["noise off"] = run_episodes(Replay("noise off", recorded, {"weight_noise": False}), meta["env_kwargs"],
+                                         held_out, bar)
+    result = {k: {m: [float(v) for v in e.metrics[m]] for m in NOISE_METRICS} for k, e in runs.items()}
     write_json_atomically(cache, {"key": key, **result})
     return result
 
 
 def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
-    """The runs by task and algorithm; runs of one task must share their environment arguments."""
+    """The runs by task and row (:func:`label_of`: the algorithm, and whether it trained on the
+    gain); runs of one task must share their environment arguments but for the weight noise.
+    """
     groups: dict[str, dict[str, list[Path]]] = defaultdict(lambda: defaultdict(list))
     env_of: dict[str, tuple[dict[str, Any], Path]] = {}
     for run in runs:
         meta = read_meta(run)
         task = meta.get("task", "LyLATherm-v0")
-        if task in env_of and env_of[task][0] != meta["env_kwargs"]:
+        if task in env_of and env_of[task][0] != task_env_kwargs(meta):
             from lylatherm_env.learning.training import RunFolderError
 
             raise RunFolderError(f"{run} and {env_of[task][1]} train {task} with different environment arguments: "
-                                 "a verdict compares runs of the same task only")
-        env_of.setdefault(task, (meta["env_kwargs"], run))
-        groups[task][meta["algo"]].append(run)
-    return {t: dict(a) for t, a in groups.items()}
+                                 "a verdict compares runs of the same task only (the weight noise may differ)")
+        env_of.setdefault(task, (task_env_kwargs(meta), run))
+        if run in groups[task][label_of(meta)]:
+            continue  # a run given twice counts once
+        groups[task][label_of(meta)].append(run)
+    return {t: {label: groups[t][label] for label in sorted(groups[t], key=_row_order)} for t in groups}
+
+
+def _row_order(label: str) -> tuple[str, bool]:
+    """Each algorithm's temperature row, then its gain row."""
+    return label.removesuffix("-gain"), label.endswith("-gain")
 
 
 def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, tuning_seeds: int = 4,
@@ -148,7 +189,7 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
     rng = np.random.RandomState(0)
     with tqdm(desc="verdict", unit="step", disable=not progress) as bar:
         for task, algos in groups.items():
-            env_kwargs = read_meta(next(iter(algos.values()))[0])["env_kwargs"]
+            env_kwargs = task_env_kwargs(read_meta(next(iter(algos.values()))[0]))
             baselines = tuned_baselines(env_kwargs, tuning, sweep_points, bar)
             constant, schedule, robust = (run_episodes(c, env_kwargs, held_out, bar=bar)
                                           for c in baselines.controllers[:3])
@@ -192,9 +233,12 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                                                                         ("best baseline", best))}
                 # The weight noise's effect: the policy minus its own kT trajectory replayed with
                 # the noise off, paired by held-out seed, averaged over runs.
-                noise = {m: summarize(np.mean([np.asarray(e["policy"][m]) - np.asarray(e["noise off"][m])
-                                               for e in episodes], axis=0)).as_dict() for m in NOISE_METRICS}
+                # (None for a run trained on the gain: it has no noise to turn off.)
+                noise = None if "noise off" not in episodes[0] else {
+                    m: summarize(np.mean([np.asarray(e["policy"][m]) - np.asarray(e["noise off"][m])
+                                          for e in episodes], axis=0)).as_dict() for m in NOISE_METRICS}
                 metas = [read_meta(run) for run in algo_runs]
+                budget = min(int(m["total_timesteps"]) for m in metas)
                 entry["algorithms"][algo] = {
                     "runs": [str(r) for r in algo_runs], "training_seeds": [m.get("seed") for m in metas],
                     "timesteps": sorted({int(m["total_timesteps"]) for m in metas}),
@@ -205,14 +249,47 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                              "high": float(interval["s"][1, 1])},
                     "probability_of_improvement": improvement, "paired_difference": paired,
                     "noise_minus_no_noise": noise,
+                    "learning_curve": learning_curves(algo_runs, budget, scale if normalised else None),
                     "profile": {"tau": PROFILE_TAUS.tolist(), "fraction": fraction["s"].tolist(),
                                 "low": band["s"][0].tolist(), "high": band["s"][1].tolist()}}
+            entry["temperature_against_gain"] = {
+                algo: temperature_against_gain(library, metrics, entry["algorithms"][algo],
+                                               entry["algorithms"][f"{algo}-gain"], scale, reps, rng)
+                for algo in algos if f"{algo}-gain" in algos}
             report["tasks"][task] = entry
     return report
 
 
+def temperature_against_gain(library: Any, metrics: Any, temperature: dict[str, Any], gain: dict[str, Any],
+                             scale: float, reps: int, rng: np.random.RandomState) -> dict[str, Any]:
+    """The runs trained on the temperature against those trained on the gain (one algorithm):
+    the difference of their run-mean held-out returns (and in score units) with a stratified
+    bootstrap interval over both sets of runs, resampled independently, and the probability that
+    a temperature run beats a gain run (rliable).
+    """
+    t = np.asarray(temperature["run_returns"], float)[:, None]
+    g = np.asarray(gain["run_returns"], float)[:, None]
+    point, interval = _interval_estimates(library, {"d": [t, g]}, lambda x, y: np.array([x.mean() - y.mean()]),
+                                          reps=reps, random_state=rng)
+    p, p_interval = _interval_estimates(library, {"p": [t, g]}, metrics.probability_of_improvement, reps=reps,
+                                        random_state=rng)
+    difference, probability = ({"mean": float(np.ravel(a)[0]), "low": float(np.ravel(b)[0]),
+                                "high": float(np.ravel(b)[1])} for a, b in ((point["d"], interval["d"]),
+                                                                           (p["p"], p_interval["p"])))
+    return {"runs": [len(t), len(g)], "return_difference": difference,
+            "score_difference": {k: v / scale for k, v in difference.items()},
+            "probability_of_improvement": probability,
+            "says": "the temperature helps" if difference["low"] > 0 else
+                    "the temperature hurts" if difference["high"] < 0 else "no significant difference"}
+
+
 def _interval(entry: dict[str, float], number: str = ".3g") -> str:
     return f"{entry['mean']:{number}} [{entry['low']:{number}}, {entry['high']:{number}}]"
+
+
+def _row(algo: str) -> str:
+    """A row's name: ``PPO``, or ``PPO (gain)`` for the runs trained on the gain."""
+    return algo.removesuffix("-gain").upper() + (" (gain)" if algo.endswith("-gain") else "")
 
 
 def markdown(report: dict[str, Any]) -> str:
@@ -222,30 +299,49 @@ def markdown(report: dict[str, Any]) -> str:
              "tuning seeds. Score: 0 = the best constant kT, 1 = the best non-learned baseline (raw return "
              "difference where no baseline beats the constant). IQM and mean over training runs with "
              f"stratified bootstrap 95% intervals ({report['reps']} resamples, rliable); P(improvement) of "
-             "each run's mean return over the baseline's.", "",
+             "each run's mean return over the baseline's. (gain): trained with the weight noise off, kT as "
+             "the Ito compensation gain alone. Flattened: the training return of the budget's last fifth "
+             "minus the fifth before, in score units, over runs.", "",
              "| task | algorithm | runs | env steps | IQM score | mean score | P(> best constant) | "
-             "P(> best baseline) | policy - best constant | policy - best baseline |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "P(> best baseline) | policy - best constant | policy - best baseline | flattened? |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for task, entry in report["tasks"].items():
         for algo, a in entry["algorithms"].items():
             unit = "" if entry["normalised"] else " (raw)"
+            curve = a["learning_curve"]
+            change = curve.get("last_fifth_minus_previous_score", curve["last_fifth_minus_previous"])
             lines.append(
-                f"| {task} | {algo.upper()} | {len(a['runs'])} | {'/'.join(map(str, a['timesteps']))} | "
+                f"| {task} | {_row(algo)} | {len(a['runs'])} | {'/'.join(map(str, a['timesteps']))} | "
                 f"{_interval(a['iqm'])}{unit} | {_interval(a['mean'])}{unit} | "
                 f"{_interval(a['probability_of_improvement']['best constant'], '.2f')} | "
                 f"{_interval(a['probability_of_improvement']['best baseline'], '.2f')} | "
                 f"{format_summary(a['paired_difference']['best constant'], '.3g')} | "
-                f"{format_summary(a['paired_difference']['best baseline'], '.3g')} |")
-    lines += ["", "Temperature against gain: the policy minus its own kT trajectory replayed with the weight noise "
-              "off, paired by held-out seed, averaged over runs (mean [95% interval]):", "",
+                f"{format_summary(a['paired_difference']['best baseline'], '.3g')} | "
+                f"{curve['says']}: {format_summary(change, '.2g')}{unit} |")
+    lines += ["", "Temperature against gain, replayed: the policy minus its own kT trajectory replayed with the "
+              "weight noise off, paired by held-out seed, averaged over runs (mean [95% interval]):", "",
               "| task | algorithm | return | rms_e | steady rms_e | off_rms | the weight noise |",
               "|---|---|---|---|---|---|---|"]
     for task, entry in report["tasks"].items():
         for algo, a in entry["algorithms"].items():
             noise = a["noise_minus_no_noise"]
-            lines.append(f"| {task} | {algo.upper()} | " + " | ".join(format_summary(noise[m], ".3g") for m in
-                                                                 ("return", "rms_e", "steady_rms_e", "off_rms"))
-                         + f" | {noise_says(noise)} |")
+            if noise is None:
+                continue
+            cells = " | ".join(format_summary(noise[m], ".3g") for m in NOISE_METRICS)
+            lines.append(f"| {task} | {_row(algo)} | {cells} | {noise_says(noise)} |")
+    trained = [(task, algo, c) for task, entry in report["tasks"].items()
+               for algo, c in entry.get("temperature_against_gain", {}).items()]
+    if trained:
+        lines += ["", "Temperature against gain, trained: the runs trained on the temperature against those trained "
+                  "on the gain (weight noise off), held-out mean return, stratified bootstrap 95% intervals over "
+                  "both sets of runs (rliable):", "",
+                  "| task | algorithm | runs (temperature / gain) | return difference | score difference | "
+                  "P(temperature run > gain run) | verdict |", "|---|---|---|---|---|---|---|"]
+        for task, algo, c in trained:
+            unit = "" if report["tasks"][task]["normalised"] else " (raw)"
+            lines.append(f"| {task} | {_row(algo)} | {c['runs'][0]} / {c['runs'][1]} | "
+                         f"{_interval(c['return_difference'])} | {_interval(c['score_difference'])}{unit} | "
+                         f"{_interval(c['probability_of_improvement'], '.2f')} | {c['says']} |")
     lines += ["", "Baselines per task (held-out mean return):", ""]
     for task, entry in report["tasks"].items():
         returns = ", ".join(f"{name}: {format_summary(r, '.4g')}" for name, r in entry["baseline_returns"].items())
@@ -271,7 +367,7 @@ def figure(report: dict[str, Any], path: Path) -> Path:
     rows = [(task, algo, a) for task, entry in report["tasks"].items() for algo, a in entry["algorithms"].items()]
     fig = Figure(figsize=(14, 0.45 * len(rows) + 2.4), dpi=110)
     axes = fig.subplots(1, 3)
-    labels = [f"{task.removeprefix('LyLATherm-')} {algo.upper()}"
+    labels = [f"{task.removeprefix('LyLATherm-')} {_row(algo)}"
               + ("" if report["tasks"][task]["normalised"] else " (raw)") for task, algo, _ in rows]
     for i, (_, _, a) in enumerate(rows):
         iqm = a["iqm"]
@@ -307,13 +403,54 @@ def figure(report: dict[str, Any], path: Path) -> Path:
     return path
 
 
+def curves_figure(report: dict[str, Any], path: Path) -> Path:
+    """The learning curves across runs, one panel per task, with the held-out returns of the best
+    constant kT and the best baseline as lines (the training returns are the exploring policy's).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    tasks = list(report["tasks"].items())
+    fig = Figure(figsize=(6.5 * min(len(tasks), 2), 3.6 * ((len(tasks) + 1) // 2)), dpi=110)
+    axes = np.atleast_1d(fig.subplots((len(tasks) + 1) // 2, min(len(tasks), 2), squeeze=False)).ravel()
+    for ax, (task, entry) in zip(axes, tasks):
+        shown = []  # what the y axis holds: the curves after the budget's first tenth, and the lines
+        for i, (algo, a) in enumerate(entry["algorithms"].items()):
+            draw_curve(ax, a["learning_curve"], f"{_row(algo)}, {len(a['runs'])} runs", f"C{i}")
+            shown += [np.asarray(a["learning_curve"][k], float)[BINS // 10:] for k in ("low", "mean", "high")]
+        for name, style in ((entry["best_constant"], "--"), (entry["best_baseline"], ":")):
+            ax.axhline(entry["baseline_returns"][name]["mean"], color="k", lw=0.9, ls=style,
+                       label=f"{name} (held-out)")
+            shown.append(np.array([entry["baseline_returns"][name]["mean"]]))
+        values = np.concatenate(shown)
+        low, high = np.nanmin(values), np.nanmax(values)
+        ax.set_ylim(low - 0.15 * (high - low + 1e-12), high + 0.15 * (high - low + 1e-12))
+        ax.set_title(task, fontsize=9)
+        ax.set_xlabel("env steps")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+    for ax in axes[len(tasks):]:
+        ax.set_visible(False)
+    fig.suptitle("training return: the mean over runs with its 95% band, thin lines the runs (the y axis from the "
+                 "budget's first tenth on); black lines: the baselines' held-out returns", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
 def write(report: dict[str, Any], out: Path) -> None:
-    """``verdict.md``, ``verdict.json`` and ``verdict.png`` in ``out``, renamed into place."""
+    """``verdict.md``, ``verdict.json``, ``verdict.png`` and ``learning_curves.png`` in ``out``,
+    renamed into place.
+    """
     check_destination(out)
     with atomic_directory(out) as work:
         (work / "verdict.md").write_text(markdown(report))
         write_json(work / "verdict.json", report)
         figure(report, work / "verdict.png")
+        curves_figure(report, work / "learning_curves.png")
 
 
-__all__ = ["MissingRliableError", "figure", "group_runs", "markdown", "policy_episodes", "verdict", "write"]
+__all__ = ["MissingRliableError", "curves_figure", "figure", "group_runs", "label_of", "markdown", "policy_episodes",
+           "task_env_kwargs", "temperature_against_gain", "trained_on_the_gain", "verdict", "write"]
