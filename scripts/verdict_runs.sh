@@ -51,18 +51,17 @@ python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo
     --grid "${PPO_GRID[@]}" --out "$RUNS/search-ppo"
 PPO=$(flags ppo)
 
-# Lane 1: PPO with 5 seeds on every family task, then the paper's task trained on the gain.
+# Lane 1: PPO with 5 seeds on every family task.
 family_runs() {
     for task in "${FAMILY[@]}"; do
         lylatherm train --task "$task" --algo ppo $PPO --seeds "${FIVE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
             "${TRAIN[@]}" --out "$RUNS/ppo-$task"
     done
-    lylatherm train --task LyLATherm-v0 --algo ppo $PPO --set weight_noise=false --seeds "${THREE[@]}" \
-        --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-LyLATherm-v0"
 }
 
-# Lane 2: the paper's task, the gain alone (weight_noise=false), then SAC's search and runs, on
-# the temperature and on the gain.
+# Lane 2: the paper's task, the family's tasks trained on the gain alone (weight_noise=false: no
+# Wiener increments to draw, so these run faster), SAC's search and runs, then the gain for the
+# paper's task and for SAC.
 other_runs() {
     lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds "${THREE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
         "${TRAIN[@]}" --out "$RUNS/ppo-LyLATherm-v0"
@@ -76,6 +75,8 @@ other_runs() {
     sac=$(flags sac)
     lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac --seeds "${THREE[@]}" --timesteps "$BUDGET" \
         "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-LyLATherm-Changing-v0"
+    lylatherm train --task LyLATherm-v0 --algo ppo $PPO --set weight_noise=false --seeds "${THREE[@]}" \
+        --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-LyLATherm-v0"
     lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac --set weight_noise=false --seeds "${THREE[@]}" \
         --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-gain-LyLATherm-Changing-v0"
 }
