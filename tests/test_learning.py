@@ -422,6 +422,11 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
                  "--checkpoint-every", "64", "--no-progress", "--t-f", "0.4", "--control-interval", "0.05"]) == 0
     with pytest.raises(RunFolderError, match="different environment arguments"):
         group_runs([runs[0], other / "seed-0"])
+    # ... and so is a run that has not finished (its checkpoint is not the budget's policy).
+    meta = json.loads((other / "seed-0" / "training.json").read_text())
+    (other / "seed-0" / "training.json").write_text(json.dumps({**meta, "status": "running"}))
+    with pytest.raises(RunFolderError, match="has not finished .status 'running'"):
+        group_runs([other / "seed-0"])
     assert ppo["training_seeds"] == [3, 4] and len(ppo["run_scores"]) == 2
     # Each run's score is its mean held-out return against the best constant's, on the scale.
     env_kwargs = read_meta(runs[0])["env_kwargs"]

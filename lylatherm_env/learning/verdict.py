@@ -59,7 +59,7 @@ from lylatherm_env.learning.curves import BINS, learning_curves
 from lylatherm_env.learning.curves import draw as draw_curve
 from lylatherm_env.learning.episodes import run_episodes
 from lylatherm_env.learning.threads import apply_threads, plan_threads
-from lylatherm_env.learning.training import load, read_meta
+from lylatherm_env.learning.training import RunFolderError, load, read_meta
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json, write_json_atomically
 from lylatherm_env.reproduce.statistics import format_summary, summarize
 
@@ -148,16 +148,19 @@ def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> 
 
 def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
     """The runs by task and row (:func:`label_of`: the algorithm, and whether it trained on the
-    gain); runs of one task must share their environment arguments but for the weight noise.
+    gain); every run must have finished, and runs of one task must share their environment
+    arguments but for the weight noise.
     """
     groups: dict[str, dict[str, list[Path]]] = defaultdict(lambda: defaultdict(list))
     env_of: dict[str, tuple[dict[str, Any], Path]] = {}
     for run in runs:
         meta = read_meta(run)
         task = meta.get("task", "LyLATherm-v0")
+        if meta.get("status") != "finished":
+            raise RunFolderError(f"{run} has not finished (status {meta.get('status')!r}, a budget of "
+                                 f"{meta['total_timesteps']:,} steps): a verdict compares finished runs; the same "
+                                 "lylatherm train command resumes it")
         if task in env_of and env_of[task][0] != task_env_kwargs(meta):
-            from lylatherm_env.learning.training import RunFolderError
-
             raise RunFolderError(f"{run} and {env_of[task][1]} train {task} with different environment arguments: "
                                  "a verdict compares runs of the same task only (the weight noise may differ)")
         env_of.setdefault(task, (task_env_kwargs(meta), run))
