@@ -7,6 +7,7 @@
 #   RUNS=/data/verdict BUDGET=1200000 bash scripts/verdict_runs.sh   # a larger budget extends the runs
 #   SHORT=1 RUNS=/tmp/v OUT=/tmp/r bash scripts/verdict_runs.sh      # the whole pipeline, tiny (CI)
 #   PARALLEL=2 bash scripts/verdict_runs.sh      # two lanes of runs side by side (see below)
+#   DRY_RUN=1 bash scripts/verdict_runs.sh       # train nothing: what each step would do, and the steps left
 #
 # PARALLEL=2 trains the PPO family runs in one lane and the paper's, the gain's and SAC's in
 # another, side by side: on 2 cores each run keeps about 72% of a lone run's speed, so the
@@ -42,13 +43,39 @@ fi
 # committed (runs/verdict is in the repository), so a later session or machine resumes them.
 KEEP=(--keep-checkpoints 2)
 
-# The best combination of a search as lylatherm train flags (the search writes them).
+# A dry run trains nothing: every lylatherm train says what it would do (lylatherm train --dry-run).
+DRY=0
+if [ "${DRY_RUN:-0}" = 1 ]; then
+    DRY=1 TRAIN+=(--dry-run)
+fi
+
+# The best combination of a search as lylatherm train flags (the search writes them; none in a
+# dry run before the search is done).
 flags() {
+    if [ "$DRY" = 1 ] && [ ! -f "$RUNS/search-$1/search.json" ]; then
+        return
+    fi
     python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["train_flags"])' "$RUNS/search-$1/search.json"
 }
+
+# search ALGO GRID...: the hyperparameter search on Changing-v0's tuning seeds (resumable).
+search() {
+    local algo=$1
+    shift
+    if [ "$DRY" = 1 ]; then
+        if [ -f "$RUNS/search-$algo/search.json" ]; then
+            echo "$RUNS/search-$algo: done, best $(flags "$algo")" >&2
+        else
+            echo "$RUNS/search-$algo: would run (or resume) the grid $*" >&2
+        fi
+        return
+    fi
+    python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo "$algo" "${SEARCH[@]}" \
+        --grid "$@" --out "$RUNS/search-$algo"
+}
+
 # PPO's grid reaches 3e-3: in an earlier search the best of 1e-4, 3e-4 and 1e-3 was the largest.
-python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo "${SEARCH[@]}" \
-    --grid "${PPO_GRID[@]}" --out "$RUNS/search-ppo"
+search ppo "${PPO_GRID[@]}"
 PPO=$(flags ppo)
 
 # Lane 1: PPO with 5 seeds on every family task.
@@ -69,8 +96,7 @@ other_runs() {
         lylatherm train --task "$task" --algo ppo $PPO --set weight_noise=false --seeds "${THREE[@]}" \
             --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-$task"
     done
-    python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo sac "${SEARCH[@]}" \
-        --grid "${SAC_GRID[@]}" --out "$RUNS/search-sac"
+    search sac "${SAC_GRID[@]}"
     local sac
     sac=$(flags sac)
     lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac --seeds "${THREE[@]}" --timesteps "$BUDGET" \
@@ -81,7 +107,7 @@ other_runs() {
         --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-gain-LyLATherm-Changing-v0"
 }
 
-if [ "${PARALLEL:-1}" = 2 ]; then
+if [ "${PARALLEL:-1}" = 2 ] && [ "$DRY" = 0 ]; then
     family_runs &
     lane=$!
     # A failure or a stop of lane 2 stops lane 1 too (its run, then the lane); both resume on
@@ -96,6 +122,10 @@ else
     other_runs
 fi
 
+if [ "$DRY" = 1 ]; then
+    echo "then: lylatherm verdict over every run, into $OUT/verdict" >&2
+    exit 0
+fi
 # One verdict over every run: the gain's runs (ppo-gain-*) sit beside the temperature's of their
 # task, on the same baselines, with the temperature-against-gain table between them.
 lylatherm verdict "$RUNS"/ppo-*/seed-* "$RUNS"/sac-*/seed-* "${VERDICT[@]}" --out "$OUT/verdict"

@@ -191,3 +191,9 @@ def test_verdict_pipeline_short(tmp_path):
     assert "| LyLATherm-Changing-v0 | SAC | 2 / 2 |" in report  # SAC on the temperature against SAC on the gain
     assert "Temperature against gain, replayed" in report and "Temperature against gain, trained" in report
     assert (tmp_path / "results" / "verdict" / "learning_curves.png").exists()
+    # A dry run of the finished pipeline: every run would be skipped, nothing is left.
+    dry = subprocess.run(["bash", str(ROOT / "scripts" / "verdict_runs.sh")], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=600, env={**env, "DRY_RUN": "1"})
+    assert dry.returncode == 0, dry.stderr[-4000:]
+    assert dry.stderr.count("would skip") == 20 and "would start" not in dry.stderr and "would resume" not in dry.stderr
+    assert dry.stderr.count(": 0 of ") == 10 and "search-sac: done, best --learning-rate" in dry.stderr

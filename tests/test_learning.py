@@ -370,6 +370,18 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     capsys.readouterr()
     assert main(args) == 0  # the same command again: both finished, nothing trained
     assert capsys.readouterr().err.count("finished, skipped") == 2
+    # A dry run says what each run would do and trains nothing.
+    before = (runs[0] / "training.json").read_bytes()
+    dry = ["train", "--seeds", "3", "4", "5", "--timesteps", "256", "--num-envs", "2", "--out", str(tmp_path / "runs"),
+           "--dry-run", *ENV]
+    assert main(dry) == 0
+    said = capsys.readouterr().err
+    assert f"seed-3: would resume at {read_meta(runs[0])['total_timesteps']:,} of 256 steps" in said
+    assert "seed-5: would start: 256 steps" in said and "env steps left" in said
+    assert not (tmp_path / "runs" / "seed-5").exists() and (runs[0] / "training.json").read_bytes() == before
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", "--out", str(tmp_path / "one"), "--dry-run"])
+    assert exit_info.value.code == 2 and "--dry-run goes with --seeds" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit_info:
         main(["train", "--seeds", "1", "1", "--out", str(tmp_path / "again"), "--no-progress"])
     assert exit_info.value.code == 2 and "repeats a seed" in capsys.readouterr().err

@@ -28,7 +28,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from lylatherm_env._core import MATH_LIBRARIES, NOISE_STREAMS, resolve_config
+from lylatherm_env._core import MATH_LIBRARIES, NOISE_STREAMS, LyLAThermError, resolve_config
 from lylatherm_env.cli import plain
 from lylatherm_env.learning.training import ALGORITHMS, HYPERPARAMETERS
 from lylatherm_env.tasks.actions import ACTION_MODES
@@ -154,6 +154,9 @@ def add_subcommands(sub: Any) -> None:
                        help="several training seeds, one run folder each (OUT/seed-<s>), one after another; "
                             "the same command again resumes the unfinished ones, skips the finished ones and "
                             "extends them to a larger --timesteps")
+    train.add_argument("--dry-run", action="store_true",
+                       help="with --seeds: train nothing; say what each run would do (start, resume at its latest "
+                            "checkpoint, skip) and how many env steps are left")
     train.add_argument("--backend", default="local", choices=("local", "ray"),
                        help="with --seeds: train them one after another here (local, default), or side by side "
                             "as Ray tasks (ray; the run folders must be on storage every node sees)")
@@ -244,6 +247,8 @@ def _train(args: argparse.Namespace) -> int:
                     progress=not args.no_progress, threads=args.threads, learner_threads=args.learner_threads)
     if args.seeds is not None:
         return _train_seeds(args, settings)
+    if args.dry_run:
+        raise LyLAThermError("--dry-run goes with --seeds (one run folder per seed, each resumed or skipped)")
     out = train(args.out, seed=args.seed, force=args.force, **settings)
     print(f"trained policy written to {out}/ (model.zip, vecnormalize.npz, training.json, "
           "monitor.csv, checkpoints/)")
@@ -255,7 +260,9 @@ def _train_seeds(args: argparse.Namespace, settings: dict[str, Any]) -> int:
     from lylatherm_env.learning.training import train_seeds
 
     runs = train_seeds(args.out, args.seeds, settings, force=args.force, backend=args.backend,
-                       address=args.ray_address)
+                       address=args.ray_address, dry_run=args.dry_run)
+    if args.dry_run:
+        return 0
     print(f"{len(runs)} runs in {args.out}/ (seed-<s>/); aggregate them with lylatherm verdict {args.out}/seed-*")
     return 0
 

@@ -425,8 +425,26 @@ def _train_seed(run: Path, seed: int, settings: dict[str, Any], force: bool) -> 
     return "trained"
 
 
+def planned_step(run: Path, settings: dict[str, Any], force: bool) -> tuple[str, int]:
+    """What :func:`_train_seed` would do with ``run``, without doing it: a line saying so, and
+    the env steps it would train (from the latest checkpoint of an unfinished run).
+    """
+    budget = int(settings["total_timesteps"])
+    if not (run / "training.json").exists() or force:
+        return f"would start: {budget:,} steps", budget
+    meta = read_meta(run)
+    if meta["status"] == "finished" and meta["total_timesteps"] >= budget:
+        return f"finished at {meta['total_timesteps']:,} steps, would skip", 0
+    if meta["status"] == "finished":
+        done = int(meta["total_timesteps"])
+    else:
+        latest = latest_checkpoint(run)
+        done = latest[2] if latest is not None else 0
+    return f"would resume at {done:,} of {budget:,} steps ({done / budget:.0%})", max(budget - done, 0)
+
+
 def train_seeds(out: Path | str, seeds: list[int], settings: dict[str, Any], force: bool = False,
-                backend: str = "local", address: str | None = None) -> list[Path]:
+                backend: str = "local", address: str | None = None, dry_run: bool = False) -> list[Path]:
     """One run folder per training seed, ``out/seed-<s>``, with :func:`train`'s ``settings``
     (everything but ``out``, ``seed`` and ``force``). A run finished at the requested budget is
     skipped, and an unfinished one, or one finished at a smaller budget, is resumed up to it: the
@@ -434,6 +452,8 @@ def train_seeds(out: Path | str, seeds: list[int], settings: dict[str, Any], for
     from its latest checkpoint. ``force`` starts every run over. ``backend="local"`` trains them
     one after another; ``"ray"`` as Ray tasks side by side (``address`` joins a cluster; each
     task asks for the batch's threads as its CPUs). Every seed and setting is checked before any run starts.
+    ``dry_run`` trains nothing: it says what each run would do (:func:`planned_step`) and how many
+    env steps are left.
     """
     out = Path(out)
     checked = [as_count(f"seeds[{i}]", s) for i, s in enumerate(seeds)]
@@ -446,6 +466,15 @@ def train_seeds(out: Path | str, seeds: list[int], settings: dict[str, Any], for
     Task(**dict(settings.get("env_kwargs") or {}))
     check_destination(out)
     runs = [out / f"seed-{seed}" for seed in checked]
+    if dry_run:
+        left = 0
+        for run in runs:
+            line, steps = planned_step(run, settings, force)
+            left += steps
+            print(f"{run}: {line}", file=sys.stderr, flush=True)
+        print(f"{out}: {left:,} of {len(runs) * int(settings['total_timesteps']):,} env steps left", file=sys.stderr,
+              flush=True)
+        return runs
     if backend == "local":
         for run, seed in zip(runs, checked):
             print(f"{run}: {_train_seed(run, seed, settings, force)}", file=sys.stderr, flush=True)
