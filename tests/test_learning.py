@@ -177,8 +177,11 @@ def test_a_killed_run_can_be_evaluated_and_resumed(tmp_path):
     # evaluate works on the latest checkpoint
     _, _, loaded = load(run)
     assert loaded["total_timesteps"] >= 128 and loaded["checkpoint"].endswith("_steps.zip")
-    # resume continues from it to a new total, keeping the run's settings and its monitor
-    episodes_before = len((run / "monitor.csv").read_text().splitlines())
+    # resume continues from it to a new total, keeping the run's settings and its monitor up to
+    # the checkpoint (the episodes after it are trained again, and dropped)
+    before = (run / "monitor.csv").read_text().splitlines()
+    lengths = np.cumsum([int(float(row.split(",")[1])) for row in before[2:]])
+    kept = 2 + int(np.sum(lengths <= loaded["total_timesteps"]))
     from lylatherm_env.cli import main
 
     assert main(["train", "--resume", str(run), "--timesteps", str(loaded["total_timesteps"] + 64),
@@ -187,7 +190,25 @@ def test_a_killed_run_can_be_evaluated_and_resumed(tmp_path):
     assert meta["status"] == "finished" and meta["resumed_from"] == loaded["total_timesteps"]
     assert meta["total_timesteps"] >= loaded["total_timesteps"] + 64
     assert meta["env_kwargs"]["t_f"] == 0.5 and (run / "model.zip").exists()
-    assert len((run / "monitor.csv").read_text().splitlines()) > episodes_before
+    after = (run / "monitor.csv").read_text().splitlines()
+    assert after[:kept] == before[:kept] and len(after) > kept
+    assert sum(int(float(row.split(",")[1])) for row in after[2:]) <= meta["total_timesteps"]
+
+
+def test_trim_monitor_drops_the_episodes_after_the_checkpoint_in_place(tmp_path):
+    from lylatherm_env.learning.training import trim_monitor
+
+    path = tmp_path / "monitor.csv"
+    rows = [f"-1.{i},10,{i}.0,0.1,0.2,0.0" for i in range(10)]
+    path.write_text('#{"t_start": 0}\nr,l,t,episode_rms_e,episode_rms_f,episode_cost\n' + "\n".join(rows) + "\n")
+    writer = path.open("a")  # the monitor's writer, opened before the trim (append mode)
+    assert trim_monitor(path, 55) == 5
+    writer.write("-2.0,10,0.5,0.1,0.2,0.0\n")
+    writer.close()
+    lines = path.read_text().splitlines()
+    assert lines[2:] == rows[:5] + ["-2.0,10,0.5,0.1,0.2,0.0"]
+    assert trim_monitor(path, 1000) == 0 and trim_monitor(tmp_path / "absent.csv", 0) == 0
+    assert trim_monitor(path, 0) == 6 and path.read_text().splitlines()[1].startswith("r,l,t")
 
 
 def test_a_folder_holding_a_run_is_refused_unless_resume_or_force(tmp_path, capsys):

@@ -173,6 +173,37 @@ def load_statistics(normalize: Any, path: Path) -> None:
                              f"the environment has {normalize.observation_space.shape}")
 
 
+def trim_monitor(path: Path, steps: int) -> int:
+    """Drops the episodes of a ``monitor.csv`` that ended after ``steps`` env steps (by the running
+    sum of their lengths, ``l``): those of the stretch after the checkpoint a resumed run starts
+    from, which it trains again, so the file stays the history of the policy it holds. Truncates
+    the file in place (one ``truncate``: the monitor's append-mode writer keeps writing at the new
+    end); returns the number of episodes dropped.
+    """
+    if not path.exists():
+        return 0
+    with path.open("rb") as handle:
+        lines = handle.readlines()
+    kept, total, header = 0, 0, None
+    for i, line in enumerate(lines):
+        if line.startswith(b"#"):
+            continue
+        if header is None:
+            header = line.decode().strip().split(",")
+            kept = i + 1
+            continue
+        total += int(float(line.decode().split(",")[header.index("l")]))
+        if total > steps:
+            break
+        kept = i + 1
+    offset = sum(len(line) for line in lines[:kept])
+    dropped = sum(1 for line in lines[kept:] if line.strip())
+    if dropped:
+        with path.open("r+b") as handle:
+            handle.truncate(offset)
+    return dropped
+
+
 def make_training_env(num_envs: int, env_kwargs: dict[str, Any], monitor: Path | None = None,
                       threads: int | None = None, task: str = "LyLATherm-v0",
                       append: bool = False, cost_penalty: bool = False):  # type: ignore[no-untyped-def]
@@ -387,6 +418,7 @@ def train(
     if checkpoint is not None:
         model, statistics, done = checkpoint
         model.num_timesteps = done
+        trim_monitor(out / "monitor.csv", done)
         if getattr(model, "replay_buffer", None) is not None and not load_replay_buffer(
                 model, replay_buffer_path(statistics.with_suffix(".zip"))):
             print(f"lylatherm: {out}: no replay buffer beside the checkpoint (another machine?): "
