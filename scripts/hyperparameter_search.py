@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from lylatherm_env.learning.command import overrides_from
 from lylatherm_env.learning.controllers import Policy
 from lylatherm_env.learning.episodes import run_episodes
 from lylatherm_env.learning.training import HYPERPARAMETERS, load, read_meta, train
@@ -83,10 +84,13 @@ def main() -> int:
     parser.add_argument("--train-seed", type=int, default=100, help="the tuning training seed (default 100)")
     parser.add_argument("--tuning-seeds", type=int, default=8, help="tuning episode seeds, from 20000 (default 8)")
     parser.add_argument("--out", type=Path, required=True, help="the search folder")
+    parser.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE", dest="overrides",
+                        help="engine fields on top of the task's, as lylatherm train --set (e.g. weight_noise=false: "
+                             "the search for the runs trained on the gain)")
     parser.add_argument("--short", action="store_true", help="tiny runs on 0.5 s episodes (a smoke test)")
     args = parser.parse_args()
     grid = parse_grid(args.grid)
-    extra = {"t_f": 0.5} if args.short else {}
+    extra = {**({"t_f": 0.5} if args.short else {}), **overrides_from(args.overrides)}
     if args.short:
         args.timesteps, args.tuning_seeds = 64, 2
     env_kwargs = task_kwargs(TASKS[args.task], extra)
@@ -115,12 +119,14 @@ def main() -> int:
     hyper = {**HYPERPARAMETERS, **best["hyperparameters"]}
     flags = " ".join(f"--{k.replace('_', '-')} {v:g}" if isinstance(v, float) else f"--{k.replace('_', '-')} {v}"
                      for k, v in best["hyperparameters"].items())
-    command = (f"lylatherm train --task {args.task} --algo {args.algo} {flags} --seeds 0 1 2 3 4 "
+    settings = f" --set {' '.join(args.overrides)}" if args.overrides else ""
+    command = (f"lylatherm train --task {args.task} --algo {args.algo} {flags}{settings} --seeds 0 1 2 3 4 "
                f"--timesteps N --out {args.out.parent}")
-    report = {"task": args.task, "algo": args.algo, "timesteps": args.timesteps, "train_seed": args.train_seed,
+    report = {"task": args.task, "algo": args.algo, "overrides": args.overrides, "timesteps": args.timesteps,
+              "train_seed": args.train_seed,
               "tuning_seeds": seeds, "grid": grid, "rows": rows, "best": best, "hyperparameters": hyper,
               "train_flags": flags, "train_command": command}
-    lines = [f"# Hyperparameter search: {args.algo.upper()} on {args.task}", "",
+    lines = [f"# Hyperparameter search: {args.algo.upper()} on {args.task}{settings}", "",
              f"{args.timesteps} env steps per combination, training seed {args.train_seed}, scored by the mean "
              f"return on tuning seeds {seeds[0]}..{seeds[-1]}.", "", "| hyperparameters | mean return |", "|---|---|"]
     lines += [f"| {slug(r['hyperparameters'])} | {r['mean_return']:.5g} |" for r in rows]

@@ -53,25 +53,31 @@ fi
 # dry run before the search is done).
 flags() {
     if [ "$DRY" = 1 ] && [ ! -f "$RUNS/search-$1/search.json" ]; then
+        echo "(search-$1 is not done: the runs that take its flags are checked with none)" >&2
         return
     fi
     python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["train_flags"])' "$RUNS/search-$1/search.json"
 }
 
-# search ALGO GRID...: the hyperparameter search on Changing-v0's tuning seeds (resumable).
+# search NAME GRID...: the hyperparameter search on Changing-v0's tuning seeds (resumable), into
+# search-NAME. NAME is an algorithm, or an algorithm with -gain: the search for its runs trained on
+# the gain (weight_noise=false), tuned as carefully as the temperature's.
 search() {
-    local algo=$1
+    local name=$1 set=()
     shift
+    if [ "${name%-gain}" != "$name" ]; then
+        set=(--set weight_noise=false)
+    fi
     if [ "$DRY" = 1 ]; then
-        if [ -f "$RUNS/search-$algo/search.json" ]; then
-            echo "$RUNS/search-$algo: done, best $(flags "$algo")" >&2
+        if [ -f "$RUNS/search-$name/search.json" ]; then
+            echo "$RUNS/search-$name: done, best $(flags "$name")" >&2
         else
-            echo "$RUNS/search-$algo: would run (or resume) the grid $*" >&2
+            echo "$RUNS/search-$name: would run (or resume) the grid $*" >&2
         fi
         return
     fi
-    python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo "$algo" "${SEARCH[@]}" \
-        --grid "$@" --out "$RUNS/search-$algo"
+    python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo "${name%-gain}" "${SEARCH[@]}" \
+        --grid "$@" "${set[@]}" --out "$RUNS/search-$name"
 }
 
 # PPO's grid reaches 3e-3: in an earlier search the best of 1e-4, 3e-4 and 1e-3 was the largest.
@@ -87,23 +93,27 @@ family_runs() {
 }
 
 # Lane 2: the paper's task, the family's tasks trained on the gain alone (weight_noise=false: no
-# Wiener increments to draw, so these run faster), SAC's search and runs, then the gain for the
-# paper's task and for SAC.
+# Wiener increments to draw, so these run faster) with their own search, SAC's search and runs,
+# then the gain for the paper's task and for SAC (its own search too).
 other_runs() {
     lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds "${THREE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
         "${TRAIN[@]}" --out "$RUNS/ppo-LyLATherm-v0"
+    search ppo-gain "${PPO_GRID[@]}"
+    local ppo_gain sac sac_gain
+    ppo_gain=$(flags ppo-gain)
     for task in "${FAMILY[@]}"; do
-        lylatherm train --task "$task" --algo ppo $PPO --set weight_noise=false --seeds "${THREE[@]}" \
+        lylatherm train --task "$task" --algo ppo $ppo_gain --set weight_noise=false --seeds "${THREE[@]}" \
             --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-$task"
     done
     search sac "${SAC_GRID[@]}"
-    local sac
     sac=$(flags sac)
     lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac --seeds "${THREE[@]}" --timesteps "$BUDGET" \
         "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-LyLATherm-Changing-v0"
-    lylatherm train --task LyLATherm-v0 --algo ppo $PPO --set weight_noise=false --seeds "${THREE[@]}" \
+    lylatherm train --task LyLATherm-v0 --algo ppo $ppo_gain --set weight_noise=false --seeds "${THREE[@]}" \
         --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-LyLATherm-v0"
-    lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac --set weight_noise=false --seeds "${THREE[@]}" \
+    search sac-gain "${SAC_GRID[@]}"
+    sac_gain=$(flags sac-gain)
+    lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac_gain --set weight_noise=false --seeds "${THREE[@]}" \
         --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-gain-LyLATherm-Changing-v0"
 }
 

@@ -179,13 +179,21 @@ def test_verdict_pipeline_short(tmp_path):
         "ppo-LyLATherm-Changing-v0", "ppo-LyLATherm-Disturbed-v2", "ppo-LyLATherm-Noisy-v0", "ppo-LyLATherm-v0",
         "ppo-gain-LyLATherm-Changing-v0", "ppo-gain-LyLATherm-Disturbed-v2", "ppo-gain-LyLATherm-Noisy-v0",
         "ppo-gain-LyLATherm-v0", "sac-LyLATherm-Changing-v0", "sac-gain-LyLATherm-Changing-v0", "search-ppo",
-        "search-sac"]
-    # Every run trained with the search's best flags and kept at most two checkpoints.
-    best = json.loads((runs / "search-ppo" / "search.json").read_text())["best"]["hyperparameters"]
-    for run in runs.glob("ppo-*/seed-*"):
-        meta = json.loads((run / "training.json").read_text())
-        assert meta["status"] == "finished" and meta["hyperparameters"]["learning_rate"] == best["learning_rate"]
-        assert len(list((run / "checkpoints").glob("*.zip"))) <= 2
+        "search-ppo-gain", "search-sac", "search-sac-gain"]
+    # Every run trained with its own search's best flags (the gain's runs with the gain's search,
+    # which trained without the noise) and kept at most two checkpoints.
+    for runs_of, search in (("ppo-LyLATherm-*", "search-ppo"), ("ppo-gain-*", "search-ppo-gain"),
+                            ("sac-LyLATherm-*", "search-sac"), ("sac-gain-*", "search-sac-gain")):
+        report = json.loads((runs / search / "search.json").read_text())
+        assert report["overrides"] == (["weight_noise=false"] if "gain" in search else [])
+        for run in runs.glob(f"{runs_of}/seed-*"):
+            meta = json.loads((run / "training.json").read_text())
+            assert meta["status"] == "finished"
+            assert meta["hyperparameters"]["learning_rate"] == report["best"]["hyperparameters"]["learning_rate"]
+            assert len(list((run / "checkpoints").glob("*.zip"))) <= 2
+        for row in report["rows"]:
+            searched = json.loads((Path(row["run"]) / "training.json").read_text())["env_kwargs"]
+            assert (searched.get("weight_noise") is False) == ("gain" in search)
     report = (tmp_path / "results" / "verdict" / "verdict.md").read_text()
     assert "| LyLATherm-Changing-v0 | SAC | 2 |" in report and "| LyLATherm-Noisy-v0 | PPO (gain) | 2 |" in report
     assert "| LyLATherm-Changing-v0 | SAC | 2 / 2 |" in report  # SAC on the temperature against SAC on the gain
@@ -196,4 +204,4 @@ def test_verdict_pipeline_short(tmp_path):
                          text=True, timeout=600, env={**env, "DRY_RUN": "1"})
     assert dry.returncode == 0, dry.stderr[-4000:]
     assert dry.stderr.count("would skip") == 20 and "would start" not in dry.stderr and "would resume" not in dry.stderr
-    assert dry.stderr.count(": 0 of ") == 10 and "search-sac: done, best --learning-rate" in dry.stderr
+    assert dry.stderr.count(": 0 of ") == 10 and "search-sac-gain: done, best --learning-rate" in dry.stderr

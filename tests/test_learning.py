@@ -403,6 +403,17 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     with pytest.raises(SystemExit) as exit_info:
         main(["train", "--out", str(tmp_path / "one"), "--dry-run"])
     assert exit_info.value.code == 2 and "--dry-run goes with --seeds" in capsys.readouterr().err
+    # The same folders with other settings are refused, not resumed or skipped as if they were
+    # these runs (a dry run says so per run); --force starts them over.
+    other = [*args, "--learning-rate", "0.001"]
+    with pytest.raises(SystemExit) as exit_info:
+        main(other)
+    said = capsys.readouterr().err
+    assert exit_info.value.code == 2 and "seed-3 holds a run with other settings" in said
+    assert "hyperparameters.learning_rate: 0.0003 in the folder, 0.001 here" in said
+    assert (runs[0] / "training.json").read_bytes() == before
+    assert main([*other, "--dry-run"]) == 0
+    assert capsys.readouterr().err.count("would refuse: it holds a run with other settings") == 2
     with pytest.raises(SystemExit) as exit_info:
         main(["train", "--seeds", "1", "1", "--out", str(tmp_path / "again"), "--no-progress"])
     assert exit_info.value.code == 2 and "repeats a seed" in capsys.readouterr().err

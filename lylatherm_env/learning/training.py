@@ -457,6 +457,27 @@ def _train_seed(run: Path, seed: int, settings: dict[str, Any], force: bool) -> 
     return "trained"
 
 
+def differing_settings(meta: dict[str, Any], settings: dict[str, Any]) -> list[str]:
+    """What a run folder's ``training.json`` and :func:`train_seeds`' ``settings`` set apart (the
+    algorithm, task, batch size, environment arguments and hyperparameters), as ``name: folder's
+    value, settings' value`` lines; empty when the run is the one these settings train.
+    """
+    def plain(value: Any) -> Any:  # as training.json holds it (tuples as lists)
+        return json.loads(json.dumps(value))
+
+    ours = {"algo": settings.get("algo", "ppo"), "task": settings.get("task", "LyLATherm-v0"),
+            "num_envs": settings.get("num_envs", 8), **{f"env_kwargs.{k}": v for k, v in
+                                                         (settings.get("env_kwargs") or {}).items()},
+            **{f"hyperparameters.{k}": v for k, v in
+               {**HYPERPARAMETERS, **(settings.get("hyperparameters") or {})}.items()}}
+    theirs = {"algo": meta["algo"], "task": meta.get("task", "LyLATherm-v0"), "num_envs": meta["num_envs"],
+              **{f"env_kwargs.{k}": v for k, v in meta["env_kwargs"].items()},
+              **{f"hyperparameters.{k}": v for k, v in
+                 {**HYPERPARAMETERS, **meta.get("hyperparameters", {})}.items()}}
+    return [f"{name}: {plain(theirs.get(name))!r} in the folder, {plain(ours.get(name))!r} here"
+            for name in sorted(set(ours) | set(theirs)) if plain(ours.get(name)) != plain(theirs.get(name))]
+
+
 def planned_step(run: Path, settings: dict[str, Any], force: bool) -> tuple[str, int]:
     """What :func:`_train_seed` would do with ``run``, without doing it: a line saying so, and
     the env steps it would train (from the latest checkpoint of an unfinished run).
@@ -484,7 +505,8 @@ def train_seeds(out: Path | str, seeds: list[int], settings: dict[str, Any], for
     from its latest checkpoint. ``force`` starts every run over. ``backend="local"`` trains them
     one after another; ``"ray"`` as Ray tasks side by side (``address`` joins a cluster; each
     task asks for the batch's threads as its CPUs). Every seed and setting is checked before any run starts.
-    ``dry_run`` trains nothing: it says what each run would do (:func:`planned_step`) and how many
+    A folder holding a run with other settings (:func:`differing_settings`) is refused unless
+    ``force``. ``dry_run`` trains nothing: it says what each run would do (:func:`planned_step`) and how many
     env steps are left.
     """
     out = Path(out)
@@ -498,9 +520,22 @@ def train_seeds(out: Path | str, seeds: list[int], settings: dict[str, Any], for
     Task(**dict(settings.get("env_kwargs") or {}))
     check_destination(out)
     runs = [out / f"seed-{seed}" for seed in checked]
+    refused = {}
+    for run in runs:  # a folder trained otherwise is not resumed or skipped as if it were this run
+        if (run / "training.json").exists() and not force:
+            differ = differing_settings(read_meta(run), settings)
+            if differ:
+                refused[run] = (f"holds a run with other settings ({'; '.join(differ)}): give the folder's "
+                                "settings to resume it, or --force to start it over")
+    if refused and not dry_run:
+        run, why = next(iter(refused.items()))
+        raise RunFolderError(f"{run} {why}")
     if dry_run:
         left = 0
         for run in runs:
+            if run in refused:
+                print(f"{run}: would refuse: it {refused[run]}", file=sys.stderr, flush=True)
+                continue
             line, steps = planned_step(run, settings, force)
             left += steps
             print(f"{run}: {line}", file=sys.stderr, flush=True)
