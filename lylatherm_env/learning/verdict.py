@@ -397,7 +397,7 @@ def figure(report: dict[str, Any], path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[1].set_xlim(-0.05, 1.05)
     axes[1].legend(fontsize=7)
-    axes[2].set_title("performance profile: runs with score > tau (band: 95%)", fontsize=9)
+    axes[2].set_title("performance profile: runs with score > tau (95% band)", fontsize=8)
     axes[2].set_xlabel("tau (normalised score)")
     axes[2].grid(alpha=0.3)
     axes[2].legend(fontsize=7)
