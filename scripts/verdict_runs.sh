@@ -9,8 +9,8 @@
 #   PARALLEL=2 bash scripts/verdict_runs.sh      # two lanes of runs side by side (see below)
 #   DRY_RUN=1 bash scripts/verdict_runs.sh       # train nothing: what each step would do, and the steps left
 #
-# PARALLEL=2 trains the PPO family runs in one lane and the paper's, the gain's and SAC's in
-# another, side by side: on 2 cores each run keeps about 72% of a lone run's speed, so the
+# PARALLEL=2 trains two lanes side by side (the PPO family runs and part of the gain's in one,
+# the paper's, the rest of the gain's and SAC's in the other): on 2 cores each run keeps about 72% of a lone run's speed, so the
 # whole takes about 1 / 1.44 of the time (docs/engine.md, "Threads for training"). The lanes
 # write different run folders; the verdicts wait for both.
 #
@@ -83,34 +83,39 @@ search() {
 # PPO's grid reaches 3e-3: in an earlier search the best of 1e-4, 3e-4 and 1e-3 was the largest.
 search ppo "${PPO_GRID[@]}"
 PPO=$(flags ppo)
+search ppo-gain "${PPO_GRID[@]}"
+PPO_GAIN=$(flags ppo-gain)
 
-# Lane 1: PPO with 5 seeds on every family task.
+# gain_runs TASK: PPO trained on the gain alone (weight_noise=false: no Wiener increments to
+# draw, so these run faster), with 3 seeds and the gain's own search's flags.
+gain_runs() {
+    lylatherm train --task "$1" --algo ppo $PPO_GAIN --set weight_noise=false --seeds "${THREE[@]}" \
+        --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-$1"
+}
+
+# Lane 1: PPO with 5 seeds on every family task, then the gain on Disturbed-v2 and on the
+# paper's task (the lanes' lengths balanced).
 family_runs() {
     for task in "${FAMILY[@]}"; do
         lylatherm train --task "$task" --algo ppo $PPO --seeds "${FIVE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
             "${TRAIN[@]}" --out "$RUNS/ppo-$task"
     done
+    gain_runs LyLATherm-Disturbed-v2
+    gain_runs LyLATherm-v0
 }
 
-# Lane 2: the paper's task, the family's tasks trained on the gain alone (weight_noise=false: no
-# Wiener increments to draw, so these run faster) with their own search, SAC's search and runs,
-# then the gain for the paper's task and for SAC (its own search too).
+# Lane 2: the paper's task, the gain on Changing-v0 and Noisy-v0, then SAC's search and runs, on
+# the temperature and on the gain (with its own search).
 other_runs() {
     lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds "${THREE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
         "${TRAIN[@]}" --out "$RUNS/ppo-LyLATherm-v0"
-    search ppo-gain "${PPO_GRID[@]}"
-    local ppo_gain sac sac_gain
-    ppo_gain=$(flags ppo-gain)
-    for task in "${FAMILY[@]}"; do
-        lylatherm train --task "$task" --algo ppo $ppo_gain --set weight_noise=false --seeds "${THREE[@]}" \
-            --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-$task"
-    done
+    gain_runs LyLATherm-Changing-v0
+    gain_runs LyLATherm-Noisy-v0
     search sac "${SAC_GRID[@]}"
+    local sac sac_gain
     sac=$(flags sac)
     lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac --seeds "${THREE[@]}" --timesteps "$BUDGET" \
         "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-LyLATherm-Changing-v0"
-    lylatherm train --task LyLATherm-v0 --algo ppo $ppo_gain --set weight_noise=false --seeds "${THREE[@]}" \
-        --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-LyLATherm-v0"
     search sac-gain "${SAC_GRID[@]}"
     sac_gain=$(flags sac-gain)
     lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac_gain --set weight_noise=false --seeds "${THREE[@]}" \
