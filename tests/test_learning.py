@@ -578,3 +578,29 @@ def test_configuration_fields_on_the_command_line(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["train", "--out", str(tmp_path / "bad"), "--set", "u_max=-1"])
     assert "u_max" in capsys.readouterr().err and not (tmp_path / "bad").exists()
+
+
+def test_learning_curves_say_whether_the_runs_have_flattened(tmp_path):
+    """The flatness check on monitors whose answer is known: returns still rising over the last
+    two fifths of the budget, flat there, or falling."""
+    from lylatherm_env.learning.curves import learning_curves
+
+    def monitors(name: str, shape) -> list:  # 3 runs of 100 episodes of 10 steps (budget 1,000)
+        runs = []
+        for k in range(3):
+            run = tmp_path / name / f"seed-{k}"
+            run.mkdir(parents=True)
+            rows = [f"{shape(i) + 0.001 * k:.6f},10,{i}.0" for i in range(100)]
+            (run / "monitor.csv").write_text('#{"t_start": 0}\nr,l,t\n' + "\n".join(rows) + "\n")
+            runs.append(run)
+        return runs
+
+    rising = learning_curves(monitors("rising", lambda i: -1.0 + 0.01 * i), 1000, scale=0.5)
+    flat = learning_curves(monitors("flat", lambda i: -1.0 + 0.01 * min(i, 40) + 0.001 * (i % 2)), 1000)
+    falling = learning_curves(monitors("falling", lambda i: -1.0 - 0.01 * i), 1000)
+    assert (rising["says"], flat["says"], falling["says"]) == ("still improving", "flat", "falling")
+    # Episodes 80-99 against 60-79: +0.2 in return, +0.4 in score units at a scale of 0.5.
+    assert rising["last_fifth_minus_previous"]["mean"] == pytest.approx(0.2)
+    assert rising["last_fifth_minus_previous_score"]["mean"] == pytest.approx(0.4)
+    assert rising["complete_runs"] == 3 and len(rising["mean"]) == 20
+    assert rising["mean"][0] == pytest.approx(np.mean([-1.0 + 0.01 * i for i in range(5)]) + 0.001)

@@ -444,12 +444,23 @@ def train(
     return out
 
 
+def seed_step(run: Path, settings: dict[str, Any], force: bool) -> str:
+    """What the run of one seed needs (see :func:`train_seeds`): ``"start"`` (no run there, or
+    ``force``), ``"skip"`` (finished at the requested budget) or ``"resume"``.
+    """
+    if not (run / "training.json").exists() or force:
+        return "start"
+    meta = read_meta(run)
+    finished = meta["status"] == "finished" and meta["total_timesteps"] >= settings["total_timesteps"]
+    return "skip" if finished else "resume"
+
+
 def _train_seed(run: Path, seed: int, settings: dict[str, Any], force: bool) -> str:
-    """Trains, resumes or skips the run of one seed (see :func:`train_seeds`); what it did."""
-    if (run / "training.json").exists() and not force:
-        meta = read_meta(run)
-        if meta["status"] == "finished" and meta["total_timesteps"] >= settings["total_timesteps"]:
-            return "finished, skipped"
+    """Trains, resumes or skips the run of one seed (:func:`seed_step`); what it did."""
+    step = seed_step(run, settings, force)
+    if step == "skip":
+        return "finished, skipped"
+    if step == "resume":
         train(run, total_timesteps=settings["total_timesteps"], resume=True, progress=settings.get("progress", True),
               threads=settings.get("threads"), learner_threads=settings.get("learner_threads"))
         return "resumed"
@@ -479,14 +490,16 @@ def differing_settings(meta: dict[str, Any], settings: dict[str, Any]) -> list[s
 
 
 def planned_step(run: Path, settings: dict[str, Any], force: bool) -> tuple[str, int]:
-    """What :func:`_train_seed` would do with ``run``, without doing it: a line saying so, and
-    the env steps it would train (from the latest checkpoint of an unfinished run).
+    """What :func:`_train_seed` would do with ``run`` (:func:`seed_step`), without doing it: a
+    line saying so, and the env steps it would train (from the latest checkpoint of an unfinished
+    run).
     """
     budget = int(settings["total_timesteps"])
-    if not (run / "training.json").exists() or force:
+    step = seed_step(run, settings, force)
+    if step == "start":
         return f"would start: {budget:,} steps", budget
     meta = read_meta(run)
-    if meta["status"] == "finished" and meta["total_timesteps"] >= budget:
+    if step == "skip":
         return f"finished at {meta['total_timesteps']:,} steps, would skip", 0
     if meta["status"] == "finished":
         done = int(meta["total_timesteps"])
