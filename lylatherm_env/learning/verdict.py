@@ -370,6 +370,9 @@ def figure(report: dict[str, Any], path: Path) -> Path:
     rows = [(task, algo, a) for task, entry in report["tasks"].items() for algo, a in entry["algorithms"].items()]
     fig = Figure(figsize=(14, 0.45 * len(rows) + 2.4), dpi=110)
     axes = fig.subplots(1, 3)
+    tasks = list(report["tasks"])
+    styles = {task: dict(zip(entry["algorithms"], ("-", "--", "-.", ":") * 4))
+              for task, entry in report["tasks"].items()}
     labels = [f"{task.removeprefix('LyLATherm-')} {_row(algo)}"
               + ("" if report["tasks"][task]["normalised"] else " (raw)") for task, algo, _ in rows]
     for i, (_, _, a) in enumerate(rows):
@@ -381,11 +384,14 @@ def figure(report: dict[str, Any], path: Path) -> Path:
             p = a["probability_of_improvement"][label]
             axes[1].errorbar(p["mean"], i + 0.15 * (2 * j - 1), fmt="o", color=f"C{j + 1}", capsize=3,
                              xerr=[[p["mean"] - p["low"]], [p["high"] - p["mean"]]], label=label if i == 0 else None)
-        profile = a["profile"]
-        axes[2].step(profile["tau"], profile["fraction"], where="post", color=f"C{i}", label=labels[i])
+        # The profiles: one colour per task and one line style per row of a task (its first
+        # algorithm solid, that algorithm on the gain dashed, the next dash-dot and dotted), so
+        # that a dozen rows stay apart.
+        profile, colour, style = a["profile"], f"C{tasks.index(rows[i][0]) % 10}", styles[rows[i][0]][rows[i][1]]
+        axes[2].step(profile["tau"], profile["fraction"], where="post", color=colour, ls=style, label=labels[i])
         if "low" in profile:
-            axes[2].fill_between(profile["tau"], profile["low"], profile["high"], step="post", color=f"C{i}",
-                                 alpha=0.2, lw=0)
+            axes[2].fill_between(profile["tau"], profile["low"], profile["high"], step="post", color=colour,
+                                 alpha=0.12, lw=0)
     for ax, x, title in ((axes[0], 0.0, "IQM normalised score (dots: runs; 0 best constant, 1 best baseline)"),
                          (axes[1], 0.5, "P(run's return > baseline's)")):
         ax.axvline(x, color="k", lw=0.8)
@@ -400,7 +406,7 @@ def figure(report: dict[str, Any], path: Path) -> Path:
     axes[2].set_title("performance profile: runs with score > tau (95% band)", fontsize=8)
     axes[2].set_xlabel("tau (normalised score)")
     axes[2].grid(alpha=0.3)
-    axes[2].legend(fontsize=7)
+    axes[2].legend(fontsize=6, loc="lower left")  # below the profiles, which are 1 left of the lowest score
     fig.tight_layout()
     fig.savefig(path)
     return path
