@@ -199,6 +199,10 @@ def test_verdict_pipeline_short(tmp_path):
     assert "| LyLATherm-Changing-v0 | SAC | 2 / 2 |" in report  # SAC on the temperature against SAC on the gain
     assert "Temperature against gain, replayed" in report and "Temperature against gain, trained" in report
     assert (tmp_path / "results" / "verdict" / "learning_curves.png").exists()
+    sac_gain = json.loads((runs / "search-sac-gain" / "search.json").read_text())["train_flags"]
+    assert (f"- LyLATherm-Changing-v0 SAC (gain): `lylatherm train --task LyLATherm-Changing-v0 --algo sac "
+            f"--num-envs 2 {sac_gain} --t-f 0.5 --control-interval 0.05 --set weight_noise=false --seeds 0 1 "
+            f"--timesteps 128 --out {runs}/sac-gain-LyLATherm-Changing-v0`") in report  # each row's command
     # A dry run of the finished pipeline: every run would be skipped, nothing is left.
     dry = subprocess.run(["bash", str(ROOT / "scripts" / "verdict_runs.sh")], cwd=tmp_path, capture_output=True,
                          text=True, timeout=600, env={**env, "DRY_RUN": "1"})

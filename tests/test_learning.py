@@ -4,6 +4,7 @@ evaluation's numbers against single-env episodes run here."""
 import csv
 import json
 import math
+import shlex
 
 import numpy as np
 import pytest
@@ -373,6 +374,38 @@ def test_the_stream_and_math_library_options_reach_the_environment(tmp_path, cap
 
 # -- several training seeds and the verdict across them ---------------------------------------
 
+def _settings(words):
+    """What ``lylatherm train`` WORDS would train, as ``training.json`` records it."""
+    from lylatherm_env.cli import parser
+    from lylatherm_env.learning.command import env_kwargs_from
+
+    args = parser().parse_args(words)
+    return json.loads(json.dumps({
+        "algo": args.algo, "task": args.task, "num_envs": args.num_envs, "env_kwargs": env_kwargs_from(args),
+        "hyperparameters": {"learning_rate": args.learning_rate, "n_steps": args.n_steps, "batch_size": args.batch_size,
+                            "gamma": args.gamma, "net_arch": args.net_arch, "cost_limit": args.cost_limit,
+                            "multiplier_lr": args.multiplier_lr}}))
+
+
+@pytest.mark.parametrize("words", [
+    ["--task", "LyLATherm-Changing-v0", "--learning-rate", "0.001", "--n-steps", "128", "--set", "weight_noise=false"],
+    ["--task", "LyLATherm-Noisy-v0", "--algo", "sac", "--num-envs", "4", "--learning-rate", "0.000123", "--gamma",
+     "0.95", "--net-arch", "32", "16", "--batch-size", "128", "--t-f", "0.7", "--control-interval", "0.05",
+     "--k-t-max", "1.5", "--reward-weights", "tracking_rms=1", "effort=1e-6", "--set", "weight_noise=false",
+     "u_max=300"],
+    ["--algo", "ppo-lag", "--cost-limit", "2.5", "--multiplier-lr", "0.1", "--case", "S3", "--shield", "report",
+     "--noise-stream", "lanes", "--math-library", "portable"],
+    [],
+])
+def test_train_options_give_back_the_settings_they_are_read_from(words):
+    from lylatherm_env.learning.command import train_options
+
+    settings = _settings(["train", *words])
+    options = train_options(settings)
+    assert options[:2] == ["lylatherm", "train"] and _settings(options[1:]) == settings
+    assert len(options) <= len(words) + 6  # only what differs from the defaults, with --task and --algo
+
+
 # arch's warning about the seeded RandomState rliable hands it stays out of the user's output.
 @pytest.mark.filterwarnings("error:random_state is deprecated:FutureWarning")
 def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys):
@@ -446,6 +479,15 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     assert against["probability_of_improvement"]["mean"] == pytest.approx(wins)
     markdown_text = (out / "verdict.md").read_text()
     assert "| LyLATherm-v0 | PPO (gain) | 2 |" in markdown_text and "Temperature against gain, trained" in markdown_text
+    # Each row names the command that trained its runs, with their budget: given again (a dry
+    # run), it skips both, which it does only for folders of the same settings and budget.
+    capsys.readouterr()
+    for row in (ppo, gain):
+        [command] = row["commands"]
+        assert f"`{command}`" in markdown_text and shlex.split(command)[:2] == ["lylatherm", "train"]
+        assert main([*shlex.split(command)[1:], "--dry-run"]) == 0
+        assert capsys.readouterr().err.count("would skip") == 2
+    assert "--set weight_noise=false --seeds 5 6 --timesteps 128" in gain["commands"][0]
     # Learning curves: each run's training returns binned by env step, averaged per bin.
     from lylatherm_env.learning.curves import BINS, binned, read_monitor
 

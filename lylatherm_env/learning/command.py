@@ -135,6 +135,60 @@ def reward_weights_from(pairs: list[str]) -> dict[str, float]:
     return weights
 
 
+#: The environment arguments with a ``lylatherm train`` option of their own (the others go
+#: through ``--set``, reward weights through ``--reward-weights``).
+ENV_OPTIONS = {"preset": "--preset", "action_mode": "--action-mode", "case": "--case", "shield": "--shield",
+               "k_t_max": "--k-t-max", "t_f": "--t-f", "control_interval": "--control-interval",
+               "noise_stream": "--noise-stream", "math_library": "--math-library"}
+
+
+def train_options(meta: dict[str, Any]) -> list[str]:
+    """The ``lylatherm train`` words that set a run's algorithm, task, hyperparameters and
+    environment arguments (``meta``: its ``training.json``) apart from the defaults: the inverse
+    of :func:`env_kwargs_from` and the hyperparameter options.
+    """
+    import json
+
+    from lylatherm_env.cli import parser
+
+    def plain(value: Any) -> Any:  # as training.json holds it (tuples as lists)
+        return json.loads(json.dumps(value))
+
+    def text(value: Any) -> str:  # floats in full: the command must give the same bits
+        return repr(value) if isinstance(value, float) else str(value)
+
+    task = meta.get("task", "LyLATherm-v0")
+    defaults = parser().parse_args(["train", "--task", task])
+    words = ["lylatherm", "train", "--task", task, "--algo", meta["algo"]]
+    if meta["num_envs"] != defaults.num_envs:
+        words += ["--num-envs", str(meta["num_envs"])]
+    for name, value in plain({**HYPERPARAMETERS, **meta.get("hyperparameters", {})}).items():
+        if value != plain(HYPERPARAMETERS[name]):
+            words += [f"--{name.replace('_', '-')}", *map(text, value if isinstance(value, list) else [value])]
+    default_env = plain(env_kwargs_from(defaults))
+    fields = []  # one --set for all of them: a second --set would replace the first
+    for name, value in plain(meta["env_kwargs"]).items():
+        if value == default_env.get(name):
+            continue
+        if name in ENV_OPTIONS:
+            words += [ENV_OPTIONS[name], text(value)]
+        elif name == "reward_weights":
+            words += ["--reward-weights", *(f"{term}={weight!r}" for term, weight in value.items())]
+        else:
+            fields.append(f"{name}={json.dumps(value)}")
+    return words + (["--set", *fields] if fields else [])
+
+
+def train_command(meta: dict[str, Any], seeds: list[int], timesteps: int, out: Path | None = None) -> str:
+    """The ``lylatherm train --seeds`` command that trains runs with ``meta``'s settings
+    (:func:`train_options`) on ``seeds`` to ``timesteps`` env steps, into ``out/seed-<s>``.
+    """
+    import shlex
+
+    words = [*train_options(meta), "--seeds", *map(str, seeds), "--timesteps", str(timesteps)]
+    return shlex.join(words + (["--out", str(out)] if out is not None else []))
+
+
 def add_subcommands(sub: Any) -> None:
     """Adds ``train`` and ``evaluate`` to the ``lylatherm`` command."""
     train = sub.add_parser("train", help="train a temperature policy (PPO or SAC)",

@@ -78,6 +78,20 @@ def write_meta(run: Path, meta: dict[str, Any]) -> None:
     atomic_write(run / "training.json", lambda p: p.write_text(json.dumps(strict(meta), indent=1)))
 
 
+def budget_of(meta: dict[str, Any]) -> int:
+    """The env steps a run was asked for (``lylatherm train --timesteps``), which a finished run
+    overshoots by less than one rollout: its ``budget``, or for a run finished before that was
+    recorded, its steps rounded down to its checkpoint spacing (a rollout, 8 x 256 steps by
+    default, is shorter than the default spacing of 10,000).
+    """
+    if "budget" in meta:
+        return int(meta["budget"])
+    if meta.get("status") != "finished":
+        return int(meta["total_timesteps"])  # a running run's total is still the budget
+    every = int(meta.get("checkpoint_every", 10_000))
+    return max(int(meta["total_timesteps"]) // every * every, every)
+
+
 def read_meta(run: Path) -> dict[str, Any]:
     """``training.json`` of a run directory, checked."""
     path = run / "training.json"
@@ -438,7 +452,8 @@ def train(
     if lagrangian is not None:
         lagrangian.save(out / "lagrangian.json")
     steps = int(model.num_timesteps)
-    write_meta(out, {**meta, "status": "finished", "total_timesteps": steps, "elapsed_s": elapsed,
+    write_meta(out, {**meta, "status": "finished", "total_timesteps": steps, "budget": total_timesteps,
+                     "elapsed_s": elapsed,
                      "resumed_from": done if checkpoint is not None else None,
                      "env_steps_per_s": (steps - done) / elapsed if elapsed > 0 else None})
     return out

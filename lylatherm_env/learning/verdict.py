@@ -23,8 +23,10 @@ best constant and over the best baseline (each run's mean return against the bas
 its bootstrap interval), and the performance profile (the fraction of runs whose score exceeds
 ``tau``). Beside them, per task, the paired held-out difference policy minus each baseline,
 averaged over runs. Beside them, the runs' learning curves and whether they have flattened by
-the end of the budget (:mod:`lylatherm_env.learning.curves`). Writes ``verdict.md``,
-``verdict.json``, ``verdict.png`` and ``learning_curves.png``.
+the end of the budget (:mod:`lylatherm_env.learning.curves`), and the ``lylatherm train``
+command that trained each row's runs, with their budget (read back from their
+``training.json``). Writes ``verdict.md``, ``verdict.json``, ``verdict.png`` and
+``learning_curves.png``.
 
 **Temperature against gain.** Every run's policy is also replayed on the same seeds with its own
 actions and the weight noise off (``weight_noise=False``): the same ``kT`` trajectory, so the
@@ -59,7 +61,7 @@ from lylatherm_env.learning.curves import BINS, learning_curves
 from lylatherm_env.learning.curves import draw as draw_curve
 from lylatherm_env.learning.episodes import run_episodes
 from lylatherm_env.learning.threads import apply_threads, plan_threads
-from lylatherm_env.learning.training import RunFolderError, load, read_meta
+from lylatherm_env.learning.training import RunFolderError, budget_of, load, read_meta
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json, write_json_atomically
 from lylatherm_env.reproduce.statistics import format_summary, summarize
 
@@ -170,6 +172,27 @@ def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
     return {t: {label: groups[t][label] for label in sorted(groups[t], key=_row_order)} for t in groups}
 
 
+def row_commands(runs: list[Path]) -> list[str]:
+    """The ``lylatherm train --seeds`` commands that train a row's runs (one per set of settings;
+    one for a row of ``lylatherm train --seeds`` folders), with their budget
+    (:func:`lylatherm_env.learning.command.train_command`).
+    """
+    from lylatherm_env.learning.command import train_command, train_options
+
+    alike: dict[tuple[str, ...], list[tuple[Path, dict[str, Any]]]] = defaultdict(list)
+    for run in runs:
+        meta = read_meta(run)
+        alike[(*train_options(meta), str(budget_of(meta)))].append((run, meta))
+    commands = []
+    for group in alike.values():
+        seeds = [int(meta["seed"]) for _, meta in group]
+        folders = {run.parent for run, _ in group}
+        seeded = len(folders) == 1 and all(run.name == f"seed-{s}" for (run, _), s in zip(group, seeds))
+        commands.append(train_command(group[0][1], sorted(seeds), budget_of(group[0][1]),
+                                      folders.pop() if seeded else None))
+    return commands
+
+
 def _row_order(label: str) -> tuple[str, bool]:
     """Each algorithm's temperature row, then its gain row."""
     return label.removesuffix("-gain"), label.endswith("-gain")
@@ -244,6 +267,7 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                 budget = min(int(m["total_timesteps"]) for m in metas)
                 entry["algorithms"][algo] = {
                     "runs": [str(r) for r in algo_runs], "training_seeds": [m.get("seed") for m in metas],
+                    "commands": row_commands(algo_runs),
                     "timesteps": sorted({int(m["total_timesteps"]) for m in metas}),
                     "run_scores": scores[:, 0].tolist(), "run_returns": means[:, 0].tolist(),
                     "iqm": {"mean": float(point["s"][0]), "low": float(interval["s"][0, 0]),
@@ -345,6 +369,10 @@ def markdown(report: dict[str, Any]) -> str:
             lines.append(f"| {task} | {_row(algo)} | {c['runs'][0]} / {c['runs'][1]} | "
                          f"{_interval(c['return_difference'])} | {_interval(c['score_difference'])}{unit} | "
                          f"{_interval(c['probability_of_improvement'], '.2f')} | {c['says']} |")
+    lines += ["", "Each row's runs were trained with:", ""]
+    for task, entry in report["tasks"].items():
+        for algo, a in entry["algorithms"].items():
+            lines.append(f"- {task} {_row(algo)}: " + "; ".join(f"`{c}`" for c in a.get("commands", [])))
     lines += ["", "Baselines per task (held-out mean return):", ""]
     for task, entry in report["tasks"].items():
         returns = ", ".join(f"{name}: {format_summary(r, '.4g')}" for name, r in entry["baseline_returns"].items())
@@ -462,4 +490,4 @@ def write(report: dict[str, Any], out: Path) -> None:
 
 
 __all__ = ["MissingRliableError", "curves_figure", "figure", "group_runs", "label_of", "markdown", "policy_episodes",
-           "task_env_kwargs", "temperature_against_gain", "trained_on_the_gain", "verdict", "write"]
+           "row_commands", "task_env_kwargs", "temperature_against_gain", "trained_on_the_gain", "verdict", "write"]
