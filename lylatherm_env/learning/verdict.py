@@ -46,6 +46,7 @@ its step count and the seeds), so a verdict over more runs re-evaluates only the
 from __future__ import annotations
 
 import json
+import textwrap
 import warnings
 from collections import defaultdict
 from pathlib import Path
@@ -470,8 +471,9 @@ def curves_figure(report: dict[str, Any], path: Path) -> Path:
         ax.legend(fontsize=6)
     for ax in axes[len(tasks):]:
         ax.set_visible(False)
-    fig.suptitle("training return: the mean over runs with its 95% band, thin lines the runs (the y axis from the "
-                 "budget's first tenth on); black lines: the baselines' held-out returns", fontsize=8)
+    title = ("training return: the mean over runs with its 95% band, thin lines the runs (the y axis from the "
+             "budget's first tenth on); black lines: the baselines' held-out returns")
+    fig.suptitle(textwrap.fill(title, 100 * min(len(tasks), 2)), fontsize=8)  # wrapped to the figure's width
     fig.tight_layout()
     fig.savefig(path)
     return path
