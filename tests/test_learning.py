@@ -432,6 +432,9 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     said = capsys.readouterr().err
     assert f"seed-3: would resume at {read_meta(runs[0])['total_timesteps']:,} of 256 steps" in said
     assert "seed-5: would start: 256 steps" in said and "env steps left" in said
+    # ... and how long that takes at the speed the finished runs of the folder measured.
+    speed = float(np.median([read_meta(r)["env_steps_per_s"] for r in runs]))
+    assert f"h at the {speed:,.0f} env steps/s its finished runs measured" in said
     assert not (tmp_path / "runs" / "seed-5").exists() and (runs[0] / "training.json").read_bytes() == before
     with pytest.raises(SystemExit) as exit_info:
         main(["train", "--out", str(tmp_path / "one"), "--dry-run"])

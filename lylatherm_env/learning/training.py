@@ -504,6 +504,20 @@ def differing_settings(meta: dict[str, Any], settings: dict[str, Any]) -> list[s
             for name in sorted(set(ours) | set(theirs)) if plain(ours.get(name)) != plain(theirs.get(name))]
 
 
+def measured_speed(runs: list[Path]) -> float | None:
+    """The median training speed (env steps/s, from ``training.json``) of the finished runs among
+    ``runs``, or None when none has finished: what a dry run's time estimate goes by (the speed
+    of a machine as loaded as when they trained).
+    """
+    speeds = []
+    for run in runs:
+        if (run / "training.json").exists():
+            meta = read_meta(run)
+            if meta["status"] == "finished" and meta.get("env_steps_per_s"):
+                speeds.append(float(meta["env_steps_per_s"]))
+    return float(np.median(speeds)) if speeds else None
+
+
 def planned_step(run: Path, settings: dict[str, Any], force: bool) -> tuple[str, int]:
     """What :func:`_train_seed` would do with ``run`` (:func:`seed_step`), without doing it: a
     line saying so, and the env steps it would train (from the latest checkpoint of an unfinished
@@ -567,8 +581,11 @@ def train_seeds(out: Path | str, seeds: list[int], settings: dict[str, Any], for
             line, steps = planned_step(run, settings, force)
             left += steps
             print(f"{run}: {line}", file=sys.stderr, flush=True)
-        print(f"{out}: {left:,} of {len(runs) * int(settings['total_timesteps']):,} env steps left", file=sys.stderr,
-              flush=True)
+        speed = measured_speed(runs)
+        estimate = (f", about {left / speed / 3600:.1f} h at the {speed:,.0f} env steps/s its finished runs "
+                    "measured" if left and speed else "")
+        print(f"{out}: {left:,} of {len(runs) * int(settings['total_timesteps']):,} env steps left{estimate}",
+              file=sys.stderr, flush=True)
         return runs
     if backend == "local":
         for run, seed in zip(runs, checked):
