@@ -9,10 +9,12 @@
 #   PARALLEL=2 bash scripts/verdict_runs.sh      # two lanes of runs side by side (see below)
 #   DRY_RUN=1 bash scripts/verdict_runs.sh       # train nothing: what each step would do, and the steps left
 #
-# PARALLEL=2 trains two lanes side by side (the PPO family runs and part of the gain's in one,
-# the paper's, the rest of the gain's and SAC's in the other): on 2 cores each run keeps about 72% of a lone run's speed, so the
-# whole takes about 1 / 1.44 of the time (docs/engine.md, "Threads for training"). The lanes
-# write different run folders; the verdicts wait for both.
+# PARALLEL=2 trains two lanes side by side (PPO on the family's tasks and SAC on the gain in
+# one; the paper's task, PPO on the gain and SAC on the temperature in the other, about as long
+# at the speeds measured: PPO 170-230 env steps/s a lane, PPO on the gain 450-540, SAC 100-120):
+# on 2 cores each run keeps about 72% of a lone run's speed, so the whole takes about 1 / 1.44
+# of the time (docs/engine.md, "Threads for training"). The lanes write different run folders;
+# the verdict waits for both.
 #
 # 1. a small hyperparameter search per algorithm, on tuning seeds only (Changing-v0, whose
 #    structure the family shares); 2. PPO with 5 training seeds on every family task where a hand
@@ -93,33 +95,34 @@ gain_runs() {
         --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-$1"
 }
 
-# Lane 1: PPO with 5 seeds on every family task, then the gain on Disturbed-v2 and on the
-# paper's task (the lanes' lengths balanced).
+# Lane 1: PPO with 5 seeds on every family task, then SAC's search and runs on the gain (on
+# Changing-v0, with its own search).
 family_runs() {
     for task in "${FAMILY[@]}"; do
         lylatherm train --task "$task" --algo ppo $PPO --seeds "${FIVE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
             "${TRAIN[@]}" --out "$RUNS/ppo-$task"
     done
-    gain_runs LyLATherm-Disturbed-v2
-    gain_runs LyLATherm-v0
+    search sac-gain "${SAC_GRID[@]}"
+    local sac_gain
+    sac_gain=$(flags sac-gain)
+    lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac_gain --set weight_noise=false --seeds "${THREE[@]}" \
+        --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-gain-LyLATherm-Changing-v0"
 }
 
-# Lane 2: the paper's task, the gain on Changing-v0 and Noisy-v0, then SAC's search and runs, on
-# the temperature and on the gain (with its own search).
+# Lane 2: the paper's task, PPO on the gain on Changing-v0 and Noisy-v0, SAC's search and runs on
+# the temperature, then PPO on the gain on Disturbed-v2 and the paper's task.
 other_runs() {
     lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds "${THREE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
         "${TRAIN[@]}" --out "$RUNS/ppo-LyLATherm-v0"
     gain_runs LyLATherm-Changing-v0
     gain_runs LyLATherm-Noisy-v0
     search sac "${SAC_GRID[@]}"
-    local sac sac_gain
+    local sac
     sac=$(flags sac)
     lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac --seeds "${THREE[@]}" --timesteps "$BUDGET" \
         "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-LyLATherm-Changing-v0"
-    search sac-gain "${SAC_GRID[@]}"
-    sac_gain=$(flags sac-gain)
-    lylatherm train --task LyLATherm-Changing-v0 --algo sac $sac_gain --set weight_noise=false --seeds "${THREE[@]}" \
-        --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/sac-gain-LyLATherm-Changing-v0"
+    gain_runs LyLATherm-Disturbed-v2
+    gain_runs LyLATherm-v0
 }
 
 if [ "${PARALLEL:-1}" = 2 ] && [ "$DRY" = 0 ]; then
