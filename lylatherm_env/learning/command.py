@@ -30,7 +30,7 @@ from typing import Any
 
 from lylatherm_env._core import MATH_LIBRARIES, NOISE_STREAMS, LyLAThermError, resolve_config
 from lylatherm_env.cli import plain
-from lylatherm_env.learning.training import ALGORITHMS, HYPERPARAMETERS
+from lylatherm_env.learning.training import ALGORITHMS, HYPERPARAMETERS, as_recorded
 from lylatherm_env.tasks.actions import ACTION_MODES
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
@@ -77,22 +77,19 @@ def _env_options(parser: argparse.ArgumentParser) -> None:
                             "compensation gain) or u_max=300; values are read as JSON, else as text")
 
 
+#: The environment arguments with a ``lylatherm train`` option of their own (the others go
+#: through ``--set``, reward weights through ``--reward-weights``).
+ENV_OPTIONS = {"preset": "--preset", "action_mode": "--action-mode", "case": "--case", "shield": "--shield",
+               "k_t_max": "--k-t-max", "t_f": "--t-f", "control_interval": "--control-interval",
+               "noise_stream": "--noise-stream", "math_library": "--math-library"}
+
+
 def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
     """The environment arguments the options give: the task's, with the options on top."""
-    kwargs: dict[str, Any] = {"preset": args.preset, "action_mode": args.action_mode,
-                              "shield": args.shield, "control_interval": args.control_interval}
-    if args.case is not None:
-        kwargs["case"] = args.case
-    if args.k_t_max is not None:
-        kwargs["k_t_max"] = args.k_t_max
-    if args.t_f is not None:
-        kwargs["t_f"] = args.t_f
+    # Each option of ENV_OPTIONS is stored under its argument's name; None: not given.
+    kwargs: dict[str, Any] = {name: getattr(args, name) for name in ENV_OPTIONS if getattr(args, name) is not None}
     if args.reward_weights is not None:
         kwargs["reward_weights"] = reward_weights_from(args.reward_weights)
-    if args.noise_stream is not None:
-        kwargs["noise_stream"] = args.noise_stream
-    if args.math_library is not None:
-        kwargs["math_library"] = args.math_library
     kwargs.update(overrides_from(args.overrides or []))
     return task_kwargs(TASKS[args.task], kwargs)
 
@@ -135,13 +132,6 @@ def reward_weights_from(pairs: list[str]) -> dict[str, float]:
     return weights
 
 
-#: The environment arguments with a ``lylatherm train`` option of their own (the others go
-#: through ``--set``, reward weights through ``--reward-weights``).
-ENV_OPTIONS = {"preset": "--preset", "action_mode": "--action-mode", "case": "--case", "shield": "--shield",
-               "k_t_max": "--k-t-max", "t_f": "--t-f", "control_interval": "--control-interval",
-               "noise_stream": "--noise-stream", "math_library": "--math-library"}
-
-
 def train_options(meta: dict[str, Any]) -> list[str]:
     """The ``lylatherm train`` words that set a run's algorithm, task, hyperparameters and
     environment arguments (``meta``: its ``training.json``) apart from the defaults: the inverse
@@ -151,9 +141,6 @@ def train_options(meta: dict[str, Any]) -> list[str]:
 
     from lylatherm_env.cli import parser
 
-    def plain(value: Any) -> Any:  # as training.json holds it (tuples as lists)
-        return json.loads(json.dumps(value))
-
     def text(value: Any) -> str:  # floats in full: the command must give the same bits
         return repr(value) if isinstance(value, float) else str(value)
 
@@ -162,12 +149,12 @@ def train_options(meta: dict[str, Any]) -> list[str]:
     words = ["lylatherm", "train", "--task", task, "--algo", meta["algo"]]
     if meta["num_envs"] != defaults.num_envs:
         words += ["--num-envs", str(meta["num_envs"])]
-    for name, value in plain({**HYPERPARAMETERS, **meta.get("hyperparameters", {})}).items():
-        if value != plain(HYPERPARAMETERS[name]):
+    for name, value in as_recorded({**HYPERPARAMETERS, **meta.get("hyperparameters", {})}).items():
+        if value != as_recorded(HYPERPARAMETERS[name]):
             words += [f"--{name.replace('_', '-')}", *map(text, value if isinstance(value, list) else [value])]
-    default_env = plain(env_kwargs_from(defaults))
+    default_env = as_recorded(env_kwargs_from(defaults))
     fields = []  # one --set for all of them: a second --set would replace the first
-    for name, value in plain(meta["env_kwargs"]).items():
+    for name, value in as_recorded(meta["env_kwargs"]).items():
         if value == default_env.get(name):
             continue
         if name in ENV_OPTIONS:
@@ -179,13 +166,13 @@ def train_options(meta: dict[str, Any]) -> list[str]:
     return words + (["--set", *fields] if fields else [])
 
 
-def train_command(meta: dict[str, Any], seeds: list[int], timesteps: int, out: Path | None = None) -> str:
-    """The ``lylatherm train --seeds`` command that trains runs with ``meta``'s settings
+def train_command(options: list[str], seeds: list[int], timesteps: int, out: Path | None = None) -> str:
+    """The ``lylatherm train --seeds`` command that trains runs of the settings ``options``
     (:func:`train_options`) on ``seeds`` to ``timesteps`` env steps, into ``out/seed-<s>``.
     """
     import shlex
 
-    words = [*train_options(meta), "--seeds", *map(str, seeds), "--timesteps", str(timesteps)]
+    words = [*options, "--seeds", *map(str, seeds), "--timesteps", str(timesteps)]
     return shlex.join(words + (["--out", str(out)] if out is not None else []))
 
 

@@ -78,6 +78,11 @@ def write_meta(run: Path, meta: dict[str, Any]) -> None:
     atomic_write(run / "training.json", lambda p: p.write_text(json.dumps(strict(meta), indent=1)))
 
 
+def as_recorded(value: Any) -> Any:
+    """``value`` as ``training.json`` holds it (tuples as lists): what settings are compared as."""
+    return json.loads(json.dumps(value))
+
+
 def budget_of(meta: dict[str, Any]) -> int:
     """The env steps a run was asked for (``lylatherm train --timesteps``), which a finished run
     overshoots by less than one rollout: its ``budget``, or for a run finished before that was
@@ -488,9 +493,6 @@ def differing_settings(meta: dict[str, Any], settings: dict[str, Any]) -> list[s
     algorithm, task, batch size, environment arguments and hyperparameters), as ``name: folder's
     value, settings' value`` lines; empty when the run is the one these settings train.
     """
-    def plain(value: Any) -> Any:  # as training.json holds it (tuples as lists)
-        return json.loads(json.dumps(value))
-
     ours = {"algo": settings.get("algo", "ppo"), "task": settings.get("task", "LyLATherm-v0"),
             "num_envs": settings.get("num_envs", 8), **{f"env_kwargs.{k}": v for k, v in
                                                          (settings.get("env_kwargs") or {}).items()},
@@ -500,8 +502,8 @@ def differing_settings(meta: dict[str, Any], settings: dict[str, Any]) -> list[s
               **{f"env_kwargs.{k}": v for k, v in meta["env_kwargs"].items()},
               **{f"hyperparameters.{k}": v for k, v in
                  {**HYPERPARAMETERS, **meta.get("hyperparameters", {})}.items()}}
-    return [f"{name}: {plain(theirs.get(name))!r} in the folder, {plain(ours.get(name))!r} here"
-            for name in sorted(set(ours) | set(theirs)) if plain(ours.get(name)) != plain(theirs.get(name))]
+    return [f"{name}: {as_recorded(theirs.get(name))!r} in the folder, {as_recorded(ours.get(name))!r} here"
+            for name in sorted(set(ours) | set(theirs)) if as_recorded(ours.get(name)) != as_recorded(theirs.get(name))]
 
 
 def measured_speed(runs: list[Path]) -> float | None:

@@ -180,16 +180,15 @@ def row_commands(runs: list[Path]) -> list[str]:
     """
     from lylatherm_env.learning.command import train_command, train_options
 
-    alike: dict[tuple[str, ...], list[tuple[Path, dict[str, Any]]]] = defaultdict(list)
+    alike: dict[tuple[tuple[str, ...], int], list[tuple[Path, int]]] = defaultdict(list)
     for run in runs:
         meta = read_meta(run)
-        alike[(*train_options(meta), str(budget_of(meta)))].append((run, meta))
+        alike[(tuple(train_options(meta)), budget_of(meta))].append((run, int(meta["seed"])))
     commands = []
-    for group in alike.values():
-        seeds = [int(meta["seed"]) for _, meta in group]
+    for (options, budget), group in alike.items():
         folders = {run.parent for run, _ in group}
-        seeded = len(folders) == 1 and all(run.name == f"seed-{s}" for (run, _), s in zip(group, seeds))
-        commands.append(train_command(group[0][1], sorted(seeds), budget_of(group[0][1]),
+        seeded = len(folders) == 1 and all(run.name == f"seed-{seed}" for run, seed in group)
+        commands.append(train_command(list(options), sorted(seed for _, seed in group), budget,
                                       folders.pop() if seeded else None))
     return commands
 
