@@ -10,8 +10,9 @@ seeds 0-9) and is scored by its deterministic policy's mean return on the tuning
 (20000.., never the held-out 10000..). Writes ``OUT/search.json`` and ``OUT/search.md`` with every
 combination's score and the best one (``train_flags``: the best combination as ``lylatherm
 train`` flags), and prints the ``lylatherm train --seeds`` line that trains the verdict's runs
-with it. Re-running resumes unfinished runs and skips finished ones; the scores
-are cached in each run folder.
+with it. Re-running resumes unfinished runs and skips finished ones (a grid grown by a value
+trains that value only); the scores are cached in each run folder. ``--dry-run`` trains nothing:
+it says what each combination would do and how many env steps are left.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import numpy as np
 from lylatherm_env.learning.command import overrides_from
 from lylatherm_env.learning.controllers import Policy
 from lylatherm_env.learning.episodes import run_episodes
-from lylatherm_env.learning.training import HYPERPARAMETERS, load, read_meta, train
+from lylatherm_env.learning.training import HYPERPARAMETERS, latest_checkpoint, load, read_meta, train
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json, write_json_atomically
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
@@ -56,6 +57,19 @@ def parse_grid(items: list[str]) -> dict[str, list[Any]]:
 def slug(combination: dict[str, Any]) -> str:
     """A folder name: ``learning_rate-0.0003_n_steps-128``."""
     return "_".join(f"{k}-{v:g}" if isinstance(v, float) else f"{k}-{v}" for k, v in combination.items())
+
+
+def steps_done(run: Path) -> int:
+    """The env steps a combination's run folder holds: all of them once it has finished, else its
+    latest checkpoint's (0 for none).
+    """
+    if not (run / "training.json").exists():
+        return 0
+    meta = read_meta(run)
+    if meta["status"] == "finished":
+        return int(meta["total_timesteps"])
+    latest = latest_checkpoint(run)
+    return latest[2] if latest is not None else 0
 
 
 def score(run: Path, seeds: list[int]) -> float:
@@ -88,6 +102,8 @@ def main() -> int:
                         help="engine fields on top of the task's, as lylatherm train --set (e.g. weight_noise=false: "
                              "the search for the runs trained on the gain)")
     parser.add_argument("--short", action="store_true", help="tiny runs on 0.5 s episodes (a smoke test)")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="train nothing: what each combination would do, and the env steps left")
     args = parser.parse_args()
     grid = parse_grid(args.grid)
     extra = {**({"t_f": 0.5} if args.short else {}), **overrides_from(args.overrides)}
@@ -96,6 +112,16 @@ def main() -> int:
     env_kwargs = task_kwargs(TASKS[args.task], extra)
     seeds = list(range(20_000, 20_000 + args.tuning_seeds))
     check_destination(args.out)
+    if args.dry_run:
+        left = 0
+        for values in itertools.product(*grid.values()):
+            run = args.out / slug(dict(zip(grid, values)))
+            done = steps_done(run)
+            left += max(args.timesteps - done, 0)
+            said = "done" if done >= args.timesteps else f"would train from {done:,} steps"
+            print(f"{run}: {said}", file=sys.stderr)
+        print(f"{args.out}: {left:,} env steps left", file=sys.stderr)
+        return 0
     rows = []
     try:
         for values in itertools.product(*grid.values()):

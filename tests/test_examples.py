@@ -171,10 +171,18 @@ def test_verdict_pipeline_short(tmp_path):
     """
     env = {**os.environ, "MPLBACKEND": "Agg", "SHORT": "1", "PARALLEL": "2", "RUNS": str(tmp_path / "runs"),
            "OUT": str(tmp_path / "results")}
+    runs = tmp_path / "runs"
+    # With a DEADLINE that SAC cannot make (at 1 env step/s), both lanes train their PPO runs and
+    # leave SAC, its searches and the verdict for the next start.
+    early = subprocess.run(["bash", str(ROOT / "scripts" / "verdict_runs.sh")], cwd=tmp_path, capture_output=True,
+                           text=True, timeout=1200, env={**env, "DEADLINE": "now + 30 seconds", "SAC_SPEED": "1"})
+    assert early.returncode == 0, early.stderr[-4000:]
+    assert early.stderr.count("left for the next start") == 3 and "no verdict yet" in early.stderr
+    assert not any(runs.glob("*sac*")) and not (tmp_path / "results").exists()
+    assert len(list(runs.glob("ppo-*/seed-*"))) == 16
     done = subprocess.run(["bash", str(ROOT / "scripts" / "verdict_runs.sh")], cwd=tmp_path, capture_output=True,
                           text=True, timeout=1200, env=env)
     assert done.returncode == 0, done.stderr[-4000:]
-    runs = tmp_path / "runs"
     assert sorted(p.name for p in runs.iterdir()) == [
         "ppo-LyLATherm-Changing-v0", "ppo-LyLATherm-Disturbed-v2", "ppo-LyLATherm-Noisy-v0", "ppo-LyLATherm-v0",
         "ppo-gain-LyLATherm-Changing-v0", "ppo-gain-LyLATherm-Disturbed-v2", "ppo-gain-LyLATherm-Noisy-v0",
@@ -199,6 +207,7 @@ def test_verdict_pipeline_short(tmp_path):
     assert "| LyLATherm-Changing-v0 | SAC | 2 / 2 |" in report  # SAC on the temperature against SAC on the gain
     assert "Temperature against gain, replayed" in report and "Temperature against gain, trained" in report
     assert (tmp_path / "results" / "verdict" / "learning_curves.png").exists()
+    assert (tmp_path / "results" / "verdict" / "k_t.png").exists()
     sac_gain = json.loads((runs / "search-sac-gain" / "search.json").read_text())["train_flags"]
     assert (f"- LyLATherm-Changing-v0 SAC (gain): `lylatherm train --task LyLATherm-Changing-v0 --algo sac "
             f"--num-envs 2 {sac_gain} --t-f 0.5 --control-interval 0.05 --set weight_noise=false --seeds 0 1 "
@@ -208,4 +217,4 @@ def test_verdict_pipeline_short(tmp_path):
                          text=True, timeout=600, env={**env, "DRY_RUN": "1"})
     assert dry.returncode == 0, dry.stderr[-4000:]
     assert dry.stderr.count("would skip") == 20 and "would start" not in dry.stderr and "would resume" not in dry.stderr
-    assert dry.stderr.count(": 0 of ") == 10 and "search-sac-gain: done, best --learning-rate" in dry.stderr
+    assert dry.stderr.count(": 0 of ") == 12 and f"{runs}/search-sac-gain: 0 env steps left" in dry.stderr

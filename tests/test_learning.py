@@ -472,7 +472,7 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     # The gain's runs have no noise to turn off; the comparison of the two sets of runs is the
     # difference of their run means, inside its bootstrap interval, and rliable's P(T > G).
     assert gain["noise_minus_no_noise"] is None
-    assert set(json.loads((gain_runs[0] / "verdict_episodes.json").read_text())) == {"key", "policy"}
+    assert set(json.loads((gain_runs[0] / "verdict_episodes.json").read_text())) == {"key", "policy", "k_t"}
     against = entry["temperature_against_gain"]["ppo"]
     assert against["runs"] == [2, 2]
     difference = against["return_difference"]
@@ -548,6 +548,29 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     assert not np.array_equal(np.asarray(on.trace_e), np.asarray(off.trace_e))
     cached = json.loads((runs[0] / "verdict_episodes.json").read_text())
     assert cached["noise off"]["return"] == off.metrics["return"]
+    # What the run applies: its kT per interval, the mean over the held-out seeds, in the cache
+    # and the report, beside the baselines' on the same intervals; and the figure of them.
+    k_t = np.asarray(on.trace_k_t)
+    assert cached["k_t"]["mean"] == pytest.approx(k_t.mean(axis=0).tolist(), rel=1e-15, abs=0)
+    assert cached["k_t"]["t"] == on.trace_t == entry["k_t_time"] and ppo["k_t"][0] == cached["k_t"]["mean"]
+    assert ppo["run_mean_k_t"][0] == pytest.approx(k_t.mean()) and 0 <= k_t.min()
+    from lylatherm_env.envs.vector import LyLAThermVectorEnv
+
+    assert k_t.max() <= LyLAThermVectorEnv(1, **meta["env_kwargs"]).task.k_t_max
+    assert list(entry["baseline_k_t"]) == [entry["best_constant"], entry["best_baseline"]]
+    assert all(len(trace) == len(entry["k_t_time"]) for trace in entry["baseline_k_t"].values())
+    assert "The kT each row applies" in markdown_text and (out / "k_t.png").stat().st_size > 10_000
+    # A cache from before the kT trajectories is recomputed, to the same metrics.
+    (runs[0] / "verdict_episodes.json").write_text(json.dumps({k: v for k, v in cached.items() if k != "k_t"}))
+    from lylatherm_env.learning.verdict import policy_episodes
+
+    again = policy_episodes(runs[0], held_out)
+    written = (runs[0] / "verdict_episodes.json").stat().st_mtime_ns
+    assert json.dumps(policy_episodes(runs[0], held_out)) == json.dumps(again)  # now read from the cache
+    assert (runs[0] / "verdict_episodes.json").stat().st_mtime_ns == written
+    assert again["k_t"] == cached["k_t"]
+    for metric, values in again["policy"].items():  # JSON keeps NaN as null
+        assert np.array_equal(values, np.array(cached["policy"][metric], float), equal_nan=True)
     noise = ppo["noise_minus_no_noise"]["return"]
     assert noise["n"] == 3 and np.isfinite(noise["mean"])
 

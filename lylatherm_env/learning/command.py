@@ -328,7 +328,7 @@ def _verdict(args: argparse.Namespace) -> int:
                      sweep_points=args.sweep_points, reps=args.reps, progress=not args.no_progress)
     write(report, args.out)
     print(markdown(report))
-    print(f"verdict written to {args.out}/ (verdict.md, verdict.json, verdict.png, learning_curves.png)")
+    print(f"verdict written to {args.out}/ (verdict.md, verdict.json, verdict.png, learning_curves.png, k_t.png)")
     return 0
 
 

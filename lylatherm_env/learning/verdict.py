@@ -25,8 +25,9 @@ its bootstrap interval), and the performance profile (the fraction of runs whose
 averaged over runs. Beside them, the runs' learning curves and whether they have flattened by
 the end of the budget (:mod:`lylatherm_env.learning.curves`), and the ``lylatherm train``
 command that trained each row's runs, with their budget (read back from their
-``training.json``). Writes ``verdict.md``, ``verdict.json``, ``verdict.png`` and
-``learning_curves.png``.
+``training.json``). Writes ``verdict.md``, ``verdict.json``, ``verdict.png``,
+``learning_curves.png`` and ``k_t.png``, the ``kT`` trajectory each run applies (its mean over the
+held-out seeds, interval by interval) beside the baselines': what the runs learned to do.
 
 **Temperature against gain.** Every run's policy is also replayed on the same seeds with its own
 actions and the weight noise off (``weight_noise=False``): the same ``kT`` trajectory, so the
@@ -46,6 +47,7 @@ its step count and the seeds), so a verdict over more runs re-evaluates only the
 from __future__ import annotations
 
 import json
+import math
 import textwrap
 import warnings
 from collections import defaultdict
@@ -124,8 +126,9 @@ def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> 
     weight noise off (``weight_noise=False``: the same ``kT`` trajectory, so the same Ito
     compensation gain, and no noise): ``{"policy": {metric: values}, "noise off": {...}}`` for
     :data:`NOISE_METRICS`. A run trained on the gain has no noise to turn off: only ``"policy"``.
-    Read from the run's cache when it holds these seeds at this step count, else run and cached
-    (written atomically).
+    Beside them ``"k_t"``: ``{"t": interval end times, "mean": the applied kT per interval, its
+    mean over the seeds}`` (the replay applies the same). Read from the run's cache when it holds
+    these seeds at this step count, else run and cached (written atomically).
     """
     meta = read_meta(run)
     kinds = ("policy",) if trained_on_the_gain(meta) else ("policy", "noise off")
@@ -135,9 +138,10 @@ def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> 
         try:
             saved = json.loads(cache.read_text())
             if saved.get("key") == key:
-                return {k: {m: [float(v) for v in saved[k][m]] for m in NOISE_METRICS} for k in kinds}
+                k_t = {"t": _floats(saved["k_t"]["t"]), "mean": _floats(saved["k_t"]["mean"])}
+                return {**{k: {m: _floats(saved[k][m]) for m in NOISE_METRICS} for k in kinds}, "k_t": k_t}
         except (ValueError, KeyError, TypeError):
-            pass  # a damaged cache is recomputed
+            pass  # a damaged cache, or one from before the kT trajectories, is recomputed
     model, normalize, meta = load(run)
     recorded = Recorded(Policy(f"policy ({meta['algo']})", model, normalize))
     runs = {"policy": run_episodes(recorded, meta["env_kwargs"], held_out, bar)}
@@ -145,8 +149,23 @@ def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> 
         runs["noise off"] = run_episodes(Replay("noise off", recorded, {"weight_noise": False}), meta["env_kwargs"],
                                          held_out, bar)
     result = {k: {m: [float(v) for v in e.metrics[m]] for m in NOISE_METRICS} for k, e in runs.items()}
+    result["k_t"] = {"t": list(runs["policy"].trace_t), "mean": mean_trace(runs["policy"].trace_k_t)}
     write_json_atomically(cache, {"key": key, **result})
     return result
+
+
+def _floats(values: list[float | None]) -> list[float]:
+    """Numbers read back from JSON, which keeps NaN (a metric of a diverged episode) as null."""
+    return [math.nan if v is None else float(v) for v in values]
+
+
+def mean_trace(traces: list[list[float]]) -> list[float]:
+    """The mean over seeds of per-interval traces (one row per seed; an episode that diverged
+    holds NaN after its end, which the mean leaves out).
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Mean of empty slice", category=RuntimeWarning)
+        return [float(v) for v in np.nanmean(np.asarray(traces, float), axis=0)]
 
 
 def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
@@ -229,7 +248,9 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                 "env_kwargs": env_kwargs, "best_constant": constant.name, "best_baseline": best.name,
                 "baseline_returns": {e.name: summarize(e.metrics["return"]).as_dict()
                                      for e in (constant, schedule, robust)},
-                "best_minus_constant": gap.as_dict(), "normalised": normalised, "scale": scale, "algorithms": {}}
+                "best_minus_constant": gap.as_dict(), "normalised": normalised, "scale": scale,
+                "k_t_time": list(constant.trace_t),
+                "baseline_k_t": {e.name: mean_trace(e.trace_k_t) for e in (constant, best)}, "algorithms": {}}
             for algo, algo_runs in algos.items():
                 episodes = [policy_episodes(run, held_out, bar) for run in algo_runs]
                 per_run = [np.asarray(e["policy"]["return"]) for e in episodes]
@@ -276,6 +297,8 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                              "high": float(interval["s"][1, 1])},
                     "probability_of_improvement": improvement, "paired_difference": paired,
                     "noise_minus_no_noise": noise,
+                    "k_t": [e["k_t"]["mean"] for e in episodes],
+                    "run_mean_k_t": [float(np.nanmean(e["k_t"]["mean"])) for e in episodes],
                     "learning_curve": learning_curves(algo_runs, budget, scale if normalised else None),
                     "profile": {"tau": PROFILE_TAUS.tolist(), "fraction": fraction["s"].tolist(),
                                 "low": band["s"][0].tolist(), "high": band["s"][1].tolist()}}
@@ -369,6 +392,13 @@ def markdown(report: dict[str, Any]) -> str:
             lines.append(f"| {task} | {_row(algo)} | {c['runs'][0]} / {c['runs'][1]} | "
                          f"{_interval(c['return_difference'])} | {_interval(c['score_difference'])}{unit} | "
                          f"{_interval(c['probability_of_improvement'], '.2f')} | {c['says']} |")
+    lines += ["", "The kT each row applies (each run's mean over the episode and the held-out seeds; mean over "
+              "runs [lowest run, highest run]; each baseline's in parentheses; `k_t.png` has the trajectories):", ""]
+    for task, entry in report["tasks"].items():
+        applied = [f"{_row(algo)} {np.mean(a['run_mean_k_t']):.3g} [{min(a['run_mean_k_t']):.3g}, "
+                   f"{max(a['run_mean_k_t']):.3g}]" for algo, a in entry["algorithms"].items() if "run_mean_k_t" in a]
+        baselines = [f"{name} ({np.nanmean(trace):.3g})" for name, trace in entry.get("baseline_k_t", {}).items()]
+        lines.append(f"- {task}: " + "; ".join(applied + baselines))
     lines += ["", "Each row's runs were trained with:", ""]
     for task, entry in report["tasks"].items():
         for algo, a in entry["algorithms"].items():
@@ -478,9 +508,46 @@ def curves_figure(report: dict[str, Any], path: Path) -> Path:
     return path
 
 
+def k_t_figure(report: dict[str, Any], path: Path) -> Path:
+    """What the runs learned to do: per task, the kT each run applies interval by interval (its
+    mean over the held-out seeds; thin lines the runs, one colour per row, thick their mean), with
+    the best constant kT and the best baseline's kT (its mean over the same seeds) in black.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    tasks = list(report["tasks"].items())
+    fig = Figure(figsize=(6.5 * min(len(tasks), 2), 3.4 * ((len(tasks) + 1) // 2)), dpi=110)
+    axes = np.atleast_1d(fig.subplots((len(tasks) + 1) // 2, min(len(tasks), 2), squeeze=False)).ravel()
+    for ax, (task, entry) in zip(axes, tasks):
+        t = np.asarray(entry["k_t_time"], float)
+        for i, (algo, a) in enumerate(entry["algorithms"].items()):
+            traces = np.asarray(a["k_t"], float)
+            for trace in traces:
+                ax.plot(t, trace, color=f"C{i}", lw=0.6, alpha=0.45)
+            ax.plot(t, np.mean(traces, axis=0), color=f"C{i}", lw=1.8, label=f"{_row(algo)}, {len(traces)} runs")
+        for (name, trace), style in zip(entry["baseline_k_t"].items(), ("--", ":")):
+            ax.plot(t, trace, color="k", lw=1.0, ls=style, label=name)
+        ax.set_title(task, fontsize=9)
+        ax.set_xlabel("time in the episode (s)")
+        ax.set_ylabel("applied kT")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+    for ax in axes[len(tasks):]:
+        ax.set_visible(False)
+    title = ("the kT each run applies, interval by interval, as its mean over the held-out seeds (thin lines: the "
+             "runs; thick: their mean); black: the best constant kT (dashed) and the best baseline (dotted)")
+    fig.suptitle(textwrap.fill(title, 100 * min(len(tasks), 2)), fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
 def write(report: dict[str, Any], out: Path) -> None:
-    """``verdict.md``, ``verdict.json``, ``verdict.png`` and ``learning_curves.png`` in ``out``,
-    renamed into place.
+    """``verdict.md``, ``verdict.json``, ``verdict.png``, ``learning_curves.png`` and ``k_t.png``
+    in ``out``, renamed into place.
     """
     check_destination(out)
     with atomic_directory(out) as work:
@@ -488,7 +555,9 @@ def write(report: dict[str, Any], out: Path) -> None:
         write_json(work / "verdict.json", report)
         figure(report, work / "verdict.png")
         curves_figure(report, work / "learning_curves.png")
+        k_t_figure(report, work / "k_t.png")
 
 
-__all__ = ["MissingRliableError", "curves_figure", "figure", "group_runs", "label_of", "markdown", "policy_episodes",
-           "row_commands", "task_env_kwargs", "temperature_against_gain", "trained_on_the_gain", "verdict", "write"]
+__all__ = ["MissingRliableError", "curves_figure", "figure", "group_runs", "k_t_figure", "label_of", "markdown",
+           "mean_trace", "policy_episodes", "row_commands", "task_env_kwargs", "temperature_against_gain",
+           "trained_on_the_gain", "verdict", "write"]
