@@ -558,7 +558,8 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
 
     assert k_t.max() <= LyLAThermVectorEnv(1, **meta["env_kwargs"]).task.k_t_max
     assert list(entry["baseline_k_t"]) == [entry["best_constant"], entry["best_baseline"]]
-    assert all(len(trace) == len(entry["k_t_time"]) for trace in entry["baseline_k_t"].values())
+    traces = [*entry["baseline_k_t"].values(), *ppo["k_t"], *gain["k_t"]]
+    assert all(len(trace) == len(entry["k_t_time"]) for trace in traces)  # on the task's intervals
     assert "The kT each row applies" in markdown_text and (out / "k_t.png").stat().st_size > 10_000
     # A cache from before the kT trajectories is recomputed, to the same metrics.
     (runs[0] / "verdict_episodes.json").write_text(json.dumps({k: v for k, v in cached.items() if k != "k_t"}))

@@ -159,6 +159,13 @@ def _floats(values: list[float | None]) -> list[float]:
     return [math.nan if v is None else float(v) for v in values]
 
 
+def _padded(trace: list[float], length: int) -> list[float]:
+    """A run's trace on the task's intervals: NaN after its last interval (its every episode
+    ended early), cut at ``length``.
+    """
+    return (list(trace) + [math.nan] * length)[:length]
+
+
 def mean_trace(traces: list[list[float]]) -> list[float]:
     """The mean over seeds of per-interval traces (one row per seed; an episode that diverged
     holds NaN after its end, which the mean leaves out).
@@ -297,7 +304,7 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                              "high": float(interval["s"][1, 1])},
                     "probability_of_improvement": improvement, "paired_difference": paired,
                     "noise_minus_no_noise": noise,
-                    "k_t": [e["k_t"]["mean"] for e in episodes],
+                    "k_t": [_padded(e["k_t"]["mean"], len(entry["k_t_time"])) for e in episodes],
                     "run_mean_k_t": [float(np.nanmean(e["k_t"]["mean"])) for e in episodes],
                     "learning_curve": learning_curves(algo_runs, budget, scale if normalised else None),
                     "profile": {"tau": PROFILE_TAUS.tolist(), "fraction": fraction["s"].tolist(),
@@ -474,14 +481,8 @@ def curves_figure(report: dict[str, Any], path: Path) -> Path:
     """The learning curves across runs, one panel per task, with the held-out returns of the best
     constant kT and the best baseline as lines (the training returns are the exploring policy's).
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.figure import Figure
-
     tasks = list(report["tasks"].items())
-    fig = Figure(figsize=(6.5 * min(len(tasks), 2), 3.6 * ((len(tasks) + 1) // 2)), dpi=110)
-    axes = np.atleast_1d(fig.subplots((len(tasks) + 1) // 2, min(len(tasks), 2), squeeze=False)).ravel()
+    fig, axes = _task_panels(len(tasks), 3.6)
     for ax, (task, entry) in zip(axes, tasks):
         shown = []  # what the y axis holds: the curves after the budget's first tenth, and the lines
         for i, (algo, a) in enumerate(entry["algorithms"].items()):
@@ -498,11 +499,30 @@ def curves_figure(report: dict[str, Any], path: Path) -> Path:
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
-    for ax in axes[len(tasks):]:
-        ax.set_visible(False)
     title = ("training return: the mean over runs with its 95% band, thin lines the runs (the y axis from the "
              "budget's first tenth on); black lines: the baselines' held-out returns")
-    fig.suptitle(textwrap.fill(title, 100 * min(len(tasks), 2)), fontsize=8)  # wrapped to the figure's width
+    return _save_panels(fig, axes, len(tasks), title, path)
+
+
+def _task_panels(count: int, height: float) -> tuple[Any, np.ndarray]:
+    """A figure of one panel per task, two a row, and its axes (flat)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    columns, rows = min(count, 2), (count + 1) // 2
+    fig = Figure(figsize=(6.5 * columns, height * rows), dpi=110)
+    return fig, np.atleast_1d(fig.subplots(rows, columns, squeeze=False)).ravel()
+
+
+def _save_panels(fig: Any, axes: np.ndarray, count: int, title: str, path: Path) -> Path:
+    """:func:`_task_panels`' figure with its unused panels hidden and ``title`` wrapped to its
+    width, saved to ``path``.
+    """
+    for ax in axes[count:]:
+        ax.set_visible(False)
+    fig.suptitle(textwrap.fill(title, 100 * min(count, 2)), fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
     return path
@@ -513,21 +533,15 @@ def k_t_figure(report: dict[str, Any], path: Path) -> Path:
     mean over the held-out seeds; thin lines the runs, one colour per row, thick their mean), with
     the best constant kT and the best baseline's kT (its mean over the same seeds) in black.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.figure import Figure
-
     tasks = list(report["tasks"].items())
-    fig = Figure(figsize=(6.5 * min(len(tasks), 2), 3.4 * ((len(tasks) + 1) // 2)), dpi=110)
-    axes = np.atleast_1d(fig.subplots((len(tasks) + 1) // 2, min(len(tasks), 2), squeeze=False)).ravel()
+    fig, axes = _task_panels(len(tasks), 3.4)
     for ax, (task, entry) in zip(axes, tasks):
         t = np.asarray(entry["k_t_time"], float)
         for i, (algo, a) in enumerate(entry["algorithms"].items()):
             traces = np.asarray(a["k_t"], float)
             for trace in traces:
                 ax.plot(t, trace, color=f"C{i}", lw=0.6, alpha=0.45)
-            ax.plot(t, np.mean(traces, axis=0), color=f"C{i}", lw=1.8, label=f"{_row(algo)}, {len(traces)} runs")
+            ax.plot(t, mean_trace(traces.tolist()), color=f"C{i}", lw=1.8, label=f"{_row(algo)}, {len(traces)} runs")
         for (name, trace), style in zip(entry["baseline_k_t"].items(), ("--", ":")):
             ax.plot(t, trace, color="k", lw=1.0, ls=style, label=name)
         ax.set_title(task, fontsize=9)
@@ -535,14 +549,9 @@ def k_t_figure(report: dict[str, Any], path: Path) -> Path:
         ax.set_ylabel("applied kT")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
-    for ax in axes[len(tasks):]:
-        ax.set_visible(False)
     title = ("the kT each run applies, interval by interval, as its mean over the held-out seeds (thin lines: the "
              "runs; thick: their mean); black: the best constant kT (dashed) and the best baseline (dotted)")
-    fig.suptitle(textwrap.fill(title, 100 * min(len(tasks), 2)), fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    return path
+    return _save_panels(fig, axes, len(tasks), title, path)
 
 
 def write(report: dict[str, Any], out: Path) -> None:
