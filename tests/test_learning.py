@@ -480,8 +480,17 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     assert difference["low"] <= difference["mean"] <= difference["high"]
     wins = np.mean([(t > g) + 0.5 * (t == g) for t in ppo["run_returns"] for g in gain["run_returns"]])
     assert against["probability_of_improvement"]["mean"] == pytest.approx(wins)
+    # The schedules alone: the temperature's runs replayed without the noise against the gain's.
+    assert gain["run_returns_noise_off"] is None
+    off = [np.mean(json.loads((r / "verdict_episodes.json").read_text())["noise off"]["return"]) for r in runs]
+    assert ppo["run_returns_noise_off"] == pytest.approx(off, rel=1e-15)
+    schedules = against["schedule_difference"]
+    assert schedules["mean"] == pytest.approx(np.mean(off) - np.mean(gain["run_returns"]))
+    assert schedules["low"] <= schedules["mean"] <= schedules["high"]
     markdown_text = (out / "verdict.md").read_text()
     assert "| LyLATherm-v0 | PPO (gain) | 2 |" in markdown_text and "Temperature against gain, trained" in markdown_text
+    cell = f"{schedules['mean']:.3g} [{schedules['low']:.3g}, {schedules['high']:.3g}]"
+    assert f"| {against['says']} | {cell} | {against['schedule_says']} |" in markdown_text
     # Each row names the command that trained its runs, with their budget: given again (a dry
     # run), it skips both, which it does only for folders of the same settings and budget.
     capsys.readouterr()

@@ -239,6 +239,7 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
     tuning = list(range(tuning_first_seed, tuning_first_seed + tuning_seeds))
     report: dict[str, Any] = {"held_out_seeds": held_out, "tuning_seeds": tuning, "reps": reps, "tasks": {}}
     rng = np.random.RandomState(0)
+    schedule_rng = np.random.RandomState(1)  # the schedules' difference (temperature_against_gain)
     with tqdm(desc="verdict", unit="step", disable=not progress) as bar:
         for task, algos in groups.items():
             env_kwargs = task_env_kwargs(read_meta(next(iter(algos.values()))[0]))
@@ -298,6 +299,8 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                     "commands": row_commands(algo_runs),
                     "timesteps": sorted({int(m["total_timesteps"]) for m in metas}),
                     "run_scores": scores[:, 0].tolist(), "run_returns": means[:, 0].tolist(),
+                    "run_returns_noise_off": None if noise is None else
+                    [float(np.mean(e["noise off"]["return"])) for e in episodes],
                     "iqm": {"mean": float(point["s"][0]), "low": float(interval["s"][0, 0]),
                             "high": float(interval["s"][1, 0])},
                     "mean": {"mean": float(point["s"][1]), "low": float(interval["s"][0, 1]),
@@ -311,33 +314,57 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
                                 "low": band["s"][0].tolist(), "high": band["s"][1].tolist()}}
             entry["temperature_against_gain"] = {
                 algo: temperature_against_gain(library, metrics, entry["algorithms"][algo],
-                                               entry["algorithms"][f"{algo}-gain"], scale, reps, rng)
+                                               entry["algorithms"][f"{algo}-gain"], scale, reps, rng, schedule_rng)
                 for algo in algos if f"{algo}-gain" in algos}
             report["tasks"][task] = entry
     return report
 
 
 def temperature_against_gain(library: Any, metrics: Any, temperature: dict[str, Any], gain: dict[str, Any],
-                             scale: float, reps: int, rng: np.random.RandomState) -> dict[str, Any]:
+                             scale: float, reps: int, rng: np.random.RandomState,
+                             schedule_rng: np.random.RandomState | None = None) -> dict[str, Any]:
     """The runs trained on the temperature against those trained on the gain (one algorithm):
     the difference of their run-mean held-out returns (and in score units) with a stratified
     bootstrap interval over both sets of runs, resampled independently, and the probability that
-    a temperature run beats a gain run (rliable).
+    a temperature run beats a gain run (rliable). With ``schedule_rng`` (its own stream, so the
+    other intervals keep their draws), also the schedules' difference: the temperature's runs
+    replayed without the noise against the gain's.
     """
     t = np.asarray(temperature["run_returns"], float)[:, None]
     g = np.asarray(gain["run_returns"], float)[:, None]
-    point, interval = _interval_estimates(library, {"d": [t, g]}, lambda x, y: np.array([x.mean() - y.mean()]),
-                                          reps=reps, random_state=rng)
+    difference = _difference_of_means(library, t, g, reps, rng)
     p, p_interval = _interval_estimates(library, {"p": [t, g]}, metrics.probability_of_improvement, reps=reps,
                                         random_state=rng)
-    difference, probability = ({"mean": float(np.ravel(a)[0]), "low": float(np.ravel(b)[0]),
-                                "high": float(np.ravel(b)[1])} for a, b in ((point["d"], interval["d"]),
-                                                                           (p["p"], p_interval["p"])))
-    return {"runs": [len(t), len(g)], "return_difference": difference,
-            "score_difference": {k: v / scale for k, v in difference.items()},
-            "probability_of_improvement": probability,
-            "says": "the temperature helps" if difference["low"] > 0 else
-                    "the temperature hurts" if difference["high"] < 0 else "no significant difference"}
+    probability = {"mean": float(np.ravel(p["p"])[0]), "low": float(np.ravel(p_interval["p"])[0]),
+                   "high": float(np.ravel(p_interval["p"])[1])}
+    result = {"runs": [len(t), len(g)], "return_difference": difference,
+              "score_difference": {k: v / scale for k, v in difference.items()},
+              "probability_of_improvement": probability, "says": _says(difference)}
+    if schedule_rng is not None and temperature.get("run_returns_noise_off") is not None:
+        # The schedules alone: the temperature's runs with their kT replayed without the noise
+        # against the gain's runs, both on the deterministic loop; what is left of the return
+        # difference is the noise's cost at evaluation (the replayed row).
+        t_off = np.asarray(temperature["run_returns_noise_off"], float)[:, None]
+        schedules = _difference_of_means(library, t_off, g, reps, schedule_rng)
+        result["schedule_difference"], result["schedule_says"] = schedules, _says(schedules)
+    return result
+
+
+def _difference_of_means(library: Any, x: np.ndarray, y: np.ndarray, reps: int,
+                         rng: np.random.RandomState) -> dict[str, float]:
+    """The difference of two sets of runs' means (one value a run, shape ``(runs, 1)``) with a
+    stratified bootstrap 95% interval, each set resampled independently (rliable).
+    """
+    point, interval = _interval_estimates(library, {"d": [x, y]}, lambda a, b: np.array([a.mean() - b.mean()]),
+                                          reps=reps, random_state=rng)
+    return {"mean": float(np.ravel(point["d"])[0]), "low": float(np.ravel(interval["d"])[0]),
+            "high": float(np.ravel(interval["d"])[1])}
+
+
+def _says(difference: dict[str, float]) -> str:
+    """The temperature against the gain, from a difference's 95% interval."""
+    return ("the temperature helps" if difference["low"] > 0 else
+            "the temperature hurts" if difference["high"] < 0 else "no significant difference")
 
 
 def _interval(entry: dict[str, float], number: str = ".3g") -> str:
@@ -393,12 +420,19 @@ def markdown(report: dict[str, Any]) -> str:
                   "on the gain (weight noise off), held-out mean return, stratified bootstrap 95% intervals over "
                   "both sets of runs (rliable):", "",
                   "| task | algorithm | runs (temperature / gain) | return difference | score difference | "
-                  "P(temperature run > gain run) | verdict |", "|---|---|---|---|---|---|---|"]
+                  "P(temperature run > gain run) | verdict | the schedules alone (noise off) | verdict |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for task, algo, c in trained:
             unit = "" if report["tasks"][task]["normalised"] else " (raw)"
+            schedules = (f"{_interval(c['schedule_difference'])} | {c['schedule_says']}" if "schedule_difference" in c
+                         else "- | -")
             lines.append(f"| {task} | {_row(algo)} | {c['runs'][0]} / {c['runs'][1]} | "
                          f"{_interval(c['return_difference'])} | {_interval(c['score_difference'])}{unit} | "
-                         f"{_interval(c['probability_of_improvement'], '.2f')} | {c['says']} |")
+                         f"{_interval(c['probability_of_improvement'], '.2f')} | {c['says']} | {schedules} |")
+        lines += ["", "The schedules alone: the temperature's runs with their own kT trajectories replayed without "
+                  "the weight noise, against the gain's runs (both on the deterministic loop; return difference, "
+                  "bootstrap over both sets of runs). The return difference is the schedules' plus the noise's "
+                  "cost at evaluation (the replayed table)."]
     lines += ["", "The kT each row applies (each run's mean over the episode and the held-out seeds; mean over "
               "runs [lowest run, highest run]; each baseline's in parentheses; `k_t.png` has the trajectories):", ""]
     for task, entry in report["tasks"].items():
