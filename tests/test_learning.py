@@ -585,6 +585,27 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     assert noise["n"] == 3 and np.isfinite(noise["mean"])
 
 
+def test_verdict_intervals_come_from_its_own_seed_and_leave_the_global_stream_alone():
+    pytest.importorskip("rliable")
+    from lylatherm_env.learning.verdict import _interval_estimates, _rliable
+
+    library, metrics = _rliable()
+    scores = {"s": np.random.RandomState(5).rand(5, 1)}
+    iqm = lambda s: np.array([metrics.aggregate_iqm(s)])  # noqa: E731
+    intervals = []
+    for global_seed in (1, 2):
+        np.random.seed(global_seed)
+        before = np.random.get_state()[1].copy()
+        _, interval = _interval_estimates(library, scores, iqm, reps=200, random_state=np.random.RandomState(0))
+        assert np.array_equal(np.random.get_state()[1], before)  # the caller's global stream as it was
+        intervals.append(interval["s"])
+    # rliable draws from the global generator: the same random_state gives the same interval
+    # whatever the global seed, and another random_state another interval.
+    assert np.array_equal(intervals[0], intervals[1])
+    _, other = _interval_estimates(library, scores, iqm, reps=200, random_state=np.random.RandomState(1))
+    assert not np.array_equal(other["s"], intervals[0])
+
+
 def test_train_seeds_on_ray_gives_the_local_runs(tmp_path):
     pytest.importorskip("ray")
     import ray

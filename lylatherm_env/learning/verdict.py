@@ -88,14 +88,23 @@ def _rliable() -> tuple[Any, Any]:
     return library, metrics
 
 
-def _interval_estimates(library: Any, *args: Any, **kwargs: Any) -> Any:
-    """The bootstrap estimates of rliable's ``get_interval_estimates``, without the FutureWarning
-    that arch (under rliable) raises about the seeded ``RandomState`` it is handed: arch still
-    takes it, and the draws are the same.
+def _interval_estimates(library: Any, *args: Any, random_state: np.random.RandomState, **kwargs: Any) -> Any:
+    """The bootstrap estimates of rliable's ``get_interval_estimates``, drawn from
+    ``random_state``. rliable (1.2) draws its bootstrap indices from NumPy's global generator
+    (``np.random.choice`` in its bootstraps' ``update_indices``), whatever ``random_state`` it is
+    handed, so the global generator is seeded from ``random_state`` for the call and put back
+    after it: the same verdict gives the same intervals, and the caller's global stream is left
+    as it was. Without the FutureWarning that arch (under rliable) raises about the seeded
+    ``RandomState``.
     """
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
-        return library.get_interval_estimates(*args, **kwargs)
+    saved = np.random.get_state()
+    np.random.seed(int(random_state.randint(2**31)))
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
+            return library.get_interval_estimates(*args, random_state=random_state, **kwargs)
+    finally:
+        np.random.set_state(saved)
 
 
 #: The metrics cached per run and compared with the weight noise off.
