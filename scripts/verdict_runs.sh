@@ -176,8 +176,10 @@ if [ "${PARALLEL:-1}" = 2 ] && [ "$DRY" = 0 ]; then
     family_runs &
     lane=$!
     # A failure or a stop of lane 2 stops lane 1 too (its run, then the lane); both resume on
-    # the next start. Ctrl-C stops both lanes at once; to stop a background pipeline, SIGTERM
-    # the runs too: pkill -TERM -f verdict_runs.sh; pkill -TERM -f "lylatherm train".
+    # the next start. Ctrl-C stops both lanes at once; to stop a background pipeline started
+    # with setsid, SIGTERM its process group, which holds its runs and nothing else:
+    # kill -TERM -- -"$(pgrep -o -f scripts/verdict_runs.sh)" (a pattern given to pkill may
+    # match another pipeline's processes, a test's among them).
     trap 'pkill -TERM -P "$lane" 2>/dev/null; kill -TERM "$lane" 2>/dev/null; rm -f "$DEFERRED"' EXIT
     other_runs
     wait "$lane"
