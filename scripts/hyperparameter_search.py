@@ -29,7 +29,7 @@ import numpy as np
 from lylatherm_env.learning.command import overrides_from
 from lylatherm_env.learning.controllers import Policy
 from lylatherm_env.learning.episodes import run_episodes
-from lylatherm_env.learning.training import HYPERPARAMETERS, latest_checkpoint, load, read_meta, train
+from lylatherm_env.learning.training import HYPERPARAMETERS, load, read_meta, steps_done, train
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json, write_json_atomically
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
@@ -57,19 +57,6 @@ def parse_grid(items: list[str]) -> dict[str, list[Any]]:
 def slug(combination: dict[str, Any]) -> str:
     """A folder name: ``learning_rate-0.0003_n_steps-128``."""
     return "_".join(f"{k}-{v:g}" if isinstance(v, float) else f"{k}-{v}" for k, v in combination.items())
-
-
-def steps_done(run: Path) -> int:
-    """The env steps a combination's run folder holds: all of them once it has finished, else its
-    latest checkpoint's (0 for none).
-    """
-    if not (run / "training.json").exists():
-        return 0
-    meta = read_meta(run)
-    if meta["status"] == "finished":
-        return int(meta["total_timesteps"])
-    latest = latest_checkpoint(run)
-    return latest[2] if latest is not None else 0
 
 
 def score(run: Path, seeds: list[int]) -> float:

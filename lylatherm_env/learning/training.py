@@ -529,15 +529,23 @@ def planned_step(run: Path, settings: dict[str, Any], force: bool) -> tuple[str,
     step = seed_step(run, settings, force)
     if step == "start":
         return f"would start: {budget:,} steps", budget
-    meta = read_meta(run)
     if step == "skip":
-        return f"finished at {meta['total_timesteps']:,} steps, would skip", 0
-    if meta["status"] == "finished":
-        done = int(meta["total_timesteps"])
-    else:
-        latest = latest_checkpoint(run)
-        done = latest[2] if latest is not None else 0
+        return f"finished at {read_meta(run)['total_timesteps']:,} steps, would skip", 0
+    done = steps_done(run)
     return f"would resume at {done:,} of {budget:,} steps ({done / budget:.0%})", max(budget - done, 0)
+
+
+def steps_done(run: Path) -> int:
+    """The env steps a run folder holds: all of them once it has finished, else its latest
+    checkpoint's (0 for none, or for no run at all).
+    """
+    if not (run / "training.json").exists():
+        return 0
+    meta = read_meta(run)
+    if meta["status"] == "finished":
+        return int(meta["total_timesteps"])
+    latest = latest_checkpoint(run)
+    return latest[2] if latest is not None else 0
 
 
 def train_seeds(out: Path | str, seeds: list[int], settings: dict[str, Any], force: bool = False,

@@ -538,10 +538,7 @@ def curves_figure(report: dict[str, Any], path: Path) -> Path:
         values = np.concatenate(shown)
         low, high = np.nanmin(values), np.nanmax(values)
         ax.set_ylim(low - 0.15 * (high - low + 1e-12), high + 0.15 * (high - low + 1e-12))
-        ax.set_title(task, fontsize=9)
-        ax.set_xlabel("env steps")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=6)
+        _label_panel(ax, task, "env steps")
     title = ("training return: the mean over runs with its 95% band, thin lines the runs (the y axis from the "
              "budget's first tenth on); black lines: the baselines' held-out returns")
     return _save_panels(fig, axes, len(tasks), title, path)
@@ -557,6 +554,14 @@ def _task_panels(count: int, height: float) -> tuple[Any, np.ndarray]:
     columns, rows = min(count, 2), (count + 1) // 2
     fig = Figure(figsize=(6.5 * columns, height * rows), dpi=110)
     return fig, np.atleast_1d(fig.subplots(rows, columns, squeeze=False)).ravel()
+
+
+def _label_panel(ax: Any, task: str, xlabel: str) -> None:
+    """A task's panel: its title, x label, grid and legend."""
+    ax.set_title(task, fontsize=9)
+    ax.set_xlabel(xlabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6)
 
 
 def _save_panels(fig: Any, axes: np.ndarray, count: int, title: str, path: Path) -> Path:
@@ -587,11 +592,8 @@ def k_t_figure(report: dict[str, Any], path: Path) -> Path:
             ax.plot(t, mean_trace(traces.tolist()), color=f"C{i}", lw=1.8, label=f"{_row(algo)}, {len(traces)} runs")
         for (name, trace), style in zip(entry["baseline_k_t"].items(), ("--", ":")):
             ax.plot(t, trace, color="k", lw=1.0, ls=style, label=name)
-        ax.set_title(task, fontsize=9)
-        ax.set_xlabel("time in the episode (s)")
+        _label_panel(ax, task, "time in the episode (s)")
         ax.set_ylabel("applied kT")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=6)
     title = ("the kT each run applies, interval by interval, as its mean over the held-out seeds (thin lines: the "
              "runs; thick: their mean); black: the best constant kT (dashed) and the best baseline (dotted)")
     return _save_panels(fig, axes, len(tasks), title, path)
