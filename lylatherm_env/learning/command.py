@@ -320,7 +320,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _verdict(args: argparse.Namespace) -> int:
-    from lylatherm_env.learning.verdict import markdown, verdict, write
+    from lylatherm_env.learning.verdict import verdict
+    from lylatherm_env.learning.verdict_report import markdown, write
     from lylatherm_env.outputs import check_destination
 
     check_destination(args.out)
