@@ -1,34 +1,35 @@
 #!/usr/bin/env bash
 # The training runs behind the RL verdict (docs/results.md, "The RL verdict across training
-# seeds"), in order, each step resumable: run it again to continue where it stopped (Ctrl-C or
-# SIGTERM stops it; finished runs are skipped, unfinished ones resumed from their checkpoints).
+# seeds"), each step resumable: run it again to continue where it stopped (Ctrl-C or SIGTERM
+# stops it; finished runs are skipped, unfinished ones resumed from their checkpoints).
 #
 #   bash scripts/verdict_runs.sh                 # RUNS=runs/verdict BUDGET=600000 by default
 #   RUNS=/data/verdict BUDGET=1200000 bash scripts/verdict_runs.sh   # a larger budget extends the runs
 #   SHORT=1 RUNS=/tmp/v OUT=/tmp/r bash scripts/verdict_runs.sh      # the whole pipeline, tiny (CI)
-#   PARALLEL=2 bash scripts/verdict_runs.sh      # two lanes of runs side by side (see below)
+#   PARALLEL=2 bash scripts/verdict_runs.sh      # two workers side by side (see below)
 #   DRY_RUN=1 bash scripts/verdict_runs.sh       # train nothing: what each step would do, and the steps left
 #   DEADLINE=15:15 PARALLEL=2 bash scripts/verdict_runs.sh   # SAC only where it finishes by then (below)
-#
-# DEADLINE (a time `date -d` reads): SAC keeps its replay buffer beside its checkpoints but out of
-# git (*.replay.npz, about 100 MB a run at 600,000 steps), so a SAC run stopped here and resumed
-# from the committed folders on another checkout goes on with an empty buffer. With DEADLINE set,
-# a SAC search or seed that would not finish by then at SAC_SPEED env steps/s (default 105, as
-# measured with both lanes busy) is left for the next start, and its lane goes on with its PPO runs.
-#
-# PARALLEL=2 trains two lanes side by side (PPO on the family's tasks and SAC on the gain in
-# one; the paper's task, PPO on the gain and SAC on the temperature in the other, about as long
-# at the speeds measured: PPO 170-230 env steps/s a lane, PPO on the gain 450-540, SAC 100-120):
-# on 2 cores each run keeps about 72% of a lone run's speed, so the whole takes about 1 / 1.44
-# of the time (docs/engine.md, "Threads for training"). The lanes write different run folders;
-# the verdict waits for both.
 #
 # 1. a small hyperparameter search per algorithm, on tuning seeds only (Changing-v0, whose
 #    structure the family shares); 2. PPO with 5 training seeds on every family task where a hand
 #    schedule beats or ties the best constant, SAC with 3 on one of them, the paper's task with 3
 #    (the sanity check), and each of them on the deterministic loop (weight_noise=false: kT as a
-#    gain only) with 3 per task; 3. the verdict over all of them with rliable, and the temperature against the gain,
-#    replayed and trained (lylatherm verdict).
+#    gain only) with 3 per task; 3. the verdict over all of them with rliable, and the temperature
+#    against the gain, replayed and trained (lylatherm verdict).
+#
+# The runs of step 2 are jobs of one seed each (SAC's searches are jobs too), taken in a fixed
+# order. PARALLEL=N starts N workers, each taking the first job nobody has taken whose search is
+# done, so the workers stay busy to the end, whatever is left (run folders are per seed, so two
+# seeds of a row may train side by side). On 2 cores each of two runs keeps about 72% of a lone
+# run's speed: two workers take about 1 / 1.44 of the time (docs/engine.md, "Threads for
+# training"). The verdict waits for every job.
+#
+# DEADLINE (a time `date -d` reads): SAC keeps its replay buffer beside its checkpoints but out of
+# git (*.replay.npz, about 100 MB a run at 600,000 steps), so a SAC run stopped here and resumed
+# from the committed folders on another checkout goes on with an empty buffer. With DEADLINE set,
+# a SAC search or seed that would not finish by then at SAC_SPEED env steps/s (default 140; two
+# workers busy measured 146-183 on 2 cores) is left for the next start, and its worker goes on
+# with the next job. A seed whose search is left waits with it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-runs/verdict}
@@ -100,41 +101,52 @@ flags() {
     python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["train_flags"])' "$RUNS/search-$1/search.json"
 }
 
+# The workers' shared state: which jobs are taken (claimed-I, made atomically by mkdir), which
+# searches are done or left for the next start (search-NAME.done, .deferred), and $DEFERRED.
+STATE=$(mktemp -d)
+DEFERRED=$STATE/deferred
+: > "$DEFERRED"
+trap 'rm -rf "$STATE"' EXIT
+
 # in_time STEPS WHAT: whether STEPS env steps of SAC finish before DEADLINE (always, without one);
 # what does not is noted in $DEFERRED, and the verdict waits for it.
-DEFERRED=$(mktemp)
-trap 'rm -f "$DEFERRED"' EXIT
 in_time() {
     [ -z "${DEADLINE:-}" ] && return 0
     local left need
     left=$(($(date -d "$DEADLINE" +%s) - $(date +%s)))
-    need=$(($1 / ${SAC_SPEED:-105}))
+    need=$(($1 / ${SAC_SPEED:-140}))
     [ "$need" -le "$left" ] && return 0
     echo "$2: about $((need / 60)) min of SAC, $((left / 60)) min before DEADLINE=$DEADLINE: left for the next start" |
         tee -a "$DEFERRED" >&2
     return 1
 }
 
-# sac_runs NAME: SAC's search (NAME sac, or sac-gain: trained on the gain, with its own search)
-# and its 3 seeds on Changing-v0, one seed at a time, each only if it finishes before DEADLINE.
-sac_runs() {
-    local name=$1 set=() hyper seed
+# sac_search NAME: SAC's search (NAME sac, or sac-gain: trained on the gain, with its own
+# search), only if it finishes before DEADLINE; marks it done or left for the next start.
+sac_search() {
+    search_command "$1" "${SAC_GRID[@]}"
+    if [ "$DRY" = 0 ] && ! in_time "$(steps_left "${SEARCH_COMMAND[@]}")" "$RUNS/search-$1"; then
+        touch "$STATE/search-$1.deferred"
+        return 0
+    fi
+    search "$1" "${SAC_GRID[@]}"
+    touch "$STATE/search-$1.done"
+}
+
+# sac_run NAME SEED: one SAC seed on Changing-v0 with its search's flags, only if it finishes
+# before DEADLINE (nothing, when its search was left for the next start).
+sac_run() {
+    local name=$1 seed=$2 set=() hyper
+    [ -e "$STATE/search-$name.deferred" ] && return 0
     if [ "${name%-gain}" != "$name" ]; then
         set=(--set weight_noise=false)
     fi
-    search_command "$name" "${SAC_GRID[@]}"
-    if [ "$DRY" = 0 ] && ! in_time "$(steps_left "${SEARCH_COMMAND[@]}")" "$RUNS/search-$name"; then
-        return 0
-    fi
-    search "$name" "${SAC_GRID[@]}"
     hyper=$(flags "$name" "${SAC_GRID[@]}")
-    for seed in "${THREE[@]}"; do
-        local run=(lylatherm train --task LyLATherm-Changing-v0 --algo sac $hyper "${set[@]}" --seeds "$seed"
-                   --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/$name-LyLATherm-Changing-v0")
-        if [ "$DRY" = 1 ] || in_time "$(steps_left "${run[@]}")" "$RUNS/$name-LyLATherm-Changing-v0/seed-$seed"; then
-            "${run[@]}"
-        fi
-    done
+    local run=(lylatherm train --task LyLATherm-Changing-v0 --algo sac $hyper "${set[@]}" --seeds "$seed"
+               --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/$name-LyLATherm-Changing-v0")
+    if [ "$DRY" = 1 ] || in_time "$(steps_left "${run[@]}")" "$RUNS/$name-LyLATherm-Changing-v0/seed-$seed"; then
+        "${run[@]}"
+    fi
 }
 
 # PPO's grid reaches 3e-3: in an earlier search the best of 1e-4, 3e-4 and 1e-3 was the largest.
@@ -143,50 +155,89 @@ PPO=$(flags ppo "${PPO_GRID[@]}")
 search ppo-gain "${PPO_GRID[@]}"
 PPO_GAIN=$(flags ppo-gain "${PPO_GRID[@]}")
 
-# gain_runs TASK: PPO trained on the gain alone (weight_noise=false: no Wiener increments to
-# draw, so these run faster), with 3 seeds and the gain's own search's flags.
-gain_runs() {
-    lylatherm train --task "$1" --algo ppo $PPO_GAIN --set weight_noise=false --seeds "${THREE[@]}" \
-        --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/ppo-gain-$1"
+# ppo_run NAME TASK SEED: one PPO seed, NAME ppo (on the temperature) or ppo-gain (on the gain
+# alone, weight_noise=false: no Wiener increments to draw, so these run faster), with its own
+# search's flags.
+ppo_run() {
+    local name=$1 task=$2 seed=$3 hyper=$PPO set=()
+    if [ "$name" = ppo-gain ]; then
+        hyper=$PPO_GAIN set=(--set weight_noise=false)
+    fi
+    lylatherm train --task "$task" --algo ppo $hyper "${set[@]}" --seeds "$seed" --timesteps "$BUDGET" "${KEEP[@]}" \
+        "${TRAIN[@]}" --out "$RUNS/$name-$task"
 }
 
-# Lane 1: PPO with 5 seeds on every family task, then SAC's search and runs on the gain (on
-# Changing-v0, with its own search).
-family_runs() {
-    for task in "${FAMILY[@]}"; do
-        lylatherm train --task "$task" --algo ppo $PPO --seeds "${FIVE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
-            "${TRAIN[@]}" --out "$RUNS/ppo-$task"
+# The jobs in the order they are taken: PPO on the family's tasks, the paper's task, PPO on the
+# gain on Changing-v0 and Noisy-v0, SAC on the temperature (its search, then its seeds), SAC's
+# search on the gain, PPO on the gain on Disturbed-v2 and the paper's task, SAC on the gain.
+JOBS=()
+for task in "${FAMILY[@]}"; do
+    for seed in "${FIVE[@]}"; do JOBS+=("ppo_run ppo $task $seed"); done
+done
+for seed in "${THREE[@]}"; do JOBS+=("ppo_run ppo LyLATherm-v0 $seed"); done
+for task in LyLATherm-Changing-v0 LyLATherm-Noisy-v0; do
+    for seed in "${THREE[@]}"; do JOBS+=("ppo_run ppo-gain $task $seed"); done
+done
+JOBS+=("sac_search sac")
+for seed in "${THREE[@]}"; do JOBS+=("sac_run sac $seed"); done
+JOBS+=("sac_search sac-gain")
+for task in LyLATherm-Disturbed-v2 LyLATherm-v0; do
+    for seed in "${THREE[@]}"; do JOBS+=("ppo_run ppo-gain $task $seed"); done
+done
+for seed in "${THREE[@]}"; do JOBS+=("sac_run sac-gain $seed"); done
+
+# ready JOB...: whether a job can start now: a SAC seed once its search is done or left.
+ready() {
+    [ "$1" != sac_run ] || [ -e "$STATE/search-$2.done" ] || [ -e "$STATE/search-$2.deferred" ]
+}
+
+# worker ID: takes the first job not yet taken that is ready, runs it, and starts over; waits
+# while the jobs left wait for a search another worker runs; returns when every job is taken.
+worker() {
+    local i waiting
+    while :; do
+        waiting=0
+        for i in "${!JOBS[@]}"; do
+            [ -d "$STATE/claimed-$i" ] && continue
+            # shellcheck disable=SC2086  # a job is a function and its words
+            if ! ready ${JOBS[$i]}; then
+                waiting=1
+                continue
+            fi
+            mkdir "$STATE/claimed-$i" 2>/dev/null || continue
+            [ "${PARALLEL:-1}" -gt 1 ] && echo "[worker $1] ${JOBS[$i]}" >&2
+            ${JOBS[$i]}
+            continue 2
+        done
+        [ "$waiting" = 0 ] && return 0
+        sleep 5
     done
-    sac_runs sac-gain
 }
 
-# Lane 2: the paper's task, PPO on the gain on Changing-v0 and Noisy-v0, SAC's search and runs on
-# the temperature, then PPO on the gain on Disturbed-v2 and the paper's task.
-other_runs() {
-    lylatherm train --task LyLATherm-v0 --algo ppo $PPO --seeds "${THREE[@]}" --timesteps "$BUDGET" "${KEEP[@]}" \
-        "${TRAIN[@]}" --out "$RUNS/ppo-LyLATherm-v0"
-    gain_runs LyLATherm-Changing-v0
-    gain_runs LyLATherm-Noisy-v0
-    sac_runs sac
-    gain_runs LyLATherm-Disturbed-v2
-    gain_runs LyLATherm-v0
-}
-
-if [ "${PARALLEL:-1}" = 2 ] && [ "$DRY" = 0 ]; then
-    family_runs &
-    lane=$!
-    # A failure or a stop of lane 2 stops lane 1 too (its run, then the lane); both resume on
-    # the next start. Ctrl-C stops both lanes at once; to stop a background pipeline started
-    # with setsid, SIGTERM its process group, which holds its runs and nothing else:
+if [ "${PARALLEL:-1}" -gt 1 ] && [ "$DRY" = 0 ]; then
+    WORKERS=()
+    for id in $(seq "$PARALLEL"); do
+        worker "$id" &
+        WORKERS+=($!)
+    done
+    # A failure of one worker stops the others (their runs, then them); every run resumes on the
+    # next start. Ctrl-C stops them all at once; to stop a background pipeline started with
+    # setsid, SIGTERM its process group, which holds its runs and nothing else:
     # kill -TERM -- -"$(pgrep -o -f scripts/verdict_runs.sh)" (a pattern given to pkill may
     # match another pipeline's processes, a test's among them).
-    trap 'pkill -TERM -P "$lane" 2>/dev/null; kill -TERM "$lane" 2>/dev/null; rm -f "$DEFERRED"' EXIT
-    other_runs
-    wait "$lane"
-    trap 'rm -f "$DEFERRED"' EXIT
+    stop_workers() {
+        for pid in "${WORKERS[@]}"; do
+            pkill -TERM -P "$pid" 2>/dev/null || true
+            kill -TERM "$pid" 2>/dev/null || true
+        done
+    }
+    trap 'stop_workers; rm -rf "$STATE"' EXIT
+    for _ in "${WORKERS[@]}"; do
+        wait -n
+    done
+    trap 'rm -rf "$STATE"' EXIT
 else
-    family_runs
-    other_runs
+    worker 1
 fi
 
 if [ "$DRY" = 1 ]; then

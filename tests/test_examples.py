@@ -165,15 +165,15 @@ def test_noise_regimes_short(tmp_path):
 
 
 def test_verdict_pipeline_short(tmp_path):
-    """``scripts/verdict_runs.sh`` end to end on tiny runs, its two lanes side by side
+    """``scripts/verdict_runs.sh`` end to end on tiny runs, two workers side by side
     (``PARALLEL=2``): both searches, every training step and the verdict (a step that fails,
     such as its reading of a search's flags, fails here).
     """
     env = {**os.environ, "MPLBACKEND": "Agg", "SHORT": "1", "PARALLEL": "2", "RUNS": str(tmp_path / "runs"),
            "OUT": str(tmp_path / "results")}
     runs = tmp_path / "runs"
-    # With a DEADLINE that SAC cannot make (at 1 env step/s), both lanes train their PPO runs and
-    # leave SAC, its searches and the verdict for the next start.
+    # With a DEADLINE that SAC cannot make (at 1 env step/s), the workers train every PPO run and
+    # leave SAC, its searches (and with them their seeds) and the verdict for the next start.
     early = subprocess.run(["bash", str(ROOT / "scripts" / "verdict_runs.sh")], cwd=tmp_path, capture_output=True,
                            text=True, timeout=1200, env={**env, "DEADLINE": "now + 30 seconds", "SAC_SPEED": "1"})
     assert early.returncode == 0, early.stderr[-4000:]
@@ -217,4 +217,4 @@ def test_verdict_pipeline_short(tmp_path):
                          text=True, timeout=600, env={**env, "DRY_RUN": "1"})
     assert dry.returncode == 0, dry.stderr[-4000:]
     assert dry.stderr.count("would skip") == 20 and "would start" not in dry.stderr and "would resume" not in dry.stderr
-    assert dry.stderr.count(": 0 of ") == 12 and f"{runs}/search-sac-gain: 0 env steps left" in dry.stderr
+    assert dry.stderr.count(": 0 of ") == 20 and f"{runs}/search-sac-gain: 0 env steps left" in dry.stderr
