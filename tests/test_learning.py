@@ -435,6 +435,10 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     # ... and how long that takes at the speed the finished runs of the folder measured.
     speed = float(np.median([read_meta(r)["env_steps_per_s"] for r in runs]))
     assert f"h at the {speed:,.0f} env steps/s its finished runs measured" in said
+    # A dry run of a seed not yet started goes by the folder's finished runs too.
+    assert main([*dry[:2], "5", *dry[5:]]) == 0
+    said = capsys.readouterr().err
+    assert "seed-5: would start: 256 steps" in said and f"h at the {speed:,.0f} env steps/s" in said
     assert not (tmp_path / "runs" / "seed-5").exists() and (runs[0] / "training.json").read_bytes() == before
     with pytest.raises(SystemExit) as exit_info:
         main(["train", "--out", str(tmp_path / "one"), "--dry-run"])

@@ -509,7 +509,7 @@ def differing_settings(meta: dict[str, Any], settings: dict[str, Any]) -> list[s
 def measured_speed(runs: list[Path]) -> float | None:
     """The median training speed (env steps/s, from ``training.json``) of the finished runs among
     ``runs``, or None when none has finished: what a dry run's time estimate goes by (the speed
-    of a machine as loaded as when they trained).
+    of a machine as loaded as when they trained). Folders without a run are left out.
     """
     speeds = []
     for run in runs:
@@ -591,7 +591,9 @@ def train_seeds(out: Path | str, seeds: list[int], settings: dict[str, Any], for
             line, steps = planned_step(run, settings, force)
             left += steps
             print(f"{run}: {line}", file=sys.stderr, flush=True)
-        speed = measured_speed(runs)
+        # The folder's finished runs measure the speed, the seeds asked for or not (they share
+        # their settings), so a dry run of one seed has an estimate too.
+        speed = measured_speed(sorted(out.glob("seed-*")))
         estimate = (f", about {left / speed / 3600:.1f} h at the {speed:,.0f} env steps/s its finished runs "
                     "measured" if left and speed else "")
         print(f"{out}: {left:,} of {len(runs) * int(settings['total_timesteps']):,} env steps left{estimate}",
