@@ -60,18 +60,26 @@ if [ "${DRY_RUN:-0}" = 1 ]; then
     DRY=1 TRAIN+=(--dry-run)
 fi
 
+# noise_flags NAME: the flags of a row's runs and search for their loop, as the array
+# NOISE_FLAGS: none for an algorithm (the temperature), --set weight_noise=false for one with
+# -gain (trained on the gain alone: the deterministic loop).
+noise_flags() {
+    NOISE_FLAGS=()
+    if [ "${1%-gain}" != "$1" ]; then
+        NOISE_FLAGS=(--set weight_noise=false)
+    fi
+}
+
 # search_command NAME GRID...: the hyperparameter search on Changing-v0's tuning seeds
 # (resumable, into search-NAME), as the array SEARCH_COMMAND. NAME is an algorithm, or an
-# algorithm with -gain: the search for its runs trained on the gain (weight_noise=false), tuned
-# as carefully as the temperature's.
+# algorithm with -gain: the search for its runs trained on the gain, tuned as carefully as the
+# temperature's.
 search_command() {
-    local name=$1 set=()
+    local name=$1
     shift
-    if [ "${name%-gain}" != "$name" ]; then
-        set=(--set weight_noise=false)
-    fi
+    noise_flags "$name"
     SEARCH_COMMAND=(python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo "${name%-gain}"
-                    "${SEARCH[@]}" --grid "$@" "${set[@]}" --out "$RUNS/search-$name")
+                    "${SEARCH[@]}" --grid "$@" "${NOISE_FLAGS[@]}" --out "$RUNS/search-$name")
 }
 
 # steps_left COMMAND...: the env steps the command's dry run says are left (lylatherm train
@@ -136,13 +144,11 @@ sac_search() {
 # sac_run NAME SEED: one SAC seed on Changing-v0 with its search's flags, only if it finishes
 # before DEADLINE (nothing, when its search was left for the next start).
 sac_run() {
-    local name=$1 seed=$2 set=() hyper
+    local name=$1 seed=$2 hyper
     [ -e "$STATE/search-$name.deferred" ] && return 0
-    if [ "${name%-gain}" != "$name" ]; then
-        set=(--set weight_noise=false)
-    fi
     hyper=$(flags "$name" "${SAC_GRID[@]}")
-    local run=(lylatherm train --task LyLATherm-Changing-v0 --algo sac $hyper "${set[@]}" --seeds "$seed"
+    noise_flags "$name"
+    local run=(lylatherm train --task LyLATherm-Changing-v0 --algo sac $hyper "${NOISE_FLAGS[@]}" --seeds "$seed"
                --timesteps "$BUDGET" "${KEEP[@]}" "${TRAIN[@]}" --out "$RUNS/$name-LyLATherm-Changing-v0")
     if [ "$DRY" = 1 ] || in_time "$(steps_left "${run[@]}")" "$RUNS/$name-LyLATherm-Changing-v0/seed-$seed"; then
         "${run[@]}"
@@ -159,11 +165,12 @@ PPO_GAIN=$(flags ppo-gain "${PPO_GRID[@]}")
 # alone, weight_noise=false: no Wiener increments to draw, so these run faster), with its own
 # search's flags.
 ppo_run() {
-    local name=$1 task=$2 seed=$3 hyper=$PPO set=()
+    local name=$1 task=$2 seed=$3 hyper=$PPO
     if [ "$name" = ppo-gain ]; then
-        hyper=$PPO_GAIN set=(--set weight_noise=false)
+        hyper=$PPO_GAIN
     fi
-    lylatherm train --task "$task" --algo ppo $hyper "${set[@]}" --seeds "$seed" --timesteps "$BUDGET" "${KEEP[@]}" \
+    noise_flags "$name"
+    lylatherm train --task "$task" --algo ppo $hyper "${NOISE_FLAGS[@]}" --seeds "$seed" --timesteps "$BUDGET" "${KEEP[@]}" \
         "${TRAIN[@]}" --out "$RUNS/$name-$task"
 }
 
