@@ -175,8 +175,10 @@ ppo_run() {
 }
 
 # The jobs in the order they are taken: PPO on the family's tasks, the paper's task, PPO on the
-# gain on Changing-v0 and Noisy-v0, SAC on the temperature (its search, then its seeds), SAC's
-# search on the gain, PPO on the gain on Disturbed-v2 and the paper's task, SAC on the gain.
+# gain on Changing-v0 and Noisy-v0, SAC on the temperature (its search, then its seeds), SAC on
+# the gain (its search, then its seeds), PPO on the gain on Disturbed-v2 and the paper's task.
+# SAC's seeds go before the PPO left: a SAC run should finish on the machine that holds its
+# replay buffer (DEADLINE), while a PPO run resumes anywhere from its committed checkpoints.
 JOBS=()
 for task in "${FAMILY[@]}"; do
     for seed in "${FIVE[@]}"; do JOBS+=("ppo_run ppo $task $seed"); done
@@ -188,10 +190,10 @@ done
 JOBS+=("sac_search sac")
 for seed in "${THREE[@]}"; do JOBS+=("sac_run sac $seed"); done
 JOBS+=("sac_search sac-gain")
+for seed in "${THREE[@]}"; do JOBS+=("sac_run sac-gain $seed"); done
 for task in LyLATherm-Disturbed-v2 LyLATherm-v0; do
     for seed in "${THREE[@]}"; do JOBS+=("ppo_run ppo-gain $task $seed"); done
 done
-for seed in "${THREE[@]}"; do JOBS+=("sac_run sac-gain $seed"); done
 
 # ready JOB...: whether a job can start now: a SAC seed once its search is done or left.
 ready() {
