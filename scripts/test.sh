@@ -2,7 +2,7 @@
 # Every test of the project: the Rust formatting and lints, the Rust core (cargo test), then the
 # package built and installed with its test extras, lint and type checks, its type stubs checked
 # against the compiled module, the docs site built strictly, pytest (with the examples in their
-# short mode), and the packaging smoke test (scripts/package_smoke.sh).
+# short mode), and the packaging smoke test (scripts/tools/package_smoke.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -36,4 +36,4 @@ echo "== pytest"
 pytest "$root/tests" --rootdir "$root" -c "$root/pyproject.toml" -p no:cacheprovider
 
 echo "== packaging: sdist, wheel, a wheel from the sdist, the wheel in a fresh venv"
-bash "$root/scripts/package_smoke.sh"
+bash "$root/scripts/tools/package_smoke.sh"

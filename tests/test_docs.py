@@ -1,7 +1,7 @@
-"""The documentation: the generated task pages are current, and every relative link of the
-README, the changelog and the docs pages names a file that exists and, for a Markdown page, a
-heading it has (the docs site's own build, ``mkdocs build --strict`` in ``scripts/test.sh``,
-checks the site's links and anchors again)."""
+"""The documentation: the generated task pages are current; every relative link of the README,
+the changelog, ``scripts/README.md``, ``runs/README.md`` and the docs pages names a file that
+exists and, for a Markdown page, a heading it has (the docs site's own build, ``mkdocs build
+--strict`` in ``scripts/test.sh``, checks the site's links and anchors again)."""
 
 import os
 import re
@@ -34,11 +34,12 @@ def anchors(page: Path) -> set[str]:
 
 
 def documents() -> list[Path]:
-    return [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    return [ROOT / "README.md", ROOT / "CHANGELOG.md", ROOT / "scripts" / "README.md", ROOT / "runs" / "README.md",
+            *sorted((ROOT / "docs").rglob("*.md"))]
 
 
 def test_the_generated_task_pages_are_up_to_date():
-    check = subprocess.run([sys.executable, str(ROOT / "scripts" / "generate_docs.py"), "--check"],
+    check = subprocess.run([sys.executable, str(ROOT / "scripts" / "tools" / "generate_docs.py"), "--check"],
                            capture_output=True, text=True, cwd="/")
     assert check.returncode == 0, check.stderr
 

@@ -91,9 +91,9 @@ def test_neighbouring_slots_and_lanes_are_uncorrelated(draws):
 
 
 def test_the_lanes_ziggurat_table_is_the_generators_output():
-    """The checked-in 1024-layer table is what ``scripts/generate_ziggurat_table.py`` computes
+    """The checked-in 1024-layer table is what ``scripts/tools/generate_ziggurat_table.py`` computes
     (mpmath at 60 digits); its properties are checked by the Rust tests."""
-    script = Path(__file__).resolve().parents[1] / "scripts" / "generate_ziggurat_table.py"
+    script = Path(__file__).resolve().parents[1] / "scripts" / "tools" / "generate_ziggurat_table.py"
     subprocess.run([sys.executable, str(script), "--check"], check=True)
 
 

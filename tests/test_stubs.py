@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_the_generated_stub_blocks_are_up_to_date():
-    check = subprocess.run([sys.executable, str(ROOT / "scripts" / "generate_stubs.py"), "--check"],
+    check = subprocess.run([sys.executable, str(ROOT / "scripts" / "tools" / "generate_stubs.py"), "--check"],
                            capture_output=True, text=True, cwd="/")
     assert check.returncode == 0, check.stderr
 

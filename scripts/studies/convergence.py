@@ -1,8 +1,8 @@
 """Strong convergence of the Euler-Maruyama loop: the error of x and theta at time T against a
 fine-step reference on the same Brownian path, for a ladder of steps, and the order it implies.
 
-    python3 scripts/convergence.py            # T = 1 s, dt = 1e-3 .. 1.25e-5, 4 paths (a few minutes)
-    python3 scripts/convergence.py --short    # T = 0.05 s, 4 steps, 2 paths: the CI mode (seconds)
+    python3 scripts/studies/convergence.py            # T = 1 s, dt = 1e-3 .. 1.25e-5, 4 paths (a few minutes)
+    python3 scripts/studies/convergence.py --short    # T = 0.05 s, 4 steps, 2 paths: the CI mode (seconds)
 
 For each path a fine Wiener path is drawn once (NumPy, its own seed) at the reference step; the
 increments of a coarser step are the sums of the fine increments it spans, so every step size

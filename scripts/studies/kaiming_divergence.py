@@ -1,7 +1,8 @@
 """How often a Kaiming draw makes the paper preset's S1 (or another case) diverge in its initial
 transient, with the fixed step and with the adaptive step (``adaptive_substeps``).
 
-    python3 scripts/kaiming_divergence.py [--seeds 1000] [--case S1] [--depth 12]
+    python3 scripts/studies/kaiming_divergence.py [--seeds 1000] [--case S1] [--depth 12]
+    python3 scripts/studies/kaiming_divergence.py --short    # 200 draws (CI, seconds)
 
 Runs the case for the first 10 ms (divergence, when it happens, comes within about 5 ms) under
 seeds 0..N-1 at dt = 1e-4 and dt = 1e-5, each with the fixed step and with the adaptive step,
@@ -28,12 +29,21 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return centre - half, centre + half
 
 
-def main() -> None:
+#: ``--short``: the Kaiming draws of the CI mode.
+SHORT_SEEDS = 200
+
+
+def main(argv: list[str] | None = None) -> dict[tuple[float, int], set[int]]:
+    """Parse the arguments, run the study, print it; returns the diverged seeds per
+    ``(dt, adaptive_substeps)``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=1000, help="Kaiming draws (seeds 0..N-1)")
+    parser.add_argument("--short", action="store_true", help=f"the CI mode: {SHORT_SEEDS} draws")
     parser.add_argument("--case", default="S1", choices=L.CASES, help="the paper's case (default S1)")
     parser.add_argument("--depth", type=int, default=12, help="adaptive_substeps of the adaptive runs")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    if args.short:
+        args.seeds = SHORT_SEEDS
     diverged: dict[tuple[float, int], set[int]] = {}
     for dt in (1e-4, 1e-5):
         for depth in (0, args.depth):
@@ -66,6 +76,7 @@ def main() -> None:
     gone = len(diverged[1e-4, 0] - diverged[1e-5, 0])
     print(f"{gone} of the {len(diverged[1e-4, 0])} draws that diverge at dt = 1e-4 survive at dt = 1e-5 "
           f"with the fixed step")
+    return diverged
 
 
 if __name__ == "__main__":

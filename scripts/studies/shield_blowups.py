@@ -1,6 +1,6 @@
 """Where the approximation blow-ups of the shielded policies come from (issue 28, item 5).
 
-The constrained comparison (``scripts/constrained_study.py``) saw PPO behind the shield blow the
+The constrained comparison (``scripts/studies/constrained.py``) saw PPO behind the shield blow the
 approximation up (episode RMS of ``|f - Phi|`` above the certificate's approximation limit) in a
 few held-out episodes of ``LyLATherm-Disturbed-v1``, which the best constant kT never does. This
 script isolates them: it runs each trained policy on the held-out seeds with its actions
@@ -16,7 +16,8 @@ recorded, then replays exactly those kT trajectories, seed by seed, under one ch
   by its third (the policy asks kT = 0 at the start of some episodes);
 - ``kT = 0``: no temperature at all (the controller's gain alone).
 
-    python scripts/shield_blowups.py /work/runs/constrained/ppo-shield-s* --out results/shield_blowups
+    python scripts/studies/shield_blowups.py /work/runs/constrained/ppo-shield-s* --out results/shield_blowups
+    python scripts/studies/shield_blowups.py --short   # a committed shielded run, 2 seeds (CI)
 
 It writes ``shield_blowups.json``, ``shield_blowups.md`` and the figure ``shield_blowups.png`` (the
 applied kT of each blown-up episode) atomically into ``--out``.
@@ -134,14 +135,28 @@ def figure(results: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
+#: ``--short``: a committed run behind the shield (``shield="clip"``, the task's default) with
+#: saturation and the augmented anti-windup, and its held-out seeds.
+SHORT_RUN = Path(__file__).resolve().parents[2] / "runs" / "verdict" / "ppo-LyLATherm-Disturbed-v2" / "seed-0"
+SHORT_HELD_OUT = 2
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse the arguments, run the study, write the results."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("runs", nargs="+", type=Path, help="run folders of shielded policies (lylatherm train)")
+    parser.add_argument("runs", nargs="*", type=Path, help="run folders of shielded policies (lylatherm train)")
+    parser.add_argument("--short", action="store_true",
+                        help=f"the CI mode: {SHORT_HELD_OUT} held-out seeds of runs/verdict's Disturbed-v2 seed 0 "
+                             "unless runs are given")
     parser.add_argument("--first-seed", type=int, default=10_000, help="first held-out seed (default 10000)")
     parser.add_argument("--held-out", type=int, default=32, help="held-out seeds per run (default 32)")
     parser.add_argument("--out", type=Path, default=Path("results/shield_blowups"), help="output folder")
     args = parser.parse_args(argv)
+    if args.short:
+        args.held_out = SHORT_HELD_OUT
+        args.runs = args.runs or [SHORT_RUN]
+    if not args.runs:
+        parser.error("give at least one run folder (or --short)")
     seeds = list(range(args.first_seed, args.first_seed + args.held_out))
     results = []
     for run in args.runs:

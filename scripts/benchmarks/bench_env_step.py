@@ -1,10 +1,10 @@
 """``env.step`` with one inner step per step, the Python of a step against the engine's: the
 fastest of 5 rounds of 20,000 steps, printed as ``<x> us/step`` (the figure
-``scripts/paired_ab.sh`` compares). It uses only the API every version has, so it runs against
+``scripts/benchmarks/paired_ab.sh`` compares). It uses only the API every version has, so it runs against
 an older install too:
 
-    scripts/paired_ab.sh 6 "PYTHONPATH=/tmp/old python3 scripts/bench_env_step.py" \\
-                           "python3 scripts/bench_env_step.py"
+    scripts/benchmarks/paired_ab.sh 6 "PYTHONPATH=/tmp/old python3 scripts/benchmarks/bench_env_step.py" \\
+                           "python3 scripts/benchmarks/bench_env_step.py"
 """
 
 import time

@@ -1,7 +1,7 @@
 """Time of one ``rgb_array`` frame of ``LyLATherm-v0`` after a 300-interval episode (the render
 history is full): the median and the fastest of 20 frames.
 
-    python3 scripts/bench_render.py
+    python3 scripts/benchmarks/bench_render.py
 """
 
 import time

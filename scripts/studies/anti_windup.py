@@ -11,8 +11,9 @@ guarantee where the learning is", its "done when"):
    ``anti_windup="off"``, at constant ``kT`` over the range (0, 0.03, 0.1, the v0 task's best
    constant 0.307, the top), one episode per seed, paired.
 
-    python3 scripts/anti_windup_study.py [--seeds 200] [--out results/anti_windup]
+    python3 scripts/studies/anti_windup.py [--seeds 200] [--out results/anti_windup]
         [--reuse-simulate results/anti_windup/anti_windup.json]
+    python3 scripts/studies/anti_windup.py --short    # 3 seeds, 0.2 s runs, 1 s episodes (CI)
 """
 
 from __future__ import annotations
@@ -81,9 +82,11 @@ def simulate_cases(seeds: list[int], t_f: float) -> list[dict[str, Any]]:
     return rows
 
 
-def disturbed_episodes(seeds: list[int]) -> list[dict[str, Any]]:
-    """Part 2: Disturbed-v1 and Disturbed-v2 against v1 without the anti-windup, at constant kT."""
-    kwargs = {scheme: {**task_kwargs(TASKS[task_id], {}), "anti_windup": scheme}
+def disturbed_episodes(seeds: list[int], t_f: float | None = None) -> list[dict[str, Any]]:
+    """Part 2: Disturbed-v1 and Disturbed-v2 against v1 without the anti-windup, at constant kT
+    (``t_f``: the episodes' length, default the task's)."""
+    user = {} if t_f is None else {"t_f": t_f}
+    kwargs = {scheme: {**task_kwargs(TASKS[task_id], user), "anti_windup": scheme}
               for scheme, task_id in DISTURBED_TASKS.items()}
     task = Task(**kwargs["augmented"])
     rows = []
@@ -153,16 +156,26 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main() -> int:
+#: ``--short``: seeds, the scripted runs' t_f and the episodes' t_f (seconds to run).
+SHORT = (3, 0.2, 1.0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse the arguments, run both parts, write the report."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, default=200)
     parser.add_argument("--t-f", type=float, default=2.0, help="the scripted runs' t_f (default 2)")
+    parser.add_argument("--short", action="store_true",
+                        help=f"the CI mode: {SHORT[0]} seeds, {SHORT[1]:g} s runs, {SHORT[2]:g} s episodes")
     parser.add_argument("--out", type=Path, default=Path("results/anti_windup"))
     parser.add_argument("--reuse-simulate", type=Path, default=None,
                         help="take the scripted runs' part from this earlier anti_windup.json (same seeds)")
     parser.add_argument("--reuse-disturbed", type=Path, default=None,
                         help="take the episodes' part from this earlier anti_windup.json (same seeds)")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    episode_t_f = None
+    if args.short:
+        args.seeds, args.t_f, episode_t_f = SHORT
     seeds = list(range(SEED_OFFSET, SEED_OFFSET + args.seeds))
     if args.reuse_simulate is not None:
         simulated = json.loads(args.reuse_simulate.read_text())["simulate"]
@@ -171,7 +184,7 @@ def main() -> int:
     if args.reuse_disturbed is not None:
         disturbed = json.loads(args.reuse_disturbed.read_text())["disturbed"]
     else:
-        disturbed = disturbed_episodes(seeds)
+        disturbed = disturbed_episodes(seeds, episode_t_f)
     report = {"simulate": simulated, "disturbed": disturbed}
     text = markdown(report)
     with atomic_directory(args.out) as work:

@@ -2,7 +2,7 @@
 ``simulate``, and the batch's env steps per second per core at N = 8 against N independent
 single runs on the same core.
 
-    python3 scripts/bench_throughput.py [--baseline-python /tmp/venv_old/bin/python] [--rounds 5]
+    python3 scripts/benchmarks/bench_throughput.py [--baseline-python /tmp/venv_old/bin/python] [--rounds 5]
 
 Each round measures, in this interpreter and (when given) the baseline's, alternating so that
 both see the same spells of a noisy machine:
@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from interleaved import rounds
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/, where benchmarks is a package
+from benchmarks.interleaved import rounds  # noqa: E402
 
 MEASURE = r"""
 import json, time

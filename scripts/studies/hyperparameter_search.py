@@ -1,6 +1,6 @@
 """A small hyperparameter search on tuning seeds only, before the training runs of a verdict.
 
-    python scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo \
+    python scripts/studies/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo ppo \
         --grid learning_rate=1e-4,3e-4,1e-3 n_steps=128,256 --timesteps 100000 \
         --out runs/ppo-LyLATherm-Changing-v0/search
 

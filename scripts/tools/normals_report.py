@@ -6,7 +6,7 @@ with their z-scores, the counts beyond 4 and 5 standard deviations against the e
 a chi-square over 200 equiprobable bins, and the time of one step's 995 normals. The tests in
 ``tests/test_normals.py`` assert the same quantities.
 
-Usage: python3 scripts/normals_report.py [--count 10000000] [--seed 20261216]
+Usage: python3 scripts/tools/normals_report.py [--count 10000000] [--seed 20261216]
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 policy's inference) against the learner's update, from stable-baselines3 callbacks, and the
 env's own rate with no learner at all.
 
-    python3 scripts/profile_training.py [--timesteps 8192] [--learner-threads 1] [--task LyLATherm-v0]
+    python3 scripts/benchmarks/profile_training.py [--timesteps 8192] [--learner-threads 1] [--task LyLATherm-v0]
 """
 
 from __future__ import annotations

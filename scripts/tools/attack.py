@@ -2,7 +2,7 @@
 full disk, threads, damaged files) and prints one table row per probe: what was done, what
 happened, and whether that is what should happen. Exit status 1 if any probe failed.
 
-    python3 scripts/attack.py            # run from outside the repository (the installed package)
+    python3 scripts/tools/attack.py            # run from outside the repository (the installed package)
 
 The full-disk probes mount a 2 MiB tmpfs and need root; without it they are reported as not run.
 """

@@ -2,7 +2,7 @@
 another interpreter's (for example a venv holding the previous commit), alternating runs so that
 both see the same spells of a noisy machine.
 
-    python3 scripts/bench_ab.py --baseline-python /tmp/venv_old/bin/python [--rounds 5]
+    python3 scripts/benchmarks/bench_ab.py --baseline-python /tmp/venv_old/bin/python [--rounds 5]
 
 Each round runs, in each interpreter, ``env.step`` with one inner step (kT = 0; the fastest of
 seven timings of 10,000 steps) and a whole ``simulate("paper", "S1")`` / ``"S2"`` run; the
@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from interleaved import rounds
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/, where benchmarks is a package
+from benchmarks.interleaved import rounds  # noqa: E402
 
 MEASURE = r"""
 import json, time

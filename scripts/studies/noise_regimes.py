@@ -26,7 +26,7 @@ trajectory ``rms_f`` and off it ``off_rms`` (lower is better for all three):
    ``LyLATherm-Disturbed-v2``) at a constant ``kT``: the task's best constant (docs/results.md)
    and the top of its range, one episode per seed.
 
-    python3 scripts/noise_regimes.py [--seeds 32] [--t-f 10] [--out results/noise_regimes] [--short]
+    python3 scripts/studies/noise_regimes.py [--seeds 32] [--t-f 10] [--out results/noise_regimes] [--short]
         [--reuse results/noise_regimes/noise_regimes.json]   (the tables and figure again, no runs)
 
 Writes ``OUT/noise_regimes.json``, ``OUT/noise_regimes.md`` and ``OUT/noise_regimes.png``

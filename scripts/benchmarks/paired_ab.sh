@@ -2,8 +2,8 @@
 # Paired A/B timing for a noisy VM: two commands run at the same time, one per core, swapping
 # cores every round, so both see the same spells of the machine. Prints each round's two
 # figures (the "<x> us/step" each command prints) and the mean, min and max ratio B/A.
-# Usage: scripts/paired_ab.sh ROUNDS "COMMAND A" "COMMAND B"
-#   e.g. scripts/paired_ab.sh 10 "/tmp/old/profile_step S1 300000" "target/release/examples/profile_step S1 300000"
+# Usage: scripts/benchmarks/paired_ab.sh ROUNDS "COMMAND A" "COMMAND B"
+#   e.g. scripts/benchmarks/paired_ab.sh 10 "/tmp/old/profile_step S1 300000" "target/release/examples/profile_step S1 300000"
 set -euo pipefail
 rounds=$1 a=$2 b=$3
 out=$(mktemp -d)

@@ -1,7 +1,7 @@
 """Environment steps per second of the batched LyLATherm-v0, against Gymnasium's and SB3's
 generic vectorisation of the single env.
 
-    python3 scripts/bench_vector.py [--sizes 1 8 64] [--steps 6]
+    python3 scripts/benchmarks/bench_vector.py [--sizes 1 8 64] [--steps 6]
 
 Every env step is one default control interval (0.1 s, 1,000 inner steps) with kT = 0.05 under
 the default law (S2, so the 995 Wiener draws are in every inner step). Printed: env steps per

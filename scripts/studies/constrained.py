@@ -15,8 +15,8 @@ was inadmissible), divergences, and the cost paid while learning (the training e
 Intervals: a two-level bootstrap over training seeds and held-out seeds; differences against
 PPO + shield are paired by held-out seed.
 
-    python scripts/constrained_study.py --runs runs/constrained --out results/constrained
-    python scripts/constrained_study.py --short        # two tiny runs per variant, for a smoke test
+    python scripts/studies/constrained.py --runs runs/constrained --out results/constrained
+    python scripts/studies/constrained.py --short        # two tiny runs per variant, for a smoke test
 
 The training runs are ``lylatherm train`` run folders: re-running the script resumes an
 interrupted one and skips a finished one; Ctrl-C stops cleanly between or inside runs.
@@ -153,7 +153,7 @@ def evaluate_all(args: argparse.Namespace, folders: dict[str, list[Path]], extra
             "held_out_seeds": held_out, "tuning_seeds": tuning, "cost_limit": args.cost_limit,
             "k_t_max": shielded["k_t_max"], "admissible_k_t": L.admissible_k_t("paper", case="S2"),
             "cost": Task(**shielded).cost.describe(), "resamples": args.resamples, "table": table,
-            "command": " ".join(["python", "scripts/constrained_study.py", *sys.argv[1:]])}
+            "command": " ".join(["python", "scripts/studies/constrained.py", *sys.argv[1:]])}
 
 
 def fmt(entry: tuple[float, float, float], number: str = ".4g") -> str:

@@ -3,7 +3,7 @@
 # run alone and two side by side (seeds 0 and 1), the installed package (python3) against a
 # baseline interpreter with another build installed (for example a venv of 7cedf0a).
 #
-#   bash scripts/bench_training_threads.sh /path/to/baseline/bin/python [rounds]
+#   bash scripts/benchmarks/bench_training_threads.sh /path/to/baseline/bin/python [rounds]
 #
 # Prints env steps/s per run from each run's training.json (docs/engine.md, "Threads for training").
 set -u

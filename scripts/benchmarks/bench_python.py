@@ -1,7 +1,7 @@
 """Python-side speed: env.step overhead beyond the Rust inner steps, and simulate() of a whole
 paper-preset run.
 
-    python3 scripts/bench_python.py
+    python3 scripts/benchmarks/bench_python.py
 """
 
 import time

@@ -1,6 +1,6 @@
 """Long-run memory check: 10^6 env steps in one process, resident memory before and after.
 
-    python3 scripts/memory_soak.py [--steps 1000000] [--vector N]
+    python3 scripts/tools/memory_soak.py [--steps 1000000] [--vector N]
 
 Each env step is one inner step (``control_interval = dt``) so that a million steps take
 seconds; episodes are the full 30 s (300,000 steps), so the run also goes through resets.

@@ -3,7 +3,7 @@
 # (the sdist is complete), install the wheel in a fresh virtual environment and smoke-test it
 # there: Table 1's S1 row, the env, the native batch and the command line.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 work="$(mktemp -d /tmp/lylatherm-package.XXXXXX)"
 trap 'rm -rf "$work"' EXIT
 

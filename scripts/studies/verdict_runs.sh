@@ -3,12 +3,12 @@
 # seeds"), each step resumable: run it again to continue where it stopped (Ctrl-C or SIGTERM
 # stops it; finished runs are skipped, unfinished ones resumed from their checkpoints).
 #
-#   bash scripts/verdict_runs.sh                 # RUNS=runs/verdict BUDGET=600000 by default
-#   RUNS=/data/verdict BUDGET=1200000 bash scripts/verdict_runs.sh   # a larger budget extends the runs
-#   SHORT=1 RUNS=/tmp/v OUT=/tmp/r bash scripts/verdict_runs.sh      # the whole pipeline, tiny (CI)
-#   PARALLEL=2 bash scripts/verdict_runs.sh      # two workers side by side (see below)
-#   DRY_RUN=1 bash scripts/verdict_runs.sh       # train nothing: what each step would do, and the steps left
-#   DEADLINE=15:15 PARALLEL=2 bash scripts/verdict_runs.sh   # SAC only where it finishes by then (below)
+#   bash scripts/studies/verdict_runs.sh                 # RUNS=runs/verdict BUDGET=600000 by default
+#   RUNS=/data/verdict BUDGET=1200000 bash scripts/studies/verdict_runs.sh   # a larger budget extends the runs
+#   SHORT=1 RUNS=/tmp/v OUT=/tmp/r bash scripts/studies/verdict_runs.sh      # the whole pipeline, tiny (CI)
+#   PARALLEL=2 bash scripts/studies/verdict_runs.sh      # two workers side by side (see below)
+#   DRY_RUN=1 bash scripts/studies/verdict_runs.sh       # train nothing: what each step would do, and the steps left
+#   DEADLINE=15:15 PARALLEL=2 bash scripts/studies/verdict_runs.sh   # SAC only where it finishes by then (below)
 #
 # 1. a small hyperparameter search per algorithm, on tuning seeds only (Changing-v0, whose
 #    structure the family shares); 2. PPO with 5 training seeds on every family task where a hand
@@ -31,7 +31,7 @@
 # workers busy measured 146-183 on 2 cores) is left for the next start, and its worker goes on
 # with the next job. A seed whose search is left waits with it.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 RUNS=${RUNS:-runs/verdict}
 OUT=${OUT:-results}
 FAMILY=(LyLATherm-Changing-v0 LyLATherm-Noisy-v0 LyLATherm-Disturbed-v2)
@@ -78,7 +78,7 @@ search_command() {
     local name=$1
     shift
     noise_flags "$name"
-    SEARCH_COMMAND=(python3 scripts/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo "${name%-gain}"
+    SEARCH_COMMAND=(python3 scripts/studies/hyperparameter_search.py --task LyLATherm-Changing-v0 --algo "${name%-gain}"
                     "${SEARCH[@]}" --grid "$@" "${NOISE_FLAGS[@]}" --out "$RUNS/search-$name")
 }
 
@@ -232,7 +232,7 @@ if [ "${PARALLEL:-1}" -gt 1 ] && [ "$DRY" = 0 ]; then
     # A failure of one worker stops the others (their runs, then them); every run resumes on the
     # next start. Ctrl-C stops them all at once; to stop a background pipeline started with
     # setsid, SIGTERM its process group, which holds its runs and nothing else:
-    # kill -TERM -- -"$(pgrep -o -f scripts/verdict_runs.sh)" (a pattern given to pkill may
+    # kill -TERM -- -"$(pgrep -o -f scripts/studies/verdict_runs.sh)" (a pattern given to pkill may
     # match another pipeline's processes, a test's among them).
     stop_workers() {
         for pid in "${WORKERS[@]}"; do

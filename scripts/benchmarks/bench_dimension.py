@@ -1,7 +1,7 @@
 """The engine's cost per inner step against the plant's dimension ``n``: the Van der Pol ring
 (``plant="vdp-ring-<n>"``, every registered size), S1 and S2, through ``simulate``.
 
-    python3 scripts/bench_dimension.py [--rounds 3] [--t-f 2.0]
+    python3 scripts/benchmarks/bench_dimension.py [--rounds 3] [--t-f 2.0]
 
 The sizes are interleaved within each round (so that a slow spell of the machine touches every
 size alike), and each figure is the fastest of the rounds. The network has ``p = 21 n + 890``
