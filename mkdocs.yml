@@ -13,6 +13,8 @@ theme:
 nav:
   - Home: index.md
   - The model: model.md
+  - Using the package: usage.md
+  - The command line: commands.md
   - Tasks:
       - tasks/index.md
       - LyLATherm-v0: tasks/LyLATherm-v0.md
@@ -29,6 +31,7 @@ nav:
   - Examples: examples.md
   - Engine and speed: engine.md
   - Reliability: reliability.md
+  - Dependencies: dependencies.md
   - API reference: api.md
 validation:
   omitted_files: warn

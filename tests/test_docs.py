@@ -90,6 +90,46 @@ def test_the_readmes_speed_headlines_are_rows_of_the_docs_sites_table():
     assert "docs/engine.md" in section
 
 
+#: A figure: a number with a decimal point or of three digits and more, a range of them
+#: (``430-449``), with its sign and exponent. Digits inside names (``LyLATherm-v0``, ``S2``,
+#: ``vdp-ring-10``, ``4099560``) are not figures: a figure starts after a space or bracket.
+FIGURE = re.compile(r"(?<![\w.\-/])[-+]?\d+(?:,\d{3})*(?:\.\d+)?(?:e-?\d+)?(?:-\d+(?:\.\d+)?)?%?")
+
+
+def prose(text: str) -> str:
+    """The text outside fenced code blocks (the API example's printed values are checked by the
+    tests of the API, not by the docs)."""
+    return re.sub(r"```.*?```", "", text, flags=re.S)
+
+
+def figures(text: str) -> list[str]:
+    found = []
+    for figure in FIGURE.findall(prose(text)):
+        bare = figure.lstrip("+").rstrip("%")
+        digits = re.sub(r"\D", "", bare.split("e")[0])
+        if "." in bare or len(digits) >= 3 or re.fullmatch(r"-?\d+-\d+", bare):
+            found.append(bare)
+    return found
+
+
+def test_every_figure_the_readme_quotes_is_in_the_docs():
+    """The README summarises; the docs pages hold the figures with their commands. Every figure
+    the README quotes (outside its code) must be written the same way in some docs page, so a
+    figure that changes in the docs cannot stay behind in the README."""
+    docs = "\n".join(page.read_text() for page in sorted((ROOT / "docs").rglob("*.md")))
+    quoted = figures((ROOT / "README.md").read_text())
+    assert len(quoted) >= 40, quoted  # the results summary, the task table, the speed headlines
+    missing = sorted({figure for figure in quoted if figure not in docs})
+    assert not missing, f"figures of the README that no docs page has: {missing}"
+
+
+def test_the_figure_rule_finds_figures_and_leaves_names():
+    assert figures("46.0% [44.5, 47.5], 430-449 env steps/s, -1.1e-4, +0.097 and 60,000 steps") == [
+        "46.0", "44.5", "47.5", "430-449", "-1.1e-4", "0.097", "60,000"]
+    assert figures("LyLATherm-v0, S2, vdp-ring-10, docs/results.md, 2 cores, 16 seeds, `x` 4099560") == ["4099560"]
+    assert figures("```python\nprint(0.0734)\n```") == []
+
+
 def test_the_site_searches_when_opened_from_files(tmp_path):
     """mkdocs-material's offline plugin: the search index ships as a script the page loads from
     file:// (a browser refuses to fetch search_index.json there, so the search box never showed)."""
