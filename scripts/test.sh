@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Every test of the project: the Rust formatting and lints, the Rust core (cargo test), then the
 # package built and installed with its test extras, lint and type checks, its type stubs checked
-# against the compiled module, the docs site built strictly, pytest (with the examples in their
-# short mode), and the packaging smoke test (scripts/tools/package_smoke.sh).
+# against the compiled module, the docs site built strictly, pytest (with the examples and the
+# studies in their short modes), and the packaging smoke test (scripts/tools/package_smoke.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

@@ -36,7 +36,7 @@ RUNS=${RUNS:-runs/verdict}
 OUT=${OUT:-results}
 FAMILY=(LyLATherm-Changing-v0 LyLATherm-Noisy-v0 LyLATherm-Disturbed-v2)
 if [ "${SHORT:-0}" = 1 ]; then
-    # Every step on tiny runs of 0.5 s episodes: what tests/test_examples.py runs in CI.
+    # Every step on tiny runs of 0.5 s episodes: what tests/test_studies.py runs in CI.
     BUDGET=${BUDGET:-128}
     FIVE=(0 1) THREE=(0 1)
     SEARCH=(--short) PPO_GRID=(learning_rate=1e-4,1e-3) SAC_GRID=(learning_rate=1e-3)
