@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from lylatherm_env.tasks.registry import FAMILY
+from lylatherm_env.tasks.registry import FAMILY, PAPER
 
 #: The paper's task.
-ENV_ID = "LyLATherm-v0"
+ENV_ID = PAPER.id
 
 #: Every registered ID: the paper's task and the family.
 ENV_IDS = (ENV_ID, *(spec.id for spec in FAMILY))

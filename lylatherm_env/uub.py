@@ -17,7 +17,6 @@ each.
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +31,7 @@ from lylatherm_env._validation import as_count, as_real
 from lylatherm_env.limits import available_cores
 from lylatherm_env.outputs import atomic_directory, write_json
 from lylatherm_env.tasks import Task
+from lylatherm_env.tasks.actions import constant_grid
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
 #: The tasks of the default study: the paper's (nominal), sensor noise (does P fall with kT?),
@@ -105,8 +105,6 @@ def measure_task(task_id: str, runs: int, points: int, t0: float, t_f: float, th
     """The study of one task: ``runs`` runs at each ``kT`` of its grid (0 and ``points - 1``
     geometric values up to ``k_t_max``), under the task's configuration with ``t_f``.
     """
-    from lylatherm_env.learning.baselines import constant_grid
-
     spec = TASKS[task_id]
     kwargs = task_kwargs(spec, {"t_f": t_f})
     task = Task(**{k: v for k, v in kwargs.items() if k != "render_mode"})
@@ -248,24 +246,3 @@ def write(report: dict[str, Any], out: Path) -> None:
         fig = draw_figure(report)
         fig.savefig(work / "uub.png", dpi=110)
         plt.close(fig)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of ``lylatherm uub``."""
-    parser.add_argument("--task", nargs="+", default=list(DEFAULT_TASKS), choices=tuple(TASKS),
-                        help="the tasks (default: the paper's, Noisy-v0, Disturbed-v0 and Disturbed-v1)")
-    parser.add_argument("--runs", type=int, default=200, help="runs per kT (default 200)")
-    parser.add_argument("--points", type=int, default=5, help="kT values: 0 and points - 1 up to k_t_max (default 5)")
-    parser.add_argument("--t0", type=float, default=1.0, help="the supremum starts here (s, default 1)")
-    parser.add_argument("--t-f", type=float, default=3.0, help="and ends here (s, default 3)")
-    parser.add_argument("--threads", type=int, default=None, help="engine threads (default: one per core)")
-    parser.add_argument("--out", type=Path, default=Path("results/uub"), help="output folder (default results/uub)")
-
-
-def main(args: argparse.Namespace) -> int:
-    """Runs the study and writes it."""
-    report = study(args.task, args.runs, args.points, args.t0, args.t_f, args.threads)
-    write(report, args.out)
-    print(markdown(report))
-    print(f"wrote {args.out}/uub.md, uub.json, uub.png")
-    return 0

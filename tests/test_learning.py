@@ -344,7 +344,7 @@ def test_help_text_has_no_rest_markup_and_every_option_has_help(capsys):
 
 def test_reward_weights_on_the_command_line(tmp_path, capsys):
     from lylatherm_env.cli import main
-    from lylatherm_env.learning.command import reward_weights_from
+    from lylatherm_env.learning.options import reward_weights_from
 
     assert reward_weights_from(["tracking_rms=1", "effort=1e-6"]) == {"tracking_rms": 1.0, "effort": 1e-6}
     with pytest.raises(SystemExit):
@@ -359,10 +359,11 @@ def test_the_stream_and_math_library_options_reach_the_environment(tmp_path, cap
     import argparse
 
     from lylatherm_env.cli import main
-    from lylatherm_env.learning.command import _env_options, env_kwargs_from
+    from lylatherm_env.commands.train import add_env_options
+    from lylatherm_env.learning.options import env_kwargs_from
 
     parser = argparse.ArgumentParser()
-    _env_options(parser)
+    add_env_options(parser)
     kwargs = env_kwargs_from(parser.parse_args(["--noise-stream", "lanes", "--math-library", "portable"]))
     assert kwargs["noise_stream"] == "lanes" and kwargs["math_library"] == "portable"
     assert "math_library" not in env_kwargs_from(parser.parse_args([]))
@@ -377,7 +378,7 @@ def test_the_stream_and_math_library_options_reach_the_environment(tmp_path, cap
 def _settings(words):
     """What ``lylatherm train`` WORDS would train, as ``training.json`` records it."""
     from lylatherm_env.cli import parser
-    from lylatherm_env.learning.command import env_kwargs_from
+    from lylatherm_env.learning.options import env_kwargs_from
 
     args = parser().parse_args(words)
     return json.loads(json.dumps({
@@ -398,7 +399,7 @@ def _settings(words):
     [],
 ])
 def test_train_options_give_back_the_settings_they_are_read_from(words):
-    from lylatherm_env.learning.command import train_options
+    from lylatherm_env.learning.options import train_options
 
     settings = _settings(["train", *words])
     options = train_options(settings)

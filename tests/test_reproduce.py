@@ -11,7 +11,7 @@ import lylatherm_env as L
 from lylatherm_env.reproduce import reproduce
 from lylatherm_env.reproduce.backends import run_all
 from lylatherm_env.reproduce.plan import ROAD, rung_overrides
-from lylatherm_env.reproduce.statistics import paired_improvement, summarize
+from lylatherm_env.statistics import paired_improvement, summarize
 
 
 def test_t_interval_against_a_hand_computed_value():

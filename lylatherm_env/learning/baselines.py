@@ -34,15 +34,9 @@ from lylatherm_env.learning.controllers import (
 )
 from lylatherm_env.learning.episodes import Episodes, run_episodes
 from lylatherm_env.presets import LAW_FIELDS, PAPER_K_T
+from lylatherm_env.settings import SWEEP_POINTS
 from lylatherm_env.tasks import Task
-
-
-def constant_grid(k_t_max: float, points: int) -> list[float]:
-    """``points`` values of ``kT`` from 0 to ``k_t_max``, both ends included, geometric between."""
-    if points < 2:
-        raise ValueError("a sweep needs at least its two ends")
-    inner = np.geomspace(1e-3 * k_t_max, k_t_max, points - 1) if points > 2 else np.array([k_t_max])
-    return [0.0, *[float(k) for k in inner]]
+from lylatherm_env.tasks.actions import constant_grid
 
 
 def constants(task: Task, points: int) -> list[ConstantKT]:
@@ -143,7 +137,7 @@ class Baselines:
     controllers: list[Controller]
 
 
-def tuned_baselines(env_kwargs: dict[str, Any], tuning_seeds: list[int], points: int = 9,
+def tuned_baselines(env_kwargs: dict[str, Any], tuning_seeds: list[int], points: int = SWEEP_POINTS,
                     bar: tqdm | None = None) -> Baselines:
     """Sweeps the constants, tunes the hand schedules and the robust modifications at the best
     constant on ``tuning_seeds``; returns the baselines to run on held-out seeds, in this order:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from lylatherm_env.reproduce.statistics import summarize
+from lylatherm_env.statistics import summarize
 
 #: Spans of the budget a learning curve is binned into.
 BINS = 20

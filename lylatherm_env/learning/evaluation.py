@@ -12,6 +12,7 @@ schedule.
 from __future__ import annotations
 
 import csv
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -22,10 +23,18 @@ from lylatherm_env._validation import as_count
 from lylatherm_env.learning.baselines import steps_of, tuned_baselines
 from lylatherm_env.learning.controllers import ConstantKT, Policy
 from lylatherm_env.learning.episodes import METRICS, SETTLING_TIME, Episodes, run_episodes
+from lylatherm_env.learning.run_folder import load
 from lylatherm_env.learning.threads import apply_threads, plan_threads
-from lylatherm_env.learning.training import load
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json
-from lylatherm_env.reproduce.statistics import format_summary, summarize
+from lylatherm_env.settings import (
+    DEFAULT_TASK,
+    FIRST_HELD_OUT_SEED,
+    FIRST_TUNING_SEED,
+    HELD_OUT_SEEDS,
+    SWEEP_POINTS,
+    TUNING_SEEDS,
+)
+from lylatherm_env.statistics import format_summary, summarize
 from lylatherm_env.tasks import Task
 
 #: For each metric, whether larger is better.
@@ -51,13 +60,41 @@ def paired(policy: Episodes, other: Episodes) -> dict[str, Any]:
     return {m: summarize(np.asarray(policy.metrics[m]) - np.asarray(other.metrics[m])).as_dict() for m in METRICS}
 
 
-def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16,
-             first_seed: int = 10_000, sweep_seeds: int = 4, sweep_first_seed: int = 20_000,
-             sweep_points: int = 9, progress: bool = True) -> dict[str, Any]:
-    """Evaluates the policy of ``run_dir`` (see the module documentation); writes the report."""
-    for name, value, low in (("seeds", seeds, 2), ("sweep_seeds", sweep_seeds, 1),
+def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = HELD_OUT_SEEDS,
+             first_seed: int = FIRST_HELD_OUT_SEED, tuning_seeds: int = TUNING_SEEDS,
+             tuning_first_seed: int = FIRST_TUNING_SEED, sweep_points: int = SWEEP_POINTS, progress: bool = True,
+             **deprecated: int) -> dict[str, Any]:
+    """Evaluates the policy of ``run_dir`` (see the module documentation) and writes the report.
+
+    Args:
+        run_dir: A run folder written by ``lylatherm train`` (an unfinished one: its latest checkpoint).
+        out: The report folder (None: ``run_dir/evaluation``).
+        seeds: The held-out seeds, from ``first_seed`` on.
+        first_seed: The first held-out seed.
+        tuning_seeds: The seeds the baselines are tuned on, from ``tuning_first_seed`` on.
+        tuning_first_seed: The first tuning seed.
+        sweep_points: The constant ``kT`` values of the sweep, both ends of the range included.
+        progress: Whether to show a progress bar.
+        **deprecated: ``sweep_seeds`` and ``sweep_first_seed``, the earlier names of
+            ``tuning_seeds`` and ``tuning_first_seed`` (with a ``DeprecationWarning``).
+
+    Returns:
+        The report, as written to ``evaluation.json``.
+
+    Raises:
+        OutOfRangeError: A count out of its range (named, with the range).
+        FileNotFoundError: ``run_dir`` holds no run.
+    """
+    renamed = {"sweep_seeds": "tuning_seeds", "sweep_first_seed": "tuning_first_seed"}
+    for old in deprecated:
+        if old not in renamed:
+            raise TypeError(f"evaluate() got an unexpected keyword argument {old!r}")
+        warnings.warn(f"evaluate({old}=...) is deprecated: use {renamed[old]}", DeprecationWarning, stacklevel=2)
+    tuning_seeds = deprecated.get("sweep_seeds", tuning_seeds)
+    tuning_first_seed = deprecated.get("sweep_first_seed", tuning_first_seed)
+    for name, value, low in (("seeds", seeds, 2), ("tuning_seeds", tuning_seeds, 1),
                              ("sweep_points", sweep_points, 2), ("first_seed", first_seed, 0),
-                             ("sweep_first_seed", sweep_first_seed, 0)):
+                             ("tuning_first_seed", tuning_first_seed, 0)):
         as_count(name, value, low=low)
     run_dir = Path(run_dir)
     out = Path(out) if out is not None else run_dir / "evaluation"
@@ -66,7 +103,7 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
     model, normalize, meta = load(run_dir)
     env_kwargs = dict(meta["env_kwargs"])
     held_out = list(range(first_seed, first_seed + seeds))
-    tuning = list(range(sweep_first_seed, sweep_first_seed + sweep_seeds))
+    tuning = list(range(tuning_first_seed, tuning_first_seed + tuning_seeds))
     with tqdm(desc="evaluate", unit="step", disable=not progress) as bar:
         baselines = tuned_baselines(env_kwargs, tuning, sweep_points, bar)
         policy = Policy(f"policy ({meta['algo']})", model, normalize)
@@ -77,7 +114,7 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = 16
                "best constant + robust modification": paired(policy_episodes, robust)}
     report: dict[str, Any] = {
         "run": str(run_dir), "algo": meta["algo"], "timesteps": meta["total_timesteps"],
-        "task": meta.get("task", "LyLATherm-v0"), "env_kwargs": env_kwargs,
+        "task": meta.get("task", DEFAULT_TASK), "env_kwargs": env_kwargs,
         "held_out_seeds": held_out, "tuning_seeds": tuning,
         "episode_steps": steps_of(env_kwargs),
         "sweep": [{"k_t": c.k_t, "mean_return": r} for c, r in baselines.sweep.scores if isinstance(c, ConstantKT)],

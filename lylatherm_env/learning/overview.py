@@ -22,13 +22,28 @@ from lylatherm_env.learning.baselines import steps_of, tuned_baselines
 from lylatherm_env.learning.controllers import ConstantKT
 from lylatherm_env.learning.episodes import METRICS, run_episodes
 from lylatherm_env.outputs import atomic_directory, write_json
-from lylatherm_env.reproduce.statistics import format_summary, summarize
+from lylatherm_env.settings import FIRST_HELD_OUT_SEED, FIRST_TUNING_SEED, HELD_OUT_SEEDS, SWEEP_POINTS, TUNING_SEEDS
+from lylatherm_env.statistics import format_summary, summarize
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
 
-def overview(task_ids: list[str], seeds: int = 16, tuning_seeds: int = 4, points: int = 9,
-             first_seed: int = 10_000, tuning_first_seed: int = 20_000, progress: bool = True) -> dict[str, Any]:
-    """The overview of ``task_ids`` (see the module documentation) as a JSON-ready dict."""
+def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int = TUNING_SEEDS,
+             points: int = SWEEP_POINTS, first_seed: int = FIRST_HELD_OUT_SEED,
+             tuning_first_seed: int = FIRST_TUNING_SEED, progress: bool = True) -> dict[str, Any]:
+    """The overview of ``task_ids`` (see the module documentation).
+
+    Args:
+        task_ids: The registered tasks to include.
+        seeds: The held-out seeds, from ``first_seed`` on.
+        tuning_seeds: The seeds the baselines are tuned on, from ``tuning_first_seed`` on.
+        points: The constant ``kT`` values of the sweep, both ends of the range included.
+        first_seed: The first held-out seed.
+        tuning_first_seed: The first tuning seed.
+        progress: Whether to show a progress bar.
+
+    Returns:
+        The report as a JSON-ready dict.
+    """
     held_out = list(range(first_seed, first_seed + seeds))
     tuning = list(range(tuning_first_seed, tuning_first_seed + tuning_seeds))
     report: dict[str, Any] = {"held_out_seeds": held_out, "tuning_seeds": tuning, "tasks": {}}

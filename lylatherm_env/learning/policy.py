@@ -22,6 +22,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from lylatherm_env.settings import DEFAULT_TASK
+
 
 @dataclass(frozen=True)
 class Rollout:
@@ -53,7 +55,7 @@ class TrainedPolicy:
     @property
     def env_id(self) -> str:
         """The task the policy was trained on."""
-        return str(self.meta.get("task", "LyLATherm-v0"))
+        return str(self.meta.get("task", DEFAULT_TASK))
 
     @property
     def env_kwargs(self) -> dict[str, Any]:
@@ -105,7 +107,7 @@ def load_policy(run: Path | str) -> TrainedPolicy:
     checkpoint that loads. A damaged or missing file raises a one-line ``RunFolderError`` naming
     it.
     """
-    from lylatherm_env.learning.training import load
+    from lylatherm_env.learning.run_folder import load
 
     model, normalize, meta = load(run)
     return TrainedPolicy(model, normalize, meta)

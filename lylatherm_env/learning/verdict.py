@@ -61,10 +61,20 @@ from lylatherm_env.learning.baselines import tuned_baselines
 from lylatherm_env.learning.controllers import Policy, Recorded, Replay
 from lylatherm_env.learning.curves import learning_curves
 from lylatherm_env.learning.episodes import Episodes, run_episodes
+from lylatherm_env.learning.options import train_command, train_options
+from lylatherm_env.learning.run_folder import RunFolderError, budget_of, load, read_meta
 from lylatherm_env.learning.threads import apply_threads, plan_threads
-from lylatherm_env.learning.training import RunFolderError, budget_of, load, read_meta
 from lylatherm_env.outputs import write_json_atomically
-from lylatherm_env.reproduce.statistics import summarize
+from lylatherm_env.settings import (
+    BOOTSTRAP_REPS,
+    DEFAULT_TASK,
+    FIRST_HELD_OUT_SEED,
+    FIRST_TUNING_SEED,
+    HELD_OUT_SEEDS,
+    SWEEP_POINTS,
+    TUNING_SEEDS,
+)
+from lylatherm_env.statistics import summarize
 
 #: The thresholds of the performance profile, in normalised score (steps of 0.01).
 PROFILE_TAUS = np.linspace(-1.0, 2.0, 301)
@@ -191,7 +201,7 @@ def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
     env_of: dict[str, tuple[dict[str, Any], Path]] = {}
     for run in runs:
         meta = read_meta(run)
-        task = meta.get("task", "LyLATherm-v0")
+        task = meta.get("task", DEFAULT_TASK)
         if meta.get("status") != "finished":
             raise RunFolderError(f"{run} has not finished (status {meta.get('status')!r}, a budget of "
                                  f"{meta['total_timesteps']:,} steps): a verdict compares finished runs; the same "
@@ -209,10 +219,8 @@ def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
 def row_commands(runs: list[Path]) -> list[str]:
     """The ``lylatherm train --seeds`` commands that train a row's runs (one per set of settings;
     one for a row of ``lylatherm train --seeds`` folders), with their budget
-    (:func:`lylatherm_env.learning.command.train_command`).
+    (:func:`lylatherm_env.learning.options.train_command`).
     """
-    from lylatherm_env.learning.command import train_command, train_options
-
     alike: dict[tuple[tuple[str, ...], int], list[tuple[Path, int]]] = defaultdict(list)
     for run in runs:
         meta = read_meta(run)
@@ -231,10 +239,28 @@ def _row_order(label: str) -> tuple[str, bool]:
     return label.removesuffix("-gain"), label.endswith("-gain")
 
 
-def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, tuning_seeds: int = 4,
-            tuning_first_seed: int = 20_000, sweep_points: int = 9, reps: int = 2000,
-            progress: bool = True) -> dict[str, Any]:
-    """The verdict over ``runs`` (see the module) as a JSON-ready dict."""
+def verdict(runs: list[Path | str], seeds: int = HELD_OUT_SEEDS, first_seed: int = FIRST_HELD_OUT_SEED,
+            tuning_seeds: int = TUNING_SEEDS, tuning_first_seed: int = FIRST_TUNING_SEED,
+            sweep_points: int = SWEEP_POINTS, reps: int = BOOTSTRAP_REPS, progress: bool = True) -> dict[str, Any]:
+    """The verdict over ``runs`` (see the module).
+
+    Args:
+        runs: Run folders written by ``lylatherm train``, finished.
+        seeds: The held-out seeds, from ``first_seed`` on.
+        first_seed: The first held-out seed.
+        tuning_seeds: The seeds the baselines are tuned on, from ``tuning_first_seed`` on.
+        tuning_first_seed: The first tuning seed.
+        sweep_points: The constant ``kT`` values of the sweep, both ends of the range included.
+        reps: The bootstrap resamples.
+        progress: Whether to show a progress bar.
+
+    Returns:
+        The verdict as a JSON-ready dict.
+
+    Raises:
+        MissingRliableError: rliable is not installed.
+        RunFolderError: A run that has not finished, or runs of one task with different arguments.
+    """
     library, metrics = _rliable()
     for name, value, low in (("seeds", seeds, 2), ("tuning_seeds", tuning_seeds, 1), ("reps", reps, 10),
                              ("sweep_points", sweep_points, 2), ("first_seed", first_seed, 0)):

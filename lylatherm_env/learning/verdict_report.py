@@ -15,7 +15,7 @@ from lylatherm_env.learning.curves import BINS
 from lylatherm_env.learning.curves import draw as draw_curve
 from lylatherm_env.learning.verdict import NOISE_METRICS, mean_trace
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json
-from lylatherm_env.reproduce.statistics import format_summary
+from lylatherm_env.statistics import format_summary
 
 
 def _interval(entry: dict[str, float], number: str = ".3g") -> str:

@@ -16,9 +16,7 @@ from tqdm import tqdm
 
 from lylatherm_env import _core
 from lylatherm_env.rollout import SimulationResult, simulate_many
-
-#: The backends ``--backend`` accepts.
-BACKENDS = ("local", "ray")
+from lylatherm_env.settings import BACKENDS
 
 
 def run_local(runs: list[dict[str, Any]], threads: int | None = None, desc: str = "runs",

@@ -11,17 +11,16 @@ the published-code rows match Table 1 (S1 always; S2..S4 when torch is importabl
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 from typing import Any
 
-from lylatherm_env._core import NOISE_STREAMS, resolve_config
+from lylatherm_env._core import resolve_config
 from lylatherm_env._validation import as_count
 from lylatherm_env.outputs import atomic_directory, check_destination
 from lylatherm_env.published import published_increments, published_initial_weights, torch_available
 from lylatherm_env.reproduce import figures, plan, report
-from lylatherm_env.reproduce.backends import BACKENDS, run_all
+from lylatherm_env.reproduce.backends import run_all
 from lylatherm_env.rollout import simulate_many
 
 #: Seeds of the default run and of ``--quick``.
@@ -29,28 +28,6 @@ DEFAULT_SEEDS, QUICK_SEEDS = 16, 4
 
 #: Recording stride of the trajectory figure (inner steps).
 FIGURE_STRIDE = 100
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The ``reproduce`` options."""
-    parser.add_argument("--seeds", type=int, default=None,
-                        help=f"noise / initial-weight seeds (default {DEFAULT_SEEDS}; --quick {QUICK_SEEDS})")
-    parser.add_argument("--quick", action="store_true", help=f"{QUICK_SEEDS} seeds: under a minute")
-    parser.add_argument("--out", type=Path, default=Path("lylatherm-report"),
-                        help="report directory (default ./lylatherm-report)")
-    parser.add_argument("--backend", choices=BACKENDS, default="local",
-                        help="local threads, or Ray tasks (pip install 'lylatherm_env[ray]')")
-    parser.add_argument("--ray-address", default=None,
-                        help="Ray cluster to join (default: start a local instance)")
-    parser.add_argument("--no-torch", action="store_true",
-                        help="do not use the published increments even if torch is importable")
-    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    parser.add_argument("--no-ablations", action="store_true",
-                        help="skip the ablations (gain-matched, noise only, noise with compensation)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
-    parser.add_argument("--noise-stream", choices=NOISE_STREAMS, default="sequential",
-                        help="the Wiener increments' generator of every seeded run (default sequential: "
-                             "the recorded figures; lanes: the same study on the other stream)")
 
 
 def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", backend: str = "local",
@@ -98,17 +75,3 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
         meta["elapsed_s"] = time.perf_counter() - start
         report.write(built, runs, results, work)
     return built
-
-
-def main(args: argparse.Namespace) -> int:
-    """Runs ``reproduce`` from parsed arguments, prints the tables; 0 when Table 1 matches."""
-    seeds = args.seeds if args.seeds is not None else (QUICK_SEEDS if args.quick else DEFAULT_SEEDS)
-    built = reproduce(seeds=seeds, out=args.out, backend=args.backend, ray_address=args.ray_address,
-                      use_torch=not args.no_torch, make_figures=not args.no_figures,
-                      progress=not args.no_progress, quick=args.quick, ablations=not args.no_ablations,
-                      noise_stream=args.noise_stream)
-    print(report.markdown(built))
-    print(f"report written to {args.out}/ (report.md, report.json, runs.csv"
-          + (", figures" if not args.no_figures else "") + ")")
-    checked = [e["matches"] for e in built["published"].values() if e["matches"] is not None]
-    return 0 if all(checked) else 1

@@ -11,8 +11,8 @@ import numpy as np
 
 from lylatherm_env.outputs import write_json
 from lylatherm_env.reproduce.plan import ABLATION_PRESETS, ABLATIONS, CASE_NAMES, GAIN_CHECK_K_T, ROAD, Run
-from lylatherm_env.reproduce.statistics import format_summary, paired_improvement, summarize
 from lylatherm_env.rollout import SimulationResult
+from lylatherm_env.statistics import format_summary, paired_improvement, summarize
 
 #: Table 1 as printed in the paper: ``|e|`` and ``|f - Phi|`` at the last step, off-trajectory RMS.
 TABLE_1 = {

@@ -32,6 +32,14 @@ Law = tuple[Any, Any, Any, Any]
 Schedule = np.ndarray
 
 
+def constant_grid(k_t_max: float, points: int) -> list[float]:
+    """``points`` values of ``kT`` from 0 to ``k_t_max``, both ends included, geometric between."""
+    if points < 2:
+        raise ValueError("a sweep needs at least its two ends")
+    inner = np.geomspace(1e-3 * k_t_max, k_t_max, points - 1) if points > 2 else np.array([k_t_max])
+    return [0.0, *[float(k) for k in inner]]
+
+
 def no_schedule(batch: int | None = None) -> Schedule:
     """The schedule state of an episode that has not chosen one yet."""
     return np.zeros(4) if batch is None else np.zeros((batch, 4))

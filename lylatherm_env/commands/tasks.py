@@ -1,0 +1,65 @@
+"""``lylatherm tasks``: per task, the constant-kT sweep and the tuned baselines.
+
+The help text is :mod:`lylatherm_env.learning.overview`'s documentation.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lylatherm_env._help import plain
+from lylatherm_env.settings import HELD_OUT_SEEDS, SWEEP_POINTS, TUNING_SEEDS
+from lylatherm_env.tasks.registry import TASKS
+
+#: The subcommand's name and its line in ``lylatherm --help``.
+NAME, HELP = "tasks", "per task: the constant-kT sweep and the tuned baselines"
+
+
+def description() -> str:
+    """The ``lylatherm tasks --help`` text.
+
+    Returns:
+        The documentation of :mod:`lylatherm_env.learning.overview`, without markup.
+    """
+    from lylatherm_env.learning import overview
+
+    return plain(overview.__doc__)
+
+
+def add_arguments(tasks: argparse.ArgumentParser) -> None:
+    """Adds the options of ``lylatherm tasks``.
+
+    Args:
+        tasks: The subcommand's parser.
+    """
+    tasks.add_argument("--task", action="append", choices=tuple(TASKS), default=None,
+                       help="a task to include (repeatable; default: every task)")
+    tasks.add_argument("--seeds", type=int, default=HELD_OUT_SEEDS, help=f"held-out seeds (default {HELD_OUT_SEEDS})")
+    tasks.add_argument("--tuning-seeds", type=int, default=TUNING_SEEDS, help=f"tuning seeds (default {TUNING_SEEDS})")
+    tasks.add_argument("--points", type=int, default=SWEEP_POINTS,
+                       help=f"constant kT values of the sweep (default {SWEEP_POINTS})")
+    tasks.add_argument("--out", type=Path, default=Path("lylatherm-tasks"),
+                       help="the report folder (default lylatherm-tasks)")
+    tasks.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Runs ``lylatherm tasks``, writes and prints its report.
+
+    Args:
+        args: The parsed options.
+
+    Returns:
+        The exit status, 0.
+    """
+    from lylatherm_env.learning.overview import markdown, overview, write
+    from lylatherm_env.outputs import check_destination
+
+    check_destination(args.out)
+    report = overview(args.task or list(TASKS), seeds=args.seeds, tuning_seeds=args.tuning_seeds,
+                      points=args.points, progress=not args.no_progress)
+    write(report, args.out)
+    print(markdown(report))
+    print(f"overview written to {args.out}/ (tasks.md, tasks.json, tasks.png)")
+    return 0

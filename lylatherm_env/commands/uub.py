@@ -1,0 +1,47 @@
+"""``lylatherm uub``: UUB-p measured, P(sup |e| <= l) over a kT grid.
+
+The help text is :mod:`lylatherm_env.uub`'s documentation.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lylatherm_env import uub
+from lylatherm_env._help import plain
+from lylatherm_env.tasks.registry import TASKS
+from lylatherm_env.uub import DEFAULT_TASKS, markdown, study, write
+
+#: The subcommand's name and its line in ``lylatherm --help``.
+NAME, HELP = "uub", "UUB-p measured: P(sup |e| <= l) over a kT grid"
+
+
+def description() -> str:
+    """The ``lylatherm uub --help`` text.
+
+    Returns:
+        The documentation of :mod:`lylatherm_env.uub`, without markup.
+    """
+    return plain(uub.__doc__)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``lylatherm uub``."""
+    parser.add_argument("--task", nargs="+", default=list(DEFAULT_TASKS), choices=tuple(TASKS),
+                        help="the tasks (default: the paper's, Noisy-v0, Disturbed-v0 and Disturbed-v1)")
+    parser.add_argument("--runs", type=int, default=200, help="runs per kT (default 200)")
+    parser.add_argument("--points", type=int, default=5, help="kT values: 0 and points - 1 up to k_t_max (default 5)")
+    parser.add_argument("--t0", type=float, default=1.0, help="the supremum starts here (s, default 1)")
+    parser.add_argument("--t-f", type=float, default=3.0, help="and ends here (s, default 3)")
+    parser.add_argument("--threads", type=int, default=None, help="engine threads (default: one per core)")
+    parser.add_argument("--out", type=Path, default=Path("results/uub"), help="output folder (default results/uub)")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Runs the study and writes it."""
+    report = study(args.task, args.runs, args.points, args.t0, args.t_f, args.threads)
+    write(report, args.out)
+    print(markdown(report))
+    print(f"wrote {args.out}/uub.md, uub.json, uub.png")
+    return 0
