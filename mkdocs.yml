@@ -28,6 +28,7 @@ nav:
   - Constrained RL: constrained.md
   - Examples: examples.md
   - Engine and speed: engine.md
+  - Architecture: architecture.md
   - Reliability: reliability.md
   - API reference: api.md
 validation:

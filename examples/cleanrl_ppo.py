@@ -23,7 +23,7 @@ from torch import nn
 from torch.distributions.normal import Normal
 
 import lylatherm_env  # noqa: F401  (registers the tasks)
-from lylatherm_env.learning.threads import apply_threads, plan_threads
+from lylatherm_env.threads import apply_threads, plan_threads
 
 
 def layer(inputs: int, outputs: int, std: float = float(np.sqrt(2))) -> nn.Linear:

@@ -21,9 +21,9 @@ from pathlib import Path
 from stable_baselines3.common.vec_env import VecMonitor
 
 import lylatherm_env as L
+from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 from lylatherm_env.learning.lagrangian import LagrangianPPO
-from lylatherm_env.learning.threads import apply_threads, plan_threads
-from lylatherm_env.sb3 import LyLAThermVecEnv
+from lylatherm_env.threads import apply_threads, plan_threads
 
 
 def main() -> None:

@@ -7,7 +7,7 @@
 
 Each env runner steps ``--envs-per-runner`` sub-environments as one Rust batch
 (``gym_env_vectorize_mode="vector_entry_point"``). The plain task ID works in every runner
-because ``lylatherm_env.learning.rllib.register_with_rllib`` puts its creator in Ray's registry;
+because ``lylatherm_env.integrations.rllib.register_with_rllib`` puts its creator in Ray's registry;
 ``"lylatherm_env:LyLATherm-v0"`` works as well without it. Progress is one line per iteration;
 Ctrl-C stops after saving what was done. The run's settings, every iteration and the env
 steps per second go to ``OUT/summary.json``, the algorithm's checkpoint to ``OUT/checkpoint``.
@@ -20,7 +20,14 @@ from pathlib import Path
 
 import ray
 
-from lylatherm_env.learning.rllib import RLlibRun, ppo_config, report_line, throughput, train_iterations, write_summary
+from lylatherm_env.integrations.rllib import (
+    RLlibRun,
+    ppo_config,
+    report_line,
+    throughput,
+    train_iterations,
+    write_summary,
+)
 
 
 def main() -> None:

@@ -21,9 +21,9 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-from lylatherm_env.learning.threads import apply_threads, plan_threads
+from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 from lylatherm_env.learning.training import save_statistics
-from lylatherm_env.sb3 import LyLAThermVecEnv
+from lylatherm_env.threads import apply_threads, plan_threads
 
 
 def main() -> None:

@@ -5,7 +5,7 @@
   family ``LyLATherm-Noisy-v0``, ``-Disturbed-v0``, ``-Changing-v0``, ``-Lorenz-v0``, ``-Ring-v0``
   (:mod:`lylatherm_env.tasks.registry`);
   :class:`LyLAThermVectorEnv`, its native batch (``gymnasium.make_vec``);
-  ``lylatherm_env.sb3.LyLAThermVecEnv``, the batch as a stable-baselines3 ``VecEnv``.
+  ``lylatherm_env.integrations.sb3.LyLAThermVecEnv``, the batch as a stable-baselines3 ``VecEnv``.
 - :func:`published_initial_weights` / :func:`published_increments`: the authors' data.
 - :func:`certify`, :func:`admissible_k_t`: the Lyapunov certificate's margins and the
   admissible ``kT`` (``docs/model.md`` section 3; :mod:`lylatherm_env.certificate`).

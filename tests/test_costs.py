@@ -1,5 +1,5 @@
 """The cost signal (``lylatherm_env.tasks.costs``) and Safety-Gymnasium's step signature
-(``lylatherm_env.safety``): the terms' values, the same bits in single, batched and SB3 envs, and
+(``lylatherm_env.integrations.safety``): the terms' values, the same bits in single, batched and SB3 envs, and
 the cost across every autoreset mode."""
 
 import gymnasium as gym
@@ -8,8 +8,8 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import lylatherm_env as L
-from lylatherm_env.safety import SafetyGymnasiumWrapper, SafetyVectorWrapper
-from lylatherm_env.sb3 import LyLAThermVecEnv
+from lylatherm_env.integrations.safety import SafetyGymnasiumWrapper, SafetyVectorWrapper
+from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 
 ADMISSIBLE_S2 = L.admissible_k_t("paper", case="S2")  # 2.2088
 ACTIONS = (1.0, -0.2, 0.6, 1.0, -1.0)

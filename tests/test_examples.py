@@ -12,7 +12,7 @@ import gymnasium as gym
 import pytest
 
 import lylatherm_env as L
-from lylatherm_env.learning.rllib import Iteration, RLlibRun, make_rllib_env, throughput
+from lylatherm_env.integrations.rllib import Iteration, RLlibRun, make_rllib_env, throughput
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"

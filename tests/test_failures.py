@@ -325,7 +325,7 @@ def test_closed_envs_refuse_to_step():
 
 def test_the_closed_sb3_adapter_refuses_to_step():
     pytest.importorskip("stable_baselines3")
-    from lylatherm_env.sb3 import LyLAThermVecEnv
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 
     venv = LyLAThermVecEnv(2, t_f=0.1)
     venv.reset()

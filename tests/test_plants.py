@@ -83,7 +83,7 @@ def test_lorenz_in_the_sb3_adapter_and_its_snapshots():
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    from lylatherm_env.sb3 import LyLAThermVecEnv
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")

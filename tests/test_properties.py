@@ -146,7 +146,7 @@ def test_generated_actions_on_the_vector_env(action):
 @given(action=actions)
 def test_generated_actions_on_the_sb3_adapter(action):
     pytest.importorskip("stable_baselines3")
-    from lylatherm_env.sb3 import LyLAThermVecEnv
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 
     venv = LyLAThermVecEnv(2, t_f=0.02, control_interval=0.005)
     venv.reset()

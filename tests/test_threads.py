@@ -1,4 +1,4 @@
-"""The learner's and the environment's threads (lylatherm_env.learning.threads), and the engine's
+"""The learner's and the environment's threads (lylatherm_env.threads), and the engine's
 worker pool sleeping when idle."""
 
 import json
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import lylatherm_env as L
-from lylatherm_env.learning.threads import DEFAULT_LEARNER_THREADS, plan_threads
 from lylatherm_env.limits import available_cores
+from lylatherm_env.threads import DEFAULT_LEARNER_THREADS, plan_threads
 
 
 def test_the_default_plan_is_one_torch_thread_and_every_core_for_the_batch():
@@ -33,7 +33,7 @@ def test_bad_thread_counts_are_refused_with_their_name(bad):
 def test_apply_threads_sets_torch_in_a_fresh_process():
     pytest.importorskip("torch")
     code = ("import os, torch; before = torch.get_num_threads(); "
-            "from lylatherm_env.learning.threads import apply_threads, plan_threads; "
+            "from lylatherm_env.threads import apply_threads, plan_threads; "
             "apply_threads(plan_threads()); print(before, torch.get_num_threads())")
     env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env,
@@ -79,7 +79,7 @@ def test_the_sb3_adapter_takes_a_task_id():
     pytest.importorskip("stable_baselines3")
     import gymnasium as gym
 
-    from lylatherm_env.sb3 import LyLAThermVecEnv
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 
     venv = LyLAThermVecEnv(2, seed=3, env_id="LyLATherm-Noisy-v0", t_f=0.3)
     assert venv.vector_env.task.config.sensor_noise_std == 0.01

@@ -195,7 +195,7 @@ sb3 = pytest.importorskip("stable_baselines3")
 
 
 def test_sb3_adapter_same_step_semantics_match_single_envs():
-    from lylatherm_env.sb3 import LyLAThermVecEnv
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 
     n, seed = 3, 21
     actions = random_actions(n, 9)
@@ -228,7 +228,7 @@ def test_ppo_trains_on_the_adapter_wrapped_in_vecnormalize_and_vecmonitor(tmp_pa
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from lylatherm_env.sb3 import LyLAThermVecEnv
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 
     venv = VecNormalize(VecMonitor(LyLAThermVecEnv(4, **FAST), str(tmp_path / "monitor")))
     model = PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu")
@@ -267,7 +267,7 @@ def test_autoreset_mode_takes_the_enum_its_value_and_its_name_in_any_case(mode):
 
 def test_the_sb3_adapter_takes_a_seed_like_make_vec_env():
     pytest.importorskip("stable_baselines3")
-    from lylatherm_env.sb3 import LyLAThermVecEnv
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 
     seeded = LyLAThermVecEnv(2, seed=7, **FAST).reset()
     later = LyLAThermVecEnv(2, **FAST)

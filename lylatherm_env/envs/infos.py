@@ -45,3 +45,25 @@ def info_of(info: dict[str, Any], i: int) -> dict[str, Any]:
             item = value[i]
             out[key] = item.item() if isinstance(item, np.generic) else item
     return out
+
+
+def vector_info(info: dict[str, Any], shown: np.ndarray, diverged: np.ndarray) -> dict[str, Any]:
+    """The task's step info in vector form.
+
+    Args:
+        info: The task's info of a batch step (its ``divergence`` entry's reasons made an array).
+        shown: The sub-environments whose info the step shows.
+        diverged: The sub-environments that diverged in the step.
+
+    Returns:
+        Every key masked by ``shown``, ``divergence`` by ``shown & diverged`` only.
+    """
+    divergence = info.pop("divergence", None)
+    out = batched_info(info, shown) if shown.any() else {}
+    if divergence is not None:
+        divergence["reason"] = np.array(divergence["reason"], dtype=object)
+        if (shown & diverged).any():
+            out["divergence"] = batched_info(divergence, shown & diverged)
+            out["_divergence"] = shown & diverged
+        info["divergence"] = divergence
+    return out

@@ -233,7 +233,7 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     ``gymnasium.make_vec("LyLATherm-v0", num_envs=N)`` returns the native batched
     :class:`~lylatherm_env.envs.vector.LyLAThermVectorEnv`, which steps all sub-environments in
     Rust on worker threads; sub-environment ``i`` is bit-identical to this env reset with
-    ``seed + i``. ``lylatherm_env.sb3.LyLAThermVecEnv`` is the same batch as a
+    ``seed + i``. ``lylatherm_env.integrations.sb3.LyLAThermVecEnv`` is the same batch as a
     stable-baselines3 ``VecEnv``.
 
     ## Version History

@@ -106,3 +106,41 @@ def unpack(state: Any, config: _core.Config) -> tuple[
             raise _core.SnapshotError("state['history'] rows must have 4 entries (t, rms_e, kT, T)")
         history.append(tuple(float(v) for v in row))
     return run, generator, law, schedule, numbers[0], numbers[1], history  # type: ignore[return-value]
+
+#: The keys of a vector env's state (``LyLAThermVectorEnv.get_state``).
+BATCH_KEYS = frozenset({"version", "sub_envs", "started", "autoreset", "episode_steps", "observations"})
+
+
+def unpack_batch(state: Any, n: int, config: Any,
+                 observations_shape: tuple[int, ...]) -> tuple[list[Any], np.ndarray, np.ndarray]:
+    """A vector env's state, checked, in parts; nothing is changed before all of it is checked.
+
+    Args:
+        state: A dict from ``LyLAThermVectorEnv.get_state``.
+        n: The vector env's number of sub-environments.
+        config: The task's configuration, which every run must have.
+        observations_shape: The shape of the batch's observations.
+
+    Returns:
+        Each sub-environment's :func:`unpack` parts, the observations and the episodes' step counts.
+
+    Raises:
+        SnapshotError: Not such a dict, or step counts that are not integers >= 0.
+        ShapeError: Another number of sub-environments, or observations of another shape.
+    """
+    if not isinstance(state, dict) or set(state) != BATCH_KEYS:
+        raise _core.SnapshotError("state must be a dict from LyLAThermVectorEnv.get_state()")
+    if any(len(state[key]) != n for key in ("sub_envs", "started", "autoreset", "episode_steps")):
+        raise _core.ShapeError(f"state holds {len(state['sub_envs'])} sub-environments, expected {n}")
+    parts = [unpack(sub, config) for sub in state["sub_envs"]]
+    observations = np.asarray(state["observations"], dtype=np.float32)
+    if observations.shape != observations_shape:
+        raise _core.ShapeError(f"state['observations'] has shape {observations.shape}, "
+                               f"expected {observations_shape}")
+    try:
+        episode_steps = np.array(state["episode_steps"], dtype=np.int64)
+    except (TypeError, ValueError, OverflowError):
+        raise _core.SnapshotError("state['episode_steps'] must hold integers") from None
+    if (episode_steps < 0).any():
+        raise _core.SnapshotError("state['episode_steps'] must hold integers >= 0")
+    return parts, observations, episode_steps

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lylatherm_env import _core
-from lylatherm_env.presets import LAW_FIELDS, law_tuple
+from lylatherm_env.presets import LAW_FIELDS
 from lylatherm_env.tasks import Task
 
 if TYPE_CHECKING:
@@ -35,22 +35,22 @@ class SubEnvironment:
     @property
     def np_random(self) -> np.random.Generator:
         """The sub-environment's Gymnasium generator (the source of its run seeds)."""
-        return self._vector_env._rng(self._index)
+        return self._vector_env.np_random_of(self._index)
 
     @property
     def law(self) -> dict[str, float]:
         """The temperature law held in ``action_mode="k_t"``."""
-        return dict(zip(LAW_FIELDS, self._vector_env._laws[self._index].tolist()))
+        return dict(zip(LAW_FIELDS, self._vector_env.law_of(self._index)))
 
     @property
     def k_t(self) -> float:
         """The ``kT`` applied over the last interval."""
-        return float(self._vector_env._k_t[self._index])
+        return self._vector_env.k_t_of(self._index)
 
     @property
     def run(self) -> _core.Simulation | None:
         """A copy of the run (``_core.Simulation``), or None before the first reset."""
-        return self._vector_env._batch.get(self._index)
+        return self._vector_env.run_of(self._index)
 
     @property
     def time(self) -> float:
@@ -92,11 +92,11 @@ class SubEnvironment:
 
     def get_state(self) -> dict[str, Any]:
         """This sub-environment's state, as ``LyLAThermEnv.get_state`` gives it."""
-        return self._vector_env._pack(self._index)
+        return self._vector_env.state_of(self._index)
 
     def render(self) -> np.ndarray | None:
         """This sub-environment's frame (see ``LyLAThermEnv.render``)."""
-        return self._vector_env._render_one(self._index)
+        return self._vector_env.render_of(self._index)
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("_"):  # never reached for our own fields; keeps pickle/copy safe
@@ -108,8 +108,36 @@ class SubEnvironment:
 
     def __setattr__(self, name: str, value: Any) -> None:
         if name == "law":
-            self._vector_env._laws[self._index] = law_tuple(value)
+            self._vector_env.set_law_of(self._index, value)
             return
         raise AttributeError(
             f"{name!r} cannot be set on one sub-environment: allowed {', '.join(self.WRITABLE)}"
         )
+
+
+class SubEnvironmentAccess:
+    """Gymnasium's ``get_attr`` / ``set_attr`` / ``call`` over a vector env's ``sub_envs`` views."""
+
+    sub_envs: tuple[SubEnvironment, ...]
+    num_envs: int
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """``name`` of every sub-environment (see :class:`SubEnvironment`)."""
+        return tuple(getattr(env, name) for env in self.sub_envs)
+
+    def set_attr(self, name: str, values: Any) -> None:
+        """Sets ``name`` on every sub-environment: one value for all, or a list of N values."""
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise _core.ShapeError(f"values has length {len(values)}, expected {self.num_envs}")
+        for env, value in zip(self.sub_envs, values):
+            setattr(env, name, value)
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """Calls method ``name`` (or reads attribute ``name``) of every sub-environment."""
+        out = []
+        for env in self.sub_envs:
+            attribute = getattr(env, name)
+            out.append(attribute(*args, **kwargs) if callable(attribute) else attribute)
+        return tuple(out)

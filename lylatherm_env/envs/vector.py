@@ -21,7 +21,7 @@ from gymnasium.vector.utils import batch_space
 from lylatherm_env import _core
 from lylatherm_env._validation import as_count
 from lylatherm_env.envs import snapshots
-from lylatherm_env.envs.infos import batched_info, info_of
+from lylatherm_env.envs.infos import info_of, vector_info
 from lylatherm_env.envs.lylatherm import (
     INTERRUPTED,
     RENDER_HISTORY,
@@ -30,14 +30,15 @@ from lylatherm_env.envs.lylatherm import (
     check_seed,
     one_thread_per_env,
 )
-from lylatherm_env.envs.sub_environment import SubEnvironment
+from lylatherm_env.envs.sub_environment import SubEnvironment, SubEnvironmentAccess
 from lylatherm_env.envs.task_settings import TaskSettings
 from lylatherm_env.limits import memory_limit
+from lylatherm_env.presets import law_tuple
 from lylatherm_env.tasks import Task, no_schedule
 from lylatherm_env.tasks.task import options_dict
 
 
-class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
+class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """N LyLATherm-v0 environments stepped together in Rust.
 
     Everything :class:`~lylatherm_env.LyLAThermEnv` documents (action and observation spaces,
@@ -231,10 +232,10 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
             ended = terminations | truncations
             # Gymnasium's convention: an env reset in this step reports its reset info instead.
             shown = stepped & ~ended if self.autoreset_mode == AutoresetMode.SAME_STEP else stepped
-            infos = self._vector_info(step_info, shown, diverged)
+            infos = vector_info(step_info, shown, diverged)
             self._record_history(report, stepped)
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
-                full = self._vector_info(step_info, stepped, diverged)
+                full = vector_info(step_info, stepped, diverged)
                 for i in np.flatnonzero(ended).tolist():
                     final = {"final_obs": self._observations[i].copy(), "final_info": info_of(full, i)}
                     infos = self._add_info(infos, final, i)
@@ -263,30 +264,7 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
         """One frame per sub-environment (``render_mode="rgb_array"``), else None."""
         if self.render_mode != "rgb_array":
             return None
-        return tuple(self._render_one(i) for i in range(self.num_envs))
-
-    # -- per-sub-environment access (like SyncVectorEnv) -----------------------------------
-
-    def get_attr(self, name: str) -> tuple[Any, ...]:
-        """``name`` of every sub-environment (see :class:`SubEnvironment`)."""
-        return tuple(getattr(env, name) for env in self.sub_envs)
-
-    def set_attr(self, name: str, values: Any) -> None:
-        """Sets ``name`` on every sub-environment: one value for all, or a list of N values."""
-        if not isinstance(values, (list, tuple)):
-            values = [values] * self.num_envs
-        if len(values) != self.num_envs:
-            raise _core.ShapeError(f"values has length {len(values)}, expected {self.num_envs}")
-        for env, value in zip(self.sub_envs, values):
-            setattr(env, name, value)
-
-    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
-        """Calls method ``name`` (or reads attribute ``name``) of every sub-environment."""
-        out = []
-        for env in self.sub_envs:
-            attribute = getattr(env, name)
-            out.append(attribute(*args, **kwargs) if callable(attribute) else attribute)
-        return tuple(out)
+        return tuple(self.render_of(i) for i in range(self.num_envs))
 
     # -- snapshots -------------------------------------------------------------------------
 
@@ -299,7 +277,7 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
             raise _core.RunFinishedError(INTERRUPTED)
         return {
             "version": snapshots.STATE_VERSION,
-            "sub_envs": [self._pack(i) for i in range(self.num_envs)],
+            "sub_envs": [self.state_of(i) for i in range(self.num_envs)],
             "started": self._started.tolist(),
             "autoreset": self._autoreset.tolist(),
             "episode_steps": self._episode_steps.tolist(),
@@ -310,22 +288,8 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
         """Restores a :meth:`get_state` dict; everything is checked before anything changes."""
         self._check_open()
         n = self.num_envs
-        keys = {"version", "sub_envs", "started", "autoreset", "episode_steps", "observations"}
-        if not isinstance(state, dict) or set(state) != keys:
-            raise _core.SnapshotError("state must be a dict from LyLAThermVectorEnv.get_state()")
-        if any(len(state[key]) != n for key in ("sub_envs", "started", "autoreset", "episode_steps")):
-            raise _core.ShapeError(f"state holds {len(state['sub_envs'])} sub-environments, expected {n}")
-        parts = [snapshots.unpack(sub, self.task.config) for sub in state["sub_envs"]]
-        observations = np.asarray(state["observations"], dtype=np.float32)
-        if observations.shape != self._observations.shape:
-            raise _core.ShapeError(f"state['observations'] has shape {observations.shape}, "
-                                   f"expected {self._observations.shape}")
-        try:
-            episode_steps = np.array(state["episode_steps"], dtype=np.int64)
-        except (TypeError, ValueError, OverflowError):
-            raise _core.SnapshotError("state['episode_steps'] must hold integers") from None
-        if (episode_steps < 0).any():
-            raise _core.SnapshotError("state['episode_steps'] must hold integers >= 0")
+        parts, observations, episode_steps = snapshots.unpack_batch(state, n, self.task.config,
+                                                                     self._observations.shape)
         batch = _core.SimulationBatch(self.task.config, n, self.threads, memory_limit())
         for i, (run, *_rest) in enumerate(parts):
             if run is not None:
@@ -363,21 +327,10 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
             raise _core.ShapeError(f"seed has length {len(seeds)}, expected num_envs = {n}")
         return [check_seed(s, f"seed[{i}]") for i, s in enumerate(seeds)]
 
-    def _vector_info(self, info: dict[str, Any], shown: np.ndarray, diverged: np.ndarray) -> dict[str, Any]:
-        """The task's step info in vector form: every key masked by ``shown``, ``divergence``
-        by ``shown & diverged`` only.
-        """
-        divergence = info.pop("divergence", None)
-        out = batched_info(info, shown) if shown.any() else {}
-        if divergence is not None:
-            divergence["reason"] = np.array(divergence["reason"], dtype=object)
-            if (shown & diverged).any():
-                out["divergence"] = batched_info(divergence, shown & diverged)
-                out["_divergence"] = shown & diverged
-            info["divergence"] = divergence
-        return out
+    # -- one sub-environment, for its view (:class:`SubEnvironment`) ------------------------
 
-    def _rng(self, index: int) -> np.random.Generator:
+    def np_random_of(self, index: int) -> np.random.Generator:
+        """Sub-environment ``index``'s Gymnasium generator (made on first use, unseeded)."""
         if self._rngs[index] is None:
             self._rngs[index], _ = seeding.np_random(None)
         return self._rngs[index]  # type: ignore[return-value]
@@ -385,7 +338,7 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
     def _reset_one(self, i: int, law: Any, weights: np.ndarray | None,
                    x0: np.ndarray | None) -> dict[str, Any]:
         """Starts run ``i`` afresh, exactly as ``LyLAThermEnv.reset`` does."""
-        run_seed = self.task.run_seed(self._rng(i))
+        run_seed = self.task.run_seed(self.np_random_of(i))
         self._batch.reset(i, run_seed, weights, x0)
         self._laws[i] = law
         self._schedules[i] = no_schedule()
@@ -416,14 +369,32 @@ class LyLAThermVectorEnv(TaskSettings, VectorEnv[np.ndarray, np.ndarray, np.ndar
         for i in np.flatnonzero(stepped).tolist():
             self._histories[i].append((times[i], rms[i], k_t[i], temperatures[i]))
 
-    def _pack(self, i: int) -> dict[str, Any]:
+    def state_of(self, i: int) -> dict[str, Any]:
+        """Sub-environment ``i``'s state, as ``LyLAThermEnv.get_state`` gives it."""
         return snapshots.pack(self._batch.get(i), self._rngs[i], tuple(self._laws[i].tolist()),
                               self._schedules[i], self._k_t[i], self._temperature[i],
                               list(self._histories[i]))
 
-    def _render_one(self, index: int) -> np.ndarray | None:
+    def render_of(self, index: int) -> np.ndarray | None:
+        """Sub-environment ``index``'s frame (``render_mode="rgb_array"``), else None."""
         if self.render_mode != "rgb_array":
             return None
         from lylatherm_env.plotting import render_history
 
         return render_history(list(self._histories[index]))
+
+    def law_of(self, index: int) -> tuple[float, ...]:
+        """The law sub-environment ``index`` holds in ``action_mode="k_t"``."""
+        return tuple(self._laws[index].tolist())
+
+    def set_law_of(self, index: int, law: Any) -> None:
+        """Sets the law sub-environment ``index`` holds (a mapping or a 4-tuple, checked)."""
+        self._laws[index] = law_tuple(law)
+
+    def k_t_of(self, index: int) -> float:
+        """The ``kT`` sub-environment ``index`` applied over its last interval."""
+        return float(self._k_t[index])
+
+    def run_of(self, index: int) -> _core.Simulation | None:
+        """A copy of sub-environment ``index``'s run, or None before its first reset."""
+        return self._batch.get(index)

@@ -1,16 +1,28 @@
 """Learning the temperature with stable-baselines3: ``lylatherm train``, ``evaluate`` and ``verdict``.
 
-- :mod:`.training`: PPO or SAC on the native batch (through ``lylatherm_env.sb3``), with
-  observation and reward normalisation, checkpoints, a monitor CSV and optional TensorBoard.
+Each module does one job:
+
+- :mod:`.run_folder`: the run folder's format (``training.json``, checkpoints, statistics,
+  replay buffers, ``monitor.csv``) and :func:`~.run_folder.load`.
+- :mod:`.training`: one training run, PPO, SAC or PPO-Lagrangian on the native batch (through
+  ``lylatherm_env.integrations.sb3``), from a :class:`~lylatherm_env.settings.TrainSettings`.
+- :mod:`.seeds`: several training seeds, one run folder each, here or on Ray.
+- :mod:`.lagrangian`: PPO-Lagrangian, the constrained formulation's learner.
+- :mod:`.options`: a run's settings as ``lylatherm train`` words and back.
 - :mod:`.controllers`: what chooses the action in an evaluation (a saved policy, a constant kT,
   a paper law).
-- :mod:`.evaluation`: a policy against fixed baselines on held-out seeds, with intervals.
-- :mod:`.verdict`: runs across training seeds, aggregated with rliable (``lylatherm verdict``),
-  with :mod:`.curves`, their learning curves and whether they have flattened.
+- :mod:`.episodes`: a controller's episodes on held-out or tuning seeds, in one batch.
+- :mod:`.baselines`: the baselines, tuned on tuning seeds.
+- :mod:`.evaluation`: a policy against the baselines on held-out seeds, with intervals.
+- :mod:`.verdict`: runs across training seeds, aggregated with rliable, and
+  :mod:`.verdict_report`, its report writer.
+- :mod:`.curves`: the runs' learning curves and whether they have flattened.
+- :mod:`.overview`: per task, the constant-kT sweep and the tuned baselines (``lylatherm tasks``).
 - :mod:`.policy`: a trained policy as something to use: :func:`load_policy`, ``act``,
   ``rollout``.
-- :mod:`.threads`: the learner's and the environment's thread counts, chosen together.
-- :mod:`.command`: the command line.
+- :mod:`.command`, :mod:`.rllib`, :mod:`.threads`: earlier homes, deprecated (the command line is
+  :mod:`lylatherm_env.commands`, RLlib :mod:`lylatherm_env.integrations.rllib`, the threads
+  :mod:`lylatherm_env.threads`).
 """
 
 from lylatherm_env.learning.policy import Rollout, TrainedPolicy, load_policy

@@ -24,7 +24,6 @@ from lylatherm_env.learning.baselines import steps_of, tuned_baselines
 from lylatherm_env.learning.controllers import ConstantKT, Policy
 from lylatherm_env.learning.episodes import METRICS, SETTLING_TIME, Episodes, run_episodes
 from lylatherm_env.learning.run_folder import load
-from lylatherm_env.learning.threads import apply_threads, plan_threads
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json
 from lylatherm_env.settings import (
     DEFAULT_TASK,
@@ -36,6 +35,7 @@ from lylatherm_env.settings import (
 )
 from lylatherm_env.statistics import format_summary, summarize
 from lylatherm_env.tasks import Task
+from lylatherm_env.threads import apply_threads, plan_threads
 
 #: For each metric, whether larger is better.
 LARGER_IS_BETTER = {"rms_e": False, "steady_rms_e": False, "rms_f": False, "off_rms": False, "return": True,

@@ -14,7 +14,7 @@ Achiam and Amodei, "Benchmarking Safe Exploration in Deep RL", 2019), with
   in the rollout.
 
     from lylatherm_env.learning.lagrangian import LagrangianPPO
-    from lylatherm_env.sb3 import LyLAThermVecEnv
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
     env = LyLAThermVecEnv(8, env_id="LyLATherm-Disturbed-v2", shield="report")
     model = LagrangianPPO(env, cost_limit=5.0)
     model.learn(100_000)

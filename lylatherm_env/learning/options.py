@@ -9,10 +9,11 @@ row (:func:`train_command`).
 from __future__ import annotations
 
 import argparse
+from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from lylatherm_env.learning.run_folder import as_recorded
+from lylatherm_env.learning.run_folder import as_recorded, budget_of, read_meta
 from lylatherm_env.settings import DEFAULT_TASK, ENV_OPTION_DEFAULTS, HYPERPARAMETERS, TrainSettings
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
@@ -122,3 +123,21 @@ def default_env_kwargs(task: str) -> dict[str, Any]:
     """
     given = {name: value for name, value in ENV_OPTION_DEFAULTS.items() if value is not None}
     return task_kwargs(TASKS[task], given)
+
+
+def row_commands(runs: list[Path]) -> list[str]:
+    """The ``lylatherm train --seeds`` commands that train a row's runs (one per set of settings;
+    one for a row of ``lylatherm train --seeds`` folders), with their budget
+    (:func:`lylatherm_env.learning.options.train_command`).
+    """
+    alike: dict[tuple[tuple[str, ...], int], list[tuple[Path, int]]] = defaultdict(list)
+    for run in runs:
+        meta = read_meta(run)
+        alike[(tuple(train_options(meta)), budget_of(meta))].append((run, int(meta["seed"])))
+    commands = []
+    for (options, budget), group in alike.items():
+        folders = {run.parent for run, _ in group}
+        seeded = len(folders) == 1 and all(run.name == f"seed-{seed}" for run, seed in group)
+        commands.append(train_command(list(options), sorted(seed for _, seed in group), budget,
+                                      folders.pop() if seeded else None))
+    return commands

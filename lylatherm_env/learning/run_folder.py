@@ -315,7 +315,7 @@ def load(run: Path | str):  # type: ignore[no-untyped-def]
     """
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from lylatherm_env.sb3 import LyLAThermVecEnv
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 
     run = Path(run)
     meta = read_meta(run)

@@ -39,10 +39,10 @@ from lylatherm_env.learning.run_folder import (
     trim_monitor,
     write_meta,
 )
-from lylatherm_env.learning.threads import apply_threads, plan_threads
 from lylatherm_env.outputs import atomic_write, check_destination
 from lylatherm_env.settings import ALGORITHMS, DEFAULT_TASK, HYPERPARAMETERS, TrainSettings
 from lylatherm_env.tasks import Task
+from lylatherm_env.threads import apply_threads, plan_threads
 
 
 class MissingDependencyError(_core.LyLAThermError):
@@ -69,8 +69,8 @@ def make_training_env(num_envs: int, env_kwargs: dict[str, Any], monitor: Path |
     from stable_baselines3.common.monitor import ResultsWriter
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
     from lylatherm_env.learning.lagrangian import CostPenalty, EpisodeCost
-    from lylatherm_env.sb3 import LyLAThermVecEnv
 
     venv = EpisodeCost(LyLAThermVecEnv(num_envs, threads=threads, **env_kwargs))
     monitored = VecMonitor(venv, None, info_keywords=MONITOR_KEYS)
@@ -157,7 +157,7 @@ def train(out: Path | str, settings: TrainSettings | Mapping[str, Any] | None = 
         **changes: Settings by name on top of ``settings`` (``algo=``, ``total_timesteps=``,
             ``num_envs=``, ...: the keyword signature of earlier versions). ``threads`` (the
             batch's workers, default every core) and ``learner_threads`` (torch's, default 1) are
-            chosen together by :func:`lylatherm_env.learning.threads.plan_threads`.
+            chosen together by :func:`lylatherm_env.threads.plan_threads`.
 
     Returns:
         The run folder.

@@ -61,9 +61,8 @@ from lylatherm_env.learning.baselines import tuned_baselines
 from lylatherm_env.learning.controllers import Policy, Recorded, Replay
 from lylatherm_env.learning.curves import learning_curves
 from lylatherm_env.learning.episodes import Episodes, run_episodes
-from lylatherm_env.learning.options import train_command, train_options
-from lylatherm_env.learning.run_folder import RunFolderError, budget_of, load, read_meta
-from lylatherm_env.learning.threads import apply_threads, plan_threads
+from lylatherm_env.learning.options import row_commands
+from lylatherm_env.learning.run_folder import RunFolderError, load, read_meta
 from lylatherm_env.outputs import write_json_atomically
 from lylatherm_env.settings import (
     BOOTSTRAP_REPS,
@@ -75,6 +74,7 @@ from lylatherm_env.settings import (
     TUNING_SEEDS,
 )
 from lylatherm_env.statistics import summarize
+from lylatherm_env.threads import apply_threads, plan_threads
 
 #: The thresholds of the performance profile, in normalised score (steps of 0.01).
 PROFILE_TAUS = np.linspace(-1.0, 2.0, 301)
@@ -214,24 +214,6 @@ def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
             continue  # a run given twice counts once
         groups[task][label_of(meta)].append(run)
     return {t: {label: groups[t][label] for label in sorted(groups[t], key=_row_order)} for t in groups}
-
-
-def row_commands(runs: list[Path]) -> list[str]:
-    """The ``lylatherm train --seeds`` commands that train a row's runs (one per set of settings;
-    one for a row of ``lylatherm train --seeds`` folders), with their budget
-    (:func:`lylatherm_env.learning.options.train_command`).
-    """
-    alike: dict[tuple[tuple[str, ...], int], list[tuple[Path, int]]] = defaultdict(list)
-    for run in runs:
-        meta = read_meta(run)
-        alike[(tuple(train_options(meta)), budget_of(meta))].append((run, int(meta["seed"])))
-    commands = []
-    for (options, budget), group in alike.items():
-        folders = {run.parent for run, _ in group}
-        seeded = len(folders) == 1 and all(run.name == f"seed-{seed}" for run, seed in group)
-        commands.append(train_command(list(options), sorted(seed for _, seed in group), budget,
-                                      folders.pop() if seeded else None))
-    return commands
 
 
 def _row_order(label: str) -> tuple[str, bool]:

@@ -1,9 +1,14 @@
 """Tasks: what a LyLATherm environment asks of the agent.
 
 - :mod:`.task`: :class:`Task`, shared by the single and the batched environment.
+- :mod:`.registry`: the registered tasks, ``LyLATherm-v0`` and its family, with their arguments.
 - :mod:`.actions`: the action modes (space, checks, decoding).
 - :mod:`.rewards`: the reward as named, weighted terms.
-- :mod:`.observations`: the observation layout, from the plant's dimension.
+- :mod:`.costs`: the cost of the constrained formulation, named, weighted terms too.
+- :mod:`.observations`: the observation layout, from the plant's dimension, entry by entry.
+- :mod:`.info_entries`: a step's ``info``, entry by entry.
+- :mod:`.compiled`: one function compiled from the declared expressions.
+- :mod:`.fast_path`: one run's step in one compiled function, from the parts' blocks.
 """
 
 from lylatherm_env.tasks.actions import (

@@ -16,22 +16,29 @@ reward, which is nearly all of them. The task's general path (``Task.outcome`` a
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
 
 from lylatherm_env.tasks import info_entries
-from lylatherm_env.tasks.compiled import Compiled, compile_function, merged, read_report_once
-
-if TYPE_CHECKING:
-    from lylatherm_env.tasks.task import Task
+from lylatherm_env.tasks.compiled import Block, Compiled, compile_function, merged, read_report_once
 
 
-def one_run_step(task: Task) -> Compiled:
-    """``(observation, reward, terminated, truncated, info)`` of one run's interval report, for
-    an interval that neither diverged nor blew the approximation up: a function of ``report``
-    and ``law_limit`` (``Cost.law_limit``, the largest admissible ``kT`` of a law).
+def one_run_step(reward: Block, cost: Block, observation: Block,
+                 entries: Sequence[info_entries.InfoEntry]) -> Compiled:
+    """One run's interval report as ``(observation, reward, terminated, truncated, info)``.
+
+    For an interval that neither diverged nor blew the approximation up; the compiled function
+    takes ``report`` and ``law_limit`` (``Cost.law_limit``, the largest admissible ``kT`` of a law).
+
+    Args:
+        reward: The reward's block (``Reward.block``).
+        cost: The cost's block (``Cost.block``).
+        observation: The observation's block for one run (``ObservationLayout.one_run_block``).
+        entries: The ``info`` entries (``Task.info_entries``).
+
+    Returns:
+        The compiled function, with its source.
     """
-    reward, cost, observation = task.reward.block, task.cost.block, task.observation.one_run_block
-    info = info_entries.info_block(task.info_entries)
+    info = info_entries.info_block(entries)
     lines = ["blown_up = False",
              *reward.lines,
              "limit = law_limit((report.c0, report.cx, report.ctheta, report.ce))",

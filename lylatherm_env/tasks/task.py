@@ -174,7 +174,8 @@ class Task:
             [e for e in info_entries.ENTRIES if e.when == "diverged"])
         #: One run's step in one function (``lylatherm_env.tasks.fast_path``); None where the
         #: observation's bounds reach past float32 (its values are clipped on the general path).
-        self._one_run_step = None if self.observation.clipped else fast_path.one_run_step(self)
+        self._one_run_step = None if self.observation.clipped else fast_path.one_run_step(
+            self.reward.block, self.cost.block, self.observation.one_run_block, self.info_entries)
 
     def admissible_k_t_of(self, law: tuple[float, float, float, float]) -> float:
         """The largest admissible ``kT`` of ``law`` under this task's configuration."""
