@@ -54,7 +54,9 @@ from lylatherm_env.rollout import SimulationResult, Trajectories, simulate, simu
 
 
 def resolve_config(preset: str = "paper", **overrides: Any) -> Config:
-    """The validated configuration a preset plus overrides resolves to (a typed ``Config``,
+    """The validated configuration of a preset with overrides.
+
+    The validated configuration a preset plus overrides resolves to (a typed ``Config``,
     also a read-only mapping: ``resolve_config()["dt"]``).
     """
     return _core.resolve_config(preset, overrides)

@@ -15,7 +15,9 @@ from lylatherm_env._core import OutOfRangeError, ShapeError, WrongTypeError
 
 
 def readable(number: float) -> str:
-    """``number`` in at most 7 significant digits (``1e+12``, not ``1000000000000.0``), as
+    """A number in at most 7 significant digits.
+
+    ``number`` in at most 7 significant digits (``1e+12``, not ``1000000000000.0``), as
     the core's messages print it.
     """
     return f"{number:.7g}"
@@ -46,7 +48,9 @@ def as_float_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.n
 
 
 def as_real(name: str, value: Any, low: float, high: float) -> float:
-    """Returns ``value`` as a float in ``[low, high]``; a non-number raises ``WrongTypeError``,
+    """A value checked as a float in ``[low, high]``.
+
+    Returns ``value`` as a float in ``[low, high]``; a non-number raises ``WrongTypeError``,
     a number outside the range ``OutOfRangeError``.
     """
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
@@ -59,7 +63,9 @@ def as_real(name: str, value: Any, low: float, high: float) -> float:
 
 
 def as_seed(name: str, value: Any) -> int:
-    """Returns ``value`` as a seed in ``[0, 2**64)``; a non-integer raises ``WrongTypeError``,
+    """A value checked as a seed in ``[0, 2**64)``.
+
+    Returns ``value`` as a seed in ``[0, 2**64)``; a non-integer raises ``WrongTypeError``,
     an integer outside the range ``OutOfRangeError``.
     """
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
@@ -71,7 +77,9 @@ def as_seed(name: str, value: Any) -> int:
 
 
 def as_count(name: str, value: Any, low: int = 0, high: int | None = None) -> int:
-    """Returns ``value`` as an ``int`` in ``[low, high]`` (``high`` None: no upper bound). Python
+    """A value checked as an ``int`` in ``[low, high]``.
+
+    Returns ``value`` as an ``int`` in ``[low, high]`` (``high`` None: no upper bound). Python
     and NumPy integers are accepted; a bool, a float or anything else raises ``WrongTypeError``,
     an integer outside the range ``OutOfRangeError``.
     """

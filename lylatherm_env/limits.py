@@ -1,4 +1,6 @@
-"""The machine's limits: the cores a process may use, and the memory limit of requests (a
+"""The machine's limits: the cores and the memory.
+
+The machine's limits: the cores a process may use, and the memory limit of requests (a
 recording, a batch of runs): above it a request is refused up front, naming its size, instead of
 exhausting the machine.
 

@@ -1,7 +1,9 @@
-"""Output that survives failure: a report is written in a temporary directory and its files are
-renamed into the destination at the end, so a failed or interrupted run leaves the previous
-report intact and a user's own files in the folder are never removed; the destination is checked
-before any work starts; JSON is strict.
+"""Output that survives failure.
+
+A report is written in a temporary directory and its files are renamed into the destination at
+the end, so a failed or interrupted run leaves the previous report intact and a user's own files
+in the folder are never removed; the destination is checked before any work starts; JSON is
+strict.
 """
 
 from __future__ import annotations
@@ -24,7 +26,9 @@ class OutputError(LyLAThermError):
 
 
 def check_destination(out: Path) -> None:
-    """Refuses, with one line, a destination that cannot become an output directory: an existing
+    """Refuses a destination that cannot become an output directory.
+
+    Refuses, with one line, a destination that cannot become an output directory: an existing
     file, a path through a file, or a place where nothing can be created (tried, not guessed
     from permission bits, which say nothing for root or a read-only file system).
     """
@@ -60,7 +64,9 @@ def _written_before(out: Path) -> set[str]:
 
 @contextlib.contextmanager
 def atomic_directory(out: Path) -> Iterator[Path]:
-    """A temporary directory to write an output into; on success each of its files is renamed
+    """A temporary directory renamed into place on success.
+
+    A temporary directory to write an output into; on success each of its files is renamed
     into ``out`` (each replace atomic), and the files an earlier output wrote there and this one
     did not are removed. Nothing else in ``out`` is touched: a user's own files stay. On failure
     the temporary directory is removed and ``out`` keeps what it held. ``out`` and its
@@ -103,7 +109,9 @@ def write_json(path: Path, value: Any) -> None:
 
 
 def atomic_write(path: Path, write: Any) -> None:
-    """Calls ``write(temporary_path)`` and renames the result onto ``path``: a kill, a full disk or
+    """Writes a file under a temporary name and renames it into place.
+
+    Calls ``write(temporary_path)`` and renames the result onto ``path``: a kill, a full disk or
     Ctrl-C leaves ``path`` as it was and no litter (the temporary name ends in ``.partial``, a
     suffix SB3's ``save`` keeps).
     """

@@ -1,5 +1,7 @@
-"""The authors' published data: the initial weights the project ships, and the Wiener
-increments of the published script, regenerated with PyTorch where it is importable.
+"""The authors' published data.
+
+The initial weights the project ships, and the Wiener increments of the published script,
+regenerated with PyTorch where it is importable.
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ def _published_config() -> _core.Config:
 
 
 def published_initial_weights(layout: str = "canonical") -> np.ndarray:
-    """The published initial weights (PyTorch Kaiming-normal, seed 0; ``docs/model.md`` section 2,
+    """The published initial weights.
+
+    The published initial weights (PyTorch Kaiming-normal, seed 0; ``docs/model.md`` section 2,
     item 9), from the copy the engine ships.
 
     Args:
@@ -39,7 +43,9 @@ def published_initial_weights(layout: str = "canonical") -> np.ndarray:
 
 
 def torch_available() -> bool:
-    """Whether PyTorch is installed (needed only for :func:`published_increments`). It is looked
+    """Whether PyTorch is installed.
+
+    Whether PyTorch is installed (needed only for :func:`published_increments`). It is looked
     up, not imported: importing torch takes seconds, in C code that a Ctrl-C cannot stop.
     """
     import importlib.util
@@ -53,7 +59,9 @@ def published_increments(
     dt: float = PUBLISHED_DT,
     layout: str = "canonical",
 ) -> np.ndarray:
-    """The published script's Wiener increments, ``steps x parameters`` (``docs/model.md``
+    """The published script's Wiener increments.
+
+    The published script's Wiener increments, ``steps x parameters`` (``docs/model.md``
     section 2, item 10).
 
     After ``torch.manual_seed(0)``, one ``torch.randn(p) * sqrt(dt)`` (float32) per loop step,

@@ -30,7 +30,9 @@ class Summary:
 
 def format_summary(summary: Mapping[str, Any], number: str = ".4f", empty: str = "n/a",
                    percent: bool = False) -> str:
-    """``mean [low, high]`` of a :meth:`Summary.as_dict`, each number formatted by ``number``
+    """``mean [low, high]`` of a summary.
+
+    ``mean [low, high]`` of a :meth:`Summary.as_dict`, each number formatted by ``number``
     (``mean`` alone when n < 2, ``empty`` when n = 0; ``percent`` scales by 100 and adds %).
     """
     scale, unit = (100.0, "%") if percent else (1.0, "")

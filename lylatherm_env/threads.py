@@ -49,7 +49,9 @@ def plan_threads(learner: int | None = None, env: int | None = None) -> ThreadPl
 
 
 def apply_threads(plan: ThreadPlan) -> None:
-    """Sets torch's intra-op threads to ``plan.learner``. Before torch is imported, it also
+    """Sets torch's intra-op threads.
+
+    Sets torch's intra-op threads to ``plan.learner``. Before torch is imported, it also
     asks OpenMP to let idle threads sleep (``OMP_WAIT_POLICY=PASSIVE``, unless already set), so
     that torch's pool does not spin on the engine's cores between updates.
     """

@@ -1,4 +1,6 @@
-"""UUB-p, measured (``docs/model.md``, section 8.5): per task and over a ``kT`` grid, the
+"""UUB-p, measured: P(sup |e| <= l) after t0, per task, over a ``kT`` grid.
+
+UUB-p, measured (``docs/model.md``, section 8.5): per task and over a ``kT`` grid, the
 probability that the error stays inside a bound ``l`` after a time ``t0``,
 
     P( sup_{t0 <= s <= T} |e(s)| <= l ),
@@ -55,7 +57,9 @@ def clopper_pearson(successes: int, trials: int) -> tuple[float, float]:
 
 
 def certified_lower_bound(certificate: Any, config: Any, level: float, t0: float) -> float:
-    """The certificate's lower bound of ``P(sup_{s >= t0} |e(s)| <= level)`` (section 8.4),
+    """The certificate's lower bound of the probability.
+
+    The certificate's lower bound of ``P(sup_{s >= t0} |e(s)| <= level)`` (section 8.4),
     without the approximation term ``eps_bar`` and the escape term, with ``V(z(0))`` bounded a
     priori: ``|e(0)| <= |x0| + x0_spread sqrt(n) + x_d_bar``, ``|theta~(0)| <= r + theta_bar``.
     0 where it says nothing.
@@ -85,7 +89,9 @@ class Point:
 
 
 def levels_of(pooled: np.ndarray) -> list[float]:
-    """The levels: the quartiles of the pooled suprema, a diverged run counting as an infinite
+    """The levels ``l`` of the study.
+
+    The levels: the quartiles of the pooled suprema, a diverged run counting as an infinite
     supremum, to two significant digits; a quartile that falls among the diverged runs is the
     largest finite supremum (NaN when every run diverged).
     """
@@ -102,7 +108,9 @@ def levels_of(pooled: np.ndarray) -> list[float]:
 
 def measure_task(task_id: str, runs: int, points: int, t0: float, t_f: float, threads: int,
                  bar: tqdm | None = None) -> dict[str, Any]:
-    """The study of one task: ``runs`` runs at each ``kT`` of its grid (0 and ``points - 1``
+    """The study of one task.
+
+    The study of one task: ``runs`` runs at each ``kT`` of its grid (0 and ``points - 1``
     geometric values up to ``k_t_max``), under the task's configuration with ``t_f``.
     """
     spec = TASKS[task_id]
@@ -193,7 +201,9 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 def draw_figure(report: dict[str, Any]) -> Any:
-    """Per task: P(sup |e| <= l) against kT at the three levels (with intervals), and the
+    """Per task: P(sup |e| <= l) against kT.
+
+    Per task: P(sup |e| <= l) against kT at the three levels (with intervals), and the
     empirical distribution of sup |e| beside the certificate's lower bound.
     """
     import matplotlib

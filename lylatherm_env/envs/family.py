@@ -1,4 +1,6 @@
-"""The environment classes of the task family (``lylatherm_env.tasks.registry.FAMILY``): for
+"""The environment classes of the task family.
+
+The environment classes of the task family (``lylatherm_env.tasks.registry.FAMILY``): for
 every task a single env, a subclass of :class:`~lylatherm_env.LyLAThermEnv`, and a native vector
 env, a subclass of :class:`~lylatherm_env.LyLAThermVectorEnv`, each with the task's arguments as
 defaults and a docstring that states its ingredients and its reward.

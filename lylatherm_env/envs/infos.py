@@ -13,8 +13,10 @@ import numpy as np
 
 
 def batched_info(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
-    """A dict of per-sub-environment columns in Gymnasium's vector form: ``info[key][i]`` with
-    the mask ``info["_" + key]``; entries outside ``mask`` are zero (None for objects).
+    """A dict of per-sub-environment columns in Gymnasium's vector form.
+
+    ``info[key][i]`` with the mask ``info["_" + key]``; entries outside ``mask`` are zero
+    (None for objects).
     """
     out: dict[str, Any] = {}
     for key, value in info.items():
@@ -29,7 +31,9 @@ def batched_info(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
 
 
 def info_of(info: dict[str, Any], i: int) -> dict[str, Any]:
-    """Sub-environment ``i``'s own dict from a vector-form info (what a single env returns):
+    """Sub-environment ``i``'s own dict from a vector-form info.
+
+    Sub-environment ``i``'s own dict from a vector-form info (what a single env returns):
     the keys whose mask holds at ``i``, with plain Python values.
     """
     out: dict[str, Any] = {}

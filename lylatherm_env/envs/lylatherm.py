@@ -34,7 +34,9 @@ INTERRUPTED = ("the last step was interrupted (Ctrl-C) part-way through its cont
 
 
 def one_thread_per_env(error: RuntimeError) -> RuntimeError:
-    """PyO3's "Already borrowed" when two threads step one env, said plainly (other errors
+    """One env stepped by two threads, said plainly.
+
+    PyO3's "Already borrowed" when two threads step one env, said plainly (other errors
     unchanged).
     """
     if "borrowed" in str(error):
@@ -57,7 +59,9 @@ def check_seed(seed: Any, name: str = "seed") -> int | None:
 
 
 class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
-    """## Description
+    """The paper's closed loop as a Gymnasium environment: the agent chooses the temperature online.
+
+    ## Description
 
     A plant ``x' = f(x) + u`` (by default the paper's five-dimensional plant; ``plant="lorenz"``
     the Lorenz system, ``plant="vdp-ring-<n>"`` a ring of ``n / 2`` Van der Pol oscillators) is
@@ -246,7 +250,9 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
 
     @property  # type: ignore[override]
     def spec(self) -> gym.envs.registration.EnvSpec | None:
-        """The env's ``EnvSpec``, its ``max_episode_steps`` the task's horizon (``t_f`` in control
+        """The env's ``EnvSpec``, with the task's horizon.
+
+        The env's ``EnvSpec``, its ``max_episode_steps`` the task's horizon (``t_f`` in control
         intervals, 300 for the paper's task). The env ends its episodes itself, so ``gym.make``
         adds no ``TimeLimit``; the spec only says how long they are.
         """
@@ -357,7 +363,9 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     # -- snapshots -------------------------------------------------------------------------
 
     def get_state(self) -> dict[str, Any]:
-        """The env's evolving state (run, generator, law, history) as a plain dict;
+        """The env's evolving state as a plain dict.
+
+        The env's evolving state (run, generator, law, history) as a plain dict;
         :meth:`set_state` continues from it bit-identically. See ``envs.snapshots``.
         """
         self._check_open()

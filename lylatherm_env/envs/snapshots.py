@@ -1,5 +1,6 @@
-"""Snapshots of an environment's evolving state: what ``get_state`` returns and ``set_state``
-restores (and what pickling carries).
+"""Snapshots of an environment's evolving state.
+
+What ``get_state`` returns and ``set_state`` restores (and what pickling carries).
 
 A sub-environment's state is a plain dict: the run (``_core.Simulation`` snapshot bytes, or None
 before the first reset), the Gymnasium generator's state (the source of the next run seeds),

@@ -1,5 +1,7 @@
-"""A view of one sub-environment of the native batch, answering attribute reads and calls the
-way a single ``LyLAThermEnv`` would (Gymnasium's ``get_attr`` / ``set_attr`` / ``call``).
+"""A view of one sub-environment of the native batch.
+
+Answering attribute reads and calls the way a single ``LyLAThermEnv`` would (Gymnasium's
+``get_attr`` / ``set_attr`` / ``call``).
 """
 
 from __future__ import annotations

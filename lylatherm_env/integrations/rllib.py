@@ -37,7 +37,9 @@ from lylatherm_env.threads import apply_threads, plan_threads
 
 
 def make_rllib_env(env_id: str, env_config: dict[str, Any]) -> gym.Env | gym.vector.VectorEnv:
-    """The environment RLlib asks for: one env, or a native batch when ``env_config`` holds
+    """The environment RLlib asks for: one env, or a native batch.
+
+    The environment RLlib asks for: one env, or a native batch when ``env_config`` holds
     ``num_envs`` (RLlib's ``vector_entry_point`` mode adds it). Other keys are the task's
     keyword arguments (``gym.make(env_id, **kwargs)``). The env runner's torch (its policy's
     inference) gets one thread (:mod:`lylatherm_env.threads`).
@@ -51,7 +53,9 @@ def make_rllib_env(env_id: str, env_config: dict[str, Any]) -> gym.Env | gym.vec
 
 
 def register_with_rllib(env_ids: tuple[str, ...] = ENV_IDS) -> None:
-    """Registers each ID (plain, e.g. ``"LyLATherm-Noisy-v0"``) in Ray's env registry, so that
+    """Registers every task ID in Ray's env registry.
+
+    Registers each ID (plain, e.g. ``"LyLATherm-Noisy-v0"``) in Ray's env registry, so that
     ``config.environment("LyLATherm-Noisy-v0")`` works in every env runner, local or remote.
     """
     from ray.tune.registry import register_env
@@ -95,7 +99,9 @@ class RLlibRun:
 
 
 def ppo_config(run: RLlibRun, **env_kwargs: Any) -> Any:
-    """RLlib's ``PPOConfig`` for ``run``: ``run.env_runners`` runners (0 samples in the driver),
+    """RLlib's ``PPOConfig`` for a run.
+
+    RLlib's ``PPOConfig`` for ``run``: ``run.env_runners`` runners (0 samples in the driver),
     each stepping ``run.envs_per_runner`` sub-environments as one native batch.
     """
     from ray.rllib.algorithms.ppo import PPOConfig
@@ -124,7 +130,9 @@ def ppo_config(run: RLlibRun, **env_kwargs: Any) -> Any:
 
 @dataclass(frozen=True)
 class Iteration:
-    """One ``algo.train()``: its wall time, the part of it spent sampling (RLlib's
+    """One ``algo.train()``: its times and env steps.
+
+    One ``algo.train()``: its wall time, the part of it spent sampling (RLlib's
     ``env_runner_sampling_timer``), the env steps it sampled and the mean episode return.
     """
 
@@ -164,7 +172,9 @@ def train_iterations(algo: Any, iterations: int) -> Iterator[Iteration]:
 
 
 def throughput(iterations: list[Iteration], warmup: int = 1, sampling_only: bool = False) -> float:
-    """Env steps per second over the iterations after the first ``warmup`` (start-up excluded):
+    """Env steps per second over the iterations after the warm-up.
+
+    Env steps per second over the iterations after the first ``warmup`` (start-up excluded):
     of the whole iterations, or of their sampling only.
     """
     counted = iterations[warmup:] or iterations

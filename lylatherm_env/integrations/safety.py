@@ -26,7 +26,9 @@ import numpy as np
 
 
 def vector_cost(info: dict[str, Any], num_envs: int) -> np.ndarray:
-    """The per-env cost of one vector step from its ``info`` (0 where an env only reset; the
+    """The per-env cost of one vector step.
+
+    The per-env cost of one vector step from its ``info`` (0 where an env only reset; the
     last step's cost from ``final_info`` where an episode ended in a ``SAME_STEP`` step).
     """
     cost = np.zeros(num_envs)
@@ -42,7 +44,9 @@ def vector_cost(info: dict[str, Any], num_envs: int) -> np.ndarray:
 
 
 class SafetyGymnasiumWrapper(gym.Wrapper):
-    """A single env with Safety-Gymnasium's ``step``: ``(obs, reward, cost, terminated,
+    """A single env with Safety-Gymnasium's ``step``.
+
+    A single env with Safety-Gymnasium's ``step``: ``(obs, reward, cost, terminated,
     truncated, info)``, the cost being ``info["cost"]``.
     """
 
@@ -53,7 +57,9 @@ class SafetyGymnasiumWrapper(gym.Wrapper):
 
 
 class SafetyVectorWrapper(gym.vector.VectorWrapper):
-    """A vector env with Safety-Gymnasium's ``step``: ``(obs, rewards, costs, terminated,
+    """A vector env with Safety-Gymnasium's ``step``.
+
+    A vector env with Safety-Gymnasium's ``step``: ``(obs, rewards, costs, terminated,
     truncated, infos)``; the cost survives every autoreset mode (see :func:`vector_cost`).
     """
 

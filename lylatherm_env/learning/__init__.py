@@ -13,7 +13,8 @@ Each module does one job:
   a paper law).
 - :mod:`.episodes`: a controller's episodes on held-out or tuning seeds, in one batch.
 - :mod:`.baselines`: the baselines, tuned on tuning seeds.
-- :mod:`.evaluation`: a policy against the baselines on held-out seeds, with intervals.
+- :mod:`.evaluation`: a policy against the baselines on held-out seeds, with intervals, and
+  :mod:`.evaluation_report`, its report writer.
 - :mod:`.verdict`: runs across training seeds, aggregated with rliable, and
   :mod:`.verdict_report`, its report writer.
 - :mod:`.curves`: the runs' learning curves and whether they have flattened.

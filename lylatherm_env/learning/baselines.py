@@ -1,5 +1,6 @@
-"""The baselines a temperature policy is judged against, tuned on tuning seeds as carefully as
-the policy is trained:
+"""The baselines a temperature policy is judged against.
+
+Tuned on tuning seeds as carefully as the policy is trained:
 
 - **S1**: no temperature (``kT = 0``), in the task's own environment;
 - **the paper's laws** mu2, mu3, mu4 at ``kT = 0.03``, unshielded (the paper's runs);
@@ -73,7 +74,9 @@ E_MODIFICATIONS = (0.01, 0.1, 1.0)
 
 
 def robust_modifications(task: Task) -> list[dict[str, Any]]:
-    """The robust modifications a constant ``kT`` is combined with, as configuration fields: the
+    """The robust modifications a constant ``kT`` is combined with.
+
+    The robust modifications a constant ``kT`` is combined with, as configuration fields: the
     anti-windups of :data:`ANTI_WINDUPS` under an actuator limit (other than the task's own), the dead zones of
     :data:`DEAD_ZONES` and the e-modifications of :data:`E_MODIFICATIONS`.
     """
@@ -103,7 +106,9 @@ def paper_laws() -> list[Controller]:
 
 
 def gain_matched(task: Task, k_t: float) -> ConstantKT:
-    """S1 with the feedback gain of ``kT``'s Ito compensation added to ``k_e`` (unshielded: the
+    """S1 with the feedback gain of ``kT``'s Ito compensation.
+
+    S1 with the feedback gain of ``kT``'s Ito compensation added to ``k_e`` (unshielded: the
     larger gain may leave no ``kT`` admissible, and this controller uses none).
     """
     config = task.config
@@ -139,7 +144,9 @@ class Baselines:
 
 def tuned_baselines(env_kwargs: dict[str, Any], tuning_seeds: list[int], points: int = SWEEP_POINTS,
                     bar: tqdm | None = None) -> Baselines:
-    """Sweeps the constants, tunes the hand schedules and the robust modifications at the best
+    """The baselines of a task, tuned on the tuning seeds.
+
+    Sweeps the constants, tunes the hand schedules and the robust modifications at the best
     constant on ``tuning_seeds``; returns the baselines to run on held-out seeds, in this order:
     the best constant, the best hand schedule, the best constant with the best robust
     modification, the gain-matched S1, S1 and the paper's laws.

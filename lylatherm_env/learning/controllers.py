@@ -1,6 +1,8 @@
-"""What chooses the actions in an evaluation: a controller maps a batch of observations to a
-batch of normalised actions for its environment, which is the task's environment with the
-controller's own ``env_overrides`` (an action mode, a gain) and ``reset_options``.
+"""What chooses the actions in an evaluation.
+
+A controller maps a batch of observations to a batch of normalised actions for its
+environment, which is the task's environment with the controller's own ``env_overrides``
+(an action mode, a gain) and ``reset_options``.
 
 Besides the trained policy and constant ``kT``, hand-designed temperature schedules: an
 open-loop decay, and two feedback rules on the measured tracking error ``|e|`` (the first ``n``
@@ -48,7 +50,9 @@ class ConstantKT(Controller):
 
 @dataclass
 class DecaySchedule(Controller):
-    """The open-loop schedule ``kT(t) = floor + (kT0 - floor) exp(-t / tau)``, run in the
+    """The open-loop exponential decay of ``kT``.
+
+    The open-loop schedule ``kT(t) = floor + (kT0 - floor) exp(-t / tau)``, run in the
     ``"schedule"`` action mode (the env applies it at every interval's start).
     """
 
@@ -91,7 +95,9 @@ class ErrorThreshold(Controller):
 
 @dataclass
 class EffortBounded(Controller):
-    """The effort-bounded feedback ``kT = clip((budget / |e| - k_e) / g, 0, kT_max)``, with
+    """The effort-bounded feedback on ``kT``.
+
+    The effort-bounded feedback ``kT = clip((budget / |e| - k_e) / g, 0, kT_max)``, with
     ``g = 1/2 (p+1) gamma c0`` the feedback gain one unit of ``kT`` adds: the largest ``kT`` whose
     feedback term ``(k_e + g kT) |e|`` stays within the effort budget (``u_max`` where the task has
     one).
@@ -139,7 +145,9 @@ class Recorded(Controller):
 
 
 class Replay(Controller):
-    """The actions a :class:`Recorded` controller gave, step by step, in its environment with
+    """The actions a :class:`Recorded` controller gave, replayed.
+
+    The actions a :class:`Recorded` controller gave, step by step, in its environment with
     ``env_overrides`` on top: with ``{"weight_noise": False}``, the deterministic loop under the
     same ``kT`` trajectory (the same Ito compensation gain, no weight noise). The same seeds must
     be run, in the same order.
@@ -152,7 +160,9 @@ class Replay(Controller):
         self._step = 0
 
     def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
-        """The recorded actions of this step (those of the last step once the record runs out:
+        """The recorded actions of this step.
+
+        The recorded actions of this step (those of the last step once the record runs out:
         an episode the original run ended by divergence may run on here).
         """
         actions = self._actions[min(self._step, len(self._actions) - 1)]

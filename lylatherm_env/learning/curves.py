@@ -1,4 +1,6 @@
-"""Learning curves across training seeds, and whether they have flattened by the end of the
+"""Learning curves across training seeds, and whether they have flattened.
+
+Learning curves across training seeds, and whether they have flattened by the end of the
 budget: a verdict is only worth its budget if more training would not change it.
 
 Each run's training episodes (its ``monitor.csv``: one row per episode, with the return ``r``
@@ -31,7 +33,9 @@ FIFTH = BINS // 5
 
 
 def read_monitor(run: Path) -> tuple[np.ndarray, np.ndarray]:
-    """The env step at which each training episode of ``run`` ended, and its return (empty
+    """Each training episode's last env step and return.
+
+    The env step at which each training episode of ``run`` ended, and its return (empty
     arrays when the run has no ``monitor.csv`` or no episode in it).
     """
     path = run / "monitor.csv"
@@ -45,7 +49,9 @@ def read_monitor(run: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def binned(steps: np.ndarray, returns: np.ndarray, budget: float, bins: int = BINS) -> np.ndarray:
-    """The mean return of the episodes ending in each of ``bins`` equal spans of ``[0, budget]``
+    """The mean return of the episodes ending in each span of the budget.
+
+    The mean return of the episodes ending in each of ``bins`` equal spans of ``[0, budget]``
     (NaN for a span without an episode, as in a run whose monitor misses a stretch).
     """
     edges = np.linspace(0.0, budget, bins + 1)
@@ -64,7 +70,9 @@ def flatness_says(change: dict[str, float]) -> str:
 
 
 def learning_curves(runs: list[Path], budget: float, scale: float | None = None, bins: int = BINS) -> dict[str, Any]:
-    """The runs' binned training returns, their mean with a 95% band over runs, and the
+    """The runs' binned training returns, with a band and the flatness check.
+
+    The runs' binned training returns, their mean with a 95% band over runs, and the
     flatness check (see the module); ``scale`` (the verdict's score scale) also gives the change
     in normalised score units.
     """

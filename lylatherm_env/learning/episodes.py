@@ -44,7 +44,9 @@ class Episodes:
     trace_k_t: list[list[float]] = field(default_factory=list)
 
     def mean(self, metric: str) -> float:
-        """The mean of a metric over the seeds (NaN entries count as minus infinity for the
+        """The mean of a metric over the seeds.
+
+        The mean of a metric over the seeds (NaN entries count as minus infinity for the
         return, so a controller that diverges never wins a sweep).
         """
         values = np.asarray(self.metrics[metric], float)
@@ -55,7 +57,9 @@ class Episodes:
 
 def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list[int],
                  bar: tqdm | None = None) -> Episodes:
-    """One episode per seed of ``controller`` in its environment (``env_kwargs`` with the
+    """One episode per seed of a controller.
+
+    One episode per seed of ``controller`` in its environment (``env_kwargs`` with the
     controller's own overrides), stepped together.
     """
     kwargs = {**env_kwargs, **controller.env_overrides}

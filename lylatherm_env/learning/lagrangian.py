@@ -1,4 +1,6 @@
-"""A Lagrangian PPO on stable-baselines3 for the constrained formulation (``docs/constrained.md``):
+"""A Lagrangian PPO on stable-baselines3 for the constrained formulation.
+
+A Lagrangian PPO on stable-baselines3 for the constrained formulation (``docs/constrained.md``):
 maximise the return subject to ``E[episode cost] <= cost_limit``.
 
 OmniSafe does not install beside this project (``docs/constrained.md`` says why), so this is the
@@ -41,7 +43,9 @@ from lylatherm_env.outputs import write_json_atomically
 
 
 class EpisodeCost(VecEnvWrapper):
-    """Adds ``info["episode_cost"]``, the sum of ``info["cost"]`` over the episode, to the last
+    """Adds the episode's cost to its last info.
+
+    Adds ``info["episode_cost"]``, the sum of ``info["cost"]`` over the episode, to the last
     info of every episode (where ``VecMonitor``'s ``info_keywords`` read it). Rewards,
     observations and the other info entries pass unchanged.
     """
@@ -66,7 +70,9 @@ class EpisodeCost(VecEnvWrapper):
 
 
 class CostPenalty(VecEnvWrapper):
-    """A VecEnv whose reward is ``(r - lambda c) / (1 + lambda)``, ``c = info["cost"]``; it keeps
+    """A VecEnv whose reward is penalised by the cost.
+
+    A VecEnv whose reward is ``(r - lambda c) / (1 + lambda)``, ``c = info["cost"]``; it keeps
     every finished episode's cost (and return) for the multiplier's update.
     """
 
@@ -128,7 +134,9 @@ class DualAscent(BaseCallback):
 
 
 class LagrangianState:
-    """The dual side of the Lagrangian: the multiplier (kept in ``penalty``), the cost limit, the
+    """The dual side of the Lagrangian.
+
+    The dual side of the Lagrangian: the multiplier (kept in ``penalty``), the cost limit, the
     dual step and the history, saved to and loaded from a JSON file (beside each checkpoint), so
     a resumed run continues with the multiplier it stopped at.
     """
@@ -154,7 +162,9 @@ class LagrangianState:
         write_json_atomically(path, self.as_dict())
 
     def load(self, path: Path) -> None:
-        """Restores the multiplier and the history saved at ``path`` (a checkpoint's sidecar; a
+        """Restores the multiplier and its history.
+
+        Restores the multiplier and the history saved at ``path`` (a checkpoint's sidecar; a
         checkpoint without one, or with a damaged one, keeps lambda = 0 and says so on stderr).
         """
         import sys

@@ -33,7 +33,9 @@ def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def overrides_from(pairs: list[str]) -> dict[str, Any]:
-    """``["weight_noise=false", "u_max=300"]`` as ``{"weight_noise": False, "u_max": 300}``: each
+    """``--set`` pairs as configuration fields.
+
+    ``["weight_noise=false", "u_max=300"]`` as ``{"weight_noise": False, "u_max": 300}``: each
     value read as JSON, else kept as text; the names are checked against the engine's fields
     (the values by the Task, before anything is written).
     """
@@ -71,7 +73,9 @@ def reward_weights_from(pairs: list[str]) -> dict[str, float]:
 
 
 def train_options(meta: dict[str, Any]) -> list[str]:
-    """The ``lylatherm train`` words that set a run's algorithm, task, hyperparameters and
+    """The ``lylatherm train`` words that set a run's settings apart from the defaults.
+
+    The ``lylatherm train`` words that set a run's algorithm, task, hyperparameters and
     environment arguments (``meta``: its ``training.json``) apart from the defaults: the inverse
     of :func:`env_kwargs_from` and the hyperparameter options.
     """
@@ -102,7 +106,9 @@ def train_options(meta: dict[str, Any]) -> list[str]:
 
 
 def train_command(options: list[str], seeds: list[int], timesteps: int, out: Path | None = None) -> str:
-    """The ``lylatherm train --seeds`` command that trains runs of the settings ``options``
+    """The ``lylatherm train --seeds`` command of some settings.
+
+    The ``lylatherm train --seeds`` command that trains runs of the settings ``options``
     (:func:`train_options`) on ``seeds`` to ``timesteps`` env steps, into ``out/seed-<s>``.
     """
     import shlex
@@ -126,7 +132,9 @@ def default_env_kwargs(task: str) -> dict[str, Any]:
 
 
 def row_commands(runs: list[Path]) -> list[str]:
-    """The ``lylatherm train --seeds`` commands that train a row's runs (one per set of settings;
+    """The ``lylatherm train --seeds`` commands that train a row's runs.
+
+    The ``lylatherm train --seeds`` commands that train a row's runs (one per set of settings;
     one for a row of ``lylatherm train --seeds`` folders), with their budget
     (:func:`lylatherm_env.learning.options.train_command`).
     """

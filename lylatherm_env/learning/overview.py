@@ -1,4 +1,6 @@
-"""``lylatherm tasks``: for every registered task, where the best constant ``kT`` lies and how the
+"""``lylatherm tasks``: per task, the constant-kT sweep and the tuned baselines.
+
+``lylatherm tasks``: for every registered task, where the best constant ``kT`` lies and how the
 baselines compare, on held-out seeds.
 
     lylatherm tasks [--task ID ...] [--seeds 16] [--tuning-seeds 4] [--points 9] [--out DIR]
@@ -110,7 +112,9 @@ def figure(report: dict[str, Any], path: Path) -> Path:
 
 
 def draw_figure(report: dict[str, Any]) -> Any:
-    """The cost (minus the mean return, log axis) against constant kT per task on the tuning
+    """The cost against constant kT per task.
+
+    The cost (minus the mean return, log axis) against constant kT per task on the tuning
     seeds, with the best hand schedule as a line. The sweep's kT are geometric from the top of
     the range down, plus 0, so the kT axis is logarithmic above the smallest positive kT and
     linear below it (matplotlib's ``symlog``): every point of the sweep stays apart, 0 included.
@@ -146,7 +150,9 @@ def draw_figure(report: dict[str, Any]) -> Any:
 
 
 def write(report: dict[str, Any], out: Path) -> None:
-    """``tasks.md``, ``tasks.json`` and ``tasks.png`` into ``out`` (written beside it and renamed
+    """Writes the overview's files.
+
+    ``tasks.md``, ``tasks.json`` and ``tasks.png`` into ``out`` (written beside it and renamed
     into place).
     """
     with atomic_directory(out) as work:

@@ -27,9 +27,11 @@ from lylatherm_env.settings import DEFAULT_TASK
 
 @dataclass(frozen=True)
 class Rollout:
-    """One episode of a policy: per environment step the time at its end, the applied ``kT``,
-    the interval's RMS tracking error and the reward; the return, whether the loop diverged and
-    the episode's RMS tracking error.
+    """One episode of a policy.
+
+    Per environment step the time at its end, the applied ``kT``, the interval's RMS tracking
+    error and the reward; the return, whether the loop diverged and the episode's RMS tracking
+    error.
     """
 
     seed: int
@@ -44,7 +46,9 @@ class Rollout:
 
 @dataclass
 class TrainedPolicy:
-    """A policy from a run folder (:func:`load_policy`): the SB3 model, its observation
+    """A policy from a run folder.
+
+    A policy from a run folder (:func:`load_policy`): the SB3 model, its observation
     normalisation and the run's ``training.json``.
     """
 
@@ -63,7 +67,9 @@ class TrainedPolicy:
         return dict(self.meta["env_kwargs"])
 
     def act(self, observation: Any) -> np.ndarray:
-        """The deterministic action for one observation ``(3n + 4,)`` or a batch ``(N, 3n + 4)``,
+        """The deterministic action for one observation or a batch.
+
+        The deterministic action for one observation ``(3n + 4,)`` or a batch ``(N, 3n + 4)``,
         the observation normalised with the run's statistics, the action clipped into the box.
         """
         observation = np.asarray(observation, dtype=np.float32)
@@ -78,7 +84,9 @@ class TrainedPolicy:
         return gym.make(self.env_id, **{**self.env_kwargs, **overrides})
 
     def rollout(self, seed: int = 0, env: gym.Env | None = None) -> Rollout:
-        """One episode from ``env.reset(seed=seed)`` (default: :meth:`make_env`'s env) with
+        """One episode with the policy choosing every action.
+
+        One episode from ``env.reset(seed=seed)`` (default: :meth:`make_env`'s env) with
         the policy choosing every action.
         """
         own = env is None
@@ -103,7 +111,9 @@ class TrainedPolicy:
 
 
 def load_policy(run: Path | str) -> TrainedPolicy:
-    """The policy of a run folder written by ``lylatherm train``: its final model, or the newest
+    """The policy of a run folder.
+
+    The policy of a run folder written by ``lylatherm train``: its final model, or the newest
     checkpoint that loads. A damaged or missing file raises a one-line ``RunFolderError`` naming
     it.
     """

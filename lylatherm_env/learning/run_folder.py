@@ -55,7 +55,9 @@ def as_recorded(value: Any) -> Any:
 
 
 def budget_of(meta: dict[str, Any]) -> int:
-    """The env steps a run was asked for (``lylatherm train --timesteps``), which a finished run
+    """The env steps a run was asked for.
+
+    The env steps a run was asked for (``lylatherm train --timesteps``), which a finished run
     overshoots by less than one rollout: its ``budget``, or for a run finished before that was
     recorded, its steps rounded down to its checkpoint spacing (a rollout, 8 x 256 steps by
     default, is shorter than the default spacing of 10,000).
@@ -108,7 +110,9 @@ def replay_buffer_path(model_path: Path) -> Path:
 
 
 def save_replay_buffer(model: Any, path: Path) -> None:
-    """An off-policy model's replay buffer as plain arrays (its filled rows; no pickle),
+    """Saves an off-policy model's replay buffer.
+
+    An off-policy model's replay buffer as plain arrays (its filled rows; no pickle),
     atomically, so that a resumed run continues with the transitions it had collected (all but
     those of the checkpoint's own step: the checkpoint is written in that step's callback,
     before SB3 stores them).
@@ -124,7 +128,9 @@ def save_replay_buffer(model: Any, path: Path) -> None:
 
 
 def load_replay_buffer(model: Any, path: Path) -> bool:
-    """Loads :func:`save_replay_buffer` arrays into ``model``'s buffer (checked against its
+    """Loads a replay buffer saved by :func:`save_replay_buffer`.
+
+    Loads :func:`save_replay_buffer` arrays into ``model``'s buffer (checked against its
     shapes); False when there is no such file (the run then continues with an empty buffer).
     """
     if not path.exists():
@@ -164,7 +170,9 @@ def load_statistics(normalize: Any, path: Path) -> None:
 
 
 def trim_monitor(path: Path, steps: int) -> int:
-    """Drops the episodes of a ``monitor.csv`` that ended after ``steps`` env steps (by the running
+    """Drops the episodes of a ``monitor.csv`` after a step count.
+
+    Drops the episodes of a ``monitor.csv`` that ended after ``steps`` env steps (by the running
     sum of their lengths, ``l``): those of the stretch after the checkpoint a resumed run starts
     from, which it trains again, so the file stays the history of the policy it holds. Truncates
     the file in place (one ``truncate``: the monitor's append-mode writer keeps writing at the new
@@ -218,7 +226,9 @@ def latest_checkpoint(run: Path) -> tuple[Path, Path, int] | None:
 
 
 def load_latest_checkpoint(run: Path, algo: str, env: Any, meta: dict[str, Any]) -> tuple[Any, Path, int] | None:
-    """The newest checkpoint that loads: ``(model, statistics, steps)``, its statistics loaded
+    """The newest checkpoint that loads.
+
+    The newest checkpoint that loads: ``(model, statistics, steps)``, its statistics loaded
     into ``env`` (a VecNormalize). A damaged one (a truncated zip or npz) is skipped with a
     line on stderr naming it and why, and the next older one is tried; None when there is none.
     """
@@ -241,7 +251,9 @@ def prune_checkpoints(run: Path, keep: int) -> None:
 
 
 def steps_done(run: Path) -> int:
-    """The env steps a run folder holds: all of them once it has finished, else its latest
+    """The env steps a run folder holds.
+
+    The env steps a run folder holds: all of them once it has finished, else its latest
     checkpoint's (0 for none, or for no run at all).
     """
     if not (run / "training.json").exists():
@@ -255,7 +267,9 @@ def steps_done(run: Path) -> int:
 
 def pickle_free_objects(algo: str, path: Path, env_kwargs: dict[str, Any],
                         hyper: dict[str, Any]) -> dict[str, Any]:
-    """SB3's ``custom_objects`` that replace every cloudpickled entry of ``path``'s ``data``
+    """SB3's ``custom_objects`` that leave nothing to unpickle.
+
+    SB3's ``custom_objects`` that replace every cloudpickled entry of ``path``'s ``data``
     (read as JSON, which runs no code) with an object built here: the spaces from the task's
     arguments, the policy, buffer and schedule classes SB3 itself uses for what ``lylatherm
     train`` builds, and nothing for the rest (the last observations and episode buffers, which
@@ -286,7 +300,9 @@ def pickle_free_objects(algo: str, path: Path, env_kwargs: dict[str, Any],
 
 
 def _load_model(algo: str, path: Path, env: Any = None, meta: dict[str, Any] | None = None) -> Any:
-    """The ``algo`` model at ``path``, or a one-line :class:`RunFolderError`. With the run's
+    """The model of an algorithm at a path.
+
+    The ``algo`` model at ``path``, or a one-line :class:`RunFolderError`. With the run's
     ``meta`` (its ``training.json``), nothing in the file is unpickled
     (:func:`pickle_free_objects`).
     """
@@ -309,7 +325,9 @@ def _load_model(algo: str, path: Path, env: Any = None, meta: dict[str, Any] | N
 
 
 def load(run: Path | str):  # type: ignore[no-untyped-def]
-    """The trained model of a run, its normalisation statistics and its ``training.json``: the
+    """The trained model of a run, its statistics and its ``training.json``.
+
+    The trained model of a run, its normalisation statistics and its ``training.json``: the
     final model, or the latest checkpoint of a run that did not finish. Every damaged or missing
     file raises a one-line :class:`RunFolderError` naming it.
     """

@@ -23,7 +23,9 @@ from lylatherm_env.tasks import Task
 
 
 def seed_step(run: Path, settings: TrainSettings, force: bool) -> str:
-    """What the run of one seed needs (see :func:`train_seeds`): ``"start"`` (no run there, or
+    """What the run of one seed needs: start, skip or resume.
+
+    What the run of one seed needs (see :func:`train_seeds`): ``"start"`` (no run there, or
     ``force``), ``"skip"`` (finished at the requested budget) or ``"resume"``.
     """
     if not (run / "training.json").exists() or force:
@@ -47,7 +49,9 @@ def _train_seed(run: Path, seed: int, settings: TrainSettings, force: bool) -> s
 
 
 def differing_settings(meta: dict[str, Any], settings: TrainSettings | Mapping[str, Any]) -> list[str]:
-    """What a run folder's ``training.json`` and :func:`train_seeds`' ``settings`` set apart (the
+    """What a run folder and some settings set apart.
+
+    What a run folder's ``training.json`` and :func:`train_seeds`' ``settings`` set apart (the
     algorithm, task, batch size, environment arguments and hyperparameters), as ``name: folder's
     value, settings' value`` lines; empty when the run is the one these settings train.
     """
@@ -64,7 +68,9 @@ def differing_settings(meta: dict[str, Any], settings: TrainSettings | Mapping[s
 
 
 def measured_speed(runs: list[Path]) -> float | None:
-    """The median training speed (env steps/s, from ``training.json``) of the finished runs among
+    """The median training speed of the finished runs.
+
+    The median training speed (env steps/s, from ``training.json``) of the finished runs among
     ``runs``, or None when none has finished: what a dry run's time estimate goes by (the speed
     of a machine as loaded as when they trained). Folders without a run are left out.
     """
@@ -78,7 +84,9 @@ def measured_speed(runs: list[Path]) -> float | None:
 
 
 def planned_step(run: Path, settings: TrainSettings, force: bool) -> tuple[str, int]:
-    """What :func:`_train_seed` would do with ``run`` (:func:`seed_step`), without doing it: a
+    """What the run of one seed would do, without doing it.
+
+    What :func:`_train_seed` would do with ``run`` (:func:`seed_step`), without doing it: a
     line saying so, and the env steps it would train (from the latest checkpoint of an unfinished
     run).
     """

@@ -61,7 +61,9 @@ def check_tensorboard(tensorboard: bool) -> None:
 def make_training_env(num_envs: int, env_kwargs: dict[str, Any], monitor: Path | None = None,
                       threads: int | None = None, task: str = DEFAULT_TASK,
                       append: bool = False, cost_penalty: bool = False):  # type: ignore[no-untyped-def]
-    """The SB3 adapter, with the episode's cost in the last info (``EpisodeCost``), VecMonitor
+    """The SB3 adapter wrapped for training.
+
+    The SB3 adapter, with the episode's cost in the last info (``EpisodeCost``), VecMonitor
     (episode returns, RMS errors and cost), for ``cost_penalty`` the Lagrangian's penalised
     reward (``CostPenalty``, the monitor still records the true return), and VecNormalize around
     it; ``append`` continues an existing ``monitor.csv``.
@@ -109,7 +111,9 @@ def _checkpoint_callback(run: Path, algo: str, every: int,  # type: ignore[no-un
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Checkpoint(BaseCallback):  # type: ignore[misc]
-        """The model and its statistics every ``every`` steps, each renamed into place (and the
+        """The model and its statistics every ``every`` steps.
+
+        The model and its statistics every ``every`` steps, each renamed into place (and the
         Lagrangian's state beside them, ``lagrangian``: a ``LagrangianState``); with ``keep``,
         the older ones beyond the ``keep`` newest are removed once the new one is in place.
         """

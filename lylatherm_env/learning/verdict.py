@@ -1,5 +1,7 @@
-"""``lylatherm verdict``: trained runs aggregated across training seeds, the way the field asks
-(Agarwal et al., "Deep RL at the edge of the statistical precipice", NeurIPS 2021; ``rliable``).
+"""``lylatherm verdict``: trained runs aggregated across training seeds.
+
+The way the field asks (Agarwal et al., "Deep RL at the edge of the statistical precipice",
+NeurIPS 2021; ``rliable``).
 
     lylatherm verdict RUN [RUN ...] [--seeds 16] [--tuning-seeds 4] [--out verdict]
 
@@ -97,7 +99,9 @@ def _rliable() -> tuple[Any, Any]:
 
 
 def _interval_estimates(library: Any, *args: Any, random_state: np.random.RandomState, **kwargs: Any) -> Any:
-    """The bootstrap estimates of rliable's ``get_interval_estimates``, drawn from
+    """Rliable's bootstrap estimates, drawn from ``random_state``.
+
+    The bootstrap estimates of rliable's ``get_interval_estimates``, drawn from
     ``random_state``. rliable (1.2) draws its bootstrap indices from NumPy's global generator
     (``np.random.choice`` in its bootstraps' ``update_indices``), whatever ``random_state`` it is
     handed, so the global generator is seeded from ``random_state`` for the call and put back
@@ -120,7 +124,9 @@ NOISE_METRICS = ("return", "rms_e", "steady_rms_e", "off_rms")
 
 
 def trained_on_the_gain(meta: dict[str, Any]) -> bool:
-    """Whether a run trained on the deterministic loop (``weight_noise=False``): ``kT`` as the Ito
+    """Whether a run trained on the deterministic loop.
+
+    Whether a run trained on the deterministic loop (``weight_noise=False``): ``kT`` as the Ito
     compensation gain alone.
     """
     return meta["env_kwargs"].get("weight_noise") is False
@@ -132,14 +138,18 @@ def label_of(meta: dict[str, Any]) -> str:
 
 
 def task_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
-    """The environment arguments of a run's task, with the weight noise as the task has it: the
+    """The environment arguments of a run's task.
+
+    The environment arguments of a run's task, with the weight noise as the task has it: the
     environment its baselines are tuned in, whichever way the run trained.
     """
     return {k: v for k, v in meta["env_kwargs"].items() if k != "weight_noise"}
 
 
 def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> dict[str, dict[str, list[float]]]:
-    """A run's deterministic policy on the held-out seeds, and the replay of its actions with the
+    """A run's policy on the held-out seeds, and its replay with the weight noise off.
+
+    A run's deterministic policy on the held-out seeds, and the replay of its actions with the
     weight noise off (``weight_noise=False``: the same ``kT`` trajectory, so the same Ito
     compensation gain, and no noise): ``{"policy": {metric: values}, "noise off": {...}}`` for
     :data:`NOISE_METRICS`. A run trained on the gain has no noise to turn off: only ``"policy"``.
@@ -177,14 +187,18 @@ def _floats(values: list[float | None]) -> list[float]:
 
 
 def _padded(trace: list[float], length: int) -> list[float]:
-    """A run's trace on the task's intervals: NaN after its last interval (its every episode
+    """A run's trace on the task's intervals.
+
+    A run's trace on the task's intervals: NaN after its last interval (its every episode
     ended early), cut at ``length``.
     """
     return (list(trace) + [math.nan] * length)[:length]
 
 
 def mean_trace(traces: list[list[float]]) -> list[float]:
-    """The mean over seeds of per-interval traces (one row per seed; an episode that diverged
+    """The mean over seeds of per-interval traces.
+
+    The mean over seeds of per-interval traces (one row per seed; an episode that diverged
     holds NaN after its end, which the mean leaves out).
     """
     with warnings.catch_warnings():
@@ -193,7 +207,9 @@ def mean_trace(traces: list[list[float]]) -> list[float]:
 
 
 def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
-    """The runs by task and row (:func:`label_of`: the algorithm, and whether it trained on the
+    """The runs by task and row.
+
+    The runs by task and row (:func:`label_of`: the algorithm, and whether it trained on the
     gain); every run must have finished, and runs of one task must share their environment
     arguments but for the weight noise.
     """
@@ -289,7 +305,9 @@ def verdict(runs: list[Path | str], seeds: int = HELD_OUT_SEEDS, first_seed: int
 def _row_entry(library: Any, metrics: Any, runs: list[Path], held_out: list[int], task: dict[str, Any],
                baselines: dict[str, Episodes], reps: int, rng: np.random.RandomState,
                bar: tqdm | None) -> dict[str, Any]:
-    """One row of a task's verdict (one algorithm, trained one way): its runs' scores on the
+    """One row of a task's verdict.
+
+    One row of a task's verdict (one algorithm, trained one way): its runs' scores on the
     task's scale (``task``'s ``scale`` and ``normalised``), their IQM and mean, the probability of
     improvement over each of ``baselines`` (the best constant and the best baseline, run on the
     held-out seeds), the performance profile, the paired differences, the weight noise's effect
@@ -348,7 +366,9 @@ def _row_entry(library: Any, metrics: Any, runs: list[Path], held_out: list[int]
 def temperature_against_gain(library: Any, metrics: Any, temperature: dict[str, Any], gain: dict[str, Any],
                              scale: float, reps: int, rng: np.random.RandomState,
                              schedule_rng: np.random.RandomState | None = None) -> dict[str, Any]:
-    """The runs trained on the temperature against those trained on the gain (one algorithm):
+    """The runs trained on the temperature against those trained on the gain.
+
+    The runs trained on the temperature against those trained on the gain (one algorithm):
     the difference of their run-mean held-out returns (and in score units) with a stratified
     bootstrap interval over both sets of runs, resampled independently, and the probability that
     a temperature run beats a gain run (rliable). With ``schedule_rng`` (its own stream, so the
@@ -377,7 +397,9 @@ def temperature_against_gain(library: Any, metrics: Any, temperature: dict[str, 
 
 def _difference_of_means(library: Any, x: np.ndarray, y: np.ndarray, reps: int,
                          rng: np.random.RandomState) -> dict[str, float]:
-    """The difference of two sets of runs' means (one value a run, shape ``(runs, 1)``) with a
+    """The difference of two sets of runs' means, with a bootstrap interval.
+
+    The difference of two sets of runs' means (one value a run, shape ``(runs, 1)``) with a
     stratified bootstrap 95% interval, each set resampled independently (rliable).
     """
     point, interval = _interval_estimates(library, {"d": [x, y]}, lambda a, b: np.array([a.mean() - b.mean()]),

@@ -1,4 +1,6 @@
-"""The report of ``lylatherm verdict`` (:mod:`lylatherm_env.learning.verdict`): the verdict as
+"""The report of ``lylatherm verdict``.
+
+The report of ``lylatherm verdict`` (:mod:`lylatherm_env.learning.verdict`): the verdict as
 Markdown, and its figures (the IQM scores, probabilities of improvement and performance
 profiles; the learning curves; the ``kT`` each run applies), written into one folder.
 """
@@ -163,7 +165,9 @@ def figure(report: dict[str, Any], path: Path) -> Path:
 
 
 def curves_figure(report: dict[str, Any], path: Path) -> Path:
-    """The learning curves across runs, one panel per task, with the held-out returns of the best
+    """The learning curves across runs, one panel per task.
+
+    The learning curves across runs, one panel per task, with the held-out returns of the best
     constant kT and the best baseline as lines (the training returns are the exploring policy's).
     """
     tasks = list(report["tasks"].items())
@@ -207,7 +211,9 @@ def _label_panel(ax: Any, task: str, xlabel: str) -> None:
 
 
 def _save_panels(fig: Any, axes: np.ndarray, count: int, title: str, path: Path) -> Path:
-    """:func:`_task_panels`' figure with its unused panels hidden and ``title`` wrapped to its
+    """Saves the task panels' figure.
+
+    :func:`_task_panels`' figure with its unused panels hidden and ``title`` wrapped to its
     width, saved to ``path``.
     """
     for ax in axes[count:]:
@@ -219,7 +225,9 @@ def _save_panels(fig: Any, axes: np.ndarray, count: int, title: str, path: Path)
 
 
 def k_t_figure(report: dict[str, Any], path: Path) -> Path:
-    """What the runs learned to do: per task, the kT each run applies interval by interval (its
+    """What the runs learned to do: the kT each run applies.
+
+    What the runs learned to do: per task, the kT each run applies interval by interval (its
     mean over the held-out seeds; thin lines the runs, one colour per row, thick their mean), with
     the best constant kT and the best baseline's kT (its mean over the same seeds) in black.
     """
@@ -242,7 +250,9 @@ def k_t_figure(report: dict[str, Any], path: Path) -> Path:
 
 
 def write(report: dict[str, Any], out: Path) -> None:
-    """``verdict.md``, ``verdict.json``, ``verdict.png``, ``learning_curves.png`` and ``k_t.png``
+    """Writes the verdict's files.
+
+    ``verdict.md``, ``verdict.json``, ``verdict.png``, ``learning_curves.png`` and ``k_t.png``
     in ``out``, renamed into place.
     """
     check_destination(out)

@@ -1,4 +1,6 @@
-"""``lylatherm reproduce``: the paper's Table 1, the road from the published code to the paper,
+"""``lylatherm reproduce``: the paper's Table 1, the road to it and a Monte Carlo study.
+
+``lylatherm reproduce``: the paper's Table 1, the road from the published code to the paper,
 and a Monte Carlo study of the paper preset, written as a report with figures.
 
 - :mod:`.plan`: which runs each section needs (the published-code rows, the road's rungs, the

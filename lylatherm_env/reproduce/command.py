@@ -34,8 +34,10 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
               ray_address: str | None = None, use_torch: bool | None = None, make_figures: bool = True,
               progress: bool = True, quick: bool = False, ablations: bool = True,
               noise_stream: str = "sequential") -> dict[str, Any]:
-    """Runs the whole reproduction and writes the report; returns the report dict. ``noise_stream``
-    applies to every run that draws its Wiener increments (not to those given the published ones).
+    """Runs the whole reproduction and writes the report.
+
+    Returns the report dict. ``noise_stream`` applies to every run that draws its Wiener
+    increments (not to those given the published ones).
     """
     as_count("seeds (--seeds)", seeds, low=1)
     resolve_config("paper", {"noise_stream": noise_stream})  # a bad name fails here, before any run

@@ -72,7 +72,9 @@ def distributions(values: dict[str, dict[str, list[float]]], path: Path, title: 
 
 
 def ablations(ablation: dict[str, dict[str, Any]], path: Path, title: str) -> Path:
-    """The ablation variants' mean and 95% interval per case, one panel per metric and preset:
+    """The ablation variants' means and intervals.
+
+    The ablation variants' mean and 95% interval per case, one panel per metric and preset:
     ``ablation[preset]["variants"][variant][case][metric]`` (summaries).
     """
     presets = list(ablation)

@@ -143,7 +143,9 @@ ABLATION_PRESETS = ("paper", "published-code")
 
 
 def equivalent_gain(preset: str, k_t: float, c0: float) -> float:
-    """``k_e + 1/2 (p+1) gamma kT c0``: the feedback gain of S1 that equals S2's loop without
+    """The feedback gain of S1 that equals S2's compensation.
+
+    ``k_e + 1/2 (p+1) gamma kT c0``: the feedback gain of S1 that equals S2's loop without
     its weight noise (the Ito compensation term ``-1/2 (p+1) gamma kT c0 e``).
     """
     from lylatherm_env import resolve_config
@@ -153,7 +155,9 @@ def equivalent_gain(preset: str, k_t: float, c0: float) -> float:
 
 
 def ablation_runs(seeds: int) -> list[Run]:
-    """Per preset and seed: S1, every :data:`ABLATIONS` variant of S2..S4, and S2 against S1 at
+    """The ablation runs.
+
+    Per preset and seed: S1, every :data:`ABLATIONS` variant of S2..S4, and S2 against S1 at
     the equivalent gain for every :data:`GAIN_CHECK_K_T`. The published-code preset uses its
     shipped initial weights (the seed sets the noise); the paper preset draws them from the
     seed. Under the paper preset the S1 and paper rows are the ``"paper"`` section's runs.

@@ -119,8 +119,10 @@ def _by_seed(runs: list[Run], results: list[SimulationResult], section: str, row
 
 
 def ablations(runs: list[Run], results: list[SimulationResult], preset: str) -> dict[str, Any]:
-    """The ablation tables of one preset: every variant's summaries, the paired contrasts of
-    :data:`ABLATION_CONTRASTS`, and S2 against S1 at the equivalent gain.
+    """The ablation tables of one preset.
+
+    Every variant's summaries, the paired contrasts of :data:`ABLATION_CONTRASTS`, and S2
+    against S1 at the equivalent gain.
     """
     section = f"ablation/{preset}"
     rows: dict[str, dict[str, dict[int, SimulationResult]]] = {}

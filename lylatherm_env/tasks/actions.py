@@ -63,8 +63,10 @@ class ActionMode:
         self.space = spaces.Box(-1.0, 1.0, shape=self.shape, dtype=np.float32)
 
     def columns(self, actions: Any, batch: int | None = None) -> list[Any]:
-        """The checked action components: floats (``batch`` None: one action of shape (m,)) or
-        ``(batch,)`` float64 arrays (a batch of shape (batch, m)).
+        """The checked action components.
+
+        Floats (``batch`` None: one action of shape (m,)) or ``(batch,)`` float64 arrays (a
+        batch of shape (batch, m)).
 
         Raises:
             ShapeError: the wrong shape.
@@ -106,14 +108,18 @@ class ActionMode:
         raise NotImplementedError
 
     def encode(self, k_t: float, law: dict[str, float]) -> np.ndarray:
-        """The normalised action (float32) that decodes to ``kT`` and ``law`` (clipped into the
+        """The normalised action that decodes to ``kT`` and ``law``.
+
+        The normalised action (float32) that decodes to ``kT`` and ``law`` (clipped into the
         box): what a constant-action baseline sends.
         """
         raise NotImplementedError
 
 
 class KTAction(ActionMode):
-    """``action_mode="k_t"``: one component, ``kT`` in ``[0, k_t_max]``; the law is held (the
+    """``action_mode="k_t"``: one component, ``kT``.
+
+    ``action_mode="k_t"``: one component, ``kT`` in ``[0, k_t_max]``; the law is held (the
     env's ``law`` or ``case``, or ``reset(options={"law": ...})``).
     """
 
@@ -132,7 +138,9 @@ class KTAction(ActionMode):
 
 
 class KTLawAction(ActionMode):
-    """``action_mode="k_t+law"``: ``kT`` and the four law coefficients, each mapped onto
+    """``action_mode="k_t+law"``: ``kT`` and the four law coefficients.
+
+    ``action_mode="k_t+law"``: ``kT`` and the four law coefficients, each mapped onto
     ``[0, max]`` (``LAW_MAXIMA``).
     """
 
@@ -158,7 +166,9 @@ DECAY_TIMES = (0.05, 100.0)
 
 
 class ScheduleAction(ActionMode):
-    """``action_mode="schedule"``: the episode's first action fixes a temperature schedule
+    """``action_mode="schedule"``: the first action fixes a temperature schedule.
+
+    ``action_mode="schedule"``: the episode's first action fixes a temperature schedule
     ``kT(t) = floor + (kT0 - floor) exp(-t / tau)``, evaluated at the start of every interval;
     later actions are ignored. ``kT0`` and ``floor`` map onto ``[0, k_t_max]``, ``tau`` onto
     ``[0.05, 100]`` s log-uniformly. The law is held as in ``"k_t"`` mode. This is a schedule in

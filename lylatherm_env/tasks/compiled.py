@@ -46,9 +46,10 @@ class Compiled:
 
 @dataclass(frozen=True)
 class Block:
-    """Source lines that compute named values, the expression of their result, and the globals
-    they name. A block compiles on its own (:meth:`function`), or joins others in one function
-    (:func:`join`).
+    """Source lines that compute named values.
+
+    The expression of their result, and the globals they name. A block compiles on its own
+    (:meth:`function`), or joins others in one function (:func:`join`).
     """
 
     lines: tuple[str, ...]
@@ -65,7 +66,9 @@ _REPORT_FIELD = re.compile(r"\breport\.([A-Za-z_]\w*)")
 
 
 def read_report_once(lines: Sequence[str]) -> list[str]:
-    """``lines`` with every ``report.<field>`` read once, into a local ``report_<field>``, before
+    """Lines with every report field read once.
+
+    ``lines`` with every ``report.<field>`` read once, into a local ``report_<field>``, before
     them (a report's fields are computed on each read).
     """
     fields = list(dict.fromkeys(m.group(1) for line in lines for m in _REPORT_FIELD.finditer(line)))
@@ -86,7 +89,9 @@ def merged(*namespaces: Mapping[str, Any]) -> dict[str, Any]:
 
 def compile_function(name: str, parameters: Sequence[str], body: Sequence[str],
                      namespace: Mapping[str, Any] | None = None) -> Compiled:
-    """``def name(parameters): body`` compiled with the globals ``namespace`` (the constants and
+    """A function compiled from its source lines.
+
+    ``def name(parameters): body`` compiled with the globals ``namespace`` (the constants and
     helpers the expressions name).
     """
     return Compiled(name, parameters, body, namespace or {})
@@ -99,7 +104,9 @@ def dict_display(items: Sequence[tuple[str, str]]) -> str:
 
 def weighted_terms(prefix: str, total: str, terms: Sequence[tuple[str, str]], weights: Mapping[str, float],
                    namespace: Mapping[str, Any]) -> Block:
-    """Named terms and their weighted sum: every ``(name, expression)`` of ``terms`` into a local
+    """Named terms and their weighted sum.
+
+    Named terms and their weighted sum: every ``(name, expression)`` of ``terms`` into a local
     ``{prefix}_term_{name}``, all of them as the dict ``{prefix}_terms`` (in their order), and
     ``total = 0.0 + w_1 term_1 + ...`` over the terms ``weights`` names, in the terms' order: the
     sum a loop from ``0.0`` gives, so the same bits. The weights join ``namespace`` as

@@ -1,4 +1,6 @@
-"""The cost signal of the constrained formulation (``docs/constrained.md``): named, weighted,
+"""The cost signal of the constrained formulation.
+
+The cost signal of the constrained formulation (``docs/constrained.md``): named, weighted,
 non-negative terms, in Safety-Gymnasium's sense (a per-step cost next to the reward, summed per
 episode and held under a limit by a constrained learner).
 
@@ -24,7 +26,9 @@ from lylatherm_env.tasks.compiled import weighted_terms
 
 @dataclass(frozen=True)
 class CostTerm:
-    """One term: its name, what it means in terms of the theorem, and its value as a Python
+    """One cost term.
+
+    One term: its name, what it means in terms of the theorem, and its value as a Python
     expression over ``report`` (the interval report), ``limit`` (the largest admissible ``kT`` of
     the law that acted) and ``blown_up`` (``info["approximation_blown_up"]``), floats or arrays;
     :class:`Cost` compiles the terms into one function (:mod:`lylatherm_env.tasks.compiled`).
@@ -48,7 +52,9 @@ def inadmissible(shielded: Any, admissible: Any) -> Any:
 
 
 def margin_violation(requested: Any, limit: Any) -> Any:
-    """``requested / limit - 1`` where positive; ``1 + requested`` where no ``kT`` is admissible
+    """How far a requested ``kT`` is above the admissible one.
+
+    ``requested / limit - 1`` where positive; ``1 + requested`` where no ``kT`` is admissible
     (``limit < 0``) and ``requested > 0``; 0 where nothing bounds ``kT`` (``limit`` infinite).
     """
     if isinstance(requested, float):
@@ -134,7 +140,9 @@ class Cost:
         return limit
 
     def __call__(self, report: Any, blown_up: Any) -> tuple[Any, dict[str, Any]]:
-        """The cost of an interval report (a float, or an array for a batch report) and every
+        """The cost of an interval report, and every term.
+
+        The cost of an interval report (a float, or an array for a batch report) and every
         term's value (``info["cost_terms"]``); ``blown_up`` is ``info["approximation_blown_up"]``.
         """
         return self._terms.function(report, self.limit(report), blown_up)  # type: ignore[no-any-return]

@@ -31,9 +31,11 @@ INPUTS = ("report", "blown_up", "reward_terms", "cost", "cost_terms")
 
 @dataclass(frozen=True)
 class InfoEntry:
-    """One entry of ``info``: its key, what it means, its value as a Python expression over
-    :data:`INPUTS`, and when it is present (``"always"``, ``"ingredient"`` with
-    ``ingredients``, ``"extended"`` or ``"diverged"``; see the module).
+    """One entry of ``info``.
+
+    Its key, what it means, its value as a Python expression over :data:`INPUTS`, and when
+    it is present (``"always"``, ``"ingredient"`` with ``ingredients``, ``"extended"`` or
+    ``"diverged"``; see the module).
     """
 
     name: str
@@ -105,7 +107,9 @@ ENTRIES_BY_NAME = {e.name: e for e in ENTRIES}
 
 
 def present(ingredients: Iterable[str], extended: bool) -> tuple[InfoEntry, ...]:
-    """The entries a task carries on every step, given its active ingredients and whether its
+    """The entries a task carries on every step.
+
+    The entries a task carries on every step, given its active ingredients and whether its
     certificate is the extended one (the ``"diverged"`` entry is added only on that step).
     """
     active = set(ingredients)
@@ -124,7 +128,9 @@ def info_function(entries: Sequence[InfoEntry]) -> Compiled:
 
 
 def info_table(width: int = 100) -> str:
-    """The Markdown list of :data:`ENTRIES`, each line at most ``width`` characters (the env's
+    """The Markdown list of the entries.
+
+    The Markdown list of :data:`ENTRIES`, each line at most ``width`` characters (the env's
     docstring holds it).
     """
     import textwrap

@@ -47,7 +47,9 @@ def log_temperature_of_one(temperature: float) -> float:
 
 
 def log_temperature(temperature: Any) -> Any:
-    """:func:`log_temperature_of_one` of a float, or of every entry of an array (the same libm
+    """The log temperature of a float or an array.
+
+    :func:`log_temperature_of_one` of a float, or of every entry of an array (the same libm
     call for one run and for every entry of a batch, so that both give the same bits).
     """
     if isinstance(temperature, np.ndarray):
@@ -189,7 +191,9 @@ class ObservationLayout:
         self.space = spaces.Box(np.where(signed, -top, np.float32(0.0)).astype(np.float32), top, dtype=np.float32)
 
     def of_report(self, report: Any) -> np.ndarray:
-        """The observation(s) after an interval, from its report (``IntervalReport`` or
+        """The observations after an interval, from its report.
+
+        The observation(s) after an interval, from its report (``IntervalReport`` or
         ``BatchReport``): the measured state (under sensor noise the agent sees what the
         controller sees), the reference, the applied ``kT``, the largest temperature, ``|theta|``
         and the time.

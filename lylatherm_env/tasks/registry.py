@@ -1,4 +1,6 @@
-"""The registered tasks: ``LyLATherm-v0`` (the paper's task) and a family in which the world makes
+"""The registered tasks: ``LyLATherm-v0`` and its family.
+
+The registered tasks: ``LyLATherm-v0`` (the paper's task) and a family in which the world makes
 the temperature decision matter.
 
 Each :class:`TaskSpec` names its scenario ingredients and its reward, and gives the keyword
@@ -33,7 +35,9 @@ class TaskSpec:
 
     @property
     def class_name(self) -> str:
-        """The name of its environment class (``LyLATherm-Noisy-v0`` -> ``LyLAThermNoisyEnv``,
+        """The name of its environment class.
+
+        The name of its environment class (``LyLATherm-Noisy-v0`` -> ``LyLAThermNoisyEnv``,
         ``LyLATherm-Disturbed-v1`` -> ``LyLAThermDisturbedV1Env``).
         """
         name, version = self.id.rsplit("-v", 1)
@@ -149,7 +153,9 @@ TASKS: dict[str, TaskSpec] = {spec.id: spec for spec in (PAPER, *FAMILY)}
 
 
 def task_kwargs(spec: TaskSpec, user: dict[str, Any]) -> dict[str, Any]:
-    """The task's arguments with the user's on top. A configuration field the user gives in
+    """The task's arguments with the user's on top.
+
+    The task's arguments with the user's on top. A configuration field the user gives in
     ``overrides`` also takes precedence over the task's own value of it.
     """
     defaults = dict(spec.kwargs)

@@ -32,7 +32,9 @@ from lylatherm_env.tasks.compiled import weighted_terms
 
 @dataclass(frozen=True)
 class RewardTerm:
-    """One term: its name, its meaning and its value as a Python expression over ``report`` (the
+    """One reward term.
+
+    One term: its name, its meaning and its value as a Python expression over ``report`` (the
     interval report) and ``dt`` (the engine's step, s); :class:`Reward` compiles the terms into
     one function (:mod:`lylatherm_env.tasks.compiled`).
     """
@@ -108,7 +110,9 @@ class Reward:
         self._terms = self.block.function("reward_terms", ["report"])
 
     def __call__(self, report: Any, capped: Any = False) -> tuple[Any, dict[str, Any]]:
-        """The reward of an interval report (a float, or an array for a batch report) and every
+        """The reward of an interval report, and every term.
+
+        The reward of an interval report (a float, or an array for a batch report) and every
         term's value (what ``info["reward_terms"]`` holds). ``capped`` marks intervals (beyond
         the diverged ones) whose terms measure a blow-up: there too they count at most ``P``.
         """

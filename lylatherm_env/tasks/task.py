@@ -38,7 +38,9 @@ K_T_MAX_LIMIT = 1e6
 DEFAULT_CONTROL_INTERVAL = 0.1
 
 def any_true(flags: Any) -> bool:
-    """Whether a flag (one run) or any flag of an array (a batch) is set (``np.any`` costs
+    """Whether a flag, or any flag of an array, is set.
+
+    Whether a flag (one run) or any flag of an array (a batch) is set (``np.any`` costs
     microseconds on a plain bool).
     """
     return flags if isinstance(flags, bool) else bool(flags.any())
@@ -49,7 +51,9 @@ RESET_OPTIONS = ("initial_weights", "law", "case", "x0")
 
 
 def options_dict(options: Any) -> dict[str, Any]:
-    """``reset``'s ``options`` as a new dict: None gives ``{}``, anything but a mapping raises
+    """``reset``'s ``options`` as a new dict.
+
+    ``reset``'s ``options`` as a new dict: None gives ``{}``, anything but a mapping raises
     ``WrongTypeError``.
     """
     if options is None:
@@ -182,7 +186,9 @@ class Task:
         return _core.admissible_k_t_for(self.config, law)
 
     def _check_initial_weights_fit(self) -> None:
-        """Refuses, at construction, a projection ball too small for the Kaiming initial weights
+        """Refuses a projection ball too small for the initial weights.
+
+        Refuses, at construction, a projection ball too small for the Kaiming initial weights
         (``theta_bar``, or ``weight_scale_range``'s top scale): otherwise every ``reset`` would
         fail. The draw of seed 0 at the largest scale is checked (the norm of ``p`` Kaiming
         normals varies by about ``1/sqrt(2p)`` between seeds); networks of more than a million
@@ -200,7 +206,9 @@ class Task:
 
     def decode(self, columns: list[Any], held_law: Law, time: Any,
                schedule: np.ndarray) -> tuple[Any, Law, np.ndarray]:
-        """``(kT, law, schedule)`` requested by checked action columns at the interval's start
+        """The ``(kT, law, schedule)`` the action columns request.
+
+        ``(kT, law, schedule)`` requested by checked action columns at the interval's start
         ``time`` (see ``ActionMode.columns`` and ``ActionMode.decode``).
         """
         return self.action.decode(columns, held_law, time, schedule)
@@ -211,13 +219,17 @@ class Task:
         return self.observation(x, x_d, k_t, temperature, theta_norm, time)
 
     def observe_report(self, report: Any) -> np.ndarray:
-        """The observation after an interval, from its report (the measured state: under sensor
+        """The observation after an interval.
+
+        The observation after an interval, from its report (the measured state: under sensor
         noise the agent sees what the controller sees).
         """
         return self.observation.of_report(report)
 
     def outcome(self, report: Any) -> tuple[Any, dict[str, Any]]:
-        """The reward and the ``info`` of one interval, from its report: the reward
+        """The reward and the ``info`` of one interval.
+
+        The reward and the ``info`` of one interval, from its report: the reward
         (:class:`~lylatherm_env.tasks.rewards.Reward`, bounded also where the approximation blew
         up) and ``info``'s entries (:mod:`~lylatherm_env.tasks.info_entries`: the applied and
         requested action, what the shield and the certificate said, the interval's metrics,
@@ -233,7 +245,9 @@ class Task:
         return reward, info
 
     def step_of_one_run(self, report: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """``(observation, reward, terminated, truncated, info)`` of one run's interval report
+        """One run's interval report as a step's outcome.
+
+        ``(observation, reward, terminated, truncated, info)`` of one run's interval report
         (``IntervalReport``): the fast path of :mod:`~lylatherm_env.tasks.fast_path` where it
         applies, else :meth:`outcome` and :meth:`observe_report` (the same bits).
         """
@@ -244,7 +258,9 @@ class Task:
         return self.observe_report(report), float(reward), diverged, report.finished and not diverged, info
 
     def approximation_blown_up(self, report: Any) -> Any:
-        """Whether the interval's RMS of ``|f - Phi|`` is above :attr:`approximation_limit` in a
+        """Whether the approximation blew up in the interval.
+
+        Whether the interval's RMS of ``|f - Phi|`` is above :attr:`approximation_limit` in a
         run that has not diverged (a bool for one run, an array for a batch).
         """
         rms_f = report.rms_f
@@ -260,7 +276,9 @@ class Task:
     def reset_options(
         self, options: dict[str, Any] | None
     ) -> tuple[Law, np.ndarray | None, np.ndarray | None]:
-        """The law, initial weights and initial state that ``reset(options=...)`` asks for
+        """The law, initial weights and initial state ``reset(options=...)`` asks for.
+
+        The law, initial weights and initial state that ``reset(options=...)`` asks for
         (checked before anything changes).
         """
         options = options_dict(options)
