@@ -58,6 +58,16 @@ def resolve_config(preset: str = "paper", **overrides: Any) -> Config:
 
     The validated configuration a preset plus overrides resolves to (a typed ``Config``,
     also a read-only mapping: ``resolve_config()["dt"]``).
+
+    Args:
+        preset: ``"paper"`` or ``"published-code"``.
+        **overrides: Configuration fields on top of the preset (``lylatherm_env.CONFIG_FIELDS``).
+
+    Returns:
+        The configuration.
+
+    Raises:
+        LyLAThermError: An unknown field or a value out of its range, named.
     """
     return _core.resolve_config(preset, overrides)
 

@@ -40,7 +40,11 @@ def _parse(text: str) -> int:
 
 
 def available_cores() -> int:
-    """The cores this process may run on (its CPU affinity where the OS tells it)."""
+    """The cores this process may run on (its CPU affinity where the OS tells it).
+
+    Returns:
+        The number of cores, at least 1.
+    """
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):
@@ -48,12 +52,23 @@ def available_cores() -> int:
 
 
 def memory_limit() -> int:
-    """The current limit in bytes."""
+    """The current limit in bytes.
+
+    Returns:
+        The limit in bytes.
+    """
     return _limit
 
 
 def set_memory_limit(nbytes: int) -> None:
-    """Sets the limit: a whole number of bytes in ``[1 MiB, 2**62]``."""
+    """Sets the limit: a whole number of bytes in ``[1 MiB, 2**62]``.
+
+    Args:
+        nbytes: The limit in bytes.
+
+    Raises:
+        OutOfRangeError: A limit outside ``[1 MiB, 2**62]``.
+    """
     global _limit
     from lylatherm_env._validation import as_count
 

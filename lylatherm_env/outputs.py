@@ -31,6 +31,12 @@ def check_destination(out: Path) -> None:
     Refuses, with one line, a destination that cannot become an output directory: an existing
     file, a path through a file, or a place where nothing can be created (tried, not guessed
     from permission bits, which say nothing for root or a read-only file system).
+
+    Args:
+        out: The destination.
+
+    Raises:
+        OutputError: A destination that cannot be written, with why.
     """
     if out.exists() and not out.is_dir():
         raise OutputError(f"output {out} is an existing file: give a directory")
@@ -71,6 +77,12 @@ def atomic_directory(out: Path) -> Iterator[Path]:
     did not are removed. Nothing else in ``out`` is touched: a user's own files stay. On failure
     the temporary directory is removed and ``out`` keeps what it held. ``out`` and its
     subfolders are created with the user's umask.
+
+    Args:
+        out: The output directory.
+
+    Yields:
+        The temporary directory to write into.
     """
     check_destination(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -32,7 +32,18 @@ CASES: dict[str, dict[str, float]] = {
 
 
 def case_action(case: str, k_t: float = PAPER_K_T) -> tuple[float, dict[str, float]]:
-    """The ``(kT, law)`` of a paper case; S1 has ``kT = 0``."""
+    """The ``(kT, law)`` of a paper case; S1 has ``kT = 0``.
+
+    Args:
+        case: ``"S1"`` to ``"S4"`` (any case).
+        k_t: The gain of S2 to S4.
+
+    Returns:
+        ``(kT, law)``.
+
+    Raises:
+        UnknownNameError: Not one of the paper's cases.
+    """
     if not isinstance(case, str):
         raise UnknownNameError(f"unknown case {case!r}: allowed {', '.join(CASES)}")
     key = case.upper()
@@ -42,7 +53,14 @@ def case_action(case: str, k_t: float = PAPER_K_T) -> tuple[float, dict[str, flo
 
 
 def law_tuple(law: dict[str, Any]) -> tuple[float, float, float, float]:
-    """A law dict as the ``(c0, cx, ctheta, ce)`` tuple the engine takes (missing keys are 0)."""
+    """A law dict as the ``(c0, cx, ctheta, ce)`` tuple the engine takes (missing keys are 0).
+
+    Args:
+        law: The coefficients by name (``c0``, ``cx``, ``ctheta``, ``ce``).
+
+    Returns:
+        The four coefficients, checked.
+    """
     if not isinstance(law, Mapping):
         raise OutOfRangeError(
             f"law must be a dict of coefficients ({', '.join(LAW_FIELDS)}), got {law!r}"

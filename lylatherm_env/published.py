@@ -33,6 +33,9 @@ def published_initial_weights(layout: str = "canonical") -> np.ndarray:
     Args:
         layout: ``"canonical"`` (the engine's ``[vec(V1); ...]``) or ``"torch"`` (per layer the
             weight matrix row-major, then the bias vector, as the file stores it).
+
+    Returns:
+        The weights, shape ``(995,)``, in ``layout``.
     """
     torch_order = _core.published_initial_weights_torch()
     if layout == "torch":

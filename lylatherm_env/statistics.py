@@ -34,6 +34,15 @@ def format_summary(summary: Mapping[str, Any], number: str = ".4f", empty: str =
 
     ``mean [low, high]`` of a :meth:`Summary.as_dict`, each number formatted by ``number``
     (``mean`` alone when n < 2, ``empty`` when n = 0; ``percent`` scales by 100 and adds %).
+
+    Args:
+        summary: A :meth:`Summary.as_dict`.
+        number: The format of each number.
+        empty: The text for no value.
+        percent: Scale by 100 and add ``%``.
+
+    Returns:
+        The text.
     """
     scale, unit = (100.0, "%") if percent else (1.0, "")
     n = summary["n"]
@@ -47,7 +56,14 @@ def format_summary(summary: Mapping[str, Any], number: str = ".4f", empty: str =
 
 
 def summarize(values: list[float] | np.ndarray) -> Summary:
-    """Mean and 95% t-interval of the finite entries of ``values``."""
+    """Mean and 95% t-interval of the finite entries of ``values``.
+
+    Args:
+        values: The values, one per seed (NaN and infinities are left out).
+
+    Returns:
+        The summary: mean, interval and the number of finite values.
+    """
     data = np.asarray(values, dtype=float)
     data = data[np.isfinite(data)]
     n = int(data.size)
@@ -64,6 +80,13 @@ def paired_improvement(baseline: list[float], treatment: list[float]) -> Summary
     """Relative improvement ``(baseline - treatment) / baseline`` per seed, summarised.
 
     Seeds where either run is missing (NaN: diverged) are dropped from both.
+
+    Args:
+        baseline: The baseline's values, one per seed.
+        treatment: The treatment's values, on the same seeds.
+
+    Returns:
+        The summary of the per-seed relative improvements.
     """
     b = np.asarray(baseline, dtype=float)
     t = np.asarray(treatment, dtype=float)

@@ -163,7 +163,20 @@ def measure_task(task_id: str, runs: int, points: int, t0: float, t_f: float, th
 
 def study(task_ids: list[str], runs: int = 200, points: int = 5, t0: float = 1.0, t_f: float = 3.0,
           threads: int | None = None, progress: bool = True) -> dict[str, Any]:
-    """The UUB-p study of every task in ``task_ids`` (see the module's docstring)."""
+    """The UUB-p study of every task in ``task_ids`` (see the module's docstring).
+
+    Args:
+        task_ids: The registered tasks.
+        runs: Runs per ``kT``.
+        points: ``kT`` values: 0 and ``points - 1`` up to ``k_t_max``.
+        t0: Where the supremum starts (s).
+        t_f: Where it ends (s).
+        threads: Engine threads (None: one per core).
+        progress: Show a progress bar.
+
+    Returns:
+        The study as a JSON-ready dict.
+    """
     runs = as_count("runs", runs, low=2)
     points = as_count("points", points, low=2)
     t_f = as_real("t_f", t_f, 1e-6, 1e7)

@@ -61,6 +61,15 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
 
     One episode per seed of ``controller`` in its environment (``env_kwargs`` with the
     controller's own overrides), stepped together.
+
+    Args:
+        controller: What chooses the actions.
+        env_kwargs: The environment's arguments.
+        seeds: One episode per seed.
+        bar: A progress bar to advance by env steps.
+
+    Returns:
+        The episodes' metrics and traces.
     """
     kwargs = {**env_kwargs, **controller.env_overrides}
     envs = LyLAThermVectorEnv(len(seeds), **kwargs)

@@ -71,6 +71,12 @@ class TrainedPolicy:
 
         The deterministic action for one observation ``(3n + 4,)`` or a batch ``(N, 3n + 4)``,
         the observation normalised with the run's statistics, the action clipped into the box.
+
+        Args:
+            observation: One observation ``(3n + 4,)`` or a batch ``(N, 3n + 4)``.
+
+        Returns:
+            The action (or the batch of actions), in the action box.
         """
         observation = np.asarray(observation, dtype=np.float32)
         single = observation.ndim == 1
@@ -80,7 +86,14 @@ class TrainedPolicy:
         return actions[0] if single else actions
 
     def make_env(self, **overrides: Any) -> gym.Env:
-        """``gym.make`` of the run's task with the run's arguments (``overrides`` on top)."""
+        """``gym.make`` of the run's task with the run's arguments (``overrides`` on top).
+
+        Args:
+            **overrides: Environment arguments on top of the run's.
+
+        Returns:
+            The environment.
+        """
         return gym.make(self.env_id, **{**self.env_kwargs, **overrides})
 
     def rollout(self, seed: int = 0, env: gym.Env | None = None) -> Rollout:
@@ -88,6 +101,13 @@ class TrainedPolicy:
 
         One episode from ``env.reset(seed=seed)`` (default: :meth:`make_env`'s env) with
         the policy choosing every action.
+
+        Args:
+            seed: The seed of ``env.reset``.
+            env: The environment (None: :meth:`make_env`'s, closed at the end).
+
+        Returns:
+            The episode, step by step.
         """
         own = env is None
         env = self.make_env() if env is None else env
@@ -116,6 +136,15 @@ def load_policy(run: Path | str) -> TrainedPolicy:
     The policy of a run folder written by ``lylatherm train``: its final model, or the newest
     checkpoint that loads. A damaged or missing file raises a one-line ``RunFolderError`` naming
     it.
+
+    Args:
+        run: The run folder.
+
+    Returns:
+        The policy, ready to act.
+
+    Raises:
+        RunFolderError: A damaged or missing file, named.
     """
     from lylatherm_env.learning.run_folder import load
 

@@ -330,6 +330,16 @@ def load(run: Path | str):  # type: ignore[no-untyped-def]
     The trained model of a run, its normalisation statistics and its ``training.json``: the
     final model, or the latest checkpoint of a run that did not finish. Every damaged or missing
     file raises a one-line :class:`RunFolderError` naming it.
+
+    Args:
+        run: The run folder.
+
+    Returns:
+        ``(model, normalize, meta)``: the SB3 model, its ``VecNormalize`` (not training) and the
+        run's ``training.json`` (for a checkpoint, its step count and path).
+
+    Raises:
+        RunFolderError: A damaged or missing file, named.
     """
     from stable_baselines3.common.vec_env import VecNormalize
 

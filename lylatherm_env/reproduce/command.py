@@ -38,6 +38,21 @@ def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", 
 
     Returns the report dict. ``noise_stream`` applies to every run that draws its Wiener
     increments (not to those given the published ones).
+
+    Args:
+        seeds: Noise and initial-weight seeds of the study.
+        out: The report directory.
+        backend: ``"local"`` threads or ``"ray"`` tasks.
+        ray_address: With ``"ray"``, the cluster to join (None: a local Ray).
+        use_torch: Use the published increments (None: when torch is importable).
+        make_figures: Write the PNG figures.
+        progress: Show progress bars.
+        quick: The quick study (fewer seeds).
+        ablations: Run the ablations.
+        noise_stream: The Wiener increments' generator of every seeded run.
+
+    Returns:
+        The report, as written to ``report.json``.
     """
     as_count("seeds (--seeds)", seeds, low=1)
     resolve_config("paper", {"noise_stream": noise_stream})  # a bad name fails here, before any run
