@@ -21,8 +21,9 @@ from lylatherm_env._core import UnknownNameError
 #: ``cost_limit``, the constrained formulation of ``docs/constrained.md``).
 ALGORITHMS = ("ppo", "sac", "ppo-lag")
 
-#: Where several runs go: one after another here (``local``), or side by side as Ray tasks.
+#: Where several runs go: one after another here (``local``, the default), or side by side as Ray tasks.
 BACKENDS = ("local", "ray")
+DEFAULT_BACKEND = BACKENDS[0]
 
 #: The hyperparameters ``lylatherm train`` exposes, with their defaults (``n_steps`` None:
 #: ``min(256, timesteps / num_envs)``; ``batch_size`` None: PPO 64, SAC 256; ``cost_limit`` and
@@ -30,6 +31,12 @@ BACKENDS = ("local", "ray")
 HYPERPARAMETERS: dict[str, Any] = {"learning_rate": 3e-4, "n_steps": None, "batch_size": None,
                                    "gamma": 0.99, "net_arch": (64, 64), "cost_limit": 5.0,
                                    "multiplier_lr": 0.05}
+
+#: PPO's steps per env per update (``n_steps`` None): ``timesteps / num_envs``, between these.
+N_STEPS_RANGE = (8, 256)
+
+#: The minibatch sizes (``batch_size`` None).
+BATCH_SIZES: Mapping[str, int] = MappingProxyType({"ppo": 64, "sac": 256})
 
 #: The task ``lylatherm train`` trains on when none is named.
 DEFAULT_TASK = "LyLATherm-v0"
@@ -87,7 +94,7 @@ class TrainSettings:
     progress: bool = True
     threads: int | None = None
     learner_threads: int | None = None
-    backend: str = "local"
+    backend: str = DEFAULT_BACKEND
 
     def __post_init__(self) -> None:
         """Fills in the hyperparameters' defaults and refuses unknown ones."""
@@ -140,5 +147,8 @@ class TrainSettings:
         return TrainSettings.of(self, **changes)
 
 
-__all__ = ["ALGORITHMS", "BACKENDS", "BOOTSTRAP_REPS", "DEFAULT_TASK", "ENV_OPTION_DEFAULTS", "FIRST_HELD_OUT_SEED",
-           "FIRST_TUNING_SEED", "HELD_OUT_SEEDS", "HYPERPARAMETERS", "SWEEP_POINTS", "TUNING_SEEDS", "TrainSettings"]
+__all__ = [
+    "ALGORITHMS", "BACKENDS", "BATCH_SIZES", "BOOTSTRAP_REPS", "DEFAULT_BACKEND", "DEFAULT_TASK", "ENV_OPTION_DEFAULTS",
+    "FIRST_HELD_OUT_SEED", "FIRST_TUNING_SEED", "HELD_OUT_SEEDS", "HYPERPARAMETERS", "N_STEPS_RANGE", "SWEEP_POINTS",
+    "TUNING_SEEDS", "TrainSettings",
+]

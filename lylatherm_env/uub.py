@@ -40,6 +40,9 @@ from lylatherm_env.tasks.registry import TASKS, task_kwargs
 #: and the disturbed task without and with the anti-windup (does it restore P?).
 DEFAULT_TASKS = ("LyLATherm-v0", "LyLATherm-Noisy-v0", "LyLATherm-Disturbed-v0", "LyLATherm-Disturbed-v1")
 
+#: The study's defaults: runs per ``kT``, ``kT`` values, and the span of the supremum (s).
+RUNS, POINTS, T0, T_F = 200, 5, 1.0, 3.0
+
 #: Runs of the study use seeds from here on (disjoint from training and the evaluation's seeds).
 SEED_OFFSET = 50_000
 
@@ -161,7 +164,7 @@ def measure_task(task_id: str, runs: int, points: int, t0: float, t_f: float, th
             "levels_f": levels_f, "k_t_max": task.k_t_max, "rows": rows}
 
 
-def study(task_ids: list[str], runs: int = 200, points: int = 5, t0: float = 1.0, t_f: float = 3.0,
+def study(task_ids: list[str], runs: int = RUNS, points: int = POINTS, t0: float = T0, t_f: float = T_F,
           threads: int | None = None, progress: bool = True) -> dict[str, Any]:
     """The UUB-p study of every task in ``task_ids`` (see the module's docstring).
 

@@ -11,8 +11,8 @@ from pathlib import Path
 from lylatherm_env._core import NOISE_STREAMS
 from lylatherm_env._help import plain
 from lylatherm_env.reproduce import command, report
-from lylatherm_env.reproduce.command import DEFAULT_SEEDS, QUICK_SEEDS
-from lylatherm_env.settings import BACKENDS
+from lylatherm_env.reproduce.command import DEFAULT_OUT, DEFAULT_SEEDS, QUICK_SEEDS
+from lylatherm_env.settings import BACKENDS, DEFAULT_BACKEND
 
 #: The subcommand's name and its line in ``lylatherm --help``.
 NAME, HELP = "reproduce", "Table 1, the road to the paper, Monte Carlo"
@@ -32,9 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, default=None,
                         help=f"noise / initial-weight seeds (default {DEFAULT_SEEDS}; --quick {QUICK_SEEDS})")
     parser.add_argument("--quick", action="store_true", help=f"{QUICK_SEEDS} seeds: under a minute")
-    parser.add_argument("--out", type=Path, default=Path("lylatherm-report"),
-                        help="report directory (default ./lylatherm-report)")
-    parser.add_argument("--backend", choices=BACKENDS, default="local",
+    parser.add_argument("--out", type=Path, default=Path(DEFAULT_OUT),
+                        help=f"report directory (default ./{DEFAULT_OUT})")
+    parser.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                         help="local threads, or Ray tasks (pip install 'lylatherm_env[ray]')")
     parser.add_argument("--ray-address", default=None,
                         help="Ray cluster to join (default: start a local instance)")
@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-ablations", action="store_true",
                         help="skip the ablations (gain-matched, noise only, noise with compensation)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
-    parser.add_argument("--noise-stream", choices=NOISE_STREAMS, default="sequential",
+    parser.add_argument("--noise-stream", choices=NOISE_STREAMS, default=NOISE_STREAMS[0],
                         help="the Wiener increments' generator of every seeded run (default sequential: "
                              "the recorded figures; lanes: the same study on the other stream)")
 

@@ -33,9 +33,11 @@ from lylatherm_env.learning.options import env_kwargs_from
 from lylatherm_env.settings import (
     ALGORITHMS,
     BACKENDS,
+    BATCH_SIZES,
     DEFAULT_TASK,
     ENV_OPTION_DEFAULTS,
     HYPERPARAMETERS,
+    N_STEPS_RANGE,
     TrainSettings,
 )
 from lylatherm_env.tasks.actions import ACTION_MODES
@@ -152,9 +154,9 @@ def add_arguments(train: argparse.ArgumentParser) -> None:
     hyper.add_argument("--learning-rate", type=float, default=hyperparameters["learning_rate"],
                        help=f"optimizer step size (default {hyperparameters['learning_rate']:g})")
     hyper.add_argument("--n-steps", type=int, default=hyperparameters["n_steps"],
-                       help="PPO: steps per env per update (default min(256, timesteps / num_envs))")
+                       help=f"PPO: steps per env per update (default min({N_STEPS_RANGE[1]}, timesteps / num_envs))")
     hyper.add_argument("--batch-size", type=int, default=hyperparameters["batch_size"],
-                       help="minibatch size (default PPO 64, SAC 256)")
+                       help=f"minibatch size (default PPO {BATCH_SIZES['ppo']}, SAC {BATCH_SIZES['sac']})")
     hyper.add_argument("--gamma", type=float, default=hyperparameters["gamma"],
                        help=f"discount factor (default {hyperparameters['gamma']:g})")
     hyper.add_argument("--net-arch", type=int, nargs="+", default=list(hyperparameters["net_arch"]),

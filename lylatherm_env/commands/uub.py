@@ -11,7 +11,7 @@ from pathlib import Path
 from lylatherm_env import uub
 from lylatherm_env._help import plain
 from lylatherm_env.tasks.registry import TASKS
-from lylatherm_env.uub import DEFAULT_TASKS, markdown, study, write
+from lylatherm_env.uub import DEFAULT_TASKS, POINTS, RUNS, T0, T_F, markdown, study, write
 
 #: The subcommand's name and its line in ``lylatherm --help``.
 NAME, HELP = "uub", "UUB-p measured: P(sup |e| <= l) over a kT grid"
@@ -30,10 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``lylatherm uub``."""
     parser.add_argument("--task", nargs="+", default=list(DEFAULT_TASKS), choices=tuple(TASKS),
                         help="the tasks (default: the paper's, Noisy-v0, Disturbed-v0 and Disturbed-v1)")
-    parser.add_argument("--runs", type=int, default=200, help="runs per kT (default 200)")
-    parser.add_argument("--points", type=int, default=5, help="kT values: 0 and points - 1 up to k_t_max (default 5)")
-    parser.add_argument("--t0", type=float, default=1.0, help="the supremum starts here (s, default 1)")
-    parser.add_argument("--t-f", type=float, default=3.0, help="and ends here (s, default 3)")
+    parser.add_argument("--runs", type=int, default=RUNS, help=f"runs per kT (default {RUNS})")
+    parser.add_argument("--points", type=int, default=POINTS,
+                        help=f"kT values: 0 and points - 1 up to k_t_max (default {POINTS})")
+    parser.add_argument("--t0", type=float, default=T0, help=f"the supremum starts here (s, default {T0:g})")
+    parser.add_argument("--t-f", type=float, default=T_F, help=f"and ends here (s, default {T_F:g})")
     parser.add_argument("--threads", type=int, default=None, help="engine threads (default: one per core)")
     parser.add_argument("--out", type=Path, default=Path("results/uub"), help="output folder (default results/uub)")
 

@@ -269,11 +269,7 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
     # -- snapshots -------------------------------------------------------------------------
 
     def get_state(self) -> dict[str, Any]:
-        """Every sub-environment's state, with the batch's own.
-
-        Every sub-environment's state (see ``envs.snapshots``) plus the batch's autoreset
-        flags and last observations; :meth:`set_state` continues from it bit-identically.
-        """
+        """Every sub-environment's state and the batch's own; :meth:`set_state` continues from it."""
         self._check_open()
         if self._interrupted:
             raise _core.RunFinishedError(INTERRUPTED)

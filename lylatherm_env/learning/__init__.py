@@ -18,6 +18,7 @@ Each module does one job:
 - :mod:`.verdict`: runs across training seeds, aggregated with rliable, and
   :mod:`.verdict_report`, its report writer.
 - :mod:`.curves`: the runs' learning curves and whether they have flattened.
+- :mod:`.bootstrap`: rliable's bootstrap intervals, drawn from a given generator.
 - :mod:`.overview`: per task, the constant-kT sweep and the tuned baselines (``lylatherm tasks``).
 - :mod:`.policy`: a trained policy as something to use: :func:`load_policy`, ``act``,
   ``rollout``.

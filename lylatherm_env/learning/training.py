@@ -40,7 +40,14 @@ from lylatherm_env.learning.run_folder import (
     write_meta,
 )
 from lylatherm_env.outputs import atomic_write, check_destination
-from lylatherm_env.settings import ALGORITHMS, DEFAULT_TASK, HYPERPARAMETERS, TrainSettings
+from lylatherm_env.settings import (
+    ALGORITHMS,
+    BATCH_SIZES,
+    DEFAULT_TASK,
+    HYPERPARAMETERS,
+    N_STEPS_RANGE,
+    TrainSettings,
+)
 from lylatherm_env.tasks import Task
 from lylatherm_env.threads import apply_threads, plan_threads
 
@@ -100,9 +107,10 @@ def _model(algo: str, env, seed: int, tensorboard: Path | None, n_steps: int,  #
                                   policy_kwargs={"net_arch": list(hyper["net_arch"])},
                                   tensorboard_log=None if tensorboard is None else str(tensorboard))
     if algo in ("ppo", "ppo-lag"):
-        return PPO("MlpPolicy", env, n_steps=hyper["n_steps"] or n_steps, batch_size=hyper["batch_size"] or 64,
-                   n_epochs=5, **common)
-    return SAC("MlpPolicy", env, learning_starts=min(1000, 10 * n_steps), batch_size=hyper["batch_size"] or 256,
+        return PPO("MlpPolicy", env, n_steps=hyper["n_steps"] or n_steps,
+                   batch_size=hyper["batch_size"] or BATCH_SIZES["ppo"], n_epochs=5, **common)
+    return SAC("MlpPolicy", env, learning_starts=min(1000, 10 * n_steps),
+               batch_size=hyper["batch_size"] or BATCH_SIZES["sac"],
                train_freq=1, gradient_steps=1, **common)
 
 
@@ -218,7 +226,7 @@ def train(out: Path | str, settings: TrainSettings | Mapping[str, Any] | None = 
     env = make_training_env(num_envs, env_kwargs, monitor=out / "monitor.csv", threads=plan.env, task=task,
                             append=resuming, cost_penalty=algo == "ppo-lag")
     env.seed(seed)
-    n_steps = max(8, min(256, total_timesteps // num_envs))
+    n_steps = max(N_STEPS_RANGE[0], min(N_STEPS_RANGE[1], total_timesteps // num_envs))
     checkpoint = load_latest_checkpoint(out, algo, env, meta) if resuming else None
     if resuming and checkpoint is None:
         raise RunFolderError(f"{out / 'checkpoints'} holds no checkpoint that loads: start over with --force")

@@ -60,6 +60,9 @@ from tqdm import tqdm
 
 from lylatherm_env._validation import as_count
 from lylatherm_env.learning.baselines import tuned_baselines
+from lylatherm_env.learning.bootstrap import MissingRliableError
+from lylatherm_env.learning.bootstrap import interval_estimates as _interval_estimates
+from lylatherm_env.learning.bootstrap import rliable as _rliable
 from lylatherm_env.learning.controllers import Policy, Recorded, Replay
 from lylatherm_env.learning.curves import learning_curves
 from lylatherm_env.learning.episodes import Episodes, run_episodes
@@ -83,40 +86,6 @@ PROFILE_TAUS = np.linspace(-1.0, 2.0, 301)
 
 #: The cache of a run's held-out episodes.
 CACHE = "verdict_episodes.json"
-
-
-class MissingRliableError(ImportError):
-    """``lylatherm verdict`` needs rliable (``pip install 'lylatherm_env[rl]'``)."""
-
-
-def _rliable() -> tuple[Any, Any]:
-    try:
-        from rliable import library, metrics
-    except ImportError as error:
-        raise MissingRliableError(f"lylatherm verdict needs rliable ({error}): pip install 'lylatherm_env[rl]' "
-                                  "(rliable, and pandas < 3, which its arch dependency needs)") from None
-    return library, metrics
-
-
-def _interval_estimates(library: Any, *args: Any, random_state: np.random.RandomState, **kwargs: Any) -> Any:
-    """Rliable's bootstrap estimates, drawn from ``random_state``.
-
-    The bootstrap estimates of rliable's ``get_interval_estimates``, drawn from
-    ``random_state``. rliable (1.2) draws its bootstrap indices from NumPy's global generator
-    (``np.random.choice`` in its bootstraps' ``update_indices``), whatever ``random_state`` it is
-    handed, so the global generator is seeded from ``random_state`` for the call and put back
-    after it: the same verdict gives the same intervals, and the caller's global stream is left
-    as it was. Without the FutureWarning that arch (under rliable) raises about the seeded
-    ``RandomState``.
-    """
-    saved = np.random.get_state()
-    np.random.seed(int(random_state.randint(2**31)))
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
-            return library.get_interval_estimates(*args, random_state=random_state, **kwargs)
-    finally:
-        np.random.set_state(saved)
 
 
 #: The metrics cached per run and compared with the weight noise off.

@@ -15,25 +15,29 @@ import time
 from pathlib import Path
 from typing import Any
 
-from lylatherm_env._core import resolve_config
+from lylatherm_env._core import NOISE_STREAMS, resolve_config
 from lylatherm_env._validation import as_count
 from lylatherm_env.outputs import atomic_directory, check_destination
 from lylatherm_env.published import published_increments, published_initial_weights, torch_available
 from lylatherm_env.reproduce import figures, plan, report
 from lylatherm_env.reproduce.backends import run_all
 from lylatherm_env.rollout import simulate_many
+from lylatherm_env.settings import DEFAULT_BACKEND
 
 #: Seeds of the default run and of ``--quick``.
 DEFAULT_SEEDS, QUICK_SEEDS = 16, 4
+
+#: The report directory.
+DEFAULT_OUT = "lylatherm-report"
 
 #: Recording stride of the trajectory figure (inner steps).
 FIGURE_STRIDE = 100
 
 
-def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = "lylatherm-report", backend: str = "local",
+def reproduce(seeds: int = DEFAULT_SEEDS, out: Path | str = DEFAULT_OUT, backend: str = DEFAULT_BACKEND,
               ray_address: str | None = None, use_torch: bool | None = None, make_figures: bool = True,
               progress: bool = True, quick: bool = False, ablations: bool = True,
-              noise_stream: str = "sequential") -> dict[str, Any]:
+              noise_stream: str = NOISE_STREAMS[0]) -> dict[str, Any]:
     """Runs the whole reproduction and writes the report.
 
     Returns the report dict. ``noise_stream`` applies to every run that draws its Wiener
