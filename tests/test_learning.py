@@ -23,7 +23,7 @@ def trained(tmp_path_factory):
     run = tmp_path_factory.mktemp("run")
     assert main(["train", "--timesteps", "256", "--num-envs", "2", "--out", str(run),
                  "--checkpoint-every", "128", "--no-progress", *ENV]) == 0
-    assert main(["evaluate", str(run), "--seeds", "3", "--sweep-seeds", "1", "--sweep-points", "3",
+    assert main(["evaluate", str(run), "--seeds", "3", "--tuning-seeds", "1", "--sweep-points", "3",
                  "--no-progress"]) == 0
     return run
 

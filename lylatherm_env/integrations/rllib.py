@@ -32,7 +32,7 @@ import gymnasium as gym
 from lylatherm_env._core import OutOfRangeError, UnknownNameError
 from lylatherm_env._validation import as_count
 from lylatherm_env.outputs import write_json
-from lylatherm_env.registration import ENV_IDS
+from lylatherm_env.registration import ENV_ID, ENV_IDS
 from lylatherm_env.threads import apply_threads, plan_threads
 
 
@@ -68,7 +68,7 @@ def register_with_rllib(env_ids: tuple[str, ...] = ENV_IDS) -> None:
 class RLlibRun:
     """What :func:`ppo_config` builds: the task, the runners and PPO's batch sizes."""
 
-    env_id: str = "LyLATherm-v0"
+    env_id: str = ENV_ID
     env_runners: int = 1
     envs_per_runner: int = 8
     train_batch_size: int = 2048

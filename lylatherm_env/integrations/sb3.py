@@ -32,6 +32,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 from lylatherm_env import _core
 from lylatherm_env.envs.infos import info_of
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
+from lylatherm_env.registration import ENV_ID
 from lylatherm_env.tasks.registry import TASKS
 from lylatherm_env.tasks.registry import task_kwargs as task_kwargs_of
 
@@ -51,7 +52,7 @@ class LyLAThermVecEnv(VecEnv):
     """
 
     def __init__(self, num_envs: int = 1, threads: int | None = None, seed: int | None = None,
-                 env_id: str = "LyLATherm-v0", **task_kwargs: Any) -> None:
+                 env_id: str = ENV_ID, **task_kwargs: Any) -> None:
         if "autoreset_mode" in task_kwargs:
             raise _core.UnknownNameError(
                 "autoreset_mode is fixed to SAME_STEP in the stable-baselines3 adapter"

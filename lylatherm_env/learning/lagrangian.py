@@ -40,6 +40,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from lylatherm_env._validation import as_real
 from lylatherm_env.outputs import write_json_atomically
+from lylatherm_env.settings import HYPERPARAMETERS
 
 
 class EpisodeCost(VecEnvWrapper):
@@ -189,7 +190,7 @@ class LagrangianPPO:
         **ppo_kwargs: stable-baselines3 ``PPO`` arguments (``n_steps``, ``seed``, ...).
     """
 
-    def __init__(self, env: VecEnv, cost_limit: float, multiplier_lr: float = 0.05,
+    def __init__(self, env: VecEnv, cost_limit: float, multiplier_lr: float = HYPERPARAMETERS["multiplier_lr"],
                  initial_multiplier: float = 0.0, policy: str = "MlpPolicy", **ppo_kwargs: Any) -> None:
         initial = as_real("initial_multiplier", initial_multiplier, 0.0, 1e12)
         self.penalty = CostPenalty(env)

@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from lylatherm_env import _core
 from lylatherm_env.rollout import SimulationResult, simulate_many
-from lylatherm_env.settings import BACKENDS
+from lylatherm_env.settings import BACKENDS, DEFAULT_BACKEND
 
 
 def run_local(runs: list[dict[str, Any]], threads: int | None = None, desc: str = "runs",
@@ -57,7 +57,7 @@ def run_ray(runs: list[dict[str, Any]], address: str | None = None, desc: str = 
     return [r for start in sorted(by_start) for r in by_start[start]]
 
 
-def run_all(runs: list[dict[str, Any]], backend: str = "local", desc: str = "runs",
+def run_all(runs: list[dict[str, Any]], backend: str = DEFAULT_BACKEND, desc: str = "runs",
             progress: bool = True, address: str | None = None) -> list[SimulationResult]:
     """Runs ``runs`` on ``backend`` (``"local"`` or ``"ray"``)."""
     if backend == "local":
