@@ -30,6 +30,7 @@ nav:
   - Constrained RL: constrained.md
   - Examples: examples.md
   - Engine and speed: engine.md
+  - Architecture: architecture.md
   - Reliability: reliability.md
   - Dependencies: dependencies.md
   - API reference: api.md

@@ -5,7 +5,7 @@
   family ``LyLATherm-Noisy-v0``, ``-Disturbed-v0``, ``-Changing-v0``, ``-Lorenz-v0``, ``-Ring-v0``
   (:mod:`lylatherm_env.tasks.registry`);
   :class:`LyLAThermVectorEnv`, its native batch (``gymnasium.make_vec``);
-  ``lylatherm_env.sb3.LyLAThermVecEnv``, the batch as a stable-baselines3 ``VecEnv``.
+  ``lylatherm_env.integrations.sb3.LyLAThermVecEnv``, the batch as a stable-baselines3 ``VecEnv``.
 - :func:`published_initial_weights` / :func:`published_increments`: the authors' data.
 - :func:`certify`, :func:`admissible_k_t`: the Lyapunov certificate's margins and the
   admissible ``kT`` (``docs/model.md`` section 3; :mod:`lylatherm_env.certificate`).
@@ -54,8 +54,20 @@ from lylatherm_env.rollout import SimulationResult, Trajectories, simulate, simu
 
 
 def resolve_config(preset: str = "paper", **overrides: Any) -> Config:
-    """The validated configuration a preset plus overrides resolves to (a typed ``Config``,
+    """The validated configuration of a preset with overrides.
+
+    The validated configuration a preset plus overrides resolves to (a typed ``Config``,
     also a read-only mapping: ``resolve_config()["dt"]``).
+
+    Args:
+        preset: ``"paper"`` or ``"published-code"``.
+        **overrides: Configuration fields on top of the preset (``lylatherm_env.CONFIG_FIELDS``).
+
+    Returns:
+        The configuration.
+
+    Raises:
+        LyLAThermError: An unknown field or a value out of its range, named.
     """
     return _core.resolve_config(preset, overrides)
 

@@ -1,4 +1,6 @@
-"""UUB-p, measured (``docs/model.md``, section 8.5): per task and over a ``kT`` grid, the
+"""UUB-p, measured: P(sup |e| <= l) after t0, per task, over a ``kT`` grid.
+
+UUB-p, measured (``docs/model.md``, section 8.5): per task and over a ``kT`` grid, the
 probability that the error stays inside a bound ``l`` after a time ``t0``,
 
     P( sup_{t0 <= s <= T} |e(s)| <= l ),
@@ -17,7 +19,6 @@ each.
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,11 +33,15 @@ from lylatherm_env._validation import as_count, as_real
 from lylatherm_env.limits import available_cores
 from lylatherm_env.outputs import atomic_directory, write_json
 from lylatherm_env.tasks import Task
+from lylatherm_env.tasks.actions import constant_grid
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
 #: The tasks of the default study: the paper's (nominal), sensor noise (does P fall with kT?),
 #: and the disturbed task without and with the anti-windup (does it restore P?).
 DEFAULT_TASKS = ("LyLATherm-v0", "LyLATherm-Noisy-v0", "LyLATherm-Disturbed-v0", "LyLATherm-Disturbed-v1")
+
+#: The study's defaults: runs per ``kT``, ``kT`` values, and the span of the supremum (s).
+RUNS, POINTS, T0, T_F = 200, 5, 1.0, 3.0
 
 #: Runs of the study use seeds from here on (disjoint from training and the evaluation's seeds).
 SEED_OFFSET = 50_000
@@ -55,7 +60,9 @@ def clopper_pearson(successes: int, trials: int) -> tuple[float, float]:
 
 
 def certified_lower_bound(certificate: Any, config: Any, level: float, t0: float) -> float:
-    """The certificate's lower bound of ``P(sup_{s >= t0} |e(s)| <= level)`` (section 8.4),
+    """The certificate's lower bound of the probability.
+
+    The certificate's lower bound of ``P(sup_{s >= t0} |e(s)| <= level)`` (section 8.4),
     without the approximation term ``eps_bar`` and the escape term, with ``V(z(0))`` bounded a
     priori: ``|e(0)| <= |x0| + x0_spread sqrt(n) + x_d_bar``, ``|theta~(0)| <= r + theta_bar``.
     0 where it says nothing.
@@ -85,7 +92,9 @@ class Point:
 
 
 def levels_of(pooled: np.ndarray) -> list[float]:
-    """The levels: the quartiles of the pooled suprema, a diverged run counting as an infinite
+    """The levels ``l`` of the study.
+
+    The levels: the quartiles of the pooled suprema, a diverged run counting as an infinite
     supremum, to two significant digits; a quartile that falls among the diverged runs is the
     largest finite supremum (NaN when every run diverged).
     """
@@ -102,11 +111,11 @@ def levels_of(pooled: np.ndarray) -> list[float]:
 
 def measure_task(task_id: str, runs: int, points: int, t0: float, t_f: float, threads: int,
                  bar: tqdm | None = None) -> dict[str, Any]:
-    """The study of one task: ``runs`` runs at each ``kT`` of its grid (0 and ``points - 1``
+    """The study of one task.
+
+    The study of one task: ``runs`` runs at each ``kT`` of its grid (0 and ``points - 1``
     geometric values up to ``k_t_max``), under the task's configuration with ``t_f``.
     """
-    from lylatherm_env.learning.baselines import constant_grid
-
     spec = TASKS[task_id]
     kwargs = task_kwargs(spec, {"t_f": t_f})
     task = Task(**{k: v for k, v in kwargs.items() if k != "render_mode"})
@@ -155,9 +164,22 @@ def measure_task(task_id: str, runs: int, points: int, t0: float, t_f: float, th
             "levels_f": levels_f, "k_t_max": task.k_t_max, "rows": rows}
 
 
-def study(task_ids: list[str], runs: int = 200, points: int = 5, t0: float = 1.0, t_f: float = 3.0,
+def study(task_ids: list[str], runs: int = RUNS, points: int = POINTS, t0: float = T0, t_f: float = T_F,
           threads: int | None = None, progress: bool = True) -> dict[str, Any]:
-    """The UUB-p study of every task in ``task_ids`` (see the module's docstring)."""
+    """The UUB-p study of every task in ``task_ids`` (see the module's docstring).
+
+    Args:
+        task_ids: The registered tasks.
+        runs: Runs per ``kT``.
+        points: ``kT`` values: 0 and ``points - 1`` up to ``k_t_max``.
+        t0: Where the supremum starts (s).
+        t_f: Where it ends (s).
+        threads: Engine threads (None: one per core).
+        progress: Show a progress bar.
+
+    Returns:
+        The study as a JSON-ready dict.
+    """
     runs = as_count("runs", runs, low=2)
     points = as_count("points", points, low=2)
     t_f = as_real("t_f", t_f, 1e-6, 1e7)
@@ -195,7 +217,9 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 def draw_figure(report: dict[str, Any]) -> Any:
-    """Per task: P(sup |e| <= l) against kT at the three levels (with intervals), and the
+    """Per task: P(sup |e| <= l) against kT.
+
+    Per task: P(sup |e| <= l) against kT at the three levels (with intervals), and the
     empirical distribution of sup |e| beside the certificate's lower bound.
     """
     import matplotlib
@@ -248,24 +272,3 @@ def write(report: dict[str, Any], out: Path) -> None:
         fig = draw_figure(report)
         fig.savefig(work / "uub.png", dpi=110)
         plt.close(fig)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of ``lylatherm uub``."""
-    parser.add_argument("--task", nargs="+", default=list(DEFAULT_TASKS), choices=tuple(TASKS),
-                        help="the tasks (default: the paper's, Noisy-v0, Disturbed-v0 and Disturbed-v1)")
-    parser.add_argument("--runs", type=int, default=200, help="runs per kT (default 200)")
-    parser.add_argument("--points", type=int, default=5, help="kT values: 0 and points - 1 up to k_t_max (default 5)")
-    parser.add_argument("--t0", type=float, default=1.0, help="the supremum starts here (s, default 1)")
-    parser.add_argument("--t-f", type=float, default=3.0, help="and ends here (s, default 3)")
-    parser.add_argument("--threads", type=int, default=None, help="engine threads (default: one per core)")
-    parser.add_argument("--out", type=Path, default=Path("results/uub"), help="output folder (default results/uub)")
-
-
-def main(args: argparse.Namespace) -> int:
-    """Runs the study and writes it."""
-    report = study(args.task, args.runs, args.points, args.t0, args.t_f, args.threads)
-    write(report, args.out)
-    print(markdown(report))
-    print(f"wrote {args.out}/uub.md, uub.json, uub.png")
-    return 0

@@ -13,8 +13,10 @@ import numpy as np
 
 
 def batched_info(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
-    """A dict of per-sub-environment columns in Gymnasium's vector form: ``info[key][i]`` with
-    the mask ``info["_" + key]``; entries outside ``mask`` are zero (None for objects).
+    """A dict of per-sub-environment columns in Gymnasium's vector form.
+
+    ``info[key][i]`` with the mask ``info["_" + key]``; entries outside ``mask`` are zero
+    (None for objects).
     """
     out: dict[str, Any] = {}
     for key, value in info.items():
@@ -29,7 +31,9 @@ def batched_info(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
 
 
 def info_of(info: dict[str, Any], i: int) -> dict[str, Any]:
-    """Sub-environment ``i``'s own dict from a vector-form info (what a single env returns):
+    """Sub-environment ``i``'s own dict from a vector-form info.
+
+    Sub-environment ``i``'s own dict from a vector-form info (what a single env returns):
     the keys whose mask holds at ``i``, with plain Python values.
     """
     out: dict[str, Any] = {}
@@ -44,4 +48,26 @@ def info_of(info: dict[str, Any], i: int) -> dict[str, Any]:
         else:
             item = value[i]
             out[key] = item.item() if isinstance(item, np.generic) else item
+    return out
+
+
+def vector_info(info: dict[str, Any], shown: np.ndarray, diverged: np.ndarray) -> dict[str, Any]:
+    """The task's step info in vector form.
+
+    Args:
+        info: The task's info of a batch step (its ``divergence`` entry's reasons made an array).
+        shown: The sub-environments whose info the step shows.
+        diverged: The sub-environments that diverged in the step.
+
+    Returns:
+        Every key masked by ``shown``, ``divergence`` by ``shown & diverged`` only.
+    """
+    divergence = info.pop("divergence", None)
+    out = batched_info(info, shown) if shown.any() else {}
+    if divergence is not None:
+        divergence["reason"] = np.array(divergence["reason"], dtype=object)
+        if (shown & diverged).any():
+            out["divergence"] = batched_info(divergence, shown & diverged)
+            out["_divergence"] = shown & diverged
+        info["divergence"] = divergence
     return out

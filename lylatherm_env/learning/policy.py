@@ -22,12 +22,16 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from lylatherm_env.settings import DEFAULT_TASK
+
 
 @dataclass(frozen=True)
 class Rollout:
-    """One episode of a policy: per environment step the time at its end, the applied ``kT``,
-    the interval's RMS tracking error and the reward; the return, whether the loop diverged and
-    the episode's RMS tracking error.
+    """One episode of a policy.
+
+    Per environment step the time at its end, the applied ``kT``, the interval's RMS tracking
+    error and the reward; the return, whether the loop diverged and the episode's RMS tracking
+    error.
     """
 
     seed: int
@@ -42,7 +46,9 @@ class Rollout:
 
 @dataclass
 class TrainedPolicy:
-    """A policy from a run folder (:func:`load_policy`): the SB3 model, its observation
+    """A policy from a run folder.
+
+    A policy from a run folder (:func:`load_policy`): the SB3 model, its observation
     normalisation and the run's ``training.json``.
     """
 
@@ -53,7 +59,7 @@ class TrainedPolicy:
     @property
     def env_id(self) -> str:
         """The task the policy was trained on."""
-        return str(self.meta.get("task", "LyLATherm-v0"))
+        return str(self.meta.get("task", DEFAULT_TASK))
 
     @property
     def env_kwargs(self) -> dict[str, Any]:
@@ -61,8 +67,16 @@ class TrainedPolicy:
         return dict(self.meta["env_kwargs"])
 
     def act(self, observation: Any) -> np.ndarray:
-        """The deterministic action for one observation ``(3n + 4,)`` or a batch ``(N, 3n + 4)``,
+        """The deterministic action for one observation or a batch.
+
+        The deterministic action for one observation ``(3n + 4,)`` or a batch ``(N, 3n + 4)``,
         the observation normalised with the run's statistics, the action clipped into the box.
+
+        Args:
+            observation: One observation ``(3n + 4,)`` or a batch ``(N, 3n + 4)``.
+
+        Returns:
+            The action (or the batch of actions), in the action box.
         """
         observation = np.asarray(observation, dtype=np.float32)
         single = observation.ndim == 1
@@ -72,12 +86,28 @@ class TrainedPolicy:
         return actions[0] if single else actions
 
     def make_env(self, **overrides: Any) -> gym.Env:
-        """``gym.make`` of the run's task with the run's arguments (``overrides`` on top)."""
+        """``gym.make`` of the run's task with the run's arguments (``overrides`` on top).
+
+        Args:
+            **overrides: Environment arguments on top of the run's.
+
+        Returns:
+            The environment.
+        """
         return gym.make(self.env_id, **{**self.env_kwargs, **overrides})
 
     def rollout(self, seed: int = 0, env: gym.Env | None = None) -> Rollout:
-        """One episode from ``env.reset(seed=seed)`` (default: :meth:`make_env`'s env) with
+        """One episode with the policy choosing every action.
+
+        One episode from ``env.reset(seed=seed)`` (default: :meth:`make_env`'s env) with
         the policy choosing every action.
+
+        Args:
+            seed: The seed of ``env.reset``.
+            env: The environment (None: :meth:`make_env`'s, closed at the end).
+
+        Returns:
+            The episode, step by step.
         """
         own = env is None
         env = self.make_env() if env is None else env
@@ -101,11 +131,22 @@ class TrainedPolicy:
 
 
 def load_policy(run: Path | str) -> TrainedPolicy:
-    """The policy of a run folder written by ``lylatherm train``: its final model, or the newest
+    """The policy of a run folder.
+
+    The policy of a run folder written by ``lylatherm train``: its final model, or the newest
     checkpoint that loads. A damaged or missing file raises a one-line ``RunFolderError`` naming
     it.
+
+    Args:
+        run: The run folder.
+
+    Returns:
+        The policy, ready to act.
+
+    Raises:
+        RunFolderError: A damaged or missing file, named.
     """
-    from lylatherm_env.learning.training import load
+    from lylatherm_env.learning.run_folder import load
 
     model, normalize, meta = load(run)
     return TrainedPolicy(model, normalize, meta)

@@ -1,5 +1,7 @@
-"""``lylatherm verdict``: trained runs aggregated across training seeds, the way the field asks
-(Agarwal et al., "Deep RL at the edge of the statistical precipice", NeurIPS 2021; ``rliable``).
+"""``lylatherm verdict``: trained runs aggregated across training seeds.
+
+The way the field asks (Agarwal et al., "Deep RL at the edge of the statistical precipice",
+NeurIPS 2021; ``rliable``).
 
     lylatherm verdict RUN [RUN ...] [--seeds 16] [--tuning-seeds 4] [--out verdict]
 
@@ -58,13 +60,26 @@ from tqdm import tqdm
 
 from lylatherm_env._validation import as_count
 from lylatherm_env.learning.baselines import tuned_baselines
+from lylatherm_env.learning.bootstrap import MissingRliableError
+from lylatherm_env.learning.bootstrap import interval_estimates as _interval_estimates
+from lylatherm_env.learning.bootstrap import rliable as _rliable
 from lylatherm_env.learning.controllers import Policy, Recorded, Replay
 from lylatherm_env.learning.curves import learning_curves
 from lylatherm_env.learning.episodes import Episodes, run_episodes
-from lylatherm_env.learning.threads import apply_threads, plan_threads
-from lylatherm_env.learning.training import RunFolderError, budget_of, load, read_meta
+from lylatherm_env.learning.options import row_commands
+from lylatherm_env.learning.run_folder import RunFolderError, load, read_meta
 from lylatherm_env.outputs import write_json_atomically
-from lylatherm_env.reproduce.statistics import summarize
+from lylatherm_env.settings import (
+    BOOTSTRAP_REPS,
+    DEFAULT_TASK,
+    FIRST_HELD_OUT_SEED,
+    FIRST_TUNING_SEED,
+    HELD_OUT_SEEDS,
+    SWEEP_POINTS,
+    TUNING_SEEDS,
+)
+from lylatherm_env.statistics import summarize
+from lylatherm_env.threads import apply_threads, plan_threads
 
 #: The thresholds of the performance profile, in normalised score (steps of 0.01).
 PROFILE_TAUS = np.linspace(-1.0, 2.0, 301)
@@ -73,44 +88,14 @@ PROFILE_TAUS = np.linspace(-1.0, 2.0, 301)
 CACHE = "verdict_episodes.json"
 
 
-class MissingRliableError(ImportError):
-    """``lylatherm verdict`` needs rliable (``pip install 'lylatherm_env[rl]'``)."""
-
-
-def _rliable() -> tuple[Any, Any]:
-    try:
-        from rliable import library, metrics
-    except ImportError as error:
-        raise MissingRliableError(f"lylatherm verdict needs rliable ({error}): pip install 'lylatherm_env[rl]' "
-                                  "(rliable, and pandas < 3, which its arch dependency needs)") from None
-    return library, metrics
-
-
-def _interval_estimates(library: Any, *args: Any, random_state: np.random.RandomState, **kwargs: Any) -> Any:
-    """The bootstrap estimates of rliable's ``get_interval_estimates``, drawn from
-    ``random_state``. rliable (1.2) draws its bootstrap indices from NumPy's global generator
-    (``np.random.choice`` in its bootstraps' ``update_indices``), whatever ``random_state`` it is
-    handed, so the global generator is seeded from ``random_state`` for the call and put back
-    after it: the same verdict gives the same intervals, and the caller's global stream is left
-    as it was. Without the FutureWarning that arch (under rliable) raises about the seeded
-    ``RandomState``.
-    """
-    saved = np.random.get_state()
-    np.random.seed(int(random_state.randint(2**31)))
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
-            return library.get_interval_estimates(*args, random_state=random_state, **kwargs)
-    finally:
-        np.random.set_state(saved)
-
-
 #: The metrics cached per run and compared with the weight noise off.
 NOISE_METRICS = ("return", "rms_e", "steady_rms_e", "off_rms")
 
 
 def trained_on_the_gain(meta: dict[str, Any]) -> bool:
-    """Whether a run trained on the deterministic loop (``weight_noise=False``): ``kT`` as the Ito
+    """Whether a run trained on the deterministic loop.
+
+    Whether a run trained on the deterministic loop (``weight_noise=False``): ``kT`` as the Ito
     compensation gain alone.
     """
     return meta["env_kwargs"].get("weight_noise") is False
@@ -122,14 +107,18 @@ def label_of(meta: dict[str, Any]) -> str:
 
 
 def task_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
-    """The environment arguments of a run's task, with the weight noise as the task has it: the
+    """The environment arguments of a run's task.
+
+    The environment arguments of a run's task, with the weight noise as the task has it: the
     environment its baselines are tuned in, whichever way the run trained.
     """
     return {k: v for k, v in meta["env_kwargs"].items() if k != "weight_noise"}
 
 
 def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> dict[str, dict[str, list[float]]]:
-    """A run's deterministic policy on the held-out seeds, and the replay of its actions with the
+    """A run's policy on the held-out seeds, and its replay with the weight noise off.
+
+    A run's deterministic policy on the held-out seeds, and the replay of its actions with the
     weight noise off (``weight_noise=False``: the same ``kT`` trajectory, so the same Ito
     compensation gain, and no noise): ``{"policy": {metric: values}, "noise off": {...}}`` for
     :data:`NOISE_METRICS`. A run trained on the gain has no noise to turn off: only ``"policy"``.
@@ -167,14 +156,18 @@ def _floats(values: list[float | None]) -> list[float]:
 
 
 def _padded(trace: list[float], length: int) -> list[float]:
-    """A run's trace on the task's intervals: NaN after its last interval (its every episode
+    """A run's trace on the task's intervals.
+
+    A run's trace on the task's intervals: NaN after its last interval (its every episode
     ended early), cut at ``length``.
     """
     return (list(trace) + [math.nan] * length)[:length]
 
 
 def mean_trace(traces: list[list[float]]) -> list[float]:
-    """The mean over seeds of per-interval traces (one row per seed; an episode that diverged
+    """The mean over seeds of per-interval traces.
+
+    The mean over seeds of per-interval traces (one row per seed; an episode that diverged
     holds NaN after its end, which the mean leaves out).
     """
     with warnings.catch_warnings():
@@ -183,7 +176,9 @@ def mean_trace(traces: list[list[float]]) -> list[float]:
 
 
 def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
-    """The runs by task and row (:func:`label_of`: the algorithm, and whether it trained on the
+    """The runs by task and row.
+
+    The runs by task and row (:func:`label_of`: the algorithm, and whether it trained on the
     gain); every run must have finished, and runs of one task must share their environment
     arguments but for the weight noise.
     """
@@ -191,7 +186,7 @@ def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
     env_of: dict[str, tuple[dict[str, Any], Path]] = {}
     for run in runs:
         meta = read_meta(run)
-        task = meta.get("task", "LyLATherm-v0")
+        task = meta.get("task", DEFAULT_TASK)
         if meta.get("status") != "finished":
             raise RunFolderError(f"{run} has not finished (status {meta.get('status')!r}, a budget of "
                                  f"{meta['total_timesteps']:,} steps): a verdict compares finished runs; the same "
@@ -206,35 +201,33 @@ def group_runs(runs: list[Path]) -> dict[str, dict[str, list[Path]]]:
     return {t: {label: groups[t][label] for label in sorted(groups[t], key=_row_order)} for t in groups}
 
 
-def row_commands(runs: list[Path]) -> list[str]:
-    """The ``lylatherm train --seeds`` commands that train a row's runs (one per set of settings;
-    one for a row of ``lylatherm train --seeds`` folders), with their budget
-    (:func:`lylatherm_env.learning.command.train_command`).
-    """
-    from lylatherm_env.learning.command import train_command, train_options
-
-    alike: dict[tuple[tuple[str, ...], int], list[tuple[Path, int]]] = defaultdict(list)
-    for run in runs:
-        meta = read_meta(run)
-        alike[(tuple(train_options(meta)), budget_of(meta))].append((run, int(meta["seed"])))
-    commands = []
-    for (options, budget), group in alike.items():
-        folders = {run.parent for run, _ in group}
-        seeded = len(folders) == 1 and all(run.name == f"seed-{seed}" for run, seed in group)
-        commands.append(train_command(list(options), sorted(seed for _, seed in group), budget,
-                                      folders.pop() if seeded else None))
-    return commands
-
-
 def _row_order(label: str) -> tuple[str, bool]:
     """Each algorithm's temperature row, then its gain row."""
     return label.removesuffix("-gain"), label.endswith("-gain")
 
 
-def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, tuning_seeds: int = 4,
-            tuning_first_seed: int = 20_000, sweep_points: int = 9, reps: int = 2000,
-            progress: bool = True) -> dict[str, Any]:
-    """The verdict over ``runs`` (see the module) as a JSON-ready dict."""
+def verdict(runs: list[Path | str], seeds: int = HELD_OUT_SEEDS, first_seed: int = FIRST_HELD_OUT_SEED,
+            tuning_seeds: int = TUNING_SEEDS, tuning_first_seed: int = FIRST_TUNING_SEED,
+            sweep_points: int = SWEEP_POINTS, reps: int = BOOTSTRAP_REPS, progress: bool = True) -> dict[str, Any]:
+    """The verdict over ``runs`` (see the module).
+
+    Args:
+        runs: Run folders written by ``lylatherm train``, finished.
+        seeds: The held-out seeds, from ``first_seed`` on.
+        first_seed: The first held-out seed.
+        tuning_seeds: The seeds the baselines are tuned on, from ``tuning_first_seed`` on.
+        tuning_first_seed: The first tuning seed.
+        sweep_points: The constant ``kT`` values of the sweep, both ends of the range included.
+        reps: The bootstrap resamples.
+        progress: Whether to show a progress bar.
+
+    Returns:
+        The verdict as a JSON-ready dict.
+
+    Raises:
+        MissingRliableError: rliable is not installed.
+        RunFolderError: A run that has not finished, or runs of one task with different arguments.
+    """
     library, metrics = _rliable()
     for name, value, low in (("seeds", seeds, 2), ("tuning_seeds", tuning_seeds, 1), ("reps", reps, 10),
                              ("sweep_points", sweep_points, 2), ("first_seed", first_seed, 0)):
@@ -281,7 +274,9 @@ def verdict(runs: list[Path | str], seeds: int = 16, first_seed: int = 10_000, t
 def _row_entry(library: Any, metrics: Any, runs: list[Path], held_out: list[int], task: dict[str, Any],
                baselines: dict[str, Episodes], reps: int, rng: np.random.RandomState,
                bar: tqdm | None) -> dict[str, Any]:
-    """One row of a task's verdict (one algorithm, trained one way): its runs' scores on the
+    """One row of a task's verdict.
+
+    One row of a task's verdict (one algorithm, trained one way): its runs' scores on the
     task's scale (``task``'s ``scale`` and ``normalised``), their IQM and mean, the probability of
     improvement over each of ``baselines`` (the best constant and the best baseline, run on the
     held-out seeds), the performance profile, the paired differences, the weight noise's effect
@@ -340,7 +335,9 @@ def _row_entry(library: Any, metrics: Any, runs: list[Path], held_out: list[int]
 def temperature_against_gain(library: Any, metrics: Any, temperature: dict[str, Any], gain: dict[str, Any],
                              scale: float, reps: int, rng: np.random.RandomState,
                              schedule_rng: np.random.RandomState | None = None) -> dict[str, Any]:
-    """The runs trained on the temperature against those trained on the gain (one algorithm):
+    """The runs trained on the temperature against those trained on the gain.
+
+    The runs trained on the temperature against those trained on the gain (one algorithm):
     the difference of their run-mean held-out returns (and in score units) with a stratified
     bootstrap interval over both sets of runs, resampled independently, and the probability that
     a temperature run beats a gain run (rliable). With ``schedule_rng`` (its own stream, so the
@@ -369,7 +366,9 @@ def temperature_against_gain(library: Any, metrics: Any, temperature: dict[str, 
 
 def _difference_of_means(library: Any, x: np.ndarray, y: np.ndarray, reps: int,
                          rng: np.random.RandomState) -> dict[str, float]:
-    """The difference of two sets of runs' means (one value a run, shape ``(runs, 1)``) with a
+    """The difference of two sets of runs' means, with a bootstrap interval.
+
+    The difference of two sets of runs' means (one value a run, shape ``(runs, 1)``) with a
     stratified bootstrap 95% interval, each set resampled independently (rliable).
     """
     point, interval = _interval_estimates(library, {"d": [x, y]}, lambda a, b: np.array([a.mean() - b.mean()]),

@@ -11,8 +11,8 @@ import numpy as np
 
 from lylatherm_env.outputs import write_json
 from lylatherm_env.reproduce.plan import ABLATION_PRESETS, ABLATIONS, CASE_NAMES, GAIN_CHECK_K_T, ROAD, Run
-from lylatherm_env.reproduce.statistics import format_summary, paired_improvement, summarize
 from lylatherm_env.rollout import SimulationResult
+from lylatherm_env.statistics import format_summary, paired_improvement, summarize
 
 #: Table 1 as printed in the paper: ``|e|`` and ``|f - Phi|`` at the last step, off-trajectory RMS.
 TABLE_1 = {
@@ -119,8 +119,10 @@ def _by_seed(runs: list[Run], results: list[SimulationResult], section: str, row
 
 
 def ablations(runs: list[Run], results: list[SimulationResult], preset: str) -> dict[str, Any]:
-    """The ablation tables of one preset: every variant's summaries, the paired contrasts of
-    :data:`ABLATION_CONTRASTS`, and S2 against S1 at the equivalent gain.
+    """The ablation tables of one preset.
+
+    Every variant's summaries, the paired contrasts of :data:`ABLATION_CONTRASTS`, and S2
+    against S1 at the equivalent gain.
     """
     section = f"ablation/{preset}"
     rows: dict[str, dict[str, dict[int, SimulationResult]]] = {}

@@ -32,6 +32,14 @@ Law = tuple[Any, Any, Any, Any]
 Schedule = np.ndarray
 
 
+def constant_grid(k_t_max: float, points: int) -> list[float]:
+    """``points`` values of ``kT`` from 0 to ``k_t_max``, both ends included, geometric between."""
+    if points < 2:
+        raise ValueError("a sweep needs at least its two ends")
+    inner = np.geomspace(1e-3 * k_t_max, k_t_max, points - 1) if points > 2 else np.array([k_t_max])
+    return [0.0, *[float(k) for k in inner]]
+
+
 def no_schedule(batch: int | None = None) -> Schedule:
     """The schedule state of an episode that has not chosen one yet."""
     return np.zeros(4) if batch is None else np.zeros((batch, 4))
@@ -55,8 +63,10 @@ class ActionMode:
         self.space = spaces.Box(-1.0, 1.0, shape=self.shape, dtype=np.float32)
 
     def columns(self, actions: Any, batch: int | None = None) -> list[Any]:
-        """The checked action components: floats (``batch`` None: one action of shape (m,)) or
-        ``(batch,)`` float64 arrays (a batch of shape (batch, m)).
+        """The checked action components.
+
+        Floats (``batch`` None: one action of shape (m,)) or ``(batch,)`` float64 arrays (a
+        batch of shape (batch, m)).
 
         Raises:
             ShapeError: the wrong shape.
@@ -98,14 +108,18 @@ class ActionMode:
         raise NotImplementedError
 
     def encode(self, k_t: float, law: dict[str, float]) -> np.ndarray:
-        """The normalised action (float32) that decodes to ``kT`` and ``law`` (clipped into the
+        """The normalised action that decodes to ``kT`` and ``law``.
+
+        The normalised action (float32) that decodes to ``kT`` and ``law`` (clipped into the
         box): what a constant-action baseline sends.
         """
         raise NotImplementedError
 
 
 class KTAction(ActionMode):
-    """``action_mode="k_t"``: one component, ``kT`` in ``[0, k_t_max]``; the law is held (the
+    """``action_mode="k_t"``: one component, ``kT``.
+
+    ``action_mode="k_t"``: one component, ``kT`` in ``[0, k_t_max]``; the law is held (the
     env's ``law`` or ``case``, or ``reset(options={"law": ...})``).
     """
 
@@ -124,7 +138,9 @@ class KTAction(ActionMode):
 
 
 class KTLawAction(ActionMode):
-    """``action_mode="k_t+law"``: ``kT`` and the four law coefficients, each mapped onto
+    """``action_mode="k_t+law"``: ``kT`` and the four law coefficients.
+
+    ``action_mode="k_t+law"``: ``kT`` and the four law coefficients, each mapped onto
     ``[0, max]`` (``LAW_MAXIMA``).
     """
 
@@ -150,7 +166,9 @@ DECAY_TIMES = (0.05, 100.0)
 
 
 class ScheduleAction(ActionMode):
-    """``action_mode="schedule"``: the episode's first action fixes a temperature schedule
+    """``action_mode="schedule"``: the first action fixes a temperature schedule.
+
+    ``action_mode="schedule"``: the episode's first action fixes a temperature schedule
     ``kT(t) = floor + (kT0 - floor) exp(-t / tau)``, evaluated at the start of every interval;
     later actions are ignored. ``kT0`` and ``floor`` map onto ``[0, k_t_max]``, ``tau`` onto
     ``[0.05, 100]`` s log-uniformly. The law is held as in ``"k_t"`` mode. This is a schedule in
