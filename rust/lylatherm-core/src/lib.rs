@@ -4,11 +4,18 @@
 //! deep-network controller whose weights follow the Langevin-type update law eq. (Developed
 //! Lb-ThNN), stepped by Euler-Maruyama exactly as `docs/model.md` describes it.
 //!
+//! - [`error`]: the one error type, [`EngineError`], each variant naming the offending field.
+//! - [`math`]: the elementary functions (`sin`, `exp`, `tanh`, ...), the platform's libm or a
+//!   portable one (`math_library`).
 //! - [`plant`]: the [`plant::Plant`] and [`plant::Reference`] traits; the paper's plant and
 //!   trajectory, and the Lorenz system.
 //! - [`network`]: the Lb-DNN of eq. (DNN), `Phi'^T e` by one reverse pass, the Jacobian.
 //! - [`kernels`]: its inner loops at the paper's layer sizes, in explicit two-lane SIMD.
 //! - [`law`]: the temperature-law family and the actions (`kT`, law coefficients).
+//! - [`numerics`]: the `numerics` block: the step `dt`, the run's length, the Wiener
+//!   increments' generator, the math library, the divergence bound.
+//! - [`update_law`]: the `law` block: the update law's gains and conventions (eq. controller,
+//!   eq. Developed Lb-ThNN).
 //! - [`projection`]: Krstic projection with boundary layer, the published radial shrink.
 //! - [`fields`], [`config`]: every field in one table, the "paper" and "published-code" presets.
 //! - [`simulation`]: the stepper ([`Simulation::advance`]).
