@@ -1,11 +1,14 @@
 //! The adaptive step (`adaptive_substeps > 0`; `docs/model.md`, section 4): the stiffness test
 //! that decides whether a step of the closed loop is split, and the split step itself, `2^depth`
-//! Euler-Maruyama sub-steps along a Brownian bridge of the step's Wiener increment.
+//! Euler-Maruyama sub-steps along a Brownian bridge of the step's Wiener increment, with the
+//! part of the run's state it needs, [`SplitStep`].
 
 use super::closed_loop::{ClosedLoop, Evaluation, Outcome};
+use super::parts::{Noise, Weights};
 use crate::law::Action;
+use crate::math::MathLibrary;
 use crate::plant::{Plant, Reference};
-use crate::randomness::fill_standard_normals;
+use crate::randomness::{fill_standard_normals, Generator};
 use crate::report::{Divergence, Totals};
 
 /// The adaptive step splits a step until `h k <= GAIN_LIMIT` (the loop's gain; Euler's step
@@ -31,12 +34,12 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     /// just made. The step is split until `h k <= GAIN_LIMIT` and `gamma r h / k <= COUPLING_LIMIT`.
     #[inline]
     pub(super) fn split_depth(&self, ev: &Evaluation<N>) -> usize {
-        let cfg = &self.config;
+        let cfg = self.config();
         let gain = cfg.law.k_e + if cfg.law.ito_compensation { ev.compensation * ev.c } else { 0.0 };
         // Each number over its limit: the factor by which the step is too long.
         let mut excess = cfg.numerics.dt * gain / GAIN_LIMIT;
         if ev.gradient && ev.e_seen_sq > 0.0 {
-            let rayleigh = self.network.gradient_norm_sq() / ev.e_seen_sq;
+            let rayleigh = self.network().gradient_norm_sq() / ev.e_seen_sq;
             excess = excess.max(cfg.law.gamma * rayleigh * cfg.numerics.dt / gain / COUPLING_LIMIT);
         }
         if excess.is_nan() || excess <= 1.0 {
@@ -47,12 +50,10 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     }
 
     /// Step `k` as `2^depth` sub-steps of `h = dt / 2^depth` from the evaluated state
-    /// `at_start`. The step's Wiener increment `dW` (in `self.increment`) is refined by a
-    /// Brownian bridge from the bridge stream: with `R` the part of `dW` not yet used and `L`
-    /// the time left, each sub-step takes `dW_i = (h / L) R + sqrt(h (L - h) / L) z`
-    /// (`z ~ N(0, I)`), the last one all of `R`, so the sub-increments are the Wiener path's
-    /// own increments given `dW`. Each sub-step is a full Euler-Maruyama step at its own state
-    /// and time. On `Err` the state at `t_k` is restored.
+    /// `at_start`. The step's Wiener increment `dW` is refined by a Brownian bridge from the
+    /// bridge stream ([`SplitStep::bridge_increment`]), so the sub-increments are the Wiener
+    /// path's own increments given `dW`. Each sub-step is a full Euler-Maruyama step at its own
+    /// state and time. On `Err` the state at `t_k` is restored.
     #[cold]
     pub(super) fn split_step(
         &mut self,
@@ -62,20 +63,16 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         noisy: bool,
         totals: &mut Totals,
     ) -> std::result::Result<Outcome<N>, Divergence> {
-        let k = self.step;
-        let dt = self.config.numerics.dt;
+        let k = self.step_index();
+        let dt = self.config().numerics.dt;
         let t = k as f64 * dt;
         let count = 1usize << depth;
         let h = dt / count as f64;
-        let (x_start, theta_sq_start) = (self.x, self.theta_sq);
-        self.saved_theta.copy_from_slice(&self.theta);
-        if noisy {
-            std::mem::swap(&mut self.bridge_remaining, &mut self.increment);
-        }
+        let start = self.begin_split(noisy);
         let mut projected = false;
         let mut clamped = false;
         let mut result = Ok(());
-        let (mut x_next, mut next_sq) = (x_start, theta_sq_start);
+        let (mut x_next, mut next_sq) = start;
         for i in 0..count {
             let time = t + i as f64 * h;
             let step = if i == 0 { Ok(*at_start) } else { self.evaluate(action, time, noisy) };
@@ -91,9 +88,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
                     clamped |= outcome.clamped;
                     x_next = outcome.x_next;
                     if i + 1 < count {
-                        std::mem::swap(&mut self.theta, &mut self.theta_next);
-                        self.theta_sq = outcome.next_sq;
-                        self.x = outcome.x_next;
+                        self.move_within_step(&outcome);
                     } else {
                         next_sq = outcome.next_sq;
                     }
@@ -105,33 +100,77 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             }
         }
         // Back to the state at t_k: commit() moves to the end of the step as for a plain step.
-        self.x = x_start;
-        self.theta_sq = theta_sq_start;
-        // theta_next holds the last sub-step's weights (commit swaps them in); theta goes back
-        // to the weights at t_k, saved_theta becomes scratch again.
-        std::mem::swap(&mut self.theta, &mut self.saved_theta);
-        if noisy {
-            std::mem::swap(&mut self.bridge_remaining, &mut self.increment);
-        }
+        self.end_split(start, noisy);
         result?;
         totals.split_steps += 1;
         totals.substeps += count;
-        Ok(Outcome { x_next, next_sq, projected, clamped, augmented_error_next: self.augmented_error })
+        Ok(Outcome { x_next, next_sq, projected, clamped, augmented_error_next: self.augmented_error() })
+    }
+}
+
+/// The adaptive step's part of the run's state: the Brownian-bridge stream
+/// (`randomness::bridge_stream`), the part of a split step's Wiener increment not yet used, and
+/// the weights at the start of a split step (both buffers empty when the step is fixed).
+#[derive(Debug, Clone)]
+pub(super) struct SplitStep {
+    bridge: Generator,
+    /// `R`, the part of the step's `dW` not yet used.
+    remaining: Vec<f64>,
+    /// `theta_k`, saved while the sub-steps move the weights.
+    saved_theta: Vec<f64>,
+}
+
+impl SplitStep {
+    /// The bridge stream and buffers for `p` parameters (0 when the step is fixed).
+    pub(super) fn new(bridge: Generator, p: usize) -> Self {
+        Self { bridge, remaining: vec![0.0; p], saved_theta: vec![0.0; p] }
     }
 
-    /// The next sub-increment of the Brownian bridge into `self.increment` (see
-    /// [`ClosedLoop::split_step`]): of length `h` with `left` seconds of the step remaining.
-    fn bridge_increment(&mut self, h: f64, left: f64, last: bool) {
+    /// Saves `theta_k` and, when `noisy`, parks the step's `dW` as the remainder `R`.
+    #[inline]
+    pub(super) fn begin(&mut self, weights: &Weights, noise: &mut Noise, noisy: bool) {
+        weights.save_into(&mut self.saved_theta);
+        if noisy {
+            noise.exchange_increment(&mut self.remaining);
+        }
+    }
+
+    /// The next sub-increment into `dW`: of length `h` with `left` seconds of the step
+    /// remaining, `dW_i = (h / L) R + sqrt(h (L - h) / L) z` (`z ~ N(0, I)` from the bridge
+    /// stream, `L = left`), and `R -= dW_i`; the last one all of `R`.
+    pub(super) fn bridge_increment(&mut self, noise: &mut Noise, h: f64, left: f64, last: bool, math: MathLibrary) {
+        let increment = noise.increment_mut();
         if last {
-            self.increment.copy_from_slice(&self.bridge_remaining);
+            increment.copy_from_slice(&self.remaining);
             return;
         }
         let mean = h / left;
         let spread = (h * (left - h) / left).sqrt();
-        fill_standard_normals(&mut self.bridge, &mut self.increment, spread, self.config.numerics.math_library);
-        for (dw, r) in self.increment.iter_mut().zip(self.bridge_remaining.iter_mut()) {
+        fill_standard_normals(&mut self.bridge, increment, spread, math);
+        for (dw, r) in increment.iter_mut().zip(self.remaining.iter_mut()) {
             *dw += mean * *r;
             *r -= *dw;
         }
+    }
+
+    /// Puts `theta_k` (of square norm `theta_sq`) back and, when `noisy`, the step's `dW`
+    /// buffer; the last sub-step's weights stay in `theta_{k+1}`, and the intermediate
+    /// weights' buffer becomes the saved copy's scratch.
+    #[inline]
+    pub(super) fn end(&mut self, weights: &mut Weights, noise: &mut Noise, theta_sq: f64, noisy: bool) {
+        weights.exchange(&mut self.saved_theta, theta_sq);
+        if noisy {
+            noise.exchange_increment(&mut self.remaining);
+        }
+    }
+
+    /// The bridge stream (its state is part of a snapshot).
+    pub(super) fn bridge(&self) -> &Generator {
+        &self.bridge
+    }
+
+    /// Replaces the bridge stream by a snapshot's.
+    pub(super) fn restore_bridge(&mut self, bridge: Generator) {
+        self.bridge = bridge;
     }
 }

@@ -26,7 +26,16 @@
 //! section 4). A step is evaluated ([`ClosedLoop::evaluate`]), integrated
 //! ([`ClosedLoop::integrate`]) and committed ([`ClosedLoop::commit`]); a split step evaluates
 //! and integrates each sub-step and commits once.
+//!
+//! The state the update law moves is kept in named parts with private fields, each changed only
+//! through the operations the step performs on it: [`Weights`] (`theta_k`, `theta_{k+1}`,
+//! `|theta|^2` and the projection's ball), [`Noise`] (`dW` and its generator), [`SplitStep`]
+//! (the adaptive step's Brownian bridge, in `adaptive.rs`), [`OffTrajectory`] (the weights
+//! `off_rms` is evaluated with) and [`AugmentedError`] (`e_D`). The adaptive step and the
+//! snapshots (`snapshot.rs`, through [`Evolving`]) go through methods of [`ClosedLoop`].
 
+use super::adaptive::SplitStep;
+use super::parts::{AugmentedError, Noise, OffTrajectory, Weights};
 use super::InitialWeights;
 use crate::config::Config;
 use crate::error::{check_finite, check_length, EngineError, Result};
@@ -112,52 +121,73 @@ pub(crate) fn check_points_in_bound(points: &[f64], n: usize, state_bound: f64) 
     Ok(())
 }
 
-/// One run of plant `P` (dimension `N`) tracking reference `R`: its state, its noise generator
-/// and the scratch of its inner step. Construction allocates; stepping never does.
+/// One run of plant `P` (dimension `N`) tracking reference `R`: its state in named parts, its
+/// noise generator and the scratch of its inner step. Construction allocates; stepping never
+/// does.
+///
+/// The world the controller acts on (the plant, the reference and the scenario ingredients),
+/// the network of eq. (DNN), the loop's state at `t_k` (`step`, `x`, the integrated `x_d`, the
+/// previous `u`), and the parts the update law (eq. Developed Lb-ThNN) moves: the `Weights`,
+/// the `Noise`, the adaptive step's `SplitStep`, the `OffTrajectory` set and the
+/// `AugmentedError` (see the module's documentation). Each step is evaluated, integrated and
+/// committed.
 #[derive(Debug, Clone)]
 pub struct ClosedLoop<const N: usize, P: Plant<N>, R: Reference<N>> {
-    pub(super) config: Config,
-    pub(super) plant: P,
-    pub(super) reference: R,
+    config: Config,
+    plant: P,
+    reference: R,
     /// Which scenario ingredients are on.
     active: Active,
     /// What the scenario's hooks need of `config`'s numerics.
-    pub(super) numerics: Numerics,
+    numerics: Numerics,
     /// The scenario ingredients' state.
-    pub(super) scenario: Scenario,
+    scenario: Scenario,
     /// The robust modifications of the update law.
     modifications: Modifications,
-    /// `e_D`, the augmented error's filter state (zero unless `anti_windup = "augmented"`).
-    pub(super) augmented_error: Vector<N>,
-    pub(super) network: Network,
+    network: Network,
     /// `1/2 (p + 1) gamma`: the Ito-compensation factor without `kT`.
     half_p1_gamma: f64,
-    eps: f64,
-    radius_sq: f64,
     total_steps: usize,
+    /// `k`, the steps committed so far.
+    step: usize,
+    /// `x_k`.
+    x: Vector<N>,
+    /// `x_d[k]` of the integrated feed-forward (unused with the analytic one).
+    x_desired_integrated: Vector<N>,
+    /// The control input of the previous step (for the chatter sum), `None` before the first.
+    previous_u: Option<Vector<N>>,
+    /// `theta_k`, `theta_{k+1}` and the projection's ball.
+    weights: Weights,
+    /// `dW` and its generator.
+    noise: Noise,
+    /// The adaptive step's Brownian bridge and saved weights.
+    split: SplitStep,
+    /// The weights `off_rms` is evaluated with.
+    off_trajectory: OffTrajectory,
+    /// `e_D` of the augmented-error anti-windup.
+    augmented_error: AugmentedError<N>,
+    divergence: Option<Divergence>,
+    totals: Totals,
+}
+
+/// Everything of a run that evolves apart from `theta` (which a restored run is built with),
+/// by value: what a snapshot holds besides the configuration (`snapshot.rs`).
+pub(super) struct Evolving<const N: usize> {
     pub(super) step: usize,
     pub(super) x: Vector<N>,
-    /// `x_d[k]` of the integrated feed-forward (unused with the analytic one).
     pub(super) x_desired_integrated: Vector<N>,
-    /// The control input of the previous step (for the chatter sum), `None` before the first.
     pub(super) previous_u: Option<Vector<N>>,
-    pub(super) theta: Vec<f64>,
-    pub(super) theta_next: Vec<f64>,
+    /// `|theta|^2` as the run holds it (its bits, not recomputed).
     pub(super) theta_sq: f64,
-    pub(super) increment: Vec<f64>,
     pub(super) noise: WienerGenerator,
-    /// The adaptive step's Brownian-bridge stream (`randomness::bridge_stream`).
     pub(super) bridge: Generator,
-    /// The part of a split step's Wiener increment not yet used (empty when the step is fixed).
-    pub(super) bridge_remaining: Vec<f64>,
-    /// The weights at the start of a split step (empty when the step is fixed).
-    pub(super) saved_theta: Vec<f64>,
     pub(super) divergence: Option<Divergence>,
     pub(super) totals: Totals,
-    /// Buffer for the weights after `config.off_trajectory_after_update` updates.
     pub(super) off_trajectory_weights: Option<Vec<f64>>,
-    /// Whether that buffer has been filled.
     pub(super) off_trajectory_taken: bool,
+    pub(super) scenario: Scenario,
+    /// `e_D` of the augmented-error anti-windup.
+    pub(super) augmented_error: Vector<N>,
 }
 
 impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
@@ -192,8 +222,8 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
                 theta
             }
         };
-        let theta_sq = dot(&theta, &theta);
-        let radius_sq = config.law.theta_bar * config.law.theta_bar + config.eps();
+        let weights = Weights::new(theta, config.law.theta_bar, config.eps());
+        let (theta_sq, radius_sq) = (weights.norm_sq(), weights.radius_sq());
         if theta_sq > radius_sq * (1.0 + 1e-12) {
             if drawn {
                 // Nobody gave these weights: name the fields that make the ball too small.
@@ -212,38 +242,31 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             }
             return Err(EngineError::WeightsOutsideBall { norm: theta_sq.sqrt(), limit: radius_sq.sqrt() });
         }
+        let modifications = config.modifications();
         let mut run = Self {
             plant: P::from_config(&config),
             reference: R::from_config(&config),
             active: Active::of(&config.scenario),
             scenario: Scenario::new(&config.scenario, numerics, &config, seed, N),
             numerics,
-            modifications: config.modifications(),
-            augmented_error: Vector::<N>::zeros(),
+            modifications,
             half_p1_gamma: 0.5 * (p as f64 + 1.0) * config.law.gamma,
-            eps: config.eps(),
-            radius_sq,
             total_steps: config.steps(),
             step: 0,
             x: Vector::<N>::from_column_slice(&x0),
             x_desired_integrated: Vector::<N>::zeros(),
             previous_u: None,
-            theta_next: vec![0.0; p],
-            theta_sq,
-            increment: vec![0.0; p],
-            noise: WienerGenerator::new(config.numerics.noise_stream, seed),
-            bridge: bridge_stream(seed),
-            bridge_remaining: if config.numerics.adaptive_substeps > 0 { vec![0.0; p] } else { Vec::new() },
-            saved_theta: if config.numerics.adaptive_substeps > 0 { vec![0.0; p] } else { Vec::new() },
+            weights,
+            noise: Noise::new(WienerGenerator::new(config.numerics.noise_stream, seed), p),
+            split: SplitStep::new(bridge_stream(seed), if config.numerics.adaptive_substeps > 0 { p } else { 0 }),
+            off_trajectory: OffTrajectory::new(config.metrics.off_trajectory_after_update, p),
+            augmented_error: AugmentedError::new(modifications.augmented()),
             divergence: None,
             totals: Totals { max_theta_norm: theta_sq.sqrt(), ..Default::default() },
-            off_trajectory_weights: config.metrics.off_trajectory_after_update.map(|_| vec![0.0; p]),
-            off_trajectory_taken: false,
-            theta,
             network,
             config,
         };
-        run.snapshot_off_trajectory_weights();
+        run.off_trajectory.take(run.step, run.weights.current());
         Ok(run)
     }
 
@@ -259,7 +282,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
 
     /// Number of parameters `p`.
     pub fn parameter_count(&self) -> usize {
-        self.theta.len()
+        self.weights.len()
     }
 
     /// Steps committed so far (`k` of the next step).
@@ -284,7 +307,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
 
     /// Current weights (canonical layout).
     pub fn weights(&self) -> &[f64] {
-        &self.theta
+        self.weights.current()
     }
 
     /// The state the controller measures: `x + n` under sensor noise, else `x`.
@@ -310,7 +333,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
 
     /// `|theta|`.
     pub fn weight_norm(&self) -> f64 {
-        self.theta_sq.sqrt()
+        self.weights.norm_sq().sqrt()
     }
 
     /// The desired state at the current step, into `out`.
@@ -339,10 +362,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
 
     /// The weights `off_rms` is evaluated with (see [`super::Simulation::off_trajectory_weights`]).
     pub fn off_trajectory_weights(&self) -> &[f64] {
-        match &self.off_trajectory_weights {
-            Some(w) if self.off_trajectory_taken => w,
-            _ => &self.theta,
-        }
+        self.off_trajectory.weights(self.weights.current())
     }
 
     /// `sqrt(mean_i |f(z_i) - Phi(z_i, w)|^2)` over the points (`m x N`, row-major).
@@ -356,10 +376,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         }
         check_finite("off_trajectory_points", points)?;
         check_points_in_bound(points, N, self.config.numerics.state_bound)?;
-        let weights = match &self.off_trajectory_weights {
-            Some(w) if self.off_trajectory_taken => w,
-            _ => &self.theta,
-        };
+        let weights = self.off_trajectory.weights(self.weights.current());
         let mut sum = 0.0;
         for z in points.chunks_exact(N) {
             let z = Vector::<N>::from_column_slice(z);
@@ -393,7 +410,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     ) -> Result<Interval> {
         self.check_can_advance()?;
         action.validate()?;
-        let p = self.theta.len();
+        let p = self.weights.len();
         if let Some(dw) = increments {
             check_length("increments", dw, steps * p)?;
             check_finite("increments", dw)?;
@@ -432,7 +449,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         observer: &mut O,
         interrupt: &AtomicBool,
     ) -> bool {
-        let p = self.theta.len();
+        let p = self.weights.len();
         let every = interrupt_every(p);
         let mut until_check = every;
         for i in 0..steps {
@@ -487,10 +504,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let t = k as f64 * dt;
         let noisy = action.k_t > 0.0 && self.config.law.weight_noise;
         if noisy {
-            match increment_row {
-                Some(row) => self.increment.copy_from_slice(row),
-                None => self.noise.fill(&mut self.increment, dt.sqrt(), self.config.numerics.math_library),
-            }
+            self.noise.draw(increment_row, dt.sqrt(), self.config.numerics.math_library);
         }
         let at_start = self.evaluate(action, t, noisy).map_err(|reason| Divergence { step: k, time: t, reason })?;
         let depth = if self.config.numerics.adaptive_substeps > 0 { self.split_depth(&at_start) } else { 0 };
@@ -527,7 +541,7 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         // after the first. (dW = sqrt(dt) z is drawn before, in one call: measured, that beats
         // spreading the draws between the layers since the forward pass keeps its layers'
         // values in registers.)
-        let phi = self.network.forward_with(x_seen.as_slice(), &self.theta, |l| {
+        let phi = self.network.forward_with(x_seen.as_slice(), self.weights.current(), |l| {
             if l == 0 {
                 let (x_desired, feedforward) = match cfg.law.feedforward {
                     Feedforward::Analytic => scenario.reference_at(active, reference, t),
@@ -549,14 +563,9 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         let e_seen_sq = if x_measured.is_some() { e_seen.norm_squared() } else { e_sq };
         // The adaptation's error: eps = e~ - e_D under the augmented error, else e~.
         let modifications = self.modifications;
-        let (e_adapt, e_adapt_sq) = if modifications.augmented() {
-            let eps = e_seen - self.augmented_error;
-            (eps, eps.norm_squared())
-        } else {
-            (e_seen, e_seen_sq)
-        };
+        let (e_adapt, e_adapt_sq) = self.augmented_error.adaptation_error(e_seen, e_seen_sq);
         let law = &action.law;
-        let law_values = law.evaluate(x_seen.norm_squared(), self.theta_sq, e_adapt_sq);
+        let law_values = law.evaluate(x_seen.norm_squared(), self.weights.norm_sq(), e_adapt_sq);
         let (c, temperature) = (law_values.coefficient, law_values.temperature);
         let compensation = self.half_p1_gamma * action.k_t; // 1/2 (p+1) gamma kT
         let mut u = feedforward - cfg.law.k_e * e_seen - phi;
@@ -567,12 +576,12 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         // the augmented error's filter.
         let commanded = u;
         let saturated = scenario.control(&cfg.scenario, active, &mut u);
-        let deficit = if saturated && modifications.augmented() { u - commanded } else { Vector::<N>::zeros() };
+        let deficit = if saturated && self.augmented_error.is_on() { u - commanded } else { Vector::<N>::zeros() };
         // Drift rho = Phi'^T e + a theta, with a = 1/2 (p+1) gamma kT s 2 ctheta |e|^2 - sigma.
         let adapts = modifications.adapts(e_adapt_sq);
         let gradient = cfg.law.adaptation_gradient && adapts && modifications.gradient_acts(saturated);
         if gradient {
-            self.network.backpropagate(&self.theta, e_adapt.as_slice());
+            self.network.backpropagate(self.weights.current(), e_adapt.as_slice());
         }
         let a = law.theta_gradient_factor(compensation * cfg.law.mu_gradient_scale, e_adapt_sq)
             - modifications.leakage(cfg.law.sigma, e_adapt_sq);
@@ -599,7 +608,9 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     }
 
     /// One Euler-Maruyama step of size `h` from the evaluated state, with the Wiener increment
-    /// in `self.increment`: the weights are written to `theta_next` and `x_next` is returned;
+    /// `dW` of [`Noise`]: eq. (Developed Lb-ThNN) with both projections (eq. projection
+    /// definition) at `theta_k`, the optional post-step clamp, `e_D`'s filter and the plant's
+    /// step. The weights are written to `theta_{k+1}` of [`Weights`] and `x_next` is returned;
     /// nothing is committed.
     #[inline(always)]
     pub(super) fn integrate(
@@ -609,55 +620,49 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         noisy: bool,
     ) -> std::result::Result<Outcome<N>, DivergenceReason> {
         let cfg = &self.config;
-        let augmented_error_next = if self.modifications.augmented() {
-            // The filter's gain is the loop's gain g = ke + 1/2 (p+1) gamma kT c (section 8.1).
-            let gain = cfg.law.k_e + if cfg.law.ito_compensation { ev.compensation * ev.c } else { 0.0 };
-            self.augmented_error + (ev.deficit - gain * self.augmented_error) * h
-        } else {
-            self.augmented_error
-        };
-        let projection_may_act = ev.adapts && cfg.law.projection.may_act(self.theta_sq, cfg.law.theta_bar);
+        // The filter's gain is the loop's gain g = ke + 1/2 (p+1) gamma kT c (section 8.1).
+        let augmented_error_next = self.augmented_error.advanced(
+            ev.deficit,
+            || cfg.law.k_e + if cfg.law.ito_compensation { ev.compensation * ev.c } else { 0.0 },
+            h,
+        );
+        let theta_sq = self.weights.norm_sq();
+        let projection_may_act = ev.adapts && cfg.law.projection.may_act(theta_sq, cfg.law.theta_bar);
         let mut theta_dot_increment = 0.0;
         if noisy && projection_may_act {
-            theta_dot_increment = dot(&self.theta, &self.increment);
+            theta_dot_increment = dot(self.weights.current(), self.noise.increment());
         }
         // proj(m) = m - beta theta for m = gamma h rho and m = gamma sqrt(kT T) dW.
         let (mut beta_drift, mut beta_noise) = (0.0, 0.0);
         let mut projected = false;
         if projection_may_act {
+            let eps = self.weights.eps();
             let theta_dot_gradient = if ev.gradient { self.network.theta_dot_gradient() } else { 0.0 };
-            let theta_dot_drift = cfg.law.gamma * h * (theta_dot_gradient + ev.a * self.theta_sq);
-            beta_drift = cfg.law.projection.beta(theta_dot_drift, self.theta_sq, cfg.law.theta_bar, self.eps);
+            let theta_dot_drift = cfg.law.gamma * h * (theta_dot_gradient + ev.a * theta_sq);
+            beta_drift = cfg.law.projection.beta(theta_dot_drift, theta_sq, cfg.law.theta_bar, eps);
             if noisy {
                 let theta_dot_noise = cfg.law.gamma * ev.diffusion * theta_dot_increment;
-                beta_noise = cfg.law.projection.beta(theta_dot_noise, self.theta_sq, cfg.law.theta_bar, self.eps);
+                beta_noise = cfg.law.projection.beta(theta_dot_noise, theta_sq, cfg.law.theta_bar, eps);
             }
             projected = beta_drift != 0.0 || beta_noise != 0.0;
         }
         // theta_next = alpha theta + gamma h Phi'^T e + gamma sqrt(kT T) dW, one pass (Network::update_weights).
-        let mut next_sq = if ev.adapts {
+        let next_sq = if ev.adapts {
             let alpha = 1.0 + cfg.law.gamma * h * ev.a - beta_drift - beta_noise;
             let gradient_coefficient = if ev.gradient { cfg.law.gamma * h } else { 0.0 };
             let noise_coefficient = cfg.law.gamma * ev.diffusion;
-            let noise_term = if noisy { Some((self.increment.as_slice(), noise_coefficient)) } else { None };
-            self.network.update_weights(&self.theta, &mut self.theta_next, alpha, gradient_coefficient, noise_term)
+            let noise_term = if noisy { Some((self.noise.increment(), noise_coefficient)) } else { None };
+            let (theta, theta_next) = self.weights.current_and_next();
+            self.network.update_weights(theta, theta_next, alpha, gradient_coefficient, noise_term)
         } else {
             // Inside the dead zone: theta stays.
-            self.theta_next.copy_from_slice(&self.theta);
-            self.theta_sq
+            self.weights.keep()
         };
         if !next_sq.is_finite() {
             return Err(DivergenceReason::WeightsNotFinite);
         }
-        let mut clamped = false;
-        if cfg.law.post_step_clamp && next_sq > self.radius_sq {
-            let scale = (self.radius_sq / next_sq).sqrt();
-            for v in self.theta_next.iter_mut() {
-                *v *= scale;
-            }
-            next_sq = dot(&self.theta_next, &self.theta_next);
-            clamped = true;
-        }
+        let (next_sq, clamped) =
+            if cfg.law.post_step_clamp { self.weights.clamp_next(next_sq) } else { (next_sq, false) };
         let (x, f, u) = (ev.x, ev.f, ev.u);
         let x_next = x + self.scenario.dynamics(self.active, f + u) * h;
         if !x_next.iter().all(|v| v.is_finite()) {
@@ -670,7 +675,8 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     }
 
     /// Commits step `k`: its sums and record from the state at `t_k`, then `x_{k+1}`,
-    /// `theta_{k+1}` and the scenario's advance to `t_{k+1}`.
+    /// `theta_{k+1}`, `e_D` and the scenario's advance to `t_{k+1}`, and the off-trajectory
+    /// copy when `k + 1` is its step.
     #[inline(always)]
     fn commit<O: StepObserver>(
         &mut self,
@@ -707,14 +713,13 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             e: ev.e.as_slice(),
             u: u.as_slice(),
             temperature: ev.temperature,
-            theta_norm: self.theta_sq.sqrt(),
+            theta_norm: self.weights.norm_sq().sqrt(),
             approximation_error: f_sq.sqrt(),
         });
-        std::mem::swap(&mut self.theta, &mut self.theta_next);
-        self.theta_sq = outcome.next_sq;
+        self.weights.advance(outcome.next_sq);
         totals.max_theta_norm = totals.max_theta_norm.max(outcome.next_sq.sqrt());
         self.x = outcome.x_next;
-        self.augmented_error = outcome.augmented_error_next;
+        self.augmented_error.set(outcome.augmented_error_next);
         self.previous_u = Some(u);
         if self.config.law.feedforward == Feedforward::Integrated {
             self.x_desired_integrated += dt * self.reference.position((k + 1) as f64 * dt);
@@ -725,16 +730,98 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
             let world = (&mut self.plant, &mut self.reference);
             self.scenario.advance(&self.config.scenario, self.numerics, &self.config, self.active, t_next, world);
         }
-        self.snapshot_off_trajectory_weights();
+        self.off_trajectory.take(self.step, self.weights.current());
     }
 
-    pub(super) fn snapshot_off_trajectory_weights(&mut self) {
-        if self.config.metrics.off_trajectory_after_update == Some(self.step) {
-            if let Some(w) = &mut self.off_trajectory_weights {
-                w.copy_from_slice(&self.theta);
-                self.off_trajectory_taken = true;
-            }
+    // The split step's moves (`adaptive.rs`): within a step, the loop's state moves to each
+    // sub-step's end uncommitted, and back to `t_k` before the step is committed.
+
+    /// The network, whose reverse pass the stiffness test reads.
+    #[inline(always)]
+    pub(super) fn network(&self) -> &Network {
+        &self.network
+    }
+
+    /// Starts a split step: saves `theta_k` and, when `noisy`, moves the step's `dW` to the
+    /// bridge's remainder. Returns `(x_k, |theta_k|^2)` for [`ClosedLoop::end_split`].
+    #[inline]
+    pub(super) fn begin_split(&mut self, noisy: bool) -> (Vector<N>, f64) {
+        self.split.begin(&self.weights, &mut self.noise, noisy);
+        (self.x, self.weights.norm_sq())
+    }
+
+    /// The next sub-increment of the Brownian bridge into `dW` (see
+    /// [`SplitStep::bridge_increment`]): of length `h` with `left` seconds of the step left.
+    #[inline]
+    pub(super) fn bridge_increment(&mut self, h: f64, left: f64, last: bool) {
+        self.split.bridge_increment(&mut self.noise, h, left, last, self.config.numerics.math_library);
+    }
+
+    /// Moves to a sub-step's end (`theta` and `x`), not committed.
+    #[inline]
+    pub(super) fn move_within_step(&mut self, outcome: &Outcome<N>) {
+        self.weights.advance(outcome.next_sq);
+        self.x = outcome.x_next;
+    }
+
+    /// Ends a split step: back to the state `start` at `t_k` from [`ClosedLoop::begin_split`]
+    /// (`theta_{k+1}` keeps the last sub-step's weights, which the commit moves to).
+    #[inline]
+    pub(super) fn end_split(&mut self, start: (Vector<N>, f64), noisy: bool) {
+        self.x = start.0;
+        self.split.end(&mut self.weights, &mut self.noise, start.1, noisy);
+    }
+
+    /// `e_D` now (a split step leaves it to the commit).
+    #[inline]
+    pub(super) fn augmented_error(&self) -> Vector<N> {
+        self.augmented_error.value()
+    }
+
+    // A snapshot's state (`snapshot.rs`).
+
+    /// Everything that evolves, apart from `theta` ([`ClosedLoop::weights`]).
+    pub(super) fn evolving(&self) -> Evolving<N> {
+        let (off_trajectory_weights, off_trajectory_taken) = self.off_trajectory.stored();
+        Evolving {
+            step: self.step,
+            x: self.x,
+            x_desired_integrated: self.x_desired_integrated,
+            previous_u: self.previous_u,
+            theta_sq: self.weights.norm_sq(),
+            noise: self.noise.generator().clone(),
+            bridge: self.split.bridge().clone(),
+            divergence: self.divergence,
+            totals: self.totals,
+            off_trajectory_weights: off_trajectory_weights.cloned(),
+            off_trajectory_taken,
+            scenario: self.scenario.clone(),
+            augmented_error: self.augmented_error.value(),
         }
+    }
+
+    /// Whether the run keeps an off-trajectory copy of the weights (its configuration asks).
+    pub(super) fn has_off_trajectory_buffer(&self) -> bool {
+        self.off_trajectory.has_buffer()
+    }
+
+    /// Takes up the evolving state of a run of the same configuration, built with its `theta`
+    /// (every part checked by the caller); the scenario rebuilds the plant's and the
+    /// reference's changed parameters.
+    pub(super) fn resume(&mut self, state: Evolving<N>) {
+        self.step = state.step;
+        self.x = state.x;
+        self.x_desired_integrated = state.x_desired_integrated;
+        self.previous_u = state.previous_u;
+        self.augmented_error.set(state.augmented_error);
+        self.weights.restore_norm_sq(state.theta_sq);
+        self.noise.restore_generator(state.noise);
+        self.split.restore_bridge(state.bridge);
+        self.divergence = state.divergence;
+        self.totals = state.totals;
+        self.off_trajectory.restore(state.off_trajectory_weights, state.off_trajectory_taken);
+        state.scenario.rebuild(&self.config.scenario, &self.config, (&mut self.plant, &mut self.reference));
+        self.scenario = state.scenario;
     }
 }
 

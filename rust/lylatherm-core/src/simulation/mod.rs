@@ -17,6 +17,7 @@ static NEVER: AtomicBool = AtomicBool::new(false);
 
 mod adaptive;
 mod closed_loop;
+mod parts;
 mod snapshot;
 
 pub(crate) use closed_loop::check_points_in_bound;

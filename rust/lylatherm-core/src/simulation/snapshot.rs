@@ -1,6 +1,7 @@
 //! Snapshots of a run: everything that evolves (the rest is derived from the configuration),
 //! serialised with postcard, and restored only after every part has been checked.
 
+use super::closed_loop::Evolving;
 use super::{ClosedLoop, InitialWeights};
 use crate::codec::{seal, unseal};
 use crate::config::Config;
@@ -53,23 +54,24 @@ pub(super) fn decode(bytes: &[u8]) -> Result<Snapshot> {
 impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
     /// The run as snapshot bytes.
     pub(super) fn to_snapshot(&self) -> Vec<u8> {
+        let state = self.evolving();
         let snapshot = Snapshot {
             version: SNAPSHOT_VERSION,
-            config: self.config.clone(),
-            step: self.step,
-            x: self.x.as_slice().to_vec(),
-            x_desired_integrated: self.x_desired_integrated.as_slice().to_vec(),
-            previous_u: self.previous_u.map(|u| u.as_slice().to_vec()),
-            theta: self.theta.clone(),
-            theta_sq: self.theta_sq,
-            noise: self.noise.clone(),
-            bridge: self.bridge.clone(),
-            divergence: self.divergence,
-            totals: self.totals,
-            off_trajectory_weights: self.off_trajectory_weights.clone(),
-            off_trajectory_taken: self.off_trajectory_taken,
-            scenario: self.scenario.clone(),
-            augmented_error: self.augmented_error.as_slice().to_vec(),
+            config: self.config().clone(),
+            step: state.step,
+            x: state.x.as_slice().to_vec(),
+            x_desired_integrated: state.x_desired_integrated.as_slice().to_vec(),
+            previous_u: state.previous_u.map(|u| u.as_slice().to_vec()),
+            theta: self.weights().to_vec(),
+            theta_sq: state.theta_sq,
+            noise: state.noise,
+            bridge: state.bridge,
+            divergence: state.divergence,
+            totals: state.totals,
+            off_trajectory_weights: state.off_trajectory_weights,
+            off_trajectory_taken: state.off_trajectory_taken,
+            scenario: state.scenario,
+            augmented_error: state.augmented_error.as_slice().to_vec(),
         };
         seal(postcard::to_allocvec(&snapshot).expect("serialising plain data into a Vec cannot fail"))
     }
@@ -93,38 +95,40 @@ impl<const N: usize, P: Plant<N>, R: Reference<N>> ClosedLoop<N, P, R> {
         if s.step > run.total_steps() {
             return Err(bad(format!("step {} beyond the run's {} steps", s.step, run.total_steps())));
         }
-        let p = run.theta.len();
+        let p = run.parameter_count();
         if let Some(w) = &s.off_trajectory_weights {
             check_length("off_trajectory_weights", w, p)?;
             check_finite("off_trajectory_weights", w)?;
         }
-        if run.off_trajectory_weights.is_some() != s.off_trajectory_weights.is_some() {
+        if run.has_off_trajectory_buffer() != s.off_trajectory_weights.is_some() {
             return Err(bad("off-trajectory buffer does not match the configuration".into()));
         }
         if !s.theta_sq.is_finite() {
             return Err(bad(format!("theta_sq = {} is not finite", s.theta_sq)));
         }
-        run.step = s.step;
-        run.x = x;
-        run.x_desired_integrated = x_desired_integrated;
-        run.previous_u = previous_u;
-        run.augmented_error = augmented_error;
-        run.theta_sq = s.theta_sq;
-        if s.noise.kind() != run.config.numerics.noise_stream {
+        let noise_stream = run.config().numerics.noise_stream;
+        if s.noise.kind() != noise_stream {
             return Err(bad(format!(
                 "a {:?} noise generator under noise_stream = \"{}\"",
                 s.noise.kind(),
-                run.config.numerics.noise_stream.name()
+                noise_stream.name()
             )));
         }
-        run.noise = s.noise;
-        run.bridge = s.bridge;
-        run.divergence = s.divergence;
-        run.totals = s.totals;
-        run.off_trajectory_weights = s.off_trajectory_weights;
-        run.off_trajectory_taken = s.off_trajectory_taken;
-        scenario.rebuild(&run.config.scenario, &run.config, (&mut run.plant, &mut run.reference));
-        run.scenario = scenario;
+        run.resume(Evolving {
+            step: s.step,
+            x,
+            x_desired_integrated,
+            previous_u,
+            theta_sq: s.theta_sq,
+            noise: s.noise,
+            bridge: s.bridge,
+            divergence: s.divergence,
+            totals: s.totals,
+            off_trajectory_weights: s.off_trajectory_weights,
+            off_trajectory_taken: s.off_trajectory_taken,
+            scenario,
+            augmented_error,
+        });
         Ok(run)
     }
 }
@@ -152,9 +156,9 @@ mod tests {
             ClosedLoop::<5, PaperPlant, PaperReference>::new(config, 1, InitialWeights::Kaiming, None).unwrap();
         let interval = run.advance(300, &Case::S2.action(0.3), None, &mut (), &AtomicBool::new(false)).unwrap();
         assert!(interval.totals.saturated_steps > 0);
-        assert!(run.augmented_error.norm() > 0.0);
+        assert!(run.evolving().augmented_error.norm() > 0.0);
         let restored =
             ClosedLoop::<5, PaperPlant, PaperReference>::restore(decode(&run.to_snapshot()).unwrap()).unwrap();
-        assert_eq!(restored.augmented_error, run.augmented_error);
+        assert_eq!(restored.evolving().augmented_error, run.evolving().augmented_error);
     }
 }
