@@ -13,6 +13,11 @@ import numpy.typing as npt
 CONFIG_FIELDS: list[str]
 CONFIG_SCHEMA: list[tuple[str, str, str]]
 RECORD_SCHEMAS: dict[str, list[tuple[str, str]]]
+#: The law coefficients of the paper's runs S1..S4, in order: ``{name: {"c0": ..., "cx": ...,
+#: "ctheta": ..., "ce": ...}}``.
+CASES: dict[str, dict[str, float]]
+#: The paper's temperature gain ``kT`` of S2..S4.
+PAPER_K_T: float
 
 class LyLAThermError(ValueError): ...
 class OutOfRangeError(LyLAThermError): ...
@@ -26,10 +31,12 @@ _Law: TypeAlias = tuple[float, float, float, float]
 _Floats: TypeAlias = npt.NDArray[np.float64]
 
 __all__ = [
+    "CASES",
     "CONFIG_FIELDS",
     "CONFIG_SCHEMA",
     "MATH_LIBRARIES",
     "NOISE_STREAMS",
+    "PAPER_K_T",
     "RECORD_SCHEMAS",
     "BatchReport",
     "Certificate",

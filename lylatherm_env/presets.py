@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from lylatherm_env import _core
 from lylatherm_env._core import OutOfRangeError, UnknownNameError
 from lylatherm_env._validation import as_real
 
@@ -22,13 +23,8 @@ LAW_FIELDS = ("c0", "cx", "ctheta", "ce")
 #: The paper's gain ``kT`` for S2..S4.
 PAPER_K_T = 0.03
 
-#: Law coefficients of the paper's four runs.
-CASES: dict[str, dict[str, float]] = {
-    "S1": {"c0": 0.0, "cx": 0.0, "ctheta": 0.0, "ce": 0.0},
-    "S2": {"c0": 9.0, "cx": 0.0, "ctheta": 0.0, "ce": 0.0},
-    "S3": {"c0": 9.0, "cx": 0.01, "ctheta": 0.0, "ce": 0.0},
-    "S4": {"c0": 9.0, "cx": 0.0, "ctheta": 0.01, "ce": 0.0},
-}
+#: Law coefficients of the paper's four runs, read from the core (``law::Case``).
+CASES: dict[str, dict[str, float]] = {name: dict(law) for name, law in _core.CASES.items()}
 
 
 def case_action(case: str, k_t: float = PAPER_K_T) -> tuple[float, dict[str, float]]:

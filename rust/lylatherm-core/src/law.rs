@@ -33,6 +33,14 @@ pub struct LawValues {
 }
 
 impl TemperatureLaw {
+    /// The coefficients' names, in the order of [`TemperatureLaw::coefficients`].
+    pub const COEFFICIENTS: [&'static str; 4] = ["c0", "cx", "ctheta", "ce"];
+
+    /// `[c0, cx, ctheta, ce]`.
+    pub fn coefficients(&self) -> [f64; 4] {
+        [self.c0, self.cx, self.ctheta, self.ce]
+    }
+
     /// The scalar `c` with `mu = c e`, from squared norms.
     #[inline(always)]
     pub fn coefficient(&self, x_sq: f64, theta_sq: f64, e_sq: f64) -> f64 {
@@ -96,6 +104,10 @@ impl Action {
     }
 }
 
+/// The paper's temperature gain `kT` of S2..S4 (its Simulation section), the default of the
+/// run action's `k_t`.
+pub const PAPER_K_T: f64 = 0.03;
+
 /// The four runs of the paper's Simulation section.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Case {
@@ -115,28 +127,39 @@ impl Case {
 
     /// Parses `"S1"`..`"S4"` (case-insensitive).
     pub fn from_name(name: &str) -> Result<Self> {
-        match name.to_ascii_uppercase().as_str() {
-            "S1" => Ok(Self::S1),
-            "S2" => Ok(Self::S2),
-            "S3" => Ok(Self::S3),
-            "S4" => Ok(Self::S4),
-            _ => Err(EngineError::UnknownName {
+        Self::ALL.into_iter().find(|case| case.name().eq_ignore_ascii_case(name)).ok_or_else(|| {
+            EngineError::UnknownName {
                 field: "case",
                 value: name.to_owned(),
-                allowed: "\"S1\", \"S2\", \"S3\", \"S4\"".into(),
-            }),
+                allowed: Self::ALL.map(|case| format!("\"{}\"", case.name())).join(", ").into(),
+            }
+        })
+    }
+
+    /// The case's name, `"S1"`..`"S4"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Case::S1 => "S1",
+            Case::S2 => "S2",
+            Case::S3 => "S3",
+            Case::S4 => "S4",
         }
     }
 
-    /// The case's action with the paper's `kT` (`0.03` for S2..S4).
-    pub fn action(self, k_t: f64) -> Action {
-        let law = match self {
+    /// The case's temperature law (eq. Temperature law): all zero for S1, `c0 = 9` for S2,
+    /// with `cx = 0.01` for S3 and `ctheta = 0.01` for S4.
+    pub fn law(self) -> TemperatureLaw {
+        match self {
             Case::S1 => TemperatureLaw::default(),
             Case::S2 => TemperatureLaw { c0: 9.0, ..Default::default() },
             Case::S3 => TemperatureLaw { c0: 9.0, cx: 0.01, ..Default::default() },
             Case::S4 => TemperatureLaw { c0: 9.0, ctheta: 0.01, ..Default::default() },
-        };
-        Action { k_t: if self == Case::S1 { 0.0 } else { k_t }, law }
+        }
+    }
+
+    /// The case's action with the gain `k_t` (the paper's is [`PAPER_K_T`]); S1 has `kT = 0`.
+    pub fn action(self, k_t: f64) -> Action {
+        Action { k_t: if self == Case::S1 { 0.0 } else { k_t }, law: self.law() }
     }
 }
 
@@ -148,7 +171,7 @@ macro_rules! run_action_fields {
         $crate::chain_fields! { $callback { $($rows)*
             // -- the temperature action of a whole run (eq. general form of varsigma, eq. Temperature law); an environment chooses its own per interval
             @block run_action: RunAction {
-                k_t: f64 = 0.03, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature gain kT (0 switches the noise and the Ito compensation off).";
+                k_t: f64 = $crate::law::PAPER_K_T, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature gain kT (0 switches the noise and the Ito compensation off).";
                 c0: f64 = 9.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: constant part c0 of mu = e (c0 + cx |x|^2 + ctheta |theta|^2 + ce |e|^2).";
                 cx: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: state part cx.";
                 ctheta: f64 = 0.0, $crate::fields::Check::Range(0.0, $crate::law::MAX_COEFFICIENT), "Temperature law: weight part ctheta.";

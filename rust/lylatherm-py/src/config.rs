@@ -8,7 +8,8 @@
 use crate::conversions::{value_from_py, value_to_py};
 use crate::errors::{wrong_type, OrPyErr, UnknownNameError};
 use lylatherm_core::fields::Field;
-use lylatherm_core::{Config, Preset};
+use lylatherm_core::law::PAPER_K_T;
+use lylatherm_core::{Case, Config, Preset, TemperatureLaw};
 use pyo3::exceptions::PyKeyError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyTuple};
@@ -241,7 +242,21 @@ pub fn resolve_config(preset: &str, overrides: Option<Bound<'_, PyDict>>) -> PyR
     Ok(PyConfig { inner: config_from(preset, overrides.as_ref())? })
 }
 
-/// Adds `Config`, `CONFIG_FIELDS`, `CONFIG_SCHEMA` and the functions above to the module.
+/// The paper's cases S1..S4 as `{name: {coefficient: value}}`, in order (`law::Case`).
+fn cases(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let cases = PyDict::new(py);
+    for case in Case::ALL {
+        let law = PyDict::new(py);
+        for (name, value) in TemperatureLaw::COEFFICIENTS.iter().zip(case.law().coefficients()) {
+            law.set_item(name, value)?;
+        }
+        cases.set_item(case.name(), law)?;
+    }
+    Ok(cases)
+}
+
+/// Adds `Config`, `CONFIG_FIELDS`, `CONFIG_SCHEMA`, `CASES`, `PAPER_K_T` and the functions
+/// above to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyConfig>()?;
     let names: Vec<&str> = Config::FIELDS.iter().map(|f| f.name).collect();
@@ -249,6 +264,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let schema: Vec<(&str, &str, &str)> =
         Config::FIELDS.iter().map(|f| (f.name, f.kind.python_type(), f.doc)).collect();
     m.add("CONFIG_SCHEMA", schema)?;
+    m.add("CASES", cases(m.py())?)?;
+    m.add("PAPER_K_T", PAPER_K_T)?;
     m.add_function(wrap_pyfunction!(config_from_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(resolve_config, m)?)?;
     Ok(())
