@@ -21,7 +21,7 @@ PRESETS = ("paper", "published-code")
 LAW_FIELDS = ("c0", "cx", "ctheta", "ce")
 
 #: The paper's gain ``kT`` for S2..S4.
-PAPER_K_T = 0.03
+PAPER_K_T: float = _core.PAPER_K_T
 
 #: Law coefficients of the paper's four runs, read from the core (``law::Case``).
 CASES: dict[str, dict[str, float]] = {name: dict(law) for name, law in _core.CASES.items()}

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from lylatherm_env.learning.command import overrides_from
+from lylatherm_env.learning.options import overrides_from
 from lylatherm_env.learning.controllers import Policy
 from lylatherm_env.learning.episodes import run_episodes
 from lylatherm_env.learning.training import HYPERPARAMETERS, load, read_meta, steps_done, train

@@ -147,7 +147,7 @@ def full_disk() -> None:
         commands = {
             "train": ["train", "--out", str(tiny / "run"), "--timesteps", "4096", "--num-envs", "2",
                       "--checkpoint-every", "64", *env],
-            "evaluate": ["evaluate", str(run), "--out", str(tiny / "evaluation"), "--seeds", "2", "--sweep-seeds", "1",
+            "evaluate": ["evaluate", str(run), "--out", str(tiny / "evaluation"), "--seeds", "2", "--tuning-seeds", "1",
                          "--sweep-points", "2", "--no-progress"],
             "reproduce --quick": ["reproduce", "--quick", "--out", str(tiny / "report")],
         }
