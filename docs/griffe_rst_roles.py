@@ -1,4 +1,6 @@
-"""A griffe extension for the API reference: the package's docstrings are written for both
+"""A griffe extension for the API reference.
+
+The package's docstrings are written for both
 ``help()`` and the docs site, with Sphinx-style roles (``:class:`~lylatherm_env.LyLAThermEnv```)
 and double-backtick literals. This rewrites each role as a code span of its target's last name
 (or the full name, without ``~``), which Markdown renders; the literals are already code spans.

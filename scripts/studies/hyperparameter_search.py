@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from lylatherm_env.learning.options import overrides_from
 from lylatherm_env.learning.controllers import Policy
 from lylatherm_env.learning.episodes import run_episodes
+from lylatherm_env.learning.options import overrides_from
 from lylatherm_env.learning.training import HYPERPARAMETERS, load, read_meta, steps_done, train
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json, write_json_atomically
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
