@@ -59,7 +59,11 @@ ENTRIES: tuple[InfoEntry, ...] = (
     _entry("k_t", "the applied ``kT`` (after the shield)"),
     _entry("k_t_requested", "the ``kT`` the action asked for"),
     _entry("shielded", "the shield lowered the requested ``kT``"),
-    _entry("admissible", "the applied action lies in the certificate's admissible set"),
+    _entry("admissible", "the applied action lies in the certificate's admissible set: the necessary part "
+           "of the gain condition only, no guarantee by itself"),
+    _entry("certificate_level", "which level of the theorem holds for the applied action: 0 inadmissible, "
+           "1 necessary-only (nothing is guaranteed), 2 certified (``lylatherm_env.certificate.LEVELS``; "
+           "``docs/model.md`` section 3.2)"),
     InfoEntry("law", "the applied law: a dict of ``c0``, ``cx``, ``ctheta``, ``ce``",
               _fields(c0="c0", cx="cx", ctheta="ctheta", ce="ce")),
     _entry("rms_e", "RMS of ``|e|`` over the interval"),

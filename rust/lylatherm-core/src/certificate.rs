@@ -47,6 +47,143 @@ pub struct Certificate {
     /// (`docs/model.md`, section 8.4); the fields above follow it under
     /// `certificate_scope = "extended"`.
     pub extended: Extension,
+    /// The theorem's whole gain condition, with the network's Taylor remainder
+    /// (`docs/model.md`, section 3.2).
+    pub whole: WholeCondition,
+    /// Which level holds: the whole theorem, only its necessary part, or neither.
+    pub level: Level,
+}
+
+/// How much of the stability theorem holds for an action (`docs/model.md`, section 3.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    /// The necessary part fails: `b0 <= b2`, the step condition fails, or (under
+    /// `certificate_scope = "extended"`) an active ingredient is not covered.
+    Inadmissible,
+    /// `b0 > b2` and the step condition hold (the shield's admissible set), but the whole gain
+    /// condition with the Taylor remainder `rho` fails, or an active ingredient or switch is not
+    /// covered: the theorem does not apply, nothing is guaranteed.
+    NecessaryOnly,
+    /// The whole theorem holds: the gain condition with `rho` at the a-priori `|z(0)|`, every
+    /// active ingredient covered, no proof-breaking switch; UUB-p with the radius and probability
+    /// of [`WholeCondition`], under the named assumption `eps_bar`.
+    Certified,
+}
+
+impl Level {
+    /// Its name in reports: `"inadmissible"`, `"necessary-only"`, `"certified"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Level::Inadmissible => "inadmissible",
+            Level::NecessaryOnly => "necessary-only",
+            Level::Certified => "certified",
+        }
+    }
+
+    /// Its code in numeric reports: 0, 1, 2 in the order above.
+    pub fn code(self) -> i64 {
+        self as i64
+    }
+}
+
+/// The stability theorem's whole gain condition (paper, eq. gain condition):
+/// `b0 >= b2 + rho(sqrt(alpha2/alpha1 (|z(0)|^2 + b1/b2)))` with `rho(s) = rho0(s + x_d_bar) s`
+/// and `rho0(|x|) = a2 |x|^2 + a1 |x| + a0` the bound of the network's Taylor remainder
+/// ([`crate::network::NetworkShape::remainder_bound`]), and what it gives (`docs/model.md`,
+/// section 3.2). `b0` and `b1` are the extended certificate's (the nominal ones when no
+/// ingredient is active).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WholeCondition {
+    /// `[a0, a1, a2]` of `rho0`.
+    pub remainder: [f64; 3],
+    /// `eps_bar`, the assumed approximation bound (the configuration's `eps_bar`).
+    pub eps_bar: f64,
+    /// `b1 = eps_bar^2 / (2 ke) + b1_known`.
+    pub b1: f64,
+    /// `b0 - b2` with the `b0` this condition uses.
+    pub gap: f64,
+    /// `alpha1 = 1/2 min(1, 1/gamma)`.
+    pub alpha1: f64,
+    /// `alpha2` (the extended certificate's).
+    pub alpha2: f64,
+    /// The a-priori `|z(0)|`: `|e(0)| <= |x0| + x0_spread sqrt(n) + x_d_bar` and
+    /// `|theta~(0)| <= theta_bar + r` (the initial weights inside the ball).
+    pub initial_norm: f64,
+    /// `V(z(0))` at those bounds.
+    pub initial_energy: f64,
+    /// The gain condition's argument `s0 = sqrt(alpha2/alpha1 (|z(0)|^2 + b1/b2))`.
+    pub argument: f64,
+    /// `rho(s0)`.
+    pub remainder_term: f64,
+    /// `b0 - b2 - rho(s0)`: the whole condition holds when `>= 0` (and the set margin `> 0`);
+    /// the amount it fails by when negative.
+    pub margin: f64,
+    /// `b0 - b2 - rho(sqrt(alpha2/alpha1 b1/b2))`: the set `S` exists (is not empty) when `> 0`.
+    pub set_margin: f64,
+    /// The radius `rho^-1(b0 - b2)` of the domain `D` (`inf` when `rho = 0`; NaN when
+    /// `b0 <= b2`); `Omega`'s is this plus `x_d_bar`.
+    pub domain_radius: f64,
+    /// The smallest and largest `lambda` the theorem allows: `alpha2 b1 / b2` and
+    /// `alpha1 domain_radius^2`.
+    pub lambda_range: (f64, f64),
+    /// When the condition holds: the radius `sqrt(lambda / alpha1)` of the theorem's bound at
+    /// 95% if it gives one (as `t -> inf`), otherwise at `lambda = alpha1 domain_radius^2`
+    /// (NaN when it does not hold).
+    pub certified_radius: f64,
+    /// The probability `1 - theta(lambda, t -> inf)` that goes with `certified_radius`
+    /// (0.95, or lower at the largest `lambda`; clipped at 0; NaN when it does not hold).
+    pub certified_probability: f64,
+    /// What blocks the whole condition when it fails (`None` when it holds).
+    pub blocking_term: Option<&'static str>,
+    /// The value of the blocking part of `rho(s0)` (NaN when the block is not the remainder).
+    pub blocking_value: f64,
+    /// The whole condition holds (every part above; not the coverage of the ingredients).
+    pub holds: bool,
+}
+
+impl WholeCondition {
+    /// `rho(s) = rho0(s + x_d_bar) s` with `x_d_bar` `reference_bound`.
+    pub fn rho(remainder: [f64; 3], reference_bound: f64, s: f64) -> f64 {
+        if s == 0.0 {
+            return 0.0;
+        }
+        let x = s + reference_bound;
+        (remainder[2] * x * x + remainder[1] * x + remainder[0]) * s
+    }
+
+    /// `rho^-1(value)`: `inf` when `rho = 0`, by bisection otherwise (`rho` increases strictly).
+    fn rho_inverse(remainder: [f64; 3], reference_bound: f64, value: f64) -> f64 {
+        if remainder.iter().all(|a| *a == 0.0) {
+            return f64::INFINITY;
+        }
+        if remainder.iter().any(|a| !a.is_finite()) {
+            return 0.0;
+        }
+        let rho = |s: f64| Self::rho(remainder, reference_bound, s);
+        let mut high = 1.0;
+        while rho(high) < value && high < 1e300 {
+            high *= 2.0;
+        }
+        let mut low = 0.0;
+        for _ in 0..200 {
+            let mid = 0.5 * (low + high);
+            if rho(mid) < value {
+                low = mid;
+            } else {
+                high = mid;
+            }
+        }
+        low
+    }
+
+    /// The escape risk `theta` of the theorem (paper, eq. Escape risk) for a `lambda` in
+    /// [`WholeCondition::lambda_range`] at time `t`, with the rate `b2 / alpha2` of Lemma 1 in the
+    /// exponential (the paper prints `exp(-b1 t)`; the lemma for `LV <= -(b2/alpha2) V + b1` gives
+    /// `exp(-b2 t / alpha2)`, which its last term `alpha2 b1 / (lambda b2)` matches).
+    pub fn escape_risk(&self, b2: f64, lambda: f64, t: f64) -> f64 {
+        let escape = self.initial_energy / (self.alpha1 * self.domain_radius * self.domain_radius);
+        escape + self.initial_energy * (-b2 * t / self.alpha2).exp() / lambda + self.alpha2 * self.b1 / (lambda * b2)
+    }
 }
 
 /// A scenario ingredient or robust modification the extended certificate speaks about.
@@ -357,6 +494,10 @@ pub struct Certifier {
     approximation_limit: f64,
     /// The extension's configuration part.
     extension: PreparedExtension,
+    /// `[a0, a1, a2]` of the network's remainder bound `rho0`.
+    remainder: [f64; 3],
+    /// The a-priori `|e(0)|^2` and `|theta~(0)|^2` ([`WholeCondition::initial_norm`]).
+    initial_squares: (f64, f64),
 }
 
 impl Certifier {
@@ -374,6 +515,14 @@ impl Certifier {
             drift_bound: drift_bound(config, x_bound),
             approximation_limit: approximation_limit(config),
             extension: PreparedExtension::of(config, reference_bound),
+            remainder: config.network_shape().remainder_bound(radius),
+            initial_squares: {
+                let n = config.dimension() as f64;
+                let x0 = config.x0.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let e0 = x0 + config.scenario.initial.x0_spread * n.sqrt() + reference_bound;
+                let theta0 = config.law.theta_bar + radius;
+                (e0 * e0, theta0 * theta0)
+            },
         }
     }
 
@@ -447,6 +596,22 @@ impl Certifier {
             }
         };
         let k_t_max = k_t_max_gain.min(k_t_max_step);
+        let whole = self.whole_condition(&extended);
+        let level = if !admissible {
+            Level::Inadmissible
+        } else if whole.holds && extended.covers_all() {
+            Level::Certified
+        } else {
+            Level::NecessaryOnly
+        };
+        let whole = if level == Level::NecessaryOnly && whole.holds {
+            WholeCondition {
+                blocking_term: Some("an active ingredient or switch the certificate does not cover (not_covered)"),
+                ..whole
+            }
+        } else {
+            whole
+        };
         Certificate {
             b0,
             gain_margin,
@@ -460,7 +625,81 @@ impl Certifier {
             approximation_limit: self.approximation_limit,
             admissible,
             extended,
+            whole,
+            level,
         }
+    }
+
+    /// The whole gain condition (`docs/model.md`, section 3.2) with the extended certificate's
+    /// `b0` and `b1` (the nominal ones when no ingredient is active).
+    fn whole_condition(&self, extended: &Extension) -> WholeCondition {
+        let config = &self.config;
+        let (gamma, k_e, b2) = (config.law.gamma, config.law.k_e, config.certificate.certificate_rate);
+        let eps_bar = config.certificate.eps_bar;
+        let b1 = eps_bar * eps_bar / (2.0 * k_e) + extended.b1_known;
+        let alpha1 = 0.5 * (1.0f64).min(1.0 / gamma);
+        let alpha2 = extended.alpha2;
+        let (e0_sq, theta0_sq) = self.initial_squares;
+        let initial_energy = 0.5 * e0_sq + 0.5 * theta0_sq / gamma;
+        let gap = extended.gain_margin;
+        let (a, xd) = (self.remainder, self.reference_bound);
+        let argument = (alpha2 / alpha1 * (e0_sq + theta0_sq + b1 / b2)).sqrt();
+        let remainder_term = WholeCondition::rho(a, xd, argument);
+        let margin = gap - remainder_term;
+        let set_margin = gap - WholeCondition::rho(a, xd, (alpha2 / alpha1 * b1 / b2).sqrt());
+        let holds = gap > 0.0 && margin >= 0.0 && set_margin > 0.0;
+        let domain_radius = if gap > 0.0 { WholeCondition::rho_inverse(a, xd, gap) } else { f64::NAN };
+        let lambda_range = (alpha2 * b1 / b2, alpha1 * domain_radius * domain_radius);
+        let mut whole = WholeCondition {
+            remainder: a,
+            eps_bar,
+            b1,
+            gap,
+            alpha1,
+            alpha2,
+            initial_norm: (e0_sq + theta0_sq).sqrt(),
+            initial_energy,
+            argument,
+            remainder_term,
+            margin,
+            set_margin,
+            domain_radius,
+            lambda_range,
+            certified_radius: f64::NAN,
+            certified_probability: f64::NAN,
+            blocking_term: None,
+            blocking_value: f64::NAN,
+            holds,
+        };
+        if holds {
+            // A 95% radius when the theorem gives one, otherwise the largest lambda's.
+            let escape = initial_energy / (alpha1 * domain_radius * domain_radius);
+            let lambda_95 = alpha2 * b1 / (b2 * (0.05 - escape));
+            let (lambda, probability) = if escape < 0.05 && lambda_95 <= lambda_range.1 {
+                (lambda_95, 0.95)
+            } else {
+                let lambda = lambda_range.1;
+                (lambda, (1.0 - whole.escape_risk(b2, lambda, f64::INFINITY)).max(0.0))
+            };
+            whole.certified_radius = (lambda / alpha1).sqrt();
+            whole.certified_probability = probability;
+        } else if gap <= 0.0 {
+            whole.blocking_term = Some("b0 - b2 itself (with the ingredients' reserved margins) is not positive");
+        } else {
+            let x = argument + xd;
+            let parts = [
+                ("the remainder's a0 s", a[0] * argument),
+                ("the remainder's a1 (s + x_d_bar) s", a[1] * x * argument),
+                ("the remainder's a2 (s + x_d_bar)^2 s", a[2] * x * x * argument),
+            ];
+            let (name, value) =
+                parts
+                    .into_iter()
+                    .fold(parts[0], |best, part| if part.1 > best.1 || best.1.is_nan() { part } else { best });
+            whole.blocking_term = Some(name);
+            whole.blocking_value = value;
+        }
+        whole
     }
 
     /// The extended certificate for `action` (`docs/model.md`, section 8.4), with `c` at its
@@ -669,6 +908,80 @@ mod tests {
         // ke/4 instead of ke/2 in the gain condition: about half the kT.
         assert!(extended < nominal && extended > 0.0);
         assert!((extended - (25.0 - 2.5e-4) / (2.0 * 0.01 * 11000f64.sqrt() * 996.0 * 100.0)).abs() < 1e-12);
+    }
+
+    /// The whole gain condition by hand, from the remainder's coefficients and the theorem's
+    /// formulas (`docs/model.md`, section 3.2).
+    fn whole_margin_by_hand(config: &Config, c: &Certificate) -> f64 {
+        let [a0, a1, a2] = config.network_shape().remainder_bound(config.weight_radius());
+        let n = config.dimension() as f64;
+        let x0 = config.x0.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let e0 = x0 + config.scenario.initial.x0_spread * n.sqrt() + c.reference_bound;
+        let theta0 = config.law.theta_bar + config.weight_radius();
+        let (gamma, b2) = (config.law.gamma, config.certificate.certificate_rate);
+        let ratio = (1.0f64).max(1.0 / gamma) / (1.0f64).min(1.0 / gamma);
+        let b1 = config.certificate.eps_bar.powi(2) / (2.0 * config.law.k_e) + c.extended.b1_known;
+        let s = (ratio * (e0 * e0 + theta0 * theta0 + b1 / b2)).sqrt();
+        let x = s + c.reference_bound;
+        c.extended.gain_margin - (a2 * x * x + a1 * x + a0) * s
+    }
+
+    #[test]
+    fn the_paper_preset_is_necessary_only_blocked_by_the_remainder() {
+        let config = Config::paper();
+        for (action, level) in [
+            (Case::S2.action(0.03), Level::NecessaryOnly),
+            (Case::S1.action(0.0), Level::NecessaryOnly),
+            (Case::S4.action(0.03), Level::Inadmissible),
+        ] {
+            let c = certify(&config, &action);
+            assert_eq!(c.level, level, "{action:?}");
+            assert!(!c.whole.holds && c.whole.margin < 0.0 && c.whole.set_margin < 0.0);
+        }
+        let c = certify(&config, &Case::S2.action(0.03));
+        assert!(c.admissible);
+        let expected = whole_margin_by_hand(&config, &c);
+        assert!((c.whole.margin - expected).abs() <= 1e-12 * expected.abs(), "{} against {expected}", c.whole.margin);
+        // About 1e41 against b0 - b2 = 2.5e-4: the remainder's quadratic term blocks it.
+        assert!(c.whole.margin < -1e40, "{}", c.whole.margin);
+        assert_eq!(c.whole.blocking_term, Some("the remainder's a2 (s + x_d_bar)^2 s"));
+        // b1 = sigma theta_bar^2 / 2 = 5 with eps_bar = 0, the domain D is tiny.
+        assert!((c.whole.b1 - 5.0).abs() < 1e-12);
+        assert!(c.whole.domain_radius > 0.0 && c.whole.domain_radius < 1e-30);
+        assert!(c.whole.certified_radius.is_nan());
+    }
+
+    /// A small network in a small weight ball with large gains: the whole theorem holds.
+    fn certified_configuration() -> Config {
+        let mut config = Config::paper();
+        (config.network.hidden_layers, config.network.width, config.law.theta_bar) = (1, 2, 1.0);
+        (config.law.k_e, config.law.sigma, config.certificate.certificate_rate) = (2000.0, 2000.0, 100.0);
+        config
+    }
+
+    #[test]
+    fn a_small_network_in_a_small_ball_is_certified() {
+        let config = certified_configuration();
+        let c = certify(&config, &Case::S2.action(0.03));
+        assert_eq!(c.level, Level::Certified);
+        let expected = whole_margin_by_hand(&config, &c);
+        assert!(c.whole.margin > 0.0 && (c.whole.margin - expected).abs() <= 1e-9 * expected.abs());
+        assert!(c.whole.set_margin > c.whole.margin && c.whole.blocking_term.is_none());
+        // rho(domain_radius) = b0 - b2, and the radius at 95% inside it.
+        let rho = WholeCondition::rho(c.whole.remainder, c.reference_bound, c.whole.domain_radius);
+        assert!((rho - c.whole.gap).abs() <= 1e-9 * c.whole.gap);
+        assert!(c.whole.certified_probability > 0.0 && c.whole.certified_probability <= 0.95);
+        assert!(c.whole.certified_radius <= c.whole.domain_radius * (1.0 + 1e-12));
+        let lambda = c.whole.alpha1 * c.whole.certified_radius.powi(2);
+        let risk = c.whole.escape_risk(100.0, lambda, f64::INFINITY);
+        assert!((1.0 - risk - c.whole.certified_probability).abs() < 1e-9);
+        // A large assumed eps_bar blocks it: b1 grows by eps_bar^2 / (2 ke).
+        let mut rough = config.clone();
+        rough.certificate.eps_bar = 1e4;
+        let c = certify(&rough, &Case::S2.action(0.03));
+        assert_eq!(c.level, Level::NecessaryOnly);
+        assert!((c.whole.b1 - 1e8 / 4000.0 - c.extended.b1_known).abs() < 1e-6);
+        assert!((c.whole.margin - whole_margin_by_hand(&rough, &c)).abs() <= 1e-9 * c.whole.margin.abs());
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! It lives above the stepper: [`Shield::advance`] decides the action, lets the
 //! [`Simulation`] advance holding it, and reports.
 
-use crate::certificate::Certifier;
+use crate::certificate::{Certifier, Level};
 use crate::error::Result;
 use crate::fields::named_enum;
 use crate::law::Action;
@@ -92,6 +92,9 @@ pub struct Margins {
     pub covered: bool,
     /// The extended certificate's ultimate bound of `|e|` without the approximation term.
     pub ultimate_error_bound: f64,
+    /// Which level of the theorem holds for the action (`docs/model.md`, section 3.2): the
+    /// shield acts on the necessary part only.
+    pub level: Level,
 }
 
 impl Margins {
@@ -106,6 +109,7 @@ impl Margins {
             admissible: certificate.admissible,
             covered: certificate.extended.covers_all(),
             ultimate_error_bound: certificate.extended.ultimate_error_bound,
+            level: certificate.level,
         }
     }
 }

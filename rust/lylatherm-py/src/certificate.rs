@@ -59,6 +59,42 @@ record! {
         not_covered: "dict[str, str]" = |c, py| c.extended.uncovered().map(|(i, r)| (i.name(), r)).collect::<std::collections::BTreeMap<_, _>>();
         /// Every active ingredient is covered and the extended conditions hold.
         extended_admissible: "bool" = |c, py| c.extended.admissible;
+        /// Which level holds (docs/model.md section 3.2): "certified" (the whole theorem), "necessary-only" (b0 > b2 and the step condition, the shield's admissible set, but not the whole gain condition: nothing is guaranteed) or "inadmissible".
+        level: "str" = |c, py| c.level.name();
+        /// a0 of the bound rho0(|x|) = a2 |x|^2 + a1 |x| + a0 of the network's Taylor remainder (docs/model.md section 3.1).
+        remainder_a0: "float" = |c, py| c.whole.remainder[0];
+        /// a1 of rho0.
+        remainder_a1: "float" = |c, py| c.whole.remainder[1];
+        /// a2 of rho0.
+        remainder_a2: "float" = |c, py| c.whole.remainder[2];
+        /// The assumed bound eps_bar of the ideal network's approximation error (the configuration's eps_bar; an assumption, not a fit).
+        eps_bar: "float" = |c, py| c.whole.eps_bar;
+        /// The theorem's b1 = eps_bar^2 / (2 ke) + b1_known.
+        b1: "float" = |c, py| c.whole.b1;
+        /// alpha1 = 1/2 min(1, 1/gamma).
+        alpha1: "float" = |c, py| c.whole.alpha1;
+        /// The a-priori |z(0)| the gain condition is evaluated at: |e(0)| <= |x0| + x0_spread sqrt(n) + x_d_bar, |theta~(0)| <= theta_bar + r.
+        initial_norm: "float" = |c, py| c.whole.initial_norm;
+        /// The gain condition's argument s0 = sqrt(alpha2/alpha1 (|z(0)|^2 + b1/b2)).
+        whole_argument: "float" = |c, py| c.whole.argument;
+        /// rho(s0) = rho0(s0 + x_d_bar) s0, the Taylor remainder's term.
+        remainder_term: "float" = |c, py| c.whole.remainder_term;
+        /// b0 - b2 - rho(s0): the whole gain condition holds when >= 0; the amount it fails by when negative.
+        whole_margin: "float" = |c, py| c.whole.margin;
+        /// b0 - b2 - rho(sqrt(alpha2/alpha1 b1/b2)): the set S of the theorem exists when > 0.
+        set_margin: "float" = |c, py| c.whole.set_margin;
+        /// rho^-1(b0 - b2), the radius of the domain D (inf when rho = 0, NaN when b0 <= b2).
+        domain_radius: "float" = |c, py| c.whole.domain_radius;
+        /// The largest lambda the theorem allows, alpha1 domain_radius^2 (the smallest is alpha2 b1 / b2).
+        lambda_max: "float" = |c, py| c.whole.lambda_range.1;
+        /// When certified: the radius of the theorem's bound of |z| (at 95% when it gives one, as t -> inf); NaN otherwise.
+        certified_radius: "float" = |c, py| c.whole.certified_radius;
+        /// When certified: the probability that goes with certified_radius; NaN otherwise.
+        certified_probability: "float" = |c, py| c.whole.certified_probability;
+        /// What blocks the whole condition ("" when it holds and every ingredient is covered).
+        blocking_term: "str" = |c, py| c.whole.blocking_term.unwrap_or("");
+        /// The value of the blocking part of rho(s0) (NaN when the block is not the remainder).
+        blocking_value: "float" = |c, py| c.whole.blocking_value;
     }
     methods {}
 }

@@ -4,6 +4,7 @@
 //! attributes (the Python task's reward and observation) works on either.
 
 use crate::run::{divergence, PyDivergence};
+use lylatherm_core::certificate::Level;
 use lylatherm_core::report::Totals;
 use lylatherm_core::shield::{IntervalReport, Margins};
 use lylatherm_core::{Action, Simulation};
@@ -80,6 +81,7 @@ impl ReportRow {
                 admissible: false,
                 covered: false,
                 ultimate_error_bound: nan,
+                level: Level::Inadmissible,
             },
             totals: Totals::default(),
             divergence: None,
@@ -135,7 +137,8 @@ macro_rules! report_fields {
             gain_margin: f64 = |r| r.report.margins.gain_margin, "b0 - b2 of the gain condition for the applied action (holds when > 0).";
             step_margin: f64 = |r| r.report.margins.step_margin, "1 - dt g with the law coefficient at its a-priori bound (holds when > 0).";
             step_margin_measured: f64 = |r| r.report.margins.step_margin_measured, "1 - dt g with the largest law coefficient measured over the interval.";
-            admissible: bool = |r| r.report.margins.admissible, "Both a-priori conditions hold: the certificate covers the applied action.";
+            admissible: bool = |r| r.report.margins.admissible, "Both a-priori conditions hold: the applied action is in the shield's admissible set (the necessary part of the gain condition; no guarantee by itself).";
+            certificate_level: i64 = |r| r.report.margins.level.code(), "Which level of the theorem holds for the applied action: 0 inadmissible, 1 necessary-only (nothing is guaranteed), 2 certified (docs/model.md section 3.2).";
             steps: i64 = |r| r.report.totals.steps as i64, "Inner steps committed in the interval.";
             finished: bool = |r| r.report.finished, "The run has reached t_f.";
             diverged: bool = |r| r.report.divergence.is_some(), "The run diverged in this interval.";

@@ -75,6 +75,69 @@ impl Activation {
             Self::Tanh => 1.0,
         }
     }
+
+    /// An upper bound of `|act''(y)|` over all `y`: 0.5 for swish (`act'' = s (1 - s) (2 + y (1 -
+    /// 2 s))` with `s = sigmoid(y)`, largest at `y = 0`), `4 / (3 sqrt 3) = 0.7698` for tanh
+    /// (`act'' = -2 tanh (1 - tanh^2)`), rounded up (`docs/model.md`, section 3.1).
+    pub fn curvature_bound(self) -> f64 {
+        match self {
+            Self::Swish => 0.5,
+            Self::Tanh => 0.77,
+        }
+    }
+
+    /// An upper bound of `|act(y)|` over all `y`, if the activation is bounded: 1 for tanh, none
+    /// for swish.
+    pub fn value_bound(self) -> Option<f64> {
+        match self {
+            Self::Swish => None,
+            Self::Tanh => Some(1.0),
+        }
+    }
+}
+
+/// A polynomial `c0 + c1 X + c2 X^2` with nonnegative coefficients, as `[c0, c1, c2]`.
+type Polynomial = [f64; 3];
+
+fn poly_add(a: Polynomial, b: Polynomial) -> Polynomial {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+fn poly_scale(a: Polynomial, s: f64) -> Polynomial {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+/// The product of two polynomials of degree at most one (the result has degree at most two).
+fn poly_product(a: Polynomial, b: Polynomial) -> Polynomial {
+    debug_assert!(a[2] == 0.0 && b[2] == 0.0);
+    [a[0] * b[0], a[0] * b[1] + a[1] * b[0], a[1] * b[1]]
+}
+
+/// An upper bound of the largest eigenvalue of a symmetric matrix with nonnegative entries
+/// (`m x m`, row-major): `max_i (M v)_i / v_i` for a positive `v` (Collatz-Wielandt), which holds
+/// for every positive `v`; `v` comes from a power iteration, so the bound is close to the
+/// eigenvalue. Rounded up by a relative `1e-12`. `inf` when an entry is infinite or NaN.
+fn perron_bound(matrix: &[f64], m: usize) -> f64 {
+    if matrix.iter().any(|v| !v.is_finite()) {
+        return f64::INFINITY;
+    }
+    let largest = matrix.iter().fold(0.0f64, |a, &b| a.max(b));
+    if largest == 0.0 {
+        return 0.0;
+    }
+    let product = |v: &[f64]| -> Vec<f64> {
+        (0..m).map(|i| (0..m).map(|j| matrix[i * m + j] / largest * v[j]).sum::<f64>()).collect()
+    };
+    let mut v = vec![1.0; m];
+    for _ in 0..500 {
+        let w = product(&v);
+        let top = w.iter().fold(0.0f64, |a, &b| a.max(b));
+        // Keep every entry positive: the bound needs v > 0.
+        v = w.iter().map(|x| x / top + 1e-9).collect();
+    }
+    let w = product(&v);
+    let ratio = (0..m).map(|i| w[i] / v[i]).fold(0.0f64, f64::max);
+    ratio * largest * (1.0 + 1e-12)
 }
 
 /// Layer sizes and activation of an Lb-DNN: `L0 = input`, `L1..Lk = width`, `L(k+1) = output`.
@@ -132,6 +195,71 @@ impl NetworkShape {
             input = ((r * input) * (r * input) + 1.0).sqrt();
         }
         sum.sqrt()
+    }
+
+    /// The coefficients `[a0, a1, a2]` of a bound `rho0(|x|) = a2 |x|^2 + a1 |x| + a0` of the
+    /// Lagrange remainder of the network's Taylor expansion in the weights (the paper's lemma on
+    /// the remainder): for every `x`, every `theta_hat` and `theta*` with `|theta_hat|,
+    /// |theta*| <= weight_radius`, and `theta~ = theta* - theta_hat`,
+    ///
+    /// `|Phi(x, theta*) - Phi(x, theta_hat) - Phi'(x, theta_hat) theta~| <= rho0(|x|) |theta~|^2`.
+    ///
+    /// The derivation is `docs/model.md`, section 3.1: along a unit direction `d` the second
+    /// derivative of `phi_j` is bounded by a quadratic form `e^T beta_j e` in the layers' shares
+    /// `e_j = |dV(j+1)|` of `d`, with coefficients polynomial in `|x|`; the remainder is at most
+    /// half its largest eigenvalue. Every layer is allowed the whole ball (`|V| <= r`). All three
+    /// are 0 without hidden layers (the network is linear in its weights); `inf` when they
+    /// overflow.
+    pub fn remainder_bound(&self, weight_radius: f64) -> [f64; 3] {
+        let (r, s1, s2) = (weight_radius, self.activation.slope_bound(), self.activation.curvature_bound());
+        let sizes = self.layer_sizes();
+        let m = self.hidden_layers + 1;
+        // |u_j| <= U_j(|x|): |u_0| = sqrt(|x|^2 + 1) <= |x| + 1, |u_(j+1)| <= r |u_j| + 1 (|act(y)| <= |y|),
+        // or sqrt(L_j + 1) for a bounded activation when that is smaller at |x| = 0 (so everywhere).
+        let mut inputs: Vec<Polynomial> = vec![[1.0, 1.0, 0.0]];
+        for j in 1..m {
+            let grown = poly_add(poly_scale(inputs[j - 1], r), [1.0, 0.0, 0.0]);
+            let bounded = self.activation.value_bound().map(|b| b * ((sizes[j] as f64) + 1.0).sqrt());
+            inputs.push(match bounded {
+                Some(c) if c <= grown[0] => [c, 0.0, 0.0],
+                _ => grown,
+            });
+        }
+        // alpha: |phi_j'| <= sum_i alpha_j[i] e_i; beta: |phi_j''| <= e^T beta_j e (m x m, row-major).
+        let zero: Polynomial = [0.0; 3];
+        let mut alpha: Vec<Polynomial> = vec![zero; m];
+        let mut beta: Vec<Polynomial> = vec![zero; m * m];
+        for j in 0..m {
+            let previous = alpha.clone();
+            let mut next_beta = vec![zero; m * m];
+            if j > 0 {
+                for a in 0..m {
+                    // 2 e_j s1 (alpha_(j-1) . e) = e^T s1 (E_j alpha^T + alpha E_j^T) e
+                    next_beta[j * m + a] = poly_add(next_beta[j * m + a], poly_scale(previous[a], s1));
+                    next_beta[a * m + j] = poly_add(next_beta[a * m + j], poly_scale(previous[a], s1));
+                    for b in 0..m {
+                        // r s2 (alpha_(j-1) . e)^2 + r s1 beta_(j-1)
+                        let curvature = poly_scale(poly_product(previous[a], previous[b]), r * s2);
+                        let carried = poly_scale(beta[a * m + b], r * s1);
+                        next_beta[a * m + b] = poly_add(next_beta[a * m + b], poly_add(curvature, carried));
+                    }
+                }
+            }
+            // alpha_j = e_j U_j + r s1 alpha_(j-1)
+            for (i, entry) in alpha.iter_mut().enumerate() {
+                *entry = if j > 0 { poly_scale(previous[i], r * s1) } else { zero };
+                if i == j {
+                    *entry = poly_add(*entry, inputs[j]);
+                }
+            }
+            beta = next_beta;
+        }
+        let mut coefficients = [0.0; 3];
+        for (degree, c) in coefficients.iter_mut().enumerate() {
+            let matrix: Vec<f64> = beta.iter().map(|p| p[degree]).collect();
+            *c = 0.5 * perron_bound(&matrix, m);
+        }
+        coefficients
     }
 
     /// Checks the sizes: at least one input and output, `0 <= k <= 64`, `1 <= width <= 4096`,
@@ -531,6 +659,70 @@ mod tests {
                             assert!((norm - bound).abs() <= 1e-12 * bound, "linear: {norm} against {bound}");
                         }
                     }
+                }
+            }
+        }
+    }
+
+    /// `|Phi(x, theta*) - Phi(x, theta) - Phi'(x, theta) (theta* - theta)| <= rho0(|x|) |theta* - theta|^2`
+    /// with the engine's own forward pass and Jacobian, on sampled points of the ball (the
+    /// independent check against a NumPy network is `tests/test_remainder_bound.py`); the
+    /// activations' curvature bounds on a grid; and no remainder without hidden layers.
+    #[test]
+    fn remainder_bound_holds() {
+        for activation in [Activation::Swish, Activation::Tanh] {
+            let h = 1e-4;
+            for y in (-4000..=4000).map(|i| i as f64 * 0.005) {
+                let slope = |y: f64| activation.eval(y, MathLibrary::System).1;
+                let curvature = (slope(y + h) - slope(y - h)) / (2.0 * h);
+                assert!(curvature.abs() <= activation.curvature_bound() + 1e-6, "{activation:?} at {y}: {curvature}");
+            }
+            for (hidden_layers, width, radius, input_bound) in
+                [(0, 3, 2.0, 3.0), (1, 2, 1.05, 3.0), (2, 3, 2.1, 2.0), (9, 10, 104.9, 1000.0)]
+            {
+                let shape = NetworkShape { input: 3, hidden_layers, width, output: 2, activation };
+                let [a0, a1, a2] = shape.remainder_bound(radius);
+                if hidden_layers == 0 {
+                    assert_eq!([a0, a1, a2], [0.0; 3]);
+                }
+                let mut net = Network::new(shape).unwrap();
+                let p = net.parameter_count();
+                let mut jacobian = vec![0.0; 2 * p];
+                let mut worst = 0.0f64;
+                for sample in 0..200 {
+                    let phase = sample as f64 * 1.37;
+                    let point = |seed: f64, length: usize, norm: f64| -> Vec<f64> {
+                        let raw: Vec<f64> = (0..length).map(|i| (i as f64 * seed + phase).sin()).collect();
+                        let scale = norm / raw.iter().map(|v| v * v).sum::<f64>().sqrt();
+                        raw.iter().map(|v| v * scale).collect()
+                    };
+                    let fraction = (sample % 10) as f64 / 10.0 + 0.05;
+                    let theta = point(0.77, p, radius * fraction);
+                    let theta_star = point(1.91, p, radius * (1.0 - fraction) / 1.05);
+                    let x = point(2.1, 3, input_bound * fraction);
+                    let d: Vec<f64> = theta_star.iter().zip(&theta).map(|(a, b)| a - b).collect();
+                    let phi_star = net.forward(&x, &theta_star).to_vec();
+                    let phi = net.forward(&x, &theta).to_vec();
+                    net.jacobian(&x, &theta, &mut jacobian);
+                    let mut remainder = 0.0;
+                    let mut scale = 0.0;
+                    for i in 0..2 {
+                        let jd: f64 = jacobian[i * p..(i + 1) * p].iter().zip(&d).map(|(j, v)| j * v).sum();
+                        let r = phi_star[i] - phi[i] - jd;
+                        remainder += r * r;
+                        scale += phi_star[i].abs() + phi[i].abs() + jd.abs();
+                    }
+                    let remainder = remainder.sqrt();
+                    let norm_x = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+                    let bound = (a2 * norm_x * norm_x + a1 * norm_x + a0) * d.iter().map(|v| v * v).sum::<f64>();
+                    assert!(remainder <= bound + 1e-12 * scale, "{shape:?}: remainder {remainder} > bound {bound}");
+                    if bound > 0.0 {
+                        worst = worst.max(remainder / bound);
+                    }
+                }
+                // Not vacuous on the small networks.
+                if hidden_layers == 1 {
+                    assert!(worst > 0.01, "{shape:?}: the worst sample reaches only {worst} of the bound");
                 }
             }
         }
