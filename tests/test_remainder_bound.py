@@ -125,3 +125,46 @@ def test_the_bound_is_not_vacuous_on_a_small_network():
 def test_no_hidden_layer_means_no_remainder():
     c = L.certify("paper", hidden_layers=0)
     assert coefficients(c).tolist() == [0.0, 0.0, 0.0]
+
+
+def whole_margin_by_hand(certificate, preset="paper", **overrides):
+    """b0 - b2 - rho(sqrt(alpha2/alpha1 (|z(0)|^2 + b1/b2))) from the theorem's formulas
+    (``docs/model.md``, section 3.2), with the a-priori |z(0)|."""
+    config = L.Config(preset, **overrides)
+    a0, a1, a2 = coefficients(certificate)
+    xd = certificate.reference_bound
+    r = np.sqrt(config.theta_bar**2 * (1.0 + config.eps_rel))
+    e0 = np.linalg.norm(config.x0) + xd  # x0_spread = 0 here
+    z0_sq = e0**2 + (config.theta_bar + r) ** 2
+    b2, gamma = config.certificate_rate, config.gamma
+    b1 = config.eps_bar**2 / (2 * config.k_e) + certificate.b1_known
+    s = np.sqrt(max(1, 1 / gamma) / min(1, 1 / gamma) * (z0_sq + b1 / b2))
+    rho = (a2 * (s + xd) ** 2 + a1 * (s + xd) + a0) * s
+    return certificate.extended_gain_margin - rho
+
+
+def test_the_paper_preset_is_necessary_only_blocked_by_the_remainder():
+    c = L.certify("paper", case="S2")
+    assert c.admissible and c.level == "necessary-only"
+    assert c.whole_margin == pytest.approx(whole_margin_by_hand(c), rel=1e-12)
+    assert c.whole_margin < -1e40 and c.set_margin < 0
+    assert c.blocking_term == "the remainder's a2 (s + x_d_bar)^2 s"
+    assert c.eps_bar == 0.0 and c.b1 == pytest.approx(5.0)
+    # No eps_bar rescues it: it only enlarges b1.
+    assert L.certify("paper", case="S2", eps_bar=10.0).whole_margin < c.whole_margin
+    assert L.certify("paper", case="S4").level == "inadmissible"
+
+
+CERTIFIED = dict(hidden_layers=1, width=2, theta_bar=1.0, k_e=2000.0, sigma=2000.0, certificate_rate=100.0)
+
+
+def test_a_small_network_in_a_small_ball_with_large_gains_is_certified():
+    c = L.certify("paper", case="S2", **CERTIFIED)
+    assert c.level == "certified" and c.blocking_term == ""
+    assert 0 < c.whole_margin == pytest.approx(whole_margin_by_hand(c, **CERTIFIED), rel=1e-12)
+    assert 0 < c.certified_probability <= 0.95 and c.certified_radius <= c.domain_radius
+    # The same with an assumed eps_bar large enough to block it, by the computed amount.
+    rough = dict(CERTIFIED, eps_bar=1e4)
+    c = L.certify("paper", case="S2", **rough)
+    assert c.level == "necessary-only" and c.whole_margin < 0
+    assert c.whole_margin == pytest.approx(whole_margin_by_hand(c, **rough), rel=1e-12)

@@ -37,6 +37,17 @@ def test_clip_maps_actions_into_the_admissible_set_and_says_so():
     assert cert["admissible"] and cert["step_margin"] == info["step_margin"]
 
 
+def test_info_names_the_level_and_the_shield_promises_only_the_necessary_part():
+    env = L.LyLAThermEnv(**FAST)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([1.0], np.float32))
+    assert info["admissible"] and L.certificate.LEVELS[int(info["certificate_level"])] == "necessary-only"
+    env = L.LyLAThermEnv(case="S4", shield="report", k_t_max=0.03, **FAST)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([1.0], np.float32))
+    assert not info["admissible"] and info["certificate_level"] == 0
+
+
 @pytest.mark.parametrize("shield", ["report", "off"])
 def test_report_and_off_let_the_action_through(shield):
     env = L.LyLAThermEnv(action_mode="k_t+law", shield=shield, **FAST)
