@@ -5,7 +5,7 @@ when its whole gain condition holds:
 
     b0 >= b2 + rho(sqrt(alpha2/alpha1 (|z(0)|^2 + b1/b2))),   rho(s) = rho0(s + x_d_bar) s,
 
-with ``b0 = min(ke/2 - gamma c2 (p+1) kT theta_bar, sigma/2)``, ``c2 = 2 ctheta r``,
+with ``b0 = min(ke/2 - 1/2 gamma c2 (p+1) kT (theta_bar + r), sigma/2)``, ``c2 = 2 ctheta r``,
 ``r = sqrt(theta_bar^2 + eps)``, ``b2`` the chosen rate (``certificate_rate``) and ``rho0`` the
 bound of the network's Taylor remainder, computed from the architecture and the weight ball
 (section 3.1). The Euler-Maruyama loop the engine runs adds its own condition: the error dynamics
@@ -24,11 +24,11 @@ a priori by ``|x| <= state_bound``, ``|theta| <= r``.
 - ``"inadmissible"``.
 
 At the paper preset every action is at most ``"necessary-only"``: the remainder's term is of
-order ``1e41`` against ``b0 - b2 <= 2.5e-4``. The shield keeps acting on the necessary condition.
+order ``2e42`` against ``b0 - b2 <= 2.5e-4``. The shield keeps acting on the necessary condition.
 What else it does not cover: the theorem's bound is on the continuous-time SDE, not on a finite
 ``dt``; the a-priori bound on ``c`` is conservative (the paper's S3 at ``kT = 0.03`` fails it with
 ``state_bound = 1000`` although its runs stay small); and the paper's S4 (``ctheta = 0.01``,
-``theta_bar = 100``) violates even the necessary condition for any ``kT > 2.4e-4``.
+``theta_bar = 100``) violates even the necessary condition for any ``kT > 2.34e-4``.
 """
 
 from __future__ import annotations

@@ -21,7 +21,12 @@ def test_k_t_max_defaults_to_the_largest_admissible_value():
     assert math.isinf(L.admissible_k_t("paper", case="S1"))
     assert L.LyLAThermEnv(case="S1", **FAST).k_t_max == 10.0
     # S4's gain condition bounds kT * ctheta.
-    assert L.LyLAThermEnv(case="S4", **FAST).k_t_max == pytest.approx(2.393e-4, rel=1e-3)
+    # (ke/2 - b2) / (1/2 gamma (2 ctheta r) (p+1) (theta_bar + r)), r = sqrt(11000): 2.336e-4; the
+    # paper's 2 theta_bar in place of theta_bar + r gave 2.393e-4.
+    r = math.sqrt(11000.0)
+    k_t_max = L.LyLAThermEnv(case="S4", **FAST).k_t_max
+    assert k_t_max == pytest.approx((50 - 2.5e-4) / (0.01 * r * 996 * (100 + r)), rel=1e-12)
+    assert k_t_max == pytest.approx(2.336e-4, rel=1e-3)
 
 
 def test_clip_maps_actions_into_the_admissible_set_and_says_so():

@@ -174,7 +174,7 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     admissible set (divergence studies). The a-priori bound behind the set takes
     ``|x| <= state_bound`` and ``|theta| <= sqrt(theta_bar^2 + eps)``, so it is conservative for
     laws with ``cx`` or ``ce`` (the paper's S3 at ``kT = 0.03`` lies outside it) and the paper's
-    S4 violates the gain condition at any ``kT > 2.4e-4``.
+    S4 violates the gain condition at any ``kT > 2.34e-4``.
 
     ``reset(options=...)`` accepts ``"initial_weights"`` (canonical layout, shape (p,)),
     ``"law"`` (a dict of coefficients) or ``"case"`` (``"S1"``..``"S4"``: its law).
@@ -188,7 +188,11 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     - ``k_t`` (every step): the applied ``kT`` (after the shield).
     - ``k_t_requested`` (every step): the ``kT`` the action asked for.
     - ``shielded`` (every step): the shield lowered the requested ``kT``.
-    - ``admissible`` (every step): the applied action lies in the certificate's admissible set.
+    - ``admissible`` (every step): the applied action lies in the certificate's admissible set: the
+      necessary part of the gain condition only, no guarantee by itself.
+    - ``certificate_level`` (every step): which level of the theorem holds for the applied action: 0
+      inadmissible, 1 necessary-only (nothing is guaranteed), 2 certified
+      (``lylatherm_env.certificate.LEVELS``; ``docs/model.md`` section 3.2).
     - ``law`` (every step): the applied law: a dict of ``c0``, ``cx``, ``ctheta``, ``ce``.
     - ``rms_e`` (every step): RMS of ``|e|`` over the interval.
     - ``rms_f`` (every step): RMS of ``|f - Phi|`` over the interval.

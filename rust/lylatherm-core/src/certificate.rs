@@ -5,7 +5,9 @@
 //!
 //! For the law family `|dmu/dtheta| <= 2 ctheta r |e|` with `r = sqrt(theta_bar^2 + eps)`, so in
 //! eq. (bound on the partial of mu) `c2 = 2 ctheta r`, `c1 = c0' = 0`, and the theorem needs
-//! `b0 = min(ke/2 - gamma c2 (p+1) kT theta_bar, sigma/2) > b2`.
+//! `b0 = min(ke/2 - 1/2 gamma c2 (p+1) kT (theta_bar + r), sigma/2) > b2` (the paper writes
+//! `gamma c2 (p+1) kT theta_bar`, which takes `|theta~| <= 2 theta_bar`; the projection only keeps
+//! `|theta_hat| <= r`, so `|theta~| <= theta_bar + r`).
 //! The Euler error dynamics have the effective gain `g = ke + 1/2 (p+1) gamma kT c` (just `ke`
 //! without the Ito compensation term); the step is free of sign flips while `dt g < 1`.
 
@@ -17,7 +19,7 @@ use crate::robust::{AntiWindup, CertificateScope};
 /// The margins of one configuration and action. Positive margins hold.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Certificate {
-    /// `b0 = min(ke/2 - gamma c2 (p+1) kT theta_bar, sigma/2)`.
+    /// `b0 = min(ke/2 - 1/2 gamma c2 (p+1) kT (theta_bar + r), sigma/2)`.
     pub b0: f64,
     /// `b0 - b2` (gain condition holds when `> 0`).
     pub gain_margin: f64,
@@ -309,7 +311,7 @@ impl Ingredient {
 /// theorem's `b1` is `b1_known + eps_bar^2 / (2 ke)` (or twice that term with a reserve).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Extension {
-    /// `min(ke/2 or ke/4 - gamma c2 (p+1) kT theta_bar, sigma/2 or sigma/4)`: a quarter where an
+    /// `min(ke/2 or ke/4 - 1/2 gamma c2 (p+1) kT (theta_bar + r), sigma/2 or sigma/4)`: a quarter where an
     /// ingredient's cross term takes the other quarter.
     pub b0: f64,
     /// `b0 - b2`.
@@ -559,22 +561,30 @@ impl Certifier {
         self.certify(&Action { k_t: 0.0, law: *law }).k_t_max
     }
 
+    /// The coefficient of `kT` in the gain condition's `b0`: `1/2 gamma c2 (p+1) (theta_bar + r)`
+    /// with `c2 = 2 ctheta r`, from the term `1/2 gamma c2 (p+1) kT |theta~| |e|^2` of `LV` and
+    /// `|theta~| <= |theta*| + |theta_hat| <= theta_bar + r` (the projection keeps `|theta_hat| <= r`,
+    /// not `theta_bar`).
+    pub fn gain_coefficient(&self, law: &crate::law::TemperatureLaw) -> f64 {
+        let c2 = 2.0 * law.ctheta * self.radius;
+        0.5 * self.config.law.gamma * c2 * self.p1 * (self.config.law.theta_bar + self.radius)
+    }
+
     /// The certificate for `action`.
     pub fn certify(&self, action: &Action) -> Certificate {
         let config = &self.config;
         let p1 = self.p1;
         let law = &action.law;
-        let c2 = 2.0 * law.ctheta * self.radius;
-        let gain_term = config.law.k_e / 2.0 - config.law.gamma * c2 * p1 * action.k_t * config.law.theta_bar;
+        let coefficient = self.gain_coefficient(law);
+        let gain_term = config.law.k_e / 2.0 - coefficient * action.k_t;
         let b0 = gain_term.min(config.law.sigma / 2.0);
         let gain_margin = b0 - config.certificate.certificate_rate;
         let k_t_max_gain = if config.law.sigma / 2.0 <= config.certificate.certificate_rate
             || config.law.k_e / 2.0 <= config.certificate.certificate_rate
         {
             -1.0
-        } else if c2 > 0.0 {
-            (config.law.k_e / 2.0 - config.certificate.certificate_rate)
-                / (config.law.gamma * c2 * p1 * config.law.theta_bar)
+        } else if coefficient > 0.0 {
+            (config.law.k_e / 2.0 - config.certificate.certificate_rate) / coefficient
         } else {
             f64::INFINITY
         };
@@ -722,13 +732,13 @@ impl Certifier {
             constants += term;
         }
         let (e_share, sigma_share) = (prepared.e_share, prepared.sigma_share);
-        let c2 = 2.0 * action.law.ctheta * self.radius;
-        let b0 = (e_share - gamma * c2 * self.p1 * action.k_t * theta_bar).min(sigma_share);
+        let coefficient = self.gain_coefficient(&action.law);
+        let b0 = (e_share - coefficient * action.k_t).min(sigma_share);
         let gain_margin = b0 - b2;
         let k_t_max_gain = if sigma_share <= b2 || e_share <= b2 {
             -1.0
-        } else if c2 > 0.0 {
-            (e_share - b2) / (gamma * c2 * self.p1 * theta_bar)
+        } else if coefficient > 0.0 {
+            (e_share - b2) / coefficient
         } else {
             f64::INFINITY
         };
@@ -813,8 +823,9 @@ mod tests {
         let config = Config::paper();
         let s4 = certify(&config, &Case::S4.action(0.03));
         assert!(s4.gain_margin < 0.0);
-        // ke/2 - 2 * 0.01 * r * 996 * 0.03 * 100 with r = sqrt(11000)
-        let expected = 50.0 - 2.0 * 0.01 * 11000f64.sqrt() * 996.0 * 0.03 * 100.0;
+        // ke/2 - 1/2 * (2 * 0.01 * r) * 996 * 0.03 * (100 + r) with r = sqrt(11000)
+        let r = 11000f64.sqrt();
+        let expected = 50.0 - 0.5 * 2.0 * 0.01 * r * 996.0 * 0.03 * (100.0 + r);
         assert!((s4.b0 - expected).abs() < 1e-9);
         let s2 = certify(&config, &Case::S2.action(0.03));
         assert!(s2.gain_margin > 0.0 && s2.k_t_max_gain.is_infinite());
@@ -822,6 +833,20 @@ mod tests {
         // At kT_max_step the a-priori step margin is exactly zero.
         let edge = certify(&config, &Action { k_t: s2.k_t_max_step, ..Case::S2.action(0.03) });
         assert!(edge.step_margin.abs() < 1e-12);
+    }
+
+    /// `|theta~| <= theta_bar + r`, not `2 theta_bar`: S4's largest admissible `kT` is 2.336e-4,
+    /// 2.4% below the 2.393e-4 that `2 theta_bar` gave.
+    #[test]
+    fn s4s_largest_k_t_takes_theta_bar_plus_r() {
+        let config = Config::paper();
+        let k = certify(&config, &Case::S4.action(0.03)).k_t_max_gain;
+        let r = 11000f64.sqrt();
+        // (ke/2 - b2) / (1/2 gamma (2 ctheta r) (p+1) (theta_bar + r))
+        assert!((k - (50.0 - 2.5e-4) / (0.01 * r * 996.0 * (100.0 + r))).abs() < 1e-15);
+        assert!((k - 2.336e-4).abs() < 1e-7, "{k}");
+        let old = (50.0 - 2.5e-4) / (2.0 * 0.01 * r * 996.0 * 100.0);
+        assert!((old - 2.393e-4).abs() < 1e-7 && k < old);
     }
 
     #[test]
@@ -860,7 +885,9 @@ mod tests {
         assert!((b1(&events) - 5.0 - (30.0 * n.sqrt()).powi(2) / 100.0).abs() < 1e-9);
         let c = certify(&events, &Case::S4.action(1e-5));
         assert!(
-            (c.extended.b0 - (25.0 - 2.0 * 0.01 * 11000f64.sqrt() * 996.0 * 1e-5 * 100.0).min(0.0005)).abs() < 1e-12
+            (c.extended.b0 - (25.0 - 0.01 * 11000f64.sqrt() * 996.0 * 1e-5 * (100.0 + 11000f64.sqrt())).min(0.0005))
+                .abs()
+                < 1e-12
         );
         // Sensor noise: 1/2 n g^2 s^2 dt with g at the a-priori c.
         let mut noisy = base.clone();
@@ -907,7 +934,8 @@ mod tests {
         let extended = admissible_k_t(&config, &Case::S4.action(0.0).law);
         // ke/4 instead of ke/2 in the gain condition: about half the kT.
         assert!(extended < nominal && extended > 0.0);
-        assert!((extended - (25.0 - 2.5e-4) / (2.0 * 0.01 * 11000f64.sqrt() * 996.0 * 100.0)).abs() < 1e-12);
+        let r = 11000f64.sqrt();
+        assert!((extended - (25.0 - 2.5e-4) / (0.01 * r * 996.0 * (100.0 + r))).abs() < 1e-12);
     }
 
     /// The whole gain condition by hand, from the remainder's coefficients and the theorem's

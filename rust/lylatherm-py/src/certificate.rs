@@ -17,7 +17,7 @@ record! {
     /// (positive margins hold), and the admissible range of kT for its law.
     struct PyCertificate(Certificate) as "Certificate";
     fields {
-        /// b0 = min(ke/2 - gamma c2 (p+1) kT theta_bar, sigma/2).
+        /// b0 = min(ke/2 - 1/2 gamma c2 (p+1) kT (theta_bar + r), sigma/2).
         b0: "float" = |c, py| c.b0;
         /// b0 - b2: the gain condition holds when > 0.
         gain_margin: "float" = |c, py| c.gain_margin;
