@@ -168,3 +168,24 @@ def test_a_small_network_in_a_small_ball_with_large_gains_is_certified():
     c = L.certify("paper", case="S2", **rough)
     assert c.level == "necessary-only" and c.whole_margin < 0
     assert c.whole_margin == pytest.approx(whole_margin_by_hand(c, **rough), rel=1e-12)
+
+
+@pytest.mark.parametrize("switch, name", [
+    (dict(ito_compensation=False), "ito_compensation_off"),
+    (dict(adaptation_gradient=False), "adaptation_gradient_off"),
+    (dict(projection="radial-shrink", post_step_clamp=False), "projection_without_clamp"),
+])
+def test_a_switch_that_breaks_the_proof_is_not_covered_and_blocks_certification(switch, name):
+    c = L.certify("paper", case="S2", **switch)
+    assert c.ingredients == [name] and name in c.not_covered and c.not_covered[name]
+    assert c.admissible and c.level == "necessary-only"  # the nominal shield's set is unchanged
+    certified = L.certify("paper", case="S2", **CERTIFIED, **switch)
+    assert certified.whole_margin > 0 and certified.level == "necessary-only"
+    assert certified.blocking_term.startswith("an active ingredient or switch")
+    assert L.certify("paper", case="S2", certificate_scope="extended", **switch).level == "inadmissible"
+
+
+def test_the_published_code_has_all_three_switches():
+    c = L.certify("published-code", case="S2")
+    assert list(c.not_covered) == ["adaptation_gradient_off", "ito_compensation_off", "projection_without_clamp"]
+    assert c.admissible and c.level == "necessary-only"

@@ -214,11 +214,20 @@ pub enum Ingredient {
     /// `anti_windup = "freeze"` or `"augmented-freeze"`: the cross term the frozen gradient
     /// leaves, bounded through the projection.
     Freeze,
+    /// `ito_compensation = false`: a switch of the law that removes a cancellation of the proof
+    /// (never covered).
+    NoItoCompensation,
+    /// `adaptation_gradient = false`: a switch that removes the gradient's cancellation (never
+    /// covered).
+    NoAdaptationGradient,
+    /// `projection = "radial-shrink"` with `post_step_clamp = false`: nothing keeps
+    /// `|theta| <= r` (never covered).
+    UnclampedProjection,
 }
 
 impl Ingredient {
     /// Every ingredient, in the order of the bit masks of [`Extension`].
-    pub const ALL: [Ingredient; 11] = [
+    pub const ALL: [Ingredient; 14] = [
         Ingredient::InitialConditions,
         Ingredient::SensorNoise,
         Ingredient::Saturation,
@@ -230,6 +239,9 @@ impl Ingredient {
         Ingredient::DeadZone,
         Ingredient::EModification,
         Ingredient::Freeze,
+        Ingredient::NoItoCompensation,
+        Ingredient::NoAdaptationGradient,
+        Ingredient::UnclampedProjection,
     ];
 
     /// Its name in reports.
@@ -246,6 +258,9 @@ impl Ingredient {
             Ingredient::DeadZone => "dead_zone",
             Ingredient::EModification => "e_modification",
             Ingredient::Freeze => "anti_windup_freeze",
+            Ingredient::NoItoCompensation => "ito_compensation_off",
+            Ingredient::NoAdaptationGradient => "adaptation_gradient_off",
+            Ingredient::UnclampedProjection => "projection_without_clamp",
         }
     }
 
@@ -279,6 +294,11 @@ impl Ingredient {
                 matches!(config.robust.anti_windup, AntiWindup::Freeze | AntiWindup::AugmentedFreeze)
                     && config.scenario.saturation.u_max.is_finite()
             }
+            Ingredient::NoItoCompensation => !config.law.ito_compensation,
+            Ingredient::NoAdaptationGradient => !config.law.adaptation_gradient,
+            Ingredient::UnclampedProjection => {
+                config.law.projection == crate::projection::ProjectionKind::RadialShrink && !config.law.post_step_clamp
+            }
         }
     }
 
@@ -299,6 +319,9 @@ impl Ingredient {
             Ingredient::Freeze if !frozen_cross_term(config).is_finite() => {
                 Err("the bound of the cross term e^T Phi' theta~ a frozen gradient leaves overflows")
             }
+            Ingredient::NoItoCompensation => Err("without -1/2 (p+1) gamma kT mu in the controller the Ito term 1/2 gamma (p+1) kT T of the weight noise is not cancelled in LV (the proof's cancellation), so the theorem's LV bound does not hold"),
+            Ingredient::NoAdaptationGradient => Err("without Phi'^T e in the update law the cross term e^T Phi' theta~ of LV is not cancelled (the proof's cancellation), and nothing bounds it"),
+            Ingredient::UnclampedProjection => Err("the radial shrink without the post-step clamp does not keep |theta| <= r = sqrt(theta_bar^2 + eps): the projection lemma, |theta~| <= theta_bar + r and the remainder bound rho0 need it"),
             _ => Ok(()),
         }
     }
@@ -330,7 +353,7 @@ pub struct Extension {
     /// The active ingredients it covers.
     pub covered: u32,
     /// Why each active ingredient it does not cover is not covered ([`Ingredient::ALL`] order).
-    pub reasons: [Option<&'static str>; 11],
+    pub reasons: [Option<&'static str>; 14],
     /// The extended gain condition and the step condition hold, and every active ingredient is
     /// covered.
     pub admissible: bool,
@@ -371,7 +394,7 @@ struct PreparedExtension {
     /// The active ingredients the certificate covers.
     covered: u32,
     /// Why each active ingredient it does not cover is not covered.
-    reasons: [Option<&'static str>; 11],
+    reasons: [Option<&'static str>; 14],
     /// The sum of `b1`'s terms before the sensor noise's (which depends on the action).
     constants_before_sensor: f64,
     /// Whether the sensor noise's term enters `b1`.
@@ -393,7 +416,7 @@ impl PreparedExtension {
         let n = config.dimension() as f64;
         let (k_e, gamma, sigma, theta_bar) = (config.law.k_e, config.law.gamma, config.law.sigma, config.law.theta_bar);
         let (mut active, mut covered) = (0u32, 0u32);
-        let mut reasons = [None; 11];
+        let mut reasons = [None; 14];
         for (i, ingredient) in Ingredient::ALL.into_iter().enumerate() {
             if ingredient.is_active(config) {
                 active |= ingredient.bit();
@@ -1010,6 +1033,60 @@ mod tests {
         assert_eq!(c.level, Level::NecessaryOnly);
         assert!((c.whole.b1 - 1e8 / 4000.0 - c.extended.b1_known).abs() < 1e-6);
         assert!((c.whole.margin - whole_margin_by_hand(&rough, &c)).abs() <= 1e-9 * c.whole.margin.abs());
+    }
+
+    /// The switches that break the proof are active and never covered, each with its reason;
+    /// under the nominal scope the shield's set is unchanged (the published-code preset keeps its
+    /// margins) but nothing is certified.
+    #[test]
+    fn the_proof_breaking_switches_are_not_covered() {
+        let paper = Config::paper();
+        let base = certify(&paper, &Case::S2.action(0.03));
+        for (ingredient, change) in [
+            (Ingredient::NoItoCompensation, (|c: &mut Config| c.law.ito_compensation = false) as fn(&mut Config)),
+            (Ingredient::NoAdaptationGradient, |c: &mut Config| c.law.adaptation_gradient = false),
+            (Ingredient::UnclampedProjection, |c: &mut Config| {
+                (c.law.projection, c.law.post_step_clamp) = (crate::projection::ProjectionKind::RadialShrink, false)
+            }),
+        ] {
+            let mut config = paper.clone();
+            change(&mut config);
+            let c = certify(&config, &Case::S2.action(0.03));
+            assert_eq!(c.extended.active, ingredient.bit(), "{ingredient:?}");
+            assert!(!c.extended.covers_all() && !c.extended.admissible);
+            let (named, reason) = c.extended.uncovered().next().unwrap();
+            assert_eq!(named, ingredient);
+            assert!(!reason.is_empty());
+            assert_eq!(c.level, Level::NecessaryOnly);
+            if ingredient != Ingredient::NoItoCompensation {
+                // The nominal margins do not move (the Ito switch changes the step's gain).
+                assert_eq!(
+                    (c.b0, c.gain_margin, c.step_margin, c.admissible),
+                    (base.b0, base.gain_margin, base.step_margin, base.admissible)
+                );
+            }
+            config.certificate.certificate_scope = CertificateScope::Extended;
+            let c = certify(&config, &Case::S2.action(0.03));
+            assert!(!c.admissible && c.level == Level::Inadmissible);
+        }
+        // The clamp alone keeps |theta| <= r: the radial shrink with it is covered.
+        let mut clamped = paper.clone();
+        clamped.law.projection = crate::projection::ProjectionKind::RadialShrink;
+        assert_eq!(certify(&clamped, &Case::S2.action(0.03)).extended.active, 0);
+        // The published code has all three.
+        let published = certify(&Config::published_code(), &Case::S2.action(0.03));
+        let names: Vec<_> = published.extended.uncovered().map(|(i, _)| i.name()).collect();
+        assert_eq!(names, ["ito_compensation_off", "adaptation_gradient_off", "projection_without_clamp"]);
+        // A small network that the whole condition certifies loses it with any one switch.
+        let mut small = certified_configuration();
+        assert_eq!(certify(&small, &Case::S2.action(0.03)).level, Level::Certified);
+        small.law.adaptation_gradient = false;
+        let c = certify(&small, &Case::S2.action(0.03));
+        assert!(c.whole.holds && c.level == Level::NecessaryOnly);
+        assert_eq!(
+            c.whole.blocking_term,
+            Some("an active ingredient or switch the certificate does not cover (not_covered)")
+        );
     }
 
     #[test]
