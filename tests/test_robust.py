@@ -166,11 +166,19 @@ def test_the_certificate_reports_what_it_covers():
     assert nominal.admissible and not nominal.extended_admissible  # the nominal scope still says yes
     extended = L.certify("paper", case="S2", u_max=100.0, sensor_noise_std=0.01, anti_windup="augmented",
                          certificate_scope="extended")
-    assert extended.covered == ["sensor_noise", "saturation"] and extended.admissible
-    # The frozen gradient's cross term is bounded through the projection (docs/model.md, 8.1):
-    # covered, with a constant far beyond anything measured.
-    both = L.certify("paper", case="S2", u_max=100.0, anti_windup="augmented-freeze", certificate_scope="extended")
-    assert both.covered == ["saturation", "anti_windup_freeze"] and both.admissible
+    # The augmented error bounds (eps, theta~), but x's domain needs sup |e_D|: covered only under
+    # the explicit hypothesis deficit_bound (docs/model.md, 8.4).
+    assert extended.covered == ["sensor_noise"] and "deficit_bound" in extended.not_covered["saturation"]
+    assert not extended.admissible
+    assumed = L.certify("paper", case="S2", u_max=100.0, sensor_noise_std=0.01, anti_windup="augmented",
+                        certificate_scope="extended", deficit_bound=300.0)
+    assert assumed.covered == ["sensor_noise", "saturation"] and assumed.admissible
+    # The frozen gradient's cross term is bounded through the projection (docs/model.md, 8.1), with
+    # L over |x| <= state_bound; the bound it leads to, about 1e25, is far outside: not covered.
+    both = L.certify("paper", case="S2", u_max=100.0, anti_windup="augmented-freeze", certificate_scope="extended",
+                     deficit_bound=300.0)
+    assert both.covered == ["saturation"] and "state_bound" in both.not_covered["anti_windup_freeze"]
+    assert both.ultimate_error_bound > 1e24 and not both.admissible
     # b1 gains a^2 / ke, a = L (theta_bar + r), L = sqrt(sum_j ((1.1 r)^(k-j) |u_j|)^2) the
     # network's bound of |Phi'| (checked against its Jacobian in the Rust tests).
     r, k, layer_input, total = math.sqrt(100.0**2 * 1.1), 9, math.sqrt(1000.0**2 + 1.0), 0.0
@@ -178,13 +186,22 @@ def test_the_certificate_reports_what_it_covers():
         total += ((1.1 * r) ** (k - j) * layer_input) ** 2
         layer_input = math.sqrt((r * layer_input) ** 2 + 1.0)
     a = math.sqrt(total) * (100.0 + r)
-    plain = L.certify("paper", case="S2", u_max=100.0, anti_windup="augmented", certificate_scope="extended")
+    plain = L.certify("paper", case="S2", u_max=100.0, anti_windup="augmented", certificate_scope="extended",
+                      deficit_bound=300.0)
     assert both.b1_known - plain.b1_known == pytest.approx(a * a / 100.0, rel=1e-12)
     freeze = L.certify("paper", case="S2", u_max=100.0, anti_windup="freeze", certificate_scope="extended")
-    assert set(freeze.not_covered) == {"saturation"} and not freeze.admissible
+    assert set(freeze.not_covered) == {"saturation", "anti_windup_freeze"} and not freeze.admissible
     # Sensor noise: b1 grows with kT through the gain g = ke + 1/2 (p+1) gamma kT c.
     b1 = [L.certify("paper", case="S2", k_t=k, sensor_noise_std=0.01).b1_known for k in (0.0, 0.1, 1.0)]
     assert b1[0] < b1[1] < b1[2]
+    # ... and through the weight noise's Ito term at the measured error, 1/2 gamma (p+1) kT c n s^2:
+    # at the top of LyLATherm-Noisy-v0's range 4.95, against 2.50 for the -g n term.
+    k_t, s = 2.209, 0.01
+    g = 100 + 0.5 * 996 * k_t * 9
+    noisy = L.certify("paper", case="S2", k_t=k_t, sensor_noise_std=s)
+    assert noisy.b1_known == pytest.approx(5 + 0.5 * 5 * g * g * s * s * 1e-4 + 0.5 * 996 * k_t * 9 * 5 * s * s,
+                                           rel=1e-12)
+    assert noisy.ultimate_error_bound == pytest.approx(223, abs=1)
 
 
 def test_disturbed_v1_is_v0_with_the_anti_windup_the_extended_certificate_and_the_approximation_reward():
@@ -211,7 +228,8 @@ def _assert_disturbed_is_v0_with(version, anti_windup):
         s1, s0 = v1.step(np.array([a], np.float32)), v0_with_remedies.step(np.array([a], np.float32))
         assert np.array_equal(s1[0], s0[0]) and s1[1] == s0[1]
         info = s1[4]
-        assert info["covered"] is True and info["ultimate_error_bound"] > 0
+        # Saturation is covered only under an assumed deficit_bound, which the task does not make.
+        assert info["covered"] is False and info["ultimate_error_bound"] > 0
         assert info["reward_terms"]["approximation_rms"] > 0
 
 

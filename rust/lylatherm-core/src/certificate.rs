@@ -310,6 +310,9 @@ impl Ingredient {
             {
                 Err("the deficit u_sat - u_cmd enters the error equation and is not cancelled; covered with anti_windup = \"augmented\" or \"augmented-freeze\"")
             }
+            Ingredient::Saturation if !config.certificate.deficit_bound.is_finite() => {
+                Err("the augmented error bounds (eps, theta~), but the theorem's domain for x needs |e| <= |eps| + sup |e_D|, and nothing bounds sup |e_D| <= sup |u_sat - u_cmd| / ke a priori; covered under the explicit hypothesis deficit_bound (an assumed sup |u_sat - u_cmd|)")
+            }
             Ingredient::PlantDrift => {
                 Err("the rate at which theta* moves with the parameter is not bounded by the configuration")
             }
@@ -675,7 +678,14 @@ impl Certifier {
         let (e0_sq, theta0_sq) = self.initial_squares;
         let initial_energy = 0.5 * e0_sq + 0.5 * theta0_sq / gamma;
         let gap = extended.gain_margin;
-        let (a, xd) = (self.remainder, self.reference_bound);
+        // Under the augmented error the theorem bounds eps = e - e_D: |x| <= |eps| + |e_D| + x_d_bar,
+        // with |e_D| <= deficit_bound / ke under the hypothesis (section 8.1).
+        let deficit = if extended.covers(Ingredient::Saturation) && config.modifications().augmented() {
+            config.certificate.deficit_bound / k_e
+        } else {
+            0.0
+        };
+        let (a, xd) = (self.remainder, self.reference_bound + deficit);
         let argument = (alpha2 / alpha1 * (e0_sq + theta0_sq + b1 / b2)).sqrt();
         let remainder_term = WholeCondition::rho(a, xd, argument);
         let margin = gap - remainder_term;
@@ -739,7 +749,7 @@ impl Certifier {
     /// a-priori bound `c_bound` and the nominal step margin `step_margin`.
     fn extend(&self, action: &Action, c_bound: f64, step_margin: f64) -> Extension {
         let (config, prepared) = (&self.config, &self.extension);
-        let (gamma, theta_bar, b2) = (config.law.gamma, config.law.theta_bar, config.certificate.certificate_rate);
+        let (gamma, b2) = (config.law.gamma, config.certificate.certificate_rate);
         let mut constants = prepared.constants_before_sensor;
         if prepared.sensor_noise {
             let g = self.effective_gain(action, c_bound);
@@ -750,6 +760,11 @@ impl Certifier {
                 * config.scenario.sensor.sensor_noise_std
                 * config.scenario.sensor.sensor_noise_std
                 * config.numerics.dt;
+            // The law's T is taken at the measured error e + n, so the weight noise's Ito term
+            // averages 1/2 gamma (p+1) kT c (|e|^2 + n s^2); the compensation cancels only the
+            // c |e|^2 part. With c at its a-priori bound.
+            let s = config.scenario.sensor.sensor_noise_std;
+            constants += 0.5 * gamma * self.p1 * action.k_t * c_bound * prepared.n * s * s;
         }
         for term in prepared.constants_after_sensor.into_iter().flatten() {
             constants += term;
@@ -765,17 +780,26 @@ impl Certifier {
         } else {
             f64::INFINITY
         };
+        let ultimate_error_bound = (2.0 * prepared.alpha2 * constants / b2).sqrt();
+        let (mut covered, mut reasons) = (prepared.covered, prepared.reasons);
+        let freeze = Ingredient::Freeze;
+        if covered & freeze.bit() != 0 && ultimate_error_bound + self.reference_bound > config.numerics.state_bound {
+            covered &= !freeze.bit();
+            reasons[freeze as usize] = Some(
+                "the frozen gradient's cross term is bounded with L over |x| <= state_bound, but the bound it leads to, sqrt(2 alpha2 b1_known / b2) + x_d_bar, lies beyond state_bound: the argument is not consistent and nothing is certified",
+            );
+        }
         Extension {
             b0,
             gain_margin,
             k_t_max_gain,
             b1_known: constants,
-            ultimate_error_bound: (2.0 * prepared.alpha2 * constants / b2).sqrt(),
+            ultimate_error_bound,
             alpha2: prepared.alpha2,
             active: prepared.active,
-            covered: prepared.covered,
-            reasons: prepared.reasons,
-            admissible: gain_margin > 0.0 && step_margin > 0.0 && prepared.active == prepared.covered,
+            covered,
+            reasons,
+            admissible: gain_margin > 0.0 && step_margin > 0.0 && prepared.active == covered,
         }
     }
 }
@@ -917,7 +941,9 @@ mod tests {
         noisy.scenario.sensor.sensor_noise_std = 0.01;
         let cert = certify(&noisy, &Case::S2.action(0.03));
         let g = effective_gain(&noisy, &Case::S2.action(0.03), cert.law_coefficient_bound);
-        assert!((b1(&noisy) - 5.0 - 0.5 * n * g * g * 1e-4 * 1e-4).abs() < 1e-12);
+        // ... and the law's T at the measured error: 1/2 gamma (p+1) kT c n s^2 with c = 9.
+        let ito = 0.5 * 996.0 * 0.03 * 9.0 * n * 1e-4;
+        assert!((b1(&noisy) - 5.0 - 0.5 * n * g * g * 1e-4 * 1e-4 - ito).abs() < 1e-12);
         assert!(cert.extended.covers(Ingredient::SensorNoise) && cert.extended.covers_all());
         // Jumps of theta*: b = 2 lambda theta_bar / gamma, b1 += 2 lambda theta_bar^2/gamma + b^2/sigma.
         let mut jumps = base.clone();
@@ -930,12 +956,23 @@ mod tests {
         saturated.scenario.saturation.u_max = 100.0;
         let ext = certify(&saturated, &Case::S2.action(0.03)).extended;
         assert!(!ext.covers_all() && !ext.admissible);
-        let augmented = {
+        let mut augmented = {
             let mut changed = saturated;
             changed.robust.anti_windup = AntiWindup::Augmented;
             changed
         };
-        assert!(certify(&augmented, &Case::S2.action(0.03)).extended.admissible);
+        // ... and there only under the hypothesis deficit_bound on sup |u_sat - u_cmd|.
+        let ext = certify(&augmented, &Case::S2.action(0.03)).extended;
+        assert!(!ext.covers(Ingredient::Saturation) && !ext.admissible);
+        assert!(ext.uncovered().next().unwrap().1.contains("deficit_bound"));
+        augmented.certificate.deficit_bound = 300.0;
+        let c = certify(&augmented, &Case::S2.action(0.03));
+        assert!(c.extended.admissible && c.extended.covers(Ingredient::Saturation));
+        // |e_D| <= deficit_bound / ke joins x_d_bar in the theorem's domain: rho0(s + x_d_bar + 3) s.
+        let [a0, a1, a2] = c.whole.remainder;
+        let x = c.whole.argument + c.reference_bound + 3.0;
+        let rho = (a2 * x * x + a1 * x + a0) * c.whole.argument;
+        assert!((c.whole.remainder_term - rho).abs() <= 1e-12 * rho);
     }
 
     #[test]
@@ -1087,6 +1124,44 @@ mod tests {
             c.whole.blocking_term,
             Some("an active ingredient or switch the certificate does not cover (not_covered)")
         );
+    }
+
+    /// LyLATherm-Noisy-v0 at the top of its range: the noise's Ito term at the measured error,
+    /// 1/2 gamma (p+1) kT c n s^2 = 4.95, outweighs the -g n term's 1/2 n g^2 s^2 dt = 2.50, and
+    /// the computable ultimate bound of |e| is 223, not 173.
+    #[test]
+    fn sensor_noise_adds_the_weight_noises_ito_term_at_the_measured_error() {
+        let mut config = Config::paper();
+        (config.scenario.sensor.sensor_noise_std, config.scenario.initial.x0_spread) = (0.01, 0.5);
+        config.scenario.initial.weight_scale_range = (0.5, 1.5);
+        let k_t = 2.209;
+        let c = certify(&config, &Case::S2.action(k_t));
+        let g = 100.0 + 0.5 * 996.0 * k_t * 9.0;
+        let ito = 0.5 * 996.0 * k_t * 9.0 * 5.0 * 1e-4;
+        let gain = 0.5 * 5.0 * g * g * 1e-4 * 1e-4;
+        assert!((ito - 4.95).abs() < 0.01 && (gain - 2.50).abs() < 0.01);
+        assert!((c.extended.b1_known - 5.0 - ito - gain).abs() < 1e-9);
+        assert!((c.extended.ultimate_error_bound - 223.0).abs() < 1.0, "{}", c.extended.ultimate_error_bound);
+    }
+
+    /// Under "augmented-freeze" the cross term's L assumes |x| <= state_bound, but the bound it
+    /// gives is about 1e25: not covered.
+    #[test]
+    fn augmented_freeze_is_not_covered_where_its_bound_leaves_the_state_bound() {
+        let mut config = Config::paper();
+        config.scenario.saturation.u_max = 100.0;
+        (config.robust.anti_windup, config.certificate.deficit_bound) = (AntiWindup::AugmentedFreeze, 300.0);
+        let ext = certify(&config, &Case::S2.action(0.03)).extended;
+        assert!(ext.ultimate_error_bound > 1e24);
+        assert!(ext.covers(Ingredient::Saturation) && !ext.covers(Ingredient::Freeze) && !ext.admissible);
+        let (named, reason) = ext.uncovered().next().unwrap();
+        assert!(named == Ingredient::Freeze && reason.contains("state_bound"));
+        // A small network in a small ball keeps the bound inside |x| <= 1000: covered.
+        let mut small = certified_configuration();
+        small.scenario.saturation.u_max = 100.0;
+        (small.robust.anti_windup, small.certificate.deficit_bound) = (AntiWindup::AugmentedFreeze, 300.0);
+        let ext = certify(&small, &Case::S2.action(0.03)).extended;
+        assert!(ext.ultimate_error_bound < 1000.0 && ext.covers(Ingredient::Freeze), "{}", ext.ultimate_error_bound);
     }
 
     #[test]

@@ -121,6 +121,8 @@ macro_rules! certificate_fields {
                 certificate_rate: f64 = 2.5e-4, $crate::fields::Check::Positive(1e9), "The chosen decay rate b2 > 0 of the gain condition.";
                 eps_bar: f64 = 0.0, $crate::fields::Check::Range(0.0, 1e12),
                     "An assumption, not a measurement: the bound eps_bar of the ideal network's approximation error |f - Phi(x, theta*)| over the approximation domain, which the theorem's b1 needs (docs/model.md section 3.2). The default 0 is the most favourable value (the network represents f exactly there); no offline fit of theta* backs it. A larger value only enlarges b1.";
+                deficit_bound: f64 = f64::INFINITY, $crate::fields::Check::PositiveOrInfinite,
+                    "An assumption: the bound sup |u_sat - u_cmd| of the actuator's deficit under which the certificate covers saturation with anti_windup = \"augmented\" or \"augmented-freeze\" (then |e_D| <= deficit_bound / ke enters the theorem's domain; docs/model.md section 8.1). inf (the default): none assumed, saturation not covered.";
                 certificate_scope: $crate::robust::CertificateScope = $crate::robust::CertificateScope::Nominal, $crate::fields::Check::Any,
                     "Which certificate the shield and the margins use: \"nominal\" (the paper's theorem for the nominal loop: every v0 task) or \"extended\" (the theorem re-derived under the configured scenario ingredients and modifications, docs/model.md section 8.4).";
             }
