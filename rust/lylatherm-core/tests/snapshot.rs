@@ -62,6 +62,7 @@ fn snapshot_layout_is_guarded_by_its_version() {
         (11, 0x8614_8c4e, 0x2cff_752a),
         (12, 0x30da_1148, 0xc37e_ae58),
         (13, 0x611c_6475, 0x9c91_1626),
+        (14, 0x77d0_324f, 0xc6e3_b631),
     ];
     let mut everything = {
         let mut changed = Config::paper();

@@ -11,7 +11,7 @@ use crate::report::{Divergence, Totals};
 use crate::scenario::Scenario;
 
 /// Format version of a snapshot; bumped whenever the layout changes.
-pub const SNAPSHOT_VERSION: u32 = 13;
+pub const SNAPSHOT_VERSION: u32 = 14;
 
 /// Everything that evolves in a run, in the form a snapshot serialises. The configuration
 /// carries the plant's parameters (its variant of `PlantParameters`); the vectors have the plant's dimension.
