@@ -68,7 +68,24 @@ impl Ingredient for SwitchingReference {
         crate::error::check_range("reference_amplitude_range.high", a_high, a_low, 1e3)?;
         let (w_low, w_high) = config.reference_frequency_range;
         crate::error::check_range("reference_frequency_range.low", w_low, 0.0, 1e3)?;
-        crate::error::check_range("reference_frequency_range.high", w_high, w_low, 1e3)
+        crate::error::check_range("reference_frequency_range.high", w_high, w_low, 1e3)?;
+        // Before its first switch the reference runs at A = w = 1 (`new`), so a switching
+        // reference's ranges must hold 1 (the certificate's x_d_bar takes A <= high).
+        if config.reference_switch_rate > 0.0 {
+            for (field, (low, high)) in [
+                ("reference_amplitude_range", config.reference_amplitude_range),
+                ("reference_frequency_range", config.reference_frequency_range),
+            ] {
+                if !(low <= 1.0 && 1.0 <= high) {
+                    return Err(crate::error::EngineError::OutOfRange {
+                        field,
+                        value: if low > 1.0 { low } else { high },
+                        allowed: "a range [low, high] with low <= 1 <= high while reference_switch_rate > 0 (the reference starts at factor 1 before its first switch)".into(),
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 
     fn new(config: &Self::Config, numerics: Numerics, _plant: &impl PlantConfig, seed: u64, _n: usize) -> Self {
@@ -100,5 +117,28 @@ impl Ingredient for SwitchingReference {
             self.phase = (phase, t_next);
             self.next_switch = next_event(&mut self.stream, t_next, config.reference_switch_rate, numerics.math);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A switching reference starts at factor 1, so its ranges must hold 1; without switching
+    /// the ranges are unused and anything valid passes.
+    #[test]
+    fn the_ranges_of_a_switching_reference_hold_its_first_factor() {
+        let config = |rate: f64, amplitude: (f64, f64), frequency: (f64, f64)| SwitchingReferenceConfig {
+            reference_switch_rate: rate,
+            reference_amplitude_range: amplitude,
+            reference_frequency_range: frequency,
+        };
+        let check = |c| SwitchingReference::validate(&c, PlantKind::Paper);
+        assert!(check(config(0.2, (0.5, 1.5), (0.5, 2.0))).is_ok());
+        assert!(check(config(0.0, (2.0, 3.0), (1.0, 1.0))).is_ok());
+        let error = check(config(0.2, (2.0, 3.0), (1.0, 1.0))).unwrap_err().to_string();
+        assert!(error.contains("reference_amplitude_range") && error.contains("low <= 1 <= high"), "{error}");
+        let error = check(config(0.2, (0.5, 1.5), (0.2, 0.5))).unwrap_err().to_string();
+        assert!(error.contains("reference_frequency_range"), "{error}");
     }
 }
