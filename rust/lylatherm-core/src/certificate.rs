@@ -322,6 +322,9 @@ impl Ingredient {
             Ingredient::Freeze if !frozen_cross_term(config).is_finite() => {
                 Err("the bound of the cross term e^T Phi' theta~ a frozen gradient leaves overflows")
             }
+            Ingredient::DeadZone if config.scenario.sensor.sensor_noise_std > 0.0 => {
+                Err("under sensor noise the zone |e~| < w is one of the measured error e~ = e + n, which does not bound the true |e| the argument needs inside the zone")
+            }
             Ingredient::NoItoCompensation => Err("without -1/2 (p+1) gamma kT mu in the controller the Ito term 1/2 gamma (p+1) kT T of the weight noise is not cancelled in LV (the proof's cancellation), so the theorem's LV bound does not hold"),
             Ingredient::NoAdaptationGradient => Err("without Phi'^T e in the update law the cross term e^T Phi' theta~ of LV is not cancelled (the proof's cancellation), and nothing bounds it"),
             Ingredient::UnclampedProjection => Err("the radial shrink without the post-step clamp does not keep |theta| <= r = sqrt(theta_bar^2 + eps): the projection lemma, |theta~| <= theta_bar + r and the remainder bound rho0 need it"),
@@ -473,6 +476,9 @@ impl PreparedExtension {
             let w = 2.0 * std::f64::consts::PI * config.scenario.disturbance.disturbance_noise_bandwidth;
             alpha2 = alpha2.max(2.0 / (k_e * w));
         }
+        if on(Ingredient::DeadZone) && covered & Ingredient::DeadZone.bit() != 0 {
+            constants += dead_zone_constant(config, alpha2);
+        }
         Self {
             n,
             active,
@@ -486,6 +492,21 @@ impl PreparedExtension {
             alpha2,
         }
     }
+}
+
+/// The constant a dead zone of width `w` adds to `b1` (`docs/model.md`, section 8.2): inside the
+/// zone the weights stand still, so the gradient no longer cancels `e^T Phi' theta~` and the
+/// leakage's `-sigma |theta~|^2` is gone. With `|e| < w`, `|Phi'| <= L` over `|x| <= state_bound`
+/// and the ball, and `|theta~| <= theta_bar + r`: `w (L (theta_bar + r) + eps_bar)`, and
+/// `(b2/alpha2) (theta_bar + r)^2 / (2 gamma)` to keep `LV <= -(b2/alpha2) V + b1` without the
+/// leakage (10.5 at the defaults).
+pub fn dead_zone_constant(config: &Config, alpha2: f64) -> f64 {
+    let radius = config.weight_radius();
+    let span = config.law.theta_bar + radius;
+    let jacobian = config.network_shape().weight_jacobian_bound(radius, config.numerics.state_bound);
+    let rate = config.certificate.certificate_rate / alpha2;
+    config.robust.dead_zone * (jacobian * span + config.certificate.eps_bar)
+        + rate * span * span / (2.0 * config.law.gamma)
 }
 
 /// The coefficient `a` of the cross term a frozen gradient leaves in `LV` while saturated
@@ -782,12 +803,15 @@ impl Certifier {
         };
         let ultimate_error_bound = (2.0 * prepared.alpha2 * constants / b2).sqrt();
         let (mut covered, mut reasons) = (prepared.covered, prepared.reasons);
-        let freeze = Ingredient::Freeze;
-        if covered & freeze.bit() != 0 && ultimate_error_bound + self.reference_bound > config.numerics.state_bound {
-            covered &= !freeze.bit();
-            reasons[freeze as usize] = Some(
-                "the frozen gradient's cross term is bounded with L over |x| <= state_bound, but the bound it leads to, sqrt(2 alpha2 b1_known / b2) + x_d_bar, lies beyond state_bound: the argument is not consistent and nothing is certified",
-            );
+        for ingredient in [Ingredient::Freeze, Ingredient::DeadZone] {
+            if covered & ingredient.bit() != 0
+                && ultimate_error_bound + self.reference_bound > config.numerics.state_bound
+            {
+                covered &= !ingredient.bit();
+                reasons[ingredient as usize] = Some(
+                    "its cross term e^T Phi' theta~ is bounded with L over |x| <= state_bound, but the bound it leads to, sqrt(2 alpha2 b1_known / b2) + x_d_bar, lies beyond state_bound: the argument is not consistent and nothing is certified",
+                );
+            }
         }
         Extension {
             b0,
@@ -1162,6 +1186,34 @@ mod tests {
         (small.robust.anti_windup, small.certificate.deficit_bound) = (AntiWindup::AugmentedFreeze, 300.0);
         let ext = certify(&small, &Case::S2.action(0.03)).extended;
         assert!(ext.ultimate_error_bound < 1000.0 && ext.covers(Ingredient::Freeze), "{}", ext.ultimate_error_bound);
+    }
+
+    /// The dead zone's constant w (L (theta_bar + r) + eps_bar) + (b2/alpha2) (theta_bar + r)^2 /
+    /// (2 gamma); not covered under sensor noise, nor where the bound leaves the state bound.
+    #[test]
+    fn the_dead_zone_adds_its_constant_and_is_covered_only_where_the_argument_holds() {
+        let mut paper = Config::paper();
+        paper.robust.dead_zone = 0.01;
+        let c = certify(&paper, &Case::S2.action(0.03));
+        let r = 11000f64.sqrt();
+        let l = paper.network_shape().weight_jacobian_bound(r, 1000.0);
+        let rate_term = (2.5e-4 / 0.5) * (100.0 + r).powi(2) / 2.0;
+        assert!((rate_term - 10.5).abs() < 0.05);
+        let expected = 5.0 + 0.01 * l * (100.0 + r) + rate_term;
+        assert!((c.extended.b1_known - expected).abs() <= 1e-12 * expected);
+        assert!(!c.extended.covers(Ingredient::DeadZone));
+        let mut noisy = paper.clone();
+        noisy.scenario.sensor.sensor_noise_std = 0.01;
+        let (named, reason) = certify(&noisy, &Case::S2.action(0.03)).extended.uncovered().next().unwrap();
+        assert!(named == Ingredient::DeadZone && reason.contains("sensor noise"));
+        let mut small = certified_configuration();
+        (small.robust.dead_zone, small.certificate.eps_bar) = (0.01, 1.0);
+        let c = certify(&small, &Case::S2.action(0.03));
+        let r = small.weight_radius();
+        let l = small.network_shape().weight_jacobian_bound(r, 1000.0);
+        let expected = 1000.0 + 0.01 * (l * (1.0 + r) + 1.0) + (100.0 / 0.5) * (1.0 + r).powi(2) / 2.0;
+        assert!((c.extended.b1_known - expected).abs() <= 1e-12 * expected);
+        assert!(c.extended.covers(Ingredient::DeadZone) && c.extended.admissible);
     }
 
     #[test]
