@@ -21,7 +21,12 @@ def test_k_t_max_defaults_to_the_largest_admissible_value():
     assert math.isinf(L.admissible_k_t("paper", case="S1"))
     assert L.LyLAThermEnv(case="S1", **FAST).k_t_max == 10.0
     # S4's gain condition bounds kT * ctheta.
-    assert L.LyLAThermEnv(case="S4", **FAST).k_t_max == pytest.approx(2.393e-4, rel=1e-3)
+    # (ke/2 - b2) / (1/2 gamma (2 ctheta r) (p+1) (theta_bar + r)), r = sqrt(11000): 2.336e-4; the
+    # paper's 2 theta_bar in place of theta_bar + r gave 2.393e-4.
+    r = math.sqrt(11000.0)
+    k_t_max = L.LyLAThermEnv(case="S4", **FAST).k_t_max
+    assert k_t_max == pytest.approx((50 - 2.5e-4) / (0.01 * r * 996 * (100 + r)), rel=1e-12)
+    assert k_t_max == pytest.approx(2.336e-4, rel=1e-3)
 
 
 def test_clip_maps_actions_into_the_admissible_set_and_says_so():
@@ -35,6 +40,17 @@ def test_clip_maps_actions_into_the_admissible_set_and_says_so():
     assert info["admissible"] and info["gain_margin"] > 0 and info["step_margin"] > 0
     cert = L.certify("paper", k_t=info["k_t"], law=law)
     assert cert["admissible"] and cert["step_margin"] == info["step_margin"]
+
+
+def test_info_names_the_level_and_the_shield_promises_only_the_necessary_part():
+    env = L.LyLAThermEnv(**FAST)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([1.0], np.float32))
+    assert info["admissible"] and L.certificate.LEVELS[int(info["certificate_level"])] == "necessary-only"
+    env = L.LyLAThermEnv(case="S4", shield="report", k_t_max=0.03, **FAST)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([1.0], np.float32))
+    assert not info["admissible"] and info["certificate_level"] == 0
 
 
 @pytest.mark.parametrize("shield", ["report", "off"])

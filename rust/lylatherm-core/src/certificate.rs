@@ -5,7 +5,9 @@
 //!
 //! For the law family `|dmu/dtheta| <= 2 ctheta r |e|` with `r = sqrt(theta_bar^2 + eps)`, so in
 //! eq. (bound on the partial of mu) `c2 = 2 ctheta r`, `c1 = c0' = 0`, and the theorem needs
-//! `b0 = min(ke/2 - gamma c2 (p+1) kT theta_bar, sigma/2) > b2`.
+//! `b0 = min(ke/2 - 1/2 gamma c2 (p+1) kT (theta_bar + r), sigma/2) > b2` (the paper writes
+//! `gamma c2 (p+1) kT theta_bar`, which takes `|theta~| <= 2 theta_bar`; the projection only keeps
+//! `|theta_hat| <= r`, so `|theta~| <= theta_bar + r`).
 //! The Euler error dynamics have the effective gain `g = ke + 1/2 (p+1) gamma kT c` (just `ke`
 //! without the Ito compensation term); the step is free of sign flips while `dt g < 1`.
 
@@ -17,7 +19,7 @@ use crate::robust::{AntiWindup, CertificateScope};
 /// The margins of one configuration and action. Positive margins hold.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Certificate {
-    /// `b0 = min(ke/2 - gamma c2 (p+1) kT theta_bar, sigma/2)`.
+    /// `b0 = min(ke/2 - 1/2 gamma c2 (p+1) kT (theta_bar + r), sigma/2)`.
     pub b0: f64,
     /// `b0 - b2` (gain condition holds when `> 0`).
     pub gain_margin: f64,
@@ -47,6 +49,143 @@ pub struct Certificate {
     /// (`docs/model.md`, section 8.4); the fields above follow it under
     /// `certificate_scope = "extended"`.
     pub extended: Extension,
+    /// The theorem's whole gain condition, with the network's Taylor remainder
+    /// (`docs/model.md`, section 3.2).
+    pub whole: WholeCondition,
+    /// Which level holds: the whole theorem, only its necessary part, or neither.
+    pub level: Level,
+}
+
+/// How much of the stability theorem holds for an action (`docs/model.md`, section 3.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    /// The necessary part fails: `b0 <= b2`, the step condition fails, or (under
+    /// `certificate_scope = "extended"`) an active ingredient is not covered.
+    Inadmissible,
+    /// `b0 > b2` and the step condition hold (the shield's admissible set), but the whole gain
+    /// condition with the Taylor remainder `rho` fails, or an active ingredient or switch is not
+    /// covered: the theorem does not apply, nothing is guaranteed.
+    NecessaryOnly,
+    /// The whole theorem holds: the gain condition with `rho` at the a-priori `|z(0)|`, every
+    /// active ingredient covered, no proof-breaking switch; UUB-p with the radius and probability
+    /// of [`WholeCondition`], under the named assumption `eps_bar`.
+    Certified,
+}
+
+impl Level {
+    /// Its name in reports: `"inadmissible"`, `"necessary-only"`, `"certified"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Level::Inadmissible => "inadmissible",
+            Level::NecessaryOnly => "necessary-only",
+            Level::Certified => "certified",
+        }
+    }
+
+    /// Its code in numeric reports: 0, 1, 2 in the order above.
+    pub fn code(self) -> i64 {
+        self as i64
+    }
+}
+
+/// The stability theorem's whole gain condition (paper, eq. gain condition):
+/// `b0 >= b2 + rho(sqrt(alpha2/alpha1 (|z(0)|^2 + b1/b2)))` with `rho(s) = rho0(s + x_d_bar) s`
+/// and `rho0(|x|) = a2 |x|^2 + a1 |x| + a0` the bound of the network's Taylor remainder
+/// ([`crate::network::NetworkShape::remainder_bound`]), and what it gives (`docs/model.md`,
+/// section 3.2). `b0` and `b1` are the extended certificate's (the nominal ones when no
+/// ingredient is active).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WholeCondition {
+    /// `[a0, a1, a2]` of `rho0`.
+    pub remainder: [f64; 3],
+    /// `eps_bar`, the assumed approximation bound (the configuration's `eps_bar`).
+    pub eps_bar: f64,
+    /// `b1 = eps_bar^2 / (2 ke) + b1_known`.
+    pub b1: f64,
+    /// `b0 - b2` with the `b0` this condition uses.
+    pub gap: f64,
+    /// `alpha1 = 1/2 min(1, 1/gamma)`.
+    pub alpha1: f64,
+    /// `alpha2` (the extended certificate's).
+    pub alpha2: f64,
+    /// The a-priori `|z(0)|`: `|e(0)| <= |x0| + x0_spread sqrt(n) + x_d_bar` and
+    /// `|theta~(0)| <= theta_bar + r` (the initial weights inside the ball).
+    pub initial_norm: f64,
+    /// `V(z(0))` at those bounds.
+    pub initial_energy: f64,
+    /// The gain condition's argument `s0 = sqrt(alpha2/alpha1 (|z(0)|^2 + b1/b2))`.
+    pub argument: f64,
+    /// `rho(s0)`.
+    pub remainder_term: f64,
+    /// `b0 - b2 - rho(s0)`: the whole condition holds when `>= 0` (and the set margin `> 0`);
+    /// the amount it fails by when negative.
+    pub margin: f64,
+    /// `b0 - b2 - rho(sqrt(alpha2/alpha1 b1/b2))`: the set `S` exists (is not empty) when `> 0`.
+    pub set_margin: f64,
+    /// The radius `rho^-1(b0 - b2)` of the domain `D` (`inf` when `rho = 0`; NaN when
+    /// `b0 <= b2`); `Omega`'s is this plus `x_d_bar`.
+    pub domain_radius: f64,
+    /// The smallest and largest `lambda` the theorem allows: `alpha2 b1 / b2` and
+    /// `alpha1 domain_radius^2`.
+    pub lambda_range: (f64, f64),
+    /// When the condition holds: the radius `sqrt(lambda / alpha1)` of the theorem's bound at
+    /// 95% if it gives one (as `t -> inf`), otherwise at `lambda = alpha1 domain_radius^2`
+    /// (NaN when it does not hold).
+    pub certified_radius: f64,
+    /// The probability `1 - theta(lambda, t -> inf)` that goes with `certified_radius`
+    /// (0.95, or lower at the largest `lambda`; clipped at 0; NaN when it does not hold).
+    pub certified_probability: f64,
+    /// What blocks the whole condition when it fails (`None` when it holds).
+    pub blocking_term: Option<&'static str>,
+    /// The value of the blocking part of `rho(s0)` (NaN when the block is not the remainder).
+    pub blocking_value: f64,
+    /// The whole condition holds (every part above; not the coverage of the ingredients).
+    pub holds: bool,
+}
+
+impl WholeCondition {
+    /// `rho(s) = rho0(s + x_d_bar) s` with `x_d_bar` `reference_bound`.
+    pub fn rho(remainder: [f64; 3], reference_bound: f64, s: f64) -> f64 {
+        if s == 0.0 {
+            return 0.0;
+        }
+        let x = s + reference_bound;
+        (remainder[2] * x * x + remainder[1] * x + remainder[0]) * s
+    }
+
+    /// `rho^-1(value)`: `inf` when `rho = 0`, by bisection otherwise (`rho` increases strictly).
+    fn rho_inverse(remainder: [f64; 3], reference_bound: f64, value: f64) -> f64 {
+        if remainder.iter().all(|a| *a == 0.0) {
+            return f64::INFINITY;
+        }
+        if remainder.iter().any(|a| !a.is_finite()) {
+            return 0.0;
+        }
+        let rho = |s: f64| Self::rho(remainder, reference_bound, s);
+        let mut high = 1.0;
+        while rho(high) < value && high < 1e300 {
+            high *= 2.0;
+        }
+        let mut low = 0.0;
+        for _ in 0..200 {
+            let mid = 0.5 * (low + high);
+            if rho(mid) < value {
+                low = mid;
+            } else {
+                high = mid;
+            }
+        }
+        low
+    }
+
+    /// The escape risk `theta` of the theorem (paper, eq. Escape risk) for a `lambda` in
+    /// [`WholeCondition::lambda_range`] at time `t`, with the rate `b2 / alpha2` of Lemma 1 in the
+    /// exponential (the paper prints `exp(-b1 t)`; the lemma for `LV <= -(b2/alpha2) V + b1` gives
+    /// `exp(-b2 t / alpha2)`, which its last term `alpha2 b1 / (lambda b2)` matches).
+    pub fn escape_risk(&self, b2: f64, lambda: f64, t: f64) -> f64 {
+        let escape = self.initial_energy / (self.alpha1 * self.domain_radius * self.domain_radius);
+        escape + self.initial_energy * (-b2 * t / self.alpha2).exp() / lambda + self.alpha2 * self.b1 / (lambda * b2)
+    }
 }
 
 /// A scenario ingredient or robust modification the extended certificate speaks about.
@@ -75,11 +214,20 @@ pub enum Ingredient {
     /// `anti_windup = "freeze"` or `"augmented-freeze"`: the cross term the frozen gradient
     /// leaves, bounded through the projection.
     Freeze,
+    /// `ito_compensation = false`: a switch of the law that removes a cancellation of the proof
+    /// (never covered).
+    NoItoCompensation,
+    /// `adaptation_gradient = false`: a switch that removes the gradient's cancellation (never
+    /// covered).
+    NoAdaptationGradient,
+    /// `projection = "radial-shrink"` with `post_step_clamp = false`: nothing keeps
+    /// `|theta| <= r` (never covered).
+    UnclampedProjection,
 }
 
 impl Ingredient {
     /// Every ingredient, in the order of the bit masks of [`Extension`].
-    pub const ALL: [Ingredient; 11] = [
+    pub const ALL: [Ingredient; 14] = [
         Ingredient::InitialConditions,
         Ingredient::SensorNoise,
         Ingredient::Saturation,
@@ -91,6 +239,9 @@ impl Ingredient {
         Ingredient::DeadZone,
         Ingredient::EModification,
         Ingredient::Freeze,
+        Ingredient::NoItoCompensation,
+        Ingredient::NoAdaptationGradient,
+        Ingredient::UnclampedProjection,
     ];
 
     /// Its name in reports.
@@ -107,6 +258,9 @@ impl Ingredient {
             Ingredient::DeadZone => "dead_zone",
             Ingredient::EModification => "e_modification",
             Ingredient::Freeze => "anti_windup_freeze",
+            Ingredient::NoItoCompensation => "ito_compensation_off",
+            Ingredient::NoAdaptationGradient => "adaptation_gradient_off",
+            Ingredient::UnclampedProjection => "projection_without_clamp",
         }
     }
 
@@ -140,6 +294,11 @@ impl Ingredient {
                 matches!(config.robust.anti_windup, AntiWindup::Freeze | AntiWindup::AugmentedFreeze)
                     && config.scenario.saturation.u_max.is_finite()
             }
+            Ingredient::NoItoCompensation => !config.law.ito_compensation,
+            Ingredient::NoAdaptationGradient => !config.law.adaptation_gradient,
+            Ingredient::UnclampedProjection => {
+                config.law.projection == crate::projection::ProjectionKind::RadialShrink && !config.law.post_step_clamp
+            }
         }
     }
 
@@ -151,6 +310,9 @@ impl Ingredient {
             {
                 Err("the deficit u_sat - u_cmd enters the error equation and is not cancelled; covered with anti_windup = \"augmented\" or \"augmented-freeze\"")
             }
+            Ingredient::Saturation if !config.certificate.deficit_bound.is_finite() => {
+                Err("the augmented error bounds (eps, theta~), but the theorem's domain for x needs |e| <= |eps| + sup |e_D|, and nothing bounds sup |e_D| <= sup |u_sat - u_cmd| / ke a priori; covered under the explicit hypothesis deficit_bound (an assumed sup |u_sat - u_cmd|)")
+            }
             Ingredient::PlantDrift => {
                 Err("the rate at which theta* moves with the parameter is not bounded by the configuration")
             }
@@ -160,6 +322,12 @@ impl Ingredient {
             Ingredient::Freeze if !frozen_cross_term(config).is_finite() => {
                 Err("the bound of the cross term e^T Phi' theta~ a frozen gradient leaves overflows")
             }
+            Ingredient::DeadZone if config.scenario.sensor.sensor_noise_std > 0.0 => {
+                Err("under sensor noise the zone |e~| < w is one of the measured error e~ = e + n, which does not bound the true |e| the argument needs inside the zone")
+            }
+            Ingredient::NoItoCompensation => Err("without -1/2 (p+1) gamma kT mu in the controller the Ito term 1/2 gamma (p+1) kT T of the weight noise is not cancelled in LV (the proof's cancellation), so the theorem's LV bound does not hold"),
+            Ingredient::NoAdaptationGradient => Err("without Phi'^T e in the update law the cross term e^T Phi' theta~ of LV is not cancelled (the proof's cancellation), and nothing bounds it"),
+            Ingredient::UnclampedProjection => Err("the radial shrink without the post-step clamp does not keep |theta| <= r = sqrt(theta_bar^2 + eps): the projection lemma, |theta~| <= theta_bar + r and the remainder bound rho0 need it"),
             _ => Ok(()),
         }
     }
@@ -172,7 +340,7 @@ impl Ingredient {
 /// theorem's `b1` is `b1_known + eps_bar^2 / (2 ke)` (or twice that term with a reserve).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Extension {
-    /// `min(ke/2 or ke/4 - gamma c2 (p+1) kT theta_bar, sigma/2 or sigma/4)`: a quarter where an
+    /// `min(ke/2 or ke/4 - 1/2 gamma c2 (p+1) kT (theta_bar + r), sigma/2 or sigma/4)`: a quarter where an
     /// ingredient's cross term takes the other quarter.
     pub b0: f64,
     /// `b0 - b2`.
@@ -191,7 +359,7 @@ pub struct Extension {
     /// The active ingredients it covers.
     pub covered: u32,
     /// Why each active ingredient it does not cover is not covered ([`Ingredient::ALL`] order).
-    pub reasons: [Option<&'static str>; 11],
+    pub reasons: [Option<&'static str>; 14],
     /// The extended gain condition and the step condition hold, and every active ingredient is
     /// covered.
     pub admissible: bool,
@@ -232,7 +400,7 @@ struct PreparedExtension {
     /// The active ingredients the certificate covers.
     covered: u32,
     /// Why each active ingredient it does not cover is not covered.
-    reasons: [Option<&'static str>; 11],
+    reasons: [Option<&'static str>; 14],
     /// The sum of `b1`'s terms before the sensor noise's (which depends on the action).
     constants_before_sensor: f64,
     /// Whether the sensor noise's term enters `b1`.
@@ -254,7 +422,7 @@ impl PreparedExtension {
         let n = config.dimension() as f64;
         let (k_e, gamma, sigma, theta_bar) = (config.law.k_e, config.law.gamma, config.law.sigma, config.law.theta_bar);
         let (mut active, mut covered) = (0u32, 0u32);
-        let mut reasons = [None; 11];
+        let mut reasons = [None; 14];
         for (i, ingredient) in Ingredient::ALL.into_iter().enumerate() {
             if ingredient.is_active(config) {
                 active |= ingredient.bit();
@@ -308,6 +476,9 @@ impl PreparedExtension {
             let w = 2.0 * std::f64::consts::PI * config.scenario.disturbance.disturbance_noise_bandwidth;
             alpha2 = alpha2.max(2.0 / (k_e * w));
         }
+        if on(Ingredient::DeadZone) && covered & Ingredient::DeadZone.bit() != 0 {
+            constants += dead_zone_constant(config, alpha2);
+        }
         Self {
             n,
             active,
@@ -321,6 +492,21 @@ impl PreparedExtension {
             alpha2,
         }
     }
+}
+
+/// The constant a dead zone of width `w` adds to `b1` (`docs/model.md`, section 8.2): inside the
+/// zone the weights stand still, so the gradient no longer cancels `e^T Phi' theta~` and the
+/// leakage's `-sigma |theta~|^2` is gone. With `|e| < w`, `|Phi'| <= L` over `|x| <= state_bound`
+/// and the ball, and `|theta~| <= theta_bar + r`: `w (L (theta_bar + r) + eps_bar)`, and
+/// `(b2/alpha2) (theta_bar + r)^2 / (2 gamma)` to keep `LV <= -(b2/alpha2) V + b1` without the
+/// leakage (10.5 at the defaults).
+pub fn dead_zone_constant(config: &Config, alpha2: f64) -> f64 {
+    let radius = config.weight_radius();
+    let span = config.law.theta_bar + radius;
+    let jacobian = config.network_shape().weight_jacobian_bound(radius, config.numerics.state_bound);
+    let rate = config.certificate.certificate_rate / alpha2;
+    config.robust.dead_zone * (jacobian * span + config.certificate.eps_bar)
+        + rate * span * span / (2.0 * config.law.gamma)
 }
 
 /// The coefficient `a` of the cross term a frozen gradient leaves in `LV` while saturated
@@ -357,6 +543,10 @@ pub struct Certifier {
     approximation_limit: f64,
     /// The extension's configuration part.
     extension: PreparedExtension,
+    /// `[a0, a1, a2]` of the network's remainder bound `rho0`.
+    remainder: [f64; 3],
+    /// The a-priori `|e(0)|^2` and `|theta~(0)|^2` ([`WholeCondition::initial_norm`]).
+    initial_squares: (f64, f64),
 }
 
 impl Certifier {
@@ -374,6 +564,14 @@ impl Certifier {
             drift_bound: drift_bound(config, x_bound),
             approximation_limit: approximation_limit(config),
             extension: PreparedExtension::of(config, reference_bound),
+            remainder: config.network_shape().remainder_bound(radius),
+            initial_squares: {
+                let n = config.dimension() as f64;
+                let x0 = config.x0.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let e0 = x0 + config.scenario.initial.x0_spread * n.sqrt() + reference_bound;
+                let theta0 = config.law.theta_bar + radius;
+                (e0 * e0, theta0 * theta0)
+            },
         }
     }
 
@@ -410,22 +608,30 @@ impl Certifier {
         self.certify(&Action { k_t: 0.0, law: *law }).k_t_max
     }
 
+    /// The coefficient of `kT` in the gain condition's `b0`: `1/2 gamma c2 (p+1) (theta_bar + r)`
+    /// with `c2 = 2 ctheta r`, from the term `1/2 gamma c2 (p+1) kT |theta~| |e|^2` of `LV` and
+    /// `|theta~| <= |theta*| + |theta_hat| <= theta_bar + r` (the projection keeps `|theta_hat| <= r`,
+    /// not `theta_bar`).
+    pub fn gain_coefficient(&self, law: &crate::law::TemperatureLaw) -> f64 {
+        let c2 = 2.0 * law.ctheta * self.radius;
+        0.5 * self.config.law.gamma * c2 * self.p1 * (self.config.law.theta_bar + self.radius)
+    }
+
     /// The certificate for `action`.
     pub fn certify(&self, action: &Action) -> Certificate {
         let config = &self.config;
         let p1 = self.p1;
         let law = &action.law;
-        let c2 = 2.0 * law.ctheta * self.radius;
-        let gain_term = config.law.k_e / 2.0 - config.law.gamma * c2 * p1 * action.k_t * config.law.theta_bar;
+        let coefficient = self.gain_coefficient(law);
+        let gain_term = config.law.k_e / 2.0 - coefficient * action.k_t;
         let b0 = gain_term.min(config.law.sigma / 2.0);
         let gain_margin = b0 - config.certificate.certificate_rate;
         let k_t_max_gain = if config.law.sigma / 2.0 <= config.certificate.certificate_rate
             || config.law.k_e / 2.0 <= config.certificate.certificate_rate
         {
             -1.0
-        } else if c2 > 0.0 {
-            (config.law.k_e / 2.0 - config.certificate.certificate_rate)
-                / (config.law.gamma * c2 * p1 * config.law.theta_bar)
+        } else if coefficient > 0.0 {
+            (config.law.k_e / 2.0 - config.certificate.certificate_rate) / coefficient
         } else {
             f64::INFINITY
         };
@@ -447,6 +653,22 @@ impl Certifier {
             }
         };
         let k_t_max = k_t_max_gain.min(k_t_max_step);
+        let whole = self.whole_condition(&extended);
+        let level = if !admissible {
+            Level::Inadmissible
+        } else if whole.holds && extended.covers_all() {
+            Level::Certified
+        } else {
+            Level::NecessaryOnly
+        };
+        let whole = if level == Level::NecessaryOnly && whole.holds {
+            WholeCondition {
+                blocking_term: Some("an active ingredient or switch the certificate does not cover (not_covered)"),
+                ..whole
+            }
+        } else {
+            whole
+        };
         Certificate {
             b0,
             gain_margin,
@@ -460,14 +682,95 @@ impl Certifier {
             approximation_limit: self.approximation_limit,
             admissible,
             extended,
+            whole,
+            level,
         }
+    }
+
+    /// The whole gain condition (`docs/model.md`, section 3.2) with the extended certificate's
+    /// `b0` and `b1` (the nominal ones when no ingredient is active).
+    fn whole_condition(&self, extended: &Extension) -> WholeCondition {
+        let config = &self.config;
+        let (gamma, k_e, b2) = (config.law.gamma, config.law.k_e, config.certificate.certificate_rate);
+        let eps_bar = config.certificate.eps_bar;
+        let b1 = eps_bar * eps_bar / (2.0 * k_e) + extended.b1_known;
+        let alpha1 = 0.5 * (1.0f64).min(1.0 / gamma);
+        let alpha2 = extended.alpha2;
+        let (e0_sq, theta0_sq) = self.initial_squares;
+        let initial_energy = 0.5 * e0_sq + 0.5 * theta0_sq / gamma;
+        let gap = extended.gain_margin;
+        // Under the augmented error the theorem bounds eps = e - e_D: |x| <= |eps| + |e_D| + x_d_bar,
+        // with |e_D| <= deficit_bound / ke under the hypothesis (section 8.1).
+        let deficit = if extended.covers(Ingredient::Saturation) && config.modifications().augmented() {
+            config.certificate.deficit_bound / k_e
+        } else {
+            0.0
+        };
+        let (a, xd) = (self.remainder, self.reference_bound + deficit);
+        let argument = (alpha2 / alpha1 * (e0_sq + theta0_sq + b1 / b2)).sqrt();
+        let remainder_term = WholeCondition::rho(a, xd, argument);
+        let margin = gap - remainder_term;
+        let set_margin = gap - WholeCondition::rho(a, xd, (alpha2 / alpha1 * b1 / b2).sqrt());
+        let holds = gap > 0.0 && margin >= 0.0 && set_margin > 0.0;
+        let domain_radius = if gap > 0.0 { WholeCondition::rho_inverse(a, xd, gap) } else { f64::NAN };
+        let lambda_range = (alpha2 * b1 / b2, alpha1 * domain_radius * domain_radius);
+        let mut whole = WholeCondition {
+            remainder: a,
+            eps_bar,
+            b1,
+            gap,
+            alpha1,
+            alpha2,
+            initial_norm: (e0_sq + theta0_sq).sqrt(),
+            initial_energy,
+            argument,
+            remainder_term,
+            margin,
+            set_margin,
+            domain_radius,
+            lambda_range,
+            certified_radius: f64::NAN,
+            certified_probability: f64::NAN,
+            blocking_term: None,
+            blocking_value: f64::NAN,
+            holds,
+        };
+        if holds {
+            // A 95% radius when the theorem gives one, otherwise the largest lambda's.
+            let escape = initial_energy / (alpha1 * domain_radius * domain_radius);
+            let lambda_95 = alpha2 * b1 / (b2 * (0.05 - escape));
+            let (lambda, probability) = if escape < 0.05 && lambda_95 <= lambda_range.1 {
+                (lambda_95, 0.95)
+            } else {
+                let lambda = lambda_range.1;
+                (lambda, (1.0 - whole.escape_risk(b2, lambda, f64::INFINITY)).max(0.0))
+            };
+            whole.certified_radius = (lambda / alpha1).sqrt();
+            whole.certified_probability = probability;
+        } else if gap <= 0.0 {
+            whole.blocking_term = Some("b0 - b2 itself (with the ingredients' reserved margins) is not positive");
+        } else {
+            let x = argument + xd;
+            let parts = [
+                ("the remainder's a0 s", a[0] * argument),
+                ("the remainder's a1 (s + x_d_bar) s", a[1] * x * argument),
+                ("the remainder's a2 (s + x_d_bar)^2 s", a[2] * x * x * argument),
+            ];
+            let (name, value) =
+                parts
+                    .into_iter()
+                    .fold(parts[0], |best, part| if part.1 > best.1 || best.1.is_nan() { part } else { best });
+            whole.blocking_term = Some(name);
+            whole.blocking_value = value;
+        }
+        whole
     }
 
     /// The extended certificate for `action` (`docs/model.md`, section 8.4), with `c` at its
     /// a-priori bound `c_bound` and the nominal step margin `step_margin`.
     fn extend(&self, action: &Action, c_bound: f64, step_margin: f64) -> Extension {
         let (config, prepared) = (&self.config, &self.extension);
-        let (gamma, theta_bar, b2) = (config.law.gamma, config.law.theta_bar, config.certificate.certificate_rate);
+        let (gamma, b2) = (config.law.gamma, config.certificate.certificate_rate);
         let mut constants = prepared.constants_before_sensor;
         if prepared.sensor_noise {
             let g = self.effective_gain(action, c_bound);
@@ -478,32 +781,49 @@ impl Certifier {
                 * config.scenario.sensor.sensor_noise_std
                 * config.scenario.sensor.sensor_noise_std
                 * config.numerics.dt;
+            // The law's T is taken at the measured error e + n, so the weight noise's Ito term
+            // averages 1/2 gamma (p+1) kT c (|e|^2 + n s^2); the compensation cancels only the
+            // c |e|^2 part. With c at its a-priori bound.
+            let s = config.scenario.sensor.sensor_noise_std;
+            constants += 0.5 * gamma * self.p1 * action.k_t * c_bound * prepared.n * s * s;
         }
         for term in prepared.constants_after_sensor.into_iter().flatten() {
             constants += term;
         }
         let (e_share, sigma_share) = (prepared.e_share, prepared.sigma_share);
-        let c2 = 2.0 * action.law.ctheta * self.radius;
-        let b0 = (e_share - gamma * c2 * self.p1 * action.k_t * theta_bar).min(sigma_share);
+        let coefficient = self.gain_coefficient(&action.law);
+        let b0 = (e_share - coefficient * action.k_t).min(sigma_share);
         let gain_margin = b0 - b2;
         let k_t_max_gain = if sigma_share <= b2 || e_share <= b2 {
             -1.0
-        } else if c2 > 0.0 {
-            (e_share - b2) / (gamma * c2 * self.p1 * theta_bar)
+        } else if coefficient > 0.0 {
+            (e_share - b2) / coefficient
         } else {
             f64::INFINITY
         };
+        let ultimate_error_bound = (2.0 * prepared.alpha2 * constants / b2).sqrt();
+        let (mut covered, mut reasons) = (prepared.covered, prepared.reasons);
+        for ingredient in [Ingredient::Freeze, Ingredient::DeadZone] {
+            if covered & ingredient.bit() != 0
+                && ultimate_error_bound + self.reference_bound > config.numerics.state_bound
+            {
+                covered &= !ingredient.bit();
+                reasons[ingredient as usize] = Some(
+                    "its cross term e^T Phi' theta~ is bounded with L over |x| <= state_bound, but the bound it leads to, sqrt(2 alpha2 b1_known / b2) + x_d_bar, lies beyond state_bound: the argument is not consistent and nothing is certified",
+                );
+            }
+        }
         Extension {
             b0,
             gain_margin,
             k_t_max_gain,
             b1_known: constants,
-            ultimate_error_bound: (2.0 * prepared.alpha2 * constants / b2).sqrt(),
+            ultimate_error_bound,
             alpha2: prepared.alpha2,
             active: prepared.active,
-            covered: prepared.covered,
-            reasons: prepared.reasons,
-            admissible: gain_margin > 0.0 && step_margin > 0.0 && prepared.active == prepared.covered,
+            covered,
+            reasons,
+            admissible: gain_margin > 0.0 && step_margin > 0.0 && prepared.active == covered,
         }
     }
 }
@@ -574,8 +894,9 @@ mod tests {
         let config = Config::paper();
         let s4 = certify(&config, &Case::S4.action(0.03));
         assert!(s4.gain_margin < 0.0);
-        // ke/2 - 2 * 0.01 * r * 996 * 0.03 * 100 with r = sqrt(11000)
-        let expected = 50.0 - 2.0 * 0.01 * 11000f64.sqrt() * 996.0 * 0.03 * 100.0;
+        // ke/2 - 1/2 * (2 * 0.01 * r) * 996 * 0.03 * (100 + r) with r = sqrt(11000)
+        let r = 11000f64.sqrt();
+        let expected = 50.0 - 0.5 * 2.0 * 0.01 * r * 996.0 * 0.03 * (100.0 + r);
         assert!((s4.b0 - expected).abs() < 1e-9);
         let s2 = certify(&config, &Case::S2.action(0.03));
         assert!(s2.gain_margin > 0.0 && s2.k_t_max_gain.is_infinite());
@@ -583,6 +904,20 @@ mod tests {
         // At kT_max_step the a-priori step margin is exactly zero.
         let edge = certify(&config, &Action { k_t: s2.k_t_max_step, ..Case::S2.action(0.03) });
         assert!(edge.step_margin.abs() < 1e-12);
+    }
+
+    /// `|theta~| <= theta_bar + r`, not `2 theta_bar`: S4's largest admissible `kT` is 2.336e-4,
+    /// 2.4% below the 2.393e-4 that `2 theta_bar` gave.
+    #[test]
+    fn s4s_largest_k_t_takes_theta_bar_plus_r() {
+        let config = Config::paper();
+        let k = certify(&config, &Case::S4.action(0.03)).k_t_max_gain;
+        let r = 11000f64.sqrt();
+        // (ke/2 - b2) / (1/2 gamma (2 ctheta r) (p+1) (theta_bar + r))
+        assert!((k - (50.0 - 2.5e-4) / (0.01 * r * 996.0 * (100.0 + r))).abs() < 1e-15);
+        assert!((k - 2.336e-4).abs() < 1e-7, "{k}");
+        let old = (50.0 - 2.5e-4) / (2.0 * 0.01 * r * 996.0 * 100.0);
+        assert!((old - 2.393e-4).abs() < 1e-7 && k < old);
     }
 
     #[test]
@@ -621,14 +956,18 @@ mod tests {
         assert!((b1(&events) - 5.0 - (30.0 * n.sqrt()).powi(2) / 100.0).abs() < 1e-9);
         let c = certify(&events, &Case::S4.action(1e-5));
         assert!(
-            (c.extended.b0 - (25.0 - 2.0 * 0.01 * 11000f64.sqrt() * 996.0 * 1e-5 * 100.0).min(0.0005)).abs() < 1e-12
+            (c.extended.b0 - (25.0 - 0.01 * 11000f64.sqrt() * 996.0 * 1e-5 * (100.0 + 11000f64.sqrt())).min(0.0005))
+                .abs()
+                < 1e-12
         );
         // Sensor noise: 1/2 n g^2 s^2 dt with g at the a-priori c.
         let mut noisy = base.clone();
         noisy.scenario.sensor.sensor_noise_std = 0.01;
         let cert = certify(&noisy, &Case::S2.action(0.03));
         let g = effective_gain(&noisy, &Case::S2.action(0.03), cert.law_coefficient_bound);
-        assert!((b1(&noisy) - 5.0 - 0.5 * n * g * g * 1e-4 * 1e-4).abs() < 1e-12);
+        // ... and the law's T at the measured error: 1/2 gamma (p+1) kT c n s^2 with c = 9.
+        let ito = 0.5 * 996.0 * 0.03 * 9.0 * n * 1e-4;
+        assert!((b1(&noisy) - 5.0 - 0.5 * n * g * g * 1e-4 * 1e-4 - ito).abs() < 1e-12);
         assert!(cert.extended.covers(Ingredient::SensorNoise) && cert.extended.covers_all());
         // Jumps of theta*: b = 2 lambda theta_bar / gamma, b1 += 2 lambda theta_bar^2/gamma + b^2/sigma.
         let mut jumps = base.clone();
@@ -641,12 +980,23 @@ mod tests {
         saturated.scenario.saturation.u_max = 100.0;
         let ext = certify(&saturated, &Case::S2.action(0.03)).extended;
         assert!(!ext.covers_all() && !ext.admissible);
-        let augmented = {
+        let mut augmented = {
             let mut changed = saturated;
             changed.robust.anti_windup = AntiWindup::Augmented;
             changed
         };
-        assert!(certify(&augmented, &Case::S2.action(0.03)).extended.admissible);
+        // ... and there only under the hypothesis deficit_bound on sup |u_sat - u_cmd|.
+        let ext = certify(&augmented, &Case::S2.action(0.03)).extended;
+        assert!(!ext.covers(Ingredient::Saturation) && !ext.admissible);
+        assert!(ext.uncovered().next().unwrap().1.contains("deficit_bound"));
+        augmented.certificate.deficit_bound = 300.0;
+        let c = certify(&augmented, &Case::S2.action(0.03));
+        assert!(c.extended.admissible && c.extended.covers(Ingredient::Saturation));
+        // |e_D| <= deficit_bound / ke joins x_d_bar in the theorem's domain: rho0(s + x_d_bar + 3) s.
+        let [a0, a1, a2] = c.whole.remainder;
+        let x = c.whole.argument + c.reference_bound + 3.0;
+        let rho = (a2 * x * x + a1 * x + a0) * c.whole.argument;
+        assert!((c.whole.remainder_term - rho).abs() <= 1e-12 * rho);
     }
 
     #[test]
@@ -668,7 +1018,202 @@ mod tests {
         let extended = admissible_k_t(&config, &Case::S4.action(0.0).law);
         // ke/4 instead of ke/2 in the gain condition: about half the kT.
         assert!(extended < nominal && extended > 0.0);
-        assert!((extended - (25.0 - 2.5e-4) / (2.0 * 0.01 * 11000f64.sqrt() * 996.0 * 100.0)).abs() < 1e-12);
+        let r = 11000f64.sqrt();
+        assert!((extended - (25.0 - 2.5e-4) / (0.01 * r * 996.0 * (100.0 + r))).abs() < 1e-12);
+    }
+
+    /// The whole gain condition by hand, from the remainder's coefficients and the theorem's
+    /// formulas (`docs/model.md`, section 3.2).
+    fn whole_margin_by_hand(config: &Config, c: &Certificate) -> f64 {
+        let [a0, a1, a2] = config.network_shape().remainder_bound(config.weight_radius());
+        let n = config.dimension() as f64;
+        let x0 = config.x0.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let e0 = x0 + config.scenario.initial.x0_spread * n.sqrt() + c.reference_bound;
+        let theta0 = config.law.theta_bar + config.weight_radius();
+        let (gamma, b2) = (config.law.gamma, config.certificate.certificate_rate);
+        let ratio = (1.0f64).max(1.0 / gamma) / (1.0f64).min(1.0 / gamma);
+        let b1 = config.certificate.eps_bar.powi(2) / (2.0 * config.law.k_e) + c.extended.b1_known;
+        let s = (ratio * (e0 * e0 + theta0 * theta0 + b1 / b2)).sqrt();
+        let x = s + c.reference_bound;
+        c.extended.gain_margin - (a2 * x * x + a1 * x + a0) * s
+    }
+
+    #[test]
+    fn the_paper_preset_is_necessary_only_blocked_by_the_remainder() {
+        let config = Config::paper();
+        for (action, level) in [
+            (Case::S2.action(0.03), Level::NecessaryOnly),
+            (Case::S1.action(0.0), Level::NecessaryOnly),
+            (Case::S4.action(0.03), Level::Inadmissible),
+        ] {
+            let c = certify(&config, &action);
+            assert_eq!(c.level, level, "{action:?}");
+            assert!(!c.whole.holds && c.whole.margin < 0.0 && c.whole.set_margin < 0.0);
+        }
+        let c = certify(&config, &Case::S2.action(0.03));
+        assert!(c.admissible);
+        let expected = whole_margin_by_hand(&config, &c);
+        assert!((c.whole.margin - expected).abs() <= 1e-12 * expected.abs(), "{} against {expected}", c.whole.margin);
+        // About 1e41 against b0 - b2 = 2.5e-4: the remainder's quadratic term blocks it.
+        assert!(c.whole.margin < -1e40, "{}", c.whole.margin);
+        assert_eq!(c.whole.blocking_term, Some("the remainder's a2 (s + x_d_bar)^2 s"));
+        // b1 = sigma theta_bar^2 / 2 = 5 with eps_bar = 0, the domain D is tiny.
+        assert!((c.whole.b1 - 5.0).abs() < 1e-12);
+        assert!(c.whole.domain_radius > 0.0 && c.whole.domain_radius < 1e-30);
+        assert!(c.whole.certified_radius.is_nan());
+    }
+
+    /// A small network in a small weight ball with large gains: the whole theorem holds.
+    fn certified_configuration() -> Config {
+        let mut config = Config::paper();
+        (config.network.hidden_layers, config.network.width, config.law.theta_bar) = (1, 2, 1.0);
+        (config.law.k_e, config.law.sigma, config.certificate.certificate_rate) = (2000.0, 2000.0, 100.0);
+        config
+    }
+
+    #[test]
+    fn a_small_network_in_a_small_ball_is_certified() {
+        let config = certified_configuration();
+        let c = certify(&config, &Case::S2.action(0.03));
+        assert_eq!(c.level, Level::Certified);
+        let expected = whole_margin_by_hand(&config, &c);
+        assert!(c.whole.margin > 0.0 && (c.whole.margin - expected).abs() <= 1e-9 * expected.abs());
+        assert!(c.whole.set_margin > c.whole.margin && c.whole.blocking_term.is_none());
+        // rho(domain_radius) = b0 - b2, and the radius at 95% inside it.
+        let rho = WholeCondition::rho(c.whole.remainder, c.reference_bound, c.whole.domain_radius);
+        assert!((rho - c.whole.gap).abs() <= 1e-9 * c.whole.gap);
+        assert!(c.whole.certified_probability > 0.0 && c.whole.certified_probability <= 0.95);
+        assert!(c.whole.certified_radius <= c.whole.domain_radius * (1.0 + 1e-12));
+        let lambda = c.whole.alpha1 * c.whole.certified_radius.powi(2);
+        let risk = c.whole.escape_risk(100.0, lambda, f64::INFINITY);
+        assert!((1.0 - risk - c.whole.certified_probability).abs() < 1e-9);
+        // A large assumed eps_bar blocks it: b1 grows by eps_bar^2 / (2 ke).
+        let mut rough = config.clone();
+        rough.certificate.eps_bar = 1e4;
+        let c = certify(&rough, &Case::S2.action(0.03));
+        assert_eq!(c.level, Level::NecessaryOnly);
+        assert!((c.whole.b1 - 1e8 / 4000.0 - c.extended.b1_known).abs() < 1e-6);
+        assert!((c.whole.margin - whole_margin_by_hand(&rough, &c)).abs() <= 1e-9 * c.whole.margin.abs());
+    }
+
+    /// The switches that break the proof are active and never covered, each with its reason;
+    /// under the nominal scope the shield's set is unchanged (the published-code preset keeps its
+    /// margins) but nothing is certified.
+    #[test]
+    fn the_proof_breaking_switches_are_not_covered() {
+        let paper = Config::paper();
+        let base = certify(&paper, &Case::S2.action(0.03));
+        for (ingredient, change) in [
+            (Ingredient::NoItoCompensation, (|c: &mut Config| c.law.ito_compensation = false) as fn(&mut Config)),
+            (Ingredient::NoAdaptationGradient, |c: &mut Config| c.law.adaptation_gradient = false),
+            (Ingredient::UnclampedProjection, |c: &mut Config| {
+                (c.law.projection, c.law.post_step_clamp) = (crate::projection::ProjectionKind::RadialShrink, false)
+            }),
+        ] {
+            let mut config = paper.clone();
+            change(&mut config);
+            let c = certify(&config, &Case::S2.action(0.03));
+            assert_eq!(c.extended.active, ingredient.bit(), "{ingredient:?}");
+            assert!(!c.extended.covers_all() && !c.extended.admissible);
+            let (named, reason) = c.extended.uncovered().next().unwrap();
+            assert_eq!(named, ingredient);
+            assert!(!reason.is_empty());
+            assert_eq!(c.level, Level::NecessaryOnly);
+            if ingredient != Ingredient::NoItoCompensation {
+                // The nominal margins do not move (the Ito switch changes the step's gain).
+                assert_eq!(
+                    (c.b0, c.gain_margin, c.step_margin, c.admissible),
+                    (base.b0, base.gain_margin, base.step_margin, base.admissible)
+                );
+            }
+            config.certificate.certificate_scope = CertificateScope::Extended;
+            let c = certify(&config, &Case::S2.action(0.03));
+            assert!(!c.admissible && c.level == Level::Inadmissible);
+        }
+        // The clamp alone keeps |theta| <= r: the radial shrink with it is covered.
+        let mut clamped = paper.clone();
+        clamped.law.projection = crate::projection::ProjectionKind::RadialShrink;
+        assert_eq!(certify(&clamped, &Case::S2.action(0.03)).extended.active, 0);
+        // The published code has all three.
+        let published = certify(&Config::published_code(), &Case::S2.action(0.03));
+        let names: Vec<_> = published.extended.uncovered().map(|(i, _)| i.name()).collect();
+        assert_eq!(names, ["ito_compensation_off", "adaptation_gradient_off", "projection_without_clamp"]);
+        // A small network that the whole condition certifies loses it with any one switch.
+        let mut small = certified_configuration();
+        assert_eq!(certify(&small, &Case::S2.action(0.03)).level, Level::Certified);
+        small.law.adaptation_gradient = false;
+        let c = certify(&small, &Case::S2.action(0.03));
+        assert!(c.whole.holds && c.level == Level::NecessaryOnly);
+        assert_eq!(
+            c.whole.blocking_term,
+            Some("an active ingredient or switch the certificate does not cover (not_covered)")
+        );
+    }
+
+    /// LyLATherm-Noisy-v0 at the top of its range: the noise's Ito term at the measured error,
+    /// 1/2 gamma (p+1) kT c n s^2 = 4.95, outweighs the -g n term's 1/2 n g^2 s^2 dt = 2.50, and
+    /// the computable ultimate bound of |e| is 223, not 173.
+    #[test]
+    fn sensor_noise_adds_the_weight_noises_ito_term_at_the_measured_error() {
+        let mut config = Config::paper();
+        (config.scenario.sensor.sensor_noise_std, config.scenario.initial.x0_spread) = (0.01, 0.5);
+        config.scenario.initial.weight_scale_range = (0.5, 1.5);
+        let k_t = 2.209;
+        let c = certify(&config, &Case::S2.action(k_t));
+        let g = 100.0 + 0.5 * 996.0 * k_t * 9.0;
+        let ito = 0.5 * 996.0 * k_t * 9.0 * 5.0 * 1e-4;
+        let gain = 0.5 * 5.0 * g * g * 1e-4 * 1e-4;
+        assert!((ito - 4.95).abs() < 0.01 && (gain - 2.50).abs() < 0.01);
+        assert!((c.extended.b1_known - 5.0 - ito - gain).abs() < 1e-9);
+        assert!((c.extended.ultimate_error_bound - 223.0).abs() < 1.0, "{}", c.extended.ultimate_error_bound);
+    }
+
+    /// Under "augmented-freeze" the cross term's L assumes |x| <= state_bound, but the bound it
+    /// gives is about 1e25: not covered.
+    #[test]
+    fn augmented_freeze_is_not_covered_where_its_bound_leaves_the_state_bound() {
+        let mut config = Config::paper();
+        config.scenario.saturation.u_max = 100.0;
+        (config.robust.anti_windup, config.certificate.deficit_bound) = (AntiWindup::AugmentedFreeze, 300.0);
+        let ext = certify(&config, &Case::S2.action(0.03)).extended;
+        assert!(ext.ultimate_error_bound > 1e24);
+        assert!(ext.covers(Ingredient::Saturation) && !ext.covers(Ingredient::Freeze) && !ext.admissible);
+        let (named, reason) = ext.uncovered().next().unwrap();
+        assert!(named == Ingredient::Freeze && reason.contains("state_bound"));
+        // A small network in a small ball keeps the bound inside |x| <= 1000: covered.
+        let mut small = certified_configuration();
+        small.scenario.saturation.u_max = 100.0;
+        (small.robust.anti_windup, small.certificate.deficit_bound) = (AntiWindup::AugmentedFreeze, 300.0);
+        let ext = certify(&small, &Case::S2.action(0.03)).extended;
+        assert!(ext.ultimate_error_bound < 1000.0 && ext.covers(Ingredient::Freeze), "{}", ext.ultimate_error_bound);
+    }
+
+    /// The dead zone's constant w (L (theta_bar + r) + eps_bar) + (b2/alpha2) (theta_bar + r)^2 /
+    /// (2 gamma); not covered under sensor noise, nor where the bound leaves the state bound.
+    #[test]
+    fn the_dead_zone_adds_its_constant_and_is_covered_only_where_the_argument_holds() {
+        let mut paper = Config::paper();
+        paper.robust.dead_zone = 0.01;
+        let c = certify(&paper, &Case::S2.action(0.03));
+        let r = 11000f64.sqrt();
+        let l = paper.network_shape().weight_jacobian_bound(r, 1000.0);
+        let rate_term = (2.5e-4 / 0.5) * (100.0 + r).powi(2) / 2.0;
+        assert!((rate_term - 10.5).abs() < 0.05);
+        let expected = 5.0 + 0.01 * l * (100.0 + r) + rate_term;
+        assert!((c.extended.b1_known - expected).abs() <= 1e-12 * expected);
+        assert!(!c.extended.covers(Ingredient::DeadZone));
+        let mut noisy = paper.clone();
+        noisy.scenario.sensor.sensor_noise_std = 0.01;
+        let (named, reason) = certify(&noisy, &Case::S2.action(0.03)).extended.uncovered().next().unwrap();
+        assert!(named == Ingredient::DeadZone && reason.contains("sensor noise"));
+        let mut small = certified_configuration();
+        (small.robust.dead_zone, small.certificate.eps_bar) = (0.01, 1.0);
+        let c = certify(&small, &Case::S2.action(0.03));
+        let r = small.weight_radius();
+        let l = small.network_shape().weight_jacobian_bound(r, 1000.0);
+        let expected = 1000.0 + 0.01 * (l * (1.0 + r) + 1.0) + (100.0 / 0.5) * (1.0 + r).powi(2) / 2.0;
+        assert!((c.extended.b1_known - expected).abs() <= 1e-12 * expected);
+        assert!(c.extended.covers(Ingredient::DeadZone) && c.extended.admissible);
     }
 
     #[test]
