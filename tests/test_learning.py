@@ -646,6 +646,60 @@ def test_train_seeds_extends_finished_runs_to_a_larger_budget(tmp_path):
     assert meta["status"] == "finished" and meta["total_timesteps"] == 64 and meta["resumed_from"] == 32
 
 
+def _counts(statistics):
+    with np.load(statistics) as data:
+        return float(data["obs_count"]), float(data["ret_count"])
+
+
+def test_a_finished_run_without_checkpoints_is_extended_from_its_final_model(tmp_path, capsys):
+    # A committed run (runs/) keeps model.zip and vecnormalize.npz but not its checkpoints: a
+    # larger budget continues the final model (88176ee-a85372d started the run over instead).
+    import shutil
+
+    from lylatherm_env.cli import main
+    from lylatherm_env.learning.training import RunFolderError, read_meta, train, train_seeds
+
+    settings = dict(algo="ppo", total_timesteps=64, num_envs=2, env_kwargs={"t_f": 0.2, "control_interval": 0.05},
+                    hyperparameters={"n_steps": 16, "batch_size": 32}, checkpoint_every=32, progress=False)
+    (run,) = train_seeds(tmp_path / "ppo", [0], settings)
+    shutil.rmtree(run / "checkpoints")
+    before, counts = (run / "monitor.csv").read_bytes(), _counts(run / "vecnormalize.npz")
+    assert read_meta(run)["total_timesteps"] == 64 and counts[0] == pytest.approx(66, abs=1e-3)  # 2 resets + 64
+    capsys.readouterr()
+    train_seeds(tmp_path / "ppo", [0], {**settings, "total_timesteps": 128}, dry_run=True)
+    assert "would resume at 64 of 128 steps" in capsys.readouterr().err
+    train_seeds(tmp_path / "ppo", [0], {**settings, "total_timesteps": 128})
+    meta = read_meta(run)
+    assert meta["status"] == "finished" and meta["resumed_from"] == 64 and meta["total_timesteps"] == 128
+    # The statistics continue the final ones (one reset of the 2 envs and 64 steps more; a run
+    # started over would count 130), and the monitor keeps the first run's episodes byte for byte.
+    assert _counts(run / "vecnormalize.npz") == pytest.approx((counts[0] + 66, counts[1] + 64), abs=1e-9)
+    after = (run / "monitor.csv").read_bytes()
+    assert after.startswith(before) and len(after) > len(before)
+    # SAC continues too, without the replay buffer a finished run does not keep, and says so.
+    sac = tmp_path / "sac"
+    train(sac, algo="sac", total_timesteps=64, num_envs=2, checkpoint_every=1000, progress=False,
+          env_kwargs={"t_f": 0.3, "control_interval": 0.05})
+    assert not (sac / "checkpoints").exists()
+    capsys.readouterr()
+    assert main(["train", "--resume", str(sac), "--timesteps", "96", "--no-progress"]) == 0
+    assert "final model.zip, which has no replay buffer beside it" in capsys.readouterr().err
+    assert read_meta(sac)["resumed_from"] == 64 and read_meta(sac)["total_timesteps"] == 96
+    # Without its statistics there is nothing correct to continue from: refused, naming the
+    # folder and the file, and nothing is changed.
+    (sac / "vecnormalize.npz").unlink()
+    recorded, model = (sac / "training.json").read_bytes(), (sac / "model.zip").read_bytes()
+    with pytest.raises(SystemExit) as exited:
+        main(["train", "--resume", str(sac), "--timesteps", "128", "--no-progress"])
+    assert exited.value.code == 2
+    said = capsys.readouterr().err
+    assert f"{sac} cannot be resumed: it has no checkpoint in {sac / 'checkpoints'} and no vecnormalize.npz" in said
+    assert (sac / "training.json").read_bytes() == recorded and (sac / "model.zip").read_bytes() == model
+    (sac / "model.zip").unlink()
+    with pytest.raises(RunFolderError, match="no model.zip and vecnormalize.npz to continue from"):
+        train(sac, total_timesteps=128, resume=True, progress=False)
+
+
 def test_keep_checkpoints_keeps_the_newest_and_the_run_still_resumes(tmp_path, capsys):
     from lylatherm_env.cli import main
     from lylatherm_env.learning.training import checkpoints, read_meta

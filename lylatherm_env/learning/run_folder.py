@@ -10,7 +10,8 @@ A run directory holds everything needed to evaluate or continue it:
 - ``checkpoints/``: the model and its statistics every ``checkpoint_every`` steps, each written
   under a temporary name and renamed, so a kill never leaves a half-written checkpoint (with
   ``keep_checkpoints``, only that many of the newest are kept: a run folder small enough to
-  carry along, for instance in version control, and still resumable);
+  carry along, for instance in version control, and still resumable; a finished run without
+  them is extended from its ``model.zip`` and ``vecnormalize.npz``);
 - ``monitor.csv``: one line per episode (return, length, time, the episode's RMS errors and its
   cost, ``docs/constrained.md``);
 - for SAC, each checkpoint's replay buffer beside it (``<stem>.replay.npz``, plain arrays), so a
@@ -254,7 +255,8 @@ def steps_done(run: Path) -> int:
     """The env steps a run folder holds.
 
     The env steps a run folder holds: all of them once it has finished, else its latest
-    checkpoint's (0 for none, or for no run at all).
+    checkpoint's, else its ``model.zip``'s (a finished run being extended; 0 for none of them, or
+    for no run at all).
     """
     if not (run / "training.json").exists():
         return 0
@@ -262,7 +264,31 @@ def steps_done(run: Path) -> int:
     if meta["status"] == "finished":
         return int(meta["total_timesteps"])
     latest = latest_checkpoint(run)
-    return latest[2] if latest is not None else 0
+    return latest[2] if latest is not None else final_model_steps(run) or 0
+
+
+def final_model_steps(run: Path) -> int | None:
+    """The env steps of a run's ``model.zip`` (its own ``num_timesteps``), None without a readable one."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(run / "model.zip") as archive:
+            return int(json.loads(archive.read("data"))["num_timesteps"])
+    except (OSError, zipfile.BadZipFile, KeyError, TypeError, ValueError):
+        return None
+
+
+def load_final_model(run: Path, algo: str, env: Any, meta: dict[str, Any]) -> tuple[Any, Path, int]:
+    """A run's final model to continue: ``(model, statistics, steps)``.
+
+    The run's ``model.zip`` loaded onto ``env`` (a VecNormalize) with its ``vecnormalize.npz``
+    loaded into it, and the steps it was trained for: what a finished run whose checkpoints are
+    gone is extended from. A missing or damaged file raises a one-line :class:`RunFolderError`.
+    """
+    statistics = run / "vecnormalize.npz"
+    load_statistics(env, statistics)
+    model = _load_model(algo, run / "model.zip", env, meta=meta)
+    return model, statistics, int(model.num_timesteps)
 
 
 def pickle_free_objects(algo: str, path: Path, env_kwargs: dict[str, Any],

@@ -27,6 +27,7 @@ from lylatherm_env.learning.run_folder import (
     checkpoints,
     latest_checkpoint,
     load,
+    load_final_model,
     load_latest_checkpoint,
     load_replay_buffer,
     load_statistics,
@@ -154,6 +155,35 @@ def _checkpoint_callback(run: Path, algo: str, every: int,  # type: ignore[no-un
     return Checkpoint()
 
 
+def resume_point(run: Path, meta: dict[str, Any]) -> str:
+    """Where a resumed run continues from, checked before anything is written.
+
+    Args:
+        run: The run folder.
+        meta: Its ``training.json``.
+
+    Returns:
+        ``"checkpoint"`` (its latest checkpoint that loads; the final model when none does),
+        ``"final"`` (no checkpoint: the final ``model.zip`` and ``vecnormalize.npz``, as a
+        finished run whose checkpoints were dropped keeps them) or ``"start"`` (a run stopped
+        before its first checkpoint: it starts again from step 0, and says so).
+
+    Raises:
+        RunFolderError: A run with neither a checkpoint nor both final files, naming what is missing.
+    """
+    if latest_checkpoint(run) is not None:
+        return "checkpoint"
+    final = [name for name in ("model.zip", "vecnormalize.npz") if (run / name).exists()]
+    if len(final) == 2:
+        return "final"
+    if final or meta["status"] == "finished":
+        missing = " and ".join(name for name in ("model.zip", "vecnormalize.npz") if name not in final)
+        raise RunFolderError(f"{run} cannot be resumed: it has no checkpoint in {run / 'checkpoints'} and no "
+                             f"{missing} to continue from (start over with --force)")
+    print(f"lylatherm: {run}: no checkpoint yet: starting from step 0", file=sys.stderr)
+    return "start"
+
+
 def train(out: Path | str, settings: TrainSettings | Mapping[str, Any] | None = None, *, resume: bool = False,
           force: bool = False, **changes: Any) -> Path:
     """Trains a policy and writes the run directory (:mod:`lylatherm_env.learning.run_folder`).
@@ -161,7 +191,9 @@ def train(out: Path | str, settings: TrainSettings | Mapping[str, Any] | None = 
     Args:
         out: The run folder.
         settings: The run's settings (None: the defaults of :class:`~lylatherm_env.settings.TrainSettings`).
-        resume: Continue the run in ``out`` from its latest checkpoint, with the settings its
+        resume: Continue the run in ``out`` from its latest checkpoint, or from its final
+            ``model.zip`` and ``vecnormalize.npz`` when it has none (:func:`resume_point`; SAC
+            then starts with an empty replay buffer, and says so), with the settings its
             ``training.json`` records; only ``total_timesteps`` (when given and not 0: the new
             total, else the run's own), ``progress``, ``tensorboard``, ``threads`` and
             ``learner_threads`` are taken from ``settings`` and ``changes``.
@@ -178,14 +210,16 @@ def train(out: Path | str, settings: TrainSettings | Mapping[str, Any] | None = 
         UnknownNameError: An unknown algorithm, hyperparameter or setting.
         OutOfRangeError: A count or hyperparameter out of its range (named, with the range).
         RunFolderError: A folder that already holds a run (without ``resume`` or ``force``), or
-            a run to resume without a checkpoint that loads.
+            a run to resume with nothing that loads to continue from (named).
     """
     out = Path(out)
     given = {**(dataclasses.asdict(settings) if isinstance(settings, TrainSettings) else dict(settings or {})),
              **changes}
     run = TrainSettings.of(given)
+    source = "start"
     if resume:
         meta = read_meta(out)
+        source = resume_point(out, meta)
         run = run.replace(algo=meta["algo"], task=meta.get("task", run.task), num_envs=meta["num_envs"],
                           seed=meta.get("seed", 0), env_kwargs=meta["env_kwargs"],
                           hyperparameters=meta.get("hyperparameters", {}),
@@ -222,12 +256,15 @@ def train(out: Path | str, settings: TrainSettings | Mapping[str, Any] | None = 
             "threads": {"learner": plan.learner, "env": plan.env}}
     write_meta(out, meta)
     apply_threads(plan)
-    resuming = resume and latest_checkpoint(out) is not None
+    resuming = resume and source != "start"
     env = make_training_env(num_envs, env_kwargs, monitor=out / "monitor.csv", threads=plan.env, task=task,
                             append=resuming, cost_penalty=algo == "ppo-lag")
     env.seed(seed)
     n_steps = max(N_STEPS_RANGE[0], min(N_STEPS_RANGE[1], total_timesteps // num_envs))
-    checkpoint = load_latest_checkpoint(out, algo, env, meta) if resuming else None
+    checkpoint = load_latest_checkpoint(out, algo, env, meta) if source == "checkpoint" else None
+    from_final = resuming and checkpoint is None and (out / "model.zip").exists()
+    if from_final:
+        checkpoint = load_final_model(out, algo, env, meta)
     if resuming and checkpoint is None:
         raise RunFolderError(f"{out / 'checkpoints'} holds no checkpoint that loads: start over with --force")
     lagrangian = None
@@ -236,12 +273,15 @@ def train(out: Path | str, settings: TrainSettings | Mapping[str, Any] | None = 
 
         lagrangian = LagrangianState(cost_penalty_of(env), hyper["cost_limit"], hyper["multiplier_lr"])
         if checkpoint is not None:
-            lagrangian.load(checkpoint[1].with_suffix(".json"))
+            lagrangian.load(out / "lagrangian.json" if from_final else checkpoint[1].with_suffix(".json"))
     if checkpoint is not None:
         model, statistics, done = checkpoint
         model.num_timesteps = done
         trim_monitor(out / "monitor.csv", done)
-        if getattr(model, "replay_buffer", None) is not None and not load_replay_buffer(
+        if getattr(model, "replay_buffer", None) is not None and from_final:
+            print(f"lylatherm: {out}: continued from its final model.zip, which has no replay buffer beside it "
+                  "(a finished run keeps none): continuing with an empty one", file=sys.stderr)
+        elif getattr(model, "replay_buffer", None) is not None and not load_replay_buffer(
                 model, replay_buffer_path(statistics.with_suffix(".zip"))):
             print(f"lylatherm: {out}: no replay buffer beside the checkpoint (another machine?): "
                   "continuing with an empty one", file=sys.stderr)
@@ -286,7 +326,7 @@ def __getattr__(name: str) -> Any:
 __all__ = [
     "ALGORITHMS", "HYPERPARAMETERS", "MONITOR_KEYS", "REPLAY_ARRAYS", "MissingDependencyError", "RunFolderError",
     "as_recorded", "budget_of", "check_tensorboard", "checkpoints", "cost_penalty_of", "latest_checkpoint", "load",
-    "load_latest_checkpoint", "load_replay_buffer", "load_statistics", "make_training_env", "prune_checkpoints",
-    "read_meta", "replay_buffer_path", "save_replay_buffer", "save_statistics", "steps_done", "train",
-    "trim_monitor", "write_meta",
+    "load_final_model", "load_latest_checkpoint", "load_replay_buffer", "load_statistics", "make_training_env",
+    "prune_checkpoints", "read_meta", "replay_buffer_path", "resume_point", "save_replay_buffer", "save_statistics",
+    "steps_done", "train", "trim_monitor", "write_meta",
 ]
