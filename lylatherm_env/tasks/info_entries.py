@@ -4,7 +4,7 @@ Each :class:`InfoEntry` says what it is, when a task carries it and how it is re
 interval (an expression over the engine's report and what the task derived from it,
 :data:`INPUTS`). The task compiles the entries it carries, in the order of :data:`ENTRIES`, into
 one function that builds ``info`` (:func:`info_function`), and the table of the env's docstring
-is generated from the same list (``scripts/generate_stubs.py``; ``tests/test_stubs.py`` checks
+is generated from the same list (``scripts/tools/generate_stubs.py``; ``tests/test_stubs.py`` checks
 it). Values are floats for one run and arrays for a batch.
 
 When an entry is present:

@@ -4,7 +4,7 @@ Each :class:`ObservationEntry` says what it is, how many numbers it takes for a 
 dimension ``n``, its bounds and how its value is read off the loop; :data:`ENTRIES` lists them in
 the observation's order, and :class:`ObservationLayout` (the slices, the ``Box`` and the float32
 vector) and the table in the env's docstring (``LyLAThermEnv``, "Observation Space";
-``scripts/generate_stubs.py`` writes it, ``tests/test_stubs.py`` checks it) are built from that
+``scripts/tools/generate_stubs.py`` writes it, ``tests/test_stubs.py`` checks it) are built from that
 list. For a plant of dimension ``n`` the observation has ``3 n + 4`` float32 entries.
 
 ``x_d_bar`` is the reference's bound. The formula works on one run (vectors ``(n,)`` and

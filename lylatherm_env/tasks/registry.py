@@ -75,8 +75,9 @@ DISTURBED_V0 = TaskSpec(
 DISTURBED_V1 = TaskSpec(
     "LyLATherm-Disturbed-v1",
     "Disturbance pulses under sensor noise and an actuator limit, with the augmented-error "
-    "anti-windup and the certificate extended to all three: the approximation is back in the "
-    "reward.",
+    "anti-windup and the shield on the extended certificate (which covers saturation only under "
+    "an assumed deficit_bound, so it reports every action inadmissible): the approximation is "
+    "back in the reward.",
     "those of LyLATherm-Disturbed-v0, with anti_windup = \"augmented\" (docs/model.md, section "
     "8.1) and certificate_scope = \"extended\" (section 8.4)",
     "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
@@ -115,7 +116,8 @@ FAMILY: tuple[TaskSpec, ...] = (
         versions=("v2: anti_windup = \"augmented-freeze\": v1's augmented error alone let the "
                   "approximation blow up at the low end of the kT range (9, 6 and 1 of 200 "
                   "episodes at kT = 0, 0.03 and 0.1; docs/results.md), the frozen gradient in no "
-                  "episode; the certificate covers the freeze through the projection.",
+                  "episode. (The freeze is not covered by the certificate: its cross-term bound leaves the "
+                  "state bound; docs/model.md, section 8.)",
                   *DISTURBED_V1.versions),
     ),
     TaskSpec(
