@@ -1,0 +1,300 @@
+"""Does feedback matter? The committed verdict runs against optimised open-loop schedules (issue 50).
+
+    python scripts/studies/open_loop_baselines.py                 # every task of runs/verdict, in full
+    python scripts/studies/open_loop_baselines.py --short         # the whole pipeline, tiny (a test runs it)
+    python scripts/studies/open_loop_baselines.py --task LyLATherm-Changing-v0
+
+For every task that has runs in ``--runs`` (``ppo-*/seed-*`` and ``sac-*/seed-*``, the verdict's
+36): the four open-loop baselines of :mod:`lylatherm_env.learning.open_loop` (the best constant
+of the verdict's sweep, the two-level step, the CMA-ES piecewise-constant schedule, the refined
+decay), tuned on the verdict's tuning seeds (20000-20003) with the search budgets of
+:data:`PLANS`, then scored on the held-out seeds (10000-10015) beside every run's policy; each
+learned row's paired difference against each baseline and the best of them (averaged over the
+row's runs, as ``lylatherm verdict`` pairs), and for every run the feedback test of
+:mod:`lylatherm_env.learning.feedback` (the policy minus its own mean ``kT(t)`` replayed
+open-loop, paired by seed).
+
+Writes ``open_loop_baselines.json``, ``open_loop_baselines.md`` and ``open_loop_baselines.png``
+into ``--out`` (each file renamed into place). Each task's result is cached in ``--cache`` (keyed
+by its settings), so a run stopped part-way resumes with the next task.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from lylatherm_env.learning.episodes import Episodes, run_episodes
+from lylatherm_env.learning.feedback import feedback_test, paired_difference
+from lylatherm_env.learning.open_loop import episode_steps, open_loop_baselines, task_of
+from lylatherm_env.learning.training import read_meta
+from lylatherm_env.learning.verdict import group_runs, mean_trace, task_env_kwargs
+from lylatherm_env.outputs import atomic_write, write_json, write_json_atomically
+from lylatherm_env.reproduce.statistics import format_summary, summarize
+
+ROOT = Path(__file__).resolve().parents[2]
+
+#: The search budgets: for every task, and (``long``) for tasks of more than 150 intervals (the
+#: paper's task: 300 intervals, three times the cost of an episode).
+PLANS: dict[str, dict[str, Any]] = {
+    "full": {"seeds": 16, "first_seed": 10_000, "tuning_seeds": 4, "tuning_first_seed": 20_000,
+             "points": 9, "knots": 10, "cma_budget": 121, "popsize": 10,
+             "two_level": {"points": 12, "refine": 6}, "decay": {},
+             "long": {"cma_budget": 41, "popsize": 8, "two_level": {"points": 8, "refine": 4, "ks": [0, 1, 2, 4]},
+                      "decay": {"taus": [0.5, 1.0, 2.0], "floors": [0.7, 1.0, 1.4]}}},
+    "short": {"seeds": 2, "first_seed": 10_000, "tuning_seeds": 2, "tuning_first_seed": 20_000,
+              "points": 3, "knots": 3, "cma_budget": 9, "popsize": 4,
+              "two_level": {"points": 3, "refine": 2}, "decay": {"taus": [1.0, 2.0], "floors": [1.0, 1.4]},
+              "env": {"t_f": 0.5, "control_interval": 0.05}, "tasks": 1, "runs": 1},
+}
+
+#: The tasks in the order of the report (others after them, by name).
+ORDER = ("LyLATherm-Changing-v0", "LyLATherm-Noisy-v0", "LyLATherm-Disturbed-v2", "LyLATherm-v0")
+
+#: The rows of a task, as the verdict labels them.
+ROW_NAMES = {"ppo": "PPO", "ppo-gain": "PPO (gain)", "sac": "SAC", "sac-gain": "SAC (gain)"}
+
+BASELINES = ("constant", "two_level", "cma", "decay")
+BASELINE_NAMES = {"constant": "best constant kT", "two_level": "two-level step", "cma": "CMA-ES schedule",
+                  "decay": "refined decay"}
+
+
+def committed_runs(runs: Path) -> list[Path]:
+    """The verdict's runs: ``ppo-*/seed-*`` and ``sac-*/seed-*`` under ``runs``."""
+    return sorted([*runs.glob("ppo-*/seed-*"), *runs.glob("sac-*/seed-*")])
+
+
+def plan_for(plan: dict[str, Any], steps: int) -> dict[str, Any]:
+    """The plan of a task of ``steps`` intervals (the ``long`` settings on top for long tasks)."""
+    settings = {k: v for k, v in plan.items() if k != "long"}
+    if steps > 150 and "long" in plan:
+        settings.update(plan["long"])
+    return settings
+
+
+def held_out_entry(episodes: Episodes) -> dict[str, Any]:
+    """A baseline's held-out returns, summarised and per seed, and its mean applied kT(t)."""
+    return {"name": episodes.name, "return": summarize(episodes.metrics["return"]).as_dict(),
+            "rms_e": summarize(episodes.metrics["rms_e"]).as_dict(),
+            "mean_k_t": summarize(episodes.metrics["mean_k_t"]).as_dict(),
+            "returns": [float(v) for v in episodes.metrics["return"]], "diverged": int(sum(episodes.diverged)),
+            "k_t_t": list(episodes.trace_t), "k_t_trace": mean_trace(episodes.trace_k_t)}
+
+
+def row_differences(returns: list[list[float]], baseline: list[float]) -> dict[str, Any]:
+    """A row's policy minus a baseline, paired by held-out seed, averaged over the row's runs (as
+    ``lylatherm verdict``'s paired difference).
+    """
+    mean_over_runs = np.mean([np.asarray(r, float) - np.asarray(baseline, float) for r in returns], axis=0)
+    return summarize(mean_over_runs).as_dict()
+
+
+def study_task(task_id: str, rows: dict[str, list[Path]], settings: dict[str, Any], progress: bool) -> dict[str, Any]:
+    """Everything of one task (see the module), JSON-ready."""
+    started = time.perf_counter()
+    env_kwargs = {**task_env_kwargs(read_meta(next(iter(rows.values()))[0])), **settings.get("env", {})}
+    tuning = list(range(settings["tuning_first_seed"], settings["tuning_first_seed"] + settings["tuning_seeds"]))
+    held_out = list(range(settings["first_seed"], settings["first_seed"] + settings["seeds"]))
+    timings: dict[str, float] = {}
+    with tqdm(desc=f"{task_id}: tuning", unit="step", disable=not progress) as bar:
+        baselines = open_loop_baselines(env_kwargs, tuning, points=settings["points"], knots=settings["knots"],
+                                        cma_budget=settings["cma_budget"], cma_seed=0,
+                                        two_level=settings["two_level"], decay=settings["decay"],
+                                        popsize=settings["popsize"], bar=bar)
+    timings["tuning_s"] = time.perf_counter() - started
+    with tqdm(desc=f"{task_id}: held out", unit="step", disable=not progress) as bar:
+        episodes = {key: run_episodes(c, env_kwargs, held_out, bar=bar)
+                    for key, c in zip(BASELINES, baselines.controllers)}
+    timings["held_out_s"] = time.perf_counter() - started - timings["tuning_s"]
+    entry: dict[str, Any] = {
+        "env_kwargs": env_kwargs, "episode_steps": episode_steps(task_of(env_kwargs)), "tuning_seeds": tuning,
+        "held_out_seeds": held_out,
+        "tunings": {key: t.as_dict() for key, t in zip(BASELINES, baselines.tunings)},
+        "held_out": {key: held_out_entry(e) for key, e in episodes.items()},
+        "minus_constant": {key: paired_difference(e.metrics["return"], episodes["constant"].metrics["return"]).as_dict()
+                           for key, e in episodes.items() if key != "constant"},
+    }
+    means = {key: float(np.mean(e.metrics["return"])) for key, e in episodes.items()}
+    best = max(means, key=lambda k: means[k])
+    entry["best_baseline"] = best
+    runs_done: list[dict[str, Any]] = []
+    entry["rows"] = {}
+    with tqdm(desc=f"{task_id}: feedback", unit="step", disable=not progress) as bar:
+        for label, row_runs in rows.items():
+            tests = [feedback_test(run, held_out, bar) for run in row_runs]
+            runs_done += tests
+            returns = [t["policy_returns"] for t in tests]
+            entry["rows"][label] = {
+                "runs": [str(r) for r in row_runs], "training_seeds": [t["training_seed"] for t in tests],
+                "run_returns": [float(np.mean(r)) for r in returns],
+                "return": summarize(np.mean(returns, axis=0)).as_dict(),
+                "minus": {key: row_differences(returns, episodes[key].metrics["return"]) for key in BASELINES},
+                "minus_best": row_differences(returns, episodes[best].metrics["return"]),
+                "feedback": summarize(np.mean([np.asarray(t["policy_returns"]) - np.asarray(t["open_loop_returns"])
+                                               for t in tests], axis=0)).as_dict()}
+    entry["feedback"] = runs_done
+    timings["feedback_s"] = time.perf_counter() - started - timings["tuning_s"] - timings["held_out_s"]
+    timings["total_s"] = time.perf_counter() - started
+    entry["timings"] = timings
+    return entry
+
+
+def _f(summary: dict[str, Any], number: str = ".4f") -> str:
+    """``mean [low, high]``."""
+    return format_summary(summary, number)
+
+
+def _signed(summary: dict[str, Any], number: str = "+.4f") -> str:
+    """``+mean [low, high]`` with signs."""
+    if summary["n"] < 2:
+        return format_summary(summary, number.lstrip("+"))
+    return f"{summary['mean']:{number}} [{summary['low']:{number}}, {summary['high']:{number}}]"
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """The study as Markdown tables."""
+    settings = report["settings"]
+    lines = ["# Does feedback matter? Open-loop baselines against the committed runs (issue 50)", "",
+             f"`{report['command']}` ({report['elapsed_s'] / 60:.0f} min). Baselines tuned on the tuning seeds "
+             f"{report['tuning_seeds'][0]}-{report['tuning_seeds'][-1]}, scored on the held-out seeds "
+             f"{report['held_out_seeds'][0]}-{report['held_out_seeds'][-1]}; mean return [95% t-interval]; "
+             "differences paired by held-out seed (a row's: averaged over its runs first, as `lylatherm verdict` "
+             "pairs). CMA-ES seed 0.", ""]
+    for task_id, entry in report["tasks"].items():
+        lines += [f"## {task_id}", "", "| baseline | chosen on the tuning seeds | search budget (schedules x "
+                  f"{len(entry['tuning_seeds'])} tuning seeds) | tuning mean | held-out return | minus the best "
+                  "constant |", "|---|---|---|---|---|---|"]
+        for key in BASELINES:
+            t, h = entry["tunings"][key], entry["held_out"][key]
+            grid = t["budget"].get("grid") or (f"CMA-ES, {t['budget']['knots']} pieces, popsize "
+                                               f"{t['budget']['popsize']}, {t['budget']['generations']} generations "
+                                               "+ the warm start (the best two-level step)")
+            diff = "-" if key == "constant" else _signed(entry["minus_constant"][key])
+            lines.append(f"| {BASELINE_NAMES[key]} | {h['name']} | {t['evaluations']}: {grid} | "
+                         f"{t['best_score']:.4f} | {_f(h['return'])} | {diff} |")
+        best = entry["best_baseline"]
+        lines += ["", f"Best on the held-out seeds: the {BASELINE_NAMES[best]}.", "",
+                  "| row | runs | return | minus best constant | minus two-level step | minus CMA-ES schedule | "
+                  "minus refined decay | minus the best of them | policy minus its own mean kT(t) open-loop |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for label, row in entry["rows"].items():
+            lines.append(f"| {ROW_NAMES.get(label, label)} | {len(row['runs'])} | {_f(row['return'])} | "
+                         + " | ".join(_signed(row["minus"][k]) for k in BASELINES)
+                         + f" | {_signed(row['minus_best'])} | {_signed(row['feedback'])} |")
+        lines += ["", "Feedback test, run by run:", "",
+                  "| run | policy | its mean kT(t), open-loop | policy - open-loop | says |", "|---|---|---|---|---|"]
+        for f in entry["feedback"]:
+            lines.append(f"| `{Path(f['run']).parent.name}/{Path(f['run']).name}` | {f['policy']['mean']:.4f} | "
+                         f"{f['open_loop']['mean']:.4f} | {_signed(f['policy_minus_open_loop'])} | {f['says']} |")
+        timings = entry["timings"]
+        lines += ["", f"Time: tuning {timings['tuning_s'] / 60:.1f} min, held-out {timings['held_out_s'] / 60:.1f} "
+                  f"min, feedback {timings['feedback_s'] / 60:.1f} min.", ""]
+    lines += ["Settings: `" + json.dumps({k: v for k, v in settings.items()}) + "`", ""]
+    return "\n".join(lines)
+
+
+def figure(report: dict[str, Any], path: Path) -> None:
+    """Per task: the baselines' kT(t) (held-out mean of the applied kT) and each run's own mean
+    kT(t) (thin, by row), against time.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    tasks = report["tasks"]
+    fig = Figure(figsize=(4.6 * len(tasks), 3.8), dpi=110)
+    axes = fig.subplots(1, len(tasks), squeeze=False)[0]
+    for ax, (task_id, entry) in zip(axes, tasks.items()):
+        colours = {"ppo": "0.55", "ppo-gain": "tab:olive", "sac": "tab:purple", "sac-gain": "tab:pink"}
+        seen: set[str] = set()
+        for f in entry["feedback"]:
+            row = f["row"]
+            t = np.arange(1, len(f["mean_k_t"]) + 1) * entry["env_kwargs"].get("control_interval", 0.1)
+            ax.step(t, f["mean_k_t"], where="pre", lw=0.6, alpha=0.6, color=colours.get(row, "0.5"),
+                    label=None if row in seen else f"{ROW_NAMES.get(row, row)} runs (mean over seeds)")
+            seen.add(row)
+        for i, key in enumerate(BASELINES):
+            h = entry["held_out"][key]
+            ax.step(h["k_t_t"], h["k_t_trace"], where="pre", lw=1.6, color=f"C{i}",
+                    label=f"{BASELINE_NAMES[key]} ({h['return']['mean']:.4g})")
+        ax.set_xscale("log")
+        ax.set_xlabel("t (s), end of the interval (log)")
+        ax.set_ylabel("applied kT")
+        ax.set_title(task_id, fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=6)
+    fig.suptitle("kT(t) of the open-loop baselines (held-out return) and of the learned runs", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, format="png")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command line (see the module)."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", type=Path, default=ROOT / "runs" / "verdict")
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "open_loop_baselines")
+    parser.add_argument("--cache", type=Path, default=ROOT / "results" / "open_loop_baselines_cache")
+    parser.add_argument("--task", action="append", default=None, help="only this task (repeatable)")
+    parser.add_argument("--short", action="store_true", help="tiny settings: the pipeline in under a minute")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    plan_name = "short" if args.short else "full"
+    plan = PLANS[plan_name]
+    started = time.perf_counter()
+    groups = group_runs(committed_runs(args.runs))
+    order = [t for t in ORDER if t in groups] + sorted(t for t in groups if t not in ORDER)
+    if args.task:
+        unknown = sorted(set(args.task) - set(groups))
+        if unknown:
+            parser.error(f"no committed runs of {', '.join(unknown)} in {args.runs}: allowed {', '.join(order)}")
+        order = [t for t in order if t in args.task]
+    if "tasks" in plan:
+        order = order[: plan["tasks"]]
+    report: dict[str, Any] = {"command": " ".join(["python", "scripts/studies/open_loop_baselines.py",
+                                                   *(argv if argv is not None else sys.argv[1:])]).strip(),
+                              "plan": plan_name, "settings": plan, "tasks": {}}
+    for task_id in order:
+        rows = groups[task_id]
+        if "runs" in plan:
+            first = next(iter(rows))
+            rows = {first: rows[first][: plan["runs"]]}
+        steps = episode_steps(task_of({**task_env_kwargs(read_meta(next(iter(rows.values()))[0])),
+                                       **plan.get("env", {})}))
+        settings = plan_for(plan, steps)
+        key = {"task": task_id, "settings": settings, "runs": {k: [str(r) for r in v] for k, v in rows.items()}}
+        cache = args.cache / f"{plan_name}-{task_id}.json"
+        entry = None
+        if cache.exists():
+            saved = json.loads(cache.read_text())
+            if saved.get("key") == json.loads(json.dumps(key)):
+                entry = saved["entry"]
+                print(f"{task_id}: from the cache {cache}", file=sys.stderr)
+        if entry is None:
+            runs = sum(len(v) for v in rows.values())
+            print(f"{task_id}: {runs} runs, {steps} intervals an episode", file=sys.stderr)
+            entry = study_task(task_id, rows, settings, not args.no_progress)
+            args.cache.mkdir(parents=True, exist_ok=True)
+            write_json_atomically(cache, {"key": key, "entry": entry})
+            print(f"{task_id}: done in {entry['timings']['total_s'] / 60:.1f} min", file=sys.stderr)
+        report["tasks"][task_id] = entry
+    first = next(iter(report["tasks"].values()))
+    report["tuning_seeds"], report["held_out_seeds"] = first["tuning_seeds"], first["held_out_seeds"]
+    report["elapsed_s"] = sum(e["timings"]["total_s"] for e in report["tasks"].values())
+    args.out.mkdir(parents=True, exist_ok=True)
+    atomic_write(args.out / "open_loop_baselines.json", lambda p: write_json(p, report))
+    atomic_write(args.out / "open_loop_baselines.md", lambda p: p.write_text(markdown(report)))
+    atomic_write(args.out / "open_loop_baselines.png", lambda p: figure(report, p))
+    print(f"wrote {args.out} in {(time.perf_counter() - started) / 60:.1f} min", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
