@@ -215,23 +215,28 @@ def figure(report: dict[str, Any], path: Path) -> None:
     for ax, (task_id, entry) in zip(axes, tasks.items()):
         colours = {"ppo": "0.55", "ppo-gain": "tab:olive", "sac": "tab:purple", "sac-gain": "tab:pink"}
         seen: set[str] = set()
+        interval = float(entry["env_kwargs"].get("control_interval", 0.1))
         for f in entry["feedback"]:
             row = f["row"]
-            t = np.arange(1, len(f["mean_k_t"]) + 1) * entry["env_kwargs"].get("control_interval", 0.1)
-            ax.step(t, f["mean_k_t"], where="pre", lw=0.6, alpha=0.6, color=colours.get(row, "0.5"),
+            values = list(f["mean_k_t"])
+            t = np.arange(len(values) + 1) * interval  # each interval's start, and the episode's end
+            ax.step(t, [*values, values[-1]], where="post", lw=0.6, alpha=0.6, color=colours.get(row, "0.5"),
                     label=None if row in seen else f"{ROW_NAMES.get(row, row)} runs (mean over seeds)")
             seen.add(row)
         for i, key in enumerate(BASELINES):
             h = entry["held_out"][key]
-            ax.step(h["k_t_t"], h["k_t_trace"], where="pre", lw=1.6, color=f"C{i}",
+            values = list(h["k_t_trace"])
+            t = np.arange(len(values) + 1) * interval
+            ax.step(t, [*values, values[-1]], where="post", lw=1.6, color=f"C{i}",
                     label=f"{BASELINE_NAMES[key]} ({h['return']['mean']:.4g})")
-        ax.set_xscale("log")
-        ax.set_xlabel("t (s), end of the interval (log)")
-        ax.set_ylabel("applied kT")
+        ax.set_xscale("symlog", linthresh=1.0, linscale=1.0)
+        ax.set_xlim(0.0, len(values) * interval)
+        ax.set_xlabel("t (s; linear to 1 s, log beyond)")
+        ax.set_ylabel("applied kT (mean over the held-out seeds)")
         ax.set_title(task_id, fontsize=9)
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=6)
-    fig.suptitle("kT(t) of the open-loop baselines (held-out return) and of the learned runs", fontsize=10)
+    fig.suptitle("kT(t): open-loop baselines (held-out return) and learned runs", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, format="png")
 
