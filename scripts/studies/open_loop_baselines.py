@@ -25,6 +25,7 @@ import argparse
 import json
 import sys
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -45,9 +46,10 @@ ROOT = Path(__file__).resolve().parents[2]
 #: paper's task: 300 intervals, three times the cost of an episode).
 PLANS: dict[str, dict[str, Any]] = {
     "full": {"seeds": 16, "first_seed": 10_000, "tuning_seeds": 4, "tuning_first_seed": 20_000,
-             "points": 9, "knots": 10, "cma_budget": 121, "popsize": 10,
-             "two_level": {"points": 12, "refine": 6}, "decay": {},
-             "long": {"cma_budget": 41, "popsize": 8, "two_level": {"points": 8, "refine": 4, "ks": [0, 1, 2, 4]},
+             "points": 9, "knots": 10, "cma_budget": 61, "popsize": 10,
+             "two_level": {"points": 10, "refine": 4},
+             "decay": {"taus": [0.5, 2**-0.5, 1.0, 2**0.5, 2.0], "floors": [0.7, 0.85, 1.0, 1.2]},
+             "long": {"cma_budget": 25, "popsize": 8, "two_level": {"points": 6, "refine": 2, "ks": [0, 1, 2, 4]},
                       "decay": {"taus": [0.5, 1.0, 2.0], "floors": [0.7, 1.0, 1.4]}}},
     "short": {"seeds": 2, "first_seed": 10_000, "tuning_seeds": 2, "tuning_first_seed": 20_000,
               "points": 3, "knots": 3, "cma_budget": 9, "popsize": 4,
@@ -96,10 +98,26 @@ def row_differences(returns: list[list[float]], baseline: list[float]) -> dict[s
     return summarize(mean_over_runs).as_dict()
 
 
-def study_task(task_id: str, rows: dict[str, list[Path]], settings: dict[str, Any], progress: bool) -> dict[str, Any]:
-    """Everything of one task (see the module), JSON-ready."""
+def cached(path: Path, key: dict[str, Any], compute: Any) -> tuple[Any, bool]:
+    """``compute()``, or what ``path`` holds for ``key``; written atomically when computed."""
+    key = json.loads(json.dumps(key))
+    if path.exists():
+        try:
+            saved = json.loads(path.read_text())
+            if saved.get("key") == key:
+                return saved["value"], True
+        except (ValueError, KeyError):
+            pass
+    value = compute()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_json_atomically(path, {"key": key, "value": value})
+    return value, False
+
+
+def task_baselines(task_id: str, env_kwargs: dict[str, Any], settings: dict[str, Any],
+                   progress: bool) -> dict[str, Any]:
+    """The four open-loop baselines of one task, tuned and scored on the held-out seeds, JSON-ready."""
     started = time.perf_counter()
-    env_kwargs = {**task_env_kwargs(read_meta(next(iter(rows.values()))[0])), **settings.get("env", {})}
     tuning = list(range(settings["tuning_first_seed"], settings["tuning_first_seed"] + settings["tuning_seeds"]))
     held_out = list(range(settings["first_seed"], settings["first_seed"] + settings["seeds"]))
     timings: dict[str, float] = {}
@@ -113,36 +131,40 @@ def study_task(task_id: str, rows: dict[str, list[Path]], settings: dict[str, An
         episodes = {key: run_episodes(c, env_kwargs, held_out, bar=bar)
                     for key, c in zip(BASELINES, baselines.controllers)}
     timings["held_out_s"] = time.perf_counter() - started - timings["tuning_s"]
-    entry: dict[str, Any] = {
+    means = {key: float(np.mean(e.metrics["return"])) for key, e in episodes.items()}
+    return {
         "env_kwargs": env_kwargs, "episode_steps": episode_steps(task_of(env_kwargs)), "tuning_seeds": tuning,
-        "held_out_seeds": held_out,
+        "held_out_seeds": held_out, "settings": settings,
         "tunings": {key: t.as_dict() for key, t in zip(BASELINES, baselines.tunings)},
         "held_out": {key: held_out_entry(e) for key, e in episodes.items()},
         "minus_constant": {key: paired_difference(e.metrics["return"], episodes["constant"].metrics["return"]).as_dict()
                            for key, e in episodes.items() if key != "constant"},
-    }
-    means = {key: float(np.mean(e.metrics["return"])) for key, e in episodes.items()}
-    best = max(means, key=lambda k: means[k])
-    entry["best_baseline"] = best
-    runs_done: list[dict[str, Any]] = []
-    entry["rows"] = {}
-    with tqdm(desc=f"{task_id}: feedback", unit="step", disable=not progress) as bar:
-        for label, row_runs in rows.items():
-            tests = [feedback_test(run, held_out, bar) for run in row_runs]
-            runs_done += tests
-            returns = [t["policy_returns"] for t in tests]
-            entry["rows"][label] = {
-                "runs": [str(r) for r in row_runs], "training_seeds": [t["training_seed"] for t in tests],
-                "run_returns": [float(np.mean(r)) for r in returns],
-                "return": summarize(np.mean(returns, axis=0)).as_dict(),
-                "minus": {key: row_differences(returns, episodes[key].metrics["return"]) for key in BASELINES},
-                "minus_best": row_differences(returns, episodes[best].metrics["return"]),
-                "feedback": summarize(np.mean([np.asarray(t["policy_returns"]) - np.asarray(t["open_loop_returns"])
-                                               for t in tests], axis=0)).as_dict()}
-    entry["feedback"] = runs_done
-    timings["feedback_s"] = time.perf_counter() - started - timings["tuning_s"] - timings["held_out_s"]
-    timings["total_s"] = time.perf_counter() - started
-    entry["timings"] = timings
+        "best_baseline": max(means, key=lambda k: means[k]), "timings": timings}
+
+
+def task_entry(baselines: dict[str, Any] | None, rows: dict[str, list[Path]],
+               tests: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """A task's report: its baselines (None: not done yet), each row against them, and the
+    feedback test of every run.
+    """
+    entry: dict[str, Any] = {**(baselines or {}), "rows": {},
+                             "feedback": [tests[str(r)] for v in rows.values() for r in v if str(r) in tests]}
+    for label, row_runs in rows.items():
+        done = [tests[str(r)] for r in row_runs if str(r) in tests]
+        if not done:
+            continue
+        returns = [t["policy_returns"] for t in done]
+        row: dict[str, Any] = {
+            "runs": [t["run"] for t in done], "training_seeds": [t["training_seed"] for t in done],
+            "run_returns": [float(np.mean(r)) for r in returns],
+            "return": summarize(np.mean(returns, axis=0)).as_dict(),
+            "feedback": summarize(np.mean([np.asarray(t["policy_returns"]) - np.asarray(t["open_loop_returns"])
+                                           for t in done], axis=0)).as_dict()}
+        if baselines is not None:
+            held = baselines["held_out"]
+            row["minus"] = {key: row_differences(returns, held[key]["returns"]) for key in BASELINES}
+            row["minus_best"] = row_differences(returns, held[baselines["best_baseline"]]["returns"])
+        entry["rows"][label] = row
     return entry
 
 
@@ -158,17 +180,36 @@ def _signed(summary: dict[str, Any], number: str = "+.4f") -> str:
     return f"{summary['mean']:{number}} [{summary['low']:{number}}, {summary['high']:{number}}]"
 
 
+def _feedback_lines(entry: dict[str, Any]) -> list[str]:
+    """The feedback test of a task's runs, run by run."""
+    lines = ["Feedback test, run by run (policy minus its own mean kT(t) over the held-out seeds, replayed "
+             "open-loop on the same seeds):", "",
+             "| run | policy | its mean kT(t), open-loop | policy - open-loop | says |", "|---|---|---|---|---|"]
+    for f in entry["feedback"]:
+        lines.append(f"| `{Path(f['run']).parent.name}/{Path(f['run']).name}` | {f['policy']['mean']:.4f} | "
+                     f"{f['open_loop']['mean']:.4f} | {_signed(f['policy_minus_open_loop'])} | {f['says']} |")
+    return [*lines, ""]
+
+
 def markdown(report: dict[str, Any]) -> str:
     """The study as Markdown tables."""
     settings = report["settings"]
     lines = ["# Does feedback matter? Open-loop baselines against the committed runs (issue 50)", "",
-             f"`{report['command']}` ({report['elapsed_s'] / 60:.0f} min). Baselines tuned on the tuning seeds "
+             f"`{report['command']}` ({report['elapsed_s'] / 60:.0f} min here). Baselines tuned on the tuning seeds "
              f"{report['tuning_seeds'][0]}-{report['tuning_seeds'][-1]}, scored on the held-out seeds "
              f"{report['held_out_seeds'][0]}-{report['held_out_seeds'][-1]}; mean return [95% t-interval]; "
              "differences paired by held-out seed (a row's: averaged over its runs first, as `lylatherm verdict` "
              "pairs). CMA-ES seed 0.", ""]
+    if report["plan"] == "short":
+        lines += ["(`--short`: the baselines run shortened episodes and the policies their own: the pipeline, "
+                  "not a comparison.)", ""]
     for task_id, entry in report["tasks"].items():
-        lines += [f"## {task_id}", "", "| baseline | chosen on the tuning seeds | search budget (schedules x "
+        lines += [f"## {task_id}", ""]
+        if "tunings" not in entry:
+            lines += ["The baselines of this task have not run yet.", ""]
+            lines += _feedback_lines(entry)
+            continue
+        lines += ["| baseline | chosen on the tuning seeds | search budget (schedules x "
                   f"{len(entry['tuning_seeds'])} tuning seeds) | tuning mean | held-out return | minus the best "
                   "constant |", "|---|---|---|---|---|---|"]
         for key in BASELINES:
@@ -188,14 +229,11 @@ def markdown(report: dict[str, Any]) -> str:
             lines.append(f"| {ROW_NAMES.get(label, label)} | {len(row['runs'])} | {_f(row['return'])} | "
                          + " | ".join(_signed(row["minus"][k]) for k in BASELINES)
                          + f" | {_signed(row['minus_best'])} | {_signed(row['feedback'])} |")
-        lines += ["", "Feedback test, run by run:", "",
-                  "| run | policy | its mean kT(t), open-loop | policy - open-loop | says |", "|---|---|---|---|---|"]
-        for f in entry["feedback"]:
-            lines.append(f"| `{Path(f['run']).parent.name}/{Path(f['run']).name}` | {f['policy']['mean']:.4f} | "
-                         f"{f['open_loop']['mean']:.4f} | {_signed(f['policy_minus_open_loop'])} | {f['says']} |")
+        lines.append("")
+        lines += _feedback_lines(entry)
         timings = entry["timings"]
-        lines += ["", f"Time: tuning {timings['tuning_s'] / 60:.1f} min, held-out {timings['held_out_s'] / 60:.1f} "
-                  f"min, feedback {timings['feedback_s'] / 60:.1f} min.", ""]
+        lines += [f"Time: tuning {timings['tuning_s'] / 60:.1f} min, held-out {timings['held_out_s'] / 60:.1f} min.",
+                  ""]
     lines += ["Settings: `" + json.dumps({k: v for k, v in settings.items()}) + "`", ""]
     return "\n".join(lines)
 
@@ -215,7 +253,7 @@ def figure(report: dict[str, Any], path: Path) -> None:
     for ax, (task_id, entry) in zip(axes, tasks.items()):
         colours = {"ppo": "0.55", "ppo-gain": "tab:olive", "sac": "tab:purple", "sac-gain": "tab:pink"}
         seen: set[str] = set()
-        interval = float(entry["env_kwargs"].get("control_interval", 0.1))
+        interval = float(entry.get("env_kwargs", {}).get("control_interval", 0.1))
         for f in entry["feedback"]:
             row = f["row"]
             values = list(f["mean_k_t"])
@@ -223,14 +261,14 @@ def figure(report: dict[str, Any], path: Path) -> None:
             ax.step(t, [*values, values[-1]], where="post", lw=0.6, alpha=0.6, color=colours.get(row, "0.5"),
                     label=None if row in seen else f"{ROW_NAMES.get(row, row)} runs (mean over seeds)")
             seen.add(row)
-        for i, key in enumerate(BASELINES):
+        for i, key in enumerate(BASELINES if "held_out" in entry else ()):
             h = entry["held_out"][key]
             values = list(h["k_t_trace"])
             t = np.arange(len(values) + 1) * interval
             ax.step(t, [*values, values[-1]], where="post", lw=1.6, color=f"C{i}",
                     label=f"{BASELINE_NAMES[key]} ({h['return']['mean']:.4g})")
         ax.set_xscale("symlog", linthresh=1.0, linscale=1.0)
-        ax.set_xlim(0.0, len(values) * interval)
+        ax.set_xlim(0.0, len(values) * interval if entry["feedback"] or "held_out" in entry else 1.0)
         ax.set_xlabel("t (s; linear to 1 s, log beyond)")
         ax.set_ylabel("applied kT (mean over the held-out seeds)")
         ax.set_title(task_id, fontsize=9)
@@ -266,37 +304,58 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, Any] = {"command": " ".join(["python", "scripts/studies/open_loop_baselines.py",
                                                    *(argv if argv is not None else sys.argv[1:])]).strip(),
                               "plan": plan_name, "settings": plan, "tasks": {}}
+    selected: dict[str, dict[str, list[Path]]] = {}
     for task_id in order:
         rows = groups[task_id]
         if "runs" in plan:
             first = next(iter(rows))
             rows = {first: rows[first][: plan["runs"]]}
-        steps = episode_steps(task_of({**task_env_kwargs(read_meta(next(iter(rows.values()))[0])),
-                                       **plan.get("env", {})}))
+        selected[task_id] = rows
+    held_out = list(range(plan["first_seed"], plan["first_seed"] + plan["seeds"]))
+    report["tuning_seeds"] = list(range(plan["tuning_first_seed"], plan["tuning_first_seed"] + plan["tuning_seeds"]))
+    report["held_out_seeds"] = held_out
+    tests: dict[str, dict[str, Any]] = {}
+    baselines: dict[str, dict[str, Any]] = {}
+    elapsed = {"feedback_s": 0.0, "baselines_s": 0.0}
+
+    def write_report() -> None:
+        report["tasks"] = {t: task_entry(baselines.get(t), selected[t], tests) for t in order}
+        report["elapsed_s"] = time.perf_counter() - started
+        report["timings"] = elapsed
+        args.out.mkdir(parents=True, exist_ok=True)
+        atomic_write(args.out / "open_loop_baselines.json", lambda p: write_json(p, report))
+        atomic_write(args.out / "open_loop_baselines.md", lambda p: p.write_text(markdown(report)))
+        atomic_write(args.out / "open_loop_baselines.png", lambda p: figure(report, p))
+
+    # 1. The feedback test of every run (each cached on its own: a stopped study resumes).
+    all_runs = [r for t in order for v in selected[t].values() for r in v]
+    with tqdm(desc="feedback tests", total=len(all_runs), unit="run", disable=args.no_progress) as bar:
+        for run in all_runs:
+            begun = time.perf_counter()
+            test, hit = cached(args.cache / f"{plan_name}-feedback-{run.parent.name}-{run.name}.json",
+                               {"run": str(run), "seeds": held_out}, partial(feedback_test, run, held_out))
+            tests[str(run)] = test
+            elapsed["feedback_s"] += time.perf_counter() - begun
+            bar.update(1)
+            print(f"feedback {run.parent.name}/{run.name}: {_signed(test['policy_minus_open_loop'])}"
+                  + (" (cached)" if hit else ""), file=sys.stderr)
+    write_report()
+    # 2. The baselines of every task.
+    for task_id in order:
+        rows = selected[task_id]
+        env_kwargs = {**task_env_kwargs(read_meta(next(iter(rows.values()))[0])), **plan.get("env", {})}
+        steps = episode_steps(task_of(env_kwargs))
         settings = plan_for(plan, steps)
-        key = {"task": task_id, "settings": settings, "runs": {k: [str(r) for r in v] for k, v in rows.items()}}
-        cache = args.cache / f"{plan_name}-{task_id}.json"
-        entry = None
-        if cache.exists():
-            saved = json.loads(cache.read_text())
-            if saved.get("key") == json.loads(json.dumps(key)):
-                entry = saved["entry"]
-                print(f"{task_id}: from the cache {cache}", file=sys.stderr)
-        if entry is None:
-            runs = sum(len(v) for v in rows.values())
-            print(f"{task_id}: {runs} runs, {steps} intervals an episode", file=sys.stderr)
-            entry = study_task(task_id, rows, settings, not args.no_progress)
-            args.cache.mkdir(parents=True, exist_ok=True)
-            write_json_atomically(cache, {"key": key, "entry": entry})
-            print(f"{task_id}: done in {entry['timings']['total_s'] / 60:.1f} min", file=sys.stderr)
-        report["tasks"][task_id] = entry
-    first = next(iter(report["tasks"].values()))
-    report["tuning_seeds"], report["held_out_seeds"] = first["tuning_seeds"], first["held_out_seeds"]
-    report["elapsed_s"] = sum(e["timings"]["total_s"] for e in report["tasks"].values())
-    args.out.mkdir(parents=True, exist_ok=True)
-    atomic_write(args.out / "open_loop_baselines.json", lambda p: write_json(p, report))
-    atomic_write(args.out / "open_loop_baselines.md", lambda p: p.write_text(markdown(report)))
-    atomic_write(args.out / "open_loop_baselines.png", lambda p: figure(report, p))
+        begun = time.perf_counter()
+        print(f"{task_id}: baselines, {steps} intervals an episode", file=sys.stderr)
+        baselines[task_id], hit = cached(args.cache / f"{plan_name}-baselines-{task_id}.json",
+                                         {"task": task_id, "env_kwargs": env_kwargs, "settings": settings},
+                                         partial(task_baselines, task_id, env_kwargs, settings,
+                                                 not args.no_progress))
+        elapsed["baselines_s"] += time.perf_counter() - begun
+        took = "from the cache" if hit else f"done in {(time.perf_counter() - begun) / 60:.1f} min"
+        print(f"{task_id}: {took}", file=sys.stderr)
+        write_report()
     print(f"wrote {args.out} in {(time.perf_counter() - started) / 60:.1f} min", file=sys.stderr)
     return 0
 
