@@ -449,13 +449,15 @@ class OpenLoopBaselines:
 
 
 def open_loop_baselines(env_kwargs: dict[str, Any], seeds: Sequence[int], points: int = 9, knots: int = 10,
-                        cma_budget: int = 121, cma_seed: int = 0, two_level: dict[str, Any] | None = None,
+                        cma_budget: int = 121, cma_seed: int = 0, cma_sigma0: float = 0.05,
+                        two_level: dict[str, Any] | None = None,
                         decay: dict[str, Any] | None = None, popsize: int | None = None,
                         bar: tqdm | None = None) -> OpenLoopBaselines:
     """The best constant (the verdict's sweep of ``points``), the two-level step
     (:func:`tune_two_level`, options ``two_level``), the CMA-ES schedule with ``knots`` pieces
     warm-started at the best two-level step (whose ``k`` is a knot start: the step is in the
-    family, so the schedule is at least as good on ``seeds``) and the refined decay (options
+    family, so the schedule is at least as good on ``seeds``; initial step ``cma_sigma0`` in units
+    of ``k_t_max``, small: the warm start is already good) and the refined decay (options
     ``decay``), all tuned on ``seeds``.
     """
     seeds = list(seeds)
@@ -467,7 +469,7 @@ def open_loop_baselines(env_kwargs: dict[str, Any], seeds: Sequence[int], points
     assert isinstance(step.best, OpenLoop)
     x0 = step_as_knots(step.best, knot_starts(episode_steps(task), knots))
     schedule = cma_schedule(env_kwargs, seeds, knots=knots, budget=cma_budget, seed=cma_seed, x0=x0,
-                            popsize=popsize, bar=bar)
+                            sigma0=cma_sigma0, popsize=popsize, bar=bar)
     decays = refined_decay(env_kwargs, seeds, bar=bar, **(decay or {}))
     return OpenLoopBaselines(constant, step, schedule, decays)
 

@@ -46,13 +46,13 @@ ROOT = Path(__file__).resolve().parents[2]
 #: paper's task: 300 intervals, three times the cost of an episode).
 PLANS: dict[str, dict[str, Any]] = {
     "full": {"seeds": 16, "first_seed": 10_000, "tuning_seeds": 4, "tuning_first_seed": 20_000,
-             "points": 9, "knots": 10, "cma_budget": 61, "popsize": 10,
+             "points": 9, "knots": 10, "cma_budget": 121, "popsize": 10, "cma_sigma0": 0.05,
              "two_level": {"points": 10, "refine": 4},
              "decay": {"taus": [0.5, 2**-0.5, 1.0, 2**0.5, 2.0], "floors": [0.7, 0.85, 1.0, 1.2]},
-             "long": {"cma_budget": 25, "popsize": 8, "two_level": {"points": 6, "refine": 2, "ks": [0, 1, 2, 4]},
+             "long": {"cma_budget": 41, "popsize": 8, "two_level": {"points": 6, "refine": 2, "ks": [0, 1, 2, 4]},
                       "decay": {"taus": [0.5, 1.0, 2.0], "floors": [0.7, 1.0, 1.4]}}},
     "short": {"seeds": 2, "first_seed": 10_000, "tuning_seeds": 2, "tuning_first_seed": 20_000,
-              "points": 3, "knots": 3, "cma_budget": 9, "popsize": 4,
+              "points": 3, "knots": 3, "cma_budget": 9, "popsize": 4, "cma_sigma0": 0.05,
               "two_level": {"points": 3, "refine": 2}, "decay": {"taus": [1.0, 2.0], "floors": [1.0, 1.4]},
               "env": {"t_f": 0.5, "control_interval": 0.05}, "tasks": 1, "runs": 1},
 }
@@ -124,6 +124,7 @@ def task_baselines(task_id: str, env_kwargs: dict[str, Any], settings: dict[str,
     with tqdm(desc=f"{task_id}: tuning", unit="step", disable=not progress) as bar:
         baselines = open_loop_baselines(env_kwargs, tuning, points=settings["points"], knots=settings["knots"],
                                         cma_budget=settings["cma_budget"], cma_seed=0,
+                                        cma_sigma0=settings["cma_sigma0"],
                                         two_level=settings["two_level"], decay=settings["decay"],
                                         popsize=settings["popsize"], bar=bar)
     timings["tuning_s"] = time.perf_counter() - started
@@ -287,10 +288,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cache", type=Path, default=ROOT / "results" / "open_loop_baselines_cache")
     parser.add_argument("--task", action="append", default=None, help="only this task (repeatable)")
     parser.add_argument("--short", action="store_true", help="tiny settings: the pipeline in under a minute")
+    parser.add_argument("--cma-budget", type=int, default=None,
+                        help="the CMA-ES schedule's evaluations on every task (default: the plan's)")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     plan_name = "short" if args.short else "full"
     plan = PLANS[plan_name]
+    if args.cma_budget is not None:
+        if args.cma_budget < 1:
+            parser.error(f"--cma-budget = {args.cma_budget} is out of range: allowed [1, inf)")
+        plan = {**plan, "cma_budget": args.cma_budget,
+                **({"long": {**plan["long"], "cma_budget": args.cma_budget}} if "long" in plan else {})}
     started = time.perf_counter()
     groups = group_runs(committed_runs(args.runs))
     order = [t for t in ORDER if t in groups] + sorted(t for t in groups if t not in ORDER)
