@@ -416,8 +416,9 @@ def refined_decay(env_kwargs: dict[str, Any], seeds: Sequence[int], taus: Sequen
     candidates = coarse + fine
     if fine:
         scores = np.concatenate([scores, mean_scores(returns_of(fine, env_kwargs, seeds, bar))])
-    budget = {"grid": f"{len(coarse)} hand decays, then {len(fine)} around the best (tau x {list(taus)}, "
-                      f"floor x {list(floors)})"}
+    budget = {"grid": f"{len(coarse)} hand decays, then {len(fine)} around the best (tau x "
+                      + ", ".join(f"{a:.3g}" for a in taus) + "; floor x " + ", ".join(f"{b:.3g}" for b in floors)
+                      + ")"}
     tuning = _tuning("decay, refined", candidates, scores, list(seeds), budget)
     chosen = tuning.best
     assert isinstance(chosen, DecaySchedule)
