@@ -249,8 +249,12 @@ def figure(report: dict[str, Any], path: Path) -> None:
     from matplotlib.figure import Figure
 
     tasks = report["tasks"]
-    fig = Figure(figsize=(4.6 * len(tasks), 3.8), dpi=110)
-    axes = fig.subplots(1, len(tasks), squeeze=False)[0]
+    columns = min(2, len(tasks))
+    rows = -(-len(tasks) // columns)
+    fig = Figure(figsize=(5.8 * columns, 4.0 * rows), dpi=110)
+    axes = fig.subplots(rows, columns, squeeze=False).ravel()
+    for ax in axes[len(tasks):]:
+        ax.set_visible(False)
     for ax, (task_id, entry) in zip(axes, tasks.items()):
         colours = {"ppo": "0.55", "ppo-gain": "tab:olive", "sac": "tab:purple", "sac-gain": "tab:pink"}
         seen: set[str] = set()
