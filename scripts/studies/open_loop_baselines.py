@@ -192,11 +192,18 @@ def _feedback_lines(entry: dict[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
+def _baseline_minutes(report: dict[str, Any]) -> float:
+    """The minutes the tasks' baselines took (from their cached timings)."""
+    return sum(e["timings"]["tuning_s"] + e["timings"]["held_out_s"] for e in report["tasks"].values()
+               if "timings" in e) / 60
+
+
 def markdown(report: dict[str, Any]) -> str:
     """The study as Markdown tables."""
     settings = report["settings"]
     lines = ["# Does feedback matter? Open-loop baselines against the committed runs (issue 50)", "",
-             f"`{report['command']}` ({report['elapsed_s'] / 60:.0f} min here). Baselines tuned on the tuning seeds "
+             f"`{report['command']}` (the baselines: {_baseline_minutes(report):.0f} min of computing on a shared "
+             "2-core machine, each task cached as it ends). Baselines tuned on the tuning seeds "
              f"{report['tuning_seeds'][0]}-{report['tuning_seeds'][-1]}, scored on the held-out seeds "
              f"{report['held_out_seeds'][0]}-{report['held_out_seeds'][-1]}; mean return [95% t-interval]; "
              "differences paired by held-out seed (a row's: averaged over its runs first, as `lylatherm verdict` "
