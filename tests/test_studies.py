@@ -22,6 +22,7 @@ TESTED = {
     "hyperparameter_search.py": "tests/test_studies.py::test_hyperparameter_search_short",
     "kaiming_divergence.py": "tests/test_studies.py::test_kaiming_divergence_short",
     "noise_regimes.py": "tests/test_studies.py::test_noise_regimes_short",
+    "open_loop_baselines.py": "tests/test_open_loop.py::test_the_study_runs_short_and_writes_its_report",
     "shield_blowups.py": "tests/test_studies.py::test_shield_blowups_short",
     "verdict_runs.sh": "tests/test_studies.py::test_verdict_pipeline_short",
 }
