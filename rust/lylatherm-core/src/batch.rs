@@ -4,7 +4,9 @@
 //! [`SimulationBatch::advance`] moves every selected slot by the same number of inner steps,
 //! each with its own [`Action`], across the batch's worker threads. The slots never share
 //! state, so a slot's bits do not depend on the thread count or on its neighbours: slot `i`
-//! equals a lone `Simulation` built and driven the same way.
+//! equals a lone `Simulation` built and driven the same way. The slots may hold runs of
+//! different configurations (instances: other plant parameters, scenario settings, laws);
+//! [`SimulationBatch::advance_shielded_each`] then shields each with its own certifier.
 
 use crate::certificate::Certifier;
 use crate::error::{EngineError, Result};
@@ -13,6 +15,7 @@ use crate::report::Interval;
 use crate::shield::{IntervalReport, Shield};
 use crate::simulation::Simulation;
 use rayon::prelude::*;
+use std::borrow::Borrow;
 use std::sync::atomic::AtomicBool;
 
 /// Below this many selected slots the batch is stepped on the calling thread: one slot has
@@ -130,17 +133,17 @@ impl SimulationBatch {
         &mut self,
         actions: &[Option<Action>],
         selected: usize,
-        step_one: impl Fn(&mut Simulation, &Action) -> T + Sync + Send,
+        step_one: impl Fn(usize, &mut Simulation, &Action) -> T + Sync + Send,
     ) -> Vec<Option<T>> {
-        let step = |(slot, action): (&mut Option<Simulation>, &Option<Action>)| -> Option<T> {
+        let step = |(index, (slot, action)): (usize, (&mut Option<Simulation>, &Option<Action>))| -> Option<T> {
             let action = action.as_ref()?;
-            Some(step_one(slot.as_mut().expect("checked before stepping"), action))
+            Some(step_one(index, slot.as_mut().expect("checked before stepping"), action))
         };
         match &self.pool {
-            Some(pool) if selected >= PARALLEL_MINIMUM => {
-                pool.install(|| self.slots.par_iter_mut().zip(actions.par_iter()).with_max_len(1).map(step).collect())
-            }
-            _ => self.slots.iter_mut().zip(actions.iter()).map(step).collect(),
+            Some(pool) if selected >= PARALLEL_MINIMUM => pool.install(|| {
+                self.slots.par_iter_mut().zip(actions.par_iter()).enumerate().with_max_len(1).map(step).collect()
+            }),
+            _ => self.slots.iter_mut().zip(actions.iter()).enumerate().map(step).collect(),
         }
     }
 
@@ -150,14 +153,15 @@ impl SimulationBatch {
     /// has moved. Returns one entry per slot, `None` for the slots left alone.
     pub fn advance(&mut self, steps: usize, actions: &[Option<Action>]) -> Result<Vec<Option<Interval>>> {
         let selected = self.check_selected(actions)?;
-        Ok(self.for_each_slot(actions, selected, |simulation, action| {
+        Ok(self.for_each_slot(actions, selected, |_, simulation, action| {
             simulation.advance(steps, action, None, &mut ()).expect("checked before stepping")
         }))
     }
 
     /// [`SimulationBatch::advance`] through the shield: each selected slot runs one
     /// [`Shield::advance`] interval with its requested action (`certifier`: the certificate of
-    /// the slots' configuration, prepared).
+    /// the slots' configuration, prepared). A batch whose slots hold different configurations
+    /// uses [`SimulationBatch::advance_shielded_each`].
     pub fn advance_shielded(
         &mut self,
         steps: usize,
@@ -167,8 +171,45 @@ impl SimulationBatch {
         interrupt: &AtomicBool,
     ) -> Result<Vec<Option<IntervalReport>>> {
         let selected = self.check_selected(requested)?;
-        let reports = self.for_each_slot(requested, selected, |simulation, action| {
+        let reports = self.for_each_slot(requested, selected, |_, simulation, action| {
             shield.advance(simulation, certifier, steps, action, None, interrupt)
+        });
+        reports.into_iter().map(|r| r.transpose()).collect()
+    }
+
+    /// [`SimulationBatch::advance_shielded`] with one certifier per slot: slot `i` is shielded
+    /// by `certifiers[i]`, the prepared certificate of its own configuration (a batch of
+    /// instances: each slot's plant, scenario and law have their own admissible `kT`). Every
+    /// selected slot's certifier must be of the configuration its run holds; this, the length
+    /// of `certifiers` and everything [`SimulationBatch::advance`] checks are checked before
+    /// any slot moves. Slot `i`'s bits equal a lone run shielded by `certifiers[i]`.
+    pub fn advance_shielded_each<C: Borrow<Certifier> + Sync>(
+        &mut self,
+        steps: usize,
+        requested: &[Option<Action>],
+        shield: Shield,
+        certifiers: &[C],
+        interrupt: &AtomicBool,
+    ) -> Result<Vec<Option<IntervalReport>>> {
+        if certifiers.len() != self.slots.len() {
+            return Err(EngineError::WrongLength {
+                field: "certifiers",
+                expected: self.slots.len(),
+                got: certifiers.len(),
+            });
+        }
+        let selected = self.check_selected(requested)?;
+        for (index, (slot, action)) in self.slots.iter().zip(requested).enumerate() {
+            if let (Some(simulation), Some(_)) = (slot, action) {
+                if simulation.config() != certifiers[index].borrow().config() {
+                    return Err(EngineError::RunFinished {
+                        reason: format!("slot {index}'s certifier is of another configuration than its run"),
+                    });
+                }
+            }
+        }
+        let reports = self.for_each_slot(requested, selected, |index, simulation, action| {
+            shield.advance(simulation, certifiers[index].borrow(), steps, action, None, interrupt)
         });
         reports.into_iter().map(|r| r.transpose()).collect()
     }

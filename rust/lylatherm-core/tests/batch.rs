@@ -80,3 +80,74 @@ fn a_bad_action_or_empty_slot_moves_no_slot() {
     assert!(SimulationBatch::new(0, 1).is_err());
     assert!(empty.get(2).is_err());
 }
+
+/// A batch of instances: slot `i` holds configuration `i % 3` (other plant parameters and
+/// gains, so another admissible kT) and is shielded by that configuration's certifier.
+fn instance(j: usize) -> Config {
+    let mut config = config();
+    match j {
+        0 => {}
+        1 => config.set("paper_a1", lylatherm_core::fields::Value::Real(1.5)).unwrap(),
+        _ => config.set("gamma", lylatherm_core::fields::Value::Real(0.5)).unwrap(),
+    }
+    config
+}
+
+#[test]
+fn slots_of_different_configurations_equal_lone_shielded_runs() {
+    use lylatherm_core::certificate::Certifier;
+    use lylatherm_core::Shield;
+    use std::sync::atomic::AtomicBool;
+    let n = 6;
+    let certifiers: Vec<Certifier> = (0..3).map(|j| Certifier::of(&instance(j))).collect();
+    let limits: Vec<f64> = certifiers.iter().map(|c| c.admissible_k_t(&Case::S2.action(0.0).law)).collect();
+    assert!(limits[0] != limits[2], "the instances must differ in their admissible kT: {limits:?}");
+    // Each slot asks for ten times the largest limit: every applied kT must be its own slot's.
+    let too_much =
+        lylatherm_core::Action { k_t: 10.0 * limits.iter().cloned().fold(0.0, f64::max), ..Case::S2.action(0.0) };
+    let never = AtomicBool::new(false);
+    let lone: Vec<(Simulation, Vec<u64>)> = (0..n)
+        .map(|i| {
+            let mut s = Simulation::new(instance(i % 3), 7 + i as u64, InitialWeights::Kaiming).unwrap();
+            let mut applied = vec![];
+            for _ in 0..3 {
+                let r = Shield::Clip.advance(&mut s, &certifiers[i % 3], 40, &too_much, None, &never).unwrap();
+                applied.push(r.action.k_t.to_bits());
+            }
+            (s, applied)
+        })
+        .collect();
+    let slot_certifiers: Vec<&Certifier> = (0..n).map(|i| &certifiers[i % 3]).collect();
+    for threads in [1, 2] {
+        let mut batch = SimulationBatch::new(n, threads).unwrap();
+        for i in 0..n {
+            batch.set(i, Simulation::new(instance(i % 3), 7 + i as u64, InitialWeights::Kaiming).unwrap()).unwrap();
+        }
+        let mut applied = vec![vec![]; n];
+        for _ in 0..3 {
+            let reports = batch
+                .advance_shielded_each(40, &vec![Some(too_much); n], Shield::Clip, &slot_certifiers, &never)
+                .unwrap();
+            for (i, r) in reports.iter().enumerate() {
+                let r = r.unwrap();
+                assert!(r.shielded && r.action.k_t <= limits[i % 3], "slot {i}: {} > {}", r.action.k_t, limits[i % 3]);
+                applied[i].push(r.action.k_t.to_bits());
+            }
+        }
+        for (i, (one, one_applied)) in lone.iter().enumerate() {
+            let slot = batch.get(i).unwrap().unwrap();
+            assert_eq!(state_bits(one), state_bits(slot), "slot {i}, threads {threads}");
+            assert_eq!(one_applied, &applied[i], "slot {i}, threads {threads}");
+        }
+        // A certifier of another configuration, or too few certifiers, moves no slot.
+        let before: Vec<_> = (0..n).map(|i| state_bits(batch.get(i).unwrap().unwrap())).collect();
+        let mut wrong = slot_certifiers.clone();
+        wrong.swap(0, 1);
+        let err = batch.advance_shielded_each(40, &vec![Some(too_much); n], Shield::Clip, &wrong, &never).unwrap_err();
+        assert!(err.to_string().contains("slot 0"), "{err}");
+        let err = batch.advance_shielded_each(40, &vec![Some(too_much); n], Shield::Clip, &wrong[..2], &never);
+        assert!(matches!(err, Err(EngineError::WrongLength { field: "certifiers", .. })));
+        let after: Vec<_> = (0..n).map(|i| state_bits(batch.get(i).unwrap().unwrap())).collect();
+        assert_eq!(before, after);
+    }
+}
