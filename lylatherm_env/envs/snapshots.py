@@ -119,7 +119,7 @@ def unpack_batch(state: Any, n: int, config: Any,
     Args:
         state: A dict from ``LyLAThermVectorEnv.get_state``.
         n: The vector env's number of sub-environments.
-        config: The task's configuration, which every run must have.
+        config: The task's configuration, which every run must have, or a list of each slot's.
         observations_shape: The shape of the batch's observations.
 
     Returns:
@@ -129,11 +129,12 @@ def unpack_batch(state: Any, n: int, config: Any,
         SnapshotError: Not such a dict, or step counts that are not integers >= 0.
         ShapeError: Another number of sub-environments, or observations of another shape.
     """
-    if not isinstance(state, dict) or set(state) != BATCH_KEYS:
+    if not isinstance(state, dict) or not BATCH_KEYS <= set(state) <= BATCH_KEYS | {"configs"}:
         raise _core.SnapshotError("state must be a dict from LyLAThermVectorEnv.get_state()")
     if any(len(state[key]) != n for key in ("sub_envs", "started", "autoreset", "episode_steps")):
         raise _core.ShapeError(f"state holds {len(state['sub_envs'])} sub-environments, expected {n}")
-    parts = [unpack(sub, config) for sub in state["sub_envs"]]
+    configs = config if isinstance(config, list) else [config] * n
+    parts = [unpack(sub, c) for sub, c in zip(state["sub_envs"], configs)]
     observations = np.asarray(state["observations"], dtype=np.float32)
     if observations.shape != observations_shape:
         raise _core.ShapeError(f"state['observations'] has shape {observations.shape}, "

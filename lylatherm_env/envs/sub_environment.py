@@ -89,8 +89,8 @@ class SubEnvironment:
 
     @property
     def task(self) -> Task:
-        """The shared task."""
-        return self._vector_env.task
+        """This sub-environment's task (its configuration's; the vector env's own by default)."""
+        return self._vector_env.task_of(self._index)
 
     def get_state(self) -> dict[str, Any]:
         """This sub-environment's state, as ``LyLAThermEnv.get_state`` gives it."""
@@ -103,7 +103,7 @@ class SubEnvironment:
     def __getattr__(self, name: str) -> Any:
         if name.startswith("_"):  # never reached for our own fields; keeps pickle/copy safe
             raise AttributeError(name)
-        task = self._vector_env.task
+        task = self._vector_env.task_of(self._index)
         if hasattr(task, name):
             return getattr(task, name)
         raise AttributeError(f"sub-environment has no attribute {name!r}")

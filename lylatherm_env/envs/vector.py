@@ -10,7 +10,7 @@ single environment calls, here on arrays.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -20,25 +20,26 @@ from gymnasium.vector.utils import batch_space
 
 from lylatherm_env import _core
 from lylatherm_env._validation import as_count
-from lylatherm_env.envs import snapshots
+from lylatherm_env.envs import instances, vector_arguments
 from lylatherm_env.envs.infos import info_of, vector_info
 from lylatherm_env.envs.lylatherm import (
     INTERRUPTED,
     RENDER_HISTORY,
     RENDER_MODES,
     check_render_mode,
-    check_seed,
     one_thread_per_env,
 )
 from lylatherm_env.envs.sub_environment import SubEnvironment, SubEnvironmentAccess
 from lylatherm_env.envs.task_settings import TaskSettings
+from lylatherm_env.envs.vector_snapshots import VectorSnapshots
 from lylatherm_env.limits import memory_limit
 from lylatherm_env.presets import law_tuple
 from lylatherm_env.tasks import Task, no_schedule
 from lylatherm_env.tasks.task import options_dict
 
 
-class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
+class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
+                         VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """N LyLATherm-v0 environments stepped together in Rust.
 
     Everything :class:`~lylatherm_env.LyLAThermEnv` documents (action and observation spaces,
@@ -57,7 +58,11 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
     (reset ended sub-environments with ``reset(options={"reset_mask": mask})``), as Gymnasium's
     enum or its name in any case (``"same_step"``). ``max_episode_steps`` is a horizon in env
     steps: an episode is truncated after that many steps, or at ``t_f``, whichever comes first
-    (what ``gym.make(..., max_episode_steps=...)`` does for the single env).
+    (what ``gym.make(..., max_episode_steps=...)`` does for the single env). ``slot_configs``:
+    one configuration per sub-environment (a dict of fields over ``task_kwargs``, or None for
+    the env's own; :mod:`lylatherm_env.envs.instances`), each with its own certifier, ``kT``
+    range and observation scaling; ``reset(options={"config": ...})`` moves sub-environments
+    to other configurations, kept until the next such reset.
 
     Bad actions (wrong batch shape, NaN, outside ``[-1, 1]``) raise ``ShapeError`` or
     ``OutOfRangeError`` before any sub-environment moves.
@@ -79,21 +84,13 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
+        slot_configs: Sequence[Mapping[str, Any] | None] | None = None,
         **task_kwargs: Any,
     ) -> None:
         num_envs = as_count("num_envs", num_envs, low=1)
         if threads is not None:
             threads = as_count("threads", threads, low=1)
-        try:
-            if isinstance(autoreset_mode, str) and not isinstance(autoreset_mode, AutoresetMode):
-                mode = AutoresetMode(AutoresetMode.__members__.get(autoreset_mode.upper(), autoreset_mode))
-            else:
-                mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            allowed = ", ".join(repr(m.value) for m in AutoresetMode)
-            raise _core.UnknownNameError(
-                f"unknown autoreset_mode {autoreset_mode!r}: allowed {allowed}"
-            ) from None
+        mode = vector_arguments.autoreset_mode(autoreset_mode)
         self.render_mode = check_render_mode(render_mode)
         if max_episode_steps is not None:
             max_episode_steps = as_count("max_episode_steps", max_episode_steps, low=1)
@@ -102,6 +99,10 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
         #: The shared task: configuration, action mode, reward, observation, shield.
         self.task = Task(**task_kwargs)
         self.num_envs = int(num_envs)
+        #: Each slot's task (:mod:`lylatherm_env.envs.instances`).
+        self._slots = instances.SlotTasks(self.task, task_kwargs, self.num_envs)
+        initial = {} if slot_configs is None else self._slots.requested(
+            list(slot_configs), range(self.num_envs), self.num_envs)
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         # The batch first: it refuses a request above the memory limit before anything is allocated.
@@ -126,6 +127,9 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
             deque(maxlen=RENDER_HISTORY) for _ in range(n)
         ]
         self.sub_envs = tuple(SubEnvironment(self, i) for i in range(n))
+        for i, (slot_task, fields) in initial.items():
+            self._slots.assign(i, slot_task, fields)
+            self._laws[i] = slot_task.default_law
         #: Set when Ctrl-C stopped a step part-way; cleared by a reset of every sub-environment.
         self._interrupted = False
 
@@ -140,12 +144,16 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
         """Resets every sub-environment, or those in ``options["reset_mask"]``.
 
         ``seed``: None, an int (sub-environment ``i`` gets ``seed + i``) or one seed per
-        sub-environment. Other ``options`` are those of ``LyLAThermEnv.reset`` and apply to
-        every sub-environment reset. Everything is checked before any run is touched.
+        sub-environment. ``options["config"]``: one configuration (a dict of fields, ``{}`` for
+        the env's own) for every sub-environment reset, or a list of ``num_envs`` entries (a dict,
+        or None to keep that sub-environment's). Other ``options`` are those of
+        ``LyLAThermEnv.reset`` and apply to every sub-environment reset, checked against each
+        one's configuration. Everything is checked before any run is touched; an error about a
+        configuration names the slot and the field.
         """
         n = self.num_envs
         self._check_open()
-        seeds = self._seeds(seed)
+        seeds = vector_arguments.seeds(seed, n)
         options = options_dict(options)
         mask = np.ones(n, dtype=bool)
         if "reset_mask" in options:
@@ -157,15 +165,24 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
                 )
             if not mask.any():
                 raise _core.OutOfRangeError("options['reset_mask'] has no True entry")
-        law, weights, x0 = self.task.reset_options(options)
+        indices = np.flatnonzero(mask)
+        moves = self._slots.requested(options.pop("config"), indices.tolist(), n) if "config" in options else {}
+        requests = {}
+        for i in indices.tolist():
+            slot_task = moves[i][0] if i in moves else self._slots.tasks[i]
+            try:
+                requests[i] = slot_task.reset_options(options)
+            except ValueError as error:
+                raise instances.slot_error(i, error) from None
         if self._interrupted and not mask.all():
             raise _core.RunFinishedError(INTERRUPTED.replace("call reset()", "call reset() on every sub-environment"))
-        indices = np.flatnonzero(mask)
         infos: dict[str, Any] = {}
         for i in indices.tolist():
+            if i in moves:
+                self._slots.assign(i, *moves[i])
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
-            infos = self._add_info(infos, self._reset_one(i, law, weights, x0), i)
+            infos = self._add_info(infos, self._reset_one(i, *requests[i]), i)
         self._observe_states(indices)
         self._interrupted = False
         return self._observations.copy(), infos
@@ -202,8 +219,13 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
                 "reset(options={'reset_mask': mask}) (autoreset_mode=DISABLED)"
             )
         held = tuple(self._laws[:, j] for j in range(4))
-        k_t, law, schedules = task.decode(columns, held, self._times, self._schedules)  # type: ignore[arg-type]
-        laws = np.column_stack(law)
+        uniform = self._slots.uniform
+        if uniform:
+            k_t, law, schedules = task.decode(columns, held, self._times, self._schedules)  # type: ignore[arg-type]
+            laws = np.column_stack(law)
+        else:
+            k_t, laws, schedules = instances.decode(self._slots.groups(), columns, held, self._times,
+                                                    self._schedules)
         stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.ones(n, bool)
         rewards = np.zeros(n)
         terminations = np.zeros(n, dtype=bool)
@@ -216,7 +238,11 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
             except RuntimeError as error:
                 raise one_thread_per_env(error) from None
             diverged = report.diverged & stepped
-            reward, step_info = task.outcome(report)
+            if uniform:
+                reward, step_info = task.outcome(report)
+                observed = task.observe_report(report)
+            else:
+                reward, observed, parts = instances.outcome(self._slots.groups(), report, n)
             rewards[stepped] = reward[stepped]
             terminations[:] = diverged
             truncations[:] = report.finished & ~diverged & stepped
@@ -228,14 +254,16 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
             self._times[stepped] = report.time[stepped]
             self._k_t[stepped] = report.k_t[stepped]
             self._temperature[stepped] = report.max_temperature[stepped]
-            self._observations[stepped] = task.observe_report(report)[stepped]
+            self._observations[stepped] = observed[stepped]
             ended = terminations | truncations
             # Gymnasium's convention: an env reset in this step reports its reset info instead.
             shown = stepped & ~ended if self.autoreset_mode == AutoresetMode.SAME_STEP else stepped
-            infos = vector_info(step_info, shown, diverged)
+            infos = vector_info(step_info, shown, diverged) if uniform else instances.vector_infos(
+                parts, shown, diverged)
             self._record_history(report, stepped)
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
-                full = vector_info(step_info, stepped, diverged)
+                full = vector_info(step_info, stepped, diverged) if uniform else instances.vector_infos(
+                    parts, stepped, diverged)
                 for i in np.flatnonzero(ended).tolist():
                     final = {"final_obs": self._observations[i].copy(), "final_info": info_of(full, i)}
                     infos = self._add_info(infos, final, i)
@@ -247,7 +275,7 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
         else:
             to_reset = np.zeros(0, dtype=np.intp)
         for i in to_reset.tolist():
-            infos = self._add_info(infos, self._reset_one(i, task.default_law, None, None), i)
+            infos = self._add_info(infos, self._reset_one(i, self._slots.tasks[i].default_law, None, None), i)
         self._observe_states(to_reset)
         self._autoreset = ended if self.autoreset_mode != AutoresetMode.SAME_STEP else np.zeros(n, bool)
         return self._observations.copy(), rewards, terminations, truncations, infos
@@ -266,64 +294,7 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
             return None
         return tuple(self.render_of(i) for i in range(self.num_envs))
 
-    # -- snapshots -------------------------------------------------------------------------
-
-    def get_state(self) -> dict[str, Any]:
-        """Every sub-environment's state and the batch's own; :meth:`set_state` continues from it."""
-        self._check_open()
-        if self._interrupted:
-            raise _core.RunFinishedError(INTERRUPTED)
-        return {
-            "version": snapshots.STATE_VERSION,
-            "sub_envs": [self.state_of(i) for i in range(self.num_envs)],
-            "started": self._started.tolist(),
-            "autoreset": self._autoreset.tolist(),
-            "episode_steps": self._episode_steps.tolist(),
-            "observations": self._observations.copy(),
-        }
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        """Restores a :meth:`get_state` dict; everything is checked before anything changes."""
-        self._check_open()
-        n = self.num_envs
-        parts, observations, episode_steps = snapshots.unpack_batch(state, n, self.task.config,
-                                                                     self._observations.shape)
-        batch = _core.SimulationBatch(self.task.config, n, self.threads, memory_limit())
-        for i, (run, *_rest) in enumerate(parts):
-            if run is not None:
-                batch.set(i, run)
-        self._batch = batch
-        self._interrupted = False
-        for i, (run, generator, law, schedule, k_t, temperature, history) in enumerate(parts):
-            self._rngs[i] = generator
-            self._laws[i] = law
-            self._schedules[i] = schedule
-            self._times[i] = 0.0 if run is None else run.time
-            self._k_t[i] = k_t
-            self._temperature[i] = temperature
-            self._histories[i].clear()
-            self._histories[i].extend(history)
-        self._started = np.array(state["started"], dtype=bool)
-        self._autoreset = np.array(state["autoreset"], dtype=bool)
-        self._episode_steps = episode_steps
-        self._observations = observations.copy()
-
     # -- internals -------------------------------------------------------------------------
-
-    def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
-        n = self.num_envs
-        if seed is None:
-            return [None] * n
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            check_seed(seed)
-            check_seed(int(seed) + n - 1, f"seed + {n - 1}")
-            return [int(seed) + i for i in range(n)]
-        if not isinstance(seed, (list, tuple, np.ndarray)):
-            raise _core.OutOfRangeError(f"seed must be None, an integer or a list of them, got {seed!r}")
-        seeds = list(seed)
-        if len(seeds) != n:
-            raise _core.ShapeError(f"seed has length {len(seeds)}, expected num_envs = {n}")
-        return [check_seed(s, f"seed[{i}]") for i, s in enumerate(seeds)]
 
     # -- one sub-environment, for its view (:class:`SubEnvironment`) ------------------------
 
@@ -337,7 +308,8 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
                    x0: np.ndarray | None) -> dict[str, Any]:
         """Starts run ``i`` afresh, exactly as ``LyLAThermEnv.reset`` does."""
         run_seed = self.task.run_seed(self.np_random_of(i))
-        self._batch.reset(i, run_seed, weights, x0)
+        slot_task = self._slots.tasks[i]
+        self._batch.reset(i, run_seed, weights, x0, slot_task.config)
         self._laws[i] = law
         self._schedules[i] = no_schedule()
         self._times[i] = 0.0
@@ -356,22 +328,17 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
         if len(indices) == 0:
             return
         states = self._batch.states()
-        self._observations[indices] = self.task.observe(
-            states.x_measured[indices], states.x_d[indices], self._k_t[indices],
-            self._temperature[indices], states.theta_norm[indices], states.time[indices],
-        )
+        for task, slots in self._slots.groups(indices):
+            self._observations[slots] = task.observe(
+                states.x_measured[slots], states.x_d[slots], self._k_t[slots],
+                self._temperature[slots], states.theta_norm[slots], states.time[slots],
+            )
 
     def _record_history(self, report: Any, stepped: np.ndarray) -> None:
         times, rms, k_t = report.time.tolist(), report.rms_e.tolist(), report.k_t.tolist()
         temperatures = report.mean_temperature.tolist()
         for i in np.flatnonzero(stepped).tolist():
             self._histories[i].append((times[i], rms[i], k_t[i], temperatures[i]))
-
-    def state_of(self, i: int) -> dict[str, Any]:
-        """Sub-environment ``i``'s state, as ``LyLAThermEnv.get_state`` gives it."""
-        return snapshots.pack(self._batch.get(i), self._rngs[i], tuple(self._laws[i].tolist()),
-                              self._schedules[i], self._k_t[i], self._temperature[i],
-                              list(self._histories[i]))
 
     def render_of(self, index: int) -> np.ndarray | None:
         """Sub-environment ``index``'s frame (``render_mode="rgb_array"``), else None."""
@@ -380,6 +347,10 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorEnv[np.ndarra
         from lylatherm_env.plotting import render_history
 
         return render_history(list(self._histories[index]))
+
+    def task_of(self, index: int) -> Task:
+        """Sub-environment ``index``'s task (its configuration's; the env's own by default)."""
+        return self._slots.tasks[index]
 
     def law_of(self, index: int) -> tuple[float, ...]:
         """The law sub-environment ``index`` holds in ``action_mode="k_t"``."""
