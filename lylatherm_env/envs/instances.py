@@ -184,6 +184,8 @@ class Rows:
         value = getattr(self._report, name)
         if isinstance(value, np.ndarray) and value.ndim and value.shape[0] == self._n:
             return value[self._slots]
+        if isinstance(value, (list, tuple)) and len(value) == self._n:
+            return type(value)(value[i] for i in self._slots.tolist())
         return value
 
 
