@@ -149,3 +149,43 @@ def test_snapshots_carry_each_slot_s_configuration():
     assert "configs" not in plain
     other.set_state(plain)
     assert all(other.task_of(i) is other.task for i in range(n))
+
+
+def test_the_single_env_s_config_reset_option_equals_an_env_built_on_that_configuration():
+    fields = {"paper_a1": 1.2, "case": "S3"}  # does not diverge in these 5 steps (of an episode's 6)
+    actions = np.random.default_rng(2).uniform(-1, 1, size=(5, 1)).astype(np.float32)
+    env = L.LyLAThermEnv(**FAST)
+    obs, _ = env.reset(seed=4, options={"config": fields})
+    rows = [obs] + [env.step(a)[:4] for a in actions[:3]]
+    assert env.k_t_max == L.LyLAThermEnv(**{**FAST, **fields}).k_t_max != L.LyLAThermEnv(**FAST).k_t_max
+    state = env.get_state()
+    assert state["config"] == fields
+    rows += [env.step(a)[:4] for a in actions[3:]]
+    expected = single_rows(fields, 4, actions)
+    for k, (row, single) in enumerate(zip(rows, expected)):
+        assert data_equivalence(row if k else (row,), tuple(single[:4]) if k else (single[0],), exact=True), k
+    # Its snapshot carries the instance: an env on its own configuration continues it bit for bit.
+    other = L.LyLAThermEnv(**FAST)
+    other.set_state(state)
+    assert all(data_equivalence(other.step(a)[:4], r, exact=True) for a, r in zip(actions[3:], rows[4:]))
+    # Later resets keep the instance; {} goes back to the env's own; errors name the option and field.
+    env.reset(seed=4)
+    assert env.task.config.paper_a1 == 1.2
+    env.reset(seed=4, options={"config": {}})
+    assert env.task is env._instances.base and "config" not in env.get_state()
+    with pytest.raises(_core.UnknownNameError, match=r"options\['config'\]: unknown field 'nope'"):
+        env.reset(options={"config": {"nope": 1}})
+
+
+def test_a_pickled_vector_env_keeps_each_slot_s_configuration():
+    import pickle
+
+    n = 3
+    actions = np.random.default_rng(5).uniform(-1, 1, size=(5, n, 1)).astype(np.float32)
+    env = LyLAThermVectorEnv(n, threads=2, slot_configs=CONFIGS, **FAST)
+    env.reset(seed=8)
+    env.step(actions[0])
+    copy = pickle.loads(pickle.dumps(env))
+    assert [copy._batch.config_of(i) == env.task_of(i).config for i in range(n)] == [True] * n
+    for a in actions[1:]:
+        assert data_equivalence(copy.step(a)[:4], env.step(a)[:4], exact=True)

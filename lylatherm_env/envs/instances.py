@@ -47,24 +47,29 @@ def _plant_prefixes() -> frozenset[str]:
 PLANT_PREFIXES = _plant_prefixes()
 
 
-def slot_error(index: int, error: Exception) -> Exception:
+def where(index: int | str) -> str:
+    """``slot <index>``, or a label given as a string (the single env's ``options['config']``)."""
+    return index if isinstance(index, str) else f"slot {index}"
+
+
+def slot_error(index: int | str, error: Exception) -> Exception:
     """``error`` of the same class, its message prefixed with the slot's index."""
-    return type(error)(f"slot {index}: {error}")
+    return type(error)(f"{where(index)}: {error}")
 
 
-def check_fields(index: int, fields: Any) -> dict[str, Any]:
+def check_fields(index: int | str, fields: Any) -> dict[str, Any]:
     """A slot's configuration as a new dict, its keys checked (error naming slot and field)."""
     if not isinstance(fields, Mapping):
         raise _core.WrongTypeError(
-            f"slot {index}: a configuration must be a dict of fields, got {fields!r}")
+            f"{where(index)}: a configuration must be a dict of fields, got {fields!r}")
     known = set(_core.CONFIG_FIELDS) | set(SLOT_KEYS)
     for key in fields:
         if key not in known:
             raise _core.UnknownNameError(
-                f"slot {index}: unknown field {key!r}: allowed the configuration fields "
+                f"{where(index)}: unknown field {key!r}: allowed the configuration fields "
                 f"(lylatherm_env.CONFIG_FIELDS) and {', '.join(repr(k) for k in SLOT_KEYS)}")
     if "law" in fields and "case" in fields:
-        raise _core.OutOfRangeError(f"slot {index}: give either 'law' or 'case', not both")
+        raise _core.OutOfRangeError(f"{where(index)}: give either 'law' or 'case', not both")
     return dict(fields)
 
 
@@ -90,7 +95,7 @@ class SlotTasks:
         """Whether every slot runs the env's own task (the path of one configuration)."""
         return all(t is self.base for t in self.tasks)
 
-    def task_for(self, index: int, fields: Any) -> tuple[Task, dict[str, Any]]:
+    def task_for(self, index: int | str, fields: Any) -> tuple[Task, dict[str, Any]]:
         """The task of ``fields`` for slot ``index``, checked; errors name the slot and the field."""
         fields = check_fields(index, fields)
         key = repr(sorted((k, repr(v)) for k, v in fields.items()))
@@ -113,15 +118,15 @@ class SlotTasks:
             head = name.split("_", 1)[0]
             if head in PLANT_PREFIXES and head != plant:
                 raise _core.UnknownNameError(
-                    f"slot {index}: field {name!r} belongs to the {head!r} plant, not to this slot's "
+                    f"{where(index)}: field {name!r} belongs to the {head!r} plant, not to this slot's "
                     f"plant {str(task.config.plant)!r}: allowed its own fields ({plant}_...)")
         if task.config.dimension != self.base.config.dimension:
             raise _core.OutOfRangeError(
-                f"slot {index}: plant {str(task.config.plant)!r} has dimension {task.config.dimension}, "
+                f"{where(index)}: plant {str(task.config.plant)!r} has dimension {task.config.dimension}, "
                 f"the env's {self.base.config.dimension}: allowed plants of dimension "
                 f"{self.base.config.dimension} (every slot has the env's observation space)")
         if task.action_space.shape != self.base.action_space.shape:
-            raise _core.OutOfRangeError(f"slot {index}: another action space than the env's")
+            raise _core.OutOfRangeError(f"{where(index)}: another action space than the env's")
         self._cache[key] = task
         return task, fields
 

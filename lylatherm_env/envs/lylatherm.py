@@ -17,45 +17,18 @@ import gymnasium as gym
 import numpy as np
 
 from lylatherm_env import _core
-from lylatherm_env._validation import as_seed
-from lylatherm_env.envs import snapshots
+from lylatherm_env.envs import instances, snapshots
+from lylatherm_env.envs.env_common import (  # noqa: F401 (re-exported: the vector env's and older imports)
+    INTERRUPTED,
+    RENDER_HISTORY,
+    RENDER_MODES,
+    check_render_mode,
+    check_seed,
+    one_thread_per_env,
+)
 from lylatherm_env.envs.task_settings import TaskSettings
 from lylatherm_env.tasks import Task, no_schedule
-
-#: Samples of recent history kept for ``render``.
-RENDER_HISTORY = 300
-
-#: The render modes both environments offer.
-RENDER_MODES = ("rgb_array",)
-
-#: Why an env whose step Ctrl-C stopped part-way refuses to go on.
-INTERRUPTED = ("the last step was interrupted (Ctrl-C) part-way through its control interval, so the "
-               "episode no longer lines up with its intervals: call reset()")
-
-
-def one_thread_per_env(error: RuntimeError) -> RuntimeError:
-    """One env stepped by two threads, said plainly.
-
-    PyO3's "Already borrowed" when two threads step one env, said plainly (other errors
-    unchanged).
-    """
-    if "borrowed" in str(error):
-        return RuntimeError("this environment is being stepped by another thread: an environment "
-                            "is stepped by one thread at a time (use one environment per thread, or "
-                            "the batched LyLAThermVectorEnv)")
-    return error
-
-
-def check_render_mode(render_mode: str | None) -> str | None:
-    """``render_mode`` if it is None or one of :data:`RENDER_MODES`."""
-    if render_mode is not None and render_mode not in RENDER_MODES:
-        raise _core.UnknownNameError(f"unknown render_mode {render_mode!r}: allowed None, 'rgb_array'")
-    return render_mode
-
-
-def check_seed(seed: Any, name: str = "seed") -> int | None:
-    """``seed`` if it is None or an integer in ``[0, 2**64)`` (what ``reset`` accepts)."""
-    return None if seed is None else as_seed(name, seed)
+from lylatherm_env.tasks.task import options_dict
 
 
 class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
@@ -180,7 +153,10 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     laws with ``cx`` or ``ce`` (the paper's S3 at ``kT = 0.03`` lies outside it) and the paper's
     S4 violates the gain condition at any ``kT > 2.4e-4``.
 
-    ``reset(options=...)`` accepts ``"initial_weights"`` (canonical layout, shape (p,)),
+    ``reset(options=...)`` accepts ``"config"`` (a dict of configuration fields, ``law``,
+    ``case`` or ``k_t_max`` over the env's arguments: the episode's instance, kept by later
+    resets; ``{}`` is the env's own; see :mod:`lylatherm_env.envs.instances`),
+    ``"initial_weights"`` (canonical layout, shape (p,)),
     ``"law"`` (a dict of coefficients) or ``"case"`` (``"S1"``..``"S4"``: its law).
 
     ``info`` holds, per step, the entries of ``lylatherm_env.tasks.info_entries`` (values
@@ -268,6 +244,9 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         self.render_mode = check_render_mode(render_mode)
         #: The task: configuration, action mode, reward, observation, shield.
         self.task = Task(**task_kwargs)
+        #: The env's own task and those ``reset(options={"config": ...})`` moved it to.
+        self._instances = instances.SlotTasks(self.task, task_kwargs, 1)
+        self._instance_fields: dict[str, Any] = {}
         self.action_space = self.task.action_space
         self.observation_space = self.task.observation_space
         self._simulation: _core.Simulation | None = None
@@ -288,8 +267,12 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         """Starts a new episode; see the class docstring for ``options``."""
         # Everything is checked before the generator is touched.
         self._check_open()
-        law, weights, x0 = self.task.reset_options(options)
+        options = options_dict(options)
+        task, fields = self._instances.task_for("options['config']", options.pop("config")) \
+            if "config" in options else (self.task, self._instance_fields)
+        law, weights, x0 = task.reset_options(options)
         super().reset(seed=check_seed(seed))
+        self.task, self._instance_fields = task, fields
         run_seed = self.task.run_seed(self.np_random)
         self._simulation = _core.Simulation(self.task.config, run_seed, weights, x0)
         self._law = law
@@ -370,8 +353,11 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         """
         self._check_open()
         self._check_not_interrupted()
-        return snapshots.pack(self._simulation, self._np_random, self._law, self._schedule, self._k_t,
-                              self._temperature, list(self._history))
+        state = snapshots.pack(self._simulation, self._np_random, self._law, self._schedule, self._k_t,
+                               self._temperature, list(self._history))
+        if self.task is not self._instances.base:  # the episode's instance (reset option "config")
+            state["config"] = dict(self._instance_fields)
+        return state
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restores a :meth:`get_state` dict (taken from an env with the same arguments).
@@ -379,7 +365,11 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         Everything is checked first; on error the env is unchanged. A closed env stays closed.
         """
         self._check_open()
-        run, generator, law, schedule, k_t, temperature, history = snapshots.unpack(state, self.task.config)
+        state = dict(state) if isinstance(state, dict) else state
+        task, fields = self._instances.task_for("state['config']", state.pop("config", {})) \
+            if isinstance(state, dict) else (self.task, self._instance_fields)
+        run, generator, law, schedule, k_t, temperature, history = snapshots.unpack(state, task.config)
+        self.task, self._instance_fields = task, fields
         self._interrupted = False
         self._simulation = run
         self._np_random = generator
