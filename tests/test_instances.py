@@ -189,3 +189,14 @@ def test_a_pickled_vector_env_keeps_each_slot_s_configuration():
     assert [copy._batch.config_of(i) == env.task_of(i).config for i in range(n)] == [True] * n
     for a in actions[1:]:
         assert data_equivalence(copy.step(a)[:4], env.step(a)[:4], exact=True)
+
+
+def test_the_sb3_adapter_takes_slot_configurations():
+    pytest.importorskip("stable_baselines3")
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
+
+    venv = LyLAThermVecEnv(num_envs=2, slot_configs=[{}, {"gamma": 0.5}], **FAST)
+    venv.reset()
+    _, _, _, infos = venv.step(np.ones((2, 1), np.float32))
+    limits = [L.admissible_k_t("paper", case="S2"), L.admissible_k_t("paper", case="S2", gamma=0.5)]
+    assert [0.99 * k < info["k_t"] <= k for info, k in zip(infos, limits)] == [True, True]
