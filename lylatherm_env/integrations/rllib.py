@@ -33,6 +33,7 @@ from lylatherm_env._core import OutOfRangeError, UnknownNameError
 from lylatherm_env._validation import as_count
 from lylatherm_env.outputs import write_json
 from lylatherm_env.registration import ENV_ID, ENV_IDS
+from lylatherm_env.settings import HYPERPARAMETERS
 from lylatherm_env.threads import apply_threads, plan_threads
 
 
@@ -74,8 +75,8 @@ class RLlibRun:
     train_batch_size: int = 2048
     minibatch_size: int = 256
     num_epochs: int = 10
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
+    learning_rate: float = HYPERPARAMETERS["learning_rate"]
+    gamma: float = HYPERPARAMETERS["gamma"]
     seed: int = 0
 
     def __post_init__(self) -> None:

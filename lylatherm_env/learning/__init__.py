@@ -13,6 +13,11 @@ Each module does one job:
   a paper law).
 - :mod:`.episodes`: a controller's episodes on held-out or tuning seeds, in one batch.
 - :mod:`.baselines`: the baselines, tuned on tuning seeds.
+- :mod:`.open_loop`: the open-loop baselines (the two-level step, the CMA-ES schedule, the refined
+  decay), tuned on tuning seeds, and :mod:`.open_loop_schedules`, the schedules they tune and
+  their scores in one batch.
+- :mod:`.feedback`: the feedback test, a policy against its own mean ``kT(t)`` played back
+  open-loop.
 - :mod:`.evaluation`: a policy against the baselines on held-out seeds, with intervals, and
   :mod:`.evaluation_report`, its report writer.
 - :mod:`.verdict`: runs across training seeds, aggregated with rliable, and

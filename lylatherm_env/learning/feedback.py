@@ -1,13 +1,12 @@
-"""Does feedback matter? A learned policy against its own mean ``kT(t)`` played back open-loop
-(issue 50).
+"""Does feedback matter? A learned policy against its own mean ``kT(t)`` played back open-loop (issue 50).
 
 The policy runs the held-out seeds; its applied ``kT``, interval by interval, averaged over those
-seeds, is a schedule that ignores the observation (:class:`~lylatherm_env.learning.open_loop.
-OpenLoop`), which then runs the same seeds in the policy's own environment. The difference
-policy minus replay, paired by seed, with its 95% t-interval, is what the policy's use of the
-observation is worth: about 0 for a policy that is open-loop in effect (exactly 0 for one that
-is open-loop: :func:`replay_open_loop` of an open-loop controller's own episodes gives back its
-returns bit for bit).
+seeds, is a schedule that ignores the observation
+(:class:`~lylatherm_env.learning.open_loop_schedules.OpenLoop`), which then runs the same seeds in
+the policy's own environment. The difference policy minus replay, paired by seed, with its 95%
+t-interval, is what the policy's use of the observation is worth: about 0 for a policy that is
+open-loop in effect (exactly 0 for one that is open-loop: :func:`replay_open_loop` of an
+open-loop controller's own episodes gives back its returns bit for bit).
 
 The policy's held-out episodes are those of ``lylatherm verdict`` (its cache in the run folder,
 ``verdict_episodes.json``, read when it holds these seeds at the run's step count; otherwise the
@@ -28,16 +27,18 @@ from tqdm import tqdm
 
 from lylatherm_env.learning.controllers import Policy, Recorded
 from lylatherm_env.learning.episodes import Episodes, run_episodes
-from lylatherm_env.learning.open_loop import OpenLoop
+from lylatherm_env.learning.open_loop_schedules import OpenLoop
 from lylatherm_env.learning.training import budget_of, load, read_meta
 from lylatherm_env.learning.verdict import CACHE, NOISE_METRICS, label_of, mean_trace
-from lylatherm_env.reproduce.statistics import Summary, summarize
+from lylatherm_env.statistics import Summary, summarize
 
 
 @dataclass
 class PolicyEpisodes:
-    """A policy's held-out returns (one per seed, NaN: diverged) and its applied ``kT`` per
-    interval, averaged over the seeds (NaN past the end of every episode).
+    """A policy's held-out returns and its applied ``kT`` per interval, averaged over the seeds.
+
+    A return is NaN for a diverged episode; the mean ``kT`` is NaN past the end of every episode.
+    ``cached``: whether the episodes came from the verdict's cache.
     """
 
     seeds: list[int]
@@ -51,8 +52,18 @@ def _floats(values: Sequence[float | None]) -> list[float]:
 
 
 def policy_episodes(run: Path | str, seeds: Sequence[int], bar: tqdm | None = None) -> PolicyEpisodes:
-    """The deterministic policy of ``run`` on ``seeds``: from the verdict's cache when it holds
-    these seeds at the run's step count, else run here (and not cached).
+    """The deterministic policy of ``run`` on ``seeds``, from the verdict's cache or run here.
+
+    The cache is read when it holds these seeds at the run's step count; otherwise the policy runs
+    here, and nothing is cached.
+
+    Args:
+        run: A run folder written by ``lylatherm train``.
+        seeds: The held-out seeds.
+        bar: A progress bar to advance by env steps.
+
+    Returns:
+        The policy's returns and mean ``kT`` trace.
     """
     run = Path(run)
     meta = read_meta(run)
@@ -74,8 +85,16 @@ def policy_episodes(run: Path | str, seeds: Sequence[int], bar: tqdm | None = No
 
 
 def mean_schedule(mean_k_t: Sequence[float]) -> tuple[float, ...]:
-    """A mean ``kT`` trace as a schedule: an interval past the end of every episode (NaN) holds the
-    last finite value, so a replayed episode that lives longer runs on.
+    """A mean ``kT`` trace as a schedule, its NaN entries filled.
+
+    An interval past the end of every episode (NaN) holds the last finite value, so a replayed
+    episode that lives longer runs on.
+
+    Args:
+        mean_k_t: The mean ``kT`` per interval (NaN: past the end of every episode).
+
+    Returns:
+        The schedule, one ``kT`` per interval.
 
     Raises:
         ValueError: a trace with no finite value.
@@ -93,15 +112,30 @@ def mean_schedule(mean_k_t: Sequence[float]) -> tuple[float, ...]:
 
 def replay_open_loop(mean_k_t: Sequence[float], env_kwargs: dict[str, Any], seeds: Sequence[int],
                      bar: tqdm | None = None, name: str = "its mean kT(t), open-loop") -> Episodes:
-    """The schedule :func:`mean_schedule` of ``mean_k_t`` on ``seeds`` in ``env_kwargs``'s
-    environment (the policy's own).
+    """The schedule :func:`mean_schedule` of ``mean_k_t``, open-loop, on ``seeds``.
+
+    Args:
+        mean_k_t: The mean ``kT`` per interval.
+        env_kwargs: The environment's arguments (the policy's own).
+        seeds: One episode per seed.
+        bar: A progress bar to advance by env steps.
+        name: The replay's name.
+
+    Returns:
+        The replay's episodes.
     """
     return run_episodes(OpenLoop(name, k_t=mean_schedule(mean_k_t)), env_kwargs, list(seeds), bar=bar)
 
 
 def paired_difference(first: Sequence[float], second: Sequence[float]) -> Summary:
-    """``first - second`` per seed, summarised (mean and 95% t-interval over the seeds where both
-    are finite).
+    """``first - second`` per seed, summarised.
+
+    Args:
+        first: One value per seed.
+        second: One value per seed, the same seeds in the same order.
+
+    Returns:
+        The mean and 95% t-interval over the seeds where both are finite.
 
     Raises:
         ValueError: sequences of different lengths (they must pair seed by seed).
@@ -123,9 +157,16 @@ def says(difference: dict[str, Any]) -> str:
 
 
 def feedback_test(run: Path | str, seeds: Sequence[int], bar: tqdm | None = None) -> dict[str, Any]:
-    """The feedback test of one run on ``seeds`` (see the module), JSON-ready: the policy's and
-    the replay's returns per seed and summarised, their paired difference and what it says, the
-    replayed schedule.
+    """The feedback test of one run on ``seeds`` (see the module), JSON-ready.
+
+    Args:
+        run: A run folder written by ``lylatherm train``.
+        seeds: The held-out seeds.
+        bar: A progress bar to advance by env steps.
+
+    Returns:
+        The policy's and the replay's returns per seed and summarised, their paired difference and
+        what it says, the replayed schedule.
     """
     run = Path(run)
     meta = read_meta(run)

@@ -1,5 +1,6 @@
-"""Open-loop baselines: temperature schedules ``kT(t)`` that never look at the observation, tuned
-on tuning seeds only (issue 50, "Does feedback matter?"):
+"""Open-loop baselines: temperature schedules ``kT(t)`` that never look at the observation (issue 50).
+
+Tuned on tuning seeds only ("Does feedback matter?"):
 
 - **the two-level step**: the top of the admissible range (``k_t_max``) for the first ``k``
   control intervals, then a constant ``kT``; a grid over ``k`` and ``kT``, then a finer ``kT``
@@ -21,13 +22,16 @@ minus infinity (:meth:`Episodes.mean`), so a diverging schedule never wins.
 
 Every tuning states its search budget: the number of candidate schedules evaluated, each on
 every tuning seed (``evaluations``, ``episodes``).
+
+The schedules, the batching and the tuning record are
+:mod:`lylatherm_env.learning.open_loop_schedules`'s, re-exported here.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -37,218 +41,59 @@ from lylatherm_env._core import OutOfRangeError
 from lylatherm_env._validation import as_count, as_float_array, as_real, as_seed
 from lylatherm_env.learning.baselines import constants
 from lylatherm_env.learning.controllers import ConstantKT, Controller, DecaySchedule
-from lylatherm_env.learning.episodes import run_episodes
+from lylatherm_env.learning.open_loop_schedules import (
+    BATCH,
+    OpenLoop,
+    Stacked,
+    Tuning,
+    episode_steps,
+    interval_index,
+    k_t_actions,
+    knot_starts,
+    mean_scores,
+    piecewise_constant,
+    returns_of,
+    step_as_knots,
+    task_of,
+    tuning_of,
+    two_level_step,
+)
 from lylatherm_env.tasks import Task
 from lylatherm_env.tasks.actions import DECAY_TIMES
-
-#: The most sub-environments one tuning batch holds (candidates x tuning seeds).
-BATCH = 256
-
-
-def task_of(env_kwargs: dict[str, Any]) -> Task:
-    """The task of ``env_kwargs`` (without the render mode)."""
-    return Task(**{k: v for k, v in env_kwargs.items() if k != "render_mode"})
-
-
-def episode_steps(task: Task) -> int:
-    """Control intervals (env steps) of one episode of ``task``."""
-    return int(math.ceil(task.config.steps / task.inner_steps))
-
-
-def interval_index(observations: np.ndarray, task: Task) -> np.ndarray:
-    """The index of the control interval each observation starts: read off its ``time`` entry
-    (``t / t_f``), so an open-loop controller needs no state of its own and serves any number of
-    episodes.
-    """
-    column = task.observation.slices["time"].start
-    time = observations[:, column].astype(np.float64) * task.config.t_f
-    return np.rint(time / task.control_interval).astype(np.int64)
-
-
-def k_t_actions(k_t: np.ndarray, task: Task) -> np.ndarray:
-    """The ``"k_t"``-mode actions ``(N, 1)`` of ``kT`` values, each the bits
-    :meth:`~lylatherm_env.tasks.actions.KTAction.encode` gives it (what :class:`ConstantKT` sends).
-    """
-    top = task.action.k_t_max
-    return np.clip((2.0 * np.asarray(k_t, np.float64) / top - 1.0).astype(np.float32), -1.0, 1.0)[:, None]
-
-
-@dataclass
-class OpenLoop(Controller):
-    """The open-loop schedule ``kT`` of interval ``i`` = ``k_t[i]`` (the last entry past the end),
-    in the ``"k_t"`` action mode with the task's law held.
-    """
-
-    k_t: tuple[float, ...] = ()
-
-    def __post_init__(self) -> None:
-        if not self.k_t:
-            raise OutOfRangeError("k_t is empty: an open-loop schedule needs at least one interval's kT")
-        self.k_t = tuple(float(v) for v in as_float_array("k_t", list(self.k_t), (None,)))
-        self.env_overrides = {"action_mode": "k_t", **self.env_overrides}
-
-    def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
-        """The schedule's ``kT`` at each observation's interval."""
-        index = np.clip(interval_index(observations, task), 0, len(self.k_t) - 1)
-        return k_t_actions(np.asarray(self.k_t)[index], task)
-
-
-class Stacked(Controller):
-    """Several controllers in one batch: the first ``repeats`` sub-environments are the first
-    controller's, the next ``repeats`` the second's, and so on. They must share their
-    environment (``env_overrides`` and ``reset_options``).
-    """
-
-    def __init__(self, controllers: Sequence[Controller], repeats: int) -> None:
-        if not controllers:
-            raise OutOfRangeError("a stack needs at least one controller")
-        first = controllers[0]
-        for c in controllers[1:]:
-            if c.env_overrides != first.env_overrides or c.reset_options != first.reset_options:
-                raise ValueError(f"{c.name!r} and {first.name!r} run in different environments: they cannot share "
-                                 "a batch")
-        super().__init__(f"{len(controllers)} controllers", env_overrides=dict(first.env_overrides),
-                         reset_options=dict(first.reset_options))
-        self.controllers = list(controllers)
-        self.repeats = as_count("repeats", repeats, low=1)
-
-    def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
-        """Each controller's actions for its own sub-environments."""
-        chunks = np.split(observations, len(self.controllers))
-        return np.concatenate([np.asarray(c(chunk, task), np.float32) for c, chunk in zip(self.controllers, chunks)])
-
-
-def returns_of(candidates: Sequence[Controller], env_kwargs: dict[str, Any], seeds: Sequence[int],
-               bar: tqdm | None = None) -> np.ndarray:
-    """Every candidate's return on every seed, ``(candidates, seeds)`` (NaN: diverged), the
-    candidates stacked into batches of at most :data:`BATCH` sub-environments (consecutive
-    candidates that share an environment share a batch).
-    """
-    seeds = list(seeds)
-    per_batch = max(1, BATCH // len(seeds))
-    out = np.full((len(candidates), len(seeds)), np.nan)
-    start = 0
-    while start < len(candidates):
-        stop = start + 1
-        while (stop < len(candidates) and stop - start < per_batch
-               and candidates[stop].env_overrides == candidates[start].env_overrides
-               and candidates[stop].reset_options == candidates[start].reset_options):
-            stop += 1
-        group = candidates[start:stop]
-        episodes = run_episodes(Stacked(group, len(seeds)), env_kwargs, seeds * len(group), bar=bar)
-        out[start:stop] = np.asarray(episodes.metrics["return"], float).reshape(len(group), len(seeds))
-        start = stop
-    return out
-
-
-def mean_scores(returns: np.ndarray) -> np.ndarray:
-    """Each row's mean return, a diverged episode (NaN) counting as minus infinity."""
-    return np.mean(np.nan_to_num(np.asarray(returns, float), nan=-np.inf), axis=-1)
-
-
-@dataclass
-class Tuning:
-    """A tuning on the tuning seeds: the candidates' names and mean returns in the order they
-    were evaluated, the best candidate and its score, and the search budget spent.
-    """
-
-    family: str
-    best: Controller
-    best_score: float
-    names: list[str]
-    scores: list[float]
-    seeds: list[int]
-    budget: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def evaluations(self) -> int:
-        """Candidate schedules evaluated (each on every tuning seed)."""
-        return len(self.scores)
-
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready fields."""
-        return {"family": self.family, "best": self.best.name, "best_score": self.best_score,
-                "evaluations": self.evaluations, "episodes": self.evaluations * len(self.seeds),
-                "tuning_seeds": self.seeds, "budget": self.budget,
-                "candidates": [{"name": n, "mean_return": s} for n, s in zip(self.names, self.scores)]}
-
-
-def _tuning(family: str, candidates: Sequence[Controller], scores: np.ndarray, seeds: list[int],
-            budget: dict[str, Any]) -> Tuning:
-    best = int(np.argmax(scores))  # the first of equal scores, as baselines.tune keeps
-    return Tuning(family, candidates[best], float(scores[best]), [c.name for c in candidates],
-                  [float(s) for s in scores], list(seeds), budget)
 
 
 def best_constant(env_kwargs: dict[str, Any], seeds: Sequence[int], points: int = 9,
                   bar: tqdm | None = None) -> Tuning:
-    """The best constant ``kT`` of the verdict's sweep (:func:`baselines.constants`, ``points``
-    values with both ends of the range), scored in one batch.
+    """The best constant ``kT`` of the verdict's sweep, scored in one batch.
+
+    The sweep is :func:`~lylatherm_env.learning.baselines.constants`: ``points`` values with both
+    ends of the range.
+
+    Args:
+        env_kwargs: The environment's arguments.
+        seeds: The tuning seeds.
+        points: The constants of the sweep (at least 2).
+        bar: A progress bar to advance by env steps.
+
+    Returns:
+        The tuning, its best renamed ``best constant kT = ...``.
+
+    Raises:
+        OutOfRangeError: ``points`` below 2.
     """
     candidates = constants(task_of(env_kwargs), as_count("points", points, low=2))
     scores = mean_scores(returns_of(candidates, env_kwargs, seeds, bar))
-    tuning = _tuning("constant kT", candidates, scores, list(seeds), {"grid": f"{points} constants"})
+    tuning = tuning_of("constant kT", candidates, scores, list(seeds), {"grid": f"{points} constants"})
     best = tuning.best
     assert isinstance(best, ConstantKT)
     tuning.best = ConstantKT(f"best constant kT = {best.k_t:.4g}", k_t=best.k_t, law=best.law)
     return tuning
 
 
-def two_level_step(task: Task, k: int, k_t: float) -> OpenLoop:
-    """The schedule ``kT = k_t_max`` over the first ``k`` intervals, then ``k_t``.
-
-    Raises:
-        OutOfRangeError: ``k`` outside ``[0, intervals of an episode]`` or ``k_t`` outside
-            ``[0, k_t_max]``, naming the argument and the range.
-    """
-    steps = episode_steps(task)
-    k = as_count("k", k, low=0, high=steps)
-    k_t = as_real("k_t", k_t, 0.0, task.k_t_max)
-    values = (task.k_t_max,) * k + (k_t,) * (steps - k)
-    return OpenLoop(f"two-level step: kT_max for {k} interval{'s' if k != 1 else ''}, then kT = {k_t:.4g}",
-                    k_t=values)
-
-
-def knot_starts(steps: int, knots: int) -> list[int]:
-    """The first interval of each of ``knots`` pieces of an episode of ``steps`` intervals: piece
-    ``j`` starts near ``steps ** (j / knots) - 1``, one interval at least after the piece before
-    (so the first pieces are single intervals, where the transient is, and the last ones long).
-    For 100 intervals and 10 knots: 0, 1, 2, 3, 5, 9, 14, 24, 38, 62.
-
-    Raises:
-        OutOfRangeError: ``knots`` outside ``[1, steps]``.
-    """
-    steps = as_count("steps", steps, low=1)
-    knots = as_count("knots", knots, low=1, high=steps)
-    starts = [0]
-    for j in range(1, knots):
-        start = max(starts[-1] + 1, math.floor(steps ** (j / knots)) - 1)
-        starts.append(min(start, steps - (knots - j)))
-    return starts
-
-
-def piecewise_constant(task: Task, values: Sequence[float], starts: Sequence[int], name: str | None = None) -> OpenLoop:
-    """The open-loop schedule holding ``values[j]`` from interval ``starts[j]`` to the next start.
-
-    Raises:
-        OutOfRangeError: a value outside ``[0, k_t_max]``, or starts that do not begin at 0 and
-            increase within the episode, naming the entry.
-    """
-    steps = episode_steps(task)
-    values = list(as_float_array("values", list(values), (len(starts),)))
-    for j, v in enumerate(values):
-        as_real(f"values[{j}]", v, 0.0, task.k_t_max)
-    if not starts or starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:])) or starts[-1] >= steps:
-        raise OutOfRangeError(f"starts = {list(starts)}: allowed increasing interval indices from 0, below {steps}")
-    lengths = np.diff([*starts, steps])
-    per_interval = tuple(float(v) for v in np.repeat(values, lengths))
-    label = name or "piecewise-constant kT: " + ", ".join(f"{v:.3g} from {s}" for v, s in zip(values, starts))
-    return OpenLoop(label, k_t=per_interval)
-
-
 def _k_grid(task: Task, knots: int, count: int) -> list[int]:
-    """The step lengths of the two-level grid: 0 (the constant) and the first knot starts, so
-    that every step of the grid is a schedule of :func:`cma_schedule`'s family.
+    """The step lengths of the two-level grid: 0 (the constant) and the first knot starts.
+
+    So every step of the grid is a schedule of :func:`cma_schedule`'s family.
     """
     return knot_starts(episode_steps(task), knots)[:count]
 
@@ -256,11 +101,28 @@ def _k_grid(task: Task, knots: int, count: int) -> list[int]:
 def tune_two_level(env_kwargs: dict[str, Any], seeds: Sequence[int], ks: Sequence[int] | None = None,
                    points: int = 12, low: float = 0.05, refine: int = 6, knots: int = 10,
                    bar: tqdm | None = None) -> Tuning:
-    """The two-level step tuned on ``seeds``: a grid of ``ks`` (default: the first 6 knot starts
-    of :func:`knot_starts` with ``knots``, 0 included) by ``points`` values of ``kT`` geometric
-    from ``low * k_t_max`` to ``k_t_max``; then, at the best ``k``, ``refine`` values of ``kT``
-    between the best one's grid neighbours (geometric, the grid's ratio to the power of
-    multiples of ``1 / (refine / 2 + 1)``).
+    """The two-level step tuned on ``seeds``, on a grid of ``k`` by ``kT``, then finer in ``kT``.
+
+    A grid of ``ks`` by ``points`` values of ``kT`` geometric from ``low * k_t_max`` to
+    ``k_t_max``; then, at the best ``k``, ``refine`` values of ``kT`` between the best one's grid
+    neighbours (geometric, the grid's ratio to the power of multiples of ``1 / (refine / 2 + 1)``).
+
+    Args:
+        env_kwargs: The environment's arguments.
+        seeds: The tuning seeds.
+        ks: The step lengths (None: the first 6 knot starts of :func:`knot_starts` with
+            ``knots``, 0 included).
+        points: The ``kT`` values of the grid (at least 2).
+        low: The grid's lowest ``kT``, in units of ``k_t_max`` (in ``[1e-6, 1]``).
+        refine: The finer ``kT`` values at the best ``k`` (at least 0).
+        knots: The pieces whose starts give the default ``ks``.
+        bar: A progress bar to advance by env steps.
+
+    Returns:
+        The tuning, its best renamed ``best two-level step: ...``.
+
+    Raises:
+        OutOfRangeError: an argument outside its range, naming it and the range.
     """
     task = task_of(env_kwargs)
     points = as_count("points", points, low=2)
@@ -282,7 +144,7 @@ def tune_two_level(env_kwargs: dict[str, Any], seeds: Sequence[int], ks: Sequenc
         scores = np.concatenate([scores, mean_scores(returns_of(extra, env_kwargs, seeds, bar))])
     budget = {"k": list(ks), "k_t": grid, "refined_k_t": finer,
               "grid": f"{len(ks)} k x {points} kT, then {len(finer)} kT at the best k"}
-    tuning = _tuning("two-level step", candidates, scores, list(seeds), budget)
+    tuning = tuning_of("two-level step", candidates, scores, list(seeds), budget)
     tuning.best = OpenLoop(f"best two-level step: {tuning.best.name.removeprefix('two-level step: ')}",
                            k_t=tuning.best.k_t)  # type: ignore[attr-defined]
     return tuning
@@ -303,10 +165,10 @@ def _cma() -> Any:
 def cma_schedule(env_kwargs: dict[str, Any], seeds: Sequence[int], knots: int = 10, budget: int = 121,
                  seed: int = 0, x0: Sequence[float] | None = None, sigma0: float = 0.15,
                  popsize: int | None = None, bar: tqdm | None = None) -> Tuning:
-    """The best piecewise-constant schedule with ``knots`` pieces (:func:`knot_starts`) found by
-    CMA-ES on ``seeds``, with ``budget`` schedule evaluations in all: the warm start ``x0`` (the
-    ``kT`` of each piece; default: ``k_t_max / 2`` throughout), then generations of ``popsize``
-    (default: CMA-ES's own, ``4 + floor(3 ln K)``) while a whole one fits in what is left. Each
+    """The best piecewise-constant schedule with ``knots`` pieces found by CMA-ES on ``seeds``.
+
+    The pieces are :func:`knot_starts`'s. ``budget`` schedule evaluations in all: the warm start
+    ``x0``, then generations of ``popsize`` while a whole one fits in what is left. Each
     generation runs in one batch. The search works on ``kT / k_t_max`` in ``[0, 1]`` (CMA-ES's
     bound transform) with initial step ``sigma0`` in those units. The result is the best schedule
     evaluated, the warm start included, so it is never worse on ``seeds`` than ``x0``.
@@ -315,7 +177,23 @@ def cma_schedule(env_kwargs: dict[str, Any], seeds: Sequence[int], knots: int = 
     seeded for the search (with ``seed + 1``: ``cma`` reads 0 as "seed from the clock") and put
     back as it was after it.
 
+    Args:
+        env_kwargs: The environment's arguments.
+        seeds: The tuning seeds.
+        knots: The pieces.
+        budget: The schedule evaluations in all, the warm start included.
+        seed: The search's seed.
+        x0: The warm start, the ``kT`` of each piece (None: ``k_t_max / 2`` throughout).
+        sigma0: CMA-ES's initial step, in units of ``k_t_max``.
+        popsize: The schedules of a generation (None: CMA-ES's own, ``4 + floor(3 ln K)``).
+        bar: A progress bar to advance by env steps.
+
+    Returns:
+        The tuning, its best renamed ``best CMA-ES schedule (...)``; its budget holds the search's
+        settings, its history and the best schedule's ``kT`` per piece (``best_k_t``).
+
     Raises:
+        MissingCmaError: ``cma`` is not installed.
         OutOfRangeError: ``knots`` outside ``[1, intervals of an episode]``, ``budget`` below 1,
             ``popsize`` below 2, ``sigma0`` outside ``(0, 1]``, a warm start of the wrong length or
             outside ``[0, k_t_max]``, naming the argument and the range.
@@ -366,7 +244,7 @@ def cma_schedule(env_kwargs: dict[str, Any], seeds: Sequence[int], knots: int = 
     budget_info = {"knots": knots, "starts": starts, "budget": budget, "popsize": popsize, "sigma0": sigma0,
                    "seed": seed, "x0": [float(v) for v in start], "generations": len(history) - 1,
                    "history": history}
-    tuning = _tuning("piecewise-constant schedule (CMA-ES)", candidates, np.asarray(scores), seeds, budget_info)
+    tuning = tuning_of("piecewise-constant schedule (CMA-ES)", candidates, np.asarray(scores), seeds, budget_info)
     best = tuning.best
     assert isinstance(best, OpenLoop)
     knot_values = [best.k_t[s] for s in starts]
@@ -376,25 +254,25 @@ def cma_schedule(env_kwargs: dict[str, Any], seeds: Sequence[int], knots: int = 
     return tuning
 
 
-def step_as_knots(schedule: OpenLoop, starts: Sequence[int]) -> list[float]:
-    """The ``kT`` of each piece of a schedule that is constant on the pieces (a two-level step
-    whose ``k`` is a knot start): the warm start of :func:`cma_schedule`.
-    """
-    values = [schedule.k_t[min(s, len(schedule.k_t) - 1)] for s in starts]
-    ends = [*starts[1:], len(schedule.k_t)]
-    for s, e, v in zip(starts, ends, values):
-        if any(x != v for x in schedule.k_t[s:e]):
-            raise ValueError(f"{schedule.name} is not constant on the pieces {list(starts)}")
-    return values
-
-
 def refined_decay(env_kwargs: dict[str, Any], seeds: Sequence[int], taus: Sequence[float] = (0.5, 2**-0.5, 1.0,
                   2**0.5, 2.0), floors: Sequence[float] = (0.5, 0.7, 0.85, 1.0, 1.2, 1.4),
                   bar: tqdm | None = None) -> Tuning:
-    """The hand decays of :func:`baselines.hand_schedules` (``kT0`` in {top, top / 2}, ``tau`` in
-    {0.3, 1, 3} s, floor in {0.05, 0.15, 0.3} top), then at the best one's ``kT0`` a grid of
-    ``tau`` times ``taus`` by floor times ``floors`` (clipped into the ranges; the best itself is
-    not run twice).
+    """The hand decays, then a finer grid of ``tau`` by floor around the best.
+
+    The hand decays of :func:`~lylatherm_env.learning.baselines.hand_schedules` (``kT0`` in
+    {top, top / 2}, ``tau`` in {0.3, 1, 3} s, floor in {0.05, 0.15, 0.3} top), then at the best
+    one's ``kT0`` a grid of ``tau`` times ``taus`` by floor times ``floors`` (clipped into the
+    ranges; the best itself is not run twice).
+
+    Args:
+        env_kwargs: The environment's arguments.
+        seeds: The tuning seeds.
+        taus: The factors on the best decay's ``tau``.
+        floors: The factors on the best decay's floor.
+        bar: A progress bar to advance by env steps.
+
+    Returns:
+        The tuning, its best renamed ``best refined decay: ...``.
     """
     task = task_of(env_kwargs)
     top = task.k_t_max
@@ -419,7 +297,7 @@ def refined_decay(env_kwargs: dict[str, Any], seeds: Sequence[int], taus: Sequen
     budget = {"grid": f"{len(coarse)} hand decays, then {len(fine)} around the best (tau x "
                       + ", ".join(f"{a:.3g}" for a in taus) + "; floor x " + ", ".join(f"{b:.3g}" for b in floors)
                       + ")"}
-    tuning = _tuning("decay, refined", candidates, scores, list(seeds), budget)
+    tuning = tuning_of("decay, refined", candidates, scores, list(seeds), budget)
     chosen = tuning.best
     assert isinstance(chosen, DecaySchedule)
     tuning.best = DecaySchedule(f"best refined decay: {chosen.name.removeprefix('decay ')}", k_t0=chosen.k_t0,
@@ -429,8 +307,9 @@ def refined_decay(env_kwargs: dict[str, Any], seeds: Sequence[int], taus: Sequen
 
 @dataclass
 class OpenLoopBaselines:
-    """The tuned open-loop baselines of one task (each a :class:`Tuning`), in the order
-    ``constant``, ``two_level``, ``cma``, ``decay``.
+    """The tuned open-loop baselines of one task, each a :class:`Tuning`.
+
+    In the order ``constant``, ``two_level``, ``cma``, ``decay``.
     """
 
     constant: Tuning
@@ -454,12 +333,32 @@ def open_loop_baselines(env_kwargs: dict[str, Any], seeds: Sequence[int], points
                         two_level: dict[str, Any] | None = None,
                         decay: dict[str, Any] | None = None, popsize: int | None = None,
                         bar: tqdm | None = None) -> OpenLoopBaselines:
-    """The best constant (the verdict's sweep of ``points``), the two-level step
-    (:func:`tune_two_level`, options ``two_level``), the CMA-ES schedule with ``knots`` pieces
-    warm-started at the best two-level step (whose ``k`` is a knot start: the step is in the
-    family, so the schedule is at least as good on ``seeds``; initial step ``cma_sigma0`` in units
-    of ``k_t_max``, small: the warm start is already good) and the refined decay (options
-    ``decay``), all tuned on ``seeds``.
+    """The four open-loop baselines of a task, all tuned on ``seeds``.
+
+    The best constant (the verdict's sweep of ``points``), the two-level step
+    (:func:`tune_two_level`), the CMA-ES schedule with ``knots`` pieces warm-started at the best
+    two-level step (whose ``k`` is a knot start: the step is in the family, so the schedule is at
+    least as good on ``seeds``) and the refined decay (:func:`refined_decay`).
+
+    Args:
+        env_kwargs: The environment's arguments.
+        seeds: The tuning seeds.
+        points: The constants of the sweep.
+        knots: The pieces of the CMA-ES schedule (the two-level grid's ``k`` are their starts).
+        cma_budget: The CMA-ES schedule evaluations in all.
+        cma_seed: The CMA-ES search's seed.
+        cma_sigma0: CMA-ES's initial step, in units of ``k_t_max`` (small: the warm start is
+            already good).
+        two_level: More options of :func:`tune_two_level`.
+        decay: More options of :func:`refined_decay`.
+        popsize: The CMA-ES generation size (None: CMA-ES's own).
+        bar: A progress bar to advance by env steps.
+
+    Returns:
+        The four tunings.
+
+    Raises:
+        OutOfRangeError: ``seeds`` empty, or an option outside its range.
     """
     seeds = list(seeds)
     if not seeds:
@@ -478,4 +377,4 @@ def open_loop_baselines(env_kwargs: dict[str, Any], seeds: Sequence[int], points
 __all__ = ["BATCH", "MissingCmaError", "OpenLoop", "OpenLoopBaselines", "Stacked", "Tuning", "best_constant",
            "cma_schedule", "episode_steps", "interval_index", "k_t_actions", "knot_starts", "mean_scores",
            "open_loop_baselines", "piecewise_constant", "refined_decay", "returns_of", "step_as_knots",
-           "task_of", "tune_two_level", "two_level_step"]
+           "task_of", "tune_two_level", "tuning_of", "two_level_step"]

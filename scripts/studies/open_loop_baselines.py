@@ -245,7 +245,8 @@ def markdown(report: dict[str, Any]) -> str:
                       f"{BASELINE_NAMES[best]}; the best on the held-out seeds: the "
                       f"{BASELINE_NAMES[entry.get('best_held_out', entry.get('best_baseline', best))]}.", "",
                   "| row | runs | return | minus best constant | minus two-level step | minus CMA-ES schedule | "
-                  "minus refined decay | minus the strongest (tuning seeds) | policy minus its own mean kT(t) open-loop |",
+                  "minus refined decay | minus the strongest (tuning seeds) | "
+                  "policy minus its own mean kT(t) open-loop |",
                   "|---|---|---|---|---|---|---|---|---|"]
         for label, row in entry["rows"].items():
             lines.append(f"| {ROW_NAMES.get(label, label)} | {len(row['runs'])} | {_f(row['return'])} | "
