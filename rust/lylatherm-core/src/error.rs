@@ -94,6 +94,30 @@ pub enum EngineError {
         /// The configured plant.
         configured: &'static str,
     },
+    /// An expression of a plant declared as expressions that the engine cannot use: an unknown
+    /// symbol, a syntax error, a non-finite value where it is evaluated, a reference not
+    /// differentiable there, or an expression too large for the engine.
+    #[error("{expression} = {text:?}: {reason}{}", Place(*position, text))]
+    BadExpression {
+        /// Which expression (`drift of x3`, `reference of x1`, ...).
+        expression: String,
+        /// Its text.
+        text: String,
+        /// The character (0-based) the problem is at, when it is at one place.
+        position: Option<usize>,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A parameter of a plant declared as expressions set outside its declared range.
+    #[error("parameter {parameter} = {} is out of range: allowed {allowed}", Readable(*value))]
+    ParameterOutOfRange {
+        /// The parameter's name.
+        parameter: String,
+        /// The value that was given.
+        value: f64,
+        /// Its declared range.
+        allowed: String,
+    },
     /// The call was interrupted (Ctrl-C): the run stopped between two steps.
     #[error("interrupted")]
     Interrupted,
@@ -143,6 +167,23 @@ impl std::fmt::Display for Readable {
             }
         } else {
             write!(f, "{v}")
+        }
+    }
+}
+
+/// Where in an expression's text a problem is: ` at character 12 ("x9 + 1")`, 1-based.
+#[derive(Debug, Clone, Copy)]
+pub struct Place<'a>(pub Option<usize>, pub &'a str);
+
+impl std::fmt::Display for Place<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            None => Ok(()),
+            Some(at) => {
+                let here: String = self.1.chars().skip(at).take(16).collect();
+                let more = if self.1.chars().count() > at + 16 { "..." } else { "" };
+                write!(f, " at character {} ({here:?}{more})", at + 1)
+            }
         }
     }
 }

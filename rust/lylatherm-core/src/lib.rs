@@ -32,6 +32,8 @@
 //!   references, random initial conditions.
 //! - [`robust`]: anti-windup, the dead zone and the e-modification of the update law.
 //! - [`published`]: the published initial weights the crate ships.
+//! - [`expression`]: the expression language of plants declared without Rust: parser, tape,
+//!   derivative of the reference, interval bounds.
 
 pub mod batch;
 pub mod certificate;
@@ -39,6 +41,7 @@ pub mod codec;
 pub mod config;
 pub mod cpu;
 pub mod error;
+pub mod expression;
 pub mod fields;
 pub mod kernels;
 pub mod law;

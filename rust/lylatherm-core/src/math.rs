@@ -1,4 +1,5 @@
-//! The elementary functions of the closed loop (`sin`, `cos`, `exp`, `ln`, `log2`, `tanh`): from the
+//! The elementary functions of the closed loop (`sin`, `cos`, `exp`, `ln`, `log2`, `tanh`, and for
+//! plants declared as expressions `tan` and `pow`): from the
 //! platform's libm, or from a portable one written in Rust (the configuration field
 //! `math_library`).
 //!
@@ -79,6 +80,24 @@ impl MathLibrary {
         }
     }
 
+    /// `tan x`.
+    #[inline(always)]
+    pub fn tan(self, x: f64) -> f64 {
+        match self {
+            Self::System => x.tan(),
+            Self::Portable => libm::tan(x),
+        }
+    }
+
+    /// `x^y` for real `y`.
+    #[inline(always)]
+    pub fn pow(self, x: f64, y: f64) -> f64 {
+        match self {
+            Self::System => x.powf(y),
+            Self::Portable => libm::pow(x, y),
+        }
+    }
+
     /// `log2 x`.
     #[inline(always)]
     pub fn log2(self, x: f64) -> f64 {
@@ -113,13 +132,15 @@ mod tests {
             (state >> 11) as f64 / (1u64 << 53) as f64
         };
         type Function = (&'static str, fn(super::MathLibrary, f64) -> f64, f64, f64, u64);
-        let functions: [Function; 6] = [
+        let functions: [Function; 8] = [
             ("sin", |m, x| m.sin(x), -200.0, 200.0, 1),
             ("cos", |m, x| m.cos(x), -200.0, 200.0, 1),
             ("exp", |m, x| m.exp(x), -700.0, 700.0, 1),
             ("ln", |m, x| m.ln(x.exp()), -700.0, 700.0, 1),
             ("log2", |m, x| m.log2(x.exp()), -700.0, 700.0, 1),
             ("tanh", |m, x| m.tanh(x), -25.0, 25.0, 2),
+            ("tan", |m, x| m.tan(x), -1.5, 1.5, 1),
+            ("pow", |m, x| m.pow(x.abs() + 0.01, 1.7), -100.0, 100.0, 1),
         ];
         for (name, f, low, high, tolerance) in functions {
             let mut exact = 0;

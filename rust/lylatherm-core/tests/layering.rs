@@ -17,6 +17,8 @@ const LAYERS: &[&[&str]] = &[
     &["codec", "fields", "cpu", "kernels"],
     // the math library, the generators and the temperature law
     &["math"],
+    // the expression language of declared plants (its tape calls the math library)
+    &["expression"],
     &["law", "randomness", "robust"],
     // the numerics block (the step, the generators' choice, the math library)
     &["numerics"],

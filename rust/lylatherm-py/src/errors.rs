@@ -86,7 +86,10 @@ impl From<Error> for PyErr {
             | EngineError::NotFinite { .. }
             | EngineError::WeightsOutsideBall { .. }
             | EngineError::Inapplicable { .. }
-            | EngineError::TooLarge { .. } => OutOfRangeError::new_err(message),
+            | EngineError::TooLarge { .. }
+            | EngineError::ParameterOutOfRange { .. } => OutOfRangeError::new_err(message),
+            // A plant declared as expressions (issue 47) has no Python face yet: the root class.
+            EngineError::BadExpression { .. } => LyLAThermError::new_err(message),
             EngineError::Interrupted => pyo3::exceptions::PyKeyboardInterrupt::new_err(message),
             EngineError::WrongLength { .. } => ShapeError::new_err(message),
             EngineError::UnknownName { .. } => UnknownNameError::new_err(message),
