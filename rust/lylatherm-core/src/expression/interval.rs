@@ -90,22 +90,22 @@ impl Interval {
     }
 
     /// `-a`, exact.
-    pub fn neg(self) -> Self {
+    pub fn negated(self) -> Self {
         Self::new(-self.hi, -self.lo)
     }
 
     /// `a + b`.
-    pub fn add(self, b: Self) -> Self {
+    pub fn plus(self, b: Self) -> Self {
         Self::new(self.lo + b.lo, self.hi + b.hi).widened(1)
     }
 
     /// `a - b`.
-    pub fn sub(self, b: Self) -> Self {
+    pub fn minus(self, b: Self) -> Self {
         Self::new(self.lo - b.hi, self.hi - b.lo).widened(1)
     }
 
     /// `a * b`.
-    pub fn mul(self, b: Self) -> Self {
+    pub fn times(self, b: Self) -> Self {
         let products = [self.lo * b.lo, self.lo * b.hi, self.hi * b.lo, self.hi * b.hi];
         if products.iter().any(|p| p.is_nan()) {
             return Self::ENTIRE;
@@ -116,7 +116,7 @@ impl Interval {
     }
 
     /// `a / b`: the entire line when `b` holds 0.
-    pub fn div(self, b: Self) -> Self {
+    pub fn over(self, b: Self) -> Self {
         if b.contains(0.0) {
             return Self::ENTIRE;
         }
@@ -137,13 +137,11 @@ impl Interval {
         }
         if n < 0 {
             let positive = self.powi(-n);
-            return Self::point(1.0).div(positive);
+            return Self::point(1.0).over(positive);
         }
         let ulps = n.unsigned_abs() + 1;
         let (lo_n, hi_n) = (self.lo.powi(n), self.hi.powi(n));
-        let exact = if n % 2 == 1 {
-            Self::new(lo_n, hi_n)
-        } else if self.lo >= 0.0 {
+        let exact = if n % 2 == 1 || self.lo >= 0.0 {
             Self::new(lo_n, hi_n)
         } else if self.hi <= 0.0 {
             Self::new(hi_n, lo_n)
@@ -163,7 +161,7 @@ impl Interval {
         if self.lo < 0.0 {
             return Self::ENTIRE;
         }
-        b.mul(self.ln()).exp().widened(TRANSCENDENTAL_ULPS)
+        b.times(self.ln()).exp().widened(TRANSCENDENTAL_ULPS)
     }
 
     /// `sqrt a` (correctly rounded); the entire line when `a` holds negative numbers.
@@ -265,9 +263,9 @@ impl Interval {
         if u.lo > 0.0 {
             du
         } else if u.hi < 0.0 {
-            du.neg()
+            du.negated()
         } else {
-            du.hull(du.neg())
+            du.hull(du.negated())
         }
     }
 
@@ -330,7 +328,7 @@ mod tests {
 
     #[test]
     fn a_division_by_an_interval_holding_zero_knows_nothing() {
-        assert_eq!(Interval::point(1.0).div(Interval::new(-1.0, 1.0)), Interval::ENTIRE);
+        assert_eq!(Interval::point(1.0).over(Interval::new(-1.0, 1.0)), Interval::ENTIRE);
         assert_eq!(Interval::new(-1.0, 2.0).ln(), Interval::ENTIRE);
         assert_eq!(Interval::new(0.0, 2.0).tan(), Interval::ENTIRE);
         assert_eq!(Interval::new(-3.0, 2.0).powi(2).lo, 0.0);

@@ -317,15 +317,15 @@ impl Tape {
                 Op::State(i) => x[i as usize],
                 Op::Parameter(i) => Interval::point(p[i as usize]),
                 Op::Time => t,
-                Op::Neg => stack.pop().expect("an operand").neg(),
+                Op::Neg => stack.pop().expect("an operand").negated(),
                 Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Pow => {
                     let b = stack.pop().expect("an operand");
                     let a = stack.pop().expect("an operand");
                     match *op {
-                        Op::Add => a.add(b),
-                        Op::Sub => a.sub(b),
-                        Op::Mul => a.mul(b),
-                        Op::Div => a.div(b),
+                        Op::Add => a.plus(b),
+                        Op::Sub => a.minus(b),
+                        Op::Mul => a.times(b),
+                        Op::Div => a.over(b),
                         _ => a.pow(b),
                     }
                 }
