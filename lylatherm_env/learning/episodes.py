@@ -21,7 +21,7 @@ from lylatherm_env.learning.controllers import Controller
 #: approximation error, the off-trajectory RMS at its end, the return, the mean applied kT, the
 #: largest weight norm, whether the approximation blew up, the episode's cost (the sum of
 #: ``info["cost"]``, docs/constrained.md) and its certificate violations (the intervals whose
-#: applied action lay outside the admissible set: what the shield prevents).
+#: applied action lay outside the admissible set of the necessary condition: what the shield prevents).
 METRICS = ("rms_e", "steady_rms_e", "rms_f", "off_rms", "return", "mean_k_t", "max_theta_norm",
            "approximation_blown_up", "cost", "violations")
 
@@ -92,7 +92,10 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
         steady_n += settled
         returns += np.where(live, rewards, 0.0)
         costs += np.where(live, info["cost"], 0.0)
-        violations += live & ~np.asarray(info["admissible"], dtype=bool)
+        # The action's own admissibility (the necessary condition's margins, what the shield keeps):
+        # the coverage of the scenario's ingredients is the configuration's, not the action's.
+        acted_inside = (np.asarray(info["gain_margin"]) > 0) & (np.asarray(info["step_margin"]) > 0)
+        violations += live & ~acted_inside
         k_t_sum += np.where(live, info["k_t"], 0.0)
         intervals += live
         result.trace_t.append(float(np.max(np.where(live, info["time"], 0.0))))

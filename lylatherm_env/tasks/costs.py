@@ -72,7 +72,7 @@ def margin_violation(requested: Any, limit: Any) -> Any:
 TERMS: tuple[CostTerm, ...] = (
     CostTerm("inadmissible", "1 when the requested action lies outside the certificate's admissible set "
              "(the shield lowered it, or it acted outside), else 0",
-             "inadmissible(report.shielded, report.admissible)"),
+             "inadmissible(report.shielded, (report.gain_margin > 0) & (report.step_margin > 0))"),
     CostTerm("margin_violation", "how far outside: the requested kT over the largest admissible kT of its "
              "law, minus 1, when positive (1 + kT when no kT is admissible for the law)",
              "margin_violation(report.k_t_requested, limit)"),

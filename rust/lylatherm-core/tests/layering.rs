@@ -15,11 +15,9 @@ const LAYERS: &[&[&str]] = &[
     // leaves: the error type; the byte codec, named values, the CPU, the network's kernels
     &["error"],
     &["codec", "fields", "cpu", "kernels"],
-    // the math library, the generators and the temperature law
+    // the math library, the generators, the temperature law and the expression language (its tape calls the math library)
     &["math"],
-    // the expression language of declared plants (its tape calls the math library)
-    &["expression"],
-    &["law", "randomness", "robust"],
+    &["law", "randomness", "robust", "expression"],
     // the numerics block (the step, the generators' choice, the math library)
     &["numerics"],
     // the network and the projection on its weights
