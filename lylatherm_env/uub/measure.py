@@ -84,7 +84,7 @@ def suprema(target: Target, k_t: float, runs: int, t0: float, threads: int, seed
     batch = _core.SimulationBatch(config, runs, threads)
     for i in range(runs):
         batch.reset(i, seed_offset + i)
-    k_ts = np.full(runs, k_t)
+    k_ts = np.full(runs, float(k_t))
     law = np.tile(np.asarray(target.law, dtype=np.float64), (runs, 1))
     alive = np.ones(runs, dtype=bool)
     t0_steps = round(t0 / config.dt)
@@ -123,7 +123,7 @@ def probabilities(sup: np.ndarray, levels: list[float]) -> list[dict[str, float]
     return cells
 
 
-def measure(target: Target, runs: int, points: int, t0: float, threads: int, seed_offset: int = SEED_OFFSET,
+def measure_target(target: Target, runs: int, points: int, t0: float, threads: int, seed_offset: int = SEED_OFFSET,
             bar: tqdm | None = None) -> dict[str, Any]:
     """The study of one target: ``runs`` runs at each ``kT`` of its grid, levels fixed beforehand."""
     config = target.config
@@ -206,6 +206,6 @@ def study(task_ids: list[str], runs: int = RUNS, points: int = POINTS, t0: float
             raise _core.UnknownNameError(f"unknown configuration {name!r}: allowed {', '.join(CONFIGURATIONS)}")
     targets = [resolve(name, horizon) for name, horizon in zip([*task_ids, *configurations], horizons, strict=True)]
     with tqdm(total=len(targets) * points, desc="uub", unit="point", disable=not progress) as bar:
-        measured = [measure(target, runs, points, t0, threads, seed_offset, bar) for target in targets]
+        measured = [measure_target(target, runs, points, t0, threads, seed_offset, bar) for target in targets]
     return {"runs": runs, "points": points, "t0": t0, "t_f": t_f, "seed_offset": seed_offset,
             "confidence": CONFIDENCE, "level_grid": list(LEVEL_GRID), "tasks": measured}
