@@ -34,8 +34,9 @@ def test_clopper_pearson_is_the_beta_quantiles(k, n):
 @pytest.fixture(scope="module")
 def toy():
     """The certified configuration: 40 runs at 3 kT, sup over [0.5, 1.5] s."""
-    return uub.study([], runs=40, points=3, t0=0.5, t_f=1.5, threads=2, progress=False,
-                     configurations=["certified-toy"])
+    return uub.study(
+        [], runs=40, points=3, t0=0.5, t_f=1.5, threads=2, progress=False, configurations=["certified-toy"]
+    )
 
 
 def step_by_step(config, k_t, law, seed, t0):
@@ -61,8 +62,9 @@ def test_the_suprema_bracket_abs_z_for_every_theta_star_in_the_ball():
         e, theta = step_by_step(target.config, k_t, law, 7 + i, t0)
         assert sup["e"][i] == pytest.approx(e.max(), rel=1e-12)
         assert sup["theta"][i] == pytest.approx(np.linalg.norm(theta, axis=1).max(), rel=1e-12)
-        stars = [np.zeros(theta.shape[1])] + [v / np.linalg.norm(v) * theta_bar * rng.uniform()
-                                                for v in rng.normal(size=(20, theta.shape[1]))]
+        stars = [np.zeros(theta.shape[1])] + [
+            v / np.linalg.norm(v) * theta_bar * rng.uniform() for v in rng.normal(size=(20, theta.shape[1]))
+        ]
         stars.append(theta[-1] / np.linalg.norm(theta[-1]) * theta_bar)  # close to theta_hat: |z| small
         for star in stars:
             z = np.sqrt(e**2 + np.sum((star - theta) ** 2, axis=1)).max()
@@ -72,12 +74,19 @@ def test_the_suprema_bracket_abs_z_for_every_theta_star_in_the_ball():
 def test_diverged_runs_are_violations_and_counted():
     """A law with ``ce`` at a kT where the step condition fails for the larger errors: some runs diverge."""
     config = _core.resolve_config("paper", {**TOY, "t_f": 0.2, "x0_spread": 0.5})
-    target = dataclasses.replace(uub.resolve("certified-toy", 0.2), config=config, law=(9.0, 0.0, 0.0, 1.0),
-                                 shield="off", k_t_max=50.0)
+    target = dataclasses.replace(
+        uub.resolve("certified-toy", 0.2), config=config, law=(9.0, 0.0, 0.0, 1.0), shield="off", k_t_max=50.0
+    )
     task = uub.measure_target(target, 12, 2, 0.0, 2)
     row = task["rows"][1]
-    diverged = [bool(_core.Simulation(config, uub.SEED_OFFSET + i).advance(config.steps, 50.0, (9.0, 0.0, 0.0, 1.0),
-                                                                           "off").diverged) for i in range(12)]
+    diverged = [
+        bool(
+            _core.Simulation(config, uub.SEED_OFFSET + i)
+            .advance(config.steps, 50.0, (9.0, 0.0, 0.0, 1.0), "off")
+            .diverged
+        )
+        for i in range(12)
+    ]
     assert 0 < sum(diverged) < 12 and row["diverged"] == sum(diverged)
     assert [math.isinf(v) for v in row["sup_e"]] == diverged
     assert [math.isinf(v) for v in row["sup_z_lower"]] == diverged
@@ -92,11 +101,24 @@ def test_diverged_runs_are_violations_and_counted():
 def test_the_levels_are_fixed_before_the_runs(toy):
     """The same levels whatever the runs measure: from the certificate alone, equal across seeds."""
     config = uub.resolve("certified-toy", 1.5).config
-    other = uub.study([], runs=5, points=3, t0=0.5, t_f=1.5, threads=1, progress=False,
-                      configurations=["certified-toy"], seed_offset=123)
+    other = uub.study(
+        [],
+        runs=5,
+        points=3,
+        t0=0.5,
+        t_f=1.5,
+        threads=1,
+        progress=False,
+        configurations=["certified-toy"],
+        seed_offset=123,
+    )
     for row, again in zip(toy["tasks"][0]["rows"], other["tasks"][0]["rows"], strict=True):
-        c = L.certify("paper", k_t=min(row["k_t"], (1 - 1e-9) * toy["tasks"][0]["k_t_max"]),
-                      law={"c0": 9.0}, **{**TOY, "eps_bar": config.eps_bar})
+        c = L.certify(
+            "paper",
+            k_t=min(row["k_t"], (1 - 1e-9) * toy["tasks"][0]["k_t_max"]),
+            law={"c0": 9.0},
+            **{**TOY, "eps_bar": config.eps_bar},
+        )
         low, high = c.alpha2 * c.b1 / config.certificate_rate, c.lambda_max
         by_hand = [math.sqrt((low + f * (high - low)) / c.alpha1) for f in LAMBDA_FRACTIONS]
         assert row["levels"] == pytest.approx(by_hand, rel=1e-12) and row["levels_from"] == "certificate"
@@ -145,9 +167,16 @@ def test_the_sound_eps_bar_bounds_f_and_the_network_on_omega():
     x = rng.normal(size=(20_000, 5))
     x *= (radius * rng.uniform(size=(20_000, 1)) ** 0.2) / np.linalg.norm(x, axis=1, keepdims=True)
     x1, x2, x3, x4, x5 = x.T
-    f = np.stack([5 * np.tanh(50 * x1) * x5**2 + np.cos(x4), np.cos(20 * x3) + 2 * np.sin(x1 * x2) * np.sin(x4 * x5),
-                  10 * np.exp(-25 * x4**2) * x3 - 0.1 * x3**3, 2 * np.sin(15 * (x1 * x5 - x2 * x3)),
-                  -x1 * x5 + 5 * np.tanh(20 * (x2 - x4))], axis=1)
+    f = np.stack(
+        [
+            5 * np.tanh(50 * x1) * x5**2 + np.cos(x4),
+            np.cos(20 * x3) + 2 * np.sin(x1 * x2) * np.sin(x4 * x5),
+            10 * np.exp(-25 * x4**2) * x3 - 0.1 * x3**3,
+            2 * np.sin(15 * (x1 * x5 - x2 * x3)),
+            -x1 * x5 + 5 * np.tanh(20 * (x2 - x4)),
+        ],
+        axis=1,
+    )
     phi_bound = bound.network_bound(config, radius)
     worst_phi = 0.0
     for point in x[:2000]:
@@ -203,8 +232,28 @@ def test_a_registered_task_has_no_lower_bound_and_the_grid_levels():
 
 def test_the_command_writes_its_files_and_refuses_bad_input(tmp_path, capsys):
     out = tmp_path / "uub"
-    assert main(["uub", "--task", "LyLATherm-v0", "--configuration", "certified-toy", "--runs", "3", "--points", "2",
-                 "--t0", "0.05", "--t-f", "0.1", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "uub",
+                "--task",
+                "LyLATherm-v0",
+                "--configuration",
+                "certified-toy",
+                "--runs",
+                "3",
+                "--points",
+                "2",
+                "--t0",
+                "0.05",
+                "--t-f",
+                "0.1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     report = json.loads((out / "uub.json").read_text())
     assert report["runs"] == 3 and [t["task"] for t in report["tasks"]] == ["LyLATherm-v0", "certified-toy"]
     assert (out / "uub.png").stat().st_size > 10_000

@@ -30,19 +30,62 @@ theorem does not apply (every registered task).
 
 from __future__ import annotations
 
-from lylatherm_env.uub.bound import (certified_levels, certified_lower_bound, clopper_pearson, contradictions,
-                                     contradicts, initial_energy, network_bound, sound_eps_bar)
+from lylatherm_env.uub.bound import (
+    certified_levels,
+    certified_lower_bound,
+    clopper_pearson,
+    contradictions,
+    contradicts,
+    initial_energy,
+    network_bound,
+    sound_eps_bar,
+)
 from lylatherm_env.uub.measure import levels_for, measure_target, resolve, study, suprema
 from lylatherm_env.uub.report import draw_figure, markdown, write
-from lylatherm_env.uub.settings import (CONFIDENCE, CONFIGURATIONS, DEFAULT_CONFIGURATIONS, DEFAULT_TASKS, LEVEL_GRID,
-                                        POINTS, RUNS, SEED_OFFSET, T0, T_F_CONFIGURATIONS, T_F_TASKS)
+from lylatherm_env.uub.settings import (
+    CONFIDENCE,
+    CONFIGURATIONS,
+    DEFAULT_CONFIGURATIONS,
+    DEFAULT_TASKS,
+    LEVEL_GRID,
+    POINTS,
+    RUNS,
+    SEED_OFFSET,
+    T0,
+    T_F_CONFIGURATIONS,
+    T_F_TASKS,
+)
 
 #: The old name of the tasks' horizon (s).
 T_F = T_F_TASKS
 
 __all__ = [
-    "CONFIDENCE", "CONFIGURATIONS", "DEFAULT_CONFIGURATIONS", "DEFAULT_TASKS", "LEVEL_GRID", "POINTS", "RUNS",
-    "SEED_OFFSET", "T0", "T_F", "T_F_CONFIGURATIONS", "T_F_TASKS", "certified_levels", "certified_lower_bound",
-    "clopper_pearson", "contradictions", "contradicts", "draw_figure", "initial_energy", "levels_for", "markdown",
-    "measure_target", "network_bound", "resolve", "sound_eps_bar", "study", "suprema", "write",
+    "CONFIDENCE",
+    "CONFIGURATIONS",
+    "DEFAULT_CONFIGURATIONS",
+    "DEFAULT_TASKS",
+    "LEVEL_GRID",
+    "POINTS",
+    "RUNS",
+    "SEED_OFFSET",
+    "T0",
+    "T_F",
+    "T_F_CONFIGURATIONS",
+    "T_F_TASKS",
+    "certified_levels",
+    "certified_lower_bound",
+    "clopper_pearson",
+    "contradictions",
+    "contradicts",
+    "draw_figure",
+    "initial_energy",
+    "levels_for",
+    "markdown",
+    "measure_target",
+    "network_bound",
+    "resolve",
+    "sound_eps_bar",
+    "study",
+    "suprema",
+    "write",
 ]

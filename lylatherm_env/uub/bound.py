@@ -1,5 +1,6 @@
-"""The theorem's lower bound of ``P(sup_{s >= t} |z(s)| <= l)``, its levels, and the check that a
-measurement does not contradict it (``docs/model.md``, section 8.5).
+"""The theorem's lower bound of ``P(sup_{s >= t} |z(s)| <= l)``, its levels, and the check.
+
+The check: that a measurement does not contradict the bound (``docs/model.md``, section 8.5).
 
 The paper's theorem, for ``z(0)`` in ``S`` and ``lambda`` in ``[alpha2 b1 / b2, lambda_max]``
 (``lambda_max = alpha1 rho^-1(b0 - b2)^2``):
@@ -55,7 +56,7 @@ def network_bound(config: Any, radius: float) -> float:
     return config.theta_bar * u
 
 
-def sound_eps_bar(config: Any, k_t: float, law: tuple[float, ...]) -> float:
+def sound_eps_bar(config: Any, k_t: float, law: tuple[float, float, float, float]) -> float:
     """A bound of ``eps_bar = sup over Omega of |f(x) - Phi(x, theta*)|`` for every ``theta*`` in the ball.
 
     ``sup |f| + sup |Phi|`` over ``Omega = {|x| <= rho^-1(b0 - b2) + x_d_bar}`` (``Omega`` does
@@ -100,8 +101,14 @@ def certified_lower_bound(certificate: Any, config: Any, level: float, t0: float
     escape = v0 / high
     transient = v0 * math.exp(-b2 * t0 / alpha2) / lam
     ultimate = alpha2 * certificate.b1 / (lam * b2)
-    return {"p_lower": max(0.0, 1.0 - escape - transient - ultimate), "lambda": lam, "escape": escape,
-            "transient": transient, "ultimate": ultimate, "reason": ""}
+    return {
+        "p_lower": max(0.0, 1.0 - escape - transient - ultimate),
+        "lambda": lam,
+        "escape": escape,
+        "transient": transient,
+        "ultimate": ultimate,
+        "reason": "",
+    }
 
 
 def contradicts(inside: int, runs: int, p_lower: float | None, confidence: float = CONFIDENCE) -> bool:
@@ -126,6 +133,13 @@ def contradictions(row: dict[str, Any]) -> list[dict[str, Any]]:
     for quantity in ("error", "z_lower"):
         for cell, bound in zip(row[quantity], row["certified"], strict=True):
             if contradicts(cell["inside"], cell["runs"], bound["p_lower"]):
-                found.append({"quantity": quantity, "level": cell["level"], "p": cell["p"],
-                              "high": cell["high"], "p_lower": bound["p_lower"]})
+                found.append(
+                    {
+                        "quantity": quantity,
+                        "level": cell["level"],
+                        "p": cell["p"],
+                        "high": cell["high"],
+                        "p_lower": bound["p_lower"],
+                    }
+                )
     return found

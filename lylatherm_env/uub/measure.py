@@ -1,5 +1,7 @@
-"""The runs of the UUB-p study: the suprema of ``|e|``, of ``|z|``'s two bounds and of ``|f - Phi|``
-after ``t0`` (``docs/model.md``, section 8.5)."""
+"""The runs of the UUB-p study (``docs/model.md``, section 8.5).
+
+The suprema of ``|e|``, of ``|z|``'s two bounds and of ``|f - Phi|`` after ``t0``.
+"""
 
 from __future__ import annotations
 
@@ -18,9 +20,7 @@ from lylatherm_env.tasks import Task
 from lylatherm_env.tasks.actions import constant_grid
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 from lylatherm_env.uub.bound import certified_levels, certified_lower_bound, clopper_pearson, sound_eps_bar
-from lylatherm_env.uub.settings import (CHUNK, CONFIDENCE, CONFIGURATIONS, LEVEL_GRID, POINTS, RUNS,
-                                        SEED_OFFSET, T0)
-
+from lylatherm_env.uub.settings import CHUNK, CONFIDENCE, CONFIGURATIONS, LEVEL_GRID, POINTS, RUNS, SEED_OFFSET, T0
 
 #: The shield's ``"clip"`` lowers a ``kT`` above the admissible maximum to this fraction of it.
 SHIELD_FACTOR = 1.0 - 1e-9
@@ -47,7 +47,8 @@ def resolve(name: str, t_f: float) -> Target:
         return Target(name, "task", task.config, tuple(task.default_law), task.shield, task.k_t_max)
     if name not in CONFIGURATIONS:
         raise _core.UnknownNameError(
-            f"unknown task or configuration {name!r}: allowed {', '.join([*TASKS, *CONFIGURATIONS])}")
+            f"unknown task or configuration {name!r}: allowed {', '.join([*TASKS, *CONFIGURATIONS])}"
+        )
     spec = CONFIGURATIONS[name]
     law = law_tuple(case_action(spec["case"])[1])
     overrides = {**spec["overrides"], "t_f": t_f}
@@ -100,9 +101,13 @@ def suprema(target: Target, k_t: float, runs: int, t0: float, threads: int, seed
         rest -= steps
         counted = alive & ~np.asarray(report.diverged)
         e, theta = np.asarray(report.max_e_norm), np.asarray(report.max_theta_norm)
-        chunk_values = {"e": e, "theta": theta, "f": np.asarray(report.max_f_norm),
-                        "z_upper": np.hypot(e, theta + config.theta_bar),
-                        "z_lower": np.maximum(e, theta - config.theta_bar)}
+        chunk_values = {
+            "e": e,
+            "theta": theta,
+            "f": np.asarray(report.max_f_norm),
+            "z_upper": np.hypot(e, theta + config.theta_bar),
+            "z_lower": np.maximum(e, theta - config.theta_bar),
+        }
         for name in names:
             sup[name] = np.where(counted, np.maximum(sup[name], chunk_values[name]), sup[name])
         alive = counted
@@ -118,13 +123,21 @@ def probabilities(sup: np.ndarray, levels: list[float]) -> list[dict[str, float]
     for level in levels:
         inside = int(np.sum(sup <= level))
         low, high = clopper_pearson(inside, sup.size)
-        cells.append({"level": level, "p": inside / sup.size, "low": low, "high": high, "inside": inside,
-                      "runs": int(sup.size)})
+        cells.append(
+            {"level": level, "p": inside / sup.size, "low": low, "high": high, "inside": inside, "runs": int(sup.size)}
+        )
     return cells
 
 
-def measure_target(target: Target, runs: int, points: int, t0: float, threads: int, seed_offset: int = SEED_OFFSET,
-            bar: tqdm | None = None) -> dict[str, Any]:
+def measure_target(
+    target: Target,
+    runs: int,
+    points: int,
+    t0: float,
+    threads: int,
+    seed_offset: int = SEED_OFFSET,
+    bar: tqdm | None = None,
+) -> dict[str, Any]:
     """The study of one target: ``runs`` runs at each ``kT`` of its grid, levels fixed beforehand."""
     config = target.config
     grid = constant_grid(target.k_t_max, points)
@@ -138,39 +151,58 @@ def measure_target(target: Target, runs: int, points: int, t0: float, threads: i
         sup = measured
         time_constant = certificate.alpha2 / config.certificate_rate
         finite = sup["e"][np.isfinite(sup["e"])]
-        rows.append({
-            "k_t": float(k_t),
-            "k_t_acting": float(np.nanmax(acting)) if np.isfinite(acting).any() else math.nan,
-            "engine_level": int(engine_level.max()),
-            "certificate_level": certificate.level,
-            "blocking_term": certificate.blocking_term,
-            "time_constant": time_constant,
-            "horizon_time_constants": (config.t_f - t0) / time_constant,
-            "diverged": int(np.sum(np.isinf(sup["e"]))),
-            "sup_e_median": float(np.median(sup["e"])),
-            "sup_e_max_finite": float(finite.max()) if finite.size else math.nan,
-            "levels": levels,
-            "levels_from": source,
-            "error": probabilities(sup["e"], levels),
-            "z_upper": probabilities(sup["z_upper"], levels),
-            "z_lower": probabilities(sup["z_lower"], levels),
-            "approximation": probabilities(sup["f"], list(LEVEL_GRID)),
-            "certified": [{"level": lv, **certified_lower_bound(certificate, config, lv, t0)} for lv in levels],
-            "ultimate_error_bound": certificate.ultimate_error_bound,
-            "covered": certificate.covered,
-            "not_covered": sorted(certificate.not_covered),
-            **{f"sup_{name}": values.tolist() for name, values in sup.items()},
-        })
+        rows.append(
+            {
+                "k_t": float(k_t),
+                "k_t_acting": float(np.nanmax(acting)) if np.isfinite(acting).any() else math.nan,
+                "engine_level": int(engine_level.max()),
+                "certificate_level": certificate.level,
+                "blocking_term": certificate.blocking_term,
+                "time_constant": time_constant,
+                "horizon_time_constants": (config.t_f - t0) / time_constant,
+                "diverged": int(np.sum(np.isinf(sup["e"]))),
+                "sup_e_median": float(np.median(sup["e"])),
+                "sup_e_max_finite": float(finite.max()) if finite.size else math.nan,
+                "levels": levels,
+                "levels_from": source,
+                "error": probabilities(sup["e"], levels),
+                "z_upper": probabilities(sup["z_upper"], levels),
+                "z_lower": probabilities(sup["z_lower"], levels),
+                "approximation": probabilities(sup["f"], list(LEVEL_GRID)),
+                "certified": [{"level": lv, **certified_lower_bound(certificate, config, lv, t0)} for lv in levels],
+                "ultimate_error_bound": certificate.ultimate_error_bound,
+                "covered": certificate.covered,
+                "not_covered": sorted(certificate.not_covered),
+                **{f"sup_{name}": values.tolist() for name, values in sup.items()},
+            }
+        )
         if bar is not None:
             bar.update(1)
-    return {"task": target.name, "kind": target.kind, "notes": target.notes, "runs": runs, "t0": t0,
-            "t_f": config.t_f, "k_t_max": target.k_t_max, "eps_bar": config.eps_bar,
-            "theta_bar": config.theta_bar, "rows": rows}
+    return {
+        "task": target.name,
+        "kind": target.kind,
+        "notes": target.notes,
+        "runs": runs,
+        "t0": t0,
+        "t_f": config.t_f,
+        "k_t_max": target.k_t_max,
+        "eps_bar": config.eps_bar,
+        "theta_bar": config.theta_bar,
+        "rows": rows,
+    }
 
 
-def study(task_ids: list[str], runs: int = RUNS, points: int = POINTS, t0: float = T0, t_f: float | None = None,
-          threads: int | None = None, progress: bool = True, configurations: list[str] | tuple[str, ...] = (),
-          seed_offset: int = SEED_OFFSET) -> dict[str, Any]:
+def study(
+    task_ids: list[str],
+    runs: int = RUNS,
+    points: int = POINTS,
+    t0: float = T0,
+    t_f: float | None = None,
+    threads: int | None = None,
+    progress: bool = True,
+    configurations: list[str] | tuple[str, ...] = (),
+    seed_offset: int = SEED_OFFSET,
+) -> dict[str, Any]:
     """The UUB-p study of every task in ``task_ids`` and configuration in ``configurations``.
 
     Args:
@@ -207,5 +239,13 @@ def study(task_ids: list[str], runs: int = RUNS, points: int = POINTS, t0: float
     targets = [resolve(name, horizon) for name, horizon in zip([*task_ids, *configurations], horizons, strict=True)]
     with tqdm(total=len(targets) * points, desc="uub", unit="point", disable=not progress) as bar:
         measured = [measure_target(target, runs, points, t0, threads, seed_offset, bar) for target in targets]
-    return {"runs": runs, "points": points, "t0": t0, "t_f": t_f, "seed_offset": seed_offset,
-            "confidence": CONFIDENCE, "level_grid": list(LEVEL_GRID), "tasks": measured}
+    return {
+        "runs": runs,
+        "points": points,
+        "t0": t0,
+        "t_f": t_f,
+        "seed_offset": seed_offset,
+        "confidence": CONFIDENCE,
+        "level_grid": list(LEVEL_GRID),
+        "tasks": measured,
+    }

@@ -22,14 +22,28 @@ DEFAULT_TASKS = ("LyLATherm-v0", "LyLATherm-Noisy-v0", "LyLATherm-Disturbed-v0",
 #: ``"sound"``: set before the runs to the a-priori bound of ``sup |f - Phi(x, theta*)|`` over
 #: ``Omega`` that holds for every ``theta*`` in the ball (:func:`lylatherm_env.uub.bound.sound_eps_bar`),
 #: so the certificate holds without an assumed approximation bound.
-CONFIGURATIONS: Mapping[str, Mapping[str, Any]] = MappingProxyType({
-    "certified-toy": MappingProxyType({
-        "preset": "paper", "case": "S2", "eps_bar": "sound",
-        "overrides": MappingProxyType({"hidden_layers": 1, "width": 2, "theta_bar": 1.0, "k_e": 2000.0,
-                                       "sigma": 2000.0, "certificate_rate": 100.0,
-                                       "weight_scale_range": (0.1, 0.1)}),
-    }),
-})
+CONFIGURATIONS: Mapping[str, Mapping[str, Any]] = MappingProxyType(
+    {
+        "certified-toy": MappingProxyType(
+            {
+                "preset": "paper",
+                "case": "S2",
+                "eps_bar": "sound",
+                "overrides": MappingProxyType(
+                    {
+                        "hidden_layers": 1,
+                        "width": 2,
+                        "theta_bar": 1.0,
+                        "k_e": 2000.0,
+                        "sigma": 2000.0,
+                        "certificate_rate": 100.0,
+                        "weight_scale_range": (0.1, 0.1),
+                    }
+                ),
+            }
+        ),
+    }
+)
 
 #: The configurations of the default study.
 DEFAULT_CONFIGURATIONS = ("certified-toy",)
