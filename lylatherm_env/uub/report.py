@@ -14,6 +14,11 @@ def _interval(cell: dict[str, Any]) -> str:
     return f"{cell['p']:.3f} [{cell['low']:.3f}, {cell['high']:.3f}]"
 
 
+def _number(value: float | None) -> str:
+    """A supremum, ``inf`` for a diverged run (None once read back from JSON)."""
+    return "inf" if value is None else f"{value:.3g}"
+
+
 def _bound(cell: dict[str, Any]) -> str:
     return (
         "not certified"
@@ -47,7 +52,7 @@ def _tables(rows: list[dict[str, Any]]) -> list[str]:
     for row in rows:
         lines.append(
             f"| {row['k_t']:.4g} | {row['certificate_level']} | {row['diverged']} | "
-            f"{row['sup_e_median']:.3g} | " + " | ".join(_interval(c) for c in row["error"]) + " |"
+            f"{_number(row['sup_e_median'])} | " + " | ".join(_interval(c) for c in row["error"]) + " |"
         )
     lines += [
         "",
