@@ -7,8 +7,8 @@ The paper's theorem bounds, where its whole gain condition holds (the certificat
 
 ``lylatherm uub`` measures that probability per task (or named configuration) and ``kT`` from
 independent runs, with Clopper-Pearson 95% intervals, beside the lower bound with every term
-(``eps_bar`` in ``b1``, the escape term ``V(0) / lambda_max``), and "not certified" where the
-theorem does not apply (every registered task).
+(``eps_bar`` in ``b1``, the escape term ``V(0) / lambda_max``), and "not certified" wherever the
+theorem does not apply (at the paper's network, every action).
 
     lylatherm uub [--task ID ...] [--configuration NAME ...] [--runs 200] [--points 5] [--t0 1]
                   [--t-f T] [--out DIR]
