@@ -165,7 +165,7 @@ def draw_figure(report: dict[str, Any]) -> Any:
         ax.set_xlabel(f"l (grey: the levels); sup over [{report['t0']:g}, {task['t_f']:g}] s")
         ax.set_ylabel("P(sup <= l)")
         ax.legend(fontsize=6, loc="upper left")
-    fig.suptitle("UUB-p measured: P(sup |e| <= l) and P(sup |z| <= l), beside the theorem's lower bound")
+    fig.suptitle("UUB-p measured: P(sup |e| <= l) and P(sup |z| <= l),\nbeside the theorem's lower bound", fontsize=10)
     fig.tight_layout()
     return fig
 
