@@ -155,6 +155,9 @@ def test_the_lower_bound_has_every_term():
     # Not certified: none, never a number.
     paper = bound.certified_lower_bound(L.certify("paper", case="S2"), L.resolve_config("paper"), 1e4, 1.0)
     assert paper["p_lower"] is None and paper["reason"].startswith("not certified: necessary-only")
+    disturbed = L.resolve_config("paper", u_max=100.0, anti_windup="augmented", certificate_scope="extended")
+    c = L.certify("paper", case="S2", u_max=100.0, anti_windup="augmented", certificate_scope="extended")
+    assert "not covered: saturation" in bound.certified_lower_bound(c, disturbed, 1e4, 1.0)["reason"]
 
 
 def test_the_sound_eps_bar_bounds_f_and_the_network_on_omega():

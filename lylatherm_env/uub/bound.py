@@ -91,7 +91,8 @@ def certified_lower_bound(certificate: Any, config: Any, level: float, t0: float
     none = {"p_lower": None, "lambda": None, "escape": None, "transient": None, "ultimate": None}
     if certificate.level != "certified":
         blocked = certificate.blocking_term or "the necessary condition fails"
-        return {**none, "reason": f"{NOT_CERTIFIED}: {certificate.level} ({blocked})"}
+        uncovered = f"; not covered: {', '.join(sorted(certificate.not_covered))}" if certificate.not_covered else ""
+        return {**none, "reason": f"{NOT_CERTIFIED}: {certificate.level} ({blocked}{uncovered})"}
     low, high = lambda_range(certificate, config)
     lam = certificate.alpha1 * level**2
     if lam < low:
