@@ -199,6 +199,9 @@ def test_at_the_certified_configuration_no_measured_probability_lies_below_its_b
     assert task["eps_bar"] > 1000  # the sound bound, not the default 0
     for row in task["rows"]:
         assert row["certificate_level"] == "certified" and row["engine_level"] == 2
+        # The certificate is the acting action's: the shield's kT (the engine's SHIELD_INSIDE).
+        acting = min(row["k_t"], measure.SHIELD_FACTOR * task["k_t_max"])
+        assert row["k_t_acting"] == pytest.approx(acting, rel=1e-15)
         bounds = [c["p_lower"] for c in row["certified"]]
         assert all(b is not None for b in bounds) and max(bounds) > 0.3  # the bound says something
         assert bound.contradictions(row) == []
@@ -270,3 +273,18 @@ def test_the_command_writes_its_files_and_refuses_bad_input(tmp_path, capsys):
     assert "t0" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["uub", "--configuration", "nothing", "--out", str(tmp_path / "z")])
+
+
+def test_the_default_study_is_the_four_tasks_and_the_certified_configuration(monkeypatch, tmp_path):
+    from lylatherm_env.commands import uub as command
+
+    calls = []
+    monkeypatch.setattr(command, "study", lambda *a, **k: calls.append((a, k)) or {"tasks": []})
+    monkeypatch.setattr(command, "write", lambda *a: None)
+    monkeypatch.setattr(command, "markdown", lambda r: "")
+    assert main(["uub", "--out", str(tmp_path)]) == 0
+    assert main(["uub", "--task", "LyLATherm-v0", "--out", str(tmp_path)]) == 0
+    (default, default_kw), (tasks_only, tasks_only_kw) = calls
+    assert default[0] == list(uub.DEFAULT_TASKS) and default_kw["configurations"] == ["certified-toy"]
+    assert default[4] is None  # no --t-f: each kind's horizon
+    assert tasks_only[0] == ["LyLATherm-v0"] and tasks_only_kw["configurations"] == []
