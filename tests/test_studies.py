@@ -17,10 +17,12 @@ STUDIES = ROOT / "scripts" / "studies"
 #: Every study and the test that runs its short mode (``file::function``).
 TESTED = {
     "anti_windup.py": "tests/test_studies.py::test_anti_windup_short",
+    "certified_search.py": "tests/test_studies.py::test_certified_search_short",
     "constrained.py": "tests/test_studies.py::test_constrained_study_short",
     "convergence.py": "tests/test_studies.py::test_the_short_convergence_study_finds_order_one",
     "hyperparameter_search.py": "tests/test_studies.py::test_hyperparameter_search_short",
     "kaiming_divergence.py": "tests/test_studies.py::test_kaiming_divergence_short",
+    "learning_curve.py": "tests/test_studies.py::test_learning_curve_short",
     "noise_regimes.py": "tests/test_studies.py::test_noise_regimes_short",
     "open_loop_baselines.py": "tests/test_open_loop.py::test_the_study_runs_short_and_writes_its_report",
     "shield_blowups.py": "tests/test_studies.py::test_shield_blowups_short",
@@ -106,6 +108,64 @@ def test_noise_regimes_short(tmp_path):
     zero = next(r for r in report["scripted"] if r["regime"] == "zero init" and r["top"])
     assert zero["max_theta_norm"]["off"] < zero["max_theta_norm"]["on"]
     assert (tmp_path / "regimes" / "noise_regimes.png").stat().st_size > 10_000 and "Part 2" in out
+
+
+def test_certified_search_short(tmp_path):
+    """Every level the search reports is what a fresh ``certify`` of the recorded configuration
+    says (the search evaluates nothing itself); the known certified toy network is found, the paper
+    preset and the paper network in the paper's ball are not, and the certified runs track."""
+    import lylatherm_env as L
+
+    out = run_script("certified_search.py", tmp_path, "--out", "cs")
+    report = json.loads((tmp_path / "cs" / "certified_search.json").read_text())
+    assert report["paper"]["level"] == "necessary-only" and "a2" in report["paper"]["blocking_term"]
+    for row in report["rows"]:
+        best = row["best"]
+        c = L.certify("paper", case="S2", k_t=report["k_t"], **best["params"])
+        assert c.level == best["level"] and c.whole_margin == pytest.approx(best["whole_margin"], rel=1e-12)
+        if best["level"] == "certified" and row["arch"][0] > 0:  # honestly: eps_bar = the bound of |f| on Omega
+            radius = c.domain_radius + c.reference_bound
+            eps_bar = L.certify("paper", case="S2", k_t=report["k_t"], state_bound=radius, **best["params"]).drift_bound
+            honest = L.certify("paper", case="S2", k_t=report["k_t"], eps_bar=eps_bar, **best["params"])
+            assert honest.level == best["honest_level"] and eps_bar == pytest.approx(best["honest_eps_bar"])
+        assert (best["level"] == "certified") == (row["certified"] > 0)  # the best is certified when any is
+    table = {tuple(r["arch"]): r for r in report["table"]}
+    assert table[(1, 2)]["theta_bar_honest"] >= 1.0  # the configuration of tests/test_remainder_bound.py
+    assert 0.1 <= table[(9, 10)]["theta_bar_honest"] < 10.0 and table[(0, 10)]["theta_bar_honest"] is None
+    fail = table[(9, 10)]["fails_at"]["best"]
+    assert fail["level"] != "certified" and fail["blocking_term"].startswith("the remainder's")
+    # The certified kT range is the certified level's: certified at its end, not above it.
+    row = table[(1, 2)]
+    assert L.certify("paper", case="S2", k_t=row["k_t_max_S2"], **row["best"]["params"]).level == "certified"
+    tracking = report["tracking"]
+    assert all(r["diverged"] == 0 for r in tracking.values()) and len(tracking) >= 4
+    assert tracking["paper preset"]["minus_paper"]["rms_e"]["mean"] == 0.0
+    assert (tmp_path / "cs" / "certified_search.png").stat().st_size > 10_000 and "Tracking" in out
+
+
+def test_learning_curve_short(tmp_path):
+    """The windows' RMS against a direct run and NumPy, the gain's effect on |e|, and a resumed
+    study that runs nothing again."""
+    import numpy as np
+
+    import lylatherm_env as L
+
+    run_script("learning_curve.py", tmp_path, "--out", "lc", "--cells", "cells")
+    report = json.loads((tmp_path / "lc" / "learning_curve.json").read_text())
+    assert [r["k_t"] for r in report["rows"]] == [0.0, 2.2] and len(report["windows"]) == 5
+    cell = json.loads((tmp_path / "cells" / "S2_kT2.2_seed10001.json").read_text())
+    r = L.simulate("paper", "S2", seed=10001, t_f=report["t_f"], k_t=2.2, record_stride=report["record_stride"])
+    t, f = np.asarray(r.trajectories.t), np.asarray(r.trajectories.f_error)
+    low, high = report["windows"][2]
+    assert cell["rms_f"][2] == pytest.approx(np.sqrt(np.mean(f[(t >= low) & (t < high)] ** 2)), rel=1e-12)
+    # The gain drives |e| down: at the top of the range the last window's |e| is far below kT = 0's.
+    zero, top = report["rows"]
+    assert top["rms_e"][-1]["high"] < 0.1 * zero["rms_e"][-1]["low"]
+    again = subprocess.run([sys.executable, str(STUDIES / "learning_curve.py"), "--short", "--out", "lc",
+                            "--cells", "cells"], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                           env={**os.environ, "MPLBACKEND": "Agg"})
+    assert again.returncode == 0 and "runs" not in again.stderr, again.stderr
+    assert json.loads((tmp_path / "lc" / "learning_curve.json").read_text())["rows"] == report["rows"]
 
 
 def test_verdict_pipeline_short(tmp_path):

@@ -132,7 +132,7 @@ def markdown(report: dict[str, Any]) -> str:
     lines = [f"The paper preset, {report['case']} law, t_f = {report['t_f']:g} s, {len(report['seeds'])} seeds "
              f"(from {report['seeds'][0]}), samples every {report['record_stride']} steps; mean [95% interval] "
              "over the seeds (a diverged run is counted and left out).", "",
-             f"RMS |f - Phi| per window, and learned = first window minus last, per seed:", "",
+             "RMS |f - Phi| per window, and learned = first window minus last, per seed:", "",
              f"| kT | {head} | learned (relative) | diverged |", "|---" * (len(spans) + 3) + "|"]
     for r in report["rows"]:
         cells = " | ".join(format_summary(s, ".3g") for s in r["rms_f"])
