@@ -133,7 +133,8 @@ def test_certified_search_short(tmp_path):
     assert table[(1, 2)]["theta_bar_honest"] >= 1.0  # the configuration of tests/test_remainder_bound.py
     assert 0.1 <= table[(9, 10)]["theta_bar_honest"] < 10.0 and table[(0, 10)]["theta_bar_honest"] is None
     fail = table[(9, 10)]["fails_at"]["best"]
-    assert fail["level"] != "certified" and fail["blocking_term"].startswith("the remainder's")
+    assert fail["honest_level"] != "certified" and fail.get("honest", fail)["blocking_term"].startswith("the remainder's")
+    assert table[(9, 10)]["theta_bar_honest"] < table[(9, 10)]["theta_bar_edge"] <= table[(9, 10)]["fails_at"]["theta_bar"]
     # The certified kT range is the certified level's: certified at its end, not above it.
     row = table[(1, 2)]
     assert L.certify("paper", case="S2", k_t=row["k_t_max_S2"], **row["best"]["params"]).level == "certified"

@@ -87,23 +87,29 @@ def shortfall(c: Any) -> float:
 
 
 def record(params: dict[str, Any], c: Any, eps_bar: float, h: Any) -> dict[str, Any]:
-    unbounded = "none: Omega is unbounded and so is |f| on it"
-    return {"params": params, "level": c.level, "honest_level": h.level if h is not None else (
-                unbounded if c.level == "certified" else "n/a"),
-            "honest_eps_bar": eps_bar, "honest_margin": h.whole_margin if h is not None else math.nan,
-            "whole_margin": c.whole_margin, "gain_margin": c.extended_gain_margin, "shortfall": shortfall(c),
-            "blocking_term": c.blocking_term, "s0": c.whole_argument, "a": [c.remainder_a0, c.remainder_a1,
-                                                                           c.remainder_a2],
-            "domain_radius": c.domain_radius, "certified_radius": c.certified_radius,
-            "certified_probability": c.certified_probability,
-            "honest_probability": h.certified_probability if h is not None else math.nan, **parts(c)}
+    """What the report keeps of a point: the certificate under ``eps_bar = 0`` and, where that is
+    certified, the honest one (``h``; none where ``Omega`` is unbounded)."""
+    if h is not None:
+        honest_level = h.level
+    else:
+        honest_level = "none: Omega is unbounded and so is |f| on it" if c.level == "certified" else "n/a"
+    out = {"params": params, "level": c.level, "honest_level": honest_level, "honest_eps_bar": eps_bar,
+           "whole_margin": c.whole_margin, "gain_margin": c.extended_gain_margin, "shortfall": shortfall(c),
+           "blocking_term": c.blocking_term, "s0": c.whole_argument,
+           "a": [c.remainder_a0, c.remainder_a1, c.remainder_a2], "domain_radius": c.domain_radius,
+           "certified_radius": c.certified_radius, "certified_probability": c.certified_probability, **parts(c)}
+    if h is not None:
+        out["honest"] = {"margin": h.whole_margin, "shortfall": shortfall(h), "blocking_term": h.blocking_term,
+                         "s0": h.whole_argument, "certified_radius": h.certified_radius,
+                         "certified_probability": h.certified_probability, **parts(h)}
+    return out
 
 
 def best_at(arch: tuple[int, int], theta_bar: float, grid: dict[str, Any]) -> dict[str, Any]:
     """Every grid point at one architecture and ``theta_bar``: the best honest point, else the best
     assumed one, else the least failing (smallest shortfall); and the counts."""
     best, key_best, counts = None, None, {"certified": 0, "honest": 0, "points": 0}
-    min_sigma = math.inf
+    min_sigma, min_sigma_params = math.inf, None
     for k_e, sigma, fraction, gamma in itertools.product(grid["k_e"], grid["sigma"], grid["b2_fraction"],
                                                         grid["gamma"]):
         params = {"hidden_layers": arch[0], "width": arch[1], "theta_bar": theta_bar, "k_e": k_e, "sigma": sigma,
@@ -114,15 +120,18 @@ def best_at(arch: tuple[int, int], theta_bar: float, grid: dict[str, Any]) -> di
         is_honest = h is not None and h.level == "certified"
         counts["certified"] += c.level == "certified"
         counts["honest"] += is_honest
-        if is_honest:
-            min_sigma = min(min_sigma, sigma)
-        # Honest first, then certified under the assumption, then the least failing.
+        if is_honest and sigma < min_sigma:
+            min_sigma, min_sigma_params = sigma, params
+        # Honest first (the largest relative margin), then certified under the assumption (the
+        # smallest honest shortfall), then the least failing.
         key = (-2 if is_honest else -1 if c.level == "certified" else 0,
-               -(h.whole_margin / c.extended_gain_margin) if is_honest else shortfall(c))
+               -(h.whole_margin / c.extended_gain_margin) if is_honest else shortfall(h) if h is not None
+               else shortfall(c))
         if key_best is None or key < key_best:
             best, key_best = record(params, c, eps_bar, h), key
     assert best is not None
-    return {"arch": list(arch), "theta_bar": theta_bar, **counts, "min_sigma_honest": min_sigma, "best": best}
+    return {"arch": list(arch), "theta_bar": theta_bar, **counts, "min_sigma_honest": min_sigma,
+            "min_sigma_params": min_sigma_params, "best": best}
 
 
 def search(grid: dict[str, Any]) -> list[dict[str, Any]]:
@@ -174,26 +183,45 @@ def certified_k_t_max(params: dict[str, Any], case: str) -> float:
 
 
 def summary_table(rows: list[dict[str, Any]], grid: dict[str, Any]) -> list[dict[str, Any]]:
-    """Per architecture: the largest certified ``theta_bar`` (assumed, honest), the kT ranges, and
-    the first failing point above it with its blocking term."""
+    """Per architecture: the largest certified ``theta_bar`` (assumed, honest) and the first failing
+    one of the bisection (the edge), the kT ranges there, the smallest certified ``sigma``, and the
+    failures at the next coarse ``theta_bar`` and at the paper's ``theta_bar = 100``."""
     table = []
     for arch in grid["archs"]:
         mine = [r for r in rows if tuple(r["arch"]) == arch]
         top, top_honest = largest(mine, "certified"), largest(mine, "honest")
         limit = top_honest["theta_bar"] if top_honest else 0.0
-        above = [r for r in mine if r["theta_bar"] > limit and r["honest"] == 0]
-        fail = min(above, key=lambda r: r["theta_bar"]) if above else None
+        edge = [r["theta_bar"] for r in mine if r["theta_bar"] > limit and r["honest"] == 0]
+        coarse = [r for r in mine if r["theta_bar"] > limit and r["theta_bar"] in grid["theta_bars"]]
+        sigmas = [r for r in mine if r["min_sigma_params"] is not None]
+        smallest = min(sigmas, key=lambda r: r["min_sigma_honest"]) if sigmas else None
         entry: dict[str, Any] = {"arch": list(arch), "theta_bar_certified": top["theta_bar"] if top else None,
                                  "theta_bar_honest": top_honest["theta_bar"] if top_honest else None,
+                                 "theta_bar_edge": min(edge) if edge else None,
                                  "best": top_honest["best"] if top_honest else None,
-                                 "min_sigma_honest": min((r["min_sigma_honest"] for r in mine), default=math.inf),
-                                 "fails_at": fail}
+                                 "min_sigma_honest": smallest["min_sigma_honest"] if smallest else None,
+                                 "min_sigma_params": smallest["min_sigma_params"] if smallest else None,
+                                 "fails_at": min(coarse, key=lambda r: r["theta_bar"]) if coarse else None,
+                                 "at_paper_ball": next((r for r in mine if r["theta_bar"] == 100.0), None)}
         if top_honest:
             params = top_honest["best"]["params"]
             entry["k_t_max_S2"] = certified_k_t_max(params, "S2")
             entry["k_t_max_S4"] = certified_k_t_max(params, "S4")
         table.append(entry)
     return table
+
+
+def failure(row: dict[str, Any] | None) -> str:
+    """Why the best point of a row is not honestly certified, and by how much."""
+    if row is None:
+        return "-"
+    b = row["best"]
+    if b["level"] == "certified" and "honest" not in b:
+        return f"{row['theta_bar']:.3g}: honest eps_bar {b['honest_level']}"
+    h = b.get("honest", b)
+    where = "honest" if "honest" in b else "eps_bar = 0"
+    return (f"{row['theta_bar']:.3g} ({where}): {h['shortfall']:.3g}, {h['blocking_term']}; rho parts "
+            f"{h['rho_a0']:.2g} / {h['rho_a1']:.2g} / {h['rho_a2']:.2g}; b1 = {h['b1_known']:.3g} + {h['b1_eps']:.3g}")
 
 
 def initial_weights(params: dict[str, Any], seed: int) -> np.ndarray:
@@ -214,7 +242,7 @@ def tracking(configs: dict[str, dict[str, Any] | None], seeds: list[int], t_f: f
                                      **params, "initial_weights": initial_weights(params, s)})} for s in seeds],
                                progress=f"tracking: {name}")
         metrics: dict[str, list[float]] = {k: [] for k in ("rms_e", "rms_f", "rms_e_last", "max_e_after_1s",
-                                                           "rms_u", "rms_u_last")}
+                                                           "rms_u", "rms_u_last", "max_u")}
         for r in runs:
             tr = r.trajectories
             t, e = np.asarray(tr.t), np.linalg.norm(np.asarray(tr.e), axis=1)
@@ -225,6 +253,7 @@ def tracking(configs: dict[str, dict[str, Any] | None], seeds: list[int], t_f: f
             metrics["rms_e_last"].append(math.nan if bad else float(np.sqrt(np.mean(e[t >= 2 * t_f / 3] ** 2))))
             metrics["max_e_after_1s"].append(math.nan if bad else float(np.max(e[t >= min(1.0, t_f / 2)])))
             metrics["rms_u"].append(math.nan if bad else float(np.sqrt(np.mean(u ** 2))))
+            metrics["max_u"].append(math.nan if bad else float(np.max(u)))
             metrics["rms_u_last"].append(math.nan if bad else float(np.sqrt(np.mean(u[t >= 2 * t_f / 3] ** 2))))
         out[name] = {"params": params, "diverged": sum(r.divergence is not None for r in runs), "values": metrics,
                      **{k: summarize(v).as_dict() for k, v in metrics.items()}}
@@ -246,41 +275,37 @@ def markdown(report: dict[str, Any]) -> str:
              "point, its certified kT range, and the first failing theta_bar above it with what blocks it.", "",
              "| network | theta_bar (eps_bar = 0) | theta_bar (honest) | best honest point: ke, sigma, b2, gamma "
              "| b0 - b2, rho(s0) | radius, probability (honest) | certified kT, S2 / S4 law | smallest sigma "
-             "certified | fails at theta_bar: rho(s0)/(b0 - b2), blocking part, a0/a1/a2 parts, b1 parts |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "certified | at the next theta_bar of the grid: rho(s0)/(b0 - b2), blocking term; rho's a0 / a1 / a2 "
+             "parts; b1 = sigma theta_bar^2 / 2 + eps_bar part | at theta_bar = 100 |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     fmt = lambda v: "none" if v is None else f"{v:.3g}"  # noqa: E731
     for row in report["table"]:
         b = row["best"]
         if b:
-            q = b["params"]
+            q, h = b["params"], b["honest"]
             point = f"{q['k_e']:g}, {q['sigma']:g}, {q['certificate_rate']:.3g}, {q['gamma']:g}"
-            margins = f"{b['gain_margin']:.3g}, {b['gain_margin'] - b['honest_margin']:.3g}"
-            radius = f"{b['certified_radius']:.3g}, {b['honest_probability']:.2f}"
+            margins = f"{b['gain_margin']:.3g}, {b['gain_margin'] - h['margin']:.3g}"
+            radius = f"{h['certified_radius']:.3g}, {h['certified_probability']:.2g}"
             k_t = f"{row['k_t_max_S2']:.3g} / {row['k_t_max_S4']:.3g}"
+            honest_t = f"{row['theta_bar_honest']:.3g} (fails at {fmt(row['theta_bar_edge'])})"
         else:
             point = margins = radius = k_t = "-"
-        f = row["fails_at"]
-        if f and f["best"]["level"] == "certified":  # certified under eps_bar = 0 only
-            fail = f"every theta_bar: honest eps_bar {f['best']['honest_level']}"
-        elif f:
-            fb = f["best"]
-            fail = (f"{f['theta_bar']:.3g}: {fb['shortfall']:.3g}, {fb['blocking_term'] or fb['honest_level']}, "
-                    f"{fb['rho_a0']:.2g}/{fb['rho_a1']:.2g}/{fb['rho_a2']:.2g}, "
-                    f"{fb['b1_known']:.3g} + {fb['b1_eps']:.3g}")
-        else:
-            fail = "-"
-        lines.append(f"| {row['arch'][0]} x {row['arch'][1]} | {fmt(row['theta_bar_certified'])} | "
-                     f"{fmt(row['theta_bar_honest'])} | {point} | {margins} | {radius} | {k_t} | "
-                     f"{fmt(row['min_sigma_honest']) if math.isfinite(row['min_sigma_honest']) else 'none'} | {fail} |")
+            honest_t = "none"
+        paper = row["at_paper_ball"]
+        at_100 = (f"{paper['best']['shortfall']:.2g}, {paper['best']['blocking_term'] or paper['best']['honest_level']}"
+                  if paper else "-")
+        lines.append(f"| {row['arch'][0]} x {row['arch'][1]} | {fmt(row['theta_bar_certified'])} | {honest_t} | "
+                     f"{point} | {margins} | {radius} | {k_t} | {fmt(row['min_sigma_honest'])} | "
+                     f"{failure(row['fails_at'])} | {at_100} |")
     tr = report["tracking"]
     lines += ["", f"Tracking (S2, kT = {K_T}, {report['t_f']:g} s, {len(report['seeds'])} held-out seeds from "
               f"{report['seeds'][0]}; mean [95% interval], and minus the paper preset per seed):", "",
               "| configuration | rms_e | rms_e, last third | max abs(e) after 1 s | rms_f = RMS abs(f - Phi) "
-              "| RMS abs(u) | RMS abs(u), last third | rms_e minus paper | rms_f minus paper | diverged |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "| RMS abs(u) | RMS abs(u), last third | max abs(u) | rms_e minus paper | rms_f minus paper | diverged |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, row in tr.items():
         cells = " | ".join(format_summary(row[k], ".3g") for k in ("rms_e", "rms_e_last", "max_e_after_1s",
-                                                                   "rms_f", "rms_u", "rms_u_last"))
+                                                                   "rms_f", "rms_u", "rms_u_last", "max_u"))
         diff = " | ".join("-" if name == "paper preset" else format_summary(row["minus_paper"][k], ".3g")
                           for k in ("rms_e", "rms_f"))
         lines.append(f"| {name} | {cells} | {diff} | {row['diverged']} |")
@@ -294,16 +319,16 @@ def figure(report: dict[str, Any], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.6))
-    for arch in (a for a in report["archs"] if a[0] > 0):  # no hidden layer: rho = 0, nothing to plot
+    widest = {a[0]: a for a in report["archs"] if a[0] > 0}  # swish: rho0 does not depend on the width
+    for arch in widest.values():
         rows = sorted((r for r in report["rows"] if r["arch"] == list(arch)), key=lambda r: r["theta_bar"])
         t = [r["theta_bar"] for r in rows]
-        q = [max(r["best"]["shortfall"], 1e-3) if r["honest"] == 0 else
-             1 - r["best"]["honest_margin"] / r["best"]["gain_margin"] for r in rows]
-        axes[0].plot(t, q, "o-", ms=3, label=f"{arch[0]} x {arch[1]}")
+        q = [max(r["best"].get("honest", r["best"])["shortfall"], 1e-3) for r in rows]
+        axes[0].plot(t, q, "o-", ms=3, label=f"{arch[0]} hidden x {arch[1]}")
     axes[0].axhline(1, color="k", lw=0.8)
     axes[0].set(xscale="log", yscale="log", xlabel="theta_bar", ylim=(1e-3, None),
-                ylabel="best rho(s0) / (b0 - b2) over the grid (honest where certified)",
-                title="Below 1: certified (the whole gain condition holds)")
+                ylabel="best rho(s0) / (b0 - b2) over the grid",
+                title="Honest eps_bar where eps_bar = 0 certifies; below 1: the condition holds")
     axes[0].legend(fontsize=7, ncol=3)
     table = report["table"]
     labels = [f"{r['arch'][0]}x{r['arch'][1]}" for r in table]
@@ -348,6 +373,10 @@ def main() -> int:
         for row in table:
             if row["best"] is not None and tuple(row["arch"]) in ((9, 10), (1, 10), (1, 2)):
                 configs[f"certified {row['arch'][0]} x {row['arch'][1]}, largest theta_bar"] = row["best"]["params"]
+        smallest = [r for r in table if r["min_sigma_params"] is not None]
+        if smallest:
+            row = min(smallest, key=lambda r: (r["min_sigma_honest"], -r["arch"][0] * r["arch"][1]))
+            configs[f"certified {row['arch'][0]} x {row['arch'][1]}, smallest sigma"] = row["min_sigma_params"]
         report = {"grid": {k: v for k, v in grid.items()}, "archs": [list(a) for a in grid["archs"]], "k_t": K_T,
                   "paper": record({}, paper, math.nan, None), "rows": rows, "table": table,
                   "seeds": seeds, "t_f": args.t_f, "tracking": tracking(configs, seeds, args.t_f)}
