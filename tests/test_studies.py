@@ -132,9 +132,11 @@ def test_certified_search_short(tmp_path):
     table = {tuple(r["arch"]): r for r in report["table"]}
     assert table[(1, 2)]["theta_bar_honest"] >= 1.0  # the configuration of tests/test_remainder_bound.py
     assert 0.1 <= table[(9, 10)]["theta_bar_honest"] < 10.0 and table[(0, 10)]["theta_bar_honest"] is None
-    fail = table[(9, 10)]["fails_at"]["best"]
-    assert fail["honest_level"] != "certified" and fail.get("honest", fail)["blocking_term"].startswith("the remainder's")
-    assert table[(9, 10)]["theta_bar_honest"] < table[(9, 10)]["theta_bar_edge"] <= table[(9, 10)]["fails_at"]["theta_bar"]
+    deep = table[(9, 10)]
+    fail = deep["fails_at"]["best"]
+    assert fail["honest_level"] != "certified"
+    assert fail.get("honest", fail)["blocking_term"].startswith("the remainder's")
+    assert deep["theta_bar_honest"] < deep["theta_bar_edge"] <= deep["fails_at"]["theta_bar"]
     # The certified kT range is the certified level's: certified at its end, not above it.
     row = table[(1, 2)]
     assert L.certify("paper", case="S2", k_t=row["k_t_max_S2"], **row["best"]["params"]).level == "certified"
@@ -153,14 +155,19 @@ def test_learning_curve_short(tmp_path):
 
     run_script("learning_curve.py", tmp_path, "--out", "lc", "--cells", "cells")
     report = json.loads((tmp_path / "lc" / "learning_curve.json").read_text())
-    assert [r["k_t"] for r in report["rows"]] == [0.0, 2.2] and len(report["windows"]) == 5
+    assert [(r["k_t"], r["frozen"]) for r in report["rows"]] == [(0.0, False), (2.2, False), (0.0, True)]
+    assert len(report["windows"]) == 5 and all("gain_over_frozen" in r for r in report["rows"][:2])
+    # The frozen reference keeps its initial weights: its final norm is the Kaiming draw's.
+    frozen = json.loads((tmp_path / "cells" / "S2_kT0_frozen_seed10000.json").read_text())
+    draw = L.simulate("paper", "S2", seed=10000, t_f=1e-4).initial_weights
+    assert frozen["final_theta_norm"] == pytest.approx(float(np.linalg.norm(draw)), rel=1e-9)
     cell = json.loads((tmp_path / "cells" / "S2_kT2.2_seed10001.json").read_text())
     r = L.simulate("paper", "S2", seed=10001, t_f=report["t_f"], k_t=2.2, record_stride=report["record_stride"])
     t, f = np.asarray(r.trajectories.t), np.asarray(r.trajectories.f_error)
     low, high = report["windows"][2]
     assert cell["rms_f"][2] == pytest.approx(np.sqrt(np.mean(f[(t >= low) & (t < high)] ** 2)), rel=1e-12)
     # The gain drives |e| down: at the top of the range the last window's |e| is far below kT = 0's.
-    zero, top = report["rows"]
+    zero, top, _ = report["rows"]
     assert top["rms_e"][-1]["high"] < 0.1 * zero["rms_e"][-1]["low"]
     again = subprocess.run([sys.executable, str(STUDIES / "learning_curve.py"), "--short", "--out", "lc",
                             "--cells", "cells"], cwd=tmp_path, capture_output=True, text=True, timeout=300,
