@@ -189,11 +189,11 @@ def figure(report: dict[str, Any], path: Path) -> None:
             high = np.array([s["high"] for s in r[key]])
             ax.errorbar(mid, m, yerr=[m - low, high - m], fmt="o", capsize=3, label=f"kT = {label(r)}",
                         ls="--" if r.get("frozen") else "-")
-        e_last, learned = r["rms_e"][-1], r["learned"]
-        axes[2].errorbar([e_last["mean"]], [learned["mean"]], xerr=[[e_last["mean"] - e_last["low"]],
-                         [e_last["high"] - e_last["mean"]]], yerr=[[learned["mean"] - learned["low"]],
-                         [learned["high"] - learned["mean"]]], fmt="s" if r.get("frozen") else "o", capsize=3,
-                         label=f"kT = {label(r)}")
+        if "gain_over_frozen" in r:
+            e_last, gain = r["rms_e"][-1], r["gain_over_frozen"]
+            axes[2].errorbar([e_last["mean"]], [gain["mean"]], xerr=[[e_last["mean"] - e_last["low"]],
+                             [e_last["high"] - e_last["mean"]]], yerr=[[gain["mean"] - gain["low"]],
+                             [gain["high"] - gain["mean"]]], fmt="o", capsize=3, label=f"kT = {label(r)}")
     for ax, key in zip(axes, ("RMS |f - Phi| per window", "RMS |e| per window")):
         ax.set_xscale("log")
         ax.set_xlabel("window centre (s)")
@@ -204,8 +204,8 @@ def figure(report: dict[str, Any], path: Path) -> None:
     last = f"{spans[-1][0]:g}-{spans[-1][1]:g} s"
     axes[2].axhline(0, color="k", lw=0.8)
     axes[2].set(xscale="log", xlabel=f"RMS |e| in the last window ({last})",
-                ylabel=f"learned: RMS |f - Phi|, first window minus last ({last})",
-                title="The learning signal is e: learning against |e|")
+                ylabel=f"RMS |f - Phi| ({last}): frozen minus learning, paired",
+                title="What was learned, against the learning signal's |e|")
     fig.suptitle(f"What the network learns: paper preset, {report['case']}, {len(report['seeds'])} seeds, "
                  "95% intervals")
     fig.tight_layout()
