@@ -14,7 +14,9 @@
 use crate::config::Config;
 use crate::law::Action;
 use crate::plant::drift_bound;
-use crate::robust::{AntiWindup, CertificateScope};
+use crate::robust::terms::{AtAction, Loop, Term, Terms};
+use crate::robust::{self, CertificateScope, DeadZone, Freeze};
+use crate::{scenario, update_law};
 
 /// The margins of one configuration and action. Positive margins hold.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -188,148 +190,143 @@ impl WholeCondition {
     }
 }
 
-/// A scenario ingredient or robust modification the extended certificate speaks about.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Ingredient {
+/// The one listing of the parts the extended certificate speaks about: each entry is a variant
+/// of [`Ingredient`], the part's [`Term`] (written next to the part: its name, when it is active,
+/// whether it is covered, what it adds to `LV`) and the configuration block the term reads. The
+/// order is the order of the bit masks of [`Extension`], of the names in reports, and of the sum
+/// of the terms.
+macro_rules! ingredients {
+    ($($(#[$doc:meta])* $variant:ident: $term:ty = $($block:ident).+;)*) => {
+        /// A scenario ingredient, robust modification or switch of the law the extended
+        /// certificate speaks about; each owns its term ([`Term`], next to the part).
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub enum Ingredient {
+            $($(#[$doc])* $variant,)*
+        }
+
+        impl Ingredient {
+            /// How many there are.
+            pub const COUNT: usize = [$(stringify!($variant)),*].len();
+
+            /// Every ingredient, in the order of the bit masks of [`Extension`].
+            pub const ALL: [Ingredient; Ingredient::COUNT] = [$(Ingredient::$variant,)*];
+
+            /// Its name in reports (its term's [`Term::NAME`]).
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Ingredient::$variant => <$term as Term>::NAME,)*
+                }
+            }
+
+            /// Whether its bound takes `|x| <= state_bound` ([`Term::WITHIN_STATE_BOUND`]).
+            fn within_state_bound(self) -> bool {
+                match self {
+                    $(Ingredient::$variant => <$term as Term>::WITHIN_STATE_BOUND,)*
+                }
+            }
+
+            /// Whether `config` switches it on, with the loop's constants `constants`.
+            fn is_active_in(self, config: &Config, constants: &Loop) -> bool {
+                match self {
+                    $(Ingredient::$variant => <$term as Term>::is_active(&config.$($block).+, constants),)*
+                }
+            }
+
+            /// Whether the certificate covers it, with the loop's constants `constants`.
+            fn coverage_in(self, config: &Config, constants: &Loop) -> std::result::Result<(), &'static str> {
+                match self {
+                    $(Ingredient::$variant => <$term as Term>::coverage(&config.$($block).+, constants),)*
+                }
+            }
+
+            /// Adds its terms ([`Term::add`]).
+            fn add(self, config: &Config, constants: &Loop, covered: bool, terms: &mut Terms) {
+                match self {
+                    $(Ingredient::$variant => <$term as Term>::add(&config.$($block).+, constants, covered, terms),)*
+                }
+            }
+
+            /// Adds its part of `b1` at the action ([`Term::add_at_action`]).
+            fn add_at_action(self, config: &Config, constants: &Loop, action: &AtAction, constant: &mut f64) {
+                match self {
+                    $(Ingredient::$variant => <$term as Term>::add_at_action(&config.$($block).+, constants, action, constant),)*
+                }
+            }
+        }
+    };
+}
+
+ingredients! {
     /// `x0_spread`, `weight_scale_range`: only `V(z(0))` changes.
-    InitialConditions,
-    /// `sensor_noise_std`: the `-g n` term, as a diffusion, in probability.
-    SensorNoise,
-    /// `u_max` (covered with `anti_windup = "augmented"` or `"augmented-freeze"`).
-    Saturation,
+    InitialConditions: scenario::initial::InitialConditions = scenario.initial;
+    /// `sensor_noise_std`: the `-g n` term, as a diffusion, in probability, and the weight noise's
+    /// Ito term at the measured error.
+    SensorNoise: scenario::sensor::SensorNoise = scenario.sensor;
+    /// `u_max` (covered with `anti_windup = "augmented"` or `"augmented-freeze"`, under the
+    /// assumed `deficit_bound`).
+    Saturation: scenario::saturation::ActuatorLimit = scenario.saturation;
     /// `disturbance_rate` with `disturbance_amplitude`: `|d| <= A sqrt(n)`.
-    DisturbanceEvents,
+    DisturbanceEvents: scenario::disturbance::DisturbanceEvents = scenario.disturbance;
     /// `disturbance_noise_std`: the Ornstein-Uhlenbeck state joins the Lyapunov function.
-    DisturbanceNoise,
+    DisturbanceNoise: scenario::disturbance::DisturbanceNoise = scenario.disturbance;
     /// `change_rate`: `theta*` jumps within the ball at Poisson times.
-    PlantJumps,
+    PlantJumps: scenario::change::PlantJumps = scenario.change;
     /// `change_drift`: `theta*` moves at a rate the configuration does not bound.
-    PlantDrift,
+    PlantDrift: scenario::change::PlantDrift = scenario.change;
     /// `reference_switch_rate`: `x_d` jumps at Poisson times.
-    ReferenceSwitches,
+    ReferenceSwitches: scenario::switching::SwitchingReference = scenario.switching;
     /// `dead_zone`.
-    DeadZone,
+    DeadZone: robust::DeadZone = robust;
     /// `e_modification` (covered when `sigma > 0`).
-    EModification,
-    /// `anti_windup = "freeze"` or `"augmented-freeze"`: the cross term the frozen gradient
-    /// leaves, bounded through the projection.
-    Freeze,
+    EModification: robust::EModification = robust;
+    /// `anti_windup = "freeze"` or `"augmented-freeze"` under `u_max`: the cross term the frozen
+    /// gradient leaves, bounded through the projection.
+    Freeze: robust::Freeze = robust;
     /// `ito_compensation = false`: a switch of the law that removes a cancellation of the proof
     /// (never covered).
-    NoItoCompensation,
+    NoItoCompensation: update_law::ItoCompensationOff = law;
     /// `adaptation_gradient = false`: a switch that removes the gradient's cancellation (never
     /// covered).
-    NoAdaptationGradient,
+    NoAdaptationGradient: update_law::AdaptationGradientOff = law;
     /// `projection = "radial-shrink"` with `post_step_clamp = false`: nothing keeps
     /// `|theta| <= r` (never covered).
-    UnclampedProjection,
+    UnclampedProjection: update_law::ProjectionWithoutClamp = law;
 }
 
 impl Ingredient {
-    /// Every ingredient, in the order of the bit masks of [`Extension`].
-    pub const ALL: [Ingredient; 14] = [
-        Ingredient::InitialConditions,
-        Ingredient::SensorNoise,
-        Ingredient::Saturation,
-        Ingredient::DisturbanceEvents,
-        Ingredient::DisturbanceNoise,
-        Ingredient::PlantJumps,
-        Ingredient::PlantDrift,
-        Ingredient::ReferenceSwitches,
-        Ingredient::DeadZone,
-        Ingredient::EModification,
-        Ingredient::Freeze,
-        Ingredient::NoItoCompensation,
-        Ingredient::NoAdaptationGradient,
-        Ingredient::UnclampedProjection,
-    ];
-
-    /// Its name in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            Ingredient::InitialConditions => "initial_conditions",
-            Ingredient::SensorNoise => "sensor_noise",
-            Ingredient::Saturation => "saturation",
-            Ingredient::DisturbanceEvents => "disturbance_events",
-            Ingredient::DisturbanceNoise => "disturbance_noise",
-            Ingredient::PlantJumps => "plant_jumps",
-            Ingredient::PlantDrift => "plant_drift",
-            Ingredient::ReferenceSwitches => "reference_switches",
-            Ingredient::DeadZone => "dead_zone",
-            Ingredient::EModification => "e_modification",
-            Ingredient::Freeze => "anti_windup_freeze",
-            Ingredient::NoItoCompensation => "ito_compensation_off",
-            Ingredient::NoAdaptationGradient => "adaptation_gradient_off",
-            Ingredient::UnclampedProjection => "projection_without_clamp",
-        }
-    }
-
     fn bit(self) -> u32 {
         1 << (self as u32)
     }
 
     /// Whether `config` switches it on.
     pub fn is_active(self, config: &Config) -> bool {
-        match self {
-            Ingredient::InitialConditions => {
-                config.scenario.initial.x0_spread > 0.0 || config.scenario.initial.weight_scale_range != (1.0, 1.0)
-            }
-            Ingredient::SensorNoise => config.scenario.sensor.sensor_noise_std > 0.0,
-            Ingredient::Saturation => config.scenario.saturation.u_max.is_finite(),
-            Ingredient::DisturbanceEvents => {
-                config.scenario.disturbance.disturbance_rate > 0.0
-                    && config.scenario.disturbance.disturbance_amplitude > 0.0
-            }
-            Ingredient::DisturbanceNoise => config.scenario.disturbance.disturbance_noise_std > 0.0,
-            Ingredient::PlantJumps => {
-                !config.scenario.change.change_field.is_empty() && config.scenario.change.change_rate > 0.0
-            }
-            Ingredient::PlantDrift => {
-                !config.scenario.change.change_field.is_empty() && config.scenario.change.change_drift != 0.0
-            }
-            Ingredient::ReferenceSwitches => config.scenario.switching.reference_switch_rate > 0.0,
-            Ingredient::DeadZone => config.robust.dead_zone > 0.0,
-            Ingredient::EModification => config.robust.e_modification > 0.0,
-            Ingredient::Freeze => {
-                matches!(config.robust.anti_windup, AntiWindup::Freeze | AntiWindup::AugmentedFreeze)
-                    && config.scenario.saturation.u_max.is_finite()
-            }
-            Ingredient::NoItoCompensation => !config.law.ito_compensation,
-            Ingredient::NoAdaptationGradient => !config.law.adaptation_gradient,
-            Ingredient::UnclampedProjection => {
-                config.law.projection == crate::projection::ProjectionKind::RadialShrink && !config.law.post_step_clamp
-            }
-        }
+        self.is_active_in(config, &loop_constants(config, reference_bound(config)))
     }
 
     /// Whether the extended certificate covers it under `config` (when active), and if not, why.
     pub fn coverage(self, config: &Config) -> std::result::Result<(), &'static str> {
-        match self {
-            Ingredient::Saturation
-                if !matches!(config.robust.anti_windup, AntiWindup::Augmented | AntiWindup::AugmentedFreeze) =>
-            {
-                Err("the deficit u_sat - u_cmd enters the error equation and is not cancelled; covered with anti_windup = \"augmented\" or \"augmented-freeze\"")
-            }
-            Ingredient::Saturation if !config.certificate.deficit_bound.is_finite() => {
-                Err("the augmented error bounds (eps, theta~), but the theorem's domain for x needs |e| <= |eps| + sup |e_D|, and nothing bounds sup |e_D| <= sup |u_sat - u_cmd| / ke a priori; covered under the explicit hypothesis deficit_bound (an assumed sup |u_sat - u_cmd|)")
-            }
-            Ingredient::PlantDrift => {
-                Err("the rate at which theta* moves with the parameter is not bounded by the configuration")
-            }
-            Ingredient::EModification if config.law.sigma <= 0.0 => {
-                Err("the e-modification's leakage vanishes with e and gives no uniform rate in theta~ without sigma > 0")
-            }
-            Ingredient::Freeze if !frozen_cross_term(config).is_finite() => {
-                Err("the bound of the cross term e^T Phi' theta~ a frozen gradient leaves overflows")
-            }
-            Ingredient::DeadZone if config.scenario.sensor.sensor_noise_std > 0.0 => {
-                Err("under sensor noise the zone |e~| < w is one of the measured error e~ = e + n, which does not bound the true |e| the argument needs inside the zone")
-            }
-            Ingredient::NoItoCompensation => Err("without -1/2 (p+1) gamma kT mu in the controller the Ito term 1/2 gamma (p+1) kT T of the weight noise is not cancelled in LV (the proof's cancellation), so the theorem's LV bound does not hold"),
-            Ingredient::NoAdaptationGradient => Err("without Phi'^T e in the update law the cross term e^T Phi' theta~ of LV is not cancelled (the proof's cancellation), and nothing bounds it"),
-            Ingredient::UnclampedProjection => Err("the radial shrink without the post-step clamp does not keep |theta| <= r = sqrt(theta_bar^2 + eps): the projection lemma, |theta~| <= theta_bar + r and the remainder bound rho0 need it"),
-            _ => Ok(()),
-        }
+        self.coverage_in(config, &loop_constants(config, reference_bound(config)))
+    }
+}
+
+/// The loop's constants the terms are written in ([`Loop`]), with `x_d_bar` `reference_bound`.
+fn loop_constants(config: &Config, reference_bound: f64) -> Loop {
+    let radius = config.weight_radius();
+    Loop {
+        n: config.dimension() as f64,
+        k_e: config.law.k_e,
+        gamma: config.law.gamma,
+        sigma: config.law.sigma,
+        theta_bar: config.law.theta_bar,
+        radius,
+        reference_bound,
+        weight_jacobian: config.network_shape().weight_jacobian_bound(radius, config.numerics.state_bound),
+        eps_bar: config.certificate.eps_bar,
+        rate: config.certificate.certificate_rate,
+        deficit_bound: config.certificate.deficit_bound,
+        anti_windup: config.robust.anti_windup,
+        saturates: config.scenario.saturation.u_max.is_finite(),
+        sensor_noise_std: config.scenario.sensor.sensor_noise_std,
     }
 }
 
@@ -359,7 +356,7 @@ pub struct Extension {
     /// The active ingredients it covers.
     pub covered: u32,
     /// Why each active ingredient it does not cover is not covered ([`Ingredient::ALL`] order).
-    pub reasons: [Option<&'static str>; 14],
+    pub reasons: [Option<&'static str>; Ingredient::COUNT],
     /// The extended gain condition and the step condition hold, and every active ingredient is
     /// covered.
     pub admissible: bool,
@@ -389,134 +386,88 @@ impl Extension {
 
 /// The parts of the extended certificate (`docs/model.md`, section 8.4) that depend on the
 /// configuration only: which ingredients are active and covered, the cross terms' coefficients
-/// and the constant part of `b1`. Part of the margins is reserved for the ingredients' cross
-/// terms; their constants enter `b1`.
+/// and the constant part of `b1`, summed from the active ingredients' terms in the listing's
+/// order. Part of the margins is reserved for the ingredients' cross terms; their constants
+/// enter `b1`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct PreparedExtension {
-    /// `n`, the plant's dimension.
-    n: f64,
+    /// The loop's constants.
+    constants: Loop,
     /// The active ingredients (bits in [`Ingredient::ALL`] order).
     active: u32,
     /// The active ingredients the certificate covers.
     covered: u32,
     /// Why each active ingredient it does not cover is not covered.
-    reasons: [Option<&'static str>; 14],
-    /// The sum of `b1`'s terms before the sensor noise's (which depends on the action).
-    constants_before_sensor: f64,
-    /// Whether the sensor noise's term enters `b1`.
-    sensor_noise: bool,
-    /// The terms of `b1` after it, in the order they are added: the reserve of the cross terms
-    /// in `e` and the one in `theta~`.
-    constants_after_sensor: [Option<f64>; 2],
+    reasons: [Option<&'static str>; Ingredient::COUNT],
+    /// The sum of `b1`'s terms that do not depend on the action.
+    constants_before_action: f64,
+    /// The terms of `b1` after the action's, in the order they are added: the reserve of the
+    /// cross terms in `e` and the one in `theta~`.
+    constants_after_action: [Option<f64>; 2],
     /// `ke/2`, or `ke/4` when the cross terms in `e` take the other quarter.
     e_share: f64,
     /// `sigma/2`, or `sigma/4` when the cross terms in `theta~` take the other quarter.
     sigma_share: f64,
     /// `alpha2` of `V <= alpha2 |z|^2`.
     alpha2: f64,
+    /// What joins `x_d_bar` in the theorem's domain for `x` ([`Terms::domain_shift`]).
+    domain_shift: f64,
 }
 
 impl PreparedExtension {
     /// The configuration's part, with `x_d_bar` `reference_bound`.
     fn of(config: &Config, reference_bound: f64) -> Self {
-        let n = config.dimension() as f64;
-        let (k_e, gamma, sigma, theta_bar) = (config.law.k_e, config.law.gamma, config.law.sigma, config.law.theta_bar);
+        let constants = loop_constants(config, reference_bound);
+        let (k_e, sigma) = (constants.k_e, constants.sigma);
         let (mut active, mut covered) = (0u32, 0u32);
-        let mut reasons = [None; 14];
+        let mut reasons = [None; Ingredient::COUNT];
+        let mut terms = Terms::nominal(&constants);
         for (i, ingredient) in Ingredient::ALL.into_iter().enumerate() {
-            if ingredient.is_active(config) {
+            if ingredient.is_active_in(config, &constants) {
                 active |= ingredient.bit();
-                match ingredient.coverage(config) {
+                let coverage = ingredient.coverage_in(config, &constants);
+                match coverage {
                     Ok(()) => covered |= ingredient.bit(),
                     Err(reason) => reasons[i] = Some(reason),
                 }
+                ingredient.add(config, &constants, coverage.is_ok(), &mut terms);
             }
         }
-        let on = |i: Ingredient| active & i.bit() != 0;
-        // a |e|: the cross terms in e (events, reference jumps, the e-modification).
-        let mut a = 0.0;
-        // b |theta~|: the cross terms in theta~ (theta* jumping).
-        let mut b = 0.0;
-        // Constants.
-        let mut constants = 0.5 * sigma * theta_bar * theta_bar;
-        if on(Ingredient::DisturbanceEvents) {
-            a += config.scenario.disturbance.disturbance_amplitude * n.sqrt();
-        }
-        if on(Ingredient::ReferenceSwitches) {
-            let (low, high) = config.scenario.switching.reference_amplitude_range;
-            let jump = (high - low).abs() * reference_bound / high.max(f64::MIN_POSITIVE);
-            a += config.scenario.switching.reference_switch_rate * jump;
-            constants += 0.5 * config.scenario.switching.reference_switch_rate * jump * jump;
-        }
-        if on(Ingredient::EModification) {
-            a += 0.5 * config.robust.e_modification * theta_bar * theta_bar;
-        }
-        if on(Ingredient::Freeze) && covered & Ingredient::Freeze.bit() != 0 {
-            a += frozen_cross_term(config);
-        }
-        if on(Ingredient::PlantJumps) {
-            b += 2.0 * config.scenario.change.change_rate * theta_bar / gamma;
-            constants += 2.0 * config.scenario.change.change_rate * theta_bar * theta_bar / gamma;
-        }
-        let ou = on(Ingredient::DisturbanceNoise);
-        let s = config.scenario.disturbance.disturbance_noise_std;
-        let e_reserve = a > 0.0 || ou;
-        let theta_reserve = b > 0.0;
-        let e_term = if ou {
-            // (a + |eta|) |e| <= ke/4 |e|^2 + 2 a^2/ke + 2 |eta|^2/ke, and V_eta = 2 |eta|^2 / (ke w).
-            Some(2.0 * a * a / k_e + 4.0 * n * s * s / k_e)
+        // a |e|: the cross terms in e; b |theta~|: the cross terms in theta~.
+        let (a, b) = (terms.e_cross, terms.theta_cross);
+        let e_term = if let Some(noise) = terms.noise_state {
+            // (a + |eta|) |e| <= ke/4 |e|^2 + 2 a^2/ke + 2 |eta|^2/ke.
+            Some(2.0 * a * a / k_e + noise)
         } else if a > 0.0 {
             Some(a * a / k_e)
         } else {
             None
         };
-        let theta_term = theta_reserve.then(|| b * b / sigma.max(f64::MIN_POSITIVE));
-        let mut alpha2 = 0.5 * (1.0f64).max(1.0 / gamma);
-        if ou {
-            let w = 2.0 * std::f64::consts::PI * config.scenario.disturbance.disturbance_noise_bandwidth;
-            alpha2 = alpha2.max(2.0 / (k_e * w));
-        }
-        if on(Ingredient::DeadZone) && covered & Ingredient::DeadZone.bit() != 0 {
-            constants += dead_zone_constant(config, alpha2);
-        }
+        let theta_term = (b > 0.0).then(|| b * b / sigma.max(f64::MIN_POSITIVE));
         Self {
-            n,
+            constants,
             active,
             covered,
             reasons,
-            constants_before_sensor: constants,
-            sensor_noise: on(Ingredient::SensorNoise),
-            constants_after_sensor: [e_term, theta_term],
-            e_share: if e_reserve { k_e / 4.0 } else { k_e / 2.0 },
-            sigma_share: if theta_reserve { sigma / 4.0 } else { sigma / 2.0 },
-            alpha2,
+            constants_before_action: terms.constant,
+            constants_after_action: [e_term, theta_term],
+            e_share: if a > 0.0 || terms.noise_state.is_some() { k_e / 4.0 } else { k_e / 2.0 },
+            sigma_share: if b > 0.0 { sigma / 4.0 } else { sigma / 2.0 },
+            alpha2: terms.alpha2,
+            domain_shift: terms.domain_shift,
         }
     }
 }
 
-/// The constant a dead zone of width `w` adds to `b1` (`docs/model.md`, section 8.2): inside the
-/// zone the weights stand still, so the gradient no longer cancels `e^T Phi' theta~` and the
-/// leakage's `-sigma |theta~|^2` is gone. With `|e| < w`, `|Phi'| <= L` over `|x| <= state_bound`
-/// and the ball, and `|theta~| <= theta_bar + r`: `w (L (theta_bar + r) + eps_bar)`, and
-/// `(b2/alpha2) (theta_bar + r)^2 / (2 gamma)` to keep `LV <= -(b2/alpha2) V + b1` without the
-/// leakage (10.5 at the defaults).
+/// The constant a dead zone adds to `b1` under `config` ([`DeadZone::constant`]), with `alpha2`.
 pub fn dead_zone_constant(config: &Config, alpha2: f64) -> f64 {
-    let radius = config.weight_radius();
-    let span = config.law.theta_bar + radius;
-    let jacobian = config.network_shape().weight_jacobian_bound(radius, config.numerics.state_bound);
-    let rate = config.certificate.certificate_rate / alpha2;
-    config.robust.dead_zone * (jacobian * span + config.certificate.eps_bar)
-        + rate * span * span / (2.0 * config.law.gamma)
+    DeadZone::constant(config.robust.dead_zone, &loop_constants(config, reference_bound(config)), alpha2)
 }
 
-/// The coefficient `a` of the cross term a frozen gradient leaves in `LV` while saturated
-/// (`docs/model.md`, section 8.1): `e^T Phi' theta~ <= L (theta_bar + r) |e|`, with `L` the
-/// network's a-priori bound of `|Phi'|` over `|x| <= state_bound` and the ball `|theta| <= r`
-/// ([`crate::network::NetworkShape::weight_jacobian_bound`]) and `|theta~| <= theta_bar + r`.
+/// The coefficient `a` of the cross term a frozen gradient leaves in `LV` while saturated under
+/// `config` ([`Freeze::cross_term`]).
 pub fn frozen_cross_term(config: &Config) -> f64 {
-    let radius = config.weight_radius();
-    let jacobian = config.network_shape().weight_jacobian_bound(radius, config.numerics.state_bound);
-    jacobian * (config.law.theta_bar + radius)
+    Freeze::cross_term(&loop_constants(config, reference_bound(config)))
 }
 
 /// The certificate of one configuration at one state bound, prepared: everything in it that does
@@ -700,13 +651,8 @@ impl Certifier {
         let initial_energy = 0.5 * e0_sq + 0.5 * theta0_sq / gamma;
         let gap = extended.gain_margin;
         // Under the augmented error the theorem bounds eps = e - e_D: |x| <= |eps| + |e_D| + x_d_bar,
-        // with |e_D| <= deficit_bound / ke under the hypothesis (section 8.1).
-        let deficit = if extended.covers(Ingredient::Saturation) && config.modifications().augmented() {
-            config.certificate.deficit_bound / k_e
-        } else {
-            0.0
-        };
-        let (a, xd) = (self.remainder, self.reference_bound + deficit);
+        // with |e_D| <= deficit_bound / ke under the hypothesis (section 8.1; the saturation's term).
+        let (a, xd) = (self.remainder, self.reference_bound + self.extension.domain_shift);
         let argument = (alpha2 / alpha1 * (e0_sq + theta0_sq + b1 / b2)).sqrt();
         let remainder_term = WholeCondition::rho(a, xd, argument);
         let margin = gap - remainder_term;
@@ -770,24 +716,19 @@ impl Certifier {
     /// a-priori bound `c_bound` and the nominal step margin `step_margin`.
     fn extend(&self, action: &Action, c_bound: f64, step_margin: f64) -> Extension {
         let (config, prepared) = (&self.config, &self.extension);
-        let (gamma, b2) = (config.law.gamma, config.certificate.certificate_rate);
-        let mut constants = prepared.constants_before_sensor;
-        if prepared.sensor_noise {
-            let g = self.effective_gain(action, c_bound);
-            constants += 0.5
-                * prepared.n
-                * g
-                * g
-                * config.scenario.sensor.sensor_noise_std
-                * config.scenario.sensor.sensor_noise_std
-                * config.numerics.dt;
-            // The law's T is taken at the measured error e + n, so the weight noise's Ito term
-            // averages 1/2 gamma (p+1) kT c (|e|^2 + n s^2); the compensation cancels only the
-            // c |e|^2 part. With c at its a-priori bound.
-            let s = config.scenario.sensor.sensor_noise_std;
-            constants += 0.5 * gamma * self.p1 * action.k_t * c_bound * prepared.n * s * s;
+        let b2 = config.certificate.certificate_rate;
+        let mut constants = prepared.constants_before_action;
+        let at_action = AtAction {
+            gain: self.effective_gain(action, c_bound),
+            dt: config.numerics.dt,
+            ito: 0.5 * config.law.gamma * self.p1 * action.k_t * c_bound,
+        };
+        for ingredient in Ingredient::ALL {
+            if prepared.active & ingredient.bit() != 0 {
+                ingredient.add_at_action(config, &prepared.constants, &at_action, &mut constants);
+            }
         }
-        for term in prepared.constants_after_sensor.into_iter().flatten() {
+        for term in prepared.constants_after_action.into_iter().flatten() {
             constants += term;
         }
         let (e_share, sigma_share) = (prepared.e_share, prepared.sigma_share);
@@ -803,14 +744,14 @@ impl Certifier {
         };
         let ultimate_error_bound = (2.0 * prepared.alpha2 * constants / b2).sqrt();
         let (mut covered, mut reasons) = (prepared.covered, prepared.reasons);
-        for ingredient in [Ingredient::Freeze, Ingredient::DeadZone] {
-            if covered & ingredient.bit() != 0
-                && ultimate_error_bound + self.reference_bound > config.numerics.state_bound
-            {
-                covered &= !ingredient.bit();
-                reasons[ingredient as usize] = Some(
-                    "its cross term e^T Phi' theta~ is bounded with L over |x| <= state_bound, but the bound it leads to, sqrt(2 alpha2 b1_known / b2) + x_d_bar, lies beyond state_bound: the argument is not consistent and nothing is certified",
-                );
+        if ultimate_error_bound + self.reference_bound > config.numerics.state_bound {
+            for ingredient in Ingredient::ALL {
+                if ingredient.within_state_bound() && covered & ingredient.bit() != 0 {
+                    covered &= !ingredient.bit();
+                    reasons[ingredient as usize] = Some(
+                        "its cross term e^T Phi' theta~ is bounded with L over |x| <= state_bound, but the bound it leads to, sqrt(2 alpha2 b1_known / b2) + x_d_bar, lies beyond state_bound: the argument is not consistent and nothing is certified",
+                    );
+                }
             }
         }
         Extension {
@@ -888,6 +829,7 @@ pub fn certify(config: &Config, action: &Action) -> Certificate {
 mod tests {
     use super::*;
     use crate::law::Case;
+    use crate::robust::AntiWindup;
 
     #[test]
     fn paper_s4_violates_the_gain_condition_and_s2_satisfies_it() {

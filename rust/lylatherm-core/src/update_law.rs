@@ -1,9 +1,12 @@
 //! The update law's configuration (eq. controller, eq. Developed Lb-ThNN): the `law` block of
 //! the configuration table, with the conventions the published-code preset changes
 //! (`docs/model.md`, sections 1.4, 1.5 and 2). The law's arithmetic is the stepper's
-//! (`simulation::closed_loop`); the projection's is [`crate::projection`].
+//! (`simulation::closed_loop`); the projection's is [`crate::projection`]. The switches that
+//! break the stability proof own their (never covered) terms of the extended certificate:
+//! [`ItoCompensationOff`], [`AdaptationGradientOff`], [`ProjectionWithoutClamp`].
 
 use crate::fields::define_blocks;
+use crate::robust::terms::{Loop, Term};
 
 /// How the desired trajectory and the controller's feed-forward are formed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -49,3 +52,54 @@ macro_rules! update_law_fields {
 }
 
 crate::update_law_fields! { define_blocks {} }
+
+/// `ito_compensation = false`: a switch that removes a cancellation of the proof, so its term is
+/// never covered (`docs/model.md`, section 8.4).
+pub struct ItoCompensationOff;
+
+impl Term for ItoCompensationOff {
+    type Block = UpdateLawConfig;
+    const NAME: &'static str = "ito_compensation_off";
+
+    fn is_active(block: &UpdateLawConfig, _constants: &Loop) -> bool {
+        !block.ito_compensation
+    }
+
+    fn coverage(_block: &UpdateLawConfig, _constants: &Loop) -> Result<(), &'static str> {
+        Err("without -1/2 (p+1) gamma kT mu in the controller the Ito term 1/2 gamma (p+1) kT T of the weight noise is not cancelled in LV (the proof's cancellation), so the theorem's LV bound does not hold")
+    }
+}
+
+/// `adaptation_gradient = false`: a switch that removes the gradient's cancellation, never
+/// covered.
+pub struct AdaptationGradientOff;
+
+impl Term for AdaptationGradientOff {
+    type Block = UpdateLawConfig;
+    const NAME: &'static str = "adaptation_gradient_off";
+
+    fn is_active(block: &UpdateLawConfig, _constants: &Loop) -> bool {
+        !block.adaptation_gradient
+    }
+
+    fn coverage(_block: &UpdateLawConfig, _constants: &Loop) -> Result<(), &'static str> {
+        Err("without Phi'^T e in the update law the cross term e^T Phi' theta~ of LV is not cancelled (the proof's cancellation), and nothing bounds it")
+    }
+}
+
+/// `projection = "radial-shrink"` with `post_step_clamp = false`: nothing keeps `|theta| <= r`,
+/// never covered (the radial shrink with the clamp is).
+pub struct ProjectionWithoutClamp;
+
+impl Term for ProjectionWithoutClamp {
+    type Block = UpdateLawConfig;
+    const NAME: &'static str = "projection_without_clamp";
+
+    fn is_active(block: &UpdateLawConfig, _constants: &Loop) -> bool {
+        block.projection == crate::projection::ProjectionKind::RadialShrink && !block.post_step_clamp
+    }
+
+    fn coverage(_block: &UpdateLawConfig, _constants: &Loop) -> Result<(), &'static str> {
+        Err("the radial shrink without the post-step clamp does not keep |theta| <= r = sqrt(theta_bar^2 + eps): the projection lemma, |theta~| <= theta_bar + r and the remainder bound rho0 need it")
+    }
+}

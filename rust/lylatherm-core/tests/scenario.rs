@@ -87,3 +87,57 @@ fn scenario_fields_are_checked() {
     integrated.scenario.switching.reference_switch_rate = 1.0;
     assert!(integrated.validate().unwrap_err().to_string().starts_with("reference_switch_rate"));
 }
+
+/// The scenario's parts and the certificate count the same ingredients as active: each part's
+/// `is_active` is the union of its certificate terms' (one definition). A named `change_field`
+/// with neither a rate nor a drift moves nothing, and events of amplitude 0 add `d = 0`: neither
+/// is active, for the stepper nor for the certificate (`change.rs` had the first active while
+/// the certificate did not).
+#[test]
+fn the_parts_and_the_certificate_agree_on_what_is_active() {
+    use lylatherm_core::certificate::Ingredient;
+    use lylatherm_core::scenario::Active;
+    let mut configs = vec![Config::paper(), everything_on()];
+    let mut field_only = Config::paper();
+    (field_only.scenario.change.change_field, field_only.scenario.change.change_range) = ("paper_a1".into(), (0.0, 10.0));
+    configs.push(field_only.clone());
+    let mut drift = field_only.clone();
+    drift.scenario.change.change_drift = 0.1;
+    configs.push(drift);
+    let mut silent_events = Config::paper();
+    (silent_events.scenario.disturbance.disturbance_rate, silent_events.scenario.disturbance.disturbance_duration) =
+        (0.5, 0.3);
+    configs.push(silent_events.clone());
+    let mut ou = Config::paper();
+    ou.scenario.disturbance.disturbance_noise_std = 1.0;
+    configs.push(ou);
+    for config in &configs {
+        config.validate().unwrap();
+        let active = Active::of(&config.scenario);
+        let on = |i: Ingredient| i.is_active(config);
+        let pairs = [
+            (active.initial, on(Ingredient::InitialConditions)),
+            (active.sensor, on(Ingredient::SensorNoise)),
+            (active.saturation, on(Ingredient::Saturation)),
+            (active.disturbance, on(Ingredient::DisturbanceEvents) || on(Ingredient::DisturbanceNoise)),
+            (active.change, on(Ingredient::PlantJumps) || on(Ingredient::PlantDrift)),
+            (active.switching, on(Ingredient::ReferenceSwitches)),
+        ];
+        for (part, (stepper, certificate)) in Scenario::NAMES.iter().zip(pairs) {
+            assert_eq!(stepper, certificate, "{part} in {:?}", config.scenario);
+        }
+    }
+    assert!(!Active::of(&field_only.scenario).any() && !Active::of(&silent_events.scenario).any());
+    assert!(Active::of(&configs[3].scenario).change && Active::of(&configs[5].scenario).disturbance);
+    assert!(Active::of(&everything_on().scenario).names().len() == Scenario::NAMES.len());
+    // Inert, they keep the paper's bits.
+    let run = |config: Config| {
+        let mut config = config;
+        config.numerics.t_f = 0.1;
+        let mut s = Simulation::new(config.clone(), 3, InitialWeights::Kaiming).unwrap();
+        s.advance(config.steps(), &Case::S2.action(0.2), None, &mut ()).unwrap();
+        (s.state().to_vec(), s.weights().to_vec(), *s.totals())
+    };
+    let paper = run(Config::paper());
+    assert!(run(field_only) == paper && run(silent_events) == paper);
+}

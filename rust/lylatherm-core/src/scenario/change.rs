@@ -7,6 +7,7 @@ use crate::error::{EngineError, Result};
 use crate::fields::define_blocks;
 use crate::plant::{Plant, PlantConfig, PlantKind, Reference, WithParameter};
 use crate::randomness::{Generator, StreamId};
+use crate::robust::terms::{Loop, Term, Terms};
 
 /// The ingredient's rows of the configuration table (see [`crate::scenario_fields!`]).
 #[macro_export]
@@ -46,8 +47,11 @@ impl Ingredient for PlantChange {
     const NAME: &'static str = "plant_change";
     const STREAMS: &'static [StreamId] = &[STREAM];
 
+    /// On when the parameter moves: it jumps ([`PlantJumps`]) or drifts ([`PlantDrift`]). A named
+    /// `change_field` with neither a rate nor a drift changes nothing (the plant keeps its own
+    /// value), as the certificate counts it.
     fn is_active(config: &Self::Config) -> bool {
-        !config.change_field.is_empty()
+        config.jumps() || config.drifts()
     }
 
     fn validate(config: &Self::Config, plant: PlantKind) -> Result<()> {
@@ -123,5 +127,53 @@ impl Ingredient for PlantChange {
             *plant = P::from_config(&changed);
             *reference = R::from_config(&changed);
         }
+    }
+}
+
+impl PlantChangeConfig {
+    /// Whether the parameter jumps: a field named and a rate.
+    pub fn jumps(&self) -> bool {
+        !self.change_field.is_empty() && self.change_rate > 0.0
+    }
+
+    /// Whether the parameter drifts: a field named and a drift.
+    pub fn drifts(&self) -> bool {
+        !self.change_field.is_empty() && self.change_drift != 0.0
+    }
+}
+
+/// The jumps' term (`docs/model.md`, section 8.4): `theta*` jumps within the ball at Poisson
+/// times; the jump-diffusion generator adds `lambda E[V(z + jump) - V(z)]`, a cross term
+/// `2 lambda theta_bar / gamma |theta~|` and `2 lambda theta_bar^2 / gamma`.
+pub struct PlantJumps;
+
+impl Term for PlantJumps {
+    type Block = PlantChangeConfig;
+    const NAME: &'static str = "plant_jumps";
+
+    fn is_active(block: &Self::Block, _constants: &Loop) -> bool {
+        block.jumps()
+    }
+
+    fn add(block: &Self::Block, constants: &Loop, _covered: bool, terms: &mut Terms) {
+        let (rate, theta_bar, gamma) = (block.change_rate, constants.theta_bar, constants.gamma);
+        terms.theta_cross += 2.0 * rate * theta_bar / gamma;
+        terms.constant += 2.0 * rate * theta_bar * theta_bar / gamma;
+    }
+}
+
+/// The drift's term: none the certificate can write, so never covered.
+pub struct PlantDrift;
+
+impl Term for PlantDrift {
+    type Block = PlantChangeConfig;
+    const NAME: &'static str = "plant_drift";
+
+    fn is_active(block: &Self::Block, _constants: &Loop) -> bool {
+        block.drifts()
+    }
+
+    fn coverage(_block: &Self::Block, _constants: &Loop) -> std::result::Result<(), &'static str> {
+        Err("the rate at which theta* moves with the parameter is not bounded by the configuration")
     }
 }

@@ -8,6 +8,7 @@ use crate::error::{EngineError, Result};
 use crate::fields::define_blocks;
 use crate::plant::{Plant, PlantConfig, PlantKind, Reference, Vector};
 use crate::randomness::{fill_standard_normals, Generator, StreamId};
+use crate::robust::terms::{Loop, Term, Terms};
 
 /// The ingredient's rows of the configuration table (see [`crate::scenario_fields!`]).
 #[macro_export]
@@ -68,8 +69,10 @@ impl Ingredient for Disturbance {
     const NAME: &'static str = "disturbance";
     const STREAMS: &'static [StreamId] = &[EVENT_STREAM, NOISE_STREAM];
 
+    /// On when either part is: the events ([`DisturbanceEvents`]) or the band-limited noise
+    /// ([`DisturbanceNoise`]), as the certificate counts them.
     fn is_active(config: &Self::Config) -> bool {
-        config.disturbance_rate > 0.0 || config.disturbance_noise_std > 0.0
+        config.events() || config.band_limited()
     }
 
     fn validate(config: &Self::Config, _plant: PlantKind) -> Result<()> {
@@ -150,5 +153,55 @@ impl Ingredient for Disturbance {
                 *v = decay * *v + dz;
             }
         }
+    }
+}
+
+impl DisturbanceConfig {
+    /// Whether the events move the plant: a rate and a non-zero amplitude (with `A = 0` every
+    /// event adds `d = 0`).
+    pub fn events(&self) -> bool {
+        self.disturbance_rate > 0.0 && self.disturbance_amplitude > 0.0
+    }
+
+    /// Whether the band-limited noise is on.
+    pub fn band_limited(&self) -> bool {
+        self.disturbance_noise_std > 0.0
+    }
+}
+
+/// The events' term (`docs/model.md`, section 8.4): `|d| <= A sqrt(n)`, a cross term
+/// `A sqrt(n) |e|`.
+pub struct DisturbanceEvents;
+
+impl Term for DisturbanceEvents {
+    type Block = DisturbanceConfig;
+    const NAME: &'static str = "disturbance_events";
+
+    fn is_active(block: &Self::Block, _constants: &Loop) -> bool {
+        block.events()
+    }
+
+    fn add(block: &Self::Block, constants: &Loop, _covered: bool, terms: &mut Terms) {
+        terms.e_cross += block.disturbance_amplitude * constants.n.sqrt();
+    }
+}
+
+/// The band-limited noise's term (`docs/model.md`, section 8.4): the Ornstein-Uhlenbeck state
+/// `eta` joins the Lyapunov function with `V_eta = 2 |eta|^2 / (ke w)`, `w = 2 pi bandwidth`.
+pub struct DisturbanceNoise;
+
+impl Term for DisturbanceNoise {
+    type Block = DisturbanceConfig;
+    const NAME: &'static str = "disturbance_noise";
+
+    fn is_active(block: &Self::Block, _constants: &Loop) -> bool {
+        block.band_limited()
+    }
+
+    fn add(block: &Self::Block, constants: &Loop, _covered: bool, terms: &mut Terms) {
+        let (n, s, k_e) = (constants.n, block.disturbance_noise_std, constants.k_e);
+        terms.noise_state = Some(4.0 * n * s * s / k_e);
+        let w = 2.0 * std::f64::consts::PI * block.disturbance_noise_bandwidth;
+        terms.alpha2 = terms.alpha2.max(2.0 / (k_e * w));
     }
 }

@@ -7,6 +7,7 @@ use crate::error::Result;
 use crate::fields::define_blocks;
 use crate::plant::{PlantConfig, PlantKind};
 use crate::randomness::StreamId;
+use crate::robust::terms::{Loop, Term};
 
 /// The ingredient's rows of the configuration table (see [`crate::scenario_fields!`]).
 #[macro_export]
@@ -64,5 +65,16 @@ impl Ingredient for InitialConditions {
         let (low, high) = config.weight_scale_range;
         let math = numerics.math;
         *scale = if low == high { low } else { math.exp(uniform(&mut rng, (math.ln(low), math.ln(high)))) };
+    }
+}
+
+/// Only `V(z(0))` changes: the whole condition's `|z(0)|` takes `x0_spread`
+/// (`certificate::WholeCondition::initial_norm`); no term in `LV`.
+impl Term for InitialConditions {
+    type Block = InitialConditionsConfig;
+    const NAME: &'static str = <Self as Ingredient>::NAME;
+
+    fn is_active(block: &Self::Block, _constants: &Loop) -> bool {
+        <Self as Ingredient>::is_active(block)
     }
 }

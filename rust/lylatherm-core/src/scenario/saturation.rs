@@ -6,6 +6,8 @@ use super::{Ingredient, Numerics};
 use crate::fields::define_blocks;
 use crate::plant::{PlantConfig, Vector};
 use crate::randomness::StreamId;
+use crate::robust::terms::{Loop, Term, Terms};
+use crate::robust::AntiWindup;
 
 /// The ingredient's rows of the configuration table (see [`crate::scenario_fields!`]).
 #[macro_export]
@@ -47,5 +49,33 @@ impl Ingredient for ActuatorLimit {
         let saturated = limited != *u;
         *u = limited;
         saturated
+    }
+}
+
+/// Saturation's term (`docs/model.md`, section 8.1): covered only with the augmented error, and
+/// there only under the assumed deficit bound, whose `|e_D| <= deficit_bound / ke` joins
+/// `x_d_bar` in the theorem's domain.
+impl Term for ActuatorLimit {
+    type Block = ActuatorLimitConfig;
+    const NAME: &'static str = <Self as Ingredient>::NAME;
+
+    fn is_active(block: &Self::Block, _constants: &Loop) -> bool {
+        <Self as Ingredient>::is_active(block)
+    }
+
+    fn coverage(_block: &Self::Block, constants: &Loop) -> std::result::Result<(), &'static str> {
+        if !matches!(constants.anti_windup, AntiWindup::Augmented | AntiWindup::AugmentedFreeze) {
+            Err("the deficit u_sat - u_cmd enters the error equation and is not cancelled; covered with anti_windup = \"augmented\" or \"augmented-freeze\"")
+        } else if !constants.deficit_bound.is_finite() {
+            Err("the augmented error bounds (eps, theta~), but the theorem's domain for x needs |e| <= |eps| + sup |e_D|, and nothing bounds sup |e_D| <= sup |u_sat - u_cmd| / ke a priori; covered under the explicit hypothesis deficit_bound (an assumed sup |u_sat - u_cmd|)")
+        } else {
+            Ok(())
+        }
+    }
+
+    fn add(_block: &Self::Block, constants: &Loop, covered: bool, terms: &mut Terms) {
+        if covered {
+            terms.domain_shift = constants.deficit_bound / constants.k_e;
+        }
     }
 }

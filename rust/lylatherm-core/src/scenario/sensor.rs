@@ -5,6 +5,7 @@ use super::{Ingredient, Numerics};
 use crate::fields::define_blocks;
 use crate::plant::{Plant, PlantConfig, Reference, Vector};
 use crate::randomness::{fill_standard_normals, Generator, StreamId};
+use crate::robust::terms::{AtAction, Loop, Term};
 
 /// The ingredient's rows of the configuration table (see [`crate::scenario_fields!`]).
 #[macro_export]
@@ -47,7 +48,7 @@ impl Ingredient for SensorNoise {
     fn new(config: &Self::Config, numerics: Numerics, _plant: &impl PlantConfig, seed: u64, n: usize) -> Self {
         let mut stream = STREAM.generator(seed);
         let mut noise = vec![0.0; n];
-        if Self::is_active(config) {
+        if <Self as Ingredient>::is_active(config) {
             fill_standard_normals(&mut stream, &mut noise, config.sensor_noise_std, numerics.math);
         }
         Self { noise, stream }
@@ -72,5 +73,26 @@ impl Ingredient for SensorNoise {
         _world: (&mut P, &mut R),
     ) {
         fill_standard_normals(&mut self.stream, &mut self.noise, config.sensor_noise_std, numerics.math);
+    }
+}
+
+/// The sensor noise's term (`docs/model.md`, section 8.4): the `-g n` term of the error
+/// equation as a diffusion, `1/2 n g^2 s^2 dt`, and the weight noise's Ito term at the measured
+/// error.
+impl Term for SensorNoise {
+    type Block = SensorNoiseConfig;
+    const NAME: &'static str = <Self as Ingredient>::NAME;
+
+    fn is_active(block: &Self::Block, _constants: &Loop) -> bool {
+        <Self as Ingredient>::is_active(block)
+    }
+
+    fn add_at_action(block: &Self::Block, constants: &Loop, action: &AtAction, constant: &mut f64) {
+        let (s, g) = (block.sensor_noise_std, action.gain);
+        *constant += 0.5 * constants.n * g * g * s * s * action.dt;
+        // The law's T is taken at the measured error e + n, so the weight noise's Ito term
+        // averages 1/2 gamma (p+1) kT c (|e|^2 + n s^2); the compensation cancels only the
+        // c |e|^2 part. With c at its a-priori bound.
+        *constant += action.ito * constants.n * s * s;
     }
 }

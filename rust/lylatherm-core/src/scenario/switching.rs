@@ -7,6 +7,7 @@ use crate::error::Result;
 use crate::fields::define_blocks;
 use crate::plant::{Plant, PlantConfig, PlantKind, Reference, Vector};
 use crate::randomness::{Generator, StreamId};
+use crate::robust::terms::{Loop, Term, Terms};
 
 /// The ingredient's rows of the configuration table (see [`crate::scenario_fields!`]).
 #[macro_export]
@@ -117,6 +118,25 @@ impl Ingredient for SwitchingReference {
             self.phase = (phase, t_next);
             self.next_switch = next_event(&mut self.stream, t_next, config.reference_switch_rate, numerics.math);
         }
+    }
+}
+
+/// The switches' term (`docs/model.md`, section 8.4): at a switch `x_d` jumps by at most
+/// `|high - low| x_d_bar / high` (`x_d_bar` with the largest amplitude), a cross term
+/// `lambda jump |e|` and `lambda jump^2 / 2`.
+impl Term for SwitchingReference {
+    type Block = SwitchingReferenceConfig;
+    const NAME: &'static str = <Self as Ingredient>::NAME;
+
+    fn is_active(block: &Self::Block, _constants: &Loop) -> bool {
+        <Self as Ingredient>::is_active(block)
+    }
+
+    fn add(block: &Self::Block, constants: &Loop, _covered: bool, terms: &mut Terms) {
+        let (low, high) = block.reference_amplitude_range;
+        let jump = (high - low).abs() * constants.reference_bound / high.max(f64::MIN_POSITIVE);
+        terms.e_cross += block.reference_switch_rate * jump;
+        terms.constant += 0.5 * block.reference_switch_rate * jump * jump;
     }
 }
 

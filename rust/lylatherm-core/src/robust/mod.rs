@@ -16,13 +16,19 @@
 //!   run of the scripted study bounded where the augmented error alone let the plant's state wander
 //!   out of the approximation domain under a low `kT` (section 8.1; `LyLATherm-Disturbed-v2`).
 //!   The certificate covers it with a larger constant: the cross term the frozen gradient leaves
-//!   is bounded through the projection (`certificate::frozen_cross_term`).
+//!   is bounded through the projection ([`Freeze::cross_term`]).
 //! - **Dead zone** (`dead_zone`): no update of `theta` (drift, leakage and noise) in a step in
 //!   which the adaptation's error is shorter than the width.
 //! - **e-modification** (`e_modification`): the leakage `-sigma theta` of eq. (Developed
 //!   varrho) becomes `-(sigma + sigma_e |e|) theta` (Narendra and Annaswamy 1987).
+//!
+//! Each modification owns its term of the extended certificate ([`terms::Term`]: [`DeadZone`],
+//! [`EModification`], [`Freeze`]); [`terms`] is the vocabulary every part's term is written in.
 
 use crate::fields::{define_blocks, named_enum};
+use terms::{Loop, Term, Terms};
+
+pub mod terms;
 
 /// What the adaptation does while the actuator saturates (`docs/model.md`, section 8.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -152,6 +158,110 @@ macro_rules! robust_fields {
 }
 
 crate::robust_fields! { define_blocks {} }
+
+/// The dead zone's term (`docs/model.md`, section 8.2).
+pub struct DeadZone;
+
+impl Term for DeadZone {
+    type Block = RobustConfig;
+    const NAME: &'static str = "dead_zone";
+    const WITHIN_STATE_BOUND: bool = true;
+
+    fn is_active(block: &RobustConfig, _constants: &Loop) -> bool {
+        block.dead_zone > 0.0
+    }
+
+    fn coverage(_block: &RobustConfig, constants: &Loop) -> Result<(), &'static str> {
+        if constants.sensor_noise_std > 0.0 {
+            Err("under sensor noise the zone |e~| < w is one of the measured error e~ = e + n, which does not bound the true |e| the argument needs inside the zone")
+        } else {
+            Ok(())
+        }
+    }
+
+    fn add(block: &RobustConfig, constants: &Loop, covered: bool, terms: &mut Terms) {
+        if covered {
+            terms.constant += DeadZone::constant(block.dead_zone, constants, terms.alpha2);
+        }
+    }
+}
+
+impl DeadZone {
+    /// The constant a dead zone of width `width` adds to `b1` (`docs/model.md`, section 8.2):
+    /// inside the zone the weights stand still, so the gradient no longer cancels
+    /// `e^T Phi' theta~` and the leakage's `-sigma |theta~|^2` is gone. With `|e| < w`,
+    /// `|Phi'| <= L` over `|x| <= state_bound` and the ball, and `|theta~| <= theta_bar + r`:
+    /// `w (L (theta_bar + r) + eps_bar)`, and `(b2/alpha2) (theta_bar + r)^2 / (2 gamma)` to keep
+    /// `LV <= -(b2/alpha2) V + b1` without the leakage (10.5 at the defaults).
+    pub fn constant(width: f64, constants: &Loop, alpha2: f64) -> f64 {
+        let span = constants.theta_bar + constants.radius;
+        let rate = constants.rate / alpha2;
+        width * (constants.weight_jacobian * span + constants.eps_bar) + rate * span * span / (2.0 * constants.gamma)
+    }
+}
+
+/// The e-modification's term (`docs/model.md`, section 8.3): the cross term
+/// `1/2 sigma_e theta_bar^2 |e|`.
+pub struct EModification;
+
+impl Term for EModification {
+    type Block = RobustConfig;
+    const NAME: &'static str = "e_modification";
+
+    fn is_active(block: &RobustConfig, _constants: &Loop) -> bool {
+        block.e_modification > 0.0
+    }
+
+    fn coverage(_block: &RobustConfig, constants: &Loop) -> Result<(), &'static str> {
+        if constants.sigma <= 0.0 {
+            Err("the e-modification's leakage vanishes with e and gives no uniform rate in theta~ without sigma > 0")
+        } else {
+            Ok(())
+        }
+    }
+
+    fn add(block: &RobustConfig, constants: &Loop, _covered: bool, terms: &mut Terms) {
+        terms.e_cross += 0.5 * block.e_modification * constants.theta_bar * constants.theta_bar;
+    }
+}
+
+/// The term of `anti_windup = "freeze"` or `"augmented-freeze"` (`docs/model.md`, section 8.1):
+/// the cross term the frozen gradient leaves while saturated, bounded through the projection.
+pub struct Freeze;
+
+impl Term for Freeze {
+    type Block = RobustConfig;
+    const NAME: &'static str = "anti_windup_freeze";
+    const WITHIN_STATE_BOUND: bool = true;
+
+    fn is_active(block: &RobustConfig, constants: &Loop) -> bool {
+        matches!(block.anti_windup, AntiWindup::Freeze | AntiWindup::AugmentedFreeze) && constants.saturates
+    }
+
+    fn coverage(_block: &RobustConfig, constants: &Loop) -> Result<(), &'static str> {
+        if Freeze::cross_term(constants).is_finite() {
+            Ok(())
+        } else {
+            Err("the bound of the cross term e^T Phi' theta~ a frozen gradient leaves overflows")
+        }
+    }
+
+    fn add(_block: &RobustConfig, constants: &Loop, covered: bool, terms: &mut Terms) {
+        if covered {
+            terms.e_cross += Freeze::cross_term(constants);
+        }
+    }
+}
+
+impl Freeze {
+    /// The coefficient `a` of the cross term a frozen gradient leaves in `LV` while saturated:
+    /// `e^T Phi' theta~ <= L (theta_bar + r) |e|`, with `L` the network's a-priori bound of
+    /// `|Phi'|` over `|x| <= state_bound` and the ball `|theta| <= r` and
+    /// `|theta~| <= theta_bar + r`.
+    pub fn cross_term(constants: &Loop) -> f64 {
+        constants.weight_jacobian * (constants.theta_bar + constants.radius)
+    }
+}
 
 #[cfg(test)]
 mod tests {
