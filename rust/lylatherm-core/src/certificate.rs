@@ -70,7 +70,8 @@ pub enum Level {
     NecessaryOnly,
     /// The whole theorem holds: the gain condition with `rho` at the a-priori `|z(0)|`, every
     /// active ingredient covered, no proof-breaking switch; UUB-p with the radius and probability
-    /// of [`WholeCondition`], under the named assumption `eps_bar`.
+    /// of [`WholeCondition`], under the named assumption `eps_bar` (and, with saturation covered,
+    /// the assumption `deficit_bound`).
     Certified,
 }
 
@@ -327,6 +328,11 @@ fn loop_constants(config: &Config, reference_bound: f64) -> Loop {
         anti_windup: config.robust.anti_windup,
         saturates: config.scenario.saturation.u_max.is_finite(),
         sensor_noise_std: config.scenario.sensor.sensor_noise_std,
+        reference_jump: if config.scenario.change.moves_reference(config, config.numerics.t_f) {
+            2.0 * reference_bound
+        } else {
+            0.0
+        },
     }
 }
 
@@ -793,10 +799,11 @@ pub fn admissible_k_t(config: &Config, law: &crate::law::TemperatureLaw) -> f64 
 /// approximation counts as blown up ([`approximation_limit`]).
 pub const APPROXIMATION_LIMIT_FACTOR: f64 = 100.0;
 
-/// `x_d_bar` of the configured reference: its own bound, times the largest amplitude factor when
-/// the reference switches (`docs/model.md`, section 6).
+/// `x_d_bar` of the configured reference: its own bound (over the changing parameter's range
+/// when a plant change moves one of the reference's parameters), times the largest amplitude
+/// factor when the reference switches (`docs/model.md`, section 6).
 fn reference_bound(config: &Config) -> f64 {
-    let bound = crate::plant::reference_bound(config);
+    let bound = config.scenario.change.reference_bound(config);
     if config.scenario.switching.reference_switch_rate > 0.0 {
         bound * config.scenario.switching.reference_amplitude_range.1
     } else {
@@ -1156,6 +1163,66 @@ mod tests {
         let expected = 1000.0 + 0.01 * (l * (1.0 + r) + 1.0) + (100.0 / 0.5) * (1.0 + r).powi(2) / 2.0;
         assert!((c.extended.b1_known - expected).abs() <= 1e-12 * expected);
         assert!(c.extended.covers(Ingredient::DeadZone) && c.extended.admissible);
+    }
+
+    /// A `change_field` that is one of the reference's parameters moves `x_d_bar` and `e`:
+    /// `x_d_bar` is the bound over the range, and a jump adds the reference switches' terms with
+    /// `Delta = 2 x_d_bar`. A plant parameter moves neither.
+    #[test]
+    fn a_reference_parameter_that_jumps_moves_x_d_bar_and_e() {
+        use crate::fields::Value;
+        let mut lorenz = Config::paper();
+        lorenz.set("plant", Value::Name(crate::plant::PlantKind::Lorenz.name().into())).unwrap();
+        lorenz.validate().unwrap();
+        // The Lorenz reference's bound sqrt(r^2 + (|h| + r/2)^2), r = 5, h = 25.
+        let own = |r: f64, h: f64| (r * r + (h + 0.5 * r).powi(2)).sqrt();
+        let base = certify(&lorenz, &Case::S2.action(0.03));
+        assert!((base.reference_bound - own(5.0, 25.0)).abs() < 1e-12);
+        let (rate, theta_bar, sigma, k_e) = (0.3f64, 100.0f64, 0.001f64, 100.0f64);
+        let theta_terms = 2.0 * rate * theta_bar * theta_bar + (2.0 * rate * theta_bar).powi(2) / sigma;
+        let mut plant_field = lorenz.clone();
+        let change = &mut plant_field.scenario.change;
+        (change.change_field, change.change_rate, change.change_range) = ("lorenz_rho".into(), rate, (20.0, 30.0));
+        plant_field.validate().unwrap();
+        let c = certify(&plant_field, &Case::S2.action(0.03));
+        assert_eq!(c.reference_bound, base.reference_bound);
+        assert!((c.extended.b1_known - 5.0 - theta_terms).abs() < 1e-6 * theta_terms);
+        for (field, range, bound) in [
+            ("lorenz_radius", (2.0, 8.0), own(8.0, 25.0)),
+            ("lorenz_height", (-40.0, 10.0), own(5.0, 40.0)),
+            ("lorenz_frequency", (0.5, 2.0), own(5.0, 25.0)),
+        ] {
+            let mut config = plant_field.clone();
+            (config.scenario.change.change_field, config.scenario.change.change_range) = (field.into(), range);
+            config.validate().unwrap();
+            let c = certify(&config, &Case::S2.action(0.03));
+            assert!((c.reference_bound - bound).abs() < 1e-9, "{field}: {} against {bound}", c.reference_bound);
+            let jump = 2.0 * bound;
+            let a = rate * jump;
+            let expected = 5.0 + theta_terms + 0.5 * rate * jump * jump + a * a / k_e;
+            assert!((c.extended.b1_known - expected).abs() < 1e-9 * expected, "{field}: {}", c.extended.b1_known);
+            // The e-share is reserved too: ke/4.
+            assert!(c.extended.b0 <= 25.0);
+        }
+    }
+
+    /// At the defaults `sigma/4 = b2` (`docs/model.md`, section 8.4): with any jump rate the
+    /// reserved `b0 - b2` is exactly 0, so the extended certificate admits no `kT`, for any law;
+    /// a slightly larger `sigma` admits some.
+    #[test]
+    fn any_jump_rate_leaves_no_admissible_k_t_at_the_defaults() {
+        let mut config = Config::paper();
+        config.certificate.certificate_scope = CertificateScope::Extended;
+        let change = &mut config.scenario.change;
+        (change.change_field, change.change_rate, change.change_range) = ("paper_a1".into(), 1e-6, (0.0, 10.0));
+        assert_eq!(config.law.sigma / 4.0, config.certificate.certificate_rate);
+        for case in [Case::S1, Case::S2, Case::S3, Case::S4] {
+            let c = certify(&config, &case.action(0.0));
+            assert_eq!(c.extended.gain_margin, 0.0);
+            assert!(!c.admissible && c.k_t_max_gain < 0.0 && admissible_k_t(&config, &case.action(0.0).law) < 0.0);
+        }
+        config.law.sigma *= 1.01;
+        assert!(admissible_k_t(&config, &Case::S2.action(0.0).law) > 0.0);
     }
 
     #[test]

@@ -99,7 +99,8 @@ fn the_parts_and_the_certificate_agree_on_what_is_active() {
     use lylatherm_core::scenario::Active;
     let mut configs = vec![Config::paper(), everything_on()];
     let mut field_only = Config::paper();
-    (field_only.scenario.change.change_field, field_only.scenario.change.change_range) = ("paper_a1".into(), (0.0, 10.0));
+    (field_only.scenario.change.change_field, field_only.scenario.change.change_range) =
+        ("paper_a1".into(), (0.0, 10.0));
     configs.push(field_only.clone());
     let mut drift = field_only.clone();
     drift.scenario.change.change_drift = 0.1;

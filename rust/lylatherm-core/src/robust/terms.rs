@@ -44,6 +44,9 @@ pub struct Loop {
     pub saturates: bool,
     /// The sensor noise's standard deviation (0 without it).
     pub sensor_noise_std: f64,
+    /// How far `x_d` can jump when the changing plant parameter jumps: `2 x_d_bar` when the
+    /// parameter is one of the reference's, 0 otherwise.
+    pub reference_jump: f64,
 }
 
 /// What the active parts add, in the order of the certificate's listing.

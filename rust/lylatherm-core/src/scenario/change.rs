@@ -140,11 +140,54 @@ impl PlantChangeConfig {
     pub fn drifts(&self) -> bool {
         !self.change_field.is_empty() && self.change_drift != 0.0
     }
+
+    /// The values the changing parameter is probed at: its own, and 65 points of `change_range`
+    /// from end to end.
+    fn probed_values(&self, plant: &impl PlantConfig) -> impl Iterator<Item = f64> {
+        let (low, high) = self.change_range;
+        let own = plant.parameter(&self.change_field);
+        std::iter::once(own).chain((0..=PROBES).map(move |i| low + (high - low) * (i as f64 / PROBES as f64)))
+    }
+
+    /// `x_d_bar` over the values the parameter takes: the reference's own bound when no
+    /// parameter moves, otherwise its largest over [`PlantChangeConfig::probed_values`] (exact for
+    /// a bound convex in the parameter, as the registered references' are: radius, height and
+    /// amplitude enter it through `|.|` and Euclidean norms, the frequencies not at all).
+    pub fn reference_bound(&self, plant: &impl PlantConfig) -> f64 {
+        let own = crate::plant::reference_bound(plant);
+        if !(self.jumps() || self.drifts()) {
+            return own;
+        }
+        self.probed_values(plant).fold(own, |bound, value| {
+            bound.max(crate::plant::reference_bound(&WithParameter { base: plant, field: &self.change_field, value }))
+        })
+    }
+
+    /// Whether the changing parameter is one of the reference's: `x_d(t)` or `x_d'(t)` differs
+    /// between two of the probed values at one of 64 times over `[0, horizon]` (then a change
+    /// moves `e` as well as `f`).
+    pub fn moves_reference(&self, plant: &impl PlantConfig, horizon: f64) -> bool {
+        if !(self.jumps() || self.drifts()) {
+            return false;
+        }
+        let at = |value: f64, t: f64| {
+            crate::plant::reference_at(&WithParameter { base: plant, field: &self.change_field, value }, t)
+        };
+        let times: Vec<f64> = (0..64).map(|i| horizon * (i as f64 / 63.0)).collect();
+        let first: Vec<_> = times.iter().map(|&t| at(plant.parameter(&self.change_field), t)).collect();
+        self.probed_values(plant).any(|value| times.iter().zip(&first).any(|(&t, seen)| at(value, t) != *seen))
+    }
 }
+
+/// How many intervals of `change_range` the certificate probes the reference at.
+const PROBES: usize = 64;
 
 /// The jumps' term (`docs/model.md`, section 8.4): `theta*` jumps within the ball at Poisson
 /// times; the jump-diffusion generator adds `lambda E[V(z + jump) - V(z)]`, a cross term
-/// `2 lambda theta_bar / gamma |theta~|` and `2 lambda theta_bar^2 / gamma`.
+/// `2 lambda theta_bar / gamma |theta~|` and `2 lambda theta_bar^2 / gamma`. When the parameter
+/// is one of the reference's, `x_d` jumps too, so `e` jumps by at most `Delta = 2 x_d_bar`
+/// (both references within `x_d_bar`, the bound over the range): a cross term
+/// `lambda Delta |e|` and `lambda Delta^2 / 2`, as for the reference's switches.
 pub struct PlantJumps;
 
 impl Term for PlantJumps {
@@ -159,6 +202,11 @@ impl Term for PlantJumps {
         let (rate, theta_bar, gamma) = (block.change_rate, constants.theta_bar, constants.gamma);
         terms.theta_cross += 2.0 * rate * theta_bar / gamma;
         terms.constant += 2.0 * rate * theta_bar * theta_bar / gamma;
+        let jump = constants.reference_jump;
+        if jump > 0.0 {
+            terms.e_cross += rate * jump;
+            terms.constant += 0.5 * rate * jump * jump;
+        }
     }
 }
 
