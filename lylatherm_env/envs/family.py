@@ -43,7 +43,8 @@ paper's theorem, which does not account for sensor noise, disturbances or satura
 
 EXTENDED = """The shield works on the certificate extended to the task's ingredients (``docs/model.md``,
 section 8.4): ``info["covered"]`` says whether it covers every active one, and
-``info["ultimate_error_bound"]`` is its computable ultimate bound of ``|e|``."""
+``info["ultimate_error_bound"]`` is its computable ultimate bound of ``|e|`` (of
+``|eps| = |e - e_D|`` under the augmented anti-windup, as in Disturbed-v1/v2)."""
 
 
 def docstring(spec: TaskSpec) -> str:

@@ -208,7 +208,7 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     - ``covered`` (under ``certificate_scope="extended"``): the extended certificate covers every active
       ingredient (``docs/model.md`` section 8.4).
     - ``ultimate_error_bound`` (under ``certificate_scope="extended"``): the extended certificate's
-      computable ultimate bound of ``|e|``.
+      computable ultimate bound of ``|e|`` (of ``|eps| = |e - e_D|`` under the augmented anti-windup).
     - ``divergence`` (only the step the loop diverged): a dict: ``step``, ``time``, ``reason``.
     <!-- end of generated info -->
 

@@ -101,7 +101,8 @@ ENTRIES: tuple[InfoEntry, ...] = (
            "ingredient", ("reference_switches",)),
     _entry("covered", "the extended certificate covers every active ingredient (``docs/model.md`` section 8.4)",
            "extended"),
-    _entry("ultimate_error_bound", "the extended certificate's computable ultimate bound of ``|e|``", "extended"),
+    _entry("ultimate_error_bound", "the extended certificate's computable ultimate bound of ``|e|`` "
+           "(of ``|eps| = |e - e_D|`` under the augmented anti-windup)", "extended"),
     InfoEntry("divergence", "a dict: ``step``, ``time``, ``reason``",
               _fields(step="divergence_step", time="divergence_time", reason="divergence_reason"), "diverged"),
 )
