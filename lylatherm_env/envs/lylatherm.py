@@ -27,7 +27,7 @@ from lylatherm_env.envs.env_common import (  # noqa: F401 (re-exported: the vect
     one_thread_per_env,
 )
 from lylatherm_env.envs.task_settings import TaskSettings
-from lylatherm_env.tasks import Task, no_schedule
+from lylatherm_env.tasks import Task, no_schedule, noise_levels
 from lylatherm_env.tasks.task import options_dict
 
 
@@ -251,6 +251,8 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         #: The env's own task and those ``reset(options={"config": ...})`` moved it to.
         self._instances = instances.SlotTasks(self.task, task_kwargs, 1)
         self._instance_fields: dict[str, Any] = {}
+        levels = self.task.noise_levels
+        self._draw = None if levels is None else noise_levels.NoiseLevelDraw(levels)
         self.action_space = self.task.action_space
         self.observation_space = self.task.observation_space
         self._simulation: _core.Simulation | None = None
@@ -272,6 +274,7 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         # Everything is checked before the generator is touched.
         self._check_open()
         options = options_dict(options)
+        drawn = noise_levels.draw_options(self._draw, options, check_seed(seed))
         task, fields = self._instances.task_for("options['config']", options.pop("config")) \
             if "config" in options else (self.task, self._instance_fields)
         law, weights, x0 = task.reset_options(options)
@@ -285,7 +288,11 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         self._temperature = 0.0
         self._history.clear()
         self._interrupted = False
-        return self._observation(), self.task.reset_info(run_seed, self._simulation.weight_norm)
+        info = self.task.reset_info(run_seed, self._simulation.weight_norm)
+        if drawn is not None:  # the task's own draw (noise_levels): kept, and shown in info
+            self._draw.commit(drawn[0])  # type: ignore[union-attr]
+            info["instance"] = noise_levels.instance_of(drawn[1])
+        return self._observation(), info
 
     def step(
         self, action: Any

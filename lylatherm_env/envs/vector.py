@@ -34,7 +34,7 @@ from lylatherm_env.envs.task_settings import TaskSettings
 from lylatherm_env.envs.vector_snapshots import VectorSnapshots
 from lylatherm_env.limits import memory_limit
 from lylatherm_env.presets import law_tuple
-from lylatherm_env.tasks import Task, no_schedule
+from lylatherm_env.tasks import Task, no_schedule, noise_levels
 from lylatherm_env.tasks.task import options_dict
 
 
@@ -101,6 +101,10 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
         self.num_envs = int(num_envs)
         #: Each slot's task (:mod:`lylatherm_env.envs.instances`).
         self._slots = instances.SlotTasks(self.task, task_kwargs, self.num_envs)
+        levels = self.task.noise_levels
+        if levels is not None and slot_configs is not None:
+            raise _core.OutOfRangeError("slot_configs is not allowed with noise_levels: the task draws each slot's")
+        self._draws = None if levels is None else [noise_levels.NoiseLevelDraw(levels) for _ in range(self.num_envs)]
         initial = {} if slot_configs is None else self._slots.requested(
             list(slot_configs), range(self.num_envs), self.num_envs)
         self.autoreset_mode = mode
@@ -166,6 +170,7 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
             if not mask.any():
                 raise _core.OutOfRangeError("options['reset_mask'] has no True entry")
         indices = np.flatnonzero(mask)
+        drawn = noise_levels.draw_slots(self._draws, options, seeds, indices.tolist(), n)
         moves = self._slots.requested(options.pop("config"), indices.tolist(), n) if "config" in options else {}
         requests = {}
         for i in indices.tolist():
@@ -183,6 +188,8 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             infos = self._add_info(infos, self._reset_one(i, *requests[i]), i)
+        for i, (rng, _) in drawn.items():
+            self._draws[i].commit(rng)  # type: ignore[index]
         self._observe_states(indices)
         self._interrupted = False
         return self._observations.copy(), infos
@@ -275,6 +282,10 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
         else:
             to_reset = np.zeros(0, dtype=np.intp)
         for i in to_reset.tolist():
+            if self._draws is not None:  # the task's own draw of the next episode's instance
+                rng, level = self._draws[i].propose(None)
+                self._slots.assign(i, *self._slots.task_for(i, noise_levels.instance_of(level)))
+                self._draws[i].commit(rng)
             infos = self._add_info(infos, self._reset_one(i, self._slots.tasks[i].default_law, None, None), i)
         self._observe_states(to_reset)
         self._autoreset = ended if self.autoreset_mode != AutoresetMode.SAME_STEP else np.zeros(n, bool)
@@ -321,7 +332,10 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
         self._histories[i].clear()
         run = self._batch.get(i)
         assert run is not None
-        return self.task.reset_info(run_seed, run.weight_norm)
+        info = self.task.reset_info(run_seed, run.weight_norm)
+        if self._draws is not None:
+            info["instance"] = dict(self._slots.fields[i])
+        return info
 
     def _observe_states(self, indices: np.ndarray) -> None:
         """Refreshes the observations of ``indices`` from their runs' current states."""

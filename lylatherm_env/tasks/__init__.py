@@ -8,6 +8,7 @@
 - :mod:`.observations`: the observation layout, from the plant's dimension, entry by entry.
 - :mod:`.info_entries`: a step's ``info``, entry by entry.
 - :mod:`.compiled`: one function compiled from the declared expressions.
+- :mod:`.noise_levels`: the per-episode draw of the sensor-noise level (``LyLATherm-NoiseLevel-v0``).
 - :mod:`.fast_path`: one run's step in one compiled function, from the parts' blocks.
 """
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from lylatherm_env.tasks.noise_levels import LEVELS
+
 
 @dataclass(frozen=True)
 class TaskSpec:
@@ -131,6 +133,17 @@ FAMILY: tuple[TaskSpec, ...] = (
          "change_range": (0.0, 10.0), "reference_switch_rate": 0.2,
          "reference_amplitude_range": (0.5, 1.5), "reference_frequency_range": (0.5, 2.0),
          "t_f": 10.0, "reward_weights": {"tracking_rms": 1.0}},
+    ),
+    TaskSpec(
+        "LyLATherm-NoiseLevel-v0",
+        "The sensor-noise level drawn per episode: the kT that pays depends on a level the agent "
+        "can only infer from the noise in what it observes.",
+        "those of LyLATherm-Noisy-v0, with each episode's sensor_noise_std drawn uniformly from seven "
+        "log-spaced levels, 0.001 to 0.03 (lylatherm_env.tasks.noise_levels; its own generator, seeded "
+        "from the reset seed; the level drawn is in the reset info's \"instance\")",
+        "-(tracking_rms + 100 divergence), tracking_rms the RMS of the true |e| over the interval",
+        {"sensor_noise_std": LEVELS[3], "noise_levels": LEVELS, "x0_spread": 0.5,
+         "weight_scale_range": (0.5, 1.5), "t_f": 10.0, "reward_weights": {"tracking_rms": 1.0}},
     ),
     TaskSpec(
         "LyLATherm-Lorenz-v0",

@@ -11,7 +11,7 @@ re-derives them.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -22,6 +22,7 @@ from lylatherm_env.presets import LAW_FIELDS, case_action, check_preset, law_tup
 from lylatherm_env.tasks import fast_path, info_entries
 from lylatherm_env.tasks.actions import ACTION_MODES, ActionMode, Law
 from lylatherm_env.tasks.costs import Cost
+from lylatherm_env.tasks.noise_levels import check_levels
 from lylatherm_env.tasks.observations import ObservationLayout
 from lylatherm_env.tasks.rewards import Reward
 
@@ -83,6 +84,8 @@ class Task:
         shield: ``"clip"``, ``"report"`` or ``"off"``.
         clip_actions: clip finite actions outside ``[-1, 1]`` into the box (for policies that
             sample outside it) instead of raising.
+        noise_levels: draw each episode's ``sensor_noise_std`` from these levels
+            (:mod:`lylatherm_env.tasks.noise_levels`; the envs do the draw), or None.
         overrides: engine configuration fields (``lylatherm_env.CONFIG_FIELDS``).
         **more_overrides: more configuration fields, as keywords.
     """
@@ -100,6 +103,7 @@ class Task:
         cost_weights: dict[str, float] | None = None,
         shield: str = "clip",
         clip_actions: bool = False,
+        noise_levels: Sequence[float] | None = None,
         overrides: dict[str, Any] | None = None,
         **more_overrides: Any,
     ) -> None:
@@ -113,6 +117,8 @@ class Task:
                 f"unknown shield {shield!r}: allowed {', '.join(repr(m) for m in SHIELDS)}"
             )
         self.shield = shield
+        #: The levels each episode's ``sensor_noise_std`` is drawn from (None: no draw).
+        self.noise_levels = check_levels(noise_levels)
         if case is not None and law is not None:
             raise _core.OutOfRangeError("give either case or law, not both")
         self.default_law: Law = law_tuple(law if law is not None else case_action(case or "S2")[1])
