@@ -23,6 +23,7 @@ nav:
       - LyLATherm-Disturbed-v1: tasks/LyLATherm-Disturbed-v1.md
       - LyLATherm-Disturbed-v2: tasks/LyLATherm-Disturbed-v2.md
       - LyLATherm-Changing-v0: tasks/LyLATherm-Changing-v0.md
+      - LyLATherm-NoiseLevel-v0: tasks/LyLATherm-NoiseLevel-v0.md
       - LyLATherm-Lorenz-v0: tasks/LyLATherm-Lorenz-v0.md
       - LyLATherm-Ring-v0: tasks/LyLATherm-Ring-v0.md
   - Reproducing the paper: reproduce.md

@@ -147,3 +147,52 @@ def test_the_sb3_adapter_draws_too():
     single = L.LyLAThermEnv(**kwargs())
     assert np.array_equal(obs[1], single.reset(seed=8)[0])
     assert venv.vector_env.sub_envs[1].task.config.sensor_noise_std in LEVELS
+
+
+def test_the_feedback_task_study_runs_short_with_a_run(tmp_path):
+    """``scripts/studies/feedback_task.py --short`` on a tiny PPO run, and its oracle checked on the
+    task itself: the study scores the oracle on envs with the level fixed; the same schedule on
+    the task, which draws the level, must return the same on every seed whose level it drew.
+    """
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("cma")
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from lylatherm_env.learning.episodes import run_episodes
+    from lylatherm_env.learning.open_loop_schedules import task_of, two_level_step
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(root)}
+    run = tmp_path / "runs" / "ppo-x" / "seed-0"
+    trained = subprocess.run([sys.executable, "-m", "lylatherm_env", "train", "--task", ID, "--timesteps", "40",
+                              "--num-envs", "2", "--n-steps", "20", "--t-f", "0.5", "--control-interval", "0.05",
+                              "--out", str(run), "--no-progress"], cwd=tmp_path, capture_output=True, text=True,
+                             timeout=600, env=env)
+    assert trained.returncode == 0, trained.stderr[-3000:]
+    done = subprocess.run([sys.executable, str(root / "scripts" / "studies" / "feedback_task.py"), "--short",
+                           "--out", "out", "--cache", "cache.json", "--runs", "runs", "--no-progress"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=900, env=env)
+    assert done.returncode == 0, done.stderr[-4000:]
+    report = json.loads((tmp_path / "out" / "feedback_task.json").read_text())
+    base = report["baselines"]
+    seeds = base["held_out_seeds"]
+    short = {**task_kwargs(TASKS[ID], {}), "t_f": 0.5, "control_interval": 0.05}
+    singles = [L.LyLAThermEnv(**short).reset(seed=s)[1]["instance"]["sensor_noise_std"] for s in seeds]
+    assert base["drawn_levels"] == singles
+    checked = 0
+    for level, (k, k_t) in base["oracle"]["k_and_k_t"].items():
+        at = [i for i, d in enumerate(base["drawn_levels"]) if d == float(level)]
+        if at:
+            got = run_episodes(two_level_step(task_of(short), k, k_t), short, [seeds[i] for i in at])
+            assert list(got.metrics["return"]) == [base["oracle"]["returns"][i] for i in at]
+            checked += len(at)
+    assert checked == len(seeds)
+    difference = np.asarray(base["oracle"]["returns"]) - np.asarray(base["cma"]["returns"])
+    assert base["oracle_minus_single"]["mean"] == pytest.approx(float(np.mean(difference)))
+    (row,) = report["runs"]
+    assert row["algo"] == "ppo" and len(row["policy_returns"]) == len(seeds)
+    assert "minus its own mean kT(t)" in (tmp_path / "out" / "feedback_task.md").read_text()

@@ -19,6 +19,7 @@ TESTED = {
     "anti_windup.py": "tests/test_studies.py::test_anti_windup_short",
     "constrained.py": "tests/test_studies.py::test_constrained_study_short",
     "convergence.py": "tests/test_studies.py::test_the_short_convergence_study_finds_order_one",
+    "feedback_task.py": "tests/test_noise_level.py::test_the_feedback_task_study_runs_short_with_a_run",
     "hyperparameter_search.py": "tests/test_studies.py::test_hyperparameter_search_short",
     "kaiming_divergence.py": "tests/test_studies.py::test_kaiming_divergence_short",
     "noise_regimes.py": "tests/test_studies.py::test_noise_regimes_short",

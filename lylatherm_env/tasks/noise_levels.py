@@ -134,5 +134,5 @@ def draw_slots(draws: list[NoiseLevelDraw] | None, options: dict[str, Any], seed
     return drawn
 
 
-__all__ = ["FIELD", "LEVELS", "MAX_LEVEL", "STREAM", "NoiseLevelDraw", "check_levels", "draw_options", "draw_slots", "instance_of",
-           "refuse_config"]
+__all__ = ["FIELD", "LEVELS", "MAX_LEVEL", "STREAM", "NoiseLevelDraw", "check_levels", "draw_options",
+           "draw_slots", "instance_of", "refuse_config"]
