@@ -57,6 +57,7 @@ from lylatherm_env.learning.open_loop_schedules import (
     task_of,
     two_level_step,
 )
+from lylatherm_env.learning.training import read_meta
 from lylatherm_env.outputs import atomic_write, write_json_atomically
 from lylatherm_env.reproduce.statistics import format_summary, summarize
 from lylatherm_env.tasks.noise_levels import FIELD
@@ -182,16 +183,30 @@ def baselines(plan: dict[str, Any], progress: bool) -> dict[str, Any]:
     }
 
 
-def run_rows(runs: list[Path], base: dict[str, Any], progress: bool) -> list[dict[str, Any]]:
+def cached_feedback_test(run: Path, seeds: list[int], folder: Path, progress: bool) -> dict[str, Any]:
+    """:func:`feedback_test` of ``run``, cached in ``folder`` (keyed by the run, its steps and the seeds)."""
+    key = {"run": str(run.resolve()), "timesteps": read_meta(run).get("total_timesteps"), "seeds": list(seeds)}
+    path = folder / f"{run.parent.name}-{run.name}.json"
+    if path.exists():
+        saved = json.loads(path.read_text())
+        if saved.get("key") == key:
+            return saved["value"]
+    bar = tqdm(desc=f"{run.parent.name}/{run.name}", unit="step", disable=not progress, file=sys.stderr)
+    test = feedback_test(run, seeds, bar)
+    bar.close()
+    folder.mkdir(parents=True, exist_ok=True)
+    write_json_atomically(path, {"key": key, "value": test})
+    return test
+
+
+def run_rows(runs: list[Path], base: dict[str, Any], folder: Path, progress: bool) -> list[dict[str, Any]]:
     """Every run on the held-out seeds: against the best single schedule, the oracle, its replay."""
     seeds = base["held_out_seeds"]
     single = np.asarray(base["cma" if base["best_single"] == "cma" else "single"]["returns"], float)
     oracle = np.asarray(base["oracle"]["returns"], float)
     rows = []
     for run in runs:
-        bar = tqdm(desc=f"{run.parent.name}/{run.name}", unit="step", disable=not progress, file=sys.stderr)
-        test = feedback_test(run, seeds, bar)
-        bar.close()
+        test = cached_feedback_test(run, seeds, folder, progress)
         policy = np.asarray(test["policy_returns"], float)
         rows.append({"run": str(run), "algo": test["algo"], "training_seed": test["training_seed"],
                      "timesteps": test["timesteps"], "policy": test["policy"],
@@ -265,8 +280,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "feedback_task")
     parser.add_argument("--cache", type=Path, default=ROOT / "results" / "feedback_task_cache.json")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--runs-only", action="store_true",
+                        help="only the runs' feedback tests, into the cache (the baselines may still be running)")
     args = parser.parse_args(argv)
     plan = PLANS["short" if args.short else "full"]
+    folder = args.cache.parent / (args.cache.stem + "_runs")
+    if args.runs_only:
+        seeds = list(range(plan["first_seed"], plan["first_seed"] + plan["seeds"]))
+        for run in sorted([*args.runs.glob("ppo-*/seed-*"), *args.runs.glob("sac-*/seed-*")]):
+            if read_meta(run).get("status") == "finished":
+                cached_feedback_test(run, seeds, folder, not args.no_progress)
+        return 0
     key = json.loads(json.dumps(plan))
     base = None
     if args.cache.exists():
@@ -279,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     result: dict[str, Any] = {"baselines": base}
     if args.runs is not None:
         runs = sorted([*args.runs.glob("ppo-*/seed-*"), *args.runs.glob("sac-*/seed-*")])
-        result["runs"] = run_rows(runs, base, not args.no_progress)
+        result["runs"] = run_rows(runs, base, folder, not args.no_progress)
         result["algos"] = algo_rows(result["runs"], base)
     args.out.mkdir(parents=True, exist_ok=True)
     write_json_atomically(args.out / "feedback_task.json", result)
