@@ -89,6 +89,14 @@ class SlotTasks:
         self.fields: list[dict[str, Any]] = [{} for _ in range(n)]
         self._cache: dict[str, Task] = {"{}": task}
         self._groups: list[tuple[Task, np.ndarray]] | None = None
+        #: What builds a slot's task from its arguments (an instance set's, with its context).
+        self.factory: Any = Task
+
+    def set_factory(self, factory: Any) -> None:
+        """Builds the tasks of later configurations with ``factory`` (the tasks built so far kept)."""
+        if factory is not self.factory:
+            self.factory = factory
+            self._cache = {"{}": self.base} if factory is Task else {}
 
     @property
     def uniform(self) -> bool:
@@ -99,7 +107,7 @@ class SlotTasks:
         """The task of ``fields`` for slot ``index``, checked; errors name the slot and the field."""
         fields = check_fields(index, fields)
         key = repr(sorted((k, repr(v)) for k, v in fields.items()))
-        if not fields:
+        if not fields and self.factory is Task:
             key = "{}"
         if key in self._cache:
             return self._cache[key], fields
@@ -110,7 +118,7 @@ class SlotTasks:
         arguments.update({k: fields[k] for k in SLOT_KEYS if k in fields})
         overrides = {**self.base.overrides, **{k: v for k, v in fields.items() if k not in SLOT_KEYS}}
         try:
-            task = Task(**arguments, overrides=overrides)
+            task = self.factory(**arguments, overrides=overrides)
         except ValueError as error:  # the engine's and the task's errors name the field
             raise slot_error(index, error) from None
         plant = str(task.config.plant).split("-", 1)[0]

@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from lylatherm_env import _core
-from lylatherm_env.envs import instances, snapshots
+from lylatherm_env.envs import snapshots
 from lylatherm_env.envs.env_common import (  # noqa: F401 (re-exported: the vector env's and older imports)
     INTERRUPTED,
     RENDER_HISTORY,
@@ -26,12 +26,14 @@ from lylatherm_env.envs.env_common import (  # noqa: F401 (re-exported: the vect
     check_seed,
     one_thread_per_env,
 )
+from lylatherm_env.envs.instance_selection import InstanceSelection
+from lylatherm_env.envs.instances import SlotTasks
 from lylatherm_env.envs.task_settings import TaskSettings
 from lylatherm_env.tasks import Task, no_schedule
 from lylatherm_env.tasks.task import options_dict
 
 
-class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
+class LyLAThermEnv(TaskSettings, InstanceSelection, gym.Env[np.ndarray, np.ndarray]):
     """The paper's closed loop as a Gymnasium environment: the agent chooses the temperature online.
 
     ## Description
@@ -153,6 +155,9 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     laws with ``cx`` or ``ce`` (the paper's S3 at ``kT = 0.03`` lies outside it) and the paper's
     S4 violates the gain condition at any ``kT > 2.34e-4``.
 
+    ``instances``, ``instance_selector``, ``obs_context``: the episodes' instances, how a reset picks
+    one (``info["instance"]``), the context observed (:mod:`lylatherm_env.envs.instance_selection`).
+
     ``reset(options=...)`` accepts ``"config"`` (a dict of configuration fields, ``law``,
     ``case`` or ``k_t_max`` over the env's arguments: the episode's instance, kept by later
     resets; ``{}`` is the env's own; see :mod:`lylatherm_env.envs.instances`),
@@ -244,15 +249,17 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
             value = dataclasses.replace(value, max_episode_steps=self.task.horizon)
         self.__dict__["_spec"] = value
 
-    def __init__(self, render_mode: str | None = None, **task_kwargs: Any) -> None:
+    def __init__(self, render_mode: str | None = None, instances: Any = None, instance_selector: Any = "round_robin",
+                 obs_context: Any = None, **task_kwargs: Any) -> None:
         self.render_mode = check_render_mode(render_mode)
         #: The task: configuration, action mode, reward, observation, shield.
         self.task = Task(**task_kwargs)
         #: The env's own task and those ``reset(options={"config": ...})`` moved it to.
-        self._instances = instances.SlotTasks(self.task, task_kwargs, 1)
+        self._instances = SlotTasks(self.task, task_kwargs, 1)
         self._instance_fields: dict[str, Any] = {}
         self.action_space = self.task.action_space
-        self.observation_space = self.task.observation_space
+        self.observation_space = self._setup_instances(self._instances, 1, instances, instance_selector,
+                                                       obs_context) or self.task.observation_space
         self._simulation: _core.Simulation | None = None
         self._law = self.task.default_law
         self._schedule = no_schedule()
@@ -271,12 +278,14 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         """Starts a new episode; see the class docstring for ``options``."""
         # Everything is checked before the generator is touched.
         self._check_open()
-        options = options_dict(options)
+        seed = check_seed(seed)
+        options = self._instance_options(options_dict(options), [0], [seed])  # instances: the episode's
         task, fields = self._instances.task_for("options['config']", options.pop("config")) \
             if "config" in options else (self.task, self._instance_fields)
         law, weights, x0 = task.reset_options(options)
-        super().reset(seed=check_seed(seed))
+        super().reset(seed=seed)
         self.task, self._instance_fields = task, fields
+        self._commit(0)
         run_seed = self.task.run_seed(self.np_random)
         self._simulation = _core.Simulation(self.task.config, run_seed, weights, x0)
         self._law = law
@@ -285,7 +294,8 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         self._temperature = 0.0
         self._history.clear()
         self._interrupted = False
-        return self._observation(), self.task.reset_info(run_seed, self._simulation.weight_norm)
+        info = self.task.reset_info(run_seed, self._simulation.weight_norm)
+        return self._observation(), {**info, **self.instance_info(0)}
 
     def step(
         self, action: Any

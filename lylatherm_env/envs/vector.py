@@ -20,8 +20,10 @@ from gymnasium.vector.utils import batch_space
 
 from lylatherm_env import _core
 from lylatherm_env._validation import as_count
-from lylatherm_env.envs import instances, vector_arguments
+from lylatherm_env.envs import instances as per_slot
+from lylatherm_env.envs import vector_arguments
 from lylatherm_env.envs.infos import info_of, vector_info
+from lylatherm_env.envs.instance_selection import InstanceSelection
 from lylatherm_env.envs.lylatherm import (
     INTERRUPTED,
     RENDER_HISTORY,
@@ -38,7 +40,7 @@ from lylatherm_env.tasks import Task, no_schedule
 from lylatherm_env.tasks.task import options_dict
 
 
-class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
+class LyLAThermVectorEnv(TaskSettings, InstanceSelection, SubEnvironmentAccess, VectorSnapshots,
                          VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """N LyLATherm-v0 environments stepped together in Rust.
 
@@ -62,7 +64,9 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
     one configuration per sub-environment (a dict of fields over ``task_kwargs``, or None for
     the env's own; :mod:`lylatherm_env.envs.instances`), each with its own certifier, ``kT``
     range and observation scaling; ``reset(options={"config": ...})`` moves sub-environments
-    to other configurations, kept until the next such reset.
+    to other configurations, kept until the next such reset. ``instances``, ``instance_selector``
+    and ``obs_context``: an instance set, each reset picking every sub-environment's instance
+    (autoresets too; :mod:`lylatherm_env.envs.instance_selection`).
 
     Bad actions (wrong batch shape, NaN, outside ``[-1, 1]``) raise ``ShapeError`` or
     ``OutOfRangeError`` before any sub-environment moves.
@@ -85,6 +89,9 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
         slot_configs: Sequence[Mapping[str, Any] | None] | None = None,
+        instances: Any = None,
+        instance_selector: Any = "round_robin",
+        obs_context: Sequence[str] | None = None,
         **task_kwargs: Any,
     ) -> None:
         num_envs = as_count("num_envs", num_envs, low=1)
@@ -100,15 +107,18 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
         self.task = Task(**task_kwargs)
         self.num_envs = int(num_envs)
         #: Each slot's task (:mod:`lylatherm_env.envs.instances`).
-        self._slots = instances.SlotTasks(self.task, task_kwargs, self.num_envs)
+        self._slots = per_slot.SlotTasks(self.task, task_kwargs, self.num_envs)
         initial = {} if slot_configs is None else self._slots.requested(
             list(slot_configs), range(self.num_envs), self.num_envs)
+        if slot_configs is not None and instances is not None:
+            raise _core.OutOfRangeError("give either slot_configs or instances, not both")
+        context_space = self._setup_instances(self._slots, self.num_envs, instances, instance_selector, obs_context)
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         # The batch first: it refuses a request above the memory limit before anything is allocated.
         self._batch = _core.SimulationBatch(self.task.config, self.num_envs, threads or 0, memory_limit())
         self.single_action_space = self.task.action_space
-        self.single_observation_space = self.task.observation_space
+        self.single_observation_space = context_space or self.task.observation_space
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.threads = self._batch.threads
@@ -166,6 +176,7 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
             if not mask.any():
                 raise _core.OutOfRangeError("options['reset_mask'] has no True entry")
         indices = np.flatnonzero(mask)
+        options = self._instance_options(options, indices.tolist(), seeds)  # instances: each slot's
         moves = self._slots.requested(options.pop("config"), indices.tolist(), n) if "config" in options else {}
         requests = {}
         for i in indices.tolist():
@@ -173,13 +184,14 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
             try:
                 requests[i] = slot_task.reset_options(options)
             except ValueError as error:
-                raise instances.slot_error(i, error) from None
+                raise per_slot.slot_error(i, error) from None
         if self._interrupted and not mask.all():
             raise _core.RunFinishedError(INTERRUPTED.replace("call reset()", "call reset() on every sub-environment"))
         infos: dict[str, Any] = {}
         for i in indices.tolist():
             if i in moves:
                 self._slots.assign(i, *moves[i])
+            self._commit(i)
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             infos = self._add_info(infos, self._reset_one(i, *requests[i]), i)
@@ -224,7 +236,7 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
             k_t, law, schedules = task.decode(columns, held, self._times, self._schedules)  # type: ignore[arg-type]
             laws = np.column_stack(law)
         else:
-            k_t, laws, schedules = instances.decode(self._slots.groups(), columns, held, self._times,
+            k_t, laws, schedules = per_slot.decode(self._slots.groups(), columns, held, self._times,
                                                     self._schedules)
         stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.ones(n, bool)
         rewards = np.zeros(n)
@@ -242,7 +254,7 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
                 reward, step_info = task.outcome(report)
                 observed = task.observe_report(report)
             else:
-                reward, observed, parts = instances.outcome(self._slots.groups(), report, n)
+                reward, observed, parts = per_slot.outcome(self._slots.groups(), report, n)
             rewards[stepped] = reward[stepped]
             terminations[:] = diverged
             truncations[:] = report.finished & ~diverged & stepped
@@ -258,11 +270,11 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
             ended = terminations | truncations
             # Gymnasium's convention: an env reset in this step reports its reset info instead.
             shown = stepped & ~ended if self.autoreset_mode == AutoresetMode.SAME_STEP else stepped
-            infos = vector_info(step_info, shown, diverged) if uniform else instances.vector_infos(
+            infos = vector_info(step_info, shown, diverged) if uniform else per_slot.vector_infos(
                 parts, shown, diverged)
             self._record_history(report, stepped)
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
-                full = vector_info(step_info, stepped, diverged) if uniform else instances.vector_infos(
+                full = vector_info(step_info, stepped, diverged) if uniform else per_slot.vector_infos(
                     parts, stepped, diverged)
                 for i in np.flatnonzero(ended).tolist():
                     final = {"final_obs": self._observations[i].copy(), "final_info": info_of(full, i)}
@@ -275,6 +287,7 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
         else:
             to_reset = np.zeros(0, dtype=np.intp)
         for i in to_reset.tolist():
+            self._next_instance(i)
             infos = self._add_info(infos, self._reset_one(i, self._slots.tasks[i].default_law, None, None), i)
         self._observe_states(to_reset)
         self._autoreset = ended if self.autoreset_mode != AutoresetMode.SAME_STEP else np.zeros(n, bool)
@@ -321,7 +334,7 @@ class LyLAThermVectorEnv(TaskSettings, SubEnvironmentAccess, VectorSnapshots,
         self._histories[i].clear()
         run = self._batch.get(i)
         assert run is not None
-        return self.task.reset_info(run_seed, run.weight_norm)
+        return {**self.task.reset_info(run_seed, run.weight_norm), **self.instance_info(i)}
 
     def _observe_states(self, indices: np.ndarray) -> None:
         """Refreshes the observations of ``indices`` from their runs' current states."""

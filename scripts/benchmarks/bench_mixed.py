@@ -6,13 +6,14 @@
 
 Every round is a fresh interpreter that times, in turn, ``--blocks`` blocks of ``--steps`` batch
 steps of each batch (uniform, mixed, uniform, mixed, ...), so both see the same spells of a noisy
-machine; the rounds themselves are :mod:`benchmarks.interleaved`'s. Each env step is one default
+machine (each round run by :func:`benchmarks.interleaved.measure`). Each env step is one default
 control interval (0.1 s, 1,000 inner steps) at action -0.9 (``kT = 0.05 k_t_max`` of each slot's
 own range, the S2 law: noise in every inner step). The mixed slots differ in every coefficient of
 the paper's plant (``paper_a1`` .. ``paper_b5`` scaled by 0.8 .. 1.2), so each slot has its own
 task and certifier (the admissible ``kT`` of the paper's plant does not depend on these
-coefficients, so the ``kT`` ranges coincide). Printed: each side's fastest figure over the rounds, and the mixed
-batch's share of the uniform batch's rate (the target is 0.9 or more).
+coefficients, so the ``kT`` ranges coincide). Printed: each round's figures, each side's fastest over the rounds, the
+mixed batch's share of the uniform batch's rate (the target is 0.9 or more) and that share's
+median and range over the rounds.
 """
 
 from __future__ import annotations
@@ -21,8 +22,10 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # scripts/, where benchmarks is a package
-from benchmarks.interleaved import rounds  # noqa: E402
+from benchmarks.interleaved import measure  # noqa: E402
 
 #: The paper plant's coefficients, which the mixed slots scale.
 COEFFICIENTS = ("paper_a1", "paper_b1", "paper_a2", "paper_b2", "paper_a3", "paper_b3", "paper_c3",
@@ -68,10 +71,17 @@ def main() -> None:
     code = MEASURE.format(steps=args.steps, blocks=args.blocks, threads=args.threads,
                           coefficients=COEFFICIENTS)
     print(f"N = 8, {args.threads} threads; env steps per second (higher is better)", flush=True)
-    best = rounds(code, {"this": sys.executable}, args.rounds, frozenset({"uniform", "mixed"}))["this"]
-    print(f"mixed / uniform: {best['mixed'] / best['uniform']:.3f} "
-          f"(mixed {best['mixed']:.0f}, uniform {best['uniform']:.0f} env steps/s)")
-
+    results = []
+    for round_ in range(args.rounds):
+        results.append(measure(sys.executable, code))
+        r = results[-1]
+        print(f"round {round_ + 1}/{args.rounds}: uniform {r['uniform']:.1f}, mixed {r['mixed']:.1f}, "
+              f"mixed / uniform {r['mixed'] / r['uniform']:.3f}", flush=True)
+    best = {side: max(r[side] for r in results) for side in ("uniform", "mixed")}
+    ratios = sorted(r["mixed"] / r["uniform"] for r in results)
+    print(f"mixed / uniform: {best['mixed'] / best['uniform']:.3f} of the fastest "
+          f"(mixed {best['mixed']:.0f}, uniform {best['uniform']:.0f} env steps/s); "
+          f"round by round median {float(np.median(ratios)):.3f}, range {ratios[0]:.3f}-{ratios[-1]:.3f}")
 
 if __name__ == "__main__":
     main()
