@@ -2,6 +2,7 @@
 
     python examples/cleanrl_ppo.py               # 100k steps on LyLATherm-Noisy-v0, 8 sub-envs
     python examples/cleanrl_ppo.py --short       # 2 updates of 8 x 32 steps (what CI runs)
+    python examples/cleanrl_ppo.py --score 16    # then the policy scored against the tuned baselines
 
 The batch is the native one (``vectorization_mode="vector_entry_point"``: all sub-envs stepped
 in Rust, in parallel); Gymnasium's own vector wrappers add episode statistics, action clipping
@@ -9,12 +10,19 @@ and observation / reward normalisation. Follows CleanRL's ``ppo_continuous_actio
 al., JMLR 2022), with one change for Gymnasium 1.x's default ``autoreset_mode="next_step"``: the
 step after an episode's end only resets that sub-env (its action is ignored), so that step is
 masked out of the loss; its ``done`` flag already stops the advantage at the episode's end.
+
+``--score K`` scores the trained policy (its mean action, on the observations normalised by the
+statistics training ended with, clipped as in training) with ``lylatherm_env.learning.score`` on
+the first ``K`` held-out seeds of the task's own instance (``--instances test``: its registered
+test instances), against the shipped baselines, and writes ``cleanrl_score.json``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -68,6 +76,24 @@ def make_envs(task: str, num_envs: int, gamma: float, **task_kwargs: float) -> g
     return gym.wrappers.vector.TransformReward(envs, lambda r: np.clip(r, -10, 10))
 
 
+def frozen_policy(agent: Agent, envs: gym.vector.VectorEnv):  # type: ignore[no-untyped-def]
+    """The trained policy as a batched callable: the mean action on observations normalised by the
+    statistics training ended with (Gymnasium's ``NormalizeObservation``), clipped to [-10, 10] as
+    in training; the action clipped to [-1, 1], as ``ClipAction`` did."""
+    wrapper = envs
+    while not isinstance(wrapper, gym.wrappers.vector.NormalizeObservation):
+        wrapper = wrapper.env
+    mean, std = wrapper.obs_rms.mean.copy(), np.sqrt(wrapper.obs_rms.var + wrapper.epsilon)
+
+    def policy(observations: np.ndarray) -> np.ndarray:
+        normalised = np.clip((observations - mean) / std, -10, 10)
+        with torch.no_grad():
+            action = agent.actor_mean(torch.tensor(normalised, dtype=torch.float32)).numpy()
+        return np.clip(action, -1.0, 1.0)
+
+    return policy
+
+
 def main() -> None:  # CleanRL keeps its training loop in one function, and so does this copy
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--short", action="store_true",
@@ -75,6 +101,8 @@ def main() -> None:  # CleanRL keeps its training loop in one function, and so d
     parser.add_argument("--task", default="LyLATherm-Noisy-v0", help="a registered task ID")
     parser.add_argument("--timesteps", type=int, default=100_000, help="env steps to train for")
     parser.add_argument("--seed", type=int, default=0, help="seeds the envs (seed + i) and torch")
+    parser.add_argument("--score", type=int, default=0, metavar="K", help="score the policy on K held-out seeds")
+    parser.add_argument("--instances", default=None, help="score on train, test or a CSV file's instances")
     args = parser.parse_args()
     apply_threads(plan_threads())  # one torch thread for the small policy; the batch takes the cores
     num_envs, num_steps, epochs, minibatches = 8, (32 if args.short else 256), 10, 4
@@ -143,6 +171,14 @@ def main() -> None:  # CleanRL keeps its training loop in one function, and so d
         recent = f"{np.mean(returns[-16:]):.3f}" if returns else "n/a (no episode finished yet)"
         print(f"update {update}/{updates}: {steps} steps, {steps / (time.perf_counter() - start):.0f} steps/s, "
               f"mean return of the last episodes {recent}")
+    if args.score:
+        from lylatherm_env.learning.score import markdown, score
+
+        seeds = list(range(10_000, 10_000 + args.score))
+        report = score(frozen_policy(agent, envs), args.task, instances=args.instances, seeds=seeds,
+                       name=f"CleanRL PPO, {updates * batch} steps, seed {args.seed}")
+        Path("cleanrl_score.json").write_text(json.dumps(report, indent=1))
+        print(markdown(report))
     envs.close()
 
 

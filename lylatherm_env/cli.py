@@ -6,6 +6,7 @@
     lylatherm verdict ...     (see lylatherm verdict --help)
     lylatherm tasks ...       (see lylatherm tasks --help)
     lylatherm uub ...         (see lylatherm uub --help)
+    lylatherm score ...       (see lylatherm score --help)
 
 Each subcommand is a module of :mod:`lylatherm_env.commands`; this one is their table.
 """
@@ -17,10 +18,10 @@ import errno
 import sys
 
 from lylatherm_env._help import plain  # its home before lylatherm_env._help
-from lylatherm_env.commands import evaluate, reproduce, tasks, train, uub, verdict
+from lylatherm_env.commands import evaluate, reproduce, score, tasks, train, uub, verdict
 
 #: The subcommands, in the order ``lylatherm --help`` lists them.
-COMMANDS = (reproduce, train, evaluate, verdict, tasks, uub)
+COMMANDS = (reproduce, train, evaluate, verdict, tasks, uub, score)
 
 #: The errors of a file system that refuses a write: a one-line message, not a traceback.
 WRITE_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG})

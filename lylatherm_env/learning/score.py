@@ -1,0 +1,222 @@
+"""Any policy scored against the tuned baselines: ``score(policy, task, instances="test")`` (issue 48).
+
+    from lylatherm_env.learning.score import score
+    report = score(lambda obs: np.zeros((len(obs), 1), np.float32), "LyLATherm-Noisy-v0")
+
+``policy`` is a batched callable from observations ``(N, d)`` to actions ``(N, m)`` in
+``[-1, 1]`` (a CleanRL or RLlib network, a hand-written schedule: nothing of ``lylatherm
+train``). It runs one episode per seed (default: the study's held-out seeds 10000-10015) on each
+instance, in the task's environment (the arguments the shipped baselines ran in), as the
+sub-environments of one native batch per instance.
+
+Against it, the shipped baselines (:mod:`lylatherm_env.learning.reference_scores`): the best
+constant ``kT`` and the strongest non-learned baseline of the open-loop study, each tuned on the
+task's tuning seeds. On the task's own instance and the held-out seeds their shipped returns are
+used as they are; on other seeds or instances they are replayed there (the same controllers),
+so every difference is paired by seed and instance.
+
+The report: the package, task and schema versions, the seeds and instances, the **normalised
+score** (``(R_policy - R_constant) / (R_strongest - R_constant)`` over every seed and instance: 0
+the best constant, 1 the strongest baseline; raw return differences where the strongest does not
+beat the constant significantly, as ``lylatherm verdict`` does), its IQM and mean over the
+episodes with rliable's stratified bootstrap 95% intervals (episodes of one instance resampled
+together), and the paired differences policy minus the constant and minus the strongest with 95%
+t-intervals, per instance and over all.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from lylatherm_env import _core
+from lylatherm_env._validation import as_count, as_seed
+from lylatherm_env.envs.instance_sets import InstanceSet, resolve
+from lylatherm_env.learning.bootstrap import interval_estimates, rliable
+from lylatherm_env.learning.controllers import Controller
+from lylatherm_env.learning.episodes import run_episodes
+from lylatherm_env.learning.reference_scores import BASELINE_NAMES, controller_of, reference, scale_of
+from lylatherm_env.statistics import summarize
+from lylatherm_env.tasks import Task
+from lylatherm_env.tasks.registry import TASKS
+
+#: The version of the report's layout.
+SCHEMA_VERSION = 1
+
+#: Bootstrap resamples of the IQM's and the mean's intervals, and their generator's seed.
+REPS, BOOTSTRAP_SEED = 2000, 0
+
+
+class PolicyController(Controller):
+    """A batched callable from observations to actions, as a controller of the evaluation."""
+
+    def __init__(self, name: str, policy: Callable[[np.ndarray], Any]) -> None:
+        super().__init__(name)
+        self.policy = policy
+
+    def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
+        """The policy's actions, as float32 ``(N, m)``."""
+        actions = np.asarray(self.policy(observations), dtype=np.float32)
+        return actions.reshape(len(observations), -1)
+
+
+def load_policy(spec: str) -> Callable[[np.ndarray], Any]:
+    """The callable ``module:function`` names (``module`` a module name or a ``.py`` file's path).
+
+    Raises:
+        UnknownNameError: no ``:``, or no such attribute, or one that is not callable.
+    """
+    module_name, _, attribute = spec.rpartition(":")
+    if not module_name or not attribute:
+        raise _core.UnknownNameError(f"--policy {spec!r}: allowed module:function (or path/to/file.py:function)")
+    if module_name.endswith(".py"):
+        path = Path(module_name)
+        if not path.exists():
+            raise FileNotFoundError(f"--policy {spec!r}: no file {path}")
+        loader = importlib.util.spec_from_file_location(path.stem, path)
+        assert loader is not None and loader.loader is not None
+        module = importlib.util.module_from_spec(loader)
+        sys.modules[path.stem] = module
+        loader.loader.exec_module(module)
+    else:
+        module = importlib.import_module(module_name)
+    policy = getattr(module, attribute, None)
+    if not callable(policy):
+        raise _core.UnknownNameError(f"--policy {spec!r}: {module_name} has no callable {attribute!r}")
+    return policy  # type: ignore[no-any-return]
+
+
+def _instances(task: str, instances: Any) -> tuple[InstanceSet | None, list[dict[str, Any] | None]]:
+    if instances is None:
+        return None, [None]
+    chosen = resolve(instances, task)
+    if not chosen.finite:
+        raise _core.OutOfRangeError(f"{chosen.name}: score needs a finite instance set (a list or a CSV file), "
+                                    "not a sampler")
+    return chosen, [chosen[j] for j in range(len(chosen))]
+
+
+def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v0", instances: Any = None,
+          seeds: Sequence[int] | None = None, obs_context: Sequence[str] | None = None, name: str = "policy",
+          reps: int = REPS, progress: bool = False) -> dict[str, Any]:
+    """The policy's scores against the shipped baselines (see the module's docstring).
+
+    Args:
+        policy: A batched callable from observations to actions.
+        task: A task with shipped baselines.
+        instances: None (the task's own instance), ``"train"``, ``"test"``, a CSV file, a list
+            of field dicts or an :class:`~lylatherm_env.envs.instance_sets.InstanceSet`.
+        seeds: One episode per seed and instance (default: the shipped held-out seeds).
+        obs_context: Instance fields the policy observes (``LyLAThermEnv``'s ``obs_context``).
+        name: The policy's name in the report.
+        reps: Bootstrap resamples of the IQM's and the mean's intervals.
+        progress: Show a progress bar.
+
+    Returns:
+        The report (JSON-ready).
+
+    Raises:
+        UnknownNameError: a task without shipped baselines.
+        OutOfRangeError: a sampler, ``obs_context`` without instances, or a bad seed.
+    """
+    entry = reference(task)
+    env_kwargs = dict(entry["env_kwargs"])
+    shipped_seeds = list(entry["held_out_seeds"])
+    seeds = shipped_seeds if seeds is None else [as_seed(f"seeds[{i}]", s) for i, s in enumerate(seeds)]
+    if not seeds:
+        raise _core.OutOfRangeError("seeds is empty: allowed at least one seed")
+    reps = as_count("reps", reps, low=1)
+    chosen, fields = _instances(task, instances)
+    if obs_context and chosen is None:
+        raise _core.OutOfRangeError("obs_context needs instances: give instances=")
+    strongest = entry["strongest"]
+    baselines = {key: controller_of(entry["baselines"][key]) for key in ("constant", strongest)}
+    controller = PolicyController(name, policy)
+    returns: dict[str, list[list[float]]] = {"policy": [], "constant": [], "strongest": []}
+    replayed = chosen is not None or seeds != shipped_seeds
+    with tqdm(desc=f"score {task}", unit="step", disable=not progress) as bar:
+        for j, instance in enumerate(fields):
+            kwargs = env_kwargs if chosen is None else {
+                **env_kwargs, "instances": chosen, "instance_selector": ("fixed", j), "obs_context": obs_context}
+            returns["policy"].append(list(run_episodes(controller, kwargs, seeds, bar=bar).metrics["return"]))
+            for key, side in (("constant", "constant"), (strongest, "strongest")):
+                if not replayed:
+                    returns[side].append(list(entry["baselines"][key]["returns"]))
+                    continue
+                plain = env_kwargs if instance is None else {**env_kwargs, **instance}
+                returns[side].append(list(run_episodes(baselines[key], plain, seeds, bar=bar).metrics["return"]))
+    report = _report(returns, reps)
+    spec = TASKS.get(task)
+    from lylatherm_env import __version__
+
+    return {
+        "schema_version": SCHEMA_VERSION, "package": {"name": "lylatherm_env", "version": __version__},
+        "task": {"id": task, "version": None if spec is None else spec.version, "env_kwargs": env_kwargs},
+        "policy": name, "seeds": seeds,
+        "instances": None if chosen is None else {**chosen.as_dict(), "obs_context": list(obs_context or [])},
+        "baselines": {"constant": entry["baselines"]["constant"]["name"], "strongest_key": strongest,
+                      "strongest": f"{BASELINE_NAMES[strongest]}: {entry['baselines'][strongest]['name']}",
+                      "returns": "replayed on these seeds and instances" if replayed else "shipped",
+                      "source": "docs/data/open_loop_baselines (tuned on the tuning seeds "
+                                f"{entry['tuning_seeds'][0]}-{entry['tuning_seeds'][-1]}, the task's own instance)"},
+        **report, "returns": returns}
+
+
+def _report(returns: dict[str, list[list[float]]], reps: int) -> dict[str, Any]:
+    """The scores and paired differences of ``returns`` (instances x seeds per side)."""
+    policy, constant, strongest = (np.asarray(returns[k], float) for k in ("policy", "constant", "strongest"))
+    scale, normalised, gap = scale_of(constant.ravel(), strongest.ravel())
+    scores = (policy - constant) / scale  # (instances, seeds), paired by seed
+    library, metrics = rliable()
+    point, interval = interval_estimates(
+        library, {"s": scores.T}, lambda s: np.array([metrics.aggregate_iqm(s), metrics.aggregate_mean(s)]),
+        reps=reps, random_state=np.random.RandomState(BOOTSTRAP_SEED))
+
+    def estimate(k: int) -> dict[str, float]:
+        return {"mean": float(point["s"][k]), "low": float(interval["s"][0, k]), "high": float(interval["s"][1, k])}
+
+    per_instance = []
+    for j in range(len(policy)):
+        per_instance.append({
+            "index": j, "score": float(np.mean(scores[j])), "return": summarize(policy[j]).as_dict(),
+            "constant_return": summarize(constant[j]).as_dict(), "strongest_return": summarize(strongest[j]).as_dict(),
+            "minus_constant": summarize(policy[j] - constant[j]).as_dict(),
+            "minus_strongest": summarize(policy[j] - strongest[j]).as_dict(),
+            "strongest_minus_constant": summarize(strongest[j] - constant[j]).as_dict()})
+    return {
+        "normalised": normalised, "scale": scale, "strongest_minus_constant": gap,
+        "score": float(np.mean(scores)), "iqm": estimate(0), "mean": estimate(1), "bootstrap": {"reps": reps},
+        "minus_constant": summarize((policy - constant).ravel()).as_dict(),
+        "minus_strongest": summarize((policy - strongest).ravel()).as_dict(),
+        "per_instance": per_instance}
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """The report's headline and its table per instance."""
+    unit = "" if report["normalised"] else " (raw return differences: the strongest baseline does not beat " \
+                                           "the constant significantly)"
+    iqm, mean = report["iqm"], report["mean"]
+    fields = (report["instances"] or {}).get("instances") or [None]
+    lines = [f"{report['policy']} on {report['task']['id']}, {len(report['seeds'])} seeds x {len(fields)} "
+             f"instance(s): normalised score {report['score']:.3f}{unit}; IQM {iqm['mean']:.3f} "
+             f"[{iqm['low']:.3f}, {iqm['high']:.3f}], mean {mean['mean']:.3f} [{mean['low']:.3f}, {mean['high']:.3f}] "
+             f"(0: {report['baselines']['constant']}; 1: {report['baselines']['strongest']})", "",
+             "| instance | fields | score | return | minus best constant | minus strongest |", "|---|---|---|---|---|---|"]
+
+    def paired(s: dict[str, Any]) -> str:
+        return f"{s['mean']:+.4f} [{s['low']:+.4f}, {s['high']:+.4f}]"
+
+    for row, instance in zip(report["per_instance"], fields):
+        r = row["return"]
+        lines.append(f"| {row['index']} | {instance or 'the task own'} | {row['score']:.3f} | {r['mean']:.4f} | "
+                     f"{paired(row['minus_constant'])} | {paired(row['minus_strongest'])} |")
+    lines.append(f"| all | | {report['score']:.3f} | | {paired(report['minus_constant'])} | "
+                 f"{paired(report['minus_strongest'])} |")
+    return "\n".join(lines)
