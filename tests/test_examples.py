@@ -27,7 +27,8 @@ def run_example(name, tmp_path, *args, timeout=600):
 
 
 def test_every_example_is_tested_here():
-    tested = {"scripted_rollout.py", "sb3_ppo.py", "cleanrl_ppo.py", "rllib_ppo.py", "constrained_ppo.py"}
+    tested = {"scripted_rollout.py", "sb3_ppo.py", "cleanrl_ppo.py", "rllib_ppo.py", "constrained_ppo.py",
+              "score_a_schedule.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -69,6 +70,22 @@ def test_cleanrl_style_ppo_on_make_vec(tmp_path):
     out = run_example("cleanrl_ppo.py", tmp_path)
     assert "update 2/2: 512 steps" in out
     assert "n/a" not in out and "mean return of the last episodes -" in out  # episodes finished
+
+
+def test_cleanrl_s_policy_scored_against_the_shipped_baselines(tmp_path):
+    pytest.importorskip("rliable")
+    out = run_example("cleanrl_ppo.py", tmp_path, "--score", "2")
+    report = json.loads((tmp_path / "cleanrl_score.json").read_text())
+    assert report["policy"] == "CleanRL PPO, 512 steps, seed 0" and report["seeds"] == [10_000, 10_001]
+    assert report["task"]["id"] == "LyLATherm-Noisy-v0" and "| all |" in out
+
+
+def test_a_hand_written_schedule_scored_against_the_shipped_baselines(tmp_path):
+    pytest.importorskip("rliable")
+    out = run_example("score_a_schedule.py", tmp_path)
+    report = json.loads((tmp_path / "schedule_score.json").read_text())
+    assert report["policy"] == "hand-written schedule" and report["task"]["id"] == "LyLATherm-Changing-v0"
+    assert len(report["returns"]["policy"][0]) == 2 and "hand-written schedule on LyLATherm-Changing-v0" in out
 
 
 def test_rllib_ppo_one_iteration_on_two_env_runners(tmp_path):

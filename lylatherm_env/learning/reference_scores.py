@@ -84,11 +84,16 @@ def scale_of(constant: np.ndarray, strongest: np.ndarray) -> tuple[float, bool, 
     return (gap.mean if normalised else 1.0), normalised, gap.as_dict()
 
 
+def paired_score(returns: Any, constant: Any, scale: float) -> float:
+    """The mean of ``returns - constant`` (paired entry by entry) over ``scale``."""
+    return float(np.mean(np.asarray(returns, float) - np.asarray(constant, float))) / scale
+
+
 def reference_scores(task_id: str) -> dict[str, Any]:
     """A task's reference scores: every baseline's and every committed row's, on the held-out seeds.
 
-    A row's score is its runs' mean score (each run's mean held-out return, normalised), with the
-    lowest and highest run's.
+    A score is the mean paired difference over the constant on the held-out seeds, over the scale
+    (:func:`paired_score`); a row's is its runs' mean score, with the lowest and highest run's.
     """
     entry = reference(task_id)
     base = entry["baselines"]
@@ -96,10 +101,10 @@ def reference_scores(task_id: str) -> dict[str, Any]:
     strongest = entry["strongest"]
     scale, normalised, gap = scale_of(constant, np.asarray(base[strongest]["returns"], float))
     r_constant = float(np.mean(constant))
-    scores = {key: (float(np.mean(base[key]["returns"])) - r_constant) / scale for key in BASELINES}
+    scores = {key: paired_score(base[key]["returns"], constant, scale) for key in BASELINES}
     rows = {}
     for label, row in entry["rows"].items():
-        run_scores = [(float(np.mean(r)) - r_constant) / scale for r in row["returns"]]
+        run_scores = [paired_score(r, constant, scale) for r in row["returns"]]
         rows[label] = {"runs": len(run_scores), "mean": float(np.mean(run_scores)), "low": min(run_scores),
                        "high": max(run_scores)}
     return {"task": task_id, "strongest": strongest, "normalised": normalised, "scale": scale, "gap": gap,

@@ -42,7 +42,7 @@ from lylatherm_env.envs.instance_sets import InstanceSet, resolve
 from lylatherm_env.learning.bootstrap import interval_estimates, rliable
 from lylatherm_env.learning.controllers import Controller
 from lylatherm_env.learning.episodes import run_episodes
-from lylatherm_env.learning.reference_scores import BASELINE_NAMES, controller_of, reference, scale_of
+from lylatherm_env.learning.reference_scores import BASELINE_NAMES, controller_of, paired_score, reference, scale_of
 from lylatherm_env.statistics import summarize
 from lylatherm_env.tasks import Task
 from lylatherm_env.tasks.registry import TASKS
@@ -185,14 +185,14 @@ def _report(returns: dict[str, list[list[float]]], reps: int) -> dict[str, Any]:
     per_instance = []
     for j in range(len(policy)):
         per_instance.append({
-            "index": j, "score": float(np.mean(scores[j])), "return": summarize(policy[j]).as_dict(),
+            "index": j, "score": paired_score(policy[j], constant[j], scale), "return": summarize(policy[j]).as_dict(),
             "constant_return": summarize(constant[j]).as_dict(), "strongest_return": summarize(strongest[j]).as_dict(),
             "minus_constant": summarize(policy[j] - constant[j]).as_dict(),
             "minus_strongest": summarize(policy[j] - strongest[j]).as_dict(),
             "strongest_minus_constant": summarize(strongest[j] - constant[j]).as_dict()})
     return {
         "normalised": normalised, "scale": scale, "strongest_minus_constant": gap,
-        "score": float(np.mean(scores)), "iqm": estimate(0), "mean": estimate(1), "bootstrap": {"reps": reps},
+        "score": paired_score(policy.ravel(), constant.ravel(), scale), "iqm": estimate(0), "mean": estimate(1), "bootstrap": {"reps": reps},
         "minus_constant": summarize((policy - constant).ravel()).as_dict(),
         "minus_strongest": summarize((policy - strongest).ravel()).as_dict(),
         "per_instance": per_instance}
