@@ -192,7 +192,8 @@ def _report(returns: dict[str, list[list[float]]], reps: int) -> dict[str, Any]:
             "strongest_minus_constant": summarize(strongest[j] - constant[j]).as_dict()})
     return {
         "normalised": normalised, "scale": scale, "strongest_minus_constant": gap,
-        "score": paired_score(policy.ravel(), constant.ravel(), scale), "iqm": estimate(0), "mean": estimate(1), "bootstrap": {"reps": reps},
+        "score": paired_score(policy.ravel(), constant.ravel(), scale), "iqm": estimate(0), "mean": estimate(1),
+        "bootstrap": {"reps": reps},
         "minus_constant": summarize((policy - constant).ravel()).as_dict(),
         "minus_strongest": summarize((policy - strongest).ravel()).as_dict(),
         "per_instance": per_instance}
@@ -208,7 +209,8 @@ def markdown(report: dict[str, Any]) -> str:
              f"instance(s): normalised score {report['score']:.3f}{unit}; IQM {iqm['mean']:.3f} "
              f"[{iqm['low']:.3f}, {iqm['high']:.3f}], mean {mean['mean']:.3f} [{mean['low']:.3f}, {mean['high']:.3f}] "
              f"(0: {report['baselines']['constant']}; 1: {report['baselines']['strongest']})", "",
-             "| instance | fields | score | return | minus best constant | minus strongest |", "|---|---|---|---|---|---|"]
+             "| instance | fields | score | return | minus best constant | minus strongest |",
+             "|---|---|---|---|---|---|"]
 
     def paired(s: dict[str, Any]) -> str:
         return f"{s['mean']:+.4f} [{s['low']:+.4f}, {s['high']:+.4f}]"
