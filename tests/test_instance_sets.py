@@ -222,3 +222,17 @@ def test_a_pickled_vector_env_with_instances_goes_on_as_the_original():
     copy = pickle.loads(pickle.dumps(env))
     for a in actions[1:]:  # through autoresets, which pick the next instances from the stream
         assert data_equivalence(copy.step(a), env.step(a), exact=True)
+
+
+def test_the_sb3_adapter_takes_the_registered_sets_of_its_task():
+    pytest.importorskip("stable_baselines3")
+    from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
+
+    venv = LyLAThermVecEnv(num_envs=3, env_id="LyLATherm-Changing-v0", instances="test", obs_context=["change_rate"],
+                           t_f=0.3)
+    assert venv.observation_space.shape == (20,)
+    obs = venv.reset()
+    assert np.allclose(obs[:, -1], [(v - 0.1) / 0.9 for v in SPLITS["LyLATherm-Changing-v0"].test])
+    venv.vector_env.use_training_set()
+    obs = venv.reset()
+    assert np.allclose(obs[:, -1], [(v - 0.1) / 0.9 for v in SPLITS["LyLATherm-Changing-v0"].train[:3]])

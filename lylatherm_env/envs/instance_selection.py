@@ -197,11 +197,14 @@ class InstanceSelection:
             raise
         self._instance_set = chosen
 
+    #: The registered task an adapter made this env for (None: the class's own).
+    registered_task_id: str | None = None
+
     @property
     def task_id(self) -> str:
         """The registered task this env runs (``LyLATherm-v0`` for the plain env)."""
         spec = getattr(type(self), "task_spec", None)
-        return "LyLATherm-v0" if spec is None else str(spec.id)
+        return self.registered_task_id or ("LyLATherm-v0" if spec is None else str(spec.id))
 
     @property
     def instance_set(self) -> InstanceSet | None:

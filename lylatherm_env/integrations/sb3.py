@@ -31,6 +31,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 
 from lylatherm_env import _core
 from lylatherm_env.envs.infos import info_of
+from lylatherm_env.envs.instance_sets import registered
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
 from lylatherm_env.registration import ENV_ID
 from lylatherm_env.tasks.registry import TASKS
@@ -62,10 +63,13 @@ class LyLAThermVecEnv(VecEnv):
         #: The registered task the sub-environments run.
         self.env_id = env_id
         task_kwargs = task_kwargs_of(TASKS[env_id], task_kwargs)
+        if task_kwargs.get("instances") in ("train", "test"):  # the registered sets of env_id's task
+            task_kwargs["instances"] = registered(env_id, task_kwargs["instances"])
         #: The Gymnasium vector env behind the adapter.
         self.vector_env = LyLAThermVectorEnv(
             num_envs, threads=threads, autoreset_mode=AutoresetMode.SAME_STEP, **task_kwargs
         )
+        self.vector_env.registered_task_id = env_id  # for use_test_set()
         super().__init__(
             num_envs,
             self.vector_env.single_observation_space,
