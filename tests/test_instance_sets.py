@@ -236,3 +236,23 @@ def test_the_sb3_adapter_takes_the_registered_sets_of_its_task():
     venv.vector_env.use_training_set()
     obs = venv.reset()
     assert np.allclose(obs[:, -1], [(v - 0.1) / 0.9 for v in SPLITS["LyLATherm-Changing-v0"].train[:3]])
+
+
+def test_a_snapshot_carries_the_selectors_so_the_next_instances_are_the_same():
+    actions = np.random.default_rng(3).uniform(-1, 1, size=(14, 3, 1)).astype(np.float32)
+    env = LyLAThermVectorEnv(3, threads=2, instances=INSTANCES, instance_selector="random",
+                             obs_context=["paper_a1"], **FAST)
+    env.reset(seed=4)
+    env.step(actions[0])
+    state = env.get_state()
+    first = [env.step(a) for a in actions[1:]]  # through autoresets, each picking from the stream
+    env.set_state(state)
+    assert data_equivalence([env.step(a) for a in actions[1:]], first, exact=True)
+    single = L.LyLAThermEnv(instances=INSTANCES, instance_selector="random", **FAST)
+    single.reset(seed=6)
+    state = single.get_state()
+    picks = [single.reset()[1]["instance"] for _ in range(6)]
+    single.set_state(state)
+    assert [single.reset()[1]["instance"] for _ in range(6)] == picks
+    with pytest.raises(L.LyLAThermError, match="state\\['instances'\\]"):
+        L.LyLAThermEnv(**FAST).set_state(state)

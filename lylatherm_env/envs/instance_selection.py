@@ -28,7 +28,7 @@ train instances (DACBench's convention), from the next reset on.
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import partial
 from typing import Any
 
@@ -284,9 +284,46 @@ class InstanceSelection:
         self._slot_tasks.assign(i, task, fields)
         self._commit(i)
 
-    def instance_info(self, i: int) -> dict[str, Any]:
-        """``{"instance": index}`` for a reset's info (empty without an instance set)."""
-        return {} if self._instance_set is None else {"instance": self._instance_index[i]}
+    def instance_info(self, i: int, info: dict[str, Any] | None = None) -> dict[str, Any]:
+        """``info`` (a reset's) with ``"instance"``: sub-environment ``i``'s index (without a set: as it is)."""
+        info = dict(info or {})
+        if self._instance_set is not None:
+            info["instance"] = self._instance_index[i]
+        return info
+
+    def _instance_state(self) -> dict[str, Any]:
+        """The selectors' state for ``get_state`` (``{}`` without an instance set)."""
+        if self._instance_set is None:
+            return {}
+        return {"instances": [{"index": self._instance_index[i], "count": c.count,
+                               "rng": None if c.rng is None else copy.deepcopy(c.rng.bit_generator.state)}
+                              for i, c in enumerate(self._choosers)]}
+
+    def _instance_snapshot(self, state: Any) -> Callable[[], None]:
+        """Pops ``state["instances"]``, checks it, and returns what restores it (after the rest is checked)."""
+        entries = state.pop("instances", None) if isinstance(state, dict) else None
+        if entries is None:
+            return lambda: None
+        if self._instance_set is None or not isinstance(entries, list) or len(entries) != len(self._choosers):
+            raise _core.SnapshotError("state['instances'] is not the selectors' state of this env's instance set")
+        restored = []
+        for i, entry in enumerate(entries):
+            chooser = copy.deepcopy(self._choosers[i])
+            try:
+                chooser.count = int(entry["count"])
+                if entry["rng"] is not None:
+                    chooser.rng = np.random.default_rng()
+                    chooser.rng.bit_generator.state = entry["rng"]
+                index = None if entry["index"] is None else int(entry["index"])
+            except (KeyError, TypeError, ValueError) as error:
+                raise _core.SnapshotError(f"state['instances'][{i}]: {error}") from None
+            restored.append((chooser, index))
+
+        def restore() -> None:
+            for i, (chooser, index) in enumerate(restored):
+                self._choosers[i], self._instance_index[i] = chooser, index
+
+        return restore
 
     def instance_of(self, i: int = 0) -> int | None:
         """The index of the instance sub-environment ``i`` (the single env: 0) runs."""

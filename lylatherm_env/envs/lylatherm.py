@@ -294,8 +294,7 @@ class LyLAThermEnv(TaskSettings, InstanceSelection, gym.Env[np.ndarray, np.ndarr
         self._temperature = 0.0
         self._history.clear()
         self._interrupted = False
-        info = self.task.reset_info(run_seed, self._simulation.weight_norm)
-        return self._observation(), {**info, **self.instance_info(0)}
+        return self._observation(), self.instance_info(0, self.task.reset_info(run_seed, self._simulation.weight_norm))
 
     def step(
         self, action: Any
@@ -371,7 +370,7 @@ class LyLAThermEnv(TaskSettings, InstanceSelection, gym.Env[np.ndarray, np.ndarr
                                self._temperature, list(self._history))
         if self.task is not self._instances.base:  # the episode's instance (reset option "config")
             state["config"] = dict(self._instance_fields)
-        return state
+        return {**state, **self._instance_state()}
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restores a :meth:`get_state` dict (taken from an env with the same arguments).
@@ -380,10 +379,12 @@ class LyLAThermEnv(TaskSettings, InstanceSelection, gym.Env[np.ndarray, np.ndarr
         """
         self._check_open()
         state = dict(state) if isinstance(state, dict) else state
+        restore_instances = self._instance_snapshot(state)  # the selectors' state, checked
         task, fields = self._instances.task_for("state['config']", state.pop("config", {})) \
             if isinstance(state, dict) else (self.task, self._instance_fields)
         run, generator, law, schedule, k_t, temperature, history = snapshots.unpack(state, task.config)
         self.task, self._instance_fields = task, fields
+        restore_instances()
         self._interrupted = False
         self._simulation = run
         self._np_random = generator

@@ -334,7 +334,7 @@ class LyLAThermVectorEnv(TaskSettings, InstanceSelection, SubEnvironmentAccess, 
         self._histories[i].clear()
         run = self._batch.get(i)
         assert run is not None
-        return {**self.task.reset_info(run_seed, run.weight_norm), **self.instance_info(i)}
+        return self.instance_info(i, self.task.reset_info(run_seed, run.weight_norm))
 
     def _observe_states(self, indices: np.ndarray) -> None:
         """Refreshes the observations of ``indices`` from their runs' current states."""

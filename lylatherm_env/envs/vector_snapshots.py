@@ -39,12 +39,14 @@ class VectorSnapshots:
         }
         if not self._slots.uniform:
             state["configs"] = [dict(fields) for fields in self._slots.fields]
-        return state
+        return {**state, **self._instance_state()}  # an instance set's selectors
 
     def set_state(self: Any, state: dict[str, Any]) -> None:
         """Restores a :meth:`get_state` dict; everything is checked before anything changes."""
         self._check_open()
         n = self.num_envs
+        state = dict(state) if isinstance(state, dict) else state
+        restore_instances = self._instance_snapshot(state)  # an instance set's selectors, checked
         configs = state.get("configs", [{}] * n) if isinstance(state, dict) else None
         moves = self._slots.requested(configs, range(n), n) if configs is not None else {}
         tasks = [moves[i][0] if i in moves else self.task for i in range(n)]
@@ -71,6 +73,7 @@ class VectorSnapshots:
         self._autoreset = np.array(state["autoreset"], dtype=bool)
         self._episode_steps = episode_steps
         self._observations = observations.copy()
+        restore_instances()
 
     def state_of(self: Any, i: int) -> dict[str, Any]:
         """Sub-environment ``i``'s state, as ``LyLAThermEnv.get_state`` gives it."""
