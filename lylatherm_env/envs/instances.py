@@ -235,11 +235,38 @@ def outcome(groups: list[tuple[Task, np.ndarray]], report: Any,
     return rewards, observations, infos
 
 
+def _keys(info: dict[str, Any]) -> tuple[Any, ...]:
+    """The nested keys of an info dict (its layout, without the values)."""
+    return tuple((k, _keys(v) if isinstance(v, dict) else None) for k, v in info.items())
+
+
+def _fill(out: dict[str, Any], part: dict[str, Any], slots: np.ndarray, n: int) -> None:
+    """Writes a group's raw info columns into the batch's (allocated on first use)."""
+    for key, value in part.items():
+        if isinstance(value, dict):
+            _fill(out.setdefault(key, {}), value, slots, n)
+            continue
+        value = np.asarray(value)
+        if key not in out:
+            out[key] = np.full(n, None, object) if value.dtype == object else np.zeros(n, value.dtype)
+        elif out[key].dtype != value.dtype:
+            out[key] = out[key].astype(np.result_type(out[key].dtype, value.dtype))
+        out[key][slots] = value
+
+
 def vector_infos(infos: list[tuple[np.ndarray, dict[str, Any]]], shown: np.ndarray,
                  diverged: np.ndarray) -> dict[str, Any]:
-    """The groups' step infos in one vector form (masks False where a group has no such key)."""
+    """The groups' step infos in one vector form (masks False where a group has no such key).
+
+    Groups whose infos have one layout (the same ingredients, no divergence in some group only)
+    are merged into the batch's raw columns first and put in vector form once.
+    """
     out: dict[str, Any] = {}
     n = len(shown)
+    if len({_keys(info) for _, info in infos}) == 1:
+        for slots, info in infos:
+            _fill(out, info, slots, n)
+        return vector_info(out, shown, diverged)
     for slots, info in infos:
         _scatter(out, vector_info(info, shown[slots], diverged[slots]), slots, n)
     return out
