@@ -256,3 +256,14 @@ def test_a_snapshot_carries_the_selectors_so_the_next_instances_are_the_same():
     assert [single.reset()[1]["instance"] for _ in range(6)] == picks
     with pytest.raises(L.LyLAThermError, match="state\\['instances'\\]"):
         L.LyLAThermEnv(**FAST).set_state(state)
+
+
+def test_rllib_s_env_maker_passes_the_instances_through():
+    from lylatherm_env.integrations.rllib import make_rllib_env
+
+    single = make_rllib_env("LyLATherm-Noisy-v0", {"instances": "test", "t_f": 0.3})
+    vector = make_rllib_env("LyLATherm-Noisy-v0", {"num_envs": 2, "instances": "test", "t_f": 0.3,
+                                                   "obs_context": ["sensor_noise_std"]})
+    assert single.reset(seed=0)[1]["instance"] == 0 and single.unwrapped.task.config.sensor_noise_std == 0.0175
+    obs, info = vector.reset(seed=0)
+    assert info["instance"].tolist() == [0, 1] and obs.shape == (2, 20)
