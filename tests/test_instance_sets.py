@@ -118,6 +118,8 @@ def test_a_sampler_draws_each_field_uniformly_in_its_range_from_the_instance_str
         draws.append((env.task.config.paper_a1, env.task.config.k_e))
     assert info["instance"] == 20 and len(set(draws)) == 20
     assert all(3.0 <= a <= 7.0 and 15.0 <= k <= 25.0 for a, k in draws)
+    with pytest.raises(L.LyLAThermError, match="is a sampler"):
+        env.reset(options={"instance": 0})
 
 
 def test_a_csv_file_is_its_list_of_instances(tmp_path):

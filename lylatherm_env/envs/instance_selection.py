@@ -233,7 +233,10 @@ class InstanceSelection:
     def _pick(self, i: int, seed: int | None, forced: Any) -> dict[str, Any]:
         """Sub-environment ``i``'s next instance's fields; committed by :meth:`_commit`."""
         assert self._instance_set is not None
-        if forced is not None and self._instance_set.finite:
+        if forced is not None and not self._instance_set.finite:
+            raise _core.OutOfRangeError(f"options['instance'] = {forced!r}: {self._instance_set.name} is a sampler, "
+                                        "which draws every episode's fields: allowed a listed set")
+        if forced is not None:
             forced = check_index(forced, len(self._instance_set), "options['instance']")
         chooser = copy.deepcopy(self._choosers[i])
         chooser.seed(seed)
