@@ -132,3 +132,18 @@ def test_the_reference_table_in_the_results_is_the_shipped_data_s():
     assert scores["rows"]["ppo"]["mean"] == pytest.approx(changing["rows"]["ppo"]["minus"]["constant"]["mean"] / gap)
     assert scores["baselines"]["cma"] == 1.0 and scores["baselines"]["constant"] == 0.0
     assert not reference_scores("LyLATherm-v0")["normalised"]  # the strongest does not beat the constant
+
+
+def test_a_committed_run_s_policy_scores_the_study_s_returns_bit_for_bit():
+    pytest.importorskip("stable_baselines3")
+    from lylatherm_env.learning.policy import load_policy as load_run
+
+    run = ROOT / "runs/verdict/ppo-LyLATherm-Noisy-v0/seed-0"
+    report = score(load_run(run).act, "LyLATherm-Noisy-v0", name="PPO seed 0")
+    study = next(t for t in STUDY["tasks"]["LyLATherm-Noisy-v0"]["feedback"]
+                 if t["run"].endswith("ppo-LyLATherm-Noisy-v0/seed-0"))
+    assert report["returns"]["policy"] == [study["policy_returns"]]
+    # Its score, from the study's numbers: its paired difference over the constant, over the gap.
+    task = STUDY["tasks"]["LyLATherm-Noisy-v0"]
+    difference = np.mean(np.subtract(study["policy_returns"], task["held_out"]["constant"]["returns"]))
+    assert report["score"] == pytest.approx(difference / task["minus_constant"]["cma"]["mean"], rel=1e-12)

@@ -6,14 +6,16 @@
 ``policy`` is a batched callable from observations ``(N, d)`` to actions ``(N, m)`` in
 ``[-1, 1]`` (a CleanRL or RLlib network, a hand-written schedule: nothing of ``lylatherm
 train``). It runs one episode per seed (default: the study's held-out seeds 10000-10015) on each
-instance, in the task's environment (the arguments the shipped baselines ran in), as the
-sub-environments of one native batch per instance.
+instance, in the task's environment (the arguments the shipped baselines ran in), all of them
+sub-environments of one native batch (sub-environment ``i`` on instance ``j`` is a single env on
+``j``, bit for bit).
 
 Against it, the shipped baselines (:mod:`lylatherm_env.learning.reference_scores`): the best
 constant ``kT`` and the strongest non-learned baseline of the open-loop study, each tuned on the
 task's tuning seeds. On the task's own instance and the held-out seeds their shipped returns are
 used as they are; on other seeds or instances they are replayed there (the same controllers),
-so every difference is paired by seed and instance.
+so every difference is paired by seed and instance (replays are kept for the next policy scored
+in the same process).
 
 The report: the package, task and schema versions, the seeds and instances, the **normalised
 score** (``(R_policy - R_constant) / (R_strongest - R_constant)`` over every seed and instance: 0
@@ -28,6 +30,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import json
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -57,8 +60,9 @@ REPS, BOOTSTRAP_SEED = 2000, 0
 class PolicyController(Controller):
     """A batched callable from observations to actions, as a controller of the evaluation."""
 
-    def __init__(self, name: str, policy: Callable[[np.ndarray], Any]) -> None:
-        super().__init__(name)
+    def __init__(self, name: str, policy: Callable[[np.ndarray], Any],
+                 reset_options: dict[str, Any] | None = None) -> None:
+        super().__init__(name, reset_options=dict(reset_options or {}))
         self.policy = policy
 
     def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
@@ -103,6 +107,21 @@ def _instances(task: str, instances: Any) -> tuple[InstanceSet | None, list[dict
     return chosen, [chosen[j] for j in range(len(chosen))]
 
 
+#: The baselines' replays on other seeds or instances, kept for the next policy scored there.
+_REPLAYS: dict[str, list[float]] = {}
+
+
+def _replayed(task: str, key: str, env_kwargs: dict[str, Any], seeds: list[int], bar: tqdm | None) -> list[float]:
+    """Baseline ``key``'s returns on ``seeds`` in ``env_kwargs``, replayed once per process."""
+    entry = reference(task)
+    label = json.dumps([task, key, entry["baselines"][key]["controller"], env_kwargs, seeds], sort_keys=True,
+                       default=repr)
+    if label not in _REPLAYS:
+        controller = controller_of(entry["baselines"][key])
+        _REPLAYS[label] = list(run_episodes(controller, env_kwargs, seeds, bar=bar).metrics["return"])
+    return list(_REPLAYS[label])
+
+
 def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v0", instances: Any = None,
           seeds: Sequence[int] | None = None, obs_context: Sequence[str] | None = None, name: str = "policy",
           reps: int = REPS, progress: bool = False) -> dict[str, Any]:
@@ -137,21 +156,25 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
     if obs_context and chosen is None:
         raise _core.OutOfRangeError("obs_context needs instances: give instances=")
     strongest = entry["strongest"]
-    baselines = {key: controller_of(entry["baselines"][key]) for key in ("constant", strongest)}
-    controller = PolicyController(name, policy)
-    returns: dict[str, list[list[float]]] = {"policy": [], "constant": [], "strongest": []}
+    returns: dict[str, list[list[float]]] = {"constant": [], "strongest": []}
     replayed = chosen is not None or seeds != shipped_seeds
     with tqdm(desc=f"score {task}", unit="step", disable=not progress) as bar:
-        for j, instance in enumerate(fields):
-            kwargs = env_kwargs if chosen is None else {
-                **env_kwargs, "instances": chosen, "instance_selector": ("fixed", j), "obs_context": obs_context}
-            returns["policy"].append(list(run_episodes(controller, kwargs, seeds, bar=bar).metrics["return"]))
+        # The policy: every instance's episodes in one batch (slot j * S + s: instance j, seed s).
+        if chosen is None:
+            controller, kwargs, slot_seeds = PolicyController(name, policy), env_kwargs, seeds
+        else:
+            controller = PolicyController(name, policy, {"instance": [j for j in range(len(fields)) for _ in seeds]})
+            kwargs = {**env_kwargs, "instances": chosen, "obs_context": obs_context}
+            slot_seeds = seeds * len(fields)
+        flat = run_episodes(controller, kwargs, slot_seeds, bar=bar).metrics["return"]
+        returns["policy"] = [list(flat[j * len(seeds):(j + 1) * len(seeds)]) for j in range(len(fields))]
+        for instance in fields:
             for key, side in (("constant", "constant"), (strongest, "strongest")):
                 if not replayed:
                     returns[side].append(list(entry["baselines"][key]["returns"]))
                     continue
                 plain = env_kwargs if instance is None else {**env_kwargs, **instance}
-                returns[side].append(list(run_episodes(baselines[key], plain, seeds, bar=bar).metrics["return"]))
+                returns[side].append(_replayed(task, key, plain, seeds, bar))
     report = _report(returns, reps)
     spec = TASKS.get(task)
     from lylatherm_env import __version__
