@@ -23,6 +23,7 @@ TESTED = {
     "kaiming_divergence.py": "tests/test_studies.py::test_kaiming_divergence_short",
     "noise_regimes.py": "tests/test_studies.py::test_noise_regimes_short",
     "open_loop_baselines.py": "tests/test_open_loop.py::test_the_study_runs_short_and_writes_its_report",
+    "score_across_instances.py": "tests/test_studies.py::test_score_across_instances_short",
     "shield_blowups.py": "tests/test_studies.py::test_shield_blowups_short",
     "verdict_runs.sh": "tests/test_studies.py::test_verdict_pipeline_short",
 }
@@ -221,6 +222,18 @@ def test_kaiming_divergence_short(capsys):
     low, high = study.wilson(len(fixed), study.SHORT_SEEDS, z=norm.ppf(0.975))
     ci = binomtest(len(fixed), study.SHORT_SEEDS).proportion_ci(method="wilson")
     assert low == pytest.approx(ci.low, rel=1e-9) and high == pytest.approx(ci.high, rel=1e-9)
+
+
+def test_score_across_instances_short(tmp_path):
+    pytest.importorskip("rliable")
+    run_script("score_across_instances.py", tmp_path, "--out", "sa", timeout=900)
+    report = json.loads((tmp_path / "sa" / "score_across_instances.json").read_text())
+    entry = report["tasks"]["LyLATherm-Noisy-v0"]
+    row = entry["rows"]["ppo"]
+    assert entry["seeds"] == [10_000, 10_001] and row["runs"] == ["ppo-LyLATherm-Noisy-v0/seed-0"]
+    assert [p["fields"] for p in row["test"]["per_instance"]] == [
+        {"sensor_noise_std": v} for v in (0.0175, 0.02, 0.0225)]
+    assert "| PPO | 1 |" in (tmp_path / "sa" / "score_across_instances.md").read_text()
 
 
 def test_shield_blowups_short(tmp_path):
