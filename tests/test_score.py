@@ -134,14 +134,15 @@ def test_the_reference_table_in_the_results_is_the_shipped_data_s():
     assert not reference_scores("LyLATherm-v0")["normalised"]  # the strongest does not beat the constant
 
 
-def test_a_committed_run_s_policy_scores_the_study_s_returns_bit_for_bit():
+@pytest.mark.parametrize("run, overrides", [("ppo-LyLATherm-Noisy-v0/seed-0", {}),
+                                             ("ppo-gain-LyLATherm-Noisy-v0/seed-0", {"weight_noise": False})])
+def test_a_committed_run_s_policy_scores_the_study_s_returns_bit_for_bit(run, overrides):
     pytest.importorskip("stable_baselines3")
     from lylatherm_env.learning.policy import load_policy as load_run
 
-    run = ROOT / "runs/verdict/ppo-LyLATherm-Noisy-v0/seed-0"
-    report = score(load_run(run).act, "LyLATherm-Noisy-v0", name="PPO seed 0")
-    study = next(t for t in STUDY["tasks"]["LyLATherm-Noisy-v0"]["feedback"]
-                 if t["run"].endswith("ppo-LyLATherm-Noisy-v0/seed-0"))
+    report = score(load_run(ROOT / "runs/verdict" / run).act, "LyLATherm-Noisy-v0", name=run, env_overrides=overrides)
+    assert report["env_overrides"] == overrides
+    study = next(t for t in STUDY["tasks"]["LyLATherm-Noisy-v0"]["feedback"] if t["run"].endswith(run))
     assert report["returns"]["policy"] == [study["policy_returns"]]
     # Its score, from the study's numbers: its paired difference over the constant, over the gap.
     task = STUDY["tasks"]["LyLATherm-Noisy-v0"]

@@ -124,7 +124,7 @@ def _replayed(task: str, key: str, env_kwargs: dict[str, Any], seeds: list[int],
 
 def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v0", instances: Any = None,
           seeds: Sequence[int] | None = None, obs_context: Sequence[str] | None = None, name: str = "policy",
-          reps: int = REPS, progress: bool = False) -> dict[str, Any]:
+          reps: int = REPS, progress: bool = False, env_overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """The policy's scores against the shipped baselines (see the module's docstring).
 
     Args:
@@ -137,6 +137,8 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
         name: The policy's name in the report.
         reps: Bootstrap resamples of the IQM's and the mean's intervals.
         progress: Show a progress bar.
+        env_overrides: Arguments of the policy's environment over the task's (a policy trained on
+            another loop, e.g. ``{"weight_noise": False}``); the baselines keep the task's.
 
     Returns:
         The report (JSON-ready).
@@ -160,11 +162,12 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
     replayed = chosen is not None or seeds != shipped_seeds
     with tqdm(desc=f"score {task}", unit="step", disable=not progress) as bar:
         # The policy: every instance's episodes in one batch (slot j * S + s: instance j, seed s).
+        own = {**env_kwargs, **(env_overrides or {})}
         if chosen is None:
-            controller, kwargs, slot_seeds = PolicyController(name, policy), env_kwargs, seeds
+            controller, kwargs, slot_seeds = PolicyController(name, policy), own, seeds
         else:
             controller = PolicyController(name, policy, {"instance": [j for j in range(len(fields)) for _ in seeds]})
-            kwargs = {**env_kwargs, "instances": chosen, "obs_context": obs_context}
+            kwargs = {**own, "instances": chosen, "obs_context": obs_context}
             slot_seeds = seeds * len(fields)
         flat = run_episodes(controller, kwargs, slot_seeds, bar=bar).metrics["return"]
         returns["policy"] = [list(flat[j * len(seeds):(j + 1) * len(seeds)]) for j in range(len(fields))]
@@ -182,7 +185,7 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
     return {
         "schema_version": SCHEMA_VERSION, "package": {"name": "lylatherm_env", "version": __version__},
         "task": {"id": task, "version": None if spec is None else spec.version, "env_kwargs": env_kwargs},
-        "policy": name, "seeds": seeds,
+        "policy": name, "seeds": seeds, "env_overrides": dict(env_overrides or {}),
         "instances": None if chosen is None else {**chosen.as_dict(), "obs_context": list(obs_context or [])},
         "baselines": {"constant": entry["baselines"]["constant"]["name"], "strongest_key": strongest,
                       "strongest": f"{BASELINE_NAMES[strongest]}: {entry['baselines'][strongest]['name']}",

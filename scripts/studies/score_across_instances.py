@@ -9,7 +9,9 @@ Every run of ``--runs`` (``ppo-<task>/seed-*``, ``ppo-gain-``, ``sac-``, ``sac-g
 :func:`lylatherm_env.learning.score.score`: on the task's own instance (the held-out seeds
 10000-10015, paired with the shipped baselines' returns) and on its registered test instances
 (``lylatherm_env.tasks.instance_splits``, the same seeds, the best constant and the strongest
-baseline replayed there; both tuned on the task's own instance too). Per row: the runs' mean
+baseline replayed there; both tuned on the task's own instance too). A run trained on another loop
+(the gain runs, ``weight_noise=False``) runs in its own loop, the baselines in the task's, as the
+open-loop study pairs them. Per row: the runs' mean
 normalised score on each (0 the best constant, 1 the strongest baseline, each on its own scale),
 and the mean paired difference minus the strongest baseline with its 95% t-interval, per test
 instance. Writes ``score_across_instances.json`` and ``.md`` into ``--out``.
@@ -25,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from lylatherm_env.learning.policy import load_policy
+from lylatherm_env.learning.reference_scores import reference
 from lylatherm_env.learning.score import score
 from lylatherm_env.outputs import atomic_write, write_json_atomically
 from lylatherm_env.statistics import summarize
@@ -51,13 +54,17 @@ def task_entry(task: str, rows: dict[str, list[Path]], seeds: list[int] | None) 
     for label, paths in rows.items():
         own, test = [], []
         for path in paths:
-            act = load_policy(path).act
-            own.append(score(act, task, seeds=seeds, name=str(path.relative_to(path.parents[1]))))
-            test.append(score(act, task, instances="test", seeds=seeds, name=own[-1]["policy"]))
+            policy = load_policy(path)
+            # A run trained on another loop (the gain runs: weight_noise=False) is scored in its own.
+            task_kwargs = reference(task)["env_kwargs"]
+            overrides = {k: v for k, v in policy.env_kwargs.items() if task_kwargs.get(k) != v}
+            name = str(path.relative_to(path.parents[1]))
+            own.append(score(policy.act, task, seeds=seeds, name=name, env_overrides=overrides))
+            test.append(score(policy.act, task, instances="test", seeds=seeds, name=name, env_overrides=overrides))
             print(f"{task} {own[-1]['policy']}: own {own[-1]['score']:.3f}, test {test[-1]['score']:.3f}", flush=True)
         instances = len(test[0]["per_instance"])
         entry["rows"][label] = {
-            "runs": [r["policy"] for r in own],
+            "runs": [r["policy"] for r in own], "env_overrides": own[0]["env_overrides"],
             "own": {"scores": [r["score"] for r in own], "mean": float(np.mean([r["score"] for r in own])),
                     "normalised": own[0]["normalised"],
                     "minus_strongest": _paired([np.subtract(r["returns"]["policy"][0], r["returns"]["strongest"][0])
