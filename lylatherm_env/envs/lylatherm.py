@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from lylatherm_env import _core
-from lylatherm_env.envs import instances, snapshots
+from lylatherm_env.envs import snapshots
 from lylatherm_env.envs.env_common import (  # noqa: F401 (re-exported: the vector env's and older imports)
     INTERRUPTED,
     RENDER_HISTORY,
@@ -26,12 +26,14 @@ from lylatherm_env.envs.env_common import (  # noqa: F401 (re-exported: the vect
     check_seed,
     one_thread_per_env,
 )
+from lylatherm_env.envs.instance_selection import InstanceSelection
+from lylatherm_env.envs.instances import SlotTasks
 from lylatherm_env.envs.task_settings import TaskSettings
 from lylatherm_env.tasks import Task, no_schedule, noise_levels
 from lylatherm_env.tasks.task import options_dict
 
 
-class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
+class LyLAThermEnv(TaskSettings, InstanceSelection, gym.Env[np.ndarray, np.ndarray]):
     """The paper's closed loop as a Gymnasium environment: the agent chooses the temperature online.
 
     ## Description
@@ -153,6 +155,9 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     laws with ``cx`` or ``ce`` (the paper's S3 at ``kT = 0.03`` lies outside it) and the paper's
     S4 violates the gain condition at any ``kT > 2.34e-4``.
 
+    ``instances``, ``instance_selector``, ``obs_context``: the episodes' instances, how a reset picks
+    one (``info["instance"]``), the context observed (:mod:`lylatherm_env.envs.instance_selection`).
+
     ``reset(options=...)`` accepts ``"config"`` (a dict of configuration fields, ``law``,
     ``case`` or ``k_t_max`` over the env's arguments: the episode's instance, kept by later
     resets; ``{}`` is the env's own; see :mod:`lylatherm_env.envs.instances`),
@@ -244,22 +249,22 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
             value = dataclasses.replace(value, max_episode_steps=self.task.horizon)
         self.__dict__["_spec"] = value
 
-    def __init__(self, render_mode: str | None = None, **task_kwargs: Any) -> None:
+    def __init__(self, render_mode: str | None = None, instances: Any = None, instance_selector: Any = "round_robin",
+                 obs_context: Any = None, **task_kwargs: Any) -> None:
         self.render_mode = check_render_mode(render_mode)
         #: The task: configuration, action mode, reward, observation, shield.
         self.task = Task(**task_kwargs)
         #: The env's own task and those ``reset(options={"config": ...})`` moved it to.
-        self._instances = instances.SlotTasks(self.task, task_kwargs, 1)
+        self._instances = SlotTasks(self.task, task_kwargs, 1)
         self._instance_fields: dict[str, Any] = {}
-        levels = self.task.noise_levels
-        self._draw = None if levels is None else noise_levels.NoiseLevelDraw(levels)
+        self._draw = noise_levels.draw_of(self.task)  # the task's own draw of each episode's level, if any
         self.action_space = self.task.action_space
-        self.observation_space = self.task.observation_space
+        self.observation_space = self._setup_instances(self._instances, 1, instances, instance_selector,
+                                                       obs_context) or self.task.observation_space
         self._simulation: _core.Simulation | None = None
         self._law = self.task.default_law
         self._schedule = no_schedule()
-        self._k_t = 0.0
-        self._temperature = 0.0
+        self._k_t, self._temperature = 0.0, 0.0
         self._history: deque[tuple[float, float, float, float]] = deque(maxlen=RENDER_HISTORY)
         self._closed = False
         #: Set when Ctrl-C stopped a step part-way (see :meth:`step`); cleared by ``reset``.
@@ -273,26 +278,24 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         """Starts a new episode; see the class docstring for ``options``."""
         # Everything is checked before the generator is touched.
         self._check_open()
-        options = options_dict(options)
-        drawn = noise_levels.draw_options(self._draw, options, check_seed(seed))
+        seed = check_seed(seed)
+        options = self._instance_options(options_dict(options), [0], [seed])  # instances: the episode's
+        drawn = noise_levels.draw_options(self._draw, options, seed)  # or the task's own draw
         task, fields = self._instances.task_for("options['config']", options.pop("config")) \
             if "config" in options else (self.task, self._instance_fields)
         law, weights, x0 = task.reset_options(options)
-        super().reset(seed=check_seed(seed))
+        super().reset(seed=seed)
         self.task, self._instance_fields = task, fields
+        self._commit(0)
         run_seed = self.task.run_seed(self.np_random)
         self._simulation = _core.Simulation(self.task.config, run_seed, weights, x0)
         self._law = law
         self._schedule = no_schedule()
-        self._k_t = 0.0
-        self._temperature = 0.0
+        self._k_t, self._temperature = 0.0, 0.0
         self._history.clear()
         self._interrupted = False
-        info = self.task.reset_info(run_seed, self._simulation.weight_norm)
-        if drawn is not None:  # the task's own draw (noise_levels): kept, and shown in info
-            self._draw.commit(drawn[0])  # type: ignore[union-attr]
-            info["instance"] = noise_levels.instance_of(drawn[1])
-        return self._observation(), info
+        info = self.instance_info(0, self.task.reset_info(run_seed, self._simulation.weight_norm))
+        return self._observation(), noise_levels.commit_draw(self._draw, drawn, info)
 
     def step(
         self, action: Any
@@ -357,9 +360,8 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
     # -- snapshots -------------------------------------------------------------------------
 
     def get_state(self) -> dict[str, Any]:
-        """The env's evolving state as a plain dict.
+        """The env's evolving state (run, generator, law, history) as a plain dict.
 
-        The env's evolving state (run, generator, law, history) as a plain dict;
         :meth:`set_state` continues from it bit-identically. See ``envs.snapshots``.
         """
         self._check_open()
@@ -368,7 +370,7 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
                                self._temperature, list(self._history))
         if self.task is not self._instances.base:  # the episode's instance (reset option "config")
             state["config"] = dict(self._instance_fields)
-        return state
+        return {**state, **self._instance_state()}
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restores a :meth:`get_state` dict (taken from an env with the same arguments).
@@ -377,10 +379,12 @@ class LyLAThermEnv(TaskSettings, gym.Env[np.ndarray, np.ndarray]):
         """
         self._check_open()
         state = dict(state) if isinstance(state, dict) else state
+        restore_instances = self._instance_snapshot(state)  # the selectors' state, checked
         task, fields = self._instances.task_for("state['config']", state.pop("config", {})) \
             if isinstance(state, dict) else (self.task, self._instance_fields)
         run, generator, law, schedule, k_t, temperature, history = snapshots.unpack(state, task.config)
         self.task, self._instance_fields = task, fields
+        restore_instances()
         self._interrupted = False
         self._simulation = run
         self._np_random = generator

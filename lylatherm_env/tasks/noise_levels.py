@@ -105,6 +105,21 @@ def refuse_config(options: Mapping[str, Any]) -> None:
             "noise_levels; make the env with sensor_noise_std=... and without noise_levels for a fixed instance")
 
 
+def draw_of(task: Any) -> NoiseLevelDraw | None:
+    """The draw of a task whose episodes draw their level (``task.noise_levels``); else None."""
+    levels = task.noise_levels
+    return None if levels is None else NoiseLevelDraw(levels)
+
+
+def commit_draw(draw: NoiseLevelDraw | None, drawn: tuple[np.random.Generator, float] | None,
+                info: dict[str, Any]) -> dict[str, Any]:
+    """Keeps the generator of a reset that went through, and names its level in ``info["instance"]``."""
+    if draw is not None and drawn is not None:
+        draw.commit(drawn[0])
+        info["instance"] = instance_of(drawn[1])
+    return info
+
+
 def draw_options(draw: NoiseLevelDraw | None, options: dict[str, Any],
                  seed: int | None) -> tuple[np.random.Generator, float] | None:
     """For a task that draws: the level of this reset, set as ``options['config']``; else None.
