@@ -49,7 +49,7 @@ macro_rules! config_fields {
         $crate::chain_fields! { $callback {
             // -- the plant and its reference (docs/model.md section 1)
             plant: $crate::plant::PlantKind = $crate::plant::PlantKind::Paper, $crate::fields::Check::Any,
-                "The controlled system: \"paper\" (the paper's five-dimensional plant and trajectory), \"lorenz\" (the Lorenz system tracking a periodic orbit) or \"vdp-ring-<n>\" (a ring of n/2 coupled Van der Pol oscillators tracking a travelling wave, n = 4, 6, 10, 20 or 50).";
+                "The controlled system: \"paper\" (the paper's five-dimensional plant and trajectory), \"lorenz\" (the Lorenz system tracking a periodic orbit) \"vdp-ring-<n>\" (a ring of n/2 coupled Van der Pol oscillators tracking a travelling wave, n = 4, 6, 10, 20 or 50) or \"declared-<n>\" (a plant declared as expressions, n = 3, 5 or 10: set by declaring it, not by name; docs/expressions.md).";
             x0: Vec<f64> = $crate::plant::paper::X0.to_vec(), $crate::fields::Check::Any,
                 "Initial state x(0), one value per plant dimension (setting plant resets it to that plant's default).";
             // -- each plant's parameters (docs/model.md section 1) come next, from its file: crate::plant_fields!
@@ -159,7 +159,8 @@ macro_rules! define_config {
                     $($(stringify!($lname))|* => self.plant_parameters.get(name),)*
                     $($(stringify!($bname) => Some(self.$block.$bname.to_value()),)*)*
                     $($(stringify!($pname) => Some(self.scenario.$part.$pname.to_value()),)*)*
-                    _ => None,
+                    // A declared plant's parameters, by their declared names.
+                    _ => self.plant_parameters.get(name),
                 }
             }
 
@@ -175,6 +176,9 @@ macro_rules! define_config {
                     $($(stringify!($pname) => {
                         self.scenario.$part.$pname = <$pty as Field>::from_value(stringify!($pname), value)?
                     })*)*
+                    _ if self.plant_parameters.get(name).is_some() => {
+                        self.plant_parameters.set(name, value)?;
+                    }
                     _ => return Err(EngineError::UnknownName {
                         field: "configuration field",
                         value: name.to_owned(),
@@ -250,6 +254,17 @@ impl Config {
             self.x0 = self.plant.default_x0();
             self.plant_parameters = PlantParameters::of(self.plant);
         }
+        Ok(())
+    }
+
+    /// Makes this the configuration of the plant `declared` (issue 47, `docs/expressions.md`):
+    /// `plant` becomes the registered size of its dimension (`"declared-<n>"`), `x0` its
+    /// declared initial state and its parameters, at their defaults, configuration fields by
+    /// their declared names. Not yet validated.
+    pub fn declare(&mut self, declared: crate::plant::expression::Declared) -> Result<()> {
+        self.plant = PlantKind::declared(declared.system().dimension())?;
+        self.x0 = declared.declaration().x0.clone();
+        self.plant_parameters = PlantParameters::Declared(crate::plant::expression::DeclaredParameters::new(declared));
         Ok(())
     }
 
@@ -368,6 +383,9 @@ impl Config {
                 ),
             });
         }
+        if let PlantParameters::Declared(declared) = &self.plant_parameters {
+            declared.check_run(self.dimension(), self.numerics.math_library, &self.x0)?;
+        }
         self.scenario.validate(self.plant)?;
         self.check_scenario_against_the_other_blocks()
     }
@@ -429,6 +447,17 @@ impl PlantConfig for Config {
 
     fn math_library(&self) -> MathLibrary {
         self.numerics.math_library
+    }
+
+    fn declared(&self) -> Option<&crate::plant::expression::Declared> {
+        match &self.plant_parameters {
+            PlantParameters::Declared(declared) => declared.declared.as_ref(),
+            _ => None,
+        }
+    }
+
+    fn horizon(&self) -> f64 {
+        self.numerics.t_f
     }
 }
 

@@ -8,22 +8,21 @@
 //! - a batch equals single runs, on one thread or two.
 //!
 //! (Every vector level giving the plant's own bits: `tests/simd.rs`, also over `PlantKind::ALL`.)
+//!
+//! A plant declared as expressions (`"declared-<n>"`) is run with the example declaration of its
+//! dimension (`common::declared_example`: Lorenz, the paper's plant, the Van der Pol ring of 10).
 
-use lylatherm_core::fields::Value;
+mod common;
+
 use lylatherm_core::plant::{drift_at, drift_bound, reference_at, PlantKind};
 use lylatherm_core::report::StepRecord;
 use lylatherm_core::{run, run_batch, Case, Config, InitialWeights, RunSpec, Simulation};
 use rand::RngExt;
 
 fn config_of(kind: PlantKind, t_f: f64) -> Config {
-    let mut config = {
-        let mut changed = Config::paper();
-        changed.numerics.t_f = t_f;
-        changed
-    };
-    config.set("plant", Value::Name(kind.name().into())).unwrap();
-    config.validate().unwrap();
-    config
+    let mut config = Config::paper();
+    config.numerics.t_f = t_f;
+    common::with_plant(config, kind)
 }
 
 fn norm(v: &[f64]) -> f64 {
@@ -36,7 +35,9 @@ fn the_registry_lists_every_plant_once_with_its_own_dimension_and_fields() {
     for &kind in PlantKind::ALL {
         assert_eq!(PlantKind::from_name(kind.name()).unwrap(), kind);
         let config = config_of(kind, 0.01);
-        assert_eq!(config.x0, kind.default_x0());
+        if !kind.is_declared() {
+            assert_eq!(config.x0, kind.default_x0());
+        }
         assert_eq!(config.x0.len(), kind.dimension());
         assert_eq!(config.network_shape().input, kind.dimension());
         for field in kind.parameter_fields() {
@@ -48,7 +49,8 @@ fn the_registry_lists_every_plant_once_with_its_own_dimension_and_fields() {
 #[test]
 fn the_reference_derivative_matches_central_differences_and_the_bounds_hold() {
     for &kind in PlantKind::ALL {
-        let config = config_of(kind, 1.0);
+        // A run as long as the times sampled: a declared plant's bounds cover [0, t_f].
+        let config = config_of(kind, 35.0);
         let certificate = lylatherm_core::certify(&config, &Case::S2.action(0.0));
         for i in 0..2000 {
             let t = i as f64 * 0.0173;

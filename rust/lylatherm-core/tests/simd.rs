@@ -7,16 +7,13 @@ use lylatherm_core::fields::Value;
 use lylatherm_core::randomness::NoiseStream;
 use lylatherm_core::{Case, Config, InitialWeights, PlantKind, Simulation};
 
+mod common;
+
 fn config(stream: NoiseStream, plant: PlantKind) -> Config {
-    let mut config = {
-        let mut changed = Config::paper();
-        changed.numerics.t_f = 0.2;
-        changed.numerics.noise_stream = stream;
-        changed
-    };
-    config.set("plant", Value::Name(plant.name().into())).unwrap();
-    config.validate().unwrap();
-    config
+    let mut config = Config::paper();
+    config.numerics.t_f = 0.2;
+    config.numerics.noise_stream = stream;
+    common::with_plant(config, plant)
 }
 
 fn bits(s: &Simulation) -> Vec<u64> {

@@ -16,7 +16,9 @@
 //!   section;
 //! - `"lorenz"` ([`lorenz`]): the Lorenz system (n = 3) tracking a periodic orbit;
 //! - `"vdp-ring-<n>"` ([`vdp_ring`]): a ring of `n / 2` coupled Van der Pol oscillators tracking a
-//!   travelling wave, one plant of any even dimension, registered at n = 4, 6, 10, 20 and 50.
+//!   travelling wave, one plant of any even dimension, registered at n = 4, 6, 10, 20 and 50;
+//! - `"declared-<n>"` ([`expression`]): a plant declared as expressions (`docs/expressions.md`),
+//!   registered at n = 3, 5 and 10.
 
 use crate::error::{EngineError, Result};
 use crate::fields::{named_enum, Field, Value};
@@ -45,6 +47,9 @@ macro_rules! define_plant_parameters {
         #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
         pub enum PlantParameters {
             $(#[doc = concat!("[`", stringify!($Parameters), "`]")] $variant($Parameters),)*
+            /// A plant declared as expressions ([`expression::DeclaredParameters`]): its
+            /// parameters are named by its declaration.
+            Declared(expression::DeclaredParameters),
         }
 
         impl PlantParameters {
@@ -58,6 +63,7 @@ macro_rules! define_plant_parameters {
             fn own(&self, name: &str) -> Option<Value> {
                 match (self, name) {
                     $($((Self::$variant(own), stringify!($name)) => Some(Field::to_value(&own.$name)),)*)*
+                    (Self::Declared(own), _) => own.get(name),
                     _ => None,
                 }
             }
@@ -72,6 +78,7 @@ macro_rules! define_plant_parameters {
                         own.$name = <$ty as Field>::from_value(stringify!($name), value)?;
                         Ok(true)
                     })*)*
+                    (Self::Declared(own), _) if own.get(name).is_some() => own.set(name, value),
                     (own, _) => match Self::owner(name) {
                         Some(_) if Self::table_value(name) == Some(value) => Ok(true),
                         Some((field, owner)) => Err(EngineError::Inapplicable {
@@ -90,6 +97,7 @@ macro_rules! define_plant_parameters {
                     $(Self::$variant(own) => {
                         $(Field::check(&own.$name, stringify!($name), $check)?;)*
                     })*
+                    Self::Declared(own) => own.check()?,
                 }
                 Ok(())
             }
@@ -106,6 +114,7 @@ macro_rules! define_plant_parameters {
             fn variant(&self) -> &'static str {
                 match self {
                     $(Self::$variant(_) => stringify!($variant),)*
+                    Self::Declared(_) => "Declared",
                 }
             }
         }
@@ -157,6 +166,7 @@ impl Default for PlantParameters {
     }
 }
 
+pub mod expression;
 pub mod lorenz;
 pub mod paper;
 pub mod vdp_ring;
@@ -190,6 +200,17 @@ pub trait PlantConfig {
 
     /// Where `sin`, `cos`, `exp`, `ln` and `tanh` come from.
     fn math_library(&self) -> MathLibrary;
+
+    /// The declaration of a plant declared as expressions (`None` for a compiled plant).
+    fn declared(&self) -> Option<&expression::Declared> {
+        None
+    }
+
+    /// The time the reference's bounds must cover, `t_f` (0 when unknown; only a declared
+    /// plant's reference reads it).
+    fn horizon(&self) -> f64 {
+        0.0
+    }
 }
 
 /// `base` with the real-valued field `field` at `value`: what a plant and its reference are
@@ -219,6 +240,14 @@ impl<C: PlantConfig> PlantConfig for WithParameter<'_, C> {
 
     fn math_library(&self) -> MathLibrary {
         self.base.math_library()
+    }
+
+    fn declared(&self) -> Option<&expression::Declared> {
+        self.base.declared()
+    }
+
+    fn horizon(&self) -> f64 {
+        self.base.horizon()
     }
 }
 
@@ -292,6 +321,12 @@ macro_rules! for_each_plant {
             VdpRing20 => "vdp-ring-20", 20, $crate::plant::vdp_ring::VdpRing<20>, $crate::plant::vdp_ring::VdpWave<20>;
             /// A ring of 25 Van der Pol oscillators.
             VdpRing50 => "vdp-ring-50", 50, $crate::plant::vdp_ring::VdpRing<50>, $crate::plant::vdp_ring::VdpWave<50>;
+            /// A plant declared as expressions, n = 3 ([`plant::expression`](crate::plant::expression)).
+            Declared3 => "declared-3", 3, $crate::plant::expression::ExpressionPlant<3>, $crate::plant::expression::ExpressionReference<3>;
+            /// A plant declared as expressions, n = 5.
+            Declared5 => "declared-5", 5, $crate::plant::expression::ExpressionPlant<5>, $crate::plant::expression::ExpressionReference<5>;
+            /// A plant declared as expressions, n = 10.
+            Declared10 => "declared-10", 10, $crate::plant::expression::ExpressionPlant<10>, $crate::plant::expression::ExpressionReference<10>;
         ] }
     };
 }
@@ -356,6 +391,24 @@ impl PlantKind {
     /// The configuration fields that hold this plant's and its reference's parameters.
     pub fn parameter_fields(self) -> &'static [&'static str] {
         with_plant!(self, |N, P, _R| <P as Plant<N>>::PARAMETER_FIELDS)
+    }
+
+    /// Whether this is a plant declared as expressions (`"declared-<n>"`).
+    pub fn is_declared(self) -> bool {
+        matches!(PlantParameters::of(self), PlantParameters::Declared(_))
+    }
+
+    /// The registered size a declared plant of `n` states runs as.
+    pub fn declared(n: usize) -> Result<Self> {
+        let declared = || Self::ALL.iter().copied().filter(|kind| kind.is_declared());
+        declared().find(|kind| kind.dimension() == n).ok_or_else(|| EngineError::CountOutOfRange {
+            field: "states",
+            value: n,
+            allowed: format!(
+                "{} states (the compiled sizes of declared plants)",
+                declared().map(|kind| kind.dimension().to_string()).collect::<Vec<_>>().join(", ")
+            ),
+        })
     }
 }
 
