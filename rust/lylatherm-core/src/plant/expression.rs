@@ -321,7 +321,7 @@ pub mod examples {
     /// The ring of `n / 2` Van der Pol oscillators and its travelling wave
     /// (`plant/vdp_ring.rs`), the wave's phase offsets `cos(a_i)`, `sin(a_i)` as literals.
     pub fn vdp_ring(n: usize) -> Declaration {
-        assert!(n >= 4 && n % 2 == 0, "an even dimension of at least 4");
+        assert!(n >= 4 && n.is_multiple_of(2), "an even dimension of at least 4");
         let m = n / 2;
         let mut states = Vec::new();
         let (mut drift, mut reference) = (Vec::new(), Vec::new());
