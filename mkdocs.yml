@@ -31,6 +31,7 @@ nav:
   - Examples: examples.md
   - Engine and speed: engine.md
   - Architecture: architecture.md
+  - Your own plant: own_plant.md
   - The expression language: expressions.md
   - Reliability: reliability.md
   - Dependencies: dependencies.md

@@ -9,6 +9,9 @@
 - :func:`published_initial_weights` / :func:`published_increments`: the authors' data.
 - :func:`certify`, :func:`admissible_k_t`: the Lyapunov certificate's margins and the
   admissible ``kT`` (``docs/model.md`` section 3; :mod:`lylatherm_env.certificate`).
+- :class:`Plant`: a plant of your own and its reference, declared as expressions (strings or
+  SymPy; ``plant=Plant(...)`` wherever a configuration field goes; ``docs/own_plant.md``);
+  :func:`register_task`: a task of your own under your own ID.
 - :class:`Config`: the engine's configuration, one typed field per row of the engine's table.
 - :mod:`lylatherm_env.tasks`: the task both environments share (actions, reward, observation).
 - :func:`standard_normals`: a Wiener stream's normals (``noise_stream="sequential"`` or
@@ -28,6 +31,7 @@ from lylatherm_env._core import (
     MATH_LIBRARIES,
     NOISE_STREAMS,
     Config,
+    ExpressionError,
     LyLAThermError,
     OutOfRangeError,
     RunFinishedError,
@@ -43,13 +47,14 @@ from lylatherm_env.certificate import admissible_k_t, certify
 from lylatherm_env.envs.lylatherm import LyLAThermEnv
 from lylatherm_env.envs.vector import LyLAThermVectorEnv
 from lylatherm_env.limits import memory_limit, set_memory_limit
+from lylatherm_env.plants import Plant
 from lylatherm_env.presets import CASES, PAPER_K_T, PRESETS, case_action, law_tuple
 from lylatherm_env.published import (
     published_increments,
     published_initial_weights,
     torch_available,
 )
-from lylatherm_env.registration import ENV_ID, ENV_IDS, register_envs
+from lylatherm_env.registration import ENV_ID, ENV_IDS, register_envs, register_task
 from lylatherm_env.rollout import SimulationResult, Trajectories, simulate, simulate_many
 
 
@@ -79,10 +84,10 @@ __version__ = metadata.version("lylatherm_env")
 
 __all__ = [
     "CASES", "CONFIG_FIELDS", "ENV_ID", "ENV_IDS", "MATH_LIBRARIES", "NOISE_STREAMS", "PAPER_K_T", "PRESETS",
-    "Config", "LyLAThermEnv",
-    "LyLAThermError", "LyLAThermVectorEnv", "OutOfRangeError", "RunFinishedError", "ShapeError",
+    "Config", "ExpressionError", "LyLAThermEnv",
+    "LyLAThermError", "LyLAThermVectorEnv", "OutOfRangeError", "Plant", "RunFinishedError", "ShapeError",
     "SimulationResult", "SnapshotError", "Trajectories", "UnknownNameError", "WrongTypeError",
     "__version__", "admissible_k_t", "case_action", "certify", "law_tuple", "memory_limit",
-    "published_increments", "published_initial_weights", "resolve_config", "set_memory_limit",
+    "published_increments", "published_initial_weights", "register_task", "resolve_config", "set_memory_limit",
     "set_simd_level", "simd_level", "simulate", "simulate_many", "standard_normals", "torch_available",
 ]

@@ -27,7 +27,8 @@ def run_example(name, tmp_path, *args, timeout=600):
 
 
 def test_every_example_is_tested_here():
-    tested = {"scripted_rollout.py", "sb3_ppo.py", "cleanrl_ppo.py", "rllib_ppo.py", "constrained_ppo.py"}
+    tested = {"scripted_rollout.py", "sb3_ppo.py", "cleanrl_ppo.py", "rllib_ppo.py", "constrained_ppo.py",
+              "own_plant.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -41,6 +42,18 @@ def test_constrained_ppo(tmp_path):
         multiplier = max(0.0, multiplier + 0.05 * (h["mean_cost"] - 5.0))
         assert h["multiplier"] == pytest.approx(multiplier, rel=1e-12, abs=1e-15)
     assert "lambda = " in out and (tmp_path / "run" / "model.zip").stat().st_size > 0
+
+
+def test_own_plant(tmp_path):
+    out = run_example("own_plant.py", tmp_path)
+    # The tutorial's Duffing oscillator, declared again here: its S2 run is the printed one.
+    duffing = L.Plant("duffing", states=["x", "v"], drift=["v", "-delta * v - alpha * x - beta * x^3"],
+                      reference=["A * sin(w * t)", "A * w * cos(w * t)"], x0=[0.5, 0.0],
+                      parameters={"delta": (0.2, 0, 5), "alpha": (-1.0, -10, 10), "beta": (1.0, 0, 10),
+                                  "A": (1.0, 0, 3), "w": (1.2, 0.1, 10)})
+    run = L.simulate(case="S2", seed=0, plant=duffing, t_f=1.0, state_bound=10.0)
+    assert f"one run (S2): rms_e = {run.rms_e:.5f}" in out
+    assert "trained 256 steps" in out and "over 4 held-out seeds" in out
 
 
 def test_scripted_rollout(tmp_path):

@@ -24,7 +24,7 @@ LAYERS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("core", "the compiled engine and the checks of its inputs", ("_core", "_validation")),
     ("foundations", "values and helpers every room shares",
      ("statistics", "presets", "outputs", "limits", "published", "certificate", "_help", "settings", "threads",
-      "plotting")),
+      "plotting", "plants")),
     ("tasks", "the task both environments share: actions, reward, cost, observation, info", ("tasks",)),
     ("envs", "the single and the native batched environment, and their registration", ("envs", "registration")),
     ("integrations", "the framework adapters, whole scripted runs, the UUB study and the package's face",

@@ -57,12 +57,18 @@ def slot_error(index: int | str, error: Exception) -> Exception:
     return type(error)(f"{where(index)}: {error}")
 
 
-def check_fields(index: int | str, fields: Any) -> dict[str, Any]:
-    """A slot's configuration as a new dict, its keys checked (error naming slot and field)."""
+def check_fields(index: int | str, fields: Any, declared: Sequence[str] = ()) -> dict[str, Any]:
+    """A slot's configuration as a new dict, its keys checked (error naming slot and field).
+
+    ``declared``: the parameters of the env's declared plant (``lylatherm_env.Plant``), fields
+    too; a slot's own ``plant`` adds its parameters.
+    """
     if not isinstance(fields, Mapping):
         raise _core.WrongTypeError(
             f"{where(index)}: a configuration must be a dict of fields, got {fields!r}")
-    known = set(_core.CONFIG_FIELDS) | set(SLOT_KEYS)
+    own = fields.get("plant")
+    known = set(_core.CONFIG_FIELDS) | set(SLOT_KEYS) | set(declared) | set(
+        own.fields if isinstance(own, _core.Plant) else ())
     for key in fields:
         if key not in known:
             raise _core.UnknownNameError(
@@ -97,7 +103,8 @@ class SlotTasks:
 
     def task_for(self, index: int | str, fields: Any) -> tuple[Task, dict[str, Any]]:
         """The task of ``fields`` for slot ``index``, checked; errors name the slot and the field."""
-        fields = check_fields(index, fields)
+        declared = self.base.config.declared_plant
+        fields = check_fields(index, fields, declared.fields if declared is not None else ())
         key = repr(sorted((k, repr(v)) for k, v in fields.items()))
         if not fields:
             key = "{}"

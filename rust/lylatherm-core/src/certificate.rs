@@ -54,6 +54,9 @@ pub struct Certificate {
     pub whole: WholeCondition,
     /// Which level holds: the whole theorem, only its necessary part, or neither.
     pub level: Level,
+    /// The bounds a declared plant's user supplied instead of the computed ones (issue 47):
+    /// assumptions of this certificate ([`crate::plant::expression::AssumedBounds`]).
+    pub assumed: crate::plant::expression::AssumedBounds,
 }
 
 /// How much of the stability theorem holds for an action (`docs/model.md`, section 3.2).
@@ -684,6 +687,7 @@ impl Certifier {
             extended,
             whole,
             level,
+            assumed: crate::plant::assumed_bounds(&self.config),
         }
     }
 

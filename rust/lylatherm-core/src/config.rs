@@ -49,7 +49,7 @@ macro_rules! config_fields {
         $crate::chain_fields! { $callback {
             // -- the plant and its reference (docs/model.md section 1)
             plant: $crate::plant::PlantKind = $crate::plant::PlantKind::Paper, $crate::fields::Check::Any,
-                "The controlled system: \"paper\" (the paper's five-dimensional plant and trajectory), \"lorenz\" (the Lorenz system tracking a periodic orbit) \"vdp-ring-<n>\" (a ring of n/2 coupled Van der Pol oscillators tracking a travelling wave, n = 4, 6, 10, 20 or 50) or \"declared-<n>\" (a plant declared as expressions, n = 3, 5 or 10: set by declaring it, not by name; docs/expressions.md).";
+                "The controlled system: \"paper\" (the paper's five-dimensional plant and trajectory), \"lorenz\" (the Lorenz system tracking a periodic orbit), \"vdp-ring-<n>\" (a ring of n/2 coupled Van der Pol oscillators tracking a travelling wave, n = 4, 6, 10, 20 or 50) or \"declared-<n>\" (a plant declared as expressions, n = 1 to 6 or 10: set by declaring it, not by name; docs/expressions.md).";
             x0: Vec<f64> = $crate::plant::paper::X0.to_vec(), $crate::fields::Check::Any,
                 "Initial state x(0), one value per plant dimension (setting plant resets it to that plant's default).";
             // -- each plant's parameters (docs/model.md section 1) come next, from its file: crate::plant_fields!
@@ -201,7 +201,23 @@ macro_rules! define_config {
 
 config_fields!(define_config);
 
+/// The keys a configuration maps beyond its fields (in Python): values derived from them.
+pub const DERIVED_KEYS: [&str; 3] = ["steps", "parameter_count", "dimension"];
+
 impl Config {
+    /// The names of the configured plant's parameters when it is a declared plant (they are
+    /// configuration fields of this configuration); none for a compiled plant.
+    pub fn declared_parameter_names(&self) -> Vec<&str> {
+        match &self.plant_parameters {
+            PlantParameters::Declared(d) => d
+                .declared
+                .as_ref()
+                .map(|d| d.declaration().parameters.iter().map(|p| p.name.as_str()).collect())
+                .unwrap_or_default(),
+            _ => Vec::new(),
+        }
+    }
+
     /// The configuration as bytes (for snapshots of batches); [`Config::from_bytes`] reads them.
     pub fn to_bytes(&self) -> Vec<u8> {
         crate::codec::seal(postcard::to_allocvec(self).expect("serialising plain data into a Vec cannot fail"))
@@ -248,7 +264,14 @@ impl Config {
     /// Setting `plant` also resets `x0` and the plant's parameters to that plant's defaults, so
     /// give them after `plant`; another plant's parameter (`lorenz_rho` under
     /// `plant = "paper"`) is refused here, naming the plant it applies to.
+    ///
+    /// Setting `plant` to the name a declared plant runs as (`"declared-<n>"`) while that plant
+    /// is configured keeps it (so a configuration's fields set back give the same
+    /// configuration); a declared plant is otherwise set by [`Config::declare`].
     pub fn set(&mut self, name: &str, value: Value) -> Result<()> {
+        if name == "plant" && self.plant.is_declared() && value == Value::Name(self.plant.name().into()) {
+            return Ok(());
+        }
         self.set_field(name, value)?;
         if name == "plant" {
             self.x0 = self.plant.default_x0();
@@ -261,7 +284,22 @@ impl Config {
     /// `plant` becomes the registered size of its dimension (`"declared-<n>"`), `x0` its
     /// declared initial state and its parameters, at their defaults, configuration fields by
     /// their declared names. Not yet validated.
+    ///
+    /// A parameter may not be named as a configuration field (`dt`, `k_e`, ...) or as one of
+    /// the derived keys `steps`, `parameter_count` and `dimension`.
     pub fn declare(&mut self, declared: crate::plant::expression::Declared) -> Result<()> {
+        for parameter in &declared.declaration().parameters {
+            let name = parameter.name.as_str();
+            if Self::FIELDS.iter().any(|f| f.name == name) || DERIVED_KEYS.contains(&name) {
+                return Err(EngineError::UnknownName {
+                    field: "parameter name",
+                    value: name.to_owned(),
+                    allowed:
+                        "a name that is not a configuration field (dt, k_e, ...) nor steps, parameter_count, dimension"
+                            .into(),
+                });
+            }
+        }
         self.plant = PlantKind::declared(declared.system().dimension())?;
         self.x0 = declared.declaration().x0.clone();
         self.plant_parameters = PlantParameters::Declared(crate::plant::expression::DeclaredParameters::new(declared));
@@ -385,6 +423,7 @@ impl Config {
         }
         if let PlantParameters::Declared(declared) = &self.plant_parameters {
             declared.check_run(self.dimension(), self.numerics.math_library, &self.x0)?;
+            declared.check_change_field(&self.scenario.change.change_field)?;
         }
         self.scenario.validate(self.plant)?;
         self.check_scenario_against_the_other_blocks()

@@ -95,6 +95,8 @@ record! {
         blocking_term: "str" = |c, py| c.whole.blocking_term.unwrap_or("");
         /// The value of the blocking part of rho(s0) (NaN when the block is not the remainder).
         blocking_value: "float" = |c, py| c.whole.blocking_value;
+        /// The bounds a declared plant's user supplied instead of the computed ones (drift_bound, reference_bound, reference_velocity_bound), each an assumption of this certificate; empty when every bound is computed.
+        assumptions: "list[str]" = |c, py| c.assumed.described();
     }
     methods {}
 }

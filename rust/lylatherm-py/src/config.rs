@@ -7,6 +7,7 @@
 
 use crate::conversions::{value_from_py, value_to_py};
 use crate::errors::{wrong_type, OrPyErr, UnknownNameError};
+use crate::plant::PyPlant;
 use lylatherm_core::fields::Field;
 use lylatherm_core::law::PAPER_K_T;
 use lylatherm_core::{Case, Config, Preset, TemperatureLaw};
@@ -15,10 +16,11 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyTuple};
 
 /// The keys a `Config` maps beyond its fields: values derived from them.
-const DERIVED: [&str; 3] = ["steps", "parameter_count", "dimension"];
+const DERIVED: [&str; 3] = lylatherm_core::config::DERIVED_KEYS;
 
-fn unknown_field(key: &str) -> PyErr {
-    let names: Vec<&str> = Config::FIELDS.iter().map(|f| f.name).collect();
+fn unknown_field(config: &Config, key: &str) -> PyErr {
+    let mut names: Vec<&str> = Config::FIELDS.iter().map(|f| f.name).collect();
+    names.extend(config.declared_parameter_names());
     UnknownNameError::new_err(format!("unknown configuration field {key:?}: allowed {}", names.join(", ")))
 }
 
@@ -35,7 +37,22 @@ pub fn apply_overrides(config: &mut Config, overrides: Option<&Bound<'_, PyDict>
         }
         items.sort_by_key(|(key, _)| key != "plant");
         for (key, value) in items {
-            let info = Config::FIELDS.iter().find(|f| f.name == key).ok_or_else(|| unknown_field(&key))?;
+            if key == "plant" {
+                if let Ok(plant) = value.cast::<PyPlant>() {
+                    // A plant declared as expressions (issue 47): its declaration, compiled.
+                    config.declare(plant.get().declared.clone()).or_py()?;
+                    continue;
+                }
+            }
+            if !Config::FIELDS.iter().any(|f| f.name == key)
+                && config.declared_parameter_names().contains(&key.as_str())
+            {
+                // A declared plant's parameter, by its declared name.
+                let value = value_from_py(&key, lylatherm_core::fields::Kind::Real, &value)?;
+                config.set(&key, value).or_py()?;
+                continue;
+            }
+            let info = Config::FIELDS.iter().find(|f| f.name == key).ok_or_else(|| unknown_field(config, &key))?;
             let value = value_from_py(info.name, info.kind, &value)?;
             config.set(info.name, value).or_py()?;
         }
@@ -148,23 +165,36 @@ macro_rules! config_class {
                 self.inner.check_initial_state(&x0).or_py()
             }
 
-            /// The field names and the derived keys.
-            fn keys(&self) -> Vec<&'static str> {
-                Config::FIELDS.iter().map(|f| f.name).chain(DERIVED).collect()
+            /// The field names, a declared plant's parameters (after `x0`) and the derived keys.
+            fn keys(&self) -> Vec<String> {
+                let fields = Config::FIELDS.iter().map(|f| f.name);
+                let after_x0 = Config::FIELDS.iter().position(|f| f.name == "x0").map_or(0, |i| i + 1);
+                let mut keys: Vec<String> = fields.clone().take(after_x0).map(str::to_owned).collect();
+                keys.extend(self.inner.declared_parameter_names().into_iter().map(str::to_owned));
+                keys.extend(fields.skip(after_x0).chain(DERIVED).map(str::to_owned));
+                keys
+            }
+
+            /// The plant declared as expressions this configuration runs (None for a compiled
+            /// plant).
+            #[getter]
+            fn declared_plant(&self) -> Option<PyPlant> {
+                use lylatherm_core::plant::PlantConfig;
+                self.inner.declared().map(|declared| PyPlant { declared: declared.clone() })
             }
 
             /// Every key with its value, as a plain dict.
             fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
                 for key in self.keys() {
-                    d.set_item(key, self.__getitem__(py, key)?)?;
+                    d.set_item(&key, self.__getitem__(py, &key)?)?;
                 }
                 Ok(d)
             }
 
             /// `(key, value)` pairs.
-            fn items<'py>(&self, py: Python<'py>) -> PyResult<Vec<(&'static str, Bound<'py, PyAny>)>> {
-                self.keys().into_iter().map(|k| Ok((k, self.__getitem__(py, k)?))).collect()
+            fn items<'py>(&self, py: Python<'py>) -> PyResult<Vec<(String, Bound<'py, PyAny>)>> {
+                self.keys().into_iter().map(|k| { let v = self.__getitem__(py, &k)?; Ok((k, v)) }).collect()
             }
 
             /// The value of `key`, or `default` when there is no such key.
@@ -193,7 +223,7 @@ macro_rules! config_class {
             }
 
             fn __len__(&self) -> usize {
-                Config::FIELDS.len() + DERIVED.len()
+                Config::FIELDS.len() + self.inner.declared_parameter_names().len() + DERIVED.len()
             }
 
             fn __iter__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {

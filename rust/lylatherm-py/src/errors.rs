@@ -31,6 +31,12 @@ pyo3::create_exception!(
 );
 pyo3::create_exception!(
     lylatherm_env._core,
+    ExpressionError,
+    LyLAThermError,
+    "An expression of a declared plant that cannot be compiled or evaluated (names the expression and the character)."
+);
+pyo3::create_exception!(
+    lylatherm_env._core,
     RunFinishedError,
     LyLAThermError,
     "The run has diverged or reached t_f; reset it."
@@ -88,8 +94,7 @@ impl From<Error> for PyErr {
             | EngineError::Inapplicable { .. }
             | EngineError::TooLarge { .. }
             | EngineError::ParameterOutOfRange { .. } => OutOfRangeError::new_err(message),
-            // A plant declared as expressions (issue 47) has no Python face yet: the root class.
-            EngineError::BadExpression { .. } => LyLAThermError::new_err(message),
+            EngineError::BadExpression { .. } => ExpressionError::new_err(message),
             EngineError::Interrupted => pyo3::exceptions::PyKeyboardInterrupt::new_err(message),
             EngineError::WrongLength { .. } => ShapeError::new_err(message),
             EngineError::UnknownName { .. } => UnknownNameError::new_err(message),
@@ -120,6 +125,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ShapeError", py.get_type::<ShapeError>())?;
     m.add("UnknownNameError", py.get_type::<UnknownNameError>())?;
     m.add("RunFinishedError", py.get_type::<RunFinishedError>())?;
+    m.add("ExpressionError", py.get_type::<ExpressionError>())?;
     m.add("SnapshotError", py.get_type::<SnapshotError>())?;
     m.add("WrongTypeError", wrong_type_error(py)?)?;
     Ok(())

@@ -7,6 +7,7 @@
 //! - [`interrupts`]: long calls that Ctrl-C stops.
 //! - [`records`]: the `record!` macro behind the typed read-only records.
 //! - [`config`]: `Config`, its getters generated from the core's table of fields.
+//! - [`plant`]: `Plant`, a plant and its reference declared as expressions.
 //! - [`certificate`]: `certify`, `Certificate`, the admissible `kT`.
 //! - [`run`]: `RunRequest`, `run`, `run_many`, `RunResult`, `Trajectories`, `Divergence`.
 //! - [`report`]: `IntervalReport` and `BatchReport`, generated from one table.
@@ -23,6 +24,7 @@ mod conversions;
 mod errors;
 mod interrupts;
 mod normals;
+mod plant;
 mod records;
 mod report;
 mod run;
@@ -50,6 +52,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let _ = numpy::PyArray1::<f64>::zeros(m.py(), [0], false);
     errors::register(m)?;
     config::register(m)?;
+    plant::register(m)?;
     certificate::register(m)?;
     run::register(m)?;
     single::register(m)?;

@@ -23,14 +23,81 @@ use std::sync::Arc;
 /// The most parameters a declared plant may have.
 pub const MAX_PARAMETERS: usize = 32;
 
+/// Bounds a user supplies instead of the engine's interval arithmetic: each is an assumption,
+/// which the certificate reports as one (`Certificate::assumptions`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct AssumedBounds {
+    /// `|f(x)| <= drift` over the state bound `|x| <= state_bound`.
+    pub drift: Option<f64>,
+    /// `|x_d(t)| <= reference` over `[0, t_f]`.
+    pub reference: Option<f64>,
+    /// `|x_d'(t)| <= reference_velocity` over `[0, t_f]`.
+    pub reference_velocity: Option<f64>,
+}
+
+impl AssumedBounds {
+    /// Checks that every supplied bound is a finite number `>= 0`.
+    pub fn check(&self) -> Result<()> {
+        for (field, value) in [
+            ("drift_bound", self.drift),
+            ("reference_bound", self.reference),
+            ("reference_velocity_bound", self.reference_velocity),
+        ] {
+            if let Some(v) = value {
+                crate::error::check_range(field, v, 0.0, f64::MAX)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The supplied bounds, described, for the certificate's list of assumptions.
+    pub fn described(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut add = |what: &str, value: Option<f64>| {
+            if let Some(v) = value {
+                out.push(format!("{what} <= {v} (supplied with the declared plant, not computed)"));
+            }
+        };
+        add("drift_bound: |f(x)| over |x| <= state_bound", self.drift);
+        add("reference_bound: |x_d(t)| over [0, t_f]", self.reference);
+        add("reference_velocity_bound: |x_d'(t)| over [0, t_f]", self.reference_velocity);
+        out
+    }
+}
+
+/// What a declared plant is: its name, its compiled [`Declaration`] and any bounds its user
+/// supplied.
+struct Inner {
+    name: String,
+    system: System,
+    assumed: AssumedBounds,
+}
+
+/// What a declared plant serialises as: its name, its declaration (the text) and its supplied
+/// bounds.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Written {
+    name: String,
+    declaration: Declaration,
+    assumed: AssumedBounds,
+}
+
 /// A compiled [`Declaration`], shared by every plant, reference and configuration built from it.
-/// It serialises as its declaration, and deserialises by compiling it again.
+/// It serialises as its name, its declaration and its supplied bounds, and deserialises by
+/// compiling the declaration again.
 #[derive(Clone)]
-pub struct Declared(Arc<System>);
+pub struct Declared(Arc<Inner>);
 
 impl Declared {
-    /// Compiles `declaration` ([`System::compile`]), with at most [`MAX_PARAMETERS`] parameters.
+    /// Compiles `declaration` ([`System::compile`]) as the plant `"declared"`, with no
+    /// supplied bounds.
     pub fn compile(declaration: Declaration) -> Result<Self> {
+        Self::new("declared", declaration, AssumedBounds::default())
+    }
+
+    /// Compiles `declaration` as the plant `name`, with at most [`MAX_PARAMETERS`] parameters
+    /// and the bounds `assumed` in place of the computed ones.
+    pub fn new(name: &str, declaration: Declaration, assumed: AssumedBounds) -> Result<Self> {
         if declaration.parameters.len() > MAX_PARAMETERS {
             return Err(EngineError::CountOutOfRange {
                 field: "parameters",
@@ -38,42 +105,65 @@ impl Declared {
                 allowed: format!("at most {MAX_PARAMETERS} parameters"),
             });
         }
-        Ok(Self(Arc::new(System::compile(declaration)?)))
+        if name.is_empty() || name.len() > 200 || name.chars().any(char::is_control) {
+            return Err(EngineError::UnknownName {
+                field: "plant name",
+                value: name.chars().take(40).collect(),
+                allowed: "1 to 200 printable characters".into(),
+            });
+        }
+        assumed.check()?;
+        Ok(Self(Arc::new(Inner { name: name.to_owned(), system: System::compile(declaration)?, assumed })))
     }
 
     /// The compiled system.
     pub fn system(&self) -> &System {
-        &self.0
+        &self.0.system
     }
 
     /// What it was compiled from.
     pub fn declaration(&self) -> &Declaration {
-        self.0.declaration()
+        self.0.system.declaration()
+    }
+
+    /// The plant's name.
+    pub fn name(&self) -> &str {
+        &self.0.name
+    }
+
+    /// The bounds supplied instead of computed.
+    pub fn assumed(&self) -> AssumedBounds {
+        self.0.assumed
     }
 }
 
 impl std::fmt::Debug for Declared {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_tuple("Declared").field(self.declaration()).finish()
+        f.debug_tuple("Declared").field(&self.0.name).field(self.declaration()).field(&self.0.assumed).finish()
     }
 }
 
 impl PartialEq for Declared {
     fn eq(&self, other: &Self) -> bool {
-        Arc::ptr_eq(&self.0, &other.0) || self.declaration() == other.declaration()
+        Arc::ptr_eq(&self.0, &other.0)
+            || (self.0.name == other.0.name
+                && self.declaration() == other.declaration()
+                && self.0.assumed == other.0.assumed)
     }
 }
 
 impl serde::Serialize for Declared {
     fn serialize<S: serde::Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
-        serde::Serialize::serialize(self.declaration(), serializer)
+        let written =
+            Written { name: self.0.name.clone(), declaration: self.declaration().clone(), assumed: self.0.assumed };
+        serde::Serialize::serialize(&written, serializer)
     }
 }
 
 impl<'de> serde::Deserialize<'de> for Declared {
     fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> std::result::Result<Self, D::Error> {
-        let declaration = <Declaration as serde::Deserialize>::deserialize(deserializer)?;
-        Declared::compile(declaration).map_err(serde::de::Error::custom)
+        let written = <Written as serde::Deserialize>::deserialize(deserializer)?;
+        Declared::new(&written.name, written.declaration, written.assumed).map_err(serde::de::Error::custom)
     }
 }
 
@@ -147,6 +237,22 @@ impl DeclaredParameters {
     }
 }
 
+impl DeclaredParameters {
+    /// Checks that the scenario's `change_field` (when not empty) names one of the parameters.
+    pub fn check_change_field(&self, field: &str) -> Result<()> {
+        if field.is_empty() || self.get(field).is_some() {
+            return Ok(());
+        }
+        let names: Vec<&str> =
+            self.declared.iter().flat_map(|d| d.declaration().parameters.iter().map(|p| p.name.as_str())).collect();
+        Err(EngineError::UnknownName {
+            field: "change_field",
+            value: field.to_owned(),
+            allowed: format!("\"\" or a parameter of the declared plant ({})", names.join(", ")).into(),
+        })
+    }
+}
+
 fn declared_of(config: &impl PlantConfig) -> Declared {
     config.declared().cloned().expect("a declared plant's configuration carries its declaration (validated)")
 }
@@ -195,8 +301,12 @@ impl<const N: usize> Plant<N> for ExpressionPlant<N> {
         f
     }
 
-    /// Interval arithmetic over the ball ([`System::drift_bound`]).
+    /// Interval arithmetic over the ball ([`System::drift_bound`]), or the bound supplied
+    /// with the plant ([`AssumedBounds::drift`], an assumption over the state bound).
     fn drift_bound(&self, radius: f64) -> f64 {
+        if let Some(bound) = self.declared.assumed().drift {
+            return bound;
+        }
         let count = self.declared.declaration().parameters.len();
         self.declared.system().drift_bound(&self.values[..count], radius)
     }
@@ -214,12 +324,20 @@ pub struct ExpressionReference<const N: usize> {
 }
 
 impl<const N: usize> ExpressionReference<N> {
+    /// `(x_d_bar, x_d_dot_bar)`: the supplied bounds where given, interval arithmetic for the
+    /// rest.
     fn bounds(&self) -> (f64, f64) {
+        let assumed = self.declared.assumed();
+        if let (Some(position), Some(velocity)) = (assumed.reference, assumed.reference_velocity) {
+            return (position, velocity);
+        }
         let count = self.declared.declaration().parameters.len();
-        self.declared
+        let (position, velocity) = self
+            .declared
             .system()
             .reference_bounds(&self.values[..count], self.horizon)
-            .unwrap_or((f64::INFINITY, f64::INFINITY))
+            .unwrap_or((f64::INFINITY, f64::INFINITY));
+        (assumed.reference.unwrap_or(position), assumed.reference_velocity.unwrap_or(velocity))
     }
 }
 
@@ -296,6 +414,40 @@ pub mod examples {
             ]),
             reference: strings(&["sin(2*t)", "-cos(t)", "sin(3*t) + cos(-2*t)", "sin(t) - cos(-0.5*t)", "sin(-t)"]),
             x0: vec![0.0, -1.0, 3.0, -3.0, 3.0],
+        }
+    }
+
+    /// A scalar plant of none of the registered kinds (n = 1): `x' = -a x + sin(x)` tracking
+    /// `r sin(w t)`.
+    pub fn scalar() -> Declaration {
+        Declaration {
+            states: strings(&["x"]),
+            parameters: vec![
+                parameter("a", 1.0, 0.0, 10.0),
+                parameter("r", 1.0, 0.0, 10.0),
+                parameter("w", 1.0, 0.0, 10.0),
+            ],
+            drift: strings(&["-a * x + sin(x)"]),
+            reference: strings(&["r * sin(w * t)"]),
+            x0: vec![0.5],
+        }
+    }
+
+    /// A damped pendulum (n = 2), none of the registered plants: `theta' = omega`,
+    /// `omega' = -(g / l) sin(theta) - c omega`, tracking a swing `A sin(w t)`.
+    pub fn pendulum() -> Declaration {
+        Declaration {
+            states: strings(&["theta", "omega"]),
+            parameters: vec![
+                parameter("g", 9.81, 0.0, 100.0),
+                parameter("l", 1.0, 0.01, 100.0),
+                parameter("c", 0.5, 0.0, 10.0),
+                parameter("A", 1.0, 0.0, 3.0),
+                parameter("w", 1.0, 0.0, 10.0),
+            ],
+            drift: strings(&["omega", "-(g / l) * sin(theta) - c * omega"]),
+            reference: strings(&["A * sin(w * t)", "A * w * cos(w * t)"]),
+            x0: vec![0.2, 0.0],
         }
     }
 

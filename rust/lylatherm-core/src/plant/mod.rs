@@ -18,7 +18,7 @@
 //! - `"vdp-ring-<n>"` ([`vdp_ring`]): a ring of `n / 2` coupled Van der Pol oscillators tracking a
 //!   travelling wave, one plant of any even dimension, registered at n = 4, 6, 10, 20 and 50;
 //! - `"declared-<n>"` ([`expression`]): a plant declared as expressions (`docs/expressions.md`),
-//!   registered at n = 3, 5 and 10.
+//!   registered at n = 1 to 6 and 10.
 
 use crate::error::{EngineError, Result};
 use crate::fields::{named_enum, Field, Value};
@@ -155,6 +155,9 @@ impl PlantParameters {
 
     /// The name of the first registered plant of this family (for error messages).
     fn family(&self) -> &'static str {
+        if let Self::Declared(_) = self {
+            return "declared";
+        }
         PlantKind::ALL.iter().find(|&&kind| self.are_for(kind)).map_or("?", |kind| kind.name())
     }
 }
@@ -321,10 +324,18 @@ macro_rules! for_each_plant {
             VdpRing20 => "vdp-ring-20", 20, $crate::plant::vdp_ring::VdpRing<20>, $crate::plant::vdp_ring::VdpWave<20>;
             /// A ring of 25 Van der Pol oscillators.
             VdpRing50 => "vdp-ring-50", 50, $crate::plant::vdp_ring::VdpRing<50>, $crate::plant::vdp_ring::VdpWave<50>;
-            /// A plant declared as expressions, n = 3 ([`plant::expression`](crate::plant::expression)).
+            /// A plant declared as expressions, n = 1 ([`plant::expression`](crate::plant::expression)).
+            Declared1 => "declared-1", 1, $crate::plant::expression::ExpressionPlant<1>, $crate::plant::expression::ExpressionReference<1>;
+            /// A plant declared as expressions, n = 2.
+            Declared2 => "declared-2", 2, $crate::plant::expression::ExpressionPlant<2>, $crate::plant::expression::ExpressionReference<2>;
+            /// A plant declared as expressions, n = 3.
             Declared3 => "declared-3", 3, $crate::plant::expression::ExpressionPlant<3>, $crate::plant::expression::ExpressionReference<3>;
+            /// A plant declared as expressions, n = 4.
+            Declared4 => "declared-4", 4, $crate::plant::expression::ExpressionPlant<4>, $crate::plant::expression::ExpressionReference<4>;
             /// A plant declared as expressions, n = 5.
             Declared5 => "declared-5", 5, $crate::plant::expression::ExpressionPlant<5>, $crate::plant::expression::ExpressionReference<5>;
+            /// A plant declared as expressions, n = 6.
+            Declared6 => "declared-6", 6, $crate::plant::expression::ExpressionPlant<6>, $crate::plant::expression::ExpressionReference<6>;
             /// A plant declared as expressions, n = 10.
             Declared10 => "declared-10", 10, $crate::plant::expression::ExpressionPlant<10>, $crate::plant::expression::ExpressionReference<10>;
         ] }
@@ -421,6 +432,12 @@ pub fn reference_bound(config: &impl PlantConfig) -> f64 {
 /// The configured plant's a-priori drift bound over `|x| <= radius`.
 pub fn drift_bound(config: &impl PlantConfig, radius: f64) -> f64 {
     with_plant!(config.plant(), |N, P, _R| <P as Plant<N>>::from_config(config).drift_bound(radius))
+}
+
+/// The bounds supplied with a declared plant in place of the computed ones (none for a
+/// compiled plant).
+pub fn assumed_bounds(config: &impl PlantConfig) -> expression::AssumedBounds {
+    config.declared().map(expression::Declared::assumed).unwrap_or_default()
 }
 
 /// `f(x)` of the configured plant at one point (for tests and users; the stepper holds its own

@@ -62,7 +62,8 @@ impl Ingredient for PlantChange {
                     allowed: "0 while change_field is empty (name the plant parameter that changes)".into(),
                 });
             }
-        } else if !plant.parameter_fields().contains(&config.change_field.as_str()) {
+        } else if !plant.is_declared() && !plant.parameter_fields().contains(&config.change_field.as_str()) {
+            // (A declared plant's parameters are its declaration's: Config::validate checks them.)
             return Err(EngineError::UnknownName {
                 field: "change_field",
                 value: config.change_field.clone(),

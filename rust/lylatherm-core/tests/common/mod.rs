@@ -7,13 +7,16 @@ pub fn published_weights() -> Vec<f64> {
 }
 
 /// The registered plants written as declarations, by the dimension of a `"declared-<n>"` plant:
-/// the Lorenz system (3), the paper's plant (5), the Van der Pol ring of 5 oscillators (10).
+/// a scalar plant (1), a damped pendulum (2), the Lorenz system (3), the Van der Pol rings of 2,
+/// 3 and 5 oscillators (4, 6, 10), the paper's plant (5).
 pub fn declared_example(n: usize) -> lylatherm_core::plant::expression::Declared {
     use lylatherm_core::plant::expression::{examples, Declared};
     let declaration = match n {
+        1 => examples::scalar(),
+        2 => examples::pendulum(),
         3 => examples::lorenz(),
         5 => examples::paper(),
-        10 => examples::vdp_ring(10),
+        4 | 6 | 10 => examples::vdp_ring(n),
         other => panic!("no example declaration of dimension {other}"),
     };
     Declared::compile(declaration).unwrap()
