@@ -1,7 +1,7 @@
 """Your own plant, from its equations to a trained temperature policy (docs/own_plant.md).
 
     python examples/own_plant.py             # 20k PPO steps, 16 held-out seeds, t_f = 10 s
-    python examples/own_plant.py --short     # 256 steps, 4 seeds, t_f = 1 s (what CI runs)
+    python examples/own_plant.py --short     # 256 steps, 4 seeds, t_f = 2 s (what CI runs)
 
 A damped Duffing oscillator, which is not one of the project's plants, declared as expressions:
 the engine compiles them once and steps them at compiled speed, without Python. Then one run,
@@ -28,7 +28,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--short", action="store_true", help="a few hundred steps and 4 seeds (for CI)")
     args = parser.parse_args()
-    steps, seeds, t_f = (256, 4, 1.0) if args.short else (20_000, 16, 10.0)
+    steps, seeds, t_f = (256, 4, 2.0) if args.short else (20_000, 16, 10.0)
 
     # -- the user's code: <= 30 lines from here to the end of main (docs/own_plant.md) --
     duffing = L.Plant(

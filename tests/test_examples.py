@@ -51,7 +51,7 @@ def test_own_plant(tmp_path):
                       reference=["A * sin(w * t)", "A * w * cos(w * t)"], x0=[0.5, 0.0],
                       parameters={"delta": (0.2, 0, 5), "alpha": (-1.0, -10, 10), "beta": (1.0, 0, 10),
                                   "A": (1.0, 0, 3), "w": (1.2, 0.1, 10)})
-    run = L.simulate(case="S2", seed=0, plant=duffing, t_f=1.0, state_bound=10.0)
+    run = L.simulate(case="S2", seed=0, plant=duffing, t_f=2.0, state_bound=10.0)
     assert f"one run (S2): rms_e = {run.rms_e:.5f}" in out
     assert "trained 256 steps" in out and "over 4 held-out seeds" in out
 
