@@ -124,9 +124,11 @@ def batch_from_snapshot(
 
 @disjoint_base
 class Plant:
-    """A plant ``x' = f(x) + u`` and its reference ``x_d(t)``, declared as expressions and compiled
-    once into the engine (``docs/expressions.md``; the package's ``lylatherm_env.Plant`` adds SymPy
-    expressions and TOML files)."""
+    """A plant ``x' = f(x) + u`` and its reference ``x_d(t)``, declared as expressions.
+
+    Compiled once into the engine (``docs/expressions.md``); the package's ``lylatherm_env.Plant``
+    adds SymPy expressions and TOML files.
+    """
 
     def __new__(
         cls,
@@ -168,7 +170,9 @@ class Plant:
     def reference_at(
         self, t: float, parameters: dict[str, float] | None = None
     ) -> tuple[list[float], list[float]]: ...
-    def bounds(self, state_bound: float, t_f: float, parameters: dict[str, float] | None = None) -> dict[str, float]: ...
+    def bounds(
+        self, state_bound: float, t_f: float, parameters: dict[str, float] | None = None
+    ) -> dict[str, float]: ...
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]: ...
     def __eq__(self, other: object, /) -> bool: ...
     def __ne__(self, other: object, /) -> bool: ...

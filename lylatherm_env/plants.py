@@ -169,7 +169,7 @@ class Plant(_core.Plant):
         out: dict[str, Any] = {
             "name": self.name, "states": self.states, "drift": dict(zip(self.states, self.drift)),
             "reference": dict(zip(self.states, self.reference)), "x0": self.x0,
-            "parameters": {k: list(v) for k, v in self.parameters.items()},
+            "parameters": {k: [_finite_or_text(x) for x in v] for k, v in self.parameters.items()},
         }
         for key in ("drift_bound", "reference_bound", "reference_velocity_bound"):
             if getattr(self, key) is not None:
@@ -223,8 +223,6 @@ class Plant(_core.Plant):
         def value(v: Any) -> str:
             if isinstance(v, str):
                 return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-            if isinstance(v, float) and math.isinf(v):
-                return '"inf"' if v > 0 else '"-inf"'
             if isinstance(v, (list, tuple)):
                 return "[" + ", ".join(value(x) for x in v) + "]"
             return repr(v)
@@ -235,6 +233,11 @@ class Plant(_core.Plant):
         for table in ("drift", "reference", "parameters"):
             lines += ["", f"[{table}]"] + [f"{k} = {value(v)}" for k, v in data[table].items()]
         return "\n".join(lines) + "\n"
+
+
+def _finite_or_text(value: float) -> float | str:
+    """A range end as JSON and TOML hold it: a finite number, or ``"inf"`` / ``"-inf"``."""
+    return value if math.isfinite(value) else ("inf" if value > 0 else "-inf")
 
 
 def _number(value: Any) -> Any:

@@ -323,3 +323,25 @@ def test_register_task_gives_a_user_s_plant_its_own_id() -> None:
     with pytest.raises(L.OutOfRangeError, match="parameter c = 9"):
         L.register_task("Pendulum-Bad-v0", plant=pendulum(), c=9.0)
     assert "Pendulum-Bad-v0" not in gym.registry
+
+
+def test_lylatherm_train_takes_a_plant_file_and_its_run_folder_holds_the_plant_as_data(tmp_path) -> None:
+    import json
+
+    from lylatherm_env.cli import parser
+    from lylatherm_env.commands.train import settings_from
+    from lylatherm_env.learning.options import overrides_from, train_options
+    from lylatherm_env.tasks import Task
+
+    path = tmp_path / "pendulum.toml"
+    path.write_text(pendulum().to_toml())
+    args = parser().parse_args(["train", "--plant", str(path), "--set", "c=0.8", "--t-f", "2"])
+    settings = settings_from(args)
+    recorded = json.loads(json.dumps(settings.env_kwargs, allow_nan=False))  # as training.json holds it
+    task = Task(**recorded)
+    assert task.config.declared_plant == pendulum() and task.config["c"] == 0.8
+    meta = {"algo": "ppo", "num_envs": 8, "env_kwargs": recorded, "task": "LyLATherm-v0"}
+    words = train_options(meta)  # the command that trains the run again: the plant through --set
+    pairs = words[words.index("--set") + 1:]
+    again = overrides_from([w for w in pairs if "=" in w], tuple(pendulum().fields))
+    assert Plant.from_dict(again["plant"]) == pendulum() and again["c"] == 0.8

@@ -102,6 +102,9 @@ def add_env_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--math-library", default=env["math_library"], choices=MATH_LIBRARIES,
                        help="where sin, cos, exp, ln and tanh come from: portable gives the same bits on "
                             "every platform (default: system, the platform's libm)")
+    group.add_argument("--plant", type=Path, default=None, metavar="FILE",
+                       help="a plant of your own, declared in a TOML file (docs/own_plant.md): the task runs "
+                            "it instead of its own plant; its parameters are fields for --set")
     group.add_argument("--set", nargs="+", default=None, metavar="FIELD=VALUE", dest="overrides",
                        help="engine configuration fields on top of the task's (lylatherm_env.CONFIG_FIELDS), "
                             "e.g. weight_noise=false (the deterministic loop: kT only sets the Ito "

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from lylatherm_env.learning.run_folder import as_recorded, budget_of, read_meta
+from lylatherm_env.plants import Plant
 from lylatherm_env.settings import DEFAULT_TASK, ENV_OPTION_DEFAULTS, HYPERPARAMETERS, TrainSettings
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
@@ -28,16 +29,21 @@ def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
     kwargs: dict[str, Any] = {name: getattr(args, name) for name in ENV_OPTIONS if getattr(args, name) is not None}
     if args.reward_weights is not None:
         kwargs["reward_weights"] = reward_weights_from(args.reward_weights)
-    kwargs.update(overrides_from(args.overrides or []))
+    fields: tuple[str, ...] = ()
+    if getattr(args, "plant", None) is not None:  # a plant file: the plant as data (training.json holds it)
+        plant = Plant.from_toml(args.plant)
+        kwargs["plant"], fields = plant.to_dict(), tuple(plant.fields)
+    kwargs.update(overrides_from(args.overrides or [], fields))
     return task_kwargs(TASKS[args.task], kwargs)
 
 
-def overrides_from(pairs: list[str]) -> dict[str, Any]:
+def overrides_from(pairs: list[str], declared: tuple[str, ...] = ()) -> dict[str, Any]:
     """``--set`` pairs as configuration fields.
 
     ``["weight_noise=false", "u_max=300"]`` as ``{"weight_noise": False, "u_max": 300}``: each
-    value read as JSON, else kept as text; the names are checked against the engine's fields
-    (the values by the Task, before anything is written).
+    value read as JSON, else kept as text; the names are checked against the engine's fields and
+    ``declared``, the parameters of a ``--plant`` file (the values by the Task, before anything is
+    written).
     """
     import json
 
@@ -48,7 +54,7 @@ def overrides_from(pairs: list[str]) -> dict[str, Any]:
         name, sep, text = pair.partition("=")
         if not sep or not name:
             raise OutOfRangeError(f"--set {pair!r}: expected FIELD=VALUE, e.g. weight_noise=false")
-        if name not in CONFIG_FIELDS:
+        if name not in CONFIG_FIELDS and name not in declared:
             raise UnknownNameError(f"--set {pair!r}: unknown configuration field {name!r} "
                                    "(see lylatherm_env.CONFIG_FIELDS)")
         try:

@@ -18,6 +18,7 @@ import numpy as np
 
 from lylatherm_env import _core
 from lylatherm_env._validation import as_float_array, as_real
+from lylatherm_env.plants import Plant
 from lylatherm_env.presets import LAW_FIELDS, case_action, check_preset, law_tuple
 from lylatherm_env.tasks import fast_path, info_entries
 from lylatherm_env.tasks.actions import ACTION_MODES, ActionMode, Law
@@ -117,6 +118,8 @@ class Task:
             raise _core.OutOfRangeError("give either case or law, not both")
         self.default_law: Law = law_tuple(law if law is not None else case_action(case or "S2")[1])
         self.overrides = {**(overrides or {}), **more_overrides}
+        if isinstance(self.overrides.get("plant"), Mapping):  # a declared plant as data (training.json)
+            self.overrides["plant"] = Plant.from_dict(self.overrides["plant"])
         self.config = _core.resolve_config(self.preset, self.overrides)
         #: The largest admissible ``kT`` of the default law (``docs/model.md``, section 3).
         self.admissible_k_t_max = _core.admissible_k_t_for(self.config, self.default_law)
