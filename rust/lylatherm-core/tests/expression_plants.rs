@@ -129,7 +129,7 @@ fn a_declared_configuration_round_trips_through_bytes_and_is_refused_without_its
 #[test]
 fn a_declared_x0_where_the_drift_is_not_finite_is_refused_at_validation() {
     let mut declaration = examples::lorenz();
-    declaration.drift[0] = "sigma * (x2 - x1) + log(x1)".into();
+    declaration.drift[0] = "prandtl * (x2 - x1) + log(x1)".into();
     let declared = Declared::compile(declaration).unwrap();
     let mut config = Config::paper();
     config.declare(declared).unwrap();

@@ -451,20 +451,21 @@ pub mod examples {
         }
     }
 
-    /// The Lorenz system and its periodic orbit (`plant/lorenz.rs`).
+    /// The Lorenz system and its periodic orbit (`plant/lorenz.rs`); its `sigma` is named
+    /// `prandtl` (`sigma` is the update law's configuration field, which a parameter may not shadow).
     pub fn lorenz() -> Declaration {
         let wide = 1e6;
         Declaration {
             states: strings(&["x1", "x2", "x3"]),
             parameters: vec![
-                parameter("sigma", 10.0, -wide, wide),
+                parameter("prandtl", 10.0, -wide, wide),
                 parameter("rho", 28.0, -wide, wide),
                 parameter("beta", 8.0 / 3.0, -wide, wide),
                 parameter("r", 5.0, 0.0, wide),
                 parameter("w", 1.0, -wide, wide),
                 parameter("h", 25.0, -wide, wide),
             ],
-            drift: strings(&["sigma * (x2 - x1)", "x1 * (rho - x3) - x2", "x1 * x2 - beta * x3"]),
+            drift: strings(&["prandtl * (x2 - x1)", "x1 * (rho - x3) - x2", "x1 * x2 - beta * x3"]),
             reference: strings(&["r * sin(w * t)", "r * cos(w * t)", "h + 0.5 * r * sin(2 * w * t)"]),
             x0: vec![0.5, 5.5, 25.5],
         }
