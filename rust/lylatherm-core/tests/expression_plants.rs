@@ -114,13 +114,15 @@ fn a_declared_configuration_round_trips_through_bytes_and_is_refused_without_its
     // A dimension without a registered size.
     let mut config = Config::paper();
     let mut declaration = examples::lorenz();
-    declaration.states.push("x4".into());
-    declaration.drift.push("-x4".into());
-    declaration.reference.push("0".into());
-    declaration.x0.push(0.0);
+    for i in 4..=7 {
+        declaration.states.push(format!("x{i}"));
+        declaration.drift.push(format!("-x{i}"));
+        declaration.reference.push("0".into());
+        declaration.x0.push(0.0);
+    }
     match config.declare(Declared::compile(declaration).unwrap()).unwrap_err() {
-        EngineError::CountOutOfRange { field: "states", value: 4, allowed } => {
-            assert!(allowed.contains("3, 5, 10"), "{allowed}")
+        EngineError::CountOutOfRange { field: "states", value: 7, allowed } => {
+            assert!(allowed.contains("1, 2, 3, 4, 5, 6, 10"), "{allowed}")
         }
         other => panic!("{other:?}"),
     }
@@ -138,7 +140,7 @@ fn a_declared_x0_where_the_drift_is_not_finite_is_refused_at_validation() {
     match config.validate().unwrap_err() {
         EngineError::BadExpression { expression, position, .. } => {
             assert_eq!(expression, "drift of x1");
-            assert_eq!(position, Some(20));
+            assert_eq!(position, Some(22)); // "log(x1)" in "prandtl * (x2 - x1) + log(x1)"
         }
         other => panic!("{other:?}"),
     }
