@@ -59,6 +59,22 @@ SWEEP_POINTS = 9
 #: The verdict's bootstrap resamples.
 BOOTSTRAP_REPS = 2000
 
+#: The search budgets of the open-loop baselines (issue 50: the two-level step, the CMA-ES
+#: piecewise-constant schedule, the refined decay; :mod:`lylatherm_env.learning.open_loop`), as
+#: ``scripts/studies/open_loop_baselines.py`` tuned the committed ones: the constants of the
+#: sweep, the pieces of the schedule, CMA-ES's evaluations in all, its generation size and initial
+#: step, the two-level grid and the decay's finer grid; ``long``: the settings on top for a task
+#: of more than 150 intervals an episode (the paper's task: 300).
+OPEN_LOOP_PLAN: Mapping[str, Any] = MappingProxyType({
+    "points": 9, "knots": 10, "cma_budget": 121, "popsize": 10, "cma_sigma0": 0.05,
+    "two_level": {"points": 10, "refine": 4},
+    "decay": {"taus": [0.5, 2**-0.5, 1.0, 2**0.5, 2.0], "floors": [0.7, 0.85, 1.0, 1.2]},
+    "long": {"cma_budget": 41, "popsize": 8, "two_level": {"points": 6, "refine": 2, "ks": [0, 1, 2, 4]},
+             "decay": {"taus": [0.5, 1.0, 2.0], "floors": [0.7, 1.0, 1.4]}}})
+
+#: An episode of more than this many intervals is long (:data:`OPEN_LOOP_PLAN`'s ``long``).
+LONG_EPISODE = 150
+
 
 @dataclass(frozen=True)
 class TrainSettings:
@@ -149,6 +165,6 @@ class TrainSettings:
 
 __all__ = [
     "ALGORITHMS", "BACKENDS", "BATCH_SIZES", "BOOTSTRAP_REPS", "DEFAULT_BACKEND", "DEFAULT_TASK", "ENV_OPTION_DEFAULTS",
-    "FIRST_HELD_OUT_SEED", "FIRST_TUNING_SEED", "HELD_OUT_SEEDS", "HYPERPARAMETERS", "N_STEPS_RANGE", "SWEEP_POINTS",
-    "TUNING_SEEDS", "TrainSettings",
+    "FIRST_HELD_OUT_SEED", "FIRST_TUNING_SEED", "HELD_OUT_SEEDS", "HYPERPARAMETERS", "LONG_EPISODE", "N_STEPS_RANGE",
+    "OPEN_LOOP_PLAN", "SWEEP_POINTS", "TUNING_SEEDS", "TrainSettings",
 ]

@@ -27,9 +27,9 @@ from tqdm import tqdm
 
 from lylatherm_env.learning.controllers import Policy, Recorded
 from lylatherm_env.learning.episodes import Episodes, run_episodes
-from lylatherm_env.learning.open_loop_schedules import OpenLoop
+from lylatherm_env.learning.open_loop_schedules import OpenLoop, returns_of
 from lylatherm_env.learning.training import budget_of, load, read_meta
-from lylatherm_env.learning.verdict import CACHE, NOISE_METRICS, label_of, mean_trace
+from lylatherm_env.learning.verdict_runs import CACHE, NOISE_METRICS, label_of, mean_trace
 from lylatherm_env.statistics import Summary, summarize
 
 
@@ -183,5 +183,50 @@ def feedback_test(run: Path | str, seeds: Sequence[int], bar: tqdm | None = None
             "k_t_spread": float(np.nanmax(policy.mean_k_t) - np.nanmin(policy.mean_k_t))}
 
 
+def row_feedback(runs: Sequence[Path | str], returns: Sequence[Sequence[float]], mean_k_t: Sequence[Sequence[float]],
+                 env_kwargs: Sequence[dict[str, Any]], seeds: Sequence[int],
+                 bar: tqdm | None = None) -> dict[str, Any]:
+    """The feedback test of a verdict row: each run's policy against its own mean ``kT(t)``, open-loop.
+
+    Each run's replay runs in its own environment (``env_kwargs``); the replays of runs that share
+    one run in one batch (:func:`~lylatherm_env.learning.open_loop_schedules.returns_of`: the same
+    returns as one :func:`replay_open_loop` each). The row's difference is the per-seed difference
+    averaged over its runs first (as the verdict's other paired differences), then summarised.
+
+    Args:
+        runs: The row's run folders.
+        returns: Each run's held-out returns, one per seed.
+        mean_k_t: Each run's applied ``kT`` per interval, its mean over the seeds.
+        env_kwargs: Each run's environment arguments.
+        seeds: The held-out seeds.
+        bar: A progress bar to advance by env steps.
+
+    Returns:
+        The row's ``policy_minus_open_loop`` and what it says, the replays' mean returns, how many
+        runs beat their replay, lost to it or tied (their own 95% intervals), and each run's test.
+    """
+    seeds = list(seeds)
+    replays = np.full((len(runs), len(seeds)), np.nan)
+    for env in {json.dumps(e, sort_keys=True) for e in env_kwargs}:
+        index = [i for i, e in enumerate(env_kwargs) if json.dumps(e, sort_keys=True) == env]
+        schedules = [OpenLoop("its mean kT(t), open-loop", k_t=mean_schedule(mean_k_t[i])) for i in index]
+        replays[index] = returns_of(schedules, json.loads(env), seeds, bar)
+    differences = [np.asarray(r, float) - replay for r, replay in zip(returns, replays)]
+    per_run = []
+    for run, difference, replay in zip(runs, differences, replays):
+        summary = summarize(difference).as_dict()
+        per_run.append({"run": str(run), "open_loop_return": float(np.mean(replay)),
+                        "policy_minus_open_loop": summary, "says": says(summary)})
+    row = summarize(np.mean(differences, axis=0)).as_dict()
+    verdicts = [r["says"] for r in per_run]
+    return {"policy_minus_open_loop": row, "says": says(row),
+            "open_loop_returns": [float(np.mean(r)) for r in replays],
+            "runs_better": verdicts.count("feedback helps"),
+            "runs_worse": verdicts.count("the open-loop replay is better"),
+            "runs_tied": len(verdicts) - verdicts.count("feedback helps")
+            - verdicts.count("the open-loop replay is better"),
+            "per_run": per_run}
+
+
 __all__ = ["PolicyEpisodes", "feedback_test", "mean_schedule", "paired_difference", "policy_episodes",
-           "replay_open_loop", "says"]
+           "replay_open_loop", "row_feedback", "says"]

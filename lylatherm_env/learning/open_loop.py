@@ -275,22 +275,11 @@ def refined_decay(env_kwargs: dict[str, Any], seeds: Sequence[int], taus: Sequen
         The tuning, its best renamed ``best refined decay: ...``.
     """
     task = task_of(env_kwargs)
-    top = task.k_t_max
-    coarse: list[Controller] = [
-        DecaySchedule(f"decay kT0 = {k_t0:.3g}, tau = {tau:g} s, floor = {floor:.3g}", k_t0=k_t0, tau=tau, floor=floor)
-        for k_t0 in (top, top / 2) for tau in (0.3, 1.0, 3.0) for floor in (0.05 * top, 0.15 * top, 0.3 * top)]
+    coarse = hand_decays(task)
     scores = mean_scores(returns_of(coarse, env_kwargs, seeds, bar))
     best = coarse[int(np.argmax(scores))]
     assert isinstance(best, DecaySchedule)
-    fine: list[Controller] = []
-    for a in taus:
-        for b in floors:
-            if a == 1.0 and b == 1.0:
-                continue
-            tau = float(np.clip(best.tau * a, *DECAY_TIMES))
-            floor = float(np.clip(best.floor * b, 0.0, top))
-            fine.append(DecaySchedule(f"decay kT0 = {best.k_t0:.3g}, tau = {tau:.3g} s, floor = {floor:.3g}",
-                                      k_t0=best.k_t0, tau=tau, floor=floor))
+    fine = finer_decays(task, best, taus, floors)
     candidates = coarse + fine
     if fine:
         scores = np.concatenate([scores, mean_scores(returns_of(fine, env_kwargs, seeds, bar))])
@@ -298,11 +287,37 @@ def refined_decay(env_kwargs: dict[str, Any], seeds: Sequence[int], taus: Sequen
                       + ", ".join(f"{a:.3g}" for a in taus) + "; floor x " + ", ".join(f"{b:.3g}" for b in floors)
                       + ")"}
     tuning = tuning_of("decay, refined", candidates, scores, list(seeds), budget)
-    chosen = tuning.best
-    assert isinstance(chosen, DecaySchedule)
-    tuning.best = DecaySchedule(f"best refined decay: {chosen.name.removeprefix('decay ')}", k_t0=chosen.k_t0,
-                                tau=chosen.tau, floor=chosen.floor)
+    tuning.best = best_decay(tuning.best)
     return tuning
+
+
+def hand_decays(task: Task) -> list[Controller]:
+    """The hand decays :func:`refined_decay` starts from (``kT0`` x ``tau`` x floor, 18)."""
+    top = task.k_t_max
+    return [DecaySchedule(f"decay kT0 = {k_t0:.3g}, tau = {tau:g} s, floor = {floor:.3g}", k_t0=k_t0, tau=tau,
+                          floor=floor)
+            for k_t0 in (top, top / 2) for tau in (0.3, 1.0, 3.0) for floor in (0.05 * top, 0.15 * top, 0.3 * top)]
+
+
+def finer_decays(task: Task, best: DecaySchedule, taus: Sequence[float], floors: Sequence[float]) -> list[Controller]:
+    """The finer decays of :func:`refined_decay` around ``best`` (``best`` itself left out)."""
+    fine: list[Controller] = []
+    for a in taus:
+        for b in floors:
+            if a == 1.0 and b == 1.0:
+                continue
+            tau = float(np.clip(best.tau * a, *DECAY_TIMES))
+            floor = float(np.clip(best.floor * b, 0.0, task.k_t_max))
+            fine.append(DecaySchedule(f"decay kT0 = {best.k_t0:.3g}, tau = {tau:.3g} s, floor = {floor:.3g}",
+                                      k_t0=best.k_t0, tau=tau, floor=floor))
+    return fine
+
+
+def best_decay(chosen: Controller) -> DecaySchedule:
+    """The decay :func:`refined_decay` chose, renamed ``best refined decay: ...``."""
+    assert isinstance(chosen, DecaySchedule)
+    return DecaySchedule(f"best refined decay: {chosen.name.removeprefix('decay ')}", k_t0=chosen.k_t0,
+                         tau=chosen.tau, floor=chosen.floor)
 
 
 @dataclass
@@ -375,6 +390,7 @@ def open_loop_baselines(env_kwargs: dict[str, Any], seeds: Sequence[int], points
 
 
 __all__ = ["BATCH", "MissingCmaError", "OpenLoop", "OpenLoopBaselines", "Stacked", "Tuning", "best_constant",
-           "cma_schedule", "episode_steps", "interval_index", "k_t_actions", "knot_starts", "mean_scores",
+           "best_decay", "cma_schedule", "episode_steps", "finer_decays",
+           "hand_decays", "interval_index", "k_t_actions", "knot_starts", "mean_scores",
            "open_loop_baselines", "piecewise_constant", "refined_decay", "returns_of", "step_as_knots",
            "task_of", "tune_two_level", "tuning_of", "two_level_step"]

@@ -1,0 +1,136 @@
+"""Every non-learned baseline of a task, tuned, scored on the tuning and the held-out seeds (issue 50).
+
+The table ``lylatherm evaluate``, ``lylatherm tasks`` and ``lylatherm verdict`` share: the baselines
+of :mod:`lylatherm_env.learning.baselines` (the best constant ``kT``, the best hand schedule, the
+best constant with a robust modification, the gain-matched S1, S1, the paper's laws) and the
+open-loop ones of :mod:`lylatherm_env.learning.strongest` (the two-level step, the CMA-ES
+schedule, the refined decay), each with its tuning mean (its mean return on the tuning seeds;
+the untuned ones are run there too), its search budget and the command that reproduces it, and
+its held-out episodes. The strongest baseline is the one of the highest tuning mean
+(:func:`~lylatherm_env.learning.strongest.strongest`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from lylatherm_env.learning.baselines import Baselines, tuned_baselines
+from lylatherm_env.learning.controllers import Controller
+from lylatherm_env.learning.episodes import Episodes, run_episodes
+from lylatherm_env.learning.open_loop_schedules import mean_scores, returns_of
+from lylatherm_env.learning.strongest import COMMITTED, NAMES, OpenLoopBaseline, strongest, tuned_open_loop
+from lylatherm_env.statistics import summarize
+
+#: The classic baselines' keys, in the order of :func:`~lylatherm_env.learning.baselines.tuned_baselines`.
+CLASSIC = ("constant", "schedule", "robust", "gain_matched", "s1", "mu2", "mu3", "mu4")
+
+#: The family of each classic baseline.
+FAMILIES = {"constant": "constant kT", "schedule": "hand schedule", "robust": "constant + robust modification",
+            "gain_matched": "gain-matched S1", "s1": "S1", "mu2": "paper's law", "mu3": "paper's law",
+            "mu4": "paper's law", **NAMES}
+
+
+@dataclass
+class BaselineRow:
+    """One baseline: its controller, tuning mean, search budget, where it came from and its command."""
+
+    key: str
+    controller: Controller
+    tuning_mean: float
+    search_budget: str
+    source: str
+    command: str
+
+    @property
+    def name(self) -> str:
+        """The controller's name."""
+        return self.controller.name
+
+
+@dataclass
+class BaselineTable:
+    """A task's baselines (:func:`baseline_table`), their held-out episodes and the strongest one."""
+
+    rows: list[BaselineRow]
+    episodes: dict[str, Episodes]
+    classic: Baselines
+    strongest: str
+    tuning_seeds: list[int] = field(default_factory=list)
+
+    def row(self, key: str) -> BaselineRow:
+        """The row of ``key``."""
+        return next(r for r in self.rows if r.key == key)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready: every row with its held-out return, and the strongest."""
+        return {"strongest": self.row(self.strongest).name, "strongest_key": self.strongest,
+                "tuning_seeds": self.tuning_seeds,
+                "rows": [{"key": r.key, "family": FAMILIES[r.key], "name": r.name, "tuning_mean": r.tuning_mean,
+                          "search_budget": r.search_budget, "source": r.source, "command": r.command,
+                          "held_out_return": summarize(self.episodes[r.key].metrics["return"]).as_dict()}
+                         for r in self.rows]}
+
+
+def tasks_command(task_id: str | None, tuning: list[int], points: int) -> str:
+    """The ``lylatherm tasks`` command that tunes the classic baselines of a registered task again."""
+    if task_id is None:
+        return "-"
+    return (f"lylatherm tasks --task {task_id} --tuning-seeds {len(tuning)} --tuning-first-seed {tuning[0]} "
+            f"--points {points}")
+
+
+def baseline_table(env_kwargs: dict[str, Any], tuning: list[int], held_out: list[int], points: int,
+                   task_id: str | None = None, open_loop: bool = True, cache: Path | str | None = None,
+                   committed: Path | str | None = COMMITTED, bar: tqdm | None = None,
+                   say: Callable[[str], None] | None = None) -> BaselineTable:
+    """A task's baselines tuned on ``tuning``, scored there and on ``held_out``.
+
+    Args:
+        env_kwargs: The task's environment arguments.
+        tuning: The tuning seeds.
+        held_out: The held-out seeds.
+        points: The constants of the sweep.
+        task_id: The registered task (its committed open-loop tunings, its commands).
+        open_loop: Whether to include the open-loop baselines.
+        cache: The cache folder of the open-loop tunings (None: the default).
+        committed: The committed open-loop tunings (None: none).
+        bar: A progress bar to advance by env steps.
+        say: Where the open-loop lines go (None: stderr).
+
+    Returns:
+        The table.
+    """
+    classic = tuned_baselines(env_kwargs, tuning, points, bar)
+    command = tasks_command(task_id, tuning, points)
+    n = len(tuning)
+    sweep = max(r for _, r in classic.sweep.scores)
+    budgets = {"constant": (sweep, f"{len(classic.sweep.scores)} constants x {n} tuning seeds"),
+               "schedule": (max(r for _, r in classic.schedules.scores),
+                            f"{len(classic.schedules.scores)} hand schedules x {n} tuning seeds"),
+               "robust": (max(r for _, r in classic.robust.scores),
+                          f"{len(classic.robust.scores)} modifications of the best constant x {n} tuning seeds")}
+    untuned = [c for key, c in zip(CLASSIC, classic.controllers) if key not in budgets]
+    untuned_means = [float(v) for v in mean_scores(returns_of(untuned, env_kwargs, tuning, bar))] if untuned else []
+    rows = []
+    for key, controller in zip(CLASSIC, classic.controllers):
+        if key in budgets:
+            mean, budget = budgets[key]
+        else:
+            mean, budget = untuned_means.pop(0), "none (not tuned)"
+        rows.append(BaselineRow(key, controller, float(mean), budget, "tuned here", command))
+    if open_loop:
+        kwargs = {} if say is None else {"say": say}
+        scheduled: list[OpenLoopBaseline] = tuned_open_loop(env_kwargs, tuning, task_id, cache, committed, bar,
+                                                            **kwargs)
+        rows += [BaselineRow(b.key, b.controller, b.tuning_mean, b.budget(), b.source, b.command) for b in scheduled]
+    episodes = {r.key: run_episodes(r.controller, env_kwargs, held_out, bar=bar) for r in rows}
+    best = strongest({r.key: r.tuning_mean for r in rows})
+    return BaselineTable(rows, episodes, classic, best, list(tuning))
+
+
+__all__ = ["CLASSIC", "FAMILIES", "BaselineRow", "BaselineTable", "baseline_table", "tasks_command"]

@@ -1,0 +1,340 @@
+"""The open-loop baselines in ``evaluate``, ``tasks`` and ``verdict``, and the strongest baseline (issue 50).
+
+The open-loop baselines of :mod:`lylatherm_env.learning.open_loop` (the two-level step, the
+CMA-ES piecewise-constant schedule, the refined decay) with the search budgets of
+:data:`~lylatherm_env.settings.OPEN_LOOP_PLAN`, tuned on the tuning seeds only. Tuning them costs
+minutes to a quarter of an hour a task (the CMA-ES schedule most), so they come, in this order:
+
+1. **committed**: ``docs/data/open_loop_baselines/open_loop_baselines.json`` (written by
+   ``scripts/studies/open_loop_baselines.py``; in a source checkout), when its entry for the task
+   has the same environment, the same tuning seeds and the same search settings, its chosen
+   schedules are rebuilt under the same names, and each scores on the tuning seeds exactly the
+   tuning mean recorded (a changed simulator, reward or scenario gives another number, and the
+   entry is refused, saying why on stderr);
+2. **cached**: a tuning this package ran before, in the cache folder (``--open-loop-cache``;
+   default ``$XDG_CACHE_HOME/lylatherm_env/open_loop``), checked the same way;
+3. **tuned** here, with a progress bar, and then cached (written atomically: an interrupted
+   tuning (Ctrl-C) leaves no file, and the next run tunes again).
+
+**The strongest non-learned baseline** is the one whose tuning mean (its mean return on the
+tuning seeds, where it was chosen) is the highest among every baseline tuned there: the best
+constant, the best hand schedule, the best constant with a robust modification and the three
+open-loop schedules. It is chosen on the tuning seeds only, never on the held-out seeds it is
+then compared on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from lylatherm_env.learning.controllers import Controller, DecaySchedule
+from lylatherm_env.learning.open_loop import (
+    OpenLoop,
+    best_decay,
+    finer_decays,
+    hand_decays,
+    mean_scores,
+    open_loop_baselines,
+    piecewise_constant,
+    returns_of,
+    task_of,
+    two_level_step,
+)
+from lylatherm_env.learning.open_loop_schedules import episode_steps
+from lylatherm_env.outputs import write_json_atomically
+from lylatherm_env.settings import ENV_OPTION_DEFAULTS, LONG_EPISODE, OPEN_LOOP_PLAN
+from lylatherm_env.statistics import summarize
+
+#: The committed tunings (a source checkout's; absent from an installed wheel).
+COMMITTED = Path(__file__).resolve().parents[2] / "docs" / "data" / "open_loop_baselines" / "open_loop_baselines.json"
+
+#: The study that wrote :data:`COMMITTED`.
+STUDY = "python scripts/studies/open_loop_baselines.py"
+
+#: The open-loop baselines, in the order of the reports, and their names.
+KEYS = ("two_level", "cma", "decay")
+NAMES = {"two_level": "two-level step", "cma": "CMA-ES schedule", "decay": "refined decay"}
+
+#: The settings of a plan that change a tuning (the held-out seeds do not).
+TUNING_SETTINGS = ("points", "knots", "cma_budget", "popsize", "cma_sigma0", "two_level", "decay")
+
+
+def default_cache() -> Path:
+    """The cache folder of tunings run here: ``$XDG_CACHE_HOME/lylatherm_env/open_loop``."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "lylatherm_env" / "open_loop"
+
+
+def plan_for(steps: int) -> dict[str, Any]:
+    """The search settings of a task of ``steps`` intervals (``long`` on top past :data:`LONG_EPISODE`)."""
+    settings = {k: v for k, v in OPEN_LOOP_PLAN.items() if k != "long"}
+    if steps > LONG_EPISODE:
+        settings.update(OPEN_LOOP_PLAN["long"])
+    return json.loads(json.dumps(settings))
+
+
+def normalised_env(env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """Environment arguments with ``lylatherm train``'s environment defaults filled, as JSON reads them.
+
+    So that a registered task's arguments and those a run recorded (which hold the defaults) compare
+    equal.
+    """
+    filled = {k: v for k, v in ENV_OPTION_DEFAULTS.items() if v is not None}
+    return json.loads(json.dumps({**filled, **{k: v for k, v in env_kwargs.items() if k != "render_mode"}}))
+
+
+@dataclass
+class OpenLoopBaseline:
+    """One tuned open-loop baseline: its controller, its tuning's record, where it came from, its command."""
+
+    key: str
+    controller: Controller
+    tuning: dict[str, Any]
+    source: str
+    command: str
+
+    @property
+    def name(self) -> str:
+        """The controller's name."""
+        return self.controller.name
+
+    @property
+    def tuning_mean(self) -> float:
+        """Its mean return on the tuning seeds."""
+        return float(self.tuning["best_score"])
+
+    def budget(self) -> str:
+        """The search budget, in words: schedules evaluated, each on every tuning seed."""
+        b = self.tuning["budget"]
+        grid = b.get("grid") or (f"CMA-ES, {b['knots']} pieces, popsize {b['popsize']}, {b['generations']} "
+                                 "generations + the warm start (the best two-level step)")
+        return f"{self.tuning['evaluations']} schedules x {len(self.tuning['tuning_seeds'])} tuning seeds: {grid}"
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready fields (the tuning without its candidates)."""
+        return {"key": self.key, "family": NAMES[self.key], "name": self.name, "tuning_mean": self.tuning_mean,
+                "search_budget": self.budget(), "evaluations": self.tuning["evaluations"],
+                "episodes": self.tuning["episodes"], "source": self.source, "command": self.command,
+                "tuning": {k: v for k, v in self.tuning.items() if k != "candidates"}}
+
+
+def _scores(tuning: dict[str, Any]) -> np.ndarray:
+    return np.asarray([-math.inf if c["mean_return"] is None else float(c["mean_return"])
+                       for c in tuning["candidates"]], float)
+
+
+def rebuild(env_kwargs: dict[str, Any], key: str, tuning: dict[str, Any], settings: dict[str, Any]) -> Controller:
+    """The schedule a recorded tuning chose, rebuilt from its record.
+
+    The two-level step from its grid (``budget``'s ``k``, ``k_t`` and ``refined_k_t``, in the order
+    they were evaluated), the CMA-ES schedule from its pieces' ``kT`` (``best_k_t``), the decay from
+    the same candidates :func:`~lylatherm_env.learning.open_loop.refined_decay` runs; in each, the
+    first of the highest tuning means, as the tuning keeps.
+
+    Args:
+        env_kwargs: The environment's arguments.
+        key: One of :data:`KEYS`.
+        tuning: The tuning's record (:meth:`~lylatherm_env.learning.open_loop.Tuning.as_dict`).
+        settings: The search settings it was tuned with (the decay's finer grid).
+
+    Returns:
+        The chosen schedule, named as the tuning named it.
+
+    Raises:
+        ValueError: a record that does not rebuild to the schedule it names.
+    """
+    task = task_of(env_kwargs)
+    scores, budget = _scores(tuning), tuning["budget"]
+    best = int(np.argmax(scores))
+    controller: Controller
+    if key == "two_level":
+        ks, grid, finer = list(budget["k"]), list(budget["k_t"]), list(budget["refined_k_t"])
+        first = len(ks) * len(grid)
+        if len(scores) != first + len(finer):
+            raise ValueError(f"the two-level record holds {len(scores)} candidates, its grid {first + len(finer)}")
+        k_best = ks[int(np.argmax(scores[:first])) // len(grid)]
+        k, k_t = (ks[best // len(grid)], grid[best % len(grid)]) if best < first else (k_best, finer[best - first])
+        step = two_level_step(task, k, k_t)
+        controller = OpenLoop(f"best two-level step: {step.name.removeprefix('two-level step: ')}", k_t=step.k_t)
+    elif key == "cma":
+        controller = piecewise_constant(task, budget["best_k_t"], budget["starts"], name=tuning["best"])
+    elif key == "decay":
+        coarse = hand_decays(task)
+        chosen = coarse[int(np.argmax(scores[:len(coarse)]))]
+        assert isinstance(chosen, DecaySchedule)
+        decay = settings.get("decay", {})
+        candidates = coarse + finer_decays(task, chosen, decay.get("taus", ()), decay.get("floors", ()))
+        if len(candidates) != len(scores):
+            raise ValueError(f"the decay record holds {len(scores)} candidates, the grid {len(candidates)}")
+        controller = best_decay(candidates[best])
+    else:
+        raise ValueError(f"open-loop baseline {key!r}: allowed {', '.join(KEYS)}")
+    if controller.name != tuning["best"]:
+        raise ValueError(f"the {NAMES[key]} record rebuilds to {controller.name!r}, not {tuning['best']!r}")
+    return controller
+
+
+def checked(env_kwargs: dict[str, Any], seeds: list[int], tunings: dict[str, dict[str, Any]],
+            settings: dict[str, Any], bar: tqdm | None = None) -> tuple[dict[str, Controller] | None, str]:
+    """The recorded tunings' schedules, if they rebuild and score their tuning means on ``seeds``.
+
+    Returns:
+        The schedules by key, or None and why not.
+    """
+    try:
+        controllers = {key: rebuild(env_kwargs, key, tunings[key], settings) for key in KEYS}
+    except (KeyError, ValueError, TypeError) as error:
+        return None, f"its record does not rebuild ({error})"
+    got = mean_scores(returns_of(list(controllers.values()), env_kwargs, seeds, bar))
+    for (key, _), score in zip(controllers.items(), got):
+        recorded = float(tunings[key]["best_score"])
+        if not math.isclose(float(score), recorded, rel_tol=1e-12, abs_tol=1e-12):
+            return None, (f"its {NAMES[key]} scores {float(score):.10g} on the tuning seeds here, {recorded:.10g} "
+                          "recorded (the task's behaviour changed)")
+    return controllers, ""
+
+
+def _committed_entry(path: Path, task_id: str | None, env: dict[str, Any], seeds: list[int],
+                     settings: dict[str, Any]) -> tuple[dict[str, Any] | None, str]:
+    """The committed entry of the task, if its environment, tuning seeds and settings match."""
+    if not path.exists():
+        return None, f"{path} does not exist"
+    try:
+        tasks = json.loads(path.read_text())["tasks"]
+    except (ValueError, KeyError) as error:
+        return None, f"{path} is unreadable ({error})"
+    matching = [e for t, e in tasks.items() if (task_id is None or t == task_id) and "tunings" in e]
+    if not matching:
+        return None, f"{path} holds no tuning of {task_id or 'this environment'}"
+    entry = matching[0]
+    if normalised_env(entry["env_kwargs"]) != env:
+        return None, "its environment arguments differ"
+    if list(entry["tuning_seeds"]) != seeds:
+        return None, f"it was tuned on the seeds {entry['tuning_seeds']}, not {seeds}"
+    recorded = {k: entry["settings"].get(k) for k in TUNING_SETTINGS}
+    wanted = {k: settings.get(k) for k in TUNING_SETTINGS}
+    if recorded != wanted:
+        return None, f"its search settings {recorded} differ from {wanted}"
+    return entry, ""
+
+
+def _cache_file(cache: Path, task_id: str | None, key: dict[str, Any]) -> Path:
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+    return cache / f"{task_id or 'task'}-{digest}.json"
+
+
+def _say(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+def tuned_open_loop(env_kwargs: dict[str, Any], seeds: Sequence[int], task_id: str | None = None,
+                    cache: Path | str | None = None, committed: Path | str | None = COMMITTED,
+                    bar: tqdm | None = None, say: Callable[[str], None] = _say) -> list[OpenLoopBaseline]:
+    """The task's three open-loop baselines: committed, cached or tuned here (see the module).
+
+    Args:
+        env_kwargs: The task's environment arguments.
+        seeds: The tuning seeds.
+        task_id: The registered task (picks the committed entry; None: the first that matches).
+        cache: The cache folder (None: :func:`default_cache`).
+        committed: The committed tunings (None: none).
+        bar: A progress bar to advance by env steps.
+        say: Where the lines about stale records and tunings go (default: stderr).
+
+    Returns:
+        The baselines, in the order of :data:`KEYS`.
+    """
+    seeds = list(seeds)
+    steps = episode_steps(task_of(env_kwargs))
+    settings = plan_for(steps)
+    env = normalised_env(env_kwargs)
+    label = task_id or "the task"
+    if committed is not None:
+        entry, why = _committed_entry(Path(committed), task_id, env, seeds, settings)
+        if entry is not None:
+            controllers, why = checked(env_kwargs, seeds, entry["tunings"], settings, bar)
+            if controllers is not None:
+                command = f"{STUDY} --task {task_id}" if task_id else STUDY
+                return [OpenLoopBaseline(k, controllers[k], entry["tunings"][k], "committed", command) for k in KEYS]
+        say(f"{label}: the committed open-loop baselines are not used: {why}")
+    key = {"env_kwargs": env, "tuning_seeds": seeds, "settings": settings}
+    path = _cache_file(Path(cache) if cache is not None else default_cache(), task_id, key)
+    command = ("open_loop_baselines(env_kwargs, tuning_seeds, **plan_for(steps)) of lylatherm_env.learning."
+               f"{{open_loop, strongest}}, tuned by this command and cached in {path}")
+    if path.exists():
+        try:
+            saved = json.loads(path.read_text())
+            if saved.get("key") == key:
+                controllers, why = checked(env_kwargs, seeds, saved["tunings"], settings, bar)
+                if controllers is not None:
+                    return [OpenLoopBaseline(k, controllers[k], saved["tunings"][k], "cached", command) for k in KEYS]
+                say(f"{label}: the cached open-loop baselines in {path} are stale: {why}; tuning again")
+        except (ValueError, KeyError, TypeError):
+            pass  # a damaged cache: tune again
+    evaluations = (settings["points"] + settings["cma_budget"] + 18 + len(settings["decay"]["taus"])
+                   * len(settings["decay"]["floors"]) + 6 * settings["two_level"]["points"])
+    say(f"{label}: tuning the open-loop baselines on {len(seeds)} tuning seeds (about {evaluations} schedules x "
+        f"{len(seeds)} seeds of {steps} intervals; cached in {path})")
+    tuned = open_loop_baselines(env_kwargs, seeds, points=settings["points"], knots=settings["knots"],
+                                cma_budget=settings["cma_budget"], cma_seed=0, cma_sigma0=settings["cma_sigma0"],
+                                two_level=settings["two_level"], decay=settings["decay"],
+                                popsize=settings["popsize"], bar=bar)
+    tunings = {k: t.as_dict() for k, t in zip(("constant", *KEYS), tuned.tunings)}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_json_atomically(path, {"key": key, "tunings": tunings})
+    chosen = dict(zip(("constant", *KEYS), tuned.controllers))
+    return [OpenLoopBaseline(k, chosen[k], json.loads(json.dumps(tunings[k])), "tuned", command) for k in KEYS]
+
+
+def strongest(tuning_means: dict[str, float]) -> str:
+    """The baseline of the highest tuning mean (the first of equal ones).
+
+    Args:
+        tuning_means: Each baseline's mean return on the tuning seeds, by name.
+
+    Returns:
+        The strongest baseline's name.
+    """
+    return max(tuning_means, key=lambda name: (tuning_means[name], -list(tuning_means).index(name)))
+
+
+def score_scale(constant: Sequence[float], best: Sequence[float]) -> tuple[bool, float, dict[str, Any]]:
+    """The verdict's scale: whether it is normalised, its unit, and the baseline's gap over the constant.
+
+    Normalised when the strongest baseline beats the best constant on the held-out seeds
+    (``best - constant`` paired by seed, its 95% interval above 0); the unit is then the gap of
+    their mean returns, so that a score is 0 at the best constant and 1 at the strongest baseline.
+    Otherwise the unit is 1: a score is the raw return difference over the best constant.
+
+    Args:
+        constant: The best constant's held-out returns, one per seed.
+        best: The strongest baseline's, on the same seeds.
+
+    Returns:
+        ``(normalised, scale, gap)``.
+    """
+    gap = summarize(np.asarray(best, float) - np.asarray(constant, float))
+    normalised = bool(gap.low > 0)
+    scale = float(np.mean(best) - np.mean(constant)) if normalised else 1.0
+    return normalised, scale, gap.as_dict()
+
+
+def normalised_score(mean_return: float, r_constant: float, scale: float) -> float:
+    """``(mean_return - r_constant) / scale``: 0 at the best constant, 1 at the strongest baseline."""
+    return (float(mean_return) - float(r_constant)) / float(scale)
+
+
+__all__ = ["COMMITTED", "KEYS", "NAMES", "OpenLoopBaseline", "STUDY", "checked", "default_cache",
+           "normalised_env", "normalised_score", "plan_for", "rebuild", "score_scale", "strongest",
+           "tuned_open_loop"]
