@@ -24,8 +24,24 @@ def trained(tmp_path_factory):
     assert main(["train", "--timesteps", "256", "--num-envs", "2", "--out", str(run),
                  "--checkpoint-every", "128", "--no-progress", *ENV]) == 0
     assert main(["evaluate", str(run), "--seeds", "3", "--tuning-seeds", "1", "--sweep-points", "3",
-                 "--no-progress"]) == 0
+                 "--open-loop-cache", str(run.parent / "open-loop-cache"), "--no-progress"]) == 0
     return run
+
+
+def hand_replay(env_kwargs, seed, k_t):
+    """The return of one episode of ``env_kwargs`` on ``seed`` under the open-loop schedule ``k_t`` (one
+    kT per interval, the last held), a single environment stepped here: the feedback test's oracle."""
+    env = L.LyLAThermEnv(**env_kwargs)
+    env.reset(seed=seed)
+    total, i = 0.0, 0
+    while True:
+        value = k_t[min(i, len(k_t) - 1)]
+        action = np.clip(np.array([2.0 * value / env.k_t_max - 1.0], np.float32), -1.0, 1.0)
+        _, reward, terminated, truncated, _ = env.step(action)
+        total += reward
+        i += 1
+        if terminated or truncated:
+            return total
 
 
 def test_train_writes_model_statistics_monitor_and_checkpoints(trained):
@@ -52,13 +68,37 @@ def test_evaluation_report_and_its_numbers(trained):
     assert names[0] == "policy (ppo)" and names[1].startswith("best constant kT")
     assert names[2].startswith("best schedule: ") and names[3].startswith("best constant + robust: ")
     assert names[4].startswith("gain-matched S1")
-    assert names[5:] == ["S1 (kT = 0)", "mu2, kT = 0.03", "mu3, kT = 0.03", "mu4, kT = 0.03"]
+    assert names[5:9] == ["S1 (kT = 0)", "mu2, kT = 0.03", "mu3, kT = 0.03", "mu4, kT = 0.03"]
+    assert [n.split(" (")[0].split(":")[0] for n in names[9:]] == [
+        "best two-level step", "best CMA-ES schedule", "best refined decay"]
+    # Every baseline's row: its tuning mean, budget and command; the strongest is the highest
+    # tuning mean. S1's (run on the tuning seed, untuned) is the sweep's kT = 0, the same controller.
+    rows = report["baselines"]["rows"]
+    assert [r["name"] for r in rows] == names[1:]
+    assert [r["key"] for r in rows][8:] == ["two_level", "cma", "decay"]
+    assert report["strongest_baseline"] == max(rows, key=lambda r: r["tuning_mean"])["name"]
+    s1 = next(r for r in rows if r["key"] == "s1")
+    assert s1["tuning_mean"] == pytest.approx(report["sweep"][0]["mean_return"], rel=1e-12)
+    assert all(r["source"] == "tuned" for r in rows[8:])  # the tiny task has no committed tuning
+    assert "schedules x 1 tuning seeds" in rows[9]["search_budget"] and "CMA-ES, 10 pieces" in rows[9]["search_budget"]
+    assert set(report["verdicts"]) >= {"two-level step", "CMA-ES schedule", "refined decay", "strongest baseline"}
+    # Does feedback matter: the policy minus its own mean kT(t), replayed open-loop, against a
+    # single environment stepped here on each held-out seed.
+    feedback = report["feedback"]
+    policy = [float(r["return"]) for r in csv.DictReader((out / "episodes.csv").open())
+              if r["controller"] == "policy (ppo)"]
+    replay = [hand_replay(report["env_kwargs"], seed, feedback["mean_k_t"]) for seed in report["held_out_seeds"]]
+    assert feedback["open_loop_returns"] == pytest.approx(replay, rel=1e-12)
+    assert feedback["policy_minus_open_loop"]["mean"] == pytest.approx(np.mean(np.subtract(policy, replay)),
+                                                                       rel=1e-9, abs=1e-12)
+    assert "Does feedback matter?" in (out / "evaluation.md").read_text()
+    assert report["noise_minus_no_noise"]["return"]["n"] == 3
     # The robust baseline was tuned over the dead zones and e-modifications at the best constant.
     assert len(report["robust_modifications"]) == 6
     # The sweep holds both ends of the kT range, and the verdict is stated per metric.
     assert report["sweep"][0]["k_t"] == 0.0 and report["sweep"][-1]["k_t"] == pytest.approx(
         L.LyLAThermEnv(t_f=0.5).k_t_max)
-    assert set(report["verdicts"]) == {"best constant kT", "best schedule", "best constant + robust modification"}
+    assert {"best constant kT", "best schedule", "best constant + robust modification"} <= set(report["verdicts"])
     assert report["held_out_seeds"] == [10_000, 10_001, 10_002]
     # The S1 baseline on seed 10001, recomputed with a single env stepped here.
     env = L.LyLAThermEnv(t_f=0.5, control_interval=0.05, shield="off", k_t_max=0.06)
@@ -467,7 +507,8 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     gain_runs = sorted((tmp_path / "gain").glob("seed-*"))
     out = tmp_path / "verdict"
     assert main(["verdict", *map(str, runs + gain_runs), "--seeds", "3", "--tuning-seeds", "1", "--sweep-points", "3",
-                 "--reps", "100", "--out", str(out), "--no-progress"]) == 0
+                 "--reps", "100", "--out", str(out), "--open-loop-cache", str(tmp_path / "open-loop"),
+                 "--no-progress"]) == 0
     report = json.loads((out / "verdict.json").read_text())
     assert (out / "verdict.md").exists() and (out / "verdict.png").stat().st_size > 0
     assert (out / "learning_curves.png").stat().st_size > 10_000
@@ -531,6 +572,31 @@ def test_train_seeds_then_verdict_aggregates_them_with_rliable(tmp_path, capsys)
     with pytest.raises(RunFolderError, match="has not finished .status 'running'"):
         group_runs([other / "seed-0"])
     assert ppo["training_seeds"] == [3, 4] and len(ppo["run_scores"]) == 2
+    # The strongest baseline is the one of the highest tuning mean, the open-loop schedules among
+    # the candidates, and the scale is its held-out gap over the best constant (or 1: raw).
+    rows = entry["baselines"]["rows"]
+    assert [r["key"] for r in rows if r["key"] in ("two_level", "cma", "decay")] == ["two_level", "cma", "decay"]
+    assert entry["best_baseline"] == max(rows, key=lambda r: r["tuning_mean"])["name"]
+    returns = entry["baseline_returns"]
+    if entry["normalised"]:
+        assert entry["scale"] == pytest.approx(returns[entry["best_baseline"]]["mean"]
+                                               - returns[entry["best_constant"]]["mean"], rel=1e-12)
+    else:
+        assert entry["scale"] == 1.0
+    assert "Does feedback matter?" in markdown_text and "policy - two-level step" in markdown_text
+    # Does feedback matter, per row: each run's policy minus its own mean kT(t) replayed open-loop,
+    # the replay against a single environment stepped here; the row's the per-seed mean over runs.
+    from lylatherm_env.learning.feedback import mean_schedule
+
+    feedback, differences = ppo["feedback"], []
+    for run, test in zip(runs, feedback["per_run"]):
+        cached = json.loads((run / "verdict_episodes.json").read_text())
+        schedule = mean_schedule([np.nan if v is None else v for v in cached["k_t"]["mean"]])
+        replay = [hand_replay(read_meta(run)["env_kwargs"], seed, schedule) for seed in [10_000, 10_001, 10_002]]
+        assert test["open_loop_return"] == pytest.approx(np.mean(replay), rel=1e-12)
+        differences.append(np.subtract(cached["policy"]["return"], replay))
+    assert feedback["policy_minus_open_loop"]["mean"] == pytest.approx(np.mean(differences), rel=1e-9, abs=1e-12)
+    assert feedback["runs_better"] + feedback["runs_worse"] + feedback["runs_tied"] == 2
     # Each run's score is its mean held-out return against the best constant's, on the scale.
     env_kwargs = read_meta(runs[0])["env_kwargs"]
     constant = tuned_baselines(env_kwargs, [20_000], 3).controllers[0]

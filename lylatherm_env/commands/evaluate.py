@@ -4,9 +4,14 @@
 
 The run folder is one written by ``lylatherm train``; a run that did not finish is evaluated at
 its latest checkpoint. The baselines (the best constant kT of a sweep, the best hand schedule,
-the gain-matched controller, S1 and the paper's laws) are tuned on the tuning seeds in the
-policy's own task, and every controller runs the same held-out seeds, paired by seed. Writes
-RUN_DIR/evaluation (or --out): the report, its JSON, the episodes and the figures.
+the best constant with a robust modification, the gain-matched controller, S1, the paper's laws,
+and the open-loop schedules: the two-level step, the CMA-ES piecewise-constant schedule and the
+refined decay, from their committed tunings where those match, else tuned here and cached) are
+tuned on the tuning seeds in the policy's own task, and every controller runs the same held-out
+seeds, paired by seed. The strongest baseline is the one of the highest mean return on the
+tuning seeds. The feedback test: the policy minus its own mean kT(t) played back open-loop on
+the same seeds. Writes RUN_DIR/evaluation (or --out): the report, its JSON, the episodes and the
+figures.
 (--sweep-seeds, the earlier name of --tuning-seeds, still works.)
 """
 
@@ -17,8 +22,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from lylatherm_env._help import plain
-from lylatherm_env.settings import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS, SWEEP_POINTS, TUNING_SEEDS
+from lylatherm_env._help import add_open_loop_arguments, plain
+from lylatherm_env.settings import (
+    FIRST_HELD_OUT_SEED,
+    FIRST_TUNING_SEED,
+    HELD_OUT_SEEDS,
+    SWEEP_POINTS,
+    TUNING_SEEDS,
+)
 
 #: The subcommand's name and its line in ``lylatherm --help``.
 NAME, HELP = "evaluate", "a trained policy against fixed baselines"
@@ -61,6 +72,9 @@ def add_arguments(evaluate: argparse.ArgumentParser) -> None:
     evaluate.add_argument("--tuning-seeds", type=int, default=TUNING_SEEDS,
                           help=f"tuning seeds of the baselines: the constant-kT sweep and the schedules "
                                f"(default {TUNING_SEEDS})")
+    evaluate.add_argument("--tuning-first-seed", type=int, default=FIRST_TUNING_SEED,
+                          help=f"the first tuning seed (default {FIRST_TUNING_SEED})")
+    add_open_loop_arguments(evaluate)
     evaluate.add_argument("--sweep-seeds", type=int, dest="tuning_seeds", action=DeprecatedAlias,
                           default=argparse.SUPPRESS, new="--tuning-seeds", help="deprecated: --tuning-seeds")
     evaluate.add_argument("--sweep-points", type=int, default=SWEEP_POINTS,
@@ -82,8 +96,9 @@ def main(args: argparse.Namespace) -> int:
     from lylatherm_env.learning.evaluation import evaluate, markdown
 
     report = evaluate(args.run_dir, out=args.out, seeds=args.seeds, first_seed=args.first_seed,
-                      tuning_seeds=args.tuning_seeds, sweep_points=args.sweep_points,
-                      progress=not args.no_progress)
+                      tuning_seeds=args.tuning_seeds, tuning_first_seed=args.tuning_first_seed,
+                      sweep_points=args.sweep_points, progress=not args.no_progress, open_loop=not args.no_open_loop,
+                      open_loop_cache=args.open_loop_cache)
     print(markdown(report))
     print(f"evaluation written to {args.out or args.run_dir / 'evaluation'}/")
     return 0

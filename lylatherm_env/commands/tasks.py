@@ -8,8 +8,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lylatherm_env._help import plain
-from lylatherm_env.settings import HELD_OUT_SEEDS, SWEEP_POINTS, TUNING_SEEDS
+from lylatherm_env._help import add_open_loop_arguments, plain
+from lylatherm_env.settings import FIRST_TUNING_SEED, HELD_OUT_SEEDS, SWEEP_POINTS, TUNING_SEEDS
 from lylatherm_env.tasks.registry import TASKS
 
 #: The subcommand's name and its line in ``lylatherm --help``.
@@ -37,6 +37,9 @@ def add_arguments(tasks: argparse.ArgumentParser) -> None:
                        help="a task to include (repeatable; default: every task)")
     tasks.add_argument("--seeds", type=int, default=HELD_OUT_SEEDS, help=f"held-out seeds (default {HELD_OUT_SEEDS})")
     tasks.add_argument("--tuning-seeds", type=int, default=TUNING_SEEDS, help=f"tuning seeds (default {TUNING_SEEDS})")
+    tasks.add_argument("--tuning-first-seed", type=int, default=FIRST_TUNING_SEED,
+                       help=f"the first tuning seed (default {FIRST_TUNING_SEED})")
+    add_open_loop_arguments(tasks)
     tasks.add_argument("--points", type=int, default=SWEEP_POINTS,
                        help=f"constant kT values of the sweep (default {SWEEP_POINTS})")
     tasks.add_argument("--out", type=Path, default=Path("lylatherm-tasks"),
@@ -58,7 +61,8 @@ def main(args: argparse.Namespace) -> int:
 
     check_destination(args.out)
     report = overview(args.task or list(TASKS), seeds=args.seeds, tuning_seeds=args.tuning_seeds,
-                      points=args.points, progress=not args.no_progress)
+                      points=args.points, tuning_first_seed=args.tuning_first_seed, progress=not args.no_progress,
+                      open_loop=not args.no_open_loop, open_loop_cache=args.open_loop_cache)
     write(report, args.out)
     print(markdown(report))
     print(f"overview written to {args.out}/ (tasks.md, tasks.json, tasks.png)")

@@ -8,8 +8,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lylatherm_env._help import plain
-from lylatherm_env.settings import BOOTSTRAP_REPS, FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS, SWEEP_POINTS, TUNING_SEEDS
+from lylatherm_env._help import add_open_loop_arguments, plain
+from lylatherm_env.settings import (
+    BOOTSTRAP_REPS,
+    FIRST_HELD_OUT_SEED,
+    FIRST_TUNING_SEED,
+    HELD_OUT_SEEDS,
+    SWEEP_POINTS,
+    TUNING_SEEDS,
+)
 
 #: The subcommand's name and its line in ``lylatherm --help``.
 NAME, HELP = "verdict", "runs across training seeds, aggregated with rliable"
@@ -38,6 +45,9 @@ def add_arguments(verdict: argparse.ArgumentParser) -> None:
                          help=f"the first held-out seed (default {FIRST_HELD_OUT_SEED})")
     verdict.add_argument("--tuning-seeds", type=int, default=TUNING_SEEDS,
                          help=f"tuning seeds of the baselines (default {TUNING_SEEDS})")
+    verdict.add_argument("--tuning-first-seed", type=int, default=FIRST_TUNING_SEED,
+                         help=f"the first tuning seed (default {FIRST_TUNING_SEED})")
+    add_open_loop_arguments(verdict)
     verdict.add_argument("--sweep-points", type=int, default=SWEEP_POINTS,
                          help=f"constant kT values of the sweep (default {SWEEP_POINTS})")
     verdict.add_argument("--reps", type=int, default=BOOTSTRAP_REPS,
@@ -61,7 +71,9 @@ def main(args: argparse.Namespace) -> int:
 
     check_destination(args.out)
     report = verdict(args.runs, seeds=args.seeds, first_seed=args.first_seed, tuning_seeds=args.tuning_seeds,
-                     sweep_points=args.sweep_points, reps=args.reps, progress=not args.no_progress)
+                     tuning_first_seed=args.tuning_first_seed, sweep_points=args.sweep_points, reps=args.reps,
+                     progress=not args.no_progress, open_loop=not args.no_open_loop,
+                     open_loop_cache=args.open_loop_cache)
     write(report, args.out)
     print(markdown(report))
     print(f"verdict written to {args.out}/ (verdict.md, verdict.json, verdict.png, learning_curves.png, k_t.png)")

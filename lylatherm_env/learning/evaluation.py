@@ -1,12 +1,20 @@
 """A trained policy against tuned baselines, on held-out seeds.
 
 Controllers: the policy (deterministic), and the baselines of
-:mod:`lylatherm_env.learning.baselines`, tuned on separate tuning seeds in the policy's own task
-(same scenario, reward and shield): the best constant ``kT`` (a sweep with both ends of the
-range), the best hand-designed schedule, the gain-matched deterministic controller, S1, and the
-paper's laws at ``kT = 0.03``. Every controller runs the same held-out seeds, so differences are
-paired by seed; the verdict is stated per metric, against the best constant and against the best
-schedule.
+:mod:`lylatherm_env.learning.baseline_table`, tuned on separate tuning seeds in the policy's own
+task (same scenario, reward and shield): the best constant ``kT`` (a sweep with both ends of the
+range), the best hand-designed schedule, the best constant with a robust modification, the
+gain-matched deterministic controller, S1, the paper's laws at ``kT = 0.03``, and the open-loop
+schedules of :mod:`lylatherm_env.learning.strongest` (the two-level step, the CMA-ES
+piecewise-constant schedule, the refined decay). Every controller runs the same held-out seeds, so
+differences are paired by seed; the verdict is stated per metric, against the best constant, the
+best schedule, the robust baseline, each open-loop schedule and the strongest baseline (the
+highest mean return on the tuning seeds).
+
+Beside them, two replays of the policy on the same seeds: **does feedback matter?** (the policy
+minus its own mean ``kT(t)`` played back open-loop, :mod:`lylatherm_env.learning.feedback`), and
+**temperature against gain** (the policy minus its own actions replayed with the weight noise off:
+the same ``kT``, so the same Ito compensation gain, without the noise).
 """
 
 from __future__ import annotations
@@ -19,8 +27,9 @@ import numpy as np
 from tqdm import tqdm
 
 from lylatherm_env._validation import as_count
-from lylatherm_env.learning.baselines import steps_of, tuned_baselines
-from lylatherm_env.learning.controllers import ConstantKT, Policy
+from lylatherm_env.learning.baseline_table import baseline_table
+from lylatherm_env.learning.baselines import steps_of
+from lylatherm_env.learning.controllers import ConstantKT, Policy, Recorded, Replay
 from lylatherm_env.learning.episodes import METRICS, SETTLING_TIME, Episodes, run_episodes
 from lylatherm_env.learning.evaluation_report import (
     draw_figure,
@@ -30,7 +39,9 @@ from lylatherm_env.learning.evaluation_report import (
     running_quartiles,
     write,
 )
+from lylatherm_env.learning.feedback import mean_schedule, paired_difference, replay_open_loop, says
 from lylatherm_env.learning.run_folder import load
+from lylatherm_env.learning.verdict_runs import NOISE_METRICS, mean_trace
 from lylatherm_env.outputs import atomic_directory, check_destination
 from lylatherm_env.settings import (
     DEFAULT_TASK,
@@ -70,7 +81,7 @@ def paired(policy: Episodes, other: Episodes) -> dict[str, Any]:
 def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = HELD_OUT_SEEDS,
              first_seed: int = FIRST_HELD_OUT_SEED, tuning_seeds: int = TUNING_SEEDS,
              tuning_first_seed: int = FIRST_TUNING_SEED, sweep_points: int = SWEEP_POINTS, progress: bool = True,
-             **deprecated: int) -> dict[str, Any]:
+             open_loop: bool = True, open_loop_cache: Path | str | None = None, **deprecated: int) -> dict[str, Any]:
     """Evaluates the policy of ``run_dir`` (see the module documentation) and writes the report.
 
     Args:
@@ -82,6 +93,8 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = HE
         tuning_first_seed: The first tuning seed.
         sweep_points: The constant ``kT`` values of the sweep, both ends of the range included.
         progress: Whether to show a progress bar.
+        open_loop: Whether the open-loop baselines join the table.
+        open_loop_cache: The cache folder of open-loop tunings run here (None: the default).
         **deprecated: ``sweep_seeds`` and ``sweep_first_seed``, the earlier names of
             ``tuning_seeds`` and ``tuning_first_seed`` (with a ``DeprecationWarning``).
 
@@ -111,26 +124,45 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = HE
     env_kwargs = dict(meta["env_kwargs"])
     held_out = list(range(first_seed, first_seed + seeds))
     tuning = list(range(tuning_first_seed, tuning_first_seed + tuning_seeds))
+    task_id = meta.get("task", DEFAULT_TASK)
     with tqdm(desc="evaluate", unit="step", disable=not progress) as bar:
-        baselines = tuned_baselines(env_kwargs, tuning, sweep_points, bar)
-        policy = Policy(f"policy ({meta['algo']})", model, normalize)
-        results = [run_episodes(c, env_kwargs, held_out, bar=bar) for c in (policy, *baselines.controllers)]
-    policy_episodes, constant, schedule, robust = results[0], results[1], results[2], results[3]
-    against = {"best constant kT": paired(policy_episodes, constant),
-               "best schedule": paired(policy_episodes, schedule),
-               "best constant + robust modification": paired(policy_episodes, robust)}
+        table = baseline_table(env_kwargs, tuning, held_out, sweep_points, task_id, open_loop, open_loop_cache,
+                               bar=bar)
+        recorded = Recorded(Policy(f"policy ({meta['algo']})", model, normalize))
+        policy_episodes = run_episodes(recorded, env_kwargs, held_out, bar=bar)
+        replay = replay_open_loop(mean_trace(policy_episodes.trace_k_t), env_kwargs, held_out, bar)
+        noise_off = (None if env_kwargs.get("weight_noise") is False else
+                     run_episodes(Replay("noise off", recorded, {"weight_noise": False}), env_kwargs, held_out, bar))
+    results = [policy_episodes, *table.episodes.values()]
+    names = {"constant": "best constant kT", "schedule": "best schedule",
+             "robust": "best constant + robust modification", "two_level": "two-level step",
+             "cma": "CMA-ES schedule", "decay": "refined decay"}
+    against = {label: paired(policy_episodes, table.episodes[key]) for key, label in names.items()
+               if key in table.episodes}
+    against["strongest baseline"] = paired(policy_episodes, table.episodes[table.strongest])
+    feedback = paired_difference(policy_episodes.metrics["return"], replay.metrics["return"]).as_dict()
+    baselines = table.classic
     report: dict[str, Any] = {
         "run": str(run_dir), "algo": meta["algo"], "timesteps": meta["total_timesteps"],
-        "task": meta.get("task", DEFAULT_TASK), "env_kwargs": env_kwargs,
+        "task": task_id, "env_kwargs": env_kwargs,
         "held_out_seeds": held_out, "tuning_seeds": tuning,
         "episode_steps": steps_of(env_kwargs),
         "sweep": [{"k_t": c.k_t, "mean_return": r} for c, r in baselines.sweep.scores if isinstance(c, ConstantKT)],
         "schedules": [{"name": c.name, "mean_return": r} for c, r in baselines.schedules.scores],
         "robust_modifications": [{"name": c.name, "mean_return": r} for c, r in baselines.robust.scores],
+        "baselines": table.as_dict(), "strongest_baseline": table.row(table.strongest).name,
         "controllers": {r.name: {**{m: summarize(r.metrics[m]).as_dict() for m in METRICS},
                                  "diverged": int(sum(r.diverged))} for r in results},
         "policy_minus": against,
         "verdicts": {other: {m: verdict(d[m], m, other) for m in METRICS} for other, d in against.items()},
+        "feedback": {"policy": summarize(policy_episodes.metrics["return"]).as_dict(),
+                     "open_loop": summarize(replay.metrics["return"]).as_dict(),
+                     "policy_minus_open_loop": feedback, "says": says(feedback),
+                     "open_loop_returns": [float(v) for v in replay.metrics["return"]],
+                     "mean_k_t": list(mean_schedule(mean_trace(policy_episodes.trace_k_t)))},
+        "noise_minus_no_noise": None if noise_off is None else {
+            m: summarize(np.asarray(policy_episodes.metrics[m]) - np.asarray(noise_off.metrics[m])).as_dict()
+            for m in NOISE_METRICS},
     }
     report["verdict"] = report["verdicts"]["best constant kT"]["return"]
     report["reward"] = Task(**env_kwargs).reward.describe()

@@ -38,9 +38,42 @@ def markdown(report: dict[str, Any]) -> str:
                   "| metric | difference | verdict |", "|---|---|---|"]
         for m in METRICS:
             lines.append(f"| {m} | {format_summary(diff[m], '.4g')} | {report['verdicts'][other][m]} |")
+    lines += _feedback_lines(report)
+    lines += _baseline_lines(report)
     lines += ["", "Constant-kT sweep on the tuning seeds (mean return): " + ", ".join(
         f"{s['k_t']:.4g}: {s['mean_return']:.4g}" for s in report["sweep"]) + "."]
     return "\n".join(lines) + "\n"
+
+
+def _feedback_lines(report: dict[str, Any]) -> list[str]:
+    """Does feedback matter, and temperature against gain: the policy against its two replays."""
+    lines = []
+    if "feedback" in report:
+        f = report["feedback"]
+        lines += ["", "Does feedback matter? The policy minus its own mean kT(t) (over the held-out seeds) played back "
+                  "open-loop on the same seeds, paired by seed: return "
+                  f"{format_summary(f['policy_minus_open_loop'], '.4g')} ({f['says']}; the replay returns "
+                  f"{format_summary(f['open_loop'], '.4g')})."]
+    noise = report.get("noise_minus_no_noise")
+    if noise:
+        lines += ["", "Temperature against gain, replayed: the policy minus its own actions replayed with the weight "
+                  "noise off (the same kT, so the same Ito compensation gain), paired by seed: "
+                  + ", ".join(f"{m} {format_summary(noise[m], '.4g')}" for m in noise) + "."]
+    return lines
+
+
+def _baseline_lines(report: dict[str, Any]) -> list[str]:
+    """The baselines: tuning mean, search budget, where each came from, the command that reproduces it."""
+    if "baselines" not in report:
+        return []
+    lines = ["", f"Baselines: the mean return on the tuning seeds (where each was chosen), the search budget and the "
+             f"command that reproduces the tuning. The strongest (the highest tuning mean): "
+             f"{report['baselines']['strongest']}.", "",
+             "| baseline | chosen | tuning mean | search budget | from | command |", "|---|---|---|---|---|---|"]
+    for b in report["baselines"]["rows"]:
+        lines.append(f"| {b['family']} | {b['name']} | {b['tuning_mean']:.4g} | {b['search_budget']} | {b['source']} | "
+                     f"`{b['command']}` |")
+    return lines
 
 
 def write(report: dict[str, Any], results: list[Episodes], out: Path) -> None:

@@ -6,8 +6,13 @@ baselines compare, on held-out seeds.
     lylatherm tasks [--task ID ...] [--seeds 16] [--tuning-seeds 4] [--points 9] [--out DIR]
 
 For each task: the constant-``kT`` sweep on the tuning seeds (both ends of the range included),
-the best hand-designed schedule, and every baseline of ``lylatherm_env.learning.baselines`` on
-the held-out seeds with 95% intervals, paired by seed. Writes ``tasks.md``, ``tasks.json`` and
+the best hand-designed schedule, and every baseline of ``lylatherm_env.learning.baseline_table``
+on the held-out seeds with 95% intervals, paired by seed: those of
+``lylatherm_env.learning.baselines`` and the open-loop schedules of issue 50 (the two-level step,
+the CMA-ES piecewise-constant schedule, the refined decay: from their committed tunings where
+those match, else tuned here and cached, a quarter of an hour a task or more), each with its
+tuning mean, its search budget and the command that reproduces it, and the strongest baseline
+(the highest tuning mean). Writes ``tasks.md``, ``tasks.json`` and
 ``tasks.png`` (return against constant ``kT`` per task, with the baselines as lines).
 """
 
@@ -20,9 +25,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from lylatherm_env.learning.baselines import steps_of, tuned_baselines
+from lylatherm_env.learning.baseline_table import baseline_table
+from lylatherm_env.learning.baselines import steps_of
 from lylatherm_env.learning.controllers import ConstantKT
-from lylatherm_env.learning.episodes import METRICS, run_episodes
+from lylatherm_env.learning.episodes import METRICS
 from lylatherm_env.outputs import atomic_directory, write_json
 from lylatherm_env.settings import FIRST_HELD_OUT_SEED, FIRST_TUNING_SEED, HELD_OUT_SEEDS, SWEEP_POINTS, TUNING_SEEDS
 from lylatherm_env.statistics import format_summary, summarize
@@ -31,7 +37,8 @@ from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
 def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int = TUNING_SEEDS,
              points: int = SWEEP_POINTS, first_seed: int = FIRST_HELD_OUT_SEED,
-             tuning_first_seed: int = FIRST_TUNING_SEED, progress: bool = True) -> dict[str, Any]:
+             tuning_first_seed: int = FIRST_TUNING_SEED, progress: bool = True, open_loop: bool = True,
+             open_loop_cache: Path | str | None = None) -> dict[str, Any]:
     """The overview of ``task_ids`` (see the module documentation).
 
     Args:
@@ -42,6 +49,8 @@ def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int
         first_seed: The first held-out seed.
         tuning_first_seed: The first tuning seed.
         progress: Whether to show a progress bar.
+        open_loop: Whether the open-loop baselines join the table.
+        open_loop_cache: The cache folder of open-loop tunings run here (None: the default).
 
     Returns:
         The report as a JSON-ready dict.
@@ -53,9 +62,10 @@ def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int
         env_kwargs = task_kwargs(TASKS[task_id], {})
         steps = steps_of(env_kwargs)
         with tqdm(desc=task_id, unit="step", disable=not progress) as bar:
-            baselines = tuned_baselines(env_kwargs, tuning, points, bar)
-            results = [run_episodes(c, env_kwargs, held_out, bar=bar) for c in baselines.controllers]
-        best_constant, best_schedule, best_robust = results[0], results[1], results[2]
+            table = baseline_table(env_kwargs, tuning, held_out, points, task_id, open_loop, open_loop_cache,
+                                   bar=bar)
+        baselines, results = table.classic, list(table.episodes.values())
+        best_constant, best_schedule, best_robust = (table.episodes[k] for k in ("constant", "schedule", "robust"))
         entry: dict[str, Any] = {
             "episode_steps": steps,
             "sweep": [{"k_t": c.k_t, "mean_return": r} for c, r in baselines.sweep.scores
@@ -70,6 +80,10 @@ def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int
             "schedule_minus_constant": {
                 m: summarize(np.asarray(best_schedule.metrics[m]) - np.asarray(best_constant.metrics[m])).as_dict()
                 for m in METRICS},
+            "baselines": table.as_dict(), "strongest_baseline": table.row(table.strongest).name,
+            "minus_constant": {r.name: summarize(np.asarray(table.episodes[r.key].metrics["return"])
+                                                 - np.asarray(best_constant.metrics["return"])).as_dict()
+                               for r in table.rows if r.key != "constant"},
             "robust_minus_constant": {
                 m: summarize(np.asarray(best_robust.metrics[m]) - np.asarray(best_constant.metrics[m])).as_dict()
                 for m in METRICS},
@@ -101,6 +115,17 @@ def markdown(report: dict[str, Any]) -> str:
             lines += ["", f"Best constant with the best robust modification ({entry['best_robust']}) minus the "
                       "best constant, paired by seed: return "
                       + format_summary(entry["robust_minus_constant"]["return"], ".4g") + "."]
+        if "baselines" in entry:
+            lines += ["", "Every baseline: its mean return on the tuning seeds (where it was chosen), its held-out "
+                      "return minus the best constant's (paired by seed), its search budget and the command that "
+                      f"reproduces its tuning. The strongest (the highest tuning mean): {entry['strongest_baseline']}.",
+                      "", "| baseline | chosen | tuning mean | minus best constant (held out) | search budget | from | "
+                      "command |", "|---|---|---|---|---|---|---|"]
+            for b in entry["baselines"]["rows"]:
+                diff = entry["minus_constant"].get(b["name"])
+                lines.append(f"| {b['family']} | {b['name']} | {b['tuning_mean']:.4g} | "
+                             f"{'-' if diff is None else format_summary(diff, '.4g')} | {b['search_budget']} | "
+                             f"{b['source']} | `{b['command']}` |")
         lines.append("")
     return "\n".join(lines)
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from lylatherm_env.learning.curves import BINS
 from lylatherm_env.learning.curves import draw as draw_curve
-from lylatherm_env.learning.verdict import NOISE_METRICS, mean_trace
+from lylatherm_env.learning.verdict_runs import NOISE_METRICS, mean_trace
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json
 from lylatherm_env.statistics import format_summary
 
@@ -33,14 +33,15 @@ def markdown(report: dict[str, Any]) -> str:
     """The verdict as Markdown."""
     lines = ["# RL verdict", "",
              f"{len(report['held_out_seeds'])} held-out seeds, baselines tuned on {len(report['tuning_seeds'])} "
-             "tuning seeds. Score: 0 = the best constant kT, 1 = the best non-learned baseline (raw return "
-             "difference where no baseline beats the constant). IQM and mean over training runs with "
-             f"stratified bootstrap 95% intervals ({report['reps']} resamples, rliable); P(improvement) of "
+             "tuning seeds. Score: 0 = the best constant kT, 1 = the strongest non-learned baseline (the one of "
+             "the highest mean return on the tuning seeds, the open-loop schedules included; raw return "
+             "difference where it does not beat the constant on the held-out seeds). IQM and mean over training "
+             f"runs with stratified bootstrap 95% intervals ({report['reps']} resamples, rliable); P(improvement) of "
              "each run's mean return over the baseline's. (gain): trained with the weight noise off, kT as "
              "the Ito compensation gain alone. Flattened: the training return of the budget's last fifth "
              "minus the fifth before, in score units, over runs.", "",
              "| task | algorithm | runs | env steps | IQM score | mean score | P(> best constant) | "
-             "P(> best baseline) | policy - best constant | policy - best baseline | flattened? |",
+             "P(> strongest baseline) | policy - best constant | policy - strongest baseline | flattened? |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for task, entry in report["tasks"].items():
         for algo, a in entry["algorithms"].items():
@@ -55,6 +56,10 @@ def markdown(report: dict[str, Any]) -> str:
                 f"{format_summary(a['paired_difference']['best constant'], '.3g')} | "
                 f"{format_summary(a['paired_difference']['best baseline'], '.3g')} | "
                 f"{curve['says']}: {format_summary(change, '.2g')}{unit} |")
+    lines += ["", "The strongest baseline of each task (chosen on the tuning seeds): "
+              + "; ".join(f"{task}: {entry['best_baseline']}" for task, entry in report["tasks"].items()) + ".", ""]
+    lines += _open_loop_lines(report)
+    lines += _feedback_lines(report)
     lines += ["", "Temperature against gain, replayed: the policy minus its own kT trajectory replayed with the "
               "weight noise off, paired by held-out seed, averaged over runs (mean [95% interval]):", "",
               "| task | algorithm | return | rms_e | steady rms_e | off_rms | the weight noise |",
@@ -97,11 +102,75 @@ def markdown(report: dict[str, Any]) -> str:
     for task, entry in report["tasks"].items():
         for algo, a in entry["algorithms"].items():
             lines.append(f"- {task} {_row(algo)}: " + "; ".join(f"`{c}`" for c in a.get("commands", [])))
-    lines += ["", "Baselines per task (held-out mean return):", ""]
-    for task, entry in report["tasks"].items():
-        returns = ", ".join(f"{name}: {format_summary(r, '.4g')}" for name, r in entry["baseline_returns"].items())
-        lines.append(f"- {task}: {returns}; the best baseline is {entry['best_baseline']}.")
+    lines += _baseline_lines(report)
     return "\n".join(lines) + "\n"
+
+
+#: The open-loop baselines' keys and their columns.
+OPEN_LOOP = (("two_level", "two-level step"), ("cma", "CMA-ES schedule"), ("decay", "refined decay"))
+
+
+def _difference(entry: dict[str, Any], row: dict[str, Any], key: str) -> str:
+    """A row's paired difference against the baseline ``key`` of its task (``-``: not in the table)."""
+    names = {b["key"]: b["name"] for b in entry.get("baselines", {}).get("rows", [])}
+    if key not in names:
+        return "-"
+    if names[key] == entry["best_baseline"]:
+        return format_summary(row["paired_difference"]["best baseline"], ".3g") + " (the strongest)"
+    if names[key] == entry["best_constant"]:
+        return format_summary(row["paired_difference"]["best constant"], ".3g")
+    return format_summary(row.get("paired_against", {}).get(names[key], {"n": 0}), ".3g")
+
+
+def _open_loop_lines(report: dict[str, Any]) -> list[str]:
+    """Each row against each open-loop schedule, paired by held-out seed, averaged over its runs."""
+    lines = ["Policy minus the open-loop schedules (issue 50), held-out return, paired by seed, averaged over "
+             "the row's runs (mean [95% interval]):", "",
+             "| task | algorithm | " + " | ".join(f"policy - {name}" for _, name in OPEN_LOOP) + " |",
+             "|---|---|" + "---|" * len(OPEN_LOOP)]
+    for task, entry in report["tasks"].items():
+        for algo, a in entry["algorithms"].items():
+            lines.append(f"| {task} | {_row(algo)} | " + " | ".join(_difference(entry, a, k) for k, _ in OPEN_LOOP)
+                         + " |")
+    return [*lines, ""]
+
+
+def _feedback_lines(report: dict[str, Any]) -> list[str]:
+    """Does feedback matter? Each row's policy minus its own mean kT(t) replayed open-loop."""
+    lines = ["Does feedback matter? Each run's policy minus its own mean kT(t) (over the held-out seeds) played "
+             "back open-loop on the same seeds, paired by seed, averaged over the row's runs; runs: how many beat "
+             "their replay / lose to it / tie (each run's own 95% interval):", "",
+             "| task | algorithm | policy - its own mean kT(t), open-loop | says | runs better / worse / tie |",
+             "|---|---|---|---|---|"]
+    for task, entry in report["tasks"].items():
+        for algo, a in entry["algorithms"].items():
+            f = a.get("feedback")
+            if f is None:
+                continue
+            lines.append(f"| {task} | {_row(algo)} | {format_summary(f['policy_minus_open_loop'], '.3g')} | "
+                         f"{f['says']} | {f['runs_better']} / {f['runs_worse']} / {f['runs_tied']} |")
+    return [*lines, ""]
+
+
+def _baseline_lines(report: dict[str, Any]) -> list[str]:
+    """Every task's baseline table: tuning mean, held-out return, search budget, where from, command."""
+    lines = ["", "Baselines per task: the mean return on the tuning seeds (where each was chosen; the strongest is "
+             "the highest), the held-out return (mean [95% interval]), the search budget and the command that "
+             "reproduces the tuning:", ""]
+    for task, entry in report["tasks"].items():
+        if "baselines" not in entry:
+            returns = ", ".join(f"{name}: {format_summary(r, '.4g')}" for name, r in entry["baseline_returns"].items())
+            lines.append(f"- {task}: {returns}; the best baseline is {entry['best_baseline']}.")
+            continue
+        lines += [f"{task}:", "", "| baseline | chosen | tuning mean | held-out return | search budget | from | "
+                  "command |", "|---|---|---|---|---|---|---|"]
+        for b in entry["baselines"]["rows"]:
+            mark = " (strongest)" if b["name"] == entry["best_baseline"] else ""
+            lines.append(f"| {b['family']}{mark} | {b['name']} | {b['tuning_mean']:.4f} | "
+                         f"{format_summary(b['held_out_return'], '.4f')} | {b['search_budget']} | {b['source']} | "
+                         f"`{b['command']}` |")
+        lines.append("")
+    return lines
 
 
 def noise_says(noise: dict[str, dict[str, float]]) -> str:
@@ -144,7 +213,7 @@ def figure(report: dict[str, Any], path: Path) -> Path:
         if "low" in profile:
             axes[2].fill_between(profile["tau"], profile["low"], profile["high"], step="post", color=colour,
                                  alpha=0.12, lw=0)
-    for ax, x, title in ((axes[0], 0.0, "IQM normalised score (dots: runs; 0 best constant, 1 best baseline)"),
+    for ax, x, title in ((axes[0], 0.0, "IQM normalised score (dots: runs; 0 best constant, 1 strongest baseline)"),
                          (axes[1], 0.5, "P(run's return > baseline's)")):
         ax.axvline(x, color="k", lw=0.8)
         if ax is axes[0]:
