@@ -1,0 +1,125 @@
+"""The open-loop baselines in evaluate, tasks and verdict (issue 50): committed tunings read only
+when they rebuild and score their recorded tuning means, tunings run here cached and refused when
+stale, the strongest baseline by tuning mean, and the verdict's normalised score on hand-computed
+cases."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("cma")
+
+from lylatherm_env.learning import strongest as S  # noqa: E402
+from lylatherm_env.learning.episodes import run_episodes  # noqa: E402
+from lylatherm_env.learning.open_loop import open_loop_baselines, piecewise_constant, task_of  # noqa: E402
+from lylatherm_env.tasks.registry import TASKS, task_kwargs  # noqa: E402
+
+TINY = {"t_f": 0.5, "control_interval": 0.05}
+
+
+def test_the_score_is_hand_computed_on_a_small_case():
+    # The strongest baseline beats the constant on every seed by 0.1, 0.12, 0.08: the interval of
+    # the mean gap 0.1 is 0.1 +- t(0.975, 2) 0.02 / sqrt(3) = [0.0503, 0.1497], above 0: normalised,
+    # its unit the gap of the mean returns, -0.9 - (-1.0) = 0.1.
+    constant = [-1.0, -1.2, -0.8]
+    best = [-0.9, -1.08, -0.72]
+    normalised, scale, gap = S.score_scale(constant, best)
+    assert normalised and scale == pytest.approx(0.1, rel=1e-12)
+    assert gap["mean"] == pytest.approx(0.1) and gap["low"] == pytest.approx(0.1 - 4.302652729911275 * 0.02 / 3**0.5)
+    # A run of mean return -0.95 is half-way from the constant to the strongest; -0.85 is 50% past it.
+    assert S.normalised_score(-0.95, np.mean(constant), scale) == pytest.approx(0.5, rel=1e-9)
+    assert S.normalised_score(-0.85, np.mean(constant), scale) == pytest.approx(1.5, rel=1e-9)
+    assert S.normalised_score(np.mean(best), np.mean(constant), scale) == pytest.approx(1.0, rel=1e-12)
+    # Gaps of 0.1, -0.1, 0.05: the interval holds 0, so the score is the raw difference.
+    normalised, scale, _ = S.score_scale(constant, [-0.9, -1.3, -0.75])
+    assert not normalised and scale == 1.0
+    assert S.normalised_score(-0.95, -1.0, scale) == pytest.approx(0.05)
+
+
+def test_the_strongest_is_the_highest_tuning_mean_the_first_of_equal_ones():
+    assert S.strongest({"constant": -1.0, "cma": -0.7, "two_level": -0.71}) == "cma"
+    assert S.strongest({"a": -0.5, "b": -0.5, "c": -0.6}) == "a"
+    assert S.strongest({"a": -math.inf, "b": -2.0}) == "b"
+
+
+def test_plan_for_puts_the_long_settings_on_top_past_150_intervals():
+    assert S.plan_for(100)["cma_budget"] == 121 and S.plan_for(300)["cma_budget"] == 41
+    assert S.plan_for(300)["two_level"]["ks"] == [0, 1, 2, 4] and "ks" not in S.plan_for(100)["two_level"]
+
+
+def test_the_committed_tunings_are_read_only_when_they_score_their_recorded_means():
+    committed = json.loads(S.COMMITTED.read_text())
+    task = "LyLATherm-Noisy-v0"
+    entry = committed["tasks"][task]
+    env = task_kwargs(TASKS[task], {})
+    seeds = list(entry["tuning_seeds"])
+    said = []
+    baselines = S.tuned_open_loop(env, seeds, task, cache="/nonexistent-never-written", say=said.append)
+    assert said == [] and [b.source for b in baselines] == ["committed"] * 3
+    assert [b.name for b in baselines] == [entry["tunings"][k]["best"] for k in S.KEYS]
+    # The CMA-ES schedule is its pieces' kT held from each start; each baseline's tuning mean is
+    # the recorded one, and its command the study's.
+    cma = entry["tunings"]["cma"]["budget"]
+    assert baselines[1].controller.k_t == piecewise_constant(task_of(env), cma["best_k_t"], cma["starts"]).k_t
+    assert baselines[1].tuning_mean == entry["tunings"]["cma"]["best_score"]
+    assert baselines[0].command == f"{S.STUDY} --task {task}"
+    assert "121 schedules x 4 tuning seeds" in baselines[1].budget()
+    # A record whose tuning mean is off by 1e-9 is refused, naming the baseline and both numbers.
+    settings = S.plan_for(100)
+    tampered = json.loads(json.dumps(entry["tunings"]))
+    tampered["two_level"]["best_score"] += 1e-9
+    controllers, why = S.checked(env, seeds, tampered, settings)
+    assert controllers is None and "two-level step scores" in why and "recorded" in why
+    # Other tuning seeds, other search settings or another environment: refused before anything runs.
+    found, why = S._committed_entry(S.COMMITTED, task, S.normalised_env(env), [30_000 + i for i in range(8)], settings)
+    assert found is None and "tuned on the seeds [20000, 20001, 20002, 20003]" in why
+    found, why = S._committed_entry(S.COMMITTED, task, S.normalised_env(env), seeds, {**settings, "cma_budget": 50})
+    assert found is None and "search settings" in why
+    found, why = S._committed_entry(S.COMMITTED, task, S.normalised_env({**env, "sensor_noise_std": 0.02}), seeds,
+                                    settings)
+    assert found is None and "environment arguments differ" in why
+
+
+def test_a_tuning_run_here_is_cached_rebuilt_exactly_and_refused_when_stale(tmp_path, monkeypatch):
+    env = task_kwargs(TASKS["LyLATherm-v0"], TINY)
+    seeds = [20_000]
+    said = []
+    first = S.tuned_open_loop(env, seeds, "LyLATherm-v0", cache=tmp_path, say=said.append)
+    assert [b.source for b in first] == ["tuned"] * 3
+    assert "the committed open-loop baselines are not used: its environment arguments differ" in said[0]
+    assert "tuning the open-loop baselines on 1 tuning seeds" in said[1]
+    [path] = tmp_path.glob("LyLATherm-v0-*.json")
+    # The same tuning rebuilt from its record: the same schedules, bit for bit, and the same
+    # tuning means, which the tuned schedules score on the tuning seed.
+    again = S.tuned_open_loop(env, seeds, "LyLATherm-v0", cache=tmp_path, say=said.append)
+    assert [b.source for b in again] == ["cached"] * 3 and len(said) == 3
+    for a, b in zip(first, again):
+        assert a.name == b.name and a.tuning_mean == b.tuning_mean
+        assert getattr(a.controller, "k_t", None) == getattr(b.controller, "k_t", None)
+        assert vars(a.controller) == vars(b.controller)
+        assert run_episodes(b.controller, env, seeds).mean("return") == pytest.approx(b.tuning_mean, rel=1e-12)
+    # The tuned schedules are those open_loop_baselines chooses with the plan's settings.
+    settings = S.plan_for(10)
+    direct = open_loop_baselines(env, seeds, points=settings["points"], knots=settings["knots"],
+                                 cma_budget=settings["cma_budget"], cma_sigma0=settings["cma_sigma0"],
+                                 two_level=settings["two_level"], decay=settings["decay"], popsize=settings["popsize"])
+    assert [c.name for c in direct.controllers[1:]] == [b.name for b in first]
+    # A cache whose tuning mean no longer matches is refused, said, and tuned again.
+    saved = json.loads(path.read_text())
+    saved["tunings"]["decay"]["best_score"] -= 0.5
+    path.write_text(json.dumps(saved))
+    third = S.tuned_open_loop(env, seeds, "LyLATherm-v0", cache=tmp_path, say=said.append)
+    assert [b.source for b in third] == ["tuned"] * 3
+    assert any("are stale: its refined decay scores" in line for line in said)
+    # An interrupted tuning (Ctrl-C) leaves no cache file behind.
+    path.unlink()
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(S, "open_loop_baselines", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        S.tuned_open_loop(env, seeds, "LyLATherm-v0", cache=tmp_path, say=said.append)
+    assert list(tmp_path.iterdir()) == []
