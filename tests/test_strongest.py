@@ -123,3 +123,26 @@ def test_a_tuning_run_here_is_cached_rebuilt_exactly_and_refused_when_stale(tmp_
     with pytest.raises(KeyboardInterrupt):
         S.tuned_open_loop(env, seeds, "LyLATherm-v0", cache=tmp_path, say=said.append)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_lylatherm_tasks_shows_the_open_loop_baselines_with_budget_and_command(tmp_path):
+    from lylatherm_env.cli import main
+
+    out = tmp_path / "tasks"
+    assert main(["tasks", "--task", "LyLATherm-Noisy-v0", "--seeds", "2", "--out", str(out),
+                 "--open-loop-cache", str(tmp_path / "cache"), "--no-progress"]) == 0
+    entry = json.loads((out / "tasks.json").read_text())["tasks"]["LyLATherm-Noisy-v0"]
+    rows = {r["key"]: r for r in entry["baselines"]["rows"]}
+    committed = json.loads(S.COMMITTED.read_text())["tasks"]["LyLATherm-Noisy-v0"]["tunings"]
+    for key in S.KEYS:  # read from the committed tunings, which the tuning seeds 20000-20003 match
+        assert rows[key]["source"] == "committed" and rows[key]["name"] == committed[key]["best"]
+        assert rows[key]["tuning_mean"] == committed[key]["best_score"]
+        assert rows[key]["command"] == f"{S.STUDY} --task LyLATherm-Noisy-v0"
+    assert rows["two_level"]["search_budget"].startswith("64 schedules x 4 tuning seeds")
+    assert rows["cma"]["search_budget"].startswith("121 schedules x 4 tuning seeds")
+    assert entry["strongest_baseline"] == max(rows.values(), key=lambda r: r["tuning_mean"])["name"]
+    assert not (tmp_path / "cache").exists()  # nothing tuned
+    text = (out / "tasks.md").read_text()
+    for key in ("two_level", "cma"):
+        assert f"| {rows[key]['name']} | {rows[key]['tuning_mean']:.4g} |" in text
+        assert f"`{S.STUDY} --task LyLATherm-Noisy-v0`" in text

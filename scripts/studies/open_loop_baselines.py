@@ -39,6 +39,7 @@ from lylatherm_env.learning.training import read_meta
 from lylatherm_env.learning.verdict import group_runs, mean_trace, task_env_kwargs
 from lylatherm_env.outputs import atomic_write, write_json, write_json_atomically
 from lylatherm_env.reproduce.statistics import format_summary, summarize
+from lylatherm_env.settings import OPEN_LOOP_PLAN
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -46,11 +47,7 @@ ROOT = Path(__file__).resolve().parents[2]
 #: paper's task: 300 intervals, three times the cost of an episode).
 PLANS: dict[str, dict[str, Any]] = {
     "full": {"seeds": 16, "first_seed": 10_000, "tuning_seeds": 4, "tuning_first_seed": 20_000,
-             "points": 9, "knots": 10, "cma_budget": 121, "popsize": 10, "cma_sigma0": 0.05,
-             "two_level": {"points": 10, "refine": 4},
-             "decay": {"taus": [0.5, 2**-0.5, 1.0, 2**0.5, 2.0], "floors": [0.7, 0.85, 1.0, 1.2]},
-             "long": {"cma_budget": 41, "popsize": 8, "two_level": {"points": 6, "refine": 2, "ks": [0, 1, 2, 4]},
-                      "decay": {"taus": [0.5, 1.0, 2.0], "floors": [0.7, 1.0, 1.4]}}},
+             **json.loads(json.dumps(dict(OPEN_LOOP_PLAN)))},  # the plan evaluate, tasks and verdict check against
     "short": {"seeds": 2, "first_seed": 10_000, "tuning_seeds": 2, "tuning_first_seed": 20_000,
               "points": 3, "knots": 3, "cma_budget": 9, "popsize": 4, "cma_sigma0": 0.05,
               "two_level": {"points": 3, "refine": 2}, "decay": {"taus": [1.0, 2.0], "floors": [1.0, 1.4]},
