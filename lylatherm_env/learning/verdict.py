@@ -53,6 +53,9 @@ baselines and scale; each algorithm trained both ways gets the difference of the
 held-out returns (temperature minus gain) with a stratified bootstrap interval over both sets of
 runs, and the probability that a temperature run beats a gain run, from ``rliable``.
 
+The bootstrap intervals of each task are drawn from streams of its own (seeded 0 and 1), so a
+verdict gives the same bits every time, and a task's the same alone or beside other tasks.
+
 Each run's held-out episodes are cached in the run folder (``verdict_episodes.json``, keyed by
 its step count and the seeds), so a verdict over more runs re-evaluates only the new ones.
 """
@@ -137,10 +140,12 @@ def verdict(runs: list[Path | str], seeds: int = HELD_OUT_SEEDS, first_seed: int
     held_out = list(range(first_seed, first_seed + seeds))
     tuning = list(range(tuning_first_seed, tuning_first_seed + tuning_seeds))
     report: dict[str, Any] = {"held_out_seeds": held_out, "tuning_seeds": tuning, "reps": reps, "tasks": {}}
-    rng = np.random.RandomState(0)
-    schedule_rng = np.random.RandomState(1)  # the schedules' difference (temperature_against_gain)
     with tqdm(desc="verdict", unit="step", disable=not progress) as bar:
         for task, algos in groups.items():
+            # Each task's intervals from streams of their own, so that a task's verdict is the same
+            # bits alone or beside other tasks (one verdict per task merges into the verdict of all).
+            rng = np.random.RandomState(0)
+            schedule_rng = np.random.RandomState(1)  # the schedules' difference (temperature_against_gain)
             env_kwargs = task_env_kwargs(read_meta(next(iter(algos.values()))[0]))
             table = baseline_table(env_kwargs, tuning, held_out, sweep_points, task, open_loop, open_loop_cache,
                                    bar=bar)
