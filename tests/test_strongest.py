@@ -146,3 +146,36 @@ def test_lylatherm_tasks_shows_the_open_loop_baselines_with_budget_and_command(t
     for key in ("two_level", "cma"):
         assert f"| {rows[key]['name']} | {rows[key]['tuning_mean']:.4g} |" in text
         assert f"`{S.STUDY} --task LyLATherm-Noisy-v0`" in text
+
+
+def test_the_committed_verdict_is_computed_from_the_committed_runs():
+    """``docs/data/verdict/verdict.json`` (the 36 runs re-scored): each score from its run's return
+    on the task's scale, the scale from the strongest baseline (the highest tuning mean), and each
+    run's feedback replay the study's (``docs/data/open_loop_baselines``, run one schedule at a time
+    where the verdict batches them)."""
+    root = S.COMMITTED.parents[2]
+    report = json.loads((root / "docs" / "data" / "verdict" / "verdict.json").read_text())
+    study = json.loads(S.COMMITTED.read_text())["tasks"]
+    assert sum(len(a["runs"]) for e in report["tasks"].values() for a in e["algorithms"].values()) == 36
+    for task, entry in report["tasks"].items():
+        rows = entry["baselines"]["rows"]
+        strongest = max(rows, key=lambda r: r["tuning_mean"])
+        assert entry["best_baseline"] == strongest["name"]
+        assert {r["key"]: r["source"] for r in rows if r["key"] in S.KEYS} == dict.fromkeys(S.KEYS, "committed")
+        returns = entry["baseline_returns"]
+        r_constant = returns[entry["best_constant"]]["mean"]
+        gap = returns[entry["best_baseline"]]["mean"] - r_constant
+        assert entry["scale"] == (pytest.approx(gap, rel=1e-12) if entry["normalised"] else 1.0)
+        assert entry["normalised"] == (entry["best_minus_constant"]["low"] > 0)
+        tests = {f["run"]: f for f in study[task]["feedback"]}
+        for algo, row in entry["algorithms"].items():
+            for score, mean in zip(row["run_scores"], row["run_returns"]):
+                assert score == pytest.approx((mean - r_constant) / entry["scale"], rel=1e-12, abs=1e-15)
+            feedback = row["feedback"]
+            assert feedback["runs_better"] + feedback["runs_worse"] + feedback["runs_tied"] == len(row["runs"])
+            for run, test, mean in zip(row["runs"], feedback["per_run"], row["run_returns"]):
+                assert test["run"] == run
+                theirs = tests[next(k for k in tests if k.endswith(run))]
+                assert test["open_loop_return"] == pytest.approx(np.mean(theirs["open_loop_returns"]), rel=1e-12)
+                assert mean == pytest.approx(theirs["policy"]["mean"], rel=1e-12)
+                assert test["says"] == theirs["says"]

@@ -16,12 +16,16 @@ Each module does one job:
 - :mod:`.open_loop`: the open-loop baselines (the two-level step, the CMA-ES schedule, the refined
   decay), tuned on tuning seeds, and :mod:`.open_loop_schedules`, the schedules they tune and
   their scores in one batch.
+- :mod:`.strongest`: the open-loop baselines in ``evaluate``, ``tasks`` and ``verdict`` (the
+  committed tunings, checked, or tuned here and cached) and the strongest baseline, and
+  :mod:`.baseline_table`, every baseline of a task with its tuning mean, search budget and command.
 - :mod:`.feedback`: the feedback test, a policy against its own mean ``kT(t)`` played back
   open-loop.
 - :mod:`.evaluation`: a policy against the baselines on held-out seeds, with intervals, and
   :mod:`.evaluation_report`, its report writer.
-- :mod:`.verdict`: runs across training seeds, aggregated with rliable, and
-  :mod:`.verdict_report`, its report writer.
+- :mod:`.verdict`: runs across training seeds, aggregated with rliable, :mod:`.verdict_runs`,
+  the runs grouped and their held-out episodes cached, and :mod:`.verdict_report`, its report
+  writer.
 - :mod:`.curves`: the runs' learning curves and whether they have flattened.
 - :mod:`.bootstrap`: rliable's bootstrap intervals, drawn from a given generator.
 - :mod:`.overview`: per task, the constant-kT sweep and the tuned baselines (``lylatherm tasks``).
