@@ -168,7 +168,7 @@ def test_the_committed_verdict_is_computed_from_the_committed_runs():
         assert entry["scale"] == (pytest.approx(gap, rel=1e-12) if entry["normalised"] else 1.0)
         assert entry["normalised"] == (entry["best_minus_constant"]["low"] > 0)
         tests = {f["run"]: f for f in study[task]["feedback"]}
-        for algo, row in entry["algorithms"].items():
+        for row in entry["algorithms"].values():
             for score, mean in zip(row["run_scores"], row["run_returns"]):
                 assert score == pytest.approx((mean - r_constant) / entry["scale"], rel=1e-12, abs=1e-15)
             feedback = row["feedback"]

@@ -38,8 +38,8 @@ from lylatherm_env.learning.open_loop import episode_steps, open_loop_baselines,
 from lylatherm_env.learning.training import read_meta
 from lylatherm_env.learning.verdict import group_runs, mean_trace, task_env_kwargs
 from lylatherm_env.outputs import atomic_write, write_json, write_json_atomically
-from lylatherm_env.reproduce.statistics import format_summary, summarize
 from lylatherm_env.settings import OPEN_LOOP_PLAN
+from lylatherm_env.statistics import format_summary, summarize
 
 ROOT = Path(__file__).resolve().parents[2]
 
