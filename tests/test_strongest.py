@@ -156,7 +156,10 @@ def test_the_committed_verdict_is_computed_from_the_committed_runs():
     root = S.COMMITTED.parents[2]
     report = json.loads((root / "docs" / "data" / "verdict" / "verdict.json").read_text())
     study = json.loads(S.COMMITTED.read_text())["tasks"]
-    assert sum(len(a["runs"]) for e in report["tasks"].values() for a in e["algorithms"].values()) == 36
+    for task, entry in report["tasks"].items():  # every committed run of the task, once
+        committed = sorted(str(r.relative_to(root)) for prefix in ("ppo", "ppo-gain", "sac", "sac-gain")
+                           for r in (root / "runs" / "verdict").glob(f"{prefix}-{task}/seed-*"))
+        assert sorted(r for a in entry["algorithms"].values() for r in a["runs"]) == committed
     for task, entry in report["tasks"].items():
         rows = entry["baselines"]["rows"]
         strongest = max(rows, key=lambda r: r["tuning_mean"])

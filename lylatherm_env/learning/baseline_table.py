@@ -119,10 +119,10 @@ def baseline_table(env_kwargs: dict[str, Any], tuning: list[int], held_out: list
     rows = []
     for key, controller in zip(CLASSIC, classic.controllers):
         if key in budgets:
-            mean, budget = budgets[key]
+            (mean, budget), source = budgets[key], "tuned here"
         else:
-            mean, budget = untuned_means.pop(0), "none (not tuned)"
-        rows.append(BaselineRow(key, controller, float(mean), budget, "tuned here", command))
+            mean, budget, source = untuned_means.pop(0), "none (not tuned)", "run here"
+        rows.append(BaselineRow(key, controller, float(mean), budget, source, command))
     if open_loop:
         kwargs = {} if say is None else {"say": say}
         scheduled: list[OpenLoopBaseline] = tuned_open_loop(env_kwargs, tuning, task_id, cache, committed, bar,
