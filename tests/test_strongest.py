@@ -153,7 +153,7 @@ def test_the_committed_verdict_is_computed_from_the_committed_runs():
     on the task's scale, the scale from the strongest baseline (the highest tuning mean), and each
     run's feedback replay the study's (``docs/data/open_loop_baselines``, run one schedule at a time
     where the verdict batches them)."""
-    root = S.COMMITTED.parents[2]
+    root = S.COMMITTED.parents[3]
     report = json.loads((root / "docs" / "data" / "verdict" / "verdict.json").read_text())
     study = json.loads(S.COMMITTED.read_text())["tasks"]
     for task, entry in report["tasks"].items():  # every committed run of the task, once

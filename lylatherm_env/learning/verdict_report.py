@@ -204,7 +204,8 @@ def figure(report: dict[str, Any], path: Path) -> Path:
         for j, label in enumerate(("best constant", "best baseline")):
             p = a["probability_of_improvement"][label]
             axes[1].errorbar(p["mean"], i + 0.15 * (2 * j - 1), fmt="o", color=f"C{j + 1}", capsize=3,
-                             xerr=[[p["mean"] - p["low"]], [p["high"] - p["mean"]]], label=label if i == 0 else None)
+                             xerr=[[p["mean"] - p["low"]], [p["high"] - p["mean"]]],
+                             label=label.replace("best baseline", "strongest baseline") if i == 0 else None)
         # The profiles: one colour per task and one line style per row of a task (its first
         # algorithm solid, that algorithm on the gain dashed, the next dash-dot and dotted), so
         # that a dozen rows stay apart.
@@ -248,7 +249,7 @@ def curves_figure(report: dict[str, Any], path: Path) -> Path:
             shown += [np.asarray(a["learning_curve"][k], float)[BINS // 10:] for k in ("low", "mean", "high")]
         for name, style in ((entry["best_constant"], "--"), (entry["best_baseline"], ":")):
             ax.axhline(entry["baseline_returns"][name]["mean"], color="k", lw=0.9, ls=style,
-                       label=f"{name} (held-out)")
+                       label=f"{name if len(name) <= 48 else name[:45] + '...'} (held-out)")
             shown.append(np.array([entry["baseline_returns"][name]["mean"]]))
         values = np.concatenate(shown)
         low, high = np.nanmin(values), np.nanmax(values)
@@ -310,11 +311,11 @@ def k_t_figure(report: dict[str, Any], path: Path) -> Path:
                 ax.plot(t, trace, color=f"C{i}", lw=0.6, alpha=0.45)
             ax.plot(t, mean_trace(traces.tolist()), color=f"C{i}", lw=1.8, label=f"{_row(algo)}, {len(traces)} runs")
         for (name, trace), style in zip(entry["baseline_k_t"].items(), ("--", ":")):
-            ax.plot(t, trace, color="k", lw=1.0, ls=style, label=name)
+            ax.plot(t, trace, color="k", lw=1.0, ls=style, label=name if len(name) <= 48 else name[:45] + "...")
         _label_panel(ax, task, "time in the episode (s)")
         ax.set_ylabel("applied kT")
     title = ("the kT each run applies, interval by interval, as its mean over the held-out seeds (thin lines: the "
-             "runs; thick: their mean); black: the best constant kT (dashed) and the best baseline (dotted)")
+             "runs; thick: their mean); black: the best constant kT (dashed) and the strongest baseline (dotted)")
     return _save_panels(fig, axes, len(tasks), title, path)
 
 
