@@ -15,7 +15,7 @@ import numpy as np
 
 from lylatherm_env.learning.curves import BINS
 from lylatherm_env.learning.curves import draw as draw_curve
-from lylatherm_env.learning.verdict import NOISE_METRICS, mean_trace
+from lylatherm_env.learning.verdict_runs import NOISE_METRICS, mean_trace
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json
 from lylatherm_env.statistics import format_summary
 
@@ -33,14 +33,15 @@ def markdown(report: dict[str, Any]) -> str:
     """The verdict as Markdown."""
     lines = ["# RL verdict", "",
              f"{len(report['held_out_seeds'])} held-out seeds, baselines tuned on {len(report['tuning_seeds'])} "
-             "tuning seeds. Score: 0 = the best constant kT, 1 = the best non-learned baseline (raw return "
-             "difference where no baseline beats the constant). IQM and mean over training runs with "
-             f"stratified bootstrap 95% intervals ({report['reps']} resamples, rliable); P(improvement) of "
+             "tuning seeds. Score: 0 = the best constant kT, 1 = the strongest non-learned baseline (the one of "
+             "the highest mean return on the tuning seeds, the open-loop schedules included; raw return "
+             "difference where it does not beat the constant on the held-out seeds). IQM and mean over training "
+             f"runs with stratified bootstrap 95% intervals ({report['reps']} resamples, rliable); P(improvement) of "
              "each run's mean return over the baseline's. (gain): trained with the weight noise off, kT as "
              "the Ito compensation gain alone. Flattened: the training return of the budget's last fifth "
              "minus the fifth before, in score units, over runs.", "",
              "| task | algorithm | runs | env steps | IQM score | mean score | P(> best constant) | "
-             "P(> best baseline) | policy - best constant | policy - best baseline | flattened? |",
+             "P(> strongest baseline) | policy - best constant | policy - strongest baseline | flattened? |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for task, entry in report["tasks"].items():
         for algo, a in entry["algorithms"].items():
@@ -55,6 +56,10 @@ def markdown(report: dict[str, Any]) -> str:
                 f"{format_summary(a['paired_difference']['best constant'], '.3g')} | "
                 f"{format_summary(a['paired_difference']['best baseline'], '.3g')} | "
                 f"{curve['says']}: {format_summary(change, '.2g')}{unit} |")
+    lines += ["", "The strongest baseline of each task (chosen on the tuning seeds): "
+              + "; ".join(f"{task}: {entry['best_baseline']}" for task, entry in report["tasks"].items()) + ".", ""]
+    lines += _open_loop_lines(report)
+    lines += _feedback_lines(report)
     lines += ["", "Temperature against gain, replayed: the policy minus its own kT trajectory replayed with the "
               "weight noise off, paired by held-out seed, averaged over runs (mean [95% interval]):", "",
               "| task | algorithm | return | rms_e | steady rms_e | off_rms | the weight noise |",
@@ -97,11 +102,75 @@ def markdown(report: dict[str, Any]) -> str:
     for task, entry in report["tasks"].items():
         for algo, a in entry["algorithms"].items():
             lines.append(f"- {task} {_row(algo)}: " + "; ".join(f"`{c}`" for c in a.get("commands", [])))
-    lines += ["", "Baselines per task (held-out mean return):", ""]
-    for task, entry in report["tasks"].items():
-        returns = ", ".join(f"{name}: {format_summary(r, '.4g')}" for name, r in entry["baseline_returns"].items())
-        lines.append(f"- {task}: {returns}; the best baseline is {entry['best_baseline']}.")
+    lines += _baseline_lines(report)
     return "\n".join(lines) + "\n"
+
+
+#: The open-loop baselines' keys and their columns.
+OPEN_LOOP = (("two_level", "two-level step"), ("cma", "CMA-ES schedule"), ("decay", "refined decay"))
+
+
+def _difference(entry: dict[str, Any], row: dict[str, Any], key: str) -> str:
+    """A row's paired difference against the baseline ``key`` of its task (``-``: not in the table)."""
+    names = {b["key"]: b["name"] for b in entry.get("baselines", {}).get("rows", [])}
+    if key not in names:
+        return "-"
+    if names[key] == entry["best_baseline"]:
+        return format_summary(row["paired_difference"]["best baseline"], ".3g") + " (the strongest)"
+    if names[key] == entry["best_constant"]:
+        return format_summary(row["paired_difference"]["best constant"], ".3g")
+    return format_summary(row.get("paired_against", {}).get(names[key], {"n": 0}), ".3g")
+
+
+def _open_loop_lines(report: dict[str, Any]) -> list[str]:
+    """Each row against each open-loop schedule, paired by held-out seed, averaged over its runs."""
+    lines = ["Policy minus the open-loop schedules (issue 50), held-out return, paired by seed, averaged over "
+             "the row's runs (mean [95% interval]):", "",
+             "| task | algorithm | " + " | ".join(f"policy - {name}" for _, name in OPEN_LOOP) + " |",
+             "|---|---|" + "---|" * len(OPEN_LOOP)]
+    for task, entry in report["tasks"].items():
+        for algo, a in entry["algorithms"].items():
+            lines.append(f"| {task} | {_row(algo)} | " + " | ".join(_difference(entry, a, k) for k, _ in OPEN_LOOP)
+                         + " |")
+    return [*lines, ""]
+
+
+def _feedback_lines(report: dict[str, Any]) -> list[str]:
+    """Does feedback matter? Each row's policy minus its own mean kT(t) replayed open-loop."""
+    lines = ["Does feedback matter? Each run's policy minus its own mean kT(t) (over the held-out seeds) played "
+             "back open-loop on the same seeds, paired by seed, averaged over the row's runs; runs: how many beat "
+             "their replay / lose to it / tie (each run's own 95% interval):", "",
+             "| task | algorithm | policy - its own mean kT(t), open-loop | says | runs better / worse / tie |",
+             "|---|---|---|---|---|"]
+    for task, entry in report["tasks"].items():
+        for algo, a in entry["algorithms"].items():
+            f = a.get("feedback")
+            if f is None:
+                continue
+            lines.append(f"| {task} | {_row(algo)} | {format_summary(f['policy_minus_open_loop'], '.3g')} | "
+                         f"{f['says']} | {f['runs_better']} / {f['runs_worse']} / {f['runs_tied']} |")
+    return [*lines, ""]
+
+
+def _baseline_lines(report: dict[str, Any]) -> list[str]:
+    """Every task's baseline table: tuning mean, held-out return, search budget, where from, command."""
+    lines = ["", "Baselines per task: the mean return on the tuning seeds (where each was chosen; the strongest is "
+             "the highest), the held-out return (mean [95% interval]), the search budget and the command that "
+             "reproduces the tuning:", ""]
+    for task, entry in report["tasks"].items():
+        if "baselines" not in entry:
+            returns = ", ".join(f"{name}: {format_summary(r, '.4g')}" for name, r in entry["baseline_returns"].items())
+            lines.append(f"- {task}: {returns}; the best baseline is {entry['best_baseline']}.")
+            continue
+        lines += [f"{task}:", "", "| baseline | chosen | tuning mean | held-out return | search budget | from | "
+                  "command |", "|---|---|---|---|---|---|---|"]
+        for b in entry["baselines"]["rows"]:
+            mark = " (strongest)" if b["name"] == entry["best_baseline"] else ""
+            lines.append(f"| {b['family']}{mark} | {b['name']} | {b['tuning_mean']:.4f} | "
+                         f"{format_summary(b['held_out_return'], '.4f')} | {b['search_budget']} | {b['source']} | "
+                         f"`{b['command']}` |")
+        lines.append("")
+    return lines
 
 
 def noise_says(noise: dict[str, dict[str, float]]) -> str:
@@ -135,7 +204,8 @@ def figure(report: dict[str, Any], path: Path) -> Path:
         for j, label in enumerate(("best constant", "best baseline")):
             p = a["probability_of_improvement"][label]
             axes[1].errorbar(p["mean"], i + 0.15 * (2 * j - 1), fmt="o", color=f"C{j + 1}", capsize=3,
-                             xerr=[[p["mean"] - p["low"]], [p["high"] - p["mean"]]], label=label if i == 0 else None)
+                             xerr=[[p["mean"] - p["low"]], [p["high"] - p["mean"]]],
+                             label=label.replace("best baseline", "strongest baseline") if i == 0 else None)
         # The profiles: one colour per task and one line style per row of a task (its first
         # algorithm solid, that algorithm on the gain dashed, the next dash-dot and dotted), so
         # that a dozen rows stay apart.
@@ -144,7 +214,7 @@ def figure(report: dict[str, Any], path: Path) -> Path:
         if "low" in profile:
             axes[2].fill_between(profile["tau"], profile["low"], profile["high"], step="post", color=colour,
                                  alpha=0.12, lw=0)
-    for ax, x, title in ((axes[0], 0.0, "IQM normalised score (dots: runs; 0 best constant, 1 best baseline)"),
+    for ax, x, title in ((axes[0], 0.0, "IQM normalised score (dots: runs; 0 best constant, 1 strongest baseline)"),
                          (axes[1], 0.5, "P(run's return > baseline's)")):
         ax.axvline(x, color="k", lw=0.8)
         if ax is axes[0]:
@@ -179,7 +249,7 @@ def curves_figure(report: dict[str, Any], path: Path) -> Path:
             shown += [np.asarray(a["learning_curve"][k], float)[BINS // 10:] for k in ("low", "mean", "high")]
         for name, style in ((entry["best_constant"], "--"), (entry["best_baseline"], ":")):
             ax.axhline(entry["baseline_returns"][name]["mean"], color="k", lw=0.9, ls=style,
-                       label=f"{name} (held-out)")
+                       label=f"{name if len(name) <= 48 else name[:45] + '...'} (held-out)")
             shown.append(np.array([entry["baseline_returns"][name]["mean"]]))
         values = np.concatenate(shown)
         low, high = np.nanmin(values), np.nanmax(values)
@@ -241,11 +311,11 @@ def k_t_figure(report: dict[str, Any], path: Path) -> Path:
                 ax.plot(t, trace, color=f"C{i}", lw=0.6, alpha=0.45)
             ax.plot(t, mean_trace(traces.tolist()), color=f"C{i}", lw=1.8, label=f"{_row(algo)}, {len(traces)} runs")
         for (name, trace), style in zip(entry["baseline_k_t"].items(), ("--", ":")):
-            ax.plot(t, trace, color="k", lw=1.0, ls=style, label=name)
+            ax.plot(t, trace, color="k", lw=1.0, ls=style, label=name if len(name) <= 48 else name[:45] + "...")
         _label_panel(ax, task, "time in the episode (s)")
         ax.set_ylabel("applied kT")
     title = ("the kT each run applies, interval by interval, as its mean over the held-out seeds (thin lines: the "
-             "runs; thick: their mean); black: the best constant kT (dashed) and the best baseline (dotted)")
+             "runs; thick: their mean); black: the best constant kT (dashed) and the strongest baseline (dotted)")
     return _save_panels(fig, axes, len(tasks), title, path)
 
 
