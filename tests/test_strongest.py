@@ -5,6 +5,7 @@ cases."""
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,9 +154,10 @@ def test_the_committed_verdict_is_computed_from_the_committed_runs():
     on the task's scale, the scale from the strongest baseline (the highest tuning mean), and each
     run's feedback replay the study's (``docs/data/open_loop_baselines``, run one schedule at a time
     where the verdict batches them)."""
-    root = S.COMMITTED.parents[3]
+    root = Path(__file__).resolve().parents[1]
     report = json.loads((root / "docs" / "data" / "verdict" / "verdict.json").read_text())
-    study = json.loads(S.COMMITTED.read_text())["tasks"]
+    study_file = root / "docs" / "data" / "open_loop_baselines" / "open_loop_baselines.json"
+    study = json.loads(study_file.read_text())["tasks"]
     for task, entry in report["tasks"].items():  # every committed run of the task, once
         committed = sorted(str(r.relative_to(root)) for prefix in ("ppo", "ppo-gain", "sac", "sac-gain")
                            for r in (root / "runs" / "verdict").glob(f"{prefix}-{task}/seed-*"))

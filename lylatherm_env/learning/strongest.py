@@ -5,8 +5,10 @@ CMA-ES piecewise-constant schedule, the refined decay) with the search budgets o
 :data:`~lylatherm_env.settings.OPEN_LOOP_PLAN`, tuned on the tuning seeds only. Tuning them costs
 minutes to a quarter of an hour a task (the CMA-ES schedule most), so they come, in this order:
 
-1. **committed**: ``docs/data/open_loop_baselines/open_loop_baselines.json`` (written by
-   ``scripts/studies/open_loop_baselines.py``; in a source checkout), when its entry for the task
+1. **committed**: the tunings of ``docs/data/open_loop_baselines/open_loop_baselines.json``
+   (written by ``scripts/studies/open_loop_baselines.py``), shipped in the package as
+   ``lylatherm_env/learning/reference_baselines.json``
+   (``scripts/tools/generate_reference_baselines.py``), when its entry for the task
    has the same environment, the same tuning seeds and the same search settings, its chosen
    schedules are rebuilt under the same names, and each scores on the tuning seeds exactly the
    tuning mean recorded (a changed simulator, reward or scenario gives another number, and the
@@ -56,8 +58,8 @@ from lylatherm_env.outputs import write_json_atomically
 from lylatherm_env.settings import ENV_OPTION_DEFAULTS, LONG_EPISODE, OPEN_LOOP_PLAN
 from lylatherm_env.statistics import summarize
 
-#: The committed tunings (a source checkout's; absent from an installed wheel).
-COMMITTED = Path(__file__).resolve().parents[2] / "docs" / "data" / "open_loop_baselines" / "open_loop_baselines.json"
+#: The committed tunings, shipped with the package (generated from the study's output).
+COMMITTED = Path(__file__).resolve().with_name("reference_baselines.json")
 
 #: The study that wrote :data:`COMMITTED`.
 STUDY = "python scripts/studies/open_loop_baselines.py"

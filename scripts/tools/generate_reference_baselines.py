@@ -111,7 +111,10 @@ def reference(study: dict[str, Any]) -> dict[str, Any]:
             row["returns"].append(test["policy_returns"])
         out[task_id] = {"env_kwargs": entry["env_kwargs"], "tuning_seeds": entry["tuning_seeds"],
                         "held_out_seeds": entry["held_out_seeds"], "strongest": strongest,
-                        "baselines": baselines, "rows": rows}
+                        "baselines": baselines, "rows": rows,
+                        # what lylatherm_env.learning.strongest reads to reuse the tunings (an installed
+                        # package has no docs/ folder)
+                        "settings": entry["settings"], "tunings": entry["tunings"]}
     return out
 
 
