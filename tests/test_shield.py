@@ -29,6 +29,17 @@ def test_k_t_max_defaults_to_the_largest_admissible_value():
     assert k_t_max == pytest.approx(2.336e-4, rel=1e-3)
 
 
+def test_the_gain_condition_scales_with_the_mu_gradient_factor_above_one():
+    """``mu_gradient_scale`` (c) scales the ``(dmu/dtheta)^T e`` term of the drift that ``LV`` only
+    bounds: its coefficient in ``b0`` is ``c`` times the paper's. Above 1 the admissible ``kT`` shrinks
+    by ``1/c``; at or below 1 (the published code's 1/2) the paper's bound is kept (conservative)."""
+    paper = L.certify("paper", case="S4")["k_t_max_gain"]
+    assert L.certify("paper", case="S4", mu_gradient_scale=0.5)["k_t_max_gain"] == paper
+    assert L.certify("paper", case="S4", mu_gradient_scale=1.0)["k_t_max_gain"] == paper
+    assert L.certify("paper", case="S4", mu_gradient_scale=2.0)["k_t_max_gain"] == pytest.approx(paper / 2, rel=1e-12)
+    assert L.certify("paper", case="S4", mu_gradient_scale=4.0)["k_t_max_gain"] == pytest.approx(paper / 4, rel=1e-12)
+
+
 def test_clip_maps_actions_into_the_admissible_set_and_says_so():
     env = L.LyLAThermEnv(action_mode="k_t+law", **FAST)
     env.reset(seed=0)

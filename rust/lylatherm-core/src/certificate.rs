@@ -572,9 +572,15 @@ impl Certifier {
     /// with `c2 = 2 ctheta r`, from the term `1/2 gamma c2 (p+1) kT |theta~| |e|^2` of `LV` and
     /// `|theta~| <= |theta*| + |theta_hat| <= theta_bar + r` (the projection keeps `|theta_hat| <= r`,
     /// not `theta_bar`).
+    ///
+    /// The drift scales that term's `(dmu/dtheta)^T e` by `mu_gradient_scale` (`c`; 1 in the paper,
+    /// 1/2 in the published code). The term is not a cancellation of `LV`, only bounded in size, so
+    /// its bound scales with `c`: the coefficient takes `max(c, 1)`, exact at the paper's `c = 1`,
+    /// conservative below it and sound above it (`c > 1` made the certificate admit too much).
     pub fn gain_coefficient(&self, law: &crate::law::TemperatureLaw) -> f64 {
         let c2 = 2.0 * law.ctheta * self.radius;
-        0.5 * self.config.law.gamma * c2 * self.p1 * (self.config.law.theta_bar + self.radius)
+        let scale = self.config.law.mu_gradient_scale.max(1.0);
+        0.5 * self.config.law.gamma * c2 * self.p1 * (self.config.law.theta_bar + self.radius) * scale
     }
 
     /// The certificate for `action`.
