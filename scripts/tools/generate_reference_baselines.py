@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -144,8 +143,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="fail when the file is not what the study gives")
     parser.add_argument("--verify", type=int, default=0, metavar="K", help="replay the first K held-out seeds")
-    args = parser.parse_args()
-    sys.path.insert(0, str(ROOT))
+    args = parser.parse_args()  # the installed package (or PYTHONPATH's) replays the baselines
     data = reference(json.loads(STUDY.read_text()))
     source = text(data)
     if args.check:
