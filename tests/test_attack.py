@@ -326,7 +326,7 @@ def test_a_full_disk_ends_evaluate_with_one_line(tiny_disk, run_with_checkpoints
     filler = tiny_disk / "filler"
     filler.write_bytes(b"\0" * (2 * 1024 * 1024 - 64 * 1024))
     out = lylatherm("evaluate", str(run_with_checkpoints), "--out", str(tiny_disk / "evaluation"),
-                    "--seeds", "2", "--tuning-seeds", "1", "--sweep-points", "2", "--no-progress")
+                    "--seeds", "2", "--tuning-seeds", "1", "--sweep-points", "2", "--no-progress", "--no-open-loop")
     assert out.returncode == 2, out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and "No space left" in out.stderr, out.stderr
     assert not any(".partial" in p.name for p in tiny_disk.rglob("*"))

@@ -166,7 +166,7 @@ def test_the_feedback_task_study_runs_short_with_a_run(tmp_path):
     from lylatherm_env.learning.open_loop_schedules import task_of, two_level_step
 
     root = Path(__file__).resolve().parents[1]
-    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(root)}
+    env = {**os.environ, "MPLBACKEND": "Agg"}  # the installed package, as the other studies' tests
     run = tmp_path / "runs" / "ppo-x" / "seed-0"
     trained = subprocess.run([sys.executable, "-m", "lylatherm_env", "train", "--task", ID, "--timesteps", "40",
                               "--num-envs", "2", "--n-steps", "20", "--t-f", "0.5", "--control-interval", "0.05",

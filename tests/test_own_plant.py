@@ -304,7 +304,18 @@ def test_an_expression_too_large_for_the_engine_is_refused() -> None:
         _declare(drift=["omega", "(" * 300 + "theta" + ")" * 300])
 
 
-def test_register_task_gives_a_user_s_plant_its_own_id() -> None:
+@pytest.fixture
+def forget_pendulum_task():
+    """Removes the task IDs this test registers, so later tests see only the package's tasks."""
+    from lylatherm_env.tasks.registry import TASKS
+
+    yield
+    for task_id in ("Pendulum-Tracking-v0", "Pendulum-Bad-v0"):
+        TASKS.pop(task_id, None)
+        gym.registry.pop(task_id, None)
+
+
+def test_register_task_gives_a_user_s_plant_its_own_id(forget_pendulum_task: None) -> None:
     from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
 
     spec = L.register_task("Pendulum-Tracking-v0", plant=pendulum(), c=0.8, t_f=2.0)

@@ -59,7 +59,7 @@ from lylatherm_env.learning.open_loop_schedules import (
 )
 from lylatherm_env.learning.training import read_meta
 from lylatherm_env.outputs import atomic_write, write_json_atomically
-from lylatherm_env.reproduce.statistics import format_summary, summarize
+from lylatherm_env.statistics import format_summary, summarize
 from lylatherm_env.tasks.noise_levels import FIELD
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
