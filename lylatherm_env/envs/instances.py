@@ -248,7 +248,7 @@ def _keys(info: dict[str, Any]) -> tuple[Any, ...]:
 
 
 def _fill(out: dict[str, Any], part: dict[str, Any], slots: np.ndarray, n: int) -> None:
-    """Writes a group's raw info columns into the batch's (allocated on first use)."""
+    """Writes a group's info columns (raw or in vector form) into the batch's (allocated on first use)."""
     for key, value in part.items():
         if isinstance(value, dict):
             _fill(out.setdefault(key, {}), value, slots, n)
@@ -275,18 +275,5 @@ def vector_infos(infos: list[tuple[np.ndarray, dict[str, Any]]], shown: np.ndarr
             _fill(out, info, slots, n)
         return vector_info(out, shown, diverged)
     for slots, info in infos:
-        _scatter(out, vector_info(info, shown[slots], diverged[slots]), slots, n)
+        _fill(out, vector_info(info, shown[slots], diverged[slots]), slots, n)
     return out
-
-
-def _scatter(out: dict[str, Any], part: dict[str, Any], slots: np.ndarray, n: int) -> None:
-    for key, value in part.items():
-        if isinstance(value, dict):
-            _scatter(out.setdefault(key, {}), value, slots, n)
-            continue
-        value = np.asarray(value)
-        if key not in out:
-            out[key] = np.full(n, None, object) if value.dtype == object else np.zeros(n, value.dtype)
-        elif out[key].dtype != value.dtype:
-            out[key] = out[key].astype(np.result_type(out[key].dtype, value.dtype))
-        out[key][slots] = value
