@@ -112,6 +112,10 @@ class LyLAThermDACEnv(AbstractEnv):
             ``reward_range``, ``benchmark_info``) are filled in from the LyLA-Therm env.
     """
 
+    config: Any
+    inst_id: Any
+    instance: Any
+
     def __init__(self, config: objdict) -> None:
         task_id = config.get("task_id", DEFAULT_TASK)
         if task_id not in TASKS:
@@ -128,7 +132,7 @@ class LyLAThermDACEnv(AbstractEnv):
         #: The LyLA-Therm env behind DACBench's interface.
         self.lylatherm = gym.make(task_id, instances=InstanceSet.of(every, ranges, name=f"{task_id} train+test"),
                                   instance_selector="fixed", **dict(config.get("task_kwargs") or {}))
-        inner = self.lylatherm.unwrapped
+        inner: Any = self.lylatherm.unwrapped
         config.setdefault("observation_space", self.lylatherm.observation_space)
         config.setdefault("action_space", self.lylatherm.action_space)
         config.setdefault("cutoff", int(inner.task.horizon))
@@ -150,7 +154,8 @@ class LyLAThermDACEnv(AbstractEnv):
         self._next_seed = int(self.initial_seed)
         return seeds
 
-    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(self, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Moves to DACBench's next instance and resets the LyLA-Therm env on it.
 
         ``options``: DACBench's ``instance_id``, ``instance`` (one of the set's) and ``scheme``;
@@ -211,6 +216,8 @@ class LyLAThermBenchmark(AbstractBenchmark):
         config: A config (``objdict``), or None for the defaults.
         **task_kwargs: The task's arguments on top of its own (``t_f=2.0``, ``obs_context=[...]``).
     """
+
+    config: Any
 
     def __init__(self, task_id: str = DEFAULT_TASK, config_path: str | None = None, config: objdict | None = None,
                  **task_kwargs: Any) -> None:
