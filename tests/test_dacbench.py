@@ -23,6 +23,7 @@ from lylatherm_env.integrations.dacbench import LyLAThermBenchmark
 
 with warnings.catch_warnings(), matplotlib.rc_context():  # dacbench.runner restyles matplotlib on import
     warnings.simplefilter("ignore")
+    from dacbench import benchmarks, run_baselines
     from dacbench.agents import RandomAgent, StaticAgent
     from dacbench.logger import Logger, load_logs
     from dacbench.runner import run_benchmark
@@ -155,11 +156,35 @@ def test_instance_id_option_and_json_round_trip():
     assert replay(plain, [np.array([0.2], np.float32)] * 3, seed=5) == rewards
 
 
+def test_dacbench_run_baselines_command_line_runs_a_registered_benchmark(tmp_path, monkeypatch):
+    # The registration is undone afterwards: the name is deleted again, __all__ restored.
+    monkeypatch.setattr(benchmarks, "__all__", list(benchmarks.__all__))
+    monkeypatch.setattr(benchmarks, "LyLAThermChangingBenchmark", None, raising=False)
+    names = dacbench_module.register_with_dacbench((TASK,), **SHORT)
+    assert names == ["LyLAThermChangingBenchmark"] and names[0] in benchmarks.__all__
+    common = ["--benchmarks", names[0], "--num_episodes", "2", "--seeds", "0", "--outdir", str(tmp_path)]
+    run_baselines.main([*common, "--static", "--actions", "0.5"])
+    run_baselines.main([*common, "--random"])
+    static = load_logs(tmp_path / names[0] / "static_0.5_0" / "PerformanceTrackingWrapper.jsonl")
+    random = load_logs(tmp_path / names[0] / "random_0" / "PerformanceTrackingWrapper.jsonl")
+    assert [row["instance"] for row in static] == [1, 2] == [row["instance"] for row in random]
+    plain = gym.make(TASK, instances="train", instance_selector="fixed", **SHORT)
+    half = [np.array([0.5], np.float32)] * 10
+    for k, row in enumerate(static):
+        rewards = replay(plain, half, seed=0 if k == 0 else None, options={"instance": row["instance"]})
+        assert row["overall_performance"] == sum(rewards)
+    assert all(np.isfinite(row["overall_performance"]) for row in random)
+    saved = json.loads((tmp_path / names[0] / "static_0.5_0" / "benchmark.json").read_text())
+    assert saved["instance_set"] == {str(j): f for j, f in enumerate(registered(TASK, "train").instances)}
+
+
 def test_bad_benchmarks_and_instances_are_refused_by_name():
     with pytest.raises(_core.UnknownNameError, match="LyLATherm-v0 has no registered instances"):
         LyLAThermBenchmark("LyLATherm-v0")
     with pytest.raises(_core.UnknownNameError, match="unknown task 'Nope-v0'"):
         LyLAThermBenchmark("Nope-v0")
+    with pytest.raises(_core.UnknownNameError, match="LyLATherm-v0 has no registered instances"):
+        dacbench_module.register_with_dacbench(("LyLATherm-v0",))
     with pytest.raises(_core.OutOfRangeError, match="'instances' is the benchmark's"):
         LyLAThermBenchmark(TASK, instances="test")
     env = LyLAThermBenchmark(TASK, **SHORT).get_environment()

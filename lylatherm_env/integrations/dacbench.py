@@ -26,6 +26,9 @@ own instance machinery: one LyLA-Therm env over the train and the test instances
 instances="train")`` reset on that instance. ``info["instance"]`` is the instance's id in the
 set in use and ``info["instance_set"]`` that set (``"train"`` or ``"test"``).
 
+:func:`register_with_dacbench` puts a benchmark class per task in ``dacbench.benchmarks``, where
+DACBench's baselines (``dacbench.run_baselines``, its command line included) look them up by name.
+
 Seeding follows DACBench: the config's ``seed`` (or ``reset(seed=s)``, or ``env.seed(s)``) seeds
 the next reset; later resets continue the env's streams, as a Gymnasium env's do.
 
@@ -35,7 +38,7 @@ Needs the ``dacbench`` extra: ``pip install "lylatherm_env[dacbench]"``.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -270,4 +273,44 @@ class LyLAThermBenchmark(AbstractBenchmark):
         return conf
 
 
-__all__ = ["DEFAULT_TASK", "LyLAThermBenchmark", "LyLAThermDACEnv", "LyLAThermInstance", "instance_dict"]
+def benchmark_name(task_id: str) -> str:
+    """The name :func:`register_with_dacbench` gives a task's benchmark (``LyLAThermChangingBenchmark``)."""
+    if task_id not in TASKS:
+        raise _core.UnknownNameError(f"unknown task {task_id!r}: allowed {', '.join(TASKS)}")
+    return TASKS[task_id].class_name.removesuffix("Env") + "Benchmark"
+
+
+def register_with_dacbench(task_ids: Sequence[str] = tuple(SPLITS), **task_kwargs: Any) -> list[str]:
+    """Puts a benchmark class per task in ``dacbench.benchmarks``, where DACBench's baselines look.
+
+    ``dacbench.run_baselines`` (its command line and ``run_static``, ``run_random``,
+    ``run_policy``) and ``dacbench.runner.run_dacbench`` find a benchmark by its name in
+    ``dacbench.benchmarks`` and make it with no arguments; each class registered here is
+    :class:`LyLAThermBenchmark` for its task with ``task_kwargs`` (``t_f=2.0``, ...). Registering
+    again replaces the classes.
+
+    Returns:
+        The benchmarks' names (:func:`benchmark_name`), in the order of ``task_ids``.
+    """
+    from dacbench import benchmarks
+
+    names = []
+    for task_id in task_ids:
+        name = benchmark_name(task_id)
+        registered(task_id, "train")  # a task without registered instances is refused here, by name
+        kwargs = dict(task_kwargs)
+
+        def init(self: LyLAThermBenchmark, config_path: str | None = None, config: objdict | None = None,
+                 _task: str = task_id, _kwargs: dict[str, Any] = kwargs) -> None:
+            LyLAThermBenchmark.__init__(self, _task, config_path, config, **_kwargs)
+
+        doc = f"{task_id} as a DACBench benchmark (:func:`register_with_dacbench`)."
+        setattr(benchmarks, name, type(name, (LyLAThermBenchmark,), {"__init__": init, "__doc__": doc}))
+        if name not in benchmarks.__all__:
+            benchmarks.__all__.append(name)
+        names.append(name)
+    return names
+
+
+__all__ = ["DEFAULT_TASK", "LyLAThermBenchmark", "LyLAThermDACEnv", "LyLAThermInstance", "benchmark_name",
+           "instance_dict", "register_with_dacbench"]
