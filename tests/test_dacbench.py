@@ -189,8 +189,13 @@ def test_bad_benchmarks_and_instances_are_refused_by_name():
         LyLAThermBenchmark(TASK, instances="test")
     env = LyLAThermBenchmark(TASK, **SHORT).get_environment()
     foreign = dacbench_module.LyLAThermInstance({"change_rate": 0.9})
+    env.reset(seed=0)
+    before = (env.inst_id, env.instance_index, env.c_step)
     with pytest.raises(_core.OutOfRangeError, match="is not in the train set"):
         env.reset(options={"instance": foreign})
+    with pytest.raises(_core.OutOfRangeError, match=r"options\['instance_id'\] = 7 is not in the train set"):
+        env.reset(options={"instance_id": 7})
+    assert (env.inst_id, env.instance_index, env.c_step) == before  # refused before anything moved
     bench = LyLAThermBenchmark(TASK, **SHORT)
     bench.config.instance_set = {0: dacbench_module.LyLAThermInstance({"change_rate": 5.0})}
     with pytest.raises(_core.OutOfRangeError, match="instance 0: field 'change_rate' = 5.0 is out of range"):

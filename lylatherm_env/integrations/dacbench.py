@@ -165,6 +165,12 @@ class LyLAThermDACEnv(AbstractEnv):
         the rest are the LyLA-Therm env's reset options (``law``, ``x0``, ...).
         """
         options = dict(options or {})
+        chosen = self._sets[self.split]
+        if options.get("instance_id") is not None and options["instance_id"] not in chosen:
+            raise _core.OutOfRangeError(f"options['instance_id'] = {options['instance_id']!r} is not in the "
+                                        f"{self.split} set: allowed {', '.join(map(repr, sorted(chosen)))}")
+        if options.get("instance") is not None and options["instance"] not in chosen.values():
+            raise self._foreign(options["instance"])
         super().reset_(seed, options)
         inner_options = {k: v for k, v in options.items() if k not in DACBENCH_OPTIONS}
         inner_options["instance"] = self._current_index()
@@ -194,12 +200,14 @@ class LyLAThermDACEnv(AbstractEnv):
         if chosen.get(self.inst_id) != self.instance:  # an instance given by value (options["instance"])
             same = [ident for ident, instance in chosen.items() if instance == self.instance]
             if not same:
-                raise _core.OutOfRangeError(
-                    f"instance {self.instance!r} (id {self.inst_id!r}) is not in the {self.split} set: allowed the "
-                    "instances of config.instance_set and config.test_set (put another instance in the "
-                    "benchmark's config before get_environment())")
+                raise self._foreign(self.instance)
             self.inst_id = same[0]
         return self.index_of[(self.split, self.inst_id)]
+
+    def _foreign(self, instance: Any) -> Exception:
+        return _core.OutOfRangeError(
+            f"instance {instance!r} is not in the {self.split} set: allowed the instances of config.instance_set "
+            "and config.test_set (put another instance in the benchmark's config before get_environment())")
 
     def _with_instance(self, info: dict[str, Any]) -> dict[str, Any]:
         info = dict(info)
