@@ -5,6 +5,7 @@
 //! adaptive step with `adaptive_substeps = 12`, whose stiffness test then runs every step).
 //! `NOISE_STREAM=lanes` draws the Wiener increments from the lanes stream;
 //! `MATH_LIBRARY=portable` takes the elementary functions from the `libm` crate.
+//! `DECLARED=1` runs the paper plant declared as expressions (issue 47) instead of the compiled one.
 
 use lylatherm_core::{Case, Config, InitialWeights, Simulation};
 
@@ -64,6 +65,13 @@ fn main() {
     }
     if let Ok(math) = std::env::var("MATH_LIBRARY") {
         config.numerics.math_library = lylatherm_core::math::MathLibrary::from_name(&math).expect("a math library");
+    }
+    if std::env::var("DECLARED").is_ok_and(|v| v == "1") {
+        let declared = lylatherm_core::plant::expression::Declared::compile(
+            lylatherm_core::plant::expression::examples::paper(),
+        )
+        .expect("the declared paper plant compiles");
+        config.declare(declared).expect("declared");
     }
     config.numerics.t_f = 1e6 * config.numerics.dt;
     config.validate().expect("a valid configuration");

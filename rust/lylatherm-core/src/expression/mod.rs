@@ -3,8 +3,11 @@
 //!
 //! - [`parse`]: text to a tree whose nodes know their place in the text;
 //! - [`tape`]: the tree compiled once into a flat instruction tape, evaluated by a small stack
-//!   machine into buffers the caller preallocates (no allocation in the inner step), with the
-//!   configured [`MathLibrary`] for every transcendental function;
+//!   machine into buffers the caller preallocates, with the configured [`MathLibrary`] for
+//!   every transcendental function: the oracle, and where a non-finite value is located;
+//! - [`program`]: the same expressions compiled into a register program with common
+//!   subexpressions shared and literals folded, the same bits as the tape: what the stepper
+//!   runs (no allocation in the inner step);
 //! - [`derivative`]: `x_d'(t)` derived symbolically from `x_d(t)`;
 //! - [`interval`]: the same tape over intervals, for the certificate's bounds `|f| <= f_bar` on
 //!   the state ball and `|x_d|`, `|x_d'|` over `[0, t_f]`.
@@ -16,16 +19,18 @@
 pub mod derivative;
 pub mod interval;
 pub mod parse;
+pub mod program;
 pub mod tape;
 
 use crate::error::{check_finite, EngineError, Readable, Result};
 use crate::math::MathLibrary;
 use interval::Interval;
-use tape::Tape;
+use program::Program;
+use tape::{Tape, MAX_STACK};
 
 /// The functions of the language. The last three are the slopes of `abs`, `min` and `max`,
 /// which only [`derivative`] writes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Function {
     /// `sqrt(u)`.
     Sqrt,
@@ -216,13 +221,21 @@ pub const DRIFT_BOUND_BOXES: usize = 1024;
 /// The widest piece of `[0, t_end]` that [`System::reference_bounds`] evaluates as one interval.
 pub const REFERENCE_PIECE: f64 = 0.01;
 
-/// A [`Declaration`] compiled: the drift's tape, the reference's and its derivative's.
+/// A [`Declaration`] compiled: the drift's tape, the reference's and its derivative's, and
+/// the stepper's programs (`None` for one too large for [`program::MAX_REGISTERS`], whose
+/// tapes run instead).
 #[derive(Debug, Clone, PartialEq)]
 pub struct System {
     declaration: Declaration,
     drift: Tape,
     position: Tape,
     velocity: Tape,
+    /// `f(x)`.
+    drift_program: Option<Program>,
+    /// `x_d(t)`.
+    position_program: Option<Program>,
+    /// `x_d(t)` into slots `0..n` and `x_d'(t)` into `n..2n`, in one pass.
+    reference_program: Option<Program>,
 }
 
 fn check_name(kind: &'static str, name: &str, seen: &mut Vec<String>) -> Result<()> {
@@ -340,10 +353,18 @@ impl System {
             velocity.push((format!("derivative of the {name}"), text.clone(), derivative::time_derivative(&node)));
             position.push((name, text.clone(), node));
         }
+        let nodes = |expressions: &[(String, String, parse::Node)]| -> Vec<parse::Node> {
+            expressions.iter().map(|e| e.2.clone()).collect()
+        };
+        let (drift_nodes, position_nodes, velocity_nodes) = (nodes(&drift), nodes(&position), nodes(&velocity));
+        let both: Vec<&parse::Node> = position_nodes.iter().chain(&velocity_nodes).collect();
         let system = Self {
             drift: Tape::compile(&drift)?,
             position: Tape::compile(&position)?,
             velocity: Tape::compile(&velocity)?,
+            drift_program: Program::compile(&drift_nodes.iter().collect::<Vec<_>>(), n),
+            position_program: Program::compile(&position_nodes.iter().collect::<Vec<_>>(), 1),
+            reference_program: Program::compile(&both, 1),
             declaration,
         };
         let defaults = system.defaults();
@@ -419,19 +440,62 @@ impl System {
         )
     }
 
-    /// `f(x)` into `out`, with `stack` (at least [`System::stack_size`] long) as scratch.
+    /// The stepper's programs: drift, reference, reference and derivative together (`None`
+    /// where the tape runs instead).
+    pub fn programs(&self) -> [Option<&Program>; 3] {
+        [self.drift_program.as_ref(), self.position_program.as_ref(), self.reference_program.as_ref()]
+    }
+
+    /// `f(x)` into `out`, as the stepper evaluates it: the drift's program (its tape when it
+    /// has none). Allocates nothing.
+    #[inline]
+    pub fn drift(&self, math: MathLibrary, x: &[f64], values: &[f64], out: &mut [f64]) {
+        match &self.drift_program {
+            Some(program) => program.evaluate(math, x, values, |i, v| out[i] = v),
+            None => self.drift.evaluate(math, x, values, 0.0, &mut [0.0; MAX_STACK], out),
+        }
+    }
+
+    /// `x_d(t)` into `out`, as the stepper evaluates it.
+    #[inline]
+    pub fn position(&self, math: MathLibrary, t: f64, values: &[f64], out: &mut [f64]) {
+        match &self.position_program {
+            Some(program) => program.evaluate(math, &[t], values, |i, v| out[i] = v),
+            None => self.position.evaluate(math, &[], values, t, &mut [0.0; MAX_STACK], out),
+        }
+    }
+
+    /// `x_d(t)` into `position` and `x_d'(t)` into `velocity`, in one pass of the reference's
+    /// program (its two tapes when it has none).
+    #[inline]
+    pub fn reference(&self, math: MathLibrary, t: f64, values: &[f64], position: &mut [f64], velocity: &mut [f64]) {
+        match &self.reference_program {
+            Some(program) => {
+                let n = position.len();
+                program.evaluate(math, &[t], values, |i, v| if i < n { position[i] = v } else { velocity[i - n] = v })
+            }
+            None => {
+                let stack = &mut [0.0; MAX_STACK];
+                self.position.evaluate(math, &[], values, t, stack, position);
+                self.velocity.evaluate(math, &[], values, t, stack, velocity);
+            }
+        }
+    }
+
+    /// `f(x)` into `out` by the drift's tape, with `stack` (at least [`System::stack_size`]
+    /// long) as scratch.
     #[inline]
     pub fn drift_into(&self, math: MathLibrary, x: &[f64], values: &[f64], stack: &mut [f64], out: &mut [f64]) {
         self.drift.evaluate(math, x, values, 0.0, stack, out);
     }
 
-    /// `x_d(t)` into `out`.
+    /// `x_d(t)` into `out` by the reference's tape.
     #[inline]
     pub fn position_into(&self, math: MathLibrary, t: f64, values: &[f64], stack: &mut [f64], out: &mut [f64]) {
         self.position.evaluate(math, &[], values, t, stack, out);
     }
 
-    /// `x_d'(t)` into `out`.
+    /// `x_d'(t)` into `out` by the derivative's tape.
     #[inline]
     pub fn velocity_into(&self, math: MathLibrary, t: f64, values: &[f64], stack: &mut [f64], out: &mut [f64]) {
         self.velocity.evaluate(math, &[], values, t, stack, out);

@@ -475,3 +475,92 @@ fn the_grammar_reads_as_documented() {
     assert!(Function::Max.apply(MathLibrary::System, &[nan, 2.0]).is_nan());
     assert_eq!(Function::Min.apply(MathLibrary::System, &[2.0, 3.0]), 2.0);
 }
+
+/// The stepper's programs of `system` against its tapes, bit for bit, at `count` random
+/// states (in `[-6, 6]^n`) and times (in `[0, 20]`), with both math libraries.
+fn programs_match_tapes(system: &System, count: usize) {
+    let n = system.dimension();
+    let values = system.defaults();
+    let mut rng = Uniform(0x0bad_cafe_f00d_1234);
+    let mut stack = vec![0.0; system.stack_size()];
+    let (mut a, mut b, mut c, mut d) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let same = |u: &[f64], v: &[f64]| u.iter().zip(v).all(|(p, q)| p.to_bits() == q.to_bits());
+    for math in [MathLibrary::System, MathLibrary::Portable] {
+        for _ in 0..count {
+            let x: Vec<f64> = (0..n).map(|_| 6.0 * (2.0 * rng.next() - 1.0)).collect();
+            system.drift(math, &x, &values, &mut a);
+            system.drift_into(math, &x, &values, &mut stack, &mut b);
+            assert!(same(&a, &b), "{math:?} drift at {x:?}: program {a:?}, tape {b:?}");
+            let t = 20.0 * rng.next();
+            system.reference(math, t, &values, &mut a, &mut c);
+            system.position_into(math, t, &values, &mut stack, &mut b);
+            system.velocity_into(math, t, &values, &mut stack, &mut d);
+            assert!(same(&a, &b) && same(&c, &d), "{math:?} reference at t = {t}: {a:?} {c:?}, tapes {b:?} {d:?}");
+            system.position(math, t, &values, &mut a);
+            assert!(same(&a, &b), "{math:?} position at t = {t}");
+        }
+    }
+}
+
+#[test]
+fn the_stepper_programs_give_the_tapes_bits() {
+    use crate::plant::expression::examples;
+    let declarations =
+        [paper(), every_function(), examples::paper(), examples::lorenz(), examples::pendulum(), examples::scalar()];
+    for declaration in declarations.into_iter().chain([4, 6, 10].map(examples::vdp_ring)) {
+        let system = System::compile(declaration).unwrap();
+        assert!(system.programs().iter().all(Option::is_some), "{:?}", system.declaration().drift);
+        programs_match_tapes(&system, 3_000);
+    }
+    // Kinks of the reference (the slopes of abs, min and max) and literals the program folds.
+    let kinks = Declaration {
+        states: strings(&["x", "y"]),
+        parameters: vec![parameter("k", 0.5, -1.0, 1.0)],
+        drift: strings(&["2 * 3 * x + sqrt(4) * abs(-2) - min(1, 2) * max(-1, 3) + (2^3)^-1 * y", "-(-(x)) * x^0"]),
+        reference: strings(&["abs(sin(t) - 0.3) + min(t, 2 * k) * max(cos(t), t - 1)", "k^2 * t^3 - (1 + t)^-2 * 1e-3 + 1 / (3 + t)"]),
+        x0: vec![0.0, 1.0],
+    };
+    programs_match_tapes(&System::compile(kinks).unwrap(), 3_000);
+}
+
+#[test]
+fn the_programs_share_subexpressions_and_fold_literals() {
+    use program::Program;
+    let compiled = |texts: &[&str]| {
+        let names = Names { states: strings(&["x", "y"]), parameters: strings(&["k"]) };
+        let nodes: Vec<parse::Node> =
+            texts.iter().map(|text| parse::parse("e", text, &names, Role::Drift).unwrap()).collect();
+        Program::compile(&nodes.iter().collect::<Vec<_>>(), 2).unwrap()
+    };
+    // sin(k * x) once for both outputs; (2 * 3 + 1), 2^3 and sqrt(16) folded into literals.
+    assert_eq!(compiled(&["sin(k * x) + y", "sin(k * x) * y"]).len(), 4);
+    assert_eq!(compiled(&["(2 * 3 + 1) * x + 2^3 - sqrt(16)"]).len(), 3);
+    assert!(compiled(&["x"]).is_empty());
+    // The paper's reference and its derivative: 7 of the 14 transcendental calls shared or
+    // written once (sin(t), cos(t), ...), fewer instructions than the two tapes' operations.
+    let system = System::compile(paper()).unwrap();
+    let both = system.programs()[2].unwrap();
+    let [_, position, velocity] = system.tapes();
+    assert!(both.len() < (position.len() + velocity.len()) / 2, "{} instructions", both.len());
+}
+
+#[test]
+fn a_program_too_large_for_its_registers_leaves_the_tape_to_run() {
+    // 300 different literals need more registers than a program has: the tape runs instead,
+    // with the same values.
+    let sum: Vec<String> = (1..=300).map(|i| format!("{}.5 * x", i)).collect();
+    let system = System::compile(Declaration {
+        states: strings(&["x"]),
+        parameters: vec![],
+        drift: vec![sum.join(" + ")],
+        reference: strings(&["sin(t)"]),
+        x0: vec![0.1],
+    })
+    .unwrap();
+    assert!(system.programs()[0].is_none() && system.programs()[2].is_some());
+    programs_match_tapes(&system, 100);
+    let mut out = [0.0];
+    system.drift(MathLibrary::System, &[2.0], &[], &mut out);
+    let expected: f64 = (1..=300).map(|i| (i as f64 + 0.5) * 2.0).fold(0.0, |s, v| s + v);
+    assert!((out[0] - expected).abs() <= 1e-12 * expected, "{} against {expected}", out[0]);
+}

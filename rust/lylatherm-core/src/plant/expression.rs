@@ -9,12 +9,13 @@
 //! declared names.
 //!
 //! The plant and its reference keep the parameters' values inline (at most [`MAX_PARAMETERS`]),
-//! so a scenario that changes one rebuilds them without allocating, and evaluate their tapes on
-//! a stack array: the inner step allocates nothing.
+//! so a scenario that changes one rebuilds them without allocating, and evaluate their
+//! programs ([`crate::expression::program`]) on a register file on the stack: the inner step
+//! allocates nothing. The reference and its derivative are one program, evaluated in one pass
+//! ([`Reference::position_and_velocity`]).
 
 use super::{Plant, PlantConfig, PlantParameters, Reference, Vector};
 use crate::error::{EngineError, Result};
-use crate::expression::tape::MAX_STACK;
 use crate::expression::{Declaration, System};
 use crate::fields::Value;
 use crate::math::MathLibrary;
@@ -295,9 +296,8 @@ impl<const N: usize> Plant<N> for ExpressionPlant<N> {
 
     #[inline]
     fn drift(&self, x: &Vector<N>) -> Vector<N> {
-        let mut stack = [0.0; MAX_STACK];
         let mut f = Vector::<N>::zeros();
-        self.declared.system().drift_into(self.math, x.as_slice(), &self.values, &mut stack, f.as_mut_slice());
+        self.declared.system().drift(self.math, x.as_slice(), &self.values, f.as_mut_slice());
         f
     }
 
@@ -349,18 +349,22 @@ impl<const N: usize> Reference<N> for ExpressionReference<N> {
 
     #[inline]
     fn position(&self, t: f64) -> Vector<N> {
-        let mut stack = [0.0; MAX_STACK];
         let mut out = Vector::<N>::zeros();
-        self.declared.system().position_into(self.math, t, &self.values, &mut stack, out.as_mut_slice());
+        self.declared.system().position(self.math, t, &self.values, out.as_mut_slice());
         out
     }
 
     #[inline]
     fn velocity(&self, t: f64) -> Vector<N> {
-        let mut stack = [0.0; MAX_STACK];
-        let mut out = Vector::<N>::zeros();
-        self.declared.system().velocity_into(self.math, t, &self.values, &mut stack, out.as_mut_slice());
-        out
+        self.position_and_velocity(t).1
+    }
+
+    /// Both in one pass of the reference's program ([`System::reference`]).
+    #[inline]
+    fn position_and_velocity(&self, t: f64) -> (Vector<N>, Vector<N>) {
+        let (mut position, mut velocity) = (Vector::<N>::zeros(), Vector::<N>::zeros());
+        self.declared.system().reference(self.math, t, &self.values, position.as_mut_slice(), velocity.as_mut_slice());
+        (position, velocity)
     }
 
     /// Interval arithmetic over `[0, t_f]` ([`System::reference_bounds`]); infinite when the

@@ -292,6 +292,13 @@ pub trait Reference<const N: usize>: Clone + std::fmt::Debug + Send + Sync + 'st
     /// `x_d'(t)`, analytic.
     fn velocity(&self, t: f64) -> Vector<N>;
 
+    /// `(x_d(t), x_d'(t))`, what the stepper asks for each step: the two calls, unless a
+    /// reference evaluates both in one pass (a declared plant's).
+    #[inline(always)]
+    fn position_and_velocity(&self, t: f64) -> (Vector<N>, Vector<N>) {
+        (self.position(t), self.velocity(t))
+    }
+
     /// `x_d_bar >= sup_t |x_d(t)|` (the certificate bounds `|e| <= |x| + x_d_bar`).
     fn bound(&self) -> f64;
 

@@ -289,7 +289,7 @@ macro_rules! define_scenario {
                         return desired;
                     }
                 })*
-                (reference.position(t), reference.velocity(t))
+                reference.position_and_velocity(t)
             }
 
             /// Everything that happens between step `k` and step `k + 1` at time `t_next`.

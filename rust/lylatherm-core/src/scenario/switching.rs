@@ -100,7 +100,8 @@ impl Ingredient for SwitchingReference {
     fn reference<const N: usize, R: Reference<N>>(&self, reference: &R, t: f64) -> Option<(Vector<N>, Vector<N>)> {
         let phi = self.phase_at(t);
         let a = self.amplitude;
-        Some((reference.position(phi) * a, reference.velocity(phi) * (a * self.frequency)))
+        let (position, velocity) = reference.position_and_velocity(phi);
+        Some((position * a, velocity * (a * self.frequency)))
     }
 
     fn advance<const N: usize, P: Plant<N>, R: Reference<N>>(
