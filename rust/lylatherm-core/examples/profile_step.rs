@@ -67,10 +67,9 @@ fn main() {
         config.numerics.math_library = lylatherm_core::math::MathLibrary::from_name(&math).expect("a math library");
     }
     if std::env::var("DECLARED").is_ok_and(|v| v == "1") {
-        let declared = lylatherm_core::plant::expression::Declared::compile(
-            lylatherm_core::plant::expression::examples::paper(),
-        )
-        .expect("the declared paper plant compiles");
+        let declared =
+            lylatherm_core::plant::expression::Declared::compile(lylatherm_core::plant::expression::examples::paper())
+                .expect("the declared paper plant compiles");
         config.declare(declared).expect("declared");
     }
     config.numerics.t_f = 1e6 * config.numerics.dt;

@@ -6,6 +6,8 @@
 //!   reference and its derivative together: `sin(t)` in both is evaluated once);
 //! - folds operations on literals whose value does not depend on the math library (`+ - * /`,
 //!   negation, integer powers, `sqrt`, `abs`, `min`, `max`);
+//! - fuses a product read only by a sum, a difference or another product into it (`a b + c`
+//!   is one instruction, still two roundings);
 //! - reuses a register once its last reader has run, so the register file stays small.
 //!
 //! Every operation is the one the tape performs on the same operands, in IEEE arithmetic
@@ -70,6 +72,16 @@ enum Instruction {
     AbsSlope(u8, u8, u8),
     MinSlope(u8, [u8; 4]),
     MaxSlope(u8, [u8; 4]),
+    /// `a b + c`.
+    MulAdd(u8, [u8; 3]),
+    /// `c + a b` (operands `[c, a, b]`).
+    AddMul(u8, [u8; 3]),
+    /// `a b - c`.
+    MulSub(u8, [u8; 3]),
+    /// `c - a b` (operands `[c, a, b]`).
+    SubMul(u8, [u8; 3]),
+    /// `(a b) c`.
+    MulMul(u8, [u8; 3]),
 }
 
 /// Several expressions compiled into one register program.
@@ -187,12 +199,13 @@ impl Program {
         let mut builder = Builder::default();
         let roots: Vec<u32> = expressions.iter().map(|node| builder.value(node)).collect();
         let values = builder.values;
-        // Which values are read, and the last operation (by position among the values) that
-        // reads each; an output is read at the end.
+        let (forms, absorbed) = fuse(&values, &roots);
+        // The last operation (by position among the values) that reads each value; an output
+        // is read at the end, and a value nobody reads gets no register.
         let mut last_read = vec![None::<usize>; values.len()];
-        for (id, value) in values.iter().enumerate() {
-            if let Value::Operation(code, operands) = value {
-                for &operand in &operands[..arity(*code)] {
+        for (id, form) in forms.iter().enumerate() {
+            if let Some((_, operands)) = form {
+                for &operand in operands {
                     last_read[operand as usize] = Some(id);
                 }
             }
@@ -200,50 +213,39 @@ impl Program {
         for &root in &roots {
             last_read[root as usize] = Some(usize::MAX);
         }
-        let mut register = vec![u8::MAX; values.len()];
-        let mut parameters = Vec::new();
-        let mut literals = Vec::new();
-        let mut next = inputs;
-        let mut parameter_ids: Vec<(u32, usize)> = Vec::new();
-        for (id, value) in values.iter().enumerate() {
-            if let Value::Parameter(p) = value {
-                parameter_ids.push((*p, id));
-            }
-        }
         if inputs > MAX_REGISTERS {
             return None;
         }
+        let mut register = vec![u8::MAX; values.len()];
+        let (mut parameters, mut literals) = (Vec::new(), Vec::new());
+        let mut next = inputs;
         for (id, value) in values.iter().enumerate() {
-            if let Value::Input(i) = value {
-                if *i as usize >= inputs {
-                    return None;
+            match value {
+                Value::Input(i) if (*i as usize) < inputs => register[id] = *i as u8,
+                Value::Input(_) => return None,
+                Value::Parameter(p) => {
+                    register[id] = take(&mut next)?;
+                    parameters.push((*p, register[id]));
                 }
-                register[id] = *i as u8;
+                _ => {}
             }
-        }
-        for &(p, id) in &parameter_ids {
-            register[id] = take(&mut next)?;
-            parameters.push((p, register[id]));
         }
         let first_literal = next;
         for (id, value) in values.iter().enumerate() {
-            if let Value::Literal(bits) = value {
-                if last_read[id].is_some() {
-                    register[id] = take(&mut next)?;
-                    literals.push(f64::from_bits(*bits));
-                }
+            if let (Value::Literal(bits), Some(_)) = (value, last_read[id]) {
+                register[id] = take(&mut next)?;
+                literals.push(f64::from_bits(*bits));
             }
         }
         // The operations' registers: a register is free again once its value's last reader
         // has read it (the reader may write its result there).
         let mut free: Vec<u8> = Vec::new();
         let mut code = Vec::new();
-        for (id, value) in values.iter().enumerate() {
-            let Value::Operation(op, operands) = *value else { continue };
-            let operands = &operands[..arity(op)];
+        for (id, form) in forms.iter().enumerate() {
+            let Some((form, operands)) = form else { continue };
             let read: Vec<u8> = operands.iter().map(|&o| register[o as usize]).collect();
             for &o in operands {
-                let temporary = matches!(values[o as usize], Value::Operation(..));
+                let temporary = matches!(values[o as usize], Value::Operation(..)) && !absorbed[o as usize];
                 if temporary && last_read[o as usize] == Some(id) && !free.contains(&register[o as usize]) {
                     free.push(register[o as usize]);
                 }
@@ -253,7 +255,7 @@ impl Program {
                 None => take(&mut next)?,
             };
             register[id] = destination;
-            code.push(instruction(op, destination, &read));
+            code.push(instruction(*form, destination, &read));
         }
         let outputs = roots.iter().enumerate().map(|(slot, &root)| (slot as u32, register[root as usize])).collect();
         let size = next.next_power_of_two().max(16);
@@ -306,6 +308,11 @@ impl Program {
         for instruction in &self.code {
             match *instruction {
                 Instruction::Add(d, a, b) => r[at(d)] = r[at(a)] + r[at(b)],
+                Instruction::MulAdd(d, [a, b, c]) => r[at(d)] = r[at(a)] * r[at(b)] + r[at(c)],
+                Instruction::AddMul(d, [c, a, b]) => r[at(d)] = r[at(c)] + r[at(a)] * r[at(b)],
+                Instruction::MulSub(d, [a, b, c]) => r[at(d)] = r[at(a)] * r[at(b)] - r[at(c)],
+                Instruction::SubMul(d, [c, a, b]) => r[at(d)] = r[at(c)] - r[at(a)] * r[at(b)],
+                Instruction::MulMul(d, [a, b, c]) => r[at(d)] = r[at(a)] * r[at(b)] * r[at(c)],
                 Instruction::Sub(d, a, b) => r[at(d)] = r[at(a)] - r[at(b)],
                 Instruction::Mul(d, a, b) => r[at(d)] = r[at(a)] * r[at(b)],
                 Instruction::Div(d, a, b) => r[at(d)] = r[at(a)] / r[at(b)],
@@ -337,6 +344,72 @@ impl Program {
     }
 }
 
+/// What an operation is emitted as: its own code, or a multiplication fused into it (a
+/// product read by that operation only): `a b + c`, `c + a b`, `a b - c`, `c - a b`, `(a b) c`,
+/// each still rounded after the product and after the sum (no fused multiply-add), so the
+/// bits are the two operations'.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Form {
+    Plain(Code),
+    MulAdd,
+    AddMul,
+    MulSub,
+    SubMul,
+    MulMul,
+}
+
+/// Each value's form and the values it reads (`None` for a leaf or a fused product), and
+/// which products are fused into their reader.
+#[allow(clippy::type_complexity)]
+fn fuse(values: &[Value], roots: &[u32]) -> (Vec<Option<(Form, Vec<u32>)>>, Vec<bool>) {
+    let mut readers = vec![0usize; values.len()];
+    for value in values {
+        if let Value::Operation(code, operands) = value {
+            for &o in &operands[..arity(*code)] {
+                readers[o as usize] += 1;
+            }
+        }
+    }
+    for &root in roots {
+        readers[root as usize] += 2;
+    }
+    let mut forms: Vec<Option<(Form, Vec<u32>)>> = vec![None; values.len()];
+    let mut absorbed = vec![false; values.len()];
+    for (id, value) in values.iter().enumerate() {
+        let Value::Operation(code, operands) = *value else { continue };
+        // A product of two values read by this operation only, itself not fused.
+        let product = |o: u32, forms: &[Option<(Form, Vec<u32>)>]| match (&values[o as usize], &forms[o as usize]) {
+            (Value::Operation(Code::Mul, m), Some((Form::Plain(Code::Mul), _))) if readers[o as usize] == 1 => {
+                Some([m[0], m[1]])
+            }
+            _ => None,
+        };
+        let (x, y) = (operands[0], operands[1]);
+        let fused = match code {
+            Code::Add | Code::Sub => match (product(x, &forms), product(y, &forms)) {
+                (Some([a, b]), _) => {
+                    Some((if code == Code::Add { Form::MulAdd } else { Form::MulSub }, x, vec![a, b, y]))
+                }
+                (None, Some([a, b])) => {
+                    Some((if code == Code::Add { Form::AddMul } else { Form::SubMul }, y, vec![x, a, b]))
+                }
+                _ => None,
+            },
+            Code::Mul => product(x, &forms).map(|[a, b]| (Form::MulMul, x, vec![a, b, y])),
+            _ => None,
+        };
+        forms[id] = Some(match fused {
+            Some((form, inner, reads)) => {
+                absorbed[inner as usize] = true;
+                forms[inner as usize] = None;
+                (form, reads)
+            }
+            None => (Form::Plain(code), operands[..arity(code)].to_vec()),
+        });
+    }
+    (forms, absorbed)
+}
+
 /// The next free register, `None` past [`MAX_REGISTERS`].
 fn take(next: &mut usize) -> Option<u8> {
     let r = *next;
@@ -352,7 +425,15 @@ fn arity(code: Code) -> usize {
     }
 }
 
-fn instruction(code: Code, d: u8, a: &[u8]) -> Instruction {
+fn instruction(form: Form, d: u8, a: &[u8]) -> Instruction {
+    let code = match form {
+        Form::Plain(code) => code,
+        Form::MulAdd => return Instruction::MulAdd(d, [a[0], a[1], a[2]]),
+        Form::AddMul => return Instruction::AddMul(d, [a[0], a[1], a[2]]),
+        Form::MulSub => return Instruction::MulSub(d, [a[0], a[1], a[2]]),
+        Form::SubMul => return Instruction::SubMul(d, [a[0], a[1], a[2]]),
+        Form::MulMul => return Instruction::MulMul(d, [a[0], a[1], a[2]]),
+    };
     match code {
         Code::Add => Instruction::Add(d, a[0], a[1]),
         Code::Sub => Instruction::Sub(d, a[0], a[1]),

@@ -517,7 +517,10 @@ fn the_stepper_programs_give_the_tapes_bits() {
         states: strings(&["x", "y"]),
         parameters: vec![parameter("k", 0.5, -1.0, 1.0)],
         drift: strings(&["2 * 3 * x + sqrt(4) * abs(-2) - min(1, 2) * max(-1, 3) + (2^3)^-1 * y", "-(-(x)) * x^0"]),
-        reference: strings(&["abs(sin(t) - 0.3) + min(t, 2 * k) * max(cos(t), t - 1)", "k^2 * t^3 - (1 + t)^-2 * 1e-3 + 1 / (3 + t)"]),
+        reference: strings(&[
+            "abs(sin(t) - 0.3) + min(t, 2 * k) * max(cos(t), t - 1)",
+            "k^2 * t^3 - (1 + t)^-2 * 1e-3 + 1 / (3 + t)",
+        ]),
         x0: vec![0.0, 1.0],
     };
     programs_match_tapes(&System::compile(kinks).unwrap(), 3_000);
@@ -534,7 +537,13 @@ fn the_programs_share_subexpressions_and_fold_literals() {
     };
     // sin(k * x) once for both outputs; (2 * 3 + 1), 2^3 and sqrt(16) folded into literals.
     assert_eq!(compiled(&["sin(k * x) + y", "sin(k * x) * y"]).len(), 4);
-    assert_eq!(compiled(&["(2 * 3 + 1) * x + 2^3 - sqrt(16)"]).len(), 3);
+    // (7 x + 8) - 4: the product fused into the sum.
+    assert_eq!(compiled(&["(2 * 3 + 1) * x + 2^3 - sqrt(16)"]).len(), 2);
+    // A product read once is fused into its reader; one read twice is not.
+    for text in ["x * y + k", "k + x * y", "x * y - k", "k - x * y", "x * y * k"] {
+        assert_eq!(compiled(&[text]).len(), 1, "{text}");
+    }
+    assert_eq!(compiled(&["x * y + k", "x * y"]).len(), 2);
     assert!(compiled(&["x"]).is_empty());
     // The paper's reference and its derivative: 7 of the 14 transcendental calls shared or
     // written once (sin(t), cos(t), ...), fewer instructions than the two tapes' operations.
