@@ -2,10 +2,10 @@
 
     python scripts/studies/open_loop_baselines.py                 # every task of runs/verdict, in full
     python scripts/studies/open_loop_baselines.py --short         # the whole pipeline, tiny (a test runs it)
-    python scripts/studies/open_loop_baselines.py --task LyLATherm-Changing-v0
+    python scripts/studies/open_loop_baselines.py --task LyLATherm-Lorenz-v0
 
-For every task that has runs in ``--runs`` (``ppo-*/seed-*`` and ``sac-*/seed-*``, the verdict's
-36): the four open-loop baselines of :mod:`lylatherm_env.learning.open_loop` (the best constant
+For every registered task (the verdict's runs in ``--runs``, ``ppo-*/seed-*`` and ``sac-*/seed-*``,
+cover four of them; a task without runs has no learned rows): the four open-loop baselines of :mod:`lylatherm_env.learning.open_loop` (the best constant
 of the verdict's sweep, the two-level step, the CMA-ES piecewise-constant schedule, the refined
 decay), tuned on the verdict's tuning seeds (20000-20003) with the search budgets of
 :data:`PLANS`, then scored on the held-out seeds (10000-10015) beside every run's policy; each
@@ -16,7 +16,10 @@ open-loop, paired by seed).
 
 Writes ``open_loop_baselines.json``, ``open_loop_baselines.md`` and ``open_loop_baselines.png``
 into ``--out`` (each file renamed into place). Each task's result is cached in ``--cache`` (keyed
-by its settings), so a run stopped part-way resumes with the next task.
+by its settings), so a run stopped part-way resumes with the next task; a task's baselines and a
+run's feedback test are also taken from the report already in ``--out`` (``--reuse``) when it holds
+them for the same environment, settings and seeds (a run: the same folder name and timesteps), so
+the committed report is the study's cache too.
 """
 
 from __future__ import annotations
@@ -35,11 +38,12 @@ from tqdm import tqdm
 from lylatherm_env.learning.episodes import Episodes, run_episodes
 from lylatherm_env.learning.feedback import feedback_test, paired_difference
 from lylatherm_env.learning.open_loop import episode_steps, open_loop_baselines, task_of
-from lylatherm_env.learning.training import read_meta
+from lylatherm_env.learning.training import budget_of, read_meta
 from lylatherm_env.learning.verdict import group_runs, mean_trace, task_env_kwargs
 from lylatherm_env.outputs import atomic_write, write_json, write_json_atomically
-from lylatherm_env.settings import OPEN_LOOP_PLAN
+from lylatherm_env.settings import ENV_OPTION_DEFAULTS, OPEN_LOOP_PLAN
 from lylatherm_env.statistics import format_summary, summarize
+from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -68,6 +72,46 @@ BASELINE_NAMES = {"constant": "best constant kT", "two_level": "two-level step",
 def committed_runs(runs: Path) -> list[Path]:
     """The verdict's runs: ``ppo-*/seed-*`` and ``sac-*/seed-*`` under ``runs``."""
     return sorted([*runs.glob("ppo-*/seed-*"), *runs.glob("sac-*/seed-*")])
+
+
+def registered_env(task_id: str) -> dict[str, Any]:
+    """A registered task's environment arguments, with ``lylatherm train``'s environment defaults
+    (the arguments a run of it records, and that ``lylatherm tasks`` matches the committed tunings by).
+    """
+    return json.loads(json.dumps({**task_kwargs(TASKS[task_id], {}),
+                                  **{k: v for k, v in ENV_OPTION_DEFAULTS.items() if v is not None}}))
+
+
+def previous_report(path: Path) -> dict[str, Any]:
+    """The report at ``path`` (``{}``: none, or unreadable)."""
+    try:
+        return dict(json.loads(path.read_text()))
+    except (OSError, ValueError):
+        return {}
+
+
+def reused_baselines(previous: dict[str, Any], task_id: str, env_kwargs: dict[str, Any],
+                     settings: dict[str, Any], tuning: list[int], held_out: list[int]) -> dict[str, Any] | None:
+    """A task's baselines from a previous report, if it tuned them with the same environment,
+    settings and seeds (its rows and feedback tests left out: they are recomputed).
+    """
+    entry = previous.get("tasks", {}).get(task_id)
+    if not entry or "tunings" not in entry:
+        return None
+    same = (entry["env_kwargs"] == json.loads(json.dumps(env_kwargs)) and entry["tuning_seeds"] == tuning
+            and entry["held_out_seeds"] == held_out and entry["settings"] == json.loads(json.dumps(settings)))
+    return {k: v for k, v in entry.items() if k not in ("rows", "feedback")} if same else None
+
+
+def reused_test(previous: dict[str, Any], run: Path, held_out: list[int]) -> dict[str, Any] | None:
+    """A run's feedback test from a previous report: the same run folder, budget and seeds."""
+    timesteps = budget_of(read_meta(run))
+    for entry in previous.get("tasks", {}).values():
+        for test in entry.get("feedback", []):
+            if (Path(test["run"]).parts[-2:] == run.parts[-2:] and test["seeds"] == held_out
+                    and int(test["timesteps"]) == timesteps):
+                return dict(test)
+    return None
 
 
 def plan_for(plan: dict[str, Any], steps: int) -> dict[str, Any]:
@@ -240,8 +284,13 @@ def markdown(report: dict[str, Any]) -> str:
         best = strongest_baseline(entry)
         lines += ["", f"The strongest baseline (the best tuning mean, chosen on the tuning seeds only): the "
                       f"{BASELINE_NAMES[best]}; the best on the held-out seeds: the "
-                      f"{BASELINE_NAMES[entry.get('best_held_out', entry.get('best_baseline', best))]}.", "",
-                  "| row | runs | return | minus best constant | minus two-level step | minus CMA-ES schedule | "
+                      f"{BASELINE_NAMES[entry.get('best_held_out', entry.get('best_baseline', best))]}.", ""]
+        timings = entry["timings"]
+        timed = f"Time: tuning {timings['tuning_s'] / 60:.1f} min, held-out {timings['held_out_s'] / 60:.1f} min."
+        if not entry["rows"]:
+            lines += ["No committed learned runs of this task: no learned rows.", "", timed, ""]
+            continue
+        lines += ["| row | runs | return | minus best constant | minus two-level step | minus CMA-ES schedule | "
                   "minus refined decay | minus the strongest (tuning seeds) | "
                   "policy minus its own mean kT(t) open-loop |",
                   "|---|---|---|---|---|---|---|---|---|"]
@@ -251,9 +300,7 @@ def markdown(report: dict[str, Any]) -> str:
                          + f" | {_signed(row['minus_best'])} | {_signed(row['feedback'])} |")
         lines.append("")
         lines += _feedback_lines(entry)
-        timings = entry["timings"]
-        lines += [f"Time: tuning {timings['tuning_s'] / 60:.1f} min, held-out {timings['held_out_s'] / 60:.1f} min.",
-                  ""]
+        lines += [timed, ""]
     lines += ["Settings: `" + json.dumps({k: v for k, v in settings.items()}) + "`", ""]
     return "\n".join(lines)
 
@@ -310,6 +357,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "open_loop_baselines")
     parser.add_argument("--cache", type=Path, default=ROOT / "results" / "open_loop_baselines_cache")
     parser.add_argument("--task", action="append", default=None, help="only this task (repeatable)")
+    parser.add_argument("--reuse", type=Path, default=None,
+                        help="a previous report to take matching results from (default: the one in --out)")
     parser.add_argument("--short", action="store_true", help="tiny settings: the pipeline in under a minute")
     parser.add_argument("--cma-budget", type=int, default=None,
                         help="the CMA-ES schedule's evaluations on every task (default: the plan's)")
@@ -324,12 +373,15 @@ def main(argv: list[str] | None = None) -> int:
                 **({"long": {**plan["long"], "cma_budget": args.cma_budget}} if "long" in plan else {})}
     started = time.perf_counter()
     groups = group_runs(committed_runs(args.runs))
-    order = [t for t in ORDER if t in groups] + sorted(t for t in groups if t not in ORDER)
+    known = {*TASKS, *groups}
+    order = [t for t in ORDER if t in known] + sorted(t for t in known if t not in ORDER)
     if args.task:
-        unknown = sorted(set(args.task) - set(groups))
+        unknown = sorted(set(args.task) - known)
         if unknown:
-            parser.error(f"no committed runs of {', '.join(unknown)} in {args.runs}: allowed {', '.join(order)}")
+            parser.error(f"--task {', '.join(unknown)}: no registered task nor committed runs; allowed "
+                         f"{', '.join(order)}")
         order = [t for t in order if t in args.task]
+    previous = previous_report(args.reuse or args.out / "open_loop_baselines.json")
     if "tasks" in plan:
         order = order[: plan["tasks"]]
     report: dict[str, Any] = {"command": " ".join(["python", "scripts/studies/open_loop_baselines.py",
@@ -337,8 +389,8 @@ def main(argv: list[str] | None = None) -> int:
                               "plan": plan_name, "settings": plan, "tasks": {}}
     selected: dict[str, dict[str, list[Path]]] = {}
     for task_id in order:
-        rows = groups[task_id]
-        if "runs" in plan:
+        rows = groups.get(task_id, {})
+        if "runs" in plan and rows:
             first = next(iter(rows))
             rows = {first: rows[first][: plan["runs"]]}
         selected[task_id] = rows
@@ -363,8 +415,10 @@ def main(argv: list[str] | None = None) -> int:
     with tqdm(desc="feedback tests", total=len(all_runs), unit="run", disable=args.no_progress) as bar:
         for run in all_runs:
             begun = time.perf_counter()
-            test, hit = cached(args.cache / f"{plan_name}-feedback-{run.parent.name}-{run.name}.json",
-                               {"run": str(run), "seeds": held_out}, partial(feedback_test, run, held_out))
+            reused = reused_test(previous, run, held_out)
+            test, hit = (reused, True) if reused is not None else cached(
+                args.cache / f"{plan_name}-feedback-{run.parent.name}-{run.name}.json",
+                {"run": str(run), "seeds": held_out}, partial(feedback_test, run, held_out))
             tests[str(run)] = test
             elapsed["feedback_s"] += time.perf_counter() - begun
             bar.update(1)
@@ -374,17 +428,23 @@ def main(argv: list[str] | None = None) -> int:
     # 2. The baselines of every task.
     for task_id in order:
         rows = selected[task_id]
-        env_kwargs = {**task_env_kwargs(read_meta(next(iter(rows.values()))[0])), **plan.get("env", {})}
+        recorded = task_env_kwargs(read_meta(next(iter(rows.values()))[0])) if rows else registered_env(task_id)
+        env_kwargs = {**recorded, **plan.get("env", {})}
         steps = episode_steps(task_of(env_kwargs))
         settings = plan_for(plan, steps)
         begun = time.perf_counter()
         print(f"{task_id}: baselines, {steps} intervals an episode", file=sys.stderr)
-        baselines[task_id], hit = cached(args.cache / f"{plan_name}-baselines-{task_id}.json",
-                                         {"task": task_id, "env_kwargs": env_kwargs, "settings": settings},
-                                         partial(task_baselines, task_id, env_kwargs, settings,
-                                                 not args.no_progress))
+        reused = reused_baselines(previous, task_id, env_kwargs, settings, report["tuning_seeds"], held_out)
+        if reused is not None:
+            baselines[task_id], hit = reused, True
+        else:
+            baselines[task_id], hit = cached(args.cache / f"{plan_name}-baselines-{task_id}.json",
+                                             {"task": task_id, "env_kwargs": env_kwargs, "settings": settings},
+                                             partial(task_baselines, task_id, env_kwargs, settings,
+                                                     not args.no_progress))
         elapsed["baselines_s"] += time.perf_counter() - begun
-        took = "from the cache" if hit else f"done in {(time.perf_counter() - begun) / 60:.1f} min"
+        took = ("from the previous report" if reused is not None else "from the cache" if hit
+                else f"done in {(time.perf_counter() - begun) / 60:.1f} min")
         print(f"{task_id}: {took}", file=sys.stderr)
         write_report()
     print(f"wrote {args.out} in {(time.perf_counter() - started) / 60:.1f} min", file=sys.stderr)
