@@ -1,18 +1,18 @@
 """Does feedback matter? The committed verdict runs against optimised open-loop schedules (issue 50).
 
-    python scripts/studies/open_loop_baselines.py                 # every task of runs/verdict, in full
+    python scripts/studies/open_loop_baselines.py                 # every registered task, in full
     python scripts/studies/open_loop_baselines.py --short         # the whole pipeline, tiny (a test runs it)
     python scripts/studies/open_loop_baselines.py --task LyLATherm-Lorenz-v0
 
-For every registered task (the verdict's runs in ``--runs``, ``ppo-*/seed-*`` and ``sac-*/seed-*``,
-cover four of them; a task without runs has no learned rows): the four open-loop baselines of :mod:`lylatherm_env.learning.open_loop` (the best constant
-of the verdict's sweep, the two-level step, the CMA-ES piecewise-constant schedule, the refined
-decay), tuned on the verdict's tuning seeds (20000-20003) with the search budgets of
-:data:`PLANS`, then scored on the held-out seeds (10000-10015) beside every run's policy; each
-learned row's paired difference against each baseline and the best of them (averaged over the
-row's runs, as ``lylatherm verdict`` pairs), and for every run the feedback test of
-:mod:`lylatherm_env.learning.feedback` (the policy minus its own mean ``kT(t)`` replayed
-open-loop, paired by seed).
+For every registered task (the verdict's runs in ``--runs``, ``ppo-*/seed-*`` and
+``sac-*/seed-*``, cover four of them; a task without runs has no learned rows): the four open-loop
+baselines of :mod:`lylatherm_env.learning.open_loop` (the best constant of the verdict's sweep,
+the two-level step, the CMA-ES piecewise-constant schedule, the refined decay), tuned on the
+verdict's tuning seeds (20000-20003) with the search budgets of :data:`PLANS`, then scored on the
+held-out seeds (10000-10015) beside every run's policy; each learned row's paired difference
+against each baseline and the best of them (averaged over the row's runs, as ``lylatherm verdict``
+pairs), and for every run the feedback test of :mod:`lylatherm_env.learning.feedback` (the policy
+minus its own mean ``kT(t)`` replayed open-loop, paired by seed).
 
 Writes ``open_loop_baselines.json``, ``open_loop_baselines.md`` and ``open_loop_baselines.png``
 into ``--out`` (each file renamed into place). Each task's result is cached in ``--cache`` (keyed
