@@ -17,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from lylatherm_env.tasks.noise_levels import LEVELS
+
 
 @dataclass(frozen=True)
 class InstanceSplit:
@@ -46,6 +48,9 @@ SPLITS: dict[str, InstanceSplit] = {split.task_id: split for split in (
                   (0.0175, 0.02, 0.0225), 0.005, 0.0225,
                   "the sensor noise level: test noise up to 2.25 times the task's 0.01 (at 0.03 the "
                   "CMA-ES schedule tuned at 0.01 diverges in some episodes)"),
+    InstanceSplit("LyLATherm-NoiseLevel-v1", "sensor_noise_std", LEVELS[:5], LEVELS[5:], LEVELS[0], LEVELS[-1],
+                  "the sensor-noise level: the task's seven levels, the five lowest (0.001 to 0.00965) to "
+                  "train on and the two highest (0.017, 0.03) to test on"),
     InstanceSplit("LyLATherm-Changing-v0", "change_rate", (0.1, 0.175, 0.25, 0.325, 0.4),
                   (0.6, 0.8, 1.0), 0.1, 1.0,
                   "how often the plant changes (jumps per second): test rates up to three times the task's 0.3"),

@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from lylatherm_env.tasks.noise_levels import LEVELS
+from lylatherm_env.tasks.noise_levels import FIELD, LEVELS
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,44 @@ PAPER = TaskSpec(
     "none: the paper's closed loop",
     "-(tracking_rms + 0.01 approximation_rms + 100 divergence)",
 )
+
+#: The sensor-noise level drawn per episode by the task's own code (kept for the committed runs).
+NOISE_LEVEL_V0 = TaskSpec(
+    "LyLATherm-NoiseLevel-v0",
+    "The sensor-noise level drawn per episode: the kT that pays depends on a level the agent "
+    "can only infer from the noise in what it observes.",
+    "those of LyLATherm-Noisy-v0, with each episode's sensor_noise_std drawn uniformly from seven "
+    "log-spaced levels, 0.001 to 0.03 (lylatherm_env.tasks.noise_levels; its own generator, seeded "
+    "from the reset seed; the level drawn is in the reset info's \"instance\")",
+    "-(tracking_rms + 100 divergence), tracking_rms the RMS of the true |e| over the interval",
+    {"sensor_noise_std": LEVELS[3], "noise_levels": LEVELS, "x0_spread": 0.5,
+     "weight_scale_range": (0.5, 1.5), "t_f": 10.0, "reward_weights": {"tracking_rms": 1.0}},
+)
+
+#: The same task as an instance set: the seven levels, a random selector on the instance stream.
+NOISE_LEVEL_V1 = TaskSpec(
+    "LyLATherm-NoiseLevel-v1",
+    "The sensor-noise level drawn per episode, as an instance set: the kT that pays depends on a "
+    "level the agent can only infer from the noise in what it observes.",
+    "those of LyLATherm-Noisy-v0, with each episode's sensor_noise_std one of seven log-spaced "
+    "levels, 0.001 to 0.03: the instance set instances=[{\"sensor_noise_std\": level}, ...] with "
+    "instance_selector=\"random\" (uniform, from the env's instance stream; "
+    "lylatherm_env.envs.instance_selection), the index of the level drawn in the reset info's "
+    "\"instance\"; use_test_set() and use_training_set() move it to the registered splits "
+    "(lylatherm_env.tasks.instance_splits)",
+    NOISE_LEVEL_V0.reward,
+    {"sensor_noise_std": LEVELS[3], "x0_spread": 0.5, "weight_scale_range": (0.5, 1.5), "t_f": 10.0,
+     "reward_weights": {"tracking_rms": 1.0}, "instances": tuple({FIELD: level} for level in LEVELS),
+     "instance_selector": "random"},
+    versions=("v1: the same levels drawn by the instance machinery (issue 48) instead of the "
+              "task's own code: info[\"instance\"] is the level's index in the set, as for every "
+              "instance set, the draw runs on the instance stream (so v1 draws other levels than v0 "
+              "for the same seed), and the registered train and test splits apply. Use v1 for new "
+              "work; v0 is kept, bit for bit, for its committed runs.",
+              "v0: first release (the task's own draw, lylatherm_env.tasks.noise_levels; "
+              "info[\"instance\"] a dict of the level)."),
+)
+
 
 #: The disturbed task, v0; v1 adds the remedies of docs/model.md section 8 to its arguments.
 DISTURBED_V0 = TaskSpec(
@@ -134,17 +172,8 @@ FAMILY: tuple[TaskSpec, ...] = (
          "reference_amplitude_range": (0.5, 1.5), "reference_frequency_range": (0.5, 2.0),
          "t_f": 10.0, "reward_weights": {"tracking_rms": 1.0}},
     ),
-    TaskSpec(
-        "LyLATherm-NoiseLevel-v0",
-        "The sensor-noise level drawn per episode: the kT that pays depends on a level the agent "
-        "can only infer from the noise in what it observes.",
-        "those of LyLATherm-Noisy-v0, with each episode's sensor_noise_std drawn uniformly from seven "
-        "log-spaced levels, 0.001 to 0.03 (lylatherm_env.tasks.noise_levels; its own generator, seeded "
-        "from the reset seed; the level drawn is in the reset info's \"instance\")",
-        "-(tracking_rms + 100 divergence), tracking_rms the RMS of the true |e| over the interval",
-        {"sensor_noise_std": LEVELS[3], "noise_levels": LEVELS, "x0_spread": 0.5,
-         "weight_scale_range": (0.5, 1.5), "t_f": 10.0, "reward_weights": {"tracking_rms": 1.0}},
-    ),
+    NOISE_LEVEL_V0,
+    NOISE_LEVEL_V1,
     TaskSpec(
         "LyLATherm-Lorenz-v0",
         "The Lorenz system tracking a periodic orbit at the attractor's height.",

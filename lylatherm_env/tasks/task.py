@@ -87,6 +87,10 @@ class Task:
             sample outside it) instead of raising.
         noise_levels: draw each episode's ``sensor_noise_std`` from these levels
             (:mod:`lylatherm_env.tasks.noise_levels`; the envs do the draw), or None.
+        instances, instance_selector, obs_context: the environment's instance set, its selector
+            and its visible context (:mod:`lylatherm_env.envs.instance_selection`), which the envs
+            act on: a Task keeps them in ``instance_arguments`` and acts on none, so that every
+            environment argument builds a Task (``Task(**env_kwargs)``, as the learning tools do).
         overrides: engine configuration fields (``lylatherm_env.CONFIG_FIELDS``).
         **more_overrides: more configuration fields, as keywords.
     """
@@ -105,6 +109,9 @@ class Task:
         shield: str = "clip",
         clip_actions: bool = False,
         noise_levels: Sequence[float] | None = None,
+        instances: Any = None,
+        instance_selector: Any = "round_robin",
+        obs_context: Any = None,
         overrides: dict[str, Any] | None = None,
         **more_overrides: Any,
     ) -> None:
@@ -120,6 +127,9 @@ class Task:
         self.shield = shield
         #: The levels each episode's ``sensor_noise_std`` is drawn from (None: no draw).
         self.noise_levels = check_levels(noise_levels)
+        #: The environment's instance arguments (the envs act on them; ``{}`` without an instance set).
+        self.instance_arguments: dict[str, Any] = {} if instances is None else {
+            "instances": instances, "instance_selector": instance_selector, "obs_context": obs_context}
         if case is not None and law is not None:
             raise _core.OutOfRangeError("give either case or law, not both")
         self.default_law: Law = law_tuple(law if law is not None else case_action(case or "S2")[1])
