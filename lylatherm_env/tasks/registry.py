@@ -71,6 +71,8 @@ NOISE_LEVEL_V0 = TaskSpec(
     "-(tracking_rms + 100 divergence), tracking_rms the RMS of the true |e| over the interval",
     {"sensor_noise_std": LEVELS[3], "noise_levels": LEVELS, "x0_spread": 0.5,
      "weight_scale_range": (0.5, 1.5), "t_f": 10.0, "reward_weights": {"tracking_rms": 1.0}},
+    versions=("v0: first release; kept, bit for bit, for its committed runs (runs/feedback): use "
+              "LyLATherm-NoiseLevel-v1, the same levels as an instance set, for new work.",),
 )
 
 #: The same task as an instance set: the seven levels, a random selector on the instance stream.
