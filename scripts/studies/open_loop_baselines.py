@@ -251,6 +251,25 @@ def _baseline_minutes(report: dict[str, Any]) -> float:
                if "timings" in e) / 60
 
 
+def overview_table(report: dict[str, Any]) -> str:
+    """Every task's four baselines, held-out return [95% interval], * the strongest (``docs/results.md``'s table)."""
+    lines = ["| task | " + " | ".join(BASELINE_NAMES[k] for k in BASELINES) + " |", "|---" * (1 + len(BASELINES)) + "|"]
+    for task_id, entry in report["tasks"].items():
+        if "tunings" not in entry:
+            continue
+        best, held = strongest_baseline(entry), entry["held_out"]
+        cells = []
+        for key in BASELINES:
+            if key != "constant" and held[key]["returns"] == held["constant"]["returns"]:
+                cells.append("= the constant")
+                continue
+            number = ".3f" if abs(held[key]["return"]["mean"]) >= 10 else ".4f"
+            cells.append(("* " if key == best else "") + _f(held[key]["return"], number))
+        name = "paper's task" if task_id == "LyLATherm-v0" else task_id.removeprefix("LyLATherm-")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def markdown(report: dict[str, Any]) -> str:
     """The study as Markdown tables."""
     settings = report["settings"]
@@ -261,6 +280,8 @@ def markdown(report: dict[str, Any]) -> str:
              f"{report['held_out_seeds'][0]}-{report['held_out_seeds'][-1]}; mean return [95% t-interval]; "
              "differences paired by held-out seed (a row's: averaged over its runs first, as `lylatherm verdict` "
              "pairs). CMA-ES seed 0.", ""]
+    lines += ["Every task's baselines, held-out return [95% t-interval]; * the strongest (the best tuning mean):", "",
+              overview_table(report), ""]
     if report["plan"] == "short":
         lines += ["(`--short`: the baselines run shortened episodes and the policies their own: the pipeline, "
                   "not a comparison.)", ""]
