@@ -4,8 +4,9 @@
     python scripts/studies/open_loop_baselines.py --short         # the whole pipeline, tiny (a test runs it)
     python scripts/studies/open_loop_baselines.py --task LyLATherm-Lorenz-v0
 
-For every registered task (the verdict's runs in ``--runs``, ``ppo-*/seed-*`` and
-``sac-*/seed-*``, cover four of them; a task without runs has no learned rows): the four open-loop
+For every registered task (the committed runs in ``--runs``, ``ppo-*/seed-*`` and
+``sac-*/seed-*`` of ``runs/verdict`` and ``runs/feedback``, cover five of them; a task without
+runs has no learned rows): the four open-loop
 baselines of :mod:`lylatherm_env.learning.open_loop` (the best constant of the verdict's sweep,
 the two-level step, the CMA-ES piecewise-constant schedule, the refined decay), tuned on the
 verdict's tuning seeds (20000-20003) with the search budgets of :data:`PLANS`, then scored on the
@@ -69,9 +70,9 @@ BASELINE_NAMES = {"constant": "best constant kT", "two_level": "two-level step",
                   "decay": "refined decay"}
 
 
-def committed_runs(runs: Path) -> list[Path]:
-    """The verdict's runs: ``ppo-*/seed-*`` and ``sac-*/seed-*`` under ``runs``."""
-    return sorted([*runs.glob("ppo-*/seed-*"), *runs.glob("sac-*/seed-*")])
+def committed_runs(folders: list[Path]) -> list[Path]:
+    """The committed runs: ``ppo-*/seed-*`` and ``sac-*/seed-*`` under each folder."""
+    return sorted(run for runs in folders for run in [*runs.glob("ppo-*/seed-*"), *runs.glob("sac-*/seed-*")])
 
 
 def registered_env(task_id: str) -> dict[str, Any]:
@@ -374,7 +375,8 @@ def figure(report: dict[str, Any], path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     """The command line (see the module)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--runs", type=Path, default=ROOT / "runs" / "verdict")
+    parser.add_argument("--runs", type=Path, action="append", default=None,
+                        help="a folder of committed runs (repeatable; default runs/verdict and runs/feedback)")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "open_loop_baselines")
     parser.add_argument("--cache", type=Path, default=ROOT / "results" / "open_loop_baselines_cache")
     parser.add_argument("--task", action="append", default=None, help="only this task (repeatable)")
@@ -393,7 +395,7 @@ def main(argv: list[str] | None = None) -> int:
         plan = {**plan, "cma_budget": args.cma_budget,
                 **({"long": {**plan["long"], "cma_budget": args.cma_budget}} if "long" in plan else {})}
     started = time.perf_counter()
-    groups = group_runs(committed_runs(args.runs))
+    groups = group_runs(committed_runs(args.runs or [ROOT / "runs" / "verdict", ROOT / "runs" / "feedback"]))
     known = {*TASKS, *groups}
     order = [t for t in ORDER if t in known] + sorted(t for t in known if t not in ORDER)
     if args.task:
