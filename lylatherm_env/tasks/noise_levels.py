@@ -11,6 +11,14 @@ The draw has its own generator, apart from the Gymnasium generator that seeds th
 with ``seed`` starts it from ``SeedSequence([seed, STREAM])``, a reset without one continues it
 (a fresh, unseeded one at the first). So an episode of the task with seed ``s`` has the bits of
 the same env with ``sensor_noise_std`` fixed at the drawn level, reset with ``s``.
+
+``LyLATherm-NoiseLevel-v1`` is the same task on the instance machinery
+(:mod:`lylatherm_env.envs.instance_selection`: the levels as an instance set, a random selector);
+use it for new work. This module stays v0's, as it is, for v0's committed runs: on the instance
+machinery v0 would need three things of its own there (the draw seeded from
+``SeedSequence([seed, STREAM])`` rather than the instance stream's spawn key, ``info["instance"]``
+a dict of the level rather than an index, and no selector state in ``get_state``), each a
+special case in code every instance set runs, to keep bits that v1 gives new work anyway.
 """
 
 from __future__ import annotations
