@@ -380,6 +380,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "data" / "open_loop_baselines")
     parser.add_argument("--cache", type=Path, default=ROOT / "results" / "open_loop_baselines_cache")
     parser.add_argument("--task", action="append", default=None, help="only this task (repeatable)")
+    parser.add_argument("--skip", action="append", default=[], help="leave this task out (repeatable)")
     parser.add_argument("--reuse", type=Path, default=None,
                         help="a previous report to take matching results from (default: the one in --out)")
     parser.add_argument("--short", action="store_true", help="tiny settings: the pipeline in under a minute")
@@ -404,6 +405,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--task {', '.join(unknown)}: no registered task nor committed runs; allowed "
                          f"{', '.join(order)}")
         order = [t for t in order if t in args.task]
+    order = [t for t in order if t not in args.skip]
     previous = previous_report(args.reuse or args.out / "open_loop_baselines.json")
     if "tasks" in plan:
         order = order[: plan["tasks"]]
