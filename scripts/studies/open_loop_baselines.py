@@ -368,7 +368,7 @@ def figure(report: dict[str, Any], path: Path) -> None:
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=6)
     fig.suptitle("kT(t): open-loop baselines (held-out return) and learned runs", fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.3 / fig.get_figheight()))  # room for the title
     fig.savefig(path, format="png")
 
 
