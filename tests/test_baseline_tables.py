@@ -51,7 +51,7 @@ def test_the_shipped_tasks_are_the_registered_ones():
 
 def test_a_new_tasks_table_in_a_short_episode_has_both_schedules(tmp_path):
     task_id = "LyLATherm-Lorenz-v0"
-    env = task_kwargs(TASKS[task_id], {"t_f": 0.2, "control_interval": 0.05})
+    env = task_kwargs(TASKS[task_id], {"t_f": 0.5, "control_interval": 0.05})
     said: list[str] = []
     table = baseline_table(env, [20_000], [10_000], 3, task_id, cache=tmp_path, say=said.append)
     rows = {r.key: r for r in table.rows}

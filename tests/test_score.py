@@ -98,7 +98,7 @@ def test_on_other_seeds_and_instances_the_baselines_are_replayed_there_and_paire
 
         score(as_policy(constant, task_id), task_id, instances=InstanceSet.sampler({"change_rate": (0.1, 1.0)}))
     with pytest.raises(_core.UnknownNameError, match="no shipped baselines"):
-        score(as_policy(constant, task_id), "LyLATherm-Lorenz-v0")
+        score(as_policy(constant, task_id), "LyLATherm-NoiseLevel-v1")
 
 
 def test_the_command_scores_a_policy_file_and_writes_its_json(tmp_path, capsys):
