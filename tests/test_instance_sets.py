@@ -185,12 +185,15 @@ def test_the_registered_sets_are_disjoint_and_leave_the_task_as_it_was(task_id):
     split = SPLITS[task_id]
     train, test = registered(task_id, "train"), registered(task_id, "test")
     assert max(split.train) < min(split.test) and split.low == min(split.train) and split.high == max(split.test)
-    assert task_id in TASKS and "instances" not in TASKS[task_id].kwargs
+    own = TASKS[task_id].kwargs.get("instances")  # NoiseLevel-v1 is an instance set itself: train and test together
+    assert task_id in TASKS and (own is None or [f[split.field] for f in own] == [*split.train, *split.test])
     env = gym.make(task_id, t_f=0.3)
     default = env.unwrapped.task.config[split.field]
     assert split.low <= default <= max(split.train)  # the task's own value is a train instance's range
-    assert env.unwrapped.instance_set is None and env.observation_space == gym.make(task_id).observation_space
-    vector = gym.make_vec(task_id, num_envs=len(split.test), instances="test", obs_context=[split.field], t_f=0.3)
+    assert (env.unwrapped.instance_set is None) == (own is None)
+    assert env.observation_space == gym.make(task_id).observation_space
+    vector = gym.make_vec(task_id, num_envs=len(split.test), instances="test", instance_selector="round_robin",
+                          obs_context=[split.field], t_f=0.3)
     obs, info = vector.reset(seed=0)
     assert info["instance"].tolist() == list(range(len(split.test)))
     values = [vector.unwrapped.task_of(i).config[split.field] for i in range(len(split.test))]
