@@ -95,6 +95,9 @@ class TrainSettings:
         threads: The batch's worker threads (None: every core).
         learner_threads: Torch's threads for the policy update (None: 1).
         backend: Where several seeds train, one of :data:`BACKENDS`.
+        instances: The episodes' instances (issue 48): None (the task's own), ``"train"`` or
+            ``"test"`` (the task's registered sets) or a CSV file's path; ``training.json``
+            records the set itself, so a resumed run and its evaluation rebuild the same env.
     """
 
     algo: str = "ppo"
@@ -111,6 +114,7 @@ class TrainSettings:
     threads: int | None = None
     learner_threads: int | None = None
     backend: str = DEFAULT_BACKEND
+    instances: Any = None
 
     def __post_init__(self) -> None:
         """Fills in the hyperparameters' defaults and refuses unknown ones."""

@@ -3,6 +3,7 @@
     lylatherm train [--task ID] [--algo ppo|sac|ppo-lag] [--timesteps N] [--num-envs N] [--out DIR] [env options]
     lylatherm train --seeds 0 1 2 3 4 --out DIR [...]   (one run folder per seed: DIR/seed-<s>)
     lylatherm train --resume RUN_DIR [--timesteps N]
+    lylatherm train --task LyLATherm-Changing-v0 --instances train [...]   (the task's train instances)
     lylatherm evaluate RUN_DIR [--seeds 16] [--out DIR]
     lylatherm verdict RUN_DIR [RUN_DIR ...] [--seeds 16] [--out DIR]
     lylatherm tasks [--task ID ...] [--seeds 16] [--out DIR]
@@ -18,8 +19,10 @@ A run folder gets its ``training.json`` at the start and a checkpoint every
 folder that already holds a run unless ``--resume`` or ``--force`` (start over) is given.
 With ``--seeds``, each seed trains into its own folder, one after another; running the same
 command again resumes the unfinished ones and skips the finished ones (a larger ``--timesteps``
-extends them). ``verdict`` aggregates run folders across training seeds with rliable (IQM,
-intervals, probability of improvement, performance profiles, normalised scores).
+extends them). With ``--instances train|test|FILE`` the episodes run on those instances in turn
+(training.json records the set, so ``--resume`` and ``evaluate`` rebuild the same env).
+``verdict`` aggregates run folders across training seeds with rliable (IQM, intervals,
+probability of improvement, performance profiles, normalised scores).
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from pathlib import Path
 
 from lylatherm_env._core import MATH_LIBRARIES, NOISE_STREAMS, LyLAThermError, resolve_config
 from lylatherm_env._help import plain
+from lylatherm_env.learning.instance_options import add_instances_option
 from lylatherm_env.learning.options import env_kwargs_from
 from lylatherm_env.settings import (
     ALGORITHMS,
@@ -173,6 +177,7 @@ def add_arguments(train: argparse.ArgumentParser) -> None:
                             f"(default {hyperparameters['multiplier_lr']:g})")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_env_options(train)
+    add_instances_option(train)
 
 
 def settings_from(args: argparse.Namespace) -> TrainSettings:
@@ -193,7 +198,7 @@ def settings_from(args: argparse.Namespace) -> TrainSettings:
                          "multiplier_lr": args.multiplier_lr},
         checkpoint_every=args.checkpoint_every, keep_checkpoints=args.keep_checkpoints, tensorboard=args.tensorboard,
         progress=not args.no_progress, threads=args.threads, learner_threads=args.learner_threads,
-        backend=args.backend)
+        backend=args.backend, instances=args.instances)
 
 
 def main(args: argparse.Namespace) -> int:

@@ -108,7 +108,8 @@ def train_options(meta: dict[str, Any]) -> list[str]:
             words += ["--reward-weights", *(f"{term}={weight!r}" for term, weight in value.items())]
         else:
             fields.append(f"{name}={json.dumps(value)}")
-    return words + (["--set", *fields] if fields else [])
+    instances = (meta.get("instances") or {}).get("spec")
+    return words + (["--set", *fields] if fields else []) + (["--instances", instances] if instances else [])
 
 
 def train_command(options: list[str], seeds: list[int], timesteps: int, out: Path | None = None) -> str:

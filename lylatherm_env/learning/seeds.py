@@ -58,11 +58,13 @@ def differing_settings(meta: dict[str, Any], settings: TrainSettings | Mapping[s
     ours_settings = TrainSettings.of(settings)
     ours = {"algo": ours_settings.algo, "task": ours_settings.task, "num_envs": ours_settings.num_envs,
             **{f"env_kwargs.{k}": v for k, v in ours_settings.env_kwargs.items()},
-            **{f"hyperparameters.{k}": v for k, v in ours_settings.hyperparameters.items()}}
+            **{f"hyperparameters.{k}": v for k, v in ours_settings.hyperparameters.items()},
+            "instances": None if ours_settings.instances is None else str(ours_settings.instances)}
     theirs = {"algo": meta["algo"], "task": meta.get("task", DEFAULT_TASK), "num_envs": meta["num_envs"],
               **{f"env_kwargs.{k}": v for k, v in meta["env_kwargs"].items()},
               **{f"hyperparameters.{k}": v for k, v in
-                 {**HYPERPARAMETERS, **meta.get("hyperparameters", {})}.items()}}
+                 {**HYPERPARAMETERS, **meta.get("hyperparameters", {})}.items()},
+              "instances": (meta.get("instances") or {}).get("spec")}
     return [f"{name}: {as_recorded(theirs.get(name))!r} in the folder, {as_recorded(ours.get(name))!r} here"
             for name in sorted(set(ours) | set(theirs)) if as_recorded(ours.get(name)) != as_recorded(theirs.get(name))]
 

@@ -18,6 +18,7 @@ from typing import Any
 
 from lylatherm_env import _core
 from lylatherm_env._validation import as_count, as_real
+from lylatherm_env.learning.instance_options import record_of, recorded_set
 from lylatherm_env.learning.run_folder import (
     MONITOR_KEYS,
     REPLAY_ARRAYS,
@@ -68,7 +69,8 @@ def check_tensorboard(tensorboard: bool) -> None:
 
 def make_training_env(num_envs: int, env_kwargs: dict[str, Any], monitor: Path | None = None,
                       threads: int | None = None, task: str = DEFAULT_TASK,
-                      append: bool = False, cost_penalty: bool = False):  # type: ignore[no-untyped-def]
+                      append: bool = False, cost_penalty: bool = False,
+                      instances: Any = None):  # type: ignore[no-untyped-def]
     """The SB3 adapter wrapped for training.
 
     The SB3 adapter, with the episode's cost in the last info (``EpisodeCost``), VecMonitor
@@ -82,7 +84,8 @@ def make_training_env(num_envs: int, env_kwargs: dict[str, Any], monitor: Path |
     from lylatherm_env.integrations.sb3 import LyLAThermVecEnv
     from lylatherm_env.learning.lagrangian import CostPenalty, EpisodeCost
 
-    venv = EpisodeCost(LyLAThermVecEnv(num_envs, threads=threads, **env_kwargs))
+    extra = {} if instances is None else {"instances": instances}
+    venv = EpisodeCost(LyLAThermVecEnv(num_envs, threads=threads, **env_kwargs, **extra))
     monitored = VecMonitor(venv, None, info_keywords=MONITOR_KEYS)
     if monitor is not None:
         monitored.results_writer = ResultsWriter(str(monitor), header={"t_start": monitored.t_start, "env_id": task},
@@ -196,7 +199,8 @@ def train(out: Path | str, settings: TrainSettings | Mapping[str, Any] | None = 
             then starts with an empty replay buffer, and says so), with the settings its
             ``training.json`` records; only ``total_timesteps`` (when given and not 0: the new
             total, else the run's own), ``progress``, ``tensorboard``, ``threads`` and
-            ``learner_threads`` are taken from ``settings`` and ``changes``.
+            ``learner_threads`` are taken from ``settings`` and ``changes`` (the instances too
+            come from ``training.json``).
         force: Start over in a folder that already holds a run.
         **changes: Settings by name on top of ``settings`` (``algo=``, ``total_timesteps=``,
             ``num_envs=``, ...: the keyword signature of earlier versions). ``threads`` (the
@@ -225,7 +229,8 @@ def train(out: Path | str, settings: TrainSettings | Mapping[str, Any] | None = 
                           hyperparameters=meta.get("hyperparameters", {}),
                           checkpoint_every=meta.get("checkpoint_every", run.checkpoint_every),
                           keep_checkpoints=meta.get("keep_checkpoints", run.keep_checkpoints),
-                          total_timesteps=given.get("total_timesteps") or meta["total_timesteps"])
+                          total_timesteps=given.get("total_timesteps") or meta["total_timesteps"],
+                          instances=meta.get("instances"))
     elif run.algo not in ALGORITHMS:
         raise _core.UnknownNameError(f"unknown algorithm {run.algo!r}: allowed {', '.join(ALGORITHMS)}")
     algo, total_timesteps, num_envs, seed, task = run.algo, run.total_timesteps, run.num_envs, run.seed, run.task
@@ -242,6 +247,8 @@ def train(out: Path | str, settings: TrainSettings | Mapping[str, Any] | None = 
         as_real("multiplier_lr", hyper["multiplier_lr"], 0.0, 1e6)
     env_kwargs = dict(env_kwargs or {})
     Task(**env_kwargs)  # every environment argument checked before anything is written
+    instances = record_of(run.instances, task)  # the set itself, checked before anything is written
+    instance_set = recorded_set(instances)
     check_tensorboard(tensorboard)
     plan = plan_threads(learner=learner_threads, env=threads)
     check_destination(out)
@@ -254,11 +261,13 @@ def train(out: Path | str, settings: TrainSettings | Mapping[str, Any] | None = 
             "num_envs": num_envs, "seed": seed, "env_kwargs": env_kwargs, "hyperparameters": hyper,
             "checkpoint_every": checkpoint_every, "keep_checkpoints": keep_checkpoints,
             "threads": {"learner": plan.learner, "env": plan.env}}
+    if instances is not None:
+        meta["instances"] = instances
     write_meta(out, meta)
     apply_threads(plan)
     resuming = resume and source != "start"
     env = make_training_env(num_envs, env_kwargs, monitor=out / "monitor.csv", threads=plan.env, task=task,
-                            append=resuming, cost_penalty=algo == "ppo-lag")
+                            append=resuming, cost_penalty=algo == "ppo-lag", instances=instance_set)
     env.seed(seed)
     n_steps = max(N_STEPS_RANGE[0], min(N_STEPS_RANGE[1], total_timesteps // num_envs))
     checkpoint = load_latest_checkpoint(out, algo, env, meta) if source == "checkpoint" else None
