@@ -9,6 +9,7 @@ import argparse
 from pathlib import Path
 
 from lylatherm_env._help import add_open_loop_arguments, plain
+from lylatherm_env.learning.instance_options import add_instances_option, instances_of
 from lylatherm_env.settings import (
     BOOTSTRAP_REPS,
     FIRST_HELD_OUT_SEED,
@@ -52,6 +53,7 @@ def add_arguments(verdict: argparse.ArgumentParser) -> None:
                          help=f"constant kT values of the sweep (default {SWEEP_POINTS})")
     verdict.add_argument("--reps", type=int, default=BOOTSTRAP_REPS,
                          help=f"bootstrap resamples (default {BOOTSTRAP_REPS})")
+    add_instances_option(verdict)
     verdict.add_argument("--out", type=Path, default=Path("verdict"), help="the report folder (default verdict)")
     verdict.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -73,7 +75,7 @@ def main(args: argparse.Namespace) -> int:
     report = verdict(args.runs, seeds=args.seeds, first_seed=args.first_seed, tuning_seeds=args.tuning_seeds,
                      tuning_first_seed=args.tuning_first_seed, sweep_points=args.sweep_points, reps=args.reps,
                      progress=not args.no_progress, open_loop=not args.no_open_loop,
-                     open_loop_cache=args.open_loop_cache)
+                     open_loop_cache=args.open_loop_cache, instances=instances_of(args.instances))
     write(report, args.out)
     print(markdown(report))
     print(f"verdict written to {args.out}/ (verdict.md, verdict.json, verdict.png, learning_curves.png, k_t.png)")

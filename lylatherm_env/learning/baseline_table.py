@@ -22,6 +22,7 @@ from tqdm import tqdm
 from lylatherm_env.learning.baselines import Baselines, tuned_baselines
 from lylatherm_env.learning.controllers import Controller
 from lylatherm_env.learning.episodes import Episodes, run_episodes
+from lylatherm_env.learning.instance_scoring import InstancePlan
 from lylatherm_env.learning.open_loop_schedules import mean_scores, returns_of
 from lylatherm_env.learning.strongest import COMMITTED, NAMES, OpenLoopBaseline, strongest, tuned_open_loop
 from lylatherm_env.statistics import summarize
@@ -87,7 +88,7 @@ def tasks_command(task_id: str | None, tuning: list[int], points: int) -> str:
 def baseline_table(env_kwargs: dict[str, Any], tuning: list[int], held_out: list[int], points: int,
                    task_id: str | None = None, open_loop: bool = True, cache: Path | str | None = None,
                    committed: Path | str | None = COMMITTED, bar: tqdm | None = None,
-                   say: Callable[[str], None] | None = None) -> BaselineTable:
+                   say: Callable[[str], None] | None = None, instances: InstancePlan | None = None) -> BaselineTable:
     """A task's baselines tuned on ``tuning``, scored there and on ``held_out``.
 
     Args:
@@ -101,19 +102,27 @@ def baseline_table(env_kwargs: dict[str, Any], tuning: list[int], held_out: list
         committed: The committed open-loop tunings (None: none).
         bar: A progress bar to advance by env steps.
         say: Where the open-loop lines go (None: stderr).
+        instances: Tune on the task's train instances and score on the plan's chosen ones
+            (:mod:`lylatherm_env.learning.instance_scoring`; None: the task's own instance).
 
     Returns:
         The table.
     """
+    base, base_tuning = env_kwargs, tuning
+    held_env = env_kwargs
+    if instances is not None:  # every episode list: each seed once per instance
+        env_kwargs, tuning = instances.env(base, tuning=True), instances.seeds(base_tuning, tuning=True)
+        held_env, held_out = instances.env(base), instances.seeds(held_out)
     classic = tuned_baselines(env_kwargs, tuning, points, bar)
-    command = tasks_command(task_id, tuning, points)
-    n = len(tuning)
+    command = tasks_command(task_id, base_tuning, points)
+    n = f"{len(base_tuning)} tuning seeds"
+    n += "" if instances is None else f" x {len(instances.tuning)} train instances"
     sweep = max(r for _, r in classic.sweep.scores)
-    budgets = {"constant": (sweep, f"{len(classic.sweep.scores)} constants x {n} tuning seeds"),
+    budgets = {"constant": (sweep, f"{len(classic.sweep.scores)} constants x {n}"),
                "schedule": (max(r for _, r in classic.schedules.scores),
-                            f"{len(classic.schedules.scores)} hand schedules x {n} tuning seeds"),
+                            f"{len(classic.schedules.scores)} hand schedules x {n}"),
                "robust": (max(r for _, r in classic.robust.scores),
-                          f"{len(classic.robust.scores)} modifications of the best constant x {n} tuning seeds")}
+                          f"{len(classic.robust.scores)} modifications of the best constant x {n}")}
     untuned = [c for key, c in zip(CLASSIC, classic.controllers) if key not in budgets]
     untuned_means = [float(v) for v in mean_scores(returns_of(untuned, env_kwargs, tuning, bar))] if untuned else []
     rows = []
@@ -125,12 +134,17 @@ def baseline_table(env_kwargs: dict[str, Any], tuning: list[int], held_out: list
         rows.append(BaselineRow(key, controller, float(mean), budget, source, command))
     if open_loop:
         kwargs = {} if say is None else {"say": say}
-        scheduled: list[OpenLoopBaseline] = tuned_open_loop(env_kwargs, tuning, task_id, cache, committed, bar,
+        scheduled: list[OpenLoopBaseline] = tuned_open_loop(base, base_tuning, task_id, cache, committed, bar,
                                                             **kwargs)
-        rows += [BaselineRow(b.key, b.controller, b.tuning_mean, b.budget(), b.source, b.command) for b in scheduled]
-    episodes = {r.key: run_episodes(r.controller, env_kwargs, held_out, bar=bar) for r in rows}
+        means = [b.tuning_mean for b in scheduled]
+        if instances is not None:  # the committed schedules' tuning means, taken on the train instances
+            means = [float(v) for v in mean_scores(returns_of([b.controller for b in scheduled], env_kwargs, tuning,
+                                                              bar))]
+        rows += [BaselineRow(b.key, b.controller, mean, b.budget(), b.source, b.command)
+                 for b, mean in zip(scheduled, means)]
+    episodes = {r.key: run_episodes(r.controller, held_env, held_out, bar=bar) for r in rows}
     best = strongest({r.key: r.tuning_mean for r in rows})
-    return BaselineTable(rows, episodes, classic, best, list(tuning))
+    return BaselineTable(rows, episodes, classic, best, list(base_tuning))
 
 
 __all__ = ["CLASSIC", "FAMILIES", "BaselineRow", "BaselineTable", "baseline_table", "tasks_command"]

@@ -34,6 +34,7 @@ from lylatherm_env.learning.controllers import (
     ErrorThreshold,
 )
 from lylatherm_env.learning.episodes import Episodes, run_episodes
+from lylatherm_env.learning.instance_scoring import task_arguments
 from lylatherm_env.presets import LAW_FIELDS, PAPER_K_T
 from lylatherm_env.settings import SWEEP_POINTS
 from lylatherm_env.tasks import Task
@@ -151,7 +152,7 @@ def tuned_baselines(env_kwargs: dict[str, Any], tuning_seeds: list[int], points:
     the best constant, the best hand schedule, the best constant with the best robust
     modification, the gain-matched S1, S1 and the paper's laws.
     """
-    task = Task(**{k: v for k, v in env_kwargs.items() if k != "render_mode"})
+    task = Task(**task_arguments(env_kwargs))
     sweep = tune(constants(task, points), env_kwargs, tuning_seeds, bar)
     schedules = tune(hand_schedules(task), env_kwargs, tuning_seeds, bar)
     best = sweep.best
@@ -167,7 +168,7 @@ def tuned_baselines(env_kwargs: dict[str, Any], tuning_seeds: list[int], points:
 
 def steps_of(env_kwargs: dict[str, Any]) -> int:
     """Environment steps of one episode of the task."""
-    task = Task(**{k: v for k, v in env_kwargs.items() if k != "render_mode"})
+    task = Task(**task_arguments(env_kwargs))
     return int(np.ceil(task.config.steps / task.inner_steps))
 
 

@@ -185,7 +185,7 @@ def feedback_test(run: Path | str, seeds: Sequence[int], bar: tqdm | None = None
 
 def row_feedback(runs: Sequence[Path | str], returns: Sequence[Sequence[float]], mean_k_t: Sequence[Sequence[float]],
                  env_kwargs: Sequence[dict[str, Any]], seeds: Sequence[int],
-                 bar: tqdm | None = None) -> dict[str, Any]:
+                 bar: tqdm | None = None, instances: Any = None) -> dict[str, Any]:
     """The feedback test of a verdict row: each run's policy against its own mean ``kT(t)``, open-loop.
 
     Each run's replay runs in its own environment (``env_kwargs``); the replays of runs that share
@@ -200,17 +200,20 @@ def row_feedback(runs: Sequence[Path | str], returns: Sequence[Sequence[float]],
         env_kwargs: Each run's environment arguments.
         seeds: The held-out seeds.
         bar: A progress bar to advance by env steps.
+        instances: An :class:`~lylatherm_env.learning.instance_scoring.InstancePlan`: the
+            replays run each seed on every chosen instance (``returns`` are of those episodes).
 
     Returns:
         The row's ``policy_minus_open_loop`` and what it says, the replays' mean returns, how many
         runs beat their replay, lost to it or tied (their own 95% intervals), and each run's test.
     """
-    seeds = list(seeds)
+    seeds = list(seeds) if instances is None else instances.seeds(seeds)
     replays = np.full((len(runs), len(seeds)), np.nan)
     for env in {json.dumps(e, sort_keys=True) for e in env_kwargs}:
         index = [i for i, e in enumerate(env_kwargs) if json.dumps(e, sort_keys=True) == env]
         schedules = [OpenLoop("its mean kT(t), open-loop", k_t=mean_schedule(mean_k_t[i])) for i in index]
-        replays[index] = returns_of(schedules, json.loads(env), seeds, bar)
+        kwargs = json.loads(env) if instances is None else instances.env(json.loads(env))
+        replays[index] = returns_of(schedules, kwargs, seeds, bar)
     differences = [np.asarray(r, float) - replay for r, replay in zip(returns, replays)]
     per_run = []
     for run, difference, replay in zip(runs, differences, replays):

@@ -21,6 +21,7 @@ from lylatherm_env._core import OutOfRangeError
 from lylatherm_env._validation import as_count, as_float_array, as_real
 from lylatherm_env.learning.controllers import Controller
 from lylatherm_env.learning.episodes import run_episodes
+from lylatherm_env.learning.instance_scoring import task_arguments
 from lylatherm_env.tasks import Task
 
 #: The most sub-environments one tuning batch holds (candidates x tuning seeds).
@@ -28,8 +29,8 @@ BATCH = 256
 
 
 def task_of(env_kwargs: dict[str, Any]) -> Task:
-    """The task of ``env_kwargs`` (without the render mode)."""
-    return Task(**{k: v for k, v in env_kwargs.items() if k != "render_mode"})
+    """The task of ``env_kwargs`` (without the render mode and the instances: the task's own instance)."""
+    return Task(**task_arguments(env_kwargs))
 
 
 def episode_steps(task: Task) -> int:

@@ -76,6 +76,7 @@ from lylatherm_env.learning.bootstrap import rliable as _rliable
 from lylatherm_env.learning.curves import learning_curves
 from lylatherm_env.learning.episodes import Episodes
 from lylatherm_env.learning.feedback import row_feedback
+from lylatherm_env.learning.instance_scoring import InstancePlan, per_instance, plan_of
 from lylatherm_env.learning.options import row_commands
 from lylatherm_env.learning.run_folder import read_meta
 from lylatherm_env.learning.strongest import normalised_score, score_scale
@@ -107,7 +108,7 @@ PROFILE_TAUS = np.linspace(-1.0, 2.0, 301)
 def verdict(runs: list[Path | str], seeds: int = HELD_OUT_SEEDS, first_seed: int = FIRST_HELD_OUT_SEED,
             tuning_seeds: int = TUNING_SEEDS, tuning_first_seed: int = FIRST_TUNING_SEED,
             sweep_points: int = SWEEP_POINTS, reps: int = BOOTSTRAP_REPS, progress: bool = True,
-            open_loop: bool = True, open_loop_cache: Path | str | None = None) -> dict[str, Any]:
+            open_loop: bool = True, open_loop_cache: Path | str | None = None, instances: Any = None) -> dict[str, Any]:
     """The verdict over ``runs`` (see the module).
 
     Args:
@@ -121,6 +122,10 @@ def verdict(runs: list[Path | str], seeds: int = HELD_OUT_SEEDS, first_seed: int
         progress: Whether to show a progress bar.
         open_loop: Whether the open-loop baselines join the table (and may be the strongest).
         open_loop_cache: The cache folder of open-loop tunings run here (None: the default).
+        instances: None (the task's own instance), ``"train"``, ``"test"`` or a CSV file: the
+            held-out episodes run each seed on every one of those instances, the baselines tuned
+            on the task's registered train instances (:mod:`lylatherm_env.learning.instance_scoring`),
+            and each row is also reported per instance.
 
     Returns:
         The verdict as a JSON-ready dict.
@@ -147,8 +152,9 @@ def verdict(runs: list[Path | str], seeds: int = HELD_OUT_SEEDS, first_seed: int
             rng = np.random.RandomState(0)
             schedule_rng = np.random.RandomState(1)  # the schedules' difference (temperature_against_gain)
             env_kwargs = task_env_kwargs(read_meta(next(iter(algos.values()))[0]))
+            plan = plan_of(task, instances, env_kwargs)
             table = baseline_table(env_kwargs, tuning, held_out, sweep_points, task, open_loop, open_loop_cache,
-                                   bar=bar)
+                                   bar=bar, instances=plan)
             constant, best = table.episodes["constant"], table.episodes[table.strongest]
             normalised, scale, gap = score_scale(constant.metrics["return"], best.metrics["return"])
             entry: dict[str, Any] = {
@@ -158,12 +164,18 @@ def verdict(runs: list[Path | str], seeds: int = HELD_OUT_SEEDS, first_seed: int
                                      for e in table.episodes.values()},
                 "best_minus_constant": gap, "normalised": normalised, "scale": scale,
                 "k_t_time": list(constant.trace_t),
-                "baseline_k_t": {e.name: mean_trace(e.trace_k_t) for e in (constant, best)}, "algorithms": {}}
+                "baseline_k_t": {e.name: mean_trace(e.trace_k_t) for e in (constant, best)}, "algorithms": {},
+                "instances": None if plan is None else {**plan.as_dict(), "says": plan.says()}}
             baseline_runs = {"best constant": constant, "best baseline": best}
             others = {r.name: table.episodes[r.key] for r in table.rows if r.key not in ("constant", table.strongest)}
             for algo, algo_runs in algos.items():
                 entry["algorithms"][algo] = _row_entry(library, metrics, algo_runs, held_out, entry, baseline_runs,
-                                                       reps, rng, bar, others)
+                                                       reps, rng, bar, others, plan)
+                if plan is not None:
+                    every = {r.key: table.episodes[r.key].metrics["return"] for r in table.rows}
+                    entry["algorithms"][algo]["per_instance"] = per_instance(
+                        plan, entry["algorithms"][algo]["episode_returns"], every, "constant", scale, library,
+                        metrics, reps, rng)
             entry["temperature_against_gain"] = {
                 algo: temperature_against_gain(library, metrics, entry["algorithms"][algo],
                                                entry["algorithms"][f"{algo}-gain"], scale, reps, rng, schedule_rng)
@@ -174,7 +186,8 @@ def verdict(runs: list[Path | str], seeds: int = HELD_OUT_SEEDS, first_seed: int
 
 def _row_entry(library: Any, metrics: Any, runs: list[Path], held_out: list[int], task: dict[str, Any],
                baselines: dict[str, Episodes], reps: int, rng: np.random.RandomState,
-               bar: tqdm | None, others: dict[str, Episodes] | None = None) -> dict[str, Any]:
+               bar: tqdm | None, others: dict[str, Episodes] | None = None,
+               plan: InstancePlan | None = None) -> dict[str, Any]:
     """One row of a task's verdict.
 
     One row of a task's verdict (one algorithm, trained one way): its runs' scores on the
@@ -186,7 +199,7 @@ def _row_entry(library: Any, metrics: Any, runs: list[Path], held_out: list[int]
     """
     r_constant = float(np.mean(baselines["best constant"].metrics["return"]))
     scale, normalised = task["scale"], task["normalised"]
-    episodes = [policy_episodes(run, held_out, bar) for run in runs]
+    episodes = [policy_episodes(run, held_out, bar, plan) for run in runs]
     per_run = [np.asarray(e["policy"]["return"]) for e in episodes]
     scores = np.array([[normalised_score(float(np.mean(r)), r_constant, scale)] for r in per_run])  # (runs, 1)
     point, interval = _interval_estimates(
@@ -223,6 +236,7 @@ def _row_entry(library: Any, metrics: Any, runs: list[Path], held_out: list[int]
         "commands": row_commands(runs),
         "timesteps": sorted({int(m["total_timesteps"]) for m in metas}),
         "run_scores": scores[:, 0].tolist(), "run_returns": means[:, 0].tolist(),
+        **({} if plan is None else {"episode_returns": [r.tolist() for r in per_run]}),
         "run_returns_noise_off": None if noise is None else
         [float(np.mean(e["noise off"]["return"])) for e in episodes],
         "iqm": {"mean": float(point["s"][0]), "low": float(interval["s"][0, 0]), "high": float(interval["s"][1, 0])},
@@ -230,7 +244,7 @@ def _row_entry(library: Any, metrics: Any, runs: list[Path], held_out: list[int]
         "probability_of_improvement": improvement, "paired_difference": paired, "paired_against": against,
         "noise_minus_no_noise": noise,
         "feedback": row_feedback(runs, [e["policy"]["return"] for e in episodes], [e["k_t"]["mean"] for e in episodes],
-                                 [m["env_kwargs"] for m in metas], held_out, bar),
+                                 [m["env_kwargs"] for m in metas], held_out, bar, plan),
         "k_t": [padded(e["k_t"]["mean"], len(task["k_t_time"])) for e in episodes],
         "run_mean_k_t": [float(np.nanmean(e["k_t"]["mean"])) for e in episodes],
         "learning_curve": learning_curves(runs, budget, scale if normalised else None),

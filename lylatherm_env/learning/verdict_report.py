@@ -15,6 +15,7 @@ import numpy as np
 
 from lylatherm_env.learning.curves import BINS
 from lylatherm_env.learning.curves import draw as draw_curve
+from lylatherm_env.learning.instance_scoring import markdown as instance_markdown
 from lylatherm_env.learning.verdict_runs import NOISE_METRICS, mean_trace
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json
 from lylatherm_env.statistics import format_summary
@@ -58,6 +59,7 @@ def markdown(report: dict[str, Any]) -> str:
                 f"{curve['says']}: {format_summary(change, '.2g')}{unit} |")
     lines += ["", "The strongest baseline of each task (chosen on the tuning seeds): "
               + "; ".join(f"{task}: {entry['best_baseline']}" for task, entry in report["tasks"].items()) + ".", ""]
+    lines += _instance_lines(report)
     lines += _open_loop_lines(report)
     lines += _feedback_lines(report)
     lines += ["", "Temperature against gain, replayed: the policy minus its own kT trajectory replayed with the "
@@ -104,6 +106,20 @@ def markdown(report: dict[str, Any]) -> str:
             lines.append(f"- {task} {_row(algo)}: " + "; ".join(f"`{c}`" for c in a.get("commands", [])))
     lines += _baseline_lines(report)
     return "\n".join(lines) + "\n"
+
+
+def _instance_lines(report: dict[str, Any]) -> list[str]:
+    """Per instance, where the verdict ran across instances (``--instances``): each row's table."""
+    lines: list[str] = []
+    for task, entry in report["tasks"].items():
+        for algo, a in entry["algorithms"].items():
+            if "per_instance" not in a:
+                continue
+            keys = [r["key"] for r in entry["baselines"]["rows"]]
+            lines += [f"{task} {_row(algo)}, policy minus each baseline (held-out return, paired by seed, runs "
+                      f"averaged; the strongest: {entry['baselines']['strongest_key']}). "
+                      + "\n".join(instance_markdown(a["per_instance"], keys, entry["instances"]["says"])), ""]
+    return lines
 
 
 #: The open-loop baselines' keys and their columns.

@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from lylatherm_env.learning.controllers import Policy, Recorded, Replay
 from lylatherm_env.learning.episodes import run_episodes
+from lylatherm_env.learning.instance_scoring import InstancePlan
 from lylatherm_env.learning.run_folder import RunFolderError, load, read_meta
 from lylatherm_env.outputs import write_json_atomically
 from lylatherm_env.settings import DEFAULT_TASK
@@ -55,7 +56,8 @@ def task_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in meta["env_kwargs"].items() if k != "weight_noise"}
 
 
-def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> dict[str, dict[str, list[float]]]:
+def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None,
+                    instances: InstancePlan | None = None) -> dict[str, dict[str, list[float]]]:
     """A run's policy on the held-out seeds, and its replay with the weight noise off.
 
     A run's deterministic policy on the held-out seeds, and the replay of its actions with the
@@ -64,11 +66,17 @@ def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> 
     :data:`NOISE_METRICS`. A run trained on the gain has no noise to turn off: only ``"policy"``.
     Beside them ``"k_t"``: ``{"t": interval end times, "mean": the applied kT per interval, its
     mean over the seeds}`` (the replay applies the same). Read from the run's cache when it holds
-    these seeds at this step count, else run and cached (written atomically).
+    these seeds at this step count, else run and cached (written atomically). With ``instances``
+    (:class:`~lylatherm_env.learning.instance_scoring.InstancePlan`), each seed on every chosen
+    instance (``held_out`` is then the plain seeds; the episodes are ``plan.seeds(held_out)``).
     """
     meta = read_meta(run)
     kinds = ("policy",) if trained_on_the_gain(meta) else ("policy", "noise off")
     key = {"timesteps": int(meta["total_timesteps"]), "seeds": held_out, "metrics": list(NOISE_METRICS)}
+    env_kwargs, seeds = meta["env_kwargs"], held_out
+    if instances is not None:
+        key["instances"] = instances.chosen.as_dict()
+        env_kwargs, seeds = instances.env(env_kwargs), instances.seeds(held_out)
     cache = run / CACHE
     if cache.exists():
         try:
@@ -80,10 +88,9 @@ def policy_episodes(run: Path, held_out: list[int], bar: tqdm | None = None) -> 
             pass  # a damaged cache, or one from before the kT trajectories, is recomputed
     model, normalize, meta = load(run)
     recorded = Recorded(Policy(f"policy ({meta['algo']})", model, normalize))
-    runs = {"policy": run_episodes(recorded, meta["env_kwargs"], held_out, bar)}
+    runs = {"policy": run_episodes(recorded, env_kwargs, seeds, bar)}
     if "noise off" in kinds:
-        runs["noise off"] = run_episodes(Replay("noise off", recorded, {"weight_noise": False}), meta["env_kwargs"],
-                                         held_out, bar)
+        runs["noise off"] = run_episodes(Replay("noise off", recorded, {"weight_noise": False}), env_kwargs, seeds, bar)
     result = {k: {m: [float(v) for v in e.metrics[m]] for m in NOISE_METRICS} for k, e in runs.items()}
     result["k_t"] = {"t": list(runs["policy"].trace_t), "mean": mean_trace(runs["policy"].trace_k_t)}
     write_json_atomically(cache, {"key": key, **result})
