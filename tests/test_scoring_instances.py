@@ -17,6 +17,7 @@ from lylatherm_env.learning.episodes import run_episodes  # noqa: E402
 from lylatherm_env.learning.open_loop_schedules import task_of  # noqa: E402
 from lylatherm_env.learning.run_folder import read_meta  # noqa: E402
 from lylatherm_env.tasks.instance_splits import SPLITS  # noqa: E402
+from lylatherm_env.tasks.registry import TASKS, task_kwargs  # noqa: E402
 
 TASK = "LyLATherm-Noisy-v0"
 SHORT = ["--seeds", "2", "--tuning-seeds", "1", "--no-progress"]
@@ -77,10 +78,18 @@ def test_evaluate_on_the_test_instances_reports_each_instance(runs, tmp_path, ca
     assert "registered train instances" in (out / "evaluation.md").read_text()
 
 
-def test_tasks_on_the_test_instances_reports_each_instance(tmp_path, capsys):
-    out = tmp_path / "tasks"
-    cli(["tasks", "--task", TASK, "--instances", "test", "--points", "3", "--t-f", "0.3", "--no-open-loop",
-         "--out", str(out), *SHORT])
-    report = json.loads(next(out.glob("*.json")).read_text())
-    entry = report["tasks"][TASK] if "tasks" in report else report[TASK]
-    assert [row["fields"] for row in entry["per_instance"]] == [{SPLITS[TASK].field: v} for v in SPLITS[TASK].test]
+def test_tasks_on_the_test_instances_reports_each_instance(tmp_path):
+    from lylatherm_env.learning.overview import markdown, overview
+
+    report = overview([TASK], seeds=2, tuning_seeds=1, points=3, progress=False, open_loop=False, instances="test",
+                      env_overrides={"t_f": 0.3, "control_interval": 0.05})
+    entry, split = report["tasks"][TASK], SPLITS[TASK]
+    rows = entry["per_instance"]
+    assert [row["fields"] for row in rows] == [{split.field: v} for v in split.test]
+    env_kwargs = task_kwargs(TASKS[TASK], {"t_f": 0.3, "control_interval": 0.05})
+    best = next(c for c in constants(task_of(env_kwargs), 3)
+                if f"best constant kT = {c.k_t:.4g}" == entry["best_constant_k_t"])
+    for row in rows:
+        oracle = single_env_returns(best, env_kwargs, row["fields"], [10000, 10001])
+        assert row["returns"]["constant"]["mean"] == pytest.approx(np.mean(oracle), rel=0, abs=1e-12)
+    assert "registered train instances" in markdown(report)

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from lylatherm_env._help import add_open_loop_arguments, plain
+from lylatherm_env.learning.instance_options import add_instances_option, instances_of
 from lylatherm_env.settings import (
     FIRST_HELD_OUT_SEED,
     FIRST_TUNING_SEED,
@@ -80,6 +81,7 @@ def add_arguments(evaluate: argparse.ArgumentParser) -> None:
     evaluate.add_argument("--sweep-points", type=int, default=SWEEP_POINTS,
                           help=f"constant kT values of the sweep, both ends of the range included "
                                f"(default {SWEEP_POINTS})")
+    add_instances_option(evaluate)
     evaluate.add_argument("--out", type=Path, default=None, help="default RUN_DIR/evaluation")
     evaluate.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -98,7 +100,7 @@ def main(args: argparse.Namespace) -> int:
     report = evaluate(args.run_dir, out=args.out, seeds=args.seeds, first_seed=args.first_seed,
                       tuning_seeds=args.tuning_seeds, tuning_first_seed=args.tuning_first_seed,
                       sweep_points=args.sweep_points, progress=not args.no_progress, open_loop=not args.no_open_loop,
-                      open_loop_cache=args.open_loop_cache)
+                      open_loop_cache=args.open_loop_cache, instances=instances_of(args.instances))
     print(markdown(report))
     print(f"evaluation written to {args.out or args.run_dir / 'evaluation'}/")
     return 0

@@ -9,7 +9,9 @@ import argparse
 from pathlib import Path
 
 from lylatherm_env._help import add_open_loop_arguments, plain
+from lylatherm_env.learning.instance_options import add_instances_option, instances_of
 from lylatherm_env.settings import FIRST_TUNING_SEED, HELD_OUT_SEEDS, SWEEP_POINTS, TUNING_SEEDS
+from lylatherm_env.tasks.instance_splits import SPLITS
 from lylatherm_env.tasks.registry import TASKS
 
 #: The subcommand's name and its line in ``lylatherm --help``.
@@ -34,7 +36,8 @@ def add_arguments(tasks: argparse.ArgumentParser) -> None:
         tasks: The subcommand's parser.
     """
     tasks.add_argument("--task", action="append", choices=tuple(TASKS), default=None,
-                       help="a task to include (repeatable; default: every task)")
+                       help="a task to include (repeatable; default: every task, with --instances every task "
+                            "with registered instances)")
     tasks.add_argument("--seeds", type=int, default=HELD_OUT_SEEDS, help=f"held-out seeds (default {HELD_OUT_SEEDS})")
     tasks.add_argument("--tuning-seeds", type=int, default=TUNING_SEEDS, help=f"tuning seeds (default {TUNING_SEEDS})")
     tasks.add_argument("--tuning-first-seed", type=int, default=FIRST_TUNING_SEED,
@@ -42,6 +45,7 @@ def add_arguments(tasks: argparse.ArgumentParser) -> None:
     add_open_loop_arguments(tasks)
     tasks.add_argument("--points", type=int, default=SWEEP_POINTS,
                        help=f"constant kT values of the sweep (default {SWEEP_POINTS})")
+    add_instances_option(tasks)
     tasks.add_argument("--out", type=Path, default=Path("lylatherm-tasks"),
                        help="the report folder (default lylatherm-tasks)")
     tasks.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -60,9 +64,11 @@ def main(args: argparse.Namespace) -> int:
     from lylatherm_env.outputs import check_destination
 
     check_destination(args.out)
-    report = overview(args.task or list(TASKS), seeds=args.seeds, tuning_seeds=args.tuning_seeds,
+    every = list(TASKS) if args.instances is None else list(SPLITS)  # --instances: the tasks with registered sets
+    report = overview(args.task or every, seeds=args.seeds, tuning_seeds=args.tuning_seeds,
                       points=args.points, tuning_first_seed=args.tuning_first_seed, progress=not args.no_progress,
-                      open_loop=not args.no_open_loop, open_loop_cache=args.open_loop_cache)
+                      open_loop=not args.no_open_loop, open_loop_cache=args.open_loop_cache,
+                      instances=instances_of(args.instances))
     write(report, args.out)
     print(markdown(report))
     print(f"overview written to {args.out}/ (tasks.md, tasks.json, tasks.png)")

@@ -15,6 +15,11 @@ Beside them, two replays of the policy on the same seeds: **does feedback matter
 minus its own mean ``kT(t)`` played back open-loop, :mod:`lylatherm_env.learning.feedback`), and
 **temperature against gain** (the policy minus its own actions replayed with the weight noise off:
 the same ``kT``, so the same Ito compensation gain, without the noise).
+
+With ``instances`` (``lylatherm evaluate --instances train|test|FILE``), every controller runs
+each held-out seed on every one of those instances, the baselines are tuned on the task's
+registered train instances (:mod:`lylatherm_env.learning.instance_scoring`), and the report adds
+a table per instance beside the aggregate.
 """
 
 from __future__ import annotations
@@ -40,7 +45,9 @@ from lylatherm_env.learning.evaluation_report import (
     write,
 )
 from lylatherm_env.learning.feedback import mean_schedule, paired_difference, replay_open_loop, says
+from lylatherm_env.learning.instance_scoring import per_instance, plan_of
 from lylatherm_env.learning.run_folder import load
+from lylatherm_env.learning.strongest import score_scale
 from lylatherm_env.learning.verdict_runs import NOISE_METRICS, mean_trace
 from lylatherm_env.outputs import atomic_directory, check_destination
 from lylatherm_env.settings import (
@@ -81,7 +88,8 @@ def paired(policy: Episodes, other: Episodes) -> dict[str, Any]:
 def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = HELD_OUT_SEEDS,
              first_seed: int = FIRST_HELD_OUT_SEED, tuning_seeds: int = TUNING_SEEDS,
              tuning_first_seed: int = FIRST_TUNING_SEED, sweep_points: int = SWEEP_POINTS, progress: bool = True,
-             open_loop: bool = True, open_loop_cache: Path | str | None = None, **deprecated: int) -> dict[str, Any]:
+             open_loop: bool = True, open_loop_cache: Path | str | None = None, instances: Any = None,
+             **deprecated: int) -> dict[str, Any]:
     """Evaluates the policy of ``run_dir`` (see the module documentation) and writes the report.
 
     Args:
@@ -95,6 +103,10 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = HE
         progress: Whether to show a progress bar.
         open_loop: Whether the open-loop baselines join the table.
         open_loop_cache: The cache folder of open-loop tunings run here (None: the default).
+        instances: None (the task's own instance), ``"train"``, ``"test"`` or a CSV file: each
+            held-out seed on every one of those instances, the baselines tuned on the task's
+            registered train instances (:mod:`lylatherm_env.learning.instance_scoring`), and a
+            table per instance beside the aggregate.
         **deprecated: ``sweep_seeds`` and ``sweep_first_seed``, the earlier names of
             ``tuning_seeds`` and ``tuning_first_seed`` (with a ``DeprecationWarning``).
 
@@ -125,14 +137,16 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = HE
     held_out = list(range(first_seed, first_seed + seeds))
     tuning = list(range(tuning_first_seed, tuning_first_seed + tuning_seeds))
     task_id = meta.get("task", DEFAULT_TASK)
+    plan = plan_of(task_id, instances, env_kwargs)
+    env, episodes = (env_kwargs, held_out) if plan is None else (plan.env(env_kwargs), plan.seeds(held_out))
     with tqdm(desc="evaluate", unit="step", disable=not progress) as bar:
         table = baseline_table(env_kwargs, tuning, held_out, sweep_points, task_id, open_loop, open_loop_cache,
-                               bar=bar)
+                               bar=bar, instances=plan)
         recorded = Recorded(Policy(f"policy ({meta['algo']})", model, normalize))
-        policy_episodes = run_episodes(recorded, env_kwargs, held_out, bar=bar)
-        replay = replay_open_loop(mean_trace(policy_episodes.trace_k_t), env_kwargs, held_out, bar)
+        policy_episodes = run_episodes(recorded, env, episodes, bar=bar)
+        replay = replay_open_loop(mean_trace(policy_episodes.trace_k_t), env, episodes, bar)
         noise_off = (None if env_kwargs.get("weight_noise") is False else
-                     run_episodes(Replay("noise off", recorded, {"weight_noise": False}), env_kwargs, held_out, bar))
+                     run_episodes(Replay("noise off", recorded, {"weight_noise": False}), env, episodes, bar))
     results = [policy_episodes, *table.episodes.values()]
     names = {"constant": "best constant kT", "schedule": "best schedule",
              "robust": "best constant + robust modification", "two_level": "two-level step",
@@ -164,6 +178,13 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = HE
             m: summarize(np.asarray(policy_episodes.metrics[m]) - np.asarray(noise_off.metrics[m])).as_dict()
             for m in NOISE_METRICS},
     }
+    if plan is not None:
+        _, scale, _ = score_scale(table.episodes["constant"].metrics["return"],
+                                  table.episodes[table.strongest].metrics["return"])
+        report["instances"] = {**plan.as_dict(), "says": plan.says()}
+        report["per_instance"] = per_instance(plan, [policy_episodes.metrics["return"]],
+                                              {r.key: table.episodes[r.key].metrics["return"] for r in table.rows},
+                                              "constant", scale)
     report["verdict"] = report["verdicts"]["best constant kT"]["return"]
     report["reward"] = Task(**env_kwargs).reward.describe()
     report["settling_time"] = SETTLING_TIME

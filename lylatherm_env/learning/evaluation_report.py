@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from lylatherm_env.learning.episodes import METRICS, SETTLING_TIME, Episodes
+from lylatherm_env.learning.instance_scoring import markdown as instance_markdown
 from lylatherm_env.outputs import write_json
 from lylatherm_env.statistics import format_summary
 
@@ -20,7 +21,9 @@ from lylatherm_env.statistics import format_summary
 def markdown(report: dict[str, Any]) -> str:
     """The evaluation as Markdown tables."""
     lines = [f"# Evaluation of {report['run']} ({report['algo']}, {report['timesteps']} steps, {report['task']})", "",
-             f"{len(report['held_out_seeds'])} held-out seeds; mean [95% interval].", "",
+             f"{len(report['held_out_seeds'])} held-out seeds"
+             + ("" if not report.get("instances") else f" x {len(report['per_instance'])} instances")
+             + "; mean [95% interval].", "",
              f"The reward is `{report.get('reward', '?')}`, a sum of interval RMS values, so the return follows "
              f"the steady state: `steady_rms_e` is the RMS of |e| over the intervals from "
              f"t = {report.get('settling_time', SETTLING_TIME):g} s on, while the episode's `rms_e` is dominated "
@@ -38,6 +41,9 @@ def markdown(report: dict[str, Any]) -> str:
                   "| metric | difference | verdict |", "|---|---|---|"]
         for m in METRICS:
             lines.append(f"| {m} | {format_summary(diff[m], '.4g')} | {report['verdicts'][other][m]} |")
+    if report.get("per_instance"):
+        keys = [r["key"] for r in report["baselines"]["rows"]]
+        lines += ["", *instance_markdown(report["per_instance"], keys, report["instances"]["says"])]
     lines += _feedback_lines(report)
     lines += _baseline_lines(report)
     lines += ["", "Constant-kT sweep on the tuning seeds (mean return): " + ", ".join(

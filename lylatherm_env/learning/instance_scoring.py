@@ -156,6 +156,21 @@ def per_instance(plan: InstancePlan, run_returns: Sequence[Sequence[float]], bas
     return rows
 
 
+def baseline_rows(plan: InstancePlan, baselines: Mapping[str, Sequence[float]],
+                  constant: str = "constant") -> list[dict[str, Any]]:
+    """Each chosen instance's baselines (``lylatherm tasks``): mean returns and minus the best constant.
+
+    Returns:
+        One dict per instance: ``index``, ``fields``, ``returns`` (each baseline's
+        :func:`~lylatherm_env.statistics.summarize`) and ``minus_constant`` (paired by seed).
+    """
+    split = {name: plan.split(values) for name, values in baselines.items()}
+    return [{"index": j, "fields": plan.chosen[j],
+             "returns": {n: summarize(v[j]).as_dict() for n, v in split.items()},
+             "minus_constant": {n: summarize(v[j] - split[constant][j]).as_dict() for n, v in split.items()
+                                if n != constant}} for j in range(len(plan.chosen))]
+
+
 def markdown(rows: Sequence[dict[str, Any]], names: Sequence[str], says: str) -> list[str]:
     """The per-instance table: score (IQM) and policy minus each baseline, one line an instance.
 
@@ -176,4 +191,4 @@ def markdown(rows: Sequence[dict[str, Any]], names: Sequence[str], says: str) ->
     return lines
 
 
-__all__ = ["ENV_ONLY", "InstancePlan", "markdown", "per_instance", "plan_of", "task_arguments"]
+__all__ = ["ENV_ONLY", "InstancePlan", "baseline_rows", "markdown", "per_instance", "plan_of", "task_arguments"]

@@ -14,6 +14,10 @@ those match, else tuned here and cached, a quarter of an hour a task or more), e
 tuning mean, its search budget and the command that reproduces it, and the strongest baseline
 (the highest tuning mean). Writes ``tasks.md``, ``tasks.json`` and
 ``tasks.png`` (return against constant ``kT`` per task, with the baselines as lines).
+
+``--instances train|test|FILE``: each held-out seed on every one of those instances, the
+baselines tuned on the task's registered train instances, and a table per instance
+(:mod:`lylatherm_env.learning.instance_scoring`).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from lylatherm_env.learning.baseline_table import baseline_table
 from lylatherm_env.learning.baselines import steps_of
 from lylatherm_env.learning.controllers import ConstantKT
 from lylatherm_env.learning.episodes import METRICS
+from lylatherm_env.learning.instance_scoring import baseline_rows, plan_of
 from lylatherm_env.outputs import atomic_directory, write_json
 from lylatherm_env.settings import FIRST_HELD_OUT_SEED, FIRST_TUNING_SEED, HELD_OUT_SEEDS, SWEEP_POINTS, TUNING_SEEDS
 from lylatherm_env.statistics import format_summary, summarize
@@ -38,7 +43,8 @@ from lylatherm_env.tasks.registry import TASKS, task_kwargs
 def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int = TUNING_SEEDS,
              points: int = SWEEP_POINTS, first_seed: int = FIRST_HELD_OUT_SEED,
              tuning_first_seed: int = FIRST_TUNING_SEED, progress: bool = True, open_loop: bool = True,
-             open_loop_cache: Path | str | None = None) -> dict[str, Any]:
+             open_loop_cache: Path | str | None = None, instances: Any = None,
+             env_overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """The overview of ``task_ids`` (see the module documentation).
 
     Args:
@@ -51,6 +57,10 @@ def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int
         progress: Whether to show a progress bar.
         open_loop: Whether the open-loop baselines join the table.
         open_loop_cache: The cache folder of open-loop tunings run here (None: the default).
+        instances: None (each task's own instance), ``"train"``, ``"test"`` or a CSV file: each
+            held-out seed on every one of those instances, the baselines tuned on the task's
+            registered train instances, and a table per instance.
+        env_overrides: Arguments over every task's own (e.g. a shorter ``t_f``).
 
     Returns:
         The report as a JSON-ready dict.
@@ -59,11 +69,12 @@ def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int
     tuning = list(range(tuning_first_seed, tuning_first_seed + tuning_seeds))
     report: dict[str, Any] = {"held_out_seeds": held_out, "tuning_seeds": tuning, "tasks": {}}
     for task_id in task_ids:
-        env_kwargs = task_kwargs(TASKS[task_id], {})
+        env_kwargs = task_kwargs(TASKS[task_id], dict(env_overrides or {}))
         steps = steps_of(env_kwargs)
+        plan = plan_of(task_id, instances, env_kwargs)
         with tqdm(desc=task_id, unit="step", disable=not progress) as bar:
             table = baseline_table(env_kwargs, tuning, held_out, points, task_id, open_loop, open_loop_cache,
-                                   bar=bar)
+                                   bar=bar, instances=plan)
         baselines, results = table.classic, list(table.episodes.values())
         best_constant, best_schedule, best_robust = (table.episodes[k] for k in ("constant", "schedule", "robust"))
         entry: dict[str, Any] = {
@@ -88,6 +99,10 @@ def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int
                 m: summarize(np.asarray(best_robust.metrics[m]) - np.asarray(best_constant.metrics[m])).as_dict()
                 for m in METRICS},
         }
+        if plan is not None:
+            entry["instances"] = {**plan.as_dict(), "says": plan.says()}
+            entry["per_instance"] = baseline_rows(plan, {r.key: table.episodes[r.key].metrics["return"]
+                                                         for r in table.rows})
         report["tasks"][task_id] = entry
     return report
 
@@ -126,8 +141,24 @@ def markdown(report: dict[str, Any]) -> str:
                 lines.append(f"| {b['family']} | {b['name']} | {b['tuning_mean']:.4g} | "
                              f"{'-' if diff is None else format_summary(diff, '.4g')} | {b['search_budget']} | "
                              f"{b['source']} | `{b['command']}` |")
+        lines += _instance_lines(entry)
         lines.append("")
     return "\n".join(lines)
+
+
+def _instance_lines(entry: dict[str, Any]) -> list[str]:
+    """Per instance (``--instances``): each baseline's held-out return minus the best constant's."""
+    if not entry.get("per_instance"):
+        return []
+    keys = [b["key"] for b in entry["baselines"]["rows"] if b["key"] != "constant"]
+    lines = ["", f"Per instance ({entry['instances']['says']}): the best constant's held-out return, and each "
+             "baseline's minus it, paired by seed:", "",
+             "| instance | fields | best constant | " + " | ".join(keys) + " |", "|---|---|---|" + "---|" * len(keys)]
+    for row in entry["per_instance"]:
+        fields = ", ".join(f"{k}={v:g}" for k, v in row["fields"].items())
+        lines.append(f"| {row['index']} | {fields} | {format_summary(row['returns']['constant'], '.4g')} | "
+                     + " | ".join(format_summary(row["minus_constant"][k], ".3g") for k in keys) + " |")
+    return lines
 
 
 def figure(report: dict[str, Any], path: Path) -> Path:

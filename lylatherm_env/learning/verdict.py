@@ -56,6 +56,11 @@ runs, and the probability that a temperature run beats a gain run, from ``rliabl
 The bootstrap intervals of each task are drawn from streams of its own (seeded 0 and 1), so a
 verdict gives the same bits every time, and a task's the same alone or beside other tasks.
 
+``--instances train|test|FILE``: every run and baseline runs each held-out seed on every one of
+those instances, the baselines tuned on the task's registered train instances
+(``lylatherm_env.learning.instance_scoring``); each row gets a table per instance (the score's IQM
+over runs, the paired differences against every baseline) beside the aggregate.
+
 Each run's held-out episodes are cached in the run folder (``verdict_episodes.json``, keyed by
 its step count and the seeds), so a verdict over more runs re-evaluates only the new ones.
 """
