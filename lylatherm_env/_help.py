@@ -33,4 +33,25 @@ def add_open_loop_arguments(parser: argparse.ArgumentParser) -> None:
                         help="without the open-loop baselines (two-level step, CMA-ES schedule, refined decay)")
 
 
-__all__ = ["add_open_loop_arguments", "plain"]
+def add_seed_arguments(parser: argparse.ArgumentParser, seeds: int | None = None,
+                       seeds_help: str | None = None) -> None:
+    """Adds ``--seeds N`` and ``--first-seed S``, the held-out seeds of ``evaluate``, ``verdict`` and ``score``.
+
+    Args:
+        parser: The subcommand's parser.
+        seeds: The default count (None: the caller's own seeds, said in ``seeds_help``).
+        seeds_help: The help of ``--seeds`` (default: "held-out seeds (default N)").
+    """
+    from lylatherm_env.settings import FIRST_HELD_OUT_SEED
+
+    parser.add_argument("--seeds", type=int, default=seeds, help=seeds_help or f"held-out seeds (default {seeds})")
+    parser.add_argument("--first-seed", type=int, default=FIRST_HELD_OUT_SEED,
+                        help=f"the first held-out seed (default {FIRST_HELD_OUT_SEED})")
+
+
+def seeds_of(args: argparse.Namespace) -> list[int] | None:
+    """The seeds ``--seeds N --first-seed S`` name: ``S, ..., S + N - 1`` (None without ``--seeds``)."""
+    return None if args.seeds is None else list(range(args.first_seed, args.first_seed + args.seeds))
+
+
+__all__ = ["add_open_loop_arguments", "add_seed_arguments", "plain", "seeds_of"]

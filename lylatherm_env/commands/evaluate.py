@@ -22,10 +22,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from lylatherm_env._help import add_open_loop_arguments, plain
+from lylatherm_env._help import add_open_loop_arguments, add_seed_arguments, plain
 from lylatherm_env.learning.instance_options import add_instances_option, instances_of
 from lylatherm_env.settings import (
-    FIRST_HELD_OUT_SEED,
     FIRST_TUNING_SEED,
     HELD_OUT_SEEDS,
     SWEEP_POINTS,
@@ -66,10 +65,7 @@ def add_arguments(evaluate: argparse.ArgumentParser) -> None:
         evaluate: The subcommand's parser.
     """
     evaluate.add_argument("run_dir", type=Path, help="directory written by lylatherm train")
-    evaluate.add_argument("--seeds", type=int, default=HELD_OUT_SEEDS,
-                          help=f"held-out seeds (default {HELD_OUT_SEEDS})")
-    evaluate.add_argument("--first-seed", type=int, default=FIRST_HELD_OUT_SEED,
-                          help=f"the first held-out seed (default {FIRST_HELD_OUT_SEED})")
+    add_seed_arguments(evaluate, HELD_OUT_SEEDS)
     evaluate.add_argument("--tuning-seeds", type=int, default=TUNING_SEEDS,
                           help=f"tuning seeds of the baselines: the constant-kT sweep and the schedules "
                                f"(default {TUNING_SEEDS})")

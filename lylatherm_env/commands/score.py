@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lylatherm_env._help import plain
+from lylatherm_env._help import add_seed_arguments, plain, seeds_of
 from lylatherm_env.learning.instance_options import add_instances_option, instances_of
 
 #: The subcommand's name and its line in ``lylatherm --help``.
@@ -47,8 +47,7 @@ def add_arguments(score: argparse.ArgumentParser) -> None:
                        help="the batched callable from observations to actions")
     score.add_argument("--task", default=DEFAULT_TASK, help=f"a task with shipped baselines (default {DEFAULT_TASK})")
     add_instances_option(score)
-    score.add_argument("--seeds", type=int, default=None, help="episodes per instance (default: the 16 held-out seeds)")
-    score.add_argument("--first-seed", type=int, default=10_000, help="the first seed (default 10000)")
+    add_seed_arguments(score, None, "episodes per instance (default: the 16 held-out seeds)")
     score.add_argument("--obs-context", nargs="+", default=None, metavar="FIELD",
                        help="instance fields appended to the observation (needs --instances)")
     score.add_argument("--name", default=None, help="the policy's name in the report (default: MODULE:FUNCTION)")
@@ -69,8 +68,7 @@ def main(args: argparse.Namespace) -> int:
     from lylatherm_env.outputs import write_json_atomically
 
     policy = load_policy(args.policy)
-    seeds = None if args.seeds is None else list(range(args.first_seed, args.first_seed + args.seeds))
-    report = score(policy, args.task, instances=instances_of(args.instances), seeds=seeds,
+    report = score(policy, args.task, instances=instances_of(args.instances), seeds=seeds_of(args),
                    obs_context=args.obs_context, name=args.name or args.policy, progress=not args.no_progress)
     report["command"] = {"policy": args.policy, "instances": args.instances}
     write_json_atomically(args.out, report)

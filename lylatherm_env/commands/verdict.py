@@ -8,11 +8,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lylatherm_env._help import add_open_loop_arguments, plain
+from lylatherm_env._help import add_open_loop_arguments, add_seed_arguments, plain
 from lylatherm_env.learning.instance_options import add_instances_option, instances_of
 from lylatherm_env.settings import (
     BOOTSTRAP_REPS,
-    FIRST_HELD_OUT_SEED,
     FIRST_TUNING_SEED,
     HELD_OUT_SEEDS,
     SWEEP_POINTS,
@@ -41,9 +40,7 @@ def add_arguments(verdict: argparse.ArgumentParser) -> None:
         verdict: The subcommand's parser.
     """
     verdict.add_argument("runs", type=Path, nargs="+", help="run folders written by lylatherm train")
-    verdict.add_argument("--seeds", type=int, default=HELD_OUT_SEEDS, help=f"held-out seeds (default {HELD_OUT_SEEDS})")
-    verdict.add_argument("--first-seed", type=int, default=FIRST_HELD_OUT_SEED,
-                         help=f"the first held-out seed (default {FIRST_HELD_OUT_SEED})")
+    add_seed_arguments(verdict, HELD_OUT_SEEDS)
     verdict.add_argument("--tuning-seeds", type=int, default=TUNING_SEEDS,
                          help=f"tuning seeds of the baselines (default {TUNING_SEEDS})")
     verdict.add_argument("--tuning-first-seed", type=int, default=FIRST_TUNING_SEED,

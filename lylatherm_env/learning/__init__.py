@@ -31,7 +31,9 @@ Each module does one job:
 - :mod:`.overview`: per task, the constant-kT sweep and the tuned baselines (``lylatherm tasks``).
 - :mod:`.score`: any policy (a batched callable) against the shipped baselines, across
   instances (``lylatherm score``); :mod:`.reference_scores`, the shipped baselines and the
-  reference-score table; :mod:`.instance_options`, the ``--instances`` option.
+  reference-score table; :mod:`.instance_options`, the ``--instances`` option;
+  :mod:`.instance_scoring`, ``evaluate``, ``tasks`` and ``verdict`` across instances (the
+  baselines tuned on the train instances, a table per instance).
 - :mod:`.policy`: a trained policy as something to use: :func:`load_policy`, ``act``,
   ``rollout``.
 - :mod:`.command`, :mod:`.rllib`, :mod:`.threads`: earlier homes, deprecated (the command line is

@@ -24,11 +24,16 @@ from lylatherm_env.learning.controllers import Controller
 from lylatherm_env.learning.episodes import Episodes, run_episodes
 from lylatherm_env.learning.instance_scoring import InstancePlan
 from lylatherm_env.learning.open_loop_schedules import mean_scores, returns_of
-from lylatherm_env.learning.strongest import COMMITTED, NAMES, OpenLoopBaseline, strongest, tuned_open_loop
+from lylatherm_env.learning.strongest import (
+    CLASSIC,
+    COMMITTED,
+    NAMES,
+    OpenLoopBaseline,
+    row_fields,
+    strongest,
+    tuned_open_loop,
+)
 from lylatherm_env.statistics import summarize
-
-#: The classic baselines' keys, in the order of :func:`~lylatherm_env.learning.baselines.tuned_baselines`.
-CLASSIC = ("constant", "schedule", "robust", "gain_matched", "s1", "mu2", "mu3", "mu4")
 
 #: The family of each classic baseline.
 FAMILIES = {"constant": "constant kT", "schedule": "hand schedule", "robust": "constant + robust modification",
@@ -71,8 +76,8 @@ class BaselineTable:
         """JSON-ready: every row with its held-out return, and the strongest."""
         return {"strongest": self.row(self.strongest).name, "strongest_key": self.strongest,
                 "tuning_seeds": self.tuning_seeds,
-                "rows": [{"key": r.key, "family": FAMILIES[r.key], "name": r.name, "tuning_mean": r.tuning_mean,
-                          "search_budget": r.search_budget, "source": r.source, "command": r.command,
+                "rows": [{**row_fields(r.key, FAMILIES[r.key], r.name, r.tuning_mean, r.search_budget, r.source,
+                                       r.command),
                           "held_out_return": summarize(self.episodes[r.key].metrics["return"]).as_dict()}
                          for r in self.rows]}
 
@@ -113,25 +118,9 @@ def baseline_table(env_kwargs: dict[str, Any], tuning: list[int], held_out: list
     if instances is not None:  # every episode list: each seed once per instance
         env_kwargs, tuning = instances.env(base, tuning=True), instances.seeds(base_tuning, tuning=True)
         held_env, held_out = instances.env(base), instances.seeds(held_out)
-    classic = tuned_baselines(env_kwargs, tuning, points, bar)
-    command = tasks_command(task_id, base_tuning, points)
     n = f"{len(base_tuning)} tuning seeds"
     n += "" if instances is None else f" x {len(instances.tuning)} train instances"
-    sweep = max(r for _, r in classic.sweep.scores)
-    budgets = {"constant": (sweep, f"{len(classic.sweep.scores)} constants x {n}"),
-               "schedule": (max(r for _, r in classic.schedules.scores),
-                            f"{len(classic.schedules.scores)} hand schedules x {n}"),
-               "robust": (max(r for _, r in classic.robust.scores),
-                          f"{len(classic.robust.scores)} modifications of the best constant x {n}")}
-    untuned = [c for key, c in zip(CLASSIC, classic.controllers) if key not in budgets]
-    untuned_means = [float(v) for v in mean_scores(returns_of(untuned, env_kwargs, tuning, bar))] if untuned else []
-    rows = []
-    for key, controller in zip(CLASSIC, classic.controllers):
-        if key in budgets:
-            (mean, budget), source = budgets[key], "tuned here"
-        else:
-            mean, budget, source = untuned_means.pop(0), "none (not tuned)", "run here"
-        rows.append(BaselineRow(key, controller, float(mean), budget, source, command))
+    classic, rows = classic_rows(env_kwargs, tuning, points, tasks_command(task_id, base_tuning, points), n, bar)
     if open_loop:
         kwargs = {} if say is None else {"say": say}
         scheduled: list[OpenLoopBaseline] = tuned_open_loop(base, base_tuning, task_id, cache, committed, bar,
@@ -147,4 +136,39 @@ def baseline_table(env_kwargs: dict[str, Any], tuning: list[int], held_out: list
     return BaselineTable(rows, episodes, classic, best, list(base_tuning))
 
 
-__all__ = ["CLASSIC", "FAMILIES", "BaselineRow", "BaselineTable", "baseline_table", "tasks_command"]
+def classic_rows(env_kwargs: dict[str, Any], tuning: list[int], points: int, command: str = "-",
+                 seeds_label: str | None = None, bar: tqdm | None = None) -> tuple[Baselines, list[BaselineRow]]:
+    """The classic baselines (:data:`~lylatherm_env.learning.strongest.CLASSIC`) tuned or run on ``tuning``.
+
+    Args:
+        env_kwargs: The environment's arguments.
+        tuning: The tuning seeds (the episodes the tuning means are taken on).
+        points: The constants of the sweep.
+        command: The command that tunes them again.
+        seeds_label: The tuning episodes in words (default: "N tuning seeds").
+        bar: A progress bar to advance by env steps.
+
+    Returns:
+        The tunings and one row per baseline, in the order of ``CLASSIC``.
+    """
+    classic = tuned_baselines(env_kwargs, tuning, points, bar)
+    n = seeds_label or f"{len(tuning)} tuning seeds"
+    sweep = max(r for _, r in classic.sweep.scores)
+    budgets = {"constant": (sweep, f"{len(classic.sweep.scores)} constants x {n}"),
+               "schedule": (max(r for _, r in classic.schedules.scores),
+                            f"{len(classic.schedules.scores)} hand schedules x {n}"),
+               "robust": (max(r for _, r in classic.robust.scores),
+                          f"{len(classic.robust.scores)} modifications of the best constant x {n}")}
+    untuned = [c for key, c in zip(CLASSIC, classic.controllers) if key not in budgets]
+    untuned_means = [float(v) for v in mean_scores(returns_of(untuned, env_kwargs, tuning, bar))] if untuned else []
+    rows = []
+    for key, controller in zip(CLASSIC, classic.controllers):
+        if key in budgets:
+            (mean, budget), source = budgets[key], "tuned here"
+        else:
+            mean, budget, source = untuned_means.pop(0), "none (not tuned)", "run here"
+        rows.append(BaselineRow(key, controller, float(mean), budget, source, command))
+    return classic, rows
+
+
+__all__ = ["CLASSIC", "FAMILIES", "BaselineRow", "BaselineTable", "baseline_table", "classic_rows", "tasks_command"]

@@ -191,4 +191,53 @@ def markdown(rows: Sequence[dict[str, Any]], names: Sequence[str], says: str) ->
     return lines
 
 
-__all__ = ["ENV_ONLY", "InstancePlan", "baseline_rows", "markdown", "per_instance", "plan_of", "task_arguments"]
+def figure(report: dict[str, Any], path: Any) -> Any:
+    """A verdict across instances (``instances.png``): the policy minus the baselines per instance.
+
+    Per task, the policy minus the best constant and minus the strongest baseline against the
+    varied field, per instance, with 95% intervals. One colour per row (algorithm); the x axis is
+    the first varied field's value (its index where the field is not a number). Returns ``path``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    tasks = [(t, e) for t, e in report["tasks"].items() if e.get("instances")]
+    fig = Figure(figsize=(6.2 * len(tasks), 3.8), dpi=110)
+    axes = np.atleast_1d(fig.subplots(1, len(tasks), squeeze=False)).ravel()
+    for ax, (task, entry) in zip(axes, tasks):
+        strongest = entry["baselines"]["strongest_key"]
+        for i, (algo, row) in enumerate(entry["algorithms"].items()):
+            rows = row.get("per_instance") or []
+            field = next(iter(rows[0]["fields"])) if rows else "instance"
+            x = np.array([r["fields"][field] if _is_real(r["fields"].get(field)) else r["index"] for r in rows])
+            width = 0.012 * (np.ptp(x) or 1.0)
+            for k, (key, label) in enumerate((("constant", "best constant"), (strongest, f"strongest ({strongest})"))):
+                d = [r["paired_difference"][key] for r in rows]
+                mean = np.array([v["mean"] for v in d])
+                err = np.array([[v["mean"] - v["low"] for v in d], [v["high"] - v["mean"] for v in d]])
+                ax.errorbar(x + (2 * k - 1 + 4 * i) * width, mean, yerr=err, fmt="os"[k], color=f"C{k + 2 * i}",
+                            capsize=3, label=f"{algo.upper()} minus {label}")
+            ax.set_xlabel(field)
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_ylabel("return difference")
+        ax.set_title(f"{task} on {entry['instances']['spec']} instances", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    import textwrap
+
+    fig.suptitle(textwrap.fill("policy minus baselines per instance (held-out return, paired by seed, runs averaged); "
+                               "baselines tuned on the train instances; 95% t-intervals over the seeds",
+                               70 * len(tasks)), fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+__all__ = ["ENV_ONLY", "InstancePlan", "baseline_rows", "figure", "markdown", "per_instance", "plan_of",
+           "task_arguments"]

@@ -11,9 +11,11 @@ sub-environments of one native batch (sub-environment ``i`` on instance ``j`` is
 ``j``, bit for bit).
 
 Against it, the shipped baselines (:mod:`lylatherm_env.learning.reference_scores`): the best
-constant ``kT`` and the strongest non-learned baseline of the open-loop study, each tuned on the
-task's tuning seeds. On the task's own instance and the held-out seeds their shipped returns are
-used as they are; on other seeds or instances they are replayed there (the same controllers),
+constant ``kT`` and the strongest non-learned baseline (the verdict's, one definition:
+:func:`lylatherm_env.learning.strongest.strongest` over every baseline of the verdict's table),
+each tuned on the task's tuning seeds. On the task's own instance and the held-out seeds their
+shipped returns are used as they are; on other seeds or
+instances they are replayed there (the same controllers),
 so every difference is paired by seed and instance (replays are kept for the next policy scored
 in the same process).
 
@@ -45,7 +47,16 @@ from lylatherm_env.envs.instance_sets import InstanceSet, resolve
 from lylatherm_env.learning.bootstrap import interval_estimates, rliable
 from lylatherm_env.learning.controllers import Controller
 from lylatherm_env.learning.episodes import run_episodes
-from lylatherm_env.learning.reference_scores import BASELINE_NAMES, controller_of, paired_score, reference, scale_of
+from lylatherm_env.learning.reference_scores import (
+    baseline_name,
+    controller_of,
+    every_baseline,
+    held_out_returns,
+    paired_score,
+    reference,
+    scale_of,
+    strongest_key,
+)
 from lylatherm_env.statistics import summarize
 from lylatherm_env.tasks import Task
 from lylatherm_env.tasks.registry import TASKS
@@ -113,11 +124,11 @@ _REPLAYS: dict[str, list[float]] = {}
 
 def _replayed(task: str, key: str, env_kwargs: dict[str, Any], seeds: list[int], bar: tqdm | None) -> list[float]:
     """Baseline ``key``'s returns on ``seeds`` in ``env_kwargs``, replayed once per process."""
-    entry = reference(task)
-    label = json.dumps([task, key, entry["baselines"][key]["controller"], env_kwargs, seeds], sort_keys=True,
+    baseline = every_baseline(task)[key]
+    label = json.dumps([task, key, baseline.get("controller", baseline["name"]), env_kwargs, seeds], sort_keys=True,
                        default=repr)
     if label not in _REPLAYS:
-        controller = controller_of(entry["baselines"][key])
+        controller = controller_of(baseline)
         _REPLAYS[label] = list(run_episodes(controller, env_kwargs, seeds, bar=bar).metrics["return"])
     return list(_REPLAYS[label])
 
@@ -157,7 +168,7 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
     chosen, fields = _instances(task, instances)
     if obs_context and chosen is None:
         raise _core.OutOfRangeError("obs_context needs instances: give instances=")
-    strongest = entry["strongest"]
+    strongest = strongest_key(task)
     returns: dict[str, list[list[float]]] = {"constant": [], "strongest": []}
     replayed = chosen is not None or seeds != shipped_seeds
     with tqdm(desc=f"score {task}", unit="step", disable=not progress) as bar:
@@ -174,7 +185,7 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
         for instance in fields:
             for key, side in (("constant", "constant"), (strongest, "strongest")):
                 if not replayed:
-                    returns[side].append(list(entry["baselines"][key]["returns"]))
+                    returns[side].append(held_out_returns(task, key))
                     continue
                 plain = env_kwargs if instance is None else {**env_kwargs, **instance}
                 returns[side].append(_replayed(task, key, plain, seeds, bar))
@@ -188,7 +199,7 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
         "policy": name, "seeds": seeds, "env_overrides": dict(env_overrides or {}),
         "instances": None if chosen is None else {**chosen.as_dict(), "obs_context": list(obs_context or [])},
         "baselines": {"constant": entry["baselines"]["constant"]["name"], "strongest_key": strongest,
-                      "strongest": f"{BASELINE_NAMES[strongest]}: {entry['baselines'][strongest]['name']}",
+                      "strongest": f"{baseline_name(strongest)}: {every_baseline(task)[strongest]['name']}",
                       "returns": "replayed on these seeds and instances" if replayed else "shipped",
                       "source": "docs/data/open_loop_baselines (tuned on the tuning seeds "
                                 f"{entry['tuning_seeds'][0]}-{entry['tuning_seeds'][-1]}, the task's own instance)"},

@@ -18,11 +18,14 @@ minutes to a quarter of an hour a task (the CMA-ES schedule most), so they come,
 3. **tuned** here, with a progress bar, and then cached (written atomically: an interrupted
    tuning (Ctrl-C) leaves no file, and the next run tunes again).
 
-**The strongest non-learned baseline** is the one whose tuning mean (its mean return on the
-tuning seeds, where it was chosen) is the highest among every baseline tuned there: the best
-constant, the best hand schedule, the best constant with a robust modification and the three
-open-loop schedules. It is chosen on the tuning seeds only, never on the held-out seeds it is
-then compared on.
+**The strongest non-learned baseline** (:func:`strongest`, the one definition: ``lylatherm
+evaluate``, ``tasks``, ``verdict`` and ``score`` all use it, on the same candidates) is the one
+whose tuning mean (its mean return on the tuning seeds) is the highest among every row of the
+baseline table (:data:`CANDIDATES`): the eight classic ones of
+:mod:`lylatherm_env.learning.baselines` (the best constant, the best hand schedule, the best
+constant with a robust modification, tuned there; the gain-matched S1, S1 and the paper's three
+laws, only run there) and the three open-loop schedules; the first of equal ones in that order.
+It is chosen on the tuning seeds only, never on the held-out seeds it is then compared on.
 """
 
 from __future__ import annotations
@@ -67,6 +70,12 @@ STUDY = "python scripts/studies/open_loop_baselines.py"
 #: The open-loop baselines, in the order of the reports, and their names.
 KEYS = ("two_level", "cma", "decay")
 NAMES = {"two_level": "two-level step", "cma": "CMA-ES schedule", "decay": "refined decay"}
+
+#: The classic baselines' keys, in the order of :func:`~lylatherm_env.learning.baselines.tuned_baselines`.
+CLASSIC = ("constant", "schedule", "robust", "gain_matched", "s1", "mu2", "mu3", "mu4")
+
+#: The candidates of :func:`strongest`, in the order that breaks ties: every row of the baseline table.
+CANDIDATES = (*CLASSIC, *KEYS)
 
 #: The settings of a plan that change a tuning (the held-out seeds do not).
 TUNING_SETTINGS = ("points", "knots", "cma_budget", "popsize", "cma_sigma0", "two_level", "decay")
@@ -125,10 +134,17 @@ class OpenLoopBaseline:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields (the tuning without its candidates)."""
-        return {"key": self.key, "family": NAMES[self.key], "name": self.name, "tuning_mean": self.tuning_mean,
-                "search_budget": self.budget(), "evaluations": self.tuning["evaluations"],
-                "episodes": self.tuning["episodes"], "source": self.source, "command": self.command,
+        return {**row_fields(self.key, NAMES[self.key], self.name, self.tuning_mean, self.budget(), self.source,
+                             self.command),
+                "evaluations": self.tuning["evaluations"], "episodes": self.tuning["episodes"],
                 "tuning": {k: v for k, v in self.tuning.items() if k != "candidates"}}
+
+
+def row_fields(key: str, family: str, name: str, tuning_mean: float, budget: str, source: str,
+               command: str) -> dict[str, Any]:
+    """A baseline's row as the reports write it (the one home of its fields: the table's and the open-loop's)."""
+    return {"key": key, "family": family, "name": name, "tuning_mean": float(tuning_mean), "search_budget": budget,
+            "source": source, "command": command}
 
 
 def _scores(tuning: dict[str, Any]) -> np.ndarray:
@@ -300,18 +316,23 @@ def tuned_open_loop(env_kwargs: dict[str, Any], seeds: Sequence[int], task_id: s
 
 
 def strongest(tuning_means: dict[str, float]) -> str:
-    """The baseline of the highest tuning mean (the first of equal ones).
+    """The strongest non-learned baseline: the highest tuning mean (the first of equal ones).
+
+    The one definition (see the module): ``tuning_means`` holds every candidate of
+    :data:`CANDIDATES` the table has, by key (any other names are compared in their order).
 
     Args:
-        tuning_means: Each baseline's mean return on the tuning seeds, by name.
+        tuning_means: Each baseline's mean return on the tuning seeds, by key.
 
     Returns:
-        The strongest baseline's name.
+        The strongest baseline's key.
     """
-    return max(tuning_means, key=lambda name: (tuning_means[name], -list(tuning_means).index(name)))
+    order = [k for k in CANDIDATES if k in tuning_means] + [k for k in tuning_means if k not in CANDIDATES]
+    return max(order, key=lambda name: (tuning_means[name], -order.index(name)))
 
 
-def score_scale(constant: Sequence[float], best: Sequence[float]) -> tuple[bool, float, dict[str, Any]]:
+def score_scale(constant: Sequence[float] | np.ndarray, best: Sequence[float] | np.ndarray,
+                ) -> tuple[bool, float, dict[str, Any]]:
     """The verdict's scale: whether it is normalised, its unit, and the baseline's gap over the constant.
 
     Normalised when the strongest baseline beats the best constant on the held-out seeds
@@ -337,6 +358,6 @@ def normalised_score(mean_return: float, r_constant: float, scale: float) -> flo
     return (float(mean_return) - float(r_constant)) / float(scale)
 
 
-__all__ = ["COMMITTED", "KEYS", "NAMES", "OpenLoopBaseline", "STUDY", "checked", "default_cache",
-           "normalised_env", "normalised_score", "plan_for", "rebuild", "score_scale", "strongest",
-           "tuned_open_loop"]
+__all__ = ["CANDIDATES", "CLASSIC", "COMMITTED", "KEYS", "NAMES", "STUDY", "OpenLoopBaseline", "checked",
+           "default_cache", "normalised_env", "normalised_score", "plan_for", "rebuild", "row_fields", "score_scale",
+           "strongest", "tuned_open_loop"]

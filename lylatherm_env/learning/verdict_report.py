@@ -15,6 +15,7 @@ import numpy as np
 
 from lylatherm_env.learning.curves import BINS
 from lylatherm_env.learning.curves import draw as draw_curve
+from lylatherm_env.learning.instance_scoring import figure as instances_figure
 from lylatherm_env.learning.instance_scoring import markdown as instance_markdown
 from lylatherm_env.learning.verdict_runs import NOISE_METRICS, mean_trace
 from lylatherm_env.outputs import atomic_directory, check_destination, write_json
@@ -339,7 +340,7 @@ def write(report: dict[str, Any], out: Path) -> None:
     """Writes the verdict's files.
 
     ``verdict.md``, ``verdict.json``, ``verdict.png``, ``learning_curves.png`` and ``k_t.png``
-    in ``out``, renamed into place.
+    (and ``instances.png``, across instances) in ``out``, renamed into place.
     """
     check_destination(out)
     with atomic_directory(out) as work:
@@ -348,6 +349,8 @@ def write(report: dict[str, Any], out: Path) -> None:
         figure(report, work / "verdict.png")
         curves_figure(report, work / "learning_curves.png")
         k_t_figure(report, work / "k_t.png")
+        if any(e.get("instances") for e in report["tasks"].values()):
+            instances_figure(report, work / "instances.png")
 
 
 __all__ = ["curves_figure", "figure", "k_t_figure", "markdown", "noise_says", "write"]
