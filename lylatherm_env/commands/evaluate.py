@@ -22,9 +22,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from lylatherm_env._help import add_open_loop_arguments, plain
+from lylatherm_env._help import add_open_loop_arguments, add_seed_arguments, plain
+from lylatherm_env.learning.instance_options import add_instances_option, instances_of
 from lylatherm_env.settings import (
-    FIRST_HELD_OUT_SEED,
     FIRST_TUNING_SEED,
     HELD_OUT_SEEDS,
     SWEEP_POINTS,
@@ -65,10 +65,7 @@ def add_arguments(evaluate: argparse.ArgumentParser) -> None:
         evaluate: The subcommand's parser.
     """
     evaluate.add_argument("run_dir", type=Path, help="directory written by lylatherm train")
-    evaluate.add_argument("--seeds", type=int, default=HELD_OUT_SEEDS,
-                          help=f"held-out seeds (default {HELD_OUT_SEEDS})")
-    evaluate.add_argument("--first-seed", type=int, default=FIRST_HELD_OUT_SEED,
-                          help=f"the first held-out seed (default {FIRST_HELD_OUT_SEED})")
+    add_seed_arguments(evaluate, HELD_OUT_SEEDS)
     evaluate.add_argument("--tuning-seeds", type=int, default=TUNING_SEEDS,
                           help=f"tuning seeds of the baselines: the constant-kT sweep and the schedules "
                                f"(default {TUNING_SEEDS})")
@@ -80,6 +77,7 @@ def add_arguments(evaluate: argparse.ArgumentParser) -> None:
     evaluate.add_argument("--sweep-points", type=int, default=SWEEP_POINTS,
                           help=f"constant kT values of the sweep, both ends of the range included "
                                f"(default {SWEEP_POINTS})")
+    add_instances_option(evaluate)
     evaluate.add_argument("--out", type=Path, default=None, help="default RUN_DIR/evaluation")
     evaluate.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -98,7 +96,7 @@ def main(args: argparse.Namespace) -> int:
     report = evaluate(args.run_dir, out=args.out, seeds=args.seeds, first_seed=args.first_seed,
                       tuning_seeds=args.tuning_seeds, tuning_first_seed=args.tuning_first_seed,
                       sweep_points=args.sweep_points, progress=not args.no_progress, open_loop=not args.no_open_loop,
-                      open_loop_cache=args.open_loop_cache)
+                      open_loop_cache=args.open_loop_cache, instances=instances_of(args.instances))
     print(markdown(report))
     print(f"evaluation written to {args.out or args.run_dir / 'evaluation'}/")
     return 0

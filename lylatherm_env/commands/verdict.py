@@ -8,10 +8,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lylatherm_env._help import add_open_loop_arguments, plain
+from lylatherm_env._help import add_open_loop_arguments, add_seed_arguments, plain
+from lylatherm_env.learning.instance_options import add_instances_option, instances_of
 from lylatherm_env.settings import (
     BOOTSTRAP_REPS,
-    FIRST_HELD_OUT_SEED,
     FIRST_TUNING_SEED,
     HELD_OUT_SEEDS,
     SWEEP_POINTS,
@@ -40,9 +40,7 @@ def add_arguments(verdict: argparse.ArgumentParser) -> None:
         verdict: The subcommand's parser.
     """
     verdict.add_argument("runs", type=Path, nargs="+", help="run folders written by lylatherm train")
-    verdict.add_argument("--seeds", type=int, default=HELD_OUT_SEEDS, help=f"held-out seeds (default {HELD_OUT_SEEDS})")
-    verdict.add_argument("--first-seed", type=int, default=FIRST_HELD_OUT_SEED,
-                         help=f"the first held-out seed (default {FIRST_HELD_OUT_SEED})")
+    add_seed_arguments(verdict, HELD_OUT_SEEDS)
     verdict.add_argument("--tuning-seeds", type=int, default=TUNING_SEEDS,
                          help=f"tuning seeds of the baselines (default {TUNING_SEEDS})")
     verdict.add_argument("--tuning-first-seed", type=int, default=FIRST_TUNING_SEED,
@@ -52,6 +50,7 @@ def add_arguments(verdict: argparse.ArgumentParser) -> None:
                          help=f"constant kT values of the sweep (default {SWEEP_POINTS})")
     verdict.add_argument("--reps", type=int, default=BOOTSTRAP_REPS,
                          help=f"bootstrap resamples (default {BOOTSTRAP_REPS})")
+    add_instances_option(verdict)
     verdict.add_argument("--out", type=Path, default=Path("verdict"), help="the report folder (default verdict)")
     verdict.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -73,7 +72,7 @@ def main(args: argparse.Namespace) -> int:
     report = verdict(args.runs, seeds=args.seeds, first_seed=args.first_seed, tuning_seeds=args.tuning_seeds,
                      tuning_first_seed=args.tuning_first_seed, sweep_points=args.sweep_points, reps=args.reps,
                      progress=not args.no_progress, open_loop=not args.no_open_loop,
-                     open_loop_cache=args.open_loop_cache)
+                     open_loop_cache=args.open_loop_cache, instances=instances_of(args.instances))
     write(report, args.out)
     print(markdown(report))
     print(f"verdict written to {args.out}/ (verdict.md, verdict.json, verdict.png, learning_curves.png, k_t.png)")
