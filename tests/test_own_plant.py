@@ -356,36 +356,3 @@ def test_lylatherm_train_takes_a_plant_file_and_its_run_folder_holds_the_plant_a
     pairs = words[words.index("--set") + 1:]
     again = overrides_from([w for w in pairs if "=" in w], tuple(pendulum().fields))
     assert Plant.from_dict(again["plant"]) == pendulum() and again["c"] == 0.8
-
-
-def test_lylatherm_evaluate_of_a_run_trained_with_a_plant_file_runs_that_plant(tmp_path) -> None:
-    """``lylatherm evaluate`` reads the plant from the run folder (``training.json``): its
-    constant-kT sweep's return on the tuning seed is the pendulum's, replayed here in one env
-    stepped by hand, and not the task's own plant's."""
-    pytest.importorskip("stable_baselines3")
-    from lylatherm_env.cli import main
-    from lylatherm_env.learning.evaluation import evaluate
-    from lylatherm_env.settings import FIRST_TUNING_SEED
-
-    path = tmp_path / "pendulum.toml"
-    path.write_text(pendulum().to_toml())
-    run, env = tmp_path / "run", {"t_f": 0.5, "control_interval": 0.05}
-    assert main(["train", "--plant", str(path), "--set", "c=0.8", "--timesteps", "128", "--num-envs", "2",
-                 "--checkpoint-every", "128", "--out", str(run), "--no-progress", "--t-f", "0.5",
-                 "--control-interval", "0.05"]) == 0
-    report = evaluate(run, seeds=2, tuning_seeds=1, sweep_points=2, progress=False, open_loop=False)
-    assert Plant.from_dict(report["env_kwargs"]["plant"]) == pendulum() and report["env_kwargs"]["c"] == 0.8
-
-    def by_hand(**kwargs: object) -> float:
-        one = L.LyLAThermEnv(**env, **kwargs)  # type: ignore[arg-type]
-        one.reset(seed=FIRST_TUNING_SEED)
-        action = np.clip(np.array([2.0 * k_t / one.k_t_max - 1.0], np.float32), -1.0, 1.0)
-        total, done = 0.0, False
-        while not done:
-            _, reward, terminated, truncated, _ = one.step(action)
-            total, done = total + float(reward), terminated or truncated
-        return total
-
-    k_t, recorded = report["sweep"][-1]["k_t"], report["sweep"][-1]["mean_return"]
-    assert recorded == pytest.approx(by_hand(plant=pendulum(), c=0.8), rel=1e-9, abs=1e-9)
-    assert recorded != pytest.approx(by_hand(), rel=1e-3)

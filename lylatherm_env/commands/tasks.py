@@ -46,6 +46,12 @@ def add_arguments(tasks: argparse.ArgumentParser) -> None:
     tasks.add_argument("--points", type=int, default=SWEEP_POINTS,
                        help=f"constant kT values of the sweep (default {SWEEP_POINTS})")
     add_instances_option(tasks)
+    tasks.add_argument("--plant", type=Path, default=None, metavar="FILE",
+                       help="a plant of your own, declared in a TOML file (docs/own_plant.md): every chosen task "
+                            "runs it instead of its own plant; its parameters are fields for --set")
+    tasks.add_argument("--set", nargs="+", default=None, metavar="FIELD=VALUE", dest="overrides",
+                       help="engine configuration fields on top of each task's (lylatherm_env.CONFIG_FIELDS), "
+                            "e.g. t_f=2 or a --plant parameter; values are read as JSON, else as text")
     tasks.add_argument("--out", type=Path, default=Path("lylatherm-tasks"),
                        help="the report folder (default lylatherm-tasks)")
     tasks.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -60,15 +66,17 @@ def main(args: argparse.Namespace) -> int:
     Returns:
         The exit status, 0.
     """
+    from lylatherm_env.learning.options import plant_overrides
     from lylatherm_env.learning.overview import markdown, overview, write
     from lylatherm_env.outputs import check_destination
 
     check_destination(args.out)
+    overrides = plant_overrides(args.plant, args.overrides or [])  # the plant file read, the fields checked
     every = list(TASKS) if args.instances is None else list(SPLITS)  # --instances: the tasks with registered sets
     report = overview(args.task or every, seeds=args.seeds, tuning_seeds=args.tuning_seeds,
                       points=args.points, tuning_first_seed=args.tuning_first_seed, progress=not args.no_progress,
                       open_loop=not args.no_open_loop, open_loop_cache=args.open_loop_cache,
-                      instances=instances_of(args.instances))
+                      instances=instances_of(args.instances), env_overrides=overrides)
     write(report, args.out)
     print(markdown(report))
     print(f"overview written to {args.out}/ (tasks.md, tasks.json, tasks.png)")

@@ -29,12 +29,28 @@ def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
     kwargs: dict[str, Any] = {name: getattr(args, name) for name in ENV_OPTIONS if getattr(args, name) is not None}
     if args.reward_weights is not None:
         kwargs["reward_weights"] = reward_weights_from(args.reward_weights)
-    fields: tuple[str, ...] = ()
-    if getattr(args, "plant", None) is not None:  # a plant file: the plant as data (training.json holds it)
-        plant = Plant.from_toml(args.plant)
-        kwargs["plant"], fields = plant.to_dict(), tuple(plant.fields)
-    kwargs.update(overrides_from(args.overrides or [], fields))
+    kwargs.update(plant_overrides(getattr(args, "plant", None), args.overrides or []))
     return task_kwargs(TASKS[args.task], kwargs)
+
+
+def plant_overrides(plant: Path | None, pairs: list[str]) -> dict[str, Any]:
+    """The environment arguments of ``--plant FILE`` and ``--set`` (``lylatherm train`` and ``tasks``).
+
+    Args:
+        plant: A plant file (``Plant.from_toml``), or None: the task's own plant.
+        pairs: The ``--set`` pairs; the plant's parameters are fields for them.
+
+    Returns:
+        ``{"plant": <the plant as data>, **fields}`` (the plant as data: ``training.json`` and the
+        open-loop tunings' keys hold it, so a tuning of another plant never matches).
+    """
+    kwargs: dict[str, Any] = {}
+    fields: tuple[str, ...] = ()
+    if plant is not None:
+        declared = Plant.from_toml(plant)
+        kwargs["plant"], fields = declared.to_dict(), tuple(declared.fields)
+    kwargs.update(overrides_from(pairs, fields))
+    return kwargs
 
 
 def overrides_from(pairs: list[str], declared: tuple[str, ...] = ()) -> dict[str, Any]:

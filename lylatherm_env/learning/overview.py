@@ -18,6 +18,11 @@ tuning mean, its search budget and the command that reproduces it, and the stron
 ``--instances train|test|FILE``: each held-out seed on every one of those instances, the
 baselines tuned on the task's registered train instances, and a table per instance
 (:mod:`lylatherm_env.learning.instance_scoring`).
+
+``--plant FILE [--set FIELD=VALUE ...]``: every chosen task runs a plant of your own
+(``docs/own_plant.md``) instead of its own, as ``lylatherm train --plant`` does; the plant's
+parameters are fields for ``--set``. The committed open-loop tunings are of the tasks' own plants
+and never match: those baselines are tuned afresh for the plant (and cached under it).
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from lylatherm_env.learning.baselines import steps_of
 from lylatherm_env.learning.controllers import ConstantKT
 from lylatherm_env.learning.episodes import METRICS
 from lylatherm_env.learning.instance_scoring import baseline_rows, plan_of
+from lylatherm_env.learning.open_loop_schedules import task_of
 from lylatherm_env.outputs import atomic_directory, write_json
 from lylatherm_env.settings import FIRST_HELD_OUT_SEED, FIRST_TUNING_SEED, HELD_OUT_SEEDS, SWEEP_POINTS, TUNING_SEEDS
 from lylatherm_env.statistics import format_summary, summarize
@@ -67,7 +73,11 @@ def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int
     """
     held_out = list(range(first_seed, first_seed + seeds))
     tuning = list(range(tuning_first_seed, tuning_first_seed + tuning_seeds))
+    for task_id in task_ids:  # every task's arguments checked before anything runs
+        task_of(task_kwargs(TASKS[task_id], dict(env_overrides or {})))
     report: dict[str, Any] = {"held_out_seeds": held_out, "tuning_seeds": tuning, "tasks": {}}
+    if env_overrides:
+        report["env_overrides"] = dict(env_overrides)
     for task_id in task_ids:
         env_kwargs = task_kwargs(TASKS[task_id], dict(env_overrides or {}))
         steps = steps_of(env_kwargs)
@@ -112,6 +122,13 @@ def markdown(report: dict[str, Any]) -> str:
     lines = ["# Task overview", "",
              f"{len(report['held_out_seeds'])} held-out seeds, {len(report['tuning_seeds'])} tuning seeds; "
              "mean [95% interval].", ""]
+    plant = (report.get("env_overrides") or {}).get("plant")
+    if plant is not None:
+        fields = {k: v for k, v in report["env_overrides"].items() if k != "plant"}
+        lines += [f"Every task runs the plant {plant.get('name', '')!r} of a `--plant` file instead of its own"
+                  + (f", with {', '.join(f'{k}={v}' for k, v in fields.items())}" if fields else "")
+                  + "; the commands below need the same `--plant` and `--set`, and the open-loop baselines are "
+                  "tuned for this plant (never the committed tunings of the task's own).", ""]
     for task_id, entry in report["tasks"].items():
         lines += [f"## {task_id}", "", "Constant-kT sweep on the tuning seeds (mean return):", "",
                   "| kT | " + " | ".join(f"{s['k_t']:.4g}" for s in entry["sweep"]) + " |",
