@@ -132,6 +132,17 @@ def test_lylatherm_tasks_refuses_a_bad_plant_before_anything_runs(plant_file: Pa
             main(["tasks", "--task", "LyLATherm-Noisy-v0", *words, "--out", str(out), "--no-progress"])
         assert exit.value.code == 2 and message in capsys.readouterr().err
         assert not out.exists()
+    # A task whose plant-change ingredient changes a parameter of its own plant: named, with the field.
+    with pytest.raises(SystemExit):
+        main(["tasks", "--task", "LyLATherm-Changing-v0", "--plant", str(plant_file), "--out", str(out)])
+    assert 'LyLATherm-Changing-v0: unknown change_field "paper_a1"' in capsys.readouterr().err
+    from lylatherm_env.learning.options import plant_overrides
+    from lylatherm_env.learning.overview import refused
+    from lylatherm_env.tasks.registry import TASKS
+
+    left_out = refused(list(TASKS), plant_overrides(plant_file, []))  # without --task: the others run
+    assert "LyLATherm-Changing-v0" in left_out and "LyLATherm-v0" not in left_out
+    assert refused(["LyLATherm-Changing-v0"], plant_overrides(plant_file, ["change_field=c"])) == {}
 
 
 def test_a_plant_s_arguments_never_match_the_committed_open_loop_tunings(plant_file: Path) -> None:

@@ -6,6 +6,7 @@ The help text is :mod:`lylatherm_env.learning.overview`'s documentation.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from lylatherm_env._help import add_open_loop_arguments, plain
@@ -48,7 +49,8 @@ def add_arguments(tasks: argparse.ArgumentParser) -> None:
     add_instances_option(tasks)
     tasks.add_argument("--plant", type=Path, default=None, metavar="FILE",
                        help="a plant of your own, declared in a TOML file (docs/own_plant.md): every chosen task "
-                            "runs it instead of its own plant; its parameters are fields for --set")
+                            "(default: every task that takes it) runs it instead of its own plant; its "
+                            "parameters are fields for --set")
     tasks.add_argument("--set", nargs="+", default=None, metavar="FIELD=VALUE", dest="overrides",
                        help="engine configuration fields on top of each task's (lylatherm_env.CONFIG_FIELDS), "
                             "e.g. t_f=2 or a --plant parameter; values are read as JSON, else as text")
@@ -66,13 +68,20 @@ def main(args: argparse.Namespace) -> int:
     Returns:
         The exit status, 0.
     """
+    from lylatherm_env import UnknownNameError
     from lylatherm_env.learning.options import plant_overrides
-    from lylatherm_env.learning.overview import markdown, overview, write
+    from lylatherm_env.learning.overview import markdown, overview, refused, write
     from lylatherm_env.outputs import check_destination
 
     check_destination(args.out)
     overrides = plant_overrides(args.plant, args.overrides or [])  # the plant file read, the fields checked
     every = list(TASKS) if args.instances is None else list(SPLITS)  # --instances: the tasks with registered sets
+    if args.task is None and args.plant is not None:  # every task that takes the plant; the others said
+        for task_id, error in refused(every, overrides).items():
+            every.remove(task_id)
+            print(f"lylatherm tasks: {task_id} left out: {error}", file=sys.stderr)
+        if not every:
+            raise UnknownNameError(f"--plant {args.plant}: no task takes this plant (each one's error above)")
     report = overview(args.task or every, seeds=args.seeds, tuning_seeds=args.tuning_seeds,
                       points=args.points, tuning_first_seed=args.tuning_first_seed, progress=not args.no_progress,
                       open_loop=not args.no_open_loop, open_loop_cache=args.open_loop_cache,

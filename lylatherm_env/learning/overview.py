@@ -73,8 +73,8 @@ def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int
     """
     held_out = list(range(first_seed, first_seed + seeds))
     tuning = list(range(tuning_first_seed, tuning_first_seed + tuning_seeds))
-    for task_id in task_ids:  # every task's arguments checked before anything runs
-        task_of(task_kwargs(TASKS[task_id], dict(env_overrides or {})))
+    for task_id, error in refused(task_ids, env_overrides).items():  # checked before anything runs
+        raise type(error)(f"{task_id}: {error}")
     report: dict[str, Any] = {"held_out_seeds": held_out, "tuning_seeds": tuning, "tasks": {}}
     if env_overrides:
         report["env_overrides"] = dict(env_overrides)
@@ -115,6 +115,23 @@ def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int
                                                          for r in table.rows})
         report["tasks"][task_id] = entry
     return report
+
+
+def refused(task_ids: list[str], env_overrides: dict[str, Any] | None) -> dict[str, Exception]:
+    """The tasks whose arguments with ``env_overrides`` on top are refused, with their errors.
+
+    E.g. a ``--plant`` file's plant in a task whose ``change_field`` is a parameter of the task's
+    own plant.
+    """
+    from lylatherm_env import LyLAThermError
+
+    errors: dict[str, Exception] = {}
+    for task_id in task_ids:
+        try:
+            task_of(task_kwargs(TASKS[task_id], dict(env_overrides or {})))
+        except LyLAThermError as error:
+            errors[task_id] = error
+    return errors
 
 
 def markdown(report: dict[str, Any]) -> str:
