@@ -354,5 +354,10 @@ def test_lylatherm_train_takes_a_plant_file_and_its_run_folder_holds_the_plant_a
     meta = {"algo": "ppo", "num_envs": 8, "env_kwargs": recorded, "task": "LyLATherm-v0"}
     words = train_options(meta)  # the command that trains the run again: the plant through --set
     pairs = words[words.index("--set") + 1:]
-    again = overrides_from([w for w in pairs if "=" in w], tuple(pendulum().fields))
+    again = overrides_from([w for w in pairs if "=" in w])  # the plant as data declares c
     assert Plant.from_dict(again["plant"]) == pendulum() and again["c"] == 0.8
+    retrained = settings_from(parser().parse_args(words[1:]))  # the printed command parses and runs the plant
+    assert Task(**retrained.env_kwargs).config.declared_plant == pendulum()
+    assert Task(**retrained.env_kwargs).config["c"] == 0.8
+    with pytest.raises(L.UnknownNameError, match="unknown configuration field 'c'"):
+        overrides_from(["c=0.8"])  # without a plant, c is no field

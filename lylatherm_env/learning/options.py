@@ -58,8 +58,9 @@ def overrides_from(pairs: list[str], declared: tuple[str, ...] = ()) -> dict[str
 
     ``["weight_noise=false", "u_max=300"]`` as ``{"weight_noise": False, "u_max": 300}``: each
     value read as JSON, else kept as text; the names are checked against the engine's fields and
-    ``declared``, the parameters of a ``--plant`` file (the values by the Task, before anything is
-    written).
+    ``declared``, the parameters of a ``--plant`` file, and those of a plant given as data
+    (``plant={...}``, as :func:`train_options` writes it); the values by the Task, before anything
+    is written.
     """
     import json
 
@@ -70,13 +71,18 @@ def overrides_from(pairs: list[str], declared: tuple[str, ...] = ()) -> dict[str
         name, sep, text = pair.partition("=")
         if not sep or not name:
             raise OutOfRangeError(f"--set {pair!r}: expected FIELD=VALUE, e.g. weight_noise=false")
-        if name not in CONFIG_FIELDS and name not in declared:
-            raise UnknownNameError(f"--set {pair!r}: unknown configuration field {name!r} "
-                                   "(see lylatherm_env.CONFIG_FIELDS)")
         try:
             overrides[name] = json.loads(text)
         except ValueError:
             overrides[name] = text
+    data = overrides.get("plant")
+    if isinstance(data, dict) and isinstance(data.get("parameters"), dict):
+        declared = (*declared, *data["parameters"])
+    for pair in pairs:
+        name = pair.partition("=")[0]
+        if name not in CONFIG_FIELDS and name not in declared:
+            raise UnknownNameError(f"--set {pair!r}: unknown configuration field {name!r} "
+                                   "(see lylatherm_env.CONFIG_FIELDS)")
     return overrides
 
 
