@@ -572,4 +572,4 @@ impl System {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -478,7 +478,8 @@ fn the_grammar_reads_as_documented() {
 
 /// The stepper's programs of `system` against its tapes, bit for bit, at `count` random
 /// states (in `[-6, 6]^n`) and times (in `[0, 20]`), with both math libraries.
-fn programs_match_tapes(system: &System, count: usize) {
+/// The stepper's programs against the tapes (the oracle), bit for bit, at `count` random points.
+pub(crate) fn programs_match_tapes(system: &System, count: usize) {
     let n = system.dimension();
     let values = system.defaults();
     let mut rng = Uniform(0x0bad_cafe_f00d_1234);
@@ -504,10 +505,8 @@ fn programs_match_tapes(system: &System, count: usize) {
 
 #[test]
 fn the_stepper_programs_give_the_tapes_bits() {
-    use crate::plant::expression::examples;
-    let declarations =
-        [paper(), every_function(), examples::paper(), examples::lorenz(), examples::pendulum(), examples::scalar()];
-    for declaration in declarations.into_iter().chain([4, 6, 10].map(examples::vdp_ring)) {
+    // The example plants of `plant::expression` are checked the same way beside them (a layer up).
+    for declaration in [paper(), every_function()] {
         let system = System::compile(declaration).unwrap();
         assert!(system.programs().iter().all(Option::is_some), "{:?}", system.declaration().drift);
         programs_match_tapes(&system, 3_000);

@@ -514,3 +514,19 @@ pub mod examples {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::examples;
+    use crate::expression::{tests::programs_match_tapes, System};
+
+    #[test]
+    fn the_stepper_programs_give_the_tapes_bits_on_the_example_plants() {
+        let declarations = [examples::paper(), examples::lorenz(), examples::pendulum(), examples::scalar()];
+        for declaration in declarations.into_iter().chain([4, 6, 10].map(examples::vdp_ring)) {
+            let system = System::compile(declaration).unwrap();
+            assert!(system.programs().iter().all(Option::is_some), "{:?}", system.declaration().drift);
+            programs_match_tapes(&system, 3_000);
+        }
+    }
+}
