@@ -12,9 +12,11 @@ import pytest
 
 pytest.importorskip("cma")
 
+from lylatherm_env.envs.instance_sets import registered  # noqa: E402
 from lylatherm_env.learning import strongest as S  # noqa: E402
 from lylatherm_env.learning.episodes import run_episodes  # noqa: E402
 from lylatherm_env.learning.open_loop import open_loop_baselines, piecewise_constant, task_of  # noqa: E402
+from lylatherm_env.tasks.instance_splits import SPLITS  # noqa: E402
 from lylatherm_env.tasks.registry import TASKS, task_kwargs  # noqa: E402
 
 TINY = {"t_f": 0.5, "control_interval": 0.05}
@@ -123,6 +125,78 @@ def test_a_tuning_run_here_is_cached_rebuilt_exactly_and_refused_when_stale(tmp_
     monkeypatch.setattr(S, "open_loop_baselines", interrupted)
     with pytest.raises(KeyboardInterrupt):
         S.tuned_open_loop(env, seeds, "LyLATherm-v0", cache=tmp_path, say=said.append)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_tuning_on_instances_scores_every_seed_on_every_instance_and_is_refused_on_others(tmp_path):
+    from lylatherm_env import LyLAThermError
+    from lylatherm_env.envs.instance_sets import InstanceSet
+
+    task = "LyLATherm-Noisy-v0"
+    env = task_kwargs(TASKS[task], TINY)
+    seeds = [20_000, 20_001]
+    two = InstanceSet.of([{"sensor_noise_std": 0.005}, {"sensor_noise_std": 0.015}], name="two")
+    said = []
+    tuned = S.tuned_open_loop(env, seeds, task, cache=tmp_path, say=said.append, instances=two)
+    assert [b.source for b in tuned] == ["tuned"] * 3
+    assert "on 2 instances (two)" in said[-1] and "x 4 episodes" in said[-1]
+    # The oracle: each tuned schedule on plain single envs, one per instance (its fields laid
+    # over the task's), every seed: the tuning mean is the mean over those episodes.
+    for b in tuned:
+        single = [run_episodes(b.controller, {**env, **fields}, seeds).metrics["return"] for fields in two.instances]
+        assert b.tuning_mean == pytest.approx(float(np.mean(single)), rel=1e-12, abs=1e-12)
+        assert "2 tuning seeds x 2 instances" in b.budget()
+    # The schedules differ from a tuning on the task's own instance only through the instances:
+    # a set of one instance at the task's own noise is the plain tuning.
+    own = InstanceSet.of([{"sensor_noise_std": env["sensor_noise_std"]}], name="own")
+    plain = S.tuned_open_loop(env, seeds, task, cache=tmp_path / "plain", committed=None, say=said.append)
+    on_own = S.tuned_open_loop(env, seeds, task, cache=tmp_path / "own", committed=None, say=said.append,
+                               instances=own)
+    assert [b.name for b in plain] == [b.name for b in on_own]
+    assert [b.tuning_mean for b in plain] == [b.tuning_mean for b in on_own]
+    # The second call comes from the cache, which is keyed by the instances too.
+    again = S.tuned_open_loop(env, seeds, task, cache=tmp_path, committed=None, say=said.append, instances=two)
+    assert [b.source for b in again] == ["cached"] * 3
+    assert [b.tuning_mean for b in again] == [b.tuning_mean for b in tuned]
+    # A committed entry tuned on another set of instances is refused, saying why.
+    other = InstanceSet.of([{"sensor_noise_std": 0.005}, {"sensor_noise_std": 0.01}], name="other")
+    committed = tmp_path / "committed.json"
+    committed.write_text(json.dumps({"tasks": {task: {
+        "env_kwargs": S.normalised_env(env), "tuning_seeds": seeds, "settings": S.plan_for(10),
+        "instances": other.as_dict(), "tunings": {b.key: b.tuning for b in tuned}}}}))
+    said.clear()
+    refused = S.tuned_open_loop(env, seeds, task, cache=tmp_path, committed=committed, say=said.append, instances=two)
+    assert [b.source for b in refused] == ["cached"] * 3
+    assert "not used: it was tuned on the instances" in said[0] and "0.01}" in said[0]
+    # The same entry on its own set is read as committed, once its tunings replay there.
+    entry = json.loads(committed.read_text())
+    entry["tasks"][task]["instances"] = json.loads(json.dumps(two.as_dict()))
+    committed.write_text(json.dumps(entry))
+    assert [b.source for b in S.tuned_open_loop(env, seeds, task, cache=tmp_path, committed=committed,
+                                                say=said.append, instances=two)] == ["committed"] * 3
+    # A sampler has no fixed episodes to tune on.
+    with pytest.raises(LyLAThermError, match="instances: s is a sampler"):
+        S.tuned_open_loop(env, seeds, task, cache=tmp_path, instances=InstanceSet.sampler(
+            {"sensor_noise_std": (0.005, 0.015)}, name="s"))
+
+
+def test_the_shipped_train_instance_tunings_are_the_study_report_and_replay(tmp_path):
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    study = root / "scripts" / "studies" / "train_instance_baselines.py"
+    check = subprocess.run([sys.executable, str(study), "--check"], capture_output=True, text=True)
+    assert check.returncode == 0, check.stderr
+    shipped = json.loads(S.COMMITTED_TRAIN.read_text())["tasks"]
+    assert sorted(shipped) == sorted(SPLITS)
+    # One task's committed tunings replay their recorded tuning means on the train instances.
+    task = "LyLATherm-Noisy-v0"
+    entry = shipped[task]
+    said = []
+    tuned = S.tuned_open_loop(entry["env_kwargs"], entry["tuning_seeds"], task, cache=tmp_path, say=said.append,
+                              instances=registered(task, "train"))
+    assert [b.source for b in tuned] == ["committed"] * 3, said
     assert list(tmp_path.iterdir()) == []
 
 

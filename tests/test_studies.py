@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -28,6 +29,7 @@ TESTED = {
     "open_loop_baselines.py": "tests/test_open_loop.py::test_the_study_runs_short_and_writes_its_report",
     "score_across_instances.py": "tests/test_studies.py::test_score_across_instances_short",
     "shield_blowups.py": "tests/test_studies.py::test_shield_blowups_short",
+    "train_instance_baselines.py": "tests/test_studies.py::test_train_instance_baselines_short",
     "verdict_runs.sh": "tests/test_studies.py::test_verdict_pipeline_short",
 }
 
@@ -303,6 +305,43 @@ def test_score_across_instances_short(tmp_path):
     assert [p["fields"] for p in row["test"]["per_instance"]] == [
         {"sensor_noise_std": v} for v in (0.0175, 0.02, 0.0225)]
     assert "| PPO | 1 |" in (tmp_path / "sa" / "score_across_instances.md").read_text()
+
+
+def test_train_instance_baselines_short(tmp_path):
+    """The tunings on the train instances: the constant row's held-out means are those of single
+    envs on each instance, the paired differences pair seed and instance, the shipped file is the
+    report's (``--check``), and a second run takes the tunings from the cache."""
+    pytest.importorskip("cma")
+    from lylatherm_env.learning.controllers import ConstantKT
+    from lylatherm_env.learning.episodes import run_episodes
+    from lylatherm_env.tasks.registry import TASKS, task_kwargs
+
+    args = ["--out", "tib", "--shipped", "tib/shipped.json", "--cache", "cache", "--no-progress"]
+    run_script("train_instance_baselines.py", tmp_path, *args, timeout=900)
+    report = json.loads((tmp_path / "tib" / "train_instance_baselines.json").read_text())
+    assert report["plan"] == "short" and list(report["tasks"]) == ["LyLATherm-Noisy-v0"]
+    entry = report["tasks"]["LyLATherm-Noisy-v0"]
+    assert entry["instances"]["instances"] == [{"sensor_noise_std": v} for v in (0.005, 0.0075, 0.01, 0.0125, 0.015)]
+    assert entry["strongest"] == max(("two_level", "cma", "decay"), key=lambda k: entry["tuning_means"][k])
+    env = task_kwargs(TASKS["LyLATherm-Noisy-v0"], {"t_f": 0.5, "control_interval": 0.05})
+    constant = ConstantKT(entry["constant_k_t"])
+    test = entry["test"]
+    single = [run_episodes(constant, {**env, **fields}, entry["held_out_seeds"]).metrics["return"]
+              for fields in test["instances"]]
+    assert test["rows"]["constant"]["per_instance"] == pytest.approx([float(np.mean(r)) for r in single], rel=1e-12)
+    for key in ("two_level", "cma", "decay"):
+        row = test["rows"][key]
+        assert row["minus_constant"]["mean"] == pytest.approx(row["mean"] - test["rows"]["constant"]["mean"],
+                                                              rel=1e-9, abs=1e-12)
+    assert json.loads((tmp_path / "tib" / "shipped.json").read_text()) == {
+        "tasks": {"LyLATherm-Noisy-v0": entry["shipped"]}}
+    check = subprocess.run([sys.executable, str(STUDIES / "train_instance_baselines.py"), "--check", *args[:4]],
+                           cwd=tmp_path, capture_output=True, text=True)
+    assert check.returncode == 0, check.stderr
+    # The second run tunes nothing: the tunings come from the cache, the report is the same.
+    run_script("train_instance_baselines.py", tmp_path, *args, timeout=900)
+    again = json.loads((tmp_path / "tib" / "train_instance_baselines.json").read_text())["tasks"]["LyLATherm-Noisy-v0"]
+    assert again["tuning_means"] == entry["tuning_means"] and again["test"] == entry["test"]
 
 
 def test_shield_blowups_short(tmp_path):

@@ -107,7 +107,8 @@ def baseline_table(env_kwargs: dict[str, Any], tuning: list[int], held_out: list
         committed: The committed open-loop tunings (None: none).
         bar: A progress bar to advance by env steps.
         say: Where the open-loop lines go (None: stderr).
-        instances: Tune on the task's train instances and score on the plan's chosen ones
+        instances: Tune every baseline on the task's train instances (the open-loop ones too:
+            committed, cached or tuned there) and score on the plan's chosen ones
             (:mod:`lylatherm_env.learning.instance_scoring`; None: the task's own instance).
 
     Returns:
@@ -123,14 +124,10 @@ def baseline_table(env_kwargs: dict[str, Any], tuning: list[int], held_out: list
     classic, rows = classic_rows(env_kwargs, tuning, points, tasks_command(task_id, base_tuning, points), n, bar)
     if open_loop:
         kwargs = {} if say is None else {"say": say}
-        scheduled: list[OpenLoopBaseline] = tuned_open_loop(base, base_tuning, task_id, cache, committed, bar,
-                                                            **kwargs)
-        means = [b.tuning_mean for b in scheduled]
-        if instances is not None:  # the committed schedules' tuning means, taken on the train instances
-            means = [float(v) for v in mean_scores(returns_of([b.controller for b in scheduled], env_kwargs, tuning,
-                                                              bar))]
-        rows += [BaselineRow(b.key, b.controller, mean, b.budget(), b.source, b.command)
-                 for b, mean in zip(scheduled, means)]
+        scheduled: list[OpenLoopBaseline] = tuned_open_loop(
+            base, base_tuning, task_id, cache, committed, bar,
+            instances=None if instances is None else instances.tuning, **kwargs)
+        rows += [BaselineRow(b.key, b.controller, b.tuning_mean, b.budget(), b.source, b.command) for b in scheduled]
     episodes = {r.key: run_episodes(r.controller, held_env, held_out, bar=bar) for r in rows}
     best = strongest({r.key: r.tuning_mean for r in rows})
     return BaselineTable(rows, episodes, classic, best, list(base_tuning))

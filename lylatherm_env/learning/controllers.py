@@ -27,6 +27,13 @@ class Controller:
     env_overrides: dict[str, Any] = field(default_factory=dict, kw_only=True)
     reset_options: dict[str, Any] = field(default_factory=dict, kw_only=True)
 
+    #: Whether the actions mean a ``kT`` in the units of the task handed to :meth:`act` (a
+    #: baseline encodes its ``kT`` with ``task.action``): on instances whose top of the ``kT``
+    #: range differs from the task's, :func:`~lylatherm_env.learning.episodes.run_episodes`
+    #: re-encodes them for each slot's range (:meth:`~lylatherm_env.tasks.actions.ActionMode.rescaled`).
+    #: False for a policy's actions, chosen in each slot's own normalised range.
+    acts_in_k_t = True
+
     def __call__(self, observations: np.ndarray, task: Task) -> np.ndarray:
         """Actions ``(N, m)`` in ``[-1, 1]`` for observations ``(N, 3n + 4)``."""
         return self.act(observations, task)
@@ -117,6 +124,8 @@ class EffortBounded(Controller):
 class Policy(Controller):
     """A trained SB3 policy behind its observation normalisation, acting deterministically."""
 
+    acts_in_k_t = False
+
     def __init__(self, name: str, model: Any, normalize: Any) -> None:
         super().__init__(name)
         self._model = model
@@ -134,6 +143,7 @@ class Recorded(Controller):
     def __init__(self, inner: Controller) -> None:
         super().__init__(inner.name, env_overrides=dict(inner.env_overrides), reset_options=dict(inner.reset_options))
         self.inner = inner
+        self.acts_in_k_t = inner.acts_in_k_t
         #: The actions of every step, in order.
         self.actions: list[np.ndarray] = []
 
@@ -157,6 +167,7 @@ class Replay(Controller):
         super().__init__(name, env_overrides={**recorded.env_overrides, **env_overrides},
                          reset_options=dict(recorded.reset_options))
         self._actions = recorded.actions
+        self.acts_in_k_t = recorded.acts_in_k_t  # the recorded actions mean what the original's meant
         self._step = 0
 
     def act(self, observations: np.ndarray, task: Task) -> np.ndarray:

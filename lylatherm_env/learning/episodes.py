@@ -76,6 +76,10 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
     points = _core.off_trajectory_points(envs.task.config)
     obs, _ = envs.reset(seed=list(seeds), options=controller.reset_options or None)
     n = len(seeds)
+    # On instances whose top of the kT range is not the task's, a kT-valued controller's actions
+    # are re-encoded for each slot's range, so they mean the same kT there (Controller.acts_in_k_t).
+    tops = np.array([envs.task_of(i).k_t_max for i in range(n)])
+    rescale = controller.acts_in_k_t and bool(np.any(tops != envs.task.k_t_max))
     done = np.zeros(n, dtype=bool)
     returns, k_t_sum, intervals = np.zeros(n), np.zeros(n), np.zeros(n)
     costs, violations = np.zeros(n), np.zeros(n)
@@ -85,7 +89,10 @@ def run_episodes(controller: Controller, env_kwargs: dict[str, Any], seeds: list
     interval = envs.task.control_interval
     steady_sq, steady_n = np.zeros(n), np.zeros(n)
     while not done.all():
-        obs, rewards, terminated, truncated, info = envs.step(controller(obs, envs.task))
+        actions = controller(obs, envs.task)
+        if rescale:
+            actions = envs.task.action.rescaled(np.asarray(actions), tops)
+        obs, rewards, terminated, truncated, info = envs.step(actions)
         live = ~done
         settled = live & (np.asarray(info["time"]) - interval >= SETTLING_TIME - 1e-9)
         steady_sq += np.where(settled, np.square(info["rms_e"]), 0.0)

@@ -9,10 +9,11 @@ robin puts slot ``i`` on instance ``i mod K``; a slot on instance ``j`` is a sin
 bit for bit. So episode ``s * K + j`` is seed ``s`` on instance ``j`` for every controller, and
 the paired differences pair by seed and instance.
 
-The open-loop schedules of :mod:`lylatherm_env.learning.strongest` keep their committed
-tunings (tuned on the task's own instance, which lies in the train range: a CMA-ES tuning on
-every train instance costs hours on a shared machine); their tuning means are taken again on the
-train instances, so the strongest baseline is chosen there, as the others are tuned there.
+The open-loop schedules of :mod:`lylatherm_env.learning.strongest` are tuned on the train
+instances too (every tuning seed on every train instance): the committed tunings of
+``scripts/studies/train_instance_baselines.py`` where they match, else cached or tuned here (a
+quarter of an hour a task). So every baseline, and the choice of the strongest, sees the train
+instances only.
 
 :func:`per_instance` splits a row of returns by instance and reports each instance's score
 (IQM and mean over the training runs, with rliable) and the paired differences policy minus each
@@ -31,7 +32,6 @@ from lylatherm_env import _core
 from lylatherm_env.envs.instance_sets import InstanceSet, registered, resolve
 from lylatherm_env.learning.bootstrap import interval_estimates
 from lylatherm_env.statistics import summarize
-from lylatherm_env.tasks import Task
 
 #: The environment's arguments that are not the task's (a ``Task`` takes none of them).
 ENV_ONLY = ("render_mode", "instances", "instance_selector", "obs_context")
@@ -72,14 +72,12 @@ class InstancePlan:
         """JSON-ready: the option, the chosen set and the tuning set."""
         return {"spec": self.spec, "chosen": self.chosen.as_dict(), "tuning": self.tuning.as_dict(),
                 "tuned_on": f"{self.task_id} train (the registered train instances)",
-                "open_loop": "the committed open-loop tunings (the task's own instance), re-scored on the "
-                             "train instances"}
+                "open_loop": "tuned on the train instances (committed, cached or tuned here)"}
 
     def says(self) -> str:
         """The report's sentence: what the baselines were tuned on and scored on."""
         return (f"baselines tuned on {self.task_id}'s registered train instances ({_fields(self.tuning)}; the "
-                "open-loop schedules are the committed tunings on the task's own instance, their tuning means "
-                f"taken on the train instances) and scored on {self.spec} ({_fields(self.chosen)})")
+                f"open-loop schedules too) and scored on {self.spec} ({_fields(self.chosen)})")
 
 
 def _fields(instances: InstanceSet) -> str:
@@ -93,8 +91,12 @@ def plan_of(task_id: str, value: Any, env_kwargs: Mapping[str, Any]) -> Instance
 
     Raises:
         UnknownNameError: a task without registered train instances (the baselines' tuning set).
-        OutOfRangeError: a sampler, or instances that move the top of the ``kT`` range (the
-            baselines' actions would mean another ``kT`` there).
+        OutOfRangeError: a sampler (scoring pairs fixed episodes).
+
+    Instances may move the top of the ``kT`` range (a plant's parameters, the law, ``k_t_max``):
+    the baselines' actions are re-encoded for each slot's range, so a constant ``kT`` means the
+    same ``kT`` on every instance (clipped to the slot's top), and a policy's actions keep their
+    meaning in each slot's own range (:attr:`~lylatherm_env.learning.controllers.Controller.acts_in_k_t`).
     """
     if value is None:
         return None
@@ -102,15 +104,6 @@ def plan_of(task_id: str, value: Any, env_kwargs: Mapping[str, Any]) -> Instance
     if not chosen.finite:
         raise _core.OutOfRangeError(f"{chosen.name}: scoring needs a finite instance set, not a sampler")
     tuning = registered(task_id, "train")
-    base = task_arguments(env_kwargs)
-    top = Task(**base).k_t_max
-    for name, instances in (("tuning", tuning), (chosen.name, chosen)):
-        for j in range(len(instances)):
-            here = Task(**{**base, **instances[j]}).k_t_max
-            if here != top:
-                raise _core.OutOfRangeError(
-                    f"instance {j} of {name}: its top of the kT range is {here:g}, the task's {top:g}: scoring "
-                    "across instances needs instances that keep the kT range")
     return InstancePlan(task_id, str(value), chosen, tuning)
 
 

@@ -114,6 +114,10 @@ class Stacked(Controller):
                          reset_options=dict(first.reset_options))
         self.controllers = list(controllers)
         self.repeats = as_count("repeats", repeats, low=1)
+        kinds = {c.acts_in_k_t for c in self.controllers}
+        if len(kinds) > 1:
+            raise ValueError("a stack of controllers acting in kT and of policies acting in each slot's own range")
+        self.acts_in_k_t = kinds.pop()
 
     def act(self, observations: np.ndarray, task: Task) -> np.ndarray:
         """Each controller's actions for its own sub-environments."""

@@ -71,6 +71,8 @@ REPS, BOOTSTRAP_SEED = 2000, 0
 class PolicyController(Controller):
     """A batched callable from observations to actions, as a controller of the evaluation."""
 
+    acts_in_k_t = False  # a policy's actions lie in each slot's own normalised range
+
     def __init__(self, name: str, policy: Callable[[np.ndarray], Any],
                  reset_options: dict[str, Any] | None = None) -> None:
         super().__init__(name, reset_options=dict(reset_options or {}))

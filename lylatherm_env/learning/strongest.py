@@ -18,6 +18,14 @@ minutes to a quarter of an hour a task (the CMA-ES schedule most), so they come,
 3. **tuned** here, with a progress bar, and then cached (written atomically: an interrupted
    tuning (Ctrl-C) leaves no file, and the next run tunes again).
 
+**On instances** (``--instances``, issue 48; ``tuned_open_loop(..., instances=...)``): the same
+three schedules tuned on every tuning seed on every instance of a set (the task's registered train
+instances: each seed once per instance, as :class:`~lylatherm_env.learning.instance_scoring.InstancePlan`
+expands them), a candidate's score its mean return over those episodes. Committed tunings of
+that kind ship in ``lylatherm_env/learning/reference_train_instances.json``
+(:data:`COMMITTED_TRAIN`, written by ``scripts/studies/train_instance_baselines.py``); an entry is
+used only where its instances are the same set, field for field.
+
 **The strongest non-learned baseline** (:func:`strongest`, the one definition: ``lylatherm
 evaluate``, ``tasks``, ``verdict`` and ``score`` all use it, on the same candidates) is the one
 whose tuning mean (its mean return on the tuning seeds) is the highest among every row of the
@@ -43,6 +51,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from lylatherm_env import _core
+from lylatherm_env.envs.instance_sets import InstanceSet
 from lylatherm_env.learning.controllers import Controller, DecaySchedule
 from lylatherm_env.learning.open_loop import (
     OpenLoop,
@@ -66,6 +76,12 @@ COMMITTED = Path(__file__).resolve().with_name("reference_baselines.json")
 
 #: The study that wrote :data:`COMMITTED`.
 STUDY = "python scripts/studies/open_loop_baselines.py"
+
+#: The committed tunings on the registered train instances (issue 48), shipped with the package.
+COMMITTED_TRAIN = Path(__file__).resolve().with_name("reference_train_instances.json")
+
+#: The study that wrote :data:`COMMITTED_TRAIN`.
+STUDY_TRAIN = "python scripts/studies/train_instance_baselines.py"
 
 #: The open-loop baselines, in the order of the reports, and their names.
 KEYS = ("two_level", "cma", "decay")
@@ -95,14 +111,36 @@ def plan_for(steps: int) -> dict[str, Any]:
     return json.loads(json.dumps(settings))
 
 
+#: Environment arguments that do not change a tuning's task: the rendering, and the instances
+#: (a tuning on instances records its set on its own, :func:`tuned_open_loop`).
+NOT_THE_TASK = ("render_mode", "instances", "instance_selector", "obs_context")
+
+
 def normalised_env(env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """Environment arguments with ``lylatherm train``'s environment defaults filled, as JSON reads them.
 
     So that a registered task's arguments and those a run recorded (which hold the defaults) compare
-    equal.
+    equal. The rendering and the instances (:data:`NOT_THE_TASK`) are left out.
     """
     filled = {k: v for k, v in ENV_OPTION_DEFAULTS.items() if v is not None}
-    return json.loads(json.dumps({**filled, **{k: v for k, v in env_kwargs.items() if k != "render_mode"}}))
+    return json.loads(json.dumps({**filled, **{k: v for k, v in env_kwargs.items() if k not in NOT_THE_TASK}}))
+
+
+def on_instances(env_kwargs: dict[str, Any], seeds: Sequence[int],
+                 instances: InstanceSet | None) -> tuple[dict[str, Any], list[int]]:
+    """The tuning episodes on ``instances``: the set held in turn from slot 0, each seed once per instance.
+
+    Episode ``s * K + j`` is seed ``s`` on instance ``j`` (the round robin of a batch whose
+    candidates each take a multiple of ``K`` slots). ``None``: the task's own instance, unchanged.
+    """
+    if instances is None:
+        return env_kwargs, list(seeds)
+    if instances.instances is None:
+        raise _core.OutOfRangeError(f"instances: {instances.name} is a sampler, whose episodes differ at every reset; "
+                             "allowed: a listed instance set (a list of field dicts or a CSV file)")
+    env = {k: v for k, v in env_kwargs.items() if k not in NOT_THE_TASK}
+    return ({**env, "instances": instances, "instance_selector": "round_robin"},
+            [int(s) for s in seeds for _ in range(len(instances))])
 
 
 @dataclass
@@ -130,7 +168,11 @@ class OpenLoopBaseline:
         b = self.tuning["budget"]
         grid = b.get("grid") or (f"CMA-ES, {b['knots']} pieces, popsize {b['popsize']}, {b['generations']} "
                                  "generations + the warm start (the best two-level step)")
-        return f"{self.tuning['evaluations']} schedules x {len(self.tuning['tuning_seeds'])} tuning seeds: {grid}"
+        seeds = self.tuning["tuning_seeds"]
+        distinct = len(set(seeds))  # on instances each seed comes once per instance (on_instances)
+        episodes = (f"{distinct} tuning seeds" if distinct == len(seeds)
+                    else f"{distinct} tuning seeds x {len(seeds) // distinct} instances")
+        return f"{self.tuning['evaluations']} schedules x {episodes}: {grid}"
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields (the tuning without its candidates)."""
@@ -224,8 +266,9 @@ def checked(env_kwargs: dict[str, Any], seeds: list[int], tunings: dict[str, dic
 
 
 def _committed_entry(path: Path, task_id: str | None, env: dict[str, Any], seeds: list[int],
-                     settings: dict[str, Any]) -> tuple[dict[str, Any] | None, str]:
-    """The committed entry of the task, if its environment, tuning seeds and settings match."""
+                     settings: dict[str, Any], instances: dict[str, Any] | None = None
+                     ) -> tuple[dict[str, Any] | None, str]:
+    """The committed entry of the task, if its environment, tuning seeds, settings and instances match."""
     if not path.exists():
         return None, f"{path} does not exist"
     try:
@@ -244,6 +287,9 @@ def _committed_entry(path: Path, task_id: str | None, env: dict[str, Any], seeds
     wanted = {k: settings.get(k) for k in TUNING_SETTINGS}
     if recorded != wanted:
         return None, f"its search settings {recorded} differ from {wanted}"
+    if entry.get("instances") != instances:
+        held = (entry.get("instances") or {}).get("instances")
+        return None, f"it was tuned on the instances {held}, not {(instances or {}).get('instances')}"
     return entry, ""
 
 
@@ -258,7 +304,8 @@ def _say(message: str) -> None:
 
 def tuned_open_loop(env_kwargs: dict[str, Any], seeds: Sequence[int], task_id: str | None = None,
                     cache: Path | str | None = None, committed: Path | str | None = COMMITTED,
-                    bar: tqdm | None = None, say: Callable[[str], None] = _say) -> list[OpenLoopBaseline]:
+                    bar: tqdm | None = None, say: Callable[[str], None] = _say,
+                    instances: InstanceSet | None = None) -> list[OpenLoopBaseline]:
     """The task's three open-loop baselines: committed, cached or tuned here (see the module).
 
     Args:
@@ -266,9 +313,12 @@ def tuned_open_loop(env_kwargs: dict[str, Any], seeds: Sequence[int], task_id: s
         seeds: The tuning seeds.
         task_id: The registered task (picks the committed entry; None: the first that matches).
         cache: The cache folder (None: :func:`default_cache`).
-        committed: The committed tunings (None: none).
+        committed: The committed tunings (None: none). With ``instances``, a file of tunings on
+            instances (:data:`COMMITTED_TRAIN`); the default :data:`COMMITTED` then means that one.
         bar: A progress bar to advance by env steps.
         say: Where the lines about stale records and tunings go (default: stderr).
+        instances: Tune on every tuning seed on each of these instances (None: on the task's own
+            instance).
 
     Returns:
         The baselines, in the order of :data:`KEYS`.
@@ -277,24 +327,32 @@ def tuned_open_loop(env_kwargs: dict[str, Any], seeds: Sequence[int], task_id: s
     steps = episode_steps(task_of(env_kwargs))
     settings = plan_for(steps)
     env = normalised_env(env_kwargs)
+    held = None if instances is None else json.loads(json.dumps(instances.as_dict()))
+    tuning_env, episodes = on_instances(env_kwargs, seeds, instances)
+    if instances is not None and committed is not None and Path(committed) == COMMITTED:
+        committed = COMMITTED_TRAIN
     label = task_id or "the task"
+    where = "" if instances is None else f" on {len(instances)} instances ({instances.name})"
     if committed is not None:
-        entry, why = _committed_entry(Path(committed), task_id, env, seeds, settings)
+        entry, why = _committed_entry(Path(committed), task_id, env, seeds, settings, held)
         if entry is not None:
-            controllers, why = checked(env_kwargs, seeds, entry["tunings"], settings, bar)
+            controllers, why = checked(tuning_env, episodes, entry["tunings"], settings, bar)
             if controllers is not None:
-                command = f"{STUDY} --task {task_id}" if task_id else STUDY
+                study = STUDY if instances is None else STUDY_TRAIN
+                command = f"{study} --task {task_id}" if task_id else study
                 return [OpenLoopBaseline(k, controllers[k], entry["tunings"][k], "committed", command) for k in KEYS]
-        say(f"{label}: the committed open-loop baselines are not used: {why}")
+        say(f"{label}: the committed open-loop baselines{where} are not used: {why}")
     key = {"env_kwargs": env, "tuning_seeds": seeds, "settings": settings}
+    if held is not None:
+        key["instances"] = held
     path = _cache_file(Path(cache) if cache is not None else default_cache(), task_id, key)
     command = ("open_loop_baselines(env_kwargs, tuning_seeds, **plan_for(steps)) of lylatherm_env.learning."
-               f"{{open_loop, strongest}}, tuned by this command and cached in {path}")
+               f"{{open_loop, strongest}}{where}, tuned by this command and cached in {path}")
     if path.exists():
         try:
             saved = json.loads(path.read_text())
             if saved.get("key") == key:
-                controllers, why = checked(env_kwargs, seeds, saved["tunings"], settings, bar)
+                controllers, why = checked(tuning_env, episodes, saved["tunings"], settings, bar)
                 if controllers is not None:
                     return [OpenLoopBaseline(k, controllers[k], saved["tunings"][k], "cached", command) for k in KEYS]
                 say(f"{label}: the cached open-loop baselines in {path} are stale: {why}; tuning again")
@@ -302,9 +360,9 @@ def tuned_open_loop(env_kwargs: dict[str, Any], seeds: Sequence[int], task_id: s
             pass  # a damaged cache: tune again
     evaluations = (settings["points"] + settings["cma_budget"] + 18 + len(settings["decay"]["taus"])
                    * len(settings["decay"]["floors"]) + 6 * settings["two_level"]["points"])
-    say(f"{label}: tuning the open-loop baselines on {len(seeds)} tuning seeds (about {evaluations} schedules x "
-        f"{len(seeds)} seeds of {steps} intervals; cached in {path})")
-    tuned = open_loop_baselines(env_kwargs, seeds, points=settings["points"], knots=settings["knots"],
+    say(f"{label}: tuning the open-loop baselines{where} on {len(seeds)} tuning seeds (about {evaluations} "
+        f"schedules x {len(episodes)} episodes of {steps} intervals; cached in {path})")
+    tuned = open_loop_baselines(tuning_env, episodes, points=settings["points"], knots=settings["knots"],
                                 cma_budget=settings["cma_budget"], cma_seed=0, cma_sigma0=settings["cma_sigma0"],
                                 two_level=settings["two_level"], decay=settings["decay"],
                                 popsize=settings["popsize"], bar=bar)
@@ -358,6 +416,6 @@ def normalised_score(mean_return: float, r_constant: float, scale: float) -> flo
     return (float(mean_return) - float(r_constant)) / float(scale)
 
 
-__all__ = ["CANDIDATES", "CLASSIC", "COMMITTED", "KEYS", "NAMES", "STUDY", "OpenLoopBaseline", "checked",
-           "default_cache", "normalised_env", "normalised_score", "plan_for", "rebuild", "row_fields", "score_scale",
-           "strongest", "tuned_open_loop"]
+__all__ = ["CANDIDATES", "CLASSIC", "COMMITTED", "COMMITTED_TRAIN", "KEYS", "NAMES", "NOT_THE_TASK", "STUDY",
+           "STUDY_TRAIN", "OpenLoopBaseline", "checked", "default_cache", "normalised_env", "normalised_score",
+           "on_instances", "plan_for", "rebuild", "row_fields", "score_scale", "strongest", "tuned_open_loop"]

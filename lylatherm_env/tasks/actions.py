@@ -54,6 +54,8 @@ class ActionMode:
     components: ClassVar[tuple[str, ...]]
     #: What the shield keeps the actions in.
     admissible_set: ClassVar[str]
+    #: The components that map onto ``[0, k_t_max]`` (a ``kT`` each).
+    k_t_components: ClassVar[tuple[int, ...]] = (0,)
 
     def __init__(self, k_t_max: float, clip: bool = False) -> None:
         self.k_t_max = k_t_max
@@ -114,6 +116,25 @@ class ActionMode:
         box): what a constant-action baseline sends.
         """
         raise NotImplementedError
+
+    def rescaled(self, actions: np.ndarray, k_t_max: np.ndarray) -> np.ndarray:
+        """Actions encoded for this mode's ``k_t_max``, re-encoded for each row's own ``k_t_max``.
+
+        Each ``kT`` component (:attr:`k_t_components`) keeps its ``kT``, clipped into the row's
+        range; the other components are unchanged. So a baseline that encodes a ``kT`` with a
+        task's action mode means the same ``kT`` in a slot whose instance has another top of the
+        range (float32 rounding apart: the re-encoded value is not always the bit a direct
+        encoding for that range gives).
+
+        Args:
+            actions: ``(N, m)`` normalised actions.
+            k_t_max: ``(N,)``, each row's top of the ``kT`` range.
+        """
+        out = np.array(actions, np.float32, copy=True)
+        ratio = self.k_t_max / np.asarray(k_t_max, np.float64)
+        for j in self.k_t_components:
+            out[:, j] = np.clip((out[:, j].astype(np.float64) + 1.0) * ratio - 1.0, -1.0, 1.0)
+        return out
 
 
 class KTAction(ActionMode):
@@ -177,6 +198,7 @@ class ScheduleAction(ActionMode):
 
     name = "schedule"
     components = ("k_t0", "decay_time", "floor")
+    k_t_components = (0, 2)
     admissible_set = "kT(t) in [0, admissible kT of the held law] at every interval (shielded per interval)"
 
     def decode(self, columns: list[Any], held_law: Law, time: Any,
