@@ -93,3 +93,24 @@ def test_tasks_on_the_test_instances_reports_each_instance(tmp_path):
         oracle = single_env_returns(best, env_kwargs, row["fields"], [10000, 10001])
         assert row["returns"]["constant"]["mean"] == pytest.approx(np.mean(oracle), rel=0, abs=1e-12)
     assert "registered train instances" in markdown(report)
+
+
+def test_tasks_on_instances_that_move_the_top_of_the_k_t_range(tmp_path):
+    """A file of instances whose ``k_t_max`` differs from the task's: the best constant means the
+    same ``kT`` on every instance (clipped to its top), as on a single env made there."""
+    from lylatherm_env.learning.overview import overview
+
+    short = {"t_f": 0.3, "control_interval": 0.05}
+    env_kwargs = task_kwargs(TASKS[TASK], short)
+    top = task_of(env_kwargs).k_t_max
+    path = tmp_path / "tops.csv"
+    path.write_text(f"k_t_max\n{top / 4!r}\n{top!r}\n")
+    report = overview([TASK], seeds=2, tuning_seeds=1, points=3, progress=False, open_loop=False,
+                      instances=str(path), env_overrides=short)
+    entry = report["tasks"][TASK]
+    best = next(c for c in constants(task_of(env_kwargs), 3)
+                if f"best constant kT = {c.k_t:.4g}" == entry["best_constant_k_t"])
+    for row in entry["per_instance"]:
+        oracle = single_env_returns(best, env_kwargs, row["fields"], [10000, 10001])
+        assert row["returns"]["constant"]["mean"] == pytest.approx(np.mean(oracle), rel=1e-5)
+    assert [row["fields"]["k_t_max"] for row in entry["per_instance"]] == [top / 4, top]
