@@ -10,6 +10,8 @@ the returns it gave on the held-out seeds as ``docs/data/feedback_task`` committ
 from __future__ import annotations
 
 import json
+import os
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -21,6 +23,9 @@ from lylatherm_env.envs.vector import LyLAThermVectorEnv
 from lylatherm_env.tasks.instance_splits import SPLITS
 from lylatherm_env.tasks.noise_levels import LEVELS
 from lylatherm_env.tasks.registry import TASKS, task_kwargs
+
+sys.path.insert(0, os.path.dirname(__file__))  # NoiseLevel-v0's helpers (tests import in importlib mode)
+from test_noise_level import episode  # noqa: E402  (an episode's reset info and its bits)
 
 ID, V0 = "LyLATherm-NoiseLevel-v1", "LyLATherm-NoiseLevel-v0"
 SHORT = {"t_f": 0.3}
@@ -34,15 +39,6 @@ def kwargs(**more):
 def fixed_kwargs(level, **more):
     out = {k: v for k, v in kwargs(**more).items() if k not in ("instances", "instance_selector")}
     return {**out, "sensor_noise_std": level}
-
-
-def episode(env, seed, steps=3):
-    obs, info = env.reset(seed=seed)
-    out = [obs]
-    for _ in range(steps):
-        obs, reward, *_ = env.step(np.array([0.3], np.float32))
-        out += [obs, np.array([reward])]
-    return info, np.concatenate([np.ravel(o) for o in out])
 
 
 def test_v1_has_v0s_arguments_but_the_draw():
