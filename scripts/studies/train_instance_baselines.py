@@ -112,6 +112,15 @@ def task_report(task_id: str, plan: dict[str, Any], cache: Path, bar: tqdm) -> t
     return shipped, report
 
 
+def _values(instances: list[dict[str, Any]]) -> str:
+    """``field`` = v1, v2, ... of instances that vary one field (else each instance's fields)."""
+    fields = {k for f in instances for k in f}
+    if len(fields) == 1:
+        [name] = fields
+        return f"`{name}` = " + ", ".join(f"{f[name]:g}" for f in instances)
+    return "; ".join(", ".join(f"{k}={v:g}" for k, v in f.items()) for f in instances)
+
+
 def _span(seeds: list[int]) -> str:
     return f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
 
@@ -126,10 +135,9 @@ def markdown(report: dict[str, Any]) -> str:
     if report["plan"] == "short":
         lines += ["(`--short`: episodes of 0.5 s, one tuning seed: the pipeline, not a result.)", ""]
     for task_id, entry in report["tasks"].items():
-        lines += [f"## {task_id}", "", "Train: " + ", ".join(f"{k}={v:g}" for f in entry["instances"]["instances"]
-                                                            for k, v in f.items())
-                  + "; test: " + ", ".join(f"{k}={v:g}" for f in entry["test"]["instances"] for k, v in f.items()),
-                  "", "| baseline | chosen on the train instances | search budget | tuning mean | train mean | "
+        lines += [f"## {task_id}", "", f"Train: {_values(entry['instances']['instances'])}; test: "
+                  f"{_values(entry['test']['instances'])}.", "",
+                  "| baseline | chosen on the train instances | search budget | tuning mean | train mean | "
                   "test mean | test minus the best constant |", "|---|---|---|---|---|---|---|"]
         for key in ROWS:
             t = entry["test"]["rows"][key]
@@ -143,6 +151,26 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def summary_table(report: dict[str, Any]) -> str:
+    """The table of ``docs/results.md``: each task's open-loop schedules minus the best constant on test.
+
+    Each cell: held-out return minus the best constant's, paired by seed and instance [95%
+    t-interval], over every test episode; the strongest (best tuning mean on the train
+    instances) marked *.
+    """
+    lines = ["| task | train; test instances | best constant kT (train) | " + " | ".join(NAMES[k] for k in KEYS)
+             + " |", "|---|---|---|" + "---|" * len(KEYS)]
+    for task_id, entry in report["tasks"].items():
+        cells = []
+        for key in KEYS:
+            diff = format_summary(entry["test"]["rows"][key]["minus_constant"], "+.4f")
+            cells.append(f"{diff}{' *' if key == entry['strongest'] else ''}")
+        lines.append(f"| `{task_id}` | {_values(entry['instances']['instances'])}; "
+                     f"{_values(entry['test']['instances']).split(' = ', 1)[-1]} | {entry['constant_k_t']:.4g} | "
+                     + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     """The command line (see the module)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -153,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true", help="fail when the shipped file is not the report's")
     parser.add_argument("--short", action="store_true", help="tiny episodes on one task: the pipeline (a test)")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--summary", action="store_true", help="print the table of docs/results.md from the report")
     args = parser.parse_args(argv)
     plan_name = "short" if args.short else "full"
     plan = PLANS[plan_name]
@@ -161,6 +190,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--short writes a tiny report: give it its own --out and --shipped (not the committed ones)")
     path = args.out / "train_instance_baselines.json"
     previous = json.loads(path.read_text()) if path.exists() else {"tasks": {}}
+    if args.summary:
+        print(summary_table(previous), end="")
+        return 0
     if args.check:
         wanted = {"tasks": {t: e for t, e in shipped_of(previous).items()}}
         have = json.loads(args.shipped.read_text()) if args.shipped.exists() else None
