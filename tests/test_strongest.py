@@ -188,6 +188,12 @@ def test_the_shipped_train_instance_tunings_are_the_study_report_and_replay(tmp_
     study = root / "scripts" / "studies" / "train_instance_baselines.py"
     check = subprocess.run([sys.executable, str(study), "--check"], capture_output=True, text=True)
     assert check.returncode == 0, check.stderr
+    # docs/results.md holds the table the study prints from its committed report.
+    summary = subprocess.run([sys.executable, str(study), "--summary"], capture_output=True, text=True, check=True)
+    page = (root / "docs" / "results.md").read_text()
+    begin = "<!-- train-instance baselines: python scripts/studies/train_instance_baselines.py --summary -->\n"
+    block = page[page.index(begin) + len(begin):page.index("<!-- end of train-instance baselines -->")]
+    assert block == summary.stdout and summary.stdout.count("\n") == 2 + len(SPLITS)
     shipped = json.loads(S.COMMITTED_TRAIN.read_text())["tasks"]
     assert sorted(shipped) == sorted(SPLITS)
     # One task's committed tunings replay their recorded tuning means on the train instances.

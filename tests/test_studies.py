@@ -314,6 +314,7 @@ def test_train_instance_baselines_short(tmp_path):
     pytest.importorskip("cma")
     from lylatherm_env.learning.controllers import ConstantKT
     from lylatherm_env.learning.episodes import run_episodes
+    from lylatherm_env.learning.strongest import normalised_env
     from lylatherm_env.tasks.registry import TASKS, task_kwargs
 
     args = ["--out", "tib", "--shipped", "tib/shipped.json", "--cache", "cache", "--no-progress"]
@@ -323,8 +324,9 @@ def test_train_instance_baselines_short(tmp_path):
     entry = report["tasks"]["LyLATherm-Noisy-v0"]
     assert entry["instances"]["instances"] == [{"sensor_noise_std": v} for v in (0.005, 0.0075, 0.01, 0.0125, 0.015)]
     assert entry["strongest"] == max(("two_level", "cma", "decay"), key=lambda k: entry["tuning_means"][k])
-    env = task_kwargs(TASKS["LyLATherm-Noisy-v0"], {"t_f": 0.5, "control_interval": 0.05})
-    constant = ConstantKT(entry["constant_k_t"])
+    env = entry["env_kwargs"]  # the task's arguments with the short episodes, as lylatherm train fills them
+    assert env == normalised_env(task_kwargs(TASKS["LyLATherm-Noisy-v0"], {"t_f": 0.5, "control_interval": 0.05}))
+    constant = ConstantKT("constant", k_t=entry["constant_k_t"])
     test = entry["test"]
     single = [run_episodes(constant, {**env, **fields}, entry["held_out_seeds"]).metrics["return"]
               for fields in test["instances"]]

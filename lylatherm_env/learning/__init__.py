@@ -17,7 +17,8 @@ Each module does one job:
   decay), tuned on tuning seeds, and :mod:`.open_loop_schedules`, the schedules they tune and
   their scores in one batch.
 - :mod:`.strongest`: the open-loop baselines in ``evaluate``, ``tasks`` and ``verdict`` (the
-  committed tunings, checked, or tuned here and cached) and the strongest baseline, and
+  committed tunings, checked, or tuned here and cached; on instances too) and the strongest
+  baseline, :mod:`.open_loop_records`, a recorded tuning rebuilt and checked, and
   :mod:`.baseline_table`, every baseline of a task with its tuning mean, search budget and command.
 - :mod:`.feedback`: the feedback test, a policy against its own mean ``kT(t)`` played back
   open-loop.

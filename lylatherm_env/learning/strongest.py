@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -53,19 +52,9 @@ from tqdm import tqdm
 
 from lylatherm_env import _core
 from lylatherm_env.envs.instance_sets import InstanceSet
-from lylatherm_env.learning.controllers import Controller, DecaySchedule
-from lylatherm_env.learning.open_loop import (
-    OpenLoop,
-    best_decay,
-    finer_decays,
-    hand_decays,
-    mean_scores,
-    open_loop_baselines,
-    piecewise_constant,
-    returns_of,
-    task_of,
-    two_level_step,
-)
+from lylatherm_env.learning.controllers import Controller
+from lylatherm_env.learning.open_loop import open_loop_baselines, task_of
+from lylatherm_env.learning.open_loop_records import KEYS, NAMES, checked, rebuild
 from lylatherm_env.learning.open_loop_schedules import episode_steps
 from lylatherm_env.outputs import write_json_atomically
 from lylatherm_env.settings import ENV_OPTION_DEFAULTS, LONG_EPISODE, OPEN_LOOP_PLAN
@@ -82,10 +71,6 @@ COMMITTED_TRAIN = Path(__file__).resolve().with_name("reference_train_instances.
 
 #: The study that wrote :data:`COMMITTED_TRAIN`.
 STUDY_TRAIN = "python scripts/studies/train_instance_baselines.py"
-
-#: The open-loop baselines, in the order of the reports, and their names.
-KEYS = ("two_level", "cma", "decay")
-NAMES = {"two_level": "two-level step", "cma": "CMA-ES schedule", "decay": "refined decay"}
 
 #: The classic baselines' keys, in the order of :func:`~lylatherm_env.learning.baselines.tuned_baselines`.
 CLASSIC = ("constant", "schedule", "robust", "gain_matched", "s1", "mu2", "mu3", "mu4")
@@ -187,82 +172,6 @@ def row_fields(key: str, family: str, name: str, tuning_mean: float, budget: str
     """A baseline's row as the reports write it (the one home of its fields: the table's and the open-loop's)."""
     return {"key": key, "family": family, "name": name, "tuning_mean": float(tuning_mean), "search_budget": budget,
             "source": source, "command": command}
-
-
-def _scores(tuning: dict[str, Any]) -> np.ndarray:
-    return np.asarray([-math.inf if c["mean_return"] is None else float(c["mean_return"])
-                       for c in tuning["candidates"]], float)
-
-
-def rebuild(env_kwargs: dict[str, Any], key: str, tuning: dict[str, Any], settings: dict[str, Any]) -> Controller:
-    """The schedule a recorded tuning chose, rebuilt from its record.
-
-    The two-level step from its grid (``budget``'s ``k``, ``k_t`` and ``refined_k_t``, in the order
-    they were evaluated), the CMA-ES schedule from its pieces' ``kT`` (``best_k_t``), the decay from
-    the same candidates :func:`~lylatherm_env.learning.open_loop.refined_decay` runs; in each, the
-    first of the highest tuning means, as the tuning keeps.
-
-    Args:
-        env_kwargs: The environment's arguments.
-        key: One of :data:`KEYS`.
-        tuning: The tuning's record (:meth:`~lylatherm_env.learning.open_loop.Tuning.as_dict`).
-        settings: The search settings it was tuned with (the decay's finer grid).
-
-    Returns:
-        The chosen schedule, named as the tuning named it.
-
-    Raises:
-        ValueError: a record that does not rebuild to the schedule it names.
-    """
-    task = task_of(env_kwargs)
-    scores, budget = _scores(tuning), tuning["budget"]
-    best = int(np.argmax(scores))
-    controller: Controller
-    if key == "two_level":
-        ks, grid, finer = list(budget["k"]), list(budget["k_t"]), list(budget["refined_k_t"])
-        first = len(ks) * len(grid)
-        if len(scores) != first + len(finer):
-            raise ValueError(f"the two-level record holds {len(scores)} candidates, its grid {first + len(finer)}")
-        k_best = ks[int(np.argmax(scores[:first])) // len(grid)]
-        k, k_t = (ks[best // len(grid)], grid[best % len(grid)]) if best < first else (k_best, finer[best - first])
-        step = two_level_step(task, k, k_t)
-        controller = OpenLoop(f"best two-level step: {step.name.removeprefix('two-level step: ')}", k_t=step.k_t)
-    elif key == "cma":
-        controller = piecewise_constant(task, budget["best_k_t"], budget["starts"], name=tuning["best"])
-    elif key == "decay":
-        coarse = hand_decays(task)
-        chosen = coarse[int(np.argmax(scores[:len(coarse)]))]
-        assert isinstance(chosen, DecaySchedule)
-        decay = settings.get("decay", {})
-        candidates = coarse + finer_decays(task, chosen, decay.get("taus", ()), decay.get("floors", ()))
-        if len(candidates) != len(scores):
-            raise ValueError(f"the decay record holds {len(scores)} candidates, the grid {len(candidates)}")
-        controller = best_decay(candidates[best])
-    else:
-        raise ValueError(f"open-loop baseline {key!r}: allowed {', '.join(KEYS)}")
-    if controller.name != tuning["best"]:
-        raise ValueError(f"the {NAMES[key]} record rebuilds to {controller.name!r}, not {tuning['best']!r}")
-    return controller
-
-
-def checked(env_kwargs: dict[str, Any], seeds: list[int], tunings: dict[str, dict[str, Any]],
-            settings: dict[str, Any], bar: tqdm | None = None) -> tuple[dict[str, Controller] | None, str]:
-    """The recorded tunings' schedules, if they rebuild and score their tuning means on ``seeds``.
-
-    Returns:
-        The schedules by key, or None and why not.
-    """
-    try:
-        controllers = {key: rebuild(env_kwargs, key, tunings[key], settings) for key in KEYS}
-    except (KeyError, ValueError, TypeError) as error:
-        return None, f"its record does not rebuild ({error})"
-    got = mean_scores(returns_of(list(controllers.values()), env_kwargs, seeds, bar))
-    for (key, _), score in zip(controllers.items(), got):
-        recorded = float(tunings[key]["best_score"])
-        if not math.isclose(float(score), recorded, rel_tol=1e-12, abs_tol=1e-12):
-            return None, (f"its {NAMES[key]} scores {float(score):.10g} on the tuning seeds here, {recorded:.10g} "
-                          "recorded (the task's behaviour changed)")
-    return controllers, ""
 
 
 def _committed_entry(path: Path, task_id: str | None, env: dict[str, Any], seeds: list[int],
