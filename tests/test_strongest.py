@@ -195,7 +195,7 @@ def test_the_shipped_train_instance_tunings_are_the_study_report_and_replay(tmp_
     block = page[page.index(begin) + len(begin):page.index("<!-- end of train-instance baselines -->")]
     shipped = json.loads(S.COMMITTED_TRAIN.read_text())["tasks"]
     assert block == summary.stdout and summary.stdout.count("\n") == 2 + len(shipped)
-    assert set(shipped) <= set(SPLITS) and "LyLATherm-Noisy-v0" in shipped
+    assert sorted(shipped) == sorted(SPLITS)
     # One task's committed tunings replay their recorded tuning means on the train instances.
     task = "LyLATherm-Noisy-v0"
     entry = shipped[task]
