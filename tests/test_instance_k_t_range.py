@@ -93,6 +93,6 @@ def test_scoring_on_instances_that_move_the_k_t_range_is_planned():
     task = "LyLATherm-Noisy-v0"
     env = task_kwargs(TASKS[task], {})
     top = task_of(env).k_t_max
-    plan = plan_of(task, [{"k_t_max": top / 2}, {"k_t_max": top}], env)
+    plan = plan_of(task, [{"k_t_max": top / 2}, {"k_t_max": top}])
     assert plan is not None and len(plan.chosen) == 2 and plan.tuning.name == f"{task} train"
     assert SPLITS[task].field == "sensor_noise_std"

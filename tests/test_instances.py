@@ -71,6 +71,30 @@ def test_slot_i_on_configuration_j_is_a_single_env_on_j_bit_for_bit(threads):
         assert_slot_equals_single(vrows, i, single_rows({}, 50 + i, actions[:, i]), ("back", threads, i))
 
 
+# Two kinds of step formulas: the disturbance adds an info entry (disturbance_norm), so those
+# slots cannot stack with the others; within each kind the tops of the kT range differ (S3).
+KINDS = [{}, {"disturbance_noise_std": 0.1}, {"gamma": 0.5, "case": "S3"},
+         {"disturbance_noise_std": 0.2, "case": "S3"}]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("mode", ["k_t", "schedule"])
+def test_a_batch_steps_each_kind_of_formulas_stacked_and_every_slot_keeps_a_single_env_s_bits(threads, mode):
+    n = len(KINDS)
+    env = LyLAThermVectorEnv(n, threads=threads, slot_configs=KINDS, action_mode=mode, **FAST)
+    kinds = env._slots.stacked()
+    assert [slots.tolist() for _, slots in kinds] == [[0, 2], [1, 3]]
+    assert all(np.unique(task.k_t_max).size == 2 for task, _ in kinds)  # each kind's tops, as arrays
+    shape = (14, n, env.single_action_space.shape[0])
+    actions = np.random.default_rng(1).uniform(-1, 1, size=shape).astype(np.float32)
+    vrows = vector_rows(env, 70, actions)
+    for i in range(n):
+        single = single_rows({**KINDS[i], "action_mode": mode}, 70 + i, actions[:, i])
+        assert_slot_equals_single(vrows, i, single, (threads, mode, i))
+    one = LyLAThermVectorEnv(n, threads=threads, action_mode=mode, **FAST)  # one configuration: the env's own task
+    assert [(task, slots.tolist()) for task, slots in one._slots.stacked()] == [(one.task, list(range(n)))]
+
+
 def test_every_slot_s_applied_k_t_stays_within_its_own_admissible_maximum():
     n = 3
     configs = [{}, {"gamma": 0.5}, {"paper_a1": 1.2, "case": "S3"}]  # none diverges at its top

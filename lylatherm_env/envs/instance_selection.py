@@ -68,10 +68,19 @@ class ContextTask(Task):
                                             np.concatenate([base.high, np.ones(k, np.float32)]), dtype=np.float32)
         self._one_run_step = None  # the general path (the same bits), which observe_report extends
 
+    def stacked(self, tasks: Sequence[Task]) -> Task:
+        """``Task.stacked``, with row ``i``'s context that of ``tasks[i]``."""
+        out = super().stacked(tasks)
+        if out is not self:
+            out.context = np.stack([task.context for task in tasks])  # type: ignore[attr-defined]
+        return out
+
     def _with_context(self, observation: np.ndarray) -> np.ndarray:
         if observation.ndim == 1:
             return np.concatenate([observation, self.context])
-        return np.concatenate([observation, np.tile(self.context, (len(observation), 1))], axis=1)
+        # (k,) for every row alike, or (N, k) rows of a stacked task
+        context = np.broadcast_to(self.context, (len(observation), self.context.shape[-1]))
+        return np.concatenate([observation, context], axis=1)
 
     def observe(self, *args: Any) -> np.ndarray:
         """The observation, then the context."""

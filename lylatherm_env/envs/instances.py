@@ -6,8 +6,11 @@ settings, gains), and ``law``, ``case`` or ``k_t_max``. ``{}`` is the env's own 
 Each slot then has its own :class:`~lylatherm_env.tasks.Task`: its own certifier (the engine's,
 one per configuration), its own top of the ``kT`` range (the admissible ``kT`` of its plant and
 law, unless ``k_t_max`` is given) and its own observation scaling. Slots of one configuration
-share one task; the task methods run once per group of slots, on that group's rows, so that
-slot ``i`` on configuration ``j`` has the bits of a single env on ``j``.
+share one task. A step evaluates the task formulas once over every slot: tasks with the same
+formulas are stacked into one (``Task.stacked``: each task's numbers as per-slot arrays), and
+the rare batch whose tasks have different formulas (other ``info`` entries, say) steps each
+such kind on its rows. The formulas are elementwise, so slot ``i`` on configuration ``j`` has
+the bits of a single env on ``j``.
 """
 
 from __future__ import annotations
@@ -95,6 +98,7 @@ class SlotTasks:
         self.fields: list[dict[str, Any]] = [{} for _ in range(n)]
         self._cache: dict[str, Task] = {"{}": task}
         self._groups: list[tuple[Task, np.ndarray]] | None = None
+        self._stacked: list[tuple[Task, np.ndarray]] | None = None
         #: What builds a slot's task from its arguments (an instance set's, with its context).
         self.factory: Any = Task
 
@@ -175,7 +179,21 @@ class SlotTasks:
         """Slot ``index`` runs ``task`` from now on."""
         self.tasks[index] = task
         self.fields[index] = fields
-        self._groups = None
+        self._groups = self._stacked = None
+
+    def stacked(self) -> list[tuple[Task, np.ndarray]]:
+        """``(task, slots)`` per kind of step formulas, ``task`` stepping all of ``slots`` at once.
+
+        Slots whose tasks have equal ``Task.formulas`` form one kind, stepped in one pass by
+        ``Task.stacked``: one entry, over every slot, in all but rare batches.
+        """
+        if self._stacked is None:
+            by_formulas: dict[tuple[Any, ...], list[int]] = {}
+            for i, task in enumerate(self.tasks):
+                by_formulas.setdefault(task.formulas, []).append(i)
+            self._stacked = [(self.tasks[slots[0]].stacked([self.tasks[i] for i in slots]), np.array(slots, np.intp))
+                             for slots in by_formulas.values()]
+        return self._stacked
 
     def groups(self, indices: np.ndarray | None = None) -> list[tuple[Task, np.ndarray]]:
         """``(task, slots)`` for each task in use (restricted to ``indices`` when given)."""
@@ -211,7 +229,7 @@ class Rows:
 
 def decode(groups: list[tuple[Task, np.ndarray]], columns: list[Any], held: tuple[np.ndarray, ...],
            times: np.ndarray, schedules: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(kT, laws (n, 4), schedules)`` requested, each group of slots decoded by its own task."""
+    """``(kT, laws (n, 4), schedules)`` requested, each group of slots decoded by its task (a stacked one)."""
     n = len(times)
     k_t, laws, new_schedules = np.zeros(n), np.zeros((n, 4)), schedules.copy()
     for task, slots in groups:
@@ -225,7 +243,7 @@ def decode(groups: list[tuple[Task, np.ndarray]], columns: list[Any], held: tupl
 
 def outcome(groups: list[tuple[Task, np.ndarray]], report: Any,
             n: int) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, dict[str, Any]]]]:
-    """Rewards, observations and each group's step info, each group by its own task."""
+    """Rewards, observations and each group's step info, each group by its task (a stacked one)."""
     rewards = np.zeros(n)
     observations: np.ndarray | None = None
     infos = []

@@ -239,13 +239,14 @@ class LyLAThermVectorEnv(TaskSettings, InstanceSelection, SubEnvironmentAccess, 
                 "reset(options={'reset_mask': mask}) (autoreset_mode=DISABLED)"
             )
         held = tuple(self._laws[:, j] for j in range(4))
-        uniform = self._slots.uniform
-        if uniform:
-            k_t, law, schedules = task.decode(columns, held, self._times, self._schedules)  # type: ignore[arg-type]
+        kinds = self._slots.stacked()  # one task over every slot, but for rare batches
+        whole = len(kinds) == 1
+        if whole:
+            stepping = kinds[0][0]
+            k_t, law, schedules = stepping.decode(columns, held, self._times, self._schedules)  # type: ignore[arg-type]
             laws = np.column_stack(law)
         else:
-            k_t, laws, schedules = per_slot.decode(self._slots.groups(), columns, held, self._times,
-                                                    self._schedules)
+            k_t, laws, schedules = per_slot.decode(kinds, columns, held, self._times, self._schedules)
         stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.ones(n, bool)
         rewards = np.zeros(n)
         terminations = np.zeros(n, dtype=bool)
@@ -258,11 +259,11 @@ class LyLAThermVectorEnv(TaskSettings, InstanceSelection, SubEnvironmentAccess, 
             except RuntimeError as error:
                 raise one_thread_per_env(error) from None
             diverged = report.diverged & stepped
-            if uniform:
-                reward, step_info = task.outcome(report)
-                observed = task.observe_report(report)
+            if whole:
+                reward, step_info = stepping.outcome(report)
+                observed = stepping.observe_report(report)
             else:
-                reward, observed, parts = per_slot.outcome(self._slots.groups(), report, n)
+                reward, observed, parts = per_slot.outcome(kinds, report, n)
             rewards[stepped] = reward[stepped]
             terminations[:] = diverged
             truncations[:] = report.finished & ~diverged & stepped
@@ -278,11 +279,11 @@ class LyLAThermVectorEnv(TaskSettings, InstanceSelection, SubEnvironmentAccess, 
             ended = terminations | truncations
             # Gymnasium's convention: an env reset in this step reports its reset info instead.
             shown = stepped & ~ended if self.autoreset_mode == AutoresetMode.SAME_STEP else stepped
-            infos = vector_info(step_info, shown, diverged) if uniform else per_slot.vector_infos(
+            infos = vector_info(step_info, shown, diverged) if whole else per_slot.vector_infos(
                 parts, shown, diverged)
             self._record_history(report, stepped)
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
-                full = vector_info(step_info, stepped, diverged) if uniform else per_slot.vector_infos(
+                full = vector_info(step_info, stepped, diverged) if whole else per_slot.vector_infos(
                     parts, stepped, diverged)
                 for i in np.flatnonzero(ended).tolist():
                     final = {"final_obs": self._observations[i].copy(), "final_info": info_of(full, i)}

@@ -137,7 +137,7 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = HE
     held_out = list(range(first_seed, first_seed + seeds))
     tuning = list(range(tuning_first_seed, tuning_first_seed + tuning_seeds))
     task_id = meta.get("task", DEFAULT_TASK)
-    plan = plan_of(task_id, instances, env_kwargs)
+    plan = plan_of(task_id, instances)
     env, episodes = (env_kwargs, held_out) if plan is None else (plan.env(env_kwargs), plan.seeds(held_out))
     with tqdm(desc="evaluate", unit="step", disable=not progress) as bar:
         table = baseline_table(env_kwargs, tuning, held_out, sweep_points, task_id, open_loop, open_loop_cache,

@@ -86,7 +86,7 @@ def _fields(instances: InstanceSet) -> str:
                      for f in rows)
 
 
-def plan_of(task_id: str, value: Any, env_kwargs: Mapping[str, Any]) -> InstancePlan | None:
+def plan_of(task_id: str, value: Any) -> InstancePlan | None:
     """The plan of ``--instances VALUE`` on ``task_id`` (None: the task's own instance).
 
     Raises:

@@ -81,7 +81,7 @@ def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int
     for task_id in task_ids:
         env_kwargs = task_kwargs(TASKS[task_id], dict(env_overrides or {}))
         steps = steps_of(env_kwargs)
-        plan = plan_of(task_id, instances, env_kwargs)
+        plan = plan_of(task_id, instances)
         with tqdm(desc=task_id, unit="step", disable=not progress) as bar:
             table = baseline_table(env_kwargs, tuning, held_out, points, task_id, open_loop, open_loop_cache,
                                    bar=bar, instances=plan)

@@ -157,7 +157,7 @@ def verdict(runs: list[Path | str], seeds: int = HELD_OUT_SEEDS, first_seed: int
             rng = np.random.RandomState(0)
             schedule_rng = np.random.RandomState(1)  # the schedules' difference (temperature_against_gain)
             env_kwargs = task_env_kwargs(read_meta(next(iter(algos.values()))[0]))
-            plan = plan_of(task, instances, env_kwargs)
+            plan = plan_of(task, instances)
             table = baseline_table(env_kwargs, tuning, held_out, sweep_points, task, open_loop, open_loop_cache,
                                    bar=bar, instances=plan)
             constant, best = table.episodes["constant"], table.episodes[table.strongest]

@@ -12,6 +12,7 @@ environment.
 
 from __future__ import annotations
 
+import copy
 from typing import Any, ClassVar
 
 import numpy as np
@@ -95,6 +96,16 @@ class ActionMode:
             raise OutOfRangeError(f"actions[{i}, {j}] = {array[i, j]} is out of range: allowed [-1, 1]")
         wide = np.asarray(array, dtype=np.float64)
         return [np.ascontiguousarray(wide[:, j]) for j in range(self.shape[0])]
+
+    def stacked(self, k_t_max: np.ndarray) -> ActionMode:
+        """This mode decoding row ``i`` of a batch with ``k_t_max[i]`` (``Task.stacked``).
+
+        The formulas are elementwise, so row ``i`` has the bits a mode of top ``k_t_max[i]``
+        gives on its own. For decoding only: the action space is this mode's.
+        """
+        out = copy.copy(self)
+        out.k_t_max = k_t_max  # type: ignore[assignment]
+        return out
 
     def k_t(self, column: Any) -> Any:
         """``kT`` from its normalised component: ``[-1, 1]`` onto ``[0, k_t_max]``."""

@@ -12,10 +12,18 @@ on the result (:attr:`Compiled.source`) for whoever wants to read it.
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from types import CodeType
 from typing import Any
+
+
+@functools.lru_cache(maxsize=256)
+def _code(source: str, name: str) -> CodeType:
+    """The code of a function's source (compiled once per source: a task's many copies share it)."""
+    return compile(source, f"<lylatherm_env.tasks.compiled {name}>", "exec")
 
 
 class Compiled:
@@ -34,7 +42,7 @@ class Compiled:
         self.namespace = dict(namespace)
         self.source = f"def {name}({', '.join(self.parameters)}):\n" + "".join(f"    {line}\n" for line in self.body)
         scope = dict(self.namespace)
-        exec(compile(self.source, f"<lylatherm_env.tasks.compiled {name}>", "exec"), scope)  # noqa: S102
+        exec(_code(self.source, name), scope)  # noqa: S102
         self.function: Callable[..., Any] = scope[name]
 
     def __reduce__(self) -> tuple[Any, ...]:

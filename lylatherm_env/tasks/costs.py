@@ -13,7 +13,8 @@ adapter give the same bits. ``info["cost"]`` is ``sum_k w_k term_k`` and
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import copy
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -121,6 +122,18 @@ class Cost:
         self._terms = self.block.function("cost_terms", ["report", "limit", "blown_up"])
         self._admissible_k_t = admissible_k_t
         self._limits: dict[tuple[float, float, float, float], float] = {}
+        #: Each row's ``law_limit`` in a stacked batch (:meth:`stacked`); None: this cost's own.
+        self._row_limits: tuple[Callable[[tuple[float, float, float, float]], float], ...] | None = None
+
+    def stacked(self, costs: Sequence[Cost]) -> Cost:
+        """This cost with row ``i``'s limit by ``costs[i]`` (``Task.stacked``).
+
+        The slots of a batch with other configurations: each row's admissible ``kT`` is that of
+        its own configuration. The weights are this cost's (the stacked costs' are equal).
+        """
+        out = copy.copy(self)
+        out._row_limits = tuple(cost.law_limit for cost in costs)
+        return out
 
     def limit(self, report: Any) -> Any:
         """The largest admissible ``kT`` of the law that acted (cached per law)."""
@@ -128,6 +141,8 @@ class Cost:
         if isinstance(law[0], float):
             return self.law_limit(law)
         laws = zip(*(np.asarray(column).tolist() for column in law))
+        if self._row_limits is not None:
+            return np.array([limit(one) for limit, one in zip(self._row_limits, laws)])
         return np.array([self.law_limit(one) for one in laws])
 
     def law_limit(self, law: tuple[float, float, float, float]) -> float:

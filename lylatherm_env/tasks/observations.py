@@ -13,8 +13,9 @@ floats) and on a batch (``(N, n)`` and ``(N,)`` arrays) alike.
 
 from __future__ import annotations
 
+import copy
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,7 +23,7 @@ import numpy as np
 from gymnasium import spaces
 
 from lylatherm_env._core import IntervalReport
-from lylatherm_env.tasks.compiled import Block, compile_function
+from lylatherm_env.tasks.compiled import Block, Compiled, compile_function
 
 #: Upper end of the ``log1p(T)`` entry.
 LOG_TEMPERATURE_MAX = 100.0
@@ -122,6 +123,13 @@ ENTRIES: tuple[ObservationEntry, ...] = (
 )
 
 
+def _values_function(constants: dict[str, Any]) -> Compiled:
+    """Every entry's value as a tuple, from :data:`INPUTS`, with these :data:`CONSTANTS`."""
+    return compile_function(
+        "observation_values", INPUTS, [f"return ({''.join(f'{e.expression}, ' for e in ENTRIES)})"],
+        {**constants, **{name: many for name, (many, _) in HELPERS.items()}})
+
+
 def _position(a: int, b: int) -> str:
     """The index ``a n + b`` as text: ``"0"``, ``"n-1"``, ``"3n"``, ``"3n + 1"``."""
     head = "" if a == 0 else "n" if a == 1 else f"{a}n"
@@ -169,9 +177,7 @@ class ObservationLayout:
         self._places = tuple(self.slices[e.name] if e.per_dimension else self.slices[e.name].start for e in ENTRIES)
         constants = {name: getattr(self, name) for name in CONSTANTS}
         #: Every entry's value, as a tuple (floats and arrays, for a batch or a clipped layout).
-        self._values = compile_function(
-            "observation_values", INPUTS, [f"return ({''.join(f'{e.expression}, ' for e in ENTRIES)})"],
-            {**constants, **{name: many for name, (many, _) in HELPERS.items()}})
+        self._values = _values_function(constants)
         #: One run's float32 observation (``observation``) from its report: the entries'
         #: float64 values gathered into one list and cast at once (the same rounding as writing
         #: them into place).
@@ -189,6 +195,20 @@ class ObservationLayout:
         self.clipped = bool(wide.max() >= FLOAT32_MAX)
         top = np.minimum(wide, FLOAT32_MAX).astype(np.float32)
         self.space = spaces.Box(np.where(signed, -top, np.float32(0.0)).astype(np.float32), top, dtype=np.float32)
+
+    def stacked(self, layouts: Sequence[ObservationLayout]) -> ObservationLayout:
+        """This layout observing row ``i`` of a batch with ``layouts[i]``'s constants (``Task.stacked``).
+
+        The layouts have this one's entries and dimension; their constants (:data:`CONSTANTS`)
+        become arrays with one entry per row. The entries are elementwise, so row ``i`` has the
+        bits ``layouts[i]`` gives on its own. For a batch only: the space is this layout's.
+        """
+        out = copy.copy(self)
+        constants = {name: np.array([getattr(layout, name) for layout in layouts]) for name in CONSTANTS}
+        for name, values in constants.items():
+            setattr(out, name, values)
+        out._values = _values_function(constants)
+        return out
 
     def of_report(self, report: Any) -> np.ndarray:
         """The observations after an interval, from its report.

@@ -10,6 +10,7 @@ re-derives them.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -203,6 +204,42 @@ class Task:
     def admissible_k_t_of(self, law: tuple[float, float, float, float]) -> float:
         """The largest admissible ``kT`` of ``law`` under this task's configuration."""
         return _core.admissible_k_t_for(self.config, law)
+
+    @property
+    def formulas(self) -> tuple[Any, ...]:
+        """What fixes the step's formulas but not their numbers: tasks with equal ones stack.
+
+        The task's class, the action mode, the reward's and the cost's weights, the ``info``
+        entries, the observation's layout and the interval (:meth:`stacked`).
+        """
+        return (type(self), self.action_mode, self.action.clip, tuple(self.reward.weights.items()), self.reward.dt,
+                tuple(self.cost.weights.items()), tuple(e.name for e in self.info_entries), self.observation.clipped,
+                self.observation_space.shape, self.inner_steps, self.shield)
+
+    def stacked(self, tasks: Sequence[Task]) -> Task:
+        """One task that steps a batch whose row ``i`` runs ``tasks[i]``, in one pass.
+
+        The slots of a vector env with several configurations (``lylatherm_env.envs.instances``):
+        :meth:`decode`, :meth:`outcome` and :meth:`observe_report` of the result evaluate each
+        formula once over every row, with each task's numbers as arrays: the top of the ``kT``
+        range (the action mode's and the observation's), the approximation limit, the
+        observation's constants and each row's admissible ``kT`` (the cost's limit). The formulas
+        are elementwise, so row ``i`` has the bits ``tasks[i]`` gives on its own. Every task must
+        have this one's :attr:`formulas`; the result is for stepping only (its configuration is
+        this task's). ``tasks`` all this task: this task itself.
+        """
+        if all(task is self for task in tasks):
+            return self
+        if any(task.formulas != self.formulas for task in tasks):
+            raise ValueError("tasks with other step formulas than this one's do not stack")
+        out = copy.copy(self)
+        out.k_t_max = np.array([task.k_t_max for task in tasks])  # type: ignore[assignment]
+        out.action = self.action.stacked(out.k_t_max)  # type: ignore[arg-type]
+        out.approximation_limit = np.array([task.approximation_limit for task in tasks])  # type: ignore[assignment]
+        out.cost = self.cost.stacked([task.cost for task in tasks])
+        out.observation = self.observation.stacked([task.observation for task in tasks])
+        out._one_run_step = None
+        return out
 
     def _check_initial_weights_fit(self) -> None:
         """Refuses a projection ball too small for the initial weights.

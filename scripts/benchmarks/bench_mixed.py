@@ -2,7 +2,7 @@
 ``LyLAThermVectorEnv(8)`` whose 8 slots hold 8 different parameter sets of the paper's plant
 (``slot_configs``), against the same batch with one configuration in every slot.
 
-    python3 scripts/benchmarks/bench_mixed.py [--rounds 6] [--steps 20] [--threads 2]
+    python3 scripts/benchmarks/bench_mixed.py [--rounds 6] [--steps 20] [--threads 2] [--gains]
 
 Every round is a fresh interpreter that times, in turn, ``--blocks`` blocks of ``--steps`` batch
 steps of each batch (uniform, mixed, uniform, mixed, ...), so both see the same spells of a noisy
@@ -11,7 +11,9 @@ control interval (0.1 s, 1,000 inner steps) at action -0.9 (``kT = 0.05 k_t_max`
 own range, the S2 law: noise in every inner step). The mixed slots differ in every coefficient of
 the paper's plant (``paper_a1`` .. ``paper_b5`` scaled by 0.8 .. 1.2), so each slot has its own
 task and certifier (the admissible ``kT`` of the paper's plant does not depend on these
-coefficients, so the ``kT`` ranges coincide). Printed: each round's figures, each side's fastest over the rounds, the
+coefficients, so the ``kT`` ranges coincide); ``--gains`` also scales the adaptation gain
+``gamma`` by 0.8 .. 1.2, which moves the admissible ``kT``, so that every slot has its own top of
+the ``kT`` range. Printed: each round's figures, each side's fastest over the rounds, the
 mixed batch's share of the uniform batch's rate (the target is 0.9 or more) and that share's
 median and range over the rounds.
 """
@@ -36,16 +38,20 @@ import json, time
 import numpy as np
 import lylatherm_env as L
 
-n, steps, blocks, threads = 8, {steps}, {blocks}, {threads}
+n, steps, blocks, threads, gains = 8, {steps}, {blocks}, {threads}, {gains}
 coefficients = {coefficients!r}
 base = L.LyLAThermEnv().config
 configs = [{{name: base[name] * (0.8 + 0.4 * ((i * 5 + j * 3) % 8) / 7) for j, name in enumerate(coefficients)}}
            for i in range(n)]
+if gains:
+    for i, config in enumerate(configs):
+        config["gamma"] = base["gamma"] * (0.8 + 0.4 * i / 7)
 assert len({{repr(sorted(c.items())) for c in configs}}) == n
 action = np.full((n, 1), -0.9, np.float32)
 envs = {{"uniform": L.LyLAThermVectorEnv(n, threads=threads),
         "mixed": L.LyLAThermVectorEnv(n, threads=threads, slot_configs=configs)}}
 assert len({{id(envs["mixed"].task_of(i)) for i in range(n)}}) == n  # each slot its own task and certifier
+assert len({{envs["mixed"].task_of(i).k_t_max for i in range(n)}}) == (n if gains else 1)
 best = {{}}
 for env in envs.values():
     env.reset(seed=0)
@@ -67,10 +73,13 @@ def main() -> None:
     parser.add_argument("--blocks", type=int, default=3, help="timed blocks of each side per round")
     parser.add_argument("--steps", type=int, default=20, help="batch steps per timed block")
     parser.add_argument("--threads", type=int, default=2, help="the batches' worker threads")
+    parser.add_argument("--gains", action="store_true",
+                        help="also scale gamma per slot: every slot its own top of the kT range")
     args = parser.parse_args()
-    code = MEASURE.format(steps=args.steps, blocks=args.blocks, threads=args.threads,
+    code = MEASURE.format(steps=args.steps, blocks=args.blocks, threads=args.threads, gains=args.gains,
                           coefficients=COEFFICIENTS)
-    print(f"N = 8, {args.threads} threads; env steps per second (higher is better)", flush=True)
+    tops = "8 tops of the kT range" if args.gains else "one top of the kT range"
+    print(f"N = 8, {args.threads} threads, {tops}; env steps per second (higher is better)", flush=True)
     results = []
     for round_ in range(args.rounds):
         results.append(measure(sys.executable, code))
