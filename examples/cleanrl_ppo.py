@@ -14,7 +14,8 @@ masked out of the loss; its ``done`` flag already stops the advantage at the epi
 ``--score K`` scores the trained policy (its mean action, on the observations normalised by the
 statistics training ended with, clipped as in training) with ``lylatherm_env.learning.score`` on
 the first ``K`` held-out seeds of the task's own instance (``--instances test``: its registered
-test instances), against the shipped baselines, and writes ``cleanrl_score.json``.
+test instances), against the tuned baselines (with ``--instances``, tuned on the task's train
+instances), and writes ``cleanrl_score.json``.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Score a hand-written temperature schedule against the tuned baselines: no ``lylatherm train`` needed.
 
     python examples/score_a_schedule.py                      # LyLATherm-Changing-v0, 16 held-out seeds
-    python examples/score_a_schedule.py --instances test     # on the task's registered test instances
+    python examples/score_a_schedule.py --instances test     # on its test instances (baselines tuned on train)
     python examples/score_a_schedule.py --short              # 2 seeds (what CI runs)
     lylatherm score --policy examples/score_a_schedule.py:policy --task LyLATherm-Changing-v0
 

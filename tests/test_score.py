@@ -1,6 +1,7 @@
-"""Any policy scored against the shipped baselines (issue 48, item 4): the shipped controllers are
-the study's bit for bit, the baselines score 0 and 1, instances pair with the baselines replayed
-there, the command writes its JSON, and docs/results.md's reference table is the shipped data's."""
+"""Any policy scored against the tuned baselines (issue 48, item 4): the shipped controllers are
+the study's bit for bit, the baselines score 0 and 1, on instances the baselines are tuned on
+the train ones (the verdict's table) and pair by seed and instance, the command writes its
+JSON, and docs/results.md's reference table is the shipped data's."""
 
 import json
 import subprocess
@@ -25,9 +26,12 @@ from lylatherm_env.learning.reference_scores import (  # noqa: E402
     reference_table,
     shipped,
 )
-from lylatherm_env.learning.score import load_policy, score  # noqa: E402
+from lylatherm_env.learning.score import load_policy, score, tuned_on_train  # noqa: E402
+from lylatherm_env.tasks.instance_splits import SPLITS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The held-out seeds of the short scores on instances (the tuning on train is kept for the process).
+SHORT_SEEDS = [10_003, 10_004]
 STUDY = json.loads((ROOT / "docs/data/open_loop_baselines/open_loop_baselines.json").read_text())
 
 
@@ -85,14 +89,22 @@ def test_on_other_seeds_and_instances_the_baselines_are_replayed_there_and_paire
     assert report["baselines"]["returns"].startswith("replayed")
     assert report["returns"]["constant"] == [entry["baselines"]["constant"]["returns"][:2]]  # the study's
     assert report["score"] == 0.0 and report["minus_constant"]["high"] == 0.0
-    instances = [{"change_rate": 0.1}, {"change_rate": 0.9, "paper_a1": 3.0}]
-    report = score(as_policy(constant, task_id), task_id, instances=instances, seeds=[10_003])
+    # Instances of a task without registered train instances: the shipped baselines replayed there,
+    # on the plain arguments with the instance's fields, the policy through the instance set.
+    own = "LyLATherm-Disturbed-v0"
+    assert own not in SPLITS
+    constant = controller_of(reference(own)["baselines"]["constant"])
+    instances = [{"paper_a1": 1.0}, {"paper_a1": 3.0}]
+    report = score(as_policy(constant, own), own, instances=instances, seeds=[10_003])
     assert [row["index"] for row in report["per_instance"]] == [0, 1]
-    # The policy ran through the instance set (fixed selector), the baselines on the plain
-    # arguments with the instance's fields: the same episodes.
-    assert report["returns"]["policy"] == report["returns"]["constant"]
+    assert report["returns"]["policy"] == report["returns"]["constant"]  # the same episodes
     assert report["returns"]["policy"][0] != report["returns"]["policy"][1]
     assert report["instances"]["instances"] == instances
+    assert report["baselines"]["tuned_on"] == "the task's own instance (the task has no registered train instances)"
+    with pytest.raises(_core.OutOfRangeError, match="tuning_seeds, sweep_points and open_loop"):
+        score(as_policy(constant, own), own, instances=instances, seeds=[10_003], sweep_points=3)
+    with pytest.raises(_core.OutOfRangeError, match="tuning_seeds, sweep_points and open_loop"):
+        score(as_policy(constant, task_id), task_id, seeds=[10_003], open_loop=False)
     with pytest.raises(_core.OutOfRangeError, match="sampler"):
         from lylatherm_env.envs.instance_sets import InstanceSet
 
@@ -101,15 +113,46 @@ def test_on_other_seeds_and_instances_the_baselines_are_replayed_there_and_paire
         score(as_policy(constant, task_id), "LyLATherm-NoiseLevel-v1")
 
 
+def test_on_instances_the_baselines_are_tuned_on_the_train_instances_as_the_verdict_s():
+    """On Changing-v0's test instances (one tuning seed, a short sweep): the baselines are the verdict's
+    table on the task's train instances; the policy is its best constant, so every episode pairs
+    with the constant's (score 0). The oracle of "tuned on train": the constant run again on the
+    train instances x the tuning seed, each a single env of its own, has the table's tuning mean."""
+    task_id = "LyLATherm-Changing-v0"
+    entry = reference(task_id)
+    short = dict(tuning_seeds=[20_000], sweep_points=3, open_loop=False)
+    plan, table = tuned_on_train(task_id, "test", SHORT_SEEDS, **short)  # the command's test below: the same table
+    assert plan.tuning.name == f"{task_id} train" and len(plan.tuning) > 1 and table.tuning_seeds == [20_000]
+    constant = table.row("constant").controller
+    train = [run_episodes(constant, {**entry["env_kwargs"], **plan.tuning[j]}, [20_000]).metrics["return"][0]
+             for j in range(len(plan.tuning))]
+    assert table.row("constant").tuning_mean == pytest.approx(np.mean(train), rel=1e-12)
+    report = score(as_policy(constant, task_id), task_id, instances="test", seeds=SHORT_SEEDS, **short)
+    baselines = report["baselines"]
+    assert baselines["returns"] == "tuned on the train instances, run on these seeds and instances"
+    assert "registered train instances" in baselines["tuned_on"]
+    assert baselines["constant"] == table.row("constant").name and baselines["strongest_key"] == table.strongest
+    assert report["returns"]["constant"] == plan.split(table.episodes["constant"].metrics["return"]).tolist()
+    assert report["returns"]["strongest"] == plan.split(table.episodes[table.strongest].metrics["return"]).tolist()
+    assert np.shape(report["returns"]["policy"]) == (3, 2)  # (instances, seeds)
+    assert report["returns"]["policy"] == report["returns"]["constant"]
+    assert report["returns"]["policy"][0] != report["returns"]["policy"][1]
+    assert report["score"] == 0.0 and report["minus_constant"]["high"] == 0.0
+    assert [row["key"] for row in baselines["table"]["rows"]] == [r.key for r in table.rows]
+
+
 def test_the_command_scores_a_policy_file_and_writes_its_json(tmp_path, capsys):
     out = tmp_path / "score.json"
-    status = cli(["score", "--policy", f"{ROOT}/examples/score_a_schedule.py:policy", "--task", "LyLATherm-Noisy-v0",
-                  "--seeds", "1", "--first-seed", "10003", "--instances", "test", "--out", str(out), "--no-progress"])
+    status = cli(["score", "--policy", f"{ROOT}/examples/score_a_schedule.py:policy", "--task", "LyLATherm-Changing-v0",
+                  "--seeds", "2", "--first-seed", "10003", "--instances", "test", "--out", str(out), "--no-progress",
+                  "--tuning-seeds", "1", "--sweep-points", "3", "--no-open-loop"])
     assert status == 0
     report = json.loads(out.read_text())
-    assert report["seeds"] == [10_003] and len(report["per_instance"]) == 3
+    assert report["baselines"]["tuning"]["tuning"]["name"] == "LyLATherm-Changing-v0 train"
+    assert report["baselines"]["table"]["tuning_seeds"] == [20_000]
+    assert report["seeds"] == SHORT_SEEDS and len(report["per_instance"]) == 3
     assert report["command"] == {"policy": f"{ROOT}/examples/score_a_schedule.py:policy", "instances": "test"}
-    assert report["instances"]["name"] == "LyLATherm-Noisy-v0 test"
+    assert report["instances"]["name"] == "LyLATherm-Changing-v0 test"
     assert "| all |" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         cli(["score", "--policy", "numpy:no_such_function", "--out", str(out)])

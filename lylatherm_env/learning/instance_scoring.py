@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import PurePath
 from typing import Any
 
 import numpy as np
@@ -104,7 +105,7 @@ def plan_of(task_id: str, value: Any) -> InstancePlan | None:
     if not chosen.finite:
         raise _core.OutOfRangeError(f"{chosen.name}: scoring needs a finite instance set, not a sampler")
     tuning = registered(task_id, "train")
-    return InstancePlan(task_id, str(value), chosen, tuning)
+    return InstancePlan(task_id, str(value) if isinstance(value, (str, PurePath)) else chosen.name, chosen, tuning)
 
 
 def per_instance(plan: InstancePlan, run_returns: Sequence[Sequence[float]], baselines: Mapping[str, Sequence[float]],

@@ -10,14 +10,22 @@ instance, in the task's environment (the arguments the shipped baselines ran in)
 sub-environments of one native batch (sub-environment ``i`` on instance ``j`` is a single env on
 ``j``, bit for bit).
 
-Against it, the shipped baselines (:mod:`lylatherm_env.learning.reference_scores`): the best
-constant ``kT`` and the strongest non-learned baseline (the verdict's, one definition:
-:func:`lylatherm_env.learning.strongest.strongest` over every baseline of the verdict's table),
-each tuned on the task's tuning seeds. On the task's own instance and the held-out seeds their
-shipped returns are used as they are; on other seeds or
-instances they are replayed there (the same controllers),
-so every difference is paired by seed and instance (replays are kept for the next policy scored
-in the same process).
+Against it, the best constant ``kT`` and the strongest non-learned baseline (the verdict's, one
+definition: :func:`lylatherm_env.learning.strongest.strongest` over every baseline of the
+verdict's table), each tuned on the task's tuning seeds:
+
+- on the task's own instance (``instances=None``), the shipped baselines
+  (:mod:`lylatherm_env.learning.reference_scores`): on the held-out seeds their shipped returns
+  are used as they are, on other seeds they are replayed there (the same controllers);
+- on instances, of a task with registered train instances (:mod:`lylatherm_env.tasks.instance_splits`),
+  the baselines are **tuned on the train instances** and scored on the chosen ones, as ``lylatherm
+  verdict --instances`` does (:func:`~lylatherm_env.learning.baseline_table.baseline_table`: the
+  classic ones tuned here, a few minutes; the open-loop schedules the committed train tunings);
+  ``tuning_seeds``, ``sweep_points`` and ``open_loop`` set that tuning;
+- on instances of another task, the shipped baselines replayed there (the report says so).
+
+Every difference is paired by seed and instance (tunings and replays are kept for the next policy
+scored in the same process).
 
 The report: the package, task and schema versions, the seeds and instances, the **normalised
 score** (``(R_policy - R_constant) / (R_strongest - R_constant)`` over every seed and instance: 0
@@ -44,9 +52,11 @@ from tqdm import tqdm
 from lylatherm_env import _core
 from lylatherm_env._validation import as_count, as_seed
 from lylatherm_env.envs.instance_sets import InstanceSet, resolve
+from lylatherm_env.learning.baseline_table import BaselineTable, baseline_table
 from lylatherm_env.learning.bootstrap import interval_estimates, rliable
 from lylatherm_env.learning.controllers import Controller
 from lylatherm_env.learning.episodes import run_episodes
+from lylatherm_env.learning.instance_scoring import InstancePlan, plan_of
 from lylatherm_env.learning.reference_scores import (
     baseline_name,
     controller_of,
@@ -57,8 +67,10 @@ from lylatherm_env.learning.reference_scores import (
     scale_of,
     strongest_key,
 )
+from lylatherm_env.settings import SWEEP_POINTS
 from lylatherm_env.statistics import summarize
 from lylatherm_env.tasks import Task
+from lylatherm_env.tasks.instance_splits import SPLITS
 from lylatherm_env.tasks.registry import TASKS
 
 #: The version of the report's layout.
@@ -135,9 +147,50 @@ def _replayed(task: str, key: str, env_kwargs: dict[str, Any], seeds: list[int],
     return list(_REPLAYS[label])
 
 
+#: The baselines tuned on a task's train instances, kept for the next policy scored on the same episodes.
+_TABLES: dict[str, BaselineTable] = {}
+
+
+def tuned_on_train(task: str, instances: Any, seeds: Sequence[int] | None = None,
+                   tuning_seeds: Sequence[int] | None = None, sweep_points: int = SWEEP_POINTS,
+                   open_loop: bool = True, bar: tqdm | None = None) -> tuple[InstancePlan, BaselineTable]:
+    """The baselines :func:`score` compares with on ``instances`` of a task with train instances.
+
+    The verdict's baseline table (:func:`~lylatherm_env.learning.baseline_table.baseline_table`):
+    every baseline tuned on ``tuning_seeds`` on the task's registered train instances, and run on
+    ``seeds`` on each chosen instance (episode ``s * K + j``: seed ``s`` on instance ``j``). Kept for
+    the process, so the next policy scored on the same episodes costs no tuning. Defaults: the
+    shipped held-out and tuning seeds.
+
+    Raises:
+        UnknownNameError: a task without shipped baselines or registered train instances.
+        OutOfRangeError: a sampler, or a bad seed or sweep.
+    """
+    entry = reference(task)
+    env_kwargs = dict(entry["env_kwargs"])
+    plan = plan_of(task, instances)
+    if plan is None:
+        raise _core.OutOfRangeError("instances is None: the baselines of the task's own instance are the shipped ones")
+    held_out, tuning = (list(entry[key]) if given is None else [as_seed(f"{name}[{i}]", s) for i, s in enumerate(given)]
+                        for name, key, given in (("seeds", "held_out_seeds", seeds),
+                                                 ("tuning_seeds", "tuning_seeds", tuning_seeds)))
+    for name, values in (("seeds", held_out), ("tuning_seeds", tuning)):
+        if not values:
+            raise _core.OutOfRangeError(f"{name} is empty: allowed at least one seed")
+    points = as_count("sweep_points", sweep_points, low=2)
+    label = json.dumps([task, plan.chosen.as_dict(), env_kwargs, tuning, held_out, points, bool(open_loop)],
+                       sort_keys=True, default=repr)
+    if label not in _TABLES:
+        _TABLES[label] = baseline_table(env_kwargs, tuning, held_out, points, task, bool(open_loop), bar=bar,
+                                        instances=plan)
+    return plan, _TABLES[label]
+
+
 def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v0", instances: Any = None,
           seeds: Sequence[int] | None = None, obs_context: Sequence[str] | None = None, name: str = "policy",
-          reps: int = REPS, progress: bool = False, env_overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+          reps: int = REPS, progress: bool = False, env_overrides: dict[str, Any] | None = None,
+          tuning_seeds: Sequence[int] | None = None, sweep_points: int = SWEEP_POINTS,
+          open_loop: bool = True) -> dict[str, Any]:
     """The policy's scores against the shipped baselines (see the module's docstring).
 
     Args:
@@ -152,13 +205,19 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
         progress: Show a progress bar.
         env_overrides: Arguments of the policy's environment over the task's (a policy trained on
             another loop, e.g. ``{"weight_noise": False}``); the baselines keep the task's.
+        tuning_seeds: The seeds the baselines are tuned on, on the train instances (default the
+            shipped tuning seeds, 20000-20003; with ``instances`` of a task with train instances).
+        sweep_points: The constants of that tuning's sweep.
+        open_loop: Whether that tuning includes the open-loop schedules (committed for the
+            shipped tuning seeds; else tuned here, a quarter of an hour a task).
 
     Returns:
         The report (JSON-ready).
 
     Raises:
         UnknownNameError: a task without shipped baselines.
-        OutOfRangeError: a sampler, ``obs_context`` without instances, or a bad seed.
+        OutOfRangeError: a sampler, ``obs_context`` without instances, a bad seed, or a tuning
+            setting where no baseline is tuned here.
     """
     entry = reference(task)
     env_kwargs = dict(entry["env_kwargs"])
@@ -170,6 +229,12 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
     chosen, fields = _instances(task, instances)
     if obs_context and chosen is None:
         raise _core.OutOfRangeError("obs_context needs instances: give instances=")
+    # On instances of a task with train instances: the baselines tuned there (the verdict's plan).
+    on_train = chosen is not None and task in SPLITS
+    if not on_train and (tuning_seeds is not None or sweep_points != SWEEP_POINTS or not open_loop):
+        raise _core.OutOfRangeError("tuning_seeds, sweep_points and open_loop set the baselines' tuning on the train "
+                                    "instances: give instances= of a task with train instances "
+                                    f"({', '.join(SPLITS)}); else the shipped baselines are scored")
     strongest = strongest_key(task)
     returns: dict[str, list[list[float]]] = {"constant": [], "strongest": []}
     replayed = chosen is not None or seeds != shipped_seeds
@@ -184,13 +249,20 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
             slot_seeds = seeds * len(fields)
         flat = run_episodes(controller, kwargs, slot_seeds, bar=bar).metrics["return"]
         returns["policy"] = [list(flat[j * len(seeds):(j + 1) * len(seeds)]) for j in range(len(fields))]
-        for instance in fields:
-            for key, side in (("constant", "constant"), (strongest, "strongest")):
-                if not replayed:
-                    returns[side].append(held_out_returns(task, key))
-                    continue
-                plain = env_kwargs if instance is None else {**env_kwargs, **instance}
-                returns[side].append(_replayed(task, key, plain, seeds, bar))
+        plan, table = None, None
+        if on_train:  # tuned on train; episode s * K + j is on instance j: split into (instances, seeds)
+            plan, table = tuned_on_train(task, instances, seeds, tuning_seeds, sweep_points, open_loop, bar)
+            strongest = table.strongest
+            returns["constant"] = plan.split(table.episodes["constant"].metrics["return"]).tolist()
+            returns["strongest"] = plan.split(table.episodes[strongest].metrics["return"]).tolist()
+        else:
+            for instance in fields:
+                for key, side in (("constant", "constant"), (strongest, "strongest")):
+                    if not replayed:
+                        returns[side].append(held_out_returns(task, key))
+                        continue
+                    plain = env_kwargs if instance is None else {**env_kwargs, **instance}
+                    returns[side].append(_replayed(task, key, plain, seeds, bar))
     report = _report(returns, reps)
     spec = TASKS.get(task)
     from lylatherm_env import __version__
@@ -200,12 +272,25 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
         "task": {"id": task, "version": None if spec is None else spec.version, "env_kwargs": env_kwargs},
         "policy": name, "seeds": seeds, "env_overrides": dict(env_overrides or {}),
         "instances": None if chosen is None else {**chosen.as_dict(), "obs_context": list(obs_context or [])},
-        "baselines": {"constant": entry["baselines"]["constant"]["name"], "strongest_key": strongest,
-                      "strongest": f"{baseline_name(strongest)}: {every_baseline(task)[strongest]['name']}",
-                      "returns": "replayed on these seeds and instances" if replayed else "shipped",
-                      "source": "docs/data/open_loop_baselines (tuned on the tuning seeds "
-                                f"{entry['tuning_seeds'][0]}-{entry['tuning_seeds'][-1]}, the task's own instance)"},
-        **report, "returns": returns}
+        "baselines": _baselines(task, entry, strongest, replayed, chosen is not None, plan, table), **report,
+        "returns": returns}
+
+
+def _baselines(task: str, entry: dict[str, Any], strongest: str, replayed: bool, on_instances: bool,
+               plan: InstancePlan | None, table: BaselineTable | None) -> dict[str, Any]:
+    """The report's ``baselines``: which, tuned where, and where their returns come from."""
+    if plan is not None and table is not None:
+        return {"constant": table.row("constant").name, "strongest_key": strongest,
+                "strongest": f"{baseline_name(strongest)}: {table.row(strongest).name}",
+                "returns": "tuned on the train instances, run on these seeds and instances",
+                "tuned_on": plan.says(), "tuning": plan.as_dict(), "table": table.as_dict()}
+    own = "the task's own instance" + (" (the task has no registered train instances)" if on_instances else "")
+    return {"constant": entry["baselines"]["constant"]["name"], "strongest_key": strongest,
+            "strongest": f"{baseline_name(strongest)}: {every_baseline(task)[strongest]['name']}",
+            "returns": "replayed on these seeds and instances" if replayed else "shipped",
+            "tuned_on": own,
+            "source": "docs/data/open_loop_baselines (tuned on the tuning seeds "
+                      f"{entry['tuning_seeds'][0]}-{entry['tuning_seeds'][-1]}, the task's own instance)"}
 
 
 def _report(returns: dict[str, list[list[float]]], reps: int) -> dict[str, Any]:
