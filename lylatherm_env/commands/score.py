@@ -10,7 +10,7 @@ hand-written schedule, anything. It runs one episode per seed on each instance o
 environment, against the best constant kT and the strongest non-learned baseline, tuned on the
 tuning seeds: on the task's own instance the shipped baselines of the open-loop study; with
 --instances, of a task with registered train instances, the baselines tuned on the train instances
-(as lylatherm verdict --instances does: the classic ones tuned here, a few minutes; the --tuning-*
+(as lylatherm verdict --instances does: the classic ones tuned here, minutes; the --tuning-*
 options, --sweep-points and --no-open-loop set that tuning). Writes the report as JSON (the package,
 task and schema versions, the seeds and instances, the normalised score: 0 the best constant, 1 the
 strongest baseline, with its IQM and mean over the episodes and their 95% bootstrap intervals, and

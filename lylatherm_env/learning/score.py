@@ -20,7 +20,7 @@ verdict's table), each tuned on the task's tuning seeds:
 - on instances, of a task with registered train instances (:mod:`lylatherm_env.tasks.instance_splits`),
   the baselines are **tuned on the train instances** and scored on the chosen ones, as ``lylatherm
   verdict --instances`` does (:func:`~lylatherm_env.learning.baseline_table.baseline_table`: the
-  classic ones tuned here, a few minutes; the open-loop schedules the committed train tunings);
+  classic ones tuned here, minutes; the open-loop schedules the committed train tunings);
   ``tuning_seeds``, ``sweep_points`` and ``open_loop`` set that tuning;
 - on instances of another task, the shipped baselines replayed there (the report says so).
 
