@@ -181,7 +181,7 @@ def evaluate(run_dir: Path | str, out: Path | str | None = None, seeds: int = HE
     if plan is not None:
         _, scale, _ = score_scale(table.episodes["constant"].metrics["return"],
                                   table.episodes[table.strongest].metrics["return"])
-        report["instances"] = {**plan.as_dict(), "says": plan.says()}
+        report["instances"] = {**plan.as_dict(open_loop), "says": plan.says(open_loop)}
         report["per_instance"] = per_instance(plan, [policy_episodes.metrics["return"]],
                                               {r.key: table.episodes[r.key].metrics["return"] for r in table.rows},
                                               "constant", scale)

@@ -69,16 +69,18 @@ class InstancePlan:
         """Episodes of the chosen instances as ``(instances, seeds)``."""
         return np.asarray(values, float).reshape(-1, len(self.chosen)).T
 
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready: the option, the chosen set and the tuning set."""
+    def as_dict(self, open_loop: bool = True) -> dict[str, Any]:
+        """JSON-ready: the option, the chosen set and the tuning set (``open_loop``: the table has the schedules)."""
         return {"spec": self.spec, "chosen": self.chosen.as_dict(), "tuning": self.tuning.as_dict(),
                 "tuned_on": f"{self.task_id} train (the registered train instances)",
-                "open_loop": "tuned on the train instances (committed, cached or tuned here)"}
+                "open_loop": "tuned on the train instances (committed, cached or tuned here)" if open_loop else
+                "none (left out)"}
 
-    def says(self) -> str:
+    def says(self, open_loop: bool = True) -> str:
         """The report's sentence: what the baselines were tuned on and scored on."""
-        return (f"baselines tuned on {self.task_id}'s registered train instances ({_fields(self.tuning)}; the "
-                f"open-loop schedules too) and scored on {self.spec} ({_fields(self.chosen)})")
+        schedules = "the open-loop schedules too" if open_loop else "without the open-loop schedules"
+        return (f"baselines tuned on {self.task_id}'s registered train instances ({_fields(self.tuning)}; "
+                f"{schedules}) and scored on {self.spec} ({_fields(self.chosen)})")
 
 
 def _fields(instances: InstanceSet) -> str:

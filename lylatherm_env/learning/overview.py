@@ -110,7 +110,7 @@ def overview(task_ids: list[str], seeds: int = HELD_OUT_SEEDS, tuning_seeds: int
                 for m in METRICS},
         }
         if plan is not None:
-            entry["instances"] = {**plan.as_dict(), "says": plan.says()}
+            entry["instances"] = {**plan.as_dict(open_loop), "says": plan.says(open_loop)}
             entry["per_instance"] = baseline_rows(plan, {r.key: table.episodes[r.key].metrics["return"]
                                                          for r in table.rows})
         report["tasks"][task_id] = entry

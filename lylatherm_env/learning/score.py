@@ -272,18 +272,18 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
         "task": {"id": task, "version": None if spec is None else spec.version, "env_kwargs": env_kwargs},
         "policy": name, "seeds": seeds, "env_overrides": dict(env_overrides or {}),
         "instances": None if chosen is None else {**chosen.as_dict(), "obs_context": list(obs_context or [])},
-        "baselines": _baselines(task, entry, strongest, replayed, chosen is not None, plan, table), **report,
-        "returns": returns}
+        "baselines": _baselines(task, entry, strongest, replayed, chosen is not None, plan, table, open_loop),
+        **report, "returns": returns}
 
 
 def _baselines(task: str, entry: dict[str, Any], strongest: str, replayed: bool, on_instances: bool,
-               plan: InstancePlan | None, table: BaselineTable | None) -> dict[str, Any]:
+               plan: InstancePlan | None, table: BaselineTable | None, open_loop: bool) -> dict[str, Any]:
     """The report's ``baselines``: which, tuned where, and where their returns come from."""
     if plan is not None and table is not None:
         return {"constant": table.row("constant").name, "strongest_key": strongest,
                 "strongest": f"{baseline_name(strongest)}: {table.row(strongest).name}",
                 "returns": "tuned on the train instances, run on these seeds and instances",
-                "tuned_on": plan.says(), "tuning": plan.as_dict(), "table": table.as_dict()}
+                "tuned_on": plan.says(open_loop), "tuning": plan.as_dict(open_loop), "table": table.as_dict()}
     own = "the task's own instance" + (" (the task has no registered train instances)" if on_instances else "")
     return {"constant": entry["baselines"]["constant"]["name"], "strongest_key": strongest,
             "strongest": f"{baseline_name(strongest)}: {every_baseline(task)[strongest]['name']}",

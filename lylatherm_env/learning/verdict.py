@@ -170,7 +170,7 @@ def verdict(runs: list[Path | str], seeds: int = HELD_OUT_SEEDS, first_seed: int
                 "best_minus_constant": gap, "normalised": normalised, "scale": scale,
                 "k_t_time": list(constant.trace_t),
                 "baseline_k_t": {e.name: mean_trace(e.trace_k_t) for e in (constant, best)}, "algorithms": {},
-                "instances": None if plan is None else {**plan.as_dict(), "says": plan.says()}}
+                "instances": None if plan is None else {**plan.as_dict(open_loop), "says": plan.says(open_loop)}}
             baseline_runs = {"best constant": constant, "best baseline": best}
             others = {r.name: table.episodes[r.key] for r in table.rows if r.key not in ("constant", table.strongest)}
             for algo, algo_runs in algos.items():
