@@ -105,6 +105,13 @@ def test_on_other_seeds_and_instances_the_baselines_are_replayed_there_and_paire
         score(as_policy(constant, own), own, instances=instances, seeds=[10_003], sweep_points=3)
     with pytest.raises(_core.OutOfRangeError, match="tuning_seeds, sweep_points and open_loop"):
         score(as_policy(constant, task_id), task_id, seeds=[10_003], open_loop=False)
+    def never(obs):
+        raise AssertionError("the policy ran before its arguments were checked")
+
+    with pytest.raises(_core.OutOfRangeError, match="tuning_seeds is empty"):
+        score(never, task_id, instances="test", seeds=[10_003], tuning_seeds=[])
+    with pytest.raises(_core.OutOfRangeError, match="sweep_points"):
+        score(never, task_id, instances="test", seeds=[10_003], sweep_points=1)
     with pytest.raises(_core.OutOfRangeError, match="sampler"):
         from lylatherm_env.envs.instance_sets import InstanceSet
 

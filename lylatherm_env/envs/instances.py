@@ -177,9 +177,10 @@ class SlotTasks:
 
     def assign(self, index: int, task: Task, fields: dict[str, Any]) -> None:
         """Slot ``index`` runs ``task`` from now on."""
+        if self.tasks[index] is not task:  # the same task again (a fixed selector) keeps the groups
+            self._groups = self._stacked = None
         self.tasks[index] = task
         self.fields[index] = fields
-        self._groups = self._stacked = None
 
     def stacked(self) -> list[tuple[Task, np.ndarray]]:
         """``(task, slots)`` per kind of step formulas, ``task`` stepping all of ``slots`` at once.

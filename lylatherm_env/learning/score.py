@@ -147,6 +147,16 @@ def _replayed(task: str, key: str, env_kwargs: dict[str, Any], seeds: list[int],
     return list(_REPLAYS[label])
 
 
+def _seeds(name: str, given: Sequence[int] | None, shipped: Sequence[int]) -> list[int]:
+    """``given`` checked (each a seed, at least one), or the ``shipped`` seeds when None."""
+    if given is None:
+        return list(shipped)
+    seeds = [as_seed(f"{name}[{i}]", s) for i, s in enumerate(given)]
+    if not seeds:
+        raise _core.OutOfRangeError(f"{name} is empty: allowed at least one seed")
+    return seeds
+
+
 #: The baselines tuned on a task's train instances, kept for the next policy scored on the same episodes.
 _TABLES: dict[str, BaselineTable] = {}
 
@@ -171,12 +181,8 @@ def tuned_on_train(task: str, instances: Any, seeds: Sequence[int] | None = None
     plan = plan_of(task, instances)
     if plan is None:
         raise _core.OutOfRangeError("instances is None: the baselines of the task's own instance are the shipped ones")
-    held_out, tuning = (list(entry[key]) if given is None else [as_seed(f"{name}[{i}]", s) for i, s in enumerate(given)]
-                        for name, key, given in (("seeds", "held_out_seeds", seeds),
-                                                 ("tuning_seeds", "tuning_seeds", tuning_seeds)))
-    for name, values in (("seeds", held_out), ("tuning_seeds", tuning)):
-        if not values:
-            raise _core.OutOfRangeError(f"{name} is empty: allowed at least one seed")
+    held_out = _seeds("seeds", seeds, entry["held_out_seeds"])
+    tuning = _seeds("tuning_seeds", tuning_seeds, entry["tuning_seeds"])
     points = as_count("sweep_points", sweep_points, low=2)
     label = json.dumps([task, plan.chosen.as_dict(), env_kwargs, tuning, held_out, points, bool(open_loop)],
                        sort_keys=True, default=repr)
@@ -191,7 +197,7 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
           reps: int = REPS, progress: bool = False, env_overrides: dict[str, Any] | None = None,
           tuning_seeds: Sequence[int] | None = None, sweep_points: int = SWEEP_POINTS,
           open_loop: bool = True) -> dict[str, Any]:
-    """The policy's scores against the shipped baselines (see the module's docstring).
+    """The policy's scores against the tuned baselines (see the module's docstring).
 
     Args:
         policy: A batched callable from observations to actions.
@@ -222,9 +228,7 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
     entry = reference(task)
     env_kwargs = dict(entry["env_kwargs"])
     shipped_seeds = list(entry["held_out_seeds"])
-    seeds = shipped_seeds if seeds is None else [as_seed(f"seeds[{i}]", s) for i, s in enumerate(seeds)]
-    if not seeds:
-        raise _core.OutOfRangeError("seeds is empty: allowed at least one seed")
+    seeds = _seeds("seeds", seeds, shipped_seeds)
     reps = as_count("reps", reps, low=1)
     chosen, fields = _instances(task, instances)
     if obs_context and chosen is None:
@@ -235,6 +239,9 @@ def score(policy: Callable[[np.ndarray], Any], task: str = "LyLATherm-Changing-v
         raise _core.OutOfRangeError("tuning_seeds, sweep_points and open_loop set the baselines' tuning on the train "
                                     "instances: give instances= of a task with train instances "
                                     f"({', '.join(SPLITS)}); else the shipped baselines are scored")
+    if on_train:  # checked before the policy runs: a bad tuning argument wastes no episodes
+        _seeds("tuning_seeds", tuning_seeds, entry["tuning_seeds"])
+        as_count("sweep_points", sweep_points, low=2)
     strongest = strongest_key(task)
     returns: dict[str, list[list[float]]] = {"constant": [], "strongest": []}
     replayed = chosen is not None or seeds != shipped_seeds
